@@ -10,6 +10,8 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+use cli_support::exit::{exit_code_for, BadInput};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -22,10 +24,12 @@ use monitor::analysis::{Analyzer, AnalyzerConfig};
 use monitor::events::Event;
 use monitor::output::{write_atomic, CsvSink};
 use monitor::report::Report;
-use shared_types::clock::monotonic_ns;
-use shared_types::housekeeping::{quiet_iceoryx_logs, run_waitset};
-use shared_types::ports::{Poller, Receiver};
-use shared_types::{rt, services, EmulatorStatus, Estimate, RadarSample, RunId, TruthSample};
+use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, run_waitset};
+use pipeline_ipc::ports::{Poller, Receiver};
+use pipeline_ipc::{services, RunId};
+use pipeline_rt as rt;
+use pipeline_rt::clock::monotonic_ns;
+use shared_types::{EmulatorStatus, Estimate, RadarSample, TruthSample};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -96,23 +100,15 @@ impl OutNames {
     }
 }
 
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-struct BadInput(String);
-
 fn main() -> ExitCode {
     let args = Args::parse();
     match run(args) {
         Ok(report) if report.complete => ExitCode::SUCCESS,
         Ok(_) => ExitCode::from(4),
-        Err(err) => {
-            eprintln!("monitor: error: {err:#}");
-            if err.chain().any(|c| c.is::<BadInput>()) {
-                ExitCode::from(2)
-            } else {
-                ExitCode::FAILURE
-            }
-        }
+        Err(err) => exit_code_for("monitor", &err, &|c| {
+            c.downcast_ref::<pipeline_ipc::IpcError>()
+                .is_some_and(pipeline_ipc::IpcError::is_bad_input)
+        }),
     }
 }
 
@@ -279,7 +275,7 @@ fn ingest(
     // inside their subscriber buffers), so the monitor wakes at the radar rate only for the
     // estimates and does not compete with the emulator on its core at every radar instant. The
     // poll also drains the estimates and the status: iceoryx2 0.10's event can lose a wake-up
-    // (see `estimator run`), and a lost one must not stall the monitor.
+    // (see `estimator-run`), and a lost one must not stall the monitor.
     let poll = waitset
         .attach_interval(Duration::from_millis(5))
         .map_err(|e| anyhow::anyhow!("attach interval: {e:?}"))?;

@@ -14,19 +14,22 @@ mod source;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+use cli_support::exit::{exit_code_for, BadInput};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::*;
-use shared_types::clock::monotonic_ns;
-use shared_types::housekeeping::{quiet_iceoryx_logs, termination_requested};
+use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, termination_requested};
+use pipeline_ipc::ports::Sender;
+use pipeline_ipc::{services, RunId};
+use pipeline_rt as rt;
+use pipeline_rt::clock::monotonic_ns;
 use shared_types::payload::{
     encode_name, EmulatorStatus, RadarSample, TruthSample, NAME_LEN, PHASE_FINISHED, PHASE_RUNNING,
     RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
 };
-use shared_types::ports::Sender;
-use shared_types::{rt, services, RunId};
 use vehicle::noise::NoiseSpec;
 use vehicle::scenario::ScenarioSet;
 
@@ -99,11 +102,6 @@ struct Args {
     start_seq: u64,
 }
 
-/// Bad user input (exit code 2).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-struct BadInput(String);
-
 /// The end-of-run summary (stdout and `--summary-out`).
 #[derive(Debug, serde::Serialize)]
 struct Summary {
@@ -122,21 +120,13 @@ fn main() -> ExitCode {
     let args = Args::parse();
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(err) => {
-            eprintln!("sensor-emulator: error: {err:#}");
-            let bad = err.chain().any(|c| {
-                c.is::<BadInput>()
-                    || c.is::<vehicle::scenario::ScenarioError>()
-                    || c.is::<vehicle::noise::NoiseError>()
-                    || c.is::<vehicle::radar_csv::RadarCsvError>()
-                    || c.is::<shared_types::WireError>() && c.to_string().contains("invalid")
-            });
-            if bad {
-                ExitCode::from(2)
-            } else {
-                ExitCode::FAILURE
-            }
-        }
+        Err(err) => exit_code_for("sensor-emulator", &err, &|c| {
+            c.is::<vehicle::scenario::ScenarioError>()
+                || c.is::<vehicle::noise::NoiseError>()
+                || c.is::<vehicle::radar_csv::RadarCsvError>()
+                || c.downcast_ref::<pipeline_ipc::IpcError>()
+                    .is_some_and(pipeline_ipc::IpcError::is_bad_input)
+        }),
     }
 }
 

@@ -3,8 +3,8 @@
 //! wake-up never shifts the following deadlines (no drift). It records how late each wake-up was.
 
 use hdrhistogram::Histogram;
-use shared_types::clock::monotonic_ns;
-use shared_types::rt::sleep_until_ns;
+use pipeline_rt::clock::monotonic_ns;
+use pipeline_rt::sleep_until_ns;
 
 /// Wake-up lateness statistics in nanoseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
@@ -53,7 +53,7 @@ impl Pacer {
     /// Sleeps until `start + offset_ns` and records the lateness; returns the wake-up time.
     pub fn wait_until_offset(&mut self, offset_ns: u64) -> u64 {
         let deadline = self.start_ns + offset_ns;
-        sleep_until_ns(deadline);
+        sleep_until_ns(deadline, pipeline_ipc::housekeeping::termination_requested);
         let now = monotonic_ns();
         let late = now.saturating_sub(deadline);
         self.lateness.saturating_record(late.max(1));

@@ -8,8 +8,8 @@ use std::process::{Child, Command, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-use estimator::estimate::{Algo, Position};
-use estimator::registry::{self, EstimatorConfig};
+use estimator_core::estimate::{Algo, Position};
+use estimator_core::registry::{self, EstimatorConfig};
 use vehicle::angle::wrap_pi_rad;
 use vehicle::noise::{NoiseSpec, RadarNoise};
 use vehicle::scenario::{Scenario, TruthStepper};
@@ -36,18 +36,26 @@ pub fn binaries() -> &'static Path {
         cmd.current_dir(workspace).args([
             "build",
             "-p",
-            "estimator",
+            "estimator-run",
             "-p",
             "sensor-emulator",
             "-p",
             "monitor",
+            "-p",
+            "pipeline-ops",
         ]);
         if dir.file_name().is_some_and(|n| n == "release") {
             cmd.arg("--release");
         }
         let status = cmd.status().expect("running cargo build");
         assert!(status.success(), "building the pipeline binaries failed");
-        for b in ["estimator", "sensor-emulator", "monitor", "pipeline-tool"] {
+        for b in [
+            "estimator-run",
+            "sensor-emulator",
+            "monitor",
+            "pipeline-tool",
+            "soak",
+        ] {
             assert!(dir.join(b).exists(), "{} missing", dir.join(b).display());
         }
         dir
@@ -203,7 +211,7 @@ pub struct OfflineErrors {
 
 /// Runs `algo` offline over exactly what the emulator publishes for `scenario` (truth at 1e-4 s
 /// sampled at `rate_hz`, `noise` with `seed`, `samples` radar instants from t = 0), with the
-/// configuration `estimator run` uses, and returns its errors.
+/// configuration `estimator-run` uses, and returns its errors.
 pub fn offline_errors(
     algo: Algo,
     scenario: &str,
@@ -216,8 +224,7 @@ pub fn offline_errors(
     let period_s = 1.0 / rate_hz;
     let cfg = EstimatorConfig {
         dt_s: 1e-4,
-        radar_period_s: period_s,
-        meas_sigma_m: 0.1,
+        radar: estimator_core::estimate::RadarHints::new(period_s, 0.1),
         ..EstimatorConfig::default()
     };
     let mut est = registry::build(algo, &cfg).expect("estimator available");

@@ -1,11 +1,11 @@
-//! The real processes (sensor-emulator, estimator run, monitor) on short scenarios, checked from
+//! The real processes (sensor-emulator, estimator-run, monitor) on short scenarios, checked from
 //! report.json. No timing thresholds: every check is about what arrived and what it says.
 //! Each test has its own run id and a guard that stops its processes and cleans its iceoryx2
 //! resources even when it fails.
 
 use std::time::Duration;
 
-use estimator::estimate::Algo;
+use estimator_core::estimate::Algo;
 use pipeline_tests::{bin, offline_errors, services_of, Pipeline};
 use vehicle::noise::NoiseSpec;
 
@@ -49,9 +49,8 @@ fn every_radar_sample_gets_an_estimate_from_every_estimator_and_matches_the_offl
     for algo in ["ycoo", "luenberger"] {
         p.spawn(
             algo,
-            "estimator",
+            "estimator-run",
             &[
-                "run",
                 "--algo",
                 algo,
                 "--run-id",
@@ -178,7 +177,6 @@ fn estimators_can_join_and_leave_while_the_run_goes_on() {
     );
     let est = |name: &'static str| {
         vec![
-            "run",
             "--algo",
             "luenberger",
             "--name",
@@ -189,7 +187,7 @@ fn estimators_can_join_and_leave_while_the_run_goes_on() {
             "lane_change",
         ]
     };
-    p.spawn("early", "estimator", &est("early"));
+    p.spawn("early", "estimator-run", &est("early"));
     p.spawn(
         "emulator",
         "sensor-emulator",
@@ -208,7 +206,7 @@ fn estimators_can_join_and_leave_while_the_run_goes_on() {
     // The late one busy-polls (`--wait spin`), so both wait strategies are exercised.
     let mut late_args = est("late");
     late_args.extend(["--wait", "spin"]);
-    p.spawn("late", "estimator", &late_args);
+    p.spawn("late", "estimator-run", &late_args);
     std::thread::sleep(Duration::from_millis(1000));
     assert_eq!(p.stop("early"), 0, "{}", p.log("early"));
     assert_eq!(p.wait("emulator", LONG), 0, "{}", p.log("emulator"));
@@ -239,9 +237,8 @@ fn a_killed_process_leaves_resources_that_clean_removes() {
     let run = p.run_id.clone();
     p.spawn(
         "victim",
-        "estimator",
+        "estimator-run",
         &[
-            "run",
             "--algo",
             "luenberger",
             "--run-id",
@@ -277,17 +274,14 @@ fn a_killed_process_leaves_resources_that_clean_removes() {
 
 #[test]
 fn bad_input_is_exit_code_2_with_the_culprit_named() {
-    let est = std::process::Command::new(bin("estimator"))
-        .args([
-            "run", "--algo", "kalman", "--run-id", "bad", "--init", "0,0,1,0",
-        ])
+    let est = std::process::Command::new(bin("estimator-run"))
+        .args(["--algo", "kalman", "--run-id", "bad", "--init", "0,0,1,0"])
         .output()
         .unwrap();
     assert_eq!(est.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&est.stderr).contains("kalman"));
-    let init = std::process::Command::new(bin("estimator"))
+    let init = std::process::Command::new(bin("estimator-run"))
         .args([
-            "run",
             "--algo",
             "luenberger",
             "--run-id",

@@ -37,9 +37,8 @@ fn a_stalled_estimator_never_blocks_the_emulator_or_the_others() {
     for name in ["steady", "stalled"] {
         p.spawn(
             name,
-            "estimator",
+            "estimator-run",
             &[
-                "run",
                 "--algo",
                 "luenberger",
                 "--name",
@@ -124,16 +123,8 @@ fn a_measurement_csv_is_replayed_through_the_pipeline() {
     );
     p.spawn(
         "luenberger",
-        "estimator",
-        &[
-            "run",
-            "--algo",
-            "luenberger",
-            "--run-id",
-            &run,
-            "--init",
-            &init,
-        ],
+        "estimator-run",
+        &["--algo", "luenberger", "--run-id", &run, "--init", &init],
     );
     p.spawn(
         "emulator",

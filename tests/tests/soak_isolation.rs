@@ -27,9 +27,8 @@ fn start(p: &mut Pipeline, duration: &str, scenario: &str) {
     );
     p.spawn(
         "iso",
-        "estimator",
+        "estimator-run",
         &[
-            "run",
             "--algo",
             "luenberger",
             "--name",

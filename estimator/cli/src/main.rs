@@ -1,0 +1,66 @@
+//! `estimator`: the command-line front of the estimation library.
+//!
+//! | subcommand | what it does | module |
+//! |---|---|---|
+//! | `design` | prints a Youla observer design (eqs 72/74/76) and its frequency responses | [`design`] |
+//! | `tables` | the paper's Monte Carlo experiments, Tables V-IX and figures | [`tables`] |
+//! | `replay` | runs an estimator over a measurement CSV | [`replay`] |
+//! | `matrix` | the evaluation matrix: rate x noise x scenario x estimator | [`matrix`] |
+//!
+//! The live pipeline process is the separate, lean binary `estimator-run`.
+//!
+//! Exit codes: 0 success, 1 failure (for example a diverged estimator), 2 bad input.
+
+mod design;
+mod matrix;
+mod replay;
+mod tables;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use cli_support::exit::exit_code_for;
+
+#[derive(Parser)]
+#[command(
+    name = "estimator",
+    version,
+    about = "YCOO vehicle tracking: design, lab, replay, matrix"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print a Youla observer design (transfer functions of G_c) or its frequency responses.
+    Design(design::Args),
+    /// Run the paper's Monte Carlo experiments and print Tables V-IX beside the printed values.
+    Tables(tables::Args),
+    /// Run one estimator over a measurement CSV (t,x_meas,y_meas) and write its estimates.
+    Replay(replay::Args),
+    /// Run the evaluation matrix (radar rate x noise x scenario x estimator).
+    Matrix(matrix::Args),
+}
+
+/// The error types of the libraries that mean "the user's input is wrong" (exit code 2).
+fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
+    cause.is::<vehicle::scenario::ScenarioError>()
+        || cause.is::<vehicle::radar_csv::RadarCsvError>()
+        || cause.is::<estimator_core::estimate::UnknownAlgo>()
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Design(args) => design::run(args),
+        Command::Tables(args) => tables::run(args),
+        Command::Replay(args) => replay::run(args),
+        Command::Matrix(args) => matrix::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => exit_code_for("estimator", &err, &is_input_error),
+    }
+}

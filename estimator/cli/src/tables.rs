@@ -1,0 +1,165 @@
+//! `estimator tables`: the paper's Monte Carlo experiments (Tables V-IX), printed with the paper's
+//! value beside each of ours, optionally as JSON and as figures.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use cli_support::atomic_file::AtomicFile;
+use estimator_core::blend::BlendKind;
+use estimator_core::luenberger::LuenbergerInputs;
+use estimator_core::registry::EstimatorConfig;
+use estimator_lab::plots;
+use estimator_lab::tables::{render_text, run_tables, TablesConfig, TablesReport};
+use indicatif::{ProgressBar, ProgressStyle};
+use vehicle::noise::NoiseSpec;
+use vehicle::scenario::ScenarioSet;
+
+use cli_support::exit::BadInput;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Monte Carlo runs per scenario and estimator (the paper: 30).
+    #[arg(long, default_value_t = 30)]
+    runs: usize,
+    /// Base seed; run j of scenario i uses vehicle::noise::seed_for_run(seed, i, j).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Noise preset: "paper" (intensity 1e-9 m^2 s, per-sample variance q/Ts) or "none".
+    #[arg(long, conflicts_with = "noise_std")]
+    noise: Option<String>,
+    /// Per-sample noise sigma in metres on X and Y.
+    #[arg(long)]
+    noise_std: Option<f64>,
+    /// What the Luenberger observer's model is fed: zero (real tracker) or known (true inputs).
+    #[arg(long, default_value = "zero", value_parser = ["zero", "known"])]
+    luenberger_inputs: String,
+    /// YCOO blend: paper (eqs 78-80 as printed) or smooth.
+    #[arg(long, default_value = "paper", value_parser = ["paper", "smooth"])]
+    blend: String,
+    /// Measurement hold between radar samples for the observers: linear or zero.
+    #[arg(long, default_value = "linear", value_parser = ["linear", "zero"])]
+    hold: String,
+    /// A scenario file to use instead of the paper's five (same format as scenarios/paper.json).
+    #[arg(long)]
+    scenarios: Option<PathBuf>,
+    /// Write the full report as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Write figures (PNG) into this directory.
+    #[arg(long)]
+    plots: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.runs < 2 {
+        return Err(BadInput(format!(
+            "--runs {} is too few: the t-tests need at least 2 runs",
+            args.runs
+        ))
+        .into());
+    }
+    let noise = match (args.noise.as_deref(), args.noise_std) {
+        (None, None) => NoiseSpec::from_cli(Some("paper"), None),
+        (n, s) => NoiseSpec::from_cli(n, s),
+    }
+    .map_err(|e| BadInput(format!("noise: {e}")))?;
+    let set = match &args.scenarios {
+        Some(path) => ScenarioSet::load(path)?,
+        None => ScenarioSet::paper(),
+    };
+    let hold = args
+        .hold
+        .parse()
+        .map_err(|e: String| BadInput(format!("--hold: {e}")))?;
+    let cfg = TablesConfig {
+        runs: args.runs,
+        seed: args.seed,
+        noise,
+        luenberger_inputs: if args.luenberger_inputs == "known" {
+            LuenbergerInputs::Known
+        } else {
+            LuenbergerInputs::Zero
+        },
+        blend: if args.blend == "smooth" {
+            BlendKind::Smooth
+        } else {
+            BlendKind::Paper
+        },
+        estimator: EstimatorConfig {
+            hold,
+            ..EstimatorConfig::default()
+        },
+        scenarios: set.iter().cloned().collect(),
+        keep_traces: args.plots.is_some(),
+        dt_truth_s: 1e-4,
+    };
+    if let Some(dir) = &args.plots {
+        plots::ensure_font().context("--plots")?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating the plots directory {}", dir.display()))?;
+    }
+
+    let total = (cfg.scenarios.len() * cfg.runs * 2) as u64;
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} runs, eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let report = run_tables(&cfg, &|| bar.inc(1)).context("running the experiments")?;
+    bar.finish_and_clear();
+
+    println!("{}", render_text(&report));
+    if let Some(path) = &args.json {
+        write_json(path, &report)?;
+        eprintln!("wrote {}", path.display());
+    }
+    if let Some(dir) = &args.plots {
+        write_figures(dir, &cfg, &report)?;
+        eprintln!("wrote figures to {}", dir.display());
+    }
+    Ok(())
+}
+
+fn write_json(path: &PathBuf, report: &TablesReport) -> anyhow::Result<()> {
+    let mut f = AtomicFile::create(path).with_context(|| format!("creating {}", path.display()))?;
+    serde_json::to_writer_pretty(&mut f, report).context("serialising the report")?;
+    writeln!(f)?;
+    f.commit()
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+fn write_figures(
+    dir: &std::path::Path,
+    cfg: &TablesConfig,
+    report: &TablesReport,
+) -> anyhow::Result<()> {
+    for (i, scenario) in cfg.scenarios.iter().enumerate() {
+        let truth = scenario.truth(cfg.dt_truth_s, 1.0)?;
+        let traces: Vec<(&str, &[estimator_core::StateEstimate])> = ["ycoo", "luenberger"]
+            .iter()
+            .filter_map(|&a| {
+                report
+                    .traces
+                    .get(&(scenario.name.clone(), a.to_string()))
+                    .map(|t| (a, t.as_slice()))
+            })
+            .collect();
+        let path = dir.join(format!("fig{:02}_{}.png", 7 + i, scenario.name));
+        plots::scenario_figure(&path, &scenario.name, &truth, &traces)
+            .with_context(|| format!("drawing {}", path.display()))?;
+    }
+    let mut cells = Vec::new();
+    for algo in ["ycoo", "luenberger"] {
+        for (scale, per_algo) in &report.robustness {
+            if let Some(cell) = per_algo.get(algo) {
+                let scale: f64 = scale.parse().unwrap_or(f64::NAN);
+                cells.push((algo, scale, cell.errors.as_slice()));
+            }
+        }
+    }
+    let path = dir.join("fig12_13_robustness.png");
+    plots::robustness_figure(&path, &cells)
+        .with_context(|| format!("drawing {}", path.display()))?;
+    Ok(())
+}

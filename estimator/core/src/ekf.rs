@@ -1,0 +1,439 @@
+//! Extended Kalman filter on the kinematic bicycle, with the unknown inputs as random walks.
+//!
+//! State `x = [X, Y, V, psi, delta_f, a]`: the paper's state (eq 8) augmented by its unknown
+//! inputs (eq 9). This choice (rather than a CTRV-like yaw-rate state) keeps the filter on the
+//! same model as the observers it is compared with, so heading is the body heading `psi` (not the
+//! course `psi + beta`) and the slip of eq 5 is modelled; geometry errors (Table IX) are absorbed
+//! by the steering estimate. Between radar instants:
+//!
+//! - the mean follows `vehicle::KinematicBicycle` with RK4, the inputs held at their estimate,
+//!   in substeps of at most [`EkfTuning::max_substep_s`];
+//! - the covariance follows `F = I + A h + (A h)^2 / 2` with `A` the augmented Jacobian
+//!   (`jacobian_a`, `jacobian_b`) and the process noise of white steering rate and white jerk
+//!   (continuous intensities `q_steer_rate` and `q_jerk`), discretised to third order in `h`.
+//!
+//! Urban tuning ([`EkfTuning::for_radar`]): `q_steer_rate = 0.02 rad^2/s^3` (the road-wheel angle
+//! drifts by about 0.14 rad in 1 s, enough for an intersection turn's 0.3-0.5 rad built up in
+//! 2-3 s) and `q_jerk = 1.0 m^2/s^5` (acceleration changes by about 1 m/s^2 in 1 s, the comfort
+//! limit of urban driving).
+//!
+//! Robustness:
+//! - a measurement whose squared Mahalanobis innovation exceeds the 99.9 % chi-square quantile for
+//!   2 dof (13.8), or that is non-finite, is not applied (`GATED`, `COASTING`);
+//! - after [`EkfTuning::reacquire_after_gated`] consecutive gated (finite) measurements, or on the
+//!   first finite measurement after a divergence, the filter re-initialises its position at the
+//!   measurement with the initial covariance (`REACQUIRED`);
+//! - the model is for forward driving: a negative speed estimate (which a large initial heading
+//!   error produces) is mapped to the equivalent forward motion `(V, psi, delta, a) ->
+//!   (-V, psi + pi, -delta, -a)` with the covariance transformed alike; this is what makes a
+//!   180 deg initial heading error converge;
+//! - `delta_f` is clamped to `+-max_steer_rad` so that `tan` stays finite;
+//! - `DIVERGED` is reported when the state is non-finite or runs away
+//!   ([`crate::estimate::is_runaway`]) or the covariance loses positive definiteness;
+//! - `ACQUIRING` is reported while the heading or speed standard deviation is above
+//!   [`EkfTuning::acquired_sigma_psi_rad`] / [`EkfTuning::acquired_sigma_v_mps`].
+//!
+//! `psi` is continuous (not wrapped), like the truth integration; compare it with a wrapped
+//! difference. `StateEstimate.variance` is the diagonal of the `[X, Y, V, psi]` block of the
+//! covariance, `inputs` the estimated `[delta_f, a]`, `weights` zero.
+
+use std::f64::consts::PI;
+
+use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
+use vehicle::{Inputs, KinematicBicycle, State};
+
+use crate::estimate::{
+    is_runaway, Algo, EstimateStatus, Estimator, Position, RadarHints, StateEstimate,
+};
+
+/// Size of the augmented state.
+pub const EKF_DIM: usize = 6;
+type Vec6 = SVector<f64, EKF_DIM>;
+type Mat6 = SMatrix<f64, EKF_DIM, EKF_DIM>;
+type Mat26 = SMatrix<f64, 2, EKF_DIM>;
+type Mat62 = SMatrix<f64, EKF_DIM, 2>;
+
+/// 99.9 % quantile of chi-square with 2 degrees of freedom, `-2 ln(0.001)`.
+pub const GATE_CHI2_2DOF_999: f64 = 13.815510557964274;
+
+/// Everything that tunes the EKF.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EkfTuning {
+    /// Per-axis position measurement noise sigma.
+    pub meas_sigma_m: f64,
+    /// Continuous intensity of the white steering rate driving `delta_f` (rad^2/s^3).
+    pub q_steer_rate: f64,
+    /// Continuous intensity of the white jerk driving `a` (m^2/s^5).
+    pub q_jerk: f64,
+    /// Longest prediction substep.
+    pub max_substep_s: f64,
+    /// Innovation gate on the squared Mahalanobis distance (2 dof).
+    pub gate_chi2: f64,
+    /// Initial standard deviations of `[X, Y]`, `V`, `psi`, `delta_f`, `a`.
+    pub init_sigma_pos_m: f64,
+    pub init_sigma_v_mps: f64,
+    pub init_sigma_psi_rad: f64,
+    pub init_sigma_delta_rad: f64,
+    pub init_sigma_accel_mps2: f64,
+    /// Bound on the steering estimate.
+    pub max_steer_rad: f64,
+    /// Consecutive gated measurements after which the filter re-initialises on the measurement.
+    pub reacquire_after_gated: u32,
+    /// `ACQUIRING` is reported while sigma_psi or sigma_V exceed these.
+    pub acquired_sigma_psi_rad: f64,
+    pub acquired_sigma_v_mps: f64,
+}
+
+impl EkfTuning {
+    /// Urban-driving tuning for a radar of period `radar_period_s` and per-axis noise
+    /// `meas_sigma_m` (see the module doc). The initial covariance covers a position-only guess:
+    /// 180 deg of heading error and 10 m/s of speed error are within one sigma.
+    pub fn for_radar(radar: RadarHints) -> Self {
+        let period = radar.period_or(0.02);
+        let sigma = radar.sigma_or(1e-3);
+        Self {
+            meas_sigma_m: sigma,
+            q_steer_rate: 0.02,
+            q_jerk: 1.0,
+            max_substep_s: period.min(0.02),
+            gate_chi2: GATE_CHI2_2DOF_999,
+            init_sigma_pos_m: (3.0 * sigma).max(1.0),
+            init_sigma_v_mps: 10.0,
+            init_sigma_psi_rad: PI,
+            init_sigma_delta_rad: 0.1,
+            init_sigma_accel_mps2: 2.0,
+            max_steer_rad: 0.6,
+            reacquire_after_gated: 5,
+            acquired_sigma_psi_rad: 5.0_f64.to_radians(),
+            acquired_sigma_v_mps: 1.0,
+        }
+    }
+
+    fn initial_covariance(&self) -> Mat6 {
+        let s = [
+            self.init_sigma_pos_m,
+            self.init_sigma_pos_m,
+            self.init_sigma_v_mps,
+            self.init_sigma_psi_rad,
+            self.init_sigma_delta_rad,
+            self.init_sigma_accel_mps2,
+        ];
+        Mat6::from_diagonal(&Vec6::from_iterator(s.iter().map(|v| v * v)))
+    }
+}
+
+/// The extended Kalman filter (see the module doc).
+#[derive(Debug, Clone)]
+pub struct Ekf {
+    model: KinematicBicycle,
+    tuning: EkfTuning,
+    x: Vec6,
+    p: Mat6,
+    t_s: f64,
+    consecutive_gated: u32,
+    diverged: bool,
+    /// Squared Mahalanobis distance of the last innovation (NaN if none).
+    last_innovation_chi2: f64,
+}
+
+impl Ekf {
+    pub fn new(model: KinematicBicycle, tuning: EkfTuning) -> Self {
+        let mut ekf = Self {
+            model,
+            tuning,
+            x: Vec6::zeros(),
+            p: tuning.initial_covariance(),
+            t_s: 0.0,
+            consecutive_gated: 0,
+            diverged: false,
+            last_innovation_chi2: f64::NAN,
+        };
+        ekf.reset(&State::default(), 0.0);
+        ekf
+    }
+
+    pub fn tuning(&self) -> &EkfTuning {
+        &self.tuning
+    }
+
+    /// The full augmented state `[X, Y, V, psi, delta_f, a]`.
+    pub fn augmented_state(&self) -> [f64; EKF_DIM] {
+        self.x.into()
+    }
+
+    /// The full 6x6 covariance.
+    pub fn covariance(&self) -> SMatrix<f64, EKF_DIM, EKF_DIM> {
+        self.p
+    }
+
+    /// The `[X, Y, V, psi]` block of the covariance (for NEES).
+    pub fn state_covariance(&self) -> SMatrix<f64, 4, 4> {
+        self.p.fixed_view::<4, 4>(0, 0).into_owned()
+    }
+
+    /// Squared Mahalanobis distance of the last innovation (NaN if there was none).
+    pub fn last_innovation_chi2(&self) -> f64 {
+        self.last_innovation_chi2
+    }
+
+    fn state(&self) -> State {
+        State::new(self.x[0], self.x[1], self.x[2], self.x[3])
+    }
+
+    fn inputs(&self) -> Inputs {
+        Inputs::new(self.x[4], self.x[5])
+    }
+
+    /// Augmented Jacobian at the current estimate.
+    fn jacobian(&self) -> Mat6 {
+        let (s, u) = (self.state(), self.inputs());
+        let a = self.model.jacobian_a(&s, &u);
+        let b = self.model.jacobian_b(&s, &u);
+        let mut j = Mat6::zeros();
+        for r in 0..4 {
+            for c in 0..4 {
+                j[(r, c)] = a[r][c];
+            }
+            j[(r, 4)] = b[r][0];
+            j[(r, 5)] = b[r][1];
+        }
+        j
+    }
+
+    fn predict_substep(&mut self, h: f64) {
+        let a = self.jacobian();
+        let ah = a * h;
+        let f = Mat6::identity() + ah + ah * ah * 0.5;
+        let mut qc = Mat6::zeros();
+        qc[(4, 4)] = self.tuning.q_steer_rate;
+        qc[(5, 5)] = self.tuning.q_jerk;
+        let aq = a * qc;
+        let q =
+            qc * h + (aq + aq.transpose()) * (0.5 * h * h) + aq * a.transpose() * (h * h * h / 3.0);
+        let next = self.model.rk4_step(&self.state(), &self.inputs(), h);
+        self.x[0] = next.x_m;
+        self.x[1] = next.y_m;
+        self.x[2] = next.v_mps;
+        self.x[3] = next.psi_rad;
+        self.p = f * self.p * f.transpose() + q;
+        self.symmetrise();
+    }
+
+    fn predict_to(&mut self, t_sim_s: f64) {
+        let span = t_sim_s - self.t_s;
+        if !(span > 0.0 && span.is_finite()) {
+            return;
+        }
+        let n = (span / self.tuning.max_substep_s).ceil().max(1.0);
+        // A span so long that it needs more than a million substeps is a runaway clock.
+        let n = n.min(1e6) as usize;
+        let h = span / n as f64;
+        for _ in 0..n {
+            self.predict_substep(h);
+        }
+        self.t_s = t_sim_s;
+        self.enforce_forward_motion();
+    }
+
+    fn symmetrise(&mut self) {
+        self.p = (self.p + self.p.transpose()) * 0.5;
+    }
+
+    /// Maps a negative speed to the equivalent forward motion and clamps the steering.
+    fn enforce_forward_motion(&mut self) {
+        if self.x[2] < 0.0 {
+            self.x[2] = -self.x[2];
+            self.x[3] += PI;
+            self.x[4] = -self.x[4];
+            self.x[5] = -self.x[5];
+            let mut j = Mat6::identity();
+            j[(2, 2)] = -1.0;
+            j[(4, 4)] = -1.0;
+            j[(5, 5)] = -1.0;
+            self.p = j * self.p * j;
+        }
+        let m = self.tuning.max_steer_rad;
+        self.x[4] = self.x[4].clamp(-m, m);
+    }
+
+    /// Applies a position measurement; returns whether it was used.
+    fn update(&mut self, z: Position) -> bool {
+        let r = self.tuning.meas_sigma_m * self.tuning.meas_sigma_m;
+        let s = self.p.fixed_view::<2, 2>(0, 0).into_owned() + Matrix2::from_diagonal_element(r);
+        let nu = Vector2::new(z.x_m - self.x[0], z.y_m - self.x[1]);
+        let Some(s_inv) = s.try_inverse() else {
+            self.last_innovation_chi2 = f64::NAN;
+            return false;
+        };
+        let d2 = (nu.transpose() * s_inv * nu)[(0, 0)];
+        self.last_innovation_chi2 = d2;
+        if !(d2.is_finite() && d2 <= self.tuning.gate_chi2) {
+            return false;
+        }
+        let pht: Mat62 = self.p.fixed_view::<EKF_DIM, 2>(0, 0).into_owned();
+        let k = pht * s_inv;
+        self.x += k * nu;
+        let mut h = Mat26::zeros();
+        h[(0, 0)] = 1.0;
+        h[(1, 1)] = 1.0;
+        let ikh = Mat6::identity() - k * h;
+        self.p = ikh * self.p * ikh.transpose() + k * k.transpose() * r;
+        self.symmetrise();
+        self.enforce_forward_motion();
+        true
+    }
+
+    /// Re-initialises the position at `z`, keeping the (finite) speed and heading with the initial
+    /// covariance.
+    fn reinitialise_at(&mut self, z: Position) {
+        let keep = |v: f64, default: f64| if v.is_finite() { v } else { default };
+        let v = keep(self.x[2], 0.0).clamp(0.0, crate::estimate::RUNAWAY_SPEED_MPS);
+        let psi = keep(self.x[3], 0.0);
+        self.x = Vec6::from_column_slice(&[z.x_m, z.y_m, v, psi, 0.0, 0.0]);
+        self.p = self.tuning.initial_covariance();
+        self.consecutive_gated = 0;
+        self.diverged = false;
+    }
+
+    fn healthy(&self) -> bool {
+        self.x.iter().all(|v| v.is_finite())
+            && !is_runaway(&self.state())
+            && self.p.iter().all(|v| v.is_finite())
+            && self.p.cholesky().is_some()
+    }
+}
+
+impl Estimator for Ekf {
+    fn algo(&self) -> Algo {
+        Algo::Ekf
+    }
+
+    fn reset(&mut self, init: &State, t_s: f64) {
+        let v = if init.v_mps.is_finite() {
+            init.v_mps
+        } else {
+            0.0
+        };
+        let psi = if init.psi_rad.is_finite() {
+            init.psi_rad
+        } else {
+            0.0
+        };
+        self.x = Vec6::from_column_slice(&[init.x_m, init.y_m, v, psi, 0.0, 0.0]);
+        self.p = self.tuning.initial_covariance();
+        self.t_s = t_s;
+        self.consecutive_gated = 0;
+        self.diverged = !init.is_finite();
+        self.last_innovation_chi2 = f64::NAN;
+        self.enforce_forward_motion();
+    }
+
+    fn step_to(&mut self, t_sim_s: f64, measurement: Option<Position>) -> StateEstimate {
+        let mut status = EstimateStatus::default();
+        if !self.diverged {
+            self.predict_to(t_sim_s);
+            if !self.healthy() {
+                self.diverged = true;
+            }
+        } else if t_sim_s.is_finite() && t_sim_s > self.t_s {
+            self.t_s = t_sim_s;
+        }
+        self.last_innovation_chi2 = f64::NAN;
+        match measurement {
+            Some(z) if z.is_finite() => {
+                if self.diverged {
+                    self.reinitialise_at(z);
+                    status.set(EstimateStatus::REACQUIRED);
+                    status.set(EstimateStatus::MEASUREMENT_USED);
+                } else if self.update(z) {
+                    self.consecutive_gated = 0;
+                    status.set(EstimateStatus::MEASUREMENT_USED);
+                } else {
+                    self.consecutive_gated += 1;
+                    if self.consecutive_gated >= self.tuning.reacquire_after_gated {
+                        self.reinitialise_at(z);
+                        status.set(EstimateStatus::REACQUIRED);
+                        status.set(EstimateStatus::MEASUREMENT_USED);
+                    } else {
+                        status.set(EstimateStatus::GATED);
+                        status.set(EstimateStatus::COASTING);
+                    }
+                }
+            }
+            Some(_) => {
+                status.set(EstimateStatus::GATED);
+                status.set(EstimateStatus::COASTING);
+            }
+            None => status.set(EstimateStatus::COASTING),
+        }
+        if !self.diverged && !self.healthy() {
+            self.diverged = true;
+        }
+        if self.diverged {
+            status.set(EstimateStatus::DIVERGED);
+        } else if self.p[(3, 3)].sqrt() > self.tuning.acquired_sigma_psi_rad
+            || self.p[(2, 2)].sqrt() > self.tuning.acquired_sigma_v_mps
+        {
+            status.set(EstimateStatus::ACQUIRING);
+        }
+        StateEstimate {
+            t_sim_s,
+            state: self.state(),
+            inputs: self.inputs(),
+            weights: [0.0; 3],
+            variance: [
+                self.p[(0, 0)],
+                self.p[(1, 1)],
+                self.p[(2, 2)],
+                self.p[(3, 3)],
+            ],
+            status,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stationary_prediction_keeps_the_state_and_grows_the_covariance() {
+        let mut ekf = Ekf::new(
+            KinematicBicycle::paper(),
+            EkfTuning::for_radar(RadarHints::new(0.1, 0.1)),
+        );
+        ekf.reset(&State::new(1.0, 2.0, 10.0, 0.0), 0.0);
+        let p0 = ekf.covariance();
+        let e = ekf.step_to(1.0, None);
+        assert!((e.state.x_m - 11.0).abs() < 1e-9 && (e.state.y_m - 2.0).abs() < 1e-9);
+        assert!(e.status.has(EstimateStatus::COASTING));
+        assert!(ekf.covariance()[(0, 0)] > p0[(0, 0)]);
+        assert!(ekf.covariance()[(4, 4)] > p0[(4, 4)]);
+    }
+
+    #[test]
+    fn negative_speed_maps_to_forward_motion() {
+        let mut ekf = Ekf::new(
+            KinematicBicycle::paper(),
+            EkfTuning::for_radar(RadarHints::new(0.1, 0.1)),
+        );
+        ekf.reset(&State::new(0.0, 0.0, -5.0, 0.3), 0.0);
+        let s = ekf.augmented_state();
+        assert!((s[2] - 5.0).abs() < 1e-15 && (s[3] - (0.3 + PI)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn non_finite_reset_reports_diverged_then_reacquires() {
+        let mut ekf = Ekf::new(
+            KinematicBicycle::paper(),
+            EkfTuning::for_radar(RadarHints::new(0.1, 0.1)),
+        );
+        ekf.reset(&State::new(f64::NAN, 0.0, 1.0, 0.0), 0.0);
+        let e = ekf.step_to(0.1, None);
+        assert!(e.status.has(EstimateStatus::DIVERGED));
+        let e = ekf.step_to(0.2, Some(Position::new(3.0, 4.0)));
+        assert!(e.status.has(EstimateStatus::REACQUIRED));
+        assert!(!e.status.has(EstimateStatus::DIVERGED));
+        assert_eq!((e.state.x_m, e.state.y_m), (3.0, 4.0));
+    }
+}

@@ -1,0 +1,660 @@
+//! Interacting multiple model filter (Bar-Shalom's IMM) with two modes on a common state
+//! `x = [X, Y, vx, vy, omega]` (position, Cartesian velocity of the centre of mass, turn rate):
+//!
+//! - **CV**, constant velocity: `X' = vx, Y' = vy`, velocity driven by white acceleration of
+//!   intensity `q_cv_accel` (exact discretisation); the mode asserts "no turn": its prediction
+//!   sets `omega = 0` with variance `sigma_omega_cv^2` and no correlation (so the CT mode, when it
+//!   mixes in CV's estimate, is pulled toward straight motion by CV's probability only);
+//! - **CT**, coordinated turn with the turn rate as a state: the velocity vector rotates at
+//!   `omega` (exact transition for constant `omega`, series form for `|omega T| < 1e-4`),
+//!   Jacobian for the covariance, white acceleration `q_ct_accel` on the velocity and white
+//!   turn-rate acceleration `q_turn` on `omega`.
+//!
+//! Both are linear or nearly linear in the Cartesian velocity, so no heading initialisation is
+//! needed: a 180 deg heading error is only a large velocity error, which the Kalman update removes.
+//!
+//! Markov transitions depend on the interval `T` between radar instants through mean sojourn
+//! times `tau_cv_s`, `tau_ct_s`: `P(stay in CV) = exp(-T / tau_cv)`, `P(stay in CT) =
+//! exp(-T / tau_ct)`, so the switching behaviour does not depend on the radar rate. Each cycle:
+//! mixing (mixed initial conditions of both modes), mode-matched prediction, one gate on the
+//! combined predicted measurement (99.9 % chi-square, 2 dof, as in [`crate::ekf`]), mode-matched
+//! updates, mode probabilities from the Gaussian likelihoods (in the log domain, floored at
+//! `min_mode_probability` so that a mode can always come back), then the combined estimate and
+//! covariance (with the spread-of-means term).
+//!
+//! Reported: `state = [X, Y, V, psi]` with `V = |v|` and `psi = atan2(vy, vx)`, the **course**
+//! of the centre of mass (for the bicycle, heading plus slip `beta`), unwrapped to be continuous;
+//! `variance` is the diagonal of the first-order transform of the combined covariance;
+//! `weights[0]` and `weights[1]` are the probabilities of CV and CT, `weights[2] = 0`; `inputs`
+//! are zero (the IMM does not estimate steering and acceleration). Gating, coasting,
+//! re-acquisition, `DIVERGED` and `ACQUIRING` behave as in [`crate::ekf`].
+
+use std::f64::consts::PI;
+
+use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
+use vehicle::angle::wrap_pi_rad;
+use vehicle::{Inputs, State};
+
+use crate::ekf::GATE_CHI2_2DOF_999;
+use crate::estimate::{
+    is_runaway, Algo, EstimateStatus, Estimator, Position, RadarHints, StateEstimate,
+};
+
+/// Size of the common mode state.
+pub const IMM_DIM: usize = 5;
+type Vec5 = SVector<f64, IMM_DIM>;
+type Mat5 = SMatrix<f64, IMM_DIM, IMM_DIM>;
+type Mat52 = SMatrix<f64, IMM_DIM, 2>;
+
+/// Index of the constant-velocity mode in `weights` and mode arrays.
+pub const MODE_CV: usize = 0;
+/// Index of the coordinated-turn mode.
+pub const MODE_CT: usize = 1;
+
+/// Everything that tunes the IMM.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImmTuning {
+    /// Per-axis position measurement noise sigma.
+    pub meas_sigma_m: f64,
+    /// White acceleration intensity of the CV mode (m^2/s^3).
+    pub q_cv_accel: f64,
+    /// Turn-rate standard deviation the CV mode assigns (rad/s).
+    pub sigma_omega_cv: f64,
+    /// White acceleration intensity of the CT mode (m^2/s^3).
+    pub q_ct_accel: f64,
+    /// White turn-rate acceleration intensity of the CT mode (rad^2/s^3).
+    pub q_turn: f64,
+    /// Mean sojourn times of the modes (Markov chain).
+    pub tau_cv_s: f64,
+    pub tau_ct_s: f64,
+    /// Initial mode probabilities `[CV, CT]`.
+    pub initial_mode_probabilities: [f64; 2],
+    /// Floor on each mode probability.
+    pub min_mode_probability: f64,
+    /// Longest prediction substep.
+    pub max_substep_s: f64,
+    /// Innovation gate on the squared Mahalanobis distance (2 dof).
+    pub gate_chi2: f64,
+    /// Initial sigmas: position, speed (added to the initial speed for the velocity vector),
+    /// turn rate.
+    pub init_sigma_pos_m: f64,
+    pub init_sigma_v_mps: f64,
+    pub init_sigma_omega_radps: f64,
+    /// Consecutive gated measurements after which the filter re-initialises on the measurement.
+    pub reacquire_after_gated: u32,
+    /// `ACQUIRING` is reported while sigma_psi or sigma_V exceed these.
+    pub acquired_sigma_psi_rad: f64,
+    pub acquired_sigma_v_mps: f64,
+}
+
+impl ImmTuning {
+    /// Urban tuning: CV with 0.5 m^2/s^3 (gentle speed changes), CT with 1 m^2/s^3 and a turn
+    /// rate that may change by about 0.3 rad/s within a second (`q_turn = 0.1`), modes lasting
+    /// 5 s (CV) and 3 s (CT) on average. The initial covariance covers a position-only guess.
+    pub fn for_radar(radar: RadarHints) -> Self {
+        let period = radar.period_or(0.02);
+        let sigma = radar.sigma_or(1e-3);
+        Self {
+            meas_sigma_m: sigma,
+            q_cv_accel: 0.5,
+            sigma_omega_cv: 0.02,
+            q_ct_accel: 1.0,
+            q_turn: 0.1,
+            tau_cv_s: 5.0,
+            tau_ct_s: 3.0,
+            initial_mode_probabilities: [0.5, 0.5],
+            min_mode_probability: 1e-4,
+            max_substep_s: period.min(0.05),
+            gate_chi2: GATE_CHI2_2DOF_999,
+            init_sigma_pos_m: (3.0 * sigma).max(1.0),
+            init_sigma_v_mps: 10.0,
+            init_sigma_omega_radps: 0.5,
+            reacquire_after_gated: 5,
+            acquired_sigma_psi_rad: 5.0_f64.to_radians(),
+            acquired_sigma_v_mps: 1.0,
+        }
+    }
+
+    /// Markov transition matrix `pi[i][j] = P(mode j at the end | mode i at the start)` for an
+    /// interval of `t_s` seconds.
+    pub fn transition_matrix(&self, t_s: f64) -> [[f64; 2]; 2] {
+        let t = t_s.max(0.0);
+        let stay_cv = (-t / self.tau_cv_s).exp();
+        let stay_ct = (-t / self.tau_ct_s).exp();
+        [[stay_cv, 1.0 - stay_cv], [1.0 - stay_ct, stay_ct]]
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Mode {
+    x: Vec5,
+    p: Mat5,
+}
+
+/// The IMM filter (see the module doc).
+#[derive(Debug, Clone)]
+pub struct Imm {
+    tuning: ImmTuning,
+    modes: [Mode; 2],
+    mu: [f64; 2],
+    t_s: f64,
+    consecutive_gated: u32,
+    diverged: bool,
+    /// Last reported course, for unwrapping.
+    last_psi_rad: f64,
+}
+
+fn position_block(p: &Mat5) -> Matrix2<f64> {
+    p.fixed_view::<2, 2>(0, 0).into_owned()
+}
+
+impl Imm {
+    pub fn new(tuning: ImmTuning) -> Self {
+        let mut imm = Self {
+            tuning,
+            modes: [Mode {
+                x: Vec5::zeros(),
+                p: Mat5::identity(),
+            }; 2],
+            mu: tuning.initial_mode_probabilities,
+            t_s: 0.0,
+            consecutive_gated: 0,
+            diverged: false,
+            last_psi_rad: 0.0,
+        };
+        imm.reset(&State::default(), 0.0);
+        imm
+    }
+
+    pub fn tuning(&self) -> &ImmTuning {
+        &self.tuning
+    }
+
+    /// Mode probabilities `[CV, CT]`.
+    pub fn mode_probabilities(&self) -> [f64; 2] {
+        self.mu
+    }
+
+    /// Combined estimate and covariance of `[X, Y, vx, vy, omega]`.
+    pub fn combined(&self) -> (SVector<f64, IMM_DIM>, SMatrix<f64, IMM_DIM, IMM_DIM>) {
+        combine(&self.modes, &self.mu)
+    }
+
+    /// Combined `[X, Y, V, psi]` and its first-order covariance (for NEES).
+    pub fn state_and_covariance(&self) -> (State, SMatrix<f64, 4, 4>) {
+        let (x, p) = self.combined();
+        let (v, psi, j) = polar(&x, self.last_psi_rad);
+        let full = j * p * j.transpose();
+        (State::new(x[0], x[1], v, psi), full)
+    }
+
+    fn initial_mode(&self, init: &State) -> Mode {
+        let t = &self.tuning;
+        let v = if init.v_mps.is_finite() {
+            init.v_mps
+        } else {
+            0.0
+        };
+        let psi = if init.psi_rad.is_finite() {
+            init.psi_rad
+        } else {
+            0.0
+        };
+        let x = Vec5::from_column_slice(&[init.x_m, init.y_m, v * psi.cos(), v * psi.sin(), 0.0]);
+        // Heading unknown: the velocity error may be as large as the speed itself in any
+        // direction, plus the speed error.
+        let sv2 = t.init_sigma_v_mps * t.init_sigma_v_mps + v * v;
+        let sp2 = t.init_sigma_pos_m * t.init_sigma_pos_m;
+        let so2 = t.init_sigma_omega_radps * t.init_sigma_omega_radps;
+        let p = Mat5::from_diagonal(&Vec5::from_column_slice(&[sp2, sp2, sv2, sv2, so2]));
+        Mode { x, p }
+    }
+
+    fn mix(&mut self, interval_s: f64) -> [f64; 2] {
+        let pi = self.tuning.transition_matrix(interval_s);
+        let mut c = [0.0; 2];
+        for (j, cj) in c.iter_mut().enumerate() {
+            *cj = (0..2).map(|i| pi[i][j] * self.mu[i]).sum::<f64>();
+        }
+        let mut mixed = self.modes;
+        for j in 0..2 {
+            if c[j] <= 0.0 {
+                continue;
+            }
+            let w = [pi[0][j] * self.mu[0] / c[j], pi[1][j] * self.mu[1] / c[j]];
+            let x0 = self.modes[0].x * w[0] + self.modes[1].x * w[1];
+            let mut p0 = Mat5::zeros();
+            for (i, wi) in w.iter().enumerate() {
+                let d = self.modes[i].x - x0;
+                p0 += (self.modes[i].p + d * d.transpose()) * *wi;
+            }
+            mixed[j] = Mode { x: x0, p: p0 };
+        }
+        self.modes = mixed;
+        c
+    }
+
+    fn predict_cv(&self, m: &mut Mode, h: f64) {
+        let mut f = Mat5::identity();
+        f[(0, 2)] = h;
+        f[(1, 3)] = h;
+        f[(4, 4)] = 0.0;
+        let q = self.tuning.q_cv_accel;
+        let mut qd = Mat5::zeros();
+        for k in 0..2 {
+            qd[(k, k)] = q * h * h * h / 3.0;
+            qd[(k, k + 2)] = q * h * h / 2.0;
+            qd[(k + 2, k)] = q * h * h / 2.0;
+            qd[(k + 2, k + 2)] = q * h;
+        }
+        qd[(4, 4)] = self.tuning.sigma_omega_cv * self.tuning.sigma_omega_cv;
+        m.x = f * m.x;
+        m.p = f * m.p * f.transpose() + qd;
+        m.p = (m.p + m.p.transpose()) * 0.5;
+    }
+
+    fn predict_ct(&self, m: &mut Mode, h: f64) {
+        let (vx, vy, w) = (m.x[2], m.x[3], m.x[4]);
+        let wt = w * h;
+        let (s, c) = wt.sin_cos();
+        // a = sin(wT)/w, b = (1 - cos(wT))/w and their derivatives in w.
+        let (a, b, da, db) = if wt.abs() < 1e-4 {
+            (
+                h * (1.0 - wt * wt / 6.0),
+                h * (wt / 2.0 - wt * wt * wt / 24.0),
+                -h * h * wt / 3.0,
+                h * h * (0.5 - wt * wt / 8.0),
+            )
+        } else {
+            (
+                s / w,
+                (1.0 - c) / w,
+                (h * c - s / w) / w,
+                (h * s - (1.0 - c) / w) / w,
+            )
+        };
+        let mut f = Mat5::identity();
+        f[(0, 2)] = a;
+        f[(0, 3)] = -b;
+        f[(1, 2)] = b;
+        f[(1, 3)] = a;
+        f[(2, 2)] = c;
+        f[(2, 3)] = -s;
+        f[(3, 2)] = s;
+        f[(3, 3)] = c;
+        f[(0, 4)] = vx * da - vy * db;
+        f[(1, 4)] = vx * db + vy * da;
+        f[(2, 4)] = -h * (vx * s + vy * c);
+        f[(3, 4)] = h * (vx * c - vy * s);
+        let x = m.x;
+        m.x[0] = x[0] + a * vx - b * vy;
+        m.x[1] = x[1] + b * vx + a * vy;
+        m.x[2] = c * vx - s * vy;
+        m.x[3] = s * vx + c * vy;
+        let q = self.tuning.q_ct_accel;
+        let mut qd = Mat5::zeros();
+        for k in 0..2 {
+            qd[(k, k)] = q * h * h * h / 3.0;
+            qd[(k, k + 2)] = q * h * h / 2.0;
+            qd[(k + 2, k)] = q * h * h / 2.0;
+            qd[(k + 2, k + 2)] = q * h;
+        }
+        qd[(4, 4)] = self.tuning.q_turn * h;
+        m.p = f * m.p * f.transpose() + qd;
+        m.p = (m.p + m.p.transpose()) * 0.5;
+    }
+
+    fn predict_to(&mut self, t_sim_s: f64) {
+        let span = t_sim_s - self.t_s;
+        if !(span > 0.0 && span.is_finite()) {
+            return;
+        }
+        let n = (span / self.tuning.max_substep_s).ceil().clamp(1.0, 1e6) as usize;
+        let h = span / n as f64;
+        let [mut cv, mut ct] = self.modes;
+        for _ in 0..n {
+            self.predict_cv(&mut cv, h);
+            self.predict_ct(&mut ct, h);
+        }
+        self.modes = [cv, ct];
+        self.t_s = t_sim_s;
+    }
+
+    /// Gate and update; returns whether the measurement was used. `c` are the predicted mode
+    /// probabilities (from mixing); on success `mu` is updated, otherwise set to `c`.
+    fn update(&mut self, z: Position, c: [f64; 2]) -> bool {
+        let r = self.tuning.meas_sigma_m * self.tuning.meas_sigma_m;
+        let zv = Vector2::new(z.x_m, z.y_m);
+        let mut s = [Matrix2::zeros(); 2];
+        let mut zhat = [Vector2::zeros(); 2];
+        for j in 0..2 {
+            s[j] = position_block(&self.modes[j].p) + Matrix2::from_diagonal_element(r);
+            zhat[j] = Vector2::new(self.modes[j].x[0], self.modes[j].x[1]);
+        }
+        // Gate on the combined predicted measurement.
+        let zbar = zhat[0] * c[0] + zhat[1] * c[1];
+        let mut sbar = Matrix2::zeros();
+        for j in 0..2 {
+            let d = zhat[j] - zbar;
+            sbar += (s[j] + d * d.transpose()) * c[j];
+        }
+        let nu = zv - zbar;
+        let d2 = match sbar.try_inverse() {
+            Some(inv) => (nu.transpose() * inv * nu)[(0, 0)],
+            None => f64::NAN,
+        };
+        if !(d2.is_finite() && d2 <= self.tuning.gate_chi2) {
+            self.mu = c;
+            return false;
+        }
+        let mut log_l = [f64::NEG_INFINITY; 2];
+        for j in 0..2 {
+            let Some(s_inv) = s[j].try_inverse() else {
+                continue;
+            };
+            let nu_j = zv - zhat[j];
+            let d2j = (nu_j.transpose() * s_inv * nu_j)[(0, 0)];
+            let det = s[j].determinant();
+            if !(det > 0.0 && d2j.is_finite()) {
+                continue;
+            }
+            log_l[j] = -0.5 * d2j - 0.5 * det.ln() - (2.0 * PI).ln();
+            let pht: Mat52 = self.modes[j].p.fixed_view::<IMM_DIM, 2>(0, 0).into_owned();
+            let k = pht * s_inv;
+            self.modes[j].x += k * nu_j;
+            let mut ikh = Mat5::identity();
+            ikh.fixed_view_mut::<IMM_DIM, 2>(0, 0).copy_from(&(-k));
+            ikh[(0, 0)] += 1.0;
+            ikh[(1, 1)] += 1.0;
+            let p = ikh * self.modes[j].p * ikh.transpose() + k * k.transpose() * r;
+            self.modes[j].p = (p + p.transpose()) * 0.5;
+        }
+        let best = log_l[0].max(log_l[1]);
+        if !best.is_finite() {
+            self.mu = c;
+            return true;
+        }
+        let mut mu = [0.0; 2];
+        for j in 0..2 {
+            mu[j] = c[j] * (log_l[j] - best).exp();
+        }
+        self.mu = normalise(mu, self.tuning.min_mode_probability);
+        true
+    }
+
+    fn reinitialise_at(&mut self, z: Position) {
+        let (x, _) = self.combined();
+        let v = if x[2].is_finite() && x[3].is_finite() {
+            x[2].hypot(x[3]).min(crate::estimate::RUNAWAY_SPEED_MPS)
+        } else {
+            0.0
+        };
+        let psi = if self.last_psi_rad.is_finite() {
+            self.last_psi_rad
+        } else {
+            0.0
+        };
+        let m = self.initial_mode(&State::new(z.x_m, z.y_m, v, psi));
+        self.modes = [m, m];
+        self.mu = self.tuning.initial_mode_probabilities;
+        self.consecutive_gated = 0;
+        self.diverged = false;
+    }
+
+    fn healthy(&self) -> bool {
+        let (x, p) = self.combined();
+        x.iter().all(|v| v.is_finite())
+            && p.iter().all(|v| v.is_finite())
+            && !is_runaway(&State::new(x[0], x[1], x[2].hypot(x[3]), 0.0))
+            && p.cholesky().is_some()
+            && self.mu.iter().all(|m| m.is_finite())
+    }
+}
+
+fn normalise(mu: [f64; 2], floor: f64) -> [f64; 2] {
+    let sum = mu[0] + mu[1];
+    if !(sum > 0.0 && sum.is_finite()) {
+        return [0.5, 0.5];
+    }
+    let mut m = [mu[0] / sum, mu[1] / sum];
+    for v in &mut m {
+        *v = v.max(floor);
+    }
+    let sum = m[0] + m[1];
+    [m[0] / sum, m[1] / sum]
+}
+
+fn combine(modes: &[Mode; 2], mu: &[f64; 2]) -> (Vec5, Mat5) {
+    let x = modes[0].x * mu[0] + modes[1].x * mu[1];
+    let mut p = Mat5::zeros();
+    for (m, w) in modes.iter().zip(mu) {
+        let d = m.x - x;
+        p += (m.p + d * d.transpose()) * *w;
+    }
+    (x, p)
+}
+
+/// Speed, course (unwrapped next to `psi_prev`) and the Jacobian of `[X, Y, V, psi]` with
+/// respect to `[X, Y, vx, vy, omega]`.
+fn polar(x: &Vec5, psi_prev: f64) -> (f64, f64, SMatrix<f64, 4, IMM_DIM>) {
+    let (vx, vy) = (x[2], x[3]);
+    let v = vx.hypot(vy);
+    let raw = vy.atan2(vx);
+    let base = if psi_prev.is_finite() { psi_prev } else { 0.0 };
+    let psi = base + wrap_pi_rad(raw - base);
+    let mut j = SMatrix::<f64, 4, IMM_DIM>::zeros();
+    j[(0, 0)] = 1.0;
+    j[(1, 1)] = 1.0;
+    let v_safe = v.max(1e-6);
+    j[(2, 2)] = vx / v_safe;
+    j[(2, 3)] = vy / v_safe;
+    j[(3, 2)] = -vy / (v_safe * v_safe);
+    j[(3, 3)] = vx / (v_safe * v_safe);
+    (v, psi, j)
+}
+
+impl Estimator for Imm {
+    fn algo(&self) -> Algo {
+        Algo::Imm
+    }
+
+    fn reset(&mut self, init: &State, t_s: f64) {
+        let m = self.initial_mode(init);
+        self.modes = [m, m];
+        self.mu = self.tuning.initial_mode_probabilities;
+        self.t_s = t_s;
+        self.consecutive_gated = 0;
+        self.diverged = !init.is_finite();
+        self.last_psi_rad = if init.psi_rad.is_finite() {
+            init.psi_rad
+        } else {
+            0.0
+        };
+    }
+
+    fn step_to(&mut self, t_sim_s: f64, measurement: Option<Position>) -> StateEstimate {
+        let mut status = EstimateStatus::default();
+        let interval = if t_sim_s.is_finite() {
+            (t_sim_s - self.t_s).max(0.0)
+        } else {
+            0.0
+        };
+        let mut c = self.mu;
+        if !self.diverged {
+            c = self.mix(interval);
+            self.predict_to(t_sim_s);
+            if !self.healthy() {
+                self.diverged = true;
+            }
+        } else if t_sim_s.is_finite() && t_sim_s > self.t_s {
+            self.t_s = t_sim_s;
+        }
+        match measurement {
+            Some(z) if z.is_finite() => {
+                if self.diverged {
+                    self.reinitialise_at(z);
+                    status.set(EstimateStatus::REACQUIRED);
+                    status.set(EstimateStatus::MEASUREMENT_USED);
+                } else if self.update(z, c) {
+                    self.consecutive_gated = 0;
+                    status.set(EstimateStatus::MEASUREMENT_USED);
+                } else {
+                    self.consecutive_gated += 1;
+                    if self.consecutive_gated >= self.tuning.reacquire_after_gated {
+                        self.reinitialise_at(z);
+                        status.set(EstimateStatus::REACQUIRED);
+                        status.set(EstimateStatus::MEASUREMENT_USED);
+                    } else {
+                        status.set(EstimateStatus::GATED);
+                        status.set(EstimateStatus::COASTING);
+                    }
+                }
+            }
+            Some(_) => {
+                self.mu = c;
+                status.set(EstimateStatus::GATED);
+                status.set(EstimateStatus::COASTING);
+            }
+            None => {
+                self.mu = c;
+                status.set(EstimateStatus::COASTING);
+            }
+        }
+        if !self.diverged && !self.healthy() {
+            self.diverged = true;
+        }
+        let (state, cov) = self.state_and_covariance();
+        if state.psi_rad.is_finite() {
+            self.last_psi_rad = state.psi_rad;
+        }
+        let variance = [cov[(0, 0)], cov[(1, 1)], cov[(2, 2)], cov[(3, 3)]];
+        if self.diverged {
+            status.set(EstimateStatus::DIVERGED);
+        } else if variance[3].sqrt() > self.tuning.acquired_sigma_psi_rad
+            || variance[2].sqrt() > self.tuning.acquired_sigma_v_mps
+        {
+            status.set(EstimateStatus::ACQUIRING);
+        }
+        StateEstimate {
+            t_sim_s,
+            state,
+            inputs: Inputs::ZERO,
+            weights: [self.mu[MODE_CV], self.mu[MODE_CT], 0.0],
+            variance,
+            status,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transition_matrix_rows_sum_to_one_and_follow_sojourn_times() {
+        let t = ImmTuning::for_radar(RadarHints::new(0.1, 0.2));
+        let pi = t.transition_matrix(0.1);
+        for row in pi {
+            assert!((row[0] + row[1] - 1.0).abs() < 1e-15);
+        }
+        assert!((pi[0][0] - (-0.1_f64 / 5.0).exp()).abs() < 1e-15);
+        assert_eq!(t.transition_matrix(0.0), [[1.0, 0.0], [0.0, 1.0]]);
+    }
+
+    #[test]
+    fn ct_prediction_rotates_the_velocity_and_matches_its_jacobian() {
+        let imm = Imm::new(ImmTuning::for_radar(RadarHints::new(0.1, 0.2)));
+        let x0 = Vec5::from_column_slice(&[1.0, 2.0, 8.0, -3.0, 0.4]);
+        let h = 0.1;
+        let step = |x: Vec5| {
+            let mut m = Mode {
+                x,
+                p: Mat5::identity(),
+            };
+            imm.predict_ct(&mut m, h);
+            m.x
+        };
+        let x1 = step(x0);
+        // Speed is preserved and the course turns by omega h.
+        assert!((x1[2].hypot(x1[3]) - 8.0_f64.hypot(-3.0)).abs() < 1e-12);
+        let turn = wrap_pi_rad(x1[3].atan2(x1[2]) - x0[3].atan2(x0[2]));
+        assert!((turn - 0.04).abs() < 1e-12);
+        // Jacobian (read back from P = F F' with P0 = I is awkward): finite differences on omega.
+        let e = 1e-6;
+        let mut xp = x0;
+        xp[4] += e;
+        let mut xm = x0;
+        xm[4] -= e;
+        let (fp, fm) = (step(xp), step(xm));
+        let mut m = Mode {
+            x: x0,
+            p: Mat5::zeros(),
+        };
+        imm.predict_ct(&mut m, h);
+        // With P0 = 0, P1 = Q: check the omega column through a perturbed covariance instead.
+        let mut m1 = Mode {
+            x: x0,
+            p: Mat5::from_diagonal(&Vec5::from_column_slice(&[0.0, 0.0, 0.0, 0.0, 1.0])),
+        };
+        imm.predict_ct(&mut m1, h);
+        let col_from_p = (m1.p - m.p).column(4).into_owned();
+        for r in 0..4 {
+            let fd = (fp[r] - fm[r]) / (2.0 * e);
+            // P1 - Q = F e4 e4' F' -> column 4 = F[:,4] * F[4,4] = F[:,4].
+            assert!(
+                (fd - col_from_p[r]).abs() < 1e-6,
+                "row {r}: {fd} vs {}",
+                col_from_p[r]
+            );
+        }
+    }
+
+    #[test]
+    fn small_turn_rate_series_is_continuous() {
+        let imm = Imm::new(ImmTuning::for_radar(RadarHints::new(0.1, 0.2)));
+        let go = |w: f64| {
+            let mut m = Mode {
+                x: Vec5::from_column_slice(&[0.0, 0.0, 10.0, 1.0, w]),
+                p: Mat5::identity(),
+            };
+            imm.predict_ct(&mut m, 0.1);
+            m
+        };
+        let (a, b) = (go(0.99e-3), go(1.01e-3));
+        assert!((a.x - b.x).norm() < 1e-4);
+        assert!((a.p - b.p).norm() < 1e-4);
+    }
+
+    #[test]
+    fn non_finite_reset_reports_diverged_then_reacquires() {
+        let mut imm = Imm::new(ImmTuning::for_radar(RadarHints::new(0.1, 0.1)));
+        imm.reset(&State::new(f64::NAN, 0.0, 1.0, 0.0), 0.0);
+        let e = imm.step_to(0.1, None);
+        assert!(e.status.has(EstimateStatus::DIVERGED));
+        let e = imm.step_to(0.2, Some(Position::new(3.0, 4.0)));
+        assert!(e.status.has(EstimateStatus::REACQUIRED));
+        assert!(!e.status.has(EstimateStatus::DIVERGED));
+        assert_eq!((e.state.x_m, e.state.y_m), (3.0, 4.0));
+        assert!((e.weights[0] + e.weights[1] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn course_is_unwrapped_across_the_branch_cut() {
+        let mut imm = Imm::new(ImmTuning::for_radar(RadarHints::new(0.1, 0.1)));
+        // Driving west (course pi) along y = 0 with slight wobble across the branch cut.
+        imm.reset(&State::new(0.0, 0.0, 10.0, PI), 0.0);
+        let mut last = PI;
+        for k in 1..=30 {
+            let t = k as f64 * 0.1;
+            let y = if k % 2 == 0 { 0.05 } else { -0.05 };
+            let e = imm.step_to(t, Some(Position::new(-10.0 * t, y)));
+            assert!(
+                (e.state.psi_rad - last).abs() < 0.5,
+                "jump at {t}: {}",
+                e.state.psi_rad
+            );
+            last = e.state.psi_rad;
+        }
+        assert!((last - PI).abs() < 0.1, "{last}");
+    }
+}

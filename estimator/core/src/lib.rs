@@ -1,0 +1,41 @@
+//! The estimation mathematics, with no IPC and no plotting: the one trait every algorithm
+//! implements, the single-target [`tracker::Tracker`] shared by replay, the lab and the live
+//! process, the design algebra of the paper's section 3.2, and the algorithms.
+//!
+//! Layering (a module only imports modules above it in this table):
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`estimate`] | the [`Estimator`] trait, its input/output types, [`Algo`], [`RadarHints`] |
+//! | [`substep`] | splitting the interval between radar samples into internal observer steps |
+//! | [`line_fit`] | the least-squares line through the first samples (heading and speed acquisition) |
+//! | [`poly`] | real polynomials: arithmetic, roots, gcd-by-root-cancellation |
+//! | [`rational`] | rational functions and 2x2 rational matrices |
+//! | [`lti`] | state-space systems, realisation of SISO transfer functions, exact ZOH discretisation |
+//! | [`youla`] | the Youla design of section 3.2 (G_p, Smith-McMillan, M_T, Y, T_y, S_y, G_c) |
+//! | [`blend`] | the bumpless-transfer weights (paper Tables I-IV, eqs 78-80, and a smooth variant) |
+//! | [`ycoo`] | the Youla controller output observer |
+//! | [`ycoo_robust`] | the YCOO made to survive a real radar |
+//! | [`luenberger`] | the switched nonlinear Luenberger observer (eqs 13, 24-27) |
+//! | [`ekf`] | extended Kalman filter on the kinematic bicycle |
+//! | [`imm`] | interacting multiple model filter (constant velocity + coordinated turn) |
+//! | [`registry`] | building any estimator by name: the only module that knows every algorithm |
+//! | [`tracker`] | one estimator fed by a measurement stream: start-up, the input gate, counters |
+
+pub mod blend;
+pub mod ekf;
+pub mod estimate;
+pub mod imm;
+pub mod line_fit;
+pub mod lti;
+pub mod luenberger;
+pub mod poly;
+pub mod rational;
+pub mod registry;
+pub mod substep;
+pub mod tracker;
+pub mod ycoo;
+pub mod ycoo_robust;
+pub mod youla;
+
+pub use estimate::{Algo, EstimateStatus, Estimator, Position, RadarHints, StateEstimate};

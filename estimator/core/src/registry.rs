@@ -1,0 +1,101 @@
+//! Building any estimator by name from one configuration: the only place that knows the list of
+//! algorithms. A new algorithm is one module plus one arm here.
+
+use vehicle::KinematicBicycle;
+
+use crate::blend::BlendKind;
+use crate::ekf::{Ekf, EkfTuning};
+use crate::estimate::{Algo, Estimator, RadarHints};
+use crate::imm::{Imm, ImmTuning};
+use crate::luenberger::{InputOracle, Luenberger, LuenbergerInputs};
+use crate::substep::MeasurementHold;
+use crate::ycoo::Ycoo;
+use crate::ycoo_robust::YcooRobust;
+
+/// Everything any estimator may need to be built.
+#[derive(Clone)]
+pub struct EstimatorConfig {
+    /// Internal observer step (the paper's 1e-4 s).
+    pub dt_s: f64,
+    /// The model the estimator believes in (nominal geometry).
+    pub model: KinematicBicycle,
+    pub blend: BlendKind,
+    pub luenberger_inputs: LuenbergerInputs,
+    /// Required when `luenberger_inputs` is `Known`.
+    pub known_inputs: Option<InputOracle>,
+    /// The radar's nominal period and noise, for the filters and the robust YCOO's bandwidth rule.
+    pub radar: RadarHints,
+    /// How continuous-time observers see the measurement between radar instants.
+    pub hold: MeasurementHold,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            dt_s: 1e-4,
+            model: KinematicBicycle::paper(),
+            blend: BlendKind::Paper,
+            luenberger_inputs: LuenbergerInputs::Zero,
+            known_inputs: None,
+            radar: RadarHints::new(1e-3, 0.1),
+            hold: MeasurementHold::Linear,
+        }
+    }
+}
+
+/// Why an estimator could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error("internal step dt_s = {0} must be positive and finite")]
+    BadStep(f64),
+    #[error("luenberger with known inputs needs the true inputs (offline experiments only)")]
+    MissingKnownInputs,
+    #[error("estimator '{0}' is not available in this build")]
+    NotAvailable(Algo),
+    #[error("design of '{algo}' failed: {reason}")]
+    Design { algo: Algo, reason: String },
+}
+
+/// Builds the estimator `algo` with `cfg`.
+pub fn build(algo: Algo, cfg: &EstimatorConfig) -> Result<Box<dyn Estimator>, BuildError> {
+    if !(cfg.dt_s > 0.0 && cfg.dt_s.is_finite()) {
+        return Err(BuildError::BadStep(cfg.dt_s));
+    }
+    match algo {
+        Algo::Luenberger => {
+            let oracle = match cfg.luenberger_inputs {
+                LuenbergerInputs::Zero => None,
+                LuenbergerInputs::Known => Some(
+                    cfg.known_inputs
+                        .clone()
+                        .ok_or(BuildError::MissingKnownInputs)?,
+                ),
+            };
+            Ok(Box::new(Luenberger::new(
+                cfg.model, cfg.dt_s, cfg.hold, oracle,
+            )))
+        }
+        Algo::Ycoo => {
+            let ycoo = Ycoo::paper(cfg.model, cfg.dt_s, cfg.blend, cfg.hold).map_err(|e| {
+                BuildError::Design {
+                    algo,
+                    reason: e.to_string(),
+                }
+            })?;
+            Ok(Box::new(ycoo))
+        }
+        Algo::Ekf => Ok(Box::new(Ekf::new(
+            cfg.model,
+            EkfTuning::for_radar(cfg.radar),
+        ))),
+        Algo::Imm => Ok(Box::new(Imm::new(ImmTuning::for_radar(cfg.radar)))),
+        Algo::YcooRobust => {
+            let est =
+                YcooRobust::for_radar(cfg.model, cfg.radar).map_err(|e| BuildError::Design {
+                    algo,
+                    reason: e.to_string(),
+                })?;
+            Ok(Box::new(est))
+        }
+    }
+}

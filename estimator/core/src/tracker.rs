@@ -1,0 +1,339 @@
+//! Running an estimator over a sequence of radar samples that did not come from our own truth: a
+//! measurement CSV (`estimator replay`) or the live radar stream (`estimator-run`). Both go
+//! through [`Tracker`], which owns start-up (the initial state) and input sanity (time order,
+//! non-finite samples), so that offline and live results come from the same code path.
+//!
+//! Start-up ([`InitPolicy`]):
+//! * `Given(state)`: the estimator starts from `state` at the first sample's time.
+//! * `FromMeasurements { span_s }`: the first valid sample sets the position; the estimator then
+//!   waits until valid samples span at least `span_s` seconds and starts from a least-squares
+//!   straight-line fit of those samples: position at the last one, heading = direction of the
+//!   fitted velocity, speed = its magnitude. Until then it reports the latest measured position
+//!   with the fitted heading and speed so far (zero before two samples) and the `ACQUIRING` flag.
+//!
+//! Input gate ([`Tracker::with_gate`]): a measurement farther than `gate_m` from the position the
+//! last estimate predicts for its time (straight-line extrapolation with the estimated speed and
+//! heading) is not given to the estimator, which coasts through it (`GATED`). It protects the
+//! paper's observers, which have no gate of their own: one 50 m outlier makes both diverge.
+//! After [`MAX_CONSECUTIVE_GATED`] refused samples in a row the gate reopens (the target really
+//! is elsewhere).
+
+use vehicle::State;
+
+use crate::estimate::{EstimateStatus, Estimator, Position, StateEstimate};
+use crate::line_fit::LineFit;
+
+/// How the estimator gets its initial state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InitPolicy {
+    Given(State),
+    FromMeasurements { span_s: f64 },
+}
+
+/// Consecutive refused samples after which the gate reopens.
+pub const MAX_CONSECUTIVE_GATED: u32 = 100;
+
+/// Default gate for replay and live processes, metres.
+pub const DEFAULT_GATE_M: f64 = 20.0;
+
+/// Default span of samples used to acquire heading and speed.
+pub const DEFAULT_ACQUISITION_SPAN_S: f64 = 0.1;
+
+/// A sample the tracker refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TrackError {
+    #[error("time went backwards: sample at t = {t_s} s after one at t = {previous_s} s")]
+    TimeWentBackwards { t_s: f64, previous_s: f64 },
+    #[error("sample time {0} is not finite")]
+    NonFiniteTime(f64),
+}
+
+/// An estimator plus its start-up and input checks.
+pub struct Tracker {
+    estimator: Box<dyn Estimator>,
+    policy: InitPolicy,
+    started: bool,
+    last_t_s: Option<f64>,
+    acquisition: Vec<(f64, Position)>,
+    gate_m: Option<f64>,
+    last_estimate: Option<StateEstimate>,
+    consecutive_gated: u32,
+    gated_total: u64,
+}
+
+impl Tracker {
+    pub fn new(estimator: Box<dyn Estimator>, policy: InitPolicy) -> Self {
+        Self {
+            estimator,
+            policy,
+            started: false,
+            last_t_s: None,
+            acquisition: Vec::new(),
+            gate_m: None,
+            last_estimate: None,
+            consecutive_gated: 0,
+            gated_total: 0,
+        }
+    }
+
+    /// Refuses measurements farther than `gate_m` from the predicted position (`None` or a
+    /// non-positive value: no gate).
+    pub fn with_gate(mut self, gate_m: Option<f64>) -> Self {
+        self.gate_m = gate_m.filter(|g| *g > 0.0 && g.is_finite());
+        self
+    }
+
+    /// Measurements refused by the gate so far.
+    pub fn gated_total(&self) -> u64 {
+        self.gated_total
+    }
+
+    /// Applies the gate to a valid measurement at `t_s`: `None` if refused.
+    fn gate(&mut self, t_s: f64, m: Position) -> Option<Position> {
+        let (Some(gate_m), Some(last)) = (self.gate_m, self.last_estimate) else {
+            return Some(m);
+        };
+        if !last.state.is_finite() {
+            return Some(m);
+        }
+        let dt = (t_s - last.t_sim_s).max(0.0);
+        let (sin, cos) = last.state.psi_rad.sin_cos();
+        let px = last.state.x_m + last.state.v_mps * cos * dt;
+        let py = last.state.y_m + last.state.v_mps * sin * dt;
+        let (dx, dy) = (m.x_m - px, m.y_m - py);
+        if (dx * dx + dy * dy).sqrt() > gate_m && self.consecutive_gated < MAX_CONSECUTIVE_GATED {
+            self.consecutive_gated += 1;
+            self.gated_total += 1;
+            None
+        } else {
+            self.consecutive_gated = 0;
+            Some(m)
+        }
+    }
+
+    /// Whether the estimator has its initial state.
+    pub fn started(&self) -> bool {
+        self.started
+    }
+
+    pub fn algo(&self) -> crate::estimate::Algo {
+        self.estimator.algo()
+    }
+
+    /// Feeds one radar sample (`None` or a non-finite position = no detection).
+    pub fn on_sample(
+        &mut self,
+        t_s: f64,
+        measurement: Option<Position>,
+    ) -> Result<StateEstimate, TrackError> {
+        if !t_s.is_finite() {
+            return Err(TrackError::NonFiniteTime(t_s));
+        }
+        if let Some(prev) = self.last_t_s {
+            if t_s < prev {
+                return Err(TrackError::TimeWentBackwards {
+                    t_s,
+                    previous_s: prev,
+                });
+            }
+        }
+        self.last_t_s = Some(t_s);
+        let valid = measurement.filter(Position::is_finite);
+        if self.started {
+            let used = valid.and_then(|m| self.gate(t_s, m));
+            let mut est = self.estimator.step_to(t_s, used);
+            if valid.is_some() && used.is_none() {
+                est.status.set(EstimateStatus::GATED);
+            }
+            self.last_estimate = Some(est);
+            return Ok(est);
+        }
+        match self.policy {
+            InitPolicy::Given(init) => {
+                self.estimator.reset(&init, t_s);
+                self.started = true;
+                let est = self.estimator.step_to(t_s, valid);
+                self.last_estimate = Some(est);
+                Ok(est)
+            }
+            InitPolicy::FromMeasurements { span_s } => {
+                if let Some(m) = valid {
+                    self.acquisition.push((t_s, m));
+                }
+                let fit = fit_line(&self.acquisition);
+                let span = match (self.acquisition.first(), self.acquisition.last()) {
+                    (Some(a), Some(b)) => b.0 - a.0,
+                    _ => 0.0,
+                };
+                if span >= span_s && self.acquisition.len() >= 2 {
+                    if let Some(init) = fit {
+                        self.estimator.reset(&init, t_s);
+                        self.started = true;
+                        self.acquisition.clear();
+                        let est = self.estimator.step_to(t_s, valid);
+                        self.last_estimate = Some(est);
+                        return Ok(est);
+                    }
+                }
+                let mut status = EstimateStatus::default();
+                status.set(EstimateStatus::ACQUIRING);
+                status.set(if valid.is_some() {
+                    EstimateStatus::MEASUREMENT_USED
+                } else {
+                    EstimateStatus::COASTING
+                });
+                let state = fit.unwrap_or_else(|| match self.acquisition.last() {
+                    Some(&(_, m)) => State::new(m.x_m, m.y_m, 0.0, 0.0),
+                    None => State::new(f64::NAN, f64::NAN, f64::NAN, f64::NAN),
+                });
+                Ok(StateEstimate {
+                    t_sim_s: t_s,
+                    state,
+                    inputs: Default::default(),
+                    weights: [0.0; 3],
+                    variance: [f64::NAN; 4],
+                    status,
+                })
+            }
+        }
+    }
+}
+
+/// Least-squares line through `(t, x)` and `(t, y)`: the state at the last sample.
+fn fit_line(samples: &[(f64, Position)]) -> Option<State> {
+    let fit = LineFit::of(samples)?;
+    let t_last = samples[samples.len() - 1].0;
+    let (x_m, y_m) = fit.at(t_last);
+    Some(State::new(x_m, y_m, fit.speed_mps(), fit.heading_rad()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::registry::{build, EstimatorConfig};
+
+    #[test]
+    fn acquires_heading_and_speed_from_a_straight_track() -> Result<(), TrackError> {
+        let est = build(
+            crate::estimate::Algo::Luenberger,
+            &EstimatorConfig::default(),
+        )
+        .map_err(|_| TrackError::NonFiniteTime(0.0))?;
+        let mut tracker = Tracker::new(est, InitPolicy::FromMeasurements { span_s: 0.1 });
+        let (v, psi) = (12.0_f64, 2.0_f64);
+        let mut last = None;
+        for k in 0..=200 {
+            let t = k as f64 * 1e-3;
+            let p = Position::new(5.0 + v * psi.cos() * t, -3.0 + v * psi.sin() * t);
+            let e = tracker.on_sample(t, Some(p))?;
+            if k < 100 {
+                assert!(e.status.has(EstimateStatus::ACQUIRING), "k = {k}");
+            }
+            last = Some(e);
+        }
+        let last = last.ok_or(TrackError::NonFiniteTime(0.0))?;
+        assert!(tracker.started());
+        assert!((last.state.v_mps - v).abs() < 1e-6);
+        assert!((last.state.psi_rad - psi).abs() < 1e-6);
+        Ok(())
+    }
+
+    #[test]
+    fn every_estimator_survives_a_single_50_m_outlier_behind_the_gate() {
+        use crate::estimate::Algo;
+        let model = vehicle::KinematicBicycle::paper();
+        for algo in Algo::ALL {
+            let cfg = EstimatorConfig {
+                radar: crate::estimate::RadarHints::new(1e-3, 1e-3),
+                ..EstimatorConfig::default()
+            };
+            let Ok(est) = build(algo, &cfg) else {
+                panic!("{algo} builds")
+            };
+            let init = State::new(0.0, 0.0, 10.0, 0.2);
+            let mut tracker =
+                Tracker::new(est, InitPolicy::Given(init)).with_gate(Some(DEFAULT_GATE_M));
+            let mut truth = init;
+            let mut worst: f64 = 0.0;
+            for k in 0..=3000 {
+                let t = k as f64 * 1e-3;
+                if k > 0 {
+                    truth = model.rk4_step(&truth, &vehicle::Inputs::ZERO, 1e-3);
+                }
+                let mut m = Position::new(truth.x_m, truth.y_m);
+                if k == 1000 {
+                    m.x_m += 50.0;
+                }
+                let Ok(e) = tracker.on_sample(t, Some(m)) else {
+                    panic!("{algo}: sample refused")
+                };
+                assert!(
+                    !e.status.has(EstimateStatus::DIVERGED),
+                    "{algo} diverged at {t}"
+                );
+                if k == 1000 {
+                    assert!(
+                        e.status.has(EstimateStatus::GATED),
+                        "{algo}: outlier not gated"
+                    );
+                }
+                if k > 1500 {
+                    worst = worst.max((e.state.x_m - truth.x_m).hypot(e.state.y_m - truth.y_m));
+                }
+            }
+            assert_eq!(tracker.gated_total(), 1, "{algo}");
+            assert!(
+                worst < 0.05,
+                "{algo}: position error {worst} m after the outlier"
+            );
+        }
+    }
+
+    #[test]
+    fn the_gate_reopens_when_the_target_really_moved() {
+        let est = build(
+            crate::estimate::Algo::Luenberger,
+            &EstimatorConfig::default(),
+        );
+        let Ok(est) = est else {
+            panic!("luenberger builds")
+        };
+        let mut tracker = Tracker::new(est, InitPolicy::Given(State::new(0.0, 0.0, 0.0, 0.0)))
+            .with_gate(Some(5.0));
+        let mut last = None;
+        for k in 0..=1000 {
+            let t = k as f64 * 1e-3;
+            let x = if k == 0 { 0.0 } else { 100.0 };
+            last = tracker.on_sample(t, Some(Position::new(x, 0.0))).ok();
+        }
+        assert!(tracker.gated_total() >= u64::from(MAX_CONSECUTIVE_GATED));
+        let x = last.map_or(f64::NAN, |e| e.state.x_m);
+        assert!(
+            (x - 100.0).abs() < 0.1,
+            "the tracker did not follow the move: x = {x}"
+        );
+    }
+
+    #[test]
+    fn refuses_time_going_backwards() {
+        let est = build(
+            crate::estimate::Algo::Luenberger,
+            &EstimatorConfig::default(),
+        );
+        let Ok(est) = est else {
+            panic!("luenberger builds")
+        };
+        let mut tracker = Tracker::new(est, InitPolicy::Given(State::default()));
+        assert!(tracker
+            .on_sample(1.0, Some(Position::new(0.0, 0.0)))
+            .is_ok());
+        assert_eq!(
+            tracker.on_sample(0.5, Some(Position::new(0.0, 0.0))),
+            Err(TrackError::TimeWentBackwards {
+                t_s: 0.5,
+                previous_s: 1.0
+            })
+        );
+        assert!(tracker.on_sample(f64::NAN, None).is_err());
+    }
+}

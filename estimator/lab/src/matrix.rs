@@ -1,0 +1,767 @@
+//! The evaluation matrix (`estimator matrix`): every estimator of the registry on every
+//! (radar rate, noise, scenario), a few Monte Carlo runs per cell, RMS of position, heading and
+//! speed, diverged runs, and the time the estimator takes per radar sample.
+//!
+//! Method (the same for every cell):
+//! * truth at the scenario step (1e-4 s, [`Scenario::paper_truth`]), computed once per scenario;
+//! * radar samples every `stride = round(1e4 / rate_hz)` truth rows from t = 0, with the noise of
+//!   [`vehicle::radar_csv::radar_rows_from_truth`] (one draw per instant, dropouts included, seed
+//!   [`seed_for_run`]`(seed, scenario_index, run)`), the rows that `--export-csv` writes, so a
+//!   peer (FilterPy) sees exactly the same data;
+//! * the estimator's configuration gets the nominal radar period and the true per-sample sigma;
+//! * **initial state** ([`InitMode`]): the paper's algorithms (`ycoo`, `luenberger`) cannot
+//!   acquire, so they start from the true initial state (the paper's setting); the filters and
+//!   `ycoo-robust` go through [`Tracker`] with [`InitPolicy::FromMeasurements`] (a line fit of the
+//!   first [`DEFAULT_ACQUISITION_SPAN_S`] of samples: position, heading and speed from the data
+//!   only). [`InitMode::TrueForAll`] / [`InitMode::FitForAll`] put everyone on one footing;
+//! * errors at the radar instants with `t >= settle_s` (1 s by default, so that acquisition is
+//!   not scored): position = Euclidean distance, psi wrapped to [-180, 180) deg, V;
+//! * a run is **diverged** if an estimate is flagged `DIVERGED`, is not finite, or is more than
+//!   [`DIVERGED_POSITION_M`] from the truth at a scored instant; its RMS is left out (the cell's
+//!   RMS is the mean over the runs that did not diverge, NaN if none);
+//! * time per radar sample: `std::time::Instant` around `Tracker::on_sample` only, summed over
+//!   every sample of every run of the cell, divided by the number of samples stepped (a diverged
+//!   run stops at its divergence). Cells run in
+//!   parallel (rayon), so this is a reported number, never asserted, and depends on the load.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+use vehicle::StateError;
+use vehicle::noise::{seed_for_run, NoiseSpec, RadarNoise};
+use vehicle::radar_csv::{radar_rows_from_truth, RadarCsvWriter, RadarRow};
+use vehicle::scenario::{Scenario, Truth, PAPER_DT_TRUTH_S};
+
+use crate::metrics;
+use crate::{LabError, PerState};
+use estimator_core::estimate::RadarHints;
+use estimator_core::estimate::{Algo, EstimateStatus, Position};
+use estimator_core::registry::{self, BuildError, EstimatorConfig};
+use estimator_core::tracker::{InitPolicy, Tracker, DEFAULT_ACQUISITION_SPAN_S};
+
+/// Position error beyond which a run counts as diverged.
+pub const DIVERGED_POSITION_M: f64 = 20.0;
+/// The matrix's radar rates.
+pub const RATES_HZ: [f64; 4] = [10.0, 20.0, 100.0, 1000.0];
+/// The matrix's scenarios: the paper's five, then the extra four.
+pub const SCENARIOS: [&str; 9] = [
+    "straight_line",
+    "lane_change",
+    "double_lane_change",
+    "cross_traffic",
+    "left_turn",
+    "full_loop",
+    "speed_sweep",
+    "dropouts",
+    "dynamic_lane_change",
+];
+
+/// The matrix's noise levels: the paper preset and per-sample sigmas of 0.05, 0.1, 0.3 m.
+pub fn default_noises() -> Vec<NoiseSpec> {
+    vec![
+        NoiseSpec::paper(),
+        NoiseSpec::Sigma { sigma_m: 0.05 },
+        NoiseSpec::Sigma { sigma_m: 0.1 },
+        NoiseSpec::Sigma { sigma_m: 0.3 },
+    ]
+}
+
+/// How each estimator gets its initial state (see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitMode {
+    /// Paper algorithms from the truth, filters and ycoo-robust from a line fit.
+    #[default]
+    ByAlgorithm,
+    TrueForAll,
+    FitForAll,
+}
+
+impl InitMode {
+    /// Whether `algo` starts from the true initial state.
+    pub fn starts_from_truth(self, algo: Algo) -> bool {
+        match self {
+            InitMode::TrueForAll => true,
+            InitMode::FitForAll => false,
+            InitMode::ByAlgorithm => matches!(algo, Algo::Ycoo | Algo::Luenberger),
+        }
+    }
+}
+
+impl std::str::FromStr for InitMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "by-algorithm" => Ok(InitMode::ByAlgorithm),
+            "true" => Ok(InitMode::TrueForAll),
+            "fit" => Ok(InitMode::FitForAll),
+            other => Err(format!(
+                "unknown init mode '{other}' (by-algorithm, true, fit)"
+            )),
+        }
+    }
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct MatrixConfig {
+    pub rates_hz: Vec<f64>,
+    pub noises: Vec<NoiseSpec>,
+    pub scenarios: Vec<Scenario>,
+    pub algos: Vec<Algo>,
+    pub runs: usize,
+    pub seed: u64,
+    pub init: InitMode,
+    /// Errors before this time are not scored.
+    pub settle_s: f64,
+    /// Scenarios longer than this are cut (None: full length).
+    pub max_duration_s: Option<f64>,
+}
+
+impl MatrixConfig {
+    /// The full matrix: 4 rates x 4 noises x 9 scenarios x every algorithm, `runs` runs.
+    pub fn full(runs: usize) -> Result<Self, LabError> {
+        Ok(Self {
+            rates_hz: RATES_HZ.to_vec(),
+            noises: default_noises(),
+            scenarios: builtin_scenarios(&SCENARIOS)?,
+            algos: Algo::ALL.to_vec(),
+            runs,
+            seed: 1,
+            init: InitMode::default(),
+            settle_s: 1.0,
+            max_duration_s: None,
+        })
+    }
+
+    /// A CI-sized subset: 10 and 100 Hz, paper noise and sigma 0.1 m, three scenarios (a paper
+    /// manoeuvre, the 360 deg loop, the dropouts), one run each, scenarios cut to 6 s.
+    pub fn quick() -> Result<Self, LabError> {
+        Ok(Self {
+            rates_hz: vec![10.0, 100.0],
+            noises: vec![NoiseSpec::paper(), NoiseSpec::Sigma { sigma_m: 0.1 }],
+            scenarios: builtin_scenarios(&["lane_change", "full_loop", "dropouts"])?,
+            algos: Algo::ALL.to_vec(),
+            runs: 1,
+            seed: 1,
+            init: InitMode::default(),
+            settle_s: 1.0,
+            max_duration_s: Some(6.0),
+        })
+    }
+}
+
+/// Built-in scenarios by name.
+pub fn builtin_scenarios(names: &[&str]) -> Result<Vec<Scenario>, LabError> {
+    names
+        .iter()
+        .map(|n| Scenario::builtin(n).map_err(|e| LabError::Scenario(e.to_string())))
+        .collect()
+}
+
+/// The three RMS numbers of a cell.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CellRms {
+    pub pos_m: f64,
+    pub psi_deg: f64,
+    pub v_mps: f64,
+}
+
+/// One (rate, noise, scenario, algorithm) cell.
+#[derive(Debug, Clone, Serialize)]
+pub struct Cell {
+    pub rate_hz: f64,
+    pub noise: String,
+    pub noise_sigma_m: f64,
+    pub scenario: String,
+    pub algo: String,
+    pub init: &'static str,
+    pub runs: usize,
+    pub diverged_runs: usize,
+    pub rms: CellRms,
+    pub us_per_sample: f64,
+    /// Why the cell has no numbers (estimator not available), if so.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
+}
+
+/// The whole matrix.
+#[derive(Debug, Clone, Serialize)]
+pub struct MatrixReport {
+    pub runs: usize,
+    pub seed: u64,
+    pub init: InitMode,
+    pub settle_s: f64,
+    pub max_duration_s: Option<f64>,
+    pub threads: usize,
+    pub elapsed_s: f64,
+    pub cells: Vec<Cell>,
+}
+
+/// What one run of one cell produced.
+struct RunResult {
+    rms: Option<PerState>,
+    estimator_ns: u128,
+    samples: usize,
+}
+
+/// The truth of a scenario (cut to `max_duration_s`) and its radar rows at each stride.
+struct Prepared {
+    scenario: Scenario,
+    truth: Truth,
+}
+
+fn prepare(scenario: &Scenario, max_duration_s: Option<f64>) -> Result<Prepared, LabError> {
+    let mut scenario = scenario.clone();
+    if let Some(d) = max_duration_s {
+        if d > 0.0 && d < scenario.duration_s {
+            scenario.duration_s = d;
+        }
+    }
+    let truth = scenario
+        .paper_truth()
+        .map_err(|e| LabError::Scenario(e.to_string()))?;
+    if truth.is_empty() {
+        return Err(LabError::EmptyTruth(scenario.name.clone()));
+    }
+    Ok(Prepared { scenario, truth })
+}
+
+/// Truth rows per radar sample at `rate_hz`.
+pub fn stride_for_rate(rate_hz: f64) -> Result<usize, LabError> {
+    let stride = (1.0 / (rate_hz * PAPER_DT_TRUTH_S)).round();
+    if !(stride.is_finite() && stride >= 1.0) {
+        return Err(LabError::BadStride);
+    }
+    Ok(stride as usize)
+}
+
+/// The radar rows of run `run` of scenario `scenario_index` at `stride` with `noise`.
+pub fn radar_rows(
+    scenario: &Scenario,
+    truth: &Truth,
+    scenario_index: usize,
+    run: usize,
+    stride: usize,
+    noise: NoiseSpec,
+    base_seed: u64,
+) -> Result<Vec<RadarRow>, LabError> {
+    let period = PAPER_DT_TRUTH_S * stride as f64;
+    let seed = seed_for_run(base_seed, scenario_index as u64, run as u64);
+    let mut rng = RadarNoise::new(noise, period, seed)?;
+    Ok(radar_rows_from_truth(scenario, truth, stride, &mut rng))
+}
+
+fn one_run(
+    prepared: &Prepared,
+    rows: &[RadarRow],
+    stride: usize,
+    algo: Algo,
+    config: &EstimatorConfig,
+    from_truth: bool,
+    settle_s: f64,
+) -> Result<RunResult, BuildError> {
+    let estimator = registry::build(algo, config)?;
+    let policy = if from_truth {
+        InitPolicy::Given(prepared.truth.states[0])
+    } else {
+        InitPolicy::FromMeasurements {
+            span_s: DEFAULT_ACQUISITION_SPAN_S,
+        }
+    };
+    let mut tracker = Tracker::new(estimator, policy);
+    let (mut e_pos, mut e_psi, mut e_v) = (Vec::new(), Vec::new(), Vec::new());
+    let mut ns: u128 = 0;
+    let mut stepped = 0usize;
+    let mut diverged = false;
+    for (j, row) in rows.iter().enumerate() {
+        let truth_row = j * stride;
+        let Some(s) = prepared.truth.states.get(truth_row) else {
+            break;
+        };
+        let m = row.position().map(|(x, y)| Position::new(x, y));
+        let start = Instant::now();
+        let est = tracker.on_sample(row.t_s, m);
+        ns += start.elapsed().as_nanos();
+        stepped += 1;
+        let Ok(est) = est else {
+            diverged = true;
+            break;
+        };
+        if !tracker.started() || row.t_s < settle_s {
+            continue;
+        }
+        let e = StateError::between(&est.state, s);
+        let pos = e.pos_m;
+        if est.status.has(EstimateStatus::DIVERGED)
+            || !est.state.is_finite()
+            || pos > DIVERGED_POSITION_M
+        {
+            diverged = true;
+            break;
+        }
+        e_pos.push(pos);
+        e_psi.push(e.psi_deg);
+        e_v.push(e.v_mps);
+    }
+    let rms = (!diverged && !e_pos.is_empty()).then(|| PerState {
+        pos_m: metrics::rms(&e_pos),
+        psi_deg: metrics::rms(&e_psi),
+        v_mps: metrics::rms(&e_v),
+    });
+    Ok(RunResult {
+        rms,
+        estimator_ns: ns,
+        samples: stepped,
+    })
+}
+
+struct CellKey {
+    rate_index: usize,
+    noise_index: usize,
+    scenario_index: usize,
+    algo: Algo,
+}
+
+/// Runs the matrix; `progress` is called once per finished cell.
+pub fn run_matrix(
+    cfg: &MatrixConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<MatrixReport, LabError> {
+    let started = Instant::now();
+    let prepared: Vec<Prepared> = cfg
+        .scenarios
+        .par_iter()
+        .map(|s| prepare(s, cfg.max_duration_s))
+        .collect::<Result<_, _>>()?;
+    let strides: Vec<usize> = cfg
+        .rates_hz
+        .iter()
+        .map(|&r| stride_for_rate(r))
+        .collect::<Result<_, _>>()?;
+    let mut keys = Vec::new();
+    for rate_index in 0..cfg.rates_hz.len() {
+        for noise_index in 0..cfg.noises.len() {
+            for scenario_index in 0..cfg.scenarios.len() {
+                for &algo in &cfg.algos {
+                    keys.push(CellKey {
+                        rate_index,
+                        noise_index,
+                        scenario_index,
+                        algo,
+                    });
+                }
+            }
+        }
+    }
+    let cells: Vec<Cell> = keys
+        .par_iter()
+        .map(|k| {
+            let cell = run_cell(cfg, &prepared, &strides, k);
+            progress();
+            cell
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(MatrixReport {
+        runs: cfg.runs,
+        seed: cfg.seed,
+        init: cfg.init,
+        settle_s: cfg.settle_s,
+        max_duration_s: cfg.max_duration_s,
+        threads: rayon::current_num_threads(),
+        elapsed_s: started.elapsed().as_secs_f64(),
+        cells,
+    })
+}
+
+fn run_cell(
+    cfg: &MatrixConfig,
+    prepared: &[Prepared],
+    strides: &[usize],
+    k: &CellKey,
+) -> Result<Cell, LabError> {
+    let p = &prepared[k.scenario_index];
+    let stride = strides[k.rate_index];
+    let noise = cfg.noises[k.noise_index];
+    let period = PAPER_DT_TRUTH_S * stride as f64;
+    let sigma = noise.per_sample_sigma_m(period)?;
+    let from_truth = cfg.init.starts_from_truth(k.algo);
+    let config = EstimatorConfig {
+        radar: RadarHints::new(period, sigma),
+        model: p.scenario.vehicle,
+        ..EstimatorConfig::default()
+    };
+    let mut cell = Cell {
+        rate_hz: cfg.rates_hz[k.rate_index],
+        noise: noise.label(),
+        noise_sigma_m: sigma,
+        scenario: p.scenario.name.clone(),
+        algo: k.algo.name().to_string(),
+        init: if from_truth { "true" } else { "fit" },
+        runs: cfg.runs,
+        diverged_runs: 0,
+        rms: CellRms {
+            pos_m: f64::NAN,
+            psi_deg: f64::NAN,
+            v_mps: f64::NAN,
+        },
+        us_per_sample: f64::NAN,
+        note: None,
+    };
+    let (mut sum, mut ok) = (PerState::default(), 0usize);
+    let (mut ns, mut samples) = (0u128, 0usize);
+    for run in 0..cfg.runs {
+        let rows = radar_rows(
+            &p.scenario,
+            &p.truth,
+            k.scenario_index,
+            run,
+            stride,
+            noise,
+            cfg.seed,
+        )?;
+        let r = match one_run(p, &rows, stride, k.algo, &config, from_truth, cfg.settle_s) {
+            Ok(r) => r,
+            Err(BuildError::NotAvailable(a)) => {
+                cell.note = Some(format!("{a} is not available in this build"));
+                cell.runs = 0;
+                return Ok(cell);
+            }
+            Err(e) => return Err(e.into()),
+        };
+        ns += r.estimator_ns;
+        samples += r.samples;
+        match r.rms {
+            Some(rms) => {
+                sum.pos_m += rms.pos_m;
+                sum.psi_deg += rms.psi_deg;
+                sum.v_mps += rms.v_mps;
+                ok += 1;
+            }
+            None => cell.diverged_runs += 1,
+        }
+    }
+    if ok > 0 {
+        let n = ok as f64;
+        cell.rms = CellRms {
+            pos_m: sum.pos_m / n,
+            psi_deg: sum.psi_deg / n,
+            v_mps: sum.v_mps / n,
+        };
+    }
+    if samples > 0 {
+        cell.us_per_sample = ns as f64 / samples as f64 / 1e3;
+    }
+    Ok(cell)
+}
+
+/// Writes the radar CSVs of every (rate, noise, scenario, run) of `cfg` into `dir`
+/// (`t,x_meas,y_meas,x_true,y_true,v_true,psi_true`) and a `manifest.json` naming them.
+/// Returns the number of files.
+pub fn export_csv(cfg: &MatrixConfig, dir: &Path) -> Result<usize, ExportError> {
+    std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut manifest = Vec::new();
+    for (si, scenario) in cfg.scenarios.iter().enumerate() {
+        let p = prepare(scenario, cfg.max_duration_s)?;
+        for &rate in &cfg.rates_hz {
+            let stride = stride_for_rate(rate)?;
+            let period = PAPER_DT_TRUTH_S * stride as f64;
+            for &noise in &cfg.noises {
+                let sigma = noise.per_sample_sigma_m(period).map_err(LabError::from)?;
+                for run in 0..cfg.runs {
+                    let rows = radar_rows(&p.scenario, &p.truth, si, run, stride, noise, cfg.seed)?;
+                    let file = format!(
+                        "{}_{}hz_{}_run{}.csv",
+                        p.scenario.name,
+                        rate,
+                        noise.label().replace('=', ""),
+                        run
+                    );
+                    let path = dir.join(&file);
+                    let mut w = RadarCsvWriter::create_with_extra_columns(
+                        &path,
+                        &["x_true", "y_true", "v_true", "psi_true"],
+                    )?;
+                    for (j, row) in rows.iter().enumerate() {
+                        let s = p.truth.states[j * stride];
+                        w.write_row_with(row, &[s.x_m, s.y_m, s.v_mps, s.psi_rad])?;
+                    }
+                    w.flush()?;
+                    manifest.push(ManifestEntry {
+                        file,
+                        rate_hz: rate,
+                        noise: noise.label(),
+                        noise_sigma_m: sigma,
+                        scenario: p.scenario.name.clone(),
+                        run,
+                    });
+                }
+            }
+        }
+    }
+    let n = manifest.len();
+    let text = serde_json::to_string_pretty(&Manifest {
+        settle_s: cfg.settle_s,
+        files: manifest,
+    })
+    .map_err(|e| ExportError::Json(e.to_string()))?;
+    let path = dir.join("manifest.json");
+    std::fs::write(&path, text).map_err(|source| ExportError::Io { path, source })?;
+    Ok(n)
+}
+
+#[derive(Serialize)]
+struct Manifest {
+    settle_s: f64,
+    files: Vec<ManifestEntry>,
+}
+
+#[derive(Serialize)]
+struct ManifestEntry {
+    file: String,
+    rate_hz: f64,
+    noise: String,
+    noise_sigma_m: f64,
+    scenario: String,
+    run: usize,
+}
+
+/// Why an export failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error(transparent)]
+    Lab(#[from] LabError),
+    #[error(transparent)]
+    Csv(#[from] vehicle::radar_csv::RadarCsvError),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("manifest: {0}")]
+    Json(String),
+}
+
+fn fmt_num(x: f64, digits: usize) -> String {
+    if x.is_nan() {
+        "-".into()
+    } else if x != 0.0 && (x.abs() < 10f64.powi(-(digits as i32)) || x.abs() >= 1e4) {
+        format!("{x:.1e}")
+    } else {
+        format!("{x:.digits$}")
+    }
+}
+
+/// The text report: one block per (rate, noise), one row per scenario, per estimator
+/// `pos m / psi deg / V m/s` (`*` marks the best position RMS of the row, `DIV k/n` diverged
+/// runs), then per estimator the cells it won, the cells it diverged in, its median time per
+/// sample, and where ycoo-robust is within 1.5x of the best filter.
+pub fn render_text(r: &MatrixReport) -> String {
+    use std::fmt::Write;
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "Evaluation matrix: {} run(s) per cell, seed {}, init {:?}, errors scored from t = {} s{}, \
+         {:.1} s on {} threads.",
+        r.runs,
+        r.seed,
+        r.init,
+        r.settle_s,
+        r.max_duration_s
+            .map(|d| format!(", scenarios cut to {d} s"))
+            .unwrap_or_default(),
+        r.elapsed_s,
+        r.threads
+    );
+    let _ = writeln!(
+        o,
+        "Each cell: RMS position [m] / psi [deg] / V [m/s]; * = best position RMS of the row; \
+         DIV k/n = k of n runs diverged."
+    );
+    let mut algos: Vec<String> = Vec::new();
+    for c in &r.cells {
+        if !algos.contains(&c.algo) {
+            algos.push(c.algo.clone());
+        }
+    }
+    let mut blocks: BTreeMap<(u64, String), Vec<&Cell>> = BTreeMap::new();
+    let mut order: Vec<(u64, String)> = Vec::new();
+    for c in &r.cells {
+        let key = (c.rate_hz.to_bits(), c.noise.clone());
+        if !blocks.contains_key(&key) {
+            order.push(key.clone());
+        }
+        blocks.entry(key).or_default().push(c);
+    }
+    let width = 24;
+    for key in &order {
+        let cells = &blocks[key];
+        let first = cells[0];
+        let _ = writeln!(
+            o,
+            "\n== {} Hz, noise {} (sigma {:.2e} m) ==",
+            first.rate_hz, first.noise, first.noise_sigma_m
+        );
+        let _ = write!(o, "{:<20}", "scenario");
+        for a in &algos {
+            let _ = write!(o, " {a:>width$}");
+        }
+        let _ = writeln!(o);
+        let mut scenarios: Vec<&str> = Vec::new();
+        for c in cells {
+            if !scenarios.contains(&c.scenario.as_str()) {
+                scenarios.push(&c.scenario);
+            }
+        }
+        for s in scenarios {
+            let row: Vec<&&Cell> = cells.iter().filter(|c| c.scenario == s).collect();
+            let best = row
+                .iter()
+                .filter(|c| c.diverged_runs == 0)
+                .map(|c| c.rms.pos_m)
+                .filter(|x| x.is_finite())
+                .fold(f64::INFINITY, f64::min);
+            let _ = write!(o, "{s:<20}");
+            for a in &algos {
+                let text = match row.iter().find(|c| &c.algo == a) {
+                    None => "".to_string(),
+                    Some(c) if c.note.is_some() => "n/a".to_string(),
+                    Some(c) if c.diverged_runs == c.runs => {
+                        format!("DIV {}/{}", c.diverged_runs, c.runs)
+                    }
+                    Some(c) => {
+                        let mark = if c.rms.pos_m == best && c.diverged_runs == 0 {
+                            "*"
+                        } else {
+                            ""
+                        };
+                        let div = if c.diverged_runs > 0 {
+                            format!(" D{}", c.diverged_runs)
+                        } else {
+                            String::new()
+                        };
+                        format!(
+                            "{mark}{}/{}/{}{div}",
+                            fmt_num(c.rms.pos_m, 3),
+                            fmt_num(c.rms.psi_deg, 2),
+                            fmt_num(c.rms.v_mps, 2)
+                        )
+                    }
+                };
+                let _ = write!(o, " {text:>width$}");
+            }
+            let _ = writeln!(o);
+        }
+    }
+    let _ = writeln!(o, "\n== Summary per estimator ==");
+    let _ = writeln!(
+        o,
+        "{:<12} {:>6} {:>10} {:>10} {:>14}",
+        "algo", "cells", "best pos", "diverged", "us/sample(med)"
+    );
+    for a in &algos {
+        let mine: Vec<&Cell> = r.cells.iter().filter(|c| &c.algo == a).collect();
+        let wins = mine.iter().filter(|c| is_best(r, c)).count();
+        let div = mine.iter().filter(|c| c.diverged_runs > 0).count();
+        let mut us: Vec<f64> = mine
+            .iter()
+            .map(|c| c.us_per_sample)
+            .filter(|x| x.is_finite())
+            .collect();
+        us.sort_by(f64::total_cmp);
+        let med = us.get(us.len() / 2).copied().unwrap_or(f64::NAN);
+        let _ = writeln!(
+            o,
+            "{a:<12} {:>6} {wins:>10} {div:>10} {:>14}",
+            mine.len(),
+            fmt_num(med, 2)
+        );
+    }
+    let within = robust_vs_filters(r);
+    if !within.is_empty() {
+        let ok = within.iter().filter(|w| w.within).count();
+        let _ = writeln!(
+            o,
+            "\nycoo-robust within 1.5x of the best filter (ekf, imm) on position RMS: {ok} of {} cells.",
+            within.len()
+        );
+        let _ = writeln!(
+            o,
+            "Cells where it is not (ratio = ycoo-robust / best filter):"
+        );
+        for w in within.iter().filter(|w| !w.within) {
+            let _ = writeln!(
+                o,
+                "  {:>6} Hz {:<12} {:<20} ratio {}",
+                w.rate_hz,
+                w.noise,
+                w.scenario,
+                fmt_num(w.ratio, 2)
+            );
+        }
+    }
+    o
+}
+
+fn is_best(r: &MatrixReport, c: &Cell) -> bool {
+    if c.diverged_runs > 0 || !c.rms.pos_m.is_finite() {
+        return false;
+    }
+    r.cells
+        .iter()
+        .filter(|o| o.rate_hz == c.rate_hz && o.noise == c.noise && o.scenario == c.scenario)
+        .filter(|o| o.diverged_runs == 0 && o.rms.pos_m.is_finite())
+        .all(|o| o.rms.pos_m >= c.rms.pos_m)
+}
+
+/// ycoo-robust against the best filter of one (rate, noise, scenario).
+#[derive(Debug, Clone, Serialize)]
+pub struct RobustVsFilter {
+    pub rate_hz: f64,
+    pub noise: String,
+    pub scenario: String,
+    /// ycoo-robust position RMS / best filter position RMS (inf if ycoo-robust diverged).
+    pub ratio: f64,
+    pub within: bool,
+}
+
+/// For every cell where ycoo-robust and at least one filter ran: the position RMS ratio.
+pub fn robust_vs_filters(r: &MatrixReport) -> Vec<RobustVsFilter> {
+    let mut out = Vec::new();
+    for c in r.cells.iter().filter(|c| c.algo == Algo::YcooRobust.name()) {
+        if c.note.is_some() {
+            continue;
+        }
+        let best = r
+            .cells
+            .iter()
+            .filter(|o| o.rate_hz == c.rate_hz && o.noise == c.noise && o.scenario == c.scenario)
+            .filter(|o| o.algo == Algo::Ekf.name() || o.algo == Algo::Imm.name())
+            .filter(|o| o.diverged_runs == 0 && o.rms.pos_m.is_finite())
+            .map(|o| o.rms.pos_m)
+            .fold(f64::INFINITY, f64::min);
+        if !best.is_finite() {
+            continue;
+        }
+        let ratio = if c.diverged_runs > 0 || !c.rms.pos_m.is_finite() {
+            f64::INFINITY
+        } else {
+            c.rms.pos_m / best
+        };
+        out.push(RobustVsFilter {
+            rate_hz: c.rate_hz,
+            noise: c.noise.clone(),
+            scenario: c.scenario.clone(),
+            ratio,
+            within: ratio <= 1.5,
+        });
+    }
+    out
+}

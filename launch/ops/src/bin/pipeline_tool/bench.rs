@@ -1,0 +1,268 @@
+//! The two reference measurements of `launch/bench-latency.sh`:
+//! - `bench-hop`: a publisher (this process) sends radar-sized samples through the pipeline's own
+//!   radar service settings (same payload, same builders, notify after each sample) at the radar
+//!   rate with absolute-deadline pacing, to a subscriber in a child process that waits the same way
+//!   as `estimator-run --wait ...`; the child records receive time minus publish time.
+//! - `bench-timer`: absolute sleeps at the radar rate (cyclictest-style), recording the wake-up
+//!   lateness; a deadline miss is a wake-up later than the deadline budget.
+
+use std::io::Read;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use iceoryx2::prelude::*;
+use monitor::stats::NsHistogram;
+use pipeline_ipc::housekeeping::{run_waitset, termination_requested};
+use pipeline_ipc::ports::{Receiver, Sender};
+use pipeline_ipc::{services, RunId};
+use pipeline_rt as rt;
+use pipeline_rt::clock::monotonic_ns;
+use shared_types::payload::{RadarSample, RADAR_LAST, RADAR_VALID};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Wait {
+    Waitset,
+    Spin,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct HopArgs {
+    #[arg(long, default_value_t = 10_000)]
+    samples: u64,
+    #[arg(long, default_value_t = 1000.0)]
+    rate_hz: f64,
+    #[arg(long, value_enum, default_value_t = Wait::Waitset)]
+    wait: Wait,
+    /// CPU of the publisher (like the emulator).
+    #[arg(long, default_value_t = 0)]
+    cpu_pub: usize,
+    /// CPU of the subscriber (like an estimator).
+    #[arg(long, default_value_t = 1)]
+    cpu_sub: usize,
+    /// SCHED_FIFO priority of both sides (with mlockall), like `--rt-priority` of the pipeline.
+    #[arg(long)]
+    rt_priority: Option<i32>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct HopSubArgs {
+    #[arg(long)]
+    run_id: String,
+    #[arg(long, value_enum)]
+    wait: Wait,
+    #[arg(long)]
+    cpu: usize,
+    #[arg(long)]
+    rt_priority: Option<i32>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TimerArgs {
+    #[arg(long, default_value_t = 10_000)]
+    samples: u64,
+    #[arg(long, default_value_t = 1000.0)]
+    rate_hz: f64,
+    #[arg(long, default_value_t = 0)]
+    cpu: usize,
+    /// A wake-up later than this is a deadline miss; default: the period.
+    #[arg(long)]
+    deadline_us: Option<f64>,
+    /// SCHED_FIFO priority (with mlockall).
+    #[arg(long)]
+    rt_priority: Option<i32>,
+}
+
+fn realtime(tag: &str, priority: Option<i32>) {
+    if let Some(p) = priority {
+        for w in rt::make_realtime(p) {
+            eprintln!("{tag}: warning: {w}");
+        }
+    }
+}
+
+fn json_latency(h: &NsHistogram) -> serde_json::Value {
+    let l = h.latency_us();
+    serde_json::json!({"samples": l.samples, "p50": l.p50, "p90": l.p90, "p99": l.p99,
+        "p999": l.p999, "max": l.max})
+}
+
+pub fn timer(a: TimerArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        a.rate_hz > 0.0 && a.rate_hz.is_finite(),
+        "--rate-hz must be positive"
+    );
+    if let Err(w) = rt::pin_to_cpu(a.cpu) {
+        eprintln!("bench-timer: warning: {w}");
+    }
+    if let Err(w) = rt::set_timer_slack_ns(1) {
+        eprintln!("bench-timer: warning: {w}");
+    }
+    realtime("bench-timer", a.rt_priority);
+    let period_ns = (1e9 / a.rate_hz).round() as u64;
+    let deadline_ns = a.deadline_us.map_or(period_ns, |d| (d * 1e3) as u64);
+    let mut h = NsHistogram::new();
+    let mut misses = 0u64;
+    let start = monotonic_ns() + 2_000_000;
+    for k in 0..a.samples {
+        let due = start + k * period_ns;
+        rt::sleep_until_ns(due, termination_requested);
+        let late = monotonic_ns().saturating_sub(due);
+        h.record(late);
+        if late > deadline_ns {
+            misses += 1;
+        }
+    }
+    let mut v = json_latency(&h);
+    v["deadline_misses"] = misses.into();
+    v["deadline_us"] = (deadline_ns as f64 / 1e3).into();
+    println!("{v}");
+    Ok(())
+}
+
+pub fn hop(a: HopArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        a.rate_hz > 0.0 && a.rate_hz.is_finite(),
+        "--rate-hz must be positive"
+    );
+    let run = RunId::new(&format!("bench-hop-{}", std::process::id()))?;
+    if let Err(w) = rt::pin_to_cpu(a.cpu_pub) {
+        eprintln!("bench-hop: warning: {w}");
+    }
+    if let Err(w) = rt::set_timer_slack_ns(1) {
+        eprintln!("bench-hop: warning: {w}");
+    }
+    realtime("bench-hop", a.rt_priority);
+    let node = services::create_node(&run, "bench-pub")?;
+    let service = services::radar_service(&node, &run)?;
+    let tx = Sender::new(
+        &service,
+        &services::event_service(&node, &run, services::RADAR)?,
+    )?;
+    let exe = std::env::current_exe().context("locating pipeline-tool")?;
+    let wait = match a.wait {
+        Wait::Waitset => "waitset",
+        Wait::Spin => "spin",
+    };
+    let mut cmd = Command::new(exe);
+    cmd.args(["bench-hop-sub", "--run-id", run.as_str(), "--wait", wait])
+        .args(["--cpu", &a.cpu_sub.to_string()]);
+    if let Some(p) = a.rt_priority {
+        cmd.args(["--rt-priority", &p.to_string()]);
+    }
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .spawn()
+        .context("starting the bench subscriber")?;
+    let since = Instant::now();
+    while service.dynamic_config().number_of_subscribers() < 1 {
+        if since.elapsed() > Duration::from_secs(20) || termination_requested() {
+            let _ = child.kill();
+            anyhow::bail!("the bench subscriber did not connect");
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let period_ns = (1e9 / a.rate_hz).round() as u64;
+    let start = monotonic_ns() + 5_000_000;
+    for seq in 0..a.samples {
+        rt::sleep_until_ns(start + seq * period_ns, termination_requested);
+        if termination_requested() {
+            break;
+        }
+        let last = seq + 1 == a.samples;
+        tx.send(RadarSample {
+            seq,
+            t_sim_s: seq as f64 / a.rate_hz,
+            publish_ns: monotonic_ns(),
+            x_m: 0.0,
+            y_m: 0.0,
+            flags: RADAR_VALID | if last { RADAR_LAST } else { 0 },
+            _pad: 0,
+        })?;
+    }
+    let mut out = String::new();
+    if let Some(mut stdout) = child.stdout.take() {
+        stdout.read_to_string(&mut out)?;
+    }
+    let status = child.wait()?;
+    anyhow::ensure!(status.success(), "the bench subscriber failed ({status})");
+    print!("{out}");
+    Ok(())
+}
+
+pub fn hop_sub(a: HopSubArgs) -> anyhow::Result<()> {
+    let run = RunId::new(&a.run_id)?;
+    if let Err(w) = rt::pin_to_cpu(a.cpu) {
+        eprintln!("bench-hop-sub: warning: {w}");
+    }
+    realtime("bench-hop-sub", a.rt_priority);
+    let node = services::create_node(&run, "bench-sub")?;
+    let rx = Receiver::<RadarSample>::new(
+        &services::radar_service(&node, &run)?,
+        &services::event_service(&node, &run, services::RADAR)?,
+    )?;
+    let mut h = NsHistogram::new();
+    let mut done = false;
+    let take = |s: RadarSample, h: &mut NsHistogram| {
+        h.record(monotonic_ns().saturating_sub(s.publish_ns));
+        s.is_last()
+    };
+    match a.wait {
+        Wait::Spin => {
+            let mut idle = 0u32;
+            while !done {
+                match rx.receive()? {
+                    Some(s) => done = take(s, &mut h),
+                    None => {
+                        idle = idle.wrapping_add(1);
+                        if idle.is_multiple_of(4096) && termination_requested() {
+                            break;
+                        }
+                        std::hint::spin_loop();
+                    }
+                }
+            }
+        }
+        Wait::Waitset => {
+            let ws = WaitSetBuilder::new()
+                .create::<ipc::Service>()
+                .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+            let guard = ws
+                .attach_notification(&rx)
+                .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+            // The same safety-net interval as `estimator-run` (10 ms), so both wait alike.
+            let rescue = ws
+                .attach_interval(Duration::from_millis(10))
+                .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+            let mut failure = None;
+            run_waitset(&ws, |id| {
+                if id.has_event_from(&guard) || id.has_event_from(&rescue) {
+                    if let Err(e) = rx.clear_events() {
+                        failure = Some(e);
+                        return CallbackProgression::Stop;
+                    }
+                    loop {
+                        match rx.receive() {
+                            Ok(Some(s)) => {
+                                if take(s, &mut h) {
+                                    return CallbackProgression::Stop;
+                                }
+                            }
+                            Ok(None) => break,
+                            Err(e) => {
+                                failure = Some(e);
+                                return CallbackProgression::Stop;
+                            }
+                        }
+                    }
+                }
+                CallbackProgression::Continue
+            })?;
+            if let Some(e) = failure {
+                return Err(e.into());
+            }
+        }
+    }
+    println!("{}", json_latency(&h));
+    Ok(())
+}

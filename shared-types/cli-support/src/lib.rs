@@ -1,0 +1,9 @@
+//! What every binary of the project needs at its edge, written once.
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`atomic_file`] | output files that appear whole or not at all (temp file, fsync, rename, fsync dir) |
+//! | [`exit`] | the one mapping of errors to exit codes: 2 for bad input, 1 for everything else |
+
+pub mod atomic_file;
+pub mod exit;

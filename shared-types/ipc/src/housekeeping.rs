@@ -1,0 +1,174 @@
+//! Termination requests, cleanup after killed processes and a listing of a run's services and
+//! nodes (for `launch/`, the tests and the monitor's process discovery).
+
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+
+use crate::services::RunId;
+use crate::IpcError;
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static TERMINATION: AtomicBool = AtomicBool::new(false);
+
+/// True once SIGINT or SIGTERM was received (and forever after). iceoryx2's default signal
+/// handling (active once a node exists) swallows both, so every hand-written loop must poll this.
+/// iceoryx2's own `SignalHandler::termination_requested()` *consumes* the signal (a second call
+/// says false), so the answer is latched here.
+pub fn termination_requested() -> bool {
+    if TERMINATION.load(Ordering::Relaxed) {
+        return true;
+    }
+    if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+        TERMINATION.store(true, Ordering::Relaxed);
+        return true;
+    }
+    false
+}
+
+/// Runs `waitset` with `on_event` until SIGINT/SIGTERM or until the callback stops it.
+/// iceoryx2 0.10 returns `Interrupt` for *any* EINTR of its epoll (SIGCONT after a SIGSTOP, a
+/// debugger, SIGWINCH...): those are resumed here, only real termination requests end the loop.
+pub fn run_waitset<F>(waitset: &WaitSet<ipc::Service>, mut on_event: F) -> Result<(), IpcError>
+where
+    F: FnMut(WaitSetAttachmentId<ipc::Service>) -> CallbackProgression,
+{
+    use iceoryx2::waitset::WaitSetRunResult;
+    loop {
+        let result = waitset
+            .wait_and_process(&mut on_event)
+            .map_err(|e| IpcError::ipc("wait", "waitset", e))?;
+        match result {
+            WaitSetRunResult::TerminationRequest => {
+                // The WaitSet consumed the signal: remember it for the other loops.
+                TERMINATION.store(true, Ordering::Relaxed);
+                return Ok(());
+            }
+            WaitSetRunResult::Interrupt if termination_requested() => return Ok(()),
+            WaitSetRunResult::StopRequest => return Ok(()),
+            WaitSetRunResult::Interrupt | WaitSetRunResult::AllEventsHandled => continue,
+        }
+    }
+}
+
+/// iceoryx2 logs at error level and above unless `IOX2_LOG_LEVEL` says otherwise (it warns
+/// about the missing config file otherwise, on every start).
+pub fn quiet_iceoryx_logs() {
+    set_log_level_from_env_or(LogLevel::Error);
+}
+
+/// One iceoryx2 node of a run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeEntry {
+    pub name: String,
+    pub pid: i32,
+    pub alive: bool,
+}
+
+/// Every node whose name starts with the run's prefix (alive or dead).
+pub fn list_nodes(run: &RunId) -> Result<Vec<NodeEntry>, IpcError> {
+    let prefix = run.prefix();
+    let mut out = Vec::new();
+    Node::<ipc::Service>::list(Config::global_config(), |state| {
+        let entry = match &state {
+            NodeState::Alive(view) => view.details().as_ref().map(|d| (d, true)),
+            NodeState::Dead(view) => view.details().as_ref().map(|d| (d, false)),
+            _ => None,
+        };
+        if let Some((details, alive)) = entry {
+            let name = details.name().as_str().to_string();
+            if name.starts_with(&prefix) {
+                out.push(NodeEntry {
+                    name,
+                    pid: details.process_id().value(),
+                    alive,
+                });
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::ipc("list nodes", run.as_str(), e))?;
+    Ok(out)
+}
+
+/// What [`remove_stale`] did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CleanupReport {
+    pub removed: usize,
+    pub failed: usize,
+}
+
+/// Removes the resources of every dead node of the run (a killed process leaves its shared
+/// memory in /dev/shm/iox2_* and its metadata in /tmp/iceoryx2). Another process may clean the
+/// same node at the same time (iceoryx2 also cleans dead nodes when a node is created): a node
+/// that is gone afterwards counts as removed, only one still dead counts as failed.
+///
+/// A removal that races with another cleaner can find the node's cleanup lock taken and leave
+/// it for the moment, so the removal is retried a few times (up to about a second) before a node
+/// still dead counts as failed.
+pub fn remove_stale(run: &RunId) -> Result<CleanupReport, IpcError> {
+    const ATTEMPTS: usize = 20;
+    const PAUSE: std::time::Duration = std::time::Duration::from_millis(50);
+    let found = dead_nodes(run)?.len();
+    let mut failed = found;
+    for attempt in 0..ATTEMPTS {
+        let dead = dead_nodes(run)?;
+        failed = dead.len();
+        if failed == 0 {
+            break;
+        }
+        for view in dead {
+            let _ = view.try_remove_stale_resources();
+        }
+        failed = dead_nodes(run)?.len();
+        if failed == 0 {
+            break;
+        }
+        if attempt + 1 < ATTEMPTS {
+            std::thread::sleep(PAUSE);
+        }
+    }
+    Ok(CleanupReport {
+        removed: found.saturating_sub(failed),
+        failed,
+    })
+}
+
+fn dead_nodes(run: &RunId) -> Result<Vec<iceoryx2::node::DeadNodeView<ipc::Service>>, IpcError> {
+    let prefix = run.prefix();
+    let mut dead = Vec::new();
+    Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state {
+            // Only nodes named under the run (a dead node without readable details is nobody's
+            // to judge here; iceoryx2 itself cleans those on node creation if it can).
+            let ours = view
+                .details()
+                .as_ref()
+                .is_some_and(|d| d.name().as_str().starts_with(&prefix));
+            if ours {
+                dead.push(view);
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::ipc("list nodes", run.as_str(), e))?;
+    Ok(dead)
+}
+
+/// Names of the services of the run that still exist.
+pub fn list_services(run: &RunId) -> Result<Vec<String>, IpcError> {
+    use iceoryx2::service::Service;
+    let prefix = run.prefix();
+    let mut out = Vec::new();
+    ipc::Service::list(Config::global_config(), |details| {
+        let name = details.static_details.name().as_str();
+        if name.starts_with(&prefix) {
+            out.push(name.to_string());
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::ipc("list services", run.as_str(), e))?;
+    out.sort();
+    out.dedup();
+    Ok(out)
+}

@@ -1,0 +1,117 @@
+//! Real-time helpers of a pipeline process: clocks in nanoseconds ([`clock`]), CPU pinning
+//! (sched_setaffinity), SCHED_FIFO with mlockall, and absolute-deadline sleeping on
+//! CLOCK_MONOTONIC. Each refusal by the OS is returned as a warning string, so a process can
+//! print it and go on.
+
+pub mod clock;
+
+/// Pins the calling thread (and the threads it creates afterwards) to `cpu`.
+pub fn pin_to_cpu(cpu: usize) -> Result<(), String> {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return Err(format!("cpu {cpu} is out of range"));
+    }
+    // SAFETY: cpu_set_t is plain data; zeroed is the empty set, CPU_SET writes inside it (the
+    // index is checked above), and sched_setaffinity only reads it.
+    let rc = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+    };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "sched_setaffinity(cpu {cpu}) refused: {}",
+            std::io::Error::last_os_error()
+        ))
+    }
+}
+
+/// Switches the calling thread to SCHED_FIFO at `priority` (1-99) and locks all memory.
+/// Returns the warnings for the parts the OS refused (typically: not root).
+pub fn make_realtime(priority: i32) -> Vec<String> {
+    let mut warnings = Vec::new();
+    // SAFETY: mlockall takes only flags.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+        warnings.push(format!(
+            "mlockall refused: {}",
+            std::io::Error::last_os_error()
+        ));
+    }
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: `param` is a valid sched_param for the duration of the call.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+        warnings.push(format!(
+            "SCHED_FIFO priority {priority} refused: {}",
+            std::io::Error::last_os_error()
+        ));
+    }
+    warnings
+}
+
+/// Sets the calling thread's timer slack (Linux merges wake-ups within the slack; the default
+/// 50 us shows up directly as wake-up lateness). Returns a warning on refusal.
+pub fn set_timer_slack_ns(slack_ns: u64) -> Result<(), String> {
+    // SAFETY: PR_SET_TIMERSLACK takes one integer argument.
+    let rc = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, slack_ns as libc::c_ulong, 0, 0, 0) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "PR_SET_TIMERSLACK refused: {}",
+            std::io::Error::last_os_error()
+        ))
+    }
+}
+
+/// Sleeps until CLOCK_MONOTONIC reaches `deadline_ns` (clock_nanosleep with TIMER_ABSTIME,
+/// restarted after signals unless `stop()` says to stop, so it never drifts). Returns immediately
+/// if the deadline has passed.
+pub fn sleep_until_ns(deadline_ns: u64, stop: impl Fn() -> bool) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    loop {
+        // SAFETY: `ts` is a valid timespec; the remaining-time pointer may be null for
+        // TIMER_ABSTIME.
+        let rc = unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            )
+        };
+        // EINTR: a signal arrived; the caller polls for termination after we return, so only
+        // restart if it was not a termination request.
+        if rc != libc::EINTR || stop() {
+            return;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clock::monotonic_ns;
+
+    #[test]
+    fn absolute_sleep_never_wakes_early() {
+        for _ in 0..5 {
+            let deadline = monotonic_ns() + 200_000;
+            sleep_until_ns(deadline, || false);
+            assert!(monotonic_ns() >= deadline);
+        }
+        // A past deadline returns at once (and does not hang).
+        sleep_until_ns(0, || false);
+    }
+
+    #[test]
+    fn pinning_to_an_impossible_cpu_is_an_error() {
+        assert!(pin_to_cpu(100_000).is_err());
+        assert!(pin_to_cpu(0).is_ok());
+    }
+}
