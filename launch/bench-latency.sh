@@ -17,43 +17,67 @@
 #    after the other, so the others also queue behind it (pipeline_worst_us).
 # Printed: the pipeline's p50/p99/p99.9 beside twice the bare hop and beside the timer floor,
 # with ratios; overhead_p50_ratio = pipeline p50 / (2 x bare-hop p50) - 1 (goal <= 0.20).
+#
+# Arguments (all checked before anything is created, built or started; a bad one exits 2):
+#   --samples N      integer 2..10000000, and (N - 1) / rate <= 86400 s
+#   --rate-hz HZ     1..10000                    --wait  waitset|spin
+#   --scenario S     a built-in name or FILE or FILE#NAME
+#   --estimators     as launch/run.sh: 1-16 of ALGO or NAME=ALGO (ycoo, ycoo-robust, luenberger,
+#                    ekf, imm), names 1-31 bytes of [A-Za-z0-9_.-], unique
+#   --cpu-a, --cpu-b CPU indices 0..(nproc - 1)   --rt-priority P  1..99
+#   --json FILE      its directory must exist    --out DIR  created (not an existing file)
+# Needs python3 (the report) besides bash, awk and coreutils.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+SCRIPT=bench-latency.sh
+source "$ROOT/launch/lib/args.sh"
+source "$ROOT/launch/lib/build.sh"
 SAMPLES=10000
 RATE_HZ=1000
 WAIT=waitset
 SCENARIO=lane_change
 ESTIMATORS=ycoo,luenberger
 CPU_A=0
-CPU_B=1
+CPU_B=$(cpu_default 1)
 JSON=""
 OUT=""
 BUILD=1
 RT_PRIO=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
-    --samples) SAMPLES="$2"; shift 2 ;;
-    --rate-hz) RATE_HZ="$2"; shift 2 ;;
-    --wait) WAIT="$2"; shift 2 ;;
-    --scenario) SCENARIO="$2"; shift 2 ;;
-    --estimators) ESTIMATORS="$2"; shift 2 ;;
-    --cpu-a) CPU_A="$2"; shift 2 ;;
-    --cpu-b) CPU_B="$2"; shift 2 ;;
-    --json) JSON="$2"; shift 2 ;;
-    --out) OUT="$2"; shift 2 ;;
-    --no-build) BUILD=0; shift ;;
-    --rt-priority) RT_PRIO="$2"; shift 2 ;;
-    -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
-    *) echo "bench-latency.sh: unknown argument '$1'" >&2; exit 2 ;;
+    --no-build) BUILD=0; shift; continue ;;
+    -h|--help) usage_from_header; exit 0 ;;
+    --samples|--rate-hz|--wait|--scenario|--estimators|--cpu-a|--cpu-b|--json|--out|--rt-priority)
+      need_value "$@" ;;
+    *) die "unknown argument '$1' (see --help)" ;;
   esac
+  case "$1" in
+    --samples) check_int "$1" "$2" 2 10000000; SAMPLES="$2" ;;
+    --rate-hz) check_number "$1" "$2" 1 10000; RATE_HZ="$2" ;;
+    --wait) check_choice "$1" "$2" 'waitset|spin'; WAIT="$2" ;;
+    --scenario) check_scenario "$1" "$2"; SCENARIO="$2" ;;
+    --estimators) check_estimators "$1" "$2"; ESTIMATORS="$2" ;;
+    --cpu-a) check_cpu "$1" "$2"; CPU_A="$2" ;;
+    --cpu-b) check_cpu "$1" "$2"; CPU_B="$2" ;;
+    --json) check_output_file "$1" "$2"; JSON="$2" ;;
+    --out) check_out_dir "$1" "$2"; OUT="$2" ;;
+    --rt-priority) check_rt_priority "$1" "$2"; RT_PRIO="$2" ;;
+  esac
+  shift 2
 done
+# The pipeline run lasts (N - 1) / rate seconds: launch/run.sh's --duration rule.
+DURATION=$(awk -v n="$SAMPLES" -v r="$RATE_HZ" 'BEGIN { printf "%.9g", (n - 1) / r }')
+check_number "--samples $SAMPLES at --rate-hz $RATE_HZ: the pipeline duration" "$DURATION" '>0' 86400
+command -v python3 >/dev/null || { echo "$SCRIPT: python3 is needed for the report" >&2; exit 1; }
+BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
+BINARIES=(pipeline-tool estimator-run sensor-emulator monitor)
+[[ $BUILD == 1 ]] || need_binaries "$BIN" "${BINARIES[@]}"
 OUT="${OUT:-$ROOT/out/bench/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$OUT"
-BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
 if [[ $BUILD == 1 ]]; then
-  (cd "$ROOT" && cargo build --release -p estimator -p sensor-emulator -p monitor) >"$OUT/build.log" 2>&1 \
-    || { echo "bench-latency.sh: build failed (see $OUT/build.log)" >&2; exit 1; }
+  cargo_build release "$OUT/build.log" -p estimator-run -p sensor-emulator -p monitor -p pipeline-ops
+  need_binaries "$BIN" "${BINARIES[@]}"
 fi
 
 RT=(); [[ -n "$RT_PRIO" ]] && RT=(--rt-priority "$RT_PRIO")
@@ -62,7 +86,6 @@ echo "bench: timer floor ($SAMPLES wake-ups at $RATE_HZ Hz on cpu $CPU_A)" >&2
 echo "bench: bare hop ($SAMPLES samples, --wait $WAIT, cpu $CPU_A -> cpu $CPU_B)" >&2
 "$BIN/pipeline-tool" bench-hop --samples "$SAMPLES" --rate-hz "$RATE_HZ" --wait "$WAIT" \
   --cpu-pub "$CPU_A" --cpu-sub "$CPU_B" "${RT[@]}" >"$OUT/hop.json"
-DURATION=$(python3 -c "print(($SAMPLES - 1) / $RATE_HZ)")
 echo "bench: full pipeline ($ESTIMATORS, $DURATION s of $SCENARIO)" >&2
 PIPE_RC=0
 "$ROOT/launch/run.sh" --no-build --scenario "$SCENARIO" --estimators "$ESTIMATORS" --duration "$DURATION" \

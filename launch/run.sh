@@ -18,9 +18,25 @@
 #
 # Exit code: 0 when every process ended cleanly and the report is complete (every radar seq has an
 # estimate from every estimator); 1 otherwise; 2 for bad arguments.
+#
+# Arguments (checked before anything is created, built or started; a bad one exits 2):
+#   --scenario     a built-in name (lane_change, ...) or FILE or FILE#NAME (FILE must exist)
+#   --estimators   1-16 comma-separated ALGO or NAME=ALGO; ALGO one of ycoo, ycoo-robust,
+#                  luenberger, ekf, imm; NAME 1-31 bytes of [A-Za-z0-9_.-] (no '..'), unique
+#   --duration     seconds, > 0 and <= 86400 (default: the scenario's duration)
+#   --run-id       1-32 characters of [A-Za-z0-9_-] (default run-DATE-TIME-PID)
+#   --rate-hz      radar rate, 1..10000 Hz          --dt  estimator step, 1e-6..1e-2 s
+#   --noise-std    per-sample sigma, 0..100 m       --seed  integer 0..2^63-1
+#   --csv          an existing file; needs --init X,Y,V,PSI_RAD (four numbers)
+#   --cpu-*        a CPU index 0..(nproc - 1) (defaults: emulator and monitor 0, estimators 1)
+#   --rt-priority  SCHED_FIFO priority 1..99 (needs root, CAP_SYS_NICE or an rtprio limit)
+#   --out          a directory (created; must not be an existing file)
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+SCRIPT=run.sh
+source "$ROOT/launch/lib/args.sh"
+source "$ROOT/launch/lib/build.sh"
 SCENARIO=lane_change
 ESTIMATORS=ycoo,luenberger
 DURATION=""
@@ -33,63 +49,67 @@ WAIT=waitset
 DT=1e-4
 CPU_EMU=0
 CPU_MON=0
-CPU_EST=1
+CPU_EST=$(cpu_default 1)
 RT_PRIO=""
 PROFILE=release
 BUILD=1
 CSV=""
 INIT=""
 
-usage() { sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; }
-die() { echo "run.sh: $*" >&2; exit 2; }
 while [[ $# -gt 0 ]]; do
   case "$1" in
-    --scenario) SCENARIO="$2"; shift 2 ;;
-    --estimators) ESTIMATORS="$2"; shift 2 ;;
-    --duration) DURATION="$2"; shift 2 ;;
-    --out) OUT="$2"; shift 2 ;;
-    --run-id) RUN_ID="$2"; shift 2 ;;
-    --rate-hz) RATE_HZ="$2"; shift 2 ;;
-    --noise) NOISE=(--noise "$2"); shift 2 ;;
-    --noise-std) NOISE=(--noise-std "$2"); shift 2 ;;
-    --seed) SEED="$2"; shift 2 ;;
-    --wait) WAIT="$2"; shift 2 ;;
-    --dt) DT="$2"; shift 2 ;;
-    --cpu-emulator) CPU_EMU="$2"; shift 2 ;;
-    --cpu-monitor) CPU_MON="$2"; shift 2 ;;
-    --cpu-estimators) CPU_EST="$2"; shift 2 ;;
-    --rt-priority) RT_PRIO="$2"; shift 2 ;;
-    --profile) PROFILE="$2"; shift 2 ;;
-    --no-build) BUILD=0; shift ;;
-    --csv) CSV="$2"; shift 2 ;;
-    --init) INIT="$2"; shift 2 ;;
-    -h|--help) usage; exit 0 ;;
+    --no-build) BUILD=0; shift; continue ;;
+    -h|--help) usage_from_header; exit 0 ;;
+    --*) ;;
     *) die "unknown argument '$1' (see --help)" ;;
   esac
+  case "$1" in
+    --scenario|--estimators|--duration|--out|--run-id|--rate-hz|--noise|--noise-std|--seed|--wait|\
+    --dt|--cpu-emulator|--cpu-monitor|--cpu-estimators|--rt-priority|--profile|--csv|--init)
+      need_value "$@" ;;
+    *) die "unknown argument '$1' (see --help)" ;;
+  esac
+  case "$1" in
+    --scenario) check_scenario "$1" "$2"; SCENARIO="$2" ;;
+    --estimators) check_estimators "$1" "$2"; ESTIMATORS="$2" ;;
+    --duration) check_number "$1" "$2" '>0' 86400; DURATION="$2" ;;
+    --out) check_out_dir "$1" "$2"; OUT="$2" ;;
+    --run-id) check_run_id "$1" "$2"; RUN_ID="$2" ;;
+    --rate-hz) check_number "$1" "$2" 1 10000; RATE_HZ="$2" ;;
+    --noise) check_choice "$1" "$2" 'paper|none'; NOISE=(--noise "$2") ;;
+    --noise-std) check_number "$1" "$2" 0 100; NOISE=(--noise-std "$2") ;;
+    --seed) check_seed "$1" "$2"; SEED="$2" ;;
+    --wait) check_choice "$1" "$2" 'waitset|spin'; WAIT="$2" ;;
+    --dt) check_number "$1" "$2" 1e-6 1e-2; DT="$2" ;;
+    --cpu-emulator) check_cpu "$1" "$2"; CPU_EMU="$2" ;;
+    --cpu-monitor) check_cpu "$1" "$2"; CPU_MON="$2" ;;
+    --cpu-estimators) check_cpu "$1" "$2"; CPU_EST="$2" ;;
+    --rt-priority) check_rt_priority "$1" "$2"; RT_PRIO="$2" ;;
+    --profile) check_choice "$1" "$2" 'release|debug'; PROFILE="$2" ;;
+    --csv) check_input_file "$1" "$2"; CSV="$2" ;;
+    --init) check_init "$1" "$2"; INIT="$2" ;;
+  esac
+  shift 2
 done
-[[ "$PROFILE" == release || "$PROFILE" == debug ]] || die "--profile must be release or debug"
-[[ -n "$ESTIMATORS" ]] || die "--estimators must name at least one estimator"
-OUT="${OUT:-$ROOT/out/pipeline/$RUN_ID}"
-mkdir -p "$OUT"
+check_estimators --estimators "$ESTIMATORS"   # the default too: it sets NAMES and ALGOS
+NAMES=("${EST_NAMES[@]}"); ALGOS=("${EST_ALGOS[@]}")
+[[ -z "$CSV" || -n "$INIT" ]] || die "--csv needs --init X,Y,V,PSI_RAD (a CSV has no initial state)"
 
 TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 BIN="$TARGET_DIR/$PROFILE"
+BINARIES=(estimator-run sensor-emulator monitor pipeline-tool)
+[[ $BUILD == 1 ]] || need_binaries "$BIN" "${BINARIES[@]}"
+OUT="${OUT:-$ROOT/out/pipeline/$RUN_ID}"
+mkdir -p "$OUT"
 if [[ $BUILD == 1 ]]; then
-  flag=(); [[ $PROFILE == release ]] && flag=(--release)
-  if ! (cd "$ROOT" && cargo build "${flag[@]}" -p estimator -p sensor-emulator -p monitor) \
-      >"$OUT/build.log" 2>&1; then
-    echo "run.sh: build failed:" >&2; tail -30 "$OUT/build.log" >&2; exit 1
-  fi
+  cargo_build "$PROFILE" "$OUT/build.log" -p estimator-run -p sensor-emulator -p monitor -p pipeline-ops
+  need_binaries "$BIN" "${BINARIES[@]}"
 fi
-for b in estimator sensor-emulator monitor pipeline-tool; do
-  [[ -x "$BIN/$b" ]] || { echo "run.sh: $BIN/$b is missing (build it or drop --no-build)" >&2; exit 1; }
-done
 
 RT=(); [[ -n "$RT_PRIO" ]] && RT=(--rt-priority "$RT_PRIO")
 DUR=(); [[ -n "$DURATION" ]] && DUR=(--duration "$DURATION")
 if [[ -n "$INIT" ]]; then START=(--init "$INIT"); else START=(--scenario "$SCENARIO"); fi
 if [[ -n "$CSV" ]]; then
-  [[ -n "$INIT" ]] || die "--csv needs --init X,Y,V,PSI_RAD (a CSV has no initial state)"
   FEED=(--csv "$CSV")
 else
   FEED=(--scenario "$SCENARIO" "${NOISE[@]}" --seed "$SEED")
@@ -109,11 +129,6 @@ trap 'echo "run.sh: interrupted" >&2; exit 1' INT TERM
 
 "$BIN/pipeline-tool" clean --run-id "$RUN_ID" >/dev/null
 
-IFS=',' read -r -a ENTRIES <<< "$ESTIMATORS"
-NAMES=(); ALGOS=()
-for e in "${ENTRIES[@]}"; do
-  if [[ "$e" == *=* ]]; then NAMES+=("${e%%=*}"); ALGOS+=("${e#*=}"); else NAMES+=("$e"); ALGOS+=("$e"); fi
-done
 EXPECT="$(IFS=','; echo "${NAMES[*]}")"
 
 echo "run.sh: run '$RUN_ID', ${CSV:+csv $CSV}${CSV:-scenario $SCENARIO}, estimators $ESTIMATORS, wait $WAIT, output $OUT" >&2
@@ -123,7 +138,7 @@ MON_PID=$!; PIDS+=("$MON_PID")
 
 EST_PIDS=()
 for i in "${!NAMES[@]}"; do
-  "$BIN/estimator" run --algo "${ALGOS[$i]}" --name "${NAMES[$i]}" --run-id "$RUN_ID" \
+  "$BIN/estimator-run" --algo "${ALGOS[$i]}" --name "${NAMES[$i]}" --run-id "$RUN_ID" \
     "${START[@]}" --dt "$DT" --rate-hz "$RATE_HZ" --wait "$WAIT" --cpu "$CPU_EST" "${RT[@]}" \
     >"$OUT/estimator-${NAMES[$i]}.log" 2>&1 &
   EST_PIDS+=($!); PIDS+=($!)

@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
 # launch/soak.sh: a long pipeline run with planned estimator swaps, injected crashes and injected
-# bad samples, judged at the end (the `soak` supervisor in the monitor crate does the work).
+# bad samples, judged at the end (the `soak` supervisor of the pipeline-ops package does the work).
 #
 #   launch/soak.sh [--minutes M] [--swap-every S] [--estimators ekf,ycoo] [--run-id R] [--out DIR]
 #                  [--json FILE] [--faults N | --inject SPEC] [--no-crashes]
 #                  [--crash-estimator-at T,..] [--crash-monitor-at T,..] [--crash-emulator-at T,..]
 #                  [--rss-growth-limit-kib K] [--scenario S] [--seed N] [--rt-priority P]
 #                  [--profile release|debug] [--no-build]
+#                  [--rate-hz HZ] [--noise paper|none] [--slot NAME] [--emulator-outage-s S]
+#                  [--warmup-s S]
 #
-# One logical estimator slot `primary` is served by a sequence of processes. Every S seconds the
+# One logical estimator slot (`primary`; --slot) is served by a sequence of processes. Every S s the
 # next algorithm of --estimators starts, seeds itself from the last estimate of the slot, warms up
 # on the radar samples it buffered, announces readiness (ready file) and only then the old process
 # is stopped (make before break). Crashes (SIGKILL) of the estimator, the monitor and the emulator
@@ -21,43 +23,77 @@
 # monitor process), emulator-N.json, injected.json, one log per process instance.
 # Exit code: 0 no unexplained loss and no RSS growth over the limit; 3 loss or growth; 1 failure;
 # 2 bad arguments.
+#
+# Arguments (all checked before anything is created, built or started; a bad one exits 2):
+#   --minutes M          > 0 and <= 1440          --swap-every S  0 (no swaps)..86400 s
+#   --estimators LIST    algorithms the slot goes through in turn (repeats allowed): ycoo,
+#                        ycoo-robust, luenberger, ekf, imm
+#   --run-id R           1-32 characters of [A-Za-z0-9_-]    --slot NAME  1-31 of [A-Za-z0-9_.-]
+#   --faults N           integer 0..100000        --inject SPEC  KIND@T,.. or silence@T0-T1
+#                        (KIND nan, inf, outlier, dup, reorder, backwards; T 0..86400 s)
+#   --crash-*-at T,..    times 0..86400 s         --rss-growth-limit-kib K  integer 0..2^62
+#   --scenario S         built-in name or FILE or FILE#NAME   --noise paper|none
+#   --seed N             integer 0..2^63-1        --rate-hz HZ  1..10000
+#   --rt-priority P      1..99                    --emulator-outage-s, --warmup-s  0..3600 s
+#   --json FILE          its directory must exist --out DIR  created (not an existing file)
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+SCRIPT=soak.sh
+source "$ROOT/launch/lib/args.sh"
+source "$ROOT/launch/lib/build.sh"
 PROFILE=release
 BUILD=1
 RUN_ID="soak-$(date +%Y%m%d-%H%M%S)-$$"
 OUT=""
 PASS=()
 
-usage() { sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; }
 while [[ $# -gt 0 ]]; do
   case "$1" in
-    --profile) PROFILE="$2"; shift 2 ;;
-    --no-build) BUILD=0; shift ;;
-    --run-id) RUN_ID="$2"; shift 2 ;;
-    --out) OUT="$2"; shift 2 ;;
-    --no-crashes) PASS+=("$1"); shift ;;
-    -h|--help) usage; exit 0 ;;
-    --*) [[ $# -ge 2 ]] || { echo "soak.sh: $1 needs a value" >&2; exit 2; }
-         PASS+=("$1" "$2"); shift 2 ;;
-    *) echo "soak.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+    --no-build) BUILD=0; shift; continue ;;
+    --no-crashes) PASS+=("$1"); shift; continue ;;
+    -h|--help) usage_from_header; exit 0 ;;
+    --profile|--run-id|--out|--minutes|--swap-every|--estimators|--slot|--scenario|--noise|--seed|\
+    --rate-hz|--crash-estimator-at|--crash-monitor-at|--crash-emulator-at|--emulator-outage-s|\
+    --faults|--inject|--warmup-s|--rss-growth-limit-kib|--json|--rt-priority)
+      need_value "$@" ;;
+    *) die "unknown argument '$1' (see --help)" ;;
   esac
+  case "$1" in
+    --profile) check_choice "$1" "$2" 'release|debug'; PROFILE="$2" ;;
+    --run-id) check_run_id "$1" "$2"; RUN_ID="$2" ;;
+    --out) check_out_dir "$1" "$2"; OUT="$2" ;;
+    --minutes) check_number "$1" "$2" '>0' 1440 ;;
+    --swap-every) check_number "$1" "$2" 0 86400 ;;
+    --estimators) check_algo_list "$1" "$2" ;;
+    --slot) check_name "$1" "$2" ;;
+    --scenario) check_scenario "$1" "$2" ;;
+    --noise) check_choice "$1" "$2" 'paper|none' ;;
+    --seed) check_seed "$1" "$2" ;;
+    --rate-hz) check_number "$1" "$2" 1 10000 ;;
+    --crash-estimator-at|--crash-monitor-at|--crash-emulator-at) check_number_list "$1" "$2" 0 86400 ;;
+    --emulator-outage-s|--warmup-s) check_number "$1" "$2" 0 3600 ;;
+    --faults) check_int "$1" "$2" 0 100000 ;;
+    --inject) check_inject "$1" "$2" ;;
+    --rss-growth-limit-kib) check_int "$1" "$2" 0 4611686018427387904 ;;
+    --json) check_output_file "$1" "$2" ;;
+    --rt-priority) check_rt_priority "$1" "$2" ;;
+  esac
+  case "$1" in
+    --profile|--run-id|--out) ;;
+    *) PASS+=("$1" "$2") ;;
+  esac
+  shift 2
 done
-[[ "$PROFILE" == release || "$PROFILE" == debug ]] || { echo "soak.sh: --profile release|debug" >&2; exit 2; }
+BIN="${CARGO_TARGET_DIR:-$ROOT/target}/$PROFILE"
+BINARIES=(soak pipeline-tool estimator-run sensor-emulator monitor)
+[[ $BUILD == 1 ]] || need_binaries "$BIN" "${BINARIES[@]}"
 OUT="${OUT:-$ROOT/out/soak/$RUN_ID}"
 mkdir -p "$OUT"
-BIN="${CARGO_TARGET_DIR:-$ROOT/target}/$PROFILE"
 if [[ $BUILD == 1 ]]; then
-  flag=(); [[ $PROFILE == release ]] && flag=(--release)
-  if ! (cd "$ROOT" && cargo build "${flag[@]}" -p estimator -p sensor-emulator -p monitor) \
-      >"$OUT/build.log" 2>&1; then
-    echo "soak.sh: build failed:" >&2; tail -30 "$OUT/build.log" >&2; exit 1
-  fi
+  cargo_build "$PROFILE" "$OUT/build.log" -p estimator-run -p sensor-emulator -p monitor -p pipeline-ops
+  need_binaries "$BIN" "${BINARIES[@]}"
 fi
-for b in soak estimator sensor-emulator monitor; do
-  [[ -x "$BIN/$b" ]] || { echo "soak.sh: $BIN/$b is missing (build it or drop --no-build)" >&2; exit 1; }
-done
 echo "soak.sh: run '$RUN_ID', output $OUT" >&2
 # The supervisor stops every child and cleans the run's iceoryx2 resources itself; this trap
 # covers a supervisor that is itself killed.

@@ -9,12 +9,34 @@
 # 4. bench/peers/filterpy_peer.py: FilterPy EKF (CTRV) and IMM (CV + CT) on the CSVs, printed
 #    beside ours; everything lands in target/peers/ (comparison.txt, ours.json, filterpy.json).
 #
-#   bench/peers/run.sh            PEER_RATES=10,20,100,1000 PEER_RUNS=2 bench/peers/run.sh
+#   bench/peers/run.sh [--rates HZ,..] [--runs N]
+#   PEER_RATES=10,20,100,1000 PEER_RUNS=2 bench/peers/run.sh      (the same, from the environment)
+#
+# Arguments (checked before anything is created, installed or built; a bad one exits 2):
+#   --rates / PEER_RATES   comma-separated radar rates, each 1..10000 Hz
+#   --runs / PEER_RUNS     Monte Carlo runs per cell, integer 1..1000
+# Needs python3 with venv and pip reaching PyPI, and cargo.
 set -euo pipefail
-cd "$(dirname "$0")/../.."
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+SCRIPT=bench/peers/run.sh
+source "$ROOT/launch/lib/args.sh"
 VENV=${PEERS_VENV:-target/peers-venv}
 RATES=${PEER_RATES:-10,20,100}
 RUNS=${PEER_RUNS:-1}
+RATES_FROM=PEER_RATES; RUNS_FROM=PEER_RUNS
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    -h|--help) usage_from_header; exit 0 ;;
+    --rates) need_value "$@"; RATES="$2"; RATES_FROM=--rates; shift 2 ;;
+    --runs) need_value "$@"; RUNS="$2"; RUNS_FROM=--runs; shift 2 ;;
+    *) die "unknown argument '$1' (see --help)" ;;
+  esac
+done
+check_number_list "$RATES_FROM" "$RATES" 1 10000
+check_int "$RUNS_FROM" "$RUNS" 1 1000
+[[ -n "$VENV" ]] || die "PEERS_VENV is set but empty"
+command -v python3 >/dev/null || { echo "$SCRIPT: python3 is needed (docs/requirements.md)" >&2; exit 1; }
+cd "$ROOT"
 OUT=target/peers
 mkdir -p "$OUT"
 if [ ! -x "$VENV/bin/python" ]; then
@@ -22,7 +44,7 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 "$VENV/bin/pip" install -q "filterpy==2.0.0" numpy
 cargo build -p estimator --release
-BIN=target/release/estimator
+BIN="${CARGO_TARGET_DIR:-target}/release/estimator"
 rm -rf "$OUT/csv"
 "$BIN" matrix --runs "$RUNS" --rates "$RATES" --export-csv "$OUT/csv"
 "$BIN" matrix --runs "$RUNS" --rates "$RATES" --json "$OUT/ours.json" > "$OUT/ours.txt"

@@ -1,0 +1,41 @@
+# launch/lib/build.sh: the one way the launch scripts build the pipeline binaries.
+#
+#   cargo_build PROFILE LOG [-p PACKAGE ...]
+#
+# Runs `cargo build [--release] ARGS` in $ROOT. Everything cargo prints goes to LOG; on a terminal
+# one status line shows cargo's current step ("Compiling estimator-core ..."), otherwise every
+# line is copied to stderr. On failure it prints the end of LOG and exits 1 (a build failure is
+# not a bad argument). Needs ROOT and SCRIPT set (launch/lib/args.sh sets SCRIPT).
+
+_build_progress() {
+  local line width
+  if [[ -t 2 ]]; then
+    width=$(( ${COLUMNS:-80} - 3 )); (( width > 20 )) || width=77
+    while IFS= read -r line; do
+      line="${line#"${line%%[![:space:]]*}"}"
+      printf '\r\033[K  %s' "${line:0:$width}" >&2
+    done
+    printf '\r\033[K' >&2
+  else
+    while IFS= read -r line; do printf '  %s\n' "$line" >&2; done
+  fi
+}
+
+cargo_build() {
+  local profile="$1" log="$2"; shift 2
+  local flag=(); [[ $profile == release ]] && flag=(--release)
+  echo "$SCRIPT: building $profile binaries (the first build takes a few minutes; log: $log)" >&2
+  if ! (cd "$ROOT" && cargo build "${flag[@]}" "$@") 2>&1 | tee "$log" | _build_progress; then
+    echo "$SCRIPT: build failed (full log: $log):" >&2
+    tail -30 "$log" | sed 's/^/  /' >&2
+    exit 1
+  fi
+}
+
+# need_binaries DIR NAME...: every NAME is an executable in DIR, or exit 1 saying how to get it.
+need_binaries() {
+  local dir="$1" b; shift
+  for b in "$@"; do
+    [[ -x "$dir/$b" ]] || { echo "$SCRIPT: $dir/$b is missing (build it or drop --no-build)" >&2; exit 1; }
+  done
+}
