@@ -4,6 +4,8 @@
 //! |---|---|
 //! | [`atomic_file`] | output files that appear whole or not at all (temp file, fsync, rename, fsync dir) |
 //! | [`exit`] | the one mapping of errors to exit codes: 2 for bad input, 1 for everything else |
+//! | [`logging`] | `tracing` to stderr, filtered by `RUST_LOG` |
 
 pub mod atomic_file;
 pub mod exit;
+pub mod logging;
