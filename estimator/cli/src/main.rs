@@ -52,6 +52,11 @@ fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
 }
 
 fn main() -> ExitCode {
+    if let Some(code) =
+        cli_support::docs::generate_if_asked(<Cli as clap::CommandFactory>::command())
+    {
+        return code;
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Design(args) => design::run(args),
@@ -62,5 +67,14 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => exit_code_for("estimator", &err, &is_input_error),
+    }
+}
+
+#[cfg(test)]
+mod flag_tests {
+    #[test]
+    fn every_flag_has_a_help_line() {
+        let cmd = <super::Cli as clap::CommandFactory>::command();
+        assert_eq!(cli_support::docs::undocumented_flags(&cmd), Vec::<String>::new());
     }
 }

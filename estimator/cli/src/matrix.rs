@@ -39,12 +39,11 @@ pub struct Args {
     #[arg(long, value_delimiter = ',')]
     scenarios: Option<Vec<String>>,
     /// Estimators, comma-separated (default: every one in the registry).
-    #[arg(long, value_delimiter = ',')]
-    algos: Option<Vec<String>>,
-    /// Initial state: by-algorithm (paper algorithms true, filters and ycoo-robust a line fit),
-    /// true (everyone from the truth) or fit (everyone from a line fit).
-    #[arg(long, default_value = "by-algorithm")]
-    init: String,
+    #[arg(long, value_enum, value_delimiter = ',')]
+    algos: Option<Vec<Algo>>,
+    /// Initial state of each estimator.
+    #[arg(long, value_enum, default_value_t = InitMode::ByAlgorithm)]
+    init: InitMode,
     /// Errors before this simulated time are not scored.
     #[arg(long, default_value_t = 1.0)]
     settle_s: f64,
@@ -112,15 +111,9 @@ fn config(args: &Args, runs_given: bool) -> anyhow::Result<MatrixConfig> {
             builtin_scenarios(&names).map_err(|e| BadInput(format!("--scenarios: {e}")))?;
     }
     if let Some(algos) = &args.algos {
-        cfg.algos = algos
-            .iter()
-            .map(|a| a.parse::<Algo>())
-            .collect::<Result<_, _>>()?;
+        cfg.algos = algos.clone();
     }
-    cfg.init = args
-        .init
-        .parse::<InitMode>()
-        .map_err(|e| BadInput(format!("--init: {e}")))?;
+    cfg.init = args.init;
     if !(args.settle_s >= 0.0 && args.settle_s.is_finite()) {
         return Err(BadInput(format!("--settle-s {} must be >= 0", args.settle_s)).into());
     }

@@ -9,6 +9,7 @@ use cli_support::atomic_file::AtomicFile;
 use estimator_core::blend::BlendKind;
 use estimator_core::luenberger::LuenbergerInputs;
 use estimator_core::registry::EstimatorConfig;
+use estimator_core::substep::MeasurementHold;
 use estimator_lab::plots;
 use estimator_lab::tables::{render_text, run_tables, TablesConfig, TablesReport};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -25,21 +26,22 @@ pub struct Args {
     /// Base seed; run j of scenario i uses vehicle::noise::seed_for_run(seed, i, j).
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Noise preset: "paper" (intensity 1e-9 m^2 s, per-sample variance q/Ts) or "none".
-    #[arg(long, conflicts_with = "noise_std")]
-    noise: Option<String>,
+    /// Noise preset (default paper: intensity 1e-9 m^2 s, per-sample variance q/Ts).
+    #[arg(long, value_enum, conflicts_with = "noise_std")]
+    noise: Option<NoisePreset>,
     /// Per-sample noise sigma in metres on X and Y.
     #[arg(long)]
     noise_std: Option<f64>,
-    /// What the Luenberger observer's model is fed: zero (real tracker) or known (true inputs).
-    #[arg(long, default_value = "zero", value_parser = ["zero", "known"])]
-    luenberger_inputs: String,
+    /// What the Luenberger observer's model is fed: zero (a real tracker) or known (the true
+    /// inputs, which reproduces the paper's numbers).
+    #[arg(long, value_enum, default_value_t = LuenbergerInputs::Zero)]
+    luenberger_inputs: LuenbergerInputs,
     /// YCOO blend: paper (eqs 78-80 as printed) or smooth.
-    #[arg(long, default_value = "paper", value_parser = ["paper", "smooth"])]
-    blend: String,
-    /// Measurement hold between radar samples for the observers: linear or zero.
-    #[arg(long, default_value = "linear", value_parser = ["linear", "zero"])]
-    hold: String,
+    #[arg(long, value_enum, default_value_t = BlendKind::Paper)]
+    blend: BlendKind,
+    /// Measurement hold between radar samples for the observers.
+    #[arg(long, value_enum, default_value_t = MeasurementHold::Linear)]
+    hold: MeasurementHold,
     /// A scenario file to use instead of the paper's five (same format as scenarios/paper.json).
     #[arg(long)]
     scenarios: Option<PathBuf>,
@@ -51,6 +53,24 @@ pub struct Args {
     plots: Option<PathBuf>,
 }
 
+/// A noise preset by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum NoisePreset {
+    /// White noise of intensity 1e-9 m^2 s (per-sample variance q / Ts).
+    Paper,
+    /// No noise.
+    None,
+}
+
+impl NoisePreset {
+    fn spec(self) -> NoiseSpec {
+        match self {
+            NoisePreset::Paper => NoiseSpec::paper(),
+            NoisePreset::None => NoiseSpec::None,
+        }
+    }
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     if args.runs < 2 {
         return Err(BadInput(format!(
@@ -59,33 +79,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ))
         .into());
     }
-    let noise = match (args.noise.as_deref(), args.noise_std) {
-        (None, None) => NoiseSpec::from_cli(Some("paper"), None),
-        (n, s) => NoiseSpec::from_cli(n, s),
+    let noise = match (args.noise, args.noise_std) {
+        (_, Some(sigma_m)) => NoiseSpec::from_cli(None, Some(sigma_m)),
+        (preset, None) => Ok(preset.unwrap_or(NoisePreset::Paper).spec()),
     }
     .map_err(|e| BadInput(format!("noise: {e}")))?;
     let set = match &args.scenarios {
         Some(path) => ScenarioSet::load(path)?,
         None => ScenarioSet::paper(),
     };
-    let hold = args
-        .hold
-        .parse()
-        .map_err(|e: String| BadInput(format!("--hold: {e}")))?;
+    let hold = args.hold;
     let cfg = TablesConfig {
         runs: args.runs,
         seed: args.seed,
         noise,
-        luenberger_inputs: if args.luenberger_inputs == "known" {
-            LuenbergerInputs::Known
-        } else {
-            LuenbergerInputs::Zero
-        },
-        blend: if args.blend == "smooth" {
-            BlendKind::Smooth
-        } else {
-            BlendKind::Paper
-        },
+        luenberger_inputs: args.luenberger_inputs,
+        blend: args.blend,
         estimator: EstimatorConfig {
             hold,
             ..EstimatorConfig::default()

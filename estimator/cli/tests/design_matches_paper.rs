@@ -283,7 +283,7 @@ fn full_recipe_equals_psi0_zero_design_composed_with_the_rotation() {
 /// (zero measurement), everything discretised at `dt`. Returns its eigenvalues.
 fn closed_loop_eigenvalues(observer: &YoulaSpec, plant_psi_rad: f64, dt: f64) -> Vec<C64> {
     let d = design(observer).unwrap();
-    let o = DiscreteObserver::new(&d, dt).unwrap().to_dense();
+    let o = DiscreteObserver::new(&d.g_c, dt).unwrap().to_dense();
     let p = plant_state_space(&YoulaSpec {
         psi0_rad: plant_psi_rad,
         ..*observer
@@ -487,22 +487,17 @@ fn design_is_valid_at_any_heading_and_speed() {
 }
 
 #[test]
-fn design_command_writes_a_png_or_says_the_font_is_missing() {
+fn design_command_writes_a_png_with_the_embedded_font() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("fig3.png");
     let out = run_design(&["--observer", "1", "--bode", png.to_str().unwrap(), "--json"]);
-    if std::path::Path::new(estimator_lab::bode::FONT_PATH).exists() {
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let bytes = std::fs::read(&png).unwrap();
-        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
-    } else {
-        assert!(!out.status.success());
-        assert!(String::from_utf8_lossy(&out.stderr).contains("fonts-dejavu-core"));
-    }
-    // only the target (or nothing) is left in the directory: no partial files
-    assert!(std::fs::read_dir(dir.path()).unwrap().count() <= 1);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    // only the target is left in the directory: no partial files
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
 }

@@ -42,9 +42,7 @@ use std::f64::consts::PI;
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 use vehicle::{Inputs, KinematicBicycle, State};
 
-use crate::estimate::{
-    is_runaway, Algo, EstimateStatus, Estimator, Position, RadarHints, StateEstimate,
-};
+use crate::estimate::{is_runaway, EstimateStatus, Estimator, Position, RadarHints, StateEstimate};
 
 /// Size of the augmented state.
 pub const EKF_DIM: usize = 6;
@@ -304,10 +302,6 @@ impl Ekf {
 }
 
 impl Estimator for Ekf {
-    fn algo(&self) -> Algo {
-        Algo::Ekf
-    }
-
     fn reset(&mut self, init: &State, t_s: f64) {
         let v = if init.v_mps.is_finite() {
             init.v_mps

@@ -41,6 +41,20 @@ impl EstimateStatus {
     /// The estimator is still acquiring (heading/speed not yet observable).
     pub const ACQUIRING: u32 = 1 << 5;
 
+    /// The status of a continuous-time observer's step: `MEASUREMENT_USED` or `COASTING`, plus
+    /// `DIVERGED` when `diverged`.
+    pub fn of_step(measured: bool, diverged: bool) -> EstimateStatus {
+        let mut status = EstimateStatus(if measured {
+            Self::MEASUREMENT_USED
+        } else {
+            Self::COASTING
+        });
+        if diverged {
+            status.set(Self::DIVERGED);
+        }
+        status
+    }
+
     pub fn has(self, bit: u32) -> bool {
         self.0 & bit != 0
     }
@@ -74,7 +88,6 @@ pub struct StateEstimate {
 /// simulation), filters apply it as an update at `t_sim_s` after predicting to it. `None` means
 /// no measurement (a dropout): the estimator coasts over the interval.
 pub trait Estimator: Send {
-    fn algo(&self) -> Algo;
     fn reset(&mut self, init: &State, t_s: f64);
     fn step_to(&mut self, t_sim_s: f64, measurement: Option<Position>) -> StateEstimate;
 }

@@ -36,9 +36,7 @@ use vehicle::angle::wrap_pi_rad;
 use vehicle::{Inputs, State};
 
 use crate::ekf::GATE_CHI2_2DOF_999;
-use crate::estimate::{
-    is_runaway, Algo, EstimateStatus, Estimator, Position, RadarHints, StateEstimate,
-};
+use crate::estimate::{is_runaway, EstimateStatus, Estimator, Position, RadarHints, StateEstimate};
 
 /// Size of the common mode state.
 pub const IMM_DIM: usize = 5;
@@ -239,14 +237,7 @@ impl Imm {
         f[(0, 2)] = h;
         f[(1, 3)] = h;
         f[(4, 4)] = 0.0;
-        let q = self.tuning.q_cv_accel;
-        let mut qd = Mat5::zeros();
-        for k in 0..2 {
-            qd[(k, k)] = q * h * h * h / 3.0;
-            qd[(k, k + 2)] = q * h * h / 2.0;
-            qd[(k + 2, k)] = q * h * h / 2.0;
-            qd[(k + 2, k + 2)] = q * h;
-        }
+        let mut qd = white_accel_noise(self.tuning.q_cv_accel, h);
         qd[(4, 4)] = self.tuning.sigma_omega_cv * self.tuning.sigma_omega_cv;
         m.x = f * m.x;
         m.p = f * m.p * f.transpose() + qd;
@@ -291,14 +282,7 @@ impl Imm {
         m.x[1] = x[1] + b * vx + a * vy;
         m.x[2] = c * vx - s * vy;
         m.x[3] = s * vx + c * vy;
-        let q = self.tuning.q_ct_accel;
-        let mut qd = Mat5::zeros();
-        for k in 0..2 {
-            qd[(k, k)] = q * h * h * h / 3.0;
-            qd[(k, k + 2)] = q * h * h / 2.0;
-            qd[(k + 2, k)] = q * h * h / 2.0;
-            qd[(k + 2, k + 2)] = q * h;
-        }
+        let mut qd = white_accel_noise(self.tuning.q_ct_accel, h);
         qd[(4, 4)] = self.tuning.q_turn * h;
         m.p = f * m.p * f.transpose() + qd;
         m.p = (m.p + m.p.transpose()) * 0.5;
@@ -453,11 +437,21 @@ fn polar(x: &Vec5, psi_prev: f64) -> (f64, f64, SMatrix<f64, 4, IMM_DIM>) {
     (v, psi, j)
 }
 
-impl Estimator for Imm {
-    fn algo(&self) -> Algo {
-        Algo::Imm
+/// The discrete process noise of white acceleration of intensity `q_m2_s3` on both axes over a
+/// step of `h_s`, for the state `[X, Y, vx, vy, omega]` (the omega entry is left 0).
+fn white_accel_noise(q_m2_s3: f64, h_s: f64) -> Mat5 {
+    let (q, h) = (q_m2_s3, h_s);
+    let mut qd = Mat5::zeros();
+    for k in 0..2 {
+        qd[(k, k)] = q * h * h * h / 3.0;
+        qd[(k, k + 2)] = q * h * h / 2.0;
+        qd[(k + 2, k)] = q * h * h / 2.0;
+        qd[(k + 2, k + 2)] = q * h;
     }
+    qd
+}
 
+impl Estimator for Imm {
     fn reset(&mut self, init: &State, t_s: f64) {
         let m = self.initial_mode(init);
         self.modes = [m, m];

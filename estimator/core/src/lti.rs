@@ -27,8 +27,7 @@
 use nalgebra::DMatrix;
 
 use crate::poly::{Poly, C64};
-use crate::rational::{split_common_roots, Rational};
-use crate::youla::YoulaDesign;
+use crate::rational::{split_common_roots, RMat2, Rational};
 
 /// Most states one SISO block of a [`DiscreteObserver`] may have.
 pub const MAX_BLOCK_STATES: usize = 16;
@@ -363,7 +362,7 @@ struct Block {
     d: f64,
 }
 
-/// `G_c` of one [`YoulaDesign`], realised and discretised (ZOH) at `dt_s`; see the module doc.
+/// `G_c` of one Youla design, realised and discretised (ZOH) at `dt_s`; see the module doc.
 #[derive(Debug, Clone)]
 pub struct DiscreteObserver {
     blocks: [Block; MAX_BLOCKS],
@@ -429,9 +428,18 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 impl DiscreteObserver {
-    /// Realises every non-negligible entry of `design.g_c` (rows `[delta_f, a]`, columns
-    /// `[e_y, e_x]`) and discretises it exactly at `dt_s`.
-    pub fn new(design: &YoulaDesign, dt_s: f64) -> Result<Self, LtiError> {
+    /// Realises every non-negligible entry of `g_c` (a design's `G_c`: rows `[delta_f, a]`,
+    /// columns `[e_y, e_x]`) and discretises it exactly at `dt_s`.
+    pub fn new(g_c: &RMat2, dt_s: f64) -> Result<Self, LtiError> {
+        Self::with_rows(g_c, &[0, 1], dt_s)
+    }
+
+    /// Like [`DiscreteObserver::new`], for row `output` of `g_c` alone (the other output is 0).
+    pub fn for_row(g_c: &RMat2, output: usize, dt_s: f64) -> Result<Self, LtiError> {
+        Self::with_rows(g_c, &[output.min(1)], dt_s)
+    }
+
+    fn with_rows(g_c: &RMat2, outputs: &[usize], dt_s: f64) -> Result<Self, LtiError> {
         if !(dt_s > 0.0 && dt_s.is_finite()) {
             return Err(LtiError::InvalidStep { dt_s });
         }
@@ -446,12 +454,9 @@ impl DiscreteObserver {
             dt_s,
         };
         let mut ad_off = 0;
-        for output in 0..2 {
-            let row = [design.g_c.get(output, 0), design.g_c.get(output, 1)];
-            let live = [
-                !design.g_c.is_negligible(output, 0),
-                !design.g_c.is_negligible(output, 1),
-            ];
+        for &output in outputs {
+            let row = [g_c.get(output, 0), g_c.get(output, 1)];
+            let live = [!g_c.is_negligible(output, 0), !g_c.is_negligible(output, 1)];
             // (transfer function to realise, input weights)
             let mut parts: Vec<(Rational, [f64; 2])> = Vec::new();
             if live[0] && live[1] && same_dynamics(row[0], row[1]) {
@@ -702,7 +707,7 @@ mod tests {
         let dt = 1e-4;
         for n in 1..=3 {
             let d = design(&YoulaSpec::paper_observer(n).unwrap()).unwrap();
-            let obs = DiscreteObserver::new(&d, dt).unwrap();
+            let obs = DiscreteObserver::new(&d.g_c, dt).unwrap();
             let dense = obs.to_dense();
             for w in [0.5, 5.0, 50.0, 300.0] {
                 let z = C64::new(0.0, w * dt).exp();
@@ -736,7 +741,7 @@ mod tests {
     #[test]
     fn step_is_the_dense_recursion_and_reset_clears_it() {
         let d = design(&YoulaSpec::paper_observer(2).unwrap()).unwrap();
-        let mut obs = DiscreteObserver::new(&d, 1e-4).unwrap();
+        let mut obs = DiscreteObserver::new(&d.g_c, 1e-4).unwrap();
         // each row of G_c is c(s) [cos, sin] (same dynamics): 4 + 5 states, not 18
         assert_eq!(obs.n_states(), 9);
         let dense = obs.to_dense();
@@ -763,7 +768,7 @@ mod tests {
         assert!(obs.state().iter().all(|&v| v == 0.0));
         assert_eq!(obs.output_now(), [0.0, 0.0]);
         assert!(matches!(
-            DiscreteObserver::new(&d, -1.0),
+            DiscreteObserver::new(&d.g_c, -1.0),
             Err(LtiError::InvalidStep { .. })
         ));
     }

@@ -21,7 +21,7 @@ use std::sync::Arc;
 use vehicle::angle::wrap_360_deg;
 use vehicle::{Inputs, KinematicBicycle, State};
 
-use crate::estimate::{Algo, EstimateStatus, Estimator, Position, StateEstimate};
+use crate::estimate::{EstimateStatus, Estimator, Position, StateEstimate};
 use crate::substep::{MeasurementHold, MeasurementPath, ObserverClock};
 
 /// What the Luenberger observer's model copy is fed as inputs.
@@ -170,10 +170,6 @@ impl Luenberger {
 }
 
 impl Estimator for Luenberger {
-    fn algo(&self) -> Algo {
-        Algo::Luenberger
-    }
-
     fn reset(&mut self, init: &State, t_s: f64) {
         self.s = *init;
         self.clock.reset(t_s);
@@ -189,15 +185,10 @@ impl Estimator for Luenberger {
                 &interval.path,
             );
         }
-        let mut status = EstimateStatus::default();
-        if interval.has_measurement() {
-            status.set(EstimateStatus::MEASUREMENT_USED);
-        } else {
-            status.set(EstimateStatus::COASTING);
-        }
-        if crate::estimate::is_runaway(&self.s) {
-            status.set(EstimateStatus::DIVERGED);
-        }
+        let status = EstimateStatus::of_step(
+            interval.has_measurement(),
+            crate::estimate::is_runaway(&self.s),
+        );
         StateEstimate {
             t_sim_s,
             state: self.s,

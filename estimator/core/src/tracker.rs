@@ -116,10 +116,6 @@ impl Tracker {
         self.started
     }
 
-    pub fn algo(&self) -> crate::estimate::Algo {
-        self.estimator.algo()
-    }
-
     /// Feeds one radar sample (`None` or a non-finite position = no detection).
     pub fn on_sample(
         &mut self,

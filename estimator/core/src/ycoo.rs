@@ -21,7 +21,7 @@
 use vehicle::{Inputs, KinematicBicycle, State};
 
 use crate::blend::{self, BlendKind};
-use crate::estimate::{Algo, EstimateStatus, Estimator, Position, StateEstimate};
+use crate::estimate::{EstimateStatus, Estimator, Position, StateEstimate};
 use crate::lti::DiscreteObserver;
 use crate::substep::{MeasurementHold, MeasurementPath, ObserverClock};
 use crate::youla::{self, YoulaSpec};
@@ -94,11 +94,12 @@ impl Ycoo {
                 observer: i + 1,
                 source,
             })?;
-            let obs =
-                DiscreteObserver::new(&design, dt_s).map_err(|source| YcooError::Discretise {
+            let obs = DiscreteObserver::new(&design.g_c, dt_s).map_err(|source| {
+                YcooError::Discretise {
                     observer: i + 1,
                     source,
-                })?;
+                }
+            })?;
             built.push(obs);
         }
         let observers: [DiscreteObserver; 3] = match built.try_into() {
@@ -159,10 +160,6 @@ impl Ycoo {
 }
 
 impl Estimator for Ycoo {
-    fn algo(&self) -> Algo {
-        Algo::Ycoo
-    }
-
     fn reset(&mut self, init: &State, t_s: f64) {
         self.s = *init;
         self.clock.reset(t_s);
@@ -182,15 +179,10 @@ impl Estimator for Ycoo {
                 &interval.path,
             );
         }
-        let mut status = EstimateStatus::default();
-        status.set(if interval.has_measurement() {
-            EstimateStatus::MEASUREMENT_USED
-        } else {
-            EstimateStatus::COASTING
-        });
-        if crate::estimate::is_runaway(&self.s) || !steering_is_physical(self.inputs.delta_f_rad) {
-            status.set(EstimateStatus::DIVERGED);
-        }
+        let status = EstimateStatus::of_step(
+            interval.has_measurement(),
+            crate::estimate::is_runaway(&self.s) || !steering_is_physical(self.inputs.delta_f_rad),
+        );
         StateEstimate {
             t_sim_s,
             state: self.s,

@@ -108,9 +108,7 @@ use nalgebra::DMatrix;
 use vehicle::angle::wrap_180_deg;
 use vehicle::{Inputs, KinematicBicycle, State};
 
-use crate::estimate::{
-    is_runaway, Algo, EstimateStatus, Estimator, Position, RadarHints, StateEstimate,
-};
+use crate::estimate::{is_runaway, EstimateStatus, Estimator, Position, RadarHints, StateEstimate};
 use crate::line_fit::LineFit;
 use crate::lti::{zoh_matrices, DiscreteObserver, LtiError};
 use crate::poly::Poly;
@@ -367,15 +365,6 @@ pub fn lateral_prefilter(model: &KinematicBicycle, v_mps: f64, dt_s: f64) -> (f6
     (a, b, 1.0 / (v * k))
 }
 
-/// One row of a design's `G_c` as its own design (the other row zeroed).
-fn row_only(design: &youla::YoulaDesign, row: usize) -> youla::YoulaDesign {
-    let mut d = design.clone();
-    let other = 1 - row;
-    d.g_c.e[other][0] = Rational::zero();
-    d.g_c.e[other][1] = Rational::zero();
-    d
-}
-
 impl YcooRobust {
     pub fn new(model: KinematicBicycle, tuning: RobustTuning) -> Result<Self, RobustError> {
         if !(tuning.max_steer_rad > 0.0 && tuning.max_steer_rad < PI / 2.0) {
@@ -392,8 +381,8 @@ impl YcooRobust {
             return Err(RobustError::Tuning("max_substep_s must be positive"));
         }
         let design = robust_design(&tuning.spec)?;
-        let lat = DiscreteObserver::new(&row_only(&design, 0), tuning.radar_period_s)?;
-        let lon = DiscreteObserver::new(&row_only(&design, 1), tuning.radar_period_s)?;
+        let lat = DiscreteObserver::for_row(&design.g_c, 0, tuning.radar_period_s)?;
+        let lon = DiscreteObserver::for_row(&design.g_c, 1, tuning.radar_period_s)?;
         let mut me = Self {
             model,
             tuning,
@@ -640,10 +629,6 @@ impl YcooRobust {
 }
 
 impl Estimator for YcooRobust {
-    fn algo(&self) -> Algo {
-        Algo::YcooRobust
-    }
-
     fn reset(&mut self, init: &State, t_s: f64) {
         let init = if init.is_finite() {
             *init
@@ -760,7 +745,7 @@ pub fn sampled_loop_eigenvalues(
     v_mps: f64,
 ) -> Result<Vec<C64>, RobustError> {
     let design = robust_design(spec)?;
-    let ctrl = DiscreteObserver::new(&design, radar_period_s)?.to_dense();
+    let ctrl = DiscreteObserver::new(&design.g_c, radar_period_s)?.to_dense();
     let (pa, pb, pc) = lateral_prefilter(&spec.model, v_mps, radar_period_s);
     let plant_spec = YoulaSpec {
         v0_mps: v_mps,

@@ -6,13 +6,11 @@
 //! `[e_y, e_x]` to inputs `[delta, a]`. The paper's pair `(Y, delta_f)` is entry (0, 0) of each
 //! matrix and `(X, a)` is entry (1, 1).
 //!
-//! The PNG needs a TrueType font for its text: [`FONT_PATH`] (Debian/Ubuntu package
-//! `fonts-dejavu-core`) is loaded at run time; without it [`write_png`] fails with
-//! [`BodeError::FontMissing`] and nothing is written.
+//! The PNG's text uses the lab's embedded font, and a failed drawing leaves no file
+//! ([`crate::figure`]).
 
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use plotters::prelude::*;
 
@@ -20,22 +18,13 @@ use estimator_core::poly::C64;
 use estimator_core::rational::RMat2;
 use estimator_core::youla::YoulaDesign;
 
-/// Font used for the PNG's text.
-pub const FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
-
 /// Errors of frequency-response output.
 #[derive(Debug, thiserror::Error)]
 pub enum BodeError {
     #[error("invalid frequency grid: {0}")]
     InvalidGrid(String),
-    #[error("font {path} not found or unreadable ({source}); install it (Debian/Ubuntu: apt-get install fonts-dejavu-core)")]
-    FontMissing {
-        path: String,
-        #[source]
-        source: io::Error,
-    },
-    #[error("font {path} is not a valid TrueType font")]
-    FontInvalid { path: String },
+    #[error(transparent)]
+    Figure(#[from] crate::figure::FigureError),
     #[error("drawing {path}: {message}")]
     Draw { path: PathBuf, message: String },
     #[error("writing {path}: {source}")]
@@ -173,30 +162,6 @@ pub fn write_csv(b: &Bode, mut w: impl Write) -> io::Result<()> {
     w.flush()
 }
 
-static FONT: OnceLock<Result<(), String>> = OnceLock::new();
-
-fn ensure_font() -> Result<(), BodeError> {
-    let result = FONT.get_or_init(|| {
-        let bytes = match std::fs::read(FONT_PATH) {
-            Ok(b) => b,
-            Err(e) => return Err(format!("io:{e}")),
-        };
-        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
-            .map_err(|_| "invalid".to_string())
-    });
-    match result {
-        Ok(()) => Ok(()),
-        Err(e) if e.starts_with("io:") => Err(BodeError::FontMissing {
-            path: FONT_PATH.to_string(),
-            source: io::Error::other(e[3..].to_string()),
-        }),
-        Err(_) => Err(BodeError::FontInvalid {
-            path: FONT_PATH.to_string(),
-        }),
-    }
-}
-
 fn series_color(matrix: &str) -> RGBColor {
     match matrix {
         "T_y" => RGBColor(31, 119, 180),
@@ -214,29 +179,14 @@ fn draw_err(path: &Path, e: impl std::fmt::Display) -> BodeError {
 }
 
 /// Draws the two pairs of Figures 3-4 — `(Y, delta)` (entries (0,0)) and `(X, a)` (entries (1,1))
-/// — magnitude and phase of `T_y`, `S_y`, `Y`, `G_c`, as a 1400x1000 PNG at `path`. The image is
-/// rendered to a temporary file beside `path` and renamed over it, so a failure leaves nothing.
+/// — magnitude and phase of `T_y`, `S_y`, `Y`, `G_c`, as a 1400x1000 PNG at `path`; a failure
+/// leaves nothing.
 pub fn write_png(b: &Bode, path: &Path, title: &str) -> Result<(), BodeError> {
-    ensure_font()?;
     if b.freqs_rad_s.len() < 2 {
         return Err(BodeError::InvalidGrid("need at least 2 frequencies".into()));
     }
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "bode.png".into());
-    let temp = path.with_file_name(format!(".{name}.partial.{}.png", std::process::id()));
-    let result = draw_png(b, &temp, title);
-    match result {
-        Ok(()) => std::fs::rename(&temp, path).map_err(|source| BodeError::Io {
-            path: path.to_path_buf(),
-            source,
-        }),
-        Err(e) => {
-            let _ = std::fs::remove_file(&temp);
-            Err(e)
-        }
-    }
+    crate::figure::write_png(path, |temp| draw_png(b, temp, title).map_err(|e| e.to_string()))?;
+    Ok(())
 }
 
 fn draw_png(b: &Bode, path: &Path, title: &str) -> Result<(), BodeError> {
@@ -390,20 +340,7 @@ mod tests {
     }
 
     #[test]
-    fn png_is_written_when_the_font_exists() {
-        if std::fs::metadata(FONT_PATH).is_err() {
-            // the error path is the behaviour under test then
-            let d = design(&YoulaSpec::paper_observer(1).unwrap()).unwrap();
-            let b = bode(&d, &log_grid(1.0, 1e4, 50).unwrap());
-            let dir = tempfile::tempdir().unwrap();
-            let p = dir.path().join("b.png");
-            assert!(matches!(
-                write_png(&b, &p, "x"),
-                Err(BodeError::FontMissing { .. })
-            ));
-            assert!(!p.exists());
-            return;
-        }
+    fn png_is_written_with_the_embedded_font() {
         let d = design(&YoulaSpec::paper_observer(2).unwrap()).unwrap();
         let b = bode(&d, &log_grid(1.0, 1e4, 80).unwrap());
         let dir = tempfile::tempdir().unwrap();

@@ -71,12 +71,17 @@ pub fn default_noises() -> Vec<NoiseSpec> {
 
 /// How each estimator gets its initial state (see the module doc).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum InitMode {
     /// Paper algorithms from the truth, filters and ycoo-robust from a line fit.
     #[default]
     ByAlgorithm,
+    /// Every estimator from the true initial state.
+    #[cfg_attr(feature = "clap", value(name = "true"))]
     TrueForAll,
+    /// Every estimator from a line fit of its first measurements.
+    #[cfg_attr(feature = "clap", value(name = "fit"))]
     FitForAll,
 }
 

@@ -2,11 +2,9 @@
 //! psi and V, their absolute errors, and the inputs (true and YCOO-estimated); and the wheelbase
 //! robustness figure. PNG through `plotters`' bitmap backend.
 //!
-//! Text needs a TrueType font registered from bytes (plotters' `ab_glyph` feature): the DejaVu Sans
-//! font of Debian's `fonts-dejavu-core` package is loaded once at run time.
+//! Text uses the lab's embedded font, and a failed drawing leaves no file ([`crate::figure`]).
 
-use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+use std::path::Path;
 
 use plotters::prelude::*;
 use vehicle::StateError;
@@ -14,42 +12,7 @@ use vehicle::scenario::Truth;
 
 use estimator_core::estimate::StateEstimate;
 
-/// Where the figure font is looked for.
-pub const FONT_PATHS: [&str; 2] = [
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-];
-
-/// Why a figure could not be drawn.
-#[derive(Debug, thiserror::Error)]
-pub enum PlotError {
-    #[error(
-        "no font for figure text: none of {paths:?} exists (install Debian's fonts-dejavu-core)"
-    )]
-    NoFont { paths: Vec<String> },
-    #[error("drawing {path}: {message}")]
-    Draw { path: PathBuf, message: String },
-}
-
-static FONT: OnceLock<Result<(), String>> = OnceLock::new();
-
-/// Registers the figure font with plotters (once per process).
-pub fn ensure_font() -> Result<(), PlotError> {
-    let state = FONT.get_or_init(|| {
-        for p in FONT_PATHS {
-            if let Ok(bytes) = std::fs::read(p) {
-                // plotters keeps a reference to the font for the whole process.
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                return plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
-                    .map_err(|_| format!("{p} is not a usable font"));
-            }
-        }
-        Err("missing".to_string())
-    });
-    state.clone().map_err(|_| PlotError::NoFont {
-        paths: FONT_PATHS.iter().map(|s| s.to_string()).collect(),
-    })
-}
+pub use crate::figure::{ensure_font, FigureError as PlotError};
 
 /// A named curve.
 pub struct Series {
@@ -159,11 +122,16 @@ pub fn scenario_figure(
     truth: &Truth,
     estimates: &[(&str, &[StateEstimate])],
 ) -> Result<(), PlotError> {
-    ensure_font()?;
-    let draw_err = |message: String| PlotError::Draw {
-        path: path.to_path_buf(),
-        message,
-    };
+    crate::figure::write_png(path, |temp| draw_scenario(temp, scenario, truth, estimates))
+}
+
+fn draw_scenario(
+    path: &Path,
+    scenario: &str,
+    truth: &Truth,
+    estimates: &[(&str, &[StateEstimate])],
+) -> Result<(), String> {
+    let draw_err = |message: String| message;
     let root = BitMapBackend::new(path, (1400, 1600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| draw_err(e.to_string()))?;
     let root = root
@@ -263,11 +231,11 @@ pub type RobustnessCurve<'a> = (&'a str, f64, &'a [(f64, f64, f64)]);
 /// true wheelbase scaled, one curve per scale. `cells` is `(algo, scale, errors)` with errors as
 /// `(t_s, psi_err_deg, v_err_mps)`.
 pub fn robustness_figure(path: &Path, cells: &[RobustnessCurve<'_>]) -> Result<(), PlotError> {
-    ensure_font()?;
-    let draw_err = |message: String| PlotError::Draw {
-        path: path.to_path_buf(),
-        message,
-    };
+    crate::figure::write_png(path, |temp| draw_robustness(temp, cells))
+}
+
+fn draw_robustness(path: &Path, cells: &[RobustnessCurve<'_>]) -> Result<(), String> {
+    let draw_err = |message: String| message;
     let root = BitMapBackend::new(path, (1400, 900)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| draw_err(e.to_string()))?;
     let root = root

@@ -70,6 +70,7 @@ pub struct Args {
     /// Measurement hold between radar instants (the continuous-time observers).
     #[arg(long, value_enum, default_value_t = MeasurementHold::Linear)]
     pub hold: MeasurementHold,
+    /// How to wait for the next radar sample.
     #[arg(long, value_enum, default_value_t = WaitMode::Waitset)]
     pub wait: WaitMode,
     /// Pin to this CPU.
@@ -84,6 +85,8 @@ pub struct Args {
     /// start-up after `--seed-timeout-s`.
     #[arg(long)]
     pub seed_from_slot: bool,
+    /// With --seed-from-slot: how long to wait for the slot's newest estimate before falling
+    /// back to the configured start-up.
     #[arg(long, default_value_t = 0.5)]
     pub seed_timeout_s: f64,
     /// Step this many simulated seconds after the start before publishing (standby).
@@ -100,6 +103,11 @@ pub struct Args {
 }
 
 fn main() -> ExitCode {
+    if let Some(code) =
+        cli_support::docs::generate_if_asked(<Args as clap::CommandFactory>::command())
+    {
+        return code;
+    }
     let args = Args::parse();
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
@@ -204,4 +212,13 @@ fn initial_state(args: &Args) -> anyhow::Result<State> {
         BadInput("the initial state is needed: --init X,Y,V,PSI_RAD or --scenario NAME".into())
             .into(),
     )
+}
+
+#[cfg(test)]
+mod flag_tests {
+    #[test]
+    fn every_flag_has_a_help_line() {
+        let cmd = <super::Args as clap::CommandFactory>::command();
+        assert_eq!(cli_support::docs::undocumented_flags(&cmd), Vec::<String>::new());
+    }
 }

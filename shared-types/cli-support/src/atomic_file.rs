@@ -83,9 +83,14 @@ impl AtomicFile {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "output".to_string());
+        // The temporary name keeps the target's extension, for writers that choose a format by it.
+        let suffix = match target.extension() {
+            Some(ext) => format!(".partial.{}", ext.to_string_lossy()),
+            None => ".partial".to_string(),
+        };
         let temp = tempfile::Builder::new()
             .prefix(&format!(".{name}."))
-            .suffix(".partial")
+            .suffix(&suffix)
             .tempfile_in(&dir)
             .map_err(|source| AtomicFileError::Create {
                 path: target.clone(),
@@ -100,6 +105,12 @@ impl AtomicFile {
     /// The path the file will have once committed.
     pub fn target(&self) -> &Path {
         &self.target
+    }
+
+    /// The temporary file's path, for a library that insists on writing by path (an image
+    /// encoder): what it writes there is what [`AtomicFile::commit`] renames over the target.
+    pub fn temp_path(&self) -> &Path {
+        self.writer.get_ref().path()
     }
 
     /// Flushes and fsyncs the temporary file, renames it over the target and fsyncs the directory.
