@@ -58,6 +58,9 @@ fn main() -> ExitCode {
         return code;
     }
     let cli = Cli::parse();
+    if let Err(e) = cli_support::shutdown::install() {
+        eprintln!("estimator: warning: {e}");
+    }
     let result = match cli.command {
         Command::Design(args) => design::run(args),
         Command::Tables(args) => tables::run(args),
@@ -75,6 +78,9 @@ mod flag_tests {
     #[test]
     fn every_flag_has_a_help_line() {
         let cmd = <super::Cli as clap::CommandFactory>::command();
-        assert_eq!(cli_support::docs::undocumented_flags(&cmd), Vec::<String>::new());
+        assert_eq!(
+            cli_support::docs::undocumented_flags(&cmd),
+            Vec::<String>::new()
+        );
     }
 }

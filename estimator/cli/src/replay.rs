@@ -7,10 +7,11 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use cli_support::atomic_file::AtomicFile;
+use cli_support::atomic_file::{check_output, AtomicFile};
+use cli_support::shutdown;
 use estimator_core::blend::BlendKind;
 use estimator_core::estimate::{Algo, EstimateStatus, Position, RadarHints};
-use estimator_core::registry::{self, EstimatorConfig};
+use estimator_core::registry::{self, EstimatorConfig, MAX_DT_S, MIN_DT_S};
 use estimator_core::substep::MeasurementHold;
 use estimator_core::tracker::{InitPolicy, Tracker, DEFAULT_ACQUISITION_SPAN_S, DEFAULT_GATE_M};
 use vehicle::radar_csv::read_radar_csv;
@@ -54,10 +55,26 @@ pub struct Args {
     gate_m: f64,
 }
 
+/// The median time between rows (of the first 10 001): the radar period the filters are tuned
+/// for, robust to a few long gaps.
+fn median_period_s(rows: &[vehicle::radar_csv::RadarRow]) -> Option<f64> {
+    let head = &rows[..rows.len().min(10_001)];
+    let mut dts: Vec<f64> = head.windows(2).map(|w| w[1].t_s - w[0].t_s).collect();
+    if dts.is_empty() {
+        return None;
+    }
+    dts.sort_by(f64::total_cmp);
+    Some(dts[dts.len() / 2])
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     let algo = args.algo;
-    if !(args.dt > 0.0 && args.dt <= 0.1) {
-        return Err(BadInput(format!("--dt {} must be in (0, 0.1] seconds", args.dt)).into());
+    if !(MIN_DT_S..=MAX_DT_S).contains(&args.dt) {
+        return Err(BadInput(format!(
+            "--dt {} must be in [{MIN_DT_S}, {MAX_DT_S}] s",
+            args.dt
+        ))
+        .into());
     }
     if !(args.meas_sigma > 0.0 && args.meas_sigma.is_finite()) {
         return Err(BadInput(format!("--meas-sigma {} must be positive", args.meas_sigma)).into());
@@ -76,12 +93,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             span_s: args.acquire_s,
         },
     };
+    // The output is checked before the long part: not a directory, not the input.
+    check_output(&args.output, &[&args.input])?;
     let rows = read_radar_csv(&args.input)?;
-    let radar_period_s = if rows.len() > 1 {
-        (rows[rows.len() - 1].t_s - rows[0].t_s) / (rows.len() - 1) as f64
-    } else {
-        1e-3
-    };
+    let radar_period_s = median_period_s(&rows).unwrap_or(1e-3);
     let config = EstimatorConfig {
         dt_s: args.dt,
         blend: args.blend,
@@ -92,10 +107,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let estimator = registry::build(algo, &config).map_err(|e| BadInput(e.to_string()))?;
     let mut tracker = Tracker::new(estimator, policy).with_gate(Some(args.gate_m));
 
-    let mut out = AtomicFile::create(&args.output)
+    let mut out = AtomicFile::create_checked(&args.output, &[&args.input])
         .with_context(|| format!("creating {}", args.output.display()))?;
     writeln!(out, "t,x,y,v,psi,delta_f,accel,w1,w2,w3,status")?;
     for (i, row) in rows.iter().enumerate() {
+        if i % 1024 == 0 {
+            shutdown::check()?;
+        }
         let m = row.position().map(|(x, y)| Position::new(x, y));
         let est = tracker
             .on_sample(row.t_s, m)

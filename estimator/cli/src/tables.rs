@@ -88,6 +88,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(path) => ScenarioSet::load(path)?,
         None => ScenarioSet::paper(),
     };
+    if set.is_empty() {
+        return Err(BadInput(format!(
+            "--scenarios {}: the file holds no scenario",
+            args.scenarios
+                .as_deref()
+                .map_or_else(String::new, |p| p.display().to_string())
+        ))
+        .into());
+    }
     let hold = args.hold;
     let cfg = TablesConfig {
         runs: args.runs,

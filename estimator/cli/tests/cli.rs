@@ -313,3 +313,25 @@ fn bad_input_exits_2_and_names_file_line_and_field() {
     assert!(!json.exists());
     assert!(!output.exists());
 }
+
+#[test]
+fn tables_on_a_users_scenario_file_print_its_rows_and_an_empty_file_is_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = dir.path().join("mine.json");
+    std::fs::write(
+        &file,
+        r#"{"scenarios":{"my_turn":{"duration":1.0,"init":{"X":0,"Y":0,"V":10,"psi_deg":0},"a":{"interp":"zoh","knots":[[0,0]]},"delta_deg":{"interp":"zoh","knots":[[0,0],[0.5,2]]}}}}"#,
+    )
+    .expect("write");
+    let out = estimator(&["tables", "--runs", "2", "--scenarios", path_str(&file)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let rows = text.lines().filter(|l| l.starts_with("my_turn")).count();
+    assert!(rows >= 4, "Tables V-VIII need a my_turn row each:\n{text}");
+
+    let empty = dir.path().join("empty.json");
+    std::fs::write(&empty, r#"{"scenarios":{}}"#).expect("write");
+    let out = estimator(&["tables", "--runs", "2", "--scenarios", path_str(&empty)]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("empty.json"), "{}", stderr(&out));
+}

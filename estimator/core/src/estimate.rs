@@ -121,21 +121,6 @@ impl Algo {
             Algo::Imm => "imm",
         }
     }
-
-    /// Stable numeric code used on the wire.
-    pub fn code(self) -> u32 {
-        match self {
-            Algo::Ycoo => 1,
-            Algo::YcooRobust => 2,
-            Algo::Luenberger => 3,
-            Algo::Ekf => 4,
-            Algo::Imm => 5,
-        }
-    }
-
-    pub fn from_code(code: u32) -> Option<Algo> {
-        Algo::ALL.into_iter().find(|a| a.code() == code)
-    }
 }
 
 impl fmt::Display for Algo {
@@ -232,7 +217,6 @@ mod tests {
     fn algo_names_and_codes_round_trip() {
         for a in Algo::ALL {
             assert_eq!(a.name().parse::<Algo>().ok(), Some(a));
-            assert_eq!(Algo::from_code(a.code()), Some(a));
         }
         let err = "kalman".parse::<Algo>().err().map(|e| e.to_string());
         assert!(err.is_some_and(|e| e.contains("kalman")));

@@ -43,10 +43,16 @@ impl Default for EstimatorConfig {
     }
 }
 
+/// Smallest internal step: below it a radar period costs millions of steps for no accuracy.
+pub const MIN_DT_S: f64 = 1e-6;
+/// Largest internal step: the paper's observers are unstable well before it (the YCOO loop needs
+/// under about 1-2 ms, the Luenberger gains under about 2 ms).
+pub const MAX_DT_S: f64 = 1e-2;
+
 /// Why an estimator could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
-    #[error("internal step dt_s = {0} must be positive and finite")]
+    #[error("internal step dt_s = {0} must be in [{MIN_DT_S}, {MAX_DT_S}] s")]
     BadStep(f64),
     #[error("luenberger with known inputs needs the true inputs (offline experiments only)")]
     MissingKnownInputs,
@@ -58,7 +64,7 @@ pub enum BuildError {
 
 /// Builds the estimator `algo` with `cfg`.
 pub fn build(algo: Algo, cfg: &EstimatorConfig) -> Result<Box<dyn Estimator>, BuildError> {
-    if !(cfg.dt_s > 0.0 && cfg.dt_s.is_finite()) {
+    if !(MIN_DT_S..=MAX_DT_S).contains(&cfg.dt_s) {
         return Err(BuildError::BadStep(cfg.dt_s));
     }
     match algo {

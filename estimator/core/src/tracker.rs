@@ -17,10 +17,26 @@
 //! paper's observers, which have no gate of their own: one 50 m outlier makes both diverge.
 //! After [`MAX_CONSECUTIVE_GATED`] refused samples in a row the gate reopens (the target really
 //! is elsewhere).
+//!
+//! Bounded intake: no sample can cost more than stepping the estimator over [`MAX_GAP_S`].
+//! * A trusted sequence ([`Tracker::on_sample`]: a file, the lab) must not go back in time; a gap
+//!   longer than [`MAX_GAP_S`] is not integrated: the tracker re-acquires after it (heading and
+//!   speed from a line fit of the samples after the gap; the estimate carries `REACQUIRED`).
+//! * An untrusted stream ([`Tracker::on_radar`]: the live radar service, which any process of the
+//!   user may publish on) also carries a sequence number. A duplicate, an older seq or an older
+//!   time is refused. A sample whose seq jumps by more than [`MAX_SEQ_JUMP`] or whose time jumps
+//!   by more than [`MAX_GAP_S`] is implausible: it is refused and never becomes the reference, so
+//!   the next legitimate sample is answered as if it had not come. Only when the next sample
+//!   continues from the implausible one (the stream really moved on, e.g. a restarted emulator far
+//!   ahead, with time advancing) does the tracker accept the new reference and re-acquire there.
+//!   A position beyond any road (|x| or |y| over 1e6 m) is refused too. What this cannot stop:
+//!   a forged sample that looks legitimate (the next seq, a plausible time) takes that seq, and a
+//!   peer that forges a whole consistent stream ahead of the real one moves the reference; only
+//!   the publisher's identity can tell those apart.
 
 use vehicle::State;
 
-use crate::estimate::{EstimateStatus, Estimator, Position, StateEstimate};
+use crate::estimate::{EstimateStatus, Estimator, Position, StateEstimate, RUNAWAY_POSITION_M};
 use crate::line_fit::LineFit;
 
 /// How the estimator gets its initial state.
@@ -39,6 +55,17 @@ pub const DEFAULT_GATE_M: f64 = 20.0;
 /// Default span of samples used to acquire heading and speed.
 pub const DEFAULT_ACQUISITION_SPAN_S: f64 = 0.1;
 
+/// Most samples kept while acquiring (10 s at 1 kHz); older ones are dropped beyond it.
+pub const MAX_ACQUISITION_SAMPLES: usize = 10_000;
+
+/// Longest gap between two samples an estimator is stepped over (simulated seconds). A longer
+/// gap re-acquires instead, so that no sample costs more than this much integration.
+pub const MAX_GAP_S: f64 = 5.0;
+
+/// Largest forward jump of the sequence number that continues a stream (a 5 s outage at 10 kHz
+/// is 50 000 seqs).
+pub const MAX_SEQ_JUMP: u64 = 100_000;
+
 /// A sample the tracker refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrackError {
@@ -46,6 +73,60 @@ pub enum TrackError {
     TimeWentBackwards { t_s: f64, previous_s: f64 },
     #[error("sample time {0} is not finite")]
     NonFiniteTime(f64),
+    #[error("seq {seq} repeats the last one")]
+    DuplicateSeq { seq: u64 },
+    #[error("seq {seq} is older than the last one, {last_seq}")]
+    OutOfOrderSeq { seq: u64, last_seq: u64 },
+    #[error("position ({x_m}, {y_m}) m is beyond any road (|x|, |y| <= 1e6 m)")]
+    ImplausiblePosition { x_m: f64, y_m: f64 },
+    #[error("seq {seq} at t = {t_s} s jumps too far from seq {last_seq} at t = {last_t_s} s")]
+    Implausible {
+        seq: u64,
+        t_s: f64,
+        last_seq: u64,
+        last_t_s: f64,
+    },
+}
+
+/// Why a sample was refused, as a counter name (for reports).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Refusal {
+    NonFiniteTime,
+    TimeBackwards,
+    DuplicateSeq,
+    OutOfOrderSeq,
+    Implausible,
+    ImplausiblePosition,
+}
+
+impl TrackError {
+    pub fn refusal(&self) -> Refusal {
+        match self {
+            TrackError::TimeWentBackwards { .. } => Refusal::TimeBackwards,
+            TrackError::NonFiniteTime(_) => Refusal::NonFiniteTime,
+            TrackError::DuplicateSeq { .. } => Refusal::DuplicateSeq,
+            TrackError::OutOfOrderSeq { .. } => Refusal::OutOfOrderSeq,
+            TrackError::Implausible { .. } => Refusal::Implausible,
+            TrackError::ImplausiblePosition { .. } => Refusal::ImplausiblePosition,
+        }
+    }
+}
+
+/// The reference a new sample is judged against: the last accepted one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Mark {
+    seq: u64,
+    t_s: f64,
+}
+
+impl Mark {
+    /// Whether `next` plausibly continues the stream after `self`.
+    fn continued_by(&self, next: Mark) -> bool {
+        next.seq > self.seq
+            && next.seq - self.seq <= MAX_SEQ_JUMP
+            && next.t_s >= self.t_s
+            && next.t_s - self.t_s <= MAX_GAP_S
+    }
 }
 
 /// An estimator plus its start-up and input checks.
@@ -53,7 +134,11 @@ pub struct Tracker {
     estimator: Box<dyn Estimator>,
     policy: InitPolicy,
     started: bool,
-    last_t_s: Option<f64>,
+    last: Option<Mark>,
+    /// An implausible sample of an untrusted stream, kept only to see whether the next one
+    /// continues from it.
+    candidate: Option<Mark>,
+    reacquire_pending: bool,
     acquisition: Vec<(f64, Position)>,
     gate_m: Option<f64>,
     last_estimate: Option<StateEstimate>,
@@ -67,7 +152,9 @@ impl Tracker {
             estimator,
             policy,
             started: false,
-            last_t_s: None,
+            last: None,
+            candidate: None,
+            reacquire_pending: false,
             acquisition: Vec::new(),
             gate_m: None,
             last_estimate: None,
@@ -116,24 +203,118 @@ impl Tracker {
         self.started
     }
 
-    /// Feeds one radar sample (`None` or a non-finite position = no detection).
+    /// Feeds one sample of a trusted sequence (a file): time must not go backwards; a gap longer
+    /// than [`MAX_GAP_S`] re-acquires. `None` or a non-finite position = no detection.
     pub fn on_sample(
         &mut self,
         t_s: f64,
         measurement: Option<Position>,
     ) -> Result<StateEstimate, TrackError> {
-        if !t_s.is_finite() {
-            return Err(TrackError::NonFiniteTime(t_s));
-        }
-        if let Some(prev) = self.last_t_s {
-            if t_s < prev {
-                return Err(TrackError::TimeWentBackwards {
-                    t_s,
-                    previous_s: prev,
+        let seq = self.last.map_or(0, |m| m.seq.saturating_add(1));
+        self.intake(Mark { seq, t_s }, false)?;
+        self.step(t_s, measurement)
+    }
+
+    /// Feeds one sample of an untrusted stream (the live radar service): see the module doc.
+    pub fn on_radar(
+        &mut self,
+        seq: u64,
+        t_s: f64,
+        measurement: Option<Position>,
+    ) -> Result<StateEstimate, TrackError> {
+        if let Some(m) = measurement.filter(Position::is_finite) {
+            if m.x_m.abs() > RUNAWAY_POSITION_M || m.y_m.abs() > RUNAWAY_POSITION_M {
+                return Err(TrackError::ImplausiblePosition {
+                    x_m: m.x_m,
+                    y_m: m.y_m,
                 });
             }
         }
-        self.last_t_s = Some(t_s);
+        self.intake(Mark { seq, t_s }, true)?;
+        self.step(t_s, measurement)
+    }
+
+    /// Judges `next` against the reference; on acceptance it becomes the reference. A long jump
+    /// that is accepted (a trusted gap, or an untrusted one that the next sample confirmed)
+    /// restarts the estimator by re-acquisition.
+    fn intake(&mut self, next: Mark, untrusted: bool) -> Result<(), TrackError> {
+        if !next.t_s.is_finite() {
+            return Err(TrackError::NonFiniteTime(next.t_s));
+        }
+        let Some(last) = self.last else {
+            self.last = Some(next);
+            return Ok(());
+        };
+        if untrusted && next.seq == last.seq {
+            return Err(TrackError::DuplicateSeq { seq: next.seq });
+        }
+        if untrusted && next.seq < last.seq {
+            return Err(TrackError::OutOfOrderSeq {
+                seq: next.seq,
+                last_seq: last.seq,
+            });
+        }
+        if next.t_s < last.t_s {
+            return Err(TrackError::TimeWentBackwards {
+                t_s: next.t_s,
+                previous_s: last.t_s,
+            });
+        }
+        if !last.continued_by(next) {
+            // Confirmation needs time to advance too: two copies of one forged instant do not
+            // move the stream.
+            let confirmed = self
+                .candidate
+                .is_some_and(|c| c.continued_by(next) && next.t_s > c.t_s);
+            if untrusted && !confirmed {
+                self.candidate = Some(next);
+                return Err(TrackError::Implausible {
+                    seq: next.seq,
+                    t_s: next.t_s,
+                    last_seq: last.seq,
+                    last_t_s: last.t_s,
+                });
+            }
+            self.restart();
+        }
+        self.candidate = None;
+        self.last = Some(next);
+        Ok(())
+    }
+
+    /// Forgets the estimator's state: it re-acquires from the samples that follow.
+    fn restart(&mut self) {
+        self.started = false;
+        self.policy = InitPolicy::FromMeasurements {
+            span_s: match self.policy {
+                InitPolicy::FromMeasurements { span_s } => span_s,
+                InitPolicy::Given(_) => DEFAULT_ACQUISITION_SPAN_S,
+            },
+        };
+        self.acquisition.clear();
+        self.last_estimate = None;
+        self.consecutive_gated = 0;
+        self.reacquire_pending = true;
+    }
+
+    fn step(
+        &mut self,
+        t_s: f64,
+        measurement: Option<Position>,
+    ) -> Result<StateEstimate, TrackError> {
+        let mut est = self.step_estimator(t_s, measurement)?;
+        if self.reacquire_pending && self.started {
+            est.status.set(EstimateStatus::REACQUIRED);
+            self.reacquire_pending = false;
+        }
+        Ok(est)
+    }
+
+    fn step_estimator(
+        &mut self,
+        t_s: f64,
+        measurement: Option<Position>,
+    ) -> Result<StateEstimate, TrackError> {
         let valid = measurement.filter(Position::is_finite);
         if self.started {
             let used = valid.and_then(|m| self.gate(t_s, m));
@@ -154,6 +335,10 @@ impl Tracker {
             }
             InitPolicy::FromMeasurements { span_s } => {
                 if let Some(m) = valid {
+                    if self.acquisition.len() >= MAX_ACQUISITION_SAMPLES {
+                        // bounded memory whatever span was asked for: keep the newer half
+                        self.acquisition.drain(..MAX_ACQUISITION_SAMPLES / 2);
+                    }
                     self.acquisition.push((t_s, m));
                 }
                 let fit = fit_line(&self.acquisition);

@@ -185,7 +185,9 @@ pub fn write_png(b: &Bode, path: &Path, title: &str) -> Result<(), BodeError> {
     if b.freqs_rad_s.len() < 2 {
         return Err(BodeError::InvalidGrid("need at least 2 frequencies".into()));
     }
-    crate::figure::write_png(path, |temp| draw_png(b, temp, title).map_err(|e| e.to_string()))?;
+    crate::figure::write_png(path, |temp| {
+        draw_png(b, temp, title).map_err(|e| e.to_string())
+    })?;
     Ok(())
 }
 

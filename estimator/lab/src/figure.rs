@@ -66,8 +66,12 @@ mod tests {
         write_png(&path, |p| {
             let root = BitMapBackend::new(p, (200, 100)).into_drawing_area();
             root.fill(&WHITE).map_err(|e| e.to_string())?;
-            root.draw_text("text", &("sans-serif", 20).into_font().color(&BLACK), (10, 10))
-                .map_err(|e| e.to_string())?;
+            root.draw_text(
+                "text",
+                &("sans-serif", 20).into_font().color(&BLACK),
+                (10, 10),
+            )
+            .map_err(|e| e.to_string())?;
             root.present().map_err(|e| e.to_string())
         })?;
         let bytes = std::fs::read(&path)?;

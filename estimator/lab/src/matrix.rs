@@ -30,10 +30,10 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 use serde::Serialize;
-use vehicle::StateError;
 use vehicle::noise::{seed_for_run, NoiseSpec, RadarNoise};
 use vehicle::radar_csv::{radar_rows_from_truth, RadarCsvWriter, RadarRow};
 use vehicle::scenario::{Scenario, Truth, PAPER_DT_TRUTH_S};
+use vehicle::StateError;
 
 use crate::metrics;
 use crate::{LabError, PerState};

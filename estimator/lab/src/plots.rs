@@ -7,8 +7,8 @@
 use std::path::Path;
 
 use plotters::prelude::*;
-use vehicle::StateError;
 use vehicle::scenario::Truth;
+use vehicle::StateError;
 
 use estimator_core::estimate::StateEstimate;
 

@@ -7,10 +7,10 @@
 use std::sync::Arc;
 
 use serde::Serialize;
-use vehicle::StateError;
 use vehicle::noise::{NoiseError, NoiseSpec, RadarNoise};
 use vehicle::scenario::{Scenario, Truth};
 use vehicle::State;
+use vehicle::StateError;
 
 use crate::metrics::{self, MeanFreq};
 use estimator_core::estimate::{Algo, EstimateStatus, Position, StateEstimate};

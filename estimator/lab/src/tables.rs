@@ -349,8 +349,26 @@ fn fmt_num(x: f64) -> String {
     }
 }
 
-fn cell(ours: f64, printed: f64) -> String {
-    format!("{:>9} ({:>7})", fmt_num(ours), fmt_num(printed))
+fn cell(ours: f64, printed: Option<f64>) -> String {
+    let printed = printed.map_or_else(|| "-".to_string(), fmt_num);
+    format!("{:>9} ({:>7})", fmt_num(ours), printed)
+}
+
+/// The scenarios of the report in print order: the paper's five in the paper's order, then any
+/// others (a user's scenario file) by name.
+fn print_order(r: &TablesReport) -> Vec<&str> {
+    let mut names: Vec<&str> = paper::SCENARIOS
+        .iter()
+        .copied()
+        .filter(|n| r.scenarios.contains_key(*n))
+        .collect();
+    names.extend(
+        r.scenarios
+            .keys()
+            .map(String::as_str)
+            .filter(|n| paper::scenario_index(n).is_none()),
+    );
+    names
 }
 
 /// The report as plain-text tables, ours first and the paper's printed value in parentheses.
@@ -401,22 +419,23 @@ pub fn render_text(r: &TablesReport) -> String {
             "{:<20} | {:^19} {:^19} | {:^19} {:^19} | {:^19} {:^19}",
             "", "YCOO", "Luenberger", "YCOO", "Luenberger", "YCOO", "Luenberger"
         );
-        for name in paper::SCENARIOS {
+        for name in print_order(r) {
             let Some(per_algo) = r.scenarios.get(name) else {
                 continue;
             };
             let (Some(y), Some(l)) = (per_algo.get("ycoo"), per_algo.get("luenberger")) else {
                 continue;
             };
-            let idx = paper::scenario_index(name).unwrap_or(0);
+            let idx = paper::scenario_index(name);
             let (gy, gl) = (get(y), get(l));
             let mut line = format!("{name:<20} |");
-            for (st, printed_state) in printed[idx].iter().enumerate() {
+            for st in 0..3 {
+                let printed_state = idx.map(|i| printed[i][st]);
                 let _ = write!(
                     line,
                     " {} {} |",
-                    cell(gy.get(st), printed_state[0]),
-                    cell(gl.get(st), printed_state[1])
+                    cell(gy.get(st), printed_state.map(|p| p[0])),
+                    cell(gl.get(st), printed_state.map(|p| p[1]))
                 );
             }
             if y.diverged_runs + l.diverged_runs > 0 {
@@ -436,19 +455,21 @@ pub fn render_text(r: &TablesReport) -> String {
         "{:<20} | {:^36} | {:^36} | {:^36}",
         "scenario", "position", "psi", "V"
     );
-    for name in paper::SCENARIOS {
+    for name in print_order(r) {
         let Some(p) = r.p_values.get(name) else {
             continue;
         };
-        let idx = paper::scenario_index(name).unwrap_or(0);
+        let idx = paper::scenario_index(name);
         let mut line = format!("{name:<20} |");
         for st in 0..3 {
+            let printed =
+                idx.map_or_else(|| "-".to_string(), |i| fmt_num(paper::TABLE_VII_P[i][st]));
             let _ = write!(
                 line,
                 " {:>9} / {:>9} ({:>8}) |",
                 fmt_num(p.welch_on_runs.get(st)),
                 fmt_num(p.paper_way.get(st)),
-                fmt_num(paper::TABLE_VII_P[idx][st])
+                printed
             );
         }
         let _ = writeln!(o, "{}", line.trim_end_matches('|').trim_end());
@@ -479,10 +500,10 @@ pub fn render_text(r: &TablesReport) -> String {
             o,
             "{:<10} | {} {} | {} {}",
             format!("{scale:.1}"),
-            cell(y.rms.psi_deg, printed[0][0]),
-            cell(l.rms.psi_deg, printed[0][1]),
-            cell(y.rms.v_mps, printed[1][0]),
-            cell(l.rms.v_mps, printed[1][1])
+            cell(y.rms.psi_deg, Some(printed[0][0])),
+            cell(l.rms.psi_deg, Some(printed[0][1])),
+            cell(y.rms.v_mps, Some(printed[1][0])),
+            cell(l.rms.v_mps, Some(printed[1][1]))
         );
     }
     let _ = writeln!(o);
@@ -496,9 +517,9 @@ pub fn render_text(r: &TablesReport) -> String {
             "  psi {:>5.1}: observer {} {}   observer {} {}",
             row.psi_deg,
             row.observer_i,
-            cell(row.rms_i_deg, row.paper_i_deg),
+            cell(row.rms_i_deg, Some(row.paper_i_deg)),
             row.observer_j,
-            cell(row.rms_j_deg, row.paper_j_deg)
+            cell(row.rms_j_deg, Some(row.paper_j_deg))
         );
     }
     let _ = writeln!(o);

@@ -136,6 +136,16 @@ fn run(args: Args) -> anyhow::Result<()> {
     if !(args.warmup_s.is_finite() && args.warmup_s >= 0.0) {
         return Err(BadInput(format!("--warmup-s {} must be >= 0", args.warmup_s)).into());
     }
+    if !(args.meas_sigma.is_finite() && args.meas_sigma > 0.0 && args.meas_sigma <= 100.0) {
+        return Err(BadInput(format!(
+            "--meas-sigma {} must be in (0, 100] m",
+            args.meas_sigma
+        ))
+        .into());
+    }
+    if !(args.rate_hz <= 10_000.0) {
+        return Err(BadInput(format!("--rate-hz {} must be in (0, 10000]", args.rate_hz)).into());
+    }
     if !(args.gate_m.is_finite() && args.gate_m >= 0.0) {
         return Err(BadInput(format!("--gate-m {} must be >= 0", args.gate_m)).into());
     }
@@ -154,7 +164,11 @@ fn run(args: Args) -> anyhow::Result<()> {
             let est = registry::build(algo, &cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
             Ok(Tracker::new(est, p.unwrap_or(policy)).with_gate(Some(gate_m)))
         };
-        (Box::new(make), algo.code(), algo.name().to_string())
+        (
+            Box::new(make),
+            wire_algo_code(algo),
+            algo.name().to_string(),
+        )
     };
     let name = args.name.clone().unwrap_or_else(|| algo_name.clone());
     let settings = pipeline::Settings {
@@ -173,6 +187,18 @@ fn run(args: Args) -> anyhow::Result<()> {
         },
     };
     pipeline::serve(settings)
+}
+
+/// The wire's code for `algo` (the wire owns the codes; the mathematics knows only names).
+fn wire_algo_code(algo: Algo) -> u32 {
+    use shared_types::payload::{ALGO_EKF, ALGO_IMM, ALGO_LUENBERGER, ALGO_YCOO, ALGO_YCOO_ROBUST};
+    match algo {
+        Algo::Ycoo => ALGO_YCOO,
+        Algo::YcooRobust => ALGO_YCOO_ROBUST,
+        Algo::Luenberger => ALGO_LUENBERGER,
+        Algo::Ekf => ALGO_EKF,
+        Algo::Imm => ALGO_IMM,
+    }
 }
 
 fn init_policy(args: &Args) -> anyhow::Result<InitPolicy> {
@@ -215,10 +241,36 @@ fn initial_state(args: &Args) -> anyhow::Result<State> {
 }
 
 #[cfg(test)]
+mod wire_tests {
+    use estimator_core::estimate::{Algo, EstimateStatus};
+    use shared_types::payload as wire;
+
+    /// The status bits the estimators set are the bits the wire documents.
+    #[test]
+    fn status_bits_and_algorithm_codes_match_the_wire() {
+        assert_eq!(
+            EstimateStatus::MEASUREMENT_USED,
+            wire::STATUS_MEASUREMENT_USED
+        );
+        assert_eq!(EstimateStatus::COASTING, wire::STATUS_COASTING);
+        assert_eq!(EstimateStatus::DIVERGED, wire::STATUS_DIVERGED);
+        assert_eq!(EstimateStatus::GATED, wire::STATUS_GATED);
+        assert_eq!(EstimateStatus::REACQUIRED, wire::STATUS_REACQUIRED);
+        assert_eq!(EstimateStatus::ACQUIRING, wire::STATUS_ACQUIRING);
+        for algo in Algo::ALL {
+            assert_eq!(wire::algo_name(super::wire_algo_code(algo)), algo.name());
+        }
+    }
+}
+
+#[cfg(test)]
 mod flag_tests {
     #[test]
     fn every_flag_has_a_help_line() {
         let cmd = <super::Args as clap::CommandFactory>::command();
-        assert_eq!(cli_support::docs::undocumented_flags(&cmd), Vec::<String>::new());
+        assert_eq!(
+            cli_support::docs::undocumented_flags(&cmd),
+            Vec::<String>::new()
+        );
     }
 }

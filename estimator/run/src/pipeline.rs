@@ -25,9 +25,11 @@ use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
 use pipeline_rt::clock::{monotonic_ns, thread_cpu_ns};
 use shared_types::payload::decode_name;
-use shared_types::payload::{encode_name, Estimate, RadarSample, NAME_LEN};
+use shared_types::payload::{
+    encode_name, Estimate, RadarSample, NAME_LEN, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
+};
 
-use estimator_core::tracker::Tracker;
+use estimator_core::tracker::{Refusal, Tracker};
 
 use crate::WaitMode;
 
@@ -55,6 +57,9 @@ pub struct Startup {
     pub make: MakeTracker,
 }
 
+/// Every flag bit the radar ABI defines; a sample with any other bit set is refused.
+const RADAR_KNOWN_FLAGS: u32 = RADAR_VALID | RADAR_DROPOUT | RADAR_LAST;
+
 /// Radar samples kept while waiting for a seed (4 s at 1 kHz).
 const SEED_BUFFER: usize = 4096;
 
@@ -68,6 +73,15 @@ struct Counters {
     out_of_order_seq: u64,
     /// Radar samples whose time is before the previous one's: skipped.
     time_backwards: u64,
+    /// Radar samples whose time is NaN or infinite: skipped.
+    non_finite_time: u64,
+    /// Radar samples whose seq or time jumps implausibly far (see the library `Tracker`):
+    /// skipped, never the new reference.
+    implausible: u64,
+    /// Radar samples with a position beyond any road: skipped.
+    implausible_position: u64,
+    /// Radar samples with flag bits the ABI does not define: skipped.
+    unknown_flags: u64,
     /// Samples flagged valid with a NaN/infinite position: coasted through.
     non_finite: u64,
     /// Measurements farther than the gate from the estimate: coasted through.
@@ -92,8 +106,6 @@ struct Worker {
     tag: String,
     algo: u32,
     pid: u32,
-    last_seq: Option<u64>,
-    last_t_s: f64,
     counters: Counters,
     estimates: Sender<Estimate>,
     startup: Startup,
@@ -134,11 +146,9 @@ impl Worker {
                     ))?;
                     // The seed's own instant starts the tracker at the seed's state.
                     stepper
-                        .on_sample(e.t_sim_s, None)
+                        .on_radar(e.seq, e.t_sim_s, None)
                         .map_err(|err| anyhow::anyhow!("seeding at t = {}: {err}", e.t_sim_s))?;
                     self.stepper = Some(stepper);
-                    self.last_seq = Some(e.seq);
-                    self.last_t_s = e.t_sim_s;
                     self.start_t_s = Some(e.t_sim_s);
                     self.counters.seeded_from_pid = e.pid;
                     self.counters.seeded_at_seq = Some(e.seq);
@@ -166,19 +176,8 @@ impl Worker {
 
     fn step(&mut self, radar: &RadarSample) -> anyhow::Result<()> {
         let receive_ns = monotonic_ns();
-        // Time must not go backwards for the estimator: an old or repeated sample is skipped.
-        if let Some(last) = self.last_seq {
-            if radar.seq == last {
-                self.counters.duplicate_seq += 1;
-                return Ok(());
-            }
-            if radar.seq < last {
-                self.counters.out_of_order_seq += 1;
-                return Ok(());
-            }
-        }
-        if radar.t_sim_s.is_nan() || radar.t_sim_s < self.last_t_s {
-            self.counters.time_backwards += 1;
+        if radar.flags & !RADAR_KNOWN_FLAGS != 0 {
+            self.counters.unknown_flags += 1;
             return Ok(());
         }
         let mut measurement = None;
@@ -192,15 +191,26 @@ impl Worker {
         let Some(stepper) = self.stepper.as_mut() else {
             return Ok(());
         };
+        // The tracker judges seq and time (duplicates, reordering, implausible jumps) and bounds
+        // the work of one sample; what it refuses is counted here and not answered.
         let cpu0 = thread_cpu_ns();
-        let stepped = stepper.on_sample(radar.t_sim_s, measurement);
+        let stepped = stepper.on_radar(radar.seq, radar.t_sim_s, measurement);
         let compute_ns = thread_cpu_ns().saturating_sub(cpu0);
-        let Ok(est) = stepped else {
-            self.counters.time_backwards += 1;
-            return Ok(());
+        let est = match stepped {
+            Ok(est) => est,
+            Err(refused) => {
+                let c = &mut self.counters;
+                match refused.refusal() {
+                    Refusal::DuplicateSeq => c.duplicate_seq += 1,
+                    Refusal::OutOfOrderSeq => c.out_of_order_seq += 1,
+                    Refusal::TimeBackwards => c.time_backwards += 1,
+                    Refusal::NonFiniteTime => c.non_finite_time += 1,
+                    Refusal::Implausible => c.implausible += 1,
+                    Refusal::ImplausiblePosition => c.implausible_position += 1,
+                }
+                return Ok(());
+            }
         };
-        self.last_seq = Some(radar.seq);
-        self.last_t_s = radar.t_sim_s;
         let acquiring = est
             .status
             .has(estimator_core::estimate::EstimateStatus::ACQUIRING);
@@ -317,8 +327,6 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
         tag: tag.clone(),
         algo: settings.algo_code,
         pid: std::process::id(),
-        last_seq: None,
-        last_t_s: f64::NEG_INFINITY,
         counters: Counters::default(),
         estimates,
         startup,
@@ -338,9 +346,15 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
     }
     let c = &worker.counters;
     eprintln!(
-        "{tag}: stopping: {} estimates published, {} out-of-order samples skipped",
+        "{tag}: stopping: {} estimates published, {} refused samples skipped",
         c.answered,
-        c.duplicate_seq + c.out_of_order_seq + c.time_backwards
+        c.duplicate_seq
+            + c.out_of_order_seq
+            + c.time_backwards
+            + c.non_finite_time
+            + c.implausible
+            + c.implausible_position
+            + c.unknown_flags
     );
     eprintln!("{tag}: stats {}", serde_json::to_string(c)?);
     Ok(())

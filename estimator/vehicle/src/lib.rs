@@ -12,6 +12,7 @@
 //! | [`radar_csv`] | reading and writing measurement CSV files (`t,x_meas,y_meas`) with line-numbered errors |
 
 pub mod angle;
+pub mod bounded_read;
 pub mod dynamic;
 pub mod model;
 pub mod noise;

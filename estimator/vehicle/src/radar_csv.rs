@@ -20,6 +20,7 @@ use std::fs::File;
 use std::io::{Read, Write};
 use std::path::Path;
 
+use crate::bounded_read::{quote, LineLimited, MAX_LINE_BYTES};
 use crate::noise::RadarNoise;
 use crate::scenario::{Scenario, Truth};
 
@@ -62,7 +63,7 @@ impl RadarRow {
 /// column where there is one.
 #[derive(Debug, thiserror::Error)]
 pub enum RadarCsvError {
-    #[error("{file}: {source}")]
+    #[error("reading {file}")]
     Io {
         file: String,
         #[source]
@@ -125,6 +126,8 @@ pub enum RadarCsvError {
         prev_line: u64,
         prev_t_s: f64,
     },
+    #[error("{file}:{line}: more than {max} rows (the longest measurement file replay reads)")]
+    TooManyRows { file: String, line: u64, max: usize },
     #[error("{file}:{line}: malformed CSV: {message}")]
     Csv {
         file: String,
@@ -149,6 +152,9 @@ fn csv_error(file: &str, e: csv::Error) -> RadarCsvError {
     }
 }
 
+/// Most rows a measurement file may have (about 5.5 hours at 1 kHz; 480 MB of rows in memory).
+pub const MAX_ROWS: usize = 20_000_000;
+
 /// Reads a measurement CSV file.
 pub fn read_radar_csv(path: impl AsRef<Path>) -> Result<Vec<RadarRow>, RadarCsvError> {
     let path = path.as_ref();
@@ -166,13 +172,19 @@ pub fn parse_radar_csv_str(text: &str, origin: &str) -> Result<Vec<RadarRow>, Ra
 }
 
 /// Parses measurement CSV from any reader; `origin` names it in errors.
+///
+/// Bounded: a physical line longer than [`MAX_LINE_BYTES`] or more than [`MAX_ROWS`] rows is an
+/// error, quotes are not special (the format has only numbers, so a stray `"` is a bad number on
+/// its line, not the start of a field that swallows the rest of the file), and errors quote at
+/// most a short prefix of the offending text.
 pub fn parse_radar_csv<R: Read>(reader: R, origin: &str) -> Result<Vec<RadarRow>, RadarCsvError> {
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
-        .from_reader(reader);
+        .quoting(false)
+        .from_reader(LineLimited::new(reader, MAX_LINE_BYTES));
     let mut records = rdr.records();
 
     let header = match records.next() {
@@ -201,7 +213,7 @@ pub fn parse_radar_csv<R: Read>(reader: R, origin: &str) -> Result<Vec<RadarRow>
             file: origin.to_string(),
             line: header_line,
             column: name.to_string(),
-            found: header.iter().collect::<Vec<_>>().join(","),
+            found: quote(&header.iter().collect::<Vec<_>>().join(",")),
         })
     };
     let (it, ix, iy) = (find(COL_T)?, find(COL_X)?, find(COL_Y)?);
@@ -211,6 +223,13 @@ pub fn parse_radar_csv<R: Read>(reader: R, origin: &str) -> Result<Vec<RadarRow>
     for rec in records {
         let rec = rec.map_err(|e| csv_error(origin, e))?;
         let line = rec.position().map_or(0, |p| p.line());
+        if rows.len() >= MAX_ROWS {
+            return Err(RadarCsvError::TooManyRows {
+                file: origin.to_string(),
+                line,
+                max: MAX_ROWS,
+            });
+        }
         let field = |idx: usize, column: &str| -> Result<&str, RadarCsvError> {
             rec.get(idx).ok_or_else(|| RadarCsvError::MissingField {
                 file: origin.to_string(),
@@ -224,7 +243,7 @@ pub fn parse_radar_csv<R: Read>(reader: R, origin: &str) -> Result<Vec<RadarRow>
                 file: origin.to_string(),
                 line,
                 column: column.to_string(),
-                text: text.to_string(),
+                text: quote(text),
             })
         };
 
@@ -234,7 +253,7 @@ pub fn parse_radar_csv<R: Read>(reader: R, origin: &str) -> Result<Vec<RadarRow>
             return Err(RadarCsvError::NonFiniteTime {
                 file: origin.to_string(),
                 line,
-                text: t_text.to_string(),
+                text: quote(t_text),
             });
         }
         if let Some((prev_line, prev_t_s)) = prev {
@@ -261,7 +280,7 @@ pub fn parse_radar_csv<R: Read>(reader: R, origin: &str) -> Result<Vec<RadarRow>
                     file: origin.to_string(),
                     line,
                     column: column.to_string(),
-                    text: text.to_string(),
+                    text: quote(text),
                 });
             }
             Ok(v)

@@ -27,7 +27,7 @@
 //!
 //! | field | type | meaning |
 //! |---|---|---|
-//! | `duration` | number \[s\] | length of the scenario, `> 0` |
+//! | `duration` | number \[s\] | length of the scenario, `0 < duration <=` [`MAX_DURATION_S`] (the lab integrates the whole truth at 1e-4 s: 600 s is 6 M rows, about 0.4 GB) |
 //! | `model` | string, optional | `"kinematic"` (default; paper eqs 1-5) or `"dynamic"` (linear-tyre dynamic bicycle, [`crate::dynamic`]) |
 //! | `init` | object | `{"X": [m], "Y": [m], "V": [m/s], "psi_deg": [deg]}`, all four required |
 //! | `a` | input profile | longitudinal acceleration \[m/s^2\] |
@@ -73,6 +73,11 @@ use serde::Deserialize;
 
 use crate::dynamic::{DynState, DynamicBicycle, DynamicParams};
 use crate::model::{InputTerms, Inputs, KinematicBicycle, State};
+
+/// Longest scenario a file may describe, in seconds: the lab holds the whole truth at the
+/// paper's 1e-4 s step in memory, so the duration bounds its memory (a live emulator loops or
+/// holds the last inputs past the end instead).
+pub const MAX_DURATION_S: f64 = 600.0;
 
 /// The paper's five scenarios, embedded (`scenarios/paper.json`).
 pub const PAPER_JSON: &str = include_str!("../../../scenarios/paper.json");
@@ -1272,10 +1277,13 @@ fn validate(
     default_vehicle: KinematicBicycle,
 ) -> Result<Scenario, ScenarioError> {
     let err = |field: &str, msg: String| invalid(file, &name, field, msg);
-    if !rs.duration.is_finite() || rs.duration <= 0.0 {
+    if !(rs.duration.is_finite() && rs.duration > 0.0 && rs.duration <= MAX_DURATION_S) {
         return Err(err(
             "duration",
-            format!("must be finite and > 0 s, got {}", rs.duration),
+            format!(
+                "must be finite, > 0 and <= {MAX_DURATION_S} s, got {}",
+                rs.duration
+            ),
         ));
     }
     let vehicle = match &rs.vehicle {

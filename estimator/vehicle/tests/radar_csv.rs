@@ -170,3 +170,39 @@ fn radar_rows_from_truth_sample_every_stride_with_dropouts_and_aligned_noise() {
         }
     }
 }
+
+#[test]
+fn an_endless_line_is_refused_naming_the_line_without_growing() {
+    let endless = std::io::Read::take(std::io::repeat(b'7'), 50_000_000);
+    let err = vehicle::radar_csv::parse_radar_csv(endless, "/dev/zero")
+        .err()
+        .map(|e| format!("{e:#}"))
+        .unwrap_or_default();
+    assert!(err.contains("/dev/zero"), "{err}");
+    assert!(err.len() < 300, "{err}");
+}
+
+#[test]
+fn a_stray_quote_is_a_bad_number_on_its_line_and_the_message_stays_short() {
+    let mut text = String::from("t,x_meas,y_meas\n0.0,1,2\n0.1,\"3,4\n");
+    for k in 2..200_000 {
+        text.push_str(&format!("{}.0,1,2\n", k));
+    }
+    let err = vehicle::radar_csv::parse_radar_csv_str(&text, "big.csv")
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(err.starts_with("big.csv:3:"), "{err}");
+    assert!(err.len() < 300, "{}", err.len());
+}
+
+#[test]
+fn a_huge_field_is_quoted_short() {
+    let text = format!("t,x_meas,y_meas\n0.0,{},2\n", "9x".repeat(20_000));
+    let err = vehicle::radar_csv::parse_radar_csv_str(&text, "f.csv")
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(err.starts_with("f.csv:2: column `x_meas`"), "{err}");
+    assert!(err.len() < 300);
+}

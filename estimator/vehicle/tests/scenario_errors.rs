@@ -88,6 +88,14 @@ fn negative_or_zero_duration() {
 }
 
 #[test]
+fn a_duration_that_would_exhaust_memory_is_refused_before_any_truth() {
+    for long in ["1e5", "1000", "600.5"] {
+        let m = err_of(&GOOD.replace(r#""duration": 5.0"#, &format!(r#""duration": {long}"#)));
+        assert_mentions(&m, &["bad.json:6:", "scenario 'ok'", "duration", "600"]);
+    }
+}
+
+#[test]
 fn unknown_model() {
     let m = err_of(&GOOD.replace(r#""model": "kinematic""#, r#""model": "magic""#));
     assert_mentions(&m, &["bad.json:7:", "scenario 'ok'", "model", "magic"]);

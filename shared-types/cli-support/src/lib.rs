@@ -5,9 +5,11 @@
 //! | [`atomic_file`] | output files that appear whole or not at all (temp file, fsync, rename, fsync dir) |
 //! | [`docs`] | shell completions and man pages generated from a binary's clap definition |
 //! | [`exit`] | the one mapping of errors to exit codes: 2 for bad input, 1 for everything else |
+//! | [`shutdown`] | SIGINT/SIGTERM as a flag that long offline loops poll, so they end through `Drop` |
 //! | [`logging`] | `tracing` to stderr, filtered by `RUST_LOG` |
 
 pub mod atomic_file;
 pub mod docs;
 pub mod exit;
 pub mod logging;
+pub mod shutdown;
