@@ -1,0 +1,303 @@
+//! Optimal sparse assignment: rows (tracks, truths) to columns (detections, estimates) through
+//! the allowed pairs only (the gated ones), each row at most one column and each column at most
+//! one row, minimising
+//!
+//! ```text
+//! sum over assigned pairs (r, c) of cost(r, c)  +  sum over unassigned rows r of miss_cost(r)
+//! ```
+//!
+//! (unassigned columns cost nothing; a caller with a column cost adds it to the pairs' costs
+//! with the opposite sign, see [`crate::gospa`]). A pair that is not listed can never be chosen.
+//!
+//! The allowed pairs form a bipartite graph; its connected components are independent
+//! problems, found by union-find and solved one by one, so the cost grows with the sizes of the
+//! components, not with rows x columns. A component with one row is solved by a scan of its
+//! pairs; a larger one by Kuhn-Munkres (`pathfinding::kuhn_munkres::kuhn_munkres_min`, O(n^3))
+//! on the `R x (C + R)` matrix with one dummy column per row:
+//!
+//! ```text
+//! M[r][c]     = cost(r, c) - miss_cost(r)   for an allowed pair, BIG otherwise
+//! M[r][C + r] = 0                           (r unassigned), BIG for the other dummies
+//! ```
+//!
+//! which always has a finite perfect matching (every row to its dummy), so BIG is never chosen
+//! and the minimum of the sum over M is the minimum above minus the sum of miss costs.
+//! Kuhn-Munkres needs an exactly ordered type, so the matrix is scaled to `i64` with a
+//! per-component scale that keeps every finite total below BIG / 4: costs are resolved to about
+//! 1e-12 of the component's largest cost for components of tens of rows (1e-9 at a thousand),
+//! far below any meaningful cost difference.
+
+use pathfinding::kuhn_munkres::kuhn_munkres_min;
+use pathfinding::matrix::Matrix;
+
+/// An allowed pair and its cost.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Edge {
+    pub row: u32,
+    pub col: u32,
+    pub cost: f64,
+}
+
+/// The optimal assignment: `row_to_col[r]` is the column of row `r`, if any.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Assignment {
+    pub row_to_col: Vec<Option<u32>>,
+    /// The minimised objective (module docs).
+    pub total_cost: f64,
+    /// Number of connected components with at least one pair.
+    pub n_components: usize,
+    /// Rows in the largest component.
+    pub largest_component_rows: usize,
+}
+
+impl Assignment {
+    /// `col_to_row[c]`, the row of column `c`, if any.
+    pub fn col_to_row(&self, n_cols: usize) -> Vec<Option<u32>> {
+        let mut out = vec![None; n_cols];
+        for (r, c) in self.row_to_col.iter().enumerate() {
+            if let Some(c) = c {
+                out[*c as usize] = Some(r as u32);
+            }
+        }
+        out
+    }
+}
+
+/// Union-find over `n` nodes (path halving, union by size).
+struct Dsu {
+    parent: Vec<u32>,
+    size: Vec<u32>,
+}
+
+impl Dsu {
+    fn new(n: usize) -> Self {
+        Self {
+            parent: (0..n as u32).collect(),
+            size: vec![1; n],
+        }
+    }
+
+    fn find(&mut self, mut x: u32) -> u32 {
+        while self.parent[x as usize] != x {
+            let p = self.parent[x as usize];
+            self.parent[x as usize] = self.parent[p as usize];
+            x = self.parent[x as usize];
+        }
+        x
+    }
+
+    fn union(&mut self, a: u32, b: u32) {
+        let (mut a, mut b) = (self.find(a), self.find(b));
+        if a == b {
+            return;
+        }
+        if self.size[a as usize] < self.size[b as usize] {
+            std::mem::swap(&mut a, &mut b);
+        }
+        self.parent[b as usize] = a;
+        self.size[a as usize] += self.size[b as usize];
+    }
+}
+
+/// Solves the problem of the module docs. Edges with a row `>= n_rows`, a column `>= n_cols`
+/// or a non-finite cost are ignored; `miss_cost` has one finite entry per row; duplicate
+/// pairs keep the cheaper cost.
+pub fn solve(n_rows: usize, n_cols: usize, edges: &[Edge], miss_cost: &[f64]) -> Assignment {
+    assert_eq!(miss_cost.len(), n_rows, "one miss cost per row");
+    let mut out = Assignment {
+        row_to_col: vec![None; n_rows],
+        total_cost: miss_cost.iter().sum(),
+        n_components: 0,
+        largest_component_rows: 0,
+    };
+    let valid =
+        |e: &&Edge| (e.row as usize) < n_rows && (e.col as usize) < n_cols && e.cost.is_finite();
+    // Nodes: rows 0..n_rows, columns n_rows..n_rows + n_cols.
+    let mut dsu = Dsu::new(n_rows + n_cols);
+    for e in edges.iter().filter(valid) {
+        dsu.union(e.row, n_rows as u32 + e.col);
+    }
+    // Group edges by component root: sort edge indices by root.
+    let mut by_root: Vec<(u32, u32)> = edges
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| valid(e))
+        .map(|(i, e)| (dsu.find(e.row), i as u32))
+        .collect();
+    by_root.sort_unstable();
+    let mut start = 0;
+    let mut local = Component::new(n_rows, n_cols);
+    while start < by_root.len() {
+        let root = by_root[start].0;
+        let mut end = start;
+        while end < by_root.len() && by_root[end].0 == root {
+            end += 1;
+        }
+        local.clear();
+        for &(_, i) in &by_root[start..end] {
+            local.push(edges[i as usize]);
+        }
+        out.n_components += 1;
+        out.largest_component_rows = out.largest_component_rows.max(local.rows.len());
+        local.solve(miss_cost, &mut out);
+        start = end;
+    }
+    out
+}
+
+/// One component's rows, columns and pairs in local indices (reused between components).
+#[derive(Default)]
+struct Component {
+    rows: Vec<u32>,
+    cols: Vec<u32>,
+    /// (local row, local col, cost)
+    pairs: Vec<(usize, usize, f64)>,
+    /// Global row/column -> local index (`u32::MAX`: not in the component).
+    row_local: Vec<u32>,
+    col_local: Vec<u32>,
+}
+
+impl Component {
+    fn new(n_rows: usize, n_cols: usize) -> Self {
+        Self {
+            row_local: vec![u32::MAX; n_rows],
+            col_local: vec![u32::MAX; n_cols],
+            ..Self::default()
+        }
+    }
+
+    fn clear(&mut self) {
+        for &r in &self.rows {
+            self.row_local[r as usize] = u32::MAX;
+        }
+        for &c in &self.cols {
+            self.col_local[c as usize] = u32::MAX;
+        }
+        self.rows.clear();
+        self.cols.clear();
+        self.pairs.clear();
+    }
+
+    fn push(&mut self, e: Edge) {
+        let r = match self.row_local[e.row as usize] {
+            u32::MAX => {
+                self.row_local[e.row as usize] = self.rows.len() as u32;
+                self.rows.push(e.row);
+                self.rows.len() - 1
+            }
+            r => r as usize,
+        };
+        let c = match self.col_local[e.col as usize] {
+            u32::MAX => {
+                self.col_local[e.col as usize] = self.cols.len() as u32;
+                self.cols.push(e.col);
+                self.cols.len() - 1
+            }
+            c => c as usize,
+        };
+        self.pairs.push((r, c, e.cost));
+    }
+
+    fn solve(&mut self, miss_cost: &[f64], out: &mut Assignment) {
+        let (nr, nc) = (self.rows.len(), self.cols.len());
+        if nr == 1 {
+            let r = self.rows[0];
+            let miss = miss_cost[r as usize];
+            let best = self
+                .pairs
+                .iter()
+                .filter(|p| p.2 < miss)
+                .min_by(|a, b| a.2.total_cmp(&b.2));
+            if let Some(&(_, c, cost)) = best {
+                out.row_to_col[r as usize] = Some(self.cols[c]);
+                out.total_cost += cost - miss;
+            }
+            return;
+        }
+        // Reduced costs and the scale (module docs).
+        let mut gain = vec![f64::INFINITY; nr * nc];
+        let mut max_abs: f64 = 0.0;
+        for &(r, c, cost) in &self.pairs {
+            let g = cost - miss_cost[self.rows[r] as usize];
+            if g < gain[r * nc + c] {
+                gain[r * nc + c] = g;
+            }
+            max_abs = max_abs.max(g.abs());
+        }
+        let n = (nr + nc + 1) as f64;
+        let big = (i64::MAX as f64 / (8.0 * n)).min(1e18);
+        let scale = big / (4.0 * (max_abs + 1e-300) * n).max(1.0);
+        let scale = if max_abs == 0.0 { 1.0 } else { scale };
+        let big_i = big as i64;
+        let ncols = nc + nr;
+        let mut m = Matrix::new(nr, ncols, big_i);
+        for r in 0..nr {
+            for c in 0..nc {
+                let g = gain[r * nc + c];
+                if g.is_finite() {
+                    m[(r, c)] = (g * scale).round() as i64;
+                }
+            }
+            m[(r, nc + r)] = 0;
+        }
+        let (_, cols) = kuhn_munkres_min(&m);
+        for (r, &c) in cols.iter().enumerate() {
+            if c < nc && gain[r * nc + c].is_finite() {
+                let row = self.rows[r];
+                out.row_to_col[row as usize] = Some(self.cols[c]);
+                out.total_cost += gain[r * nc + c];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prefers_the_joint_optimum_over_the_greedy_choice() {
+        // Greedy would give row 0 column 0 (cost 1) and leave row 1 unassigned (miss 10).
+        let edges = [
+            Edge {
+                row: 0,
+                col: 0,
+                cost: 1.0,
+            },
+            Edge {
+                row: 0,
+                col: 1,
+                cost: 2.0,
+            },
+            Edge {
+                row: 1,
+                col: 0,
+                cost: 1.5,
+            },
+        ];
+        let a = solve(2, 2, &edges, &[10.0, 10.0]);
+        assert_eq!(a.row_to_col, vec![Some(1), Some(0)]);
+        assert!((a.total_cost - 3.5).abs() < 1e-12);
+        assert_eq!(a.n_components, 1);
+    }
+
+    #[test]
+    fn a_pair_dearer_than_the_miss_is_not_taken_and_components_are_separate() {
+        let edges = [
+            Edge {
+                row: 0,
+                col: 0,
+                cost: 5.0,
+            },
+            Edge {
+                row: 1,
+                col: 1,
+                cost: 0.5,
+            },
+        ];
+        let a = solve(3, 2, &edges, &[4.0, 4.0, 4.0]);
+        assert_eq!(a.row_to_col, vec![None, Some(1), None]);
+        assert!((a.total_cost - 8.5).abs() < 1e-12);
+        assert_eq!(a.n_components, 2);
+    }
+}

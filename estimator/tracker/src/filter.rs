@@ -1,0 +1,130 @@
+//! The seam between the multi-target tracker and a single-target estimator: [`TrackFilter`].
+//!
+//! The tracker asks each track's filter where it expects the target at the scan time
+//! ([`TrackFilter::predict`], which must not change the filter: it is called for gating before
+//! the association is known, possibly from several threads), then commits exactly once per scan
+//! with [`TrackFilter::update`]: with the detection assigned to the track, or `None` to coast.
+//!
+//! A filter that has an innovation covariance `S = H P H^T + R` returns it with the prediction
+//! and is gated by chi-square on it; one that has none (an observer) is gated by distance
+//! ([`crate::gate`]). New filters are made by a [`FilterFactory`] from a two-point start
+//! ([`TrackInit`]).
+
+/// A position detection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detection {
+    pub x_m: f64,
+    pub y_m: f64,
+}
+
+impl Detection {
+    pub const fn new(x_m: f64, y_m: f64) -> Self {
+        Self { x_m, y_m }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.x_m.is_finite() && self.y_m.is_finite()
+    }
+}
+
+/// A track's state estimate: position, speed and heading (psi in radians).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TrackState {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub v_mps: f64,
+    pub psi_rad: f64,
+}
+
+impl TrackState {
+    pub fn is_finite(&self) -> bool {
+        self.x_m.is_finite()
+            && self.y_m.is_finite()
+            && self.v_mps.is_finite()
+            && self.psi_rad.is_finite()
+    }
+}
+
+/// Where a filter expects its target's detection at a time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Prediction {
+    pub x_m: f64,
+    pub y_m: f64,
+    /// The innovation covariance `S` (m^2) of a position detection at that time, symmetric
+    /// positive definite, or `None` for a filter without one (gated by distance).
+    pub innovation_cov_m2: Option<[[f64; 2]; 2]>,
+}
+
+/// A per-track estimator (module docs).
+pub trait TrackFilter: Send {
+    /// The predicted detection position (and innovation covariance) at `t_s`, without changing
+    /// the filter. `t_s` is never before the time of the last update.
+    fn predict(&self, t_s: f64) -> Prediction;
+    /// Advances to `t_s` and applies `detection` (or coasts with `None`); returns the new state.
+    fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState;
+    /// The current state estimate.
+    fn state(&self) -> TrackState;
+}
+
+/// The start of a new track: two detections one scan apart (the second at `t_s`), and the state
+/// they imply (position of the second, speed and heading of the displacement).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackInit {
+    pub t_s: f64,
+    pub first: Detection,
+    pub first_t_s: f64,
+    pub second: Detection,
+    pub state: TrackState,
+}
+
+impl TrackInit {
+    /// The two-point start from `first` at `first_t_s` and `second` at `t_s > first_t_s`.
+    pub fn two_point(first: Detection, first_t_s: f64, second: Detection, t_s: f64) -> Self {
+        let dt = t_s - first_t_s;
+        let (dx, dy) = (second.x_m - first.x_m, second.y_m - first.y_m);
+        Self {
+            t_s,
+            first,
+            first_t_s,
+            second,
+            state: TrackState {
+                x_m: second.x_m,
+                y_m: second.y_m,
+                v_mps: dx.hypot(dy) / dt,
+                psi_rad: dy.atan2(dx),
+            },
+        }
+    }
+}
+
+/// A filter that could not be made (a factory's configuration that fails at run time).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("cannot make a track filter: {0}")]
+pub struct FilterError(pub String);
+
+/// Makes the filter of a new track.
+pub trait FilterFactory: Sync {
+    type Filter: TrackFilter;
+    fn create(&self, init: &TrackInit) -> Result<Self::Filter, FilterError>;
+}
+
+/// Any `Fn(&TrackInit) -> F` is an infallible factory.
+impl<F: TrackFilter, C: Fn(&TrackInit) -> F + Sync> FilterFactory for C {
+    type Filter = F;
+    fn create(&self, init: &TrackInit) -> Result<F, FilterError> {
+        Ok(self(init))
+    }
+}
+
+// A boxed filter is a filter (for trackers over several algorithms).
+impl TrackFilter for Box<dyn TrackFilter> {
+    fn predict(&self, t_s: f64) -> Prediction {
+        (**self).predict(t_s)
+    }
+    fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {
+        (**self).update(t_s, detection)
+    }
+    fn state(&self) -> TrackState {
+        (**self).state()
+    }
+}

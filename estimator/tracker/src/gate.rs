@@ -1,0 +1,161 @@
+//! Gating: which detections may belong to which track, and at what cost.
+//!
+//! * A prediction with an innovation covariance `S` gates by chi-square: the detection `z` is in
+//!   the gate when `d^2 = (z - z_pred)^T S^-1 (z - z_pred) <= chi2` (2 degrees of freedom:
+//!   [`CHI2_2DOF_99`] = 9.21 keeps 99 % of true detections, [`CHI2_2DOF_999`] = 13.82 keeps
+//!   99.9 %); the pair's cost is `d^2`.
+//! * A prediction without one (or with one that is not positive definite) gates by distance:
+//!   in the gate when `|z - z_pred| <= distance_m`, at the cost `chi2 (|z - z_pred| /
+//!   distance_m)^2`, so both kinds meet the gate at the same cost and compete fairly in one
+//!   assignment.
+//!
+//! Not assigning a track costs `chi2` (the gate's edge), the usual global-nearest-neighbour
+//! choice: any gated detection is preferred to a miss, and the assignment minimises the sum of
+//! normalised squared distances ([`crate::assign`]).
+//!
+//! Candidates come from a [`Grid`] of the detections with cells as large as the largest gate
+//! radius: the chi-square ellipse fits in a circle of radius `sqrt(chi2 * lambda_max(S))`. Radii
+//! are capped at `max_radius_m` (a track whose covariance has grown past it is gated by the
+//! ellipse cut to that circle), which bounds both the cell size and the work per track.
+
+use crate::assign::Edge;
+use crate::filter::{Detection, Prediction};
+use crate::grid::Grid;
+use crate::parallel;
+
+/// Chi-square quantile, 2 degrees of freedom, 99 %.
+pub const CHI2_2DOF_99: f64 = 9.210_340_371_976_18;
+/// Chi-square quantile, 2 degrees of freedom, 99.9 %.
+pub const CHI2_2DOF_999: f64 = 13.815_510_557_964_27;
+
+/// The gate's parameters (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GateConfig {
+    pub chi2: f64,
+    /// Gate radius for predictions without a covariance.
+    pub distance_m: f64,
+    /// Largest gate radius.
+    pub max_radius_m: f64,
+}
+
+/// One prediction's gate, precomputed.
+#[derive(Debug, Clone, Copy)]
+struct Gate {
+    x_m: f64,
+    y_m: f64,
+    /// `S^-1` as (a, b, c) of `[[a, b], [b, c]]`, or `None` for the distance gate.
+    s_inv: Option<(f64, f64, f64)>,
+    radius_m: f64,
+}
+
+impl Gate {
+    fn new(p: &Prediction, cfg: &GateConfig) -> Self {
+        let s_inv = p.innovation_cov_m2.and_then(|s| {
+            let (a, b, c) = (s[0][0], 0.5 * (s[0][1] + s[1][0]), s[1][1]);
+            let det = a * c - b * b;
+            (a > 0.0 && det > 0.0 && det.is_finite()).then(|| (c / det, -b / det, a / det))
+        });
+        let radius_m = match (s_inv, p.innovation_cov_m2) {
+            (Some(_), Some(s)) => {
+                let (a, b, c) = (s[0][0], 0.5 * (s[0][1] + s[1][0]), s[1][1]);
+                let lambda_max = 0.5 * (a + c) + (0.25 * (a - c) * (a - c) + b * b).sqrt();
+                (cfg.chi2 * lambda_max).sqrt()
+            }
+            _ => cfg.distance_m,
+        };
+        Self {
+            x_m: p.x_m,
+            y_m: p.y_m,
+            s_inv,
+            radius_m: radius_m.min(cfg.max_radius_m),
+        }
+    }
+
+    /// The normalised squared distance if `d` is in the gate.
+    #[inline]
+    fn cost(&self, d: &Detection, cfg: &GateConfig) -> Option<f64> {
+        let (dx, dy) = (d.x_m - self.x_m, d.y_m - self.y_m);
+        if dx * dx + dy * dy > self.radius_m * self.radius_m {
+            return None;
+        }
+        let d2 = match self.s_inv {
+            Some((a, b, c)) => a * dx * dx + 2.0 * b * dx * dy + c * dy * dy,
+            None => cfg.chi2 * (dx * dx + dy * dy) / (cfg.distance_m * cfg.distance_m),
+        };
+        (d2 <= cfg.chi2).then_some(d2)
+    }
+}
+
+/// The gated pairs between `predictions` (rows) and `detections` (columns), in row order, with
+/// their costs (module docs); non-finite predictions and detections gate nothing. Rows are
+/// spread over `threads` threads.
+pub fn gated_pairs(
+    predictions: &[Prediction],
+    detections: &[Detection],
+    cfg: &GateConfig,
+    threads: usize,
+) -> Vec<Edge> {
+    if predictions.is_empty() || detections.is_empty() {
+        return Vec::new();
+    }
+    let gates: Vec<Gate> = predictions.iter().map(|p| Gate::new(p, cfg)).collect();
+    let cell_m = gates
+        .iter()
+        .map(|g| g.radius_m)
+        .filter(|r| r.is_finite())
+        .fold(0.0f64, f64::max)
+        .max(1e-3);
+    let points: Vec<(f64, f64)> = detections.iter().map(|d| (d.x_m, d.y_m)).collect();
+    let grid = Grid::new(&points, cell_m);
+    let per_row = parallel::map(&gates, threads, |row, g| {
+        let mut out = Vec::new();
+        grid.for_each_near(g.x_m, g.y_m, g.radius_m, |col| {
+            if let Some(cost) = g.cost(&detections[col as usize], cfg) {
+                out.push(Edge {
+                    row: row as u32,
+                    col,
+                    cost,
+                });
+            }
+        });
+        out
+    });
+    per_row.into_iter().flatten().collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chi_square_gate_uses_the_covariance_and_distance_gate_the_radius() {
+        let cfg = GateConfig {
+            chi2: CHI2_2DOF_99,
+            distance_m: 2.0,
+            max_radius_m: 50.0,
+        };
+        // S = diag(4, 0.25): 5 m along X is d^2 = 6.25 (in), 2 m along Y is d^2 = 16 (out).
+        let p = Prediction {
+            x_m: 0.0,
+            y_m: 0.0,
+            innovation_cov_m2: Some([[4.0, 0.0], [0.0, 0.25]]),
+        };
+        let q = Prediction {
+            x_m: 100.0,
+            y_m: 0.0,
+            innovation_cov_m2: None,
+        };
+        let dets = [
+            Detection::new(5.0, 0.0),
+            Detection::new(0.0, 2.0),
+            Detection::new(101.0, 1.0),
+            Detection::new(103.0, 0.0),
+        ];
+        let e = gated_pairs(&[p, q], &dets, &cfg, 1);
+        assert_eq!(e.len(), 2, "{e:?}");
+        assert_eq!((e[0].row, e[0].col), (0, 0));
+        assert!((e[0].cost - 6.25).abs() < 1e-12);
+        assert_eq!((e[1].row, e[1].col), (1, 2));
+        assert!((e[1].cost - CHI2_2DOF_99 * 2.0 / 4.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,36 @@
+//! Multi-target tracking for issue 10: many vehicles, one radar, noisy detections with misses
+//! and clutter. The library is lean (no rayon, no plotting, no IPC) so that it can run inside a
+//! real-time process; parallelism is `std::thread::scope` over chunks of tracks.
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`filter`] | the per-track estimator seam [`TrackFilter`] (pure predict with innovation covariance, update or coast) and [`FilterFactory`] |
+//! | [`assign`] | optimal sparse assignment with per-row miss costs, split into connected components, each solved by Kuhn-Munkres (`pathfinding`) |
+//! | [`grid`] | the spatial hash grid that finds candidate pairs without comparing all of them |
+//! | [`gate`] | gating: chi-square on the innovation covariance, or distance for filters without one; the gated pairs of a scan |
+//! | [`track`] | one track: id, confirmed/tentative status, M-of-N history, misses |
+//! | [`tracker`] | the multi-target [`Tracker`]: predict, associate (GNN), update, initiate, delete |
+//! | [`parallel`] | chunked `std::thread::scope` helpers |
+//! | [`gospa`] | the GOSPA metric per scan with its localisation, missed and false parts |
+//! | [`identity`] | track-identity metrics: ID switches and fragmentations |
+//! | `adapter` | (feature `estimator`, default) the project's estimators (`estimator_core`: ekf, imm, ycoo-robust) as [`TrackFilter`]s |
+
+#[cfg(feature = "estimator")]
+pub mod adapter;
+pub mod assign;
+pub mod filter;
+pub mod gate;
+pub mod gospa;
+pub mod grid;
+pub mod identity;
+pub mod parallel;
+pub mod track;
+pub mod tracker;
+
+pub use filter::{
+    Detection, FilterError, FilterFactory, Prediction, TrackFilter, TrackInit, TrackState,
+};
+pub use gospa::{gospa, Gospa, GospaParams};
+pub use identity::IdentityMetrics;
+pub use track::TrackStatus;
+pub use tracker::{TrackReport, Tracker, TrackerConfig, TrackerError};

@@ -1,0 +1,402 @@
+//! The multi-target tracker: one [`TrackFilter`] per track, global nearest neighbour
+//! association by optimal assignment, M-of-N initiation from two-point starts, deletion after
+//! misses.
+//!
+//! One [`Tracker::step`] per scan, in this order:
+//! 1. **Predict** every track to the scan time ([`TrackFilter::predict`], pure), over `threads`
+//!    threads.
+//! 2. **Associate confirmed tracks** with all detections: gated pairs on a spatial grid
+//!    ([`crate::gate`]), then the optimal assignment of each connected component of gated pairs
+//!    ([`crate::assign`]); a scan's cost grows about linearly with the number of tracks and
+//!    detections.
+//! 3. **Associate tentative tracks** the same way with the detections left over, so a tentative
+//!    track never takes a detection from a confirmed one.
+//! 4. **Update** every track with its detection, or coast it (over `threads` threads), and
+//!    record the hit or miss ([`crate::track`]).
+//! 5. **Initiate**: the detections still left are paired with the previous scan's leftovers
+//!    (the *seeds*) by the same assignment, a pair being allowed within `max_speed_mps * dt +
+//!    init_margin_m` at the cost `(distance / that radius)^2`; each pair starts a tentative track
+//!    from the two-point velocity ([`TrackInit::two_point`]). Unpaired detections become the
+//!    seeds of the next scan (a seed lives one scan).
+//! 6. **Delete** tracks by the M-of-N / K-misses rules, and tracks whose state is not finite.
+//!
+//! Track ids are assigned at birth from 1 upwards and never reused. Non-finite detections are
+//! skipped and counted ([`ScanStats`]). If the factory fails to make a filter, `step` returns
+//! the error after the updates of step 4 (the scan's remaining initiations are lost).
+
+use crate::assign::{self, Edge};
+use crate::filter::{
+    Detection, FilterError, FilterFactory, Prediction, TrackFilter, TrackInit, TrackState,
+};
+use crate::gate::{gated_pairs, GateConfig, CHI2_2DOF_999};
+use crate::parallel;
+use crate::track::{TrackBook, TrackRules, TrackStatus};
+
+/// The tracker's parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerConfig {
+    pub gate: GateConfig,
+    pub rules: TrackRules,
+    /// Fastest target a two-point start may imply.
+    pub max_speed_mps: f64,
+    /// Added to the two-point start's radius for the detection noise.
+    pub init_margin_m: f64,
+    /// Threads for prediction, gating and update (1: the calling thread only).
+    pub threads: usize,
+}
+
+impl Default for TrackerConfig {
+    /// Chi-square gate 13.82 (99.9 %), distance gate 5 m, gate radius at most 20 m; 3 of 4 to
+    /// confirm, 5 misses to delete; 50 m/s and 2 m for two-point starts; one thread.
+    fn default() -> Self {
+        Self {
+            gate: GateConfig {
+                chi2: CHI2_2DOF_999,
+                distance_m: 5.0,
+                max_radius_m: 20.0,
+            },
+            rules: TrackRules {
+                confirm_hits: 3,
+                confirm_window: 4,
+                delete_misses: 5,
+            },
+            max_speed_mps: 50.0,
+            init_margin_m: 2.0,
+            threads: 1,
+        }
+    }
+}
+
+/// Why the tracker refused a configuration or a scan.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TrackerError {
+    #[error("tracker config: `{field}`: {message}")]
+    Config {
+        field: &'static str,
+        message: String,
+    },
+    #[error("scan time must be finite, got {t_s}")]
+    NonFiniteTime { t_s: f64 },
+    #[error("scan time goes backwards: t = {t_s} s after t = {prev_t_s} s")]
+    TimeBackwards { t_s: f64, prev_t_s: f64 },
+    #[error(transparent)]
+    Filter(#[from] FilterError),
+}
+
+impl TrackerConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), TrackerError> {
+        let bad = |field, message: String| Err(TrackerError::Config { field, message });
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        if !pos(self.gate.chi2) {
+            return bad(
+                "gate.chi2",
+                format!("must be finite and > 0, got {}", self.gate.chi2),
+            );
+        }
+        if !pos(self.gate.distance_m) {
+            return bad(
+                "gate.distance_m",
+                format!("must be finite and > 0, got {}", self.gate.distance_m),
+            );
+        }
+        if !pos(self.gate.max_radius_m) {
+            return bad(
+                "gate.max_radius_m",
+                format!("must be finite and > 0, got {}", self.gate.max_radius_m),
+            );
+        }
+        let r = self.rules;
+        if !(1..=64).contains(&r.confirm_window) || r.confirm_hits > r.confirm_window {
+            return bad(
+                "rules",
+                format!(
+                    "need M <= N <= 64 (M of N), got {} of {}",
+                    r.confirm_hits, r.confirm_window
+                ),
+            );
+        }
+        if r.delete_misses == 0 {
+            return bad("rules.delete_misses", "must be >= 1".into());
+        }
+        if !pos(self.max_speed_mps) {
+            return bad(
+                "max_speed_mps",
+                format!("must be finite and > 0, got {}", self.max_speed_mps),
+            );
+        }
+        if !(self.init_margin_m.is_finite() && self.init_margin_m >= 0.0) {
+            return bad(
+                "init_margin_m",
+                format!("must be finite and >= 0, got {}", self.init_margin_m),
+            );
+        }
+        if self.threads == 0 {
+            return bad("threads", "must be >= 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// One track as reported after a scan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackReport {
+    pub id: u64,
+    pub status: TrackStatus,
+    pub state: TrackState,
+    /// Whether a detection was assigned to it at this scan (a track born at this scan: true).
+    pub hit: bool,
+    pub age_scans: u32,
+    pub consecutive_misses: u32,
+}
+
+/// Counts of the last scan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ScanStats {
+    pub n_detections: usize,
+    pub n_non_finite_skipped: usize,
+    pub n_gated_pairs: usize,
+    pub n_components: usize,
+    pub largest_component_rows: usize,
+    pub n_assigned: usize,
+    pub n_born: usize,
+    pub n_deleted: usize,
+}
+
+#[derive(Clone)]
+struct Slot<F> {
+    book: TrackBook,
+    filter: F,
+    state: TrackState,
+    hit: bool,
+    /// The prediction of the current scan.
+    pred: Prediction,
+}
+
+/// The multi-target tracker (module docs).
+pub struct Tracker<Fa: FilterFactory> {
+    cfg: TrackerConfig,
+    factory: Fa,
+    tracks: Vec<Slot<Fa::Filter>>,
+    seeds: Vec<Detection>,
+    seeds_t_s: f64,
+    next_id: u64,
+    last_t_s: Option<f64>,
+    reports: Vec<TrackReport>,
+    stats: ScanStats,
+}
+
+/// A copy with the same tracks, seeds and counters (for benchmarks and what-if runs).
+impl<Fa> Clone for Tracker<Fa>
+where
+    Fa: FilterFactory + Clone,
+    Fa::Filter: Clone,
+{
+    fn clone(&self) -> Self {
+        Self {
+            cfg: self.cfg,
+            factory: self.factory.clone(),
+            tracks: self.tracks.clone(),
+            seeds: self.seeds.clone(),
+            seeds_t_s: self.seeds_t_s,
+            next_id: self.next_id,
+            last_t_s: self.last_t_s,
+            reports: self.reports.clone(),
+            stats: self.stats,
+        }
+    }
+}
+
+impl<Fa: FilterFactory> Tracker<Fa> {
+    /// A tracker with no track; `factory` makes the filter of every new track.
+    pub fn new(cfg: TrackerConfig, factory: Fa) -> Result<Self, TrackerError> {
+        cfg.validate()?;
+        Ok(Self {
+            cfg,
+            factory,
+            tracks: Vec::new(),
+            seeds: Vec::new(),
+            seeds_t_s: f64::NAN,
+            next_id: 1,
+            last_t_s: None,
+            reports: Vec::new(),
+            stats: ScanStats::default(),
+        })
+    }
+
+    pub fn config(&self) -> &TrackerConfig {
+        &self.cfg
+    }
+
+    /// Every track after the last scan (tentative and confirmed), in id order.
+    pub fn tracks(&self) -> &[TrackReport] {
+        &self.reports
+    }
+
+    /// The confirmed tracks after the last scan, in id order.
+    pub fn confirmed(&self) -> impl Iterator<Item = &TrackReport> {
+        self.reports
+            .iter()
+            .filter(|r| r.status == TrackStatus::Confirmed)
+    }
+
+    pub fn stats(&self) -> &ScanStats {
+        &self.stats
+    }
+
+    /// Processes one scan at `t_s` (module docs) and returns every track.
+    pub fn step(
+        &mut self,
+        t_s: f64,
+        detections: &[Detection],
+    ) -> Result<&[TrackReport], TrackerError> {
+        if !t_s.is_finite() {
+            return Err(TrackerError::NonFiniteTime { t_s });
+        }
+        if let Some(prev_t_s) = self.last_t_s {
+            if t_s < prev_t_s {
+                return Err(TrackerError::TimeBackwards { t_s, prev_t_s });
+            }
+        }
+        self.last_t_s = Some(t_s);
+        let threads = self.cfg.threads;
+        let dets: Vec<Detection> = detections
+            .iter()
+            .copied()
+            .filter(Detection::is_finite)
+            .collect();
+        let mut stats = ScanStats {
+            n_detections: dets.len(),
+            n_non_finite_skipped: detections.len() - dets.len(),
+            ..ScanStats::default()
+        };
+
+        // 1. Predict.
+        // (Through `&mut` chunks: filters need only be `Send`, not `Sync`.)
+        parallel::for_each_mut(&mut self.tracks, threads, |_, s| {
+            s.pred = s.filter.predict(t_s)
+        });
+        let preds: Vec<Prediction> = self.tracks.iter().map(|s| s.pred).collect();
+
+        // 2-3. Associate, confirmed first.
+        let mut assigned: Vec<Option<u32>> = vec![None; self.tracks.len()];
+        let mut claimed = vec![false; dets.len()];
+        for status in [TrackStatus::Confirmed, TrackStatus::Tentative] {
+            let rows: Vec<usize> = (0..self.tracks.len())
+                .filter(|&i| self.tracks[i].book.status == status)
+                .collect();
+            let cols: Vec<u32> = (0..dets.len() as u32)
+                .filter(|&j| !claimed[j as usize])
+                .collect();
+            if rows.is_empty() || cols.is_empty() {
+                continue;
+            }
+            let row_preds: Vec<Prediction> = rows.iter().map(|&i| preds[i]).collect();
+            let col_dets: Vec<Detection> = cols.iter().map(|&j| dets[j as usize]).collect();
+            let edges = gated_pairs(&row_preds, &col_dets, &self.cfg.gate, threads);
+            let miss = vec![self.cfg.gate.chi2; rows.len()];
+            let a = assign::solve(rows.len(), cols.len(), &edges, &miss);
+            stats.n_gated_pairs += edges.len();
+            stats.n_components += a.n_components;
+            stats.largest_component_rows =
+                stats.largest_component_rows.max(a.largest_component_rows);
+            for (r, c) in a.row_to_col.iter().enumerate() {
+                if let Some(c) = c {
+                    let j = cols[*c as usize];
+                    assigned[rows[r]] = Some(j);
+                    claimed[j as usize] = true;
+                    stats.n_assigned += 1;
+                }
+            }
+        }
+
+        // 4. Update or coast.
+        let rules = self.cfg.rules;
+        parallel::for_each_mut(&mut self.tracks, threads, |i, s| {
+            let z = assigned[i].map(|j| dets[j as usize]);
+            s.state = s.filter.update(t_s, z);
+            s.hit = z.is_some();
+            s.book.record(s.hit, &rules);
+        });
+
+        // 5. Initiate from the previous scan's seeds.
+        let left: Vec<Detection> = (0..dets.len())
+            .filter(|&j| !claimed[j])
+            .map(|j| dets[j])
+            .collect();
+        let mut paired = vec![false; left.len()];
+        let dt = t_s - self.seeds_t_s;
+        if !self.seeds.is_empty() && !left.is_empty() && dt > 0.0 {
+            let radius_m = self.cfg.max_speed_mps * dt + self.cfg.init_margin_m;
+            let seed_gate = GateConfig {
+                chi2: 1.0,
+                distance_m: radius_m,
+                max_radius_m: radius_m,
+            };
+            let seed_preds: Vec<Prediction> = self
+                .seeds
+                .iter()
+                .map(|s| Prediction {
+                    x_m: s.x_m,
+                    y_m: s.y_m,
+                    innovation_cov_m2: None,
+                })
+                .collect();
+            let edges: Vec<Edge> = gated_pairs(&seed_preds, &left, &seed_gate, threads);
+            let a = assign::solve(
+                self.seeds.len(),
+                left.len(),
+                &edges,
+                &vec![1.0; self.seeds.len()],
+            );
+            for (r, c) in a.row_to_col.iter().enumerate() {
+                if let Some(c) = c {
+                    paired[*c as usize] = true;
+                    let init =
+                        TrackInit::two_point(self.seeds[r], self.seeds_t_s, left[*c as usize], t_s);
+                    let filter = self.factory.create(&init)?;
+                    let state = filter.state();
+                    let book = TrackBook::new(self.next_id, &rules);
+                    self.next_id += 1;
+                    self.tracks.push(Slot {
+                        book,
+                        filter,
+                        state,
+                        hit: true,
+                        pred: Prediction {
+                            x_m: state.x_m,
+                            y_m: state.y_m,
+                            innovation_cov_m2: None,
+                        },
+                    });
+                    stats.n_born += 1;
+                }
+            }
+        }
+        self.seeds = left
+            .iter()
+            .zip(&paired)
+            .filter(|(_, &p)| !p)
+            .map(|(d, _)| *d)
+            .collect();
+        self.seeds_t_s = t_s;
+
+        // 6. Delete.
+        let before = self.tracks.len();
+        self.tracks
+            .retain(|s| s.state.is_finite() && !s.book.should_delete(&rules));
+        stats.n_deleted = before - self.tracks.len();
+
+        self.reports.clear();
+        self.reports.extend(self.tracks.iter().map(|s| TrackReport {
+            id: s.book.id,
+            status: s.book.status,
+            state: s.state,
+            hit: s.hit,
+            age_scans: s.book.age_scans,
+            consecutive_misses: s.book.consecutive_misses,
+        }));
+        self.stats = stats;
+        Ok(&self.reports)
+    }
+}

@@ -1,0 +1,701 @@
+//! The multi-target CSV formats, read scan by scan (streaming, bounded memory) and written with
+//! the csv crate.
+//!
+//! | file | header (columns by name, any order, extra columns ignored) | rows |
+//! |---|---|---|
+//! | detections | `t,x_meas,y_meas` | one per detection; a scan with no detection is one row with `x_meas`, `y_meas` empty or `NaN` |
+//! | truth | `t,id,x,y,v,psi` | one per vehicle inside the field of view at each scan (`psi` in rad) |
+//! | tracks | `t,track_id,x,y,v,psi` (writers may add columns after these) | one per confirmed track at each scan (`psi` in rad) |
+//!
+//! Rules common to the three readers:
+//! - UTF-8, comma separated, a **header line is required**; lines starting with `#` are
+//!   comments, blank lines are skipped, spaces around fields are trimmed.
+//! - Rows are sorted by `t`; consecutive rows with the same `t` are one scan. `t` must be finite
+//!   and must not go backwards (an error names both lines).
+//! - A line longer than [`MAX_LINE_BYTES`] and a scan of more than [`MAX_ROWS_PER_SCAN`] rows are
+//!   errors (a malformed or hostile file cannot make the reader allocate without bound).
+//! - Every error names the file, the line and, for a value, the column.
+//! - detections: a row whose `x_meas` or `y_meas` is empty or NaN (any case) is skipped and
+//!   counted ([`ScanReader::nan_rows`]); a time whose rows are all such is a scan with no
+//!   detection. Infinite coordinates are errors.
+//! - truth and tracks: every value must be finite, `id`/`track_id` unsigned integers, unique
+//!   within a scan. A time with no vehicle (or no confirmed track) has no row, so the readers
+//!   return only the times that have rows.
+//!
+//! Writers emit the header, numbers in Rust's shortest round-trip form (a file read back gives
+//! the same bits) and, for an empty detection scan, `t,NaN,NaN`.
+
+use std::collections::HashSet;
+use std::fs::File;
+use std::io::{self, BufReader, Read, Write};
+use std::marker::PhantomData;
+use std::path::Path;
+
+use vehicle::State;
+
+use crate::simulate::{Detection, TruthRow};
+
+/// Longest line accepted by the readers, bytes.
+pub const MAX_LINE_BYTES: usize = 4096;
+/// Most rows in one scan accepted by the readers.
+pub const MAX_ROWS_PER_SCAN: usize = 1_000_000;
+
+/// Everything that can be wrong with a detections, truth or tracks CSV.
+#[derive(Debug, thiserror::Error)]
+pub enum CsvError {
+    #[error("{file}: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{file}: empty file (expected a header line `{expected}`)")]
+    Empty { file: String, expected: String },
+    #[error("{file}:{line}: line longer than {limit} bytes")]
+    LineTooLong {
+        file: String,
+        line: u64,
+        limit: usize,
+    },
+    #[error("{file}:{line}: more than {limit} rows with the same t")]
+    ScanTooLarge {
+        file: String,
+        line: u64,
+        limit: usize,
+    },
+    #[error("{file}:{line}: header has no column `{column}` (found: {found})")]
+    MissingColumn {
+        file: String,
+        line: u64,
+        column: String,
+        found: String,
+    },
+    #[error("{file}:{line}: header has column `{column}` twice")]
+    DuplicateColumn {
+        file: String,
+        line: u64,
+        column: String,
+    },
+    #[error("{file}:{line}: column `{column}`: row has only {fields} fields")]
+    MissingField {
+        file: String,
+        line: u64,
+        column: String,
+        fields: usize,
+    },
+    #[error("{file}:{line}: column `{column}`: {message}: '{text}'")]
+    Value {
+        file: String,
+        line: u64,
+        column: String,
+        text: String,
+        message: String,
+    },
+    #[error(
+        "{file}:{line}: column `t`: time goes backwards: t = {t_s} s after t = {prev_t_s} s on \
+         line {prev_line}"
+    )]
+    TimeBackwards {
+        file: String,
+        line: u64,
+        t_s: f64,
+        prev_line: u64,
+        prev_t_s: f64,
+    },
+    #[error("{file}:{line}: column `{column}`: id {id} appears twice at t = {t_s} s")]
+    DuplicateId {
+        file: String,
+        line: u64,
+        column: String,
+        id: u64,
+        t_s: f64,
+    },
+    #[error("{file}:{line}: malformed CSV: {message}")]
+    Csv {
+        file: String,
+        line: u64,
+        message: String,
+    },
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bounded line length.
+
+/// Passes bytes through, failing once a line exceeds [`MAX_LINE_BYTES`] (the csv crate would
+/// otherwise grow its record buffer without bound).
+struct LineLimited<R> {
+    inner: R,
+    line_len: usize,
+    line: u64,
+}
+
+/// The io error kind's payload when a line is too long.
+#[derive(Debug)]
+struct TooLong(u64);
+
+impl std::fmt::Display for TooLong {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "line {} too long", self.0)
+    }
+}
+impl std::error::Error for TooLong {}
+
+impl<R: Read> Read for LineLimited<R> {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        for &b in &buf[..n] {
+            if b == b'\n' {
+                self.line += 1;
+                self.line_len = 0;
+            } else {
+                self.line_len += 1;
+                if self.line_len > MAX_LINE_BYTES {
+                    return Err(io::Error::other(TooLong(self.line + 1)));
+                }
+            }
+        }
+        Ok(n)
+    }
+}
+
+fn csv_error(file: &str, e: csv::Error) -> CsvError {
+    let line = e.position().map_or(0, |p| p.line());
+    let message = e.to_string();
+    match e.into_kind() {
+        csv::ErrorKind::Io(source) => {
+            if let Some(TooLong(l)) = source.get_ref().and_then(|r| r.downcast_ref::<TooLong>()) {
+                return CsvError::LineTooLong {
+                    file: file.to_string(),
+                    line: *l,
+                    limit: MAX_LINE_BYTES,
+                };
+            }
+            CsvError::Io {
+                file: file.to_string(),
+                source,
+            }
+        }
+        _ => CsvError::Csv {
+            file: file.to_string(),
+            line,
+            message,
+        },
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// One record with its location, and the field helpers.
+
+/// A data record being parsed: its fields, its line and the file, for errors.
+pub struct Record<'a> {
+    rec: &'a csv::StringRecord,
+    line: u64,
+    file: &'a str,
+}
+
+impl Record<'_> {
+    fn field(&self, idx: usize, column: &str) -> Result<&str, CsvError> {
+        self.rec.get(idx).ok_or_else(|| CsvError::MissingField {
+            file: self.file.to_string(),
+            line: self.line,
+            column: column.to_string(),
+            fields: self.rec.len(),
+        })
+    }
+
+    fn value_error(&self, column: &str, text: &str, message: &str) -> CsvError {
+        CsvError::Value {
+            file: self.file.to_string(),
+            line: self.line,
+            column: column.to_string(),
+            text: text.to_string(),
+            message: message.to_string(),
+        }
+    }
+
+    /// A number; empty or NaN gives NaN, infinity is an error.
+    fn number_or_nan(&self, idx: usize, column: &str) -> Result<f64, CsvError> {
+        let text = self.field(idx, column)?;
+        if text.is_empty() {
+            return Ok(f64::NAN);
+        }
+        let v: f64 = text
+            .parse()
+            .map_err(|_| self.value_error(column, text, "not a number"))?;
+        if v.is_infinite() {
+            return Err(self.value_error(column, text, "must be finite or NaN"));
+        }
+        Ok(v)
+    }
+
+    /// A finite number.
+    fn finite(&self, idx: usize, column: &str) -> Result<f64, CsvError> {
+        let text = self.field(idx, column)?;
+        match text.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            Ok(_) => Err(self.value_error(column, text, "must be finite")),
+            Err(_) => Err(self.value_error(column, text, "not a number")),
+        }
+    }
+
+    fn unsigned(&self, idx: usize, column: &str) -> Result<u64, CsvError> {
+        let text = self.field(idx, column)?;
+        text.parse()
+            .map_err(|_| self.value_error(column, text, "not an unsigned integer"))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The three row formats.
+
+/// A row format: its columns, how one record becomes a row, and the row's id (for the
+/// uniqueness check), if it has one.
+pub trait RowFormat {
+    type Row: Clone;
+    /// The required columns; the first is `t`.
+    const COLUMNS: &'static [&'static str];
+    /// The id column, if rows have ids.
+    const ID_COLUMN: Option<&'static str>;
+    /// The row of a record given the column indices (in [`RowFormat::COLUMNS`] order), or
+    /// `None` for a row to skip and count (a NaN detection).
+    fn parse(rec: &Record<'_>, cols: &[usize]) -> Result<Option<Self::Row>, CsvError>;
+    fn id(row: &Self::Row) -> Option<u64>;
+}
+
+/// `t,x_meas,y_meas`.
+pub struct DetectionsFormat;
+/// `t,id,x,y,v,psi`.
+pub struct TruthFormat;
+/// `t,track_id,x,y,v,psi`.
+pub struct TracksFormat;
+
+/// One row of a tracks file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackRow {
+    pub track_id: u64,
+    /// Position, speed and heading (psi in radians).
+    pub state: State,
+}
+
+fn state_of(rec: &Record<'_>, cols: &[usize], names: &[&str]) -> Result<State, CsvError> {
+    Ok(State::new(
+        rec.finite(cols[0], names[0])?,
+        rec.finite(cols[1], names[1])?,
+        rec.finite(cols[2], names[2])?,
+        rec.finite(cols[3], names[3])?,
+    ))
+}
+
+impl RowFormat for DetectionsFormat {
+    type Row = Detection;
+    const COLUMNS: &'static [&'static str] = &["t", "x_meas", "y_meas"];
+    const ID_COLUMN: Option<&'static str> = None;
+    fn parse(rec: &Record<'_>, cols: &[usize]) -> Result<Option<Detection>, CsvError> {
+        let x_m = rec.number_or_nan(cols[1], "x_meas")?;
+        let y_m = rec.number_or_nan(cols[2], "y_meas")?;
+        Ok((!(x_m.is_nan() || y_m.is_nan())).then_some(Detection { x_m, y_m }))
+    }
+    fn id(_: &Detection) -> Option<u64> {
+        None
+    }
+}
+
+impl RowFormat for TruthFormat {
+    type Row = TruthRow;
+    const COLUMNS: &'static [&'static str] = &["t", "id", "x", "y", "v", "psi"];
+    const ID_COLUMN: Option<&'static str> = Some("id");
+    fn parse(rec: &Record<'_>, cols: &[usize]) -> Result<Option<TruthRow>, CsvError> {
+        Ok(Some(TruthRow {
+            id: rec.unsigned(cols[1], "id")?,
+            state: state_of(rec, &cols[2..], &Self::COLUMNS[2..])?,
+        }))
+    }
+    fn id(row: &TruthRow) -> Option<u64> {
+        Some(row.id)
+    }
+}
+
+impl RowFormat for TracksFormat {
+    type Row = TrackRow;
+    const COLUMNS: &'static [&'static str] = &["t", "track_id", "x", "y", "v", "psi"];
+    const ID_COLUMN: Option<&'static str> = Some("track_id");
+    fn parse(rec: &Record<'_>, cols: &[usize]) -> Result<Option<TrackRow>, CsvError> {
+        Ok(Some(TrackRow {
+            track_id: rec.unsigned(cols[1], "track_id")?,
+            state: state_of(rec, &cols[2..], &Self::COLUMNS[2..])?,
+        }))
+    }
+    fn id(row: &TrackRow) -> Option<u64> {
+        Some(row.track_id)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The grouped reader.
+
+/// The rows of one time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CsvScan<T> {
+    pub t_s: f64,
+    pub rows: Vec<T>,
+}
+
+/// One record read: (line, t, the row or `None` for a skipped NaN detection).
+type RawRow<T> = (u64, f64, Option<T>);
+
+/// Reads a CSV of format `F` scan by scan (module docs for the rules).
+pub struct ScanReader<R: Read, F: RowFormat> {
+    records: csv::StringRecordsIntoIter<LineLimited<R>>,
+    file: String,
+    cols: Vec<usize>,
+    /// The first record of the next scan, already read: (line, t, row).
+    pending: Option<RawRow<F::Row>>,
+    prev: Option<(u64, f64)>,
+    nan_rows: u64,
+    failed: bool,
+    _format: PhantomData<F>,
+}
+
+/// Reads a detections CSV.
+pub type DetectionsReader<R> = ScanReader<R, DetectionsFormat>;
+/// Reads a truth CSV.
+pub type TruthReader<R> = ScanReader<R, TruthFormat>;
+/// Reads a tracks CSV.
+pub type TracksReader<R> = ScanReader<R, TracksFormat>;
+
+impl<F: RowFormat> ScanReader<BufReader<File>, F> {
+    /// Opens `path` and reads its header.
+    pub fn open(path: impl AsRef<Path>) -> Result<Self, CsvError> {
+        let path = path.as_ref();
+        let file = path.display().to_string();
+        let f = File::open(path).map_err(|source| CsvError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        Self::new(BufReader::new(f), &file)
+    }
+}
+
+impl<R: Read, F: RowFormat> ScanReader<R, F> {
+    /// A reader on `reader`; `origin` names it in errors. Reads the header.
+    pub fn new(reader: R, origin: &str) -> Result<Self, CsvError> {
+        let limited = LineLimited {
+            inner: reader,
+            line_len: 0,
+            line: 0,
+        };
+        let rdr = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .trim(csv::Trim::All)
+            .comment(Some(b'#'))
+            .from_reader(limited);
+        let mut records = rdr.into_records();
+        let expected = F::COLUMNS.join(",");
+        let header = match records.next() {
+            None => {
+                return Err(CsvError::Empty {
+                    file: origin.to_string(),
+                    expected,
+                })
+            }
+            Some(r) => r.map_err(|e| csv_error(origin, e))?,
+        };
+        let line = header.position().map_or(1, |p| p.line());
+        let mut cols = Vec::with_capacity(F::COLUMNS.len());
+        for name in F::COLUMNS {
+            let mut hits = header
+                .iter()
+                .enumerate()
+                .filter(|(_, h)| h.trim_start_matches('\u{feff}') == *name);
+            let first = hits.next().map(|(i, _)| i);
+            if hits.next().is_some() {
+                return Err(CsvError::DuplicateColumn {
+                    file: origin.to_string(),
+                    line,
+                    column: name.to_string(),
+                });
+            }
+            cols.push(first.ok_or_else(|| CsvError::MissingColumn {
+                file: origin.to_string(),
+                line,
+                column: name.to_string(),
+                found: header.iter().collect::<Vec<_>>().join(","),
+            })?);
+        }
+        Ok(Self {
+            records,
+            file: origin.to_string(),
+            cols,
+            pending: None,
+            prev: None,
+            nan_rows: 0,
+            failed: false,
+            _format: PhantomData,
+        })
+    }
+
+    /// Rows skipped so far because a coordinate was empty or NaN (detections only).
+    pub fn nan_rows(&self) -> u64 {
+        self.nan_rows
+    }
+
+    /// The next record as (line, t, row), or `None` at the end.
+    fn next_record(&mut self) -> Result<Option<RawRow<F::Row>>, CsvError> {
+        let Some(rec) = self.records.next() else {
+            return Ok(None);
+        };
+        let rec = rec.map_err(|e| csv_error(&self.file, e))?;
+        let line = rec.position().map_or(0, |p| p.line());
+        let r = Record {
+            rec: &rec,
+            line,
+            file: &self.file,
+        };
+        let t_s = r.finite(self.cols[0], "t")?;
+        if let Some((prev_line, prev_t_s)) = self.prev {
+            if t_s < prev_t_s {
+                return Err(CsvError::TimeBackwards {
+                    file: self.file.clone(),
+                    line,
+                    t_s,
+                    prev_line,
+                    prev_t_s,
+                });
+            }
+        }
+        self.prev = Some((line, t_s));
+        let row = F::parse(&r, &self.cols)?;
+        if row.is_none() {
+            self.nan_rows += 1;
+        }
+        Ok(Some((line, t_s, row)))
+    }
+
+    /// The next scan, or `None` at the end of the file.
+    pub fn next_scan(&mut self) -> Result<Option<CsvScan<F::Row>>, CsvError> {
+        let first = match self.pending.take() {
+            Some(p) => p,
+            None => match self.next_record()? {
+                Some(p) => p,
+                None => return Ok(None),
+            },
+        };
+        let (_, t_s, row) = first;
+        let mut rows: Vec<F::Row> = row.into_iter().collect();
+        let mut ids: HashSet<u64> = rows.first().and_then(F::id).into_iter().collect();
+        let mut n = 1usize;
+        while let Some((line, t, row)) = self.next_record()? {
+            if t != t_s {
+                self.pending = Some((line, t, row));
+                break;
+            }
+            n += 1;
+            if n > MAX_ROWS_PER_SCAN {
+                return Err(CsvError::ScanTooLarge {
+                    file: self.file.clone(),
+                    line,
+                    limit: MAX_ROWS_PER_SCAN,
+                });
+            }
+            if let Some(row) = row {
+                if let (Some(id), Some(column)) = (F::id(&row), F::ID_COLUMN) {
+                    if !ids.insert(id) {
+                        return Err(CsvError::DuplicateId {
+                            file: self.file.clone(),
+                            line,
+                            column: column.to_string(),
+                            id,
+                            t_s,
+                        });
+                    }
+                }
+                rows.push(row);
+            }
+        }
+        Ok(Some(CsvScan { t_s, rows }))
+    }
+}
+
+impl<R: Read, F: RowFormat> Iterator for ScanReader<R, F> {
+    type Item = Result<CsvScan<F::Row>, CsvError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
+        }
+        let r = self.next_scan().transpose();
+        if matches!(r, Some(Err(_))) {
+            self.failed = true;
+        }
+        r
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Writers.
+
+/// Writes rows of format `F` (header first).
+pub struct ScanWriter<W: Write> {
+    w: csv::Writer<W>,
+    origin: String,
+    extra: usize,
+    buf: Vec<String>,
+}
+
+impl ScanWriter<File> {
+    /// Creates (truncates) `path` with the header `columns` (see the typed constructors).
+    fn create(path: impl AsRef<Path>, columns: &[&str], extra: usize) -> Result<Self, CsvError> {
+        let path = path.as_ref();
+        let file = path.display().to_string();
+        let f = File::create(path).map_err(|source| CsvError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        ScanWriter::new(f, &file, columns, extra)
+    }
+
+    /// A detections file at `path`.
+    pub fn create_detections(path: impl AsRef<Path>) -> Result<Self, CsvError> {
+        Self::create(path, DetectionsFormat::COLUMNS, 0)
+    }
+
+    /// A truth file at `path`.
+    pub fn create_truth(path: impl AsRef<Path>) -> Result<Self, CsvError> {
+        Self::create(path, TruthFormat::COLUMNS, 0)
+    }
+
+    /// A tracks file at `path` with extra columns after the six standard ones.
+    pub fn create_tracks(path: impl AsRef<Path>, extra_columns: &[&str]) -> Result<Self, CsvError> {
+        let cols: Vec<&str> = TracksFormat::COLUMNS
+            .iter()
+            .copied()
+            .chain(extra_columns.iter().copied())
+            .collect();
+        Self::create(path, &cols, extra_columns.len())
+    }
+}
+
+/// Writes detections CSV.
+pub type DetectionsWriter<W> = ScanWriter<W>;
+/// Writes truth CSV.
+pub type TruthWriter<W> = ScanWriter<W>;
+/// Writes tracks CSV.
+pub type TracksWriter<W> = ScanWriter<W>;
+
+impl<W: Write> ScanWriter<W> {
+    fn new(w: W, origin: &str, columns: &[&str], extra: usize) -> Result<Self, CsvError> {
+        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(w);
+        w.write_record(columns).map_err(|e| csv_error(origin, e))?;
+        Ok(Self {
+            w,
+            origin: origin.to_string(),
+            extra,
+            buf: Vec::with_capacity(columns.len()),
+        })
+    }
+
+    /// A detections writer on `w`; `origin` names it in errors.
+    pub fn detections(w: W, origin: &str) -> Result<Self, CsvError> {
+        Self::new(w, origin, DetectionsFormat::COLUMNS, 0)
+    }
+
+    /// A truth writer on `w`.
+    pub fn truth(w: W, origin: &str) -> Result<Self, CsvError> {
+        Self::new(w, origin, TruthFormat::COLUMNS, 0)
+    }
+
+    /// A tracks writer on `w` with extra columns after the six standard ones.
+    pub fn tracks(w: W, origin: &str, extra_columns: &[&str]) -> Result<Self, CsvError> {
+        let cols: Vec<&str> = TracksFormat::COLUMNS
+            .iter()
+            .copied()
+            .chain(extra_columns.iter().copied())
+            .collect();
+        Self::new(w, origin, &cols, extra_columns.len())
+    }
+
+    fn record(&mut self) -> Result<(), CsvError> {
+        self.w
+            .write_record(&self.buf)
+            .map_err(|e| csv_error(&self.origin, e))
+    }
+
+    /// One scan of detections (an empty scan is one `t,NaN,NaN` row).
+    pub fn write_detections(&mut self, t_s: f64, detections: &[Detection]) -> Result<(), CsvError> {
+        if detections.is_empty() {
+            self.buf.clear();
+            self.buf
+                .extend([format!("{t_s:?}"), "NaN".into(), "NaN".into()]);
+            return self.record();
+        }
+        for d in detections {
+            self.buf.clear();
+            self.buf.extend([
+                format!("{t_s:?}"),
+                format!("{:?}", d.x_m),
+                format!("{:?}", d.y_m),
+            ]);
+            self.record()?;
+        }
+        Ok(())
+    }
+
+    fn push_state(&mut self, t_s: f64, id: u64, s: &State) {
+        self.buf.clear();
+        self.buf.extend([
+            format!("{t_s:?}"),
+            id.to_string(),
+            format!("{:?}", s.x_m),
+            format!("{:?}", s.y_m),
+            format!("{:?}", s.v_mps),
+            format!("{:?}", s.psi_rad),
+        ]);
+    }
+
+    /// One scan of truth rows.
+    pub fn write_truth(&mut self, t_s: f64, rows: &[TruthRow]) -> Result<(), CsvError> {
+        for r in rows {
+            self.push_state(t_s, r.id, &r.state);
+            self.record()?;
+        }
+        Ok(())
+    }
+
+    /// One track row with values for the extra columns (missing ones are written as NaN;
+    /// more values than extra columns is an error).
+    pub fn write_track(&mut self, t_s: f64, row: &TrackRow, extra: &[f64]) -> Result<(), CsvError> {
+        if extra.len() > self.extra {
+            return Err(CsvError::Csv {
+                file: self.origin.clone(),
+                line: 0,
+                message: format!(
+                    "{} extra values for {} extra columns",
+                    extra.len(),
+                    self.extra
+                ),
+            });
+        }
+        self.push_state(t_s, row.track_id, &row.state);
+        for i in 0..self.extra {
+            self.buf
+                .push(format!("{:?}", extra.get(i).copied().unwrap_or(f64::NAN)));
+        }
+        self.record()
+    }
+
+    pub fn flush(&mut self) -> Result<(), CsvError> {
+        self.w.flush().map_err(|source| CsvError::Io {
+            file: self.origin.clone(),
+            source,
+        })
+    }
+
+    /// Flushes and returns the inner writer.
+    pub fn into_inner(self) -> Result<W, CsvError> {
+        let origin = self.origin;
+        self.w.into_inner().map_err(|e| CsvError::Io {
+            file: origin,
+            source: io::Error::other(e.to_string()),
+        })
+    }
+}

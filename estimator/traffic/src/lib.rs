@@ -1,0 +1,28 @@
+//! Multi-target traffic for issue 10: many vehicles driven by the `vehicle` crate's scenario
+//! engine, seen by one radar with noise, missed detections and clutter.
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`scene`] | the validated scene types ([`Scene`], [`Radar`], [`SceneVehicle`]), their bounds and the truth grid |
+//! | [`fov`] | the radar's field of view: rectangle or range/azimuth sector, containment, area, uniform sampling |
+//! | [`scene_json`] | the `scenes-v1` JSON file format: reading with file/line/field errors, writing |
+//! | [`generate`] | the seeded generator of scenes of any size (random manoeuvres, entries, exits, close passes) |
+//! | [`builtin`] | the built-in scenes `crossing`, `highway` and the scale scenes ([`builtin::scale_scene`]) |
+//! | [`simulate`] | the streaming scan generator ([`ScanStream`]): detections, clutter, truth rows per scan |
+//! | [`csv_io`] | the detections, truth and tracks CSV formats (readers and writers) |
+//!
+//! Nothing here knows about trackers: the `tracker` crate consumes [`simulate::Scan`]s (or the
+//! detections CSV) and its tracks are written with [`csv_io::TracksWriter`].
+
+pub mod builtin;
+pub mod csv_io;
+pub mod fov;
+pub mod generate;
+mod json_locate;
+pub mod scene;
+pub mod scene_json;
+pub mod simulate;
+
+pub use fov::FieldOfView;
+pub use scene::{Radar, Scene, SceneError, SceneVehicle};
+pub use simulate::{Detection, Scan, ScanStream, TruthRow};
