@@ -181,7 +181,7 @@ fn replay_writes_one_estimate_per_radar_row() {
 
 #[test]
 fn a_diverging_replay_fails_and_leaves_no_file() {
-    // NOTES.md: the printed YCOO diverges with realistic radar noise (sigma 0.1 m at 1 kHz here):
+    // docs/errata.md: the printed YCOO diverges with realistic radar noise (sigma 0.1 m at 1 kHz here):
     // its unbounded steering estimate passes the pole of tan() at 90 deg.
     let dir = tempfile::tempdir().expect("tempdir");
     let input = scenario_csv(

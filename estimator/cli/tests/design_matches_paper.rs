@@ -1,5 +1,5 @@
 //! The Youla design computed from the vehicle model reproduces the paper's observers (eqs 72, 74,
-//! 76, with the corrections of NOTES.md), the rotated designs equal the psi0 = 0 design composed
+//! 76, with the corrections of docs/errata.md), the rotated designs equal the psi0 = 0 design composed
 //! with the rotation, `estimator design --json` prints the same numbers, and the discrete observer
 //! closes a stable loop around the discretised linear plant (except for the two expected
 //! eigenvalues at z = 1).
@@ -328,7 +328,7 @@ fn discrete_loop_is_stable_except_two_eigenvalues_at_one() {
     }
 }
 
-/// NOTES.md: linear stability range about +-74 deg (observer 1) and +-72 deg (2 and 3) around
+/// docs/errata.md: linear stability range about +-74 deg (observer 1) and +-72 deg (2 and 3) around
 /// psi0 at V = 10 m/s, consistent with Table I's +-70 deg.
 #[test]
 fn linear_stability_range_covers_table_i() {

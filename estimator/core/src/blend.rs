@@ -6,7 +6,7 @@
 //!
 //! * [`BlendKind::Paper`]: eqs 78-79 with the RMS values of Tables II-IV interpolated linearly in
 //!   psi, exactly as printed. The weights jump at the overlap edges (at psi = 50 deg observer 1
-//!   goes from 1 to 0.72, NOTES.md): "bump-reduced", not bumpless.
+//!   goes from 1 to 0.72, docs/errata.md): "bump-reduced", not bumpless.
 //! * [`BlendKind::Smooth`]: inside an overlap `[a, b]` the incoming observer's weight is the
 //!   smoothstep `3 t^2 - 2 t^3` of `t = (psi - a) / (b - a)`; the weights are continuous, with
 //!   continuous slope, everywhere.

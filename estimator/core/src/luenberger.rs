@@ -1,7 +1,7 @@
 //! The baseline: the nonlinear Luenberger observer of eq 13 with the four switched gains of
-//! eqs 24-27 (printed labels L1, L2, L1, L1: the last two are L3 and L4, NOTES.md).
+//! eqs 24-27 (printed labels L1, L2, L1, L1: the last two are L3 and L4, docs/errata.md).
 //!
-//! `d s_hat/dt = f(s_hat, u) + L_i (y - C s_hat)`. NOTES.md: the gains only stabilise the error
+//! `d s_hat/dt = f(s_hat, u) + L_i (y - C s_hat)`. docs/errata.md: the gains only stabilise the error
 //! dynamics if their columns act on `[e_X, e_Y]` (not the `[Y, X]` order of eq 12), so that is
 //! how they are applied here. Gain `i` is chosen on the estimated heading with the regions of
 //! section 2.2, which overlap by 30 deg; the overlaps give hysteresis: the active gain is kept
@@ -222,7 +222,7 @@ mod tests {
 
     #[test]
     fn the_four_gains_are_one_gain_rotated() {
-        // NOTES.md: 623 on the longitudinal error, 1069 lateral, 5388 longitudinal -> V,
+        // docs/errata.md: 623 on the longitudinal error, 1069 lateral, 5388 longitudinal -> V,
         // 1528 lateral -> psi. Check gain i against the rotation of gain 1 by i * 90 deg.
         for (i, g) in PAPER_GAINS.iter().enumerate() {
             let psi = i as f64 * std::f64::consts::FRAC_PI_2;

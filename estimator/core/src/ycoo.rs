@@ -5,12 +5,12 @@
 //! (designed by [`crate::youla`] at psi0 = 0, 120, 240 deg and discretised exactly at the internal
 //! step), and their outputs are blended by [`crate::blend`] on the estimated heading (eq 80).
 //! All three observers run every step on the same error, so that a switch finds a live state
-//! (NOTES.md).
+//! (docs/errata.md).
 //!
 //! Per internal step `k`: `e_k` from the measurement path at the step's start and the model state,
 //! `u_i,k = G_ci(e_k)` for i = 1..3, `u_c,k = sum w_i(psi_hat_k) u_i,k`, then one RK4 step of the
 //! model with `u_c,k` held. Nothing bounds `delta_hat` here: the printed method has no limit, and
-//! NOTES.md records where that makes it diverge; an estimate whose `delta_hat` reaches the pole of
+//! docs/errata.md records where that makes it diverge; an estimate whose `delta_hat` reaches the pole of
 //! `tan` at 90 deg is flagged `DIVERGED` ([`steering_is_physical`]). The robust variant lives in
 //! `ycoo_robust`.
 //!
@@ -28,7 +28,7 @@ use crate::youla::{self, YoulaSpec};
 
 /// Whether a steering estimate still describes a vehicle: finite and short of the pole of
 /// `tan(delta)` at 90 deg. Beyond it the model copy's yaw rate `V cos(beta) tan(delta) / L` wraps
-/// around (NOTES.md: the printed YCOO's unbounded `delta_hat` does this under realistic noise), so
+/// around (docs/errata.md: the printed YCOO's unbounded `delta_hat` does this under realistic noise), so
 /// the estimate is flagged as diverged.
 pub fn steering_is_physical(delta_f_rad: f64) -> bool {
     delta_f_rad.is_finite() && delta_f_rad.abs() < std::f64::consts::FRAC_PI_2
@@ -65,7 +65,7 @@ pub struct Ycoo {
 }
 
 impl Ycoo {
-    /// The three observers of the paper (NOTES.md parameters) for `model`, discretised at `dt_s`.
+    /// The three observers of the paper (docs/errata.md parameters) for `model`, discretised at `dt_s`.
     pub fn paper(
         model: KinematicBicycle,
         dt_s: f64,

@@ -4,7 +4,7 @@
 //! 1. `G_p(s) = C (sI - A)^-1 B` from the Jacobians of [`vehicle::KinematicBicycle`] at
 //!    `(X, Y, V, psi) = (0, 0, V0, psi0)`, `(delta_f, a) = (delta0, 0)`; `adj(sI - A)` and
 //!    `det(sI - A)` by Faddeev-LeVerrier, so any operating point works. Inputs `[delta_f, a]`,
-//!    outputs `[Y, X]` (eq 12). Eqs 53/71/73/75 print `G_p` transposed (NOTES.md).
+//!    outputs `[Y, X]` (eq 12). Eqs 53/71/73/75 print `G_p` transposed (docs/errata.md).
 //! 2. Smith-McMillan form: with `d` the least common denominator of `G_p` and `N = d G_p`,
 //!    `eps1 = gcd(N_ij)` (monic), `eps2 = det N / eps1` (monic), `M_p = diag(eps1/d, eps2/d)`.
 //!    At psi0 = 0: `M_p = diag(1/s^2, (s + 6.897)/s^2)` (eq 57).
@@ -18,7 +18,7 @@
 //!    (eqs 65, 67-70).
 //!
 //! With the roll-off pole, `dM_T/ds(0) != 0` (eq 59 is met only approximately), so every entry of
-//! `G_c` has a zero at `s = 0` and the linear closed loop has two eigenvalues at 0 (NOTES.md).
+//! `G_c` has a zero at `s = 0` and the linear closed loop has two eigenvalues at 0 (docs/errata.md).
 //! The design keeps that zero; it is not hidden.
 
 use std::f64::consts::PI;
@@ -51,7 +51,7 @@ pub struct YoulaSpec {
 }
 
 impl YoulaSpec {
-    /// The paper's observers (NOTES.md): 1 at psi0 = 0 (w_lat 500, w_lon 30, one roll-off pole per
+    /// The paper's observers (docs/errata.md): 1 at psi0 = 0 (w_lat 500, w_lon 30, one roll-off pole per
     /// channel, eq 72); 2 and 3 at psi0 = 120 and 240 deg (w_lat 350 with one roll-off pole,
     /// w_lon 25 with three, eqs 74 and 76). `None` for any other `n`.
     pub fn paper_observer(n: usize) -> Option<YoulaSpec> {

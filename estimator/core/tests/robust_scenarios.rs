@@ -1,4 +1,4 @@
-//! `ycoo-robust` on short runs of the conditions where the paper's YCOO diverges (NOTES.md):
+//! `ycoo-robust` on short runs of the conditions where the paper's YCOO diverges (docs/errata.md):
 //! realistic noise at low and high radar rates, dropouts, an initial lateral error, a wrong
 //! heading and speed at reset; single outliers and NaN samples. Every run is a few simulated
 //! seconds; the bounds are explained where they are asserted. No timing is asserted.

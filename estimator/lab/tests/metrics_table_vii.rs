@@ -1,5 +1,5 @@
 //! Reproduces the paper's Table VII p-values with a Welch t-test computed from the printed
-//! Table V means and Table VI standard deviations, n = 30 runs per method (NOTES.md).
+//! Table V means and Table VI standard deviations, n = 30 runs per method (docs/errata.md).
 //!
 //! Tolerance, from the printing itself: every input is printed with 4 decimals, i.e. known only
 //! to +-0.00005 (the means of 0.0001 are known only to 50 %). A cell matches when the printed

@@ -7,7 +7,7 @@ use std::ops::{Add, Mul};
 
 /// Wheelbase of the paper's vehicle, `l_f + l_r` (section 2.1).
 pub const PAPER_WHEELBASE_M: f64 = 2.8;
-/// Rear axle to centre of mass. NOTES.md: eq 52 (`V0 l_r / L = 5.1786`) gives 1.45 m.
+/// Rear axle to centre of mass. docs/errata.md: eq 52 (`V0 l_r / L = 5.1786`) gives 1.45 m.
 pub const PAPER_LR_M: f64 = 1.45;
 
 /// The vehicle state of eq 8.

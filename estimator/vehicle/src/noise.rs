@@ -1,7 +1,7 @@
 //! Seeded additive white Gaussian radar noise on the measured X and Y, its presets, and the
 //! seeding scheme that makes every Monte Carlo run reproducible on its own.
 //!
-//! Presets (NOTES.md, "Noise and statistics"):
+//! Presets (docs/errata.md, "Noise and statistics"):
 //! - `paper` ([`NoiseSpec::Paper`]): a white-noise *intensity* `q` \[m^2 s\], default
 //!   [`PAPER_NOISE_INTENSITY_M2S`] = 1e-9 m^2 s, sampled at the radar period `Ts` with per-sample
 //!   variance `q / Ts` (1e-5 m^2, sigma 3.16 mm, at Ts = 1e-4 s; sigma 0.316 mm at 10 ms).
@@ -16,7 +16,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-/// The paper preset: white-noise intensity \[m^2 s\] (NOTES.md: variance q / Ts per sample).
+/// The paper preset: white-noise intensity \[m^2 s\] (docs/errata.md: variance q / Ts per sample).
 pub const PAPER_NOISE_INTENSITY_M2S: f64 = 1e-9;
 
 /// Bad noise settings.

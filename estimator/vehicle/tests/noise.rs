@@ -4,7 +4,7 @@ use vehicle::noise::{seed_for_run, NoiseSpec, RadarNoise};
 
 #[test]
 fn presets_give_the_documented_per_sample_sigma() {
-    // NOTES.md: q = 1e-9 m^2 s, per-sample variance q / Ts = 1e-5 m^2 at Ts = 1e-4 s.
+    // docs/errata.md: q = 1e-9 m^2 s, per-sample variance q / Ts = 1e-5 m^2 at Ts = 1e-4 s.
     let paper = NoiseSpec::from_cli(Some("paper"), None).unwrap();
     assert!((paper.per_sample_sigma_m(1e-4).unwrap() - 1e-5f64.sqrt()).abs() < 1e-15);
     let sigma = NoiseSpec::from_cli(None, Some(0.1)).unwrap();
