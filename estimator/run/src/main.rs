@@ -109,6 +109,7 @@ fn main() -> ExitCode {
         return code;
     }
     let args = Args::parse();
+    cli_support::logging::init("estimator-run");
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => exit_code_for("estimator-run", &err, &|cause| {

@@ -16,6 +16,7 @@ use std::collections::VecDeque;
 use std::path::PathBuf;
 
 use anyhow::Context;
+use cli_support::atomic_file::write_atomic;
 use cli_support::exit::BadInput;
 use estimator_core::estimate::Position;
 use iceoryx2::prelude::*;
@@ -153,14 +154,14 @@ impl Worker {
                     self.counters.seeded_from_pid = e.pid;
                     self.counters.seeded_at_seq = Some(e.seq);
                     replay.retain(|r| r.seq > e.seq);
-                    eprintln!(
+                    tracing::info!(
                         "{}: seeded from pid {} at seq {} (t = {:.3} s), replaying {} buffered radar samples",
                         self.tag, e.pid, e.seq, e.t_sim_s, replay.len()
                     );
                 }
                 None => {
                     self.stepper = Some((self.startup.make)(None)?);
-                    eprintln!(
+                    tracing::info!(
                         "{}: no estimate of slot '{}' within {} s: configured start-up over {} buffered samples",
                         self.tag, self.slot, self.startup.seed_timeout_s, replay.len()
                     );
@@ -259,13 +260,11 @@ impl Worker {
     }
 
     fn announce_ready(&self, seq: u64) -> anyhow::Result<()> {
-        eprintln!("{}: ready at seq {seq} (pid {})", self.tag, self.pid);
+        tracing::info!("{}: ready at seq {seq} (pid {})", self.tag, self.pid);
         if let Some(path) = &self.startup.ready_file {
             let text = format!("{{\"pid\":{},\"seq\":{seq}}}\n", self.pid);
-            let tmp = path.with_extension("tmp");
-            std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-            std::fs::rename(&tmp, path)
-                .with_context(|| format!("renaming to {}", path.display()))?;
+            write_atomic(path, text.as_bytes())
+                .with_context(|| format!("writing the ready file {}", path.display()))?;
         }
         Ok(())
     }
@@ -277,19 +276,19 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
     let name = encode_name(&settings.name).map_err(|e| BadInput(format!("--name: {e}")))?;
     let tag = format!("estimator[{}]", settings.name);
     if let Err(w) = rt::set_timer_slack_ns(1) {
-        eprintln!("{tag}: warning: {w}");
+        tracing::warn!("{tag}: {w}");
     }
     if let Some(cpu) = settings.cpu {
         if let Err(w) = rt::pin_to_cpu(cpu) {
-            eprintln!("{tag}: warning: {w}");
+            tracing::warn!("{tag}: {w}");
         }
     }
     if let Some(prio) = settings.rt_priority {
         if settings.wait == WaitMode::Spin {
-            eprintln!("{tag}: warning: SCHED_FIFO with --wait spin gets throttled by the kernel");
+            tracing::warn!("{tag}: SCHED_FIFO with --wait spin gets throttled by the kernel");
         }
         for w in rt::make_realtime(prio) {
-            eprintln!("{tag}: warning: {w} (continuing without it)");
+            tracing::warn!("{tag}: {w} (continuing without it)");
         }
     }
 
@@ -335,7 +334,7 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
         ready: !standby,
         start_t_s: None,
     };
-    eprintln!(
+    tracing::info!(
         "{tag}: run '{run_id}', algo code {}, waiting ({:?})",
         settings.algo_code, settings.wait
     );
