@@ -33,6 +33,9 @@ pub enum WaitMode {
     Waitset,
     /// Busy-poll the radar subscriber (lowest latency, one full core).
     Spin,
+    /// Sleep until shortly before the next sample is due (learned from the stream's publish
+    /// times and this process's wake-up lateness), poll briefly, fall back to the WaitSet.
+    Predictive,
 }
 
 /// The live estimator process of the pipeline.

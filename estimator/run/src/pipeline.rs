@@ -31,6 +31,7 @@ use shared_types::payload::{
 };
 
 use estimator_core::tracker::{Refusal, Tracker};
+use pipeline_rt::predictive::PredictiveWaiter;
 
 use crate::WaitMode;
 
@@ -336,12 +337,14 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
     };
     tracing::info!(
         "{tag}: run '{run_id}', algo code {}, waiting ({:?})",
-        settings.algo_code, settings.wait
+        settings.algo_code,
+        settings.wait
     );
 
     match settings.wait {
         WaitMode::Waitset => serve_waitset(&radar, &mut worker)?,
         WaitMode::Spin => serve_spin(&radar, &mut worker)?,
+        WaitMode::Predictive => serve_predictive(&radar, &mut worker)?,
     }
     let c = &worker.counters;
     eprintln!(
@@ -359,11 +362,14 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn drain(radar: &Receiver<RadarSample>, worker: &mut Worker) -> anyhow::Result<()> {
+/// Handles every pending sample; returns the publish time of the newest, if any.
+fn drain(radar: &Receiver<RadarSample>, worker: &mut Worker) -> anyhow::Result<Option<u64>> {
+    let mut newest = None;
     while let Some(sample) = radar.receive()? {
         worker.handle(&sample)?;
+        newest = Some(sample.publish_ns);
     }
-    Ok(())
+    Ok(newest)
 }
 
 /// Safety-net wake-up of the WaitSet. Reading iceoryx2-cal 0.10 (`event/common.rs`), a listener
@@ -390,7 +396,7 @@ fn serve_waitset(radar: &Receiver<RadarSample>, worker: &mut Worker) -> anyhow::
             let result = radar
                 .clear_events()
                 .map_err(anyhow::Error::from)
-                .and_then(|()| drain(radar, worker));
+                .and_then(|()| drain(radar, worker).map(|_| ()));
             if let Err(e) = result {
                 failure.set(Some(e));
                 return CallbackProgression::Stop;
@@ -403,6 +409,81 @@ fn serve_waitset(radar: &Receiver<RadarSample>, worker: &mut Worker) -> anyhow::
     match failure.into_inner() {
         Some(e) => Err(e).context("handling a radar sample"),
         None => Ok(()),
+    }
+}
+
+/// `--wait predictive`: sleep (absolute deadline) until the learned margin before the next
+/// predicted publish, poll until the learned window after it, then fall back to one WaitSet wait
+/// (notification or the rescue interval), so a stopped publisher costs no CPU. See
+/// `pipeline_rt::predictive`.
+fn serve_predictive(radar: &Receiver<RadarSample>, worker: &mut Worker) -> anyhow::Result<()> {
+    use iceoryx2::waitset::WaitSetRunResult;
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("create waitset: {e:?}"))?;
+    let guard = waitset
+        .attach_notification(radar)
+        .map_err(|e| anyhow::anyhow!("attach radar listener: {e:?}"))?;
+    let mut waiter = PredictiveWaiter::new();
+    loop {
+        if termination_requested() {
+            return Ok(());
+        }
+        if let Some((wake_ns, until_ns)) = waiter.plan() {
+            if wake_ns > monotonic_ns() {
+                rt::sleep_until_ns(wake_ns, termination_requested);
+                waiter.on_wake(wake_ns, monotonic_ns());
+            }
+            let mut newest = None;
+            loop {
+                if let Some(p) = drain(radar, worker)? {
+                    newest = Some(p);
+                    break;
+                }
+                if monotonic_ns() > until_ns {
+                    break;
+                }
+                std::hint::spin_loop();
+            }
+            match newest {
+                Some(publish_ns) => {
+                    // the notifications of what was polled are not needed
+                    radar.clear_events()?;
+                    waiter.on_sample(publish_ns);
+                    continue;
+                }
+                None => waiter.on_miss(),
+            }
+        }
+        // Fallback: wait for a notification (or the rescue interval), then take what is there.
+        let mut failure: Option<anyhow::Error> = None;
+        let mut newest = None;
+        let result = waitset
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    if id.has_event_from(&guard) {
+                        if let Err(e) = radar.clear_events() {
+                            failure = Some(e.into());
+                            return CallbackProgression::Stop;
+                        }
+                    }
+                    CallbackProgression::Continue
+                },
+                RESCUE_INTERVAL,
+            )
+            .map_err(|e| anyhow::anyhow!("wait: {e:?}"))?;
+        if let Some(e) = failure {
+            return Err(e).context("handling a radar sample");
+        }
+        if let Some(p) = drain(radar, worker)? {
+            newest = Some(p);
+        }
+        if let Some(p) = newest {
+            waiter.on_sample(p);
+        }
+        if matches!(result, WaitSetRunResult::TerminationRequest) {
+            return Ok(());
+        }
     }
 }
 

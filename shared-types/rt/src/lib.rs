@@ -1,9 +1,11 @@
 //! Real-time helpers of a pipeline process: clocks in nanoseconds ([`clock`]), CPU pinning
 //! (sched_setaffinity), SCHED_FIFO with mlockall, and absolute-deadline sleeping on
-//! CLOCK_MONOTONIC. Each refusal by the OS is returned as a warning string, so a process can
+//! CLOCK_MONOTONIC, and when to wake for the next sample of a periodic stream ([`predictive`]).
+//! Each refusal by the OS is returned as a warning string, so a process can
 //! print it and go on.
 
 pub mod clock;
+pub mod predictive;
 
 /// Pins the calling thread (and the threads it creates afterwards) to `cpu`.
 pub fn pin_to_cpu(cpu: usize) -> Result<(), String> {
