@@ -127,8 +127,8 @@ fn main() -> ExitCode {
 fn run(args: Args) -> anyhow::Result<()> {
     let policy = init_policy(&args)?;
     let hold = args.hold;
-    if !(args.rate_hz.is_finite() && args.rate_hz > 0.0) {
-        return Err(BadInput(format!("--rate-hz {} must be positive", args.rate_hz)).into());
+    if !(args.rate_hz.is_finite() && args.rate_hz > 0.0 && args.rate_hz <= 10_000.0) {
+        return Err(BadInput(format!("--rate-hz {} must be in (0, 10000]", args.rate_hz)).into());
     }
     if !(args.seed_timeout_s.is_finite() && args.seed_timeout_s >= 0.0) {
         return Err(BadInput(format!(
@@ -146,9 +146,6 @@ fn run(args: Args) -> anyhow::Result<()> {
             args.meas_sigma
         ))
         .into());
-    }
-    if !(args.rate_hz <= 10_000.0) {
-        return Err(BadInput(format!("--rate-hz {} must be in (0, 10000]", args.rate_hz)).into());
     }
     if !(args.gate_m.is_finite() && args.gate_m >= 0.0) {
         return Err(BadInput(format!("--gate-m {} must be >= 0", args.gate_m)).into());
