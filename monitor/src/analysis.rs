@@ -12,11 +12,12 @@ use shared_types::payload::{algo_name, decode_name, Estimate, TruthSample, PHASE
 use shared_types::{EmulatorStatus, RadarSample};
 
 use crate::events::Event;
-use crate::output::CsvSink;
+use crate::output::{CsvError, CsvSink};
 use crate::pairing::{Arrival, EstimatorTrack, SeqSet};
 use crate::procstat::{clock_ticks_per_s, CoreTracker, ProcessTracker};
 use crate::report::{
-    CoreReport, ErrorReport, EstimatorReport, ProcessReport, RadarReport, Report, WakeLatenessUs,
+    finite, CoreReport, ErrorReport, EstimatorReport, ProcessReport, RadarReport, Report,
+    ReportFormat, WakeLatenessUs,
 };
 use crate::slots::SlotBook;
 use crate::stats::NsHistogram;
@@ -53,7 +54,7 @@ pub struct Step {
 pub struct Analyzer {
     cfg: AnalyzerConfig,
     csv: Option<CsvSink>,
-    csv_error: Option<std::io::Error>,
+    csv_error: Option<CsvError>,
     radar_seen: SeqSet,
     radar_max_seq: Option<u64>,
     radar_dropouts: u64,
@@ -292,12 +293,15 @@ impl Analyzer {
             self.radar_seen.len()
         );
         for (name, tr) in &self.estimators {
+            let p99 = tr.publish_latency.latency_us().p99;
             line.push_str(&format!(
-                " | {name}: {} est, p99 {:.0} us, {} deadline misses, rms pos {:.2e} m",
+                " | {name}: {} est, p99 {} us, {} deadline misses, rms pos {} m",
                 tr.seen.len(),
-                tr.publish_latency.latency_us().p99,
+                p99.map_or_else(|| "-".into(), |v| format!("{v:.0}")),
                 tr.deadline_misses,
-                tr.err_pos.rms()
+                tr.err_pos
+                    .rms()
+                    .map_or_else(|| "-".into(), |v| format!("{v:.2e}"))
             ));
         }
         line
@@ -338,7 +342,7 @@ impl Analyzer {
                         (Some(a), Some(b)) => tr.seen.missing_in(a, b),
                         _ => 0,
                     };
-                    let err = |f: fn(&crate::stats::ErrorAcc) -> f64| ErrorReport {
+                    let err = |f: fn(&crate::stats::ErrorAcc) -> Option<f64>| ErrorReport {
                         pos_m: f(&tr.err_pos),
                         x_m: f(&tr.err_x),
                         y_m: f(&tr.err_y),
@@ -357,6 +361,7 @@ impl Analyzer {
                         deadline_misses: tr.deadline_misses,
                         paired: tr.paired,
                         unpaired,
+                        non_finite_errors: tr.non_finite_errors,
                         diverged: tr.diverged,
                         first_seq: tr.first_seq,
                         last_seq: tr.max_seq,
@@ -364,19 +369,15 @@ impl Analyzer {
                         receipt_latency_us: tr.receipt_latency.latency_us(),
                         wake_latency_us: tr.wake_latency.latency_us(),
                         compute_ns: tr.compute.summary_ns(),
-                        cpu_percent: loads.get(&name).map_or(f64::NAN, |l| l.cpu_percent),
+                        cpu_percent: loads
+                            .get(&name)
+                            .and_then(|l| l.cpu_percent.and_then(finite)),
                         rms: err(|a| a.rms()),
                         max_err: err(|a| a.max()),
                     }
                 }
                 None => {
-                    let nan = ErrorReport {
-                        pos_m: f64::NAN,
-                        x_m: f64::NAN,
-                        y_m: f64::NAN,
-                        psi_deg: f64::NAN,
-                        v_mps: f64::NAN,
-                    };
+                    let nothing = NsHistogram::new();
                     EstimatorReport {
                         algo: "unknown".into(),
                         algo_code: 0,
@@ -389,16 +390,17 @@ impl Analyzer {
                         deadline_misses: 0,
                         paired: 0,
                         unpaired: 0,
+                        non_finite_errors: 0,
                         diverged: 0,
                         first_seq: None,
                         last_seq: None,
-                        latency_us: NsHistogram::new().latency_us(),
-                        receipt_latency_us: NsHistogram::new().latency_us(),
-                        wake_latency_us: NsHistogram::new().latency_us(),
-                        compute_ns: NsHistogram::new().summary_ns(),
-                        cpu_percent: f64::NAN,
-                        rms: nan.clone(),
-                        max_err: nan,
+                        latency_us: nothing.latency_us(),
+                        receipt_latency_us: nothing.latency_us(),
+                        wake_latency_us: nothing.latency_us(),
+                        compute_ns: nothing.summary_ns(),
+                        cpu_percent: None,
+                        rms: ErrorReport::NONE,
+                        max_err: ErrorReport::NONE,
                     }
                 }
             };
@@ -415,7 +417,7 @@ impl Analyzer {
                     n.clone(),
                     ProcessReport {
                         pid: l.pid,
-                        cpu_percent: l.cpu_percent,
+                        cpu_percent: l.cpu_percent.and_then(finite),
                         max_rss_kib: l.max_rss_kib,
                     },
                 )
@@ -425,11 +427,13 @@ impl Analyzer {
             .cores
             .busy_percent()
             .into_iter()
+            .filter(|(_, b)| b.is_finite())
             .map(|(c, b)| (c.to_string(), CoreReport { busy_percent: b }))
             .collect();
         let st = self.status;
         let us = |ns: u64| ns as f64 / 1e3;
         Report {
+            format: ReportFormat,
             run_id: self.cfg.run_id.clone(),
             scenario: st.map(|s| decode_name(&s.scenario)).unwrap_or_default(),
             deadline_us: us(self.cfg.deadline_ns),
@@ -439,12 +443,12 @@ impl Analyzer {
                 samples,
                 received: self.radar_seen.len(),
                 dropouts: self.radar_dropouts,
-                rate_hz: st.map_or(f64::NAN, |s| s.rate_hz),
+                rate_hz: st.and_then(|s| finite(s.rate_hz)),
                 finished,
                 wake_lateness_us: WakeLatenessUs {
-                    p50: st.map_or(f64::NAN, |s| us(s.wake_lateness_p50_ns)),
-                    p99: st.map_or(f64::NAN, |s| us(s.wake_lateness_p99_ns)),
-                    max: st.map_or(f64::NAN, |s| us(s.wake_lateness_max_ns)),
+                    p50: st.map(|s| us(s.wake_lateness_p50_ns)),
+                    p99: st.map(|s| us(s.wake_lateness_p99_ns)),
+                    max: st.map(|s| us(s.wake_lateness_max_ns)),
                 },
                 overruns: st.map_or(0, |s| s.overruns),
             },
@@ -457,7 +461,7 @@ impl Analyzer {
 
     /// Builds the final report (and commits samples.csv). The CSV error, if any, is returned
     /// beside it.
-    pub fn finish(mut self) -> (Report, Option<std::io::Error>) {
+    pub fn finish(mut self) -> (Report, Option<CsvError>) {
         let report = self.report(0);
         let mut csv_error = self.csv_error.take();
         if let Some(mut csv) = self.csv.take() {
@@ -483,7 +487,8 @@ impl Analyzer {
 mod tests {
     use super::*;
     use crate::pairing::tests::{estimate, truth};
-    use shared_types::payload::{encode_name, PHASE_RUNNING, RADAR_VALID};
+    use crate::report::tests::checked;
+    use shared_types::payload::{encode_name, PHASE_RUNNING, RADAR_VALID, STATUS_DIVERGED};
 
     fn cfg(expected: &[&str]) -> AnalyzerConfig {
         AnalyzerConfig {
@@ -554,6 +559,7 @@ mod tests {
         assert!(a.handle(status(PHASE_FINISHED, 10, 21_000_000)).done);
         let (r, csv_err) = a.finish();
         assert!(csv_err.is_none());
+        checked(&r);
         assert!(r.complete, "{r:?}");
         assert_eq!(r.radar.samples, 10);
         assert_eq!(r.radar.received, 10);
@@ -563,13 +569,15 @@ mod tests {
                 (e.estimates, e.missing, e.duplicates, e.paired),
                 (10, 0, 0, 10)
             );
-            assert!((e.rms.pos_m - x).abs() < 1e-12);
-            assert!((e.max_err.x_m - x).abs() < 1e-12);
+            let near =
+                |v: Option<f64>, want: f64, tol: f64| v.is_some_and(|v| (v - want).abs() < tol);
+            assert!(near(e.rms.pos_m, x, 1e-12), "{e:?}");
+            assert!(near(e.max_err.x_m, x, 1e-12), "{e:?}");
             assert_eq!(e.deadline_misses, 0);
-            assert!((e.latency_us.p50 - 50.0).abs() < 0.1);
+            assert!(near(e.latency_us.p50, 50.0, 0.1), "{e:?}");
             assert_eq!(e.algo, "luenberger");
         }
-        assert!((r.radar.wake_lateness_us.p99 - 50.0).abs() < 1e-9);
+        assert_eq!(r.radar.wake_lateness_us.p99, Some(50.0));
         assert_eq!(r.scenario, "lane_change");
     }
 
@@ -601,6 +609,7 @@ mod tests {
             .done
         );
         let (r, _) = a.finish();
+        checked(&r);
         assert!(!r.complete);
         assert_eq!(r.estimators["a"].missing, 1);
         assert_eq!(r.estimators["a"].duplicates, 1);
@@ -608,6 +617,8 @@ mod tests {
         assert_eq!(r.estimators["c"].estimates, 2);
         assert_eq!(r.estimators["ghost"].missing, 5);
         assert_eq!(r.estimators["ghost"].estimates, 0);
+        assert_eq!(r.estimators["ghost"].latency_us.p50, None);
+        assert_eq!(r.estimators["ghost"].rms, ErrorReport::NONE);
     }
 
     #[test]
@@ -619,10 +630,11 @@ mod tests {
         }
         assert!(a.handle(status(PHASE_FINISHED, 4, 5_000_000)).done);
         let (r, _) = a.finish();
+        checked(&r);
         assert!(r.complete);
         let e = &r.estimators["a"];
         assert_eq!((e.estimates, e.paired, e.unpaired), (4, 0, 4));
-        assert!(e.rms.pos_m.is_nan());
+        assert_eq!(e.rms, ErrorReport::NONE);
     }
 
     #[test]
@@ -643,6 +655,7 @@ mod tests {
         a.handle(status(PHASE_FINISHED, 3, 600_000_000));
         let (r, err) = a.finish();
         assert!(err.is_none());
+        checked(&r);
         assert_eq!(r.estimators["a"].unpaired, 1);
         let text = std::fs::read_to_string(&path).unwrap();
         let rows: Vec<&str> = text.lines().skip(1).collect();
@@ -660,6 +673,7 @@ mod tests {
         a.handle(radar(0));
         assert!(a.handle(Event::Shutdown { now_ns: 1 }).done);
         let (r, _) = a.finish();
+        checked(&r);
         assert!(!r.radar.finished);
         assert!(!r.complete);
         assert_eq!(r.radar.samples, 1);
@@ -703,8 +717,51 @@ mod tests {
         for key in ["pos_m", "psi_deg", "v_mps"] {
             assert!(e["rms"].get(key).is_some(), "{key}");
         }
-        let back: Report = serde_json::from_value(v).unwrap_or_else(|_| r.clone());
-        assert_eq!(back.run_id, "t");
+        assert_eq!(v["format"], "ycoo-report-v1");
+        let back: Report = serde_json::from_value(v).expect("the report reads back");
+        assert_eq!(back, r);
+        checked(&r);
         assert!(r.summary_table().contains("luenberger"));
+    }
+
+    /// Every value the monitor may lack (no emulator status, no truth, an estimator that never
+    /// answered, a non-finite estimate, a process observed once) is written as null and the
+    /// report still reads back into the same value.
+    #[test]
+    fn a_report_full_of_absent_values_reads_back_equal() {
+        let mut a = Analyzer::new(cfg(&["a", "ghost"]), None);
+        a.handle(radar(0));
+        a.handle(est("a", 0, 0.0));
+        a.handle(Event::Truth {
+            sample: truth(1, 0.0, 0.0),
+            recv_ns: 0,
+        });
+        let mut diverged = estimate("a", 1, f64::NAN, f64::INFINITY);
+        diverged.status |= STATUS_DIVERGED;
+        a.handle(Event::Estimate {
+            sample: diverged,
+            recv_ns: 1_100_000,
+        });
+        let mut swapped = estimate("a", 2, f64::NAN, 0.0);
+        swapped.pid = 78;
+        a.handle(Event::Estimate {
+            sample: swapped,
+            recv_ns: 2_100_000,
+        });
+        a.handle(Event::Shutdown { now_ns: 3_000_000 });
+        let (r, _) = a.finish();
+        let e = &r.estimators["a"];
+        assert_eq!((e.paired, e.non_finite_errors, e.diverged), (1, 1, 1));
+        // Each part on its own: x, position and heading were not finite, y and speed were.
+        for part in [e.rms, e.max_err] {
+            assert_eq!((part.pos_m, part.x_m, part.psi_deg), (None, None, None));
+            assert_eq!((part.y_m, part.v_mps), (Some(0.0), Some(0.0)));
+        }
+        assert_eq!(r.radar.rate_hz, None);
+        assert_eq!(r.estimators["ghost"].compute_ns.max, None);
+        let swap = &r.slots.slots["a"].swaps[0];
+        assert_eq!(swap.max_jump.pos_m, None);
+        checked(&r);
+        assert!(r.summary_table().contains("ghost"));
     }
 }

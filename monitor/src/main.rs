@@ -5,24 +5,28 @@
 //! the estimates themselves (name and algorithm are in the payload).
 //!
 //! Output in `--out`: report.json, samples.csv, summary.txt (all written atomically); the summary
-//! is also printed. Exit codes: 0 complete run, 4 report written but the run is incomplete (a
-//! radar sample without all its estimates, or no end status), 1 failure, 2 bad input.
+//! is also printed (stdout). Log lines (start, warnings, slot gaps, the status line each second)
+//! go through `tracing` to stderr, filtered by `RUST_LOG` (default `info`). `--print-schema`
+//! prints the JSON Schema of report.json (`monitor/report.schema.json`) and exits.
+//!
+//! Exit codes: 0 complete run, 4 report written but the run is incomplete (a radar sample
+//! without all its estimates, or no end status), 1 failure, 2 bad input.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-
-use cli_support::exit::{exit_code_for, BadInput};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
+use cli_support::atomic_file::write_atomic;
+use cli_support::exit::{exit_code_for, BadInput};
 use crossbeam_channel::{unbounded, Receiver as ChanRx, Sender as ChanTx};
 use iceoryx2::prelude::*;
 use monitor::analysis::{Analyzer, AnalyzerConfig};
 use monitor::events::Event;
-use monitor::output::{write_atomic, CsvSink};
+use monitor::output::CsvSink;
 use monitor::report::Report;
 use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, run_waitset};
 use pipeline_ipc::ports::{Poller, Receiver};
@@ -38,8 +42,9 @@ use shared_types::{EmulatorStatus, Estimate, RadarSample, TruthSample};
     about = "Measures every estimator of a pipeline run"
 )]
 struct Args {
-    #[arg(long)]
-    run_id: String,
+    /// Run id that namespaces every service of the pipeline.
+    #[arg(long, required_unless_present = "print_schema")]
+    run_id: Option<String>,
     /// Output directory (created if needed).
     #[arg(long, default_value = ".")]
     out: PathBuf,
@@ -76,6 +81,9 @@ struct Args {
     /// seconds while the run goes on.
     #[arg(long)]
     snapshot_every_s: Option<f64>,
+    /// Print the JSON Schema of report.json and exit.
+    #[arg(long)]
+    print_schema: bool,
 }
 
 /// The output file names of a segment (or the plain names).
@@ -102,6 +110,11 @@ impl OutNames {
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    if args.print_schema {
+        print!("{}", monitor::report::schema_json());
+        return ExitCode::SUCCESS;
+    }
+    cli_support::logging::init("monitor");
     match run(args) {
         Ok(report) if report.complete => ExitCode::SUCCESS,
         Ok(_) => ExitCode::from(4),
@@ -114,7 +127,8 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> anyhow::Result<Report> {
     quiet_iceoryx_logs();
-    let run_id = RunId::new(&args.run_id).map_err(|e| BadInput(e.to_string()))?;
+    let run_id = RunId::new(args.run_id.as_deref().unwrap_or_default())
+        .map_err(|e| BadInput(e.to_string()))?;
     if !(args.rate_hz.is_finite() && args.rate_hz > 0.0) {
         return Err(BadInput(format!("--rate-hz {} must be positive", args.rate_hz)).into());
     }
@@ -126,7 +140,7 @@ fn run(args: Args) -> anyhow::Result<Report> {
         .with_context(|| format!("creating --out {}", args.out.display()))?;
     if let Some(cpu) = args.cpu {
         if let Err(w) = rt::pin_to_cpu(cpu) {
-            eprintln!("monitor: warning: {w}");
+            tracing::warn!("{w}");
         }
     }
     let names = OutNames::new(&args.out, args.segment);
@@ -157,7 +171,7 @@ fn run(args: Args) -> anyhow::Result<Report> {
     // After the analysis thread exists, so that only this (ingest) thread becomes real-time.
     if let Some(prio) = args.rt_priority {
         for w in rt::make_realtime(prio) {
-            eprintln!("monitor: warning: {w} (continuing without it)");
+            tracing::warn!("{w} (continuing without it)");
         }
     }
     let ingest_result = ingest(&run_id, &tx, &stop, args.timeout_s);
@@ -183,20 +197,19 @@ fn analyse(
     while let Ok(event) = rx.recv() {
         let step = analyzer.handle(event);
         for note in &step.notes {
-            eprintln!("{note}");
+            tracing::info!("{note}");
         }
         if let (Some(next), Some(period)) = (next_snapshot_ns, snapshot_ns) {
             let now = monotonic_ns();
             if now >= next {
                 next_snapshot_ns = Some(now + period);
                 // Estimates of the last 50 radar seqs may still be in flight: not judged yet.
-                let json = serde_json::to_string_pretty(&analyzer.report(50))?;
-                write_atomic(&out.report, json.as_bytes())
-                    .with_context(|| format!("writing {}", out.report.display()))?;
+                write_report(&out.report, &analyzer.report(50))?;
+                tracing::debug!("snapshot {}", out.report.display());
             }
         }
         if let Some(line) = step.status_line {
-            eprintln!("{line}");
+            tracing::info!("{line}");
         }
         if step.done {
             break;
@@ -204,17 +217,21 @@ fn analyse(
     }
     stop.store(true, Ordering::Release);
     let (report, csv_error) = analyzer.finish();
-    let json = serde_json::to_string_pretty(&report)?;
-    write_atomic(&out.report, json.as_bytes())
-        .with_context(|| format!("writing {}", out.report.display()))?;
+    write_report(&out.report, &report)?;
     let table = report.summary_table();
     write_atomic(&out.summary, table.as_bytes())
         .with_context(|| format!("writing {}", out.summary.display()))?;
     print!("{table}");
     if let Some(e) = csv_error {
-        return Err(anyhow::Error::new(e).context("writing samples.csv"));
+        return Err(anyhow::Error::new(e).context(format!("writing {}", out.samples.display())));
     }
     Ok(report)
+}
+
+/// Writes `report` to `path` atomically (a kill never leaves a torn file).
+fn write_report(path: &std::path::Path, report: &Report) -> anyhow::Result<()> {
+    let json = serde_json::to_string_pretty(report).context("serialising the report")?;
+    write_atomic(path, json.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }
 
 /// Drains `rx` into the channel as `make(sample, receipt time)`.
@@ -282,7 +299,7 @@ fn ingest(
     let tick = waitset
         .attach_interval(Duration::from_millis(100))
         .map_err(|e| anyhow::anyhow!("attach interval: {e:?}"))?;
-    eprintln!("monitor: run '{run_id}' listening");
+    tracing::info!("run '{run_id}' listening");
     let start_ns = monotonic_ns();
     let timeout_ns = timeout_s.map(|s| (s.max(0.0) * 1e9) as u64);
     let mut failure: Option<anyhow::Error> = None;

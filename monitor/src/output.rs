@@ -1,144 +1,189 @@
-//! Output files written atomically (a temporary file beside the target, renamed on commit), and
-//! the samples.csv row writer.
+//! samples.csv: one row per estimate, written through the `csv` crate (so that an estimator name
+//! from the wire with a comma, a quote or a newline is quoted, not a broken row) into an
+//! [`AtomicFile`]: the rows stream to a temporary file beside the target, and the file appears
+//! whole, under its name, only when the run ends ([`CsvSink::commit`]).
+//!
+//! Every output file of the monitor is written with `cli_support::atomic_file` (temporary file,
+//! fsync, rename, directory fsync); [`write_atomic`] and [`AtomicFile`] are re-exported here for
+//! the binaries that take them from this crate.
 
-use std::fs::File;
-use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+
+pub use cli_support::atomic_file::{write_atomic, AtomicFile, AtomicFileError};
 
 use crate::pairing::PairedRow;
 
-/// A file being written; dropped without [`AtomicFile::commit`], its temporary file is removed.
-pub struct AtomicFile {
-    target: PathBuf,
-    temp: PathBuf,
-    writer: Option<BufWriter<File>>,
+/// The columns of samples.csv.
+pub const CSV_HEADER: [&str; 19] = [
+    "estimator",
+    "algo",
+    "seq",
+    "t_sim_s",
+    "status",
+    "x_true_m",
+    "y_true_m",
+    "v_true_mps",
+    "psi_true_rad",
+    "x_m",
+    "y_m",
+    "v_mps",
+    "psi_rad",
+    "err_pos_m",
+    "err_v_mps",
+    "err_psi_deg",
+    "latency_publish_us",
+    "latency_receipt_us",
+    "compute_ns",
+];
+
+/// Why samples.csv could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum CsvError {
+    #[error(transparent)]
+    File(#[from] AtomicFileError),
+    #[error("cannot write {path}: {source}")]
+    Write { path: PathBuf, source: csv::Error },
 }
 
-impl AtomicFile {
-    pub fn create(target: &Path) -> io::Result<Self> {
-        let name = target
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "output".into());
-        let temp = target.with_file_name(format!(".{name}.partial.{}", std::process::id()));
-        let file = File::create(&temp)?;
-        Ok(Self {
-            target: target.to_path_buf(),
-            temp,
-            writer: Some(BufWriter::new(file)),
-        })
-    }
-
-    pub fn writer(&mut self) -> io::Result<&mut BufWriter<File>> {
-        self.writer
-            .as_mut()
-            .ok_or_else(|| io::Error::other("file already committed"))
-    }
-
-    /// Flushes, syncs and renames over the target.
-    pub fn commit(mut self) -> io::Result<()> {
-        if let Some(w) = self.writer.take() {
-            let file = w.into_inner().map_err(|e| e.into_error())?;
-            file.sync_all()?;
-        }
-        std::fs::rename(&self.temp, &self.target)
-    }
+/// The fields of one samples.csv row, in [`CSV_HEADER`] order (NaN written as `NaN`).
+pub fn csv_record(estimator: &str, algo: &str, r: &PairedRow) -> [String; 19] {
+    [
+        estimator.to_string(),
+        algo.to_string(),
+        r.seq.to_string(),
+        format!("{:.6}", r.t_sim_s),
+        r.status.to_string(),
+        format!("{:.6}", r.truth.x_m),
+        format!("{:.6}", r.truth.y_m),
+        format!("{:.6}", r.truth.v_mps),
+        format!("{:.8}", r.truth.psi_rad),
+        format!("{:.6}", r.x_m),
+        format!("{:.6}", r.y_m),
+        format!("{:.6}", r.v_mps),
+        format!("{:.8}", r.psi_rad),
+        format!("{:.6e}", r.err_pos_m),
+        format!("{:.6e}", r.err_v_mps),
+        format!("{:.6e}", r.err_psi_deg),
+        format!("{:.3}", r.latency_publish_us),
+        format!("{:.3}", r.latency_receipt_us),
+        r.compute_ns.to_string(),
+    ]
 }
 
-impl Drop for AtomicFile {
-    fn drop(&mut self) {
-        if self.writer.is_some() {
-            let _ = std::fs::remove_file(&self.temp);
-        }
-    }
-}
-
-/// Writes `bytes` to `target` atomically.
-pub fn write_atomic(target: &Path, bytes: &[u8]) -> io::Result<()> {
-    let mut f = AtomicFile::create(target)?;
-    f.writer()?.write_all(bytes)?;
-    f.commit()
-}
-
-pub const CSV_HEADER: &str = "estimator,algo,seq,t_sim_s,status,x_true_m,y_true_m,v_true_mps,\
-psi_true_rad,x_m,y_m,v_mps,psi_rad,err_pos_m,err_v_mps,err_psi_deg,latency_publish_us,\
-latency_receipt_us,compute_ns";
-
-/// Formats one samples.csv line (without the newline).
-pub fn csv_line(estimator: &str, algo: &str, r: &PairedRow) -> String {
-    format!(
-        "{estimator},{algo},{},{:.6},{},{:.6},{:.6},{:.6},{:.8},{:.6},{:.6},{:.6},{:.8},{:.6e},{:.6e},{:.6e},{:.3},{:.3},{}",
-        r.seq,
-        r.t_sim_s,
-        r.status,
-        r.truth.x_m,
-        r.truth.y_m,
-        r.truth.v_mps,
-        r.truth.psi_rad,
-        r.x_m,
-        r.y_m,
-        r.v_mps,
-        r.psi_rad,
-        r.err_pos_m,
-        r.err_v_mps,
-        r.err_psi_deg,
-        r.latency_publish_us,
-        r.latency_receipt_us,
-        r.compute_ns
-    )
-}
-
-/// samples.csv, one row per paired estimate, committed at the end of the run.
+/// samples.csv, one row per estimate, committed at the end of the run.
 pub struct CsvSink {
-    file: AtomicFile,
+    path: PathBuf,
+    writer: csv::Writer<AtomicFile>,
 }
 
 impl CsvSink {
-    pub fn create(target: &Path) -> io::Result<Self> {
-        let mut file = AtomicFile::create(target)?;
-        writeln!(file.writer()?, "{CSV_HEADER}")?;
-        Ok(Self { file })
+    /// Starts `target` (nothing appears under its name before [`Self::commit`]).
+    pub fn create(target: &Path) -> Result<Self, CsvError> {
+        let file = AtomicFile::create(target)?;
+        let mut sink = Self {
+            path: target.to_path_buf(),
+            writer: csv::Writer::from_writer(file),
+        };
+        sink.write(CSV_HEADER)?;
+        Ok(sink)
     }
 
-    pub fn write_row(&mut self, estimator: &str, algo: &str, row: &PairedRow) -> io::Result<()> {
-        writeln!(self.file.writer()?, "{}", csv_line(estimator, algo, row))
+    fn write<I, T>(&mut self, record: I) -> Result<(), CsvError>
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
+        self.writer
+            .write_record(record)
+            .map_err(|source| CsvError::Write {
+                path: self.path.clone(),
+                source,
+            })
     }
 
-    pub fn commit(self) -> io::Result<()> {
-        self.file.commit()
+    pub fn write_row(
+        &mut self,
+        estimator: &str,
+        algo: &str,
+        row: &PairedRow,
+    ) -> Result<(), CsvError> {
+        self.write(csv_record(estimator, algo, row))
+    }
+
+    /// Flushes the rows and renames the file into place (fsynced).
+    pub fn commit(self) -> Result<(), CsvError> {
+        let path = self.path;
+        let file = self.writer.into_inner().map_err(|e| CsvError::Write {
+            path: path.clone(),
+            source: csv::Error::from(e.into_error()),
+        })?;
+        Ok(file.commit()?)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pairing::tests::{estimate, truth};
+    use crate::pairing::{unpaired_row, EstimatorTrack};
 
-    #[test]
-    fn atomic_file_appears_only_on_commit() {
-        let dir = tempfile::tempdir().unwrap();
-        let target = dir.path().join("r.json");
-        {
-            let mut f = AtomicFile::create(&target).unwrap();
-            f.writer().unwrap().write_all(b"x").unwrap();
-        }
-        assert!(!target.exists());
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
-        write_atomic(&target, b"{}").unwrap();
-        assert_eq!(std::fs::read_to_string(&target).unwrap(), "{}");
+    fn read_back(path: &Path) -> (csv::StringRecord, Vec<csv::StringRecord>) {
+        let mut rd = csv::Reader::from_path(path).expect("samples.csv readable");
+        let header = rd.headers().expect("a header").clone();
+        let rows = rd
+            .records()
+            .collect::<Result<_, _>>()
+            .expect("well-formed rows");
+        (header, rows)
     }
 
     #[test]
-    fn csv_rows_have_as_many_fields_as_the_header() {
-        use crate::pairing::tests::{estimate, truth};
-        use crate::pairing::EstimatorTrack;
+    fn samples_csv_appears_only_on_commit_and_nothing_is_left_on_failure() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let target = dir.path().join("samples.csv");
+        let e = estimate("a", 1, 0.5, 0.0);
+        {
+            let mut sink = CsvSink::create(&target).expect("create");
+            sink.write_row("a", "luenberger", &unpaired_row(&e, 0))
+                .expect("row");
+        }
+        assert!(!target.exists());
+        assert_eq!(
+            std::fs::read_dir(dir.path()).map(|d| d.count()).ok(),
+            Some(0)
+        );
+        // A target that is a directory is refused and leaves no temporary file behind.
+        let sub = dir.path().join("report.json");
+        std::fs::create_dir(&sub).expect("mkdir");
+        assert!(write_atomic(&sub, b"{}").is_err());
+        assert!(CsvSink::create(&sub).is_err());
+        assert_eq!(
+            std::fs::read_dir(dir.path()).map(|d| d.count()).ok(),
+            Some(1)
+        );
+    }
+
+    #[test]
+    fn a_hostile_estimator_name_is_quoted_and_reads_back() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let target = dir.path().join("samples.csv");
         let e = estimate("a", 1, 0.5, 0.0);
         let mut t = EstimatorTrack::new(&e);
         let row = t.pair(&e, &truth(1, 0.0, 0.0), 1_100_000);
-        let line = csv_line("a", "luenberger", &row);
+        let hostile = "a,\"b\"\nc";
+        let mut sink = CsvSink::create(&target).expect("create");
+        sink.write_row(hostile, "luenberger", &row).expect("row");
+        sink.write_row("plain", "ekf", &row).expect("row");
+        sink.commit().expect("commit");
+        let (header, rows) = read_back(&target);
+        assert_eq!(header.iter().collect::<Vec<_>>(), CSV_HEADER);
+        assert_eq!(rows.len(), 2);
+        assert!(rows.iter().all(|r| r.len() == CSV_HEADER.len()));
         assert_eq!(
-            line.split(',').count(),
-            CSV_HEADER.split(',').count(),
-            "{line}"
+            (&rows[0][0], &rows[0][1], &rows[0][2]),
+            (hostile, "luenberger", "1")
         );
+        assert_eq!(&rows[1][0], "plain");
+        assert_eq!(&rows[0][13], "5.000000e-1");
     }
 }

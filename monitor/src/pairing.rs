@@ -1,8 +1,8 @@
 //! Per-estimator bookkeeping: which seqs arrived (duplicates, out-of-order, missing), latency,
 //! deadline and compute histograms, and the estimation error against truth paired by seq.
 
-use shared_types::payload::{decode_name, Estimate, TruthSample};
-use vehicle::angle::wrap_pi_rad;
+use shared_types::payload::{decode_name, Estimate, TruthSample, STATUS_DIVERGED};
+use vehicle::{State, StateError};
 
 use crate::stats::{ErrorAcc, NsHistogram};
 
@@ -69,34 +69,55 @@ pub struct PairedRow {
     pub compute_ns: u64,
 }
 
+impl PairedRow {
+    /// The row of `e` against `truth` with the error `err` between them.
+    fn new(e: &Estimate, truth: TruthSample, err: &StateError, recv_ns: u64) -> Self {
+        let since_radar_us = |ns: u64| ns.saturating_sub(e.radar_publish_ns) as f64 / 1e3;
+        PairedRow {
+            seq: e.seq,
+            t_sim_s: e.t_sim_s,
+            status: e.status,
+            truth,
+            x_m: e.x_m,
+            y_m: e.y_m,
+            v_mps: e.v_mps,
+            psi_rad: e.psi_rad,
+            err_pos_m: err.pos_m,
+            err_v_mps: err.v_mps,
+            err_psi_deg: err.psi_deg,
+            latency_publish_us: since_radar_us(e.publish_ns),
+            latency_receipt_us: since_radar_us(recv_ns),
+            compute_ns: e.compute_ns,
+        }
+    }
+}
+
+/// The position, speed and heading of an estimate or a truth sample.
+fn state(x_m: f64, y_m: f64, v_mps: f64, psi_rad: f64) -> State {
+    State::new(x_m, y_m, v_mps, psi_rad)
+}
+
 /// The samples.csv row of an estimate whose truth never arrived (truth and errors NaN).
 pub fn unpaired_row(e: &Estimate, recv_ns: u64) -> PairedRow {
     let nan = f64::NAN;
-    PairedRow {
+    let truth = TruthSample {
         seq: e.seq,
         t_sim_s: e.t_sim_s,
-        status: e.status,
-        truth: TruthSample {
-            seq: e.seq,
-            t_sim_s: e.t_sim_s,
-            x_m: nan,
-            y_m: nan,
-            v_mps: nan,
-            psi_rad: nan,
-            delta_f_rad: nan,
-            accel_mps2: nan,
-        },
-        x_m: e.x_m,
-        y_m: e.y_m,
-        v_mps: e.v_mps,
-        psi_rad: e.psi_rad,
-        err_pos_m: nan,
-        err_v_mps: nan,
-        err_psi_deg: nan,
-        latency_publish_us: e.publish_ns.saturating_sub(e.radar_publish_ns) as f64 / 1e3,
-        latency_receipt_us: recv_ns.saturating_sub(e.radar_publish_ns) as f64 / 1e3,
-        compute_ns: e.compute_ns,
-    }
+        x_m: nan,
+        y_m: nan,
+        v_mps: nan,
+        psi_rad: nan,
+        delta_f_rad: nan,
+        accel_mps2: nan,
+    };
+    let err = StateError {
+        dx_m: nan,
+        dy_m: nan,
+        pos_m: nan,
+        psi_deg: nan,
+        v_mps: nan,
+    };
+    PairedRow::new(e, truth, &err, recv_ns)
 }
 
 /// Everything the monitor knows about one estimator (by its wire name).
@@ -124,6 +145,8 @@ pub struct EstimatorTrack {
     pub wake_latency: NsHistogram,
     pub compute: NsHistogram,
     pub paired: u64,
+    /// Paired estimates with a NaN or infinite error (their statistics are then undefined).
+    pub non_finite_errors: u64,
     /// Estimates dropped while waiting for a truth that never came.
     pub unpaired_dropped: u64,
     pub err_x: ErrorAcc,
@@ -161,6 +184,7 @@ impl EstimatorTrack {
             wake_latency: NsHistogram::new(),
             compute: NsHistogram::new(),
             paired: 0,
+            non_finite_errors: 0,
             unpaired_dropped: 0,
             err_x: ErrorAcc::default(),
             err_y: ErrorAcc::default(),
@@ -197,66 +221,58 @@ impl EstimatorTrack {
         if receipt > deadline_ns {
             self.late += 1;
         }
-        if e.status & 4 != 0 {
+        if e.status & STATUS_DIVERGED != 0 {
             self.diverged += 1;
         }
         Arrival::New
     }
 
-    /// Adds the error of `e` against `truth` (same seq) and returns the samples.csv row.
+    /// Adds the error of `e` against `truth` (same seq; [`StateError::between`], the formula
+    /// the lab uses too) and returns the samples.csv row.
     pub fn pair(&mut self, e: &Estimate, truth: &TruthSample, recv_ns: u64) -> PairedRow {
-        let dx = e.x_m - truth.x_m;
-        let dy = e.y_m - truth.y_m;
-        let dpos = dx.hypot(dy);
-        let dv = e.v_mps - truth.v_mps;
-        let dpsi_deg = wrap_pi_rad(e.psi_rad - truth.psi_rad).to_degrees();
-        self.err_x.add(dx);
-        self.err_y.add(dy);
-        self.err_pos.add(dpos);
-        self.err_v.add(dv);
-        self.err_psi_deg.add(dpsi_deg);
-        self.paired += 1;
-        PairedRow {
-            seq: e.seq,
-            t_sim_s: e.t_sim_s,
-            status: e.status,
-            truth: *truth,
-            x_m: e.x_m,
-            y_m: e.y_m,
-            v_mps: e.v_mps,
-            psi_rad: e.psi_rad,
-            err_pos_m: dpos,
-            err_v_mps: dv,
-            err_psi_deg: dpsi_deg,
-            latency_publish_us: e.publish_ns.saturating_sub(e.radar_publish_ns) as f64 / 1e3,
-            latency_receipt_us: recv_ns.saturating_sub(e.radar_publish_ns) as f64 / 1e3,
-            compute_ns: e.compute_ns,
+        let err = StateError::between(
+            &state(e.x_m, e.y_m, e.v_mps, e.psi_rad),
+            &state(truth.x_m, truth.y_m, truth.v_mps, truth.psi_rad),
+        );
+        self.err_x.add(err.dx_m);
+        self.err_y.add(err.dy_m);
+        self.err_pos.add(err.pos_m);
+        self.err_v.add(err.v_mps);
+        self.err_psi_deg.add(err.psi_deg);
+        let parts = [err.dx_m, err.dy_m, err.pos_m, err.v_mps, err.psi_deg];
+        if !parts.iter().all(|p| p.is_finite()) {
+            self.non_finite_errors += 1;
         }
+        self.paired += 1;
+        PairedRow::new(e, *truth, &err, recv_ns)
     }
 }
 
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use shared_types::payload::encode_name;
+    use shared_types::payload::{encode_name, ALGO_LUENBERGER, STATUS_MEASUREMENT_USED};
 
+    /// An estimate of `name` equal to [`truth`]`(seq, x_m, psi_rad)`, published 50 us after the
+    /// radar sample.
     pub fn estimate(name: &str, seq: u64, x_m: f64, psi_rad: f64) -> Estimate {
+        let t = truth(seq, x_m, psi_rad);
         Estimate {
             seq,
             name: encode_name(name).unwrap(),
-            algo: 3,
-            status: 1,
-            t_sim_s: seq as f64 * 1e-3,
+            algo: ALGO_LUENBERGER,
+            status: STATUS_MEASUREMENT_USED,
+            t_sim_s: t.t_sim_s,
             radar_publish_ns: 1_000_000 * seq,
             receive_ns: 1_000_000 * seq + 20_000,
             publish_ns: 1_000_000 * seq + 50_000,
             compute_ns: 2_000,
-            x_m,
-            y_m: 0.0,
-            v_mps: 10.0,
-            psi_rad,
-            delta_f_rad: 0.0,
-            accel_mps2: 0.0,
+            x_m: t.x_m,
+            y_m: t.y_m,
+            v_mps: t.v_mps,
+            psi_rad: t.psi_rad,
+            delta_f_rad: t.delta_f_rad,
+            accel_mps2: t.accel_mps2,
             weights: [0.0; 3],
             variance: [f64::NAN; 4],
             pid: 77,
@@ -329,5 +345,90 @@ pub(crate) mod tests {
         assert!((row.latency_publish_us - 50.0).abs() < 1e-9);
         assert!((row.latency_receipt_us - 100.0).abs() < 1e-9);
         assert_eq!(t.paired, 1);
+    }
+
+    /// The monitor's errors are the lab's: [`StateError::between`], bit for bit.
+    #[test]
+    fn errors_are_the_one_state_error_formula() {
+        for i in 0..2000u64 {
+            let f = i as f64;
+            let mut e = estimate("a", i, 0.37 * f + 0.1, (0.013 * f).sin() * 3.1);
+            e.y_m = -0.21 * f + 0.03;
+            e.v_mps = 10.0 + 0.001 * f;
+            let mut t = truth(i, 0.37 * f, (0.0131 * f).cos() * 3.0);
+            t.y_m = -0.21 * f;
+            let mut track = EstimatorTrack::new(&e);
+            let row = track.pair(&e, &t, 0);
+            let want = StateError::between(
+                &State::new(e.x_m, e.y_m, e.v_mps, e.psi_rad),
+                &State::new(t.x_m, t.y_m, t.v_mps, t.psi_rad),
+            );
+            let bits = |a: f64, b: f64| a.to_bits() == b.to_bits();
+            assert!(
+                bits(row.err_pos_m, want.pos_m)
+                    && bits(row.err_psi_deg, want.psi_deg)
+                    && bits(row.err_v_mps, want.v_mps),
+                "seq {i}: {row:?} vs {want:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn only_the_diverged_bit_counts_as_diverged() {
+        use shared_types::payload::{
+            STATUS_ACQUIRING, STATUS_COASTING, STATUS_DIVERGED, STATUS_GATED, STATUS_REACQUIRED,
+        };
+        let mut e = estimate("a", 0, 0.0, 0.0);
+        let mut t = EstimatorTrack::new(&e);
+        for (seq, status) in [
+            STATUS_COASTING | STATUS_GATED,
+            STATUS_REACQUIRED | STATUS_ACQUIRING,
+            STATUS_DIVERGED | STATUS_COASTING,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            e.seq = seq as u64;
+            e.status = status;
+            t.arrive(&e, 0, u64::MAX);
+        }
+        assert_eq!(t.diverged, 1);
+    }
+
+    /// The wire's status bits are the estimators' own, and its algorithm codes name every
+    /// algorithm.
+    #[test]
+    fn wire_constants_match_the_estimators() {
+        use estimator_core::{Algo, EstimateStatus};
+        use shared_types::payload::*;
+        assert_eq!(
+            [
+                STATUS_MEASUREMENT_USED,
+                STATUS_COASTING,
+                STATUS_DIVERGED,
+                STATUS_GATED,
+                STATUS_REACQUIRED,
+                STATUS_ACQUIRING
+            ],
+            [
+                EstimateStatus::MEASUREMENT_USED,
+                EstimateStatus::COASTING,
+                EstimateStatus::DIVERGED,
+                EstimateStatus::GATED,
+                EstimateStatus::REACQUIRED,
+                EstimateStatus::ACQUIRING
+            ]
+        );
+        // Every algorithm has a wire code that names it (the estimators know only names).
+        let wire = [
+            ALGO_YCOO,
+            ALGO_YCOO_ROBUST,
+            ALGO_LUENBERGER,
+            ALGO_EKF,
+            ALGO_IMM,
+        ];
+        let named: Vec<&str> = wire.iter().map(|&c| algo_name(c)).collect();
+        assert_eq!(named, Algo::ALL.map(Algo::name).to_vec());
+        assert_eq!(algo_name(ALGO_OTHER), "other");
     }
 }

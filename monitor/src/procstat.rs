@@ -80,7 +80,8 @@ pub struct ProcessTracker {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProcessLoad {
     pub pid: u32,
-    pub cpu_percent: f64,
+    /// Share of one core; `None` unless observed at two different times.
+    pub cpu_percent: Option<f64>,
     pub max_rss_kib: u64,
 }
 
@@ -132,7 +133,7 @@ impl ProcessTracker {
         }
     }
 
-    /// Load of every tracked process (NaN CPU when observed fewer than twice).
+    /// Load of every tracked process (no CPU share when observed fewer than twice).
     pub fn loads(&self, ticks_per_s: f64) -> BTreeMap<String, ProcessLoad> {
         self.procs
             .iter()
@@ -140,9 +141,9 @@ impl ProcessTracker {
                 let cpu = match (t.first, t.last) {
                     (Some(a), Some(b)) if b.t_ns > a.t_ns => {
                         let cpu_s = (b.ticks.saturating_sub(a.ticks)) as f64 / ticks_per_s;
-                        100.0 * cpu_s / ((b.t_ns - a.t_ns) as f64 * 1e-9)
+                        Some(100.0 * cpu_s / ((b.t_ns - a.t_ns) as f64 * 1e-9))
                     }
-                    _ => f64::NAN,
+                    _ => None,
                 };
                 (
                     name.clone(),
@@ -235,7 +236,7 @@ mod tests {
         p.observe("unknown", 0, 1, None);
         let loads = p.loads(100.0);
         // 50 ticks = 0.5 s of CPU over 2 s.
-        assert!((loads["est"].cpu_percent - 25.0).abs() < 1e-9);
+        assert!((loads["est"].cpu_percent.unwrap_or(f64::NAN) - 25.0).abs() < 1e-9);
         assert_eq!(loads["est"].max_rss_kib, 30);
         assert_eq!(loads.len(), 1);
     }

@@ -1,13 +1,74 @@
-//! report.json (its structs) and the human summary table.
+//! report.json (its structs, its JSON Schema, reading it back) and the human summary table.
+//!
+//! Every value the monitor may not have is an `Option` and is written as `null`: a percentile of
+//! an empty histogram, an RMS without paired estimates (or with a non-finite one), the CPU share
+//! of a process observed once, the emulator's figures before its status arrived. Every other
+//! float is finite by construction, so a report always reads back into the same [`Report`].
+//!
+//! The file is versioned by [`REPORT_FORMAT`] (its `"format"` field) and described by
+//! `monitor/report.schema.json`, generated from these types ([`schema_json`], `monitor
+//! --print-schema`); a test keeps the committed file equal to the generated one. Change the
+//! types, bump [`REPORT_FORMAT`] and regenerate the schema together.
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
+use schemars::{JsonSchema, Schema, SchemaGenerator};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::stats::{LatencyUs, PercentilesNs};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// The value of report.json's `"format"` field. Bump it (`-v2`, ...) whenever the report's shape
+/// or the meaning of a field changes, and regenerate `report.schema.json`.
+pub const REPORT_FORMAT: &str = "ycoo-report-v1";
+
+/// `Some(v)` for a finite `v`, else `None` (NaN and infinities cannot be written as JSON).
+pub fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// The `"format"` field: always [`REPORT_FORMAT`]; reading any other value is an error.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ReportFormat;
+
+impl Serialize for ReportFormat {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(REPORT_FORMAT)
+    }
+}
+
+impl<'de> Deserialize<'de> for ReportFormat {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let given = String::deserialize(d)?;
+        if given == REPORT_FORMAT {
+            Ok(ReportFormat)
+        } else {
+            Err(serde::de::Error::custom(format!(
+                "report format '{given}', this build reads '{REPORT_FORMAT}'"
+            )))
+        }
+    }
+}
+
+impl JsonSchema for ReportFormat {
+    fn schema_name() -> Cow<'static, str> {
+        "ReportFormat".into()
+    }
+
+    fn json_schema(_: &mut SchemaGenerator) -> Schema {
+        schemars::json_schema!({
+            "description": "The report format; bumped whenever the report changes.",
+            "type": "string",
+            "const": REPORT_FORMAT,
+        })
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Report {
+    /// Always [`REPORT_FORMAT`].
+    pub format: ReportFormat,
     pub run_id: String,
     pub scenario: String,
     /// Deadline for an estimate, counted from the radar publish time.
@@ -26,37 +87,53 @@ pub struct Report {
     pub slots: crate::slots::SlotsSection,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RadarReport {
     /// Radar samples the emulator published (from its final status), else those received.
     pub samples: u64,
     /// Radar samples the monitor itself received.
     pub received: u64,
     pub dropouts: u64,
-    pub rate_hz: f64,
+    /// The emulator's radar rate (`None` before its status arrived).
+    pub rate_hz: Option<f64>,
     /// The emulator reported the end of its run.
     pub finished: bool,
     pub wake_lateness_us: WakeLatenessUs,
     pub overruns: u64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// The emulator's wake-up lateness (each `None` before its status arrived).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct WakeLatenessUs {
-    pub p50: f64,
-    pub p99: f64,
-    pub max: f64,
+    pub p50: Option<f64>,
+    pub p99: Option<f64>,
+    pub max: Option<f64>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// One statistic of the estimate-minus-truth errors ([`vehicle::StateError`]). A part is `None`
+/// without paired estimates, or when that part's error was NaN or infinite for one of them
+/// ([`EstimatorReport::non_finite_errors`] counts such estimates).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ErrorReport {
-    pub pos_m: f64,
-    pub x_m: f64,
-    pub y_m: f64,
-    pub psi_deg: f64,
-    pub v_mps: f64,
+    pub pos_m: Option<f64>,
+    pub x_m: Option<f64>,
+    pub y_m: Option<f64>,
+    pub psi_deg: Option<f64>,
+    pub v_mps: Option<f64>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+impl ErrorReport {
+    /// Nothing known.
+    pub const NONE: ErrorReport = ErrorReport {
+        pos_m: None,
+        x_m: None,
+        y_m: None,
+        psi_deg: None,
+        v_mps: None,
+    };
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct EstimatorReport {
     pub algo: String,
     pub algo_code: u32,
@@ -77,6 +154,9 @@ pub struct EstimatorReport {
     pub paired: u64,
     /// Estimates whose truth never arrived (a CSV replay has no truth).
     pub unpaired: u64,
+    /// Paired estimates with a NaN or infinite error part; those parts of `rms` and `max_err`
+    /// are null.
+    pub non_finite_errors: u64,
     /// Estimates flagged DIVERGED.
     pub diverged: u64,
     pub first_seq: Option<u64>,
@@ -89,37 +169,74 @@ pub struct EstimatorReport {
     pub wake_latency_us: LatencyUs,
     /// Thread CPU time of one step_to (one radar sample).
     pub compute_ns: PercentilesNs,
-    pub cpu_percent: f64,
+    /// Share of one core (`None` unless the process was observed twice).
+    pub cpu_percent: Option<f64>,
     pub rms: ErrorReport,
     pub max_err: ErrorReport,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ProcessReport {
     pub pid: u32,
-    pub cpu_percent: f64,
+    /// Share of one core (`None` unless the process was observed twice).
+    pub cpu_percent: Option<f64>,
     pub max_rss_kib: u64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct CoreReport {
     pub busy_percent: f64,
 }
 
-fn f1(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:.1}")
-    } else {
-        "-".into()
+/// Why a report file could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path} is not a monitor report ({REPORT_FORMAT}): {source}")]
+    Parse {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
+}
+
+impl Report {
+    /// Reads a report.json (or a report-NNN.json segment) written by this monitor version.
+    pub fn read(path: &Path) -> Result<Report, ReportError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ReportError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        serde_json::from_str(&text).map_err(|source| ReportError::Parse {
+            path: path.to_path_buf(),
+            source,
+        })
     }
 }
 
-fn g(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:.3e}")
-    } else {
-        "-".into()
-    }
+/// The JSON Schema of [`Report`] (draft 2020-12), as committed in `monitor/report.schema.json`.
+pub fn schema() -> Schema {
+    schemars::schema_for!(Report)
+}
+
+/// [`schema`] as the committed file's text (pretty JSON and a final newline).
+pub fn schema_json() -> String {
+    format!("{:#}\n", schema().as_value())
+}
+
+fn f1(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".into(), |v| format!("{v:.1}"))
+}
+
+fn g(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".into(), |v| format!("{v:.3e}"))
+}
+
+fn ns(v: Option<u64>) -> String {
+    v.map_or_else(|| "-".into(), |v| v.to_string())
 }
 
 impl Report {
@@ -133,14 +250,14 @@ impl Report {
             self.run_id,
             self.scenario,
             r.samples,
-            r.rate_hz,
+            f1(r.rate_hz),
             r.received,
             r.dropouts,
             f1(r.wake_lateness_us.p50),
             f1(r.wake_lateness_us.p99),
             f1(r.wake_lateness_us.max),
             r.overruns,
-            f1(self.deadline_us),
+            f1(Some(self.deadline_us)),
             if self.complete { "yes" } else { "NO" }
         ));
         s.push_str(&format!(
@@ -156,7 +273,7 @@ impl Report {
                 "{:<14} {:<11} {:>7} {:>5} {:>4} {:>5} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>6}ns {:>6}ns | {:>6} | {:>10} {:>10} {:>10}\n",
                 name, e.algo, e.estimates, e.missing, e.duplicates, e.deadline_misses,
                 f1(l.p50), f1(l.p90), f1(l.p99), f1(l.p999), f1(l.max),
-                e.compute_ns.p50, e.compute_ns.p99, f1(e.cpu_percent),
+                ns(e.compute_ns.p50), ns(e.compute_ns.p99), f1(e.cpu_percent),
                 g(e.rms.pos_m), g(e.rms.psi_deg), g(e.rms.v_mps)
             ));
         }
@@ -184,7 +301,7 @@ impl Report {
                 format!(
                     "{n} {}% cpu {} MiB",
                     f1(p.cpu_percent),
-                    f1(p.max_rss_kib as f64 / 1024.0)
+                    f1(Some(p.max_rss_kib as f64 / 1024.0))
                 )
             })
             .collect();
@@ -192,9 +309,84 @@ impl Report {
         let cores: Vec<String> = self
             .cores
             .iter()
-            .map(|(c, b)| format!("cpu{c} {}% busy", f1(b.busy_percent)))
+            .map(|(c, b)| format!("cpu{c} {}% busy", f1(Some(b.busy_percent))))
             .collect();
         s.push_str(&format!("cores: {}\n", cores.join(", ")));
         s
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use std::sync::OnceLock;
+
+    /// The committed schema file.
+    fn committed_schema_path() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("report.schema.json")
+    }
+
+    fn validator() -> &'static jsonschema::Validator {
+        static V: OnceLock<jsonschema::Validator> = OnceLock::new();
+        V.get_or_init(|| {
+            let path = committed_schema_path();
+            let text = std::fs::read_to_string(&path)
+                .unwrap_or_else(|e| panic!("{}: {e} (monitor --print-schema)", path.display()));
+            let schema: serde_json::Value = serde_json::from_str(&text).expect("schema is JSON");
+            jsonschema::validator_for(&schema).expect("schema compiles")
+        })
+    }
+
+    /// Asserts that `r` as written validates against the committed schema and reads back equal.
+    pub fn checked(r: &Report) {
+        let text = serde_json::to_string_pretty(r).expect("report serialises");
+        let value: serde_json::Value = serde_json::from_str(&text).expect("report is JSON");
+        let errors: Vec<String> = validator()
+            .iter_errors(&value)
+            .map(|e| format!("{} at {}", e, e.instance_path()))
+            .collect();
+        assert!(errors.is_empty(), "{errors:#?}\n{text}");
+        let back: Report = serde_json::from_str(&text).expect("report reads back");
+        assert_eq!(&back, r);
+    }
+
+    #[test]
+    fn the_committed_schema_is_the_generated_one() {
+        let path = committed_schema_path();
+        let committed = std::fs::read_to_string(&path).unwrap_or_default();
+        assert!(
+            committed == schema_json(),
+            "{} is stale: regenerate it with `cargo run -p monitor -- --print-schema > {}`",
+            path.display(),
+            path.display()
+        );
+    }
+
+    #[test]
+    fn another_format_is_refused_by_serde_and_by_the_schema() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("report-000.json");
+        let mut v = serde_json::json!({"format": "ycoo-report-v0"});
+        assert!(!validator().is_valid(&v));
+        std::fs::write(&path, v.to_string()).expect("write");
+        let err = Report::read(&path)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            err.contains("report-000.json") && err.contains("ycoo-report-v0"),
+            "{err}"
+        );
+        v["format"] = REPORT_FORMAT.into();
+        std::fs::write(&path, v.to_string()).expect("write");
+        let err = Report::read(&path)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(err.contains("missing field"), "{err}");
+        assert!(matches!(
+            Report::read(&dir.path().join("absent.json")),
+            Err(ReportError::Read { .. })
+        ));
     }
 }

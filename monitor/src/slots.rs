@@ -13,12 +13,14 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use shared_types::payload::{algo_name, decode_name, Estimate};
 use shared_types::RadarSample;
-use vehicle::angle::wrap_pi_rad;
+use vehicle::{State, StateError};
 
 use crate::pairing::SeqSet;
+use crate::report::finite;
 
 /// A radar position this far from the previous valid one counts as a jump (an injected 50 m
 /// outlier makes two: out and back).
@@ -27,7 +29,7 @@ pub const JUMP_M: f64 = 10.0;
 const RECENT: usize = 8192;
 
 /// Faults seen on the radar wire.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct RadarFaults {
     pub non_finite: u64,
     pub duplicate_seq: u64,
@@ -36,33 +38,54 @@ pub struct RadarFaults {
     pub jumps: u64,
 }
 
-/// Largest state differences of a process change.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+impl RadarFaults {
+    /// Every counter by its report.json key.
+    pub fn counts(&self) -> [(&'static str, u64); 5] {
+        [
+            ("non_finite", self.non_finite),
+            ("duplicate_seq", self.duplicate_seq),
+            ("out_of_order_seq", self.out_of_order_seq),
+            ("time_backwards", self.time_backwards),
+            ("jumps", self.jumps),
+        ]
+    }
+}
+
+/// Largest state differences of a process change (absolute values of the parts of
+/// [`StateError`]); `None` when a state was not finite.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Jump {
-    pub pos_m: f64,
-    pub v_mps: f64,
-    pub psi_deg: f64,
+    pub pos_m: Option<f64>,
+    pub v_mps: Option<f64>,
+    pub psi_deg: Option<f64>,
 }
 
 impl Jump {
-    fn between(a: &[f64; 4], b: &[f64; 4]) -> Self {
+    fn between(a: &State, b: &State) -> Self {
+        let e = StateError::between(b, a);
         Jump {
-            pos_m: (a[0] - b[0]).hypot(a[1] - b[1]),
-            v_mps: (a[2] - b[2]).abs(),
-            psi_deg: wrap_pi_rad(a[3] - b[3]).abs().to_degrees(),
+            pos_m: finite(e.pos_m),
+            v_mps: finite(e.v_mps.abs()),
+            psi_deg: finite(e.psi_deg.abs()),
         }
     }
 
-    fn max(self, o: Jump) -> Jump {
+    /// The larger of each part; an unknown part takes the other's value.
+    pub fn max(self, o: Jump) -> Jump {
+        let m = |a: Option<f64>, b: Option<f64>| match (a, b) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, None) => a,
+            (None, b) => b,
+        };
         Jump {
-            pos_m: self.pos_m.max(o.pos_m),
-            v_mps: self.v_mps.max(o.v_mps),
-            psi_deg: self.psi_deg.max(o.psi_deg),
+            pos_m: m(self.pos_m, o.pos_m),
+            v_mps: m(self.v_mps, o.v_mps),
+            psi_deg: m(self.psi_deg, o.psi_deg),
         }
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ProcessSpan {
     pub pid: u32,
     pub algo: String,
@@ -72,7 +95,7 @@ pub struct ProcessSpan {
 }
 
 /// One change of process in a slot.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SwapReport {
     pub from_pid: u32,
     pub to_pid: u32,
@@ -86,7 +109,7 @@ pub struct SwapReport {
     pub handover_seq: u64,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SlotReport {
     pub processes: Vec<ProcessSpan>,
     /// `[first, last]` missing seqs (radar seqs the monitor saw, without an estimate).
@@ -96,7 +119,7 @@ pub struct SlotReport {
 }
 
 /// The slot section of report.json.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SlotsSection {
     /// The window judged: first and last radar seq the monitor received.
     pub radar_first_seq: Option<u64>,
@@ -119,9 +142,9 @@ struct Proc {
     first_seq: u64,
     last_seq: u64,
     estimates: u64,
-    first_state: [f64; 4],
-    last_state: [f64; 4],
-    recent: VecDeque<(u64, [f64; 4])>,
+    first_state: State,
+    last_state: State,
+    recent: VecDeque<(u64, State)>,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -146,8 +169,8 @@ pub struct SlotBook {
     slots: BTreeMap<String, Slot>,
 }
 
-fn state_of(e: &Estimate) -> [f64; 4] {
-    [e.x_m, e.y_m, e.v_mps, e.psi_rad]
+fn state_of(e: &Estimate) -> State {
+    State::new(e.x_m, e.y_m, e.v_mps, e.psi_rad)
 }
 
 impl SlotBook {
@@ -389,7 +412,10 @@ mod tests {
             (sw.from_pid, sw.to_pid, sw.overlap, sw.handover_seq),
             (10, 11, 10, 50)
         );
-        assert!((sw.max_jump.pos_m - 0.2).abs() < 1e-9, "{sw:?}");
+        assert!(
+            (sw.max_jump.pos_m.unwrap_or(f64::NAN) - 0.2).abs() < 1e-9,
+            "{sw:?}"
+        );
     }
 
     #[test]
@@ -413,7 +439,7 @@ mod tests {
         assert_eq!(slot.gaps, vec![[100, 136]]);
         assert_eq!(slot.missing, 37);
         assert_eq!(slot.swaps[0].overlap, 0);
-        assert!((slot.swaps[0].max_jump.pos_m - 1.0).abs() < 1e-12);
+        assert_eq!(slot.swaps[0].max_jump.pos_m, Some(1.0));
         // The tail margin is not judged.
         assert_eq!(b.section(10).radar_last_seq, Some(299));
     }

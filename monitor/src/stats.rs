@@ -1,8 +1,11 @@
 //! HDR histograms (values in nanoseconds) with their percentile summaries, and RMS/max
-//! accumulators for estimation errors.
+//! accumulators for estimation errors. A statistic of nothing (a percentile of an empty
+//! histogram, an RMS without samples) is `None`, never a made-up 0 or a NaN: report.json must
+//! read back into the same [`crate::report::Report`].
 
 use hdrhistogram::Histogram;
-use serde::Serialize;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 /// A histogram of nanosecond values from 1 ns to 60 s with 3 significant digits.
 #[derive(Debug, Clone)]
@@ -36,25 +39,19 @@ impl NsHistogram {
         self.0.is_empty()
     }
 
-    pub fn quantile_ns(&self, q: f64) -> u64 {
-        if self.0.is_empty() {
-            0
-        } else {
-            self.0.value_at_quantile(q)
-        }
+    /// The value at quantile `q` (None when empty).
+    pub fn quantile_ns(&self, q: f64) -> Option<u64> {
+        (!self.0.is_empty()).then(|| self.0.value_at_quantile(q))
     }
 
-    pub fn max_ns(&self) -> u64 {
-        if self.0.is_empty() {
-            0
-        } else {
-            self.0.max()
-        }
+    /// The largest value (None when empty).
+    pub fn max_ns(&self) -> Option<u64> {
+        (!self.0.is_empty()).then(|| self.0.max())
     }
 
     /// p50/p90/p99/p99.9/max in microseconds.
     pub fn latency_us(&self) -> LatencyUs {
-        let us = |ns: u64| ns as f64 / 1000.0;
+        let us = |ns: Option<u64>| ns.map(|ns| ns as f64 / 1000.0);
         LatencyUs {
             samples: self.len(),
             p50: us(self.quantile_ns(0.5)),
@@ -75,27 +72,30 @@ impl NsHistogram {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+/// Latency percentiles in microseconds (each `None` without samples).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct LatencyUs {
     pub samples: u64,
-    pub p50: f64,
-    pub p90: f64,
-    pub p99: f64,
-    pub p999: f64,
-    pub max: f64,
+    pub p50: Option<f64>,
+    pub p90: Option<f64>,
+    pub p99: Option<f64>,
+    pub p999: Option<f64>,
+    pub max: Option<f64>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+/// Percentiles in nanoseconds (each `None` without samples).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct PercentilesNs {
-    pub p50: u64,
-    pub p99: u64,
-    pub max: u64,
+    pub p50: Option<u64>,
+    pub p99: Option<u64>,
+    pub max: Option<u64>,
 }
 
 /// Root mean square and maximum of |error|.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ErrorAcc {
     n: u64,
+    non_finite: u64,
     sum_sq: f64,
     max_abs: f64,
 }
@@ -107,31 +107,29 @@ impl ErrorAcc {
             self.sum_sq += err * err;
             self.max_abs = self.max_abs.max(err.abs());
         } else {
-            // A non-finite estimate makes the whole statistic non-finite (it must show).
-            self.sum_sq = f64::INFINITY;
-            self.max_abs = f64::INFINITY;
+            self.non_finite += 1;
         }
     }
 
+    /// Errors added, finite or not.
     pub fn count(&self) -> u64 {
         self.n
     }
 
-    /// RMS, or NaN with no samples.
-    pub fn rms(&self) -> f64 {
-        if self.n == 0 {
-            f64::NAN
-        } else {
-            (self.sum_sq / self.n as f64).sqrt()
-        }
+    /// Errors that were NaN or infinite (a diverged estimate).
+    pub fn non_finite(&self) -> u64 {
+        self.non_finite
     }
 
-    pub fn max(&self) -> f64 {
-        if self.n == 0 {
-            f64::NAN
-        } else {
-            self.max_abs
-        }
+    /// RMS; `None` without samples, and `None` once any error was not finite (a non-finite
+    /// estimate makes the statistic undefined, which must show: see [`Self::non_finite`]).
+    pub fn rms(&self) -> Option<f64> {
+        (self.n > 0 && self.non_finite == 0).then(|| (self.sum_sq / self.n as f64).sqrt())
+    }
+
+    /// Largest |error|; `None` like [`Self::rms`].
+    pub fn max(&self) -> Option<f64> {
+        (self.n > 0 && self.non_finite == 0).then_some(self.max_abs)
     }
 }
 
@@ -148,23 +146,35 @@ mod tests {
         let l = h.latency_us();
         assert_eq!(l.samples, 1000);
         // 3 significant digits: within 0.1 %.
-        assert!((l.p50 - 500.0).abs() <= 0.6, "{l:?}");
-        assert!((l.p99 - 990.0).abs() <= 1.0, "{l:?}");
-        assert!((l.max - 1000.0).abs() <= 1.0, "{l:?}");
-        assert!(l.p50 <= l.p90 && l.p90 <= l.p99 && l.p99 <= l.p999 && l.p999 <= l.max);
-        assert_eq!(NsHistogram::new().latency_us().max, 0.0);
+        let (p50, p90, p99, p999, max) = (
+            l.p50.unwrap_or(f64::NAN),
+            l.p90.unwrap_or(f64::NAN),
+            l.p99.unwrap_or(f64::NAN),
+            l.p999.unwrap_or(f64::NAN),
+            l.max.unwrap_or(f64::NAN),
+        );
+        assert!((p50 - 500.0).abs() <= 0.6, "{l:?}");
+        assert!((p99 - 990.0).abs() <= 1.0, "{l:?}");
+        assert!((max - 1000.0).abs() <= 1.0, "{l:?}");
+        assert!(p50 <= p90 && p90 <= p99 && p99 <= p999 && p999 <= max);
+        let empty = NsHistogram::new();
+        assert_eq!(empty.latency_us().max, None);
+        assert_eq!(empty.summary_ns().p50, None);
     }
 
     #[test]
     fn rms_and_max() {
         let mut a = ErrorAcc::default();
-        assert!(a.rms().is_nan());
+        assert_eq!(a.rms(), None);
         for e in [3.0, -4.0] {
             a.add(e);
         }
-        assert!((a.rms() - (12.5f64).sqrt()).abs() < 1e-12);
-        assert_eq!(a.max(), 4.0);
+        assert!((a.rms().unwrap_or(f64::NAN) - (12.5f64).sqrt()).abs() < 1e-12);
+        assert_eq!(a.max(), Some(4.0));
         a.add(f64::NAN);
-        assert!(a.rms().is_infinite());
+        assert_eq!(
+            (a.rms(), a.max(), a.non_finite(), a.count()),
+            (None, None, 1, 3)
+        );
     }
 }

@@ -68,11 +68,11 @@ pub struct Estimate {
     pub seq: u64,
     /// Estimator instance name, NUL-padded UTF-8 (see [`encode_name`]).
     pub name: [u8; NAME_LEN],
-    /// Algorithm code (`estimator::estimate::Algo::code`: 1 ycoo, 2 ycoo-robust, 3 luenberger,
-    /// 4 ekf, 5 imm; 0 = other/unknown).
+    /// Algorithm code, one of the `ALGO_*` constants ([`ALGO_YCOO`] ...; the wire owns the
+    /// codes, the estimators know only the names of [`algo_name`]); [`ALGO_OTHER`] = unknown.
     pub algo: u32,
-    /// `EstimateStatus` bits (1 measurement used, 2 coasting, 4 diverged, 8 gated,
-    /// 16 reacquired, 32 acquiring).
+    /// `STATUS_*` bits ([`STATUS_MEASUREMENT_USED`] ...; the same bits as
+    /// `estimator_core::EstimateStatus`).
     pub status: u32,
     pub t_sim_s: f64,
     /// Copied from the radar sample.
@@ -100,14 +100,40 @@ pub struct Estimate {
     pub _pad: u32,
 }
 
+/// [`Estimate::status`]: a measurement was applied at this instant.
+pub const STATUS_MEASUREMENT_USED: u32 = 1 << 0;
+/// [`Estimate::status`]: no measurement (dropout or rejected); the estimator predicted only.
+pub const STATUS_COASTING: u32 = 1 << 1;
+/// [`Estimate::status`]: the state is non-finite or has run away; not to be trusted.
+pub const STATUS_DIVERGED: u32 = 1 << 2;
+/// [`Estimate::status`]: the measurement was rejected by the innovation gate.
+pub const STATUS_GATED: u32 = 1 << 3;
+/// [`Estimate::status`]: the estimator re-initialised itself from measurements after diverging.
+pub const STATUS_REACQUIRED: u32 = 1 << 4;
+/// [`Estimate::status`]: still acquiring (heading and speed not yet observable).
+pub const STATUS_ACQUIRING: u32 = 1 << 5;
+
+/// [`Estimate::algo`]: an algorithm the wire does not name.
+pub const ALGO_OTHER: u32 = 0;
+/// [`Estimate::algo`]: the paper's YCOO.
+pub const ALGO_YCOO: u32 = 1;
+/// [`Estimate::algo`]: the YCOO with the robustness extensions.
+pub const ALGO_YCOO_ROBUST: u32 = 2;
+/// [`Estimate::algo`]: the switched-gain nonlinear Luenberger observer.
+pub const ALGO_LUENBERGER: u32 = 3;
+/// [`Estimate::algo`]: the extended Kalman filter.
+pub const ALGO_EKF: u32 = 4;
+/// [`Estimate::algo`]: the interacting multiple model filter.
+pub const ALGO_IMM: u32 = 5;
+
 /// The algorithm name of a wire code ([`Estimate::algo`]); unknown codes are "other".
 pub fn algo_name(code: u32) -> &'static str {
     match code {
-        1 => "ycoo",
-        2 => "ycoo-robust",
-        3 => "luenberger",
-        4 => "ekf",
-        5 => "imm",
+        ALGO_YCOO => "ycoo",
+        ALGO_YCOO_ROBUST => "ycoo-robust",
+        ALGO_LUENBERGER => "luenberger",
+        ALGO_EKF => "ekf",
+        ALGO_IMM => "imm",
         _ => "other",
     }
 }
