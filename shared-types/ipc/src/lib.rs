@@ -6,11 +6,13 @@
 //! |---|---|
 //! | [`services`] | run-id service/node names and one builder per service |
 //! | [`ports`] | publisher + notifier ([`ports::Sender`]) and subscriber + listener ([`ports::Receiver`]) pairs |
+//! | [`slices`] | header + slice samples (scans, track lists) zero-copy, with a growing capacity |
 //! | [`housekeeping`] | termination requests, the wait loop, stale-resource cleanup and listing of a run |
 
 pub mod housekeeping;
 pub mod ports;
 pub mod services;
+pub mod slices;
 
 pub use services::RunId;
 

@@ -8,7 +8,12 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::IpcError;
-use shared_types::payload::{EmulatorStatus, Estimate, RadarSample, TruthSample};
+use shared_types::payload::{
+    Detection, EmulatorStatus, Estimate, RadarSample, ScanHeader, TrackEntry, TrackListHeader,
+    TruthSample, TruthScanHeader, TruthVehicle,
+};
+
+use crate::slices::SliceService;
 
 /// Prefix of every service and node name of this project.
 pub const PREFIX: &str = "ycoo";
@@ -70,6 +75,10 @@ pub const RADAR: &str = "radar";
 pub const TRUTH: &str = "truth";
 pub const ESTIMATE: &str = "estimate";
 pub const STATUS: &str = "emulator-status";
+/// Multi-target services: radar scans, truth scans, track lists.
+pub const SCAN: &str = "scan";
+pub const TRUTH_SCAN: &str = "truth-scan";
+pub const TRACKS: &str = "tracks";
 
 /// Creates the iceoryx2 node of one pipeline process (`role` e.g. `emulator`, `monitor`,
 /// `estimator/<name>`).
@@ -126,6 +135,71 @@ pub const STATUS_SETTINGS: PubSubSettings = PubSubSettings {
     max_publishers: 2,
     max_subscribers: MAX_ESTIMATORS + 4,
 };
+
+/// Scans: the emulator publishes, trackers and the monitor subscribe. 2 s of buffer at 10 Hz, 0.2 s
+/// at 100 Hz (a scan is large; a tracker that stalls longer loses the oldest ones, counted).
+pub const SCAN_SETTINGS: PubSubSettings = PubSubSettings {
+    history_size: 0,
+    subscriber_max_buffer_size: 32,
+    max_publishers: 2,
+    max_subscribers: MAX_ESTIMATORS + 4,
+};
+/// Truth scans: read by the monitor.
+pub const TRUTH_SCAN_SETTINGS: PubSubSettings = PubSubSettings {
+    history_size: 0,
+    subscriber_max_buffer_size: 128,
+    max_publishers: 2,
+    max_subscribers: 4,
+};
+/// Track lists: every tracker publishes, the monitor subscribes.
+pub const TRACKS_SETTINGS: PubSubSettings = PubSubSettings {
+    history_size: 0,
+    subscriber_max_buffer_size: 128,
+    max_publishers: MAX_ESTIMATORS,
+    max_subscribers: 4,
+};
+
+fn pubsub_slice<
+    T: ZeroCopySend + std::fmt::Debug + 'static,
+    H: ZeroCopySend + std::fmt::Debug + 'static,
+>(
+    node: &Node<ipc::Service>,
+    run: &RunId,
+    what: &str,
+    s: PubSubSettings,
+) -> Result<SliceService<T, H>, IpcError> {
+    let name = service_name(run, what)?;
+    node.service_builder(&name)
+        .publish_subscribe::<[T]>()
+        .user_header::<H>()
+        .history_size(s.history_size)
+        .subscriber_max_buffer_size(s.subscriber_max_buffer_size)
+        .max_publishers(s.max_publishers)
+        .max_subscribers(s.max_subscribers)
+        .max_nodes(MAX_NODES)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| IpcError::ipc("open publish-subscribe service", name.as_str(), e))
+}
+
+pub type ScanService = SliceService<Detection, ScanHeader>;
+pub type TruthScanService = SliceService<TruthVehicle, TruthScanHeader>;
+pub type TracksService = SliceService<TrackEntry, TrackListHeader>;
+
+pub fn scan_service(node: &Node<ipc::Service>, run: &RunId) -> Result<ScanService, IpcError> {
+    pubsub_slice(node, run, SCAN, SCAN_SETTINGS)
+}
+
+pub fn truth_scan_service(
+    node: &Node<ipc::Service>,
+    run: &RunId,
+) -> Result<TruthScanService, IpcError> {
+    pubsub_slice(node, run, TRUTH_SCAN, TRUTH_SCAN_SETTINGS)
+}
+
+pub fn tracks_service(node: &Node<ipc::Service>, run: &RunId) -> Result<TracksService, IpcError> {
+    pubsub_slice(node, run, TRACKS, TRACKS_SETTINGS)
+}
 
 fn pubsub<P: ZeroCopySend + std::fmt::Debug + 'static>(
     node: &Node<ipc::Service>,

@@ -167,6 +167,100 @@ pub struct EmulatorStatus {
     pub scenario: [u8; NAME_LEN],
 }
 
+/// Multi-target scan: the user header of one radar scan (service `scan`); the payload is a slice
+/// of [`Detection`]s (true detections and clutter, in no particular order, no vehicle ids).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("ycoo.ScanHeader.v1")]
+#[repr(C)]
+pub struct ScanHeader {
+    /// Scan number (starts at 0, +1 per scan) that pairs the scan, its truth and track lists.
+    pub seq: u64,
+    pub t_sim_s: f64,
+    /// CLOCK_MONOTONIC just before publishing.
+    pub publish_ns: u64,
+    /// Detections the scan had but the slice could not hold (counted, never a crash).
+    pub overflow: u32,
+    /// `RADAR_LAST` on the last scan of a run; other bits reserved (0).
+    pub flags: u32,
+}
+
+/// One detection of a scan.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("ycoo.Detection.v1")]
+#[repr(C)]
+pub struct Detection {
+    pub x_m: f64,
+    pub y_m: f64,
+}
+
+/// Multi-target truth: the user header of one truth scan (service `truth-scan`); the payload is
+/// a slice of [`TruthVehicle`] (every vehicle inside the field of view at the scan).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("ycoo.TruthScanHeader.v1")]
+#[repr(C)]
+pub struct TruthScanHeader {
+    pub seq: u64,
+    pub t_sim_s: f64,
+    /// Vehicles the slice could not hold.
+    pub overflow: u32,
+    pub _pad: u32,
+}
+
+/// One true vehicle of a truth scan.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("ycoo.TruthVehicle.v1")]
+#[repr(C)]
+pub struct TruthVehicle {
+    pub id: u64,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub v_mps: f64,
+    pub psi_rad: f64,
+}
+
+/// Multi-target tracks: the user header of one track list (service `tracks`), published by a
+/// tracker process for each scan it received; the payload is a slice of [`TrackEntry`] (the
+/// confirmed tracks).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("ycoo.TrackListHeader.v1")]
+#[repr(C)]
+pub struct TrackListHeader {
+    /// The scan `seq` this list answers.
+    pub seq: u64,
+    /// Tracker instance name, NUL-padded UTF-8.
+    pub name: [u8; NAME_LEN],
+    /// `ALGO_*` code of the per-track estimator.
+    pub algo: u32,
+    /// Publisher process id.
+    pub pid: u32,
+    pub t_sim_s: f64,
+    /// Copied from the scan.
+    pub radar_publish_ns: u64,
+    /// CLOCK_MONOTONIC when the tracker took the scan.
+    pub receive_ns: u64,
+    /// CLOCK_MONOTONIC just before publishing.
+    pub publish_ns: u64,
+    /// Thread CPU time spent on this scan.
+    pub compute_ns: u64,
+    /// Tracks the slice could not hold.
+    pub overflow: u32,
+    /// Detections of the scan this tracker refused (NaN, out of the slice, ...).
+    pub refused_detections: u32,
+}
+
+/// One confirmed track of a track list.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("ycoo.TrackEntry.v1")]
+#[repr(C)]
+pub struct TrackEntry {
+    /// Stable track id (never reused within a run).
+    pub track_id: u64,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub v_mps: f64,
+    pub psi_rad: f64,
+}
+
 /// Encodes `name` as NUL-padded UTF-8; fails if it is empty, longer than [`NAME_LEN`] bytes or
 /// contains a NUL.
 pub fn encode_name(name: &str) -> Result<[u8; NAME_LEN], crate::BadName> {
@@ -230,7 +324,7 @@ pub struct PayloadDesc {
 }
 
 /// The documented layout of every payload (checked against the compiler by the layout test).
-pub const PAYLOADS: [PayloadDesc; 4] = [
+pub const PAYLOADS: [PayloadDesc; 10] = [
     PayloadDesc {
         type_name: "ycoo.RadarSample.v1",
         size: 48,
@@ -325,6 +419,80 @@ pub const PAYLOADS: [PayloadDesc; 4] = [
                 "ticks later than the next deadline",
             ),
             f("scenario", 64, 32, "char[32]", "UTF-8, NUL-padded"),
+        ],
+    },
+    PayloadDesc {
+        type_name: "ycoo.ScanHeader.v1",
+        size: 32,
+        align: 8,
+        fields: &[
+            f("seq", 0, 8, "uint64_t", "scan number"),
+            f("t_sim_s", 8, 8, "double", "s (simulated)"),
+            f("publish_ns", 16, 8, "uint64_t", "ns CLOCK_MONOTONIC"),
+            f("overflow", 24, 4, "uint32_t", "detections not carried"),
+            f("flags", 28, 4, "uint32_t", "bit2 last"),
+        ],
+    },
+    PayloadDesc {
+        type_name: "ycoo.Detection.v1",
+        size: 16,
+        align: 8,
+        fields: &[
+            f("x_m", 0, 8, "double", "m"),
+            f("y_m", 8, 8, "double", "m"),
+        ],
+    },
+    PayloadDesc {
+        type_name: "ycoo.TruthScanHeader.v1",
+        size: 24,
+        align: 8,
+        fields: &[
+            f("seq", 0, 8, "uint64_t", "scan number"),
+            f("t_sim_s", 8, 8, "double", "s (simulated)"),
+            f("overflow", 16, 4, "uint32_t", "vehicles not carried"),
+            f("_pad", 20, 4, "uint32_t", "0"),
+        ],
+    },
+    PayloadDesc {
+        type_name: "ycoo.TruthVehicle.v1",
+        size: 40,
+        align: 8,
+        fields: &[
+            f("id", 0, 8, "uint64_t", "vehicle id"),
+            f("x_m", 8, 8, "double", "m"),
+            f("y_m", 16, 8, "double", "m"),
+            f("v_mps", 24, 8, "double", "m/s"),
+            f("psi_rad", 32, 8, "double", "rad"),
+        ],
+    },
+    PayloadDesc {
+        type_name: "ycoo.TrackListHeader.v1",
+        size: 96,
+        align: 8,
+        fields: &[
+            f("seq", 0, 8, "uint64_t", "scan seq answered"),
+            f("name", 8, 32, "char[32]", "UTF-8, NUL-padded"),
+            f("algo", 40, 4, "uint32_t", "ALGO_* code of the track filter"),
+            f("pid", 44, 4, "uint32_t", "publisher process id"),
+            f("t_sim_s", 48, 8, "double", "s (simulated)"),
+            f("radar_publish_ns", 56, 8, "uint64_t", "ns CLOCK_MONOTONIC"),
+            f("receive_ns", 64, 8, "uint64_t", "ns CLOCK_MONOTONIC"),
+            f("publish_ns", 72, 8, "uint64_t", "ns CLOCK_MONOTONIC"),
+            f("compute_ns", 80, 8, "uint64_t", "ns thread CPU time"),
+            f("overflow", 88, 4, "uint32_t", "tracks not carried"),
+            f("refused_detections", 92, 4, "uint32_t", "detections refused"),
+        ],
+    },
+    PayloadDesc {
+        type_name: "ycoo.TrackEntry.v1",
+        size: 40,
+        align: 8,
+        fields: &[
+            f("track_id", 0, 8, "uint64_t", "stable track id"),
+            f("x_m", 8, 8, "double", "m"),
+            f("y_m", 16, 8, "double", "m"),
+            f("v_mps", 24, 8, "double", "m/s"),
+            f("psi_rad", 32, 8, "double", "rad"),
         ],
     },
 ];
@@ -437,6 +605,48 @@ mod tests {
     }
 
     #[test]
+    fn multi_target_layouts() {
+        check(
+            "ycoo.ScanHeader.v1",
+            size_of::<ScanHeader>(),
+            align_of::<ScanHeader>(),
+            fields!(ScanHeader; seq: u64, t_sim_s: f64, publish_ns: u64, overflow: u32, flags: u32),
+        );
+        check(
+            "ycoo.Detection.v1",
+            size_of::<Detection>(),
+            align_of::<Detection>(),
+            fields!(Detection; x_m: f64, y_m: f64),
+        );
+        check(
+            "ycoo.TruthScanHeader.v1",
+            size_of::<TruthScanHeader>(),
+            align_of::<TruthScanHeader>(),
+            fields!(TruthScanHeader; seq: u64, t_sim_s: f64, overflow: u32, _pad: u32),
+        );
+        check(
+            "ycoo.TruthVehicle.v1",
+            size_of::<TruthVehicle>(),
+            align_of::<TruthVehicle>(),
+            fields!(TruthVehicle; id: u64, x_m: f64, y_m: f64, v_mps: f64, psi_rad: f64),
+        );
+        check(
+            "ycoo.TrackListHeader.v1",
+            size_of::<TrackListHeader>(),
+            align_of::<TrackListHeader>(),
+            fields!(TrackListHeader; seq: u64, name: [u8; NAME_LEN], algo: u32, pid: u32,
+                t_sim_s: f64, radar_publish_ns: u64, receive_ns: u64, publish_ns: u64,
+                compute_ns: u64, overflow: u32, refused_detections: u32),
+        );
+        check(
+            "ycoo.TrackEntry.v1",
+            size_of::<TrackEntry>(),
+            align_of::<TrackEntry>(),
+            fields!(TrackEntry; track_id: u64, x_m: f64, y_m: f64, v_mps: f64, psi_rad: f64),
+        );
+    }
+
+    #[test]
     fn type_names_are_the_documented_ones() {
         // SAFETY: `type_name` only reads the derive-generated constant.
         let names = unsafe {
@@ -445,6 +655,12 @@ mod tests {
                 TruthSample::type_name(),
                 Estimate::type_name(),
                 EmulatorStatus::type_name(),
+                ScanHeader::type_name(),
+                Detection::type_name(),
+                TruthScanHeader::type_name(),
+                TruthVehicle::type_name(),
+                TrackListHeader::type_name(),
+                TrackEntry::type_name(),
             ]
         };
         for (name, p) in names.iter().zip(PAYLOADS) {
