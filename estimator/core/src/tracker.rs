@@ -129,15 +129,88 @@ impl Mark {
     }
 }
 
+/// The last accepted sample of a stream, and the rules that judge the next one (see the module
+/// doc): the single-target [`Tracker`] holds one, and so does any other consumer of an untrusted
+/// stream (a multi-target tracker's scans), so the rules exist once.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StreamIntake {
+    last: Option<Mark>,
+    /// An implausible sample, kept only to see whether the next one continues from it.
+    candidate: Option<Mark>,
+}
+
+/// What [`StreamIntake::judge`] decided about an accepted sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Accepted {
+    /// It continues the stream.
+    Continues,
+    /// It starts the stream anew after a long jump: state built on the old stream is stale.
+    Restarts,
+}
+
+impl StreamIntake {
+    /// Judges sample `(seq, t_s)`. `untrusted`: duplicates and older seqs are refused, and a long
+    /// jump is refused unless the previous refused sample is continued by this one; trusted
+    /// (a file): seqs are not checked and a long jump restarts at once.
+    pub fn judge(&mut self, seq: u64, t_s: f64, untrusted: bool) -> Result<Accepted, TrackError> {
+        let next = Mark { seq, t_s };
+        if !next.t_s.is_finite() {
+            return Err(TrackError::NonFiniteTime(next.t_s));
+        }
+        let Some(last) = self.last else {
+            self.last = Some(next);
+            return Ok(Accepted::Continues);
+        };
+        if untrusted && next.seq == last.seq {
+            return Err(TrackError::DuplicateSeq { seq: next.seq });
+        }
+        if untrusted && next.seq < last.seq {
+            return Err(TrackError::OutOfOrderSeq {
+                seq: next.seq,
+                last_seq: last.seq,
+            });
+        }
+        if next.t_s < last.t_s {
+            return Err(TrackError::TimeWentBackwards {
+                t_s: next.t_s,
+                previous_s: last.t_s,
+            });
+        }
+        let mut accepted = Accepted::Continues;
+        if !last.continued_by(next) {
+            // Confirmation needs time to advance too: two copies of one forged instant do not
+            // move the stream.
+            let confirmed = self
+                .candidate
+                .is_some_and(|c| c.continued_by(next) && next.t_s > c.t_s);
+            if untrusted && !confirmed {
+                self.candidate = Some(next);
+                return Err(TrackError::Implausible {
+                    seq: next.seq,
+                    t_s: next.t_s,
+                    last_seq: last.seq,
+                    last_t_s: last.t_s,
+                });
+            }
+            accepted = Accepted::Restarts;
+        }
+        self.candidate = None;
+        self.last = Some(next);
+        Ok(accepted)
+    }
+
+    /// The seq after the last accepted one (for a trusted stream without seqs).
+    pub fn next_seq(&self) -> u64 {
+        self.last.map_or(0, |m| m.seq.saturating_add(1))
+    }
+}
+
 /// An estimator plus its start-up and input checks.
 pub struct Tracker {
     estimator: Box<dyn Estimator>,
     policy: InitPolicy,
     started: bool,
-    last: Option<Mark>,
-    /// An implausible sample of an untrusted stream, kept only to see whether the next one
-    /// continues from it.
-    candidate: Option<Mark>,
+    intake: StreamIntake,
     reacquire_pending: bool,
     acquisition: Vec<(f64, Position)>,
     gate_m: Option<f64>,
@@ -152,8 +225,7 @@ impl Tracker {
             estimator,
             policy,
             started: false,
-            last: None,
-            candidate: None,
+            intake: StreamIntake::default(),
             reacquire_pending: false,
             acquisition: Vec::new(),
             gate_m: None,
@@ -210,8 +282,8 @@ impl Tracker {
         t_s: f64,
         measurement: Option<Position>,
     ) -> Result<StateEstimate, TrackError> {
-        let seq = self.last.map_or(0, |m| m.seq.saturating_add(1));
-        self.intake(Mark { seq, t_s }, false)?;
+        let seq = self.intake.next_seq();
+        self.admit(seq, t_s, false)?;
         self.step(t_s, measurement)
     }
 
@@ -230,55 +302,16 @@ impl Tracker {
                 });
             }
         }
-        self.intake(Mark { seq, t_s }, true)?;
+        self.admit(seq, t_s, true)?;
         self.step(t_s, measurement)
     }
 
-    /// Judges `next` against the reference; on acceptance it becomes the reference. A long jump
-    /// that is accepted (a trusted gap, or an untrusted one that the next sample confirmed)
-    /// restarts the estimator by re-acquisition.
-    fn intake(&mut self, next: Mark, untrusted: bool) -> Result<(), TrackError> {
-        if !next.t_s.is_finite() {
-            return Err(TrackError::NonFiniteTime(next.t_s));
-        }
-        let Some(last) = self.last else {
-            self.last = Some(next);
-            return Ok(());
-        };
-        if untrusted && next.seq == last.seq {
-            return Err(TrackError::DuplicateSeq { seq: next.seq });
-        }
-        if untrusted && next.seq < last.seq {
-            return Err(TrackError::OutOfOrderSeq {
-                seq: next.seq,
-                last_seq: last.seq,
-            });
-        }
-        if next.t_s < last.t_s {
-            return Err(TrackError::TimeWentBackwards {
-                t_s: next.t_s,
-                previous_s: last.t_s,
-            });
-        }
-        if !last.continued_by(next) {
-            // Confirmation needs time to advance too: two copies of one forged instant do not
-            // move the stream.
-            let confirmed = self
-                .candidate
-                .is_some_and(|c| c.continued_by(next) && next.t_s > c.t_s);
-            if untrusted && !confirmed {
-                self.candidate = Some(next);
-                return Err(TrackError::Implausible {
-                    seq: next.seq,
-                    t_s: next.t_s,
-                    last_seq: last.seq,
-                    last_t_s: last.t_s,
-                });
-            }
+    /// Judges the sample; a long jump that is accepted (a trusted gap, or an untrusted one that
+    /// the next sample confirmed) restarts the estimator by re-acquisition.
+    fn admit(&mut self, seq: u64, t_s: f64, untrusted: bool) -> Result<(), TrackError> {
+        if self.intake.judge(seq, t_s, untrusted)? == Accepted::Restarts {
             self.restart();
         }
-        self.candidate = None;
-        self.last = Some(next);
         Ok(())
     }
 
