@@ -5,6 +5,11 @@
 //! End of run: the emulator's FINISHED status names the last seq; the run is over once every
 //! known or expected estimator has answered it (and its truth arrived), or `drain` after the
 //! status at the latest. A shutdown event (SIGINT/SIGTERM at the ingest) ends it at once.
+//!
+//! Intake: every sample is judged before it is booked ([`crate::slots::SlotBook`]'s `judge_*`,
+//! bounds in [`crate::intake`]); a dropped sample is counted under its publisher and changes
+//! nothing else. Every structure keyed by seq is a range set or a bounded window, so no sample
+//! makes one event cost more than O(log n) plus the bounded report.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -12,8 +17,10 @@ use shared_types::payload::{algo_name, decode_name, Estimate, TruthSample, PHASE
 use shared_types::{EmulatorStatus, RadarSample};
 
 use crate::events::Event;
+use crate::export::PerSecond;
+use crate::intake::{DropKind, Origin, PublisherBook, Source};
 use crate::output::{CsvError, CsvSink};
-use crate::pairing::{Arrival, EstimatorTrack, SeqSet};
+use crate::pairing::{Arrival, EstimatorTrack};
 use crate::procstat::{clock_ticks_per_s, CoreTracker, ProcessTracker};
 use crate::report::{
     finite, CoreReport, ErrorReport, EstimatorReport, ProcessReport, RadarReport, Report,
@@ -55,12 +62,13 @@ pub struct Analyzer {
     cfg: AnalyzerConfig,
     csv: Option<CsvSink>,
     csv_error: Option<CsvError>,
-    radar_seen: SeqSet,
+    radar_received: u64,
     radar_max_seq: Option<u64>,
     radar_dropouts: u64,
     status: Option<EmulatorStatus>,
     finished_at_ns: Option<u64>,
     truth: BTreeMap<u64, TruthSample>,
+    truth_max_seq: u64,
     pending: BTreeMap<u64, Vec<(Estimate, u64)>>,
     pending_len: usize,
     truth_seen: bool,
@@ -70,6 +78,8 @@ pub struct Analyzer {
     start_ns: Option<u64>,
     next_status_ns: u64,
     slots: SlotBook,
+    intake: PublisherBook,
+    per_second: Option<PerSecond>,
     notes: Vec<String>,
 }
 
@@ -81,12 +91,13 @@ impl Analyzer {
             cfg,
             csv,
             csv_error: None,
-            radar_seen: SeqSet::default(),
+            radar_received: 0,
             radar_max_seq: None,
             radar_dropouts: 0,
             status: None,
             finished_at_ns: None,
             truth: BTreeMap::new(),
+            truth_max_seq: 0,
             pending: BTreeMap::new(),
             pending_len: 0,
             truth_seen: false,
@@ -96,8 +107,24 @@ impl Analyzer {
             start_ns: None,
             next_status_ns: 0,
             slots: SlotBook::default(),
+            intake: PublisherBook::default(),
+            per_second: None,
             notes: Vec::new(),
         }
+    }
+
+    /// Also keeps the per-second rows of `--per-second` ([`PerSecond`]).
+    pub fn with_per_second(mut self, per_second: PerSecond) -> Self {
+        self.per_second = Some(per_second);
+        self
+    }
+
+    /// The radar publish -> estimate publish histogram of every estimator (for `--histogram`).
+    pub fn publish_latencies(&self) -> BTreeMap<String, NsHistogram> {
+        self.estimators
+            .iter()
+            .map(|(n, t)| (n.clone(), t.publish_latency.clone()))
+            .collect()
     }
 
     fn sample_proc(&mut self, now_ns: u64) {
@@ -120,11 +147,26 @@ impl Analyzer {
             self.next_status_ns = now_ns + self.cfg.status_every_ns;
             self.sample_proc(now_ns);
         }
+        if let Some(ps) = self.per_second.as_mut() {
+            ps.advance(now_ns, &self.procs);
+        }
         match event {
-            Event::Radar { sample, .. } => self.on_radar(&sample),
-            Event::Truth { sample, .. } => self.on_truth(sample),
-            Event::Estimate { sample, recv_ns } => self.on_estimate(sample, recv_ns),
-            Event::Status { sample, recv_ns } => self.on_status(sample, recv_ns),
+            Event::Radar {
+                sample,
+                recv_ns,
+                from,
+            } => self.on_radar(&sample, recv_ns, from),
+            Event::Truth { sample, from, .. } => self.on_truth(sample, from),
+            Event::Estimate {
+                sample,
+                recv_ns,
+                from,
+            } => self.on_estimate(sample, recv_ns, from),
+            Event::Status {
+                sample,
+                recv_ns,
+                from,
+            } => self.on_status(sample, recv_ns, from),
             Event::Tick { now_ns } => self.sample_proc(now_ns),
             Event::Shutdown { now_ns } => {
                 self.sample_proc(now_ns);
@@ -149,9 +191,11 @@ impl Analyzer {
         step
     }
 
-    fn on_radar(&mut self, s: &RadarSample) {
-        self.slots.on_radar(s);
-        if self.radar_seen.insert(s.seq) {
+    fn on_radar(&mut self, s: &RadarSample, recv_ns: u64, from: Origin) {
+        let verdict = self.slots.judge_radar(s, recv_ns);
+        self.intake.book(from, Source::Radar, None, verdict);
+        if verdict.is_ok() {
+            self.radar_received += 1;
             self.radar_max_seq = Some(self.radar_max_seq.map_or(s.seq, |m| m.max(s.seq)));
             if !s.is_valid() {
                 self.radar_dropouts += 1;
@@ -159,7 +203,12 @@ impl Analyzer {
         }
     }
 
-    fn on_truth(&mut self, t: TruthSample) {
+    fn on_truth(&mut self, t: TruthSample, from: Origin) {
+        let verdict = self.slots.judge_truth(&t);
+        self.intake.book(from, Source::Truth, None, verdict);
+        if verdict.is_err() {
+            return;
+        }
         let seq = t.seq;
         self.truth_seen = true;
         self.truth.insert(seq, t);
@@ -169,13 +218,19 @@ impl Analyzer {
                 self.pair(&e, &t, recv_ns);
             }
         }
-        if seq > TRUTH_WINDOW {
-            let keep = self.truth.split_off(&(seq - TRUTH_WINDOW));
+        self.truth_max_seq = self.truth_max_seq.max(seq);
+        if self.truth_max_seq > TRUTH_WINDOW {
+            let keep = self.truth.split_off(&(self.truth_max_seq - TRUTH_WINDOW));
             self.truth = keep;
         }
     }
 
-    fn on_status(&mut self, s: EmulatorStatus, recv_ns: u64) {
+    fn on_status(&mut self, s: EmulatorStatus, recv_ns: u64, from: Origin) {
+        let verdict = self.slots.judge_status(&s);
+        self.intake.book(from, Source::Status, None, verdict);
+        if verdict.is_err() {
+            return;
+        }
         self.procs.track("sensor-emulator", s.pid);
         if s.phase == PHASE_FINISHED && self.finished_at_ns.is_none() {
             self.finished_at_ns = Some(recv_ns);
@@ -189,7 +244,12 @@ impl Analyzer {
         }
     }
 
-    fn on_estimate(&mut self, e: Estimate, recv_ns: u64) {
+    fn on_estimate(&mut self, e: Estimate, recv_ns: u64, from: Origin) {
+        if let Err(kind) = self.slots.judge_estimate(&e) {
+            self.intake
+                .book(from, Source::Estimate, Some(e.pid), Err(kind));
+            return;
+        }
         if let Some([a, b]) = self.slots.on_estimate(&e) {
             self.notes.push(format!(
                 "[monitor {}] slot '{}': no estimate for seqs [{a}, {b}] ({} seqs), resumed by pid {}",
@@ -209,8 +269,29 @@ impl Analyzer {
         let Some(track) = self.estimators.get_mut(&name) else {
             return;
         };
-        if track.arrive(&e, recv_ns, deadline) == Arrival::Duplicate {
-            return;
+        match track.arrive(&e, recv_ns, deadline) {
+            Arrival::New => {}
+            Arrival::Duplicate => {
+                self.intake
+                    .book(from, Source::Estimate, Some(e.pid), Ok(()));
+                return;
+            }
+            Arrival::Refused => {
+                let refused = Err(DropKind::TooFragmented);
+                self.intake
+                    .book(from, Source::Estimate, Some(e.pid), refused);
+                return;
+            }
+        }
+        self.intake
+            .book(from, Source::Estimate, Some(e.pid), Ok(()));
+        if let Some(ps) = self.per_second.as_mut() {
+            ps.record(
+                &name,
+                e.seq,
+                e.publish_ns.saturating_sub(e.radar_publish_ns),
+                recv_ns,
+            );
         }
         match self.truth.get(&e.seq).copied() {
             Some(t) => self.pair(&e, &t, recv_ns),
@@ -289,8 +370,7 @@ impl Analyzer {
         let t = now_ns.saturating_sub(self.start_ns.unwrap_or(now_ns)) as f64 * 1e-9;
         let mut line = format!(
             "[monitor {}] t={t:.0}s radar {}",
-            self.cfg.run_id,
-            self.radar_seen.len()
+            self.cfg.run_id, self.radar_received
         );
         for (name, tr) in &self.estimators {
             let p99 = tr.publish_latency.latency_us().p99;
@@ -315,7 +395,7 @@ impl Analyzer {
         let finished = self.status.is_some_and(|s| s.phase == PHASE_FINISHED);
         let samples = match self.status {
             Some(s) if finished => s.samples,
-            _ => self.radar_seen.len(),
+            _ => self.radar_received,
         };
         let last_radar = match self.last_seq() {
             Some(l) => Some(l),
@@ -326,14 +406,14 @@ impl Analyzer {
         names.extend(self.cfg.expected.iter().cloned());
         let mut estimators = BTreeMap::new();
         let mut complete = finished && samples > 0;
+        // One pass over the pending estimates (bounded by PENDING_LIMIT), not one per name.
+        let mut pending_by_name: BTreeMap<String, u64> = BTreeMap::new();
+        for (e, _) in self.pending.values().flatten() {
+            *pending_by_name.entry(decode_name(&e.name)).or_default() += 1;
+        }
         for name in names {
             let expected = self.cfg.expected.contains(&name);
-            let unpaired: u64 = self
-                .pending
-                .values()
-                .flatten()
-                .filter(|(e, _)| decode_name(&e.name) == name)
-                .count() as u64
+            let unpaired: u64 = pending_by_name.get(&name).copied().unwrap_or(0)
                 + self.estimators.get(&name).map_or(0, |t| t.unpaired_dropped);
             let report = match self.estimators.get(&name) {
                 Some(tr) => {
@@ -441,7 +521,7 @@ impl Analyzer {
             complete,
             radar: RadarReport {
                 samples,
-                received: self.radar_seen.len(),
+                received: self.radar_received,
                 dropouts: self.radar_dropouts,
                 rate_hz: st.and_then(|s| finite(s.rate_hz)),
                 finished,
@@ -456,6 +536,7 @@ impl Analyzer {
             processes,
             cores,
             slots: self.slots.section(margin),
+            intake: self.intake.section(),
         }
     }
 
@@ -464,6 +545,11 @@ impl Analyzer {
     pub fn finish(mut self) -> (Report, Option<CsvError>) {
         let report = self.report(0);
         let mut csv_error = self.csv_error.take();
+        if let Some(ps) = self.per_second.take() {
+            if let Err(e) = ps.finish(&self.procs, &report) {
+                csv_error.get_or_insert(e);
+            }
+        }
         if let Some(mut csv) = self.csv.take() {
             // Estimates whose truth never came (a CSV replay) are kept too, with NaN truth.
             let unpaired = std::mem::take(&mut self.pending);
@@ -489,6 +575,13 @@ mod tests {
     use crate::pairing::tests::{estimate, truth};
     use crate::report::tests::checked;
     use shared_types::payload::{encode_name, PHASE_RUNNING, RADAR_VALID, STATUS_DIVERGED};
+    use shared_types::Estimate;
+
+    /// The publisher of the legitimate samples in these tests.
+    const EMU: Origin = Origin {
+        publisher_id: 0xe,
+        node_pid: Some(1),
+    };
 
     fn cfg(expected: &[&str]) -> AnalyzerConfig {
         AnalyzerConfig {
@@ -513,6 +606,7 @@ mod tests {
                 _pad: 0,
             },
             recv_ns: 1_000_000 * seq + 30_000,
+            from: EMU,
         }
     }
 
@@ -531,6 +625,7 @@ mod tests {
                 scenario: encode_name("lane_change").unwrap(),
             },
             recv_ns,
+            from: EMU,
         }
     }
 
@@ -538,6 +633,7 @@ mod tests {
         Event::Estimate {
             sample: estimate(name, seq, x_m, 0.0),
             recv_ns: 1_000_000 * seq + 80_000,
+            from: EMU,
         }
     }
 
@@ -552,6 +648,7 @@ mod tests {
             a.handle(Event::Truth {
                 sample: truth(seq, 0.0, 0.0),
                 recv_ns: 1_000_000 * seq + 40_000,
+                from: EMU,
             });
             a.handle(est("a", seq, 0.1));
         }
@@ -589,6 +686,7 @@ mod tests {
             a.handle(Event::Truth {
                 sample: truth(seq, 0.0, 0.0),
                 recv_ns: 0,
+                from: EMU,
             });
             if seq != 2 {
                 a.handle(est("a", seq, 0.0));
@@ -648,6 +746,7 @@ mod tests {
                 a.handle(Event::Truth {
                     sample: truth(seq, 0.0, 0.0),
                     recv_ns: 0,
+                    from: EMU,
                 });
             }
             a.handle(est("a", seq, 0.5));
@@ -686,6 +785,7 @@ mod tests {
         a.handle(Event::Truth {
             sample: truth(0, 0.0, 0.0),
             recv_ns: 0,
+            from: EMU,
         });
         a.handle(est("a", 0, 0.0));
         a.handle(status(PHASE_FINISHED, 1, 2_000_000));
@@ -717,7 +817,7 @@ mod tests {
         for key in ["pos_m", "psi_deg", "v_mps"] {
             assert!(e["rms"].get(key).is_some(), "{key}");
         }
-        assert_eq!(v["format"], "ycoo-report-v1");
+        assert_eq!(v["format"], "ycoo-report-v2");
         let back: Report = serde_json::from_value(v).expect("the report reads back");
         assert_eq!(back, r);
         checked(&r);
@@ -735,23 +835,29 @@ mod tests {
         a.handle(Event::Truth {
             sample: truth(1, 0.0, 0.0),
             recv_ns: 0,
+            from: EMU,
         });
         let mut diverged = estimate("a", 1, f64::NAN, f64::INFINITY);
         diverged.status |= STATUS_DIVERGED;
         a.handle(Event::Estimate {
             sample: diverged,
             recv_ns: 1_100_000,
+            from: EMU,
         });
+        // A non-finite state is accepted only with the DIVERGED bit (without it, it is dropped
+        // as implausible: see `a_nan_state_without_the_diverged_bit_is_dropped`).
         let mut swapped = estimate("a", 2, f64::NAN, 0.0);
+        swapped.status |= STATUS_DIVERGED;
         swapped.pid = 78;
         a.handle(Event::Estimate {
             sample: swapped,
             recv_ns: 2_100_000,
+            from: EMU,
         });
         a.handle(Event::Shutdown { now_ns: 3_000_000 });
         let (r, _) = a.finish();
         let e = &r.estimators["a"];
-        assert_eq!((e.paired, e.non_finite_errors, e.diverged), (1, 1, 1));
+        assert_eq!((e.paired, e.non_finite_errors, e.diverged), (1, 1, 2));
         // Each part on its own: x, position and heading were not finite, y and speed were.
         for part in [e.rms, e.max_err] {
             assert_eq!((part.pos_m, part.x_m, part.psi_deg), (None, None, None));
@@ -763,5 +869,167 @@ mod tests {
         assert_eq!(swap.max_jump.pos_m, None);
         checked(&r);
         assert!(r.summary_table().contains("ghost"));
+    }
+
+    const ROGUE: Origin = Origin {
+        publisher_id: 0xbad,
+        node_pid: Some(666),
+    };
+
+    /// A second publisher sends one rogue sample of every class amid a legitimate run. Old code:
+    /// the bitset of seqs tried to allocate 125 GB (seq + 10^12) or 2.3e18 bytes (an estimate
+    /// at 2^64-1) and aborted; a rogue truth at 2^64-1 emptied the truth window; the NaN state
+    /// and the invalid names became duplicates or new estimators (an incomplete run).
+    #[test]
+    fn rogue_samples_are_dropped_by_kind_under_their_publisher_and_change_nothing_else() {
+        let mut a = Analyzer::new(cfg(&["a"]), None);
+        let rogue_radar = |seq: u64, f: &dyn Fn(&mut RadarSample)| {
+            let Event::Radar { mut sample, .. } = radar(seq.min(1000)) else {
+                unreachable!()
+            };
+            sample.seq = seq;
+            f(&mut sample);
+            Event::Radar {
+                sample,
+                recv_ns: 0,
+                from: ROGUE,
+            }
+        };
+        let rogue_est = |f: &dyn Fn(&mut Estimate)| {
+            let mut sample = estimate("a", 3, 0.0, 0.0);
+            sample.pid = 666;
+            f(&mut sample);
+            Event::Estimate {
+                sample,
+                recv_ns: 0,
+                from: ROGUE,
+            }
+        };
+        for seq in 0..10 {
+            a.handle(radar(seq));
+            a.handle(Event::Truth {
+                sample: truth(seq, 0.0, 0.0),
+                recv_ns: 0,
+                from: EMU,
+            });
+            if seq == 5 {
+                a.handle(rogue_radar(4 + 1_000_000_000_000, &|_| {}));
+                a.handle(rogue_radar(u64::MAX, &|_| {}));
+                a.handle(rogue_radar(6, &|r| r.t_sim_s += 1e6));
+                a.handle(rogue_radar(6, &|r| r.t_sim_s = 1e308));
+                a.handle(rogue_radar(6, &|r| r.x_m = f64::NAN));
+                a.handle(rogue_radar(6, &|r| r.y_m = f64::INFINITY));
+                a.handle(rogue_radar(6, &|r| r.flags |= 1 << 9));
+                a.handle(rogue_radar(5, &|_| {}));
+                a.handle(rogue_radar(2, &|_| {}));
+                a.handle(rogue_est(&|e| e.seq = u64::MAX));
+                a.handle(rogue_est(&|e| e.algo = 77));
+                a.handle(rogue_est(&|e| e.name[..3].copy_from_slice(b"\xff\xfe\x01")));
+                a.handle(rogue_est(&|e| e.x_m = f64::NAN));
+                let mut t = truth(u64::MAX, 0.0, 0.0);
+                t.t_sim_s = 0.005;
+                a.handle(Event::Truth {
+                    sample: t,
+                    recv_ns: 0,
+                    from: ROGUE,
+                });
+                let Event::Status { mut sample, .. } = status(PHASE_FINISHED, 1, 0) else {
+                    unreachable!()
+                };
+                sample.last_seq = u64::MAX - 1;
+                a.handle(Event::Status {
+                    sample,
+                    recv_ns: 0,
+                    from: ROGUE,
+                });
+            }
+            a.handle(est("a", seq, 0.0));
+        }
+        assert!(a.handle(status(PHASE_FINISHED, 10, 20_000_000)).done);
+        let (r, _) = a.finish();
+        checked(&r);
+        assert!(r.complete, "{r:?}");
+        assert_eq!(r.estimators.keys().collect::<Vec<_>>(), ["a"]);
+        let e = &r.estimators["a"];
+        assert_eq!(
+            (e.estimates, e.missing, e.duplicates, e.paired),
+            (10, 0, 0, 10)
+        );
+        assert_eq!((r.radar.received, r.slots.radar_last_seq), (10, Some(9)));
+        assert_eq!(r.slots.radar_faults.out_of_order_seq, 0);
+        let rogue = &r.intake.publishers["bad"];
+        assert_eq!(rogue.node_pid, Some(666));
+        assert_eq!(rogue.payload_pids, vec![666]);
+        assert_eq!((rogue.received, rogue.accepted), (15, 0));
+        let want: BTreeMap<String, u64> = [
+            ("seq_jump", 5),
+            ("time_jump", 2),
+            ("non_finite", 3),
+            ("bad_flags", 1),
+            ("duplicate_seq", 2),
+            ("unknown_algo", 1),
+            ("bad_name", 1),
+        ]
+        .into_iter()
+        .map(|(k, n)| (k.to_string(), n))
+        .collect();
+        assert_eq!(rogue.dropped, want);
+        assert_eq!(r.intake.dropped, 15);
+        let emu = &r.intake.publishers["e"];
+        assert!(emu.dropped.is_empty() && emu.received == emu.accepted);
+        assert!(r.summary_table().contains("dropped 15 samples"));
+    }
+
+    /// The per-second CSV has its header, one row per second and estimator, and its columns add
+    /// up to the report.
+    #[test]
+    fn the_per_second_csv_adds_up_to_the_report() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("per_second.csv");
+        let ps = PerSecond::create(&path, 100.0).unwrap();
+        let mut a = Analyzer::new(cfg(&["a"]), None).with_per_second(ps);
+        // 3.5 s at 100 Hz (radar every 10 ms); "a" skips seqs 100..=104 and the last two.
+        for seq in 0..350u64 {
+            let at = 10_000_000 * seq;
+            let mut r = radar(seq);
+            if let Event::Radar { recv_ns, .. } = &mut r {
+                *recv_ns = at;
+            }
+            a.handle(r);
+            if !(100..105).contains(&seq) && seq < 348 {
+                let mut e = estimate("a", seq, 0.0, 0.0);
+                e.radar_publish_ns = at;
+                e.publish_ns = at + 40_000 + seq;
+                a.handle(Event::Estimate {
+                    sample: e,
+                    recv_ns: at + 50_000,
+                    from: EMU,
+                });
+            }
+        }
+        a.handle(status(PHASE_FINISHED, 350, 3_500_000_000));
+        let (r, err) = a.finish();
+        assert!(err.is_none());
+        let mut rd = csv::Reader::from_path(&path).unwrap();
+        let header: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+        assert_eq!(header, crate::export::PER_SECOND_HEADER);
+        let rows: Vec<csv::StringRecord> = rd.records().map(|r| r.unwrap()).collect();
+        let a_rows: Vec<&csv::StringRecord> = rows.iter().filter(|r| &r[1] == "a").collect();
+        assert_eq!(
+            a_rows.iter().map(|r| &r[0]).collect::<Vec<_>>(),
+            ["1", "2", "3", "4"]
+        );
+        let sum =
+            |col: usize| -> i64 { a_rows.iter().map(|r| r[col].parse::<i64>().unwrap()).sum() };
+        let e = &r.estimators["a"];
+        assert_eq!((e.estimates, e.missing), (343, 7));
+        assert_eq!(sum(2), 343);
+        assert_eq!(sum(3), 7);
+        // The 5 skipped seqs are found in the second they were skipped in.
+        assert_eq!(&a_rows[1][3], "5");
+        let mean: f64 = a_rows[0][5].parse().unwrap();
+        assert!((40.0..41.0).contains(&mean), "{mean}");
+        let (min, max): (f64, f64) = (a_rows[0][4].parse().unwrap(), a_rows[0][6].parse().unwrap());
+        assert!(min <= mean && mean <= max);
     }
 }

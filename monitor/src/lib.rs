@@ -9,13 +9,19 @@
 //! | [`analysis`] | the analysis thread's state machine: consumes events, knows when the run is over |
 //! | [`report`] | report.json, the human summary table |
 //! | [`output`] | atomic files and the samples.csv writer |
-//! | [`slots`] | logical estimator slots across processes: gaps, swap transients, radar faults |
+//! | [`slots`] | logical estimator slots across processes: gaps, swap transients, radar faults; the judgement of every sample against the stream |
+//! | [`intake`] | the bounds of that judgement, drop kinds, the per-publisher account |
+//! | [`seqset`] | seq sets as ranges (memory by fragmentation, never by seq value) |
+//! | [`export`] | `--histogram` (cyclictest text, HdrHistogram `.hgrm`) and `--per-second` CSV |
 
 pub mod analysis;
 pub mod events;
+pub mod export;
+pub mod intake;
 pub mod output;
 pub mod pairing;
 pub mod procstat;
 pub mod report;
+pub mod seqset;
 pub mod slots;
 pub mod stats;

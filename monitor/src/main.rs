@@ -8,6 +8,16 @@
 //! is also printed (stdout). Log lines (start, warnings, slot gaps, the status line each second)
 //! go through `tracing` to stderr, filtered by `RUST_LOG` (default `info`). `--print-schema`
 //! prints the JSON Schema of report.json (`monitor/report.schema.json`) and exits.
+//! `--histogram FILE` also writes each estimator's latency as a cyclictest-style histogram and
+//! one HdrHistogram `.hgrm` per estimator beside it; `--per-second FILE.csv` a row per second
+//! and estimator or process (see [`monitor::export`]).
+//!
+//! Hostile input: any process of the user can publish on the run's services. Ingest keeps each
+//! sample's publisher (iceoryx2's publisher id and the pid of its node) and drains at most
+//! [`DRAIN_BATCH`] samples per port and wake-up; the channel to the analysis is bounded (a slow
+//! analysis back-pressures ingest, whose iceoryx2 buffers then overflow, never the heap); the
+//! analysis judges every sample ([`monitor::intake`]) and polls for SIGINT/SIGTERM between
+//! events, finishing its report within [`STOP_GRACE`] of one.
 //!
 //! Exit codes: 0 complete run, 4 report written but the run is incomplete (a radar sample
 //! without all its estimates, or no end status), 1 failure, 2 bad input.
@@ -22,18 +32,30 @@ use anyhow::Context;
 use clap::Parser;
 use cli_support::atomic_file::write_atomic;
 use cli_support::exit::{exit_code_for, BadInput};
-use crossbeam_channel::{unbounded, Receiver as ChanRx, Sender as ChanTx};
+use crossbeam_channel::{bounded, Receiver as ChanRx, RecvTimeoutError, Sender as ChanTx};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
 use monitor::analysis::{Analyzer, AnalyzerConfig};
 use monitor::events::Event;
+use monitor::export::{cyclictest_histogram, hgrm, hgrm_path, PerSecond, HISTOGRAM_MAX_US};
+use monitor::intake::Origin;
 use monitor::output::CsvSink;
+use monitor::procstat::clock_ticks_per_s;
 use monitor::report::Report;
-use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, run_waitset};
-use pipeline_ipc::ports::{Poller, Receiver};
+use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, run_waitset, termination_requested};
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
 use pipeline_rt::clock::monotonic_ns;
-use shared_types::{EmulatorStatus, Estimate, RadarSample, TruthSample};
+
+/// Most samples taken from one port per wake-up (a flooding publisher cannot keep ingest in
+/// one drain; the rest waits for the next poll, 5 ms later).
+const DRAIN_BATCH: usize = 8192;
+/// Events the ingest thread may queue ahead of the analysis.
+const CHANNEL_CAPACITY: usize = 1 << 16;
+/// After SIGINT/SIGTERM the analysis takes what is queued for at most this long, then finishes.
+const STOP_GRACE: Duration = Duration::from_millis(200);
 
 #[derive(Parser, Debug)]
 #[command(
@@ -84,6 +106,18 @@ struct Args {
     /// Print the JSON Schema of report.json and exit.
     #[arg(long)]
     print_schema: bool,
+    /// Write each estimator's latency (radar publish -> estimate publish) to FILE as a
+    /// cyclictest-style histogram (one row per microsecond) and one HdrHistogram
+    /// `<stem>.<estimator>.hgrm` per estimator beside it.
+    #[arg(long, value_name = "FILE")]
+    histogram: Option<PathBuf>,
+    /// Microsecond buckets of the --histogram text (larger latencies count as overflows).
+    #[arg(long, default_value_t = HISTOGRAM_MAX_US)]
+    histogram_max_us: u64,
+    /// Write a CSV with one row per second per estimator and process (received, lost, latency
+    /// min/mean/max/p99 in us, CPU % and RSS in KiB).
+    #[arg(long, value_name = "FILE.csv")]
+    per_second: Option<PathBuf>,
 }
 
 /// The output file names of a segment (or the plain names).
@@ -159,13 +193,30 @@ fn run(args: Args) -> anyhow::Result<Report> {
         status_every_ns: if args.quiet { 0 } else { 1_000_000_000 },
         sample_proc: true,
     };
-    let (tx, rx) = unbounded::<Event>();
+    if args.histogram_max_us == 0 || args.histogram_max_us > 10_000_000 {
+        return Err(BadInput(format!(
+            "--histogram-max-us {} must be 1 to 10000000",
+            args.histogram_max_us
+        ))
+        .into());
+    }
+    let mut analyzer = Analyzer::new(cfg, Some(csv));
+    if let Some(path) = &args.per_second {
+        let ps = PerSecond::create(path, clock_ticks_per_s())
+            .with_context(|| format!("creating --per-second {}", path.display()))?;
+        analyzer = analyzer.with_per_second(ps);
+    }
+    let histogram = args
+        .histogram
+        .clone()
+        .map(|path| (path, args.histogram_max_us));
+    let (tx, rx) = bounded::<Event>(CHANNEL_CAPACITY);
     let stop = Arc::new(AtomicBool::new(false));
     let analysis = {
         let stop = Arc::clone(&stop);
         std::thread::Builder::new()
             .name("analysis".into())
-            .spawn(move || analyse(Analyzer::new(cfg, Some(csv)), rx, stop, names, snapshot_ns))
+            .spawn(move || analyse(analyzer, rx, stop, names, snapshot_ns, histogram))
             .context("starting the analysis thread")?
     };
     // After the analysis thread exists, so that only this (ingest) thread becomes real-time.
@@ -175,15 +226,36 @@ fn run(args: Args) -> anyhow::Result<Report> {
         }
     }
     let ingest_result = ingest(&run_id, &tx, &stop, args.timeout_s);
-    // Whatever stopped the ingest, the analysis gets to finish its report.
+    // Whatever stopped the ingest, the analysis gets to finish its report (a full channel is
+    // drained by it; a finished analysis has dropped its end and the send fails at once).
     let _ = tx.send(Event::Shutdown {
         now_ns: monotonic_ns(),
     });
+    drop(tx);
     let report = analysis
         .join()
         .map_err(|_| anyhow::anyhow!("the analysis thread panicked"))??;
     ingest_result?;
     Ok(report)
+}
+
+/// The next event, or `None` when the run is over for the analysis: the channel closed, or
+/// SIGINT/SIGTERM arrived and [`STOP_GRACE`] has passed since (what is queued until then is
+/// still taken).
+fn next_event(rx: &ChanRx<Event>, stop_by: &mut Option<std::time::Instant>) -> Option<Event> {
+    loop {
+        if stop_by.is_none() && termination_requested() {
+            *stop_by = Some(std::time::Instant::now() + STOP_GRACE);
+        }
+        if let Some(deadline) = *stop_by {
+            return rx.recv_deadline(deadline).ok();
+        }
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(event) => return Some(event),
+            Err(RecvTimeoutError::Timeout) => continue,
+            Err(RecvTimeoutError::Disconnected) => return None,
+        }
+    }
 }
 
 fn analyse(
@@ -192,9 +264,11 @@ fn analyse(
     stop: Arc<AtomicBool>,
     out: OutNames,
     snapshot_ns: Option<u64>,
+    histogram: Option<(PathBuf, u64)>,
 ) -> anyhow::Result<Report> {
     let mut next_snapshot_ns = snapshot_ns.map(|p| monotonic_ns() + p);
-    while let Ok(event) = rx.recv() {
+    let mut stop_by = None;
+    while let Some(event) = next_event(&rx, &mut stop_by) {
         let step = analyzer.handle(event);
         for note in &step.notes {
             tracing::info!("{note}");
@@ -216,12 +290,29 @@ fn analyse(
         }
     }
     stop.store(true, Ordering::Release);
+    drop(rx);
+    if stop_by.is_some() {
+        tracing::info!("termination requested: finishing the report");
+    }
+    let latencies = histogram
+        .as_ref()
+        .map(|_| analyzer.publish_latencies())
+        .unwrap_or_default();
     let (report, csv_error) = analyzer.finish();
     write_report(&out.report, &report)?;
     let table = report.summary_table();
     write_atomic(&out.summary, table.as_bytes())
         .with_context(|| format!("writing {}", out.summary.display()))?;
     print!("{table}");
+    if let Some((path, max_us)) = &histogram {
+        write_atomic(path, cyclictest_histogram(&latencies, *max_us).as_bytes())
+            .with_context(|| format!("writing --histogram {}", path.display()))?;
+        for (name, h) in &latencies {
+            let hp = hgrm_path(path, name);
+            write_atomic(&hp, hgrm(h).as_bytes())
+                .with_context(|| format!("writing {}", hp.display()))?;
+        }
+    }
     if let Some(e) = csv_error {
         return Err(anyhow::Error::new(e).context(format!("writing {}", out.samples.display())));
     }
@@ -234,30 +325,68 @@ fn write_report(path: &std::path::Path, report: &Report) -> anyhow::Result<()> {
     write_atomic(path, json.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }
 
-/// Drains `rx` into the channel as `make(sample, receipt time)`.
-fn drain<P: ZeroCopySend + std::fmt::Debug + Copy + 'static>(
-    rx: &Receiver<P>,
-    tx: &ChanTx<Event>,
-    make: fn(P, u64) -> Event,
-) -> anyhow::Result<()> {
-    rx.clear_events()?;
-    while let Some(sample) = rx.receive()? {
-        // A closed channel means the analysis is over; the rest is dropped.
-        let _ = tx.send(make(sample, monotonic_ns()));
-    }
-    Ok(())
+/// A subscriber (and, for a woken port, its listener) that keeps each sample's publisher.
+struct Tap<P: ZeroCopySend + std::fmt::Debug + Copy + 'static> {
+    subscriber: Subscriber<ipc::Service, P, ()>,
+    listener: Option<Listener<ipc::Service>>,
 }
 
-/// Drains a listener-less subscriber into the channel.
-fn drain_polled<P: ZeroCopySend + std::fmt::Debug + Copy + 'static>(
-    rx: &Poller<P>,
-    tx: &ChanTx<Event>,
-    make: fn(P, u64) -> Event,
-) -> anyhow::Result<()> {
-    while let Some(sample) = rx.receive()? {
-        let _ = tx.send(make(sample, monotonic_ns()));
+impl<P: ZeroCopySend + std::fmt::Debug + Copy + 'static> Tap<P> {
+    /// Subscribes to `service`; with `events`, also listens (the listener first, so that a
+    /// sample published in between is still announced).
+    fn new(
+        service: &publish_subscribe::PortFactory<ipc::Service, P, ()>,
+        events: Option<&event::PortFactory<ipc::Service>>,
+    ) -> anyhow::Result<Self> {
+        let name = service.name().as_str().to_string();
+        let listener = match events {
+            Some(ev) => Some(
+                ev.listener_builder()
+                    .create()
+                    .map_err(|e| anyhow::anyhow!("create listener {name}: {e:?}"))?,
+            ),
+            None => None,
+        };
+        let subscriber = service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("create subscriber {name}: {e:?}"))?;
+        Ok(Self {
+            subscriber,
+            listener,
+        })
     }
-    Ok(())
+
+    /// Takes up to [`DRAIN_BATCH`] samples into the channel as `make(sample, receipt, origin)`.
+    fn drain(&self, tx: &ChanTx<Event>, make: fn(P, u64, Origin) -> Event) -> anyhow::Result<()> {
+        if let Some(l) = &self.listener {
+            l.try_wait(|_| {})
+                .map_err(|e| anyhow::anyhow!("listener try_wait: {e:?}"))?;
+        }
+        for _ in 0..DRAIN_BATCH {
+            let sample = self
+                .subscriber
+                .receive()
+                .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?;
+            let Some(sample) = sample else {
+                break;
+            };
+            let header = sample.header();
+            let from = Origin {
+                publisher_id: header.publisher_id().value(),
+                node_pid: header
+                    .node_id()
+                    .pid::<ipc::Service>()
+                    .ok()
+                    .and_then(|p| u32::try_from(p.value()).ok()),
+            };
+            let payload = *sample.payload();
+            drop(sample);
+            // A closed channel means the analysis is over; the rest is dropped.
+            let _ = tx.send(make(payload, monotonic_ns(), from));
+        }
+        Ok(())
+    }
 }
 
 fn ingest(
@@ -269,24 +398,28 @@ fn ingest(
     let node = services::create_node(run_id, "monitor")?;
     // Estimates first: once the emulator sees every radar subscriber, the monitor already listens
     // to every estimate.
-    let estimates = Receiver::<Estimate>::new(
+    let estimates = Tap::new(
         &services::estimate_service(&node, run_id)?,
-        &services::event_service(&node, run_id, services::ESTIMATE)?,
+        Some(&services::event_service(&node, run_id, services::ESTIMATE)?),
     )?;
-    let truth = Poller::<TruthSample>::new(&services::truth_service(&node, run_id)?)?;
-    let status = Receiver::<EmulatorStatus>::new(
+    let truth = Tap::new(&services::truth_service(&node, run_id)?, None)?;
+    let status = Tap::new(
         &services::status_service(&node, run_id)?,
-        &services::event_service(&node, run_id, services::STATUS)?,
+        Some(&services::event_service(&node, run_id, services::STATUS)?),
     )?;
-    let radar = Poller::<RadarSample>::new(&services::radar_service(&node, run_id)?)?;
+    let radar = Tap::new(&services::radar_service(&node, run_id)?, None)?;
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| anyhow::anyhow!("create waitset: {e:?}"))?;
+    let (Some(est_listener), Some(status_listener)) = (&estimates.listener, &status.listener)
+    else {
+        anyhow::bail!("the estimate and status taps have listeners");
+    };
     let g_est = waitset
-        .attach_notification(&estimates)
+        .attach_notification(est_listener)
         .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
     let g_status = waitset
-        .attach_notification(&status)
+        .attach_notification(status_listener)
         .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
     // Radar and truth are not latency-critical here: they are drained every `poll` (5 ms, well
     // inside their subscriber buffers), so the monitor wakes at the radar rate only for the
@@ -307,27 +440,31 @@ fn ingest(
         let result = (|| -> anyhow::Result<()> {
             let rescue = id.has_event_from(&poll);
             if rescue {
-                drain_polled(&radar, tx, |sample, recv_ns| Event::Radar {
+                radar.drain(tx, |sample, recv_ns, from| Event::Radar {
                     sample,
                     recv_ns,
+                    from,
                 })?;
             }
             if rescue || id.has_event_from(&g_est) {
-                drain(&estimates, tx, |sample, recv_ns| Event::Estimate {
+                estimates.drain(tx, |sample, recv_ns, from| Event::Estimate {
                     sample,
                     recv_ns,
+                    from,
                 })?;
             }
             if rescue {
-                drain_polled(&truth, tx, |sample, recv_ns| Event::Truth {
+                truth.drain(tx, |sample, recv_ns, from| Event::Truth {
                     sample,
                     recv_ns,
+                    from,
                 })?;
             }
             if rescue || id.has_event_from(&g_status) {
-                drain(&status, tx, |sample, recv_ns| Event::Status {
+                status.drain(tx, |sample, recv_ns, from| Event::Status {
                     sample,
                     recv_ns,
+                    from,
                 })?;
             }
             if id.has_event_from(&tick) {

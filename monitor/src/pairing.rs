@@ -1,54 +1,12 @@
 //! Per-estimator bookkeeping: which seqs arrived (duplicates, out-of-order, missing), latency,
-//! deadline and compute histograms, and the estimation error against truth paired by seq.
+//! deadline and compute histograms, and the estimation error against truth paired by seq. The
+//! seqs answered are a [`SeqSet`] of ranges (memory by fragmentation, not by seq value).
 
 use shared_types::payload::{decode_name, Estimate, TruthSample, STATUS_DIVERGED};
 use vehicle::{State, StateError};
 
+use crate::seqset::{Insert, SeqSet};
 use crate::stats::{ErrorAcc, NsHistogram};
-
-/// A growable bitset of seqs.
-#[derive(Debug, Clone, Default)]
-pub struct SeqSet {
-    words: Vec<u64>,
-    len: u64,
-}
-
-impl SeqSet {
-    /// Inserts `seq`; false if it was already there.
-    pub fn insert(&mut self, seq: u64) -> bool {
-        let (w, b) = ((seq / 64) as usize, seq % 64);
-        if w >= self.words.len() {
-            self.words.resize(w + 1, 0);
-        }
-        let was = self.words[w] & (1 << b) != 0;
-        self.words[w] |= 1 << b;
-        if !was {
-            self.len += 1;
-        }
-        !was
-    }
-
-    pub fn contains(&self, seq: u64) -> bool {
-        let (w, b) = ((seq / 64) as usize, seq % 64);
-        self.words.get(w).is_some_and(|x| x & (1 << b) != 0)
-    }
-
-    pub fn len(&self) -> u64 {
-        self.len
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
-    /// How many seqs of `first..=last` are absent.
-    pub fn missing_in(&self, first: u64, last: u64) -> u64 {
-        if last < first {
-            return 0;
-        }
-        (first..=last).filter(|&s| !self.contains(s)).count() as u64
-    }
-}
 
 /// One estimate paired with the truth of the same seq (a row of samples.csv).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -162,6 +120,8 @@ pub enum Arrival {
     /// First time this seq was seen from this estimator.
     New,
     Duplicate,
+    /// Not booked: the seq would have fragmented the estimator's seq set beyond its cap.
+    Refused,
 }
 
 impl EstimatorTrack {
@@ -199,9 +159,13 @@ impl EstimatorTrack {
         self.pid = e.pid;
         self.algo_code = e.algo;
         self.last_recv_ns = recv_ns;
-        if !self.seen.insert(e.seq) {
-            self.duplicates += 1;
-            return Arrival::Duplicate;
+        match self.seen.insert(e.seq) {
+            Insert::New => {}
+            Insert::Present => {
+                self.duplicates += 1;
+                return Arrival::Duplicate;
+            }
+            Insert::Full => return Arrival::Refused,
         }
         if self.max_seq.is_some_and(|m| e.seq < m) {
             self.out_of_order += 1;
@@ -291,17 +255,6 @@ pub(crate) mod tests {
             delta_f_rad: 0.0,
             accel_mps2: 0.0,
         }
-    }
-
-    #[test]
-    fn seq_set_counts_and_finds_holes() {
-        let mut s = SeqSet::default();
-        assert!(s.insert(0));
-        assert!(s.insert(130));
-        assert!(!s.insert(130));
-        assert_eq!(s.len(), 2);
-        assert_eq!(s.missing_in(0, 130), 129);
-        assert_eq!(s.missing_in(5, 4), 0);
     }
 
     #[test]

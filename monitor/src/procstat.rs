@@ -22,6 +22,14 @@ pub fn parse_vm_hwm_kib(text: &str) -> Option<u64> {
         .and_then(|v| v.parse().ok())
 }
 
+/// VmRSS (current resident set) in KiB, from the text of /proc/<pid>/status.
+pub fn parse_vm_rss_kib(text: &str) -> Option<u64> {
+    text.lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+}
+
 /// Per-core (busy, total) jiffies from the text of /proc/stat (`cpuN` lines only).
 pub fn parse_proc_stat_cores(text: &str) -> BTreeMap<usize, (u64, u64)> {
     let mut out = BTreeMap::new();
@@ -68,6 +76,19 @@ struct Tracked {
     first: Option<Observation>,
     last: Option<Observation>,
     max_rss_kib: u64,
+    /// VmRSS at the last observation.
+    rss_kib: Option<u64>,
+}
+
+/// The newest observation of a tracked process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Latest {
+    pub pid: u32,
+    pub t_ns: u64,
+    /// utime + stime in clock ticks.
+    pub ticks: u64,
+    /// VmRSS, KiB.
+    pub rss_kib: Option<u64>,
 }
 
 /// CPU load and peak RSS of named processes.
@@ -97,6 +118,7 @@ impl ProcessTracker {
                     first: None,
                     last: None,
                     max_rss_kib: 0,
+                    rss_kib: None,
                 },
             );
         }
@@ -125,12 +147,32 @@ impl ProcessTracker {
             let Some(ticks) = stat.as_deref().and_then(parse_pid_stat_ticks) else {
                 continue; // gone: keep the last observation
             };
-            let rss = std::fs::read_to_string(format!("/proc/{pid}/status"))
-                .ok()
-                .as_deref()
-                .and_then(parse_vm_hwm_kib);
+            let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok();
+            let rss = status.as_deref().and_then(parse_vm_hwm_kib);
             self.observe(&name, t_ns, ticks, rss);
+            if let Some(t) = self.procs.get_mut(&name) {
+                t.rss_kib = status.as_deref().and_then(parse_vm_rss_kib);
+            }
         }
+    }
+
+    /// The newest observation of every tracked process observed at least once.
+    pub fn latest(&self) -> BTreeMap<String, Latest> {
+        self.procs
+            .iter()
+            .filter_map(|(name, t)| {
+                let last = t.last?;
+                Some((
+                    name.clone(),
+                    Latest {
+                        pid: t.pid,
+                        t_ns: last.t_ns,
+                        ticks: last.ticks,
+                        rss_kib: t.rss_kib,
+                    },
+                ))
+            })
+            .collect()
     }
 
     /// Load of every tracked process (no CPU share when observed fewer than twice).
@@ -211,6 +253,7 @@ mod tests {
         let text = "Name:\tmonitor\nVmPeak:\t  20000 kB\nVmHWM:\t    5120 kB\nVmRSS:\t 4000 kB\n";
         assert_eq!(parse_vm_hwm_kib(text), Some(5120));
         assert_eq!(parse_vm_hwm_kib("Name: x\n"), None);
+        assert_eq!(parse_vm_rss_kib(text), Some(4000));
     }
 
     #[test]

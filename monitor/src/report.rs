@@ -21,7 +21,9 @@ use crate::stats::{LatencyUs, PercentilesNs};
 
 /// The value of report.json's `"format"` field. Bump it (`-v2`, ...) whenever the report's shape
 /// or the meaning of a field changes, and regenerate `report.schema.json`.
-pub const REPORT_FORMAT: &str = "ycoo-report-v1";
+/// v2: the `intake` section (samples dropped per publisher and kind); `radar.received` and the
+/// slot window count accepted samples only; `gaps_not_listed` / `radar_gaps_not_listed`.
+pub const REPORT_FORMAT: &str = "ycoo-report-v2";
 
 /// `Some(v)` for a finite `v`, else `None` (NaN and infinities cannot be written as JSON).
 pub fn finite(v: f64) -> Option<f64> {
@@ -85,13 +87,17 @@ pub struct Report {
     /// faults (see [`crate::slots`]).
     #[serde(default)]
     pub slots: crate::slots::SlotsSection,
+    /// Samples the monitor refused, per publisher and kind, and the bounds it applied (see
+    /// [`crate::intake`]).
+    pub intake: crate::intake::IntakeSection,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RadarReport {
     /// Radar samples the emulator published (from its final status), else those received.
     pub samples: u64,
-    /// Radar samples the monitor itself received.
+    /// Radar samples the monitor itself received and accepted (distinct seqs; the refused ones
+    /// are in `intake`).
     pub received: u64,
     pub dropouts: u64,
     /// The emulator's radar rate (`None` before its status arrived).
@@ -312,6 +318,25 @@ impl Report {
             .map(|(c, b)| format!("cpu{c} {}% busy", f1(Some(b.busy_percent))))
             .collect();
         s.push_str(&format!("cores: {}\n", cores.join(", ")));
+        if self.intake.dropped > 0 {
+            let by: Vec<String> = self
+                .intake
+                .publishers
+                .iter()
+                .filter(|(_, p)| !p.dropped.is_empty())
+                .map(|(id, p)| {
+                    let kinds: Vec<String> =
+                        p.dropped.iter().map(|(k, n)| format!("{k} {n}")).collect();
+                    let pid = p.node_pid.map_or_else(|| "?".into(), |v| v.to_string());
+                    format!("{} {id} (pid {pid}): {}", p.service, kinds.join(", "))
+                })
+                .collect();
+            s.push_str(&format!(
+                "dropped {} samples: {}\n",
+                self.intake.dropped,
+                by.join("; ")
+            ));
+        }
         s
     }
 }

@@ -7,26 +7,51 @@
 //! the seqs both answered (make-before-break overlap) or, without overlap, between the last
 //! estimate of the one and the first of the other.
 //!
-//! It also counts the faults it sees on the radar wire (NaN/inf positions flagged valid,
-//! duplicate and out-of-order seqs, time going backwards, jumps over [`JUMP_M`]) and the radar
-//! seqs the monitor never received (a silent sensor, an emulator outage, its own overflow).
+//! It also judges the radar stream ([`SlotBook::judge_radar`]) and every estimate, truth and
+//! status sample against it ([`SlotBook::judge_estimate`], [`SlotBook::judge_truth`],
+//! [`SlotBook::judge_status`]; the bounds are in [`crate::intake`]), counts the faults it sees on
+//! the radar wire (NaN/inf positions flagged valid, duplicate and out-of-order seqs, time going
+//! backwards, jumps over [`JUMP_M`]) and the radar seqs the monitor never received (a silent
+//! sensor, an emulator outage, its own overflow).
+//!
+//! Every seq set is a [`SeqSet`] of ranges and every scan walks ranges: no input value decides
+//! how much memory or time the book takes.
 
 use std::collections::{BTreeMap, VecDeque};
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use shared_types::payload::{algo_name, decode_name, Estimate};
+use shared_types::payload::{
+    algo_name, decode_name, EmulatorStatus, Estimate, TruthSample, ALGO_IMM, NAME_LEN,
+    PHASE_FINISHED, PHASE_RUNNING, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID, STATUS_ACQUIRING,
+    STATUS_COASTING, STATUS_DIVERGED, STATUS_GATED, STATUS_MEASUREMENT_USED, STATUS_REACQUIRED,
+};
 use shared_types::RadarSample;
 use vehicle::{State, StateError};
 
-use crate::pairing::SeqSet;
+use crate::intake::{
+    DropKind, CONFIRM_SILENCE_NS, MAX_GAP_S, MAX_NAMES, MAX_POSITION_M, MAX_PROCESSES_PER_SLOT,
+    SEQ_WINDOW,
+};
 use crate::report::finite;
+use crate::seqset::{complement, difference, Insert, SeqSet};
 
 /// A radar position this far from the previous valid one counts as a jump (an injected 50 m
 /// outlier makes two: out and back).
 pub const JUMP_M: f64 = 10.0;
 /// Estimates kept per process for the overlap comparison.
 const RECENT: usize = 8192;
+/// Gaps listed per slot (and radar gaps listed); the rest are counted in `*_not_listed`.
+pub const MAX_LISTED_GAPS: usize = 10_000;
+/// Every radar flag bit the ABI defines.
+pub const RADAR_KNOWN_FLAGS: u32 = RADAR_VALID | RADAR_DROPOUT | RADAR_LAST;
+/// Every estimate status bit an estimator sets.
+pub const STATUS_KNOWN_BITS: u32 = STATUS_MEASUREMENT_USED
+    | STATUS_COASTING
+    | STATUS_DIVERGED
+    | STATUS_GATED
+    | STATUS_REACQUIRED
+    | STATUS_ACQUIRING;
 
 /// Faults seen on the radar wire.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
@@ -112,8 +137,12 @@ pub struct SwapReport {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SlotReport {
     pub processes: Vec<ProcessSpan>,
-    /// `[first, last]` missing seqs (radar seqs the monitor saw, without an estimate).
+    /// `[first, last]` missing seqs (radar seqs the monitor saw, without an estimate); the first
+    /// [`MAX_LISTED_GAPS`].
     pub gaps: Vec<[u64; 2]>,
+    /// Gaps beyond the listing cap (their seqs are in `missing`).
+    #[serde(default)]
+    pub gaps_not_listed: u64,
     pub missing: u64,
     pub swaps: Vec<SwapReport>,
 }
@@ -121,14 +150,19 @@ pub struct SlotReport {
 /// The slot section of report.json.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SlotsSection {
-    /// The window judged: first and last radar seq the monitor received.
+    /// The window judged: first and last radar seq the monitor accepted.
     pub radar_first_seq: Option<u64>,
     pub radar_last_seq: Option<u64>,
-    /// `[first, last]` seqs inside the window of which the monitor received neither the radar
-    /// sample nor any estimate (not published, or lost on the way to everyone).
+    /// `[first, last]` seqs inside the window of which the monitor accepted neither the radar
+    /// sample nor any estimate (not published, lost on the way to everyone, or refused by
+    /// everyone); the first [`MAX_LISTED_GAPS`].
     pub radar_gaps: Vec<[u64; 2]>,
-    /// Radar samples the monitor itself missed (its buffer overflowed) although an estimate of
-    /// that seq arrived: not a loss of the pipeline.
+    /// Radar gaps beyond the listing cap.
+    #[serde(default)]
+    pub radar_gaps_not_listed: u64,
+    /// Radar seqs an estimator answered that the monitor did not accept: it missed them (its
+    /// buffer overflowed) or refused them (see `intake`; e.g. a NaN position flagged VALID,
+    /// which the estimators coast through). Not a loss of the pipeline.
     #[serde(default)]
     pub radar_missed_by_monitor: u64,
     pub radar_faults: RadarFaults,
@@ -155,7 +189,24 @@ struct Slot {
     overlaps: BTreeMap<(usize, usize), (u64, Jump)>,
 }
 
-/// Per-slot bookkeeping (see the module docs).
+/// The reference of the radar stream (the newest accepted sample) or a candidate for it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Mark {
+    seq: u64,
+    t_s: f64,
+}
+
+impl Mark {
+    /// Whether `next` plausibly follows `self` (seq and time forward, within the bounds).
+    fn continued_by(&self, next: Mark) -> bool {
+        next.seq > self.seq
+            && next.seq - self.seq <= SEQ_WINDOW
+            && next.t_s > self.t_s
+            && next.t_s - self.t_s <= MAX_GAP_S
+    }
+}
+
+/// Per-slot bookkeeping and the judgement of the stream (see the module docs).
 #[derive(Debug, Clone, Default)]
 pub struct SlotBook {
     radar: SeqSet,
@@ -163,7 +214,14 @@ pub struct SlotBook {
     answered_any: SeqSet,
     first: Option<u64>,
     last: Option<u64>,
-    last_t_s: f64,
+    /// The newest accepted radar sample (seq; time = the largest accepted in-order time).
+    reference: Option<Mark>,
+    /// Monitor time of the last accepted sample that continued the reference.
+    reference_recv_ns: u64,
+    /// A sample beyond the bounds, kept only to see whether the next one continues it.
+    candidate: Option<Mark>,
+    /// Seq of the last accepted estimate (the reference for estimates before any radar).
+    estimate_reference: Option<u64>,
     last_pos: Option<(f64, f64)>,
     faults: RadarFaults,
     slots: BTreeMap<String, Slot>,
@@ -173,24 +231,91 @@ fn state_of(e: &Estimate) -> State {
     State::new(e.x_m, e.y_m, e.v_mps, e.psi_rad)
 }
 
+/// Whether a raw wire name is a name: 1-32 bytes of UTF-8 without control characters, then only
+/// NUL padding.
+pub fn name_is_valid(raw: &[u8; NAME_LEN]) -> bool {
+    let end = raw.iter().position(|&b| b == 0).unwrap_or(NAME_LEN);
+    if end == 0 || raw[end..].iter().any(|&b| b != 0) {
+        return false;
+    }
+    std::str::from_utf8(&raw[..end]).is_ok_and(|s| !s.chars().any(char::is_control))
+}
+
 impl SlotBook {
-    pub fn on_radar(&mut self, s: &RadarSample) {
-        if s.is_valid() && !(s.x_m.is_finite() && s.y_m.is_finite()) {
-            self.faults.non_finite += 1;
+    /// Judges and books one radar sample received at `recv_ns` (monitor clock). Order of the
+    /// checks, each a [`DropKind`]: flags, non-finite values, position, then against the
+    /// reference a seq jump (either way) or a forward time jump beyond the bounds (unless the
+    /// sample confirms an earlier candidate after [`CONFIRM_SILENCE_NS`] without the old stream),
+    /// then a seq already accepted. Accepted samples fill holes (`out_of_order_seq`) or continue
+    /// the reference.
+    pub fn judge_radar(&mut self, s: &RadarSample, recv_ns: u64) -> Result<(), DropKind> {
+        if s.flags & !RADAR_KNOWN_FLAGS != 0 || (s.is_valid() && s.flags & RADAR_DROPOUT != 0) {
+            return Err(DropKind::BadFlags);
         }
-        if !self.radar.insert(s.seq) {
-            self.faults.duplicate_seq += 1;
-            return;
+        if !s.t_sim_s.is_finite() {
+            return Err(DropKind::NonFinite);
         }
-        if self.last.is_some_and(|l| s.seq < l) {
-            self.faults.out_of_order_seq += 1;
-        } else {
-            if self.last.is_some() && s.t_sim_s < self.last_t_s {
-                self.faults.time_backwards += 1;
+        if s.is_valid() {
+            if !(s.x_m.is_finite() && s.y_m.is_finite()) {
+                self.faults.non_finite += 1;
+                return Err(DropKind::NonFinite);
             }
-            self.last_t_s = self.last_t_s.max(s.t_sim_s);
+            if s.x_m.abs() > MAX_POSITION_M || s.y_m.abs() > MAX_POSITION_M {
+                return Err(DropKind::ImplausiblePosition);
+            }
         }
-        if s.is_valid() && s.x_m.is_finite() && s.y_m.is_finite() {
+        let next = Mark {
+            seq: s.seq,
+            t_s: s.t_sim_s,
+        };
+        let mut rebase = false;
+        if let Some(r) = self.reference {
+            let seq_far = next.seq.abs_diff(r.seq) > SEQ_WINDOW;
+            let time_far = next.t_s - r.t_s > MAX_GAP_S;
+            // A copy of an old accepted seq is a duplicate, however old.
+            let old_copy = seq_far && !time_far && self.radar.contains(next.seq);
+            if (seq_far || time_far) && !old_copy {
+                let confirmed = self.candidate.is_some_and(|c| c.continued_by(next))
+                    && recv_ns.saturating_sub(self.reference_recv_ns) >= CONFIRM_SILENCE_NS;
+                if !confirmed {
+                    self.candidate = Some(next);
+                    return Err(if seq_far {
+                        DropKind::SeqJump
+                    } else {
+                        DropKind::TimeJump
+                    });
+                }
+                rebase = true;
+            }
+        }
+        match self.radar.insert(s.seq) {
+            Insert::Present => {
+                self.faults.duplicate_seq += 1;
+                return Err(DropKind::DuplicateSeq);
+            }
+            Insert::Full => return Err(DropKind::TooFragmented),
+            Insert::New => {}
+        }
+        match self.reference {
+            Some(r) if !rebase && s.seq < r.seq => self.faults.out_of_order_seq += 1,
+            Some(r) if !rebase => {
+                if s.t_sim_s < r.t_s {
+                    self.faults.time_backwards += 1;
+                }
+                self.reference = Some(Mark {
+                    seq: s.seq,
+                    t_s: r.t_s.max(s.t_sim_s),
+                });
+                self.reference_recv_ns = recv_ns;
+                self.candidate = None;
+            }
+            _ => {
+                self.reference = Some(next);
+                self.reference_recv_ns = recv_ns;
+                self.candidate = None;
+            }
+        }
+        if s.is_valid() {
             if let Some((x, y)) = self.last_pos {
                 if (s.x_m - x).hypot(s.y_m - y) > JUMP_M {
                     self.faults.jumps += 1;
@@ -200,6 +325,84 @@ impl SlotBook {
         }
         self.first = Some(self.first.map_or(s.seq, |f| f.min(s.seq)));
         self.last = Some(self.last.map_or(s.seq, |l| l.max(s.seq)));
+        Ok(())
+    }
+
+    /// Books one radar sample without a receipt time (tests and tools); see
+    /// [`Self::judge_radar`].
+    pub fn on_radar(&mut self, s: &RadarSample) {
+        let _ = self.judge_radar(s, 0);
+    }
+
+    /// The seq estimates, truth and status are judged against: the radar reference, else the
+    /// last accepted estimate.
+    fn seq_reference(&self) -> Option<u64> {
+        self.reference.map(|r| r.seq).or(self.estimate_reference)
+    }
+
+    fn seq_out_of_window(&self, seq: u64) -> bool {
+        self.seq_reference()
+            .is_some_and(|r| r.abs_diff(seq) > SEQ_WINDOW)
+    }
+
+    /// Judges an estimate before it is booked (name, algorithm, status bits, non-finite values,
+    /// seq against the stream, the name and process caps). Accepted estimates must then be
+    /// booked with [`Self::on_estimate`].
+    pub fn judge_estimate(&mut self, e: &Estimate) -> Result<(), DropKind> {
+        if !name_is_valid(&e.name) {
+            return Err(DropKind::BadName);
+        }
+        if e.algo > ALGO_IMM {
+            return Err(DropKind::UnknownAlgo);
+        }
+        if e.status & !STATUS_KNOWN_BITS != 0 {
+            return Err(DropKind::BadFlags);
+        }
+        let state_finite = [e.x_m, e.y_m, e.v_mps, e.psi_rad]
+            .iter()
+            .all(|v| v.is_finite());
+        if !e.t_sim_s.is_finite() || (!state_finite && e.status & STATUS_DIVERGED == 0) {
+            return Err(DropKind::NonFinite);
+        }
+        if self.seq_out_of_window(e.seq) {
+            return Err(DropKind::SeqJump);
+        }
+        let name = decode_name(&e.name);
+        match self.slots.get(&name) {
+            None if self.slots.len() >= MAX_NAMES => return Err(DropKind::TooManyNames),
+            Some(slot)
+                if slot.procs.len() >= MAX_PROCESSES_PER_SLOT
+                    && !slot.procs.iter().any(|p| p.pid == e.pid) =>
+            {
+                return Err(DropKind::TooManyProcesses)
+            }
+            _ => {}
+        }
+        self.estimate_reference = Some(e.seq);
+        Ok(())
+    }
+
+    /// Judges a truth sample (non-finite time, seq against the stream).
+    pub fn judge_truth(&self, t: &TruthSample) -> Result<(), DropKind> {
+        if !t.t_sim_s.is_finite() {
+            return Err(DropKind::NonFinite);
+        }
+        if self.seq_out_of_window(t.seq) {
+            return Err(DropKind::SeqJump);
+        }
+        Ok(())
+    }
+
+    /// Judges an emulator status (unknown phase; a last seq far from the stream).
+    pub fn judge_status(&self, s: &EmulatorStatus) -> Result<(), DropKind> {
+        if s.phase != PHASE_RUNNING && s.phase != PHASE_FINISHED {
+            return Err(DropKind::BadFlags);
+        }
+        if s.phase == PHASE_FINISHED && s.last_seq != u64::MAX && self.seq_out_of_window(s.last_seq)
+        {
+            return Err(DropKind::SeqJump);
+        }
+        Ok(())
     }
 
     /// Books one estimate; returns the gap `[first, last]` it closes, if it is the first
@@ -209,16 +412,16 @@ impl SlotBook {
         let newest = slot.procs.iter().map(|p| p.last_seq).max();
         let mut closed = None;
         if let Some(m) = newest {
-            if e.seq > m + 1 {
+            if e.seq > m.saturating_add(1) {
                 let (a, b) = (m + 1, e.seq - 1);
-                let seen = (a..=b).any(|s| self.radar.contains(s));
-                if seen {
+                if self.radar.any_in(a, b) {
                     closed = Some([a, b]);
                 }
             }
         }
-        slot.answered.insert(e.seq);
-        self.answered_any.insert(e.seq);
+        // A refused insert (the range cap) leaves the seq unanswered; nothing else changes.
+        let _ = slot.answered.insert(e.seq);
+        let _ = self.answered_any.insert(e.seq);
         let state = state_of(e);
         let idx = match slot.procs.iter().position(|p| p.pid == e.pid) {
             Some(i) => i,
@@ -226,7 +429,7 @@ impl SlotBook {
                 // Only the newest process is compared with the next one: older ones drop
                 // their recent estimates (bounded memory over many swaps).
                 for p in &mut slot.procs {
-                    if !p.recent.is_empty() && p.last_seq + (RECENT as u64) < e.seq {
+                    if !p.recent.is_empty() && p.last_seq.saturating_add(RECENT as u64) < e.seq {
                         p.recent = VecDeque::new();
                     }
                 }
@@ -283,14 +486,23 @@ impl SlotBook {
             return out;
         };
         let end = last.saturating_sub(margin);
-        let published = |s: u64| self.radar.contains(s) || self.answered_any.contains(s);
-        out.radar_gaps = ranges(first, end, |s| !published(s));
-        out.radar_missed_by_monitor = (first..=end)
-            .filter(|&s| !self.radar.contains(s) && self.answered_any.contains(s))
-            .count() as u64;
+        if end < first {
+            return out;
+        }
+        let published = self.radar.union_in(&self.answered_any, first, end);
+        let (radar_gaps, not_listed) = listed(complement(&published, first, end));
+        out.radar_gaps = radar_gaps;
+        out.radar_gaps_not_listed = not_listed;
+        out.radar_missed_by_monitor = seqs(&difference(
+            &self.answered_any.ranges_in(first, end),
+            &self.radar,
+            first,
+            end,
+        ));
         for (name, slot) in &self.slots {
-            let gaps = ranges(first, end, |s| published(s) && !slot.answered.contains(s));
-            let missing = gaps.iter().map(|g| g[1] - g[0] + 1).sum();
+            let gaps = difference(&published, &slot.answered, first, end);
+            let missing = seqs(&gaps);
+            let (gaps, gaps_not_listed) = listed(gaps);
             // Processes in order of their first seq; a swap is each consecutive pair.
             let mut order: Vec<usize> = (0..slot.procs.len()).collect();
             order.sort_by_key(|&i| slot.procs[i].first_seq);
@@ -332,6 +544,7 @@ impl SlotBook {
                 SlotReport {
                     processes,
                     gaps,
+                    gaps_not_listed,
                     missing,
                     swaps,
                 },
@@ -341,27 +554,18 @@ impl SlotBook {
     }
 }
 
-/// Maximal runs of `first..=last` where `pred` holds, as `[a, b]`.
-fn ranges(first: u64, last: u64, pred: impl Fn(u64) -> bool) -> Vec<[u64; 2]> {
-    let mut out = Vec::new();
-    let mut open: Option<u64> = None;
-    if last < first {
-        return out;
-    }
-    for s in first..=last {
-        match (pred(s), open) {
-            (true, None) => open = Some(s),
-            (false, Some(a)) => {
-                out.push([a, s - 1]);
-                open = None;
-            }
-            _ => {}
-        }
-    }
-    if let Some(a) = open {
-        out.push([a, last]);
-    }
-    out
+/// Seqs in the ranges (saturating).
+fn seqs(ranges: &[[u64; 2]]) -> u64 {
+    ranges.iter().fold(0u64, |n, r| {
+        n.saturating_add(crate::seqset::span(r[0], r[1]))
+    })
+}
+
+/// The first [`MAX_LISTED_GAPS`] ranges and how many more there were.
+fn listed(mut ranges: Vec<[u64; 2]>) -> (Vec<[u64; 2]>, u64) {
+    let more = ranges.len().saturating_sub(MAX_LISTED_GAPS) as u64;
+    ranges.truncate(MAX_LISTED_GAPS);
+    (ranges, more)
 }
 
 #[cfg(test)]
@@ -483,6 +687,211 @@ mod tests {
                 time_backwards: 1,
                 jumps: 2,
             }
+        );
+    }
+
+    /// Radar 0..n from the emulator's stream.
+    fn stream(b: &mut SlotBook, seqs: std::ops::Range<u64>) {
+        for q in seqs {
+            assert_eq!(
+                b.judge_radar(&radar(q, 0.0), q * 1_000_000),
+                Ok(()),
+                "seq {q}"
+            );
+        }
+    }
+
+    /// Old code: the bitset allocated seq / 8 bytes (125 GB for last + 10^12, an abort for
+    /// 2^64-1), and the jump became `last`, so every later sample counted as out of order.
+    #[test]
+    fn a_seq_far_ahead_or_behind_is_dropped_and_never_the_reference() {
+        let mut b = SlotBook::default();
+        stream(&mut b, 0..10);
+        for q in [9 + 1_000_000_000_000, u64::MAX] {
+            assert_eq!(b.judge_radar(&radar(q, 0.0), 0), Err(DropKind::SeqJump));
+        }
+        stream(&mut b, 10..20);
+        let sec = b.section(0);
+        assert_eq!(
+            (sec.radar_first_seq, sec.radar_last_seq),
+            (Some(0), Some(19))
+        );
+        assert!(sec.radar_gaps.is_empty());
+        assert_eq!(sec.radar_faults, RadarFaults::default());
+    }
+
+    /// Old code: the rogue took seq 10 and the emulator's own seq 10 counted as a duplicate.
+    #[test]
+    fn time_jumps_non_finite_values_and_bad_flags_are_dropped_whatever_their_seq() {
+        let mut b = SlotBook::default();
+        stream(&mut b, 0..10);
+        let mut rogues = Vec::new();
+        for t in [0.01 + 1e6, 1e308] {
+            let mut r = radar(10, 0.0);
+            r.t_sim_s = t;
+            rogues.push((r, DropKind::TimeJump));
+        }
+        for (x, t) in [(f64::NAN, 0.01), (f64::INFINITY, 0.01), (0.0, f64::NAN)] {
+            let mut r = radar(10, x);
+            r.t_sim_s = t;
+            rogues.push((r, DropKind::NonFinite));
+        }
+        for flags in [RADAR_VALID | 1 << 7, RADAR_VALID | RADAR_DROPOUT] {
+            let mut r = radar(10, 0.0);
+            r.flags = flags;
+            rogues.push((r, DropKind::BadFlags));
+        }
+        let mut far = radar(10, 2e6);
+        far.flags = RADAR_VALID;
+        rogues.push((far, DropKind::ImplausiblePosition));
+        for (r, kind) in rogues {
+            assert_eq!(b.judge_radar(&r, 0), Err(kind), "{r:?}");
+        }
+        stream(&mut b, 10..12);
+        let sec = b.section(0);
+        assert_eq!(sec.radar_last_seq, Some(11));
+        // The two NaN/inf positions flagged VALID are still counted as wire faults.
+        assert_eq!(
+            sec.radar_faults,
+            RadarFaults {
+                non_finite: 2,
+                ..RadarFaults::default()
+            }
+        );
+    }
+
+    /// Duplicates and older seqs were already refused by the old code (a regression test).
+    #[test]
+    fn a_duplicate_and_an_older_seq_are_dropped_as_duplicates() {
+        let mut b = SlotBook::default();
+        stream(&mut b, 0..200);
+        assert_eq!(
+            b.judge_radar(&radar(199, 0.0), 0),
+            Err(DropKind::DuplicateSeq)
+        );
+        let mut older = radar(100, 5.0);
+        older.t_sim_s = 0.1;
+        assert_eq!(b.judge_radar(&older, 0), Err(DropKind::DuplicateSeq));
+        assert_eq!(b.section(0).radar_faults.duplicate_seq, 2);
+    }
+
+    /// A stream that really moved on (a restarted emulator far ahead) becomes the reference when
+    /// its second sample continues the first and the old stream has been silent for a second;
+    /// a forger's two samples while the old stream runs do not.
+    #[test]
+    fn a_jump_is_confirmed_only_by_a_continuation_after_silence() {
+        let mut b = SlotBook::default();
+        stream(&mut b, 0..10); // last received at 9 ms
+        let far = |q: u64| radar(q, 0.0);
+        assert_eq!(
+            b.judge_radar(&far(500_000), 9_500_000),
+            Err(DropKind::SeqJump)
+        );
+        assert_eq!(
+            b.judge_radar(&far(500_001), 9_600_000),
+            Err(DropKind::SeqJump)
+        );
+        assert_eq!(b.judge_radar(&radar(10, 0.0), 10_000_000), Ok(()));
+        // Silence of the old stream, then a continued jump.
+        let later = 10_000_000 + CONFIRM_SILENCE_NS;
+        assert_eq!(b.judge_radar(&far(700_000), later), Err(DropKind::SeqJump));
+        assert_eq!(b.judge_radar(&far(700_001), later + 1_000_000), Ok(()));
+        assert_eq!(b.judge_radar(&far(700_002), later + 2_000_000), Ok(()));
+        let sec = b.section(0);
+        assert_eq!(sec.radar_last_seq, Some(700_002));
+        assert_eq!(sec.radar_gaps, vec![[11, 700_000]]);
+    }
+
+    /// Old code: the gap scan `(a..=b).any(..)` walked every seq up to 2^64-1 (100 % CPU for
+    /// hours, no report).
+    #[test]
+    fn an_estimate_far_ahead_costs_a_range_not_a_scan() {
+        let mut b = SlotBook::default();
+        for s in 0..10 {
+            b.on_radar(&radar(s, 0.0));
+            b.on_estimate(&est(s, 10, 0.0));
+        }
+        for q in [u64::MAX - 1, u64::MAX] {
+            let mut e = est(0, 10, 0.0);
+            e.seq = q;
+            assert_eq!(b.on_estimate(&e), None);
+        }
+        let sec = b.section(0);
+        assert!(sec.slots["primary"].gaps.is_empty());
+        assert_eq!(sec.radar_last_seq, Some(9));
+    }
+
+    #[test]
+    fn estimates_with_bad_names_algorithms_flags_states_or_seqs_are_judged() {
+        let mut b = SlotBook::default();
+        stream(&mut b, 0..10);
+        let ok = est(5, 10, 0.0);
+        assert_eq!(b.judge_estimate(&ok), Ok(()));
+        let mut bad = Vec::new();
+        let mut e = ok;
+        e.seq = u64::MAX;
+        bad.push((e, DropKind::SeqJump));
+        let mut e = ok;
+        e.algo = 99;
+        bad.push((e, DropKind::UnknownAlgo));
+        let mut e = ok;
+        e.status |= 1 << 12;
+        bad.push((e, DropKind::BadFlags));
+        for raw in [&b"\xff\xfeabc"[..], b"a\nb", b"", b"a\0junk"] {
+            let mut e = ok;
+            e.name = [0; NAME_LEN];
+            e.name[..raw.len()].copy_from_slice(raw);
+            bad.push((e, DropKind::BadName));
+        }
+        let mut e = ok;
+        e.x_m = f64::NAN;
+        bad.push((e, DropKind::NonFinite));
+        let mut e = ok;
+        e.t_sim_s = f64::INFINITY;
+        e.status |= STATUS_DIVERGED;
+        bad.push((e, DropKind::NonFinite));
+        for (e, kind) in bad {
+            assert_eq!(b.judge_estimate(&e), Err(kind), "{e:?}");
+        }
+        // A diverged estimator's NaN state is honest: accepted.
+        let mut diverged = ok;
+        diverged.x_m = f64::NAN;
+        diverged.status |= STATUS_DIVERGED;
+        assert_eq!(b.judge_estimate(&diverged), Ok(()));
+    }
+
+    /// Old code: every name and pid was a new estimator (four HDR histograms each) or process
+    /// (an 8192-entry window each): unbounded memory.
+    #[test]
+    fn names_and_processes_per_name_are_capped() {
+        let mut b = SlotBook::default();
+        stream(&mut b, 0..10);
+        let mut accepted = 0;
+        for i in 0..(MAX_NAMES + 10) {
+            let mut e = est(5, 10, 0.0);
+            e.name = shared_types::payload::encode_name(&format!("n{i}")).unwrap();
+            match b.judge_estimate(&e) {
+                Ok(()) => {
+                    accepted += 1;
+                    b.on_estimate(&e);
+                }
+                Err(kind) => assert_eq!(kind, DropKind::TooManyNames),
+            }
+        }
+        assert_eq!(accepted, MAX_NAMES);
+        for pid in 0..(MAX_PROCESSES_PER_SLOT as u32 + 5) {
+            let mut e = est(5, 1000 + pid, 0.0);
+            e.name = shared_types::payload::encode_name("n0").unwrap();
+            match b.judge_estimate(&e) {
+                Ok(()) => {
+                    b.on_estimate(&e);
+                }
+                Err(kind) => assert_eq!(kind, DropKind::TooManyProcesses),
+            }
+        }
+        assert_eq!(
+            b.section(0).slots["n0"].processes.len(),
+            MAX_PROCESSES_PER_SLOT
         );
     }
 }

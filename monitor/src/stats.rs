@@ -35,6 +35,16 @@ impl NsHistogram {
         self.0.len()
     }
 
+    /// The underlying HdrHistogram (values in ns).
+    pub fn hdr(&self) -> &Histogram<u64> {
+        &self.0
+    }
+
+    /// Forgets every value.
+    pub fn reset(&mut self) {
+        self.0.reset();
+    }
+
     pub fn is_empty(&self) -> bool {
         self.0.is_empty()
     }
