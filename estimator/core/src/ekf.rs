@@ -42,7 +42,9 @@ use std::f64::consts::PI;
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 use vehicle::{Inputs, KinematicBicycle, State};
 
-use crate::estimate::{is_runaway, EstimateStatus, Estimator, Position, RadarHints, StateEstimate};
+use crate::estimate::{
+    is_runaway, EstimateStatus, Estimator, Position, PositionPrediction, RadarHints, StateEstimate,
+};
 
 /// Size of the augmented state.
 pub const EKF_DIM: usize = 6;
@@ -120,6 +122,14 @@ impl EkfTuning {
     }
 }
 
+fn state_of(x: &Vec6) -> State {
+    State::new(x[0], x[1], x[2], x[3])
+}
+
+fn inputs_of(x: &Vec6) -> Inputs {
+    Inputs::new(x[4], x[5])
+}
+
 /// The extended Kalman filter (see the module doc).
 #[derive(Debug, Clone)]
 pub struct Ekf {
@@ -175,16 +185,16 @@ impl Ekf {
     }
 
     fn state(&self) -> State {
-        State::new(self.x[0], self.x[1], self.x[2], self.x[3])
+        state_of(&self.x)
     }
 
     fn inputs(&self) -> Inputs {
-        Inputs::new(self.x[4], self.x[5])
+        inputs_of(&self.x)
     }
 
-    /// Augmented Jacobian at the current estimate.
-    fn jacobian(&self) -> Mat6 {
-        let (s, u) = (self.state(), self.inputs());
+    /// Augmented Jacobian at the augmented state `x`.
+    fn jacobian_at(&self, x: &Vec6) -> Mat6 {
+        let (s, u) = (state_of(x), inputs_of(x));
         let a = self.model.jacobian_a(&s, &u);
         let b = self.model.jacobian_b(&s, &u);
         let mut j = Mat6::zeros();
@@ -198,8 +208,10 @@ impl Ekf {
         j
     }
 
-    fn predict_substep(&mut self, h: f64) {
-        let a = self.jacobian();
+    /// One prediction substep of `h` applied to the mean `x` and covariance `p` (the filter's own
+    /// or a copy: [`Estimator::predict`] runs this on copies).
+    fn predict_substep(&self, x: &mut Vec6, p: &mut Mat6, h: f64) {
+        let a = self.jacobian_at(x);
         let ah = a * h;
         let f = Mat6::identity() + ah + ah * ah * 0.5;
         let mut qc = Mat6::zeros();
@@ -208,27 +220,37 @@ impl Ekf {
         let aq = a * qc;
         let q =
             qc * h + (aq + aq.transpose()) * (0.5 * h * h) + aq * a.transpose() * (h * h * h / 3.0);
-        let next = self.model.rk4_step(&self.state(), &self.inputs(), h);
-        self.x[0] = next.x_m;
-        self.x[1] = next.y_m;
-        self.x[2] = next.v_mps;
-        self.x[3] = next.psi_rad;
-        self.p = f * self.p * f.transpose() + q;
-        self.symmetrise();
+        let next = self.model.rk4_step(&state_of(x), &inputs_of(x), h);
+        x[0] = next.x_m;
+        x[1] = next.y_m;
+        x[2] = next.v_mps;
+        x[3] = next.psi_rad;
+        *p = f * *p * f.transpose() + q;
+        *p = (*p + p.transpose()) * 0.5;
+    }
+
+    /// Propagates `x` and `p` over `span_s` in equal substeps of at most `max_substep_s`;
+    /// returns false (and leaves them alone) when there is nothing to integrate.
+    fn propagate(&self, x: &mut Vec6, p: &mut Mat6, span_s: f64) -> bool {
+        if !(span_s > 0.0 && span_s.is_finite()) {
+            return false;
+        }
+        let n = (span_s / self.tuning.max_substep_s).ceil().max(1.0);
+        // A span so long that it needs more than a million substeps is a runaway clock.
+        let n = n.min(1e6) as usize;
+        let h = span_s / n as f64;
+        for _ in 0..n {
+            self.predict_substep(x, p, h);
+        }
+        true
     }
 
     fn predict_to(&mut self, t_sim_s: f64) {
-        let span = t_sim_s - self.t_s;
-        if !(span > 0.0 && span.is_finite()) {
+        let (mut x, mut p) = (self.x, self.p);
+        if !self.propagate(&mut x, &mut p, t_sim_s - self.t_s) {
             return;
         }
-        let n = (span / self.tuning.max_substep_s).ceil().max(1.0);
-        // A span so long that it needs more than a million substeps is a runaway clock.
-        let n = n.min(1e6) as usize;
-        let h = span / n as f64;
-        for _ in 0..n {
-            self.predict_substep(h);
-        }
+        (self.x, self.p) = (x, p);
         self.t_s = t_sim_s;
         self.enforce_forward_motion();
     }
@@ -384,6 +406,39 @@ impl Estimator for Ekf {
             status,
         }
     }
+
+    /// The mean and covariance propagated on copies exactly as `step_to` would (same substeps),
+    /// so the position equals the one `step_to(t_sim_s, None)` reports; `None` when diverged.
+    fn predict(&self, t_sim_s: f64) -> Option<PositionPrediction> {
+        if self.diverged || !t_sim_s.is_finite() {
+            return None;
+        }
+        let (mut x, mut p) = (self.x, self.p);
+        self.propagate(&mut x, &mut p, t_sim_s - self.t_s);
+        position_prediction(
+            t_sim_s,
+            x[0],
+            x[1],
+            &p.fixed_view::<2, 2>(0, 0).into_owned(),
+        )
+    }
+}
+
+/// A prediction from a position and its 2x2 covariance block, if all are finite.
+pub(crate) fn position_prediction(
+    t_sim_s: f64,
+    x_m: f64,
+    y_m: f64,
+    cov: &Matrix2<f64>,
+) -> Option<PositionPrediction> {
+    let off = 0.5 * (cov[(0, 1)] + cov[(1, 0)]);
+    let cov_m2 = [[cov[(0, 0)], off], [off, cov[(1, 1)]]];
+    (x_m.is_finite() && y_m.is_finite() && cov_m2.iter().flatten().all(|v| v.is_finite()))
+        .then_some(PositionPrediction {
+            t_sim_s,
+            position: Position::new(x_m, y_m),
+            cov_m2,
+        })
 }
 
 #[cfg(test)]
@@ -403,6 +458,51 @@ mod tests {
         assert!(e.status.has(EstimateStatus::COASTING));
         assert!(ekf.covariance()[(0, 0)] > p0[(0, 0)]);
         assert!(ekf.covariance()[(4, 4)] > p0[(4, 4)]);
+    }
+
+    #[test]
+    fn predict_is_pure_and_agrees_with_step_to() {
+        let mut ekf = Ekf::new(
+            KinematicBicycle::paper(),
+            EkfTuning::for_radar(RadarHints::new(0.05, 0.3)),
+        );
+        ekf.reset(&State::new(1.0, 2.0, 12.0, 0.4), 0.0);
+        // A few updates on a gentle curve so that the covariance has cross terms.
+        for k in 1..=20 {
+            let t = f64::from(k) * 0.05;
+            let z = Position::new(1.0 + 12.0 * t, 2.0 + 4.0 * t + 0.5 * t * t);
+            ekf.step_to(t, Some(z));
+        }
+        let before = (ekf.augmented_state(), ekf.covariance());
+        for t in [1.0, 1.05, 1.3, 2.0] {
+            let p = ekf.predict(t).expect("a healthy EKF predicts");
+            assert_eq!(
+                (ekf.augmented_state(), ekf.covariance()),
+                before,
+                "predict is pure"
+            );
+            let c = p.cov_m2;
+            assert_eq!(c[0][1], c[1][0]);
+            assert!(
+                c[0][0] > 0.0 && c[0][0] * c[1][1] - c[0][1] * c[0][1] > 0.0,
+                "{c:?}"
+            );
+            assert_eq!(p.t_sim_s, t);
+        }
+        let p = ekf.predict(1.3).expect("predicts");
+        let e = ekf.step_to(1.3, None);
+        assert_eq!((p.position.x_m, p.position.y_m), (e.state.x_m, e.state.y_m));
+        assert_eq!(p.cov_m2[0][0], e.variance[0]);
+        assert_eq!(p.cov_m2[1][1], e.variance[1]);
+        // Backwards: nothing integrated, the current position.
+        let back = ekf.predict(1.0).expect("predicts");
+        assert_eq!(
+            (back.position.x_m, back.position.y_m),
+            (e.state.x_m, e.state.y_m)
+        );
+        // Diverged: no prediction.
+        ekf.reset(&State::new(f64::NAN, 0.0, 1.0, 0.0), 0.0);
+        assert!(ekf.predict(0.1).is_none());
     }
 
     #[test]

@@ -90,6 +90,30 @@ pub struct StateEstimate {
 pub trait Estimator: Send {
     fn reset(&mut self, init: &State, t_s: f64);
     fn step_to(&mut self, t_sim_s: f64, measurement: Option<Position>) -> StateEstimate;
+
+    /// Where the estimator expects the target at `t_sim_s`, with the covariance of that position,
+    /// **without changing its state**: the position `step_to(t_sim_s, None)` would report next,
+    /// computed on a copy. For a multi-target tracker, which must gate every detection against
+    /// every track before it knows which one (if any) to apply.
+    ///
+    /// `None` (the default) when the estimator has no covariance to give (the observers) or
+    /// cannot predict right now (diverged). A `t_sim_s` before the estimator's time predicts
+    /// nothing: the current position is returned. Implementations allocate nothing on the heap.
+    fn predict(&self, t_sim_s: f64) -> Option<PositionPrediction> {
+        let _ = t_sim_s;
+        None
+    }
+}
+
+/// A pure prediction ([`Estimator::predict`]): position and its covariance at `t_sim_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionPrediction {
+    pub t_sim_s: f64,
+    pub position: Position,
+    /// Covariance of the predicted position, `[[var_x, cov_xy], [cov_xy, var_y]]` (m^2),
+    /// symmetric positive definite. It does not include the measurement noise: a detection's
+    /// innovation covariance is this plus `R`.
+    pub cov_m2: [[f64; 2]; 2],
 }
 
 /// Every algorithm the project knows, by the name users type.

@@ -36,7 +36,9 @@ use vehicle::angle::wrap_pi_rad;
 use vehicle::{Inputs, State};
 
 use crate::ekf::GATE_CHI2_2DOF_999;
-use crate::estimate::{is_runaway, EstimateStatus, Estimator, Position, RadarHints, StateEstimate};
+use crate::estimate::{
+    is_runaway, EstimateStatus, Estimator, Position, PositionPrediction, RadarHints, StateEstimate,
+};
 
 /// Size of the common mode state.
 pub const IMM_DIM: usize = 5;
@@ -209,6 +211,14 @@ impl Imm {
     }
 
     fn mix(&mut self, interval_s: f64) -> [f64; 2] {
+        let (mixed, c) = self.mixed(interval_s);
+        self.modes = mixed;
+        c
+    }
+
+    /// The mixed initial conditions of both modes for an interval of `interval_s` and the
+    /// predicted mode probabilities `c`, without changing the filter.
+    fn mixed(&self, interval_s: f64) -> ([Mode; 2], [f64; 2]) {
         let pi = self.tuning.transition_matrix(interval_s);
         let mut c = [0.0; 2];
         for (j, cj) in c.iter_mut().enumerate() {
@@ -228,8 +238,7 @@ impl Imm {
             }
             mixed[j] = Mode { x: x0, p: p0 };
         }
-        self.modes = mixed;
-        c
+        (mixed, c)
     }
 
     fn predict_cv(&self, m: &mut Mode, h: f64) {
@@ -289,19 +298,28 @@ impl Imm {
     }
 
     fn predict_to(&mut self, t_sim_s: f64) {
-        let span = t_sim_s - self.t_s;
-        if !(span > 0.0 && span.is_finite()) {
-            return;
+        let mut modes = self.modes;
+        if self.propagate(&mut modes, t_sim_s - self.t_s) {
+            self.modes = modes;
+            self.t_s = t_sim_s;
         }
-        let n = (span / self.tuning.max_substep_s).ceil().clamp(1.0, 1e6) as usize;
-        let h = span / n as f64;
-        let [mut cv, mut ct] = self.modes;
+    }
+
+    /// Mode-matched prediction of `modes` over `span_s` (the filter's own or a copy); returns
+    /// false (and leaves them alone) when there is nothing to integrate.
+    fn propagate(&self, modes: &mut [Mode; 2], span_s: f64) -> bool {
+        if !(span_s > 0.0 && span_s.is_finite()) {
+            return false;
+        }
+        let n = (span_s / self.tuning.max_substep_s).ceil().clamp(1.0, 1e6) as usize;
+        let h = span_s / n as f64;
+        let [mut cv, mut ct] = *modes;
         for _ in 0..n {
             self.predict_cv(&mut cv, h);
             self.predict_ct(&mut ct, h);
         }
-        self.modes = [cv, ct];
-        self.t_s = t_sim_s;
+        *modes = [cv, ct];
+        true
     }
 
     /// Gate and update; returns whether the measurement was used. `c` are the predicted mode
@@ -538,6 +556,18 @@ impl Estimator for Imm {
             status,
         }
     }
+
+    /// Mixing and mode-matched prediction on copies, combined with the predicted mode
+    /// probabilities, exactly as `step_to(t_sim_s, None)` does; `None` when diverged.
+    fn predict(&self, t_sim_s: f64) -> Option<PositionPrediction> {
+        if self.diverged || !t_sim_s.is_finite() {
+            return None;
+        }
+        let (mut modes, c) = self.mixed((t_sim_s - self.t_s).max(0.0));
+        self.propagate(&mut modes, t_sim_s - self.t_s);
+        let (x, p) = combine(&modes, &c);
+        crate::ekf::position_prediction(t_sim_s, x[0], x[1], &position_block(&p))
+    }
 }
 
 #[cfg(test)]
@@ -601,6 +631,44 @@ mod tests {
                 col_from_p[r]
             );
         }
+    }
+
+    #[test]
+    fn predict_is_pure_and_agrees_with_step_to() {
+        let mut imm = Imm::new(ImmTuning::for_radar(RadarHints::new(0.05, 0.3)));
+        imm.reset(&State::new(0.0, 0.0, 10.0, 0.0), 0.0);
+        // A turn at 0.3 rad/s so that both modes and the cross terms are active.
+        for k in 1..=40 {
+            let t = f64::from(k) * 0.05;
+            let (s, c) = (0.3 * t).sin_cos();
+            imm.step_to(
+                t,
+                Some(Position::new(10.0 / 0.3 * s, 10.0 / 0.3 * (1.0 - c))),
+            );
+        }
+        let before = (imm.combined(), imm.mode_probabilities());
+        for t in [2.0, 2.05, 2.5] {
+            let p = imm.predict(t).expect("a healthy IMM predicts");
+            assert_eq!(
+                (imm.combined(), imm.mode_probabilities()),
+                before,
+                "predict is pure"
+            );
+            let c = p.cov_m2;
+            assert_eq!(c[0][1], c[1][0]);
+            assert!(
+                c[0][0] > 0.0 && c[0][0] * c[1][1] - c[0][1] * c[0][1] > 0.0,
+                "{c:?}"
+            );
+        }
+        let p = imm.predict(2.05).expect("predicts");
+        let e = imm.step_to(2.05, None);
+        assert_eq!((p.position.x_m, p.position.y_m), (e.state.x_m, e.state.y_m));
+        let (_, cov) = imm.combined();
+        assert_eq!(p.cov_m2[0][0], cov[(0, 0)]);
+        assert_eq!(p.cov_m2[1][1], cov[(1, 1)]);
+        imm.reset(&State::new(f64::NAN, 0.0, 1.0, 0.0), 0.0);
+        assert!(imm.predict(0.1).is_none());
     }
 
     #[test]

@@ -35,6 +35,7 @@ pub mod registry;
 pub mod substep;
 pub mod tracker;
 pub mod ycoo;
+pub mod ycoo_discrete;
 pub mod ycoo_robust;
 pub mod youla;
 

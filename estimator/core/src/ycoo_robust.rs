@@ -108,13 +108,18 @@ use nalgebra::DMatrix;
 use vehicle::angle::wrap_180_deg;
 use vehicle::{Inputs, KinematicBicycle, State};
 
-use crate::estimate::{is_runaway, EstimateStatus, Estimator, Position, RadarHints, StateEstimate};
+use crate::estimate::{
+    is_runaway, EstimateStatus, Estimator, Position, PositionPrediction, RadarHints, StateEstimate,
+};
 use crate::line_fit::LineFit;
 use crate::lti::{zoh_matrices, DiscreteObserver, LtiError};
 use crate::poly::Poly;
 use crate::poly::C64;
 use crate::rational::{RMat2, Rational};
 use crate::substep::Substeps;
+use crate::ycoo_discrete::{
+    self, ChannelCoeffs, ChannelModel, ChannelState, DiscreteDesignError, LateralSchedule,
+};
 use crate::youla::{self, YoulaSpec};
 
 /// Most `w T_r` the bandwidth rule allows (a tenth of the Nyquist rate `pi / T_r`, rounded).
@@ -164,6 +169,25 @@ pub fn bandwidths_for_radar(radar: RadarHints) -> (f64, f64) {
     (w_lat, w_lon)
 }
 
+/// Steering-rate intensity of the discrete design (rad^2/s^3): the EKF's urban manoeuvre model.
+pub const Q_STEER_RATE: f64 = 0.02;
+/// Jerk intensity of the discrete design's longitudinal channel (m^2/s^5), the EKF's.
+pub const Q_JERK_DISCRETE: f64 = 1.0;
+
+/// Which Youla design runs the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RobustDesign {
+    /// `G_c(s)` designed in continuous time (type-3 `M_T`, bandwidth rule 4, `w T_r <= 0.3`),
+    /// discretised by ZOH at the radar period: the design of items 1-4 of the module doc. The
+    /// default: measured better than `Discrete` on the evaluation matrix (docs/robust-ycoo.md).
+    #[default]
+    Continuous,
+    /// `G_c(z)` designed at the radar period for the ZOH model copy, H2-optimal closed loop
+    /// (the steady-state Kalman predictor of the unknown-input model), with its own closed-loop
+    /// covariance ([`crate::ycoo_discrete`]); reports `variance` and `predict`. Experimental.
+    Discrete,
+}
+
 /// Everything that tunes the robust YCOO.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobustTuning {
@@ -203,6 +227,15 @@ pub struct RobustTuning {
     pub coast_input_tau_s: f64,
     /// Acceleration error assumed to build up the prediction error while coasting.
     pub coast_accel_mps2: f64,
+    /// Continuous or discrete Youla design.
+    pub design: RobustDesign,
+    /// Discrete design: white steering-rate intensity of the lateral channel (rad^2/s^3).
+    pub q_steer_rate: f64,
+    /// Discrete design: white jerk intensity of the longitudinal channel (m^2/s^5).
+    pub q_jerk: f64,
+    /// Discrete design: bandwidth multiplier (1 = noise-optimal); the intensities are scaled by
+    /// its sixth power, which scales the closed-loop bandwidth of a third-order loop by it.
+    pub bandwidth_scale: f64,
 }
 
 impl RobustTuning {
@@ -243,6 +276,10 @@ impl RobustTuning {
             history_span_s: (5.0 * period).max(0.3),
             coast_input_tau_s: (3.0 * period).max(0.2),
             coast_accel_mps2: 1.0,
+            design: RobustDesign::default(),
+            q_steer_rate: Q_STEER_RATE,
+            q_jerk: Q_JERK_DISCRETE,
+            bandwidth_scale: 1.0,
         }
     }
 }
@@ -256,6 +293,49 @@ pub enum RobustError {
     Discretise(#[from] LtiError),
     #[error("invalid tuning: {0}")]
     Tuning(&'static str),
+    #[error("discrete design failed: {0}")]
+    Discrete(#[from] DiscreteDesignError),
+}
+
+/// The discrete design's controllers, states and covariance bookkeeping.
+#[derive(Debug, Clone)]
+struct DiscreteLoop {
+    lat: LateralSchedule,
+    lon: ChannelCoeffs,
+    lat_state: ChannelState,
+    lon_state: ChannelState,
+    /// Lateral coefficients used at the last correction (for the covariance).
+    lat_now: ChannelCoeffs,
+    q_steer: f64,
+    q_jerk: f64,
+}
+
+impl DiscreteLoop {
+    fn new(model: &KinematicBicycle, t: &RobustTuning) -> Result<Self, RobustError> {
+        let scale6 = t.bandwidth_scale.powi(6);
+        if !(scale6 > 0.0 && scale6.is_finite()) {
+            return Err(RobustError::Tuning("bandwidth_scale must be positive"));
+        }
+        let (q_steer, q_jerk) = (t.q_steer_rate * scale6, t.q_jerk * scale6);
+        let r = t.meas_sigma_m.powi(2);
+        let lat = LateralSchedule::new(model, t.radar_period_s, r, q_steer)?;
+        let (lon, _, _) = ycoo_discrete::longitudinal_design(t.radar_period_s, r, q_jerk)?;
+        let lat_now = lat.at(10.0);
+        Ok(Self {
+            lat,
+            lon,
+            lat_state: ChannelState::default(),
+            lon_state: ChannelState::default(),
+            lat_now,
+            q_steer,
+            q_jerk,
+        })
+    }
+
+    fn reset(&mut self) {
+        self.lat_state = ChannelState::default();
+        self.lon_state = ChannelState::default();
+    }
 }
 
 /// The robust YCOO (see the module doc).
@@ -285,6 +365,8 @@ pub struct YcooRobust {
     reacquired_pending: bool,
     /// The state was re-seeded at this instant (no a-posteriori blend on it).
     reacquired_now: bool,
+    /// The discrete design (`None` with [`RobustDesign::Continuous`]).
+    disc: Option<DiscreteLoop>,
 }
 
 /// `(M_T, F)` of one decoupled channel with the type-3 target of rule 3: `D = (s + w)^4
@@ -383,6 +465,10 @@ impl YcooRobust {
         let design = robust_design(&tuning.spec)?;
         let lat = DiscreteObserver::for_row(&design.g_c, 0, tuning.radar_period_s)?;
         let lon = DiscreteObserver::for_row(&design.g_c, 1, tuning.radar_period_s)?;
+        let disc = match tuning.design {
+            RobustDesign::Continuous => None,
+            RobustDesign::Discrete => Some(DiscreteLoop::new(&model, &tuning)?),
+        };
         let mut me = Self {
             model,
             tuning,
@@ -400,6 +486,7 @@ impl YcooRobust {
             u_smooth: Inputs::ZERO,
             reacquired_pending: false,
             reacquired_now: false,
+            disc,
         };
         me.reset(&State::default(), 0.0);
         Ok(me)
@@ -446,6 +533,9 @@ impl YcooRobust {
         self.u_smooth = Inputs::ZERO;
         self.lat.reset();
         self.lon.reset();
+        if let Some(d) = self.disc.as_mut() {
+            d.reset();
+        }
         self.pre_lat = 0.0;
         self.nis_avg = 0.0;
         self.innov_ms_m2 = self.tuning.meas_sigma_m.powi(2);
@@ -465,6 +555,10 @@ impl YcooRobust {
                 *x = -*x;
             }
             self.pre_lat = -self.pre_lat;
+            if let Some(d) = self.disc.as_mut() {
+                d.lat_state.negate();
+                d.lon_state.negate();
+            }
         }
     }
 
@@ -511,12 +605,53 @@ impl YcooRobust {
         let (sin_p, cos_p) = self.s.psi_rad.sin_cos();
         let e_lon = cos_p * ex + sin_p * ey;
         let e_lat = -sin_p * ex + cos_p * ey;
-        let (a, b, c) = lateral_prefilter(&self.model, self.s.v_mps, self.tuning.radar_period_s);
-        self.pre_lat = a * self.pre_lat + b * e_lat;
-        let e = [c * self.pre_lat, e_lon];
         let t = &self.tuning;
-        let delta = Self::step_row(&mut self.lat, 0, e, -t.max_steer_rad, t.max_steer_rad);
-        let accel = Self::step_row(&mut self.lon, 1, e, t.min_accel_mps2, t.max_accel_mps2);
+        if let Some(d) = self.disc.as_mut() {
+            // The loop is linear: u is never clamped. The model copy carries the low-passed,
+            // bounded part u_bar through its nonlinear input; the rest, u - u_bar, enters
+            // through the exact ZOH input map of the linearised model as a state increment
+            // J = F2^-1 G2 (u - u_bar), equal to holding it over the period at the next sample.
+            let big = f64::MAX;
+            d.lat_now = d.lat.at(self.s.v_mps);
+            let u_lat = d.lat_now.step(&mut d.lat_state, e_lat, -big, big);
+            let u_lon = d.lon.step(&mut d.lon_state, e_lon, -big, big);
+            let beta = t.radar_period_s / (t.coast_input_tau_s + t.radar_period_s);
+            let lp =
+                |old: f64, new: f64, lo: f64, hi: f64| (old + beta * (new - old)).clamp(lo, hi);
+            let delta = lp(self.u.delta_f_rad, u_lat, -t.max_steer_rad, t.max_steer_rad);
+            let accel = lp(self.u.accel_mps2, u_lon, t.min_accel_mps2, t.max_accel_mps2);
+            let period = t.radar_period_s;
+            let v = self
+                .s
+                .v_mps
+                .abs()
+                .clamp(ycoo_discrete::V_GRID_MIN_MPS, ycoo_discrete::V_GRID_MAX_MPS);
+            let (f_lat, _) = ChannelModel::lateral(&self.model, v, d.q_steer).discretise(period);
+            let (f_lon, _) = ChannelModel::longitudinal(d.q_jerk).discretise(period);
+            let jump = |f: &nalgebra::Matrix3<f64>, du: f64| {
+                let (g0, g1) = (f[(0, 2)], f[(1, 2)]);
+                ((g0 - f[(0, 1)] * g1) * du, g1 * du)
+            };
+            let (jy, jpsi) = jump(&f_lat, u_lat - delta);
+            let (jx, jv) = jump(&f_lon, u_lon - accel);
+            if jy.is_finite() && jpsi.is_finite() && jx.is_finite() && jv.is_finite() {
+                self.s.x_m += cos_p * jx - sin_p * jy;
+                self.s.y_m += sin_p * jx + cos_p * jy;
+                self.s.psi_rad += jpsi;
+                self.s.v_mps += jv;
+            }
+            self.u = Inputs::new(delta, accel);
+            self.u_smooth = self.u;
+            return;
+        }
+        let (delta, accel) = {
+            let (a, b, c) = lateral_prefilter(&self.model, self.s.v_mps, t.radar_period_s);
+            self.pre_lat = a * self.pre_lat + b * e_lat;
+            let e = [c * self.pre_lat, e_lon];
+            let delta = Self::step_row(&mut self.lat, 0, e, -t.max_steer_rad, t.max_steer_rad);
+            let accel = Self::step_row(&mut self.lon, 1, e, t.min_accel_mps2, t.max_accel_mps2);
+            (delta, accel)
+        };
         self.u = Inputs::new(delta, accel);
         let beta = t.radar_period_s / (t.coast_input_tau_s + t.radar_period_s);
         self.u_smooth = Inputs::new(
@@ -617,6 +752,63 @@ impl YcooRobust {
         }
     }
 
+    /// The truth models of the two channels at the current speed (discrete design).
+    fn channel_models(&self, d: &DiscreteLoop) -> (ChannelModel, ChannelModel) {
+        let v = self
+            .s
+            .v_mps
+            .abs()
+            .clamp(ycoo_discrete::V_GRID_MIN_MPS, ycoo_discrete::V_GRID_MAX_MPS);
+        (
+            ChannelModel::lateral(&self.model, v, d.q_steer),
+            ChannelModel::longitudinal(d.q_jerk),
+        )
+    }
+
+    /// Discrete design: the model state corrected by the current innovation with the loop's own
+    /// gains (position and psi laterally, position and V longitudinally; reported only).
+    fn discrete_posterior(&self, m: Position) -> State {
+        let Some(d) = self.disc.as_ref() else {
+            return self.s;
+        };
+        let (ex, ey) = (m.x_m - self.s.x_m, m.y_m - self.s.y_m);
+        let (sin_p, cos_p) = self.s.psi_rad.sin_cos();
+        let e_lon = cos_p * ex + sin_p * ey;
+        let e_lat = -sin_p * ex + cos_p * ey;
+        let (kl, ko) = (d.lat_now.k_post, d.lon.k_post);
+        let (dl, dlat) = (ko[0] * e_lon, kl[0] * e_lat);
+        State {
+            x_m: self.s.x_m + cos_p * dl - sin_p * dlat,
+            y_m: self.s.y_m + sin_p * dl + cos_p * dlat,
+            v_mps: self.s.v_mps + ko[1] * e_lon,
+            psi_rad: self.s.psi_rad + kl[1] * e_lat,
+        }
+    }
+
+    /// `[var_x, var_y, var_v, var_psi]` of the reported estimate (discrete design; NaN
+    /// otherwise): the posterior covariance after a correction, the model copy's prediction
+    /// covariance (propagated from the last correction) while coasting.
+    fn variance(&self, t_s: f64, corrected: bool) -> [f64; 4] {
+        let Some(d) = self.disc.as_ref() else {
+            return [f64::NAN; 4];
+        };
+        let (lat, lon) = self.channel_models(d);
+        let (p_lat, p_lon) = if corrected {
+            (
+                nalgebra::Matrix3::from_fn(|i, j| d.lat_now.post_cov[i][j]),
+                nalgebra::Matrix3::from_fn(|i, j| d.lon.post_cov[i][j]),
+            )
+        } else {
+            let tau = (t_s - self.last_accepted_s).max(0.0);
+            (
+                ycoo_discrete::propagate_cov(&lat, &d.lat_now.pred_cov, tau),
+                ycoo_discrete::propagate_cov(&lon, &d.lon.pred_cov, tau),
+            )
+        };
+        let xy = ycoo_discrete::rotate_cov(p_lon[(0, 0)], p_lat[(0, 0)], self.s.psi_rad);
+        [xy[0][0], xy[1][1], p_lon[(1, 1)], p_lat[(1, 1)]]
+    }
+
     fn predict_to(&mut self, t_sim_s: f64) {
         let steps = Substeps::covering(self.t_s, t_sim_s, self.tuning.max_substep_s);
         for _ in 0..steps.count {
@@ -654,7 +846,7 @@ impl Estimator for YcooRobust {
             status.set(EstimateStatus::GATED);
         }
         let mut accepted = false;
-        let mut posterior = None;
+        let mut posterior: Option<State> = None;
         if let Some(m) = finite {
             self.push_history(t_sim_s, m);
             let e2 = (m.x_m - self.s.x_m).powi(2) + (m.y_m - self.s.y_m).powi(2);
@@ -667,12 +859,16 @@ impl Estimator for YcooRobust {
                 self.nis_avg += alpha * (nis - self.nis_avg);
                 self.innov_ms_m2 += alpha * (0.5 * e2 - self.innov_ms_m2);
                 let kappa = self.output_gain();
-                posterior = Some(Position::new(
-                    self.s.x_m + kappa * (m.x_m - self.s.x_m),
-                    self.s.y_m + kappa * (m.y_m - self.s.y_m),
-                ));
+                posterior = Some(State {
+                    x_m: self.s.x_m + kappa * (m.x_m - self.s.x_m),
+                    y_m: self.s.y_m + kappa * (m.y_m - self.s.y_m),
+                    ..self.s
+                });
                 self.resync_after_coast(t_sim_s, m);
                 self.correct(m);
+                if self.disc.is_some() {
+                    posterior = Some(self.discrete_posterior(m));
+                }
                 self.last_accepted_s = t_sim_s;
                 accepted = true;
             } else {
@@ -713,19 +909,42 @@ impl Estimator for YcooRobust {
             status.set(EstimateStatus::DIVERGED);
         }
         let mut state = self.s;
-        if let Some(p) = posterior.filter(|_| !self.reacquired_now) {
-            state.x_m = p.x_m;
-            state.y_m = p.y_m;
+        let fresh = !self.reacquired_now;
+        if let Some(p) = posterior.filter(|_| fresh) {
+            state = p;
         }
         self.reacquired_now = false;
+        let variance = self.variance(t_sim_s, accepted && fresh);
         StateEstimate {
             t_sim_s,
             state,
             inputs: self.u,
             weights: [0.0; 3],
-            variance: [f64::NAN; 4],
+            variance,
             status,
         }
+    }
+
+    fn predict(&self, t_sim_s: f64) -> Option<PositionPrediction> {
+        let d = self.disc.as_ref()?;
+        if is_runaway(&self.s) || !t_sim_s.is_finite() {
+            return None;
+        }
+        let mut s = self.s;
+        let steps = Substeps::covering(self.t_s, t_sim_s, self.tuning.max_substep_s);
+        for _ in 0..steps.count {
+            s = self.model.rk4_step(&s, &self.u, steps.dt_s);
+        }
+        let tau = (t_sim_s.max(self.t_s) - self.last_accepted_s).max(0.0);
+        let (lat, lon) = self.channel_models(d);
+        let p_lat = ycoo_discrete::propagate_cov(&lat, &d.lat_now.pred_cov, tau);
+        let p_lon = ycoo_discrete::propagate_cov(&lon, &d.lon.pred_cov, tau);
+        let cov = ycoo_discrete::rotate_cov(p_lon[(0, 0)], p_lat[(0, 0)], s.psi_rad);
+        Some(PositionPrediction {
+            t_sim_s: t_sim_s.max(self.t_s),
+            position: Position::new(s.x_m, s.y_m),
+            cov_m2: cov,
+        })
     }
 }
 

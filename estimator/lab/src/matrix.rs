@@ -188,6 +188,10 @@ pub struct Cell {
     pub diverged_runs: usize,
     pub rms: CellRms,
     pub us_per_sample: f64,
+    /// ycoo-robust cells only: its RMS over the best filter's (ekf, imm) of the same
+    /// (rate, noise, scenario), per state (inf if it diverged); filled by [`run_matrix`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ratio_to_best_filter: Option<CellRms>,
     /// Why the cell has no numbers (estimator not available), if so.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
@@ -362,7 +366,7 @@ pub fn run_matrix(
             }
         }
     }
-    let cells: Vec<Cell> = keys
+    let mut cells: Vec<Cell> = keys
         .par_iter()
         .map(|k| {
             let cell = run_cell(cfg, &prepared, &strides, k);
@@ -370,6 +374,7 @@ pub fn run_matrix(
             cell
         })
         .collect::<Result<_, _>>()?;
+    fill_ratios(&mut cells);
     Ok(MatrixReport {
         runs: cfg.runs,
         seed: cfg.seed,
@@ -414,6 +419,7 @@ fn run_cell(
             v_mps: f64::NAN,
         },
         us_per_sample: f64::NAN,
+        ratio_to_best_filter: None,
         note: None,
     };
     let (mut sum, mut ok) = (PerState::default(), 0usize);
@@ -691,24 +697,37 @@ pub fn render_text(r: &MatrixReport) -> String {
     }
     let within = robust_vs_filters(r);
     if !within.is_empty() {
-        let ok = within.iter().filter(|w| w.within).count();
+        let counts = ratio_counts(&within);
         let _ = writeln!(
             o,
-            "\nycoo-robust within 1.5x of the best filter (ekf, imm) on position RMS: {ok} of {} cells.",
+            "\nycoo-robust RMS / best filter (ekf, imm) RMS, {} cells:",
             within.len()
         );
-        let _ = writeln!(
-            o,
-            "Cells where it is not (ratio = ycoo-robust / best filter):"
-        );
-        for w in within.iter().filter(|w| !w.within) {
+        for (name, c) in ["position", "psi", "V"].iter().zip(counts) {
             let _ = writeln!(
                 o,
-                "  {:>6} Hz {:<12} {:<20} ratio {}",
+                "  {name:<9} within 1.5x: {:>4}   within 1.2x: {:>4}",
+                c[0], c[1]
+            );
+        }
+        let _ = writeln!(
+            o,
+            "Per cell (pos / psi / V ratio; ! marks a state above 1.5x):"
+        );
+        for w in &within {
+            let mark = |x: f64| if x <= 1.5 { " " } else { "!" };
+            let _ = writeln!(
+                o,
+                "  {:>6} Hz {:<12} {:<20} {:>8}{} {:>8}{} {:>8}{}",
                 w.rate_hz,
                 w.noise,
                 w.scenario,
-                fmt_num(w.ratio, 2)
+                fmt_num(w.ratio.pos_m, 2),
+                mark(w.ratio.pos_m),
+                fmt_num(w.ratio.psi_deg, 2),
+                mark(w.ratio.psi_deg),
+                fmt_num(w.ratio.v_mps, 2),
+                mark(w.ratio.v_mps),
             );
         }
     }
@@ -726,47 +745,123 @@ fn is_best(r: &MatrixReport, c: &Cell) -> bool {
         .all(|o| o.rms.pos_m >= c.rms.pos_m)
 }
 
+/// Bounds the summary counts ycoo-robust against.
+pub const RATIO_BOUNDS: [f64; 2] = [1.5, 1.2];
+
 /// ycoo-robust against the best filter of one (rate, noise, scenario).
 #[derive(Debug, Clone, Serialize)]
 pub struct RobustVsFilter {
     pub rate_hz: f64,
     pub noise: String,
     pub scenario: String,
-    /// ycoo-robust position RMS / best filter position RMS (inf if ycoo-robust diverged).
-    pub ratio: f64,
-    pub within: bool,
+    /// ycoo-robust RMS / best filter RMS per state (inf if ycoo-robust diverged).
+    pub ratio: CellRms,
 }
 
-/// For every cell where ycoo-robust and at least one filter ran: the position RMS ratio.
-pub fn robust_vs_filters(r: &MatrixReport) -> Vec<RobustVsFilter> {
-    let mut out = Vec::new();
-    for c in r.cells.iter().filter(|c| c.algo == Algo::YcooRobust.name()) {
-        if c.note.is_some() {
-            continue;
+impl RobustVsFilter {
+    /// Whether every state is within `bound`.
+    pub fn within(&self, bound: f64) -> bool {
+        self.ratio.pos_m <= bound && self.ratio.psi_deg <= bound && self.ratio.v_mps <= bound
+    }
+}
+
+/// The best (smallest) RMS of the filters (ekf, imm) that did not diverge, per state, among
+/// `cells` of one (rate, noise, scenario).
+fn best_filter<'a>(cells: impl Iterator<Item = &'a Cell>) -> CellRms {
+    let mut best = CellRms {
+        pos_m: f64::INFINITY,
+        psi_deg: f64::INFINITY,
+        v_mps: f64::INFINITY,
+    };
+    for o in cells
+        .filter(|o| o.algo == Algo::Ekf.name() || o.algo == Algo::Imm.name())
+        .filter(|o| o.diverged_runs == 0 && o.note.is_none())
+    {
+        if o.rms.pos_m.is_finite() {
+            best.pos_m = best.pos_m.min(o.rms.pos_m);
         }
-        let best = r
-            .cells
-            .iter()
-            .filter(|o| o.rate_hz == c.rate_hz && o.noise == c.noise && o.scenario == c.scenario)
-            .filter(|o| o.algo == Algo::Ekf.name() || o.algo == Algo::Imm.name())
-            .filter(|o| o.diverged_runs == 0 && o.rms.pos_m.is_finite())
-            .map(|o| o.rms.pos_m)
-            .fold(f64::INFINITY, f64::min);
-        if !best.is_finite() {
-            continue;
+        if o.rms.psi_deg.is_finite() {
+            best.psi_deg = best.psi_deg.min(o.rms.psi_deg);
         }
-        let ratio = if c.diverged_runs > 0 || !c.rms.pos_m.is_finite() {
+        if o.rms.v_mps.is_finite() {
+            best.v_mps = best.v_mps.min(o.rms.v_mps);
+        }
+    }
+    best
+}
+
+fn ratio_of(c: &Cell, best: &CellRms) -> Option<CellRms> {
+    if !best.pos_m.is_finite() {
+        return None;
+    }
+    let r = |mine: f64, b: f64| {
+        if c.diverged_runs > 0 || !mine.is_finite() {
             f64::INFINITY
+        } else if b > 0.0 {
+            mine / b
+        } else if mine == 0.0 {
+            1.0
         } else {
-            c.rms.pos_m / best
-        };
-        out.push(RobustVsFilter {
-            rate_hz: c.rate_hz,
-            noise: c.noise.clone(),
-            scenario: c.scenario.clone(),
-            ratio,
-            within: ratio <= 1.5,
-        });
+            f64::INFINITY
+        }
+    };
+    Some(CellRms {
+        pos_m: r(c.rms.pos_m, best.pos_m),
+        psi_deg: r(c.rms.psi_deg, best.psi_deg),
+        v_mps: r(c.rms.v_mps, best.v_mps),
+    })
+}
+
+/// Fills [`Cell::ratio_to_best_filter`] of every ycoo-robust cell.
+fn fill_ratios(cells: &mut [Cell]) {
+    let ratios: Vec<Option<CellRms>> = cells
+        .iter()
+        .map(|c| {
+            if c.algo != Algo::YcooRobust.name() || c.note.is_some() {
+                return None;
+            }
+            let best = best_filter(cells.iter().filter(|o| {
+                o.rate_hz == c.rate_hz && o.noise == c.noise && o.scenario == c.scenario
+            }));
+            ratio_of(c, &best)
+        })
+        .collect();
+    for (c, r) in cells.iter_mut().zip(ratios) {
+        c.ratio_to_best_filter = r;
+    }
+}
+
+/// For every cell where ycoo-robust and at least one filter ran: the RMS ratios per state.
+pub fn robust_vs_filters(r: &MatrixReport) -> Vec<RobustVsFilter> {
+    r.cells
+        .iter()
+        .filter(|c| c.algo == Algo::YcooRobust.name() && c.note.is_none())
+        .filter_map(|c| {
+            let best = best_filter(r.cells.iter().filter(|o| {
+                o.rate_hz == c.rate_hz && o.noise == c.noise && o.scenario == c.scenario
+            }));
+            ratio_of(c, &best).map(|ratio| RobustVsFilter {
+                rate_hz: c.rate_hz,
+                noise: c.noise.clone(),
+                scenario: c.scenario.clone(),
+                ratio,
+            })
+        })
+        .collect()
+}
+
+/// Per state (position, psi, V) and bound of [`RATIO_BOUNDS`]: how many of `within` are inside.
+pub fn ratio_counts(within: &[RobustVsFilter]) -> [[usize; 2]; 3] {
+    let mut out = [[0; 2]; 3];
+    for w in within {
+        let r = [w.ratio.pos_m, w.ratio.psi_deg, w.ratio.v_mps];
+        for (state, &x) in r.iter().enumerate() {
+            for (b, &bound) in RATIO_BOUNDS.iter().enumerate() {
+                if x <= bound {
+                    out[state][b] += 1;
+                }
+            }
+        }
     }
     out
 }
