@@ -4,11 +4,13 @@
 //! where the set of active observers changes we record the one-step change of the blended input
 //! estimate, beside the largest one-step change anywhere else in the run.
 
+use rayon::prelude::*;
 use serde::Serialize;
 use vehicle::noise::NoiseSpec;
-use vehicle::scenario::Scenario;
+use vehicle::scenario::{Scenario, Truth};
 
-use crate::{run_one, LabError, RunSetup};
+use crate::run::{run_one_with, MeanFreqMetric};
+use crate::{LabError, RunSetup};
 use estimator_core::blend::BlendKind;
 use estimator_core::estimate::Algo;
 use estimator_core::registry::EstimatorConfig;
@@ -65,17 +67,41 @@ fn active_set(w: &[f64; 3]) -> u8 {
         .fold(0, |acc, (i, &x)| if x > 0.0 { acc | (1 << i) } else { acc })
 }
 
-/// Runs the YCOO with `blend` on `full_loop` and measures the transients.
-pub fn measure(blend: BlendKind, base: &EstimatorConfig) -> Result<BumpReport, LabError> {
+/// The `full_loop` scenario and its truth at the step of `base`.
+fn full_loop(base: &EstimatorConfig) -> Result<(Scenario, Truth), LabError> {
     let scenario = Scenario::extra("full_loop").map_err(|e| LabError::Scenario(e.to_string()))?;
     let truth = scenario
         .truth(base.dt_s, 1.0)
         .map_err(|e| LabError::Scenario(e.to_string()))?;
+    Ok((scenario, truth))
+}
+
+/// Runs the YCOO with `blend` on `full_loop` and measures the transients.
+pub fn measure(blend: BlendKind, base: &EstimatorConfig) -> Result<BumpReport, LabError> {
+    let (scenario, truth) = full_loop(base)?;
+    measure_on(blend, base, &scenario, &truth)
+}
+
+/// The reports of the paper's blend and the smooth one (in this order), on one truth.
+pub fn measure_both(base: &EstimatorConfig) -> Result<Vec<BumpReport>, LabError> {
+    let (scenario, truth) = full_loop(base)?;
+    [BlendKind::Paper, BlendKind::Smooth]
+        .par_iter()
+        .map(|&blend| measure_on(blend, base, &scenario, &truth))
+        .collect()
+}
+
+fn measure_on(
+    blend: BlendKind,
+    base: &EstimatorConfig,
+    scenario: &Scenario,
+    truth: &Truth,
+) -> Result<BumpReport, LabError> {
     let mut config = base.clone();
     config.blend = blend;
     let setup = RunSetup {
-        scenario: &scenario,
-        truth: &truth,
+        scenario,
+        truth,
         algo: Algo::Ycoo,
         config,
         noise: NoiseSpec::None,
@@ -84,7 +110,7 @@ pub fn measure(blend: BlendKind, base: &EstimatorConfig) -> Result<BumpReport, L
         init: scenario.init_state(),
         keep_trace: true,
     };
-    let out = run_one(&setup)?;
+    let out = run_one_with(&setup, MeanFreqMetric::Skip)?;
     let tr = &out.trace;
     let mut crossing_steps = Vec::new();
     let mut crossings = Vec::new();

@@ -1,5 +1,6 @@
 //! Error statistics used by the lab and the filter tests: RMS, mean, sample standard deviation,
-//! maximum absolute value, MATLAB's `meanfreq`, Welch's unequal-variance t-test (on samples and
+//! maximum absolute value (one at a time, or all four in one pass: [`Moments`]), MATLAB's
+//! `meanfreq` (a real-input FFT, [`MeanFreq`]), Welch's unequal-variance t-test (on samples and
 //! on summary statistics, the way the paper's Table VII was computed), and the normalised
 //! estimation error squared (NEES) with its chi-square acceptance band.
 //!
@@ -12,8 +13,8 @@ use std::cell::RefCell;
 use std::sync::Arc;
 
 use nalgebra::{SMatrix, SVector};
-use rustfft::num_complex::Complex;
-use rustfft::{Fft, FftPlanner};
+use realfft::num_complex::Complex;
+use realfft::{RealFftPlanner, RealToComplex};
 use statrs::distribution::{ChiSquared, ContinuousCDF, StudentsT};
 
 /// Why a statistic could not be computed.
@@ -37,6 +38,8 @@ pub enum MetricsError {
     BadSampleRate(f64),
     #[error("the signal has zero power: its mean frequency is undefined")]
     ZeroPower,
+    #[error("FFT failed: {0}")]
+    Fft(String),
     #[error("the covariance is not positive definite")]
     NotPositiveDefinite,
     #[error("chi-square band needs 0 < confidence < 1 and dof > 0 (got confidence {confidence}, dof {dof})")]
@@ -85,7 +88,88 @@ pub fn max_abs(x: &[f64]) -> f64 {
     best
 }
 
-/// MATLAB `meanfreq(x, fs)` with a reusable FFT planner and scratch buffers.
+/// The scalar statistics of one error signal, from one pass over it plus one for the deviations.
+///
+/// Every field is bit-for-bit what the function of the same name returns ([`mean`], [`rms`],
+/// [`std`], [`max_abs`]): the sums run in the same order, only interleaved, so three dependency
+/// chains overlap instead of running one after the other.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Moments {
+    pub mean: f64,
+    pub rms: f64,
+    pub std: f64,
+    pub max_abs: f64,
+}
+
+impl Moments {
+    const NAN: Moments = Moments {
+        mean: f64::NAN,
+        rms: f64::NAN,
+        std: f64::NAN,
+        max_abs: f64::NAN,
+    };
+
+    /// The statistics of `x` (NaN conventions as for the single functions).
+    pub fn of(x: &[f64]) -> Moments {
+        let [m] = Self::of_each([x]);
+        m
+    }
+
+    /// The statistics of `N` signals of one length (a run's three error signals), each exactly
+    /// as [`Moments::of`] gives it: walking the signals side by side keeps `2 N` independent
+    /// sums in flight instead of one. Signals of different lengths are done one by one.
+    // The index walks all N signals at once, which is the point: iterators would walk one.
+    #[allow(clippy::needless_range_loop)]
+    pub fn of_each<const N: usize>(signals: [&[f64]; N]) -> [Moments; N] {
+        let n = signals.first().map_or(0, |x| x.len());
+        if signals.iter().any(|x| x.len() != n) {
+            return signals.map(|x| Self::of_each([x])[0]);
+        }
+        if n == 0 {
+            return [Self::NAN; N];
+        }
+        // The sums start where `Iterator::sum` starts (-0.0), so that even signed zeros agree.
+        let (mut sum, mut sum_sq, mut best) = ([-0.0_f64; N], [-0.0_f64; N], [0.0_f64; N]);
+        let mut any_nan = [false; N];
+        for k in 0..n {
+            for i in 0..N {
+                let v = signals[i][k];
+                sum[i] += v;
+                sum_sq[i] += v * v;
+                any_nan[i] |= v.is_nan();
+                // |v| is never NaN here unless v is, and then the result is NaN anyway; for the
+                // others this is f64::max (abs never gives -0.0).
+                let a = v.abs();
+                if a > best[i] {
+                    best[i] = a;
+                }
+            }
+        }
+        let len = n as f64;
+        let mean = sum.map(|s| s / len);
+        let mut ss = [-0.0_f64; N];
+        if n >= 2 {
+            for k in 0..n {
+                for i in 0..N {
+                    let d = signals[i][k] - mean[i];
+                    ss[i] += d * d;
+                }
+            }
+        }
+        std::array::from_fn(|i| Moments {
+            mean: mean[i],
+            rms: (sum_sq[i] / len).sqrt(),
+            std: if n < 2 {
+                f64::NAN
+            } else {
+                (ss[i] / (len - 1.0)).sqrt()
+            },
+            max_abs: if any_nan[i] { f64::NAN } else { best[i] },
+        })
+    }
+}
+
+/// MATLAB `meanfreq(x, fs)` with a reusable real-input FFT plan and scratch buffers.
 ///
 /// Definition (MathWorks documentation of `meanfreq`, "Algorithms"): the power spectrum is the
 /// periodogram of `x` with a **rectangular** window and as many DFT points as samples; the mean
@@ -95,10 +179,15 @@ pub fn max_abs(x: &[f64]) -> f64 {
 /// Nyquist bin; the `1 / (fs n)` scale and the uniform bin width cancel in the ratio.
 /// (The Kaiser window with beta = 38 appears only in one of MATLAB's documentation examples,
 /// where the periodogram is computed by hand; `meanfreq(x, fs)` itself does not use it.)
+///
+/// Only the `floor(n / 2) + 1` one-sided bins are needed, so the DFT is a real-to-complex one
+/// (`realfft`: a complex FFT of half the length plus one twiddle pass), about half the work of
+/// the complex FFT of `n` points. The bins agree with the complex FFT's to round-off.
 pub struct MeanFreq {
-    planner: FftPlanner<f64>,
-    fft: Option<(usize, Arc<dyn Fft<f64>>)>,
-    buffer: Vec<Complex<f64>>,
+    planner: RealFftPlanner<f64>,
+    fft: Option<Arc<dyn RealToComplex<f64>>>,
+    input: Vec<f64>,
+    spectrum: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
 }
 
@@ -111,15 +200,27 @@ impl Default for MeanFreq {
 impl MeanFreq {
     pub fn new() -> Self {
         Self {
-            planner: FftPlanner::new(),
+            planner: RealFftPlanner::new(),
             fft: None,
-            buffer: Vec::new(),
+            input: Vec::new(),
+            spectrum: Vec::new(),
             scratch: Vec::new(),
         }
     }
 
     /// Mean frequency of `x` sampled at `fs_hz`, in Hz.
     pub fn compute(&mut self, x: &[f64], fs_hz: f64) -> Result<f64, MetricsError> {
+        let mut input = std::mem::take(&mut self.input);
+        input.clear();
+        input.extend_from_slice(x);
+        let out = self.compute_in_place(&mut input, fs_hz);
+        self.input = input;
+        out
+    }
+
+    /// [`MeanFreq::compute`] that uses `x` itself as the FFT's input buffer: `x` holds garbage
+    /// afterwards. Saves a copy when the signal is not needed any more.
+    pub fn compute_in_place(&mut self, x: &mut [f64], fs_hz: f64) -> Result<f64, MetricsError> {
         if !(fs_hz > 0.0 && fs_hz.is_finite()) {
             return Err(MetricsError::BadSampleRate(fs_hz));
         }
@@ -135,23 +236,25 @@ impl MeanFreq {
             return Err(MetricsError::NonFinite { which: "x", index });
         }
         let fft = match &self.fft {
-            Some((len, fft)) if *len == n => Arc::clone(fft),
+            Some(fft) if fft.len() == n => Arc::clone(fft),
             _ => {
                 let fft = self.planner.plan_fft_forward(n);
-                self.fft = Some((n, Arc::clone(&fft)));
+                self.fft = Some(Arc::clone(&fft));
                 fft
             }
         };
-        self.buffer.clear();
-        self.buffer.extend(x.iter().map(|&v| Complex::new(v, 0.0)));
-        self.scratch
-            .resize(fft.get_inplace_scratch_len(), Complex::new(0.0, 0.0));
-        fft.process_with_scratch(&mut self.buffer, &mut self.scratch);
-
         let half = n / 2;
+        self.spectrum.clear();
+        self.spectrum.resize(half + 1, Complex::new(0.0, 0.0));
+        self.scratch
+            .resize(fft.get_scratch_len(), Complex::new(0.0, 0.0));
+        // The buffer lengths are the plan's own, so this does not fail in practice.
+        fft.process_with_scratch(x, &mut self.spectrum, &mut self.scratch)
+            .map_err(|e| MetricsError::Fft(e.to_string()))?;
+
         let df = fs_hz / n as f64;
         let (mut num, mut den) = (0.0_f64, 0.0_f64);
-        for (k, c) in self.buffer.iter().enumerate().take(half + 1) {
+        for (k, c) in self.spectrum.iter().enumerate() {
             let p = c.norm_sqr();
             let doubled = k != 0 && !(n & 1 == 0 && k == half);
             let w = if doubled { 2.0 * p } else { p };
@@ -375,6 +478,39 @@ mod tests {
     }
 
     #[test]
+    fn moments_are_bit_for_bit_the_single_statistics() {
+        let signals: [Vec<f64>; 3] = [
+            (0..1001)
+                .map(|k| (k as f64 * 0.37).sin() * 1e-3 + 2e-4)
+                .collect(),
+            (0..1001)
+                .map(|k| -((k * 7919 % 113) as f64) * 0.01)
+                .collect(),
+            (0..1001).map(|k| 1e9 + (k % 2) as f64).collect(),
+        ];
+        let each = Moments::of_each([&signals[0][..], &signals[1][..], &signals[2][..]]);
+        for (x, m) in signals.iter().zip(each) {
+            let one = Moments::of(x);
+            assert_eq!(m, one);
+            assert_eq!(m.mean.to_bits(), mean(x).to_bits());
+            assert_eq!(m.rms.to_bits(), rms(x).to_bits());
+            assert_eq!(m.std.to_bits(), std(x).to_bits());
+            assert_eq!(m.max_abs.to_bits(), max_abs(x).to_bits());
+        }
+        let nan = Moments::of(&[1.0, f64::NAN, -3.0]);
+        assert!(nan.mean.is_nan() && nan.rms.is_nan() && nan.std.is_nan() && nan.max_abs.is_nan());
+        let empty = Moments::of(&[]);
+        assert!(empty.mean.is_nan() && empty.max_abs.is_nan());
+        assert!(Moments::of(&[-0.0, -0.0]).mean.is_sign_negative());
+        let single = Moments::of(&[-2.0]);
+        assert_eq!((single.mean, single.rms, single.max_abs), (-2.0, 2.0, 2.0));
+        assert!(single.std.is_nan());
+        // Different lengths fall back to one at a time.
+        let [a, b] = Moments::of_each([&[1.0, 2.0][..], &[3.0][..]]);
+        assert_eq!((a.mean, b.mean), (1.5, 3.0));
+    }
+
+    #[test]
     fn std_is_accurate_with_a_large_offset() {
         let x: Vec<f64> = (0..1000).map(|i| 1e9 + (i % 2) as f64).collect();
         // values 1e9 and 1e9 + 1 alternating: sd = sqrt(0.25 * n / (n - 1))
@@ -450,6 +586,49 @@ mod tests {
             })
         );
         assert_eq!(mean_freq_hz(&[0.0; 8], 10.0), Err(MetricsError::ZeroPower));
+    }
+
+    /// `meanfreq` from a direct O(n^2) DFT, the definition itself.
+    fn mean_freq_by_definition(x: &[f64], fs: f64) -> f64 {
+        let n = x.len();
+        let (mut num, mut den) = (0.0, 0.0);
+        for k in 0..=n / 2 {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (j, v) in x.iter().enumerate() {
+                let phase = -2.0 * PI * (k * j % n) as f64 / n as f64;
+                re += v * phase.cos();
+                im += v * phase.sin();
+            }
+            let p = re * re + im * im;
+            let w = if k == 0 || (n.is_multiple_of(2) && k == n / 2) {
+                p
+            } else {
+                2.0 * p
+            };
+            num += w * k as f64 * fs / n as f64;
+            den += w;
+        }
+        num / den
+    }
+
+    #[test]
+    fn the_real_fft_matches_the_definition_for_even_and_odd_lengths() {
+        for n in [2, 3, 8, 9, 250, 251, 1000, 1001] {
+            let x: Vec<f64> = (0..n)
+                .map(|k| 0.3 + (k as f64 * 0.7).sin() + ((k * 7919) % 31) as f64 * 0.01)
+                .collect();
+            let fast = mean_freq_hz(&x, 1000.0).unwrap();
+            let slow = mean_freq_by_definition(&x, 1000.0);
+            assert!(
+                (fast - slow).abs() <= 1e-9 * slow.abs(),
+                "n {n}: {fast} vs {slow}"
+            );
+            let mut y = x.clone();
+            assert_eq!(
+                MeanFreq::new().compute_in_place(&mut y, 1000.0).unwrap(),
+                fast
+            );
+        }
     }
 
     #[test]

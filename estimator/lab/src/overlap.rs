@@ -6,10 +6,11 @@
 use rayon::prelude::*;
 use serde::Serialize;
 use vehicle::noise::{seed_for_run, NoiseSpec};
-use vehicle::scenario::{InputProfile, Scenario, TruthModel};
+use vehicle::scenario::{InputProfile, Scenario, Truth, TruthModel};
 use vehicle::State;
 
-use crate::{run_with, LabError, RunSetup};
+use crate::run::{run_with_metric, MeanFreqMetric};
+use crate::{LabError, RunSetup};
 use estimator_core::estimate::Algo;
 use estimator_core::registry::EstimatorConfig;
 use estimator_core::ycoo::Ycoo;
@@ -64,7 +65,7 @@ fn straight_at(psi_deg: f64, seconds: f64) -> Scenario {
 
 fn psi_rms(
     scenario: &Scenario,
-    truth: &vehicle::scenario::Truth,
+    truth: &Truth,
     observer: usize,
     config: &EstimatorConfig,
     noise: NoiseSpec,
@@ -89,42 +90,63 @@ fn psi_rms(
         init: scenario.init_state(),
         keep_trace: false,
     };
-    let out = run_with(&setup, Box::new(ycoo))?;
+    let out = run_with_metric(&setup, Box::new(ycoo), MeanFreqMetric::Skip)?;
     Ok(out.rms.psi_deg)
 }
 
 /// Runs every row of Tables II-IV with `runs` noise realisations each.
+///
+/// One truth per row (shared by its runs); the runs themselves, `rows x 2 observers x runs`
+/// of them, are the parallel jobs, so that the two cores finish together; each row's mean is
+/// then summed over its runs in run order, as one loop would.
 pub fn overlap_tables(
     config: &EstimatorConfig,
     noise: NoiseSpec,
     seed: u64,
     runs: usize,
 ) -> Result<Vec<OverlapRow>, LabError> {
-    PAPER_ROWS
+    let drives: Vec<(Scenario, Truth)> = PAPER_ROWS
         .par_iter()
-        .enumerate()
-        .map(|(row, &(psi_deg, i, paper_i, j, paper_j))| {
+        .map(|&(psi_deg, ..)| {
             let scenario = straight_at(psi_deg, 10.0);
             let truth = scenario
                 .truth(config.dt_s, 1.0)
                 .map_err(|e| LabError::Scenario(e.to_string()))?;
-            let mean = |obs: usize| -> Result<f64, LabError> {
-                let mut acc = 0.0;
-                for r in 0..runs {
-                    let seed = seed_for_run(seed ^ 0x7AB1E5, row as u64, r as u64);
-                    acc += psi_rms(&scenario, &truth, obs, config, noise, seed)?;
-                }
-                Ok(acc / runs as f64)
-            };
-            Ok(OverlapRow {
-                psi_deg,
-                observer_i: i,
-                rms_i_deg: mean(i)?,
-                paper_i_deg: paper_i,
-                observer_j: j,
-                rms_j_deg: mean(j)?,
-                paper_j_deg: paper_j,
-            })
+            Ok((scenario, truth))
         })
-        .collect()
+        .collect::<Result<_, LabError>>()?;
+    let jobs: Vec<(usize, usize, usize)> = (0..PAPER_ROWS.len())
+        .flat_map(|row| (0..2).flat_map(move |side| (0..runs).map(move |r| (row, side, r))))
+        .collect();
+    let rms_deg: Vec<f64> = jobs
+        .par_iter()
+        .map(|&(row, side, r)| {
+            let (_, i, _, j, _) = PAPER_ROWS[row];
+            let observer = if side == 0 { i } else { j };
+            let (scenario, truth) = &drives[row];
+            let seed = seed_for_run(seed ^ 0x7AB1E5, row as u64, r as u64);
+            psi_rms(scenario, truth, observer, config, noise, seed)
+        })
+        .collect::<Result<_, LabError>>()?;
+    let mean = |row: usize, side: usize| {
+        let first = (row * 2 + side) * runs;
+        let mut acc = 0.0;
+        for value in &rms_deg[first..first + runs] {
+            acc += value;
+        }
+        acc / runs as f64
+    };
+    Ok(PAPER_ROWS
+        .iter()
+        .enumerate()
+        .map(|(row, &(psi_deg, i, paper_i, j, paper_j))| OverlapRow {
+            psi_deg,
+            observer_i: i,
+            rms_i_deg: mean(row, 0),
+            paper_i_deg: paper_i,
+            observer_j: j,
+            rms_j_deg: mean(row, 1),
+            paper_j_deg: paper_j,
+        })
+        .collect())
 }

@@ -1,7 +1,7 @@
 //! The paper's experiments (section 4): Monte Carlo runs of the YCOO and the Luenberger observer
 //! on the five scenarios (Tables V, VI, VIII), the t-tests (Table VII) and the wheelbase
 //! robustness runs (Table IX), computed in parallel on every core, plus a plain-text rendering with
-//! the paper's printed value beside each of ours.
+//! the paper's printed value beside each of ours. Where the time goes: docs/lab-profile.md.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -15,6 +15,7 @@ use crate::bump::{self, BumpReport};
 use crate::metrics::{self, welch_t_test, welch_t_test_from_stats};
 use crate::overlap::{overlap_tables, OverlapRow};
 use crate::paper_values as paper;
+use crate::run::{input_oracle, run_one_with, MeanFreqMetric};
 use crate::{run_one, LabError, PerState, RunOutcome, RunSetup};
 use estimator_core::blend::BlendKind;
 use estimator_core::estimate::{Algo, StateEstimate};
@@ -114,79 +115,32 @@ fn algo_config(cfg: &TablesConfig) -> EstimatorConfig {
 }
 
 /// Runs every experiment; `tick` is called once per finished run (for a progress bar).
+///
+/// The four experiments (the Monte Carlo runs of Tables V-VIII, the robustness runs of Table IX,
+/// the blend transients and the overlaps of Tables II-IV) are independent, so they run side by
+/// side in one rayon pool instead of one after the other: no core waits at the end of one
+/// experiment for the last job of it. Every run is seeded by its own indices and every
+/// aggregate is summed in a fixed order, so the numbers do not depend on the schedule.
 pub fn run_tables(cfg: &TablesConfig, tick: &(dyn Fn() + Sync)) -> Result<TablesReport, LabError> {
     let started = Instant::now();
-    let truths: Vec<Truth> = cfg
-        .scenarios
-        .par_iter()
-        .map(|s| s.truth(cfg.dt_truth_s, 1.0))
-        .collect::<Result<_, _>>()
-        .map_err(|e| LabError::Scenario(e.to_string()))?;
     let estimator_cfg = algo_config(cfg);
+    let ((monte_carlo, robustness), (bump, overlaps)) = rayon::join(
+        || {
+            rayon::join(
+                || run_monte_carlo(cfg, &estimator_cfg, tick),
+                || run_robustness(cfg, &estimator_cfg),
+            )
+        },
+        || {
+            rayon::join(
+                || bump::measure_both(&estimator_cfg),
+                || overlap_tables(&estimator_cfg, cfg.noise, cfg.seed, cfg.runs.min(3)),
+            )
+        },
+    );
+    let (scenarios, p_values, traces) = monte_carlo?;
+    let (robustness, bump, overlaps) = (robustness?, bump?, overlaps?);
 
-    let jobs: Vec<(usize, usize, Algo)> = (0..cfg.scenarios.len())
-        .flat_map(|s| (0..cfg.runs).flat_map(move |r| PAPER_ALGOS.map(|a| (s, r, a))))
-        .collect();
-    let outcomes: Vec<((usize, usize, Algo), RunOutcome)> = jobs
-        .par_iter()
-        .map(|&(s, r, algo)| {
-            let scenario = &cfg.scenarios[s];
-            let setup = RunSetup {
-                scenario,
-                truth: &truths[s],
-                algo,
-                config: estimator_cfg.clone(),
-                noise: cfg.noise,
-                seed: seed_for_run(cfg.seed, s as u64, r as u64),
-                radar_stride: 1,
-                init: scenario.init_state(),
-                keep_trace: cfg.keep_traces && r == 0,
-            };
-            let out = run_one(&setup);
-            tick();
-            out.map(|o| ((s, r, algo), o))
-        })
-        .collect::<Result<_, _>>()?;
-
-    let mut scenarios = BTreeMap::new();
-    let mut p_values = BTreeMap::new();
-    let mut traces = BTreeMap::new();
-    for (si, scenario) in cfg.scenarios.iter().enumerate() {
-        let mut per_algo = BTreeMap::new();
-        for algo in PAPER_ALGOS {
-            let runs: Vec<&RunOutcome> = outcomes
-                .iter()
-                .filter(|((s, _, a), _)| *s == si && *a == algo)
-                .map(|(_, o)| o)
-                .collect();
-            if let Some(((_, _, _), o)) = outcomes
-                .iter()
-                .find(|((s, r, a), _)| *s == si && *r == 0 && *a == algo)
-            {
-                if cfg.keep_traces {
-                    traces.insert(
-                        (scenario.name.clone(), algo.name().to_string()),
-                        o.trace.clone(),
-                    );
-                }
-            }
-            per_algo.insert(algo.name().to_string(), summarise(&runs));
-        }
-        let p = compare(
-            &per_algo[Algo::Ycoo.name()],
-            &per_algo[Algo::Luenberger.name()],
-        );
-        p_values.insert(scenario.name.clone(), p);
-        scenarios.insert(scenario.name.clone(), per_algo);
-    }
-
-    let robustness = run_robustness(cfg, &estimator_cfg)?;
-    let bump = [BlendKind::Paper, BlendKind::Smooth]
-        .par_iter()
-        .map(|&b| bump::measure(b, &estimator_cfg))
-        .collect::<Result<Vec<_>, _>>()?;
-
-    let overlaps = overlap_tables(&estimator_cfg, cfg.noise, cfg.seed, cfg.runs.min(3))?;
     let noise_sigma_m = cfg.noise.per_sample_sigma_m(cfg.dt_truth_s)?;
     Ok(TablesReport {
         runs: cfg.runs,
@@ -212,6 +166,99 @@ pub fn run_tables(cfg: &TablesConfig, tick: &(dyn Fn() + Sync)) -> Result<Tables
         threads: rayon::current_num_threads(),
         traces,
     })
+}
+
+/// What the Monte Carlo runs give: the summaries per scenario and algorithm, the p-values per
+/// scenario and the traces of run 0.
+type MonteCarlo = (
+    BTreeMap<String, BTreeMap<String, AlgoSummary>>,
+    BTreeMap<String, PValues>,
+    BTreeMap<(String, String), Vec<StateEstimate>>,
+);
+
+/// Tables V-VIII: `cfg.runs` noisy runs of both estimators on every scenario, on one truth per
+/// scenario (integrated once, shared by all its runs) and one input oracle per scenario.
+fn run_monte_carlo(
+    cfg: &TablesConfig,
+    estimator_cfg: &EstimatorConfig,
+    tick: &(dyn Fn() + Sync),
+) -> Result<MonteCarlo, LabError> {
+    let truths: Vec<Truth> = cfg
+        .scenarios
+        .par_iter()
+        .map(|s| s.truth(cfg.dt_truth_s, 1.0))
+        .collect::<Result<_, _>>()
+        .map_err(|e| LabError::Scenario(e.to_string()))?;
+    let needs_oracle = estimator_cfg.luenberger_inputs == LuenbergerInputs::Known
+        && estimator_cfg.known_inputs.is_none();
+    let configs: Vec<EstimatorConfig> = cfg
+        .scenarios
+        .iter()
+        .map(|scenario| {
+            let mut config = estimator_cfg.clone();
+            if needs_oracle {
+                config.known_inputs = Some(input_oracle(scenario));
+            }
+            config
+        })
+        .collect();
+
+    let jobs: Vec<(usize, usize, Algo)> = (0..cfg.scenarios.len())
+        .flat_map(|s| (0..cfg.runs).flat_map(move |r| PAPER_ALGOS.map(|a| (s, r, a))))
+        .collect();
+    let mut outcomes: Vec<((usize, usize, Algo), RunOutcome)> = jobs
+        .par_iter()
+        .map(|&(s, r, algo)| {
+            let scenario = &cfg.scenarios[s];
+            let setup = RunSetup {
+                scenario,
+                truth: &truths[s],
+                algo,
+                config: configs[s].clone(),
+                noise: cfg.noise,
+                seed: seed_for_run(cfg.seed, s as u64, r as u64),
+                radar_stride: 1,
+                init: scenario.init_state(),
+                keep_trace: cfg.keep_traces && r == 0,
+            };
+            let out = run_one(&setup);
+            tick();
+            out.map(|o| ((s, r, algo), o))
+        })
+        .collect::<Result<_, _>>()?;
+
+    let mut scenarios = BTreeMap::new();
+    let mut p_values = BTreeMap::new();
+    let mut traces = BTreeMap::new();
+    for (si, scenario) in cfg.scenarios.iter().enumerate() {
+        let mut per_algo = BTreeMap::new();
+        for algo in PAPER_ALGOS {
+            if cfg.keep_traces {
+                if let Some((_, o)) = outcomes
+                    .iter_mut()
+                    .find(|((s, r, a), _)| *s == si && *r == 0 && *a == algo)
+                {
+                    traces.insert(
+                        (scenario.name.clone(), algo.name().to_string()),
+                        std::mem::take(&mut o.trace),
+                    );
+                }
+            }
+            let runs: Vec<&RunOutcome> = outcomes
+                .iter()
+                .filter(|((s, _, a), _)| *s == si && *a == algo)
+                .map(|(_, o)| o)
+                .collect();
+            per_algo.insert(algo.name().to_string(), summarise(&runs));
+        }
+        let p = compare(
+            &per_algo[Algo::Ycoo.name()],
+            &per_algo[Algo::Luenberger.name()],
+        );
+        p_values.insert(scenario.name.clone(), p);
+        scenarios.insert(scenario.name.clone(), per_algo);
+    }
+    Ok((scenarios, p_values, traces))
 }
 
 fn mean_over<'a>(runs: impl Iterator<Item = &'a PerState> + Clone) -> PerState {
@@ -279,22 +326,27 @@ fn compare(ycoo: &AlgoSummary, luen: &AlgoSummary) -> PValues {
     }
 }
 
+/// Table IX: both estimators, noise-free, on the double lane change driven by a vehicle whose
+/// wheelbase is scaled; one truth per scale, shared by the two estimators.
 fn run_robustness(
     cfg: &TablesConfig,
     estimator_cfg: &EstimatorConfig,
 ) -> Result<BTreeMap<String, BTreeMap<String, RobustnessCell>>, LabError> {
     let dlc =
         Scenario::paper("double_lane_change").map_err(|e| LabError::Scenario(e.to_string()))?;
+    let truths: Vec<Truth> = ROBUSTNESS_SCALES
+        .par_iter()
+        .map(|&scale| dlc.truth(cfg.dt_truth_s, scale))
+        .collect::<Result<_, _>>()
+        .map_err(|e| LabError::Scenario(e.to_string()))?;
     let cells: Vec<(f64, Algo, RobustnessCell)> = ROBUSTNESS_SCALES
         .par_iter()
-        .flat_map(|&scale| PAPER_ALGOS.par_iter().map(move |&a| (scale, a)))
-        .map(|(scale, algo)| {
-            let truth = dlc
-                .truth(cfg.dt_truth_s, scale)
-                .map_err(|e| LabError::Scenario(e.to_string()))?;
+        .zip(truths.par_iter())
+        .flat_map(|(&scale, truth)| PAPER_ALGOS.par_iter().map(move |&a| (scale, truth, a)))
+        .map(|(scale, truth, algo)| {
             let setup = RunSetup {
                 scenario: &dlc,
-                truth: &truth,
+                truth,
                 algo,
                 config: estimator_cfg.clone(),
                 noise: NoiseSpec::None,
@@ -303,7 +355,7 @@ fn run_robustness(
                 init: dlc.init_state(),
                 keep_trace: cfg.keep_traces,
             };
-            let o = run_one(&setup)?;
+            let o = run_one_with(&setup, MeanFreqMetric::Skip)?;
             let errors = o
                 .trace
                 .iter()
@@ -429,8 +481,9 @@ pub fn render_text(r: &TablesReport) -> String {
             let idx = paper::scenario_index(name);
             let (gy, gl) = (get(y), get(l));
             let mut line = format!("{name:<20} |");
+            let printed_row = idx.map(|i| &printed[i]);
             for st in 0..3 {
-                let printed_state = idx.map(|i| printed[i][st]);
+                let printed_state = printed_row.map(|row| row[st]);
                 let _ = write!(
                     line,
                     " {} {} |",
