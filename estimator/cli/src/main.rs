@@ -6,6 +6,9 @@
 //! | `tables` | the paper's Monte Carlo experiments, Tables V-IX and figures | [`tables`] |
 //! | `replay` | runs an estimator over a measurement CSV | [`replay`] |
 //! | `matrix` | the evaluation matrix: rate x noise x scenario x estimator | [`matrix`] |
+//! | `traffic` | multi-target scenes: generate, list the built-in ones, export detections and truth | [`traffic_cmd`] |
+//! | `track` | the multi-target tracker over a detections CSV | [`track_cmd`] |
+//! | `track-eval` | GOSPA and identity metrics of a tracks CSV against the truth | [`track_eval_cmd`] |
 //!
 //! The live pipeline process is the separate, lean binary `estimator-run`.
 //!
@@ -15,6 +18,9 @@ mod design;
 mod matrix;
 mod replay;
 mod tables;
+mod track_cmd;
+mod track_eval_cmd;
+mod traffic_cmd;
 
 use std::process::ExitCode;
 
@@ -42,6 +48,12 @@ enum Command {
     Replay(replay::Args),
     /// Run the evaluation matrix (radar rate x noise x scenario x estimator).
     Matrix(matrix::Args),
+    /// Multi-target scenes: generate one, list the built-in ones, export detections and truth.
+    Traffic(traffic_cmd::Args),
+    /// Track many vehicles from a detections CSV (t,x_meas,y_meas) and write the tracks.
+    Track(track_cmd::Args),
+    /// Score a tracks CSV against a truth CSV: GOSPA, id switches, fragmentations.
+    TrackEval(track_eval_cmd::Args),
 }
 
 /// The error types of the libraries that mean "the user's input is wrong" (exit code 2).
@@ -49,6 +61,10 @@ fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
     cause.is::<vehicle::scenario::ScenarioError>()
         || cause.is::<vehicle::radar_csv::RadarCsvError>()
         || cause.is::<estimator_core::estimate::UnknownAlgo>()
+        || cause.is::<traffic::SceneError>()
+        || cause.is::<traffic::csv_io::CsvError>()
+        || cause.is::<multi_target::adapter::AdapterError>()
+        || cause.is::<multi_target::TrackerError>()
 }
 
 fn main() -> ExitCode {
@@ -66,6 +82,9 @@ fn main() -> ExitCode {
         Command::Tables(args) => tables::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Matrix(args) => matrix::run(args),
+        Command::Traffic(args) => traffic_cmd::run(args),
+        Command::Track(args) => track_cmd::run(args),
+        Command::TrackEval(args) => track_eval_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -11,7 +11,7 @@
 //! | [`simulate`] | the streaming scan generator ([`ScanStream`]): detections, clutter, truth rows per scan |
 //! | [`csv_io`] | the detections, truth and tracks CSV formats (readers and writers) |
 //!
-//! Nothing here knows about trackers: the `tracker` crate consumes [`simulate::Scan`]s (or the
+//! Nothing here knows about trackers: the `multi-target` crate consumes [`simulate::Scan`]s (or the
 //! detections CSV) and its tracks are written with [`csv_io::TracksWriter`].
 
 pub mod builtin;

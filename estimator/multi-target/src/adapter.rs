@@ -8,11 +8,15 @@
 //! * Start: the estimator is `reset` to the two-point state ([`TrackInit`]) at the second
 //!   detection's time.
 //! * Update: [`TrackFilter::update`] is `step_to(t, detection)`.
-//! * **Prediction is done here, not by the estimator**: `Estimator` has no pure predict
-//!   method yet (`step_to` commits), so [`TrackFilter::predict`] extrapolates the last estimate
-//!   at constant velocity along its heading, `x + V cos(psi) dt`, `y + V sin(psi) dt`, and builds
-//!   the innovation covariance to first order from the estimate's variance diagonal
-//!   (`StateEstimate::variance`, `[X, Y, V, psi]`, cross terms unknown and taken as 0):
+//! * **Prediction**: [`TrackFilter::predict`] calls the estimator's pure
+//!   `Estimator::predict` when it gives one (the EKF and the IMM: their mean and covariance
+//!   propagated on a copy, so the gate sees exactly the prior the update will use), and the
+//!   innovation covariance is that position covariance plus `sigma^2 I`, `sigma` the radar's
+//!   noise. Otherwise (an estimator without a covariance, e.g. the robust YCOO, or one that has
+//!   diverged) it extrapolates the last estimate at constant velocity along its heading,
+//!   `x + V cos(psi) dt`, `y + V sin(psi) dt`, and builds the innovation covariance to first
+//!   order from the estimate's variance diagonal (`StateEstimate::variance`, `[X, Y, V, psi]`,
+//!   cross terms unknown and taken as 0):
 //!
 //!   ```text
 //!   S = diag(var_x, var_y) + dt^2 J diag(var_v, var_psi) J^T + q dt^3 / 3 I + sigma^2 I,
@@ -20,12 +24,17 @@
 //!   ```
 //!
 //!   with `q` = [`EstimatorFactory::accel_psd_m2ps3`] for the manoeuvres the extrapolation does
-//!   not know and `sigma` the radar's noise. An estimator without a variance (NaN, e.g. the
-//!   robust YCOO) gives no covariance and is gated by distance ([`crate::gate`]). When the trait
-//!   gains a pure `predict`, [`EstimatorFilter::predict`] should call it instead.
+//!   not know. An estimator without a variance (NaN) gives no covariance and is gated by
+//!   distance ([`crate::gate`]).
+//!
+//! [`estimator_tracker`] builds a whole multi-target [`Tracker`] of one algorithm from what is
+//! known about the radar: the one place where `estimator track` (offline) and `tracker-run`
+//! (live) make their tracker, so both track with the same configuration.
 
-use estimator_core::estimate::{Algo, Estimator, Position, State, StateEstimate};
+use estimator_core::estimate::{Algo, Estimator, Position, RadarHints, State, StateEstimate};
 use estimator_core::registry::{build, EstimatorConfig};
+
+use crate::tracker::{RadarModel, Tracker, TrackerConfig, TrackerError};
 
 use crate::filter::{
     Detection, FilterError, FilterFactory, Prediction, TrackFilter, TrackInit, TrackState,
@@ -71,6 +80,15 @@ fn track_state(s: &State) -> TrackState {
 
 impl TrackFilter for EstimatorFilter {
     fn predict(&self, t_s: f64) -> Prediction {
+        if let Some(p) = self.est.predict(t_s) {
+            let c = p.cov_m2;
+            let r = self.meas_var_m2;
+            return Prediction {
+                x_m: p.position.x_m,
+                y_m: p.position.y_m,
+                innovation_cov_m2: Some([[c[0][0] + r, c[0][1]], [c[1][0], c[1][1] + r]]),
+            };
+        }
         let s = &self.last.state;
         let dt = (t_s - self.last.t_sim_s).max(0.0);
         let (sin, cos) = s.psi_rad.sin_cos();
@@ -156,7 +174,7 @@ impl FilterFactory for EstimatorFactory {
         est.reset(&state, init.t_s);
         let sigma = self.cfg.radar.sigma_or(0.1);
         // The estimate at the start is the reset state; its variance is unknown until the first
-        // step, so the first gate is the distance gate.
+        // step, so without a pure prediction the first gate is the distance gate.
         let last = StateEstimate {
             t_sim_s: init.t_s,
             state,
@@ -170,4 +188,35 @@ impl FilterFactory for EstimatorFactory {
             accel_psd_m2ps3: self.accel_psd_m2ps3,
         })
     }
+}
+
+/// Why [`estimator_tracker`] could not build a tracker (the cause is the source).
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error("building the {0} track filters")]
+    Adapter(Algo, #[source] AdapterError),
+    #[error("building the multi-target tracker")]
+    Tracker(#[source] TrackerError),
+}
+
+/// The multi-target tracker of `algo` for `radar`, stepping over `threads` threads: per-track
+/// estimators tuned with the radar's period and sigma ([`EstimatorConfig`] defaults otherwise),
+/// the adapter's acceleration density [`RadarModel::accel_psd_m2ps3`], and the rules of
+/// [`TrackerConfig::for_radar`].
+pub fn estimator_tracker(
+    algo: Algo,
+    radar: &RadarModel,
+    threads: usize,
+) -> Result<Tracker<EstimatorFactory>, BuildError> {
+    let est_cfg = EstimatorConfig {
+        radar: RadarHints::new(radar.period_s, radar.meas_sigma_m),
+        ..EstimatorConfig::default()
+    };
+    let factory = EstimatorFactory::new(algo, est_cfg, radar.accel_psd_m2ps3())
+        .map_err(|e| BuildError::Adapter(algo, e))?;
+    let cfg = TrackerConfig {
+        threads,
+        ..TrackerConfig::for_radar(radar)
+    };
+    Tracker::new(cfg, factory).map_err(BuildError::Tracker)
 }

@@ -18,13 +18,20 @@
 //!    init_margin_m` at the cost `(distance / that radius)^2`; each pair starts a tentative track
 //!    from the two-point velocity ([`TrackInit::two_point`]). Unpaired detections become the
 //!    seeds of the next scan (a seed lives one scan).
-//! 6. **Delete** tracks by the M-of-N / K-misses rules, and tracks whose state is not finite.
+//! 6. **Confirm**: a tentative track runs the tracker's own constant-velocity Kalman filter
+//!    ([`crate::cv`], started with the two-point covariance, so its gate is as narrow as the
+//!    two detections allow and clutter rarely confirms it). When the M-of-N rule confirms it,
+//!    the factory's filter is made from the same two-point start and given the track's
+//!    detections since (hit or coast, scan by scan): at confirmation it has seen everything the
+//!    tentative filter saw, and it runs the track from then on.
+//! 7. **Delete** tracks by the M-of-N / K-misses rules, and tracks whose state is not finite.
 //!
 //! Track ids are assigned at birth from 1 upwards and never reused. Non-finite detections are
 //! skipped and counted ([`ScanStats`]). If the factory fails to make a filter, `step` returns
-//! the error after the updates of step 4 (the scan's remaining initiations are lost).
+//! the error after the updates of step 4 (the scan's remaining confirmations are lost).
 
 use crate::assign::{self, Edge};
+use crate::cv::CvKalman;
 use crate::filter::{
     Detection, FilterError, FilterFactory, Prediction, TrackFilter, TrackInit, TrackState,
 };
@@ -43,11 +50,16 @@ pub struct TrackerConfig {
     pub init_margin_m: f64,
     /// Threads for prediction, gating and update (1: the calling thread only).
     pub threads: usize,
+    /// Per-axis detection noise sigma, for the tentative tracks' filter.
+    pub meas_sigma_m: f64,
+    /// Acceleration spectral density of the tentative tracks' filter, (m/s^2)^2/Hz.
+    pub tentative_accel_psd_m2ps3: f64,
 }
 
 impl Default for TrackerConfig {
     /// Chi-square gate 13.82 (99.9 %), distance gate 5 m, gate radius at most 20 m; 3 of 4 to
-    /// confirm, 5 misses to delete; 50 m/s and 2 m for two-point starts; one thread.
+    /// confirm, 5 misses to delete; 50 m/s and 2 m for two-point starts; one thread; tentative
+    /// filter for 0.5 m noise and 4 (m/s^2)^2/Hz.
     fn default() -> Self {
         Self {
             gate: GateConfig {
@@ -63,6 +75,51 @@ impl Default for TrackerConfig {
             max_speed_mps: 50.0,
             init_margin_m: 2.0,
             threads: 1,
+            meas_sigma_m: 0.5,
+            tentative_accel_psd_m2ps3: 4.0,
+        }
+    }
+}
+
+/// What the tracker is told about its radar ([`TrackerConfig::for_radar`]): hints, like
+/// `estimator_core::estimate::RadarHints` for one estimator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RadarModel {
+    /// Nominal time between scans.
+    pub period_s: f64,
+    /// Per-axis position noise sigma of one detection.
+    pub meas_sigma_m: f64,
+    /// Probability that a target in view is detected in a scan.
+    pub p_detect: f64,
+    /// Mean number of false detections per scan.
+    pub clutter_per_scan: f64,
+}
+
+/// Largest probability accepted that a real target is deleted by a run of misses
+/// ([`TrackerConfig::for_radar`]).
+pub const P_DELETE_REAL_TARGET: f64 = 1e-3;
+
+impl RadarModel {
+    /// The acceleration spectral density, (m/s^2)^2/Hz, the estimator adapter adds for the
+    /// manoeuvres a constant-velocity extrapolation does not know (only for estimators without
+    /// a pure prediction, [`crate::adapter`]): 4, a road vehicle's speed or heading changing by
+    /// about 2 m/s within a second.
+    pub fn accel_psd_m2ps3(&self) -> f64 {
+        4.0
+    }
+
+    /// Consecutive misses that delete a confirmed track: the fewest `K` with
+    /// `(1 - P_D)^K <= P_DELETE_REAL_TARGET`, within `2..=10` (3 for P_D 0.9 and 0.95).
+    pub fn delete_misses(&self) -> u32 {
+        let miss = (1.0 - self.p_detect).clamp(0.0, 1.0);
+        if miss <= 0.0 {
+            return 2;
+        }
+        let k = (P_DELETE_REAL_TARGET.ln() / miss.ln() - 1e-9).ceil();
+        if k.is_finite() {
+            (k as u32).clamp(2, 10)
+        } else {
+            10
         }
     }
 }
@@ -84,6 +141,20 @@ pub enum TrackerError {
 }
 
 impl TrackerConfig {
+    /// The defaults with the deletion rule of the radar's detection probability
+    /// ([`RadarModel::delete_misses`]) and a distance gate (for estimators without a covariance)
+    /// of `max(5 m, 10 sigma)`.
+    pub fn for_radar(radar: &RadarModel) -> Self {
+        let mut c = Self::default();
+        c.rules.delete_misses = radar.delete_misses();
+        if radar.meas_sigma_m.is_finite() && radar.meas_sigma_m > 0.0 {
+            c.gate.distance_m = (10.0 * radar.meas_sigma_m).max(5.0);
+            c.meas_sigma_m = radar.meas_sigma_m;
+        }
+        c.tentative_accel_psd_m2ps3 = radar.accel_psd_m2ps3();
+        c
+    }
+
     /// Checks every field.
     pub fn validate(&self) -> Result<(), TrackerError> {
         let bad = |field, message: String| Err(TrackerError::Config { field, message });
@@ -134,6 +205,21 @@ impl TrackerConfig {
         if self.threads == 0 {
             return bad("threads", "must be >= 1".into());
         }
+        if !pos(self.meas_sigma_m) {
+            return bad(
+                "meas_sigma_m",
+                format!("must be finite and > 0, got {}", self.meas_sigma_m),
+            );
+        }
+        if !(self.tentative_accel_psd_m2ps3.is_finite() && self.tentative_accel_psd_m2ps3 >= 0.0) {
+            return bad(
+                "tentative_accel_psd_m2ps3",
+                format!(
+                    "must be finite and >= 0, got {}",
+                    self.tentative_accel_psd_m2ps3
+                ),
+            );
+        }
         Ok(())
     }
 }
@@ -163,10 +249,46 @@ pub struct ScanStats {
     pub n_deleted: usize,
 }
 
+/// A track's filter: the tracker's own until confirmation (module docs, step 6), then the
+/// factory's.
+#[derive(Clone)]
+enum SlotFilter<F> {
+    Tentative(Box<Tentative>),
+    Confirmed(F),
+}
+
+/// A tentative track's filter and what it was given.
+#[derive(Clone)]
+struct Tentative {
+    cv: CvKalman,
+    init: TrackInit,
+    /// Every scan since the two-point start: its time and detection (None: a miss).
+    since: Vec<(f64, Option<Detection>)>,
+}
+
+impl<F: TrackFilter> SlotFilter<F> {
+    fn predict(&self, t_s: f64) -> Prediction {
+        match self {
+            SlotFilter::Tentative(t) => t.cv.predict(t_s),
+            SlotFilter::Confirmed(f) => f.predict(t_s),
+        }
+    }
+
+    fn update(&mut self, t_s: f64, z: Option<Detection>) -> TrackState {
+        match self {
+            SlotFilter::Tentative(t) => {
+                t.since.push((t_s, z));
+                t.cv.update(t_s, z)
+            }
+            SlotFilter::Confirmed(f) => f.update(t_s, z),
+        }
+    }
+}
+
 #[derive(Clone)]
 struct Slot<F> {
     book: TrackBook,
-    filter: F,
+    filter: SlotFilter<F>,
     state: TrackState,
     hit: bool,
     /// The prediction of the current scan.
@@ -242,6 +364,11 @@ impl<Fa: FilterFactory> Tracker<Fa> {
 
     pub fn stats(&self) -> &ScanStats {
         &self.stats
+    }
+
+    /// Tracks started so far (tentative ones included).
+    pub fn tracks_started(&self) -> u64 {
+        self.next_id - 1
     }
 
     /// Processes one scan at `t_s` (module docs) and returns every track.
@@ -320,6 +447,8 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         });
 
         // 5. Initiate from the previous scan's seeds.
+        let r_m2 = self.cfg.meas_sigma_m * self.cfg.meas_sigma_m;
+        let q = self.cfg.tentative_accel_psd_m2ps3;
         let left: Vec<Detection> = (0..dets.len())
             .filter(|&j| !claimed[j])
             .map(|j| dets[j])
@@ -354,8 +483,13 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                     paired[*c as usize] = true;
                     let init =
                         TrackInit::two_point(self.seeds[r], self.seeds_t_s, left[*c as usize], t_s);
-                    let filter = self.factory.create(&init)?;
-                    let state = filter.state();
+                    let cv = CvKalman::from_init(&init, q, r_m2);
+                    let state = cv.state();
+                    let filter = SlotFilter::Tentative(Box::new(Tentative {
+                        cv,
+                        init,
+                        since: Vec::new(),
+                    }));
                     let book = TrackBook::new(self.next_id, &rules);
                     self.next_id += 1;
                     self.tracks.push(Slot {
@@ -381,7 +515,29 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             .collect();
         self.seeds_t_s = t_s;
 
-        // 6. Delete.
+        // 6. Confirm: hand confirmed tracks over to the factory's filter.
+        for s in &mut self.tracks {
+            if s.book.status != TrackStatus::Confirmed {
+                continue;
+            }
+            let made = match &s.filter {
+                SlotFilter::Tentative(tent) => {
+                    let mut f = self.factory.create(&tent.init)?;
+                    let mut state = f.state();
+                    for &(t, z) in &tent.since {
+                        state = f.update(t, z);
+                    }
+                    Some((f, state))
+                }
+                SlotFilter::Confirmed(_) => None,
+            };
+            if let Some((f, state)) = made {
+                s.state = state;
+                s.filter = SlotFilter::Confirmed(f);
+            }
+        }
+
+        // 7. Delete.
         let before = self.tracks.len();
         self.tracks
             .retain(|s| s.state.is_finite() && !s.book.should_delete(&rules));

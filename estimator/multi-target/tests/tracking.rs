@@ -2,11 +2,11 @@
 
 mod support;
 
-use support::cv::CvKalman;
-use tracker::{
+use multi_target::{
     Detection, GospaParams, IdentityMetrics, TrackInit, TrackStatus, Tracker, TrackerConfig,
     TrackerError,
 };
+use support::cv::CvKalman;
 
 fn factory(sigma_m: f64) -> impl Fn(&TrackInit) -> CvKalman + Sync {
     move |init: &TrackInit| CvKalman::from_init(init, 4.0, sigma_m * sigma_m)
@@ -143,7 +143,7 @@ fn threads_give_the_same_tracks_as_one_thread() {
     assert_eq!(one, four);
     let n = one.last().map_or(0, Vec::len);
     assert!(
-        n > 4 * tracker::parallel::MIN_ITEMS_PER_THREAD,
+        n > 4 * multi_target::parallel::MIN_ITEMS_PER_THREAD,
         "{n} tracks confirmed"
     );
 }

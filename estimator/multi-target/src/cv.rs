@@ -1,15 +1,21 @@
-//! A minimal constant-velocity Kalman filter implementing `TrackFilter`, for the tests and the
-//! bench only (the real filters come from `estimator_core` through the adapter): state
+//! A minimal constant-velocity Kalman filter implementing [`TrackFilter`]: state
 //! `[x, y, vx, vy]`, white-noise acceleration of spectral density `q` per axis, position
-//! measurements with per-axis variance `r`.
+//! measurements with per-axis variance `r`, started from a two-point start with the exact
+//! covariance of the two-point velocity.
+//!
+//! The [`crate::Tracker`] runs it for its **tentative** tracks (whatever the factory's filter):
+//! a new track's velocity is known only from two detections, and a filter started from that
+//! state without that covariance (the project's estimators reset to a generic, wide initial
+//! covariance) would gate a tentative track over tens of square metres and confirm it on
+//! clutter. The tests and the bench also use it as the factory's filter.
 
-#![allow(dead_code)]
 #![allow(clippy::needless_range_loop)] // matrix indices read best as indices
 
-use tracker::{Detection, Prediction, TrackFilter, TrackInit, TrackState};
+use crate::filter::{Detection, Prediction, TrackFilter, TrackInit, TrackState};
 
 type M4 = [[f64; 4]; 4];
 
+/// The constant-velocity Kalman filter (module docs).
 #[derive(Debug, Clone)]
 pub struct CvKalman {
     t_s: f64,
@@ -20,7 +26,8 @@ pub struct CvKalman {
 }
 
 impl CvKalman {
-    /// From a two-point start: velocity from the two points, its variance `2 r / dt^2`.
+    /// From a two-point start: velocity from the two points, its variance `2 r / dt^2` (plus
+    /// `q dt`), its covariance with the position `r / dt`.
     pub fn from_init(init: &TrackInit, q: f64, r: f64) -> Self {
         let dt = init.t_s - init.first_t_s;
         let (vx, vy) = (

@@ -4,10 +4,10 @@
 //! on a copy of that tracker (the copy is made outside the timing). Filters: the test-only
 //! constant-velocity Kalman filter (`tests/support/cv.rs`). `threads` 1, and 2 at 10 000.
 //!
-//! `cargo bench -p tracker --bench scan`
+//! `cargo bench -p multi-target --bench scan`
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
-use tracker::{Detection, TrackInit, Tracker, TrackerConfig};
+use multi_target::{Detection, TrackInit, Tracker, TrackerConfig};
 
 #[path = "../tests/support/cv.rs"]
 mod cv;

@@ -2,9 +2,14 @@
 //! and clutter. The library is lean (no rayon, no plotting, no IPC) so that it can run inside a
 //! real-time process; parallelism is `std::thread::scope` over chunks of tracks.
 //!
+//! The package is `multi-target` (library `multi_target`): not to be confused with
+//! `estimator_core::tracker::Tracker`, the single-target intake that judges one radar stream for
+//! one estimator. Its [`Tracker`] is the multi-target one.
+//!
 //! | module | owns |
 //! |---|---|
 //! | [`filter`] | the per-track estimator seam [`TrackFilter`] (pure predict with innovation covariance, update or coast) and [`FilterFactory`] |
+//! | [`cv`] | the constant-velocity Kalman filter of tentative tracks (and of the tests) |
 //! | [`assign`] | optimal sparse assignment with per-row miss costs, split into connected components, each solved by Kuhn-Munkres (`pathfinding`) |
 //! | [`grid`] | the spatial hash grid that finds candidate pairs without comparing all of them |
 //! | [`gate`] | gating: chi-square on the innovation covariance, or distance for filters without one; the gated pairs of a scan |
@@ -18,6 +23,7 @@
 #[cfg(feature = "estimator")]
 pub mod adapter;
 pub mod assign;
+pub mod cv;
 pub mod filter;
 pub mod gate;
 pub mod gospa;
@@ -33,4 +39,4 @@ pub use filter::{
 pub use gospa::{gospa, Gospa, GospaParams};
 pub use identity::IdentityMetrics;
 pub use track::TrackStatus;
-pub use tracker::{TrackReport, Tracker, TrackerConfig, TrackerError};
+pub use tracker::{RadarModel, TrackReport, Tracker, TrackerConfig, TrackerError};

@@ -1,9 +1,9 @@
 //! The sparse assignment and GOSPA against brute force on small random problems.
 
+use multi_target::assign::{solve, Edge};
+use multi_target::{gospa, GospaParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use tracker::assign::{solve, Edge};
-use tracker::{gospa, GospaParams};
 
 /// The minimum of the assignment objective over every partial matching (rows in order, each
 /// taking an unused allowed column or none).

@@ -2,8 +2,8 @@
 
 use estimator_core::estimate::{Algo, RadarHints};
 use estimator_core::registry::EstimatorConfig;
-use tracker::adapter::{AdapterError, EstimatorFactory};
-use tracker::{Detection, GospaParams, IdentityMetrics, Tracker, TrackerConfig};
+use multi_target::adapter::{AdapterError, EstimatorFactory};
+use multi_target::{Detection, GospaParams, IdentityMetrics, Tracker, TrackerConfig};
 
 fn config(scene: &traffic::Scene) -> EstimatorConfig {
     EstimatorConfig {

@@ -1,0 +1,183 @@
+//! `estimator track`: the multi-target tracker ([`multi_target::Tracker`]) over a detections CSV
+//! (`t,x_meas,y_meas`, [`traffic::csv_io`]), one of the project's estimators per track
+//! ([`multi_target::adapter`]), writing the confirmed tracks of every scan as a tracks CSV
+//! (`t,track_id,x,y,v,psi`). The output appears only when the whole run succeeded.
+//!
+//! The radar flags are what the tracker is told about the sensor (like `RadarHints` for one
+//! estimator): `--meas-sigma-m` tunes the filters and the innovation covariance; `--rate-hz`
+//! (default: the median time between the first scans) tunes the filters' substeps;
+//! `--p-detect` sets the deletion rule ([`multi_target::tracker::TrackerConfig::for_radar`]);
+//! `--clutter-per-scan` is validated and passed on but not used by the rules yet.
+//!
+//! Prints on stderr the scans, detections (and NaN rows skipped), tracks started, and the wall
+//! time of one `Tracker::step` per scan (median and 99th percentile; reading and writing the
+//! files are not included).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use cli_support::atomic_file::{check_output, AtomicFile};
+use cli_support::exit::BadInput;
+use cli_support::shutdown;
+use estimator_core::estimate::Algo;
+use multi_target::tracker::RadarModel;
+use multi_target::Detection;
+use traffic::csv_io::{CsvScan, DetectionsReader, ScanWriter, TrackRow};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The estimator of each track (ycoo and luenberger cannot start tracks and are refused).
+    #[arg(long, value_enum)]
+    algo: Algo,
+    /// Detections CSV with a header naming t, x_meas, y_meas (NaN or empty: no detection).
+    #[arg(long)]
+    input: PathBuf,
+    /// Where to write the tracks CSV (t,track_id,x,y,v,psi; confirmed tracks only).
+    #[arg(long)]
+    output: PathBuf,
+    /// Per-axis position noise sigma of a detection, metres.
+    #[arg(long, default_value_t = 0.5)]
+    meas_sigma_m: f64,
+    /// Probability that a vehicle in view is detected in a scan.
+    #[arg(long, default_value_t = 0.9)]
+    p_detect: f64,
+    /// Mean number of false detections per scan.
+    #[arg(long, default_value_t = 0.0)]
+    clutter_per_scan: f64,
+    /// Radar scans per second (default: from the median time between the first scans).
+    #[arg(long)]
+    rate_hz: Option<f64>,
+    /// Threads for prediction, gating and update.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+}
+
+/// Scans read ahead to find the radar period.
+const PERIOD_PROBE_SCANS: usize = 64;
+
+fn median(sorted: &[f64]) -> f64 {
+    sorted[sorted.len() / 2]
+}
+
+/// The `q`-quantile (nearest rank) of sorted values.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let i = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1;
+    sorted[i]
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let pos = |v: f64| v.is_finite() && v > 0.0;
+    if !pos(args.meas_sigma_m) {
+        return Err(BadInput(format!(
+            "--meas-sigma-m {} must be finite and > 0",
+            args.meas_sigma_m
+        ))
+        .into());
+    }
+    if !(args.p_detect > 0.0 && args.p_detect <= 1.0) {
+        return Err(BadInput(format!("--p-detect {} must be in (0, 1]", args.p_detect)).into());
+    }
+    if !(args.clutter_per_scan.is_finite() && args.clutter_per_scan >= 0.0) {
+        return Err(BadInput(format!(
+            "--clutter-per-scan {} must be finite and >= 0",
+            args.clutter_per_scan
+        ))
+        .into());
+    }
+    if let Some(r) = args.rate_hz {
+        if !(pos(r) && r <= 1e4) {
+            return Err(BadInput(format!("--rate-hz {r} must be in (0, 10000]")).into());
+        }
+    }
+    if !(1..=256).contains(&args.threads) {
+        return Err(BadInput(format!("--threads {} must be in 1..=256", args.threads)).into());
+    }
+    check_output(&args.output, &[&args.input])?;
+
+    let mut reader = DetectionsReader::open(&args.input)?;
+    // Read ahead for the period (the scans are kept and tracked below).
+    let mut ahead: Vec<CsvScan<traffic::Detection>> = Vec::new();
+    while ahead.len() < PERIOD_PROBE_SCANS {
+        match reader.next_scan()? {
+            Some(s) => ahead.push(s),
+            None => break,
+        }
+    }
+    let period_s = match args.rate_hz {
+        Some(r) => 1.0 / r,
+        None => {
+            let mut dts: Vec<f64> = ahead.windows(2).map(|w| w[1].t_s - w[0].t_s).collect();
+            dts.sort_by(f64::total_cmp);
+            dts.first()
+                .map(|_| median(&dts))
+                .filter(|&d| d > 0.0)
+                .unwrap_or(0.1)
+        }
+    };
+    let radar = RadarModel {
+        period_s,
+        meas_sigma_m: args.meas_sigma_m,
+        p_detect: args.p_detect,
+        clutter_per_scan: args.clutter_per_scan,
+    };
+    let mut tracker = multi_target::adapter::estimator_tracker(args.algo, &radar, args.threads)?;
+
+    let out = AtomicFile::create_checked(&args.output, &[&args.input])
+        .with_context(|| format!("creating {}", args.output.display()))?;
+    let mut writer = ScanWriter::tracks(out, &args.output.display().to_string(), &[])?;
+    let mut times_s: Vec<f64> = Vec::new();
+    let (mut n_dets, mut n_rows) = (0u64, 0u64);
+    let mut dets: Vec<Detection> = Vec::new();
+    let mut ahead = ahead.into_iter();
+    loop {
+        let scan = match ahead.next() {
+            Some(s) => s,
+            None => match reader.next_scan()? {
+                Some(s) => s,
+                None => break,
+            },
+        };
+        if times_s.len() % 64 == 0 {
+            shutdown::check()?;
+        }
+        dets.clear();
+        dets.extend(scan.rows.iter().map(|d| Detection::new(d.x_m, d.y_m)));
+        n_dets += dets.len() as u64;
+        let t0 = Instant::now();
+        tracker
+            .step(scan.t_s, &dets)
+            .with_context(|| format!("{}: scan at t = {} s", args.input.display(), scan.t_s))?;
+        times_s.push(t0.elapsed().as_secs_f64());
+        for r in tracker.confirmed() {
+            let s = r.state;
+            let row = TrackRow {
+                track_id: r.id,
+                state: vehicle::State::new(s.x_m, s.y_m, s.v_mps, s.psi_rad),
+            };
+            writer.write_track(scan.t_s, &row, &[])?;
+            n_rows += 1;
+        }
+    }
+    writer
+        .into_inner()?
+        .commit()
+        .with_context(|| format!("writing {}", args.output.display()))?;
+    let n_scans = times_s.len();
+    times_s.sort_by(f64::total_cmp);
+    let (med_us, p99_us) = if n_scans == 0 {
+        (0.0, 0.0)
+    } else {
+        (median(&times_s) * 1e6, quantile(&times_s, 0.99) * 1e6)
+    };
+    eprintln!(
+        "{}: {n_scans} scans, {n_dets} detections ({} NaN rows skipped), {} tracks started, \
+         {n_rows} track rows -> {}",
+        args.algo,
+        reader.nan_rows(),
+        tracker.tracks_started(),
+        args.output.display()
+    );
+    eprintln!("time per scan: median {med_us:.1} us, p99 {p99_us:.1} us ({n_scans} scans)");
+    Ok(())
+}
