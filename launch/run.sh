@@ -7,14 +7,19 @@
 #                 [--wait waitset|spin] [--dt S] [--cpu-emulator N] [--cpu-monitor N]
 #                 [--cpu-estimators N] [--rt-priority P] [--profile release|debug] [--no-build]
 #
-# Order of start (no lost first samples): stale resources of the run id are removed; the monitor
-# starts (it subscribes to estimates before radar), then every estimator (estimate publisher before
-# radar subscriber), then the emulator with --wait-for-subscribers = estimators + 1, so the first
-# radar sample is published only when every estimator and the monitor are connected.
+# After the argument checks (and the build) it execs target/PROFILE/pipeline-launch, the one
+# launcher (launch/ops/src/launcher.rs). Order of start (no lost first samples): stale resources
+# of the run id are removed; the monitor starts (it subscribes to estimates before radar), then
+# every estimator (estimate publisher before radar subscriber), then the emulator with
+# --wait-for-subscribers = estimators + 1, so the first radar sample is published only when every
+# estimator and the monitor are connected.
 # The estimators start from the scenario's initial state (the paper's observers assume it known),
 # or from --init. With --csv the emulator replays that measurement file (no truth, so no errors).
 # The monitor ends by itself once every estimator has answered the last radar sample; the
-# estimators are then stopped with SIGTERM. An estimator entry is ALGO or NAME=ALGO.
+# estimators are then stopped with SIGTERM (SIGKILL after 5 s) and the run's iceoryx2 resources
+# removed, also on failure. An estimator entry is ALGO or NAME=ALGO. Output in
+# out/pipeline/<run-id>/ (--out): report.json, samples.csv, summary.txt, emulator.json, and
+# LABEL.log + LABEL.stdout per process (monitor, emulator, estimator-NAME).
 #
 # Exit code: 0 when every process ended cleanly and the report is complete (every radar seq has an
 # estimate from every estimator); 1 otherwise; 2 for bad arguments.
@@ -91,13 +96,12 @@ while [[ $# -gt 0 ]]; do
   esac
   shift 2
 done
-check_estimators --estimators "$ESTIMATORS"   # the default too: it sets NAMES and ALGOS
-NAMES=("${EST_NAMES[@]}"); ALGOS=("${EST_ALGOS[@]}")
+check_estimators --estimators "$ESTIMATORS"   # the default too
 [[ -z "$CSV" || -n "$INIT" ]] || die "--csv needs --init X,Y,V,PSI_RAD (a CSV has no initial state)"
 
 TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 BIN="$TARGET_DIR/$PROFILE"
-BINARIES=(estimator-run sensor-emulator monitor pipeline-tool)
+BINARIES=(estimator-run sensor-emulator monitor pipeline-tool pipeline-launch)
 [[ $BUILD == 1 ]] || need_binaries "$BIN" "${BINARIES[@]}"
 OUT="${OUT:-$ROOT/out/pipeline/$RUN_ID}"
 mkdir -p "$OUT"
@@ -106,95 +110,14 @@ if [[ $BUILD == 1 ]]; then
   need_binaries "$BIN" "${BINARIES[@]}"
 fi
 
+# The launcher (pipeline-ops' pipeline-launch) does the rest: the start and stop order of the
+# header, the logs, the summary on stdout, the clean-up of the run's iceoryx2 resources (also on
+# failure or Ctrl-C), and the exit code.
 RT=(); [[ -n "$RT_PRIO" ]] && RT=(--rt-priority "$RT_PRIO")
 DUR=(); [[ -n "$DURATION" ]] && DUR=(--duration "$DURATION")
-if [[ -n "$INIT" ]]; then START=(--init "$INIT"); else START=(--scenario "$SCENARIO"); fi
-if [[ -n "$CSV" ]]; then
-  FEED=(--csv "$CSV")
-else
-  FEED=(--scenario "$SCENARIO" "${NOISE[@]}" --seed "$SEED")
-fi
-
-PIDS=()          # every process we started, for the cleanup trap
-cleanup() {
-  for p in "${PIDS[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
-  for p in "${PIDS[@]}"; do
-    for _ in $(seq 50); do kill -0 "$p" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL "$p" 2>/dev/null || true
-  done
-  "$BIN/pipeline-tool" clean --run-id "$RUN_ID" >/dev/null 2>&1 || true
-}
-trap cleanup EXIT
-trap 'echo "run.sh: interrupted" >&2; exit 1' INT TERM
-
-"$BIN/pipeline-tool" clean --run-id "$RUN_ID" >/dev/null
-
-EXPECT="$(IFS=','; echo "${NAMES[*]}")"
-
-echo "run.sh: run '$RUN_ID', ${CSV:+csv $CSV}${CSV:-scenario $SCENARIO}, estimators $ESTIMATORS, wait $WAIT, output $OUT" >&2
-"$BIN/monitor" --run-id "$RUN_ID" --out "$OUT" --expect-estimators "$EXPECT" --rate-hz "$RATE_HZ" \
-  --cpu "$CPU_MON" "${RT[@]}" >"$OUT/monitor.stdout" 2>"$OUT/monitor.log" &
-MON_PID=$!; PIDS+=("$MON_PID")
-
-EST_PIDS=()
-for i in "${!NAMES[@]}"; do
-  "$BIN/estimator-run" --algo "${ALGOS[$i]}" --name "${NAMES[$i]}" --run-id "$RUN_ID" \
-    "${START[@]}" --dt "$DT" --rate-hz "$RATE_HZ" --wait "$WAIT" --cpu "$CPU_EST" "${RT[@]}" \
-    >"$OUT/estimator-${NAMES[$i]}.log" 2>&1 &
-  EST_PIDS+=($!); PIDS+=($!)
-done
-
-"$BIN/sensor-emulator" --run-id "$RUN_ID" "${FEED[@]}" "${DUR[@]}" --rate-hz "$RATE_HZ" \
-  --cpu "$CPU_EMU" "${RT[@]}" \
-  --wait-for-subscribers $(( ${#NAMES[@]} + 1 )) --summary-out "$OUT/emulator.json" \
-  >"$OUT/emulator.stdout" 2>"$OUT/emulator.log" &
-EMU_PID=$!; PIDS+=("$EMU_PID")
-
-FAIL=0
-# While the emulator runs, an estimator or the monitor that dies is a failure at once.
-while kill -0 "$EMU_PID" 2>/dev/null; do
-  for i in "${!EST_PIDS[@]}"; do
-    if ! kill -0 "${EST_PIDS[$i]}" 2>/dev/null; then
-      echo "run.sh: estimator '${NAMES[$i]}' died early; its log:" >&2
-      sed 's/^/  /' "$OUT/estimator-${NAMES[$i]}.log" >&2
-      exit 1
-    fi
-  done
-  # The monitor may end before the emulator (which lingers a little after its last sample).
-  kill -0 "$MON_PID" 2>/dev/null || break
-  sleep 0.1
-done
-EMU_RC=0; wait "$EMU_PID" || EMU_RC=$?
-if [[ $EMU_RC != 0 ]]; then
-  echo "run.sh: sensor-emulator failed (exit $EMU_RC):" >&2; sed 's/^/  /' "$OUT/emulator.log" >&2; FAIL=1
-fi
-
-# The estimators start from the scenario's initial state (the paper's observers assume it known),
-# or from --init. With --csv the emulator replays that measurement file (no truth, so no errors).
-# The monitor ends by itself (all estimators answered the last seq, or its drain time passed).
-for _ in $(seq 300); do kill -0 "$MON_PID" 2>/dev/null || break; sleep 0.1; done
-kill -0 "$MON_PID" 2>/dev/null && kill -TERM "$MON_PID"
-MON_RC=0; wait "$MON_PID" || MON_RC=$?
-
-for i in "${!EST_PIDS[@]}"; do
-  kill -TERM "${EST_PIDS[$i]}" 2>/dev/null || true
-  rc=0; wait "${EST_PIDS[$i]}" || rc=$?
-  if [[ $rc != 0 ]]; then
-    echo "run.sh: estimator '${NAMES[$i]}' exited with $rc:" >&2
-    sed 's/^/  /' "$OUT/estimator-${NAMES[$i]}.log" >&2; FAIL=1
-  fi
-done
-PIDS=()
-
-cat "$OUT/monitor.stdout"
-case $MON_RC in
-  0) ;;
-  4) echo "run.sh: INCOMPLETE: a radar sample lacks an estimate (see $OUT/report.json)" >&2; FAIL=1 ;;
-  *) echo "run.sh: monitor failed (exit $MON_RC):" >&2; sed 's/^/  /' "$OUT/monitor.log" >&2; FAIL=1 ;;
-esac
-
-"$BIN/pipeline-tool" clean --run-id "$RUN_ID" >/dev/null || true
-LEFT="$("$BIN/pipeline-tool" services --run-id "$RUN_ID" || true)"
-if [[ -n "$LEFT" ]]; then echo "run.sh: warning: services left behind: $LEFT" >&2; fi
-echo "run.sh: report $OUT/report.json, samples $OUT/samples.csv, logs $OUT/*.log" >&2
-exit $FAIL
+FEED=(); [[ -n "$CSV" ]] && FEED=(--csv "$CSV")
+START=(); [[ -n "$INIT" ]] && START=(--init "$INIT")
+exec "$BIN/pipeline-launch" --run-id "$RUN_ID" --out "$OUT" --bin-dir "$BIN" \
+  --scenario "$SCENARIO" --estimators "$ESTIMATORS" "${DUR[@]}" --rate-hz "$RATE_HZ" \
+  "${NOISE[@]}" --seed "$SEED" --wait "$WAIT" --dt "$DT" "${FEED[@]}" "${START[@]}" \
+  --cpu-emulator "$CPU_EMU" --cpu-monitor "$CPU_MON" --cpu-estimators "$CPU_EST" "${RT[@]}"

@@ -6,10 +6,11 @@
 #   bench/peers/live.sh [--scenario lane_change] [--rate-hz 100] [--noise-std 0.1]
 #                       [--estimators ekf,ycoo-robust] [--kind ekf|imm] [--duration S]
 #
-# Start order as launch/run.sh: stale resources removed, monitor, Rust estimators, the Python
-# peer, then the emulator waiting for every estimator and the monitor to subscribe. Output in
-# target/peers/live/<run-id>/ (report.json, samples.csv, logs, build.log). Exit code: the
-# monitor's (0 = complete report), 1 if a process failed, 2 for bad arguments.
+# Runs through pipeline-launch (the launcher of launch/run.sh), the peer as an extra process:
+# stale resources removed, monitor, Rust estimators, the Python peer, then the emulator waiting
+# for every estimator and the monitor to subscribe; clean-up of the run even on failure. Output
+# in target/peers/live/<run-id>/ (report.json, samples.csv, LABEL.log per process, build.log).
+# Exit code: 0 complete report and every process ended cleanly, 1 otherwise, 2 bad arguments.
 #
 # Arguments (all checked before anything is created, installed, built or started):
 #   --scenario S     a built-in name or FILE or FILE#NAME     --kind  ekf|imm
@@ -57,45 +58,12 @@ VENV="${PEERS_VENV:-$ROOT/target/peers-venv}"
 [[ -x "$VENV/bin/python" ]] || python3 -m venv "$VENV"
 "$VENV/bin/pip" install -q "filterpy==2.0.0" numpy "iceoryx2==0.10.0"
 cargo_build release "$OUT/build.log" -p estimator-run -p sensor-emulator -p monitor -p pipeline-ops
-need_binaries "$BIN" estimator-run sensor-emulator monitor pipeline-tool
-EXPECT="$(IFS=','; echo "${EST_NAMES[*]}"),$PEER"
-PIDS=()
-cleanup() {
-  for p in "${PIDS[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
-  for p in "${PIDS[@]}"; do
-    for _ in $(seq 50); do kill -0 "$p" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL "$p" 2>/dev/null || true
-  done
-  "$BIN/pipeline-tool" clean --run-id "$RUN_ID" >/dev/null 2>&1 || true
-}
-trap cleanup EXIT
-
-"$BIN/pipeline-tool" clean --run-id "$RUN_ID" >/dev/null
-"$BIN/monitor" --run-id "$RUN_ID" --out "$OUT" --expect-estimators "$EXPECT" --rate-hz "$RATE_HZ" \
-  >"$OUT/monitor.stdout" 2>"$OUT/monitor.log" &
-MON=$!; PIDS+=("$MON")
-EST=()
-for i in "${!EST_NAMES[@]}"; do
-  "$BIN/estimator-run" --algo "${EST_ALGOS[$i]}" --name "${EST_NAMES[$i]}" --run-id "$RUN_ID" \
-    --scenario "$SCENARIO" --rate-hz "$RATE_HZ" --meas-sigma "$SIGMA" \
-    >"$OUT/estimator-${EST_NAMES[$i]}.log" 2>&1 &
-  EST+=($!); PIDS+=($!)
-done
-"$VENV/bin/python" "$ROOT/bench/peers/live_peer.py" --run-id "$RUN_ID" --kind "$KIND" \
-  --rate-hz "$RATE_HZ" --sigma "$SIGMA" >"$OUT/estimator-$PEER.log" 2>&1 &
-EST+=($!); PIDS+=($!)
+need_binaries "$BIN" estimator-run sensor-emulator monitor pipeline-launch
+# The one launcher (as launch/run.sh) with the Python peer as an extra estimator process; the
+# Rust estimators assume the peer's measurement sigma. Nothing is pinned (the peer is not).
 DUR=(); [[ -n "$DURATION" ]] && DUR=(--duration "$DURATION")
-"$BIN/sensor-emulator" --run-id "$RUN_ID" --scenario "$SCENARIO" --noise-std "$SIGMA" --seed 1 \
-  --rate-hz "$RATE_HZ" "${DUR[@]}" --wait-for-subscribers $(( ${#EST[@]} + 1 )) \
-  --summary-out "$OUT/emulator.json" >"$OUT/emulator.stdout" 2>"$OUT/emulator.log" &
-EMU=$!; PIDS+=("$EMU")
-EMU_RC=0; wait "$EMU" || EMU_RC=$?
-for _ in $(seq 300); do kill -0 "$MON" 2>/dev/null || break; sleep 0.1; done
-kill -0 "$MON" 2>/dev/null && kill -TERM "$MON"
-MON_RC=0; wait "$MON" || MON_RC=$?
-for p in "${EST[@]}"; do kill -TERM "$p" 2>/dev/null || true; wait "$p" 2>/dev/null || true; done
-PIDS=()
-cat "$OUT/monitor.stdout"
-echo "live.sh: output in $OUT" >&2
-if [[ $EMU_RC != 0 ]]; then echo "live.sh: emulator failed:" >&2; cat "$OUT/emulator.log" >&2; exit 1; fi
-exit "$MON_RC"
+exec "$BIN/pipeline-launch" --run-id "$RUN_ID" --out "$OUT" --bin-dir "$BIN" --no-pin \
+  --scenario "$SCENARIO" --estimators "$ESTIMATORS" "${DUR[@]}" --rate-hz "$RATE_HZ" \
+  --noise-std "$SIGMA" --seed 1 --meas-sigma "$SIGMA" --peer-name "$PEER" \
+  -- "$VENV/bin/python" "$ROOT/bench/peers/live_peer.py" --run-id "$RUN_ID" --kind "$KIND" \
+  --rate-hz "$RATE_HZ" --sigma "$SIGMA"

@@ -11,21 +11,20 @@ algorithm code 0 = "other").
                              [--rate-hz 100] [--sigma 0.1]
     bench/peers/live.sh      (starts monitor, Rust estimators, this peer and the emulator)
 
-The ABI is written out here as ctypes structures with the type names of shared-types/src/
-payload.rs (iceoryx2 compares type name, size and alignment when a service is opened, so a
-mismatch is refused, not misread); the service settings are those of shared-types/src/
-services.rs. Start-up as the Rust estimators: estimate publisher before radar subscriber. The
-filter starts from a line fit of the first 0.1 s of samples (until then the estimate is the
-latest measured position with the fitted heading and speed so far, zero before two samples,
-and status ACQUIRING, as replay::Tracker does). Stops on SIGTERM / SIGINT.
+The ABI and the service settings come from launch/ycoo_wire.py, generated from shared-types
+(`pipeline-tool python-abi`): ctypes structures with the Rust type names (iceoryx2 compares type
+name, size and alignment when a service is opened, so a mismatch is refused, not misread); the
+ports and the wait loop from launch/ycoo_peer.py. Start-up as the Rust estimators: estimate
+publisher before radar subscriber. The filter starts from a line fit of the first 0.1 s of
+samples (until then the estimate is the latest measured position with the fitted heading and
+speed so far, zero before two samples, and status ACQUIRING, as replay::Tracker does). Stops on
+SIGTERM / SIGINT.
 """
 
 import argparse
-import ctypes
 import math
 import os
 import sys
-import time
 
 import iceoryx2 as iox2
 import numpy as np
@@ -33,78 +32,43 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from filterpy_peer import Runner, line_fit  # noqa: E402  (same directory)
 
-# --- wire ABI and service settings: one copy in launch/ycoo_wire.py ----------------------------
+# --- wire ABI (launch/ycoo_wire.py, generated from shared-types) and ports (launch/ycoo_peer.py) -
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "launch"))
 from ycoo_wire import (  # noqa: E402
-    ALGO_OTHER,
     ACQUIRING,
     COASTING,
     DIVERGED,
-    ESTIMATE_SETTINGS,
     GATED,
     MEASUREMENT_USED,
-    NAME_LEN,
-    RADAR_SETTINGS,
     RADAR_VALID,
-    Estimate,
-    RadarSample,
 )
-import ycoo_wire  # noqa: E402
-
-
-def pubsub(node, name, payload, s):
-    return ycoo_wire.pubsub(iox2, node, name, payload, s)
-
-
-def event_service(node, name):
-    return ycoo_wire.event_service(iox2, node, name)
+from ycoo_peer import EstimatorPorts  # noqa: E402
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--run-id", required=True)
+    ap.add_argument("--run-id", required=True, help="the pipeline's run id")
     ap.add_argument("--name", default=None, help="estimator name on the wire (1-32 bytes)")
-    ap.add_argument("--kind", choices=["ekf", "imm"], default="ekf")
+    ap.add_argument("--kind", choices=["ekf", "imm"], default="ekf", help="the FilterPy filter")
     ap.add_argument("--rate-hz", type=float, default=1000.0, help="nominal radar rate")
     ap.add_argument("--sigma", type=float, default=0.1, help="per-axis measurement sigma [m]")
     args = ap.parse_args()
     name = args.name or f"filterpy-{args.kind}"
-    raw = name.encode()
-    if not (0 < len(raw) <= NAME_LEN):
-        print(f"live_peer: --name must have 1 to {NAME_LEN} bytes", file=sys.stderr)
-        return 2
     if not (args.rate_hz > 0 and args.sigma >= 0):
         print("live_peer: --rate-hz must be > 0 and --sigma >= 0", file=sys.stderr)
         return 2
-
-    iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
-    prefix = f"ycoo/{args.run_id}/"
-    node = (
-        iox2.NodeBuilder.new()
-        .name(iox2.NodeName.new(prefix + "estimator/" + name))
-        .create(iox2.ServiceType.Ipc)
-    )
-    # estimate publisher first, then the radar subscriber (start-up contract of run.sh)
-    publisher = pubsub(node, prefix + "estimate", Estimate, ESTIMATE_SETTINGS).publisher_builder().create()
-    notifier = event_service(node, prefix + "estimate").notifier_builder().create()
-    listener = event_service(node, prefix + "radar").listener_builder().create()
-    subscriber = pubsub(node, prefix + "radar", RadarSample, RADAR_SETTINGS).subscriber_builder().create()
+    try:
+        ports = EstimatorPorts(iox2, args.run_id, name)
+    except ValueError as err:
+        print(f"live_peer: --name: {err}", file=sys.stderr)
+        return 2
 
     runner = Runner(args.kind, args.sigma, args.rate_hz)
-    wire_name = (ctypes.c_uint8 * NAME_LEN)(*raw)
-    pid = os.getpid()
     nan = float("nan")
-    answered = 0
 
-    def answer(r: RadarSample) -> None:
-        nonlocal answered
-        receive_ns = time.monotonic_ns()
-        cpu0 = time.thread_time_ns()
+    def answer(r, e) -> None:
         valid = r.flags & RADAR_VALID != 0 and math.isfinite(r.x_m) and math.isfinite(r.y_m)
         z = np.array([r.x_m, r.y_m]) if valid else None
-        e = Estimate()
-        e.seq, e.name, e.algo, e.pid = r.seq, wire_name, ALGO_OTHER, pid
-        e.t_sim_s, e.radar_publish_ns, e.receive_ns = r.t_sim_s, r.publish_ns, receive_ns
         try:
             x = runner.step(r.t_sim_s, z)
         except (np.linalg.LinAlgError, ValueError):
@@ -115,8 +79,6 @@ def main() -> int:
             last = runner.acq[-1] if runner.acq else (0.0, nan, nan)
             e.x_m, e.y_m = last[1], last[2]
             e.v_mps, e.psi_rad = (float(fit[2]), float(fit[3])) if fit is not None else (0.0, 0.0)
-            for k in range(4):
-                e.variance[k] = nan
         else:
             e.status = MEASUREMENT_USED if runner.last_used else COASTING
             if valid and not runner.last_used:
@@ -127,28 +89,9 @@ def main() -> int:
             P = runner.filter.P
             for k in range(4):
                 e.variance[k] = float(P[k, k])
-        e.compute_ns = time.thread_time_ns() - cpu0
-        e.publish_ns = time.monotonic_ns()
-        publisher.loan_uninit().write_payload(e).send()
-        notifier.notify()
-        answered += 1
 
-    waitset = iox2.WaitSetBuilder.new().create(iox2.ServiceType.Ipc)
-    guard = waitset.attach_notification(listener)
-    rescue = waitset.attach_interval(iox2.Duration.from_millis(10))
     print(f"{name}: FilterPy {args.kind} on run '{args.run_id}', waiting for radar", file=sys.stderr, flush=True)
-    while True:
-        attachments, result = waitset.wait_and_process()
-        if result in (iox2.WaitSetRunResult.TerminationRequest, iox2.WaitSetRunResult.Interrupt):
-            break
-        for a in attachments:
-            if a.has_event_from(guard) or a.has_event_from(rescue):
-                listener.try_wait()
-                while True:
-                    sample = subscriber.receive()
-                    if sample is None:
-                        break
-                    answer(sample.payload().contents)
+    answered = ports.serve(answer)
     print(f"{name}: stopping: {answered} estimates published", file=sys.stderr, flush=True)
     return 0
 

@@ -6,6 +6,9 @@
 //! Startup ordering: with `--wait-for-subscribers N` the first sample is published only once N
 //! radar subscribers are connected (every estimator plus the monitor), so nothing is lost.
 //!
+//! Diagnostics are `tracing` events on stderr (`RUST_LOG`, default info); the final summary
+//! (JSON) is the only line on stdout.
+//!
 //! Exit codes: 0 success, 1 failure, 2 bad input (scenario, noise, arguments).
 
 mod inject;
@@ -19,7 +22,8 @@ use cli_support::exit::{exit_code_for, BadInput};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use clap::Parser;
+use clap::{Parser, ValueEnum};
+use cli_support::atomic_file::write_atomic;
 use iceoryx2::prelude::*;
 use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, termination_requested};
 use pipeline_ipc::ports::Sender;
@@ -37,12 +41,27 @@ use inject::{FaultKind, Schedule};
 use pacing::{Lateness, Pacer};
 use source::{csv_instant, RadarInstant, ScenarioSource};
 
+/// The noise presets of `--noise`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum NoisePreset {
+    /// The paper's white noise, q = 1e-9 m^2 s (per-sample variance q / Ts).
+    Paper,
+    /// Exact positions.
+    None,
+}
+
+impl NoisePreset {
+    fn name(self) -> &'static str {
+        match self {
+            NoisePreset::Paper => "paper",
+            NoisePreset::None => "none",
+        }
+    }
+}
+
+/// Publishes radar and truth samples of a scenario over iceoryx2.
 #[derive(Parser, Debug)]
-#[command(
-    name = "sensor-emulator",
-    version,
-    about = "Publishes radar and truth samples of a scenario over iceoryx2"
-)]
+#[command(version, about)]
 struct Args {
     /// Run id that namespaces every service of the pipeline.
     #[arg(long)]
@@ -54,21 +73,22 @@ struct Args {
     /// (no truth is published; the monitor then reports no errors).
     #[arg(long, conflicts_with_all = ["noise", "noise_std"])]
     csv: Option<PathBuf>,
-    /// Radar rate.
+    /// Radar rate, (0, 100000] Hz.
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
     /// Seconds of simulated (and wall) time; default: the scenario's duration.
     #[arg(long)]
     duration: Option<f64>,
-    /// Truth integration step (RK4).
+    /// Truth integration step (RK4) in seconds.
     #[arg(long, default_value_t = vehicle::scenario::PAPER_DT_TRUTH_S)]
     truth_dt: f64,
-    /// Noise preset: paper (q = 1e-9 m^2 s) or none.
-    #[arg(long)]
-    noise: Option<String>,
+    /// Noise preset (default: none, unless --noise-std).
+    #[arg(long, value_enum, conflicts_with = "noise_std")]
+    noise: Option<NoisePreset>,
     /// Per-sample noise sigma in metres (instead of --noise).
     #[arg(long)]
     noise_std: Option<f64>,
+    /// Seed of the radar noise (X then Y from ChaCha8, one pair per radar instant).
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Pin to this CPU.
@@ -118,6 +138,7 @@ struct Summary {
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    cli_support::logging::init("sensor-emulator");
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => exit_code_for("sensor-emulator", &err, &|c| {
@@ -135,7 +156,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     if !(args.rate_hz.is_finite() && args.rate_hz > 0.0 && args.rate_hz <= 100_000.0) {
         return Err(BadInput(format!("--rate-hz {} must be in (0, 100000]", args.rate_hz)).into());
     }
-    let noise = NoiseSpec::from_cli(args.noise.as_deref(), args.noise_std)?;
+    let noise = NoiseSpec::from_cli(args.noise.map(NoisePreset::name), args.noise_std)?;
     let period_s = 1.0 / args.rate_hz;
     let period_ns = (1e9 / args.rate_hz).round() as u64;
     let (mut feed, label, n_samples) = match &args.csv {
@@ -191,21 +212,22 @@ fn run(args: Args) -> anyhow::Result<()> {
     let schedule = Schedule::parse(args.inject.as_deref().unwrap_or(""), args.rate_hz)
         .map_err(|e| BadInput(e.to_string()))?;
     if let Some(path) = &args.inject_log {
-        write_atomic(path, serde_json::to_string(&schedule.faults)?.as_bytes())?;
+        write_atomic(path, serde_json::to_string(&schedule.faults)?.as_bytes())
+            .with_context(|| format!("writing --inject-log {}", path.display()))?;
     }
 
     quiet_iceoryx_logs();
     if let Err(w) = rt::set_timer_slack_ns(1) {
-        eprintln!("sensor-emulator: warning: {w}");
+        tracing::warn!("{w}");
     }
     if let Some(cpu) = args.cpu {
         if let Err(w) = rt::pin_to_cpu(cpu) {
-            eprintln!("sensor-emulator: warning: {w}");
+            tracing::warn!("{w}");
         }
     }
     if let Some(prio) = args.rt_priority {
         for w in rt::make_realtime(prio) {
-            eprintln!("sensor-emulator: warning: {w} (continuing without it)");
+            tracing::warn!("{w} (continuing without it)");
         }
     }
 
@@ -241,7 +263,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let waited_since = Instant::now();
     while radar_service.dynamic_config().number_of_subscribers() < args.wait_for_subscribers {
         if termination_requested() {
-            eprintln!("sensor-emulator: stopped while waiting for subscribers");
+            tracing::info!("stopped while waiting for subscribers");
             return Ok(());
         }
         if waited_since.elapsed() > Duration::from_secs_f64(args.wait_timeout_s.max(0.0)) {
@@ -257,13 +279,17 @@ fn run(args: Args) -> anyhow::Result<()> {
     // Sent once the subscribers are there (iceoryx2 delivers history only when the publisher
     // next updates its connections, so an early status could reach a late monitor at the end).
     status.send(status_msg)?;
-    eprintln!(
-        "sensor-emulator: run '{}', source '{}', {} samples at {} Hz, noise {}, {} radar subscriber(s)",
+    tracing::info!(
+        "run '{}', source '{}', {} samples at {} Hz, noise {}, {} radar subscriber(s)",
         run_id,
         label,
         n_samples,
         args.rate_hz,
-        if args.csv.is_some() { "from the CSV".to_string() } else { noise.to_string() },
+        if args.csv.is_some() {
+            "from the CSV".to_string()
+        } else {
+            noise.to_string()
+        },
         radar_service.dynamic_config().number_of_subscribers()
     );
 
@@ -390,7 +416,8 @@ fn run(args: Args) -> anyhow::Result<()> {
     let json = serde_json::to_string(&summary)?;
     println!("{json}");
     if let Some(path) = &args.summary_out {
-        write_atomic(path, json.as_bytes())?;
+        write_atomic(path, json.as_bytes())
+            .with_context(|| format!("writing --summary-out {}", path.display()))?;
     }
     // Linger so that readers drain the last samples while the publishers still exist.
     let until = Instant::now() + Duration::from_millis(args.linger_ms);
@@ -435,12 +462,4 @@ impl Feed {
             }
         }
     }
-}
-
-/// Writes `bytes` to `path` through a temporary file and a rename.
-fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
-    Ok(())
 }

@@ -1,20 +1,32 @@
-//! Helpers of the integration tests in `tests/tests/`: building and locating the real binaries,
-//! a [`Pipeline`] guard that starts processes and always stops them and removes the run's iceoryx2
-//! resources (even when a test fails), and the offline reference run of an estimator over the
-//! same truth and noise as the emulator.
+//! The one helper library of the integration tests in `tests/tests/`: building and locating the
+//! real binaries, a run id per test, and [`TestRun`] / [`TestPipeline`], thin wrappers of
+//! `pipeline_ops::launcher` (the same launcher as `launch/run.sh`) whose guard stops every process
+//! and removes the run's iceoryx2 resources (`/dev/shm/iox2_*`, `/tmp/iceoryx2`) even when a test
+//! fails; plus the offline reference run of an estimator over the same truth and noise as the
+//! emulator.
 
+use std::ops::{Deref, DerefMut};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::OnceLock;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use estimator_core::estimate::{Algo, Position};
 use estimator_core::registry::{self, EstimatorConfig};
+use pipeline_ipc::RunId;
+use pipeline_ops::launcher::{services_left, EstimatorSpec, Outcome, Pipeline, PipelineSpec};
 use vehicle::angle::wrap_pi_rad;
 use vehicle::noise::{NoiseSpec, RadarNoise};
 use vehicle::scenario::{Scenario, TruthStepper};
 
-/// The target profile directory the test binary lives in (`target/debug` under `cargo test`).
+pub use pipeline_ops::launcher::{estimator_label, RunCleanup, EMULATOR, MONITOR};
+pub use pipeline_ops::process::Signal;
+
+/// Long enough for any process of these short runs on a loaded 2-core VM.
+pub const LONG: Duration = Duration::from_secs(120);
+
+/// The target profile directory the test binary lives in (`target/release` under
+/// `cargo test --release`).
 pub fn bin_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     // target/<profile>/deps/<test>  ->  target/<profile>
@@ -24,6 +36,13 @@ pub fn bin_dir() -> PathBuf {
         .to_path_buf()
 }
 
+/// The workspace root.
+pub fn workspace() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ is inside the workspace")
+}
+
 /// Builds the pipeline binaries once per test process (same profile as the tests) and returns
 /// the directory holding them.
 pub fn binaries() -> &'static Path {
@@ -31,9 +50,8 @@ pub fn binaries() -> &'static Path {
     BUILT.get_or_init(|| {
         let dir = bin_dir();
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
         let mut cmd = Command::new(cargo);
-        cmd.current_dir(workspace).args([
+        cmd.current_dir(workspace()).args([
             "build",
             "-p",
             "estimator-run",
@@ -54,6 +72,7 @@ pub fn binaries() -> &'static Path {
             "sensor-emulator",
             "monitor",
             "pipeline-tool",
+            "pipeline-launch",
             "soak",
         ] {
             assert!(dir.join(b).exists(), "{} missing", dir.join(b).display());
@@ -66,136 +85,154 @@ pub fn bin(name: &str) -> PathBuf {
     binaries().join(name)
 }
 
-/// A unique run id for one test.
-pub fn run_id(tag: &str) -> String {
-    format!("t{}-{tag}", std::process::id())
+/// A run id of its own for one test (the tag names the test; the pid the test process).
+pub fn run_id(tag: &str) -> RunId {
+    RunId::new(&format!("t{}-{tag}", std::process::id())).expect("a valid run id")
 }
 
-/// The services of the run that still exist (via `pipeline-tool services`).
-pub fn services_of(run_id: &str) -> Vec<String> {
-    let out = Command::new(bin("pipeline-tool"))
-        .args(["services", "--run-id", run_id])
-        .output()
-        .expect("pipeline-tool services");
-    String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(str::to_string)
-        .collect()
+/// The services of the run that still exist.
+pub fn services_of(run: &RunId) -> Vec<String> {
+    services_left(run)
 }
 
-/// Processes of one run. Dropping it stops every process still alive (SIGTERM, then SIGKILL)
-/// and removes the run's stale iceoryx2 resources.
-pub struct Pipeline {
-    pub run_id: String,
-    pub out: tempfile::TempDir,
-    children: Vec<(String, Child)>,
+/// `env CARGO_TARGET_DIR=.. bash launch/SCRIPT --no-build --profile P` as the arguments of
+/// `env`: a launch script run on the binaries [`binaries`] built, without rebuilding.
+pub fn script_argv(script: &str) -> Vec<String> {
+    let bins = binaries();
+    let profile = bins.file_name().expect("profile dir").to_string_lossy();
+    let target = bins.parent().expect("target dir");
+    vec![
+        format!("CARGO_TARGET_DIR={}", target.display()),
+        "bash".into(),
+        workspace()
+            .join("launch")
+            .join(script)
+            .display()
+            .to_string(),
+        "--no-build".into(),
+        "--profile".into(),
+        profile.into_owned(),
+    ]
 }
 
-impl Pipeline {
+/// `&str`s as owned arguments.
+pub fn strings(args: &[&str]) -> Vec<String> {
+    args.iter().map(|a| a.to_string()).collect()
+}
+
+/// A pipeline being specified: a spec with its own run id, a temporary out directory and the
+/// freshly built binaries, the monitor told to give up after 100 s.
+pub struct TestRun {
+    pub spec: PipelineSpec,
+    out: tempfile::TempDir,
+}
+
+impl TestRun {
     pub fn new(tag: &str) -> Self {
-        let run_id = run_id(tag);
-        let _ = Command::new(bin("pipeline-tool"))
-            .args(["clean", "--run-id", &run_id])
-            .output();
-        Self {
-            run_id,
-            out: tempfile::tempdir().expect("temp dir"),
-            children: Vec::new(),
-        }
+        let out = tempfile::tempdir().expect("temp dir");
+        let mut spec = PipelineSpec::new(run_id(tag), out.path(), binaries());
+        spec.monitor_args = ["--quiet", "--timeout-s", "100"].map(String::from).to_vec();
+        spec.timeouts.emulator = Some(LONG);
+        spec.timeouts.monitor = LONG;
+        Self { spec, out }
     }
 
     pub fn out_dir(&self) -> &Path {
         self.out.path()
     }
 
-    /// Starts `binary args...` with stdout/stderr into `<out>/<label>.stdout|.log`.
-    pub fn spawn(&mut self, label: &str, binary: &str, args: &[&str]) {
-        let stdout = std::fs::File::create(self.out_dir().join(format!("{label}.stdout"))).unwrap();
-        let stderr = std::fs::File::create(self.out_dir().join(format!("{label}.log"))).unwrap();
-        let child = Command::new(bin(binary))
-            .args(args)
-            .stdout(Stdio::from(stdout))
-            .stderr(Stdio::from(stderr))
-            .spawn()
-            .unwrap_or_else(|e| panic!("starting {binary}: {e}"));
-        self.children.push((label.to_string(), child));
+    /// Adds an estimator, expected to answer every radar sample (set `expected` to false for
+    /// one that will not).
+    pub fn estimator(&mut self, name: &str, algo: Algo) -> &mut EstimatorSpec {
+        self.spec.estimators.push(EstimatorSpec::new(name, algo));
+        self.spec.estimators.last_mut().expect("just pushed")
     }
 
-    pub fn log(&self, label: &str) -> String {
-        std::fs::read_to_string(self.out_dir().join(format!("{label}.log"))).unwrap_or_default()
+    /// Sets the arguments of every estimator (the launcher adds algo, name and run id).
+    pub fn estimator_args(&mut self, args: &[&str]) {
+        self.spec.estimator_args = strings(args);
     }
 
-    fn child(&mut self, label: &str) -> &mut Child {
-        &mut self
-            .children
-            .iter_mut()
-            .find(|(l, _)| l == label)
-            .unwrap_or_else(|| panic!("no process '{label}'"))
-            .1
+    /// Sets the emulator's arguments (the launcher adds run id and subscriber count).
+    pub fn emulator(&mut self, args: &[&str]) {
+        self.spec.emulator_args = strings(args);
     }
 
-    /// Waits for `label` to exit by itself; returns its exit code (panics after `timeout`).
-    pub fn wait(&mut self, label: &str, timeout: Duration) -> i32 {
-        let since = Instant::now();
-        loop {
-            if let Some(status) = self.child(label).try_wait().unwrap() {
-                return status.code().unwrap_or(-1);
-            }
-            assert!(
-                since.elapsed() < timeout,
-                "'{label}' did not exit within {timeout:?}; log:\n{}",
-                self.log(label)
-            );
-            std::thread::sleep(Duration::from_millis(20));
+    /// Starts monitor, estimators and emulator in the launcher's order.
+    pub fn start(self) -> TestPipeline {
+        let pipeline = Pipeline::start(self.spec).expect("starting the pipeline");
+        TestPipeline {
+            pipeline,
+            _out: self.out,
         }
     }
 
-    /// Sends `signal` to `label`.
-    pub fn signal(&mut self, label: &str, signal: i32) {
-        let pid = self.child(label).id() as i32;
-        // SAFETY: kill() with a pid we started and still own (not yet reaped).
-        unsafe {
-            libc::kill(pid, signal);
+    /// No process yet (the test spawns its own through the launcher).
+    pub fn bare(self) -> TestPipeline {
+        let pipeline = Pipeline::new(self.spec).expect("creating the pipeline");
+        TestPipeline {
+            pipeline,
+            _out: self.out,
         }
     }
+}
 
-    /// SIGTERM, then waits for the exit code.
-    pub fn stop(&mut self, label: &str) -> i32 {
-        self.signal(label, libc::SIGTERM);
-        self.wait(label, Duration::from_secs(10))
+/// A running pipeline of a test: the launcher's guard (dereferences to it), then its out
+/// directory, removed after the processes are stopped and the run is cleaned.
+pub struct TestPipeline {
+    pipeline: Pipeline,
+    _out: tempfile::TempDir,
+}
+
+impl Deref for TestPipeline {
+    type Target = Pipeline;
+    fn deref(&self) -> &Pipeline {
+        &self.pipeline
+    }
+}
+
+impl DerefMut for TestPipeline {
+    fn deref_mut(&mut self) -> &mut Pipeline {
+        &mut self.pipeline
+    }
+}
+
+impl TestPipeline {
+    /// Runs the launcher's stop order and panics, with every failure and the logs, unless every
+    /// process ended cleanly and the monitor judged the report complete.
+    pub fn finish_ok(&mut self) -> Outcome {
+        let outcome = self.pipeline.finish();
+        if !outcome.ok() {
+            let logs: Vec<String> = [MONITOR, EMULATOR]
+                .into_iter()
+                .map(String::from)
+                .chain(outcome.estimators.iter().map(|(l, _)| l.clone()))
+                .map(|l| format!("--- {l}:\n{}", self.pipeline.log(&l)))
+                .collect();
+            panic!("{:?}\n{}", outcome.failures(), logs.join("\n"));
+        }
+        outcome
+    }
+
+    /// Waits for `label` to exit by itself; its exit code (panics after [`LONG`]).
+    pub fn wait_code(&mut self, label: &str) -> i32 {
+        let status = self
+            .pipeline
+            .wait(label, LONG)
+            .unwrap_or_else(|e| panic!("{e}"));
+        status.code().unwrap_or(-1)
+    }
+
+    /// SIGTERM to `label`; its exit code.
+    pub fn stop_code(&mut self, label: &str) -> i32 {
+        let status = self.pipeline.stop(label).unwrap_or_else(|e| panic!("{e}"));
+        status.code().unwrap_or(-1)
     }
 
     pub fn report(&self) -> serde_json::Value {
         let text = std::fs::read_to_string(self.out_dir().join("report.json"))
             .expect("report.json written");
         serde_json::from_str(&text).expect("report.json is JSON")
-    }
-}
-
-impl Drop for Pipeline {
-    fn drop(&mut self) {
-        for (_, child) in &mut self.children {
-            if child.try_wait().ok().flatten().is_none() {
-                // SAFETY: as in `signal`.
-                unsafe {
-                    libc::kill(child.id() as i32, libc::SIGTERM);
-                }
-            }
-        }
-        for (_, child) in &mut self.children {
-            let since = Instant::now();
-            while child.try_wait().ok().flatten().is_none() {
-                if since.elapsed() > Duration::from_secs(3) {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                    break;
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
-        }
-        let _ = Command::new(bin("pipeline-tool"))
-            .args(["clean", "--run-id", &self.run_id])
-            .output();
     }
 }
 

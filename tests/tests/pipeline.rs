@@ -1,15 +1,18 @@
 //! The real processes (sensor-emulator, estimator-run, monitor) on short scenarios, checked from
 //! report.json. No timing thresholds: every check is about what arrived and what it says.
-//! Each test has its own run id and a guard that stops its processes and cleans its iceoryx2
-//! resources even when it fails.
+//! Each test has its own run id and starts its processes through the launcher
+//! (`pipeline_tests::TestRun`), whose guard stops them and cleans the run's iceoryx2 resources
+//! even when the test fails.
 
 use std::time::Duration;
 
 use estimator_core::estimate::Algo;
-use pipeline_tests::{bin, offline_errors, services_of, Pipeline};
+use pipeline_ops::launcher::EstimatorSpec;
+use pipeline_tests::{
+    bin, estimator_label, offline_errors, run_id, services_of, strings, Signal, TestRun, EMULATOR,
+    LONG, MONITOR,
+};
 use vehicle::noise::NoiseSpec;
-
-const LONG: Duration = Duration::from_secs(120);
 
 fn f(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
@@ -28,62 +31,24 @@ fn assert_ordered(what: &str, l: &serde_json::Value) {
 
 #[test]
 fn every_radar_sample_gets_an_estimate_from_every_estimator_and_matches_the_offline_run() {
-    let mut p = Pipeline::new("all");
-    let run = p.run_id.clone();
-    let out = p.out_dir().to_string_lossy().into_owned();
-    p.spawn(
-        "monitor",
-        "monitor",
-        &[
-            "--run-id",
-            &run,
-            "--out",
-            &out,
-            "--expect-estimators",
-            "ycoo,luenberger",
-            "--quiet",
-            "--timeout-s",
-            "100",
-        ],
-    );
-    for algo in ["ycoo", "luenberger"] {
-        p.spawn(
-            algo,
-            "estimator-run",
-            &[
-                "--algo",
-                algo,
-                "--run-id",
-                &run,
-                "--scenario",
-                "lane_change",
-            ],
-        );
-    }
-    p.spawn(
-        "emulator",
-        "sensor-emulator",
-        &[
-            "--run-id",
-            &run,
-            "--scenario",
-            "lane_change",
-            "--duration",
-            "1.5",
-            "--noise",
-            "paper",
-            "--seed",
-            "7",
-            "--wait-for-subscribers",
-            "3",
-        ],
-    );
-    assert_eq!(p.wait("emulator", LONG), 0, "{}", p.log("emulator"));
-    // Exit 0: the monitor judged the run complete.
-    assert_eq!(p.wait("monitor", LONG), 0, "{}", p.log("monitor"));
-    for algo in ["ycoo", "luenberger"] {
-        assert_eq!(p.stop(algo), 0, "{}", p.log(algo));
-    }
+    let mut t = TestRun::new("all");
+    t.estimator("ycoo", Algo::Ycoo);
+    t.estimator("luenberger", Algo::Luenberger);
+    t.estimator_args(&["--scenario", "lane_change"]);
+    t.emulator(&[
+        "--scenario",
+        "lane_change",
+        "--duration",
+        "1.5",
+        "--noise",
+        "paper",
+        "--seed",
+        "7",
+    ]);
+    let run = t.spec.run_id.clone();
+    let mut p = t.start();
+    // Every process ended cleanly and the monitor judged the run complete (exit 0).
+    p.finish_ok();
 
     let r = p.report();
     let samples = u(&r["radar"]["samples"]);
@@ -159,60 +124,27 @@ fn every_radar_sample_gets_an_estimate_from_every_estimator_and_matches_the_offl
 
 #[test]
 fn estimators_can_join_and_leave_while_the_run_goes_on() {
-    let mut p = Pipeline::new("join");
-    let run = p.run_id.clone();
-    let out = p.out_dir().to_string_lossy().into_owned();
-    p.spawn(
-        "monitor",
-        "monitor",
-        &[
-            "--run-id",
-            &run,
-            "--out",
-            &out,
-            "--quiet",
-            "--timeout-s",
-            "100",
-        ],
-    );
-    let est = |name: &'static str| {
-        vec![
-            "--algo",
-            "luenberger",
-            "--name",
-            name,
-            "--run-id",
-            run.as_str(),
-            "--scenario",
-            "lane_change",
-        ]
-    };
-    p.spawn("early", "estimator-run", &est("early"));
-    p.spawn(
-        "emulator",
-        "sensor-emulator",
-        &[
-            "--run-id",
-            &run,
-            "--duration",
-            "3",
-            "--noise",
-            "none",
-            "--wait-for-subscribers",
-            "2",
-        ],
-    );
+    let mut t = TestRun::new("join");
+    t.estimator_args(&["--scenario", "lane_change"]);
+    t.estimator("early", Algo::Luenberger).expected = false;
+    t.emulator(&["--duration", "3", "--noise", "none"]);
+    let mut p = t.start();
     std::thread::sleep(Duration::from_millis(1000));
     // The late one busy-polls (`--wait spin`), so both wait strategies are exercised.
-    let mut late_args = est("late");
-    late_args.extend(["--wait", "spin"]);
-    p.spawn("late", "estimator-run", &late_args);
+    let late = EstimatorSpec {
+        expected: false,
+        args: strings(&["--wait", "spin"]),
+        ..EstimatorSpec::new("late", Algo::Luenberger)
+    };
+    p.spawn_estimator(&late)
+        .expect("starting the late estimator");
     std::thread::sleep(Duration::from_millis(1000));
-    assert_eq!(p.stop("early"), 0, "{}", p.log("early"));
-    assert_eq!(p.wait("emulator", LONG), 0, "{}", p.log("emulator"));
+    let (early, late) = (estimator_label("early"), estimator_label("late"));
+    assert_eq!(p.stop_code(&early), 0, "{}", p.log(&early));
+    assert_eq!(p.wait_code(EMULATOR), 0, "{}", p.log(EMULATOR));
     // 4: the report is written but incomplete (the early estimator left).
-    assert_eq!(p.wait("monitor", LONG), 4, "{}", p.log("monitor"));
-    assert_eq!(p.stop("late"), 0);
+    assert_eq!(p.wait_code(MONITOR), 4, "{}", p.log(MONITOR));
+    assert_eq!(p.stop_code(&late), 0, "{}", p.log(&late));
 
     let r = p.report();
     let samples = u(&r["radar"]["samples"]);
@@ -228,25 +160,18 @@ fn estimators_can_join_and_leave_while_the_run_goes_on() {
     assert_eq!(u(&late["last_seq"]), samples - 1);
     assert_eq!(u(&late["missing"]), 0, "{late}");
     assert_eq!(u(&late["estimates"]), samples - u(&late["first_seq"]));
-    assert!(services_of(&run).is_empty());
+    assert!(services_of(p.run_id()).is_empty());
 }
 
 #[test]
 fn a_killed_process_leaves_resources_that_clean_removes() {
-    let mut p = Pipeline::new("kill");
-    let run = p.run_id.clone();
-    p.spawn(
-        "victim",
-        "estimator-run",
-        &[
-            "--algo",
-            "luenberger",
-            "--run-id",
-            &run,
-            "--init",
-            "0,0,10,0",
-        ],
-    );
+    let mut p = TestRun::new("kill").bare();
+    let run = p.run_id().clone();
+    let victim = EstimatorSpec {
+        args: strings(&["--init", "0,0,10,0"]),
+        ..EstimatorSpec::new("victim", Algo::Luenberger)
+    };
+    p.spawn_estimator(&victim).expect("starting the victim");
     let since = std::time::Instant::now();
     while services_of(&run).len() < 2 {
         assert!(
@@ -255,13 +180,14 @@ fn a_killed_process_leaves_resources_that_clean_removes() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    p.signal("victim", libc::SIGKILL);
-    p.wait("victim", LONG);
+    let label = estimator_label("victim");
+    p.signal(&label, Signal::Kill).expect("the victim");
+    p.wait_code(&label);
     // A SIGKILL leaves the node and its services behind (unless a node created meanwhile by a
     // concurrent test already cleaned them: iceoryx2 cleans dead nodes on node creation), so
     // only the end state is asserted: after `clean`, nothing of the run is left.
     let out = std::process::Command::new(bin("pipeline-tool"))
-        .args(["clean", "--run-id", &run])
+        .args(["clean", "--run-id", run.as_str()])
         .output()
         .unwrap();
     assert!(
@@ -272,31 +198,93 @@ fn a_killed_process_leaves_resources_that_clean_removes() {
     assert!(services_of(&run).is_empty(), "{:?}", services_of(&run));
 }
 
+/// Runs `binary args` and asserts exit code 2 with `culprit` named on stderr.
+fn refused(binary: &str, args: &[&str], culprit: &str) {
+    let out = std::process::Command::new(bin(binary))
+        .args(args)
+        .output()
+        .expect("running the binary");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{binary} {args:?}: {stderr}");
+    assert!(stderr.contains(culprit), "{binary} {args:?}: {stderr}");
+}
+
 #[test]
 fn bad_input_is_exit_code_2_with_the_culprit_named() {
-    let est = std::process::Command::new(bin("estimator-run"))
-        .args(["--algo", "kalman", "--run-id", "bad", "--init", "0,0,1,0"])
-        .output()
-        .unwrap();
-    assert_eq!(est.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&est.stderr).contains("kalman"));
-    let init = std::process::Command::new(bin("estimator-run"))
+    // Each refused before it opens anything; still a run id of its own.
+    let run = run_id("bad");
+    let run = run.as_str();
+    let cases: [(&str, Vec<&str>, &str); 8] = [
+        (
+            "estimator-run",
+            vec!["--algo", "kalman", "--init", "0,0,1,0"],
+            "kalman",
+        ),
+        (
+            "estimator-run",
+            vec!["--algo", "luenberger", "--init", "0,0,x,0"],
+            "V",
+        ),
+        (
+            "sensor-emulator",
+            vec!["--scenario", "no_such_scenario"],
+            "no_such_scenario",
+        ),
+        ("sensor-emulator", vec!["--noise", "loud"], "loud"),
+        // The launcher refuses before it starts anything.
+        (
+            "pipeline-launch",
+            vec!["--estimators", "ekf,kalman"],
+            "kalman",
+        ),
+        (
+            "pipeline-launch",
+            vec!["--estimators", "a=ekf,a=imm"],
+            "'a'",
+        ),
+        ("pipeline-launch", vec!["--noise", "loud"], "loud"),
+        ("pipeline-launch", vec!["--dt", "x"], "--dt"),
+    ];
+    for (binary, args, culprit) in cases {
+        refused(binary, &[&["--run-id", run][..], &args].concat(), culprit);
+    }
+    refused("pipeline-launch", &["--run-id", "a/b"], "a/b");
+}
+
+/// `pipeline-launch` with an extra peer process after `--` (what `bench/peers/live.sh` does with
+/// its Python peer; here another estimator-run stands in for it): the emulator waits for it, the
+/// monitor expects it, and the run is complete.
+#[test]
+fn pipeline_launch_runs_an_extra_peer_like_any_estimator() {
+    let out = tempfile::tempdir().expect("temp dir");
+    let run = run_id("peer");
+    let peer = bin("estimator-run");
+    let result = std::process::Command::new(bin("pipeline-launch"))
+        .args(["--run-id", run.as_str(), "--duration", "1", "--no-pin"])
+        .args(["--estimators", "luenberger", "--rate-hz", "100", "--out"])
+        .arg(out.path())
+        .args(["--peer-name", "stand-in", "--"])
+        .arg(&peer)
         .args([
             "--algo",
-            "luenberger",
+            "ekf",
+            "--name",
+            "stand-in",
             "--run-id",
-            "bad",
-            "--init",
-            "0,0,x,0",
+            run.as_str(),
         ])
+        .args(["--scenario", "lane_change", "--rate-hz", "100"])
         .output()
-        .unwrap();
-    assert_eq!(init.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&init.stderr).contains("V"));
-    let emu = std::process::Command::new(bin("sensor-emulator"))
-        .args(["--run-id", "bad", "--scenario", "no_such_scenario"])
-        .output()
-        .unwrap();
-    assert_eq!(emu.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&emu.stderr).contains("no_such_scenario"));
+        .expect("running pipeline-launch");
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(0), "{stdout}\n{stderr}");
+    let text = std::fs::read_to_string(out.path().join("report.json")).expect("report.json");
+    let r: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    assert_eq!(r["complete"], true, "{r}");
+    for name in ["luenberger", "stand-in"] {
+        assert_eq!(u(&r["estimators"][name]["estimates"]), 101, "{name}: {r}");
+        assert!(out.path().join(format!("estimator-{name}.log")).exists());
+    }
+    assert!(services_of(&run).is_empty(), "{:?}", services_of(&run));
 }

@@ -1,32 +1,20 @@
-//! launch/run.sh end to end (without rebuilding): a short run with two estimators must exit 0
-//! with a complete report, and leave none of its services behind.
+//! launch/run.sh end to end (without rebuilding; it execs `pipeline-launch`): a short run with
+//! two estimators must exit 0 with a complete report, and leave none of its services behind.
 
 use std::process::Command;
 
-use pipeline_tests::{binaries, run_id, services_of};
+use pipeline_tests::{run_id, script_argv, services_of, RunCleanup};
 
 #[test]
 fn run_sh_runs_a_short_pipeline_and_reports_it_complete() {
-    let bins = binaries();
-    let profile = bins.file_name().unwrap().to_string_lossy().into_owned();
-    let target = bins.parent().unwrap();
     let out = tempfile::tempdir().unwrap();
     let run = run_id("runsh");
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch/run.sh");
-    let result = Command::new("bash")
-        .arg(script)
-        .args([
-            "--no-build",
-            "--profile",
-            &profile,
-            "--duration",
-            "1",
-            "--run-id",
-            &run,
-        ])
+    let _clean = RunCleanup(run.clone());
+    let result = Command::new("env")
+        .args(script_argv("run.sh"))
+        .args(["--duration", "1", "--run-id", run.as_str()])
         .args(["--estimators", "luenberger,copy=luenberger", "--out"])
         .arg(out.path())
-        .env("CARGO_TARGET_DIR", target)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&result.stdout);
@@ -50,5 +38,17 @@ fn run_sh_runs_a_short_pipeline_and_reports_it_complete() {
         report["estimators"]["luenberger"]["rms"],
         report["estimators"]["copy"]["rms"]
     );
+    // run.sh's outputs: the monitor's three files, the emulator's summary, one log per process.
+    for file in [
+        "samples.csv",
+        "summary.txt",
+        "emulator.json",
+        "monitor.log",
+        "emulator.log",
+        "estimator-luenberger.log",
+        "estimator-copy.log",
+    ] {
+        assert!(out.path().join(file).exists(), "{file} missing");
+    }
     assert!(services_of(&run).is_empty());
 }

@@ -5,20 +5,11 @@
 //! run must leave no service behind. The guard cleans the run's iceoryx2 resources even when the
 //! test fails.
 
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::path::Path;
+use std::time::Duration;
 
-use pipeline_tests::{bin, binaries, run_id, services_of};
-
-struct Cleanup(String);
-
-impl Drop for Cleanup {
-    fn drop(&mut self) {
-        let _ = Command::new(bin("pipeline-tool"))
-            .args(["clean", "--run-id", &self.0])
-            .output();
-    }
-}
+use pipeline_ops::process::{Logs, Process};
+use pipeline_tests::{run_id, script_argv, services_of, strings, RunCleanup};
 
 fn u(v: &serde_json::Value) -> u64 {
     v.as_u64().unwrap_or(u64::MAX)
@@ -26,57 +17,52 @@ fn u(v: &serde_json::Value) -> u64 {
 
 #[test]
 fn a_short_soak_with_swaps_crashes_and_bad_samples_has_no_unexplained_loss() {
-    let bins = binaries();
-    let profile = bins.file_name().unwrap().to_string_lossy().into_owned();
-    let target = bins.parent().unwrap();
     let out = tempfile::tempdir().unwrap();
+    let logs = tempfile::tempdir().unwrap();
     let run = run_id("soak");
-    let _guard = Cleanup(run.clone());
+    let _clean = RunCleanup(run.clone());
     let json = out.path().join("soak-summary.json");
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch/soak.sh");
-    let mut child = Command::new("bash")
-        .arg(script)
-        .args(["--no-build", "--profile", &profile, "--run-id", &run])
-        .args([
-            "--minutes",
-            "0.75",
-            "--swap-every",
-            "9",
-            "--estimators",
-            "ekf,ycoo",
-        ])
-        .args(["--crash-estimator-at", "14", "--crash-monitor-at", "24"])
-        .args(["--crash-emulator-at", "32", "--faults", "8", "--seed", "5"])
-        // SCHED_FIFO (CI runs as root; refused, it is a warning): without it a loaded 2-core VM
-        // stalls the emulator for longer than the radar buffer, and the soak rightly counts the
-        // loss (measured: 222 samples over 10 minutes under load).
-        .args(["--rt-priority", "40"])
-        .arg("--out")
-        .arg(out.path())
-        .arg("--json")
-        .arg(&json)
-        .env("CARGO_TARGET_DIR", target)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let until = Instant::now() + Duration::from_secs(110);
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if Instant::now() > until {
+    let mut argv = script_argv("soak.sh");
+    argv.extend(strings(&["--run-id", run.as_str()]));
+    argv.extend(strings(&["--minutes", "0.75", "--swap-every", "9"]));
+    argv.extend(strings(&["--estimators", "ekf,ycoo"]));
+    argv.extend(strings(&[
+        "--crash-estimator-at",
+        "14",
+        "--crash-monitor-at",
+        "24",
+    ]));
+    argv.extend(strings(&[
+        "--crash-emulator-at",
+        "32",
+        "--faults",
+        "8",
+        "--seed",
+        "5",
+    ]));
+    // SCHED_FIFO (CI runs as root; refused, it is a warning): without it a loaded 2-core VM
+    // stalls the emulator for longer than the radar buffer, and the soak rightly counts the
+    // loss (measured: 222 samples over 10 minutes under load).
+    argv.extend(strings(&["--rt-priority", "40"]));
+    argv.extend(["--out".into(), out.path().display().to_string()]);
+    argv.extend(["--json".into(), json.display().to_string()]);
+    let mut soak = Process::spawn(
+        "soak.sh",
+        Path::new("env"),
+        &argv,
+        Logs::split_in(logs.path(), "soak"),
+    )
+    .expect("starting soak.sh");
+    let status = match soak.wait_timeout(Duration::from_secs(110)) {
+        Some(s) => s,
+        None => {
             // SIGTERM: the supervisor stops its children and cleans the run.
-            // SAFETY: kill(2) on our own unreaped child.
-            unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-            let s = child.wait().unwrap();
+            let s = soak.stop(Duration::from_secs(20));
             panic!("the soak overran its time and was stopped ({s:?})");
         }
-        std::thread::sleep(Duration::from_millis(100));
     };
-    let output = child.wait_with_output().unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stdout = std::fs::read_to_string(soak.logs().stdout()).unwrap_or_default();
+    let stderr = soak.log_text();
     assert_eq!(
         status.code(),
         Some(0),

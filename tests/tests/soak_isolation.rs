@@ -1,73 +1,26 @@
 //! Two pipelines with different run ids side by side on one machine, with the same estimator
 //! name: each monitor sees only its own radar samples and its own estimator process.
 
-use std::time::Duration;
+use estimator_core::estimate::Algo;
+use pipeline_tests::{TestPipeline, TestRun};
 
-use pipeline_tests::Pipeline;
-
-const LONG: Duration = Duration::from_secs(120);
-
-fn start(p: &mut Pipeline, duration: &str, scenario: &str) {
-    let run = p.run_id.clone();
-    let out = p.out_dir().to_string_lossy().into_owned();
-    p.spawn(
-        "monitor",
-        "monitor",
-        &[
-            "--run-id",
-            &run,
-            "--out",
-            &out,
-            "--expect-estimators",
-            "iso",
-            "--quiet",
-            "--timeout-s",
-            "100",
-        ],
-    );
-    p.spawn(
-        "iso",
-        "estimator-run",
-        &[
-            "--algo",
-            "luenberger",
-            "--name",
-            "iso",
-            "--run-id",
-            &run,
-            "--scenario",
-            scenario,
-        ],
-    );
-    p.spawn(
-        "emulator",
-        "sensor-emulator",
-        &[
-            "--run-id",
-            &run,
-            "--scenario",
-            scenario,
-            "--duration",
-            duration,
-            "--wait-for-subscribers",
-            "2",
-        ],
-    );
+fn start(tag: &str, duration: &str) -> TestPipeline {
+    let mut t = TestRun::new(tag);
+    t.estimator_args(&["--scenario", "lane_change"]);
+    t.estimator("iso", Algo::Luenberger);
+    t.emulator(&["--scenario", "lane_change", "--duration", duration]);
+    t.start()
 }
 
 #[test]
 fn two_run_ids_side_by_side_do_not_see_each_other() {
-    let mut a = Pipeline::new("iso-a");
-    let mut b = Pipeline::new("iso-b");
-    start(&mut a, "1.0", "lane_change");
-    start(&mut b, "1.5", "lane_change");
+    let mut a = start("iso-a", "1.0");
+    let mut b = start("iso-b", "1.5");
     for p in [&mut a, &mut b] {
-        assert_eq!(p.wait("emulator", LONG), 0, "{}", p.log("emulator"));
-        assert_eq!(p.wait("monitor", LONG), 0, "{}", p.log("monitor"));
-        assert_eq!(p.stop("iso"), 0, "{}", p.log("iso"));
+        p.finish_ok();
     }
     let (ra, rb) = (a.report(), b.report());
-    for (r, samples, run) in [(&ra, 1001u64, &a.run_id), (&rb, 1501, &b.run_id)] {
+    for (r, samples, run) in [(&ra, 1001u64, a.run_id()), (&rb, 1501, b.run_id())] {
         assert_eq!(r["run_id"], run.as_str());
         assert_eq!(r["radar"]["samples"].as_u64(), Some(samples), "{r}");
         assert_eq!(r["radar"]["received"].as_u64(), Some(samples), "{r}");

@@ -22,16 +22,21 @@ use shared_types::payload::{RadarSample, RADAR_LAST, RADAR_VALID};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Wait {
+    /// Sleep in an iceoryx2 WaitSet until notified.
     Waitset,
+    /// Busy-poll the subscriber (a whole core).
     Spin,
 }
 
 #[derive(clap::Args, Debug)]
 pub struct HopArgs {
+    /// Samples to send.
     #[arg(long, default_value_t = 10_000)]
     samples: u64,
+    /// Send rate (the radar rate).
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
+    /// How the subscriber waits: a WaitSet (like `estimator-run --wait waitset`) or busy polling.
     #[arg(long, value_enum, default_value_t = Wait::Waitset)]
     wait: Wait,
     /// CPU of the publisher (like the emulator).
@@ -47,22 +52,29 @@ pub struct HopArgs {
 
 #[derive(clap::Args, Debug)]
 pub struct HopSubArgs {
+    /// The publisher's private run id.
     #[arg(long)]
     run_id: String,
+    /// How to wait for samples.
     #[arg(long, value_enum)]
     wait: Wait,
+    /// CPU to pin to.
     #[arg(long)]
     cpu: usize,
+    /// SCHED_FIFO priority (with mlockall).
     #[arg(long)]
     rt_priority: Option<i32>,
 }
 
 #[derive(clap::Args, Debug)]
 pub struct TimerArgs {
+    /// Wake-ups to measure.
     #[arg(long, default_value_t = 10_000)]
     samples: u64,
+    /// Wake-up rate (the radar rate).
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
+    /// CPU to pin to (like the emulator).
     #[arg(long, default_value_t = 0)]
     cpu: usize,
     /// A wake-up later than this is a deadline miss; default: the period.
@@ -76,7 +88,7 @@ pub struct TimerArgs {
 fn realtime(tag: &str, priority: Option<i32>) {
     if let Some(p) = priority {
         for w in rt::make_realtime(p) {
-            eprintln!("{tag}: warning: {w}");
+            tracing::warn!("{tag}: {w}");
         }
     }
 }
@@ -93,10 +105,10 @@ pub fn timer(a: TimerArgs) -> anyhow::Result<()> {
         "--rate-hz must be positive"
     );
     if let Err(w) = rt::pin_to_cpu(a.cpu) {
-        eprintln!("bench-timer: warning: {w}");
+        tracing::warn!("bench-timer: {w}");
     }
     if let Err(w) = rt::set_timer_slack_ns(1) {
-        eprintln!("bench-timer: warning: {w}");
+        tracing::warn!("bench-timer: {w}");
     }
     realtime("bench-timer", a.rt_priority);
     let period_ns = (1e9 / a.rate_hz).round() as u64;
@@ -127,10 +139,10 @@ pub fn hop(a: HopArgs) -> anyhow::Result<()> {
     );
     let run = RunId::new(&format!("bench-hop-{}", std::process::id()))?;
     if let Err(w) = rt::pin_to_cpu(a.cpu_pub) {
-        eprintln!("bench-hop: warning: {w}");
+        tracing::warn!("bench-hop: {w}");
     }
     if let Err(w) = rt::set_timer_slack_ns(1) {
-        eprintln!("bench-hop: warning: {w}");
+        tracing::warn!("bench-hop: {w}");
     }
     realtime("bench-hop", a.rt_priority);
     let node = services::create_node(&run, "bench-pub")?;
@@ -193,7 +205,7 @@ pub fn hop(a: HopArgs) -> anyhow::Result<()> {
 pub fn hop_sub(a: HopSubArgs) -> anyhow::Result<()> {
     let run = RunId::new(&a.run_id)?;
     if let Err(w) = rt::pin_to_cpu(a.cpu) {
-        eprintln!("bench-hop-sub: warning: {w}");
+        tracing::warn!("bench-hop-sub: {w}");
     }
     realtime("bench-hop-sub", a.rt_priority);
     let node = services::create_node(&run, "bench-sub")?;

@@ -6,14 +6,19 @@
 //! | `services --run-id R` | lists the run's services that still exist (one per line) |
 //! | `nodes --run-id R` | lists the run's nodes with pid and state |
 //! | `abi-table` | prints the wire ABI field tables (Markdown) |
+//! | `python-abi` | prints `launch/ycoo_wire.py`, the ABI for Python peers, generated from the same tables |
 //! | `bench-hop` | one bare iceoryx2 hop between two processes, same payload and wait strategy |
 //! | `bench-timer` | timer wake-up lateness floor: absolute sleeps at the radar rate |
+//!
+//! Listings and measurements go to stdout; diagnostics are `tracing` events on stderr
+//! (`RUST_LOG`). Exit codes: 0 success, 1 failure, 2 bad input.
 
 mod bench;
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use cli_support::exit::exit_code_for;
 use pipeline_ipc::housekeeping::{list_nodes, list_services, quiet_iceoryx_logs, remove_stale};
 use pipeline_ipc::RunId;
 
@@ -32,21 +37,26 @@ struct Cli {
 enum Command {
     /// Remove the resources of the run's dead nodes.
     Clean {
+        /// The run whose dead nodes are cleaned (1-32 of [A-Za-z0-9_-]).
         #[arg(long)]
         run_id: String,
     },
     /// List the run's services that still exist.
     Services {
+        /// The run whose services are listed.
         #[arg(long)]
         run_id: String,
     },
     /// List the run's nodes.
     Nodes {
+        /// The run whose nodes are listed.
         #[arg(long)]
         run_id: String,
     },
     /// Print the ABI field tables.
     AbiTable,
+    /// Print launch/ycoo_wire.py, the ABI module of the Python peers.
+    PythonAbi,
     /// Bare one-hop latency between two processes.
     BenchHop(bench::HopArgs),
     /// Internal: the subscriber side of bench-hop.
@@ -62,6 +72,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Clean { run_id } => {
             let run = RunId::new(&run_id)?;
             let r = remove_stale(&run)?;
+            tracing::info!(run = %run, removed = r.removed, failed = r.failed, "cleaned");
             println!("removed {} dead node(s), {} failed", r.removed, r.failed);
             if r.failed > 0 {
                 anyhow::bail!("{} dead node(s) could not be cleaned", r.failed);
@@ -83,6 +94,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::AbiTable => print!("{}", shared_types::payload::field_table_markdown()),
+        Command::PythonAbi => print!("{}", pipeline_ops::python_abi::generate()),
         Command::BenchHop(a) => bench::hop(a)?,
         Command::BenchHopSub(a) => bench::hop_sub(a)?,
         Command::BenchTimer(a) => bench::timer(a)?,
@@ -91,11 +103,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    cli_support::logging::init("pipeline-tool");
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("pipeline-tool: error: {e:#}");
-            ExitCode::FAILURE
-        }
+        Err(e) => exit_code_for("pipeline-tool", &e, &|c| {
+            c.downcast_ref::<pipeline_ipc::IpcError>()
+                .is_some_and(pipeline_ipc::IpcError::is_bad_input)
+        }),
     }
 }

@@ -15,49 +15,78 @@
 //! every radar seq the monitor did not receive is explained by a crash or an injected fault, or
 //! counted as unexplained. Exit codes: 0 no unexplained loss and no memory growth above
 //! `--rss-growth-limit-kib`; 3 the soak found a loss or a growth; 1 failure; 2 bad arguments.
+//!
+//! The steps, one function each: [`plan`] (crash times, the bad-sample schedule of
+//! [`inject_schedule`], the swap times), [`Soak::start`], then [`Soak::supervise`] runs the plan
+//! ([`Soak::swap`], [`Soak::crash_estimator`], [`Soak::crash_monitor`],
+//! [`Soak::crash_emulator`], each crash followed by its restart), [`Soak::stop`], [`collect`].
+//! Processes are started, stopped and cleaned up through `pipeline_ops::launcher`, with the
+//! command lines of its [`PipelineSpec`].
 
 mod procs;
 mod verdict;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-
-use cli_support::exit::{exit_code_for, no_other_input_errors, BadInput};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use clap::Parser;
-use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, remove_stale};
+use clap::{Parser, ValueEnum};
+use cli_support::atomic_file::write_atomic;
+use cli_support::exit::{exit_code_for, BadInput};
+use estimator_core::estimate::Algo;
+use pipeline_ipc::housekeeping::quiet_iceoryx_logs;
 use pipeline_ipc::RunId;
+use pipeline_ops::launcher::{
+    clean_run, install_stop_signals, stop_requested, EstimatorSpec, PipelineSpec, RunCleanup,
+};
 use procs::Instance;
 use verdict::{Event, EventKind};
+
+/// The emulator's noise presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Noise {
+    /// The paper's white noise, q = 1e-9 m^2 s.
+    Paper,
+    /// Exact positions.
+    None,
+}
 
 #[derive(Parser, Debug, Clone)]
 #[command(
     name = "soak",
+    version,
     about = "Long pipeline run with swaps, crashes and bad samples"
 )]
 pub struct Args {
+    /// Run id namespacing every service (1-32 of [A-Za-z0-9_-]).
     #[arg(long)]
     run_id: String,
+    /// Output directory (created): soak.json, report segments, logs.
     #[arg(long)]
     out: PathBuf,
+    /// Length of the soak in minutes.
     #[arg(long, default_value_t = 2.0)]
     minutes: f64,
     /// Seconds between planned swaps (0: none).
     #[arg(long, default_value_t = 30.0)]
     swap_every: f64,
     /// Algorithms the slot alternates through at each swap (the first one starts the run).
-    #[arg(long, value_delimiter = ',', default_value = "ekf,ycoo")]
-    estimators: Vec<String>,
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "ekf,ycoo")]
+    estimators: Vec<Algo>,
+    /// Name of the logical estimator slot on the wire.
     #[arg(long, default_value = "primary")]
     slot: String,
+    /// A built-in scenario name, or FILE or FILE#NAME (looped past its end).
     #[arg(long, default_value = "lane_change")]
     scenario: String,
-    #[arg(long, default_value = "paper")]
-    noise: String,
+    /// The emulator's noise preset.
+    #[arg(long, value_enum, default_value_t = Noise::Paper)]
+    noise: Noise,
+    /// Seed of the noise and of the random bad-sample schedule.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Radar rate.
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
     /// Seconds (from the start) at which the estimator is SIGKILLed; default: 37 % of the run.
@@ -100,397 +129,113 @@ pub struct Args {
     bin_dir: Option<PathBuf>,
 }
 
-static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, std::sync::atomic::Ordering::Relaxed);
-}
-
-/// SIGINT/SIGTERM end the soak early (every child is still stopped and the run cleaned).
-fn install_signal_handlers() {
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: the handler only stores to an atomic (async-signal-safe).
-        unsafe {
-            libc::signal(
-                sig,
-                on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t,
-            );
-        }
-    }
-}
-
-fn stop_requested() -> bool {
-    STOP.load(std::sync::atomic::Ordering::Relaxed)
-}
-
 fn main() -> ExitCode {
     let args = Args::parse();
+    cli_support::logging::init("soak");
     match run(args) {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(3),
-        Err(e) => exit_code_for("soak", &e, &no_other_input_errors),
+        Err(e) => exit_code_for("soak", &e, &|c| {
+            c.downcast_ref::<pipeline_ops::LaunchError>()
+                .is_some_and(pipeline_ops::LaunchError::is_bad_input)
+        }),
     }
+}
+
+fn run(args: Args) -> anyhow::Result<bool> {
+    install_stop_signals();
+    quiet_iceoryx_logs();
+    let plan = plan(&args)?;
+    let mut soak = Soak::new(args, &plan)?;
+    soak.start()?;
+    soak.supervise(&plan)?;
+    soak.stop();
+    collect(&soak)
 }
 
 /// Algorithms that can start from measurements alone (crash restarts use the first of these in
 /// `--estimators`, else ekf). The paper's YCOO and the Luenberger observer need the exact state.
-const ACQUIRING: [&str; 3] = ["ycoo-robust", "ekf", "imm"];
+const ACQUIRING: [Algo; 3] = [Algo::YcooRobust, Algo::Ekf, Algo::Imm];
 
-struct Soak {
-    args: Args,
+/// What the soak will do, decided before anything starts.
+struct Plan {
     run: RunId,
     bin: PathBuf,
-    t0: Instant,
-    events: Vec<Event>,
-    instances: Vec<Instance>,
-    estimator: Option<usize>,
-    monitor: Option<usize>,
-    emulator: Option<usize>,
-    generation: u32,
-    segment: u32,
-    emulator_starts: u32,
+    duration_s: f64,
+    /// The emulator's `--inject` schedule (empty: none).
     inject_spec: String,
+    /// (seconds after the emulator's first start, what), in time order.
+    schedule: Vec<(f64, EventKind)>,
+    /// Crashes of the emulator (each adds an outage to the run).
+    emulator_crashes: usize,
 }
 
-impl Soak {
-    fn now_s(&self) -> f64 {
-        self.t0.elapsed().as_secs_f64()
-    }
-
-    fn rt_args(&self) -> Vec<String> {
-        match self.args.rt_priority {
-            Some(p) => vec!["--rt-priority".into(), p.to_string()],
-            None => vec![],
-        }
-    }
-
-    fn bin(&self, name: &str) -> PathBuf {
-        self.bin.join(name)
-    }
-
-    fn record(&mut self, kind: EventKind, detail: String) {
-        self.record_at(kind, detail, None, None);
-    }
-
-    fn record_at(&mut self, kind: EventKind, detail: String, pid: Option<u32>, seq: Option<u64>) {
-        self.record_value(kind, detail, pid, seq, None);
-    }
-
-    fn record_value(
-        &mut self,
-        kind: EventKind,
-        detail: String,
-        pid: Option<u32>,
-        seq: Option<u64>,
-        value: Option<f64>,
-    ) {
-        let t_s = self.now_s();
-        eprintln!("soak: t={t_s:7.2}s {kind:?}: {detail}");
-        self.events.push(Event {
-            t_s,
-            kind,
-            detail,
-            pid,
-            seq,
-            value,
-        });
-    }
-
-    fn spawn(&mut self, label: String, bin: &str, args: Vec<String>) -> anyhow::Result<usize> {
-        let log = self
-            .args
-            .out
-            .join(format!("{}.log", label.replace('#', "-")));
-        let inst = Instance::spawn(&label, &self.bin(bin), &args, log)?;
-        self.instances.push(inst);
-        Ok(self.instances.len() - 1)
-    }
-
-    fn start_monitor(&mut self) -> anyhow::Result<()> {
-        let seg = self.segment;
-        let args = vec![
-            "--run-id".into(),
-            self.run.to_string(),
-            "--out".into(),
-            self.args.out.display().to_string(),
-            "--rate-hz".into(),
-            self.args.rate_hz.to_string(),
-            "--segment".into(),
-            seg.to_string(),
-            "--snapshot-every-s".into(),
-            "1".into(),
-            "--drain-ms".into(),
-            "3000".into(),
-            "--quiet".into(),
-        ];
-        let mut args = args;
-        args.extend(self.rt_args());
-        let i = self.spawn(format!("monitor#{seg}"), "monitor", args)?;
-        self.monitor = Some(i);
-        self.segment += 1;
-        Ok(())
-    }
-
-    fn estimator_args(&self, algo: &str, start: &[String], ready: &Path) -> Vec<String> {
-        let mut a: Vec<String> = [
-            "--algo",
-            algo,
-            "--name",
-            &self.args.slot,
-            "--run-id",
-            self.run.as_str(),
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        a.extend(start.iter().cloned());
-        a.extend(["--rate-hz".into(), self.args.rate_hz.to_string()]);
-        a.extend(self.rt_args());
-        // The first process answers from seq 0 (no standby); every later one announces itself.
-        if self.generation > 1 {
-            a.extend(["--ready-file".into(), ready.display().to_string()]);
-        }
-        a
-    }
-
-    /// Starts the next estimator generation; returns its instance index and ready file.
-    fn start_estimator(
-        &mut self,
-        algo: &str,
-        start: Vec<String>,
-    ) -> anyhow::Result<(usize, PathBuf)> {
-        let gen = self.generation;
-        self.generation += 1;
-        let ready = self.args.out.join(format!("ready-{gen}.json"));
-        let _ = std::fs::remove_file(&ready);
-        let args = self.estimator_args(algo, &start, &ready);
-        let i = self.spawn(format!("{}#{gen}", self.args.slot), "estimator-run", args)?;
-        Ok((i, ready))
-    }
-
-    fn start_emulator(&mut self, start_seq: u64, wait_for: usize) -> anyhow::Result<()> {
-        let n = self.emulator_starts;
-        self.emulator_starts += 1;
-        let mut args: Vec<String> = vec![
-            "--run-id".into(),
-            self.run.to_string(),
-            "--scenario".into(),
-            self.args.scenario.clone(),
-            "--noise".into(),
-            self.args.noise.clone(),
-            "--seed".into(),
-            self.args.seed.to_string(),
-            "--rate-hz".into(),
-            self.args.rate_hz.to_string(),
-            "--duration".into(),
-            (self.args.minutes * 60.0).to_string(),
-            "--start-seq".into(),
-            start_seq.to_string(),
-            "--wait-for-subscribers".into(),
-            wait_for.to_string(),
-            "--summary-out".into(),
-            self.args
-                .out
-                .join(format!("emulator-{n}.json"))
-                .display()
-                .to_string(),
-            "--inject-log".into(),
-            self.args.out.join("injected.json").display().to_string(),
-        ];
-        if !self.inject_spec.is_empty() {
-            args.extend(["--inject".into(), self.inject_spec.clone()]);
-        }
-        args.extend(self.rt_args());
-        let i = self.spawn(format!("emulator#{n}"), "sensor-emulator", args)?;
-        self.emulator = Some(i);
-        Ok(())
-    }
-
-    fn clean(&mut self) {
-        match remove_stale(&self.run) {
-            Ok(r) => self.record(
-                EventKind::Cleanup,
-                format!("{} dead node(s) removed, {} failed", r.removed, r.failed),
-            ),
-            Err(e) => self.record(EventKind::Cleanup, format!("failed: {e}")),
-        }
-    }
-
-    fn wait_ready(&mut self, idx: usize, ready: &Path, timeout: Duration) -> bool {
-        let until = Instant::now() + timeout;
-        while Instant::now() < until {
-            if ready.exists() {
-                return true;
-            }
-            if !self.instances[idx].alive() || stop_requested() {
-                return false;
-            }
-            self.sample_all();
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        false
-    }
-
-    fn sample_all(&mut self) {
-        let t = self.now_s();
-        for inst in &mut self.instances {
-            let due = inst.samples.last().is_none_or(|s| t - s.0 >= 1.0);
-            if due {
-                inst.sample(t);
-            }
-        }
-    }
-
-    fn planned_swap(&mut self, algo: &str) -> anyhow::Result<()> {
-        let Some(old) = self.estimator else {
-            return Ok(());
-        };
-        let start = vec![
-            "--seed-from-slot".into(),
-            "--seed-timeout-s".into(),
-            "2".into(),
-            "--acquire".into(),
-            "0.1".into(),
-            "--warmup-s".into(),
-            self.args.warmup_s.to_string(),
-        ];
-        let (new, ready) = self.start_estimator(algo, start)?;
-        let t_start = self.now_s();
-        if self.wait_ready(new, &ready, Duration::from_secs(10)) {
-            let ready_s = self.now_s() - t_start;
-            let rc = self.instances[old].stop(Duration::from_secs(5));
-            let (op, np) = (self.instances[old].pid, self.instances[new].pid);
-            let (ol, nl) = (
-                self.instances[old].label.clone(),
-                self.instances[new].label.clone(),
-            );
-            self.estimator = Some(new);
-            self.record(
-                EventKind::Swap,
-                format!("{ol} (pid {op}) -> {nl} (pid {np}, {algo}), ready after {ready_s:.3} s, old exited {rc}"),
-            );
-        } else {
-            self.instances[new].kill();
-            let label = self.instances[new].label.clone();
-            self.record(
-                EventKind::SwapFailed,
-                format!("{label} never became ready; kept the old process"),
-            );
-            self.clean();
-        }
-        Ok(())
-    }
-
-    fn crash_estimator(&mut self) -> anyhow::Result<()> {
-        let Some(old) = self.estimator else {
-            return Ok(());
-        };
-        self.instances[old].kill();
-        let (pid, label) = (self.instances[old].pid, self.instances[old].label.clone());
-        self.record_at(
-            EventKind::CrashEstimator,
-            format!("SIGKILL {label} (pid {pid})"),
-            Some(pid),
-            None,
-        );
-        self.clean();
-        let algo = self
-            .args
-            .estimators
-            .iter()
-            .find(|a| ACQUIRING.contains(&a.as_str()))
-            .cloned()
-            .unwrap_or_else(|| "ekf".into());
-        let (new, ready) = self.start_estimator(&algo, vec!["--acquire".into(), "0.1".into()])?;
-        self.estimator = Some(new);
-        let t = self.now_s();
-        let ok = self.wait_ready(new, &ready, Duration::from_secs(10));
-        let (nl, np) = (self.instances[new].label.clone(), self.instances[new].pid);
-        self.record(
-            EventKind::Restart,
-            format!(
-                "{nl} (pid {np}, {algo}, acquiring) ready: {ok} after {:.3} s",
-                self.now_s() - t
-            ),
-        );
-        Ok(())
-    }
-
-    fn crash_monitor(&mut self) -> anyhow::Result<()> {
-        let Some(m) = self.monitor else {
-            return Ok(());
-        };
-        self.instances[m].kill();
-        let (pid, label) = (self.instances[m].pid, self.instances[m].label.clone());
-        self.record(
-            EventKind::CrashMonitor,
-            format!("SIGKILL {label} (pid {pid})"),
-        );
-        self.clean();
-        self.start_monitor()?;
-        let label = self.instances[self.monitor.unwrap_or(m)].label.clone();
-        self.record(EventKind::Restart, format!("{label} (next report segment)"));
-        Ok(())
-    }
-
-    fn crash_emulator(&mut self, first_start: Instant) -> anyhow::Result<()> {
-        let Some(e) = self.emulator else {
-            return Ok(());
-        };
-        self.instances[e].kill();
-        let (pid, label) = (self.instances[e].pid, self.instances[e].label.clone());
-        self.record(
-            EventKind::CrashEmulator,
-            format!("SIGKILL {label} (pid {pid})"),
-        );
-        self.clean();
-        let t_kill = self.now_s();
-        // The estimators wait meanwhile: their CPU during the outage is measured.
-        let until = Instant::now() + Duration::from_secs_f64(self.args.emulator_outage_s);
-        while Instant::now() < until {
-            for inst in &mut self.instances {
-                let t = self.t0.elapsed().as_secs_f64();
-                if inst.samples.last().is_none_or(|s| t - s.0 >= 0.25) {
-                    inst.sample(t);
-                }
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let t_back = self.now_s();
-        if let Some(est) = self.estimator {
-            let cpu = procs::cpu_between(&self.instances[est].samples, t_kill, t_back);
-            let label = self.instances[est].label.clone();
-            let pid = self.instances[est].pid;
-            self.record_value(
-                EventKind::OutageCpu,
-                format!(
-                    "{label} cpu {:.2} % while the emulator was dead",
-                    cpu.unwrap_or(f64::NAN)
-                ),
-                Some(pid),
-                None,
-                cpu,
-            );
-        }
-        // No seq published so far can be past the wall time since the first emulator started.
-        let start_seq = (first_start.elapsed().as_secs_f64() * self.args.rate_hz).ceil() as u64;
-        self.start_emulator(start_seq, 0)?;
-        let label = self.instances[self.emulator.unwrap_or(e)].label.clone();
-        self.record_at(
-            EventKind::EmulatorResume,
-            format!("{label} resumes at seq {start_seq}"),
-            None,
-            Some(start_seq),
-        );
-        Ok(())
+impl Plan {
+    /// The supervisor gives up this long after the emulator's first start.
+    fn hard_end_s(&self, outage_s: f64) -> f64 {
+        self.duration_s + outage_s * self.emulator_crashes as f64 + 30.0
     }
 }
 
-/// A seeded random schedule of `n` point faults (kinds in turn) and one silence, inside
-/// `[2 s, duration - 2 s]`, at least 0.5 s apart.
-fn random_schedule(n: usize, duration_s: f64, seed: u64) -> String {
+/// Step 1: checks the arguments and plans crashes, swaps and bad samples.
+fn plan(args: &Args) -> anyhow::Result<Plan> {
+    let run = RunId::new(&args.run_id).map_err(|e| BadInput(e.to_string()))?;
+    if !(args.minutes.is_finite() && args.minutes > 0.0) {
+        return Err(BadInput(format!("--minutes {} must be positive", args.minutes)).into());
+    }
+    if args.estimators.is_empty() {
+        return Err(BadInput("--estimators needs at least one algorithm".into()).into());
+    }
+    let bin = match &args.bin_dir {
+        Some(b) => b.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .context("executable without a directory")?
+            .to_path_buf(),
+    };
+    let duration_s = args.minutes * 60.0;
+    let crash_times = |given: &Option<Vec<f64>>, fraction: f64| match given {
+        Some(t) => t.clone(),
+        None if args.no_crashes => vec![],
+        None => vec![duration_s * fraction],
+    };
+    let crash_est = crash_times(&args.crash_estimator_at, 0.37);
+    let crash_mon = crash_times(&args.crash_monitor_at, 0.57);
+    let crash_emu = crash_times(&args.crash_emulator_at, 0.77);
+    let mut schedule: Vec<(f64, EventKind)> = Vec::new();
+    if args.swap_every > 0.0 {
+        let mut t = args.swap_every;
+        while t < duration_s - 3.0 {
+            schedule.push((t, EventKind::Swap));
+            t += args.swap_every;
+        }
+    }
+    schedule.extend(crash_est.iter().map(|&t| (t, EventKind::CrashEstimator)));
+    schedule.extend(crash_mon.iter().map(|&t| (t, EventKind::CrashMonitor)));
+    schedule.extend(crash_emu.iter().map(|&t| (t, EventKind::CrashEmulator)));
+    schedule.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(Plan {
+        run,
+        bin,
+        duration_s,
+        inject_spec: inject_schedule(args, duration_s),
+        schedule,
+        emulator_crashes: crash_emu.len(),
+    })
+}
+
+/// The bad samples: `--inject` as given, or a seeded random schedule of `--faults` point faults
+/// (kinds in turn) and one silence inside `[2 s, duration - 2 s]`, at least 0.5 s apart.
+fn inject_schedule(args: &Args, duration_s: f64) -> String {
+    if let Some(s) = &args.inject {
+        return s.clone();
+    }
+    let n = args.faults;
+    if n == 0 {
+        return String::new();
+    }
     let kinds = ["nan", "inf", "outlier", "dup", "reorder", "backwards"];
-    let mut state = seed ^ 0x9E37_79B9_7F4A_7C15;
+    let mut state = args.seed ^ 0x9E37_79B9_7F4A_7C15;
     let mut next = || {
         // splitmix64
         state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -509,181 +254,473 @@ fn random_schedule(n: usize, duration_s: f64, seed: u64) -> String {
             times.push(t);
         }
     }
-    let mut items: Vec<String> = Vec::new();
-    for (i, t) in times.iter().enumerate() {
-        if i == n {
-            items.push(format!("silence@{t:.3}-{:.3}", t + 0.2));
-        } else {
-            items.push(format!("{}@{t}", kinds[i % kinds.len()]));
-        }
-    }
+    let items: Vec<String> = times
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            if i == n {
+                format!("silence@{t:.3}-{:.3}", t + 0.2)
+            } else {
+                format!("{}@{t}", kinds[i % kinds.len()])
+            }
+        })
+        .collect();
     items.join(",")
 }
 
-fn run(args: Args) -> anyhow::Result<bool> {
-    install_signal_handlers();
-    quiet_iceoryx_logs();
-    let run = RunId::new(&args.run_id).map_err(|e| BadInput(e.to_string()))?;
-    if !(args.minutes.is_finite() && args.minutes > 0.0) {
-        return Err(BadInput(format!("--minutes {} must be positive", args.minutes)).into());
-    }
-    if args.estimators.is_empty() {
-        return Err(BadInput("--estimators needs at least one algorithm".into()).into());
-    }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let bin = match &args.bin_dir {
-        Some(b) => b.clone(),
-        None => std::env::current_exe()?
-            .parent()
-            .context("executable without a directory")?
-            .to_path_buf(),
-    };
-    let duration_s = args.minutes * 60.0;
-    let default_at = |f: f64| {
-        if args.no_crashes {
-            vec![]
-        } else {
-            vec![duration_s * f]
+/// The running soak: the chain of process instances of the slot, the monitor and the emulator.
+struct Soak {
+    args: Args,
+    /// Command lines of the monitor, the estimators and the emulator.
+    spec: PipelineSpec,
+    t0: Instant,
+    /// When the first emulator started (the schedule's time origin).
+    first_start: Instant,
+    events: Vec<Event>,
+    instances: Vec<Instance>,
+    estimator: Option<usize>,
+    monitor: Option<usize>,
+    emulator: Option<usize>,
+    generation: u32,
+    segment: u32,
+    emulator_starts: u32,
+    /// Removes the run's iceoryx2 resources on any way out (after the instances, dropped
+    /// before it, are killed).
+    _cleanup: RunCleanup,
+}
+
+/// Grace between SIGTERM and SIGKILL for every stop.
+const STOP_GRACE: Duration = Duration::from_secs(5);
+/// How long a new estimator may take to write its ready file.
+const READY_TIMEOUT: Duration = Duration::from_secs(10);
+
+impl Soak {
+    fn new(args: Args, plan: &Plan) -> anyhow::Result<Self> {
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("creating {}", args.out.display()))?;
+        let mut spec = PipelineSpec::new(plan.run.clone(), &args.out, &plan.bin);
+        spec.rate_hz = Some(args.rate_hz);
+        spec.rt_priority = args.rt_priority;
+        spec.monitor_args = ["--snapshot-every-s", "1", "--drain-ms", "3000", "--quiet"]
+            .map(String::from)
+            .to_vec();
+        let noise = format!("{:?}", args.noise).to_lowercase();
+        spec.emulator_args = vec![
+            "--scenario".into(),
+            args.scenario.clone(),
+            "--noise".into(),
+            noise,
+            "--seed".into(),
+            args.seed.to_string(),
+            "--duration".into(),
+            plan.duration_s.to_string(),
+            "--inject-log".into(),
+            args.out.join("injected.json").display().to_string(),
+        ];
+        if !plan.inject_spec.is_empty() {
+            spec.emulator_args
+                .extend(["--inject".into(), plan.inject_spec.clone()]);
         }
-    };
-    let crash_est = args
-        .crash_estimator_at
-        .clone()
-        .unwrap_or_else(|| default_at(0.37));
-    let crash_mon = args
-        .crash_monitor_at
-        .clone()
-        .unwrap_or_else(|| default_at(0.57));
-    let crash_emu = args
-        .crash_emulator_at
-        .clone()
-        .unwrap_or_else(|| default_at(0.77));
-    let inject_spec = match &args.inject {
-        Some(s) => s.clone(),
-        None if args.faults > 0 => random_schedule(args.faults, duration_s, args.seed),
-        None => String::new(),
-    };
-    let mut soak = Soak {
-        args: args.clone(),
-        run: run.clone(),
-        bin,
-        t0: Instant::now(),
-        events: Vec::new(),
-        instances: Vec::new(),
-        estimator: None,
-        monitor: None,
-        emulator: None,
-        generation: 0,
-        segment: 0,
-        emulator_starts: 0,
-        inject_spec,
-    };
-    let _ = remove_stale(&run);
-    soak.record(
-        EventKind::Start,
-        format!("run {run}, {duration_s} s, inject '{}'", soak.inject_spec),
-    );
+        let now = Instant::now();
+        Ok(Self {
+            args,
+            spec,
+            t0: now,
+            first_start: now,
+            events: Vec::new(),
+            instances: Vec::new(),
+            estimator: None,
+            monitor: None,
+            emulator: None,
+            generation: 0,
+            segment: 0,
+            emulator_starts: 0,
+            _cleanup: RunCleanup(plan.run.clone()),
+        })
+    }
 
-    // Monitor, first estimator (exact initial state of the scenario), then the emulator, which
-    // waits for both radar subscribers.
-    soak.start_monitor()?;
-    std::thread::sleep(Duration::from_millis(300));
-    let first_algo = args.estimators[0].clone();
-    let (first, _) = soak.start_estimator(
-        &first_algo,
-        vec!["--scenario".into(), args.scenario.clone()],
-    )?;
-    soak.estimator = Some(first);
-    soak.start_emulator(0, 2)?;
-    let first_start = Instant::now();
+    fn now_s(&self) -> f64 {
+        self.t0.elapsed().as_secs_f64()
+    }
 
-    let mut schedule: Vec<(f64, EventKind)> = Vec::new();
-    if args.swap_every > 0.0 {
-        let mut t = args.swap_every;
-        while t < duration_s - 3.0 {
-            schedule.push((t, EventKind::Swap));
-            t += args.swap_every;
+    fn record(&mut self, kind: EventKind, detail: String) {
+        self.record_value(kind, detail, None, None, None);
+    }
+
+    fn record_value(
+        &mut self,
+        kind: EventKind,
+        detail: String,
+        pid: Option<u32>,
+        seq: Option<u64>,
+        value: Option<f64>,
+    ) {
+        let t_s = self.now_s();
+        tracing::info!("t={t_s:7.2}s {kind:?}: {detail}");
+        self.events.push(Event {
+            t_s,
+            kind,
+            detail,
+            pid,
+            seq,
+            value,
+        });
+    }
+
+    /// Starts `bin` as instance `label`, stdout and stderr in `OUT/<label>.log` ('#' -> '-').
+    fn spawn(&mut self, label: String, bin: &str, args: &[String]) -> anyhow::Result<usize> {
+        let log = self
+            .args
+            .out
+            .join(format!("{}.log", label.replace('#', "-")));
+        let inst = Instance::spawn(&label, &self.spec.bin_dir.join(bin), args, log)?;
+        self.instances.push(inst);
+        Ok(self.instances.len() - 1)
+    }
+
+    fn clean(&mut self) {
+        match clean_run(&self.spec.run_id) {
+            Ok(r) => self.record(
+                EventKind::Cleanup,
+                format!("{} dead node(s) removed, {} failed", r.removed, r.failed),
+            ),
+            Err(e) => self.record(EventKind::Cleanup, format!("failed: {e}")),
         }
     }
-    schedule.extend(crash_est.iter().map(|&t| (t, EventKind::CrashEstimator)));
-    schedule.extend(crash_mon.iter().map(|&t| (t, EventKind::CrashMonitor)));
-    schedule.extend(crash_emu.iter().map(|&t| (t, EventKind::CrashEmulator)));
-    schedule.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut swap_index = 1usize;
-    let mut pending = schedule.into_iter().peekable();
-    let hard_end = duration_s + args.emulator_outage_s * crash_emu.len() as f64 + 30.0;
 
-    loop {
-        soak.sample_all();
-        let t = first_start.elapsed().as_secs_f64();
-        if let Some(&(at, kind)) = pending.peek() {
-            if t >= at {
-                pending.next();
+    /// Step 2: monitor, first estimator (the scenario's exact initial state), then the
+    /// emulator, which waits for both radar subscribers.
+    fn start(&mut self) -> anyhow::Result<()> {
+        let _ = clean_run(&self.spec.run_id);
+        let detail = format!(
+            "run {}, {} s, inject '{}'",
+            self.spec.run_id,
+            self.args.minutes * 60.0,
+            self.spec_inject()
+        );
+        self.record(EventKind::Start, detail);
+        self.start_monitor()?;
+        std::thread::sleep(Duration::from_millis(300));
+        let first = self.args.estimators[0];
+        let start = vec!["--scenario".into(), self.args.scenario.clone()];
+        let (first, _) = self.start_estimator(first, start)?;
+        self.estimator = Some(first);
+        self.start_emulator(0, 2)?;
+        self.first_start = Instant::now();
+        Ok(())
+    }
+
+    fn spec_inject(&self) -> String {
+        let a = &self.spec.emulator_args;
+        a.iter()
+            .position(|x| x == "--inject")
+            .and_then(|i| a.get(i + 1))
+            .cloned()
+            .unwrap_or_default()
+    }
+
+    fn start_monitor(&mut self) -> anyhow::Result<()> {
+        let seg = self.segment;
+        let mut args = self.spec.monitor_argv();
+        args.extend(["--segment".into(), seg.to_string()]);
+        let i = self.spawn(format!("monitor#{seg}"), "monitor", &args)?;
+        self.monitor = Some(i);
+        self.segment += 1;
+        Ok(())
+    }
+
+    /// Starts the next estimator generation; returns its instance index and ready file.
+    fn start_estimator(
+        &mut self,
+        algo: Algo,
+        mut start: Vec<String>,
+    ) -> anyhow::Result<(usize, PathBuf)> {
+        let gen = self.generation;
+        self.generation += 1;
+        let ready = self.args.out.join(format!("ready-{gen}.json"));
+        let _ = std::fs::remove_file(&ready);
+        // The first process answers from seq 0 (no standby); every later one announces itself.
+        if gen > 0 {
+            start.extend(["--ready-file".into(), ready.display().to_string()]);
+        }
+        let e = EstimatorSpec {
+            args: start,
+            ..EstimatorSpec::new(&self.args.slot, algo)
+        };
+        let args = self.spec.estimator_argv(&e);
+        let i = self.spawn(format!("{}#{gen}", self.args.slot), "estimator-run", &args)?;
+        Ok((i, ready))
+    }
+
+    fn start_emulator(&mut self, start_seq: u64, wait_for: usize) -> anyhow::Result<()> {
+        let n = self.emulator_starts;
+        self.emulator_starts += 1;
+        let summary = self.args.out.join(format!("emulator-{n}.json"));
+        let mut args = self.spec.emulator_argv(wait_for, &summary);
+        args.extend(["--start-seq".into(), start_seq.to_string()]);
+        let i = self.spawn(format!("emulator#{n}"), "sensor-emulator", &args)?;
+        self.emulator = Some(i);
+        Ok(())
+    }
+
+    fn wait_ready(&mut self, idx: usize, ready: &Path, timeout: Duration) -> bool {
+        let until = Instant::now() + timeout;
+        while Instant::now() < until {
+            if ready.exists() {
+                return true;
+            }
+            if !self.instances[idx].alive() || stop_requested() {
+                return false;
+            }
+            self.sample_all(1.0);
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        false
+    }
+
+    /// One /proc sample of every instance whose last one is `every_s` old.
+    fn sample_all(&mut self, every_s: f64) {
+        let t = self.now_s();
+        for inst in &mut self.instances {
+            if inst.samples.last().is_none_or(|s| t - s.0 >= every_s) {
+                inst.sample(t);
+            }
+        }
+    }
+
+    /// Step 3: runs the plan until the emulator ends (or a signal, or the hard end).
+    fn supervise(&mut self, plan: &Plan) -> anyhow::Result<()> {
+        let mut swap_index = 1usize;
+        let mut pending = plan.schedule.iter().copied().peekable();
+        let hard_end = plan.hard_end_s(self.args.emulator_outage_s);
+        loop {
+            self.sample_all(1.0);
+            let t = self.first_start.elapsed().as_secs_f64();
+            if let Some((_, kind)) = pending.next_if(|&(at, _)| t >= at) {
                 match kind {
                     EventKind::Swap => {
-                        let algo = args.estimators[swap_index % args.estimators.len()].clone();
+                        let n = self.args.estimators.len();
+                        let algo = self.args.estimators[swap_index % n];
                         swap_index += 1;
-                        soak.planned_swap(&algo)?;
+                        self.swap(algo)?;
                     }
-                    EventKind::CrashEstimator => soak.crash_estimator()?,
-                    EventKind::CrashMonitor => soak.crash_monitor()?,
-                    EventKind::CrashEmulator => soak.crash_emulator(first_start)?,
+                    EventKind::CrashEstimator => self.crash_estimator()?,
+                    EventKind::CrashMonitor => self.crash_monitor()?,
+                    EventKind::CrashEmulator => self.crash_emulator()?,
                     _ => {}
                 }
             }
-        }
-        // An unplanned death (not one of ours) is restarted too, and recorded as such.
-        if let Some(e) = soak.estimator {
-            if !soak.instances[e].alive() {
-                let label = soak.instances[e].label.clone();
-                soak.record(
-                    EventKind::UnplannedExit,
-                    format!("{label} exited by itself"),
-                );
-                soak.crash_estimator()?;
+            // An unplanned death (not one of ours) is restarted too, and recorded as such.
+            if let Some(e) = self.estimator {
+                if !self.instances[e].alive() {
+                    let label = self.instances[e].label.clone();
+                    self.record(
+                        EventKind::UnplannedExit,
+                        format!("{label} exited by itself"),
+                    );
+                    self.crash_estimator()?;
+                }
             }
+            if self.emulator.is_none_or(|e| !self.instances[e].alive()) {
+                return Ok(());
+            }
+            if stop_requested() {
+                self.record(EventKind::UnplannedExit, "stopped by a signal".into());
+                return Ok(());
+            }
+            if t > hard_end {
+                self.record(
+                    EventKind::UnplannedExit,
+                    "the emulator overran the soak; stopping".into(),
+                );
+                return Ok(());
+            }
+            std::thread::sleep(Duration::from_millis(10));
         }
-        let emu_done = soak.emulator.is_none_or(|e| !soak.instances[e].alive());
-        if emu_done {
-            break;
-        }
-        if stop_requested() {
-            soak.record(EventKind::UnplannedExit, "stopped by a signal".into());
-            break;
-        }
-        if t > hard_end {
-            soak.record(
-                EventKind::UnplannedExit,
-                "the emulator overran the soak; stopping".into(),
-            );
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(10));
     }
-    let emu_rc = soak
-        .emulator
-        .map_or(-1, |e| soak.instances[e].exit.unwrap_or(-1));
-    soak.record(EventKind::End, format!("emulator exited {emu_rc}"));
-    // The monitor ends by itself once the slot answered the last seq (or its drain time passed).
-    if let Some(m) = soak.monitor {
-        let until = Instant::now() + Duration::from_secs(15);
-        while soak.instances[m].alive() && Instant::now() < until {
-            soak.sample_all();
+
+    /// A planned swap, make before break: the new process seeds itself from the slot and
+    /// announces readiness before the old one is stopped.
+    fn swap(&mut self, algo: Algo) -> anyhow::Result<()> {
+        let Some(old) = self.estimator else {
+            return Ok(());
+        };
+        let start = vec![
+            "--seed-from-slot".into(),
+            "--seed-timeout-s".into(),
+            "2".into(),
+            "--acquire".into(),
+            "0.1".into(),
+            "--warmup-s".into(),
+            self.args.warmup_s.to_string(),
+        ];
+        let (new, ready) = self.start_estimator(algo, start)?;
+        let t_start = self.now_s();
+        if self.wait_ready(new, &ready, READY_TIMEOUT) {
+            let ready_s = self.now_s() - t_start;
+            let rc = self.instances[old].stop(STOP_GRACE);
+            let (o, n) = (&self.instances[old], &self.instances[new]);
+            let detail = format!(
+                "{} (pid {}) -> {} (pid {}, {}), ready after {ready_s:.3} s, old exited {rc}",
+                o.label,
+                o.pid,
+                n.label,
+                n.pid,
+                algo.name()
+            );
+            self.estimator = Some(new);
+            self.record(EventKind::Swap, detail);
+        } else {
+            self.instances[new].kill();
+            let label = self.instances[new].label.clone();
+            self.record(
+                EventKind::SwapFailed,
+                format!("{label} never became ready; kept the old process"),
+            );
+            self.clean();
+        }
+        Ok(())
+    }
+
+    /// SIGKILLs instance `idx`, records `kind` and cleans the dead node's resources.
+    fn crash(&mut self, idx: usize, kind: EventKind, with_pid: bool) {
+        self.instances[idx].kill();
+        let (pid, label) = (self.instances[idx].pid, self.instances[idx].label.clone());
+        let detail = format!("SIGKILL {label} (pid {pid})");
+        self.record_value(kind, detail, with_pid.then_some(pid), None, None);
+        self.clean();
+    }
+
+    /// Kills the slot's process and restarts it with an acquiring algorithm.
+    fn crash_estimator(&mut self) -> anyhow::Result<()> {
+        let Some(old) = self.estimator else {
+            return Ok(());
+        };
+        self.crash(old, EventKind::CrashEstimator, true);
+        let algo = self
+            .args
+            .estimators
+            .iter()
+            .copied()
+            .find(|a| ACQUIRING.contains(a))
+            .unwrap_or(Algo::Ekf);
+        let (new, ready) = self.start_estimator(algo, vec!["--acquire".into(), "0.1".into()])?;
+        self.estimator = Some(new);
+        let t = self.now_s();
+        let ok = self.wait_ready(new, &ready, READY_TIMEOUT);
+        let (nl, np) = (self.instances[new].label.clone(), self.instances[new].pid);
+        let detail = format!(
+            "{nl} (pid {np}, {}, acquiring) ready: {ok} after {:.3} s",
+            algo.name(),
+            self.now_s() - t
+        );
+        self.record(EventKind::Restart, detail);
+        Ok(())
+    }
+
+    /// Kills the monitor and starts the next report segment.
+    fn crash_monitor(&mut self) -> anyhow::Result<()> {
+        let Some(m) = self.monitor else {
+            return Ok(());
+        };
+        self.crash(m, EventKind::CrashMonitor, false);
+        self.start_monitor()?;
+        let label = self.instances[self.monitor.unwrap_or(m)].label.clone();
+        self.record(EventKind::Restart, format!("{label} (next report segment)"));
+        Ok(())
+    }
+
+    /// Kills the emulator, measures the estimator's CPU while it waits, and resumes the run at
+    /// the seq it has reached.
+    fn crash_emulator(&mut self) -> anyhow::Result<()> {
+        let Some(e) = self.emulator else {
+            return Ok(());
+        };
+        self.crash(e, EventKind::CrashEmulator, false);
+        let t_kill = self.now_s();
+        // The estimators wait meanwhile: their CPU during the outage is measured.
+        let until = Instant::now() + Duration::from_secs_f64(self.args.emulator_outage_s);
+        while Instant::now() < until {
+            self.sample_all(0.25);
             std::thread::sleep(Duration::from_millis(20));
         }
-        soak.instances[m].stop(Duration::from_secs(5));
+        let t_back = self.now_s();
+        if let Some(est) = self.estimator {
+            let inst = &self.instances[est];
+            let cpu = procs::cpu_between(&inst.samples, t_kill, t_back);
+            let detail = format!(
+                "{} cpu {:.2} % while the emulator was dead",
+                inst.label,
+                cpu.unwrap_or(f64::NAN)
+            );
+            let pid = inst.pid;
+            self.record_value(EventKind::OutageCpu, detail, Some(pid), None, cpu);
+        }
+        // No seq published so far can be past the wall time since the first emulator started.
+        let start_seq =
+            (self.first_start.elapsed().as_secs_f64() * self.args.rate_hz).ceil() as u64;
+        self.start_emulator(start_seq, 0)?;
+        let label = self.instances[self.emulator.unwrap_or(e)].label.clone();
+        self.record_value(
+            EventKind::EmulatorResume,
+            format!("{label} resumes at seq {start_seq}"),
+            None,
+            Some(start_seq),
+            None,
+        );
+        Ok(())
     }
-    for inst in &mut soak.instances {
-        inst.stop(Duration::from_secs(5));
-    }
-    let _ = remove_stale(&run);
 
-    let summary = verdict::judge(&soak.args, &soak.events, &soak.instances)?;
+    /// Step 4: the monitor ends by itself once the slot answered the last seq (or its drain
+    /// time passed); then every instance is stopped and the run cleaned.
+    fn stop(&mut self) {
+        let emu_rc = self
+            .emulator
+            .map_or(-1, |e| self.instances[e].exit.unwrap_or(-1));
+        self.record(EventKind::End, format!("emulator exited {emu_rc}"));
+        if let Some(m) = self.monitor {
+            let until = Instant::now() + Duration::from_secs(15);
+            while self.instances[m].alive() && Instant::now() < until {
+                self.sample_all(1.0);
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            self.instances[m].stop(STOP_GRACE);
+        }
+        for inst in &mut self.instances {
+            inst.stop(STOP_GRACE);
+        }
+        let _ = clean_run(&self.spec.run_id);
+    }
+}
+
+/// Step 5: judges the run, writes soak.json (and `--json`) and prints the summary.
+fn collect(soak: &Soak) -> anyhow::Result<bool> {
+    let processes: Vec<verdict::ProcessRecord> = soak
+        .instances
+        .iter()
+        .map(|i| verdict::ProcessRecord {
+            label: &i.label,
+            pid: i.pid,
+            log: &i.log,
+            samples: &i.samples,
+            exit: i.exit,
+            cpu_percent: i.cpu_percent(),
+            rss_growth_kib: procs::rss_growth_kib(&i.samples),
+        })
+        .collect();
+    let summary = verdict::judge(&verdict::VerdictInputs {
+        out: &soak.args.out,
+        slot: &soak.args.slot,
+        minutes: soak.args.minutes,
+        rss_growth_limit_kib: soak.args.rss_growth_limit_kib,
+        events: &soak.events,
+        processes: &processes,
+    })?;
     let json = serde_json::to_string_pretty(&summary)?;
-    monitor::output::write_atomic(&soak.args.out.join("soak.json"), json.as_bytes())?;
+    let out = soak.args.out.join("soak.json");
+    write_atomic(&out, json.as_bytes()).with_context(|| format!("writing {}", out.display()))?;
     if let Some(path) = &soak.args.json {
-        monitor::output::write_atomic(path, json.as_bytes())
+        write_atomic(path, json.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
     }
     println!("{}", verdict::summary_text(&summary));

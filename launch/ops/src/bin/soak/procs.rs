@@ -1,41 +1,40 @@
-//! The supervised children of a soak: spawn with a log file, signal by pid, and sample each one's
-//! RSS (VmRSS) and CPU ticks from /proc once a second for the memory-growth and CPU figures.
+//! The supervised children of a soak: one [`Instance`] per process started (a restart is a new
+//! instance), started and stopped through the launcher's [`Process`], and sampled for RSS (VmRSS)
+//! and CPU ticks from /proc once a second for the memory-growth and CPU figures.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use anyhow::Context;
 use monitor::procstat::{clock_ticks_per_s, parse_pid_stat_ticks};
+use pipeline_ops::process::{code_of, Logs, Process};
+use pipeline_ops::LaunchError;
 
 /// One process instance (a restart is a new instance).
 pub struct Instance {
     /// e.g. `emulator#0`, `monitor#1`, `primary#3`.
     pub label: String,
-    pub child: Child,
+    pub process: Process,
     pub pid: u32,
+    /// stdout and stderr of the instance.
     pub log: PathBuf,
     /// (seconds since the soak start, VmRSS KiB, CPU ticks)
     pub samples: Vec<(f64, u64, u64)>,
+    /// Exit code once ended (-1 for a signal).
     pub exit: Option<i32>,
 }
 
 impl Instance {
-    pub fn spawn(label: &str, bin: &Path, args: &[String], log: PathBuf) -> anyhow::Result<Self> {
-        let file =
-            std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
-        let err = file.try_clone()?;
-        let child = Command::new(bin)
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(file)
-            .stderr(err)
-            .spawn()
-            .with_context(|| format!("starting {}", bin.display()))?;
+    pub fn spawn(
+        label: &str,
+        bin: &Path,
+        args: &[String],
+        log: PathBuf,
+    ) -> Result<Self, LaunchError> {
+        let process = Process::spawn(label, bin, args, Logs::Combined(log.clone()))?;
         Ok(Self {
             label: label.to_string(),
-            pid: child.id(),
-            child,
+            pid: process.pid(),
+            process,
             log,
             samples: Vec::new(),
             exit: None,
@@ -43,50 +42,23 @@ impl Instance {
     }
 
     pub fn alive(&mut self) -> bool {
-        if self.exit.is_some() {
-            return false;
+        let alive = self.process.alive();
+        if !alive {
+            self.exit = self.process.exit().map(code_of);
         }
-        match self.child.try_wait() {
-            Ok(Some(status)) => {
-                self.exit = Some(status.code().unwrap_or(-1));
-                false
-            }
-            Ok(None) => true,
-            Err(_) => false,
-        }
-    }
-
-    pub fn signal(&self, sig: i32) {
-        // SAFETY: kill(2) on the pid of our own child (not yet reaped, so it cannot be reused).
-        unsafe {
-            libc::kill(self.pid as i32, sig);
-        }
+        alive
     }
 
     /// SIGTERM, then SIGKILL after `grace`; returns the exit code (-1 for a signal).
     pub fn stop(&mut self, grace: Duration) -> i32 {
-        if self.alive() {
-            self.signal(libc::SIGTERM);
-        }
-        let until = Instant::now() + grace;
-        while self.alive() && Instant::now() < until {
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        if self.alive() {
-            self.kill();
-        }
-        self.exit.unwrap_or(-1)
+        let code = code_of(self.process.stop(grace));
+        self.exit = Some(code);
+        code
     }
 
     /// SIGKILL and reap.
     pub fn kill(&mut self) {
-        if self.alive() {
-            self.signal(libc::SIGKILL);
-            let _ = self
-                .child
-                .wait()
-                .map(|s| self.exit = Some(s.code().unwrap_or(-1)));
-        }
+        self.exit = Some(code_of(self.process.kill()));
     }
 
     /// One /proc sample (nothing when the process is gone).

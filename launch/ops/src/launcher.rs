@@ -1,0 +1,655 @@
+//! The one launcher of the pipeline: the start order, the stop order and the clean-up, written
+//! once for `pipeline-launch` (behind `launch/run.sh` and `bench/peers/live.sh`), the soak
+//! supervisor and the integration tests.
+//!
+//! Start ([`Pipeline::start`]): the stale iceoryx2 resources of the run id are removed; the
+//! monitor starts (it subscribes to estimates before radar); then every estimator (each creates
+//! its estimate publisher before its radar subscriber) and every extra peer process; then the
+//! emulator with `--wait-for-subscribers` = estimators + peers + 1 (the monitor), so the first
+//! radar sample is published only when everyone is connected.
+//!
+//! Stop ([`Pipeline::finish`]): while the emulator runs, an estimator that dies is a failure at
+//! once; then the emulator's exit; then the monitor, which ends by itself once every expected
+//! estimator answered the last radar sample (SIGTERM after [`Timeouts::monitor`]); then SIGTERM to
+//! the estimators and peers, up to [`Timeouts::stop_grace`] for their exit, SIGKILL to
+//! stragglers. Dropping the [`Pipeline`] (also on an error or a panic) stops whatever still runs
+//! the same way and removes the run's iceoryx2 resources (`/dev/shm/iox2_*`, `/tmp/iceoryx2`).
+//!
+//! Files in the out directory, per process label (`monitor`, `emulator`, `estimator-NAME`):
+//! `LABEL.log` (stderr) and `LABEL.stdout`; the emulator's summary goes to `emulator.json`, the
+//! monitor writes `report.json`, `samples.csv` and `summary.txt`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitStatus;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use estimator_core::estimate::Algo;
+use pipeline_ipc::housekeeping::{list_services, quiet_iceoryx_logs, remove_stale, CleanupReport};
+use pipeline_ipc::RunId;
+
+use crate::process::{code_of, stop_all, Logs, Process, Signal};
+use crate::LaunchError;
+
+/// The monitor's exit code for "report written, but a radar sample lacks an estimate".
+pub const MONITOR_INCOMPLETE: i32 = 4;
+
+/// Label of the monitor process.
+pub const MONITOR: &str = "monitor";
+/// Label of the emulator process.
+pub const EMULATOR: &str = "emulator";
+
+/// The label (and log file stem) of the estimator or peer named `name`.
+pub fn estimator_label(name: &str) -> String {
+    format!("estimator-{name}")
+}
+
+/// One `estimator-run` process.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatorSpec {
+    /// Its name on the wire (and in the report).
+    pub name: String,
+    pub algo: Algo,
+    /// Must it answer every radar sample from seq 0 (passed to the monitor's
+    /// `--expect-estimators`)? A late joiner or a deliberately stalled one is not.
+    pub expected: bool,
+    /// Arguments for this estimator only (after [`PipelineSpec::estimator_args`]).
+    pub args: Vec<String>,
+}
+
+impl EstimatorSpec {
+    /// An expected estimator without extra arguments.
+    pub fn new(name: &str, algo: Algo) -> Self {
+        Self {
+            name: name.to_string(),
+            algo,
+            expected: true,
+            args: Vec::new(),
+        }
+    }
+
+    /// Parses `ALGO` or `NAME=ALGO` (the `--estimators` entries of `launch/run.sh`).
+    pub fn parse(entry: &str) -> Result<Self, LaunchError> {
+        let (name, algo) = entry.split_once('=').unwrap_or((entry, entry));
+        let bad = |reason: String| LaunchError::BadEstimator {
+            entry: entry.to_string(),
+            reason,
+        };
+        if name.is_empty() {
+            return Err(bad("the name before '=' is empty".into()));
+        }
+        let algo: Algo = algo.parse().map_err(|e| bad(format!("{e}")))?;
+        Ok(Self::new(name, algo))
+    }
+}
+
+/// An extra estimator process that speaks the wire ABI (e.g. the Python peer of
+/// `bench/peers/live.sh`); started after the estimators, counted as a radar subscriber.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PeerSpec {
+    /// Its name on the wire.
+    pub name: String,
+    pub program: PathBuf,
+    pub args: Vec<String>,
+    /// Passed to the monitor's `--expect-estimators`.
+    pub expected: bool,
+}
+
+/// CPUs to pin the processes to (`--cpu` of each binary); `None` leaves a process unpinned.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Cpus {
+    pub emulator: Option<usize>,
+    pub monitor: Option<usize>,
+    pub estimators: Option<usize>,
+}
+
+/// How long [`Pipeline::finish`] waits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Timeouts {
+    /// For the emulator to end (its duration plus start-up); `None`: no limit.
+    pub emulator: Option<Duration>,
+    /// For the monitor to end by itself after the emulator ended.
+    pub monitor: Duration,
+    /// Between SIGTERM and SIGKILL.
+    pub stop_grace: Duration,
+}
+
+impl Default for Timeouts {
+    fn default() -> Self {
+        Self {
+            emulator: None,
+            monitor: Duration::from_secs(30),
+            stop_grace: Duration::from_secs(5),
+        }
+    }
+}
+
+/// Everything a pipeline run needs. The launcher adds the arguments it owns (`--run-id`,
+/// `--out`, `--expect-estimators`, `--algo`, `--name`, `--wait-for-subscribers`,
+/// `--summary-out`, `--rate-hz`, `--cpu`, `--rt-priority`); the rest is given here.
+#[derive(Debug, Clone)]
+pub struct PipelineSpec {
+    pub run_id: RunId,
+    /// Where the report and the logs go (created).
+    pub out_dir: PathBuf,
+    /// Where `monitor`, `estimator-run` and `sensor-emulator` are.
+    pub bin_dir: PathBuf,
+    pub estimators: Vec<EstimatorSpec>,
+    /// Arguments of every estimator (e.g. `--scenario S` or `--init ..`, `--wait`, `--dt`).
+    pub estimator_args: Vec<String>,
+    pub peers: Vec<PeerSpec>,
+    /// The emulator's feed and options (e.g. `--scenario S --noise paper --seed 1 --duration 10`).
+    pub emulator_args: Vec<String>,
+    /// The monitor's options (e.g. `--quiet`, `--timeout-s 100`).
+    pub monitor_args: Vec<String>,
+    /// Passed as `--rate-hz` to the monitor, the estimators and the emulator.
+    pub rate_hz: Option<f64>,
+    pub cpus: Cpus,
+    /// SCHED_FIFO priority for the monitor's ingest thread, the estimators and the emulator.
+    pub rt_priority: Option<i32>,
+    pub timeouts: Timeouts,
+}
+
+impl PipelineSpec {
+    /// A spec with no processes, no pinning and the default timeouts.
+    pub fn new(run_id: RunId, out_dir: impl Into<PathBuf>, bin_dir: impl Into<PathBuf>) -> Self {
+        Self {
+            run_id,
+            out_dir: out_dir.into(),
+            bin_dir: bin_dir.into(),
+            estimators: Vec::new(),
+            estimator_args: Vec::new(),
+            peers: Vec::new(),
+            emulator_args: Vec::new(),
+            monitor_args: Vec::new(),
+            rate_hz: None,
+            cpus: Cpus::default(),
+            rt_priority: None,
+            timeouts: Timeouts::default(),
+        }
+    }
+
+    /// Radar subscribers the emulator waits for: every estimator, every peer and the monitor.
+    pub fn radar_subscribers(&self) -> usize {
+        self.estimators.len() + self.peers.len() + 1
+    }
+
+    /// Names the monitor must see answer every radar sample.
+    pub fn expected_names(&self) -> Vec<&str> {
+        let est = self.estimators.iter().filter(|e| e.expected);
+        let peers = self.peers.iter().filter(|p| p.expected);
+        est.map(|e| e.name.as_str())
+            .chain(peers.map(|p| p.name.as_str()))
+            .collect()
+    }
+
+    fn common(&self, cpu: Option<usize>) -> Vec<String> {
+        let mut a = vec!["--run-id".to_string(), self.run_id.to_string()];
+        if let Some(r) = self.rate_hz {
+            a.extend(["--rate-hz".into(), r.to_string()]);
+        }
+        if let Some(c) = cpu {
+            a.extend(["--cpu".into(), c.to_string()]);
+        }
+        if let Some(p) = self.rt_priority {
+            a.extend(["--rt-priority".into(), p.to_string()]);
+        }
+        a
+    }
+
+    /// The monitor's command line.
+    pub fn monitor_argv(&self) -> Vec<String> {
+        let mut a = self.common(self.cpus.monitor);
+        a.extend(["--out".into(), self.out_dir.display().to_string()]);
+        let expected = self.expected_names();
+        if !expected.is_empty() {
+            a.extend(["--expect-estimators".into(), expected.join(",")]);
+        }
+        a.extend(self.monitor_args.iter().cloned());
+        a
+    }
+
+    /// The command line of estimator `e`.
+    pub fn estimator_argv(&self, e: &EstimatorSpec) -> Vec<String> {
+        let mut a = vec![
+            "--algo".to_string(),
+            e.algo.name().to_string(),
+            "--name".into(),
+            e.name.clone(),
+        ];
+        a.extend(self.common(self.cpus.estimators));
+        a.extend(self.estimator_args.iter().cloned());
+        a.extend(e.args.iter().cloned());
+        a
+    }
+
+    /// The emulator's command line, waiting for `wait_for_subscribers` radar subscribers and
+    /// writing its summary to `summary_out`.
+    pub fn emulator_argv(&self, wait_for_subscribers: usize, summary_out: &Path) -> Vec<String> {
+        let mut a = self.common(self.cpus.emulator);
+        a.extend([
+            "--wait-for-subscribers".into(),
+            wait_for_subscribers.to_string(),
+            "--summary-out".into(),
+            summary_out.display().to_string(),
+        ]);
+        a.extend(self.emulator_args.iter().cloned());
+        a
+    }
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_stop_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+/// Makes SIGINT and SIGTERM set the flag of [`stop_requested`] instead of ending the launcher,
+/// so that it still stops its children and cleans the run.
+pub fn install_stop_signals() {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: the handler only stores to an atomic (async-signal-safe).
+        unsafe {
+            libc::signal(
+                sig,
+                on_stop_signal as extern "C" fn(libc::c_int) as libc::sighandler_t,
+            );
+        }
+    }
+}
+
+/// True once SIGINT or SIGTERM arrived (after [`install_stop_signals`]).
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::Relaxed)
+}
+
+/// Removes the iceoryx2 resources of the run's dead nodes; logs the outcome.
+pub fn clean_run(run: &RunId) -> Result<CleanupReport, LaunchError> {
+    quiet_iceoryx_logs();
+    let report = remove_stale(run)?;
+    if report.removed > 0 || report.failed > 0 {
+        tracing::debug!(
+            run = %run,
+            removed = report.removed,
+            failed = report.failed,
+            "stale iceoryx2 resources cleaned"
+        );
+    }
+    Ok(report)
+}
+
+/// The run's services that still exist.
+pub fn services_left(run: &RunId) -> Vec<String> {
+    quiet_iceoryx_logs();
+    list_services(run).unwrap_or_else(|e| vec![format!("(cannot list: {e})")])
+}
+
+/// Cleans a run's iceoryx2 resources when dropped (for runs whose processes someone else
+/// starts, e.g. a script under test).
+#[derive(Debug)]
+pub struct RunCleanup(pub RunId);
+
+impl Drop for RunCleanup {
+    fn drop(&mut self) {
+        if let Err(e) = clean_run(&self.0) {
+            tracing::warn!(run = %self.0, "clean-up failed: {e}");
+        }
+    }
+}
+
+/// How a finished run went.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub emulator: Option<ExitStatus>,
+    pub monitor: Option<ExitStatus>,
+    /// The monitor did not end by itself within [`Timeouts::monitor`] and got SIGTERM.
+    pub monitor_stopped: bool,
+    /// Every estimator and peer with its exit status after SIGTERM.
+    pub estimators: Vec<(String, ExitStatus)>,
+    /// An estimator or peer that ended while the emulator still ran.
+    pub died_early: Option<String>,
+    /// Stopped by SIGINT/SIGTERM ([`stop_requested`]).
+    pub interrupted: bool,
+}
+
+impl Outcome {
+    /// True when the monitor judged every radar seq answered by every expected estimator.
+    pub fn report_complete(&self) -> bool {
+        self.monitor.is_some_and(|s| s.success())
+    }
+
+    /// Every reason the run failed, one sentence each (empty: it succeeded).
+    pub fn failures(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.interrupted {
+            out.push("interrupted".to_string());
+        }
+        if let Some(label) = &self.died_early {
+            out.push(format!("{label} died while the emulator ran"));
+        }
+        match self.emulator {
+            Some(s) if s.success() => {}
+            Some(s) => out.push(format!("sensor-emulator failed (exit {})", code_of(s))),
+            None => out.push("sensor-emulator did not finish".into()),
+        }
+        match self.monitor {
+            Some(s) if s.success() => {}
+            Some(s) if s.code() == Some(MONITOR_INCOMPLETE) => out
+                .push("INCOMPLETE: a radar sample lacks an estimate (see report.json)".to_string()),
+            Some(s) => out.push(format!("monitor failed (exit {})", code_of(s))),
+            None => out.push("the monitor did not finish".into()),
+        }
+        for (label, s) in &self.estimators {
+            if !s.success() {
+                out.push(format!("{label} exited with {}", code_of(*s)));
+            }
+        }
+        out
+    }
+
+    pub fn ok(&self) -> bool {
+        self.failures().is_empty()
+    }
+}
+
+/// The processes of one run. Dropped (normally, on an error or in a panic), it stops every
+/// process still running (SIGTERM, grace, SIGKILL) and removes the run's iceoryx2 resources.
+#[derive(Debug)]
+pub struct Pipeline {
+    spec: PipelineSpec,
+    procs: Vec<Process>,
+    /// Labels of the estimators and peers, in start order.
+    estimators: Vec<String>,
+}
+
+impl Pipeline {
+    /// An empty pipeline of `spec`'s run: creates the out directory and removes stale resources
+    /// of the run id; processes are added with [`Pipeline::spawn`] and friends.
+    pub fn new(spec: PipelineSpec) -> Result<Self, LaunchError> {
+        std::fs::create_dir_all(&spec.out_dir).map_err(|source| LaunchError::Log {
+            path: spec.out_dir.clone(),
+            source,
+        })?;
+        clean_run(&spec.run_id)?;
+        Ok(Self {
+            spec,
+            procs: Vec::new(),
+            estimators: Vec::new(),
+        })
+    }
+
+    /// Starts the whole pipeline of `spec` in the order of the module docs.
+    pub fn start(spec: PipelineSpec) -> Result<Self, LaunchError> {
+        let mut p = Self::new(spec)?;
+        p.spawn_monitor()?;
+        for e in p.spec.estimators.clone() {
+            p.spawn_estimator(&e)?;
+        }
+        for peer in p.spec.peers.clone() {
+            p.spawn_peer(&peer)?;
+        }
+        p.spawn_emulator(p.spec.radar_subscribers())?;
+        tracing::info!(
+            run = %p.spec.run_id,
+            estimators = p.estimators.len(),
+            out = %p.spec.out_dir.display(),
+            "pipeline started"
+        );
+        Ok(p)
+    }
+
+    pub fn spec(&self) -> &PipelineSpec {
+        &self.spec
+    }
+
+    pub fn run_id(&self) -> &RunId {
+        &self.spec.run_id
+    }
+
+    pub fn out_dir(&self) -> &Path {
+        &self.spec.out_dir
+    }
+
+    /// Starts `program` (a bare name is taken from the bin directory) as `label`, with its
+    /// output in `LABEL.stdout` / `LABEL.log` of the out directory.
+    pub fn spawn(
+        &mut self,
+        label: &str,
+        program: impl AsRef<Path>,
+        args: &[String],
+    ) -> Result<&mut Process, LaunchError> {
+        if self.procs.iter().any(|p| p.label() == label) {
+            return Err(LaunchError::DuplicateLabel(label.to_string()));
+        }
+        let program = program.as_ref();
+        let path = if program.components().count() == 1 {
+            self.spec.bin_dir.join(program)
+        } else {
+            program.to_path_buf()
+        };
+        let logs = Logs::split_in(&self.spec.out_dir, label);
+        self.procs.push(Process::spawn(label, &path, args, logs)?);
+        Ok(self.procs.last_mut().expect("just pushed"))
+    }
+
+    pub fn spawn_monitor(&mut self) -> Result<&mut Process, LaunchError> {
+        let args = self.spec.monitor_argv();
+        self.spawn(MONITOR, "monitor", &args)
+    }
+
+    /// Starts estimator `e` (also one not in the spec: a late joiner).
+    pub fn spawn_estimator(&mut self, e: &EstimatorSpec) -> Result<&mut Process, LaunchError> {
+        let label = estimator_label(&e.name);
+        let args = self.spec.estimator_argv(e);
+        self.estimators.push(label.clone());
+        self.spawn(&label, "estimator-run", &args)
+    }
+
+    pub fn spawn_peer(&mut self, peer: &PeerSpec) -> Result<&mut Process, LaunchError> {
+        let label = estimator_label(&peer.name);
+        self.estimators.push(label.clone());
+        self.spawn(&label, &peer.program, &peer.args)
+    }
+
+    pub fn spawn_emulator(&mut self, wait_for: usize) -> Result<&mut Process, LaunchError> {
+        let summary = self.spec.out_dir.join("emulator.json");
+        let args = self.spec.emulator_argv(wait_for, &summary);
+        self.spawn(EMULATOR, "sensor-emulator", &args)
+    }
+
+    pub fn process(&mut self, label: &str) -> Result<&mut Process, LaunchError> {
+        self.procs
+            .iter_mut()
+            .find(|p| p.label() == label)
+            .ok_or_else(|| LaunchError::NoSuchProcess(label.to_string()))
+    }
+
+    /// The log (stderr) of `label` so far.
+    pub fn log(&self, label: &str) -> String {
+        self.procs
+            .iter()
+            .find(|p| p.label() == label)
+            .map(Process::log_text)
+            .unwrap_or_default()
+    }
+
+    /// Waits up to `timeout` for `label` to exit by itself.
+    pub fn wait(&mut self, label: &str, timeout: Duration) -> Result<ExitStatus, LaunchError> {
+        self.process(label)?.wait(timeout)
+    }
+
+    pub fn signal(&mut self, label: &str, signal: Signal) -> Result<(), LaunchError> {
+        self.process(label)?.signal(signal);
+        Ok(())
+    }
+
+    /// SIGTERM to `label`, then SIGKILL after the stop grace; its exit status.
+    pub fn stop(&mut self, label: &str) -> Result<ExitStatus, LaunchError> {
+        let grace = self.spec.timeouts.stop_grace;
+        Ok(self.process(label)?.stop(grace))
+    }
+
+    /// Runs the stop order of the module docs and returns how the run went. Every process has
+    /// ended when it returns; the run's resources are removed on drop.
+    pub fn finish(&mut self) -> Outcome {
+        let t = self.spec.timeouts;
+        let mut outcome = Outcome {
+            emulator: None,
+            monitor: None,
+            monitor_stopped: false,
+            estimators: Vec::new(),
+            died_early: None,
+            interrupted: false,
+        };
+        let started = Instant::now();
+        let over = |t_limit: Option<Duration>| t_limit.is_some_and(|l| started.elapsed() > l);
+        // While the emulator runs, a dead estimator is a failure at once.
+        loop {
+            if !self.is_alive(EMULATOR) {
+                break;
+            }
+            if let Some(dead) = self.dead_estimator() {
+                tracing::warn!("{dead} died early; its log:\n{}", self.log(&dead));
+                outcome.died_early = Some(dead);
+                break;
+            }
+            // The monitor may end before the emulator (which lingers after its last sample).
+            if !self.is_alive(MONITOR) {
+                break;
+            }
+            if stop_requested() {
+                outcome.interrupted = true;
+                break;
+            }
+            if over(t.emulator) {
+                tracing::warn!("the emulator overran {:?}", t.emulator);
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if outcome.died_early.is_some() || outcome.interrupted {
+            self.stop_everything();
+            outcome.emulator = self.exit_of(EMULATOR);
+            outcome.monitor = self.exit_of(MONITOR);
+            return outcome;
+        }
+        outcome.emulator = match self.process(EMULATOR) {
+            Ok(emu) => {
+                let left = t.emulator.map(|l| l.saturating_sub(started.elapsed()));
+                match left {
+                    Some(left) => emu.wait_timeout(left),
+                    None => emu.wait_timeout(Duration::MAX),
+                }
+            }
+            Err(_) => None,
+        };
+        if let Ok(mon) = self.process(MONITOR) {
+            outcome.monitor = mon.wait_timeout(t.monitor);
+            if outcome.monitor.is_none() {
+                outcome.monitor_stopped = true;
+                tracing::warn!(
+                    "the monitor did not end {:?} after the emulator: SIGTERM",
+                    t.monitor
+                );
+                outcome.monitor = Some(mon.stop(t.stop_grace));
+            }
+        }
+        let labels = self.estimators.clone();
+        let grace = t.stop_grace;
+        stop_all(
+            self.procs
+                .iter_mut()
+                .filter(|p| labels.iter().any(|l| l == p.label())),
+            grace,
+        );
+        for label in labels {
+            if let Some(s) = self.exit_of(&label) {
+                outcome.estimators.push((label, s));
+            }
+        }
+        self.stop_everything();
+        outcome
+    }
+
+    fn is_alive(&mut self, label: &str) -> bool {
+        self.process(label).is_ok_and(|p| p.alive())
+    }
+
+    fn exit_of(&mut self, label: &str) -> Option<ExitStatus> {
+        self.process(label).ok().and_then(|p| {
+            p.alive();
+            p.exit()
+        })
+    }
+
+    fn dead_estimator(&mut self) -> Option<String> {
+        let labels = self.estimators.clone();
+        labels.into_iter().find(|l| !self.is_alive(l))
+    }
+
+    /// Stops every process still running (SIGTERM to all, grace, SIGKILL).
+    pub fn stop_everything(&mut self) {
+        stop_all(self.procs.iter_mut(), self.spec.timeouts.stop_grace);
+    }
+}
+
+impl Drop for Pipeline {
+    fn drop(&mut self) {
+        self.stop_everything();
+        if let Err(e) = clean_run(&self.spec.run_id) {
+            tracing::warn!(run = %self.spec.run_id, "clean-up failed: {e}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> PipelineSpec {
+        let mut s = PipelineSpec::new(RunId::new("unit").expect("run id"), "/o", "/b");
+        s.estimators = vec![
+            EstimatorSpec::parse("ycoo").expect("entry"),
+            EstimatorSpec::parse("copy=luenberger").expect("entry"),
+        ];
+        s.rate_hz = Some(100.0);
+        s.cpus.estimators = Some(1);
+        s
+    }
+
+    #[test]
+    fn entries_are_algo_or_name_equals_algo() {
+        let e = EstimatorSpec::parse("copy=ekf").expect("entry");
+        assert_eq!((e.name.as_str(), e.algo), ("copy", Algo::Ekf));
+        assert_eq!(EstimatorSpec::parse("imm").expect("entry").name, "imm");
+        assert!(EstimatorSpec::parse("=ekf").is_err());
+        assert!(EstimatorSpec::parse("x=kalman").is_err());
+    }
+
+    #[test]
+    fn the_emulator_waits_for_every_estimator_peer_and_the_monitor() {
+        let mut s = spec();
+        s.peers.push(PeerSpec {
+            name: "py".into(),
+            program: "python3".into(),
+            args: vec![],
+            expected: true,
+        });
+        assert_eq!(s.radar_subscribers(), 4);
+        let mon = s.monitor_argv();
+        let i = mon
+            .iter()
+            .position(|a| a == "--expect-estimators")
+            .expect("flag");
+        assert_eq!(mon[i + 1], "ycoo,copy,py");
+        let est = s.estimator_argv(&s.estimators[1]);
+        assert_eq!(
+            est[..4],
+            ["--algo", "luenberger", "--name", "copy"].map(String::from)
+        );
+        assert!(est.windows(2).any(|w| w == ["--cpu", "1"]));
+        let emu = s.emulator_argv(4, Path::new("/o/emulator.json"));
+        assert!(emu.windows(2).any(|w| w == ["--wait-for-subscribers", "4"]));
+        assert!(!emu.iter().any(|a| a == "--cpu"));
+    }
+}

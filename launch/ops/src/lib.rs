@@ -1,0 +1,59 @@
+//! Operating the pipeline, written once for every launcher of the project.
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`launcher`] | [`launcher::PipelineSpec`] and the [`launcher::Pipeline`] guard: the start order, the stop order and the clean-up of a run (used by `pipeline-launch`, the soak supervisor and the tests) |
+//! | [`process`] | one child process: log files, signals, SIGTERM-then-SIGKILL stop |
+//! | [`python_abi`] | `launch/ycoo_wire.py` generated from the wire ABI (`pipeline-tool python-abi`) |
+//!
+//! The binaries: `pipeline-launch` (one pipeline run, behind `launch/run.sh` and
+//! `bench/peers/live.sh`), `soak` (the soak supervisor, behind `launch/soak.sh`) and
+//! `pipeline-tool` (housekeeping, benchmarks, the ABI tables).
+
+pub mod launcher;
+pub mod process;
+pub mod python_abi;
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Why a process of a pipeline could not be started, found or waited for.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    #[error("cannot start {label} ({program}): {source}")]
+    Spawn {
+        label: String,
+        program: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot create {path}: {source}")]
+    Log {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{label} did not exit within {after:?}; its log:\n{log}")]
+    Timeout {
+        label: String,
+        after: Duration,
+        log: String,
+    },
+    #[error("no process labelled '{0}'")]
+    NoSuchProcess(String),
+    #[error("a process labelled '{0}' exists already")]
+    DuplicateLabel(String),
+    #[error("estimator entry '{entry}': {reason}")]
+    BadEstimator { entry: String, reason: String },
+    #[error(transparent)]
+    Ipc(#[from] pipeline_ipc::IpcError),
+}
+
+impl LaunchError {
+    /// True when the user's input is at fault (exit code 2).
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            LaunchError::BadEstimator { .. } => true,
+            LaunchError::Ipc(e) => e.is_bad_input(),
+            _ => false,
+        }
+    }
+}
