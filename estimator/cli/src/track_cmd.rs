@@ -138,7 +138,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 None => break,
             },
         };
-        if times_s.len() % 64 == 0 {
+        if times_s.len().is_multiple_of(64) {
             shutdown::check()?;
         }
         dets.clear();

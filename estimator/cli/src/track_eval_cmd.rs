@@ -74,7 +74,7 @@ pub fn evaluate(
             (None, Some(b)) => b.t_s,
             (Some(a), Some(b)) => a.t_s.min(b.t_s),
         };
-        if m.scans % 256 == 0 {
+        if m.scans.is_multiple_of(256) {
             shutdown::check()?;
         }
         truth_now.clear();

@@ -437,10 +437,7 @@ pub const PAYLOADS: [PayloadDesc; 10] = [
         type_name: "ycoo.Detection.v1",
         size: 16,
         align: 8,
-        fields: &[
-            f("x_m", 0, 8, "double", "m"),
-            f("y_m", 8, 8, "double", "m"),
-        ],
+        fields: &[f("x_m", 0, 8, "double", "m"), f("y_m", 8, 8, "double", "m")],
     },
     PayloadDesc {
         type_name: "ycoo.TruthScanHeader.v1",
@@ -480,7 +477,13 @@ pub const PAYLOADS: [PayloadDesc; 10] = [
             f("publish_ns", 72, 8, "uint64_t", "ns CLOCK_MONOTONIC"),
             f("compute_ns", 80, 8, "uint64_t", "ns thread CPU time"),
             f("overflow", 88, 4, "uint32_t", "tracks not carried"),
-            f("refused_detections", 92, 4, "uint32_t", "detections refused"),
+            f(
+                "refused_detections",
+                92,
+                4,
+                "uint32_t",
+                "detections refused",
+            ),
         ],
     },
     PayloadDesc {
