@@ -12,19 +12,29 @@
 //! 3. **Associate tentative tracks** the same way with the detections left over, so a tentative
 //!    track never takes a detection from a confirmed one.
 //! 4. **Update** every track with its detection, or coast it (over `threads` threads), and
-//!    record the hit or miss ([`crate::track`]).
+//!    record the hit or miss ([`crate::track`]). With a track score
+//!    ([`TrackerConfig::score`]) a tentative track's score first adds the hit's likelihood
+//!    ratio against the clutter density, on this scan's prediction, or the miss's; the clutter
+//!    density is the radar's clutter per scan over the area of the detections' [`Extent`]
+//!    (updated with every scan's detections before anything else).
 //! 5. **Initiate**: the detections still left are paired with the previous scan's leftovers
 //!    (the *seeds*) by the same assignment, a pair being allowed within `max_speed_mps * dt +
 //!    init_margin_m` at the cost `(distance / that radius)^2`; each pair starts a tentative track
 //!    from the two-point velocity ([`TrackInit::two_point`]). Unpaired detections become the
 //!    seeds of the next scan (a seed lives one scan).
-//! 6. **Confirm**: a tentative track runs the tracker's own constant-velocity Kalman filter
-//!    ([`crate::cv`], started with the two-point covariance, so its gate is as narrow as the
-//!    two detections allow and clutter rarely confirms it). When the M-of-N rule confirms it,
-//!    the factory's filter is made from the same two-point start and given the track's
-//!    detections since (hit or coast, scan by scan): at confirmation it has seen everything the
-//!    tentative filter saw, and it runs the track from then on.
-//! 7. **Delete** tracks by the M-of-N / K-misses rules, and tracks whose state is not finite.
+//! 6. **Confirm** (M of N, or with a track score: score over `ln((1 - beta) / alpha)` and at
+//!    least `M` hits, [`crate::track`]): a tentative track runs the tracker's own
+//!    constant-velocity Kalman filter ([`crate::cv`], started with the two-point covariance,
+//!    so its gate is as narrow as the two detections allow and clutter rarely confirms it).
+//!    When the rule confirms it, the factory's filter is made from the same two-point start
+//!    and given the track's detections since (hit or coast, scan by scan): at confirmation it
+//!    has seen everything the tentative filter saw, and it runs the track from then on.
+//! 7. **Delete** tracks by the M-of-N / K-misses rules (with a track score, tentative tracks
+//!    by their score or age instead), and tracks whose state is not finite. With
+//!    [`TrackerConfig::exit_deletion`], also a track missed at this scan whose prediction lies
+//!    beyond a settled side of the detections' extent by more than one innovation sigma per
+//!    axis: its target has most likely left the radar's view (with probability about 84 %),
+//!    and coasting it for `K` scans would report it where no detection can come from.
 //!
 //! Track ids are assigned at birth from 1 upwards and never reused. Non-finite detections are
 //! skipped and counted ([`ScanStats`]). If the factory fails to make a filter, `step` returns
@@ -37,7 +47,7 @@ use crate::filter::{
 };
 use crate::gate::{gated_pairs, GateConfig, CHI2_2DOF_999};
 use crate::parallel;
-use crate::track::{TrackBook, TrackRules, TrackStatus};
+use crate::track::{Extent, ScoreRules, TrackBook, TrackRules, TrackStatus};
 
 /// The tracker's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,12 +64,22 @@ pub struct TrackerConfig {
     pub meas_sigma_m: f64,
     /// Acceleration spectral density of the tentative tracks' filter, (m/s^2)^2/Hz.
     pub tentative_accel_psd_m2ps3: f64,
+    /// Confirm and drop tentative tracks by their track score ([`ScoreRules`],
+    /// [`crate::track`]) instead of M of N (`rules.confirm_hits` stays the fewest hits that
+    /// confirm); `None`: M of N.
+    pub score: Option<ScoreRules>,
+    /// Delete a track missed at a scan whose prediction lies beyond a settled side of the
+    /// detections' extent ([`Extent`]) by more than one innovation sigma (module docs, step 7).
+    pub exit_deletion: bool,
+    /// Scans a side of the extent must stay within `3 meas_sigma_m` to be settled.
+    pub extent_settle_scans: u32,
 }
 
 impl Default for TrackerConfig {
     /// Chi-square gate 13.82 (99.9 %), distance gate 5 m, gate radius at most 20 m; 3 of 4 to
     /// confirm, 5 misses to delete; 50 m/s and 2 m for two-point starts; one thread; tentative
-    /// filter for 0.5 m noise and 4 (m/s^2)^2/Hz.
+    /// filter for 0.5 m noise and 4 (m/s^2)^2/Hz; M of N (no track score), no exit deletion,
+    /// extent sides settled after 10 scans.
     fn default() -> Self {
         Self {
             gate: GateConfig {
@@ -77,6 +97,9 @@ impl Default for TrackerConfig {
             threads: 1,
             meas_sigma_m: 0.5,
             tentative_accel_psd_m2ps3: 4.0,
+            score: None,
+            exit_deletion: false,
+            extent_settle_scans: 10,
         }
     }
 }
@@ -98,6 +121,10 @@ pub struct RadarModel {
 /// Largest probability accepted that a real target is deleted by a run of misses
 /// ([`TrackerConfig::for_radar`]).
 pub const P_DELETE_REAL_TARGET: f64 = 1e-3;
+
+/// Accepted probability that a clutter track is confirmed by the track score
+/// ([`TrackerConfig::for_radar`], [`ScoreRules::false_confirm_prob`]).
+pub const P_CONFIRM_FALSE_TRACK: f64 = 1e-3;
 
 impl RadarModel {
     /// The acceleration spectral density, (m/s^2)^2/Hz, the estimator adapter adds for the
@@ -142,8 +169,10 @@ pub enum TrackerError {
 
 impl TrackerConfig {
     /// The defaults with the deletion rule of the radar's detection probability
-    /// ([`RadarModel::delete_misses`]) and a distance gate (for estimators without a covariance)
-    /// of `max(5 m, 10 sigma)`.
+    /// ([`RadarModel::delete_misses`]), a distance gate (for estimators without a covariance)
+    /// of `max(5 m, 10 sigma)`, the track score of the radar's P_D and clutter
+    /// ([`ScoreRules`]: alpha [`P_CONFIRM_FALSE_TRACK`], beta [`P_DELETE_REAL_TARGET`], at
+    /// least 3 hits, tentative for at most 8 scans) and exit deletion.
     pub fn for_radar(radar: &RadarModel) -> Self {
         let mut c = Self::default();
         c.rules.delete_misses = radar.delete_misses();
@@ -152,6 +181,24 @@ impl TrackerConfig {
             c.meas_sigma_m = radar.meas_sigma_m;
         }
         c.tentative_accel_psd_m2ps3 = radar.accel_psd_m2ps3();
+        let p_detect = if radar.p_detect > 0.0 && radar.p_detect <= 1.0 {
+            radar.p_detect
+        } else {
+            0.9
+        };
+        let clutter_per_scan = if radar.clutter_per_scan.is_finite() {
+            radar.clutter_per_scan.max(0.0)
+        } else {
+            0.0
+        };
+        c.score = Some(ScoreRules {
+            p_detect,
+            clutter_per_scan,
+            false_confirm_prob: P_CONFIRM_FALSE_TRACK,
+            real_drop_prob: P_DELETE_REAL_TARGET,
+            max_tentative_scans: 2 * c.rules.confirm_window,
+        });
+        c.exit_deletion = true;
         c
     }
 
@@ -219,6 +266,14 @@ impl TrackerConfig {
                     self.tentative_accel_psd_m2ps3
                 ),
             );
+        }
+        if let Some(score) = &self.score {
+            if let Err(message) = score.validate() {
+                return bad("score", message);
+            }
+        }
+        if self.extent_settle_scans == 0 {
+            return bad("extent_settle_scans", "must be >= 1".into());
         }
         Ok(())
     }
@@ -293,6 +348,8 @@ struct Slot<F> {
     hit: bool,
     /// The prediction of the current scan.
     pred: Prediction,
+    /// The track score ([`ScoreRules`]; 0 without).
+    score: f64,
 }
 
 /// The multi-target tracker (module docs).
@@ -306,6 +363,7 @@ pub struct Tracker<Fa: FilterFactory> {
     last_t_s: Option<f64>,
     reports: Vec<TrackReport>,
     stats: ScanStats,
+    extent: Extent,
 }
 
 /// A copy with the same tracks, seeds and counters (for benchmarks and what-if runs).
@@ -325,6 +383,7 @@ where
             last_t_s: self.last_t_s,
             reports: self.reports.clone(),
             stats: self.stats,
+            extent: self.extent.clone(),
         }
     }
 }
@@ -343,6 +402,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             last_t_s: None,
             reports: Vec::new(),
             stats: ScanStats::default(),
+            extent: Extent::new(3.0 * cfg.meas_sigma_m, cfg.extent_settle_scans),
         })
     }
 
@@ -398,6 +458,12 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             ..ScanStats::default()
         };
 
+        self.extent.add_scan(dets.iter().map(|d| (d.x_m, d.y_m)));
+        let density = self
+            .cfg
+            .score
+            .map(|sc| sc.clutter_density(self.extent.area_m2()));
+
         // 1. Predict.
         // (Through `&mut` chunks: filters need only be `Send`, not `Sync`.)
         parallel::for_each_mut(&mut self.tracks, threads, |_, s| {
@@ -437,13 +503,32 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             }
         }
 
-        // 4. Update or coast.
+        // 4. Update or coast (the score of a tentative track from its prediction first).
         let rules = self.cfg.rules;
+        let score = self.cfg.score;
+        let gate = self.cfg.gate;
         parallel::for_each_mut(&mut self.tracks, threads, |i, s| {
             let z = assigned[i].map(|j| dets[j as usize]);
+            if let (Some(sc), Some(rho), TrackStatus::Tentative) = (score, density, s.book.status) {
+                s.score += match z {
+                    Some(z) => sc.hit_increment(rho, log_likelihood(&s.pred, &z, &gate)),
+                    None => sc.miss_increment(),
+                };
+            }
             s.state = s.filter.update(t_s, z);
             s.hit = z.is_some();
-            s.book.record(s.hit, &rules);
+            match score {
+                None => s.book.record(s.hit, &rules),
+                Some(sc) => {
+                    s.book.record_scan(s.hit);
+                    if s.book.status == TrackStatus::Tentative
+                        && s.book.hits >= rules.confirm_hits
+                        && s.score >= sc.confirm_threshold()
+                    {
+                        s.book.confirm();
+                    }
+                }
+            }
         });
 
         // 5. Initiate from the previous scan's seeds.
@@ -457,6 +542,10 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         let dt = t_s - self.seeds_t_s;
         if !self.seeds.is_empty() && !left.is_empty() && dt > 0.0 {
             let radius_m = self.cfg.max_speed_mps * dt + self.cfg.init_margin_m;
+            let birth_score = match (score, density) {
+                (Some(sc), Some(rho)) => sc.birth_score(rho, radius_m),
+                _ => 0.0,
+            };
             let seed_gate = GateConfig {
                 chi2: 1.0,
                 distance_m: radius_m,
@@ -502,6 +591,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                             y_m: state.y_m,
                             innovation_cov_m2: None,
                         },
+                        score: birth_score,
                     });
                     stats.n_born += 1;
                 }
@@ -539,8 +629,25 @@ impl<Fa: FilterFactory> Tracker<Fa> {
 
         // 7. Delete.
         let before = self.tracks.len();
-        self.tracks
-            .retain(|s| s.state.is_finite() && !s.book.should_delete(&rules));
+        let extent = &self.extent;
+        let exit = self.cfg.exit_deletion;
+        self.tracks.retain(|s| {
+            let by_rules = match (score, s.book.status) {
+                (Some(sc), TrackStatus::Tentative) => {
+                    s.score <= sc.drop_threshold() || s.book.age_scans >= sc.max_tentative_scans
+                }
+                _ => s.book.should_delete(&rules),
+            };
+            let left_view = exit && !s.hit && s.book.age_scans > 2 && {
+                let sd = |a: usize| {
+                    s.pred
+                        .innovation_cov_m2
+                        .map_or(0.0, |c| c[a][a].max(0.0).sqrt())
+                };
+                extent.beyond_settled_side(s.pred.x_m, s.pred.y_m, [sd(0), sd(1)])
+            };
+            s.state.is_finite() && !by_rules && !left_view
+        });
         stats.n_deleted = before - self.tracks.len();
 
         self.reports.clear();
@@ -554,5 +661,203 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         }));
         self.stats = stats;
         Ok(&self.reports)
+    }
+}
+
+/// `ln N(z - z_pred; 0, S)` per m^2 of a detection in the track's gate; a prediction without a
+/// (positive definite) `S` takes the detection as uniform over its distance gate's disk.
+fn log_likelihood(pred: &Prediction, z: &Detection, gate: &GateConfig) -> f64 {
+    let (dx, dy) = (z.x_m - pred.x_m, z.y_m - pred.y_m);
+    if let Some(s) = pred.innovation_cov_m2 {
+        let (a, b, c) = (s[0][0], 0.5 * (s[0][1] + s[1][0]), s[1][1]);
+        let det = a * c - b * b;
+        if a > 0.0 && det > 0.0 && det.is_finite() {
+            let d2 = (c * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / det;
+            return -(2.0 * std::f64::consts::PI).ln() - 0.5 * det.ln() - 0.5 * d2;
+        }
+    }
+    -(std::f64::consts::PI * gate.distance_m * gate.distance_m).ln()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cv::CvKalman;
+
+    const SIGMA: f64 = 0.5;
+
+    fn radar(clutter_per_scan: f64) -> RadarModel {
+        RadarModel {
+            period_s: 0.1,
+            meas_sigma_m: SIGMA,
+            p_detect: 0.95,
+            clutter_per_scan,
+        }
+    }
+
+    fn tracker(cfg: TrackerConfig) -> Tracker<impl FilterFactory> {
+        let r = SIGMA * SIGMA;
+        Tracker::new(cfg, move |init: &TrackInit| {
+            CvKalman::from_init(init, 4.0, r)
+        })
+        .unwrap()
+    }
+
+    /// xorshift64*, uniform in [0, 1).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn gauss(&mut self) -> f64 {
+            let (u, v) = (self.next().max(1e-300), self.next());
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        }
+    }
+
+    /// One target at 15 m/s along y = 10 m (detected with P_D 0.95, sigma 0.5 m) in 20
+    /// clutter per scan over 200 m x 20 m, 100 scans at 10 Hz; returns (confirmed tracks
+    /// never within 5 m of the target, scans from the 5th on at which the target is tracked).
+    fn clutter_run(cfg: TrackerConfig, seed: u64) -> (usize, usize) {
+        let mut tr = tracker(cfg);
+        let mut rng = Rng(seed);
+        let mut near: std::collections::BTreeMap<u64, bool> = Default::default();
+        let mut tracked = 0;
+        for k in 0..100 {
+            let t = f64::from(k) * 0.1;
+            let truth = (10.0 + 15.0 * t, 10.0);
+            let mut dets = Vec::new();
+            if rng.next() < 0.95 {
+                dets.push(Detection::new(
+                    truth.0 + SIGMA * rng.gauss(),
+                    truth.1 + SIGMA * rng.gauss(),
+                ));
+            }
+            for _ in 0..20 {
+                dets.push(Detection::new(200.0 * rng.next(), 20.0 * rng.next()));
+            }
+            tr.step(t, &dets).unwrap();
+            let mut hit = false;
+            for r in tr.confirmed() {
+                let close = (r.state.x_m - truth.0).hypot(r.state.y_m - truth.1) < 5.0;
+                *near.entry(r.id).or_default() |= close;
+                hit |= close;
+            }
+            tracked += usize::from(hit && k >= 5);
+        }
+        (near.values().filter(|&&n| !n).count(), tracked)
+    }
+
+    #[test]
+    fn the_track_score_keeps_clutter_tracks_unconfirmed_where_m_of_n_confirms_them() {
+        let score_cfg = TrackerConfig::for_radar(&radar(20.0));
+        let m_of_n_cfg = TrackerConfig {
+            score: None,
+            ..score_cfg
+        };
+        let (mut false_score, mut false_mn) = (0, 0);
+        for seed in 1..=4 {
+            let (f, tracked) = clutter_run(score_cfg, seed);
+            false_score += f;
+            assert!(
+                tracked >= 85,
+                "seed {seed}: target tracked at {tracked} of 95 scans"
+            );
+            false_mn += clutter_run(m_of_n_cfg, seed).0;
+        }
+        assert!(
+            false_mn >= 4 && false_score * 4 <= false_mn,
+            "false confirmed tracks: score {false_score}, M of N {false_mn}"
+        );
+    }
+
+    #[test]
+    fn without_clutter_the_score_confirms_on_the_third_hit() {
+        let mut tr = tracker(TrackerConfig::for_radar(&radar(0.0)));
+        for k in 0..3 {
+            let t = f64::from(k) * 0.1;
+            tr.step(t, &[Detection::new(2.0 * f64::from(k), 0.0)])
+                .unwrap();
+            assert_eq!(tr.confirmed().count(), usize::from(k == 2), "scan {k}");
+        }
+    }
+
+    /// A target at 20 m/s along y = 10 m from x = 20 m, detected (without noise) while
+    /// x <= 100 m; the extent is 0..100 m x 0..20 m from two detections at the first scan.
+    /// Returns the scans at which a confirmed track is reported beyond x = 100.5 m and the
+    /// track ids seen.
+    fn exit_run(cfg: TrackerConfig) -> (usize, std::collections::BTreeSet<u64>) {
+        let mut tr = tracker(cfg);
+        let (mut beyond, mut ids) = (0, std::collections::BTreeSet::new());
+        for k in 0..60 {
+            let t = f64::from(k) * 0.1;
+            let x = 20.0 + 20.0 * t;
+            let mut dets = Vec::new();
+            if k == 0 {
+                dets.extend([Detection::new(0.0, 0.0), Detection::new(100.0, 20.0)]);
+            }
+            if x <= 100.0 + 1e-9 {
+                dets.push(Detection::new(x, 10.0));
+            }
+            tr.step(t, &dets).unwrap();
+            for r in tr.confirmed() {
+                ids.insert(r.id);
+                beyond += usize::from(r.state.x_m > 100.5);
+            }
+        }
+        (beyond, ids)
+    }
+
+    #[test]
+    fn a_track_leaving_the_settled_extent_is_deleted_at_its_first_miss_outside() {
+        let cfg = TrackerConfig::for_radar(&radar(0.0));
+        let (beyond, ids) = exit_run(cfg);
+        assert_eq!((beyond, ids.len()), (0, 1), "{ids:?}");
+        let (beyond, _) = exit_run(TrackerConfig {
+            exit_deletion: false,
+            ..cfg
+        });
+        assert_eq!(
+            beyond, 2,
+            "coasts K - 1 = 2 reported scans without exit deletion"
+        );
+    }
+
+    #[test]
+    fn a_target_exploring_beyond_the_extent_keeps_its_track_through_misses() {
+        // No clutter: the extent is only where the target has been; it moves the x side
+        // outwards every scan, so that side never settles and misses do not delete it.
+        let mut tr = tracker(TrackerConfig::for_radar(&radar(0.0)));
+        let mut ids = std::collections::BTreeSet::new();
+        for k in 0..200 {
+            let t = f64::from(k) * 0.1;
+            let dets: Vec<Detection> = if k % 5 == 4 {
+                Vec::new()
+            } else {
+                vec![Detection::new(3.0 * t, 5.0)]
+            };
+            tr.step(t, &dets).unwrap();
+            ids.extend(tr.confirmed().map(|r| r.id));
+            if k >= 3 {
+                assert_eq!(tr.confirmed().count(), 1, "scan {k}");
+            }
+        }
+        assert_eq!(ids.len(), 1, "{ids:?}");
+    }
+
+    #[test]
+    fn bad_score_rules_are_refused() {
+        let mut c = TrackerConfig::for_radar(&radar(1.0));
+        c.score.as_mut().unwrap().false_confirm_prob = 0.0;
+        assert!(matches!(
+            c.validate(),
+            Err(TrackerError::Config { field: "score", .. })
+        ));
+        c = TrackerConfig::for_radar(&radar(1.0));
+        c.extent_settle_scans = 0;
+        assert!(c.validate().is_err());
     }
 }
