@@ -9,10 +9,14 @@
 //! Diagnostics are `tracing` events on stderr (`RUST_LOG`, default info); the final summary
 //! (JSON) is the only line on stdout.
 //!
+//! Multi-target (`--scene S`, a built-in scene or a scenes-v1 file): scans and truth scans of the
+//! scene at its radar rate instead of radar samples ([`scene_feed`]).
+//!
 //! Exit codes: 0 success, 1 failure, 2 bad input (scenario, noise, arguments).
 
 mod inject;
 mod pacing;
+mod scene_feed;
 mod source;
 
 use std::path::PathBuf;
@@ -73,6 +77,14 @@ struct Args {
     /// (no truth is published; the monitor then reports no errors).
     #[arg(long, conflicts_with_all = ["noise", "noise_std"])]
     csv: Option<PathBuf>,
+    /// Multi-target: publish the scans and truth scans of this scene (a built-in name: crossing,
+    /// highway, scale-N; or a scenes-v1 file) at its radar rate instead of a scenario's radar
+    /// samples (`--seed` seeds its noise and clutter; `--duration` cuts it).
+    #[arg(long, conflicts_with_all = ["csv", "noise", "noise_std", "inject"])]
+    scene: Option<String>,
+    /// With --scene: the radar rate instead of the scene's (a scale-N scene is generated at it).
+    #[arg(long, requires = "scene")]
+    scene_rate_hz: Option<f64>,
     /// Radar rate, (0, 100000] Hz.
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
@@ -136,6 +148,37 @@ struct Summary {
     stopped_early: bool,
 }
 
+/// Refuses what would run but do nothing, or wait for ever: a start past the last sample, an
+/// injected fault outside the run, a wait timeout that is not a finite, non-negative number.
+fn check_run_bounds(args: &Args, n_samples: u64, schedule: &Schedule) -> anyhow::Result<()> {
+    if args.start_seq >= n_samples {
+        return Err(BadInput(format!(
+            "--start-seq {} is past the run's last sample ({} samples: seqs 0..{})",
+            args.start_seq,
+            n_samples,
+            n_samples.saturating_sub(1)
+        ))
+        .into());
+    }
+    if !(args.wait_timeout_s.is_finite() && args.wait_timeout_s >= 0.0) {
+        return Err(BadInput(format!(
+            "--wait-timeout-s {} must be a finite number >= 0",
+            args.wait_timeout_s
+        ))
+        .into());
+    }
+    if let Some(f) = schedule.faults.iter().find(|f| f.seq >= n_samples) {
+        return Err(BadInput(format!(
+            "--inject: the fault at t = {} s (seq {}) is after the run's last sample (seq {})",
+            f.t_sim_s,
+            f.seq,
+            n_samples.saturating_sub(1)
+        ))
+        .into());
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let args = Args::parse();
     cli_support::logging::init("sensor-emulator");
@@ -143,6 +186,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => exit_code_for("sensor-emulator", &err, &|c| {
             c.is::<vehicle::scenario::ScenarioError>()
+                || c.is::<traffic::SceneError>()
                 || c.is::<vehicle::noise::NoiseError>()
                 || c.is::<vehicle::radar_csv::RadarCsvError>()
                 || c.downcast_ref::<pipeline_ipc::IpcError>()
@@ -152,6 +196,21 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(scene) = &args.scene {
+        return scene_feed::run(scene_feed::SceneArgs {
+            run_id: &args.run_id,
+            scene,
+            scene_rate_hz: args.scene_rate_hz,
+            seed: args.seed,
+            duration_s: args.duration,
+            cpu: args.cpu,
+            rt_priority: args.rt_priority,
+            wait_for_subscribers: args.wait_for_subscribers,
+            wait_timeout_s: args.wait_timeout_s,
+            linger_ms: args.linger_ms,
+            summary_out: args.summary_out.as_deref(),
+        });
+    }
     let run_id = RunId::new(&args.run_id)?;
     if !(args.rate_hz.is_finite() && args.rate_hz > 0.0 && args.rate_hz <= 100_000.0) {
         return Err(BadInput(format!("--rate-hz {} must be in (0, 100000]", args.rate_hz)).into());
@@ -211,6 +270,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let scenario_name: [u8; NAME_LEN] = encode_name(&label[..cut])?;
     let schedule = Schedule::parse(args.inject.as_deref().unwrap_or(""), args.rate_hz)
         .map_err(|e| BadInput(e.to_string()))?;
+    check_run_bounds(&args, n_samples, &schedule)?;
     if let Some(path) = &args.inject_log {
         write_atomic(path, serde_json::to_string(&schedule.faults)?.as_bytes())
             .with_context(|| format!("writing --inject-log {}", path.display()))?;

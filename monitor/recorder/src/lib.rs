@@ -1,0 +1,56 @@
+//! Recording, live viewing and reading back a pipeline run.
+//!
+//! The `recorder` binary joins a run like the monitor (an ordinary subscriber of radar, truth,
+//! estimates and the emulator's status), copies each sample out of shared memory and hands it
+//! over a bounded channel to a writer thread, which encodes JSON messages (see [`channels`]) and
+//! writes them to an MCAP file ([`sink::McapSink`], zstd chunks, atomic rename at the end) and/or
+//! serves them live on a Foxglove WebSocket (`live::LiveSink`, feature `live`). The reading
+//! functions ([`read`]) use only `mcap` and serde_json.
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`records`] | the JSON message types (written and read back; their JSON Schemas are derived) |
+//! | [`channels`] | topics, schema names and schemas of the channels |
+//! | [`writer`] | wire sample -> messages, fanned out to every sink |
+//! | [`sink`] | the MCAP file sink and the sink trait |
+//! | `live` | the Foxglove WebSocket sink (feature `live`) |
+//! | [`stats`] | received / missing / dropped counters of the subscriber loop |
+//! | [`read`] | `read_radar_mcap`, `read_estimates_mcap`, `read_truth_mcap`, metadata |
+
+pub mod channels;
+#[cfg(feature = "live")]
+pub mod live;
+pub mod read;
+pub mod records;
+pub mod sink;
+pub mod stats;
+pub mod writer;
+
+pub use read::{
+    read_estimates_mcap, read_radar_mcap, read_recorder_metadata, read_status_mcap,
+    read_truth_mcap, ReadError,
+};
+pub use records::{RecordedEstimate, RecordedRadar, RecordedStatus, RecordedTruth};
+
+/// Why recording failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RecorderError {
+    #[error(transparent)]
+    Output(#[from] cli_support::atomic_file::AtomicFileError),
+    #[error("writing MCAP '{path}': {source}")]
+    Mcap {
+        path: std::path::PathBuf,
+        source: mcap::McapError,
+    },
+    #[error("encoding a message: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("live view: {0}")]
+    Live(String),
+}
+
+impl RecorderError {
+    /// True when the user's choice of output path is at fault (exit code 2).
+    pub fn is_bad_input(&self) -> bool {
+        matches!(self, RecorderError::Output(e) if e.is_bad_path())
+    }
+}

@@ -1,0 +1,351 @@
+//! `recorder`: records a pipeline run as MCAP and/or serves it live to Foxglove.
+//!
+//! It joins any run id like the monitor: an ordinary subscriber of estimates, truth, the
+//! emulator's status and radar (radar last, so once the emulator counts this radar subscriber
+//! everything else is already subscribed: count the recorder in `--wait-for-subscribers`). Its
+//! subscribers have no listener, so publishers pay no notification for it; this (intake) thread
+//! drains them every `--poll-us` and hands each sample to the writer thread over a bounded
+//! channel of `--queue-len` samples: encoding, compression and disk never delay the intake, and
+//! the intake never blocks a publisher (iceoryx2 never blocks on a subscriber either).
+//! A full channel drops the sample and counts it; seq gaps (an overflowed subscriber buffer) are
+//! counted too; both are printed at the end and written into the MCAP metadata record
+//! `ycoo.recorder`.
+//!
+//! The MCAP file appears whole (temporary file beside it, renamed at the end; see
+//! `recorder::sink`). SIGINT/SIGTERM (iceoryx2 swallows them; the latched
+//! `termination_requested()` is polled), `--duration-s` or `--until-finished` end the recording
+//! cleanly.
+//!
+//! Exit codes: 0 recorded (see the printed counts for drops), 1 failure (no file left), 2 bad
+//! input.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Parser;
+use cli_support::exit::{exit_code_for, BadInput};
+use crossbeam_channel::{bounded, Sender as ChanTx, TrySendError};
+use iceoryx2::prelude::ZeroCopySend;
+use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, termination_requested};
+use pipeline_ipc::ports::Poller;
+use pipeline_ipc::{services, RunId};
+use pipeline_rt::clock::monotonic_ns;
+use recorder::live::LiveSink;
+use recorder::sink::{McapSink, Sink};
+use recorder::stats::IngestStats;
+use recorder::writer::{Sample, Writer, Written};
+use shared_types::payload::{decode_name, PHASE_FINISHED};
+use shared_types::{EmulatorStatus, Estimate, RadarSample, TruthSample};
+
+/// Records a pipeline run as MCAP and/or serves it live on a Foxglove WebSocket.
+#[derive(Parser, Debug)]
+#[command(name = "recorder", version)]
+struct Args {
+    /// Run id of the pipeline to record.
+    #[arg(long)]
+    run_id: String,
+    /// MCAP file to write (appears whole at the end; a directory is refused).
+    #[arg(long, value_name = "FILE.mcap")]
+    output: Option<PathBuf>,
+    /// Stop after this many seconds (default: until SIGINT/SIGTERM or --until-finished).
+    #[arg(long)]
+    duration_s: Option<f64>,
+    /// Stop by itself once the emulator has published its final status and no sample came for
+    /// --drain-ms.
+    #[arg(long)]
+    until_finished: bool,
+    /// With --until-finished: quiet time after the emulator's end before stopping.
+    #[arg(long, default_value_t = 500)]
+    drain_ms: u64,
+    /// Serve the channels live on a Foxglove WebSocket (foxglove.websocket.v1) on 127.0.0.1.
+    #[arg(long)]
+    foxglove: bool,
+    /// Port of the live WebSocket (0: any free port, printed in the log).
+    #[arg(long, default_value_t = 8765)]
+    foxglove_port: u16,
+    /// Samples the writer's channel holds before the intake drops (and counts) new ones.
+    #[arg(long, default_value_t = 65_536)]
+    queue_len: usize,
+    /// Intake poll period in microseconds (radar's subscriber buffer is 64 samples: keep the
+    /// period well below 64 radar periods).
+    #[arg(long, default_value_t = 2000)]
+    poll_us: u64,
+    /// Pin the recorder (both threads) to this CPU.
+    #[arg(long)]
+    cpu: Option<usize>,
+}
+
+fn main() -> ExitCode {
+    if let Some(code) =
+        cli_support::docs::generate_if_asked(<Args as clap::CommandFactory>::command())
+    {
+        return code;
+    }
+    let args = Args::parse();
+    cli_support::logging::init("recorder");
+    match run(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => exit_code_for("recorder", &err, &|cause| {
+            cause
+                .downcast_ref::<pipeline_ipc::IpcError>()
+                .is_some_and(pipeline_ipc::IpcError::is_bad_input)
+                || cause
+                    .downcast_ref::<recorder::RecorderError>()
+                    .is_some_and(recorder::RecorderError::is_bad_input)
+        }),
+    }
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    quiet_iceoryx_logs();
+    let run_id = RunId::new(&args.run_id).map_err(|e| BadInput(e.to_string()))?;
+    if args.output.is_none() && !args.foxglove {
+        return Err(
+            BadInput("nothing to do: give --output FILE.mcap and/or --foxglove".into()).into(),
+        );
+    }
+    let duration = match args.duration_s {
+        Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
+        Some(s) => return Err(BadInput(format!("--duration-s {s} must be positive")).into()),
+        None => None,
+    };
+    if args.queue_len == 0 {
+        return Err(BadInput("--queue-len must be at least 1".into()).into());
+    }
+    if !(100..=1_000_000).contains(&args.poll_us) {
+        return Err(BadInput(format!(
+            "--poll-us {} must be in [100, 1000000]",
+            args.poll_us
+        ))
+        .into());
+    }
+    if let Some(cpu) = args.cpu {
+        if let Err(w) = pipeline_rt::pin_to_cpu(cpu) {
+            tracing::warn!("{w}");
+        }
+    }
+
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    if let Some(path) = &args.output {
+        let sink = McapSink::create(path)
+            .with_context(|| format!("creating --output {}", path.display()))?;
+        sinks.push(Box::new(sink));
+    }
+    if args.foxglove {
+        let live = LiveSink::start(args.foxglove_port).context("starting the live view")?;
+        tracing::info!(
+            "live view on ws://{}:{} (Foxglove: Open connection -> Foxglove WebSocket)",
+            recorder::live::HOST,
+            live.port()
+        );
+        sinks.push(Box::new(live));
+    }
+    let writer = Writer::new(sinks).context("creating the channels")?;
+
+    let (tx, rx) = bounded::<Sample>(args.queue_len);
+    let writer_thread = std::thread::Builder::new()
+        .name("writer".into())
+        .spawn(move || -> Result<Writer, recorder::RecorderError> {
+            let mut writer = writer;
+            for sample in rx {
+                writer.write(&sample)?;
+            }
+            Ok(writer)
+        })
+        .context("starting the writer thread")?;
+
+    let started_ns = monotonic_ns();
+    let mut stats = IngestStats::default();
+    let intake = ingest(&run_id, &args, duration, &tx, &mut stats);
+    drop(tx);
+    let writer = writer_thread
+        .join()
+        .map_err(|_| anyhow::anyhow!("the writer thread panicked"))?;
+    // A writer failure is the cause of an intake that stopped early: report it first.
+    let mut writer = writer.context("writing the recording")?;
+    intake?;
+    writer.flush().context("writing the recording")?;
+
+    let written = writer.written();
+    let metadata = metadata(&run_id, &stats, &written, started_ns);
+    writer
+        .finish(&metadata)
+        .context("finishing the recording")?;
+    print!("recorder: run '{run_id}'\n{}", stats.summary());
+    println!(
+        "written: {} messages{}",
+        written.total(),
+        args.output
+            .as_ref()
+            .map(|p| format!(" to {}", p.display()))
+            .unwrap_or_default()
+    );
+    if stats.dropped_total() > 0 || stats.missing_total() > 0 {
+        tracing::warn!(
+            dropped = stats.dropped_total(),
+            missing = stats.missing_total(),
+            "the recording is not complete"
+        );
+    }
+    Ok(())
+}
+
+fn metadata(
+    run_id: &RunId,
+    stats: &IngestStats,
+    written: &Written,
+    started_ns: u64,
+) -> BTreeMap<String, String> {
+    let mut m = stats.to_metadata();
+    m.insert("run_id".into(), run_id.to_string());
+    m.insert("recorder_version".into(), env!("CARGO_PKG_VERSION").into());
+    m.insert("started_ns".into(), started_ns.to_string());
+    m.insert("ended_ns".into(), monotonic_ns().to_string());
+    m.insert("written.messages".into(), written.total().to_string());
+    for (topic, n) in &written.messages_per_topic {
+        m.insert(format!("written.{topic}"), n.to_string());
+    }
+    m
+}
+
+/// Hands samples to the writer and counts what could not be handed over.
+struct Intake<'a> {
+    tx: &'a ChanTx<Sample>,
+    stats: &'a mut IngestStats,
+    writer_gone: bool,
+    last_sample: Instant,
+}
+
+impl Intake<'_> {
+    fn push(&mut self, sample: Sample) {
+        self.last_sample = Instant::now();
+        match self.tx.try_send(sample) {
+            Ok(()) => {}
+            Err(TrySendError::Full(s)) => {
+                *self.stats.dropped_queue_full.entry(s.kind()).or_insert(0) += 1;
+            }
+            Err(TrySendError::Disconnected(_)) => self.writer_gone = true,
+        }
+    }
+}
+
+/// Takes every pending sample of `rx`.
+fn drain<P: ZeroCopySend + std::fmt::Debug + Copy + 'static>(
+    rx: &Poller<P>,
+    intake: &mut Intake<'_>,
+    mut take: impl FnMut(&mut Intake<'_>, P, u64),
+) -> anyhow::Result<()> {
+    while let Some(sample) = rx.receive()? {
+        take(intake, sample, monotonic_ns());
+    }
+    Ok(())
+}
+
+fn ingest(
+    run_id: &RunId,
+    args: &Args,
+    duration: Option<Duration>,
+    tx: &ChanTx<Sample>,
+    stats: &mut IngestStats,
+) -> anyhow::Result<()> {
+    let node = services::create_node(run_id, "recorder")?;
+    let estimates = Poller::<Estimate>::new(&services::estimate_service(&node, run_id)?)?;
+    let truth = Poller::<TruthSample>::new(&services::truth_service(&node, run_id)?)?;
+    let status = Poller::<EmulatorStatus>::new(&services::status_service(&node, run_id)?)?;
+    let radar = Poller::<RadarSample>::new(&services::radar_service(&node, run_id)?)?;
+    tracing::info!(
+        "run '{run_id}' subscribed{}",
+        args.output
+            .as_ref()
+            .map(|p| format!(", recording to {}", p.display()))
+            .unwrap_or_default()
+    );
+    let started = Instant::now();
+    let poll = Duration::from_micros(args.poll_us);
+    let drain_after = Duration::from_millis(args.drain_ms);
+    let mut finished = false;
+    let mut names: BTreeMap<[u8; shared_types::payload::NAME_LEN], String> = BTreeMap::new();
+    let mut intake = Intake {
+        tx,
+        stats,
+        writer_gone: false,
+        last_sample: Instant::now(),
+    };
+    loop {
+        // Radar before truth: the writer time-stamps a truth sample with its radar's publish time.
+        drain(&radar, &mut intake, |i, sample, recorded_ns| {
+            i.stats.radar.observe(sample.seq);
+            i.push(Sample::Radar {
+                sample,
+                recorded_ns,
+            });
+        })?;
+        drain(&truth, &mut intake, |i, sample, recorded_ns| {
+            i.stats.truth.observe(sample.seq);
+            i.push(Sample::Truth {
+                sample,
+                recorded_ns,
+            });
+        })?;
+        drain(&estimates, &mut intake, |i, sample, recorded_ns| {
+            let name = names
+                .entry(sample.name)
+                .or_insert_with(|| decode_name(&sample.name));
+            match i.stats.estimates.get_mut(name.as_str()) {
+                Some(counter) => counter.observe(sample.seq),
+                None => {
+                    let mut counter = recorder::stats::SeqCounter::default();
+                    counter.observe(sample.seq);
+                    i.stats.estimates.insert(name.clone(), counter);
+                }
+            }
+            i.push(Sample::Estimate {
+                sample,
+                recorded_ns,
+            });
+        })?;
+        drain(&status, &mut intake, |i, sample, recorded_ns| {
+            i.stats.status_received += 1;
+            if sample.phase == PHASE_FINISHED {
+                finished = true;
+            }
+            i.push(Sample::Status {
+                sample,
+                recorded_ns,
+            });
+        })?;
+        if intake.writer_gone {
+            tracing::warn!("the writer stopped; ending the intake");
+            break;
+        }
+        if termination_requested() {
+            tracing::info!("stop requested");
+            break;
+        }
+        if duration.is_some_and(|d| started.elapsed() >= d) {
+            tracing::info!("--duration-s reached");
+            break;
+        }
+        if args.until_finished && finished && intake.last_sample.elapsed() >= drain_after {
+            tracing::info!("the emulator finished");
+            break;
+        }
+        std::thread::sleep(poll);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod flag_tests {
+    #[test]
+    fn every_flag_has_a_help_line() {
+        let cmd = <super::Args as clap::CommandFactory>::command();
+        assert_eq!(
+            cli_support::docs::undocumented_flags(&cmd),
+            Vec::<String>::new()
+        );
+    }
+}

@@ -1,0 +1,510 @@
+//! The JSON messages of a recording, one type per channel kind. The same types are written
+//! (serde_json) and read back ([`crate::read`]); their JSON Schemas (the MCAP schema records) are
+//! derived from them with schemars, so a field added here is in the schema too.
+//!
+//! Conventions are the wire's (`shared_types::payload`): `*_ns` CLOCK_MONOTONIC nanoseconds,
+//! `t_sim_s` simulated seconds, metres, radians (plus `psi_deg` for plotting). JSON has no NaN:
+//! a non-finite float (a dropout's position, a missing variance) is written as `null` and read
+//! back as NaN. `recorded_ns` is when the recorder took the sample from shared memory.
+
+use schemars::JsonSchema;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use shared_types::payload::{
+    algo_name, decode_name, EmulatorStatus, Estimate, RadarSample, TruthSample, PHASE_FINISHED,
+    PHASE_RUNNING, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
+};
+
+/// A message type of a recording: its MCAP schema name (the JSON Schema's title).
+pub trait Record: Serialize + DeserializeOwned + JsonSchema {
+    /// Schema name, e.g. `ycoo.RadarSample` (the wire's type name without the ABI version: the
+    /// JSON form is versioned by its fields, unknown fields are ignored when reading).
+    const SCHEMA_NAME: &'static str;
+}
+
+/// Non-finite floats as `null` (JSON has no NaN), `null` read back as NaN.
+mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() {
+            s.serialize_f64(*v)
+        } else {
+            s.serialize_none()
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
+/// Arrays of floats with [`nan_as_null`] elements.
+mod nan_as_null_array {
+    use serde::de::Error;
+    use serde::ser::SerializeTuple;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer, const N: usize>(v: &[f64; N], s: S) -> Result<S::Ok, S::Error> {
+        let mut t = s.serialize_tuple(N)?;
+        for x in v {
+            t.serialize_element(&x.is_finite().then_some(*x))?;
+        }
+        t.end()
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(
+        d: D,
+    ) -> Result<[f64; N], D::Error> {
+        let v = Vec::<Option<f64>>::deserialize(d)?;
+        let n = v.len();
+        let mut out = [f64::NAN; N];
+        if n != N {
+            return Err(D::Error::invalid_length(n, &"the array's fixed length"));
+        }
+        for (o, x) in out.iter_mut().zip(v) {
+            *o = x.unwrap_or(f64::NAN);
+        }
+        Ok(out)
+    }
+}
+
+/// One radar sample (channel `/radar`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[schemars(title = "ycoo.RadarSample")]
+pub struct RecordedRadar {
+    /// Radar sample number (starts at 0, +1 per radar instant).
+    pub seq: u64,
+    /// Simulated time [s].
+    pub t_sim_s: f64,
+    /// CLOCK_MONOTONIC just before the emulator published it [ns] (the message's log time).
+    pub publish_ns: u64,
+    /// Measured X [m]; null (NaN) when there is no measurement.
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub x_m: f64,
+    /// Measured Y [m]; null (NaN) when there is no measurement.
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub y_m: f64,
+    /// Wire flag bits: bit0 valid, bit1 dropout, bit2 last.
+    pub flags: u32,
+    /// Bit 0 of `flags`: the position holds a measurement.
+    #[serde(default)]
+    pub valid: bool,
+    /// Bit 1 of `flags`: a scenario dropout.
+    #[serde(default)]
+    pub dropout: bool,
+    /// Bit 2 of `flags`: the last sample of the run.
+    #[serde(default)]
+    pub last: bool,
+    /// CLOCK_MONOTONIC when the recorder took it [ns].
+    #[serde(default)]
+    pub recorded_ns: u64,
+}
+
+impl Record for RecordedRadar {
+    const SCHEMA_NAME: &'static str = "ycoo.RadarSample";
+}
+
+impl RecordedRadar {
+    pub fn from_wire(s: &RadarSample, recorded_ns: u64) -> Self {
+        Self {
+            seq: s.seq,
+            t_sim_s: s.t_sim_s,
+            publish_ns: s.publish_ns,
+            x_m: s.x_m,
+            y_m: s.y_m,
+            flags: s.flags,
+            valid: s.flags & RADAR_VALID != 0,
+            dropout: s.flags & RADAR_DROPOUT != 0,
+            last: s.flags & RADAR_LAST != 0,
+            recorded_ns,
+        }
+    }
+
+    /// The wire payload again (for a replay that publishes it; `publish_ns` is the recorded one,
+    /// a replaying emulator sets its own).
+    pub fn to_wire(&self) -> RadarSample {
+        RadarSample {
+            seq: self.seq,
+            t_sim_s: self.t_sim_s,
+            publish_ns: self.publish_ns,
+            x_m: self.x_m,
+            y_m: self.y_m,
+            flags: self.flags,
+            _pad: 0,
+        }
+    }
+}
+
+/// The true state at a radar instant (channel `/truth`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[schemars(title = "ycoo.TruthSample")]
+pub struct RecordedTruth {
+    /// The radar seq of this instant.
+    pub seq: u64,
+    /// Simulated time [s].
+    pub t_sim_s: f64,
+    /// Publish time of the radar sample with the same seq [ns] (the emulator publishes the truth
+    /// right after it; the truth payload has no time of its own): the message's log time. Null if
+    /// the recorder did not see that radar sample (the log time is then `recorded_ns`).
+    pub radar_publish_ns: Option<u64>,
+    /// X [m].
+    pub x_m: f64,
+    /// Y [m].
+    pub y_m: f64,
+    /// Speed [m/s].
+    pub v_mps: f64,
+    /// Heading [rad].
+    pub psi_rad: f64,
+    /// Heading [deg] (psi_rad in degrees, for plots).
+    pub psi_deg: f64,
+    /// Steering angle [rad].
+    pub delta_f_rad: f64,
+    /// Acceleration [m/s^2].
+    pub accel_mps2: f64,
+    /// CLOCK_MONOTONIC when the recorder took it [ns].
+    #[serde(default)]
+    pub recorded_ns: u64,
+}
+
+impl Record for RecordedTruth {
+    const SCHEMA_NAME: &'static str = "ycoo.TruthSample";
+}
+
+impl RecordedTruth {
+    pub fn from_wire(s: &TruthSample, radar_publish_ns: Option<u64>, recorded_ns: u64) -> Self {
+        Self {
+            seq: s.seq,
+            t_sim_s: s.t_sim_s,
+            radar_publish_ns,
+            x_m: s.x_m,
+            y_m: s.y_m,
+            v_mps: s.v_mps,
+            psi_rad: s.psi_rad,
+            psi_deg: s.psi_rad.to_degrees(),
+            delta_f_rad: s.delta_f_rad,
+            accel_mps2: s.accel_mps2,
+            recorded_ns,
+        }
+    }
+}
+
+/// One estimate of one estimator (channel `/estimate/<name>`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[schemars(title = "ycoo.Estimate")]
+pub struct RecordedEstimate {
+    /// The radar seq this estimate answers.
+    pub seq: u64,
+    /// Estimator instance name.
+    pub name: String,
+    /// Algorithm name (`ycoo`, `ycoo-robust`, `luenberger`, `ekf`, `imm`, `other`).
+    pub algo: String,
+    /// Wire algorithm code (1 ycoo, 2 ycoo-robust, 3 luenberger, 4 ekf, 5 imm, 0 other).
+    pub algo_code: u32,
+    /// EstimateStatus bits (bit0 measurement used, bit1 coasting, bit2 diverged, bit3 gated,
+    /// bit4 reacquired, bit5 acquiring).
+    pub status: u32,
+    /// Simulated time [s].
+    pub t_sim_s: f64,
+    /// Publish time of the radar sample answered [ns].
+    pub radar_publish_ns: u64,
+    /// When the estimator took the radar sample [ns].
+    pub receive_ns: u64,
+    /// When the estimator published this estimate [ns] (the message's log time).
+    pub publish_ns: u64,
+    /// Thread CPU time of the estimator step [ns].
+    pub compute_ns: u64,
+    /// X [m].
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub x_m: f64,
+    /// Y [m].
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub y_m: f64,
+    /// Speed [m/s].
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub v_mps: f64,
+    /// Heading [rad].
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub psi_rad: f64,
+    /// Heading [deg] (psi_rad in degrees, for plots).
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub psi_deg: f64,
+    /// Estimated steering angle [rad] (0 if not estimated).
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub delta_f_rad: f64,
+    /// Estimated acceleration [m/s^2] (0 if not estimated).
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub accel_mps2: f64,
+    /// YCOO blend weights of observers 1-3 (0 for other algorithms).
+    #[serde(with = "nan_as_null_array")]
+    #[schemars(with = "[Option<f64>; 3]")]
+    pub weights: [f64; 3],
+    /// Covariance diagonal [x m^2, y m^2, v (m/s)^2, psi rad^2]; null (NaN) if none.
+    #[serde(with = "nan_as_null_array")]
+    #[schemars(with = "[Option<f64>; 4]")]
+    pub variance: [f64; 4],
+    /// Process id of the estimator.
+    pub pid: u32,
+    /// CLOCK_MONOTONIC when the recorder took it [ns].
+    #[serde(default)]
+    pub recorded_ns: u64,
+}
+
+impl Record for RecordedEstimate {
+    const SCHEMA_NAME: &'static str = "ycoo.Estimate";
+}
+
+impl RecordedEstimate {
+    pub fn from_wire(e: &Estimate, recorded_ns: u64) -> Self {
+        Self::with_name(e, decode_name(&e.name), recorded_ns)
+    }
+
+    /// As [`RecordedEstimate::from_wire`] with the name already decoded.
+    pub fn with_name(e: &Estimate, name: String, recorded_ns: u64) -> Self {
+        Self {
+            seq: e.seq,
+            name,
+            algo: algo_name(e.algo).to_string(),
+            algo_code: e.algo,
+            status: e.status,
+            t_sim_s: e.t_sim_s,
+            radar_publish_ns: e.radar_publish_ns,
+            receive_ns: e.receive_ns,
+            publish_ns: e.publish_ns,
+            compute_ns: e.compute_ns,
+            x_m: e.x_m,
+            y_m: e.y_m,
+            v_mps: e.v_mps,
+            psi_rad: e.psi_rad,
+            psi_deg: e.psi_rad.to_degrees(),
+            delta_f_rad: e.delta_f_rad,
+            accel_mps2: e.accel_mps2,
+            weights: e.weights,
+            variance: e.variance,
+            pid: e.pid,
+            recorded_ns,
+        }
+    }
+}
+
+/// The emulator's status at its start and end (channel `/emulator/status`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[schemars(title = "ycoo.EmulatorStatus")]
+pub struct RecordedStatus {
+    /// 1 running, 2 finished.
+    pub phase: u32,
+    /// `running`, `finished` or `unknown`.
+    pub phase_name: String,
+    /// Emulator process id.
+    pub pid: u32,
+    /// Radar rate [Hz].
+    pub rate_hz: f64,
+    /// Radar samples published so far.
+    pub samples: u64,
+    /// Seq of the last sample published; null if none yet.
+    pub last_seq: Option<u64>,
+    /// Wake-up lateness of the pacing loop, median [ns].
+    pub wake_lateness_p50_ns: u64,
+    /// Wake-up lateness, 99th percentile [ns].
+    pub wake_lateness_p99_ns: u64,
+    /// Wake-up lateness, maximum [ns].
+    pub wake_lateness_max_ns: u64,
+    /// Ticks that woke up after the next tick's deadline.
+    pub overruns: u64,
+    /// Scenario name.
+    pub scenario: String,
+    /// CLOCK_MONOTONIC when the recorder took it [ns] (the message's log time: the status
+    /// payload has no time of its own).
+    pub recorded_ns: u64,
+}
+
+impl Record for RecordedStatus {
+    const SCHEMA_NAME: &'static str = "ycoo.EmulatorStatus";
+}
+
+impl RecordedStatus {
+    pub fn from_wire(s: &EmulatorStatus, recorded_ns: u64) -> Self {
+        Self {
+            phase: s.phase,
+            phase_name: match s.phase {
+                PHASE_RUNNING => "running",
+                PHASE_FINISHED => "finished",
+                _ => "unknown",
+            }
+            .to_string(),
+            pid: s.pid,
+            rate_hz: s.rate_hz,
+            samples: s.samples,
+            last_seq: (s.last_seq != u64::MAX).then_some(s.last_seq),
+            wake_lateness_p50_ns: s.wake_lateness_p50_ns,
+            wake_lateness_p99_ns: s.wake_lateness_p99_ns,
+            wake_lateness_max_ns: s.wake_lateness_max_ns,
+            overruns: s.overruns,
+            scenario: decode_name(&s.scenario),
+            recorded_ns,
+        }
+    }
+}
+
+/// `foxglove.PoseInFrame` (Foxglove's well-known schema; the 3D panel draws it as an arrow):
+/// a position in the frame [`crate::channels::FRAME_ID`] with the heading as a yaw rotation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PoseInFrame {
+    pub timestamp: Time,
+    pub frame_id: String,
+    pub pose: Pose,
+}
+
+/// Foxglove's `time`: seconds and nanoseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Time {
+    pub sec: u64,
+    pub nsec: u32,
+}
+
+/// `foxglove.Pose`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    pub position: Vector3,
+    pub orientation: Quaternion,
+}
+
+/// `foxglove.Vector3`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Vector3 {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+/// `foxglove.Quaternion`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+impl PoseInFrame {
+    /// The pose at (`x_m`, `y_m`, 0) heading `psi_rad` (about +Z) at `time_ns`; `None` when the
+    /// position or heading is not finite (a dropout, a diverged estimate).
+    pub fn planar(time_ns: u64, x_m: f64, y_m: f64, psi_rad: f64) -> Option<Self> {
+        if !(x_m.is_finite() && y_m.is_finite() && psi_rad.is_finite()) {
+            return None;
+        }
+        let half = 0.5 * psi_rad;
+        Some(Self {
+            timestamp: Time {
+                sec: time_ns / 1_000_000_000,
+                nsec: (time_ns % 1_000_000_000) as u32,
+            },
+            frame_id: crate::channels::FRAME_ID.to_string(),
+            pose: Pose {
+                position: Vector3 {
+                    x: x_m,
+                    y: y_m,
+                    z: 0.0,
+                },
+                orientation: Quaternion {
+                    x: 0.0,
+                    y: 0.0,
+                    z: half.sin(),
+                    w: half.cos(),
+                },
+            },
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dropout_position_is_null_in_json_and_nan_when_read_back() {
+        let s = RadarSample {
+            seq: 3,
+            t_sim_s: 0.003,
+            publish_ns: 42,
+            x_m: f64::NAN,
+            y_m: f64::NAN,
+            flags: RADAR_DROPOUT,
+            _pad: 0,
+        };
+        let r = RecordedRadar::from_wire(&s, 50);
+        let json = serde_json::to_string(&r).expect("serialises");
+        assert!(json.contains("\"x_m\":null"), "{json}");
+        assert!(json.contains("\"dropout\":true"), "{json}");
+        let back: RecordedRadar = serde_json::from_str(&json).expect("parses");
+        assert!(back.x_m.is_nan() && back.y_m.is_nan());
+        assert_eq!(
+            (back.seq, back.flags, back.publish_ns),
+            (3, RADAR_DROPOUT, 42)
+        );
+        assert_eq!(back.to_wire().flags, s.flags);
+    }
+
+    #[test]
+    fn a_missing_variance_round_trips_as_nan() {
+        let mut e = RecordedEstimate::with_name(
+            &Estimate {
+                seq: 1,
+                name: [0; 32],
+                algo: 1,
+                status: 1,
+                t_sim_s: 0.001,
+                radar_publish_ns: 1,
+                receive_ns: 2,
+                publish_ns: 3,
+                compute_ns: 4,
+                x_m: 1.0,
+                y_m: 2.0,
+                v_mps: 3.0,
+                psi_rad: 0.5,
+                delta_f_rad: 0.0,
+                accel_mps2: 0.0,
+                weights: [1.0, 0.0, 0.0],
+                variance: [f64::NAN; 4],
+                pid: 7,
+                _pad: 0,
+            },
+            "ycoo".into(),
+            9,
+        );
+        let json = serde_json::to_string(&e).expect("serialises");
+        assert!(
+            json.contains("\"variance\":[null,null,null,null]"),
+            "{json}"
+        );
+        let back: RecordedEstimate = serde_json::from_str(&json).expect("parses");
+        assert!(back.variance.iter().all(|v| v.is_nan()));
+        e.variance = back.variance;
+        assert_eq!(format!("{e:?}"), format!("{back:?}"));
+    }
+
+    #[test]
+    fn a_pose_turns_the_heading_into_a_yaw_quaternion() {
+        let p = PoseInFrame::planar(1_500_000_000, 1.0, 2.0, std::f64::consts::FRAC_PI_2)
+            .expect("finite");
+        assert_eq!(
+            p.timestamp,
+            Time {
+                sec: 1,
+                nsec: 500_000_000
+            }
+        );
+        let q = p.pose.orientation;
+        assert!((q.z - q.w).abs() < 1e-12 && (q.z * q.z + q.w * q.w - 1.0).abs() < 1e-12);
+        assert!(PoseInFrame::planar(0, f64::NAN, 0.0, 0.0).is_none());
+    }
+}

@@ -1,0 +1,127 @@
+//! What the subscriber loop counts: samples received per stream, seqs missing between two
+//! received ones (an overflowed subscriber buffer, or samples never published: an emulator's
+//! injected silence or restart looks the same from here), and samples dropped because the
+//! writer's channel was full. Printed at the end and written as the MCAP metadata record.
+
+use std::collections::BTreeMap;
+
+/// Received samples and seq gaps of one stream (seqs should rise by 1).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SeqCounter {
+    pub received: u64,
+    /// Seqs skipped between two received samples.
+    pub missing: u64,
+    /// Samples whose seq is not above the previous one (duplicates, reordering).
+    pub not_increasing: u64,
+    pub first_seq: Option<u64>,
+    pub last_seq: Option<u64>,
+}
+
+impl SeqCounter {
+    pub fn observe(&mut self, seq: u64) {
+        self.received += 1;
+        match self.last_seq {
+            None => self.first_seq = Some(seq),
+            Some(last) if seq > last => self.missing += seq - last - 1,
+            Some(_) => {
+                self.not_increasing += 1;
+                return;
+            }
+        }
+        self.last_seq = Some(seq);
+    }
+}
+
+/// Everything the subscriber loop counted.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct IngestStats {
+    pub radar: SeqCounter,
+    pub truth: SeqCounter,
+    pub status_received: u64,
+    /// Per estimator name.
+    pub estimates: BTreeMap<String, SeqCounter>,
+    /// Samples not handed to the writer because its channel was full, per stream kind.
+    pub dropped_queue_full: BTreeMap<&'static str, u64>,
+}
+
+impl IngestStats {
+    pub fn dropped_total(&self) -> u64 {
+        self.dropped_queue_full.values().sum()
+    }
+
+    pub fn missing_total(&self) -> u64 {
+        self.radar.missing
+            + self.truth.missing
+            + self.estimates.values().map(|c| c.missing).sum::<u64>()
+    }
+
+    /// The counts as flat `key = value` pairs (the MCAP metadata record).
+    pub fn to_metadata(&self) -> BTreeMap<String, String> {
+        let mut m = BTreeMap::new();
+        let mut put = |k: String, v: u64| {
+            m.insert(k, v.to_string());
+        };
+        for (name, c) in [("radar", &self.radar), ("truth", &self.truth)]
+            .into_iter()
+            .chain(self.estimates.iter().map(|(n, c)| (n.as_str(), c)))
+        {
+            let key = if name == "radar" || name == "truth" {
+                name.to_string()
+            } else {
+                format!("estimate/{name}")
+            };
+            put(format!("received.{key}"), c.received);
+            put(format!("missing_seqs.{key}"), c.missing);
+            put(format!("not_increasing.{key}"), c.not_increasing);
+        }
+        put("received.status".into(), self.status_received);
+        for kind in ["radar", "truth", "estimate", "status"] {
+            put(
+                format!("dropped_queue_full.{kind}"),
+                self.dropped_queue_full.get(kind).copied().unwrap_or(0),
+            );
+        }
+        m
+    }
+
+    /// A few lines for the end of the run.
+    pub fn summary(&self) -> String {
+        let est: Vec<String> = self
+            .estimates
+            .iter()
+            .map(|(n, c)| format!("{n} {} (missing {})", c.received, c.missing))
+            .collect();
+        format!(
+            "received: radar {} (missing seqs {}), truth {} (missing seqs {}), status {}, estimates: {}\n\
+             dropped (writer queue full): {} (radar {}, truth {}, estimate {}, status {})\n",
+            self.radar.received,
+            self.radar.missing,
+            self.truth.received,
+            self.truth.missing,
+            self.status_received,
+            if est.is_empty() { "none".to_string() } else { est.join(", ") },
+            self.dropped_total(),
+            self.dropped_queue_full.get("radar").copied().unwrap_or(0),
+            self.dropped_queue_full.get("truth").copied().unwrap_or(0),
+            self.dropped_queue_full.get("estimate").copied().unwrap_or(0),
+            self.dropped_queue_full.get("status").copied().unwrap_or(0),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gaps_and_repeats_are_counted_apart() {
+        let mut c = SeqCounter::default();
+        for seq in [5, 6, 9, 9, 8, 10] {
+            c.observe(seq);
+        }
+        assert_eq!(c.received, 6);
+        assert_eq!(c.missing, 2);
+        assert_eq!(c.not_increasing, 2);
+        assert_eq!((c.first_seq, c.last_seq), (Some(5), Some(10)));
+    }
+}

@@ -1,0 +1,77 @@
+//! Helpers of the recorder's tests: the Python interpreter for the optional checks with PyPI
+//! readers, and waiting for a line in a process's log.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// The interpreter for the Python checks: `$RECORDER_PYTHON`, else `python3` from `PATH`.
+pub fn python() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("RECORDER_PYTHON") {
+        return Some(PathBuf::from(p));
+    }
+    std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|d| d.join("python3"))
+            .find(|p| p.is_file())
+    })
+}
+
+/// The interpreter if it can `import module`; otherwise prints why the check is skipped.
+pub fn python_with(module: &str, what: &str) -> Option<PathBuf> {
+    let Some(py) = python() else {
+        eprintln!("SKIPPED {what}: no python3 (set RECORDER_PYTHON)");
+        return None;
+    };
+    let ok = Command::new(&py)
+        .args(["-c", &format!("import {module}")])
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok {
+        Some(py)
+    } else {
+        eprintln!(
+            "SKIPPED {what}: `{} -c \"import {module}\"` failed (pip install \"mcap==1.6.*\" websockets)",
+            py.display()
+        );
+        None
+    }
+}
+
+/// A script of this directory.
+pub fn script(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests")
+        .join(name)
+}
+
+/// Polls `text()` until `find` returns something (panics after `timeout` with the text).
+pub fn wait_for<T>(
+    what: &str,
+    timeout: Duration,
+    text: impl Fn() -> String,
+    find: impl Fn(&str) -> Option<T>,
+) -> T {
+    let since = Instant::now();
+    loop {
+        let t = text();
+        if let Some(v) = find(&t) {
+            return v;
+        }
+        assert!(
+            since.elapsed() < timeout,
+            "{what} not seen after {timeout:?}:\n{t}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The port of the recorder's "live view on ws://127.0.0.1:PORT" log line.
+pub fn live_port(log: &str) -> Option<u16> {
+    let rest =
+        &log[log.find("live view on ws://127.0.0.1:")? + "live view on ws://127.0.0.1:".len()..];
+    let digits: String = rest.chars().take_while(|c| c.is_ascii_digit()).collect();
+    digits.parse().ok()
+}

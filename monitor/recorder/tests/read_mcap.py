@@ -1,0 +1,79 @@
+#!/usr/bin/env python3
+"""Reads a recorder MCAP file with the `mcap` package from PyPI (a reader the project did not
+write) and prints what it found as one JSON object on stdout:
+
+    {"library": "mcap 1.6.0",
+     "channels": {TOPIC: {"schema_name", "schema_encoding", "message_encoding", "messages"}},
+     "radar_seqs": [...], "estimate_seqs": {NAME: [...]},
+     "log_time_ordered": true, "json_errors": 0, "metadata": {NAME: {KEY: VALUE}}}
+
+Every message is decoded as JSON (json_errors counts failures); radar and estimate seqs are
+listed in the order the messages are stored. Usage: read_mcap.py FILE.mcap
+"""
+
+import json
+import sys
+
+from mcap.reader import make_reader
+import mcap
+
+
+def main(path):
+    channels = {}
+    radar_seqs = []
+    estimate_seqs = {}
+    json_errors = 0
+    last_log_time = {}
+    ordered = True
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages():
+            entry = channels.setdefault(
+                channel.topic,
+                {
+                    "schema_name": schema.name if schema else "",
+                    "schema_encoding": schema.encoding if schema else "",
+                    "message_encoding": channel.message_encoding,
+                    "messages": 0,
+                },
+            )
+            entry["messages"] += 1
+            if schema is not None:
+                try:
+                    json.loads(schema.data)
+                except ValueError:
+                    json_errors += 1
+            try:
+                value = json.loads(message.data)
+            except ValueError:
+                json_errors += 1
+                continue
+            if channel.topic == "/radar":
+                radar_seqs.append(value["seq"])
+            elif channel.topic.startswith("/estimate/"):
+                estimate_seqs.setdefault(value["name"], []).append(value["seq"])
+            # Within a topic, the log time (publish time) must not go backwards.
+            previous = last_log_time.get(channel.topic)
+            if previous is not None and message.log_time < previous:
+                ordered = False
+            last_log_time[channel.topic] = message.log_time
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    print(
+        json.dumps(
+            {
+                "library": "mcap " + getattr(mcap, "__version__", "?"),
+                "channels": channels,
+                "radar_seqs": radar_seqs,
+                "estimate_seqs": estimate_seqs,
+                "log_time_ordered": ordered,
+                "json_errors": json_errors,
+                "metadata": metadata,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        sys.exit("usage: read_mcap.py FILE.mcap")
+    main(sys.argv[1])
