@@ -4,8 +4,15 @@
 #   launch/run.sh [--scenario S] [--estimators ycoo,luenberger] [--duration S] [--out DIR]
 #                 [--run-id R] [--rate-hz HZ] [--noise paper|none | --noise-std SIGMA] [--seed N]
 #                 [--csv FILE --init X,Y,V,PSI_RAD]
-#                 [--wait waitset|spin] [--dt S] [--cpu-emulator N] [--cpu-monitor N]
+#                 [--wait waitset|spin|predictive] [--histogram FILE] [--dt S] [--cpu-emulator N] [--cpu-monitor N]
 #                 [--cpu-estimators N] [--rt-priority P] [--profile release|debug] [--no-build]
+#   launch/run.sh --scene S [--tracker-algo ekf|imm|ycoo-robust] [--tracker-threads K]
+#                 [--scene-rate-hz HZ] [--duration S] [--seed N] [--wait waitset|predictive] ...
+#
+# Multi-target (--scene): the emulator publishes the scene's scans (built-in crossing, highway,
+# scale-N, or a scenes-v1 file) at its radar rate, one tracker-run (--tracker-algo, default ekf)
+# tracks them, told the scene's radar; the monitor reports per scan GOSPA, id switches and the
+# latency scan -> track list (report.json, scans.csv, summary.txt). --estimators is not used.
 #
 # After the argument checks (and the build) it execs target/PROFILE/pipeline-launch, the one
 # launcher (launch/ops/src/launcher.rs). Order of start (no lost first samples): stale resources
@@ -36,6 +43,13 @@
 #   --cpu-*        a CPU index 0..(nproc - 1) (defaults: emulator and monitor 0, estimators 1)
 #   --rt-priority  SCHED_FIFO priority 1..99 (needs root, CAP_SYS_NICE or an rtprio limit)
 #   --out          a directory (created; must not be an existing file)
+#   --wait         how the estimators wait: waitset (default), spin (a core each), predictive
+#                  (sleep to a learned margin before the next sample, poll, fall back to the WaitSet)
+#   --scene        crossing, highway, scale-N (N = 1..100000) or an existing scenes-v1 FILE
+#   --tracker-algo ekf (default), imm or ycoo-robust       --tracker-threads 1..256 (default 1)
+#   --scene-rate-hz the scene's radar rate instead of its own, 0.001..1000 Hz
+#   --histogram    the monitor's latency histogram FILE (+ one .hgrm per estimator); its directory
+#                  must exist
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -60,6 +74,11 @@ PROFILE=release
 BUILD=1
 CSV=""
 INIT=""
+HISTOGRAM=""
+SCENE=""
+TRACKER_ALGO=ekf
+TRACKER_THREADS=1
+SCENE_RATE=""
 
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -70,7 +89,8 @@ while [[ $# -gt 0 ]]; do
   esac
   case "$1" in
     --scenario|--estimators|--duration|--out|--run-id|--rate-hz|--noise|--noise-std|--seed|--wait|\
-    --dt|--cpu-emulator|--cpu-monitor|--cpu-estimators|--rt-priority|--profile|--csv|--init)
+    --dt|--cpu-emulator|--cpu-monitor|--cpu-estimators|--rt-priority|--profile|--csv|--init|--histogram|\
+    --scene|--tracker-algo|--tracker-threads|--scene-rate-hz)
       need_value "$@" ;;
     *) die "unknown argument '$1' (see --help)" ;;
   esac
@@ -84,7 +104,8 @@ while [[ $# -gt 0 ]]; do
     --noise) check_choice "$1" "$2" 'paper|none'; NOISE=(--noise "$2") ;;
     --noise-std) check_number "$1" "$2" 0 100; NOISE=(--noise-std "$2") ;;
     --seed) check_seed "$1" "$2"; SEED="$2" ;;
-    --wait) check_choice "$1" "$2" 'waitset|spin'; WAIT="$2" ;;
+    --wait) check_choice "$1" "$2" 'waitset|spin|predictive'; WAIT="$2" ;;
+    --histogram) check_output_file "$1" "$2"; HISTOGRAM="$2" ;;
     --dt) check_number "$1" "$2" 1e-6 1e-2; DT="$2" ;;
     --cpu-emulator) check_cpu "$1" "$2"; CPU_EMU="$2" ;;
     --cpu-monitor) check_cpu "$1" "$2"; CPU_MON="$2" ;;
@@ -93,20 +114,29 @@ while [[ $# -gt 0 ]]; do
     --profile) check_choice "$1" "$2" 'release|debug'; PROFILE="$2" ;;
     --csv) check_input_file "$1" "$2"; CSV="$2" ;;
     --init) check_init "$1" "$2"; INIT="$2" ;;
+    --scene)
+      if [[ ! "$2" =~ ^(crossing|highway|scale-[0-9]+)$ ]]; then check_input_file "$1" "$2"; fi
+      SCENE="$2" ;;
+    --tracker-algo) check_choice "$1" "$2" 'ekf|imm|ycoo-robust'; TRACKER_ALGO="$2" ;;
+    --tracker-threads) check_int "$1" "$2" 1 256; TRACKER_THREADS="$2" ;;
+    --scene-rate-hz) check_number "$1" "$2" 0.001 1000; SCENE_RATE="$2" ;;
   esac
   shift 2
 done
 check_estimators --estimators "$ESTIMATORS"   # the default too
 [[ -z "$CSV" || -n "$INIT" ]] || die "--csv needs --init X,Y,V,PSI_RAD (a CSV has no initial state)"
+[[ -z "$SCENE" || -z "$CSV" ]] || die "--scene and --csv exclude each other"
+[[ -z "$SCENE" || "$WAIT" != spin ]] || die "--wait spin is not available with --scene (waitset or predictive)"
+[[ -n "$SCENE" || -z "$SCENE_RATE" ]] || die "--scene-rate-hz needs --scene"
 
 TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 BIN="$TARGET_DIR/$PROFILE"
-BINARIES=(estimator-run sensor-emulator monitor pipeline-tool pipeline-launch)
+BINARIES=(estimator-run tracker-run sensor-emulator monitor pipeline-tool pipeline-launch)
 [[ $BUILD == 1 ]] || need_binaries "$BIN" "${BINARIES[@]}"
 OUT="${OUT:-$ROOT/out/pipeline/$RUN_ID}"
 mkdir -p "$OUT"
 if [[ $BUILD == 1 ]]; then
-  cargo_build "$PROFILE" "$OUT/build.log" -p estimator-run -p sensor-emulator -p monitor -p pipeline-ops
+  cargo_build "$PROFILE" "$OUT/build.log" -p estimator-run -p tracker-run -p sensor-emulator -p monitor -p pipeline-ops
   need_binaries "$BIN" "${BINARIES[@]}"
 fi
 
@@ -117,7 +147,13 @@ RT=(); [[ -n "$RT_PRIO" ]] && RT=(--rt-priority "$RT_PRIO")
 DUR=(); [[ -n "$DURATION" ]] && DUR=(--duration "$DURATION")
 FEED=(); [[ -n "$CSV" ]] && FEED=(--csv "$CSV")
 START=(); [[ -n "$INIT" ]] && START=(--init "$INIT")
+HIST=(); [[ -n "$HISTOGRAM" ]] && HIST=(--histogram "$HISTOGRAM")
+MULTI=()
+if [[ -n "$SCENE" ]]; then
+  MULTI=(--scene "$SCENE" --trackers "$TRACKER_ALGO" --tracker-threads "$TRACKER_THREADS")
+  [[ -n "$SCENE_RATE" ]] && MULTI+=(--scene-rate-hz "$SCENE_RATE")
+fi
 exec "$BIN/pipeline-launch" --run-id "$RUN_ID" --out "$OUT" --bin-dir "$BIN" \
   --scenario "$SCENARIO" --estimators "$ESTIMATORS" "${DUR[@]}" --rate-hz "$RATE_HZ" \
-  "${NOISE[@]}" --seed "$SEED" --wait "$WAIT" --dt "$DT" "${FEED[@]}" "${START[@]}" \
+  "${NOISE[@]}" --seed "$SEED" --wait "$WAIT" --dt "$DT" "${FEED[@]}" "${START[@]}" "${HIST[@]}" "${MULTI[@]}" \
   --cpu-emulator "$CPU_EMU" --cpu-monitor "$CPU_MON" --cpu-estimators "$CPU_EST" "${RT[@]}"

@@ -29,6 +29,8 @@
 #   --estimators LIST    algorithms the slot goes through in turn (repeats allowed): ycoo,
 #                        ycoo-robust, luenberger, ekf, imm
 #   --run-id R           1-32 characters of [A-Za-z0-9_-]    --slot NAME  1-31 of [A-Za-z0-9_.-]
+#   --stall-ms MS        50..1000: stalls (SIGSTOP, SIGCONT after 50..MS ms) of the emulator, the
+#                        estimator and the monitor in turn; --stalls N of them (1..1000, default 3)
 #   --faults N           integer 0..100000        --inject SPEC  KIND@T,.. or silence@T0-T1
 #                        (KIND nan, inf, outlier, dup, reorder, backwards; T 0..86400 s)
 #   --crash-*-at T,..    times 0..86400 s         --rss-growth-limit-kib K  integer 0..2^62
@@ -55,7 +57,7 @@ while [[ $# -gt 0 ]]; do
     -h|--help) usage_from_header; exit 0 ;;
     --profile|--run-id|--out|--minutes|--swap-every|--estimators|--slot|--scenario|--noise|--seed|\
     --rate-hz|--crash-estimator-at|--crash-monitor-at|--crash-emulator-at|--emulator-outage-s|\
-    --faults|--inject|--warmup-s|--rss-growth-limit-kib|--json|--rt-priority)
+    --faults|--inject|--warmup-s|--rss-growth-limit-kib|--json|--rt-priority|--stall-ms|--stalls)
       need_value "$@" ;;
     *) die "unknown argument '$1' (see --help)" ;;
   esac
@@ -78,6 +80,8 @@ while [[ $# -gt 0 ]]; do
     --rss-growth-limit-kib) check_int "$1" "$2" 0 4611686018427387904 ;;
     --json) check_output_file "$1" "$2" ;;
     --rt-priority) check_rt_priority "$1" "$2" ;;
+    --stall-ms) check_int "$1" "$2" 50 1000 ;;
+    --stalls) check_int "$1" "$2" 1 1000 ;;
   esac
   case "$1" in
     --profile|--run-id|--out) ;;

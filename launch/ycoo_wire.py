@@ -244,7 +244,7 @@ PREFIX = "ycoo"
 RADAR, TRUTH, ESTIMATE, STATUS = "radar", "truth", "estimate", "emulator-status"
 MAX_ESTIMATORS = 16
 MAX_NODES = 24
-RADAR_SETTINGS = dict(history=0, buffer=64, publishers=2, subscribers=20)
-TRUTH_SETTINGS = dict(history=0, buffer=1024, publishers=2, subscribers=4)
+RADAR_SETTINGS = dict(history=0, buffer=2048, publishers=2, subscribers=20)
+TRUTH_SETTINGS = dict(history=0, buffer=2048, publishers=2, subscribers=4)
 ESTIMATE_SETTINGS = dict(history=0, buffer=4096, publishers=16, subscribers=4)
 STATUS_SETTINGS = dict(history=4, buffer=4, publishers=2, subscribers=20)

@@ -19,6 +19,7 @@ use shared_types::{EmulatorStatus, RadarSample};
 use crate::events::Event;
 use crate::export::PerSecond;
 use crate::intake::{DropKind, Origin, PublisherBook, Source};
+use crate::multi::{MultiBook, TrackList, TruthScan};
 use crate::output::{CsvError, CsvSink};
 use crate::pairing::{Arrival, EstimatorTrack};
 use crate::procstat::{clock_ticks_per_s, CoreTracker, ProcessTracker};
@@ -81,13 +82,16 @@ pub struct Analyzer {
     intake: PublisherBook,
     per_second: Option<PerSecond>,
     notes: Vec<String>,
+    multi: MultiBook,
 }
 
 impl Analyzer {
     pub fn new(cfg: AnalyzerConfig, csv: Option<CsvSink>) -> Self {
         let mut procs = ProcessTracker::default();
         procs.track("monitor", std::process::id());
+        let multi = MultiBook::new(cfg.deadline_ns, Vec::new(), None);
         Self {
+            multi,
             cfg,
             csv,
             csv_error: None,
@@ -119,6 +123,13 @@ impl Analyzer {
         self
     }
 
+    /// Multi-target: the trackers that must answer every scan from seq 0, and where the per-scan
+    /// rows go (scans.csv, [`crate::multi::SCANS_CSV_HEADER`]).
+    pub fn with_trackers(mut self, expected: Vec<String>, scans_csv: Option<CsvSink>) -> Self {
+        self.multi = MultiBook::new(self.cfg.deadline_ns, expected, scans_csv);
+        self
+    }
+
     /// The radar publish -> estimate publish histogram of every estimator (for `--histogram`).
     pub fn publish_latencies(&self) -> BTreeMap<String, NsHistogram> {
         self.estimators
@@ -135,12 +146,15 @@ impl Analyzer {
     }
 
     pub fn handle(&mut self, event: Event) -> Step {
-        let now_ns = match event {
+        let now_ns = match &event {
             Event::Radar { recv_ns, .. }
             | Event::Truth { recv_ns, .. }
             | Event::Estimate { recv_ns, .. }
-            | Event::Status { recv_ns, .. } => recv_ns,
-            Event::Tick { now_ns } | Event::Shutdown { now_ns } => now_ns,
+            | Event::Status { recv_ns, .. }
+            | Event::Scan { recv_ns, .. }
+            | Event::TruthScan { recv_ns, .. }
+            | Event::TrackList { recv_ns, .. } => *recv_ns,
+            Event::Tick { now_ns } | Event::Shutdown { now_ns } => *now_ns,
         };
         if self.start_ns.is_none() {
             self.start_ns = Some(now_ns);
@@ -167,6 +181,17 @@ impl Analyzer {
                 recv_ns,
                 from,
             } => self.on_status(sample, recv_ns, from),
+            Event::Scan {
+                header,
+                detections,
+                from,
+                ..
+            } => {
+                let verdict = self.multi.on_scan(&header, detections);
+                self.intake.book(from, Source::Scan, None, verdict);
+            }
+            Event::TruthScan { scan, from, .. } => self.on_truth_scan(*scan, from),
+            Event::TrackList { list, from, .. } => self.on_track_list(list, from),
             Event::Tick { now_ns } => self.sample_proc(now_ns),
             Event::Shutdown { now_ns } => {
                 self.sample_proc(now_ns);
@@ -189,6 +214,22 @@ impl Analyzer {
             self.sample_proc(now_ns);
         }
         step
+    }
+
+    fn on_truth_scan(&mut self, scan: TruthScan, from: Origin) {
+        let verdict = self.multi.on_truth(scan);
+        self.intake.book(from, Source::TruthScan, None, verdict);
+    }
+
+    fn on_track_list(&mut self, list: Box<TrackList>, from: Origin) {
+        let pid = list.header.pid;
+        match self.multi.on_list(list) {
+            Ok((name, pid)) => {
+                self.procs.track(&name, pid);
+                self.intake.book(from, Source::Tracks, Some(pid), Ok(()));
+            }
+            Err(kind) => self.intake.book(from, Source::Tracks, Some(pid), Err(kind)),
+        }
     }
 
     fn on_radar(&mut self, s: &RadarSample, recv_ns: u64, from: Origin) {
@@ -354,6 +395,9 @@ impl Analyzer {
             .keys()
             .chain(self.cfg.expected.iter())
             .collect();
+        if self.multi.active() && !self.multi.answered_through(last) {
+            return false;
+        }
         // Without any truth (CSV replay) only the estimates are waited for.
         let truth_done =
             !self.truth_seen || (self.truth.contains_key(&last) && self.pending.is_empty());
@@ -383,6 +427,9 @@ impl Analyzer {
                     .rms()
                     .map_or_else(|| "-".into(), |v| format!("{v:.2e}"))
             ));
+        }
+        if self.multi.active() {
+            line.push_str(&self.multi.status());
         }
         line
     }
@@ -510,6 +557,19 @@ impl Analyzer {
             .filter(|(_, b)| b.is_finite())
             .map(|(c, b)| (c.to_string(), CoreReport { busy_percent: b }))
             .collect();
+        let multi_target = self.multi.active().then(|| {
+            let cpu = |name: &str| loads.get(name).and_then(|l| l.cpu_percent.and_then(finite));
+            self.multi
+                .section(last_radar.or(self.multi.scan_last()), &cpu)
+        });
+        if let Some(m) = &multi_target {
+            if m.trackers
+                .values()
+                .any(|t| t.missing > 0 || t.duplicates > 0)
+            {
+                complete = false;
+            }
+        }
         let st = self.status;
         let us = |ns: u64| ns as f64 / 1e3;
         Report {
@@ -537,6 +597,7 @@ impl Analyzer {
             cores,
             slots: self.slots.section(margin),
             intake: self.intake.section(),
+            multi_target,
         }
     }
 
@@ -564,6 +625,9 @@ impl Analyzer {
             if let Err(e) = result {
                 csv_error = Some(e);
             }
+        }
+        if let Some(e) = self.multi.finish_csv() {
+            csv_error.get_or_insert(e);
         }
         (report, csv_error)
     }
@@ -817,7 +881,7 @@ mod tests {
         for key in ["pos_m", "psi_deg", "v_mps"] {
             assert!(e["rms"].get(key).is_some(), "{key}");
         }
-        assert_eq!(v["format"], "ycoo-report-v2");
+        assert_eq!(v["format"], "ycoo-report-v3");
         let back: Report = serde_json::from_value(v).expect("the report reads back");
         assert_eq!(back, r);
         checked(&r);

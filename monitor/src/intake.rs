@@ -68,6 +68,9 @@ pub enum Source {
     Truth,
     Estimate,
     Status,
+    Scan,
+    TruthScan,
+    Tracks,
 }
 
 impl Source {
@@ -77,6 +80,9 @@ impl Source {
             Source::Truth => "truth",
             Source::Estimate => "estimate",
             Source::Status => "emulator-status",
+            Source::Scan => "scan",
+            Source::TruthScan => "truth-scan",
+            Source::Tracks => "tracks",
         }
     }
 }
@@ -110,10 +116,12 @@ pub enum DropKind {
     TooManyProcesses,
     /// A seq that would fragment a seq set beyond its range cap.
     TooFragmented,
+    /// A truth scan or track list with the same vehicle or track id twice.
+    DuplicateId,
 }
 
 impl DropKind {
-    pub const ALL: [DropKind; 11] = [
+    pub const ALL: [DropKind; 12] = [
         DropKind::BadFlags,
         DropKind::NonFinite,
         DropKind::ImplausiblePosition,
@@ -125,6 +133,7 @@ impl DropKind {
         DropKind::TooManyNames,
         DropKind::TooManyProcesses,
         DropKind::TooFragmented,
+        DropKind::DuplicateId,
     ];
 
     pub fn name(self) -> &'static str {
@@ -140,6 +149,7 @@ impl DropKind {
             DropKind::TooManyNames => "too_many_names",
             DropKind::TooManyProcesses => "too_many_processes",
             DropKind::TooFragmented => "too_fragmented",
+            DropKind::DuplicateId => "duplicate_id",
         }
     }
 }
@@ -147,7 +157,8 @@ impl DropKind {
 /// What one publisher sent and what was dropped, in report.json.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct PublisherReport {
-    /// The service it published on (`radar`, `truth`, `estimate`, `emulator-status`).
+    /// The service it published on (`radar`, `truth`, `estimate`, `emulator-status`, `scan`,
+    /// `truth-scan`, `tracks`).
     pub service: String,
     /// Pid of the process that created the publisher (from iceoryx2's node id), if known.
     pub node_pid: Option<u32>,

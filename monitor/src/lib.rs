@@ -12,12 +12,14 @@
 //! | [`slots`] | logical estimator slots across processes: gaps, swap transients, radar faults; the judgement of every sample against the stream |
 //! | [`intake`] | the bounds of that judgement, drop kinds, the per-publisher account |
 //! | [`seqset`] | seq sets as ranges (memory by fragmentation, never by seq value) |
+//! | [`multi`] | multi-target: scans, truth scans and track lists paired by seq, GOSPA, id switches, latency per tracker |
 //! | [`export`] | `--histogram` (cyclictest text, HdrHistogram `.hgrm`) and `--per-second` CSV |
 
 pub mod analysis;
 pub mod events;
 pub mod export;
 pub mod intake;
+pub mod multi;
 pub mod output;
 pub mod pairing;
 pub mod procstat;

@@ -19,12 +19,17 @@
 //! analysis judges every sample ([`monitor::intake`]) and polls for SIGINT/SIGTERM between
 //! events, finishing its report within [`STOP_GRACE`] of one.
 //!
+//! Multi-target runs: the monitor also takes the run's scans (headers only), truth scans and
+//! track lists (polled every 5 ms; trackers are discovered from their lists) and writes
+//! `scans.csv`, one row per tracker and scan with its GOSPA ([`monitor::multi`]). The slices
+//! queued for the analysis are bounded by [`MAX_QUEUED_ELEMENTS`] (ingest waits beyond it).
+//!
 //! Exit codes: 0 complete run, 4 report written but the run is incomplete (a radar sample
 //! without all its estimates, or no end status), 1 failure, 2 bad input.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -54,6 +59,9 @@ use pipeline_rt::clock::monotonic_ns;
 const DRAIN_BATCH: usize = 8192;
 /// Events the ingest thread may queue ahead of the analysis.
 const CHANNEL_CAPACITY: usize = 1 << 16;
+/// Slice elements (truth vehicles, tracks) queued for the analysis at most (about 40 MB): beyond
+/// it the ingest waits, so a flood of large samples back-pressures iceoryx2, not the heap.
+const MAX_QUEUED_ELEMENTS: usize = 1 << 20;
 /// After SIGINT/SIGTERM the analysis takes what is queued for at most this long, then finishes.
 const STOP_GRACE: Duration = Duration::from_millis(200);
 
@@ -73,6 +81,9 @@ struct Args {
     /// Comma-separated estimator names that must answer every radar sample from seq 0.
     #[arg(long, value_delimiter = ',')]
     expect_estimators: Vec<String>,
+    /// Comma-separated tracker names (multi-target) that must answer every scan from seq 0.
+    #[arg(long, value_delimiter = ',')]
+    expect_trackers: Vec<String>,
     /// Nominal radar rate (sets the default deadline).
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
@@ -126,6 +137,7 @@ struct OutNames {
     report: PathBuf,
     summary: PathBuf,
     samples: PathBuf,
+    scans: PathBuf,
 }
 
 impl OutNames {
@@ -138,6 +150,7 @@ impl OutNames {
             report: name("report", "json"),
             summary: name("summary", "txt"),
             samples: name("samples", "csv"),
+            scans: name("scans", "csv"),
         }
     }
 }
@@ -200,7 +213,10 @@ fn run(args: Args) -> anyhow::Result<Report> {
         ))
         .into());
     }
-    let mut analyzer = Analyzer::new(cfg, Some(csv));
+    let scans_csv = CsvSink::with_header(&names.scans, &monitor::multi::SCANS_CSV_HEADER)
+        .with_context(|| format!("creating scans.csv in {}", args.out.display()))?;
+    let mut analyzer =
+        Analyzer::new(cfg, Some(csv)).with_trackers(args.expect_trackers.clone(), Some(scans_csv));
     if let Some(path) = &args.per_second {
         let ps = PerSecond::create(path, clock_ticks_per_s())
             .with_context(|| format!("creating --per-second {}", path.display()))?;
@@ -212,11 +228,13 @@ fn run(args: Args) -> anyhow::Result<Report> {
         .map(|path| (path, args.histogram_max_us));
     let (tx, rx) = bounded::<Event>(CHANNEL_CAPACITY);
     let stop = Arc::new(AtomicBool::new(false));
+    let queued = Arc::new(AtomicUsize::new(0));
     let analysis = {
         let stop = Arc::clone(&stop);
+        let queued = Arc::clone(&queued);
         std::thread::Builder::new()
             .name("analysis".into())
-            .spawn(move || analyse(analyzer, rx, stop, names, snapshot_ns, histogram))
+            .spawn(move || analyse(analyzer, rx, stop, &queued, names, snapshot_ns, histogram))
             .context("starting the analysis thread")?
     };
     // After the analysis thread exists, so that only this (ingest) thread becomes real-time.
@@ -225,7 +243,7 @@ fn run(args: Args) -> anyhow::Result<Report> {
             tracing::warn!("{w} (continuing without it)");
         }
     }
-    let ingest_result = ingest(&run_id, &tx, &stop, args.timeout_s);
+    let ingest_result = ingest(&run_id, &tx, &stop, &queued, args.timeout_s);
     // Whatever stopped the ingest, the analysis gets to finish its report (a full channel is
     // drained by it; a finished analysis has dropped its end and the send fails at once).
     let _ = tx.send(Event::Shutdown {
@@ -262,6 +280,7 @@ fn analyse(
     mut analyzer: Analyzer,
     rx: ChanRx<Event>,
     stop: Arc<AtomicBool>,
+    queued: &AtomicUsize,
     out: OutNames,
     snapshot_ns: Option<u64>,
     histogram: Option<(PathBuf, u64)>,
@@ -269,7 +288,9 @@ fn analyse(
     let mut next_snapshot_ns = snapshot_ns.map(|p| monotonic_ns() + p);
     let mut stop_by = None;
     while let Some(event) = next_event(&rx, &mut stop_by) {
+        let elements = event.elements();
         let step = analyzer.handle(event);
+        queued.fetch_sub(elements, Ordering::AcqRel);
         for note in &step.notes {
             tracing::info!("{note}");
         }
@@ -389,10 +410,81 @@ impl<P: ZeroCopySend + std::fmt::Debug + Copy + 'static> Tap<P> {
     }
 }
 
+/// A subscriber of a header + slice service (multi-target), polled; keeps each sample's publisher.
+struct SliceTap<
+    T: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    H: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+> {
+    subscriber: Subscriber<ipc::Service, [T], H>,
+}
+
+impl<
+        T: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+        H: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    > SliceTap<T, H>
+{
+    fn new(service: &pipeline_ipc::slices::SliceService<T, H>) -> anyhow::Result<Self> {
+        let name = service.name().as_str().to_string();
+        let subscriber = service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("create subscriber {name}: {e:?}"))?;
+        Ok(Self { subscriber })
+    }
+
+    /// Takes up to [`DRAIN_BATCH`] samples into the channel as `make(header, slice, receipt,
+    /// origin)`, waiting while the queued elements exceed [`MAX_QUEUED_ELEMENTS`].
+    fn drain(
+        &self,
+        tx: &ChanTx<Event>,
+        queued: &AtomicUsize,
+        stop: &AtomicBool,
+        make: fn(&H, &[T], u64, Origin) -> Event,
+    ) -> anyhow::Result<()> {
+        for _ in 0..DRAIN_BATCH {
+            let sample = self
+                .subscriber
+                .receive()
+                .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?;
+            let Some(sample) = sample else {
+                break;
+            };
+            let header = sample.header();
+            let from = Origin {
+                publisher_id: header.publisher_id().value(),
+                node_pid: header
+                    .node_id()
+                    .pid::<ipc::Service>()
+                    .ok()
+                    .and_then(|p| u32::try_from(p.value()).ok()),
+            };
+            let event = make(sample.user_header(), sample.payload(), monotonic_ns(), from);
+            drop(sample);
+            let n = event.elements();
+            // Back-pressure: wait while the analysis holds too many elements.
+            loop {
+                let q = queued.load(Ordering::Acquire);
+                if n == 0 || q == 0 || q + n <= MAX_QUEUED_ELEMENTS || stop.load(Ordering::Acquire)
+                {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            queued.fetch_add(n, Ordering::AcqRel);
+            // A closed channel means the analysis is over; the rest is dropped.
+            if tx.send(event).is_err() {
+                queued.fetch_sub(n, Ordering::AcqRel);
+            }
+        }
+        Ok(())
+    }
+}
+
 fn ingest(
     run_id: &RunId,
     tx: &ChanTx<Event>,
     stop: &AtomicBool,
+    queued: &AtomicUsize,
     timeout_s: Option<f64>,
 ) -> anyhow::Result<()> {
     let node = services::create_node(run_id, "monitor")?;
@@ -407,6 +499,11 @@ fn ingest(
         &services::status_service(&node, run_id)?,
         Some(&services::event_service(&node, run_id, services::STATUS)?),
     )?;
+    // Multi-target: track lists before scans (once the emulator sees this process subscribed to
+    // the scans, it already takes every list), truth scans between.
+    let lists = SliceTap::new(&services::tracks_service(&node, run_id)?)?;
+    let truth_scans = SliceTap::new(&services::truth_scan_service(&node, run_id)?)?;
+    let scans = SliceTap::new(&services::scan_service(&node, run_id)?)?;
     let radar = Tap::new(&services::radar_service(&node, run_id)?, None)?;
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
@@ -456,6 +553,31 @@ fn ingest(
             if rescue {
                 truth.drain(tx, |sample, recv_ns, from| Event::Truth {
                     sample,
+                    recv_ns,
+                    from,
+                })?;
+            }
+            if rescue {
+                // Scans, then their truth, then the lists (a list usually finds its truth).
+                scans.drain(tx, queued, stop, |h, d, recv_ns, from| Event::Scan {
+                    header: *h,
+                    detections: d.len(),
+                    recv_ns,
+                    from,
+                })?;
+                truth_scans.drain(tx, queued, stop, |h, v, recv_ns, from| Event::TruthScan {
+                    scan: Box::new(monitor::multi::TruthScan {
+                        header: *h,
+                        vehicles: v.to_vec(),
+                    }),
+                    recv_ns,
+                    from,
+                })?;
+                lists.drain(tx, queued, stop, |h, t, recv_ns, from| Event::TrackList {
+                    list: Box::new(monitor::multi::TrackList {
+                        header: *h,
+                        tracks: t.to_vec(),
+                    }),
                     recv_ns,
                     from,
                 })?;

@@ -79,13 +79,27 @@ pub struct CsvSink {
 impl CsvSink {
     /// Starts `target` (nothing appears under its name before [`Self::commit`]).
     pub fn create(target: &Path) -> Result<Self, CsvError> {
+        Self::with_header(target, &CSV_HEADER)
+    }
+
+    /// Starts `target` with another header (the multi-target `scans.csv`).
+    pub fn with_header(target: &Path, header: &[&str]) -> Result<Self, CsvError> {
         let file = AtomicFile::create(target)?;
         let mut sink = Self {
             path: target.to_path_buf(),
             writer: csv::Writer::from_writer(file),
         };
-        sink.write(CSV_HEADER)?;
+        sink.write(header)?;
         Ok(sink)
+    }
+
+    /// Writes one row of fields (quoted by the `csv` crate where needed).
+    pub fn write_fields<I, T>(&mut self, record: I) -> Result<(), CsvError>
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
+        self.write(record)
     }
 
     fn write<I, T>(&mut self, record: I) -> Result<(), CsvError>

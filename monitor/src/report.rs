@@ -23,7 +23,10 @@ use crate::stats::{LatencyUs, PercentilesNs};
 /// or the meaning of a field changes, and regenerate `report.schema.json`.
 /// v2: the `intake` section (samples dropped per publisher and kind); `radar.received` and the
 /// slot window count accepted samples only; `gaps_not_listed` / `radar_gaps_not_listed`.
-pub const REPORT_FORMAT: &str = "ycoo-report-v2";
+/// v3: the `multi_target` section (scans, truth scans, track lists per tracker: GOSPA, id
+/// switches, latency); intake sources `scan`, `truth-scan`, `tracks` and the drop kind
+/// `duplicate_id`.
+pub const REPORT_FORMAT: &str = "ycoo-report-v3";
 
 /// `Some(v)` for a finite `v`, else `None` (NaN and infinities cannot be written as JSON).
 pub fn finite(v: f64) -> Option<f64> {
@@ -90,6 +93,9 @@ pub struct Report {
     /// Samples the monitor refused, per publisher and kind, and the bounds it applied (see
     /// [`crate::intake`]).
     pub intake: crate::intake::IntakeSection,
+    /// Multi-target runs: scans, truth scans and every tracker's track lists (`null` in a
+    /// single-target run; see [`crate::multi`]).
+    pub multi_target: Option<crate::multi::MultiTargetSection>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -266,40 +272,43 @@ impl Report {
             f1(Some(self.deadline_us)),
             if self.complete { "yes" } else { "NO" }
         ));
-        s.push_str(&format!(
-            "{:<14} {:<11} {:>7} {:>5} {:>4} {:>5} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8} | {:>6} | {:>10} {:>10} {:>10}\n",
-            "estimator", "algo", "est", "miss", "dup", "dlmis",
-            "p50 us", "p90 us", "p99 us", "p99.9 us", "max us",
-            "step p50", "step p99", "cpu %",
-            "rms pos m", "rms psi deg", "rms v m/s"
-        ));
-        for (name, e) in &self.estimators {
-            let l = &e.latency_us;
+        // A multi-target run without estimators has no estimator table.
+        if !self.estimators.is_empty() || self.multi_target.is_none() {
             s.push_str(&format!(
-                "{:<14} {:<11} {:>7} {:>5} {:>4} {:>5} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>6}ns {:>6}ns | {:>6} | {:>10} {:>10} {:>10}\n",
-                name, e.algo, e.estimates, e.missing, e.duplicates, e.deadline_misses,
-                f1(l.p50), f1(l.p90), f1(l.p99), f1(l.p999), f1(l.max),
-                ns(e.compute_ns.p50), ns(e.compute_ns.p99), f1(e.cpu_percent),
-                g(e.rms.pos_m), g(e.rms.psi_deg), g(e.rms.v_mps)
+                "{:<14} {:<11} {:>7} {:>5} {:>4} {:>5} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8} | {:>6} | {:>10} {:>10} {:>10}\n",
+                "estimator", "algo", "est", "miss", "dup", "dlmis",
+                "p50 us", "p90 us", "p99 us", "p99.9 us", "max us",
+                "step p50", "step p99", "cpu %",
+                "rms pos m", "rms psi deg", "rms v m/s"
             ));
+            for (name, e) in &self.estimators {
+                let l = &e.latency_us;
+                s.push_str(&format!(
+                    "{:<14} {:<11} {:>7} {:>5} {:>4} {:>5} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>6}ns {:>6}ns | {:>6} | {:>10} {:>10} {:>10}\n",
+                    name, e.algo, e.estimates, e.missing, e.duplicates, e.deadline_misses,
+                    f1(l.p50), f1(l.p90), f1(l.p99), f1(l.p999), f1(l.max),
+                    ns(e.compute_ns.p50), ns(e.compute_ns.p99), f1(e.cpu_percent),
+                    g(e.rms.pos_m), g(e.rms.psi_deg), g(e.rms.v_mps)
+                ));
+            }
+            s.push_str(
+                "latency = radar publish -> estimate publish (dlmis: over the deadline); step = thread \
+                 CPU time of one radar sample's step_to; cpu % = share of one core; receipt at the monitor: ",
+            );
+            let receipts: Vec<String> = self
+                .estimators
+                .iter()
+                .map(|(n, e)| {
+                    format!(
+                        "{n} p50 {} / p99 {} us",
+                        f1(e.receipt_latency_us.p50),
+                        f1(e.receipt_latency_us.p99)
+                    )
+                })
+                .collect();
+            s.push_str(&receipts.join(", "));
+            s.push('\n');
         }
-        s.push_str(
-            "latency = radar publish -> estimate publish (dlmis: over the deadline); step = thread \
-             CPU time of one radar sample's step_to; cpu % = share of one core; receipt at the monitor: ",
-        );
-        let receipts: Vec<String> = self
-            .estimators
-            .iter()
-            .map(|(n, e)| {
-                format!(
-                    "{n} p50 {} / p99 {} us",
-                    f1(e.receipt_latency_us.p50),
-                    f1(e.receipt_latency_us.p99)
-                )
-            })
-            .collect();
-        s.push_str(&receipts.join(", "));
-        s.push('\n');
         let procs: Vec<String> = self
             .processes
             .iter()
@@ -311,6 +320,9 @@ impl Report {
                 )
             })
             .collect();
+        if let Some(m) = &self.multi_target {
+            s.push_str(&m.summary_lines());
+        }
         s.push_str(&format!("processes: {}\n", procs.join(", ")));
         let cores: Vec<String> = self
             .cores

@@ -140,8 +140,7 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
         cut -= 1;
     }
     let scene_name = encode_name(if cut == 0 { "scene" } else { &label[..cut] })?;
-    let mut stream =
-        traffic::ScanStream::new(scene, a.seed).context("starting the scan stream")?;
+    let mut stream = traffic::ScanStream::new(scene, a.seed).context("starting the scan stream")?;
 
     quiet_iceoryx_logs();
     if let Err(w) = rt::set_timer_slack_ns(1) {
@@ -318,7 +317,10 @@ mod tests {
         assert_eq!(load_scene("crossing", None).unwrap().radar.rate_hz, 20.0);
         let s = load_scene("scale-100", Some(100.0)).unwrap();
         assert_eq!((s.vehicles.len(), s.radar.rate_hz), (100, 100.0));
-        assert_eq!(load_scene("crossing", Some(5.0)).unwrap().radar.rate_hz, 5.0);
+        assert_eq!(
+            load_scene("crossing", Some(5.0)).unwrap().radar.rate_hz,
+            5.0
+        );
         assert!(load_scene("no-such-scene", None).is_err());
         assert!(load_scene("crossing", Some(0.0)).is_err());
     }

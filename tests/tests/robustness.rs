@@ -19,13 +19,14 @@ fn a_stalled_estimator_never_blocks_the_emulator_or_the_others() {
     t.estimator_args(&["--scenario", "lane_change"]);
     t.estimator("steady", Algo::Luenberger);
     t.estimator("stalled", Algo::Luenberger).expected = false;
-    t.emulator(&["--duration", "3", "--noise", "none"]);
+    t.emulator(&["--duration", "4.5", "--noise", "none"]);
     let mut p = t.start();
     let (steady, stalled) = (estimator_label("steady"), estimator_label("stalled"));
     std::thread::sleep(Duration::from_millis(700));
-    // Stopped for far longer than its 64-sample radar buffer lasts at 1 kHz.
+    // Stopped for far longer than its radar buffer (pipeline_ipc::services::STALL_SAMPLES, 2.05 s
+    // at 1 kHz) lasts.
     p.signal(&stalled, Signal::Stop).expect("stalled");
-    std::thread::sleep(Duration::from_millis(1200));
+    std::thread::sleep(Duration::from_millis(3000));
     p.signal(&stalled, Signal::Cont).expect("stalled");
     assert_eq!(p.wait_code(EMULATOR), 0, "{}", p.log(EMULATOR));
     assert_eq!(
@@ -38,7 +39,7 @@ fn a_stalled_estimator_never_blocks_the_emulator_or_the_others() {
 
     let r = p.report();
     let samples = u(&r["radar"]["samples"]);
-    assert_eq!(samples, 3001, "the emulator published every sample");
+    assert_eq!(samples, 4501, "the emulator published every sample");
     let steady = &r["estimators"]["steady"];
     assert_eq!(u(&steady["estimates"]), samples);
     assert_eq!(u(&steady["missing"]), 0);

@@ -40,10 +40,8 @@ fn a_short_soak_with_swaps_crashes_and_bad_samples_has_no_unexplained_loss() {
         "--seed",
         "5",
     ]));
-    // SCHED_FIFO (CI runs as root; refused, it is a warning): without it a loaded 2-core VM
-    // stalls the emulator for longer than the radar buffer, and the soak rightly counts the
-    // loss (measured: 222 samples over 10 minutes under load).
-    argv.extend(strings(&["--rt-priority", "40"]));
+    // No SCHED_FIFO: the subscriber buffers hold 1 s at 2 kHz (pipeline_ipc::services::
+    // ABSORBED_STALL_MS), so an emulator woken late by a loaded VM loses nothing.
     argv.extend(["--out".into(), out.path().display().to_string()]);
     argv.extend(["--json".into(), json.display().to_string()]);
     let mut soak = Process::spawn(

@@ -161,7 +161,7 @@ fn a_long_gap_in_a_file_re_acquires_instead_of_integrating_it() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
 
     /// Rogue samples sprinkled into a legitimate stream: never a panic, every legitimate sample
     /// after the first is answered, and no sample takes long (bounded internal steps: this test

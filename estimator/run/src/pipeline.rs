@@ -27,7 +27,7 @@ use pipeline_rt as rt;
 use pipeline_rt::clock::{monotonic_ns, thread_cpu_ns};
 use shared_types::payload::decode_name;
 use shared_types::payload::{
-    encode_name, Estimate, RadarSample, NAME_LEN, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
+    encode_instance_name, Estimate, RadarSample, NAME_LEN, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
 };
 
 use estimator_core::tracker::{Refusal, Tracker};
@@ -274,7 +274,8 @@ impl Worker {
 pub fn serve(settings: Settings) -> anyhow::Result<()> {
     quiet_iceoryx_logs();
     let run_id = RunId::new(&settings.run_id).map_err(|e| BadInput(e.to_string()))?;
-    let name = encode_name(&settings.name).map_err(|e| BadInput(format!("--name: {e}")))?;
+    let name =
+        encode_instance_name(&settings.name).map_err(|e| BadInput(format!("--name: {e}")))?;
     let tag = format!("estimator[{}]", settings.name);
     if let Err(w) = rt::set_timer_slack_ns(1) {
         tracing::warn!("{tag}: {w}");
@@ -443,7 +444,9 @@ fn serve_predictive(radar: &Receiver<RadarSample>, worker: &mut Worker) -> anyho
                 if monotonic_ns() > until_ns {
                     break;
                 }
-                std::hint::spin_loop();
+                // sched_yield, not a pause: estimators sharing a core poll in the same window, and
+                // a yield lets the other one look too instead of waiting for the next tick.
+                std::thread::yield_now();
             }
             match newest {
                 Some(publish_ns) => {

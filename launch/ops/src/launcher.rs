@@ -15,7 +15,13 @@
 //! stragglers. Dropping the [`Pipeline`] (also on an error or a panic) stops whatever still runs
 //! the same way and removes the run's iceoryx2 resources (`/dev/shm/iox2_*`, `/tmp/iceoryx2`).
 //!
-//! Files in the out directory, per process label (`monitor`, `emulator`, `estimator-NAME`):
+//! Multi-target runs ([`TrackerSpec`]): every `tracker-run` starts after the estimators (each
+//! creates its track-list publisher before its scan subscriber) and counts as a subscriber the
+//! emulator waits for (with `--scene` it counts scan subscribers: trackers + the monitor); the
+//! monitor gets `--expect-trackers`; trackers are stopped like the estimators.
+//!
+//! Files in the out directory, per process label (`monitor`, `emulator`, `estimator-NAME`,
+//! `tracker-NAME`):
 //! `LABEL.log` (stderr) and `LABEL.stdout`; the emulator's summary goes to `emulator.json`, the
 //! monitor writes `report.json`, `samples.csv` and `summary.txt`.
 
@@ -83,6 +89,46 @@ impl EstimatorSpec {
     }
 }
 
+/// The label (and log file stem) of the tracker named `name`.
+pub fn tracker_label(name: &str) -> String {
+    format!("tracker-{name}")
+}
+
+/// One `tracker-run` process (multi-target).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackerSpec {
+    /// Its name on the wire (and in the report).
+    pub name: String,
+    pub algo: Algo,
+    /// Must it answer every scan from seq 0 (the monitor's `--expect-trackers`)?
+    pub expected: bool,
+    /// Arguments for this tracker only (after [`PipelineSpec::tracker_args`]).
+    pub args: Vec<String>,
+}
+
+impl TrackerSpec {
+    /// Parses `ALGO` or `NAME=ALGO` like [`EstimatorSpec::parse`]; `ycoo` and `luenberger`
+    /// cannot start tracks and are refused.
+    pub fn parse(entry: &str) -> Result<Self, LaunchError> {
+        let e = EstimatorSpec::parse(entry)?;
+        if matches!(e.algo, Algo::Ycoo | Algo::Luenberger) {
+            return Err(LaunchError::BadEstimator {
+                entry: entry.to_string(),
+                reason: format!(
+                    "{} cannot start tracks (it assumes the true initial state): use ekf, imm or ycoo-robust",
+                    e.algo
+                ),
+            });
+        }
+        Ok(Self {
+            name: e.name,
+            algo: e.algo,
+            expected: true,
+            args: Vec::new(),
+        })
+    }
+}
+
 /// An extra estimator process that speaks the wire ABI (e.g. the Python peer of
 /// `bench/peers/live.sh`); started after the estimators, counted as a radar subscriber.
 #[derive(Debug, Clone, PartialEq)]
@@ -138,6 +184,10 @@ pub struct PipelineSpec {
     /// Arguments of every estimator (e.g. `--scenario S` or `--init ..`, `--wait`, `--dt`).
     pub estimator_args: Vec<String>,
     pub peers: Vec<PeerSpec>,
+    /// Multi-target trackers (`tracker-run`).
+    pub trackers: Vec<TrackerSpec>,
+    /// Arguments of every tracker (e.g. `--meas-sigma-m`, `--p-detect`, `--threads`, `--wait`).
+    pub tracker_args: Vec<String>,
     /// The emulator's feed and options (e.g. `--scenario S --noise paper --seed 1 --duration 10`).
     pub emulator_args: Vec<String>,
     /// The monitor's options (e.g. `--quiet`, `--timeout-s 100`).
@@ -160,6 +210,8 @@ impl PipelineSpec {
             estimators: Vec::new(),
             estimator_args: Vec::new(),
             peers: Vec::new(),
+            trackers: Vec::new(),
+            tracker_args: Vec::new(),
             emulator_args: Vec::new(),
             monitor_args: Vec::new(),
             rate_hz: None,
@@ -169,9 +221,10 @@ impl PipelineSpec {
         }
     }
 
-    /// Radar subscribers the emulator waits for: every estimator, every peer and the monitor.
+    /// Subscribers the emulator waits for: every estimator, every peer, every tracker and the
+    /// monitor (radar subscribers, or scan subscribers with `--scene`).
     pub fn radar_subscribers(&self) -> usize {
-        self.estimators.len() + self.peers.len() + 1
+        self.estimators.len() + self.peers.len() + self.trackers.len() + 1
     }
 
     /// Names the monitor must see answer every radar sample.
@@ -205,6 +258,15 @@ impl PipelineSpec {
         if !expected.is_empty() {
             a.extend(["--expect-estimators".into(), expected.join(",")]);
         }
+        let trackers: Vec<&str> = self
+            .trackers
+            .iter()
+            .filter(|t| t.expected)
+            .map(|t| t.name.as_str())
+            .collect();
+        if !trackers.is_empty() {
+            a.extend(["--expect-trackers".into(), trackers.join(",")]);
+        }
         a.extend(self.monitor_args.iter().cloned());
         a
     }
@@ -220,6 +282,20 @@ impl PipelineSpec {
         a.extend(self.common(self.cpus.estimators));
         a.extend(self.estimator_args.iter().cloned());
         a.extend(e.args.iter().cloned());
+        a
+    }
+
+    /// The command line of tracker `t`.
+    pub fn tracker_argv(&self, t: &TrackerSpec) -> Vec<String> {
+        let mut a = vec![
+            "--algo".to_string(),
+            t.algo.name().to_string(),
+            "--name".into(),
+            t.name.clone(),
+        ];
+        a.extend(self.common(self.cpus.estimators));
+        a.extend(self.tracker_args.iter().cloned());
+        a.extend(t.args.iter().cloned());
         a
     }
 
@@ -388,6 +464,9 @@ impl Pipeline {
         for peer in p.spec.peers.clone() {
             p.spawn_peer(&peer)?;
         }
+        for t in p.spec.trackers.clone() {
+            p.spawn_tracker(&t)?;
+        }
         p.spawn_emulator(p.spec.radar_subscribers())?;
         tracing::info!(
             run = %p.spec.run_id,
@@ -443,6 +522,14 @@ impl Pipeline {
         let args = self.spec.estimator_argv(e);
         self.estimators.push(label.clone());
         self.spawn(&label, "estimator-run", &args)
+    }
+
+    /// Starts tracker `t` (stopped and watched like an estimator).
+    pub fn spawn_tracker(&mut self, t: &TrackerSpec) -> Result<&mut Process, LaunchError> {
+        let label = tracker_label(&t.name);
+        let args = self.spec.tracker_argv(t);
+        self.estimators.push(label.clone());
+        self.spawn(&label, "tracker-run", &args)
     }
 
     pub fn spawn_peer(&mut self, peer: &PeerSpec) -> Result<&mut Process, LaunchError> {

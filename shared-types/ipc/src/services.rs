@@ -105,26 +105,44 @@ pub struct PubSubSettings {
     pub max_subscribers: usize,
 }
 
-/// Radar: one emulator, every estimator plus the monitor subscribe; 64 ms of buffer at 1 kHz.
-/// No history: a late estimator starts with the next sample (the emulator waits for the expected
+/// The longest stall the pipeline absorbs without losing a sample: a process stopped (SIGSTOP, a
+/// page-in, a descheduled VM) for up to [`ABSORBED_STALL_MS`] at up to [`ABSORBED_RATE_HZ`], with
+/// [`MAX_ESTIMATORS`] estimators. Every subscriber buffer below holds that many samples *per
+/// publisher connection* (iceoryx2 keeps one queue per publisher-subscriber pair, so the monitor's
+/// estimate buffer needs one stall's worth per estimator, not times 16), and the monitor's
+/// internal queues (`monitor/src/main.rs`: 65 536 batches, 1 Mi elements; 100 000 pending
+/// estimates in the analysis) hold the `(MAX_ESTIMATORS + 2) * STALL_SAMPLES` = 36 864 samples of
+/// one stall. A stalled reader then finds every sample still queued when it resumes and answers
+/// it late (counted as late, a deadline miss); a stall beyond the limit loses the oldest samples
+/// (the publishers never block), which the soak reports as explained loss with its cause.
+pub const ABSORBED_STALL_MS: usize = 1000;
+/// The fastest radar rate for which [`ABSORBED_STALL_MS`] holds.
+pub const ABSORBED_RATE_HZ: usize = 2000;
+/// Samples of one absorbed stall, rounded up to a power of two: 2048.
+pub const STALL_SAMPLES: usize = (ABSORBED_STALL_MS * ABSORBED_RATE_HZ / 1000).next_power_of_two();
+
+/// Radar: one emulator, every estimator plus the monitor subscribe; [`STALL_SAMPLES`] of buffer
+/// (1 s at 2 kHz; about 1 MiB of shared memory per publisher with 20 subscribers). No history: a late estimator starts with the next sample (the emulator waits for the expected
 /// subscribers before its first sample, see `sensor-emulator --wait-for-subscribers`).
 pub const RADAR_SETTINGS: PubSubSettings = PubSubSettings {
     history_size: 0,
-    subscriber_max_buffer_size: 64,
+    subscriber_max_buffer_size: STALL_SAMPLES,
     max_publishers: 2,
     max_subscribers: MAX_ESTIMATORS + 4,
 };
-/// Truth: read by the monitor (and tools).
+/// Truth: read by the monitor (and tools); [`STALL_SAMPLES`] of buffer.
 pub const TRUTH_SETTINGS: PubSubSettings = PubSubSettings {
     history_size: 0,
-    subscriber_max_buffer_size: 1024,
+    subscriber_max_buffer_size: STALL_SAMPLES,
     max_publishers: 2,
     max_subscribers: 4,
 };
-/// Estimates: every estimator publishes, the monitor subscribes with a deep buffer.
+/// Estimates: every estimator publishes, the monitor subscribes; per estimator two absorbed
+/// stalls of buffer (a stalled estimator's catch-up burst lands while the monitor may itself be
+/// stalled).
 pub const ESTIMATE_SETTINGS: PubSubSettings = PubSubSettings {
     history_size: 0,
-    subscriber_max_buffer_size: 4096,
+    subscriber_max_buffer_size: 2 * STALL_SAMPLES,
     max_publishers: MAX_ESTIMATORS,
     max_subscribers: 4,
 };

@@ -3,11 +3,17 @@
 //! core polling (`--wait spin`).
 //!
 //! The stream carries its publish time (CLOCK_MONOTONIC, the same clock on one host). From the
-//! publish times the waiter learns the period (median of the recent intervals) and predicts the
-//! next publish. It asks to be woken a margin before it, and to poll until a window after it:
+//! publish times the waiter learns the period (median of the recent intervals) and the publisher's
+//! *grid*: a publisher paced by absolute deadlines publishes at `anchor + k * period` plus its own
+//! wake-up lateness, so the grid follows the earliest publishes (an earlier one moves it back at
+//! once, later ones pull it forward by 1/64 of their offset, which follows clock drift) and the
+//! next publish is predicted on the grid, never later than it will come. Predicting from the last
+//! publish instead would add the jitter of two publishes. It asks to be woken a margin before the
+//! prediction, and to poll until a window after it:
 //!
-//! * margin = p99 of this process's own wake-up lateness + p99 of how early samples came against
-//!   the prediction + a guard;
+//! * margin = p90 of this process's own wake-up lateness + p99 of how early samples came against
+//!   the prediction + a guard (p90, not p99: every microsecond of margin is polled at every
+//!   sample, while a late wake-up only costs that sample the lateness);
 //! * window = p99 of how late samples came + a guard.
 //!
 //! Both percentiles are taken over the last [`HISTORY`] observations, so they follow the machine.
@@ -26,11 +32,12 @@ pub const MIN_INTERVALS: usize = 8;
 /// Added to the margin and the window, ns.
 pub const GUARD_NS: i64 = 15_000;
 
-/// A ring of the last [`HISTORY`] values with a cached 99th percentile.
+/// A ring of the last [`HISTORY`] values with cached 90th and 99th percentiles.
 #[derive(Debug, Clone)]
 struct Window {
     values: Vec<i64>,
     next: usize,
+    p90: i64,
     p99: i64,
     since_update: usize,
 }
@@ -40,6 +47,7 @@ impl Window {
         Self {
             values: Vec::with_capacity(HISTORY),
             next: 0,
+            p90: 0,
             p99: 0,
             since_update: 0,
         }
@@ -58,9 +66,17 @@ impl Window {
             self.since_update = 0;
             let mut sorted = self.values.clone();
             sorted.sort_unstable();
-            let k = ((sorted.len() as f64) * 0.99).ceil() as usize;
-            self.p99 = sorted[k.clamp(1, sorted.len()) - 1];
+            let at = |q: f64| {
+                let k = ((sorted.len() as f64) * q).ceil() as usize;
+                sorted[k.clamp(1, sorted.len()) - 1]
+            };
+            self.p90 = at(0.90);
+            self.p99 = at(0.99);
         }
+    }
+
+    fn p90(&self) -> i64 {
+        self.p90
     }
 
     fn p99(&self) -> i64 {
@@ -70,6 +86,7 @@ impl Window {
     fn clear(&mut self) {
         self.values.clear();
         self.next = 0;
+        self.p90 = 0;
         self.p99 = 0;
         self.since_update = 0;
     }
@@ -79,6 +96,8 @@ impl Window {
 #[derive(Debug, Clone)]
 pub struct PredictiveWaiter {
     last_publish_ns: Option<u64>,
+    /// The publisher's grid point of the last sample (its nominal publish time), ns.
+    grid_ns: Option<u64>,
     intervals: Vec<u64>,
     period_ns: Option<u64>,
     off_period_streak: u32,
@@ -102,6 +121,7 @@ impl PredictiveWaiter {
     pub fn new() -> Self {
         Self {
             last_publish_ns: None,
+            grid_ns: None,
             intervals: Vec::with_capacity(16),
             period_ns: None,
             off_period_streak: 0,
@@ -119,7 +139,7 @@ impl PredictiveWaiter {
 
     /// The margin before the predicted publish at which to wake, ns.
     pub fn margin_ns(&self) -> i64 {
-        let m = self.lateness.p99().max(0) + self.early.p99().max(0) + GUARD_NS;
+        let m = self.lateness.p90().max(0) + self.early.p99().max(0) + GUARD_NS;
         match self.period_ns {
             Some(p) => m.min(p as i64 / 2),
             None => m,
@@ -137,7 +157,31 @@ impl PredictiveWaiter {
 
     /// The next predicted publish time, if the period is known.
     pub fn predicted_publish_ns(&self) -> Option<u64> {
-        Some(self.last_publish_ns? + self.period_ns?)
+        let grid = self.grid_ns.or(self.last_publish_ns)?;
+        Some(grid + self.period_ns?)
+    }
+
+    /// Moves the grid to the sample published at `publish_ns` (see the module doc).
+    fn follow_grid(&mut self, publish_ns: u64) {
+        let (Some(grid), Some(p)) = (self.grid_ns, self.period_ns) else {
+            self.grid_ns = Some(publish_ns);
+            return;
+        };
+        let p = p as i64;
+        let d = publish_ns as i64 - grid as i64;
+        // The grid point nearest to this publish (a gap skips whole periods).
+        let k = (d + p / 2).div_euclid(p);
+        let nominal = grid as i64 + k * p;
+        let offset = publish_ns as i64 - nominal;
+        // Earlier than the grid: the grid was late, move it back at once; far earlier is a
+        // catch-up burst after a stall (published late, close together), not a phase.
+        self.grid_ns = Some(if offset < -(p / 4) {
+            nominal as u64
+        } else if offset < 0 {
+            publish_ns
+        } else {
+            (nominal + offset / 64) as u64
+        });
     }
 
     /// When to wake: `(wake_at_ns, poll_until_ns)`, or `None` (wait on the WaitSet instead).
@@ -170,8 +214,12 @@ impl PredictiveWaiter {
             }
         }
         let Some(last) = self.last_publish_ns.replace(publish_ns) else {
+            self.grid_ns = Some(publish_ns);
             return;
         };
+        if publish_ns > last {
+            self.follow_grid(publish_ns);
+        }
         let Some(interval) = publish_ns.checked_sub(last).filter(|&i| i > 0) else {
             return; // reordered or repeated: nothing to learn
         };
@@ -208,6 +256,7 @@ impl PredictiveWaiter {
     /// Forgets the period (a change of rate): the waiter waits on the WaitSet until it is
     /// learned again.
     pub fn relearn(&mut self) {
+        self.grid_ns = self.last_publish_ns;
         self.intervals.clear();
         self.period_ns = None;
         self.off_period_streak = 0;
@@ -281,6 +330,22 @@ mod tests {
         }
         feed(&mut w, t + MS, 20, MS);
         assert_eq!(w.period_ns(), Some(MS));
+    }
+
+    #[test]
+    fn the_prediction_follows_the_grid_not_the_last_late_publish() {
+        let mut w = PredictiveWaiter::new();
+        let last = feed(&mut w, 0, 40, MS);
+        // a publish 300 us late: the next prediction stays on the grid
+        let _ = w.plan();
+        w.on_sample(last + MS + 300_000);
+        let predicted = w.predicted_publish_ns().expect("a prediction");
+        assert!(predicted.abs_diff(last + 2 * MS) < 10_000, "{predicted}");
+        // an early publish moves the grid back at once
+        let _ = w.plan();
+        w.on_sample(last + 2 * MS - 50_000);
+        let predicted = w.predicted_publish_ns().expect("a prediction");
+        assert_eq!(predicted, last + 3 * MS - 50_000);
     }
 
     #[test]

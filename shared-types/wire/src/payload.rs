@@ -282,6 +282,29 @@ pub fn encode_name(name: &str) -> Result<[u8; NAME_LEN], crate::BadName> {
     Ok(out)
 }
 
+/// Encodes an instance name (an estimator's or a tracker's `--name`): the project's one rule for
+/// names, 1 to 31 bytes of `[A-Za-z0-9_.-]`, not `.` or `..` (it also becomes part of an iceoryx2
+/// node name, which allows no other characters).
+pub fn encode_instance_name(name: &str) -> Result<[u8; NAME_LEN], crate::BadName> {
+    let bad = |reason| crate::BadName {
+        given: name.to_string(),
+        reason,
+    };
+    if name.is_empty() || name.len() >= NAME_LEN {
+        return Err(bad("must have 1 to 31 bytes"));
+    }
+    if !name
+        .bytes()
+        .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'.' | b'-'))
+    {
+        return Err(bad("only letters, digits, '_', '.' and '-' are allowed"));
+    }
+    if name == "." || name == ".." || name.contains("..") {
+        return Err(bad("must not be '.' or '..' or contain '..'"));
+    }
+    encode_name(name)
+}
+
 /// Decodes a NUL-padded name; invalid UTF-8 is replaced (a foreign publisher cannot crash us).
 pub fn decode_name(raw: &[u8; NAME_LEN]) -> String {
     let end = raw.iter().position(|&b| b == 0).unwrap_or(NAME_LEN);
@@ -684,6 +707,25 @@ mod tests {
         let mut garbage = [0xffu8; NAME_LEN];
         garbage[3] = 0;
         assert_eq!(decode_name(&garbage).chars().count(), 3);
+    }
+
+    #[test]
+    fn instance_names_follow_the_one_rule() {
+        for good in ["ekf", "ycoo-robust", "a.b_c-1", &"x".repeat(31)] {
+            assert!(encode_instance_name(good).is_ok(), "{good}");
+        }
+        for bad in [
+            "",
+            "ünï",
+            "a b",
+            "a/b",
+            "..",
+            "a..b",
+            &"x".repeat(32),
+            "tab\t",
+        ] {
+            assert!(encode_instance_name(bad).is_err(), "{bad:?}");
+        }
     }
 
     #[test]

@@ -8,6 +8,10 @@
 //! (the monitor's), emulator.json, and per process `LABEL.log` + `LABEL.stdout`. The monitor's
 //! summary is printed on stdout; everything else is logged on stderr (`RUST_LOG`).
 //!
+//! Multi-target (`--scene S`): the emulator publishes the scene's scans at its radar rate and
+//! `--trackers` (`tracker-run`, `--tracker-threads` each) track them, told the scene's radar
+//! (rate, sigma, P_D, clutter per scan); no estimators run. The monitor adds `scans.csv`.
+//!
 //! Exit codes: 0 every process ended cleanly and every radar seq has an estimate from every
 //! estimator; 1 otherwise; 2 bad arguments.
 
@@ -21,7 +25,7 @@ use cli_support::exit::{exit_code_for, BadInput};
 use pipeline_ipc::RunId;
 use pipeline_ops::launcher::{
     install_stop_signals, services_left, Cpus, EstimatorSpec, PeerSpec, Pipeline, PipelineSpec,
-    EMULATOR, MONITOR, MONITOR_INCOMPLETE,
+    TrackerSpec, EMULATOR, MONITOR, MONITOR_INCOMPLETE,
 };
 use pipeline_ops::LaunchError;
 
@@ -41,6 +45,8 @@ enum Wait {
     Waitset,
     /// Busy-poll (a whole core each).
     Spin,
+    /// Sleep to a learned margin before the next sample, poll a learned window, then the WaitSet.
+    Predictive,
 }
 
 impl Wait {
@@ -48,6 +54,7 @@ impl Wait {
         match self {
             Wait::Waitset => "waitset",
             Wait::Spin => "spin",
+            Wait::Predictive => "predictive",
         }
     }
 }
@@ -116,6 +123,23 @@ struct Args {
     /// Initial state X,Y,V,PSI_RAD of the estimators instead of the scenario's.
     #[arg(long)]
     init: Option<String>,
+    /// Passed to the monitor: a cyclictest-style latency histogram (radar publish -> estimate
+    /// publish) in FILE and one HdrHistogram `.hgrm` per estimator beside it.
+    #[arg(long)]
+    histogram: Option<PathBuf>,
+    /// Multi-target: publish the scans of this scene (built-in crossing, highway, scale-N, or a
+    /// scenes-v1 file) and run --trackers instead of the estimators.
+    #[arg(long, conflicts_with_all = ["csv", "init", "peer"])]
+    scene: Option<String>,
+    /// With --scene: the radar rate instead of the scene's (scale-N is generated at it).
+    #[arg(long, requires = "scene")]
+    scene_rate_hz: Option<f64>,
+    /// With --scene: comma-separated ALGO or NAME=ALGO of the trackers (ekf, imm, ycoo-robust).
+    #[arg(long, value_delimiter = ',', default_value = "ekf", value_parser = parse_tracker)]
+    trackers: Vec<TrackerSpec>,
+    /// With --scene: threads of each tracker (prediction, gating, update).
+    #[arg(long, default_value_t = 1)]
+    tracker_threads: usize,
     /// Seconds the monitor may take to end by itself after the emulator ended.
     #[arg(long, default_value_t = 30.0)]
     monitor_timeout_s: f64,
@@ -129,6 +153,94 @@ struct Args {
 
 fn parse_estimator(entry: &str) -> Result<EstimatorSpec, LaunchError> {
     EstimatorSpec::parse(entry)
+}
+
+fn parse_tracker(entry: &str) -> Result<TrackerSpec, LaunchError> {
+    TrackerSpec::parse(entry)
+}
+
+/// The scene's radar as `tracker-run` is told it (the emulator loads the scene the same way:
+/// a built-in name, else a file; `scale-N` at `rate_hz` is generated at that rate).
+fn scene_radar(scene: &str, rate_hz: Option<f64>) -> anyhow::Result<traffic::Radar> {
+    let scale_n = scene
+        .strip_prefix("scale-")
+        .and_then(|n| n.parse::<usize>().ok());
+    let mut radar = match (scale_n, rate_hz) {
+        (Some(n), Some(r)) => traffic::builtin::scale_scene(n, r, 0)?.radar,
+        _ => match traffic::builtin::builtin(scene) {
+            Ok(s) => s.radar,
+            Err(traffic::SceneError::UnknownScene { .. })
+                if std::path::Path::new(scene).exists() =>
+            {
+                traffic::scene_json::load(scene)?.radar
+            }
+            Err(e) => return Err(BadInput(format!("--scene {scene}: {e}")).into()),
+        },
+    };
+    if let Some(r) = rate_hz {
+        if !(r.is_finite() && r > 0.0 && r <= traffic::scene::MAX_RATE_HZ) {
+            return Err(BadInput(format!("--scene-rate-hz {r} must be in (0, 1000]")).into());
+        }
+        radar.rate_hz = r;
+    }
+    Ok(radar)
+}
+
+/// `--scene`: trackers instead of estimators, the scene's radar for the trackers, the monitor
+/// and the emulator.
+fn scene_spec(args: &Args, scene: &str, spec: &mut PipelineSpec) -> anyhow::Result<()> {
+    let radar = scene_radar(scene, args.scene_rate_hz)?;
+    if args.wait == Wait::Spin {
+        return Err(
+            BadInput("--wait spin: tracker-run waits with waitset or predictive".into()).into(),
+        );
+    }
+    if !(1..=256).contains(&args.tracker_threads) {
+        return Err(BadInput(format!(
+            "--tracker-threads {} must be 1..=256",
+            args.tracker_threads
+        ))
+        .into());
+    }
+    let names: Vec<&str> = args.trackers.iter().map(|t| t.name.as_str()).collect();
+    for (i, n) in names.iter().enumerate() {
+        if names[..i].contains(n) {
+            return Err(
+                BadInput(format!("tracker name '{n}' is given twice (use NAME=ALGO)")).into(),
+            );
+        }
+    }
+    spec.estimators.clear();
+    spec.estimator_args.clear();
+    spec.trackers = args.trackers.clone();
+    spec.rate_hz = Some(radar.rate_hz);
+    spec.tracker_args = vec![
+        "--meas-sigma-m".into(),
+        radar.sigma_x_m.max(radar.sigma_y_m).to_string(),
+        "--p-detect".into(),
+        radar.p_detect.to_string(),
+        "--clutter-per-scan".into(),
+        radar.clutter_per_scan.to_string(),
+        "--threads".into(),
+        args.tracker_threads.to_string(),
+        "--wait".into(),
+        args.wait.name().to_string(),
+    ];
+    spec.emulator_args = vec![
+        "--scene".into(),
+        scene.to_string(),
+        "--seed".into(),
+        args.seed.to_string(),
+    ];
+    if let Some(r) = args.scene_rate_hz {
+        spec.emulator_args
+            .extend(["--scene-rate-hz".into(), r.to_string()]);
+    }
+    if let Some(d) = args.duration {
+        spec.emulator_args
+            .extend(["--duration".into(), d.to_string()]);
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -207,6 +319,10 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
         "--wait".into(),
         args.wait.name().to_string(),
     ]);
+    if let Some(h) = &args.histogram {
+        spec.monitor_args
+            .extend(["--histogram".into(), h.display().to_string()]);
+    }
     if let Some(sigma) = args.meas_sigma {
         spec.estimator_args
             .extend(["--meas-sigma".into(), sigma.to_string()]);
@@ -237,6 +353,9 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
             expected: true,
         });
     }
+    if let Some(scene) = &args.scene {
+        scene_spec(args, scene, &mut spec)?;
+    }
     Ok(spec)
 }
 
@@ -244,15 +363,21 @@ fn run(args: Args) -> anyhow::Result<bool> {
     let spec = spec_of(&args)?;
     install_stop_signals();
     pipeline_ipc::housekeeping::quiet_iceoryx_logs();
-    let feed = match &args.csv {
-        Some(csv) => format!("csv {}", csv.display()),
-        None => format!("scenario {}", args.scenario),
+    let feed = match (&args.scene, &args.csv) {
+        (Some(scene), _) => format!("scene {scene}"),
+        (None, Some(csv)) => format!("csv {}", csv.display()),
+        (None, None) => format!("scenario {}", args.scenario),
     };
     let names: Vec<String> = spec
         .estimators
         .iter()
         .map(|e| format!("{}={}", e.name, e.algo.name()))
         .chain(spec.peers.iter().map(|p| p.name.clone()))
+        .chain(
+            spec.trackers
+                .iter()
+                .map(|t| format!("tracker {}={}", t.name, t.algo.name())),
+        )
         .collect();
     tracing::info!(
         "run '{}', {feed}, estimators {}, wait {}, output {}",

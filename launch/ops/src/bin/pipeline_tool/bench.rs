@@ -7,6 +7,7 @@
 //!   lateness; a deadline miss is a wake-up later than the deadline budget.
 
 use std::io::Read;
+use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -26,6 +27,19 @@ pub enum Wait {
     Waitset,
     /// Busy-poll the subscriber (a whole core).
     Spin,
+    /// Like `estimator-run --wait predictive`: sleep to a learned margin before the next sample,
+    /// poll a learned window, fall back to the WaitSet.
+    Predictive,
+}
+
+impl Wait {
+    fn name(self) -> &'static str {
+        match self {
+            Wait::Waitset => "waitset",
+            Wait::Spin => "spin",
+            Wait::Predictive => "predictive",
+        }
+    }
 }
 
 #[derive(clap::Args, Debug)]
@@ -36,9 +50,12 @@ pub struct HopArgs {
     /// Send rate (the radar rate).
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
-    /// How the subscriber waits: a WaitSet (like `estimator-run --wait waitset`) or busy polling.
+    /// How the subscriber waits: like `estimator-run --wait waitset|spin|predictive`.
     #[arg(long, value_enum, default_value_t = Wait::Waitset)]
     wait: Wait,
+    /// Also write the latency distribution as an HdrHistogram `.hgrm` file (microseconds).
+    #[arg(long)]
+    hgrm: Option<PathBuf>,
     /// CPU of the publisher (like the emulator).
     #[arg(long, default_value_t = 0)]
     cpu_pub: usize,
@@ -64,6 +81,9 @@ pub struct HopSubArgs {
     /// SCHED_FIFO priority (with mlockall).
     #[arg(long)]
     rt_priority: Option<i32>,
+    /// Write the latency distribution as an HdrHistogram `.hgrm` file.
+    #[arg(long)]
+    hgrm: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -80,6 +100,9 @@ pub struct TimerArgs {
     /// A wake-up later than this is a deadline miss; default: the period.
     #[arg(long)]
     deadline_us: Option<f64>,
+    /// Also write the lateness distribution as an HdrHistogram `.hgrm` file (microseconds).
+    #[arg(long)]
+    hgrm: Option<PathBuf>,
     /// SCHED_FIFO priority (with mlockall).
     #[arg(long)]
     rt_priority: Option<i32>,
@@ -91,6 +114,14 @@ fn realtime(tag: &str, priority: Option<i32>) {
             tracing::warn!("{tag}: {w}");
         }
     }
+}
+
+fn write_hgrm(path: Option<&std::path::Path>, h: &NsHistogram) -> anyhow::Result<()> {
+    if let Some(p) = path {
+        cli_support::atomic_file::write_atomic(p, monitor::export::hgrm(h).as_bytes())
+            .with_context(|| format!("writing --hgrm {}", p.display()))?;
+    }
+    Ok(())
 }
 
 fn json_latency(h: &NsHistogram) -> serde_json::Value {
@@ -125,6 +156,7 @@ pub fn timer(a: TimerArgs) -> anyhow::Result<()> {
             misses += 1;
         }
     }
+    write_hgrm(a.hgrm.as_deref(), &h)?;
     let mut v = json_latency(&h);
     v["deadline_misses"] = misses.into();
     v["deadline_us"] = (deadline_ns as f64 / 1e3).into();
@@ -152,15 +184,15 @@ pub fn hop(a: HopArgs) -> anyhow::Result<()> {
         &services::event_service(&node, &run, services::RADAR)?,
     )?;
     let exe = std::env::current_exe().context("locating pipeline-tool")?;
-    let wait = match a.wait {
-        Wait::Waitset => "waitset",
-        Wait::Spin => "spin",
-    };
+    let wait = a.wait.name();
     let mut cmd = Command::new(exe);
     cmd.args(["bench-hop-sub", "--run-id", run.as_str(), "--wait", wait])
         .args(["--cpu", &a.cpu_sub.to_string()]);
     if let Some(p) = a.rt_priority {
         cmd.args(["--rt-priority", &p.to_string()]);
+    }
+    if let Some(h) = &a.hgrm {
+        cmd.arg("--hgrm").arg(h);
     }
     let mut child = cmd
         .stdout(Stdio::piped())
@@ -207,6 +239,9 @@ pub fn hop_sub(a: HopSubArgs) -> anyhow::Result<()> {
     if let Err(w) = rt::pin_to_cpu(a.cpu) {
         tracing::warn!("bench-hop-sub: {w}");
     }
+    if let Err(w) = rt::set_timer_slack_ns(1) {
+        tracing::warn!("bench-hop-sub: {w}");
+    }
     realtime("bench-hop-sub", a.rt_priority);
     let node = services::create_node(&run, "bench-sub")?;
     let rx = Receiver::<RadarSample>::new(
@@ -235,6 +270,7 @@ pub fn hop_sub(a: HopSubArgs) -> anyhow::Result<()> {
                 }
             }
         }
+        Wait::Predictive => predictive_sub(&rx, &mut h)?,
         Wait::Waitset => {
             let ws = WaitSetBuilder::new()
                 .create::<ipc::Service>()
@@ -275,6 +311,88 @@ pub fn hop_sub(a: HopSubArgs) -> anyhow::Result<()> {
             }
         }
     }
+    write_hgrm(a.hgrm.as_deref(), &h)?;
     println!("{}", json_latency(&h));
     Ok(())
+}
+
+/// The subscriber loop of `estimator-run --wait predictive` (estimator/run/src/pipeline.rs), on a
+/// bare subscriber: sleep to the learned margin, poll the learned window, else one WaitSet wait.
+fn predictive_sub(rx: &Receiver<RadarSample>, h: &mut NsHistogram) -> anyhow::Result<()> {
+    use iceoryx2::waitset::WaitSetRunResult;
+    use pipeline_rt::predictive::PredictiveWaiter;
+    let ws = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let guard = ws
+        .attach_notification(rx)
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let mut waiter = PredictiveWaiter::new();
+    // Every pending sample; (newest publish time, the last one was seen).
+    let drain = |h: &mut NsHistogram| -> anyhow::Result<(Option<u64>, bool)> {
+        let mut newest = None;
+        while let Some(s) = rx.receive()? {
+            h.record(monotonic_ns().saturating_sub(s.publish_ns));
+            newest = Some(s.publish_ns);
+            if s.is_last() {
+                return Ok((newest, true));
+            }
+        }
+        Ok((newest, false))
+    };
+    loop {
+        if termination_requested() {
+            return Ok(());
+        }
+        if let Some((wake_ns, until_ns)) = waiter.plan() {
+            if wake_ns > monotonic_ns() {
+                rt::sleep_until_ns(wake_ns, termination_requested);
+                waiter.on_wake(wake_ns, monotonic_ns());
+            }
+            let mut got = None;
+            loop {
+                let (newest, last) = drain(h)?;
+                if last {
+                    return Ok(());
+                }
+                if newest.is_some() {
+                    got = newest;
+                    break;
+                }
+                if monotonic_ns() > until_ns {
+                    break;
+                }
+                // sched_yield, not a pause: estimators sharing a core poll in the same window, and
+                // a yield lets the other one look too instead of waiting for the next tick.
+                std::thread::yield_now();
+            }
+            if let Some(p) = got {
+                rx.clear_events()?;
+                waiter.on_sample(p);
+                continue;
+            }
+            waiter.on_miss();
+        }
+        let result = ws
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    if id.has_event_from(&guard) {
+                        let _ = rx.clear_events();
+                    }
+                    CallbackProgression::Continue
+                },
+                Duration::from_millis(10),
+            )
+            .map_err(|e| anyhow::anyhow!("wait: {e:?}"))?;
+        let (newest, last) = drain(h)?;
+        if last {
+            return Ok(());
+        }
+        if let Some(p) = newest {
+            waiter.on_sample(p);
+        }
+        if matches!(result, WaitSetRunResult::TerminationRequest) {
+            return Ok(());
+        }
+    }
 }

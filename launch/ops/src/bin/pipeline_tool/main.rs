@@ -9,11 +9,13 @@
 //! | `python-abi` | prints `launch/ycoo_wire.py`, the ABI for Python peers, generated from the same tables |
 //! | `bench-hop` | one bare iceoryx2 hop between two processes, same payload and wait strategy |
 //! | `bench-timer` | timer wake-up lateness floor: absolute sleeps at the radar rate |
+//! | `plot-latency` | a log-scale percentile plot (PNG) of `.hgrm` latency distributions |
 //!
 //! Listings and measurements go to stdout; diagnostics are `tracing` events on stderr
 //! (`RUST_LOG`). Exit codes: 0 success, 1 failure, 2 bad input.
 
 mod bench;
+mod plot;
 
 use std::process::ExitCode;
 
@@ -64,6 +66,8 @@ enum Command {
     BenchHopSub(bench::HopSubArgs),
     /// Timer wake-up lateness floor.
     BenchTimer(bench::TimerArgs),
+    /// Log-scale percentile plot (PNG) of .hgrm latency distributions.
+    PlotLatency(plot::PlotArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -98,6 +102,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::BenchHop(a) => bench::hop(a)?,
         Command::BenchHopSub(a) => bench::hop_sub(a)?,
         Command::BenchTimer(a) => bench::timer(a)?,
+        Command::PlotLatency(a) => plot::plot(a)?,
     }
     Ok(())
 }

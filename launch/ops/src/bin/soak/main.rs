@@ -124,6 +124,14 @@ pub struct Args {
     /// (passed as their `--rt-priority`; a refusal is their warning).
     #[arg(long)]
     rt_priority: Option<i32>,
+    /// Inject stalls: SIGSTOP, then SIGCONT after 50..MS ms (seeded), of the emulator, the
+    /// estimator and the monitor in turn; MS is 50 to the absorbed stall
+    /// (pipeline_ipc::services::ABSORBED_STALL_MS, 1000), within which nothing may be lost.
+    #[arg(long)]
+    stall_ms: Option<u64>,
+    /// How many stalls `--stall-ms` injects, spread over the run (default 3: one per process).
+    #[arg(long, default_value_t = 3, requires = "stall_ms")]
+    stalls: usize,
     /// Directory of the pipeline binaries (default: this executable's directory).
     #[arg(long)]
     bin_dir: Option<PathBuf>,
@@ -213,6 +221,20 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
     schedule.extend(crash_est.iter().map(|&t| (t, EventKind::CrashEstimator)));
     schedule.extend(crash_mon.iter().map(|&t| (t, EventKind::CrashMonitor)));
     schedule.extend(crash_emu.iter().map(|&t| (t, EventKind::CrashEmulator)));
+    if let Some(ms) = args.stall_ms {
+        let limit = pipeline_ipc::services::ABSORBED_STALL_MS as u64;
+        if !(50..=limit).contains(&ms) {
+            return Err(BadInput(format!("--stall-ms {ms} must be 50 to {limit}")).into());
+        }
+        if args.stalls == 0 || args.stalls > 1000 {
+            return Err(BadInput(format!("--stalls {} must be 1 to 1000", args.stalls)).into());
+        }
+        // Evenly between 10 % and 90 % of the run, 0.25 s after any other event's slot.
+        for k in 0..args.stalls {
+            let t = duration_s * (0.1 + 0.8 * (k as f64 + 0.5) / args.stalls as f64) + 0.25;
+            schedule.push((t, EventKind::Stall));
+        }
+    }
     schedule.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(Plan {
         run,
@@ -281,6 +303,8 @@ struct Soak {
     estimator: Option<usize>,
     monitor: Option<usize>,
     emulator: Option<usize>,
+    /// Stalls injected so far.
+    stalls_done: usize,
     generation: u32,
     segment: u32,
     emulator_starts: u32,
@@ -332,6 +356,7 @@ impl Soak {
             estimator: None,
             monitor: None,
             emulator: None,
+            stalls_done: 0,
             generation: 0,
             segment: 0,
             emulator_starts: 0,
@@ -507,6 +532,7 @@ impl Soak {
                     EventKind::CrashEstimator => self.crash_estimator()?,
                     EventKind::CrashMonitor => self.crash_monitor()?,
                     EventKind::CrashEmulator => self.crash_emulator()?,
+                    EventKind::Stall => self.stall(),
                     _ => {}
                 }
             }
@@ -580,6 +606,52 @@ impl Soak {
             self.clean();
         }
         Ok(())
+    }
+
+    /// The next stall: SIGSTOP of the emulator, the estimator or the monitor in turn, SIGCONT
+    /// after a seeded 50..=`--stall-ms` ms (the supervisor waits meanwhile, so a stall never
+    /// overlaps a swap or a crash).
+    fn stall(&mut self) {
+        let Some(longest) = self.args.stall_ms else {
+            return;
+        };
+        let k = self.stalls_done;
+        self.stalls_done += 1;
+        let target = match k % 3 {
+            0 => self.emulator,
+            1 => self.estimator,
+            _ => self.monitor,
+        };
+        let Some(idx) = target else {
+            return;
+        };
+        if !self.instances[idx].alive() {
+            return;
+        }
+        // splitmix64 of (seed, k): reproducible durations, the last one the longest.
+        let mut z = self.args.seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        let ms = if k + 1 == self.args.stalls {
+            longest
+        } else {
+            50 + z % (longest - 49)
+        };
+        let inst = &mut self.instances[idx];
+        let (pid, label) = (inst.pid, inst.label.clone());
+        inst.process.signal(pipeline_ops::process::Signal::Stop);
+        std::thread::sleep(Duration::from_millis(ms));
+        self.instances[idx]
+            .process
+            .signal(pipeline_ops::process::Signal::Cont);
+        self.record_value(
+            EventKind::Stall,
+            format!("SIGSTOP {label} (pid {pid}) for {ms} ms, then SIGCONT"),
+            Some(pid),
+            None,
+            Some(ms as f64),
+        );
     }
 
     /// SIGKILLs instance `idx`, records `kind` and cleans the dead node's resources.

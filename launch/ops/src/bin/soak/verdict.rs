@@ -72,6 +72,8 @@ pub enum EventKind {
     Restart,
     Cleanup,
     OutageCpu,
+    /// SIGSTOP of a process, SIGCONT after `value` ms (within the absorbed stall, nothing lost).
+    Stall,
     UnplannedExit,
     End,
 }
@@ -134,6 +136,8 @@ pub struct Summary {
     pub swaps: u64,
     pub swaps_failed: u64,
     pub crashes_injected: u64,
+    /// Stalls (SIGSTOP, then SIGCONT) of the emulator, the estimator and the monitor.
+    pub stalls_injected: u64,
     pub bad_samples_injected: u64,
     /// Scheduled bad samples that fell into an emulator outage (never published).
     pub bad_samples_not_published: u64,
@@ -584,6 +588,7 @@ pub fn build_summary(
         swaps: count(EventKind::Swap),
         swaps_failed: count(EventKind::SwapFailed),
         crashes_injected: crashes,
+        stalls_injected: count(EventKind::Stall),
         bad_samples_injected: bad_samples,
         bad_samples_not_published: scheduled.count() as u64 - bad_samples,
         missing_explained,
@@ -632,8 +637,8 @@ pub fn judge(inputs: &VerdictInputs) -> anyhow::Result<Summary> {
 /// The human summary printed at the end.
 pub fn summary_text(s: &Summary) -> String {
     let mut t = format!(
-        "soak: {:.1} min, {} radar samples, {} swaps ({} failed), {} crashes, {} bad samples injected; missing: {} explained, {} unexplained; {} seqs unobserved while the monitor was dead; {} report segment(s)\n",
-        s.minutes, s.radar_samples, s.swaps, s.swaps_failed, s.crashes_injected, s.bad_samples_injected,
+        "soak: {:.1} min, {} radar samples, {} swaps ({} failed), {} crashes, {} stalls, {} bad samples injected; missing: {} explained, {} unexplained; {} seqs unobserved while the monitor was dead; {} report segment(s)\n",
+        s.minutes, s.radar_samples, s.swaps, s.swaps_failed, s.crashes_injected, s.stalls_injected, s.bad_samples_injected,
         s.missing_explained, s.missing_unexplained, s.unobserved_monitor_outage, s.segments
     );
     t.push_str(&format!(

@@ -1,0 +1,219 @@
+//! `tracker-run`: the live multi-target tracker process. For each radar scan of the run (service
+//! `scan`: a `ScanHeader` and its detections) it steps one multi-target tracker
+//! ([`multi_target::Tracker`], built by [`multi_target::adapter::estimator_tracker`], the same
+//! constructor as `estimator track`) and publishes the confirmed tracks (service `tracks`: a
+//! `TrackListHeader` with the scan's seq, its timestamps and the compute time, and the tracks).
+//!
+//! The intake of the untrusted scan stream is [`worker`]'s (seq and time judged by
+//! `estimator_core::tracker::StreamIntake`, refusals counted by kind, NaN detections skipped and
+//! counted). Waiting is [`serve`]'s: the WaitSet on the scan event (default) or `--wait
+//! predictive` (sleep to a learned margin before the next scan, poll briefly, fall back to the
+//! WaitSet). SIGINT/SIGTERM end it cleanly (the node and ports are dropped); its counters are
+//! printed at exit as one `stats {..}` JSON line on stderr.
+//!
+//! Lean like `estimator-run`: no plotting, rayon or statistics crates (`cargo tree -e normal -p
+//! tracker-run`); the tracker's threads (`--threads`) are `std::thread::scope`.
+//!
+//! Exit codes: 0 success, 1 failure, 2 bad input.
+
+mod serve;
+mod worker;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+use cli_support::exit::{exit_code_for, BadInput};
+use estimator_core::estimate::Algo;
+use multi_target::tracker::RadarModel;
+use pipeline_ipc::IpcError;
+
+/// How to wait for the next scan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum WaitMode {
+    /// Sleep in an iceoryx2 WaitSet until the scan event fires (low CPU).
+    Waitset,
+    /// Sleep until shortly before the next scan is due (learned from the scans' publish times
+    /// and this process's wake-up lateness), poll briefly, fall back to the WaitSet.
+    Predictive,
+}
+
+/// The live multi-target tracker process of the pipeline.
+#[derive(clap::Parser, Debug)]
+#[command(name = "tracker-run", version)]
+pub struct Args {
+    /// The estimator of each track (ycoo and luenberger cannot start tracks and are refused).
+    #[arg(long, value_enum)]
+    pub algo: Algo,
+    /// Instance name on the wire (1-32 bytes); default: the algorithm name.
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Run id of the pipeline.
+    #[arg(long)]
+    pub run_id: String,
+    /// Nominal radar scan rate (the filters' tuning, the deletion rule's time scale).
+    #[arg(long, default_value_t = 10.0)]
+    pub rate_hz: f64,
+    /// Per-axis position noise sigma of one detection, metres.
+    #[arg(long, default_value_t = 0.5)]
+    pub meas_sigma_m: f64,
+    /// Probability that a vehicle in view is detected in a scan (sets the deletion rule).
+    #[arg(long, default_value_t = 0.9)]
+    pub p_detect: f64,
+    /// Mean number of false detections per scan.
+    #[arg(long, default_value_t = 0.0)]
+    pub clutter_per_scan: f64,
+    /// Threads for prediction, gating and update (1: this thread only).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// How to wait for the next scan.
+    #[arg(long, value_enum, default_value_t = WaitMode::Waitset)]
+    pub wait: WaitMode,
+    /// Pin to this CPU.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO priority (with mlockall); a refusal is a warning.
+    #[arg(long)]
+    pub rt_priority: Option<i32>,
+}
+
+fn main() -> ExitCode {
+    if let Some(code) =
+        cli_support::docs::generate_if_asked(<Args as clap::CommandFactory>::command())
+    {
+        return code;
+    }
+    let args = Args::parse();
+    cli_support::logging::init("tracker-run");
+    match run(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => exit_code_for("tracker-run", &err, &|cause| {
+            cause.is::<multi_target::adapter::AdapterError>()
+                || cause.is::<multi_target::TrackerError>()
+                || cause
+                    .downcast_ref::<IpcError>()
+                    .is_some_and(IpcError::is_bad_input)
+        }),
+    }
+}
+
+/// The radar model of the flags, checked.
+fn radar_model(args: &Args) -> Result<RadarModel, BadInput> {
+    let pos = |v: f64| v.is_finite() && v > 0.0;
+    if !(pos(args.rate_hz) && args.rate_hz <= 10_000.0) {
+        return Err(BadInput(format!(
+            "--rate-hz {} must be in (0, 10000]",
+            args.rate_hz
+        )));
+    }
+    if !(pos(args.meas_sigma_m) && args.meas_sigma_m <= 100.0) {
+        return Err(BadInput(format!(
+            "--meas-sigma-m {} must be in (0, 100] m",
+            args.meas_sigma_m
+        )));
+    }
+    if !(args.p_detect > 0.0 && args.p_detect <= 1.0) {
+        return Err(BadInput(format!(
+            "--p-detect {} must be in (0, 1]",
+            args.p_detect
+        )));
+    }
+    if !(args.clutter_per_scan.is_finite() && args.clutter_per_scan >= 0.0) {
+        return Err(BadInput(format!(
+            "--clutter-per-scan {} must be finite and >= 0",
+            args.clutter_per_scan
+        )));
+    }
+    if !(1..=256).contains(&args.threads) {
+        return Err(BadInput(format!(
+            "--threads {} must be in 1..=256",
+            args.threads
+        )));
+    }
+    Ok(RadarModel {
+        period_s: 1.0 / args.rate_hz,
+        meas_sigma_m: args.meas_sigma_m,
+        p_detect: args.p_detect,
+        clutter_per_scan: args.clutter_per_scan,
+    })
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    let radar = radar_model(&args)?;
+    let (algo, threads) = (args.algo, args.threads);
+    let make: worker::MakeTracker =
+        Box::new(move || multi_target::adapter::estimator_tracker(algo, &radar, threads));
+    let name = args.name.clone().unwrap_or_else(|| algo.name().to_string());
+    serve::serve(serve::Settings {
+        run_id: args.run_id.clone(),
+        name,
+        algo_code: wire_algo_code(algo),
+        threads,
+        wait: args.wait,
+        cpu: args.cpu,
+        rt_priority: args.rt_priority,
+        make,
+    })
+}
+
+/// The wire's code for `algo` (the wire owns the codes; the mathematics knows only names).
+fn wire_algo_code(algo: Algo) -> u32 {
+    use shared_types::payload::{ALGO_EKF, ALGO_IMM, ALGO_LUENBERGER, ALGO_YCOO, ALGO_YCOO_ROBUST};
+    match algo {
+        Algo::Ycoo => ALGO_YCOO,
+        Algo::YcooRobust => ALGO_YCOO_ROBUST,
+        Algo::Luenberger => ALGO_LUENBERGER,
+        Algo::Ekf => ALGO_EKF,
+        Algo::Imm => ALGO_IMM,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_flag_has_a_help_line() {
+        let cmd = <Args as clap::CommandFactory>::command();
+        assert_eq!(
+            cli_support::docs::undocumented_flags(&cmd),
+            Vec::<String>::new()
+        );
+    }
+
+    #[test]
+    fn algorithm_codes_match_the_wire() {
+        for algo in Algo::ALL {
+            assert_eq!(
+                shared_types::payload::algo_name(wire_algo_code(algo)),
+                algo.name()
+            );
+        }
+    }
+
+    #[test]
+    fn bad_radar_flags_are_refused_and_ycoo_cannot_start_tracks() {
+        let args = |extra: &[&str]| {
+            let mut v = vec!["tracker-run", "--algo", "ekf", "--run-id", "r"];
+            v.extend_from_slice(extra);
+            Args::try_parse_from(v).unwrap()
+        };
+        assert!(radar_model(&args(&[])).is_ok());
+        for bad in [
+            &["--rate-hz", "0"][..],
+            &["--meas-sigma-m=-1"],
+            &["--p-detect", "0"],
+            &["--clutter-per-scan", "nan"],
+            &["--threads", "0"],
+        ] {
+            assert!(radar_model(&args(bad)).is_err(), "{bad:?}");
+        }
+        let radar = radar_model(&args(&[])).unwrap();
+        let err = multi_target::adapter::estimator_tracker(Algo::Ycoo, &radar, 1)
+            .err()
+            .expect("ycoo refused");
+        let chain = anyhow::Error::new(err);
+        assert!(chain
+            .chain()
+            .any(|c| c.is::<multi_target::adapter::AdapterError>()));
+    }
+}

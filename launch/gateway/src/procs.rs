@@ -1,0 +1,236 @@
+//! CPU and memory of the run's processes on this host, sampled from /proc: every alive node of
+//! the run (`pipeline_ipc::housekeeping::list_nodes`) plus the gateway itself, and every core.
+//! CPU % is utime + stime between a process's first and last observation over the wall time
+//! between them (100 % = one core); RSS is the largest VmRSS seen.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use pipeline_ipc::housekeeping::list_nodes;
+use pipeline_ipc::RunId;
+use serde::Serialize;
+
+#[derive(Debug, Clone)]
+struct Track {
+    role: String,
+    first: (Instant, u64),
+    last: (Instant, u64),
+    max_rss_kib: u64,
+}
+
+/// One process in the summary.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ProcessLoad {
+    pub pid: u32,
+    /// Share of one core; `None` unless observed twice.
+    pub cpu_percent: Option<f64>,
+    pub max_rss_kib: u64,
+    /// Seconds between the first and the last observation.
+    pub observed_s: f64,
+}
+
+/// One core in the summary.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct CoreLoad {
+    pub busy_percent: f64,
+}
+
+/// CPU figures of this host.
+#[derive(Debug, Clone, Serialize, PartialEq, Default)]
+pub struct CpuSummary {
+    /// By role (node name without the run prefix; `#PID` added when a role had several pids).
+    pub processes: BTreeMap<String, ProcessLoad>,
+    pub cores: BTreeMap<String, CoreLoad>,
+}
+
+/// The sampler (call [`ProcSampler::sample`] about once a second).
+#[derive(Debug)]
+pub struct ProcSampler {
+    run: RunId,
+    ticks_per_s: f64,
+    procs: BTreeMap<u32, Track>,
+    cores_first: BTreeMap<usize, (u64, u64)>,
+    cores_last: BTreeMap<usize, (u64, u64)>,
+}
+
+/// Ticks of utime + stime from /proc/PID/stat (fields 14 and 15, after the parenthesised name,
+/// which may contain spaces and parentheses).
+pub fn parse_stat_ticks(text: &str) -> Option<u64> {
+    let rest = &text[text.rfind(')')? + 1..];
+    let mut fields = rest.split_whitespace();
+    // rest starts at field 3 (state); utime is field 14.
+    let utime: u64 = fields.nth(11)?.parse().ok()?;
+    let stime: u64 = fields.next()?.parse().ok()?;
+    Some(utime + stime)
+}
+
+/// VmRSS in KiB from /proc/PID/status.
+pub fn parse_rss_kib(text: &str) -> Option<u64> {
+    let line = text.lines().find(|l| l.starts_with("VmRSS:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// Per core (busy, total) jiffies from /proc/stat.
+pub fn parse_cores(text: &str) -> BTreeMap<usize, (u64, u64)> {
+    let mut out = BTreeMap::new();
+    for line in text.lines() {
+        let Some(rest) = line.strip_prefix("cpu") else {
+            continue;
+        };
+        let mut parts = rest.split_whitespace();
+        let Some(Ok(cpu)) = parts.next().map(str::parse::<usize>) else {
+            continue; // the "cpu" total line
+        };
+        let v: Vec<u64> = parts.filter_map(|p| p.parse().ok()).collect();
+        if v.len() < 4 {
+            continue;
+        }
+        let total: u64 = v.iter().sum();
+        // idle + iowait are not busy.
+        let idle = v[3] + v.get(4).copied().unwrap_or(0);
+        out.insert(cpu, (total - idle, total));
+    }
+    out
+}
+
+fn clock_ticks_per_s() -> f64 {
+    // SAFETY: sysconf has no preconditions; it only reads a system constant.
+    let t = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    if t > 0 {
+        t as f64
+    } else {
+        100.0
+    }
+}
+
+impl ProcSampler {
+    pub fn new(run: RunId) -> Self {
+        Self {
+            run,
+            ticks_per_s: clock_ticks_per_s(),
+            procs: BTreeMap::new(),
+            cores_first: BTreeMap::new(),
+            cores_last: BTreeMap::new(),
+        }
+    }
+
+    fn observe(&mut self, pid: u32, role: &str, now: Instant) {
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            return; // gone
+        };
+        let Some(ticks) = parse_stat_ticks(&stat) else {
+            return;
+        };
+        let rss = std::fs::read_to_string(format!("/proc/{pid}/status"))
+            .ok()
+            .and_then(|s| parse_rss_kib(&s))
+            .unwrap_or(0);
+        let t = self.procs.entry(pid).or_insert_with(|| Track {
+            role: role.to_string(),
+            first: (now, ticks),
+            last: (now, ticks),
+            max_rss_kib: 0,
+        });
+        t.last = (now, ticks);
+        t.max_rss_kib = t.max_rss_kib.max(rss);
+    }
+
+    /// One observation of every alive node of the run on this host, of this process and of
+    /// every core. A failing listing is logged and skipped.
+    pub fn sample(&mut self) {
+        let now = Instant::now();
+        let prefix = self.run.prefix();
+        match list_nodes(&self.run) {
+            Ok(nodes) => {
+                for n in nodes.into_iter().filter(|n| n.alive) {
+                    let Ok(pid) = u32::try_from(n.pid) else {
+                        continue;
+                    };
+                    let role = n.name.strip_prefix(&prefix).unwrap_or(&n.name).to_string();
+                    self.observe(pid, &role, now);
+                }
+            }
+            Err(e) => tracing::debug!("cannot list the run's nodes: {e}"),
+        }
+        self.observe(std::process::id(), "gateway-self", now);
+        if let Ok(text) = std::fs::read_to_string("/proc/stat") {
+            let cores = parse_cores(&text);
+            if self.cores_first.is_empty() {
+                self.cores_first = cores.clone();
+            }
+            self.cores_last = cores;
+        }
+    }
+
+    /// The figures so far.
+    pub fn summary(&self) -> CpuSummary {
+        let mut out = CpuSummary::default();
+        let own = std::process::id();
+        for (&pid, t) in &self.procs {
+            // This process appears once, under its node role if it has one.
+            if t.role == "gateway-self"
+                && self
+                    .procs
+                    .iter()
+                    .any(|(&p, o)| p == own && o.role != t.role)
+            {
+                continue;
+            }
+            let dt = t.last.0.duration_since(t.first.0).as_secs_f64();
+            let cpu =
+                (dt > 0.0).then(|| (t.last.1 - t.first.1) as f64 / self.ticks_per_s / dt * 100.0);
+            let mut key = t.role.clone();
+            if out.processes.contains_key(&key) {
+                key = format!("{}#{pid}", t.role);
+            }
+            out.processes.insert(
+                key,
+                ProcessLoad {
+                    pid,
+                    cpu_percent: cpu,
+                    max_rss_kib: t.max_rss_kib,
+                    observed_s: dt,
+                },
+            );
+        }
+        for (cpu, &(busy1, total1)) in &self.cores_last {
+            if let Some(&(busy0, total0)) = self.cores_first.get(cpu) {
+                let total = total1.saturating_sub(total0);
+                if total > 0 {
+                    let busy = busy1.saturating_sub(busy0) as f64 / total as f64 * 100.0;
+                    out.cores
+                        .insert(cpu.to_string(), CoreLoad { busy_percent: busy });
+                }
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn proc_texts_parse() {
+        let stat = "42 (a (b) c) S 1 2 3 4 5 6 7 8 9 10 111 222 0 0";
+        assert_eq!(parse_stat_ticks(stat), Some(333));
+        assert_eq!(parse_rss_kib("Name: x\nVmRSS:\t  1234 kB\n"), Some(1234));
+        let cores = parse_cores("cpu  1 2 3 4 5\ncpu0 10 0 10 70 10 0 0\ncpu1 1 1 1 1\n");
+        assert_eq!(cores.get(&0), Some(&(20, 100)));
+        assert_eq!(cores.len(), 2);
+    }
+
+    #[test]
+    fn this_process_is_observed() {
+        let mut s = ProcSampler::new(RunId::new("procs-unit-none").expect("run id"));
+        s.sample();
+        std::thread::sleep(std::time::Duration::from_millis(30));
+        s.sample();
+        let sum = s.summary();
+        let me = sum.processes.get("gateway-self").expect("self");
+        assert_eq!(me.pid, std::process::id());
+        assert!(me.max_rss_kib > 0);
+        assert!(me.cpu_percent.is_some());
+    }
+}
