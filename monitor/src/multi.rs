@@ -36,9 +36,9 @@ use shared_types::payload::{
 
 use crate::intake::{DropKind, MAX_POSITION_M, SEQ_WINDOW};
 use crate::output::{CsvError, CsvSink};
-use crate::report::finite;
 use crate::seqset::{Insert, SeqSet};
 use crate::slots::name_is_valid;
+use crate::stats::finite;
 use crate::stats::{LatencyUs, NsHistogram, PercentilesNs};
 
 /// Truth scans kept for late track lists (seqs behind the newest).

@@ -28,10 +28,7 @@ use crate::stats::{LatencyUs, PercentilesNs};
 /// `duplicate_id`.
 pub const REPORT_FORMAT: &str = "ycoo-report-v3";
 
-/// `Some(v)` for a finite `v`, else `None` (NaN and infinities cannot be written as JSON).
-pub fn finite(v: f64) -> Option<f64> {
-    v.is_finite().then_some(v)
-}
+pub use crate::stats::finite;
 
 /// The `"format"` field: always [`REPORT_FORMAT`]; reading any other value is an error.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -33,8 +33,8 @@ use crate::intake::{
     DropKind, CONFIRM_SILENCE_NS, MAX_GAP_S, MAX_NAMES, MAX_POSITION_M, MAX_PROCESSES_PER_SLOT,
     SEQ_WINDOW,
 };
-use crate::report::finite;
 use crate::seqset::{complement, difference, Insert, SeqSet};
+use crate::stats::finite;
 
 /// A radar position this far from the previous valid one counts as a jump (an injected 50 m
 /// outlier makes two: out and back).

@@ -7,6 +7,11 @@ use hdrhistogram::Histogram;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+/// `Some(v)` for a finite `v`, else `None` (NaN and infinities cannot be written as JSON).
+pub fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
 /// A histogram of nanosecond values from 1 ns to 60 s with 3 significant digits.
 #[derive(Debug, Clone)]
 pub struct NsHistogram(Histogram<u64>);

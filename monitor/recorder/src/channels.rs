@@ -19,7 +19,7 @@ use std::sync::Arc;
 use crate::records::{Record, RecordedEstimate, RecordedRadar, RecordedStatus, RecordedTruth};
 
 /// The frame every pose is in (the 3D panel's display frame).
-pub const FRAME_ID: &str = "world";
+pub use crate::records::FRAME_ID;
 /// Message encoding of every channel.
 pub const MESSAGE_ENCODING: &str = "json";
 /// Schema encoding of every channel.

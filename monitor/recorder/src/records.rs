@@ -7,6 +7,9 @@
 //! a non-finite float (a dropout's position, a missing variance) is written as `null` and read
 //! back as NaN. `recorded_ns` is when the recorder took the sample from shared memory.
 
+/// The Foxglove frame every position is in.
+pub const FRAME_ID: &str = "world";
+
 use schemars::JsonSchema;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -356,7 +359,7 @@ impl RecordedStatus {
 }
 
 /// `foxglove.PoseInFrame` (Foxglove's well-known schema; the 3D panel draws it as an arrow):
-/// a position in the frame [`crate::channels::FRAME_ID`] with the heading as a yaw rotation.
+/// a position in the frame [`FRAME_ID`] with the heading as a yaw rotation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseInFrame {
     pub timestamp: Time,
@@ -408,7 +411,7 @@ impl PoseInFrame {
                 sec: time_ns / 1_000_000_000,
                 nsec: (time_ns % 1_000_000_000) as u32,
             },
-            frame_id: crate::channels::FRAME_ID.to_string(),
+            frame_id: FRAME_ID.to_string(),
             pose: Pose {
                 position: Vector3 {
                     x: x_m,
