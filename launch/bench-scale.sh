@@ -10,14 +10,15 @@
 #
 #   launch/bench-scale.sh [--json F] [--plot F.png] [--rates 10,100]
 #                         [--vehicles 1,10,100,1000,3000,10000] [--seconds S] [--out DIR]
-#                         [--tracker-algo ekf|imm|ycoo-robust] [--rt-priority P] [--no-build]
+#                         [--tracker-algo ekf|imm|ycoo-robust] [--rt-priority P | --no-rt] [--no-build]
 #
 # Scale scenes: traffic::builtin::scale_scene(N, RATE, 0): 2500 m^2 per vehicle, clutter 1e-5
 # per m^2 per scan, sigma 0.5 m, P_D 0.95 (vehicles enter and leave: about half are in view).
 # Default --seconds 10: 12 runs of about 12-15 s each on the 2-core VM (well under 10 minutes).
 # Pinning is the launcher's default (emulator and monitor on CPU 0, the tracker on CPU 1);
-# --rt-priority P runs the emulator, the tracker and the monitor's ingest at SCHED_FIFO P (needs
-# root, CAP_SYS_NICE or an rtprio limit), so that other load on the machine does not delay them.
+# the emulator, the tracker and the monitor's ingest run at SCHED_FIFO --rt-priority P (default
+# 50; needs root, CAP_SYS_NICE or an rtprio limit, else each process warns and runs at normal
+# priority), so that other load on the machine does not delay them; --no-rt measures without.
 # Output: DIR (default out/bench-scale/DATE) holds one run directory per (N, rate) with the
 # monitor's report.json, scans.csv, summary.txt and every log; the table is printed, --json
 # writes {"rows":[...],"max_vehicles_no_miss":{"10":N,"100":N},"saturates_first":..,
@@ -39,11 +40,12 @@ SECONDS_PER_RUN=10
 OUT=""
 ALGO=ekf
 BUILD=1
-RT=()
+RT=(--rt-priority 50)
 
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --no-build) BUILD=0; shift; continue ;;
+    --no-rt) RT=(); shift; continue ;;
     -h|--help) usage_from_header; exit 0 ;;
     --json|--plot|--rates|--vehicles|--seconds|--out|--tracker-algo|--rt-priority) need_value "$@" ;;
     *) die "unknown argument '$1' (see --help)" ;;

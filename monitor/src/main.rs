@@ -156,6 +156,11 @@ impl OutNames {
 }
 
 fn main() -> ExitCode {
+    if let Some(code) =
+        cli_support::docs::generate_if_asked(<Args as clap::CommandFactory>::command())
+    {
+        return code;
+    }
     let args = Args::parse();
     if args.print_schema {
         print!("{}", monitor::report::schema_json());

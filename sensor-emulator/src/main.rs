@@ -180,6 +180,11 @@ fn check_run_bounds(args: &Args, n_samples: u64, schedule: &Schedule) -> anyhow:
 }
 
 fn main() -> ExitCode {
+    if let Some(code) =
+        cli_support::docs::generate_if_asked(<Args as clap::CommandFactory>::command())
+    {
+        return code;
+    }
     let args = Args::parse();
     cli_support::logging::init("sensor-emulator");
     match run(args) {

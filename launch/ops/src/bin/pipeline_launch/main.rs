@@ -244,6 +244,11 @@ fn scene_spec(args: &Args, scene: &str, spec: &mut PipelineSpec) -> anyhow::Resu
 }
 
 fn main() -> ExitCode {
+    if let Some(code) =
+        cli_support::docs::generate_if_asked(<Args as clap::CommandFactory>::command())
+    {
+        return code;
+    }
     let args = Args::parse();
     cli_support::logging::init("pipeline-launch");
     match run(args) {

@@ -108,6 +108,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    if let Some(code) =
+        cli_support::docs::generate_if_asked(<Cli as clap::CommandFactory>::command())
+    {
+        return code;
+    }
     let cli = Cli::parse();
     cli_support::logging::init("pipeline-tool");
     match run(cli) {

@@ -138,6 +138,11 @@ pub struct Args {
 }
 
 fn main() -> ExitCode {
+    if let Some(code) =
+        cli_support::docs::generate_if_asked(<Args as clap::CommandFactory>::command())
+    {
+        return code;
+    }
     let args = Args::parse();
     cli_support::logging::init("soak");
     match run(args) {

@@ -852,6 +852,7 @@ mod tests {
             "rss_growth_kib",
             "rss_growth_limit_kib",
             "segments",
+            "stalls_injected",
             "swap_list",
             "swaps",
             "swaps_failed",
