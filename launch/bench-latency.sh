@@ -36,12 +36,8 @@
 #   --json, --histogram, --plot FILE   its directory must exist
 #   --out DIR        created (not an existing file)
 # Needs python3 (the report) besides bash, awk and coreutils.
-set -euo pipefail
-
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SCRIPT=bench-latency.sh
-source "$ROOT/launch/lib/args.sh"
-source "$ROOT/launch/lib/build.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
 SAMPLES=10000
 RATE_HZ=1000
 WAIT=waitset

@@ -26,12 +26,8 @@
 #
 # Exit code: 0 when every run produced a report (deadline misses are results, not failures);
 # 1 otherwise; 2 for bad arguments.
-set -euo pipefail
-
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SCRIPT=bench-scale.sh
-source "$ROOT/launch/lib/args.sh"
-source "$ROOT/launch/lib/build.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
 JSON=""
 PLOT=""
 RATES=10,100

@@ -50,12 +50,8 @@
 #   --scene-rate-hz the scene's radar rate instead of its own, 0.001..1000 Hz
 #   --histogram    the monitor's latency histogram FILE (+ one .hgrm per estimator); its directory
 #                  must exist
-set -euo pipefail
-
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SCRIPT=run.sh
-source "$ROOT/launch/lib/args.sh"
-source "$ROOT/launch/lib/build.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
 SCENARIO=lane_change
 ESTIMATORS=ycoo,luenberger
 DURATION=""

@@ -38,12 +38,8 @@
 #   --seed N             integer 0..2^63-1        --rate-hz HZ  1..10000
 #   --rt-priority P      1..99                    --emulator-outage-s, --warmup-s  0..3600 s
 #   --json FILE          its directory must exist --out DIR  created (not an existing file)
-set -euo pipefail
-
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SCRIPT=soak.sh
-source "$ROOT/launch/lib/args.sh"
-source "$ROOT/launch/lib/build.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
 PROFILE=release
 BUILD=1
 RUN_ID="soak-$(date +%Y%m%d-%H%M%S)-$$"

@@ -7,10 +7,8 @@
 # Runs `cargo test --workspace --release --locked ARGS`. The arguments go to cargo unchanged (cargo
 # checks them); this script only refuses an empty argument, which cargo would misread, with exit
 # code 2. Needs cargo (Rust 1.89 or later, docs/requirements.md), bash and coreutils.
-set -euo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SCRIPT=test.sh
-source "$ROOT/launch/lib/args.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
 seen_dashdash=0
 for a in "$@"; do
   case "$a" in

@@ -44,12 +44,8 @@
 #   --run-id       1-26 characters of [A-Za-z0-9_-] (default 2h-PID); -radar / -track are added
 #   --max-age-ms   0..60000 (default 50)
 #   --out          a directory (created; must not be an existing file)
-set -euo pipefail
-
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SCRIPT=two-hosts.sh
-source "$ROOT/launch/lib/args.sh"
-source "$ROOT/launch/lib/build.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
 DURATION=10
 RATE_HZ=1000
 ESTIMATORS=ekf,ycoo-robust

@@ -21,11 +21,8 @@
 #   --duration S     > 0 and <= 86400 (default: the scenario's)
 # Needs python3 with venv and pip reaching PyPI (filterpy 2.0.0, numpy, iceoryx2 0.10.0 go into
 # target/peers-venv, or PEERS_VENV), and cargo.
-set -euo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 SCRIPT=live.sh
-source "$ROOT/launch/lib/args.sh"
-source "$ROOT/launch/lib/build.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/../../launch/lib/prelude.sh"
 SCENARIO=lane_change; RATE_HZ=100; SIGMA=0.1; ESTIMATORS=ekf,ycoo-robust; KIND=ekf; DURATION=""
 while [[ $# -gt 0 ]]; do
   case "$1" in

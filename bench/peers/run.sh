@@ -16,10 +16,8 @@
 #   --rates / PEER_RATES   comma-separated radar rates, each 1..10000 Hz
 #   --runs / PEER_RUNS     Monte Carlo runs per cell, integer 1..1000
 # Needs python3 with venv and pip reaching PyPI, and cargo.
-set -euo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 SCRIPT=bench/peers/run.sh
-source "$ROOT/launch/lib/args.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/../../launch/lib/prelude.sh"
 VENV=${PEERS_VENV:-target/peers-venv}
 RATES=${PEER_RATES:-10,20,100}
 RUNS=${PEER_RUNS:-1}

@@ -25,10 +25,8 @@
 # 1), PEER_REUSE=1 (keep the Stone Soup tracks of a previous run with the same grid and only
 # rerun ours and the scoring).
 # Needs python3 with venv and pip reaching PyPI, and cargo.
-set -euo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 SCRIPT=bench/peers/stonesoup.sh
-source "$ROOT/launch/lib/args.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/../../launch/lib/prelude.sh"
 VENV=${PEERS_VENV:-target/peers-venv}
 SCENES=crossing,highway
 JSON_OUT=""
