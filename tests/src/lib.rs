@@ -61,6 +61,12 @@ pub fn binaries() -> &'static Path {
             "monitor",
             "-p",
             "pipeline-ops",
+            "-p",
+            "tracker-run",
+            "-p",
+            "recorder",
+            "-p",
+            "zenoh-gateway",
         ]);
         if dir.file_name().is_some_and(|n| n == "release") {
             cmd.arg("--release");
@@ -74,6 +80,9 @@ pub fn binaries() -> &'static Path {
             "pipeline-tool",
             "pipeline-launch",
             "soak",
+            "tracker-run",
+            "recorder",
+            "gateway",
         ] {
             assert!(dir.join(b).exists(), "{} missing", dir.join(b).display());
         }

@@ -4,10 +4,8 @@
 //! scan and writes a GOSPA per scan (report.json and scans.csv), and the run's iceoryx2
 //! resources are gone afterwards. No timing thresholds.
 
-use std::process::Command;
-
 use pipeline_ops::launcher::{tracker_label, TrackerSpec};
-use pipeline_tests::{binaries, services_of, strings, workspace, TestRun};
+use pipeline_tests::{services_of, strings, TestRun};
 
 fn f(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
@@ -17,23 +15,8 @@ fn u(v: &serde_json::Value) -> u64 {
     v.as_u64().unwrap_or(u64::MAX)
 }
 
-/// `tracker-run` is not among the binaries the helper library builds: build it beside them.
-fn build_tracker_run() {
-    let dir = binaries();
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut cmd = Command::new(cargo);
-    cmd.current_dir(workspace())
-        .args(["build", "-p", "tracker-run"]);
-    if dir.file_name().is_some_and(|n| n == "release") {
-        cmd.arg("--release");
-    }
-    assert!(cmd.status().expect("cargo build").success());
-    assert!(dir.join("tracker-run").exists());
-}
-
 #[test]
 fn every_scan_of_the_crossing_gets_a_track_list_and_a_gospa() {
-    build_tracker_run();
     let mut t = TestRun::new("mt");
     // The crossing's radar: 20 Hz, sigma 0.3 m, P_D 0.9, 8 clutter per scan.
     t.spec.rate_hz = Some(20.0);

@@ -267,21 +267,8 @@ fn two_hosts_over_zenoh_survive_a_link_fault_and_a_gateway_restart() {
         println!("two_hosts: SKIPPED, this environment cannot create network namespaces: {why}");
         return;
     }
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let status = Command::new(cargo)
-        .current_dir(workspace())
-        .args([
-            "build",
-            "--release",
-            "-p",
-            "zenoh-gateway",
-            "-p",
-            "sensor-emulator",
-        ])
-        .args(["-p", "estimator-run", "-p", "monitor"])
-        .status()
-        .expect("running cargo build");
-    assert!(status.success(), "building the binaries failed");
+    // The script finds the binaries in target/release (it builds them too, a no-op then).
+    pipeline_tests::binaries();
 
     let tmp = tempfile::tempdir().expect("temp dir");
     let tag = format!("t2h{}", std::process::id());
