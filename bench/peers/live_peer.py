@@ -11,8 +11,8 @@ algorithm code 0 = "other").
                              [--rate-hz 100] [--sigma 0.1]
     bench/peers/live.sh      (starts monitor, Rust estimators, this peer and the emulator)
 
-The ABI and the service settings come from launch/ycoo_wire.py, generated from shared-types
-(`pipeline-tool python-abi`): ctypes structures with the Rust type names (iceoryx2 compares type
+The ABI and the service settings come from launch/ycoo_wire.py, built at import from
+launch/ycoo_wire.json (generated from shared-types by `pipeline-tool python-abi`): ctypes structures with the Rust type names (iceoryx2 compares type
 name, size and alignment when a service is opened, so a mismatch is refused, not misread); the
 ports and the wait loop from launch/ycoo_peer.py. Start-up as the Rust estimators: estimate
 publisher before radar subscriber. The filter starts from a line fit of the first 0.1 s of
@@ -32,7 +32,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from filterpy_peer import Runner, line_fit  # noqa: E402  (same directory)
 
-# --- wire ABI (launch/ycoo_wire.py, generated from shared-types) and ports (launch/ycoo_peer.py) -
+# --- wire ABI (launch/ycoo_wire.py, built from ycoo_wire.json) and ports (launch/ycoo_peer.py) ---
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "launch"))
 from ycoo_wire import (  # noqa: E402
     ACQUIRING,

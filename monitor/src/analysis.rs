@@ -11,7 +11,7 @@
 //! nothing else. Every structure keyed by seq is a range set or a bounded window, so no sample
 //! makes one event cost more than O(log n) plus the bounded report.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 use shared_types::payload::{algo_name, decode_name, Estimate, TruthSample, PHASE_FINISHED};
 use shared_types::{EmulatorStatus, RadarSample};
@@ -22,19 +22,27 @@ use crate::intake::{DropKind, Origin, PublisherBook, Source};
 use crate::multi::{MultiBook, TrackList, TruthScan};
 use crate::output::{CsvError, CsvSink};
 use crate::pairing::{Arrival, EstimatorTrack};
-use crate::procstat::{clock_ticks_per_s, CoreTracker, ProcessTracker};
+use crate::procstat::{
+    busy_between, clock_ticks_per_s, cpu_percent, CoreTracker, Latest, ProcessTracker,
+};
 use crate::report::{
     finite, CoreReport, ErrorReport, EstimatorReport, ProcessReport, RadarReport, Report,
     ReportFormat, WakeLatenessUs,
 };
 use crate::slots::SlotBook;
 use crate::stats::NsHistogram;
+use crate::tui::{Accuracy, ConsumerRow, Snapshot, HISTORY_S};
 
 /// How much truth is kept for late estimates (seqs behind the newest truth).
 const TRUTH_WINDOW: u64 = 60_000;
 /// Most estimates kept waiting for their truth (a CSV replay publishes none); beyond, the oldest
 /// are dropped unpaired.
 const PENDING_LIMIT: usize = 100_000;
+/// The dashboard counts an estimator's missing seqs up to the newest radar seq less these (their
+/// estimates may still be in flight), until the emulator's end names the last seq.
+const DASHBOARD_RADAR_MARGIN: u64 = 50;
+/// The same for a tracker's scans (a scan rate is tens of Hz).
+const DASHBOARD_SCAN_MARGIN: u64 = 2;
 
 #[derive(Debug, Clone)]
 pub struct AnalyzerConfig {
@@ -55,6 +63,9 @@ pub struct AnalyzerConfig {
 pub struct Step {
     pub done: bool,
     pub status_line: Option<String>,
+    /// A dashboard snapshot was built and handed to its sink (`--tui`): no status line then,
+    /// unless the dashboard was asked to keep it.
+    pub dashboard: bool,
     /// Events worth a log line now (a slot's gap closed, with its exact seqs).
     pub notes: Vec<String>,
 }
@@ -83,6 +94,36 @@ pub struct Analyzer {
     per_second: Option<PerSecond>,
     notes: Vec<String>,
     multi: MultiBook,
+    dashboard: Option<DashboardFeed>,
+}
+
+/// Where the dashboard's snapshots go (`--tui`) and what the previous one saw, so that rates,
+/// CPU and core loads cover the last status period and each row keeps its latency history.
+struct DashboardFeed {
+    sink: Box<dyn FnMut(Snapshot) + Send>,
+    keep_status_line: bool,
+    prev_ns: Option<u64>,
+    prev_radar: u64,
+    prev_cores: Option<BTreeMap<usize, (u64, u64)>>,
+    prev_procs: BTreeMap<String, Latest>,
+    /// Per estimator, the largest publish latency since the last snapshot.
+    window_max_ns: BTreeMap<String, u64>,
+    /// Per estimator or tracker, the largest latency of each of the last [`HISTORY_S`] seconds.
+    history_us: BTreeMap<String, VecDeque<Option<f64>>>,
+}
+
+/// Appends one period's largest latency (or a gap) to `name`'s history; returns the history.
+fn push_history(
+    history_us: &mut BTreeMap<String, VecDeque<Option<f64>>>,
+    name: &str,
+    max_ns: Option<u64>,
+) -> Vec<Option<f64>> {
+    let h = history_us.entry(name.to_string()).or_default();
+    h.push_back(max_ns.map(|ns| ns as f64 / 1e3));
+    while h.len() > HISTORY_S {
+        h.pop_front();
+    }
+    h.iter().copied().collect()
 }
 
 impl Analyzer {
@@ -114,7 +155,29 @@ impl Analyzer {
             intake: PublisherBook::default(),
             per_second: None,
             notes: Vec::new(),
+            dashboard: None,
         }
+    }
+
+    /// `--tui`: at every status period (`status_every_ns`), also builds a dashboard [`Snapshot`]
+    /// and hands it to `sink` (which must not block: the analysis thread calls it). The status
+    /// line is then left out unless `keep_status_line`.
+    pub fn with_dashboard(
+        mut self,
+        sink: impl FnMut(Snapshot) + Send + 'static,
+        keep_status_line: bool,
+    ) -> Self {
+        self.dashboard = Some(DashboardFeed {
+            sink: Box::new(sink),
+            keep_status_line,
+            prev_ns: None,
+            prev_radar: 0,
+            prev_cores: None,
+            prev_procs: BTreeMap::new(),
+            window_max_ns: BTreeMap::new(),
+            history_us: BTreeMap::new(),
+        });
+        self
     }
 
     /// Also keeps the per-second rows of `--per-second` ([`PerSecond`]).
@@ -207,7 +270,17 @@ impl Analyzer {
         };
         if self.cfg.status_every_ns > 0 && now_ns >= self.next_status_ns {
             self.next_status_ns = now_ns + self.cfg.status_every_ns;
-            step.status_line = Some(self.status_line(now_ns));
+            if let Some(mut feed) = self.dashboard.take() {
+                let snapshot = self.dashboard_snapshot(&mut feed, now_ns);
+                (feed.sink)(snapshot);
+                step.dashboard = true;
+                if feed.keep_status_line {
+                    step.status_line = Some(self.status_line(now_ns));
+                }
+                self.dashboard = Some(feed);
+            } else {
+                step.status_line = Some(self.status_line(now_ns));
+            }
         }
         step.done = self.is_over(now_ns);
         if step.done {
@@ -334,6 +407,11 @@ impl Analyzer {
                 recv_ns,
             );
         }
+        if let Some(d) = self.dashboard.as_mut() {
+            let latency_ns = e.publish_ns.saturating_sub(e.radar_publish_ns);
+            let m = d.window_max_ns.entry(name.clone()).or_default();
+            *m = (*m).max(latency_ns);
+        }
         match self.truth.get(&e.seq).copied() {
             Some(t) => self.pair(&e, &t, recv_ns),
             None => {
@@ -432,6 +510,146 @@ impl Analyzer {
             line.push_str(&self.multi.status());
         }
         line
+    }
+
+    /// The dashboard's view of now (`--tui`): the figures of the status line and of the report's
+    /// tables, with rates, CPU and core loads over the period since `feed`'s previous snapshot
+    /// (over the run so far at the first one). Costs what the status line costs plus the
+    /// bounded multi-target section; no /proc read (those are the ticks' samples).
+    fn dashboard_snapshot(&mut self, feed: &mut DashboardFeed, now_ns: u64) -> Snapshot {
+        let ticks = clock_ticks_per_s();
+        let procs_now = self.procs.latest();
+        let loads = self.procs.loads(ticks);
+        let cpu_of = |name: &str| -> Option<f64> {
+            let b = procs_now.get(name)?;
+            match feed.prev_procs.get(name) {
+                Some(a) if a.pid == b.pid && b.t_ns > a.t_ns => {
+                    cpu_percent(b.ticks.saturating_sub(a.ticks), b.t_ns - a.t_ns, ticks)
+                }
+                _ => loads.get(name).and_then(|l| l.cpu_percent),
+            }
+            .and_then(finite)
+        };
+        let last_radar = self.last_seq().or_else(|| {
+            self.radar_max_seq
+                .and_then(|m| m.checked_sub(DASHBOARD_RADAR_MARGIN))
+        });
+        let mut names: BTreeSet<&String> = self.estimators.keys().collect();
+        names.extend(self.cfg.expected.iter());
+        let mut estimators = Vec::with_capacity(names.len());
+        for name in names {
+            let max_ns = feed.window_max_ns.remove(name.as_str());
+            let history_max_us = push_history(&mut feed.history_us, name, max_ns);
+            let row = match self.estimators.get(name) {
+                Some(tr) => {
+                    let start = if self.cfg.expected.contains(name) {
+                        Some(0)
+                    } else {
+                        tr.first_seq
+                    };
+                    let missing = match (start, last_radar) {
+                        (Some(a), Some(b)) => tr.seen.missing_in(a, b),
+                        _ => 0,
+                    };
+                    let l = tr.publish_latency.summary_ns();
+                    let us = |ns: Option<u64>| ns.map(|ns| ns as f64 / 1e3);
+                    ConsumerRow {
+                        name: name.clone(),
+                        algo: algo_name(tr.algo_code).to_string(),
+                        answered: tr.seen.len(),
+                        latency_p50_us: us(l.p50),
+                        latency_p99_us: us(l.p99),
+                        latency_max_us: us(l.max),
+                        history_max_us,
+                        deadline_misses: tr.deadline_misses,
+                        missing,
+                        accuracy: if tr.paired > 0 {
+                            Accuracy::Truth {
+                                pos_m: tr.err_pos.rms(),
+                                psi_deg: tr.err_psi_deg.rms(),
+                                v_mps: tr.err_v.rms(),
+                            }
+                        } else {
+                            Accuracy::None
+                        },
+                        cpu_percent: cpu_of(name),
+                    }
+                }
+                None => ConsumerRow {
+                    name: name.clone(),
+                    algo: "-".into(),
+                    missing: last_radar.map_or(0, |l| l + 1),
+                    history_max_us,
+                    ..ConsumerRow::default()
+                },
+            };
+            estimators.push(row);
+        }
+        let mut trackers = Vec::new();
+        if self.multi.active() {
+            let last_scan = last_radar.or_else(|| {
+                self.multi
+                    .scan_last()
+                    .and_then(|s| s.checked_sub(DASHBOARD_SCAN_MARGIN))
+            });
+            let windows = self.multi.take_window_max_ns();
+            let section = self.multi.section(last_scan, &cpu_of);
+            for (name, t) in section.trackers {
+                let history_max_us = push_history(
+                    &mut feed.history_us,
+                    &name,
+                    windows.get(&name).copied().flatten(),
+                );
+                trackers.push(ConsumerRow {
+                    algo: t.algo,
+                    answered: t.lists,
+                    latency_p50_us: t.latency_us.p50,
+                    latency_p99_us: t.latency_us.p99,
+                    latency_max_us: t.latency_us.max,
+                    history_max_us,
+                    deadline_misses: t.deadline_misses,
+                    missing: t.missing,
+                    accuracy: Accuracy::Gospa {
+                        mean_m: t.gospa.mean_m,
+                    },
+                    cpu_percent: t.cpu_percent,
+                    name,
+                });
+            }
+        }
+        let cores = match (&feed.prev_cores, self.cores.last()) {
+            (Some(a), Some(b)) => busy_between(a, b),
+            _ => self.cores.busy_percent(),
+        };
+        let radar_rate_hz = feed.prev_ns.filter(|&p| now_ns > p).map(|p| {
+            self.radar_received.saturating_sub(feed.prev_radar) as f64
+                / ((now_ns - p) as f64 * 1e-9)
+        });
+        feed.prev_ns = Some(now_ns);
+        feed.prev_radar = self.radar_received;
+        feed.prev_cores = self.cores.last().cloned();
+        feed.prev_procs = procs_now;
+        // Names that left (a bounded set anyway: estimators and trackers are capped).
+        feed.history_us.retain(|n, _| {
+            self.estimators.contains_key(n)
+                || self.cfg.expected.contains(n)
+                || trackers.iter().any(|t| &t.name == n)
+        });
+        Snapshot {
+            run_id: self.cfg.run_id.clone(),
+            elapsed_s: now_ns.saturating_sub(self.start_ns.unwrap_or(now_ns)) as f64 * 1e-9,
+            radar_received: self.radar_received,
+            radar_rate_hz,
+            nominal_rate_hz: self.status.and_then(|s| finite(s.rate_hz)),
+            deadline_us: self.cfg.deadline_ns as f64 / 1e3,
+            finished: self.status.is_some_and(|s| s.phase == PHASE_FINISHED),
+            estimators,
+            trackers,
+            scans_received: self.multi.active().then(|| self.multi.scans_received()),
+            cores: cores.into_iter().filter(|(_, b)| b.is_finite()).collect(),
+            log: Vec::new(),
+            note: None,
+        }
     }
 
     /// The report as of now (a snapshot: samples.csv is not committed). The last `margin` radar
@@ -674,6 +892,15 @@ mod tests {
         }
     }
 
+    /// The emulator's truth at `seq` (the origin, standing still), received at time 0.
+    fn truth_at(seq: u64) -> Event {
+        Event::Truth {
+            sample: truth(seq, 0.0, 0.0),
+            recv_ns: 0,
+            from: EMU,
+        }
+    }
+
     fn status(phase: u32, samples: u64, recv_ns: u64) -> Event {
         Event::Status {
             sample: EmulatorStatus {
@@ -747,11 +974,7 @@ mod tests {
         let mut a = Analyzer::new(cfg(&["a", "ghost"]), None);
         for seq in 0..5 {
             a.handle(radar(seq));
-            a.handle(Event::Truth {
-                sample: truth(seq, 0.0, 0.0),
-                recv_ns: 0,
-                from: EMU,
-            });
+            a.handle(truth_at(seq));
             if seq != 2 {
                 a.handle(est("a", seq, 0.0));
             }
@@ -807,11 +1030,7 @@ mod tests {
         for seq in 0..3 {
             a.handle(radar(seq));
             if seq < 2 {
-                a.handle(Event::Truth {
-                    sample: truth(seq, 0.0, 0.0),
-                    recv_ns: 0,
-                    from: EMU,
-                });
+                a.handle(truth_at(seq));
             }
             a.handle(est("a", seq, 0.5));
         }
@@ -846,11 +1065,7 @@ mod tests {
     fn the_report_serialises_with_the_documented_keys() {
         let mut a = Analyzer::new(cfg(&["a"]), None);
         a.handle(radar(0));
-        a.handle(Event::Truth {
-            sample: truth(0, 0.0, 0.0),
-            recv_ns: 0,
-            from: EMU,
-        });
+        a.handle(truth_at(0));
         a.handle(est("a", 0, 0.0));
         a.handle(status(PHASE_FINISHED, 1, 2_000_000));
         let (r, _) = a.finish();
@@ -896,11 +1111,7 @@ mod tests {
         let mut a = Analyzer::new(cfg(&["a", "ghost"]), None);
         a.handle(radar(0));
         a.handle(est("a", 0, 0.0));
-        a.handle(Event::Truth {
-            sample: truth(1, 0.0, 0.0),
-            recv_ns: 0,
-            from: EMU,
-        });
+        a.handle(truth_at(1));
         let mut diverged = estimate("a", 1, f64::NAN, f64::INFINITY);
         diverged.status |= STATUS_DIVERGED;
         a.handle(Event::Estimate {
@@ -971,11 +1182,7 @@ mod tests {
         };
         for seq in 0..10 {
             a.handle(radar(seq));
-            a.handle(Event::Truth {
-                sample: truth(seq, 0.0, 0.0),
-                recv_ns: 0,
-                from: EMU,
-            });
+            a.handle(truth_at(seq));
             if seq == 5 {
                 a.handle(rogue_radar(4 + 1_000_000_000_000, &|_| {}));
                 a.handle(rogue_radar(u64::MAX, &|_| {}));
@@ -1095,5 +1302,63 @@ mod tests {
         assert!((40.0..41.0).contains(&mean), "{mean}");
         let (min, max): (f64, f64) = (a_rows[0][4].parse().unwrap(), a_rows[0][6].parse().unwrap());
         assert!(min <= mean && mean <= max);
+    }
+
+    #[test]
+    fn the_dashboard_gets_a_snapshot_each_status_period_instead_of_the_status_line() {
+        use std::sync::{Arc, Mutex};
+        let got: Arc<Mutex<Vec<Snapshot>>> = Arc::default();
+        let sink = Arc::clone(&got);
+        let mut c = cfg(&["a", "b", "c"]);
+        c.status_every_ns = 1_000_000_000;
+        let mut a =
+            Analyzer::new(c, None).with_dashboard(move |s| sink.lock().unwrap().push(s), false);
+        let mut status_lines = 0;
+        let mut snapshots = 0;
+        for seq in 0..=2500 {
+            let mut steps = vec![a.handle(radar(seq)), a.handle(truth_at(seq))];
+            steps.push(a.handle(est("a", seq, 0.1)));
+            if !(100..110).contains(&seq) {
+                steps.push(a.handle(est("b", seq, 0.3)));
+            }
+            status_lines += steps.iter().filter(|s| s.status_line.is_some()).count();
+            snapshots += steps.iter().filter(|s| s.dashboard).count();
+        }
+        assert_eq!(status_lines, 0);
+        let got = got.lock().unwrap();
+        assert_eq!(got.len(), 2);
+        assert_eq!(snapshots, 2);
+        let last = &got[1];
+        assert_eq!(last.run_id, "t");
+        assert!((last.elapsed_s - 2.0).abs() < 0.01, "{last:?}");
+        // 1000 radar samples in the second between the two snapshots.
+        let rate = last.radar_rate_hz.unwrap();
+        assert!((rate - 1000.0).abs() < 5.0, "{rate}");
+        assert_eq!(got[0].radar_rate_hz, None);
+        let names: Vec<&str> = last.estimators.iter().map(|r| r.name.as_str()).collect();
+        assert_eq!(names, ["a", "b", "c"]);
+        let (ra, rb, rc) = (
+            &last.estimators[0],
+            &last.estimators[1],
+            &last.estimators[2],
+        );
+        assert_eq!((ra.missing, rb.missing), (0, 10));
+        // "c" never answered: every seq up to the newest radar seq less the margin is missing.
+        assert_eq!(rc.missing, 2000 - DASHBOARD_RADAR_MARGIN + 1);
+        assert_eq!(rc.algo, "-");
+        let p99 = ra.latency_p99_us.unwrap();
+        assert!((p99 - 50.0).abs() < 0.1, "{p99}");
+        assert_eq!(ra.history_max_us.len(), 2);
+        assert!(ra
+            .history_max_us
+            .iter()
+            .all(|m| m.is_some_and(|m| (m - 50.0).abs() < 0.1)));
+        assert_eq!(rc.history_max_us, vec![None, None]);
+        let Accuracy::Truth { pos_m, .. } = ra.accuracy else {
+            panic!("{:?}", ra.accuracy);
+        };
+        assert!((pos_m.unwrap() - 0.1).abs() < 1e-9);
+        assert_eq!(rc.accuracy, Accuracy::None);
+        assert!(last.trackers.is_empty() && last.scans_received.is_none());
     }
 }

@@ -23,7 +23,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::output::{AtomicFile, CsvError};
+use crate::output::{CsvError, CsvSink};
 use crate::procstat::ProcessTracker;
 use crate::report::Report;
 use crate::stats::NsHistogram;
@@ -213,8 +213,8 @@ struct SeqSpan {
 
 /// The `--per-second` CSV, streamed into an atomic file (it appears whole at the end).
 pub struct PerSecond {
-    path: PathBuf,
-    writer: csv::Writer<AtomicFile>,
+    csv: CsvSink,
+    /// The first write error; later rows are not written, [`Self::finish`] returns it.
     error: Option<CsvError>,
     ticks_per_s: f64,
     start_ns: Option<u64>,
@@ -231,10 +231,8 @@ pub struct PerSecond {
 impl PerSecond {
     /// Starts `target` (nothing appears under its name before [`Self::finish`]).
     pub fn create(target: &Path, ticks_per_s: f64) -> Result<Self, CsvError> {
-        let file = AtomicFile::create(target)?;
-        let mut ps = Self {
-            path: target.to_path_buf(),
-            writer: csv::Writer::from_writer(file),
+        Ok(Self {
+            csv: CsvSink::with_header(target, &PER_SECOND_HEADER)?,
             error: None,
             ticks_per_s,
             start_ns: None,
@@ -244,20 +242,15 @@ impl PerSecond {
             spans: BTreeMap::new(),
             lost_written: BTreeMap::new(),
             cpu_prev: BTreeMap::new(),
-        };
-        ps.write(PER_SECOND_HEADER.map(String::from));
-        Ok(ps)
+        })
     }
 
     fn write(&mut self, record: [String; 10]) {
         if self.error.is_some() {
             return;
         }
-        if let Err(source) = self.writer.write_record(record) {
-            self.error = Some(CsvError::Write {
-                path: self.path.clone(),
-                source,
-            });
+        if let Err(e) = self.csv.write_fields(record) {
+            self.error = Some(e);
         }
     }
 
@@ -412,12 +405,7 @@ impl PerSecond {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
-        let path = self.path;
-        let file = self.writer.into_inner().map_err(|e| CsvError::Write {
-            path: path.clone(),
-            source: csv::Error::from(e.into_error()),
-        })?;
-        Ok(file.commit()?)
+        self.csv.commit()
     }
 }
 

@@ -61,31 +61,8 @@ impl Origin {
     }
 }
 
-/// The service a publisher sent on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Source {
-    Radar,
-    Truth,
-    Estimate,
-    Status,
-    Scan,
-    TruthScan,
-    Tracks,
-}
-
-impl Source {
-    pub fn name(self) -> &'static str {
-        match self {
-            Source::Radar => "radar",
-            Source::Truth => "truth",
-            Source::Estimate => "estimate",
-            Source::Status => "emulator-status",
-            Source::Scan => "scan",
-            Source::TruthScan => "truth-scan",
-            Source::Tracks => "tracks",
-        }
-    }
-}
+/// The service a publisher sent on (its report key is its local name, [`Source::name`]).
+pub use pipeline_ipc::services::ServiceKind as Source;
 
 /// Why a sample was dropped (its report key is [`DropKind::name`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]

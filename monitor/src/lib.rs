@@ -14,6 +14,7 @@
 //! | [`seqset`] | seq sets as ranges (memory by fragmentation, never by seq value) |
 //! | [`multi`] | multi-target: scans, truth scans and track lists paired by seq, GOSPA, id switches, latency per tracker |
 //! | [`export`] | `--histogram` (cyclictest text, HdrHistogram `.hgrm`) and `--per-second` CSV |
+//! | [`tui`] | `--tui`: the dashboard's snapshot and its drawing (pure), and the terminal it draws on |
 
 pub mod analysis;
 pub mod events;
@@ -27,3 +28,4 @@ pub mod report;
 pub mod seqset;
 pub mod slots;
 pub mod stats;
+pub mod tui;

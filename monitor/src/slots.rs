@@ -19,6 +19,7 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
+use estimator_core::tracker::StreamMark;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use shared_types::payload::{
@@ -189,23 +190,6 @@ struct Slot {
     overlaps: BTreeMap<(usize, usize), (u64, Jump)>,
 }
 
-/// The reference of the radar stream (the newest accepted sample) or a candidate for it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Mark {
-    seq: u64,
-    t_s: f64,
-}
-
-impl Mark {
-    /// Whether `next` plausibly follows `self` (seq and time forward, within the bounds).
-    fn continued_by(&self, next: Mark) -> bool {
-        next.seq > self.seq
-            && next.seq - self.seq <= SEQ_WINDOW
-            && next.t_s > self.t_s
-            && next.t_s - self.t_s <= MAX_GAP_S
-    }
-}
-
 /// Per-slot bookkeeping and the judgement of the stream (see the module docs).
 #[derive(Debug, Clone, Default)]
 pub struct SlotBook {
@@ -215,11 +199,11 @@ pub struct SlotBook {
     first: Option<u64>,
     last: Option<u64>,
     /// The newest accepted radar sample (seq; time = the largest accepted in-order time).
-    reference: Option<Mark>,
+    reference: Option<StreamMark>,
     /// Monitor time of the last accepted sample that continued the reference.
     reference_recv_ns: u64,
     /// A sample beyond the bounds, kept only to see whether the next one continues it.
-    candidate: Option<Mark>,
+    candidate: Option<StreamMark>,
     /// Seq of the last accepted estimate (the reference for estimates before any radar).
     estimate_reference: Option<u64>,
     last_pos: Option<(f64, f64)>,
@@ -264,7 +248,7 @@ impl SlotBook {
                 return Err(DropKind::ImplausiblePosition);
             }
         }
-        let next = Mark {
+        let next = StreamMark {
             seq: s.seq,
             t_s: s.t_sim_s,
         };
@@ -275,7 +259,8 @@ impl SlotBook {
             // A copy of an old accepted seq is a duplicate, however old.
             let old_copy = seq_far && !time_far && self.radar.contains(next.seq);
             if (seq_far || time_far) && !old_copy {
-                let confirmed = self.candidate.is_some_and(|c| c.continued_by(next))
+                // The estimators' rule for a candidate (their bounds are these, see `intake`).
+                let confirmed = self.candidate.is_some_and(|c| c.confirmed_by(next))
                     && recv_ns.saturating_sub(self.reference_recv_ns) >= CONFIRM_SILENCE_NS;
                 if !confirmed {
                     self.candidate = Some(next);
@@ -302,7 +287,7 @@ impl SlotBook {
                 if s.t_sim_s < r.t_s {
                     self.faults.time_backwards += 1;
                 }
-                self.reference = Some(Mark {
+                self.reference = Some(StreamMark {
                     seq: s.seq,
                     t_s: r.t_s.max(s.t_sim_s),
                 });

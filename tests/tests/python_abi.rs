@@ -1,5 +1,6 @@
-//! `launch/ycoo_wire.py` is generated (`pipeline-tool python-abi`) from the wire ABI: the
-//! committed file must be the generated one, and Python must accept its layout checks.
+//! `launch/ycoo_wire.json` is generated (`pipeline-tool python-abi`) from the wire ABI: the
+//! committed file must be the generated one, and Python must accept it: `launch/ycoo_wire.py`
+//! builds its ctypes structures from it and asserts every size, alignment and offset.
 
 use std::process::Command;
 
@@ -8,8 +9,8 @@ use pipeline_tests::workspace;
 
 #[test]
 fn the_committed_python_abi_is_the_generated_one() {
-    let path = workspace().join("launch/ycoo_wire.py");
-    let committed = std::fs::read_to_string(&path).expect("launch/ycoo_wire.py");
+    let path = workspace().join("launch/ycoo_wire.json");
+    let committed = std::fs::read_to_string(&path).expect("launch/ycoo_wire.json");
     assert!(
         committed == generate(),
         "{} is not the generated ABI; regenerate it: {REGENERATE}",
@@ -25,13 +26,24 @@ fn python_accepts_the_generated_layout_checks() {
     };
     assert!(version.status.success());
     let dir = tempfile::tempdir().expect("temp dir");
-    std::fs::write(dir.path().join("ycoo_wire.py"), generate()).expect("writing the module");
-    // Importing runs every size, alignment and offset assertion of the module.
+    // The hand-written modules as committed, the data as generated now.
+    for module in ["ycoo_wire.py", "ycoo_peer.py"] {
+        std::fs::copy(
+            workspace().join("launch").join(module),
+            dir.path().join(module),
+        )
+        .expect("copying the Python module");
+    }
+    std::fs::write(dir.path().join("ycoo_wire.json"), generate()).expect("writing the ABI");
+    // Importing runs every size, alignment and offset assertion of the module; ycoo_peer imports
+    // the names it needs from it (and imports without iceoryx2).
     let out = Command::new("python3")
         .current_dir(dir.path())
         .args([
             "-c",
-            "import ycoo_wire as w; print(w.Estimate.type_name(), w.ctypes.sizeof(w.Estimate))",
+            "import ycoo_wire as w, ycoo_peer; \
+             print(w.Estimate.type_name(), w.ctypes.sizeof(w.Estimate), w.NAME_LEN, \
+             w.RADAR_VALID | w.RADAR_LAST, w.ALGO_IMM, w.STATUS, w.RADAR_SETTINGS['buffer'])",
         ])
         .output()
         .expect("running python3");
@@ -41,5 +53,8 @@ fn python_accepts_the_generated_layout_checks() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert_eq!(stdout.trim(), "ycoo.Estimate.v1 200");
+    assert_eq!(
+        stdout.trim(),
+        "ycoo.Estimate.v1 200 32 5 5 emulator-status 2048"
+    );
 }

@@ -13,29 +13,21 @@
 //! time of one `Tracker::step` per scan (median and 99th percentile; reading and writing the
 //! files are not included).
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use cli_support::atomic_file::{check_output, AtomicFile};
 use cli_support::exit::BadInput;
 use cli_support::shutdown;
-use estimator_core::estimate::Algo;
 use multi_target::tracker::RadarModel;
 use multi_target::Detection;
 use traffic::csv_io::{CsvScan, DetectionsReader, ScanWriter, TrackRow};
 
+use crate::csv_run::{median_step_s, CsvRun};
+
 #[derive(clap::Args)]
 pub struct Args {
-    /// The estimator of each track (ycoo and luenberger cannot start tracks and are refused).
-    #[arg(long, value_enum)]
-    algo: Algo,
-    /// Detections CSV with a header naming t, x_meas, y_meas (NaN or empty: no detection).
-    #[arg(long)]
-    input: PathBuf,
-    /// Where to write the tracks CSV (t,track_id,x,y,v,psi; confirmed tracks only).
-    #[arg(long)]
-    output: PathBuf,
+    #[command(flatten)]
+    files: CsvRun,
     /// Per-axis position noise sigma of a detection, metres.
     #[arg(long, default_value_t = 0.5)]
     meas_sigma_m: f64,
@@ -93,9 +85,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !(1..=256).contains(&args.threads) {
         return Err(BadInput(format!("--threads {} must be in 1..=256", args.threads)).into());
     }
-    check_output(&args.output, &[&args.input])?;
+    let files = &args.files;
+    files.check_output()?;
 
-    let mut reader = DetectionsReader::open(&args.input)?;
+    let mut reader = DetectionsReader::open(&files.input)?;
     // Read ahead for the period (the scans are kept and tracked below).
     let mut ahead: Vec<CsvScan<traffic::Detection>> = Vec::new();
     while ahead.len() < PERIOD_PROBE_SCANS {
@@ -106,14 +99,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let period_s = match args.rate_hz {
         Some(r) => 1.0 / r,
-        None => {
-            let mut dts: Vec<f64> = ahead.windows(2).map(|w| w[1].t_s - w[0].t_s).collect();
-            dts.sort_by(f64::total_cmp);
-            dts.first()
-                .map(|_| median(&dts))
-                .filter(|&d| d > 0.0)
-                .unwrap_or(0.1)
-        }
+        None => median_step_s(ahead.iter().map(|s| s.t_s))
+            .filter(|&d| d > 0.0)
+            .unwrap_or(0.1),
     };
     let radar = RadarModel {
         period_s,
@@ -121,11 +109,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         p_detect: args.p_detect,
         clutter_per_scan: args.clutter_per_scan,
     };
-    let mut tracker = multi_target::adapter::estimator_tracker(args.algo, &radar, args.threads)?;
+    let mut tracker = multi_target::adapter::estimator_tracker(files.algo, &radar, args.threads)?;
 
-    let out = AtomicFile::create_checked(&args.output, &[&args.input])
-        .with_context(|| format!("creating {}", args.output.display()))?;
-    let mut writer = ScanWriter::tracks(out, &args.output.display().to_string(), &[])?;
+    let out = files.create_output()?;
+    let mut writer = ScanWriter::tracks(out, &files.output.display().to_string(), &[])?;
     let mut times_s: Vec<f64> = Vec::new();
     let (mut n_dets, mut n_rows) = (0u64, 0u64);
     let mut dets: Vec<Detection> = Vec::new();
@@ -147,7 +134,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let t0 = Instant::now();
         tracker
             .step(scan.t_s, &dets)
-            .with_context(|| format!("{}: scan at t = {} s", args.input.display(), scan.t_s))?;
+            .with_context(|| format!("{}: scan at t = {} s", files.input.display(), scan.t_s))?;
         times_s.push(t0.elapsed().as_secs_f64());
         for r in tracker.confirmed() {
             let s = r.state;
@@ -159,10 +146,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             n_rows += 1;
         }
     }
-    writer
-        .into_inner()?
-        .commit()
-        .with_context(|| format!("writing {}", args.output.display()))?;
+    files.commit(writer.into_inner()?)?;
     let n_scans = times_s.len();
     times_s.sort_by(f64::total_cmp);
     let (med_us, p99_us) = if n_scans == 0 {
@@ -173,10 +157,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     eprintln!(
         "{}: {n_scans} scans, {n_dets} detections ({} NaN rows skipped), {} tracks started, \
          {n_rows} track rows -> {}",
-        args.algo,
+        files.algo,
         reader.nan_rows(),
         tracker.tracks_started(),
-        args.output.display()
+        files.output.display()
     );
     eprintln!("time per scan: median {med_us:.1} us, p99 {p99_us:.1} us ({n_scans} scans)");
     Ok(())

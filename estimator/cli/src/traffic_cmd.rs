@@ -155,14 +155,7 @@ fn list() -> anyhow::Result<()> {
 
 /// A built-in scene by name, or a scene file.
 pub fn load_scene(spec: &str) -> anyhow::Result<Scene> {
-    let is_builtin = BUILTIN_NAMES.contains(&spec) || spec.starts_with("scale-");
-    if is_builtin || !Path::new(spec).exists() {
-        if !is_builtin && (spec.ends_with(".json") || spec.contains('/')) {
-            return Err(BadInput(format!("scene file '{spec}' does not exist")).into());
-        }
-        return Ok(builtin::builtin(spec)?);
-    }
-    Ok(traffic::scene_json::load(spec)?)
+    Ok(builtin::builtin_or_file(spec, None)?)
 }
 
 fn export(a: ExportArgs) -> anyhow::Result<()> {

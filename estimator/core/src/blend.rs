@@ -24,39 +24,40 @@ pub enum BlendKind {
     Smooth,
 }
 
-/// One overlap: observers `(i, j)` (0-based), the range `[start_deg, end_deg]`, and the RMS of
-/// observer i and j at `psi = start + 5 k` deg (Tables II-IV).
+/// Width of every overlap of adjacent observer ranges (Table I).
+const OVERLAP_DEG: f64 = 20.0;
+
+/// One overlap: observers `(i, j)` (0-based), the range `[start_deg, start_deg +`
+/// [`OVERLAP_DEG`]`]`, and the RMS of observer i and j at `psi = start + 5 k` deg (Tables II-IV).
 struct Overlap {
     observers: (usize, usize),
     start_deg: f64,
-    end_deg: f64,
     rms_i: [f64; 5],
     rms_j: [f64; 5],
 }
 
-/// Tables II-IV.
+impl Overlap {
+    const fn new(observers: (usize, usize), start_deg: f64, rms: [[f64; 5]; 2]) -> Self {
+        let [rms_i, rms_j] = rms;
+        Self {
+            observers,
+            start_deg,
+            rms_i,
+            rms_j,
+        }
+    }
+
+    fn end_deg(&self) -> f64 {
+        self.start_deg + OVERLAP_DEG
+    }
+}
+
+/// Tables II-IV: `(i, j)`, start of the overlap, RMS of observer i and of observer j.
+#[rustfmt::skip]
 const OVERLAPS: [Overlap; 3] = [
-    Overlap {
-        observers: (0, 1),
-        start_deg: 50.0,
-        end_deg: 70.0,
-        rms_i: [0.0023, 0.0026, 0.0029, 0.0031, 0.0033],
-        rms_j: [0.006, 0.0055, 0.0051, 0.0046, 0.0041],
-    },
-    Overlap {
-        observers: (1, 2),
-        start_deg: 170.0,
-        end_deg: 190.0,
-        rms_i: [0.0041, 0.0046, 0.0051, 0.0055, 0.006],
-        rms_j: [0.006, 0.0055, 0.0051, 0.0046, 0.0041],
-    },
-    Overlap {
-        observers: (2, 0),
-        start_deg: 290.0,
-        end_deg: 310.0,
-        rms_i: [0.0041, 0.0046, 0.0051, 0.0055, 0.006],
-        rms_j: [0.0033, 0.0031, 0.0029, 0.0026, 0.0023],
-    },
+    Overlap::new((0, 1), 50.0, [[0.0023, 0.0026, 0.0029, 0.0031, 0.0033], [0.006, 0.0055, 0.0051, 0.0046, 0.0041]]),
+    Overlap::new((1, 2), 170.0, [[0.0041, 0.0046, 0.0051, 0.0055, 0.006], [0.006, 0.0055, 0.0051, 0.0046, 0.0041]]),
+    Overlap::new((2, 0), 290.0, [[0.0041, 0.0046, 0.0051, 0.0055, 0.006], [0.0033, 0.0031, 0.0029, 0.0026, 0.0023]]),
 ];
 
 /// Linear interpolation in a 5-point table sampled every 5 deg from `start_deg`.
@@ -71,7 +72,7 @@ fn interpolate(table: &[f64; 5], start_deg: f64, psi_deg: f64) -> f64 {
 pub fn weights(kind: BlendKind, psi_rad: f64) -> [f64; 3] {
     let psi_deg = wrap_360_deg(psi_rad.to_degrees());
     for ov in &OVERLAPS {
-        if psi_deg >= ov.start_deg && psi_deg <= ov.end_deg {
+        if psi_deg >= ov.start_deg && psi_deg <= ov.end_deg() {
             let (i, j) = ov.observers;
             let mut w = [0.0; 3];
             match kind {
@@ -82,7 +83,7 @@ pub fn weights(kind: BlendKind, psi_rad: f64) -> [f64; 3] {
                     w[j] = ri / (ri + rj);
                 }
                 BlendKind::Smooth => {
-                    let t = (psi_deg - ov.start_deg) / (ov.end_deg - ov.start_deg);
+                    let t = (psi_deg - ov.start_deg) / (ov.end_deg() - ov.start_deg);
                     let incoming = t * t * (3.0 - 2.0 * t);
                     w[i] = 1.0 - incoming;
                     w[j] = incoming;

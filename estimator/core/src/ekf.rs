@@ -20,7 +20,7 @@
 //! Robustness:
 //! - a measurement whose squared Mahalanobis innovation exceeds the 99.9 % chi-square quantile for
 //!   2 dof (13.8), or that is non-finite, is not applied (`GATED`, `COASTING`);
-//! - after [`EkfTuning::reacquire_after_gated`] consecutive gated (finite) measurements, or on the
+//! - after [`AcquisitionTuning::reacquire_after_gated`] consecutive gated (finite) measurements, or on the
 //!   first finite measurement after a divergence, the filter re-initialises its position at the
 //!   measurement with the initial covariance (`REACQUIRED`);
 //! - the model is for forward driving: a negative speed estimate (which a large initial heading
@@ -31,7 +31,7 @@
 //! - `DIVERGED` is reported when the state is non-finite or runs away
 //!   ([`crate::estimate::is_runaway`]) or the covariance loses positive definiteness;
 //! - `ACQUIRING` is reported while the heading or speed standard deviation is above
-//!   [`EkfTuning::acquired_sigma_psi_rad`] / [`EkfTuning::acquired_sigma_v_mps`].
+//!   [`AcquisitionTuning::acquired_sigma_psi_rad`] / [`AcquisitionTuning::acquired_sigma_v_mps`].
 //!
 //! `psi` is continuous (not wrapped), like the truth integration; compare it with a wrapped
 //! difference. `StateEstimate.variance` is the diagonal of the `[X, Y, V, psi]` block of the
@@ -43,8 +43,9 @@ use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 use vehicle::{Inputs, KinematicBicycle, State};
 
 use crate::estimate::{
-    is_runaway, EstimateStatus, Estimator, Position, PositionPrediction, RadarHints, StateEstimate,
+    is_runaway, Estimator, Position, PositionPrediction, RadarHints, StateEstimate,
 };
+use crate::supervision::{self, finite_or, AcquisitionTuning, Supervised, Supervision};
 
 /// Size of the augmented state.
 pub const EKF_DIM: usize = 6;
@@ -53,35 +54,23 @@ type Mat6 = SMatrix<f64, EKF_DIM, EKF_DIM>;
 type Mat26 = SMatrix<f64, 2, EKF_DIM>;
 type Mat62 = SMatrix<f64, EKF_DIM, 2>;
 
-/// 99.9 % quantile of chi-square with 2 degrees of freedom, `-2 ln(0.001)`.
-pub const GATE_CHI2_2DOF_999: f64 = 13.815510557964274;
-
 /// Everything that tunes the EKF.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EkfTuning {
-    /// Per-axis position measurement noise sigma.
-    pub meas_sigma_m: f64,
     /// Continuous intensity of the white steering rate driving `delta_f` (rad^2/s^3).
     pub q_steer_rate: f64,
     /// Continuous intensity of the white jerk driving `a` (m^2/s^5).
     pub q_jerk: f64,
     /// Longest prediction substep.
     pub max_substep_s: f64,
-    /// Innovation gate on the squared Mahalanobis distance (2 dof).
-    pub gate_chi2: f64,
-    /// Initial standard deviations of `[X, Y]`, `V`, `psi`, `delta_f`, `a`.
-    pub init_sigma_pos_m: f64,
-    pub init_sigma_v_mps: f64,
+    /// Initial standard deviations of `psi`, `delta_f`, `a` (position and speed: `acquisition`).
     pub init_sigma_psi_rad: f64,
     pub init_sigma_delta_rad: f64,
     pub init_sigma_accel_mps2: f64,
     /// Bound on the steering estimate.
     pub max_steer_rad: f64,
-    /// Consecutive gated measurements after which the filter re-initialises on the measurement.
-    pub reacquire_after_gated: u32,
-    /// `ACQUIRING` is reported while sigma_psi or sigma_V exceed these.
-    pub acquired_sigma_psi_rad: f64,
-    pub acquired_sigma_v_mps: f64,
+    /// Measurement noise, gate, re-acquisition and its prior, when the filter counts as acquired.
+    pub acquisition: AcquisitionTuning,
 }
 
 impl EkfTuning {
@@ -90,30 +79,23 @@ impl EkfTuning {
     /// 180 deg of heading error and 10 m/s of speed error are within one sigma.
     pub fn for_radar(radar: RadarHints) -> Self {
         let period = radar.period_or(0.02);
-        let sigma = radar.sigma_or(1e-3);
         Self {
-            meas_sigma_m: sigma,
             q_steer_rate: 0.02,
             q_jerk: 1.0,
             max_substep_s: period.min(0.02),
-            gate_chi2: GATE_CHI2_2DOF_999,
-            init_sigma_pos_m: (3.0 * sigma).max(1.0),
-            init_sigma_v_mps: 10.0,
             init_sigma_psi_rad: PI,
             init_sigma_delta_rad: 0.1,
             init_sigma_accel_mps2: 2.0,
             max_steer_rad: 0.6,
-            reacquire_after_gated: 5,
-            acquired_sigma_psi_rad: 5.0_f64.to_radians(),
-            acquired_sigma_v_mps: 1.0,
+            acquisition: AcquisitionTuning::for_radar(radar),
         }
     }
 
     fn initial_covariance(&self) -> Mat6 {
         let s = [
-            self.init_sigma_pos_m,
-            self.init_sigma_pos_m,
-            self.init_sigma_v_mps,
+            self.acquisition.init_sigma_pos_m,
+            self.acquisition.init_sigma_pos_m,
+            self.acquisition.init_sigma_v_mps,
             self.init_sigma_psi_rad,
             self.init_sigma_delta_rad,
             self.init_sigma_accel_mps2,
@@ -137,9 +119,7 @@ pub struct Ekf {
     tuning: EkfTuning,
     x: Vec6,
     p: Mat6,
-    t_s: f64,
-    consecutive_gated: u32,
-    diverged: bool,
+    sup: Supervision,
     /// Squared Mahalanobis distance of the last innovation (NaN if none).
     last_innovation_chi2: f64,
 }
@@ -151,9 +131,7 @@ impl Ekf {
             tuning,
             x: Vec6::zeros(),
             p: tuning.initial_covariance(),
-            t_s: 0.0,
-            consecutive_gated: 0,
-            diverged: false,
+            sup: Supervision::starting_at(&State::default(), 0.0),
             last_innovation_chi2: f64::NAN,
         };
         ekf.reset(&State::default(), 0.0);
@@ -247,11 +225,11 @@ impl Ekf {
 
     fn predict_to(&mut self, t_sim_s: f64) {
         let (mut x, mut p) = (self.x, self.p);
-        if !self.propagate(&mut x, &mut p, t_sim_s - self.t_s) {
+        if !self.propagate(&mut x, &mut p, t_sim_s - self.sup.t_s) {
             return;
         }
         (self.x, self.p) = (x, p);
-        self.t_s = t_sim_s;
+        self.sup.t_s = t_sim_s;
         self.enforce_forward_motion();
     }
 
@@ -278,7 +256,7 @@ impl Ekf {
 
     /// Applies a position measurement; returns whether it was used.
     fn update(&mut self, z: Position) -> bool {
-        let r = self.tuning.meas_sigma_m * self.tuning.meas_sigma_m;
+        let r = self.tuning.acquisition.meas_sigma_m.powi(2);
         let s = self.p.fixed_view::<2, 2>(0, 0).into_owned() + Matrix2::from_diagonal_element(r);
         let nu = Vector2::new(z.x_m - self.x[0], z.y_m - self.x[1]);
         let Some(s_inv) = s.try_inverse() else {
@@ -287,7 +265,7 @@ impl Ekf {
         };
         let d2 = (nu.transpose() * s_inv * nu)[(0, 0)];
         self.last_innovation_chi2 = d2;
-        if !(d2.is_finite() && d2 <= self.tuning.gate_chi2) {
+        if !(d2.is_finite() && d2 <= self.tuning.acquisition.gate_chi2) {
             return false;
         }
         let pht: Mat62 = self.p.fixed_view::<EKF_DIM, 2>(0, 0).into_owned();
@@ -302,17 +280,11 @@ impl Ekf {
         self.enforce_forward_motion();
         true
     }
+}
 
-    /// Re-initialises the position at `z`, keeping the (finite) speed and heading with the initial
-    /// covariance.
-    fn reinitialise_at(&mut self, z: Position) {
-        let keep = |v: f64, default: f64| if v.is_finite() { v } else { default };
-        let v = keep(self.x[2], 0.0).clamp(0.0, crate::estimate::RUNAWAY_SPEED_MPS);
-        let psi = keep(self.x[3], 0.0);
-        self.x = Vec6::from_column_slice(&[z.x_m, z.y_m, v, psi, 0.0, 0.0]);
-        self.p = self.tuning.initial_covariance();
-        self.consecutive_gated = 0;
-        self.diverged = false;
+impl Supervised for Ekf {
+    fn supervision(&mut self) -> &mut Supervision {
+        &mut self.sup
     }
 
     fn healthy(&self) -> bool {
@@ -321,88 +293,46 @@ impl Ekf {
             && self.p.iter().all(|v| v.is_finite())
             && self.p.cholesky().is_some()
     }
+
+    /// Keeps the (finite) speed and heading.
+    fn reinitialise_at(&mut self, z: Position) {
+        let v = finite_or(self.x[2], 0.0).clamp(0.0, crate::estimate::RUNAWAY_SPEED_MPS);
+        let psi = finite_or(self.x[3], 0.0);
+        self.x = Vec6::from_column_slice(&[z.x_m, z.y_m, v, psi, 0.0, 0.0]);
+        self.p = self.tuning.initial_covariance();
+    }
 }
 
 impl Estimator for Ekf {
     fn reset(&mut self, init: &State, t_s: f64) {
-        let v = if init.v_mps.is_finite() {
-            init.v_mps
-        } else {
-            0.0
-        };
-        let psi = if init.psi_rad.is_finite() {
-            init.psi_rad
-        } else {
-            0.0
-        };
+        let v = finite_or(init.v_mps, 0.0);
+        let psi = finite_or(init.psi_rad, 0.0);
         self.x = Vec6::from_column_slice(&[init.x_m, init.y_m, v, psi, 0.0, 0.0]);
         self.p = self.tuning.initial_covariance();
-        self.t_s = t_s;
-        self.consecutive_gated = 0;
-        self.diverged = !init.is_finite();
+        self.sup = Supervision::starting_at(init, t_s);
         self.last_innovation_chi2 = f64::NAN;
         self.enforce_forward_motion();
     }
 
     fn step_to(&mut self, t_sim_s: f64, measurement: Option<Position>) -> StateEstimate {
-        let mut status = EstimateStatus::default();
-        if !self.diverged {
-            self.predict_to(t_sim_s);
-            if !self.healthy() {
-                self.diverged = true;
-            }
-        } else if t_sim_s.is_finite() && t_sim_s > self.t_s {
-            self.t_s = t_sim_s;
-        }
+        supervision::predict_step(self, t_sim_s, |ekf| ekf.predict_to(t_sim_s));
         self.last_innovation_chi2 = f64::NAN;
-        match measurement {
-            Some(z) if z.is_finite() => {
-                if self.diverged {
-                    self.reinitialise_at(z);
-                    status.set(EstimateStatus::REACQUIRED);
-                    status.set(EstimateStatus::MEASUREMENT_USED);
-                } else if self.update(z) {
-                    self.consecutive_gated = 0;
-                    status.set(EstimateStatus::MEASUREMENT_USED);
-                } else {
-                    self.consecutive_gated += 1;
-                    if self.consecutive_gated >= self.tuning.reacquire_after_gated {
-                        self.reinitialise_at(z);
-                        status.set(EstimateStatus::REACQUIRED);
-                        status.set(EstimateStatus::MEASUREMENT_USED);
-                    } else {
-                        status.set(EstimateStatus::GATED);
-                        status.set(EstimateStatus::COASTING);
-                    }
-                }
-            }
-            Some(_) => {
-                status.set(EstimateStatus::GATED);
-                status.set(EstimateStatus::COASTING);
-            }
-            None => status.set(EstimateStatus::COASTING),
-        }
-        if !self.diverged && !self.healthy() {
-            self.diverged = true;
-        }
-        if self.diverged {
-            status.set(EstimateStatus::DIVERGED);
-        } else if self.p[(3, 3)].sqrt() > self.tuning.acquired_sigma_psi_rad
-            || self.p[(2, 2)].sqrt() > self.tuning.acquired_sigma_v_mps
-        {
-            status.set(EstimateStatus::ACQUIRING);
-        }
+        let t = self.tuning;
+        let mut status =
+            supervision::measurement_step(self, measurement, &t.acquisition, Ekf::update);
+        let variance = [
+            self.p[(0, 0)],
+            self.p[(1, 1)],
+            self.p[(2, 2)],
+            self.p[(3, 3)],
+        ];
+        supervision::health_bits(&mut status, self.sup.diverged, &variance, &t.acquisition);
         StateEstimate {
             t_sim_s,
             state: self.state(),
             inputs: self.inputs(),
             weights: [0.0; 3],
-            variance: [
-                self.p[(0, 0)],
-                self.p[(1, 1)],
-                self.p[(2, 2)],
-                self.p[(3, 3)],
-            ],
+            variance,
             status,
         }
     }
@@ -410,12 +340,12 @@ impl Estimator for Ekf {
     /// The mean and covariance propagated on copies exactly as `step_to` would (same substeps),
     /// so the position equals the one `step_to(t_sim_s, None)` reports; `None` when diverged.
     fn predict(&self, t_sim_s: f64) -> Option<PositionPrediction> {
-        if self.diverged || !t_sim_s.is_finite() {
+        if self.sup.diverged || !t_sim_s.is_finite() {
             return None;
         }
         let (mut x, mut p) = (self.x, self.p);
-        self.propagate(&mut x, &mut p, t_sim_s - self.t_s);
-        position_prediction(
+        self.propagate(&mut x, &mut p, t_sim_s - self.sup.t_s);
+        supervision::position_prediction(
             t_sim_s,
             x[0],
             x[1],
@@ -424,26 +354,10 @@ impl Estimator for Ekf {
     }
 }
 
-/// A prediction from a position and its 2x2 covariance block, if all are finite.
-pub(crate) fn position_prediction(
-    t_sim_s: f64,
-    x_m: f64,
-    y_m: f64,
-    cov: &Matrix2<f64>,
-) -> Option<PositionPrediction> {
-    let off = 0.5 * (cov[(0, 1)] + cov[(1, 0)]);
-    let cov_m2 = [[cov[(0, 0)], off], [off, cov[(1, 1)]]];
-    (x_m.is_finite() && y_m.is_finite() && cov_m2.iter().flatten().all(|v| v.is_finite()))
-        .then_some(PositionPrediction {
-            t_sim_s,
-            position: Position::new(x_m, y_m),
-            cov_m2,
-        })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::estimate::EstimateStatus;
 
     #[test]
     fn stationary_prediction_keeps_the_state_and_grows_the_covariance() {
@@ -481,12 +395,7 @@ mod tests {
                 before,
                 "predict is pure"
             );
-            let c = p.cov_m2;
-            assert_eq!(c[0][1], c[1][0]);
-            assert!(
-                c[0][0] > 0.0 && c[0][0] * c[1][1] - c[0][1] * c[0][1] > 0.0,
-                "{c:?}"
-            );
+            assert!(p.has_valid_covariance(), "{:?}", p.cov_m2);
             assert_eq!(p.t_sim_s, t);
         }
         let p = ekf.predict(1.3).expect("predicts");

@@ -116,6 +116,17 @@ pub struct PositionPrediction {
     pub cov_m2: [[f64; 2]; 2],
 }
 
+impl PositionPrediction {
+    /// The covariance is finite, symmetric and positive definite.
+    pub fn has_valid_covariance(&self) -> bool {
+        let c = self.cov_m2;
+        c.iter().flatten().all(|v| v.is_finite())
+            && c[0][1] == c[1][0]
+            && c[0][0] > 0.0
+            && c[0][0] * c[1][1] - c[0][1] * c[1][0] > 0.0
+    }
+}
+
 /// Every algorithm the project knows, by the name users type.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]

@@ -35,10 +35,10 @@ use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 use vehicle::angle::wrap_pi_rad;
 use vehicle::{Inputs, State};
 
-use crate::ekf::GATE_CHI2_2DOF_999;
 use crate::estimate::{
-    is_runaway, EstimateStatus, Estimator, Position, PositionPrediction, RadarHints, StateEstimate,
+    is_runaway, Estimator, Position, PositionPrediction, RadarHints, StateEstimate,
 };
+use crate::supervision::{self, finite_or, AcquisitionTuning, Supervised, Supervision};
 
 /// Size of the common mode state.
 pub const IMM_DIM: usize = 5;
@@ -54,8 +54,6 @@ pub const MODE_CT: usize = 1;
 /// Everything that tunes the IMM.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImmTuning {
-    /// Per-axis position measurement noise sigma.
-    pub meas_sigma_m: f64,
     /// White acceleration intensity of the CV mode (m^2/s^3).
     pub q_cv_accel: f64,
     /// Turn-rate standard deviation the CV mode assigns (rad/s).
@@ -73,18 +71,11 @@ pub struct ImmTuning {
     pub min_mode_probability: f64,
     /// Longest prediction substep.
     pub max_substep_s: f64,
-    /// Innovation gate on the squared Mahalanobis distance (2 dof).
-    pub gate_chi2: f64,
-    /// Initial sigmas: position, speed (added to the initial speed for the velocity vector),
-    /// turn rate.
-    pub init_sigma_pos_m: f64,
-    pub init_sigma_v_mps: f64,
+    /// Initial sigma of the turn rate (position and speed: `acquisition`; the speed's is added
+    /// to the initial speed for the velocity vector).
     pub init_sigma_omega_radps: f64,
-    /// Consecutive gated measurements after which the filter re-initialises on the measurement.
-    pub reacquire_after_gated: u32,
-    /// `ACQUIRING` is reported while sigma_psi or sigma_V exceed these.
-    pub acquired_sigma_psi_rad: f64,
-    pub acquired_sigma_v_mps: f64,
+    /// Measurement noise, gate, re-acquisition and its prior, when the filter counts as acquired.
+    pub acquisition: AcquisitionTuning,
 }
 
 impl ImmTuning {
@@ -93,9 +84,7 @@ impl ImmTuning {
     /// 5 s (CV) and 3 s (CT) on average. The initial covariance covers a position-only guess.
     pub fn for_radar(radar: RadarHints) -> Self {
         let period = radar.period_or(0.02);
-        let sigma = radar.sigma_or(1e-3);
         Self {
-            meas_sigma_m: sigma,
             q_cv_accel: 0.5,
             sigma_omega_cv: 0.02,
             q_ct_accel: 1.0,
@@ -105,13 +94,8 @@ impl ImmTuning {
             initial_mode_probabilities: [0.5, 0.5],
             min_mode_probability: 1e-4,
             max_substep_s: period.min(0.05),
-            gate_chi2: GATE_CHI2_2DOF_999,
-            init_sigma_pos_m: (3.0 * sigma).max(1.0),
-            init_sigma_v_mps: 10.0,
             init_sigma_omega_radps: 0.5,
-            reacquire_after_gated: 5,
-            acquired_sigma_psi_rad: 5.0_f64.to_radians(),
-            acquired_sigma_v_mps: 1.0,
+            acquisition: AcquisitionTuning::for_radar(radar),
         }
     }
 
@@ -137,9 +121,7 @@ pub struct Imm {
     tuning: ImmTuning,
     modes: [Mode; 2],
     mu: [f64; 2],
-    t_s: f64,
-    consecutive_gated: u32,
-    diverged: bool,
+    sup: Supervision,
     /// Last reported course, for unwrapping.
     last_psi_rad: f64,
 }
@@ -157,9 +139,7 @@ impl Imm {
                 p: Mat5::identity(),
             }; 2],
             mu: tuning.initial_mode_probabilities,
-            t_s: 0.0,
-            consecutive_gated: 0,
-            diverged: false,
+            sup: Supervision::starting_at(&State::default(), 0.0),
             last_psi_rad: 0.0,
         };
         imm.reset(&State::default(), 0.0);
@@ -190,21 +170,13 @@ impl Imm {
 
     fn initial_mode(&self, init: &State) -> Mode {
         let t = &self.tuning;
-        let v = if init.v_mps.is_finite() {
-            init.v_mps
-        } else {
-            0.0
-        };
-        let psi = if init.psi_rad.is_finite() {
-            init.psi_rad
-        } else {
-            0.0
-        };
+        let v = finite_or(init.v_mps, 0.0);
+        let psi = finite_or(init.psi_rad, 0.0);
         let x = Vec5::from_column_slice(&[init.x_m, init.y_m, v * psi.cos(), v * psi.sin(), 0.0]);
         // Heading unknown: the velocity error may be as large as the speed itself in any
         // direction, plus the speed error.
-        let sv2 = t.init_sigma_v_mps * t.init_sigma_v_mps + v * v;
-        let sp2 = t.init_sigma_pos_m * t.init_sigma_pos_m;
+        let sv2 = t.acquisition.init_sigma_v_mps.powi(2) + v * v;
+        let sp2 = t.acquisition.init_sigma_pos_m.powi(2);
         let so2 = t.init_sigma_omega_radps * t.init_sigma_omega_radps;
         let p = Mat5::from_diagonal(&Vec5::from_column_slice(&[sp2, sp2, sv2, sv2, so2]));
         Mode { x, p }
@@ -299,9 +271,9 @@ impl Imm {
 
     fn predict_to(&mut self, t_sim_s: f64) {
         let mut modes = self.modes;
-        if self.propagate(&mut modes, t_sim_s - self.t_s) {
+        if self.propagate(&mut modes, t_sim_s - self.sup.t_s) {
             self.modes = modes;
-            self.t_s = t_sim_s;
+            self.sup.t_s = t_sim_s;
         }
     }
 
@@ -325,7 +297,7 @@ impl Imm {
     /// Gate and update; returns whether the measurement was used. `c` are the predicted mode
     /// probabilities (from mixing); on success `mu` is updated, otherwise set to `c`.
     fn update(&mut self, z: Position, c: [f64; 2]) -> bool {
-        let r = self.tuning.meas_sigma_m * self.tuning.meas_sigma_m;
+        let r = self.tuning.acquisition.meas_sigma_m.powi(2);
         let zv = Vector2::new(z.x_m, z.y_m);
         let mut s = [Matrix2::zeros(); 2];
         let mut zhat = [Vector2::zeros(); 2];
@@ -345,7 +317,7 @@ impl Imm {
             Some(inv) => (nu.transpose() * inv * nu)[(0, 0)],
             None => f64::NAN,
         };
-        if !(d2.is_finite() && d2 <= self.tuning.gate_chi2) {
+        if !(d2.is_finite() && d2 <= self.tuning.acquisition.gate_chi2) {
             self.mu = c;
             return false;
         }
@@ -383,24 +355,11 @@ impl Imm {
         self.mu = normalise(mu, self.tuning.min_mode_probability);
         true
     }
+}
 
-    fn reinitialise_at(&mut self, z: Position) {
-        let (x, _) = self.combined();
-        let v = if x[2].is_finite() && x[3].is_finite() {
-            x[2].hypot(x[3]).min(crate::estimate::RUNAWAY_SPEED_MPS)
-        } else {
-            0.0
-        };
-        let psi = if self.last_psi_rad.is_finite() {
-            self.last_psi_rad
-        } else {
-            0.0
-        };
-        let m = self.initial_mode(&State::new(z.x_m, z.y_m, v, psi));
-        self.modes = [m, m];
-        self.mu = self.tuning.initial_mode_probabilities;
-        self.consecutive_gated = 0;
-        self.diverged = false;
+impl Supervised for Imm {
+    fn supervision(&mut self) -> &mut Supervision {
+        &mut self.sup
     }
 
     fn healthy(&self) -> bool {
@@ -410,6 +369,21 @@ impl Imm {
             && !is_runaway(&State::new(x[0], x[1], x[2].hypot(x[3]), 0.0))
             && p.cholesky().is_some()
             && self.mu.iter().all(|m| m.is_finite())
+    }
+
+    /// Keeps the (finite) speed and the last course; both modes restart alike, with the
+    /// initial mode probabilities.
+    fn reinitialise_at(&mut self, z: Position) {
+        let (x, _) = self.combined();
+        let v = if x[2].is_finite() && x[3].is_finite() {
+            x[2].hypot(x[3]).min(crate::estimate::RUNAWAY_SPEED_MPS)
+        } else {
+            0.0
+        };
+        let psi = finite_or(self.last_psi_rad, 0.0);
+        let m = self.initial_mode(&State::new(z.x_m, z.y_m, v, psi));
+        self.modes = [m, m];
+        self.mu = self.tuning.initial_mode_probabilities;
     }
 }
 
@@ -474,79 +448,37 @@ impl Estimator for Imm {
         let m = self.initial_mode(init);
         self.modes = [m, m];
         self.mu = self.tuning.initial_mode_probabilities;
-        self.t_s = t_s;
-        self.consecutive_gated = 0;
-        self.diverged = !init.is_finite();
-        self.last_psi_rad = if init.psi_rad.is_finite() {
-            init.psi_rad
-        } else {
-            0.0
-        };
+        self.sup = Supervision::starting_at(init, t_s);
+        self.last_psi_rad = finite_or(init.psi_rad, 0.0);
     }
 
     fn step_to(&mut self, t_sim_s: f64, measurement: Option<Position>) -> StateEstimate {
-        let mut status = EstimateStatus::default();
         let interval = if t_sim_s.is_finite() {
-            (t_sim_s - self.t_s).max(0.0)
+            (t_sim_s - self.sup.t_s).max(0.0)
         } else {
             0.0
         };
         let mut c = self.mu;
-        if !self.diverged {
-            c = self.mix(interval);
-            self.predict_to(t_sim_s);
-            if !self.healthy() {
-                self.diverged = true;
-            }
-        } else if t_sim_s.is_finite() && t_sim_s > self.t_s {
-            self.t_s = t_sim_s;
+        supervision::predict_step(self, t_sim_s, |imm| {
+            c = imm.mix(interval);
+            imm.predict_to(t_sim_s);
+        });
+        // Without a measurement to update them, the mode probabilities are the predicted ones
+        // (a refused measurement leaves them so too, see `update`).
+        if !measurement.is_some_and(|z| z.is_finite()) {
+            self.mu = c;
         }
-        match measurement {
-            Some(z) if z.is_finite() => {
-                if self.diverged {
-                    self.reinitialise_at(z);
-                    status.set(EstimateStatus::REACQUIRED);
-                    status.set(EstimateStatus::MEASUREMENT_USED);
-                } else if self.update(z, c) {
-                    self.consecutive_gated = 0;
-                    status.set(EstimateStatus::MEASUREMENT_USED);
-                } else {
-                    self.consecutive_gated += 1;
-                    if self.consecutive_gated >= self.tuning.reacquire_after_gated {
-                        self.reinitialise_at(z);
-                        status.set(EstimateStatus::REACQUIRED);
-                        status.set(EstimateStatus::MEASUREMENT_USED);
-                    } else {
-                        status.set(EstimateStatus::GATED);
-                        status.set(EstimateStatus::COASTING);
-                    }
-                }
-            }
-            Some(_) => {
-                self.mu = c;
-                status.set(EstimateStatus::GATED);
-                status.set(EstimateStatus::COASTING);
-            }
-            None => {
-                self.mu = c;
-                status.set(EstimateStatus::COASTING);
-            }
-        }
-        if !self.diverged && !self.healthy() {
-            self.diverged = true;
-        }
+        let t = self.tuning;
+        let mut status =
+            supervision::measurement_step(self, measurement, &t.acquisition, |imm, z| {
+                imm.update(z, c)
+            });
         let (state, cov) = self.state_and_covariance();
         if state.psi_rad.is_finite() {
             self.last_psi_rad = state.psi_rad;
         }
         let variance = [cov[(0, 0)], cov[(1, 1)], cov[(2, 2)], cov[(3, 3)]];
-        if self.diverged {
-            status.set(EstimateStatus::DIVERGED);
-        } else if variance[3].sqrt() > self.tuning.acquired_sigma_psi_rad
-            || variance[2].sqrt() > self.tuning.acquired_sigma_v_mps
-        {
-            status.set(EstimateStatus::ACQUIRING);
-        }
+        supervision::health_bits(&mut status, self.sup.diverged, &variance, &t.acquisition);
         StateEstimate {
             t_sim_s,
             state,
@@ -560,19 +492,20 @@ impl Estimator for Imm {
     /// Mixing and mode-matched prediction on copies, combined with the predicted mode
     /// probabilities, exactly as `step_to(t_sim_s, None)` does; `None` when diverged.
     fn predict(&self, t_sim_s: f64) -> Option<PositionPrediction> {
-        if self.diverged || !t_sim_s.is_finite() {
+        if self.sup.diverged || !t_sim_s.is_finite() {
             return None;
         }
-        let (mut modes, c) = self.mixed((t_sim_s - self.t_s).max(0.0));
-        self.propagate(&mut modes, t_sim_s - self.t_s);
+        let (mut modes, c) = self.mixed((t_sim_s - self.sup.t_s).max(0.0));
+        self.propagate(&mut modes, t_sim_s - self.sup.t_s);
         let (x, p) = combine(&modes, &c);
-        crate::ekf::position_prediction(t_sim_s, x[0], x[1], &position_block(&p))
+        supervision::position_prediction(t_sim_s, x[0], x[1], &position_block(&p))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::estimate::EstimateStatus;
 
     #[test]
     fn transition_matrix_rows_sum_to_one_and_follow_sojourn_times() {
@@ -654,12 +587,7 @@ mod tests {
                 before,
                 "predict is pure"
             );
-            let c = p.cov_m2;
-            assert_eq!(c[0][1], c[1][0]);
-            assert!(
-                c[0][0] > 0.0 && c[0][0] * c[1][1] - c[0][1] * c[0][1] > 0.0,
-                "{c:?}"
-            );
+            assert!(p.has_valid_covariance(), "{:?}", p.cov_m2);
         }
         let p = imm.predict(2.05).expect("predicts");
         let e = imm.step_to(2.05, None);

@@ -8,6 +8,7 @@
 //! |---|---|
 //! | [`estimate`] | the [`Estimator`] trait, its input/output types, [`Algo`], [`RadarHints`] |
 //! | [`substep`] | splitting the interval between radar samples into internal observer steps |
+//! | [`supervision`] | what the Kalman-type filters share around predict and update: gate threshold, re-acquisition, step status |
 //! | [`line_fit`] | the least-squares line through the first samples (heading and speed acquisition) |
 //! | [`poly`] | real polynomials: arithmetic, roots, gcd-by-root-cancellation |
 //! | [`rational`] | rational functions and 2x2 rational matrices |
@@ -33,6 +34,7 @@ pub mod poly;
 pub mod rational;
 pub mod registry;
 pub mod substep;
+pub mod supervision;
 pub mod tracker;
 pub mod ycoo;
 pub mod ycoo_discrete;

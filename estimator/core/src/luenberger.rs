@@ -21,7 +21,7 @@ use std::sync::Arc;
 use vehicle::angle::wrap_360_deg;
 use vehicle::{Inputs, KinematicBicycle, State};
 
-use crate::estimate::{EstimateStatus, Estimator, Position, StateEstimate};
+use crate::estimate::{Estimator, Position, StateEstimate};
 use crate::substep::{MeasurementHold, MeasurementPath, ObserverClock};
 
 /// What the Luenberger observer's model copy is fed as inputs.
@@ -178,31 +178,21 @@ impl Estimator for Luenberger {
 
     fn step_to(&mut self, t_sim_s: f64, measurement: Option<Position>) -> StateEstimate {
         let interval = self.clock.interval_to(t_sim_s, measurement);
-        for k in 0..interval.steps.count {
-            self.substep(
-                interval.step_start_s(k),
-                interval.steps.dt_s,
-                &interval.path,
-            );
-        }
-        let status = EstimateStatus::of_step(
-            interval.has_measurement(),
-            crate::estimate::is_runaway(&self.s),
-        );
-        StateEstimate {
+        interval.for_each_step(|t_s, h, path| self.substep(t_s, h, path));
+        interval.estimate(
             t_sim_s,
-            state: self.s,
-            inputs: self.inputs_at(t_sim_s),
-            weights: [0.0; 3],
-            variance: [f64::NAN; 4],
-            status,
-        }
+            self.s,
+            self.inputs_at(t_sim_s),
+            [0.0; 3],
+            crate::estimate::is_runaway(&self.s),
+        )
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::estimate::EstimateStatus;
 
     #[test]
     fn regions_and_hysteresis() {

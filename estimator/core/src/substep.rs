@@ -51,7 +51,7 @@ mod tests {
     }
 }
 
-use crate::estimate::Position;
+use crate::estimate::{EstimateStatus, Inputs, Position, State, StateEstimate};
 
 /// How a continuous-time observer sees the measurement between two radar instants.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -161,6 +161,35 @@ impl Interval {
     /// Whether a measurement ends the interval (else the observer coasts).
     pub fn has_measurement(&self) -> bool {
         self.path.end.is_some()
+    }
+
+    /// Calls `step(start_s, dt_s, path)` for every internal step, in order.
+    #[inline]
+    pub fn for_each_step(&self, mut step: impl FnMut(f64, f64, &MeasurementPath)) {
+        for k in 0..self.steps.count {
+            step(self.step_start_s(k), self.steps.dt_s, &self.path);
+        }
+    }
+
+    /// A continuous-time observer's estimate at the end of the interval, `t_sim_s`: no
+    /// covariance (NaN), `MEASUREMENT_USED` or `COASTING` by whether a measurement ended the
+    /// interval, plus `DIVERGED` when `diverged`.
+    pub fn estimate(
+        &self,
+        t_sim_s: f64,
+        state: State,
+        inputs: Inputs,
+        weights: [f64; 3],
+        diverged: bool,
+    ) -> StateEstimate {
+        StateEstimate {
+            t_sim_s,
+            state,
+            inputs,
+            weights,
+            variance: [f64::NAN; 4],
+            status: EstimateStatus::of_step(self.has_measurement(), diverged),
+        }
     }
 }
 

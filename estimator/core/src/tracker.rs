@@ -112,20 +112,29 @@ impl TrackError {
     }
 }
 
-/// The reference a new sample is judged against: the last accepted one.
+/// A sample of a stream as its seq and time: the reference a new sample is judged against (the
+/// last accepted one), or a candidate for it. The monitor judges the radar stream with the same
+/// marks.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Mark {
-    seq: u64,
-    t_s: f64,
+pub struct StreamMark {
+    pub seq: u64,
+    pub t_s: f64,
 }
 
-impl Mark {
-    /// Whether `next` plausibly continues the stream after `self`.
-    fn continued_by(&self, next: Mark) -> bool {
+impl StreamMark {
+    /// Whether `next` plausibly continues the stream after `self`: seq forward by at most
+    /// [`MAX_SEQ_JUMP`], time not backwards and forward by at most [`MAX_GAP_S`].
+    pub fn continued_by(&self, next: StreamMark) -> bool {
         next.seq > self.seq
             && next.seq - self.seq <= MAX_SEQ_JUMP
             && next.t_s >= self.t_s
             && next.t_s - self.t_s <= MAX_GAP_S
+    }
+
+    /// Whether `next` confirms `self`, an implausible sample kept as a candidate: it continues
+    /// it with time advancing too (two copies of one forged instant do not move the stream).
+    pub fn confirmed_by(&self, next: StreamMark) -> bool {
+        self.continued_by(next) && next.t_s > self.t_s
     }
 }
 
@@ -134,9 +143,9 @@ impl Mark {
 /// stream (a multi-target tracker's scans), so the rules exist once.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StreamIntake {
-    last: Option<Mark>,
+    last: Option<StreamMark>,
     /// An implausible sample, kept only to see whether the next one continues from it.
-    candidate: Option<Mark>,
+    candidate: Option<StreamMark>,
 }
 
 /// What [`StreamIntake::judge`] decided about an accepted sample.
@@ -153,7 +162,7 @@ impl StreamIntake {
     /// jump is refused unless the previous refused sample is continued by this one; trusted
     /// (a file): seqs are not checked and a long jump restarts at once.
     pub fn judge(&mut self, seq: u64, t_s: f64, untrusted: bool) -> Result<Accepted, TrackError> {
-        let next = Mark { seq, t_s };
+        let next = StreamMark { seq, t_s };
         if !next.t_s.is_finite() {
             return Err(TrackError::NonFiniteTime(next.t_s));
         }
@@ -178,11 +187,7 @@ impl StreamIntake {
         }
         let mut accepted = Accepted::Continues;
         if !last.continued_by(next) {
-            // Confirmation needs time to advance too: two copies of one forged instant do not
-            // move the stream.
-            let confirmed = self
-                .candidate
-                .is_some_and(|c| c.continued_by(next) && next.t_s > c.t_s);
+            let confirmed = self.candidate.is_some_and(|c| c.confirmed_by(next));
             if untrusted && !confirmed {
                 self.candidate = Some(next);
                 return Err(TrackError::Implausible {

@@ -21,7 +21,7 @@
 use vehicle::{Inputs, KinematicBicycle, State};
 
 use crate::blend::{self, BlendKind};
-use crate::estimate::{EstimateStatus, Estimator, Position, StateEstimate};
+use crate::estimate::{Estimator, Position, StateEstimate};
 use crate::lti::DiscreteObserver;
 use crate::substep::{MeasurementHold, MeasurementPath, ObserverClock};
 use crate::youla::{self, YoulaSpec};
@@ -172,31 +172,17 @@ impl Estimator for Ycoo {
 
     fn step_to(&mut self, t_sim_s: f64, measurement: Option<Position>) -> StateEstimate {
         let interval = self.clock.interval_to(t_sim_s, measurement);
-        for k in 0..interval.steps.count {
-            self.substep(
-                interval.step_start_s(k),
-                interval.steps.dt_s,
-                &interval.path,
-            );
-        }
-        let status = EstimateStatus::of_step(
-            interval.has_measurement(),
-            crate::estimate::is_runaway(&self.s) || !steering_is_physical(self.inputs.delta_f_rad),
-        );
-        StateEstimate {
-            t_sim_s,
-            state: self.s,
-            inputs: self.inputs,
-            weights: self.weights,
-            variance: [f64::NAN; 4],
-            status,
-        }
+        interval.for_each_step(|t_s, h, path| self.substep(t_s, h, path));
+        let diverged =
+            crate::estimate::is_runaway(&self.s) || !steering_is_physical(self.inputs.delta_f_rad);
+        interval.estimate(t_sim_s, self.s, self.inputs, self.weights, diverged)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::estimate::EstimateStatus;
 
     /// Worst position and heading error after the first tenth of the run, and the largest
     /// one-step change of the steering estimate.

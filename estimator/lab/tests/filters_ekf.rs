@@ -1,4 +1,4 @@
-//! EKF on the kinematic-bicycle truth of `filters_truth.rs` (thresholds justified there).
+//! EKF on the kinematic-bicycle truth of `tests/common/mod.rs` (thresholds justified there).
 
 use estimator_core::estimate::RadarHints;
 use std::f64::consts::PI;
@@ -9,9 +9,8 @@ use estimator_lab::metrics::{nees, nees_band};
 use vehicle::angle::wrap_pi_rad;
 use vehicle::{KinematicBicycle, State};
 
-#[path = "filters_truth.rs"]
-mod truth;
-use truth::*;
+mod common;
+use common::*;
 
 fn ekf(period_s: f64, sigma_m: f64) -> Ekf {
     Ekf::new(
@@ -93,7 +92,9 @@ fn ekf_converges_from_180_deg_and_10_mps_errors() {
 
 #[test]
 fn ekf_reacquires_after_a_persistent_jump() {
-    let n = EkfTuning::for_radar(RadarHints::new(0.1, 0.2)).reacquire_after_gated;
+    let n = EkfTuning::for_radar(RadarHints::new(0.1, 0.2))
+        .acquisition
+        .reacquire_after_gated;
     persistent_jump(&|p, s| Box::new(ekf(p, s)), n);
 }
 

@@ -1,4 +1,4 @@
-//! IMM (CV + CT) on the kinematic-bicycle truth of `filters_truth.rs`; its heading is the course.
+//! IMM (CV + CT) on the kinematic-bicycle truth of `tests/common/mod.rs`; its heading is the course.
 
 use estimator_core::estimate::RadarHints;
 use std::f64::consts::PI;
@@ -9,9 +9,8 @@ use estimator_lab::metrics::{nees, nees_band};
 use vehicle::angle::wrap_pi_rad;
 use vehicle::State;
 
-#[path = "filters_truth.rs"]
-mod truth;
-use truth::*;
+mod common;
+use common::*;
 
 fn imm(period_s: f64, sigma_m: f64) -> Imm {
     Imm::new(ImmTuning::for_radar(RadarHints::new(period_s, sigma_m)))
@@ -83,7 +82,9 @@ fn imm_nees_on_random_walk_bicycle_truth() {
 
 #[test]
 fn imm_reacquires_after_a_persistent_jump() {
-    let n = ImmTuning::for_radar(RadarHints::new(0.1, 0.2)).reacquire_after_gated;
+    let n = ImmTuning::for_radar(RadarHints::new(0.1, 0.2))
+        .acquisition
+        .reacquire_after_gated;
     persistent_jump(&|p, s| Box::new(imm(p, s)), n);
 }
 

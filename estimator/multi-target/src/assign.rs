@@ -145,56 +145,80 @@ pub fn solve(n_rows: usize, n_cols: usize, edges: &[Edge], miss_cost: &[f64]) ->
     out
 }
 
+/// Global indices (rows or columns) in the order first seen, and the map back to those local
+/// indices; cleared in the time of its length, so it is reused between components.
+struct LocalIndex {
+    global: Vec<u32>,
+    /// Global index -> local index (`u32::MAX`: not seen).
+    local: Vec<u32>,
+}
+
+impl LocalIndex {
+    fn new(n_global: usize) -> Self {
+        Self {
+            global: Vec::new(),
+            local: vec![u32::MAX; n_global],
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.global.len()
+    }
+
+    fn clear(&mut self) {
+        for &g in &self.global {
+            self.local[g as usize] = u32::MAX;
+        }
+        self.global.clear();
+    }
+
+    /// The local index of `g`, the next one when `g` is new.
+    fn insert(&mut self, g: u32) -> usize {
+        match self.local[g as usize] {
+            u32::MAX => {
+                self.local[g as usize] = self.global.len() as u32;
+                self.global.push(g);
+                self.global.len() - 1
+            }
+            l => l as usize,
+        }
+    }
+}
+
+impl std::ops::Index<usize> for LocalIndex {
+    type Output = u32;
+    /// The global index of local index `l`.
+    fn index(&self, l: usize) -> &u32 {
+        &self.global[l]
+    }
+}
+
 /// One component's rows, columns and pairs in local indices (reused between components).
-#[derive(Default)]
 struct Component {
-    rows: Vec<u32>,
-    cols: Vec<u32>,
+    rows: LocalIndex,
+    cols: LocalIndex,
     /// (local row, local col, cost)
     pairs: Vec<(usize, usize, f64)>,
-    /// Global row/column -> local index (`u32::MAX`: not in the component).
-    row_local: Vec<u32>,
-    col_local: Vec<u32>,
 }
 
 impl Component {
     fn new(n_rows: usize, n_cols: usize) -> Self {
         Self {
-            row_local: vec![u32::MAX; n_rows],
-            col_local: vec![u32::MAX; n_cols],
-            ..Self::default()
+            rows: LocalIndex::new(n_rows),
+            cols: LocalIndex::new(n_cols),
+            pairs: Vec::new(),
         }
     }
 
     fn clear(&mut self) {
-        for &r in &self.rows {
-            self.row_local[r as usize] = u32::MAX;
-        }
-        for &c in &self.cols {
-            self.col_local[c as usize] = u32::MAX;
-        }
         self.rows.clear();
         self.cols.clear();
         self.pairs.clear();
     }
 
     fn push(&mut self, e: Edge) {
-        let r = match self.row_local[e.row as usize] {
-            u32::MAX => {
-                self.row_local[e.row as usize] = self.rows.len() as u32;
-                self.rows.push(e.row);
-                self.rows.len() - 1
-            }
-            r => r as usize,
-        };
-        let c = match self.col_local[e.col as usize] {
-            u32::MAX => {
-                self.col_local[e.col as usize] = self.cols.len() as u32;
-                self.cols.push(e.col);
-                self.cols.len() - 1
-            }
-            c => c as usize,
-        };
+        let r = self.rows.insert(e.row);
+        let c = self.cols.insert(e.col);
         self.pairs.push((r, c, e.cost));
     }
 

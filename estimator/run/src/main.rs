@@ -16,27 +16,15 @@ mod pipeline;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use clap::Parser;
-use cli_support::exit::exit_code_for;
 use estimator_core::estimate::{Algo, RadarHints};
 use estimator_core::registry::{self, EstimatorConfig};
 use estimator_core::substep::MeasurementHold;
 use estimator_core::tracker::{InitPolicy, Tracker};
+use pipeline_ipc::wait::WaitMode;
 use pipeline_ipc::IpcError;
 use vehicle::State;
 
 use cli_support::exit::BadInput;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum WaitMode {
-    /// Sleep in an iceoryx2 WaitSet until the radar event fires (low CPU).
-    Waitset,
-    /// Busy-poll the radar subscriber (lowest latency, one full core).
-    Spin,
-    /// Sleep until shortly before the next sample is due (learned from the stream's publish
-    /// times and this process's wake-up lateness), poll briefly, fall back to the WaitSet.
-    Predictive,
-}
 
 /// The live estimator process of the pipeline.
 #[derive(clap::Parser, Debug)]
@@ -45,12 +33,8 @@ pub struct Args {
     /// The estimator to run.
     #[arg(long, value_enum)]
     pub algo: Algo,
-    /// Instance name on the wire (1-32 bytes); default: the algorithm name.
-    #[arg(long)]
-    pub name: Option<String>,
-    /// Run id of the pipeline.
-    #[arg(long)]
-    pub run_id: String,
+    #[command(flatten)]
+    pub process: cli_support::process::ProcessArgs,
     /// Initial state X,Y,V,PSI_RAD.
     #[arg(long, conflicts_with_all = ["scenario", "acquire"])]
     pub init: Option<String>,
@@ -76,13 +60,6 @@ pub struct Args {
     /// How to wait for the next radar sample.
     #[arg(long, value_enum, default_value_t = WaitMode::Waitset)]
     pub wait: WaitMode,
-    /// Pin to this CPU.
-    #[arg(long)]
-    pub cpu: Option<usize>,
-    /// SCHED_FIFO priority (with mlockall); a refusal is a warning. Do not combine with
-    /// `--wait spin` (the kernel throttles a spinning SCHED_FIFO thread).
-    #[arg(long)]
-    pub rt_priority: Option<i32>,
     /// Start from the newest estimate another process published under this `--name` (a planned
     /// swap), warmed on the radar samples buffered meanwhile; falls back to the configured
     /// start-up after `--seed-timeout-s`.
@@ -106,22 +83,12 @@ pub struct Args {
 }
 
 fn main() -> ExitCode {
-    if let Some(code) =
-        cli_support::docs::generate_if_asked(<Args as clap::CommandFactory>::command())
-    {
-        return code;
-    }
-    let args = Args::parse();
-    cli_support::logging::init("estimator-run");
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => exit_code_for("estimator-run", &err, &|cause| {
-            cause.is::<vehicle::scenario::ScenarioError>()
-                || cause
-                    .downcast_ref::<IpcError>()
-                    .is_some_and(IpcError::is_bad_input)
-        }),
-    }
+    cli_support::process::main("estimator-run", &is_input_error, run)
+}
+
+/// The input errors of the libraries (exit code 2).
+fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
+    cause.is::<vehicle::scenario::ScenarioError>() || IpcError::is_input_error(cause)
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
@@ -167,18 +134,22 @@ fn run(args: Args) -> anyhow::Result<()> {
         };
         (
             Box::new(make),
-            wire_algo_code(algo),
+            shared_types::payload::algo_code(algo.name()),
             algo.name().to_string(),
         )
     };
-    let name = args.name.clone().unwrap_or_else(|| algo_name.clone());
+    let name = args
+        .process
+        .name
+        .clone()
+        .unwrap_or_else(|| algo_name.clone());
     let settings = pipeline::Settings {
-        run_id: args.run_id.clone(),
+        run_id: args.process.run_id.clone(),
         name,
         algo_code,
         wait: args.wait,
-        cpu: args.cpu,
-        rt_priority: args.rt_priority,
+        cpu: args.process.cpu,
+        rt_priority: args.process.rt_priority,
         startup: pipeline::Startup {
             seed_from_slot: args.seed_from_slot,
             seed_timeout_s: args.seed_timeout_s,
@@ -188,18 +159,6 @@ fn run(args: Args) -> anyhow::Result<()> {
         },
     };
     pipeline::serve(settings)
-}
-
-/// The wire's code for `algo` (the wire owns the codes; the mathematics knows only names).
-fn wire_algo_code(algo: Algo) -> u32 {
-    use shared_types::payload::{ALGO_EKF, ALGO_IMM, ALGO_LUENBERGER, ALGO_YCOO, ALGO_YCOO_ROBUST};
-    match algo {
-        Algo::Ycoo => ALGO_YCOO,
-        Algo::YcooRobust => ALGO_YCOO_ROBUST,
-        Algo::Luenberger => ALGO_LUENBERGER,
-        Algo::Ekf => ALGO_EKF,
-        Algo::Imm => ALGO_IMM,
-    }
 }
 
 fn init_policy(args: &Args) -> anyhow::Result<InitPolicy> {
@@ -259,7 +218,7 @@ mod wire_tests {
         assert_eq!(EstimateStatus::REACQUIRED, wire::STATUS_REACQUIRED);
         assert_eq!(EstimateStatus::ACQUIRING, wire::STATUS_ACQUIRING);
         for algo in Algo::ALL {
-            assert_eq!(wire::algo_name(super::wire_algo_code(algo)), algo.name());
+            assert_eq!(wire::algo_name(wire::algo_code(algo.name())), algo.name());
         }
     }
 }
@@ -268,10 +227,6 @@ mod wire_tests {
 mod flag_tests {
     #[test]
     fn every_flag_has_a_help_line() {
-        let cmd = <super::Args as clap::CommandFactory>::command();
-        assert_eq!(
-            cli_support::docs::undocumented_flags(&cmd),
-            Vec::<String>::new()
-        );
+        cli_support::docs::assert_flags_documented::<super::Args>();
     }
 }

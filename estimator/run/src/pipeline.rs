@@ -1,4 +1,4 @@
-//! The iceoryx2 shell of `estimator-run`: ports, the wait loop (WaitSet or spin), timestamps and
+//! The iceoryx2 shell of `estimator-run`: ports, the wait (`pipeline_ipc::wait`), timestamps and
 //! the per-sample compute time (thread CPU clock); input sanity (counted, see [`Counters`]), the
 //! innovation gate, and the make-before-break start-up of a replacement process:
 //!
@@ -11,7 +11,6 @@
 //!   until the tracker has started and stepped `--warmup-s` of simulated time; then the process
 //!   announces `ready` (stderr line, and the ready file written atomically) and publishes.
 
-use std::cell::Cell;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 
@@ -19,9 +18,9 @@ use anyhow::Context;
 use cli_support::atomic_file::write_atomic;
 use cli_support::exit::BadInput;
 use estimator_core::estimate::Position;
-use iceoryx2::prelude::*;
-use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, run_waitset, termination_requested};
+use pipeline_ipc::housekeeping::quiet_iceoryx_logs;
 use pipeline_ipc::ports::{Poller, Receiver, Sender};
+use pipeline_ipc::wait::{self, Drained, PollPause, WaitMode};
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
 use pipeline_rt::clock::{monotonic_ns, thread_cpu_ns};
@@ -31,9 +30,6 @@ use shared_types::payload::{
 };
 
 use estimator_core::tracker::{Refusal, Tracker};
-use pipeline_rt::predictive::PredictiveWaiter;
-
-use crate::WaitMode;
 
 pub struct Settings {
     pub run_id: String,
@@ -277,21 +273,11 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
     let name =
         encode_instance_name(&settings.name).map_err(|e| BadInput(format!("--name: {e}")))?;
     let tag = format!("estimator[{}]", settings.name);
-    if let Err(w) = rt::set_timer_slack_ns(1) {
+    if settings.rt_priority.is_some() && settings.wait == WaitMode::Spin {
+        tracing::warn!("{tag}: SCHED_FIFO with --wait spin gets throttled by the kernel");
+    }
+    for w in rt::prepare_thread(settings.cpu, settings.rt_priority) {
         tracing::warn!("{tag}: {w}");
-    }
-    if let Some(cpu) = settings.cpu {
-        if let Err(w) = rt::pin_to_cpu(cpu) {
-            tracing::warn!("{tag}: {w}");
-        }
-    }
-    if let Some(prio) = settings.rt_priority {
-        if settings.wait == WaitMode::Spin {
-            tracing::warn!("{tag}: SCHED_FIFO with --wait spin gets throttled by the kernel");
-        }
-        for w in rt::make_realtime(prio) {
-            tracing::warn!("{tag}: {w} (continuing without it)");
-        }
     }
 
     let node = services::create_node(&run_id, &format!("estimator/{}", settings.name))?;
@@ -342,11 +328,13 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
         settings.wait
     );
 
-    match settings.wait {
-        WaitMode::Waitset => serve_waitset(&radar, &mut worker)?,
-        WaitMode::Spin => serve_spin(&radar, &mut worker)?,
-        WaitMode::Predictive => serve_predictive(&radar, &mut worker)?,
-    }
+    // sched_yield between the polls of the predictive window: estimators sharing a core poll in
+    // the same window, and a yield lets the other one look too.
+    wait::serve(&radar, settings.wait, PollPause::Yield, || {
+        drain(&radar, &mut worker)
+            .map(Drained::from)
+            .context("handling a radar sample")
+    })?;
     let c = &worker.counters;
     eprintln!(
         "{tag}: stopping: {} estimates published, {} refused samples skipped",
@@ -371,140 +359,4 @@ fn drain(radar: &Receiver<RadarSample>, worker: &mut Worker) -> anyhow::Result<O
         newest = Some(sample.publish_ns);
     }
     Ok(newest)
-}
-
-/// Safety-net wake-up of the WaitSet. Reading iceoryx2-cal 0.10 (`event/common.rs`), a listener
-/// sets its "notified" state back to idle *before* it empties its socket, so a notification that
-/// lands in between has its datagram swallowed while the state says "notified", and the following
-/// notifies then skip the socket: a lost wake-up (cf. upstream issue #1811). Every interval the
-/// receiver is cleared and drained anyway, so such a loss costs at most this delay (and shows as
-/// deadline misses), for 100 extra wake-ups a second.
-pub const RESCUE_INTERVAL: std::time::Duration = std::time::Duration::from_millis(10);
-
-fn serve_waitset(radar: &Receiver<RadarSample>, worker: &mut Worker) -> anyhow::Result<()> {
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("create waitset: {e:?}"))?;
-    let guard = waitset
-        .attach_notification(radar)
-        .map_err(|e| anyhow::anyhow!("attach radar listener: {e:?}"))?;
-    let rescue = waitset
-        .attach_interval(RESCUE_INTERVAL)
-        .map_err(|e| anyhow::anyhow!("attach rescue interval: {e:?}"))?;
-    let failure: Cell<Option<anyhow::Error>> = Cell::new(None);
-    let on_event = |id: WaitSetAttachmentId<ipc::Service>| {
-        if id.has_event_from(&guard) || id.has_event_from(&rescue) {
-            let result = radar
-                .clear_events()
-                .map_err(anyhow::Error::from)
-                .and_then(|()| drain(radar, worker).map(|_| ()));
-            if let Err(e) = result {
-                failure.set(Some(e));
-                return CallbackProgression::Stop;
-            }
-        }
-        CallbackProgression::Continue
-    };
-    // Returns on SIGINT/SIGTERM or when the callback stops it (not on SIGSTOP/SIGCONT).
-    run_waitset(&waitset, on_event)?;
-    match failure.into_inner() {
-        Some(e) => Err(e).context("handling a radar sample"),
-        None => Ok(()),
-    }
-}
-
-/// `--wait predictive`: sleep (absolute deadline) until the learned margin before the next
-/// predicted publish, poll until the learned window after it, then fall back to one WaitSet wait
-/// (notification or the rescue interval), so a stopped publisher costs no CPU. See
-/// `pipeline_rt::predictive`.
-fn serve_predictive(radar: &Receiver<RadarSample>, worker: &mut Worker) -> anyhow::Result<()> {
-    use iceoryx2::waitset::WaitSetRunResult;
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("create waitset: {e:?}"))?;
-    let guard = waitset
-        .attach_notification(radar)
-        .map_err(|e| anyhow::anyhow!("attach radar listener: {e:?}"))?;
-    let mut waiter = PredictiveWaiter::new();
-    loop {
-        if termination_requested() {
-            return Ok(());
-        }
-        if let Some((wake_ns, until_ns)) = waiter.plan() {
-            if wake_ns > monotonic_ns() {
-                rt::sleep_until_ns(wake_ns, termination_requested);
-                waiter.on_wake(wake_ns, monotonic_ns());
-            }
-            let mut newest = None;
-            loop {
-                if let Some(p) = drain(radar, worker)? {
-                    newest = Some(p);
-                    break;
-                }
-                if monotonic_ns() > until_ns {
-                    break;
-                }
-                // sched_yield, not a pause: estimators sharing a core poll in the same window, and
-                // a yield lets the other one look too instead of waiting for the next tick.
-                std::thread::yield_now();
-            }
-            match newest {
-                Some(publish_ns) => {
-                    // the notifications of what was polled are not needed
-                    radar.clear_events()?;
-                    waiter.on_sample(publish_ns);
-                    continue;
-                }
-                None => waiter.on_miss(),
-            }
-        }
-        // Fallback: wait for a notification (or the rescue interval), then take what is there.
-        let mut failure: Option<anyhow::Error> = None;
-        let mut newest = None;
-        let result = waitset
-            .wait_and_process_once_with_timeout(
-                |id| {
-                    if id.has_event_from(&guard) {
-                        if let Err(e) = radar.clear_events() {
-                            failure = Some(e.into());
-                            return CallbackProgression::Stop;
-                        }
-                    }
-                    CallbackProgression::Continue
-                },
-                RESCUE_INTERVAL,
-            )
-            .map_err(|e| anyhow::anyhow!("wait: {e:?}"))?;
-        if let Some(e) = failure {
-            return Err(e).context("handling a radar sample");
-        }
-        if let Some(p) = drain(radar, worker)? {
-            newest = Some(p);
-        }
-        if let Some(p) = newest {
-            waiter.on_sample(p);
-        }
-        if matches!(result, WaitSetRunResult::TerminationRequest) {
-            return Ok(());
-        }
-    }
-}
-
-fn serve_spin(radar: &Receiver<RadarSample>, worker: &mut Worker) -> anyhow::Result<()> {
-    let mut idle = 0u32;
-    loop {
-        match radar.receive()? {
-            Some(sample) => {
-                idle = 0;
-                worker.handle(&sample)?;
-            }
-            None => {
-                idle = idle.wrapping_add(1);
-                if idle.is_multiple_of(4096) && termination_requested() {
-                    return Ok(());
-                }
-                std::hint::spin_loop();
-            }
-        }
-    }
 }

@@ -21,13 +21,13 @@ mod worker;
 
 use std::process::ExitCode;
 
-use clap::Parser;
-use cli_support::exit::{exit_code_for, BadInput};
+use cli_support::exit::BadInput;
 use estimator_core::estimate::Algo;
 use multi_target::tracker::RadarModel;
 use pipeline_ipc::IpcError;
 
-/// How to wait for the next scan.
+/// How to wait for the next scan: the modes of `pipeline_ipc::wait::WaitMode` but `spin`, which
+/// tracker-run does not offer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum WaitMode {
     /// Sleep in an iceoryx2 WaitSet until the scan event fires (low CPU).
@@ -37,6 +37,15 @@ pub enum WaitMode {
     Predictive,
 }
 
+impl From<WaitMode> for pipeline_ipc::wait::WaitMode {
+    fn from(mode: WaitMode) -> Self {
+        match mode {
+            WaitMode::Waitset => Self::Waitset,
+            WaitMode::Predictive => Self::Predictive,
+        }
+    }
+}
+
 /// The live multi-target tracker process of the pipeline.
 #[derive(clap::Parser, Debug)]
 #[command(name = "tracker-run", version)]
@@ -44,12 +53,8 @@ pub struct Args {
     /// The estimator of each track (ycoo and luenberger cannot start tracks and are refused).
     #[arg(long, value_enum)]
     pub algo: Algo,
-    /// Instance name on the wire (1-32 bytes); default: the algorithm name.
-    #[arg(long)]
-    pub name: Option<String>,
-    /// Run id of the pipeline.
-    #[arg(long)]
-    pub run_id: String,
+    #[command(flatten)]
+    pub process: cli_support::process::ProcessArgs,
     /// Nominal radar scan rate (the filters' tuning, the deletion rule's time scale).
     #[arg(long, default_value_t = 10.0)]
     pub rate_hz: f64,
@@ -68,32 +73,17 @@ pub struct Args {
     /// How to wait for the next scan.
     #[arg(long, value_enum, default_value_t = WaitMode::Waitset)]
     pub wait: WaitMode,
-    /// Pin to this CPU.
-    #[arg(long)]
-    pub cpu: Option<usize>,
-    /// SCHED_FIFO priority (with mlockall); a refusal is a warning.
-    #[arg(long)]
-    pub rt_priority: Option<i32>,
 }
 
 fn main() -> ExitCode {
-    if let Some(code) =
-        cli_support::docs::generate_if_asked(<Args as clap::CommandFactory>::command())
-    {
-        return code;
-    }
-    let args = Args::parse();
-    cli_support::logging::init("tracker-run");
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => exit_code_for("tracker-run", &err, &|cause| {
-            cause.is::<multi_target::adapter::AdapterError>()
-                || cause.is::<multi_target::TrackerError>()
-                || cause
-                    .downcast_ref::<IpcError>()
-                    .is_some_and(IpcError::is_bad_input)
-        }),
-    }
+    cli_support::process::main("tracker-run", &is_input_error, run)
+}
+
+/// The input errors of the libraries (exit code 2).
+fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
+    cause.is::<multi_target::adapter::AdapterError>()
+        || cause.is::<multi_target::TrackerError>()
+        || IpcError::is_input_error(cause)
 }
 
 /// The radar model of the flags, checked.
@@ -142,49 +132,38 @@ fn run(args: Args) -> anyhow::Result<()> {
     let (algo, threads) = (args.algo, args.threads);
     let make: worker::MakeTracker =
         Box::new(move || multi_target::adapter::estimator_tracker(algo, &radar, threads));
-    let name = args.name.clone().unwrap_or_else(|| algo.name().to_string());
+    let name = args
+        .process
+        .name
+        .clone()
+        .unwrap_or_else(|| algo.name().to_string());
     serve::serve(serve::Settings {
-        run_id: args.run_id.clone(),
+        run_id: args.process.run_id.clone(),
         name,
-        algo_code: wire_algo_code(algo),
+        algo_code: shared_types::payload::algo_code(algo.name()),
         threads,
         wait: args.wait,
-        cpu: args.cpu,
-        rt_priority: args.rt_priority,
+        cpu: args.process.cpu,
+        rt_priority: args.process.rt_priority,
         make,
     })
-}
-
-/// The wire's code for `algo` (the wire owns the codes; the mathematics knows only names).
-fn wire_algo_code(algo: Algo) -> u32 {
-    use shared_types::payload::{ALGO_EKF, ALGO_IMM, ALGO_LUENBERGER, ALGO_YCOO, ALGO_YCOO_ROBUST};
-    match algo {
-        Algo::Ycoo => ALGO_YCOO,
-        Algo::YcooRobust => ALGO_YCOO_ROBUST,
-        Algo::Luenberger => ALGO_LUENBERGER,
-        Algo::Ekf => ALGO_EKF,
-        Algo::Imm => ALGO_IMM,
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::Parser;
 
     #[test]
     fn every_flag_has_a_help_line() {
-        let cmd = <Args as clap::CommandFactory>::command();
-        assert_eq!(
-            cli_support::docs::undocumented_flags(&cmd),
-            Vec::<String>::new()
-        );
+        cli_support::docs::assert_flags_documented::<Args>();
     }
 
     #[test]
     fn algorithm_codes_match_the_wire() {
         for algo in Algo::ALL {
             assert_eq!(
-                shared_types::payload::algo_name(wire_algo_code(algo)),
+                shared_types::payload::algo_name(shared_types::payload::algo_code(algo.name())),
                 algo.name()
             );
         }

@@ -6,6 +6,9 @@
 //! | `highway` | a straight road along X, field of view `x in [0, 1000]`, `y in [-5, 15.5]` m; 60 vehicles on 4 lanes at `y = 0, 3.5, 7, 10.5` m (two eastbound at 25 and 30 m/s, two westbound at 30 and 25 m/s, +-0.5 m/s), 15 per lane spread over 1300 m so that vehicles enter and leave, every fifth changing lane once; 40 s; radar 10 Hz, sigma 0.5 m, P_D 0.95, 20 clutter per scan |
 //! | `scale-N` | [`scale_scene`]`(N, 10.0, 0)` for `N` in `100..=10000` |
 //!
+//! [`builtin_or_file`] is the one way the binaries resolve a `--scene` argument (a built-in name,
+//! else a scene file) with an optional `--scene-rate-hz`.
+//!
 //! Turns in `crossing` use a zero-order-hold steering held for exactly the time of a 90 deg
 //! heading change at the vehicle's speed (the model's yaw rate `V cos(beta) tan(delta) / L`),
 //! so the vehicles leave on the crossing road.
@@ -15,9 +18,9 @@ use rand_chacha::ChaCha8Rng;
 use vehicle::scenario::{InputProfile, Interp};
 use vehicle::{Inputs, KinematicBicycle, State};
 
-use crate::fov::FieldOfView;
+use crate::fov::{FieldOfView, Rectangle};
 use crate::generate::{generate_scene, vehicle_from, GenerateParams, Manoeuvres, LANE_WIDTH_M};
-use crate::scene::{Radar, Scene, SceneError, MAX_VEHICLES};
+use crate::scene::{Radar, Scene, SceneError, MAX_RATE_HZ, MAX_VEHICLES};
 
 /// Area per vehicle of the scale scenes, m^2 (50 m x 50 m).
 pub const SCALE_AREA_PER_VEHICLE_M2: f64 = 2_500.0;
@@ -47,6 +50,42 @@ pub fn builtin(name: &str) -> Result<Scene, SceneError> {
             scale_scene(n, 10.0, 0)
         }
     }
+}
+
+/// The scene a command line names: a built-in name ([`builtin`]), else an existing scenes-v1
+/// file ([`crate::scene_json::load`]). `rate_hz` replaces the scene's radar rate; a `scale-N`
+/// scene (any `N` [`scale_scene`] takes) is then generated at that rate. An unknown name that is
+/// no file is [`SceneError::UnknownScene`] (but a missing file whose name looks like a path, with
+/// a `/` or ending in `.json`, is the file's [`SceneError::Io`]), a rate outside
+/// `(0, MAX_RATE_HZ]` [`SceneError::RateOverride`] (checked first).
+pub fn builtin_or_file(arg: &str, rate_hz: Option<f64>) -> Result<Scene, SceneError> {
+    if let Some(r) = rate_hz {
+        if !(r.is_finite() && r > 0.0 && r <= MAX_RATE_HZ) {
+            return Err(SceneError::RateOverride { rate_hz: r });
+        }
+    }
+    let scale_n = arg
+        .strip_prefix("scale-")
+        .and_then(|n| n.parse::<usize>().ok());
+    let mut scene = match (scale_n, rate_hz) {
+        (Some(n), Some(r)) => return scale_scene(n, r, 0),
+        _ => match builtin(arg) {
+            Err(SceneError::UnknownScene { .. }) if names_a_file(arg) => {
+                crate::scene_json::load(arg)?
+            }
+            other => other?,
+        },
+    };
+    if let Some(r) = rate_hz {
+        scene.radar.rate_hz = r;
+        scene.validate()?;
+    }
+    Ok(scene)
+}
+
+/// An existing path, or a name that can only be meant as one.
+fn names_a_file(arg: &str) -> bool {
+    std::path::Path::new(arg).exists() || arg.contains('/') || arg.ends_with(".json")
 }
 
 /// A scale scene: [`generate_scene`] with `n_vehicles` on a square of
@@ -126,12 +165,12 @@ pub fn crossing() -> Result<Scene, SceneError> {
         description: Some("four-way intersection, 12 vehicles straight/left/right".into()),
         duration_s: 30.0,
         radar: Radar {
-            fov: FieldOfView::Rectangle {
+            fov: FieldOfView::Rectangle(Rectangle {
                 x_min_m: -100.0,
                 x_max_m: 100.0,
                 y_min_m: -100.0,
                 y_max_m: 100.0,
-            },
+            }),
             rate_hz: 20.0,
             sigma_x_m: 0.3,
             sigma_y_m: 0.3,
@@ -197,12 +236,12 @@ pub fn highway() -> Result<Scene, SceneError> {
         description: Some("4 lanes 3.5 m apart, 60 vehicles, lane changes".into()),
         duration_s,
         radar: Radar {
-            fov: FieldOfView::Rectangle {
+            fov: FieldOfView::Rectangle(Rectangle {
                 x_min_m: 0.0,
                 x_max_m: 1000.0,
                 y_min_m: -5.0,
                 y_max_m: 15.5,
-            },
+            }),
             rate_hz: 10.0,
             sigma_x_m: 0.5,
             sigma_y_m: 0.5,

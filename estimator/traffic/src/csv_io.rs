@@ -31,6 +31,8 @@ use std::io::{self, BufReader, Read, Write};
 use std::marker::PhantomData;
 use std::path::Path;
 
+use vehicle::bounded_read::{LineLimited, LineTooLong};
+use vehicle::csv_layout::{column_indices, field, CsvFault, LayoutError, RowWriter};
 use vehicle::State;
 
 use crate::simulate::{Detection, TruthRow};
@@ -63,26 +65,9 @@ pub enum CsvError {
         line: u64,
         limit: usize,
     },
-    #[error("{file}:{line}: header has no column `{column}` (found: {found})")]
-    MissingColumn {
-        file: String,
-        line: u64,
-        column: String,
-        found: String,
-    },
-    #[error("{file}:{line}: header has column `{column}` twice")]
-    DuplicateColumn {
-        file: String,
-        line: u64,
-        column: String,
-    },
-    #[error("{file}:{line}: column `{column}`: row has only {fields} fields")]
-    MissingField {
-        file: String,
-        line: u64,
-        column: String,
-        fields: usize,
-    },
+    /// A missing or doubled column, a short row, malformed CSV.
+    #[error(transparent)]
+    Layout(#[from] LayoutError),
     #[error("{file}:{line}: column `{column}`: {message}: '{text}'")]
     Value {
         file: String,
@@ -110,77 +95,32 @@ pub enum CsvError {
         id: u64,
         t_s: f64,
     },
-    #[error("{file}:{line}: malformed CSV: {message}")]
-    Csv {
-        file: String,
-        line: u64,
-        message: String,
-    },
 }
 
-// ---------------------------------------------------------------------------------------------
-// Bounded line length.
-
-/// Passes bytes through, failing once a line exceeds [`MAX_LINE_BYTES`] (the csv crate would
-/// otherwise grow its record buffer without bound).
-struct LineLimited<R> {
-    inner: R,
-    line_len: usize,
-    line: u64,
-}
-
-/// The io error kind's payload when a line is too long.
-#[derive(Debug)]
-struct TooLong(u64);
-
-impl std::fmt::Display for TooLong {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "line {} too long", self.0)
-    }
-}
-impl std::error::Error for TooLong {}
-
-impl<R: Read> Read for LineLimited<R> {
-    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-        let n = self.inner.read(buf)?;
-        for &b in &buf[..n] {
-            if b == b'\n' {
-                self.line += 1;
-                self.line_len = 0;
-            } else {
-                self.line_len += 1;
-                if self.line_len > MAX_LINE_BYTES {
-                    return Err(io::Error::other(TooLong(self.line + 1)));
+impl From<CsvFault> for CsvError {
+    fn from(fault: CsvFault) -> Self {
+        match fault {
+            CsvFault::Io { file, source } => {
+                // The csv crate keeps the reader's error; `LineLimited` puts the line in it.
+                match source
+                    .get_ref()
+                    .and_then(|r| r.downcast_ref::<LineTooLong>())
+                {
+                    Some(too_long) => CsvError::LineTooLong {
+                        file,
+                        line: too_long.line,
+                        limit: too_long.limit,
+                    },
+                    None => CsvError::Io { file, source },
                 }
             }
+            CsvFault::Malformed(e) => CsvError::Layout(e),
         }
-        Ok(n)
     }
 }
 
 fn csv_error(file: &str, e: csv::Error) -> CsvError {
-    let line = e.position().map_or(0, |p| p.line());
-    let message = e.to_string();
-    match e.into_kind() {
-        csv::ErrorKind::Io(source) => {
-            if let Some(TooLong(l)) = source.get_ref().and_then(|r| r.downcast_ref::<TooLong>()) {
-                return CsvError::LineTooLong {
-                    file: file.to_string(),
-                    line: *l,
-                    limit: MAX_LINE_BYTES,
-                };
-            }
-            CsvError::Io {
-                file: file.to_string(),
-                source,
-            }
-        }
-        _ => CsvError::Csv {
-            file: file.to_string(),
-            line,
-            message,
-        },
-    }
+    CsvFault::of(file, e).into()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -195,12 +135,7 @@ pub struct Record<'a> {
 
 impl Record<'_> {
     fn field(&self, idx: usize, column: &str) -> Result<&str, CsvError> {
-        self.rec.get(idx).ok_or_else(|| CsvError::MissingField {
-            file: self.file.to_string(),
-            line: self.line,
-            column: column.to_string(),
-            fields: self.rec.len(),
-        })
+        Ok(field(self.rec, idx, column, self.file, self.line)?)
     }
 
     fn value_error(&self, column: &str, text: &str, message: &str) -> CsvError {
@@ -379,11 +314,7 @@ impl<F: RowFormat> ScanReader<BufReader<File>, F> {
 impl<R: Read, F: RowFormat> ScanReader<R, F> {
     /// A reader on `reader`; `origin` names it in errors. Reads the header.
     pub fn new(reader: R, origin: &str) -> Result<Self, CsvError> {
-        let limited = LineLimited {
-            inner: reader,
-            line_len: 0,
-            line: 0,
-        };
+        let limited = LineLimited::new(reader, MAX_LINE_BYTES);
         let rdr = csv::ReaderBuilder::new()
             .has_headers(false)
             .flexible(true)
@@ -401,28 +332,7 @@ impl<R: Read, F: RowFormat> ScanReader<R, F> {
             }
             Some(r) => r.map_err(|e| csv_error(origin, e))?,
         };
-        let line = header.position().map_or(1, |p| p.line());
-        let mut cols = Vec::with_capacity(F::COLUMNS.len());
-        for name in F::COLUMNS {
-            let mut hits = header
-                .iter()
-                .enumerate()
-                .filter(|(_, h)| h.trim_start_matches('\u{feff}') == *name);
-            let first = hits.next().map(|(i, _)| i);
-            if hits.next().is_some() {
-                return Err(CsvError::DuplicateColumn {
-                    file: origin.to_string(),
-                    line,
-                    column: name.to_string(),
-                });
-            }
-            cols.push(first.ok_or_else(|| CsvError::MissingColumn {
-                file: origin.to_string(),
-                line,
-                column: name.to_string(),
-                found: header.iter().collect::<Vec<_>>().join(","),
-            })?);
-        }
+        let cols = column_indices(&header, F::COLUMNS, origin, str::to_string)?;
         Ok(Self {
             records,
             file: origin.to_string(),
@@ -536,42 +446,35 @@ impl<R: Read, F: RowFormat> Iterator for ScanReader<R, F> {
 
 /// Writes rows of format `F` (header first).
 pub struct ScanWriter<W: Write> {
-    w: csv::Writer<W>,
-    origin: String,
-    extra: usize,
-    buf: Vec<String>,
+    w: RowWriter<W>,
 }
 
 impl ScanWriter<File> {
-    /// Creates (truncates) `path` with the header `columns` (see the typed constructors).
-    fn create(path: impl AsRef<Path>, columns: &[&str], extra: usize) -> Result<Self, CsvError> {
-        let path = path.as_ref();
-        let file = path.display().to_string();
-        let f = File::create(path).map_err(|source| CsvError::Io {
-            file: file.clone(),
-            source,
-        })?;
-        ScanWriter::new(f, &file, columns, extra)
+    /// Creates (truncates) `path` with the header `columns` and then `extra_columns` (see the
+    /// typed constructors).
+    fn create(
+        path: impl AsRef<Path>,
+        columns: &[&str],
+        extra_columns: &[&str],
+    ) -> Result<Self, CsvError> {
+        Ok(Self {
+            w: RowWriter::create(path.as_ref(), columns, extra_columns)?,
+        })
     }
 
     /// A detections file at `path`.
     pub fn create_detections(path: impl AsRef<Path>) -> Result<Self, CsvError> {
-        Self::create(path, DetectionsFormat::COLUMNS, 0)
+        Self::create(path, DetectionsFormat::COLUMNS, &[])
     }
 
     /// A truth file at `path`.
     pub fn create_truth(path: impl AsRef<Path>) -> Result<Self, CsvError> {
-        Self::create(path, TruthFormat::COLUMNS, 0)
+        Self::create(path, TruthFormat::COLUMNS, &[])
     }
 
     /// A tracks file at `path` with extra columns after the six standard ones.
     pub fn create_tracks(path: impl AsRef<Path>, extra_columns: &[&str]) -> Result<Self, CsvError> {
-        let cols: Vec<&str> = TracksFormat::COLUMNS
-            .iter()
-            .copied()
-            .chain(extra_columns.iter().copied())
-            .collect();
-        Self::create(path, &cols, extra_columns.len())
+        Self::create(path, TracksFormat::COLUMNS, extra_columns)
     }
 }
 
@@ -583,80 +486,49 @@ pub type TruthWriter<W> = ScanWriter<W>;
 pub type TracksWriter<W> = ScanWriter<W>;
 
 impl<W: Write> ScanWriter<W> {
-    fn new(w: W, origin: &str, columns: &[&str], extra: usize) -> Result<Self, CsvError> {
-        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(w);
-        w.write_record(columns).map_err(|e| csv_error(origin, e))?;
+    fn new(w: W, origin: &str, columns: &[&str], extra_columns: &[&str]) -> Result<Self, CsvError> {
         Ok(Self {
-            w,
-            origin: origin.to_string(),
-            extra,
-            buf: Vec::with_capacity(columns.len()),
+            w: RowWriter::new(w, origin, columns, extra_columns)?,
         })
     }
 
     /// A detections writer on `w`; `origin` names it in errors.
     pub fn detections(w: W, origin: &str) -> Result<Self, CsvError> {
-        Self::new(w, origin, DetectionsFormat::COLUMNS, 0)
+        Self::new(w, origin, DetectionsFormat::COLUMNS, &[])
     }
 
     /// A truth writer on `w`.
     pub fn truth(w: W, origin: &str) -> Result<Self, CsvError> {
-        Self::new(w, origin, TruthFormat::COLUMNS, 0)
+        Self::new(w, origin, TruthFormat::COLUMNS, &[])
     }
 
     /// A tracks writer on `w` with extra columns after the six standard ones.
     pub fn tracks(w: W, origin: &str, extra_columns: &[&str]) -> Result<Self, CsvError> {
-        let cols: Vec<&str> = TracksFormat::COLUMNS
-            .iter()
-            .copied()
-            .chain(extra_columns.iter().copied())
-            .collect();
-        Self::new(w, origin, &cols, extra_columns.len())
-    }
-
-    fn record(&mut self) -> Result<(), CsvError> {
-        self.w
-            .write_record(&self.buf)
-            .map_err(|e| csv_error(&self.origin, e))
+        Self::new(w, origin, TracksFormat::COLUMNS, extra_columns)
     }
 
     /// One scan of detections (an empty scan is one `t,NaN,NaN` row).
     pub fn write_detections(&mut self, t_s: f64, detections: &[Detection]) -> Result<(), CsvError> {
         if detections.is_empty() {
-            self.buf.clear();
-            self.buf
-                .extend([format!("{t_s:?}"), "NaN".into(), "NaN".into()]);
-            return self.record();
+            return Ok(self
+                .w
+                .write([format!("{t_s:?}"), "NaN".into(), "NaN".into()], &[])?);
         }
         for d in detections {
-            self.buf.clear();
-            self.buf.extend([
+            let fields = [
                 format!("{t_s:?}"),
                 format!("{:?}", d.x_m),
                 format!("{:?}", d.y_m),
-            ]);
-            self.record()?;
+            ];
+            self.w.write(fields, &[])?;
         }
         Ok(())
-    }
-
-    fn push_state(&mut self, t_s: f64, id: u64, s: &State) {
-        self.buf.clear();
-        self.buf.extend([
-            format!("{t_s:?}"),
-            id.to_string(),
-            format!("{:?}", s.x_m),
-            format!("{:?}", s.y_m),
-            format!("{:?}", s.v_mps),
-            format!("{:?}", s.psi_rad),
-        ]);
     }
 
     /// One scan of truth rows.
     pub fn write_truth(&mut self, t_s: f64, rows: &[TruthRow]) -> Result<(), CsvError> {
         for r in rows {
-            self.push_state(t_s, r.id, &r.state);
-            self.record()?;
+            self.w.write(state_fields(t_s, r.id, &r.state), &[])?;
         }
         Ok(())
     }
@@ -664,38 +536,29 @@ impl<W: Write> ScanWriter<W> {
     /// One track row with values for the extra columns (missing ones are written as NaN;
     /// more values than extra columns is an error).
     pub fn write_track(&mut self, t_s: f64, row: &TrackRow, extra: &[f64]) -> Result<(), CsvError> {
-        if extra.len() > self.extra {
-            return Err(CsvError::Csv {
-                file: self.origin.clone(),
-                line: 0,
-                message: format!(
-                    "{} extra values for {} extra columns",
-                    extra.len(),
-                    self.extra
-                ),
-            });
-        }
-        self.push_state(t_s, row.track_id, &row.state);
-        for i in 0..self.extra {
-            self.buf
-                .push(format!("{:?}", extra.get(i).copied().unwrap_or(f64::NAN)));
-        }
-        self.record()
+        Ok(self
+            .w
+            .write(state_fields(t_s, row.track_id, &row.state), extra)?)
     }
 
     pub fn flush(&mut self) -> Result<(), CsvError> {
-        self.w.flush().map_err(|source| CsvError::Io {
-            file: self.origin.clone(),
-            source,
-        })
+        Ok(self.w.flush()?)
     }
 
     /// Flushes and returns the inner writer.
     pub fn into_inner(self) -> Result<W, CsvError> {
-        let origin = self.origin;
-        self.w.into_inner().map_err(|e| CsvError::Io {
-            file: origin,
-            source: io::Error::other(e.to_string()),
-        })
+        Ok(self.w.into_inner()?)
     }
+}
+
+/// `t,id,x,y,v,psi` of one truth or track row.
+fn state_fields(t_s: f64, id: u64, s: &State) -> [String; 6] {
+    [
+        format!("{t_s:?}"),
+        id.to_string(),
+        format!("{:?}", s.x_m),
+        format!("{:?}", s.y_m),
+        format!("{:?}", s.v_mps),
+        format!("{:?}", s.psi_rad),
+    ]
 }

@@ -7,199 +7,224 @@
 //! in `(0, 360]`), so `[-45, 45]` looks along +X and `[135, 225]` along -X.
 
 use rand::Rng;
+use serde::{Deserialize, Serialize};
 
-/// Where the radar sees.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Where the radar sees. In a scene file ([`crate::scene_json`]) it is written as
+/// `{"rectangle": {...}}` or `{"sector": {...}}` with the field names of [`Rectangle`] and
+/// [`Sector`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum FieldOfView {
-    /// `x_min_m <= x <= x_max_m` and `y_min_m <= y <= y_max_m`.
-    Rectangle {
-        x_min_m: f64,
-        x_max_m: f64,
-        y_min_m: f64,
-        y_max_m: f64,
-    },
-    /// Points at a distance in `[range_min_m, range_max_m]` from `(x_m, y_m)` and an azimuth in
-    /// `[azimuth_min_deg, azimuth_max_deg]` (module docs).
-    Sector {
-        x_m: f64,
-        y_m: f64,
-        range_min_m: f64,
-        range_max_m: f64,
-        azimuth_min_deg: f64,
-        azimuth_max_deg: f64,
-    },
+    Rectangle(Rectangle),
+    Sector(Sector),
+}
+
+/// `x_min_m <= x <= x_max_m` and `y_min_m <= y <= y_max_m`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rectangle {
+    pub x_min_m: f64,
+    pub x_max_m: f64,
+    pub y_min_m: f64,
+    pub y_max_m: f64,
+}
+
+/// Points at a distance in `[range_min_m, range_max_m]` from `(x_m, y_m)` and an azimuth in
+/// `[azimuth_min_deg, azimuth_max_deg]` (module docs); `range_min_m` defaults to 0 in a file.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sector {
+    pub x_m: f64,
+    pub y_m: f64,
+    #[serde(default)]
+    pub range_min_m: f64,
+    pub range_max_m: f64,
+    pub azimuth_min_deg: f64,
+    pub azimuth_max_deg: f64,
+}
+
+/// The first of `fields` (name, value) that is not finite, as (field name, message).
+fn first_non_finite(fields: &[(&'static str, f64)]) -> Option<(&'static str, String)> {
+    fields
+        .iter()
+        .find(|(_, v)| !v.is_finite())
+        .map(|&(f, v)| (f, format!("must be finite, got {v}")))
+}
+
+impl Rectangle {
+    /// Why the geometry is not usable (field name, message), or `None`.
+    pub fn invalid(&self) -> Option<(&'static str, String)> {
+        let &Rectangle {
+            x_min_m,
+            x_max_m,
+            y_min_m,
+            y_max_m,
+        } = self;
+        if let Some(e) = first_non_finite(&[
+            ("x_min_m", x_min_m),
+            ("x_max_m", x_max_m),
+            ("y_min_m", y_min_m),
+            ("y_max_m", y_max_m),
+        ]) {
+            return Some(e);
+        }
+        if x_max_m <= x_min_m {
+            return Some((
+                "x_max_m",
+                format!("must be > x_min_m = {x_min_m}, got {x_max_m}"),
+            ));
+        }
+        if y_max_m <= y_min_m {
+            return Some((
+                "y_max_m",
+                format!("must be > y_min_m = {y_min_m}, got {y_max_m}"),
+            ));
+        }
+        None
+    }
+
+    /// Whether `(x_m, y_m)` is inside (boundaries included).
+    #[inline]
+    pub fn contains(&self, x_m: f64, y_m: f64) -> bool {
+        (self.x_min_m..=self.x_max_m).contains(&x_m) && (self.y_min_m..=self.y_max_m).contains(&y_m)
+    }
+
+    /// Area in square metres.
+    pub fn area_m2(&self) -> f64 {
+        (self.x_max_m - self.x_min_m) * (self.y_max_m - self.y_min_m)
+    }
+
+    /// A point drawn uniformly over the area (two uniform draws).
+    pub fn sample_uniform<R: Rng + ?Sized>(&self, rng: &mut R) -> (f64, f64) {
+        (
+            self.x_min_m + (self.x_max_m - self.x_min_m) * rng.random::<f64>(),
+            self.y_min_m + (self.y_max_m - self.y_min_m) * rng.random::<f64>(),
+        )
+    }
+}
+
+impl Sector {
+    /// `azimuth_max_deg - azimuth_min_deg`.
+    fn span_deg(&self) -> f64 {
+        self.azimuth_max_deg - self.azimuth_min_deg
+    }
+
+    /// Why the geometry is not usable (field name, message), or `None`.
+    pub fn invalid(&self) -> Option<(&'static str, String)> {
+        if let Some(e) = first_non_finite(&[
+            ("x_m", self.x_m),
+            ("y_m", self.y_m),
+            ("range_min_m", self.range_min_m),
+            ("range_max_m", self.range_max_m),
+            ("azimuth_min_deg", self.azimuth_min_deg),
+            ("azimuth_max_deg", self.azimuth_max_deg),
+        ]) {
+            return Some(e);
+        }
+        let (range_min_m, range_max_m) = (self.range_min_m, self.range_max_m);
+        if range_min_m < 0.0 {
+            return Some(("range_min_m", format!("must be >= 0, got {range_min_m}")));
+        }
+        if range_max_m <= range_min_m {
+            return Some((
+                "range_max_m",
+                format!("must be > range_min_m = {range_min_m}, got {range_max_m}"),
+            ));
+        }
+        let span = self.span_deg();
+        if !(span > 0.0 && span <= 360.0) {
+            return Some((
+                "azimuth_max_deg",
+                format!("azimuth_max_deg - azimuth_min_deg must be in (0, 360], got {span}"),
+            ));
+        }
+        None
+    }
+
+    /// Whether `(x_m, y_m)` is inside (boundaries included).
+    #[inline]
+    pub fn contains(&self, x_m: f64, y_m: f64) -> bool {
+        let (dx, dy) = (x_m - self.x_m, y_m - self.y_m);
+        let r = dx.hypot(dy);
+        if !(self.range_min_m..=self.range_max_m).contains(&r) {
+            return false;
+        }
+        let span = self.span_deg();
+        if span >= 360.0 {
+            return true;
+        }
+        let az = dy.atan2(dx).to_degrees();
+        (az - self.azimuth_min_deg).rem_euclid(360.0) <= span
+    }
+
+    /// Area in square metres.
+    pub fn area_m2(&self) -> f64 {
+        0.5 * self.span_deg().to_radians()
+            * (self.range_max_m * self.range_max_m - self.range_min_m * self.range_min_m)
+    }
+
+    /// A point drawn uniformly over the area (two uniform draws).
+    pub fn sample_uniform<R: Rng + ?Sized>(&self, rng: &mut R) -> (f64, f64) {
+        // Uniform in area: r^2 uniform between the squared limits.
+        let (r0, r1) = (
+            self.range_min_m * self.range_min_m,
+            self.range_max_m * self.range_max_m,
+        );
+        let r = (r0 + (r1 - r0) * rng.random::<f64>()).sqrt();
+        let az = (self.azimuth_min_deg + self.span_deg() * rng.random::<f64>()).to_radians();
+        (self.x_m + r * az.cos(), self.y_m + r * az.sin())
+    }
 }
 
 impl FieldOfView {
     /// The rectangle `[0, width_m] x [0, height_m]`.
     pub fn rectangle_from_origin(width_m: f64, height_m: f64) -> Self {
-        FieldOfView::Rectangle {
+        FieldOfView::Rectangle(Rectangle {
             x_min_m: 0.0,
             x_max_m: width_m,
             y_min_m: 0.0,
             y_max_m: height_m,
+        })
+    }
+
+    /// The shape's name in a scene file.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            FieldOfView::Rectangle(_) => "rectangle",
+            FieldOfView::Sector(_) => "sector",
         }
     }
 
     /// Why the geometry is not usable (field name, message), or `None`.
     pub fn invalid(&self) -> Option<(&'static str, String)> {
-        match *self {
-            FieldOfView::Rectangle {
-                x_min_m,
-                x_max_m,
-                y_min_m,
-                y_max_m,
-            } => {
-                for (f, v) in [
-                    ("x_min_m", x_min_m),
-                    ("x_max_m", x_max_m),
-                    ("y_min_m", y_min_m),
-                    ("y_max_m", y_max_m),
-                ] {
-                    if !v.is_finite() {
-                        return Some((f, format!("must be finite, got {v}")));
-                    }
-                }
-                if x_max_m <= x_min_m {
-                    return Some((
-                        "x_max_m",
-                        format!("must be > x_min_m = {x_min_m}, got {x_max_m}"),
-                    ));
-                }
-                if y_max_m <= y_min_m {
-                    return Some((
-                        "y_max_m",
-                        format!("must be > y_min_m = {y_min_m}, got {y_max_m}"),
-                    ));
-                }
-                None
-            }
-            FieldOfView::Sector {
-                x_m,
-                y_m,
-                range_min_m,
-                range_max_m,
-                azimuth_min_deg,
-                azimuth_max_deg,
-            } => {
-                for (f, v) in [
-                    ("x_m", x_m),
-                    ("y_m", y_m),
-                    ("range_min_m", range_min_m),
-                    ("range_max_m", range_max_m),
-                    ("azimuth_min_deg", azimuth_min_deg),
-                    ("azimuth_max_deg", azimuth_max_deg),
-                ] {
-                    if !v.is_finite() {
-                        return Some((f, format!("must be finite, got {v}")));
-                    }
-                }
-                if range_min_m < 0.0 {
-                    return Some(("range_min_m", format!("must be >= 0, got {range_min_m}")));
-                }
-                if range_max_m <= range_min_m {
-                    return Some((
-                        "range_max_m",
-                        format!("must be > range_min_m = {range_min_m}, got {range_max_m}"),
-                    ));
-                }
-                let span = azimuth_max_deg - azimuth_min_deg;
-                if !(span > 0.0 && span <= 360.0) {
-                    return Some((
-                        "azimuth_max_deg",
-                        format!(
-                            "azimuth_max_deg - azimuth_min_deg must be in (0, 360], got {span}"
-                        ),
-                    ));
-                }
-                None
-            }
+        match self {
+            FieldOfView::Rectangle(r) => r.invalid(),
+            FieldOfView::Sector(s) => s.invalid(),
         }
     }
 
     /// Whether `(x_m, y_m)` is inside (boundaries included).
     #[inline]
     pub fn contains(&self, x_m: f64, y_m: f64) -> bool {
-        match *self {
-            FieldOfView::Rectangle {
-                x_min_m,
-                x_max_m,
-                y_min_m,
-                y_max_m,
-            } => (x_min_m..=x_max_m).contains(&x_m) && (y_min_m..=y_max_m).contains(&y_m),
-            FieldOfView::Sector {
-                x_m: cx,
-                y_m: cy,
-                range_min_m,
-                range_max_m,
-                azimuth_min_deg,
-                azimuth_max_deg,
-            } => {
-                let (dx, dy) = (x_m - cx, y_m - cy);
-                let r = dx.hypot(dy);
-                if !(range_min_m..=range_max_m).contains(&r) {
-                    return false;
-                }
-                let span = azimuth_max_deg - azimuth_min_deg;
-                if span >= 360.0 {
-                    return true;
-                }
-                let az = dy.atan2(dx).to_degrees();
-                (az - azimuth_min_deg).rem_euclid(360.0) <= span
-            }
+        match self {
+            FieldOfView::Rectangle(r) => r.contains(x_m, y_m),
+            FieldOfView::Sector(s) => s.contains(x_m, y_m),
         }
     }
 
     /// Area in square metres.
     pub fn area_m2(&self) -> f64 {
-        match *self {
-            FieldOfView::Rectangle {
-                x_min_m,
-                x_max_m,
-                y_min_m,
-                y_max_m,
-            } => (x_max_m - x_min_m) * (y_max_m - y_min_m),
-            FieldOfView::Sector {
-                range_min_m,
-                range_max_m,
-                azimuth_min_deg,
-                azimuth_max_deg,
-                ..
-            } => {
-                0.5 * (azimuth_max_deg - azimuth_min_deg).to_radians()
-                    * (range_max_m * range_max_m - range_min_m * range_min_m)
-            }
+        match self {
+            FieldOfView::Rectangle(r) => r.area_m2(),
+            FieldOfView::Sector(s) => s.area_m2(),
         }
     }
 
     /// A point drawn uniformly over the area (two uniform draws).
     pub fn sample_uniform<R: Rng + ?Sized>(&self, rng: &mut R) -> (f64, f64) {
-        match *self {
-            FieldOfView::Rectangle {
-                x_min_m,
-                x_max_m,
-                y_min_m,
-                y_max_m,
-            } => (
-                x_min_m + (x_max_m - x_min_m) * rng.random::<f64>(),
-                y_min_m + (y_max_m - y_min_m) * rng.random::<f64>(),
-            ),
-            FieldOfView::Sector {
-                x_m,
-                y_m,
-                range_min_m,
-                range_max_m,
-                azimuth_min_deg,
-                azimuth_max_deg,
-            } => {
-                // Uniform in area: r^2 uniform between the squared limits.
-                let (r0, r1) = (range_min_m * range_min_m, range_max_m * range_max_m);
-                let r = (r0 + (r1 - r0) * rng.random::<f64>()).sqrt();
-                let az = (azimuth_min_deg
-                    + (azimuth_max_deg - azimuth_min_deg) * rng.random::<f64>())
-                .to_radians();
-                (x_m + r * az.cos(), y_m + r * az.sin())
-            }
+        match self {
+            FieldOfView::Rectangle(r) => r.sample_uniform(rng),
+            FieldOfView::Sector(s) => s.sample_uniform(rng),
         }
     }
 }
@@ -211,14 +236,14 @@ mod tests {
 
     #[test]
     fn sector_contains_wraps_azimuth_and_checks_range() {
-        let s = FieldOfView::Sector {
+        let s = FieldOfView::Sector(Sector {
             x_m: 0.0,
             y_m: 0.0,
             range_min_m: 10.0,
             range_max_m: 100.0,
             azimuth_min_deg: 135.0,
             azimuth_max_deg: 225.0,
-        };
+        });
         assert!(s.contains(-50.0, 0.0));
         assert!(s.contains(-50.0, -40.0));
         assert!(!s.contains(50.0, 0.0));
@@ -230,14 +255,14 @@ mod tests {
 
     #[test]
     fn uniform_samples_fall_inside_with_the_right_radial_distribution() {
-        let s = FieldOfView::Sector {
+        let s = FieldOfView::Sector(Sector {
             x_m: 5.0,
             y_m: -3.0,
             range_min_m: 0.0,
             range_max_m: 10.0,
             azimuth_min_deg: -30.0,
             azimuth_max_deg: 60.0,
-        };
+        });
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let n = 20_000;
         let mut inner = 0;

@@ -18,7 +18,6 @@ pub mod builtin;
 pub mod csv_io;
 pub mod fov;
 pub mod generate;
-mod json_locate;
 pub mod scene;
 pub mod scene_json;
 pub mod simulate;

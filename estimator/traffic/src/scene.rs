@@ -24,6 +24,7 @@
 //! **up** to the truth grid (at most one step later than `t_enter_s`) so that every scan falls on
 //! a step of every vehicle.
 
+use vehicle::json_input::file_line;
 use vehicle::scenario::Scenario;
 
 use crate::fov::FieldOfView;
@@ -86,13 +87,10 @@ pub enum SceneError {
     },
     #[error("unknown built-in scene '{name}' (available: {available})")]
     UnknownScene { name: String, available: String },
-}
-
-fn file_line(file: &str, line: Option<usize>) -> String {
-    match line {
-        Some(l) => format!("{file}:{l}"),
-        None => file.to_string(),
-    }
+    /// A radar rate asked for on a command line instead of the scene's, outside
+    /// `(0, MAX_RATE_HZ]` ([`crate::builtin::builtin_or_file`]).
+    #[error("--scene-rate-hz {rate_hz} must be in (0, {MAX_RATE_HZ}]")]
+    RateOverride { rate_hz: f64 },
 }
 
 impl SceneError {
@@ -253,11 +251,7 @@ pub fn entry_step(t_enter_s: f64, dt_s: f64) -> u64 {
 fn validate_radar(r: &Radar, file: &str) -> Result<(), SceneError> {
     let err = |field: &str, message: String| Err(SceneError::invalid(file, field, message));
     if let Some((f, m)) = r.fov.invalid() {
-        let kind = match r.fov {
-            FieldOfView::Rectangle { .. } => "rectangle",
-            FieldOfView::Sector { .. } => "sector",
-        };
-        return err(&format!("radar.fov.{kind}.{f}"), m);
+        return err(&format!("radar.fov.{}.{f}", r.fov.kind()), m);
     }
     if !(r.rate_hz.is_finite() && (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&r.rate_hz)) {
         return err(

@@ -64,11 +64,11 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use vehicle::dynamic::DynamicParams;
+use vehicle::json_input::{self, stem_or, JsonErrorParts};
 use vehicle::scenario::{InputProfile, Scenario, TruthModel};
 use vehicle::{KinematicBicycle, State};
 
 use crate::fov::FieldOfView;
-use crate::json_locate;
 use crate::scene::{
     Radar, Scene, SceneError, SceneVehicle, FORMAT_TAG, MAX_DURATION_S, MAX_SCENE_FILE_BYTES,
     MAX_VEHICLES,
@@ -96,21 +96,13 @@ pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
     f.take(MAX_SCENE_FILE_BYTES + 1)
         .read_to_string(&mut text)
         .map_err(io)?;
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "scene".into());
-    parse(&text, &file, &stem)
+    parse(&text, &file, &stem_or(path, "scene"))
 }
 
 /// Parses and validates a scene from text; `origin` names it in errors and its file stem is the
 /// default scene name.
 pub fn from_json_str(text: &str, origin: &str) -> Result<Scene, SceneError> {
-    let stem = Path::new(origin)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| origin.to_string());
-    parse(text, origin, &stem)
+    parse(text, origin, &stem_or(Path::new(origin), origin))
 }
 
 /// Writes a scene file (format in the module docs).
@@ -165,29 +157,10 @@ struct RawGeometry {
 }
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "lowercase")]
-enum RawFov {
-    Rectangle {
-        x_min_m: f64,
-        x_max_m: f64,
-        y_min_m: f64,
-        y_max_m: f64,
-    },
-    Sector {
-        x_m: f64,
-        y_m: f64,
-        #[serde(default)]
-        range_min_m: f64,
-        range_max_m: f64,
-        azimuth_min_deg: f64,
-        azimuth_max_deg: f64,
-    },
-}
-
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawRadar {
-    fov: RawFov,
+    /// Serialised as `{"rectangle": {...}}` or `{"sector": {...}}` ([`FieldOfView`]).
+    fov: FieldOfView,
     rate_hz: f64,
     sigma_m: [f64; 2],
     p_detect: f64,
@@ -197,36 +170,8 @@ struct RawRadar {
 
 impl From<&Radar> for RawRadar {
     fn from(r: &Radar) -> Self {
-        let fov = match r.fov {
-            FieldOfView::Rectangle {
-                x_min_m,
-                x_max_m,
-                y_min_m,
-                y_max_m,
-            } => RawFov::Rectangle {
-                x_min_m,
-                x_max_m,
-                y_min_m,
-                y_max_m,
-            },
-            FieldOfView::Sector {
-                x_m,
-                y_m,
-                range_min_m,
-                range_max_m,
-                azimuth_min_deg,
-                azimuth_max_deg,
-            } => RawFov::Sector {
-                x_m,
-                y_m,
-                range_min_m,
-                range_max_m,
-                azimuth_min_deg,
-                azimuth_max_deg,
-            },
-        };
         RawRadar {
-            fov,
+            fov: r.fov,
             rate_hz: r.rate_hz,
             sigma_m: [r.sigma_x_m, r.sigma_y_m],
             p_detect: r.p_detect,
@@ -237,36 +182,8 @@ impl From<&Radar> for RawRadar {
 
 impl From<&RawRadar> for Radar {
     fn from(r: &RawRadar) -> Self {
-        let fov = match r.fov {
-            RawFov::Rectangle {
-                x_min_m,
-                x_max_m,
-                y_min_m,
-                y_max_m,
-            } => FieldOfView::Rectangle {
-                x_min_m,
-                x_max_m,
-                y_min_m,
-                y_max_m,
-            },
-            RawFov::Sector {
-                x_m,
-                y_m,
-                range_min_m,
-                range_max_m,
-                azimuth_min_deg,
-                azimuth_max_deg,
-            } => FieldOfView::Sector {
-                x_m,
-                y_m,
-                range_min_m,
-                range_max_m,
-                azimuth_min_deg,
-                azimuth_max_deg,
-            },
-        };
         Radar {
-            fov,
+            fov: r.fov,
             rate_hz: r.rate_hz,
             sigma_x_m: r.sigma_m[0],
             sigma_y_m: r.sigma_m[1],
@@ -389,22 +306,13 @@ impl<'de> Deserialize<'de> for BoundedVehicles {
 }
 
 fn json_error(file: &str, err: serde_path_to_error::Error<serde_json::Error>) -> SceneError {
-    let path = err.path().to_string();
-    let inner = err.into_inner();
-    let (line, column) = (inner.line(), inner.column());
-    let full = inner.to_string();
-    let suffix = format!(" at line {line} column {column}");
-    let message = full.strip_suffix(&suffix).unwrap_or(&full).to_string();
+    let parts = JsonErrorParts::new(err);
     SceneError::Json {
         file: file.to_string(),
-        line,
-        column,
-        path: if path.is_empty() || path == "." {
-            "(top level)".into()
-        } else {
-            path
-        },
-        message,
+        line: parts.line,
+        column: parts.column,
+        path: parts.path,
+        message: parts.message,
     }
 }
 
@@ -423,7 +331,7 @@ fn parse(text: &str, file: &str, default_name: &str) -> Result<Scene, SceneError
             field,
             message,
         } => SceneError::Invalid {
-            line: json_locate::line_of(text, &field),
+            line: Some(json_input::line_of_or_enclosing(text, &field)),
             file,
             field,
             message,

@@ -5,6 +5,7 @@ use traffic::csv_io::{
     TruthReader, TruthWriter, MAX_LINE_BYTES,
 };
 use traffic::{Detection, TruthRow};
+use vehicle::csv_layout::LayoutError;
 use vehicle::State;
 
 #[test]
@@ -98,9 +99,9 @@ fn long_lines_bad_numbers_and_missing_columns_are_located() {
     );
     assert!(matches!(e, CsvError::Value { .. }), "{e}");
     match TruthReader::new("t,id,x,y,v\n".as_bytes(), "m.csv") {
-        Err(CsvError::MissingColumn {
+        Err(CsvError::Layout(LayoutError::MissingColumn {
             column, line: 1, ..
-        }) => assert_eq!(column, "psi"),
+        })) => assert_eq!(column, "psi"),
         other => panic!("{:?}", other.err()),
     }
     assert!(matches!(

@@ -1,6 +1,7 @@
 //! Scene files, the generator and the built-in scenes.
 
-use traffic::builtin::{builtin, crossing, highway, scale_scene};
+use traffic::builtin::{builtin, builtin_or_file, crossing, highway, scale_scene};
+use traffic::fov::Sector;
 use traffic::generate::{generate_scene, GenerateParams};
 use traffic::scene::{Scene, SceneError, MAX_VEHICLES};
 use traffic::scene_json::{from_json_str, load, save, to_json_string};
@@ -142,7 +143,9 @@ fn a_sector_field_of_view_parses() {
         r#"{"sector": {"x_m": 0, "y_m": 0, "range_max_m": 200, "azimuth_min_deg": -60, "azimuth_max_deg": 60}}"#,
     );
     let s = from_json_str(&text, "sector.json").unwrap();
-    assert!(matches!(s.radar.fov, FieldOfView::Sector { range_min_m, .. } if range_min_m == 0.0));
+    assert!(
+        matches!(s.radar.fov, FieldOfView::Sector(Sector { range_min_m, .. }) if range_min_m == 0.0)
+    );
     assert!(s.radar.fov.contains(100.0, 10.0));
     assert!(!s.radar.fov.contains(-100.0, 10.0));
 }
@@ -255,6 +258,54 @@ fn builtin_scenes_have_the_issue_parameters() {
     assert_eq!(builtin("scale-100").unwrap().vehicles.len(), 100);
     assert!(builtin("scale-5").is_err());
     assert!(builtin("nowhere").is_err());
+}
+
+#[test]
+fn command_line_scenes_load_by_name_file_or_rate_and_bad_ones_are_refused() {
+    assert_eq!(
+        builtin_or_file("crossing", None).unwrap().radar.rate_hz,
+        20.0
+    );
+    let s = builtin_or_file("scale-100", Some(100.0)).unwrap();
+    assert_eq!((s.vehicles.len(), s.radar.rate_hz), (100, 100.0));
+    assert_eq!(
+        builtin_or_file("scale-5", Some(10.0))
+            .unwrap()
+            .vehicles
+            .len(),
+        5
+    );
+    assert_eq!(
+        builtin_or_file("crossing", Some(5.0))
+            .unwrap()
+            .radar
+            .rate_hz,
+        5.0
+    );
+    assert!(matches!(
+        builtin_or_file("no-such-scene", None),
+        Err(SceneError::UnknownScene { .. })
+    ));
+    for bad in [0.0, -1.0, f64::NAN, 1000.5] {
+        match builtin_or_file("crossing", Some(bad)) {
+            Err(e @ SceneError::RateOverride { .. }) => assert_eq!(
+                e.to_string(),
+                format!("--scene-rate-hz {bad} must be in (0, 1000]")
+            ),
+            other => panic!("{bad}: {:?}", other.map(|s| s.radar.rate_hz)),
+        }
+    }
+    // Below the slowest radar: the override is validated like any scene.
+    assert!(matches!(
+        builtin_or_file("crossing", Some(1e-4)),
+        Err(SceneError::Invalid { .. })
+    ));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("mine.json");
+    std::fs::write(&path, small_file(V1)).unwrap();
+    let arg = path.display().to_string();
+    let s = builtin_or_file(&arg, Some(2.0)).unwrap();
+    assert_eq!((s.name.as_str(), s.radar.rate_hz), ("mine", 2.0));
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! The streaming scan generator.
 
 use traffic::builtin::crossing;
-use traffic::fov::FieldOfView;
+use traffic::fov::{FieldOfView, Sector};
 use traffic::generate::{generate_scene, GenerateParams};
 use traffic::scene::{Radar, Scene};
 use traffic::ScanStream;
@@ -112,14 +112,14 @@ fn the_same_seed_gives_the_same_scans_and_vehicles_enter_and_leave_on_time() {
 #[test]
 fn a_sector_radar_sees_only_its_sector() {
     let scene = with_radar(crossing().unwrap(), |r| {
-        r.fov = FieldOfView::Sector {
+        r.fov = FieldOfView::Sector(Sector {
             x_m: 0.0,
             y_m: 0.0,
             range_min_m: 0.0,
             range_max_m: 60.0,
             azimuth_min_deg: 0.0,
             azimuth_max_deg: 90.0,
-        };
+        });
     });
     for scan in ScanStream::new(scene, 1).unwrap() {
         for t in &scan.unwrap().truth {

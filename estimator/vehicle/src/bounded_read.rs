@@ -23,8 +23,18 @@ pub fn quote(text: &str) -> String {
     }
 }
 
-/// A reader that fails with `InvalidData` once a line (bytes between two `\n`) exceeds `limit`
-/// bytes. The error says which line.
+/// The error inside the `InvalidData` I/O error of [`LineLimited`] (a reader that wraps it, like
+/// the csv crate, can find it with `downcast_ref`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("line {line} is longer than {limit} bytes")]
+pub struct LineTooLong {
+    /// 1-based.
+    pub line: u64,
+    pub limit: usize,
+}
+
+/// A reader that fails with `InvalidData` ([`LineTooLong`]) once a line (bytes between two
+/// `\n`) exceeds `limit` bytes. The error says which line.
 pub struct LineLimited<R> {
     inner: R,
     limit: usize,
@@ -55,7 +65,10 @@ impl<R: Read> Read for LineLimited<R> {
                 if self.line_bytes > self.limit {
                     return Err(io::Error::new(
                         io::ErrorKind::InvalidData,
-                        format!("line {} is longer than {} bytes", self.line, self.limit),
+                        LineTooLong {
+                            line: self.line,
+                            limit: self.limit,
+                        },
                     ));
                 }
             }

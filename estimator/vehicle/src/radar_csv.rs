@@ -21,6 +21,7 @@ use std::io::{Read, Write};
 use std::path::Path;
 
 use crate::bounded_read::{quote, LineLimited, MAX_LINE_BYTES};
+use crate::csv_layout::{column_indices, field, CsvFault, LayoutError, RowWriter};
 use crate::noise::RadarNoise;
 use crate::scenario::{Scenario, Truth};
 
@@ -30,6 +31,8 @@ pub const COL_T: &str = "t";
 pub const COL_X: &str = "x_meas";
 /// Name of the measured Y column.
 pub const COL_Y: &str = "y_meas";
+/// The standard columns, in the order the writer emits them.
+const COLUMNS: [&str; 3] = [COL_T, COL_X, COL_Y];
 
 /// One radar sample; `x_m` and `y_m` are both NaN for a dropout.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -73,26 +76,9 @@ pub enum RadarCsvError {
     Empty { file: String },
     #[error("{file}: header only, no data rows")]
     NoRows { file: String },
-    #[error("{file}:{line}: header has no column `{column}` (found: {found})")]
-    MissingColumn {
-        file: String,
-        line: u64,
-        column: String,
-        found: String,
-    },
-    #[error("{file}:{line}: header has column `{column}` twice")]
-    DuplicateColumn {
-        file: String,
-        line: u64,
-        column: String,
-    },
-    #[error("{file}:{line}: column `{column}`: row has only {fields} fields")]
-    MissingField {
-        file: String,
-        line: u64,
-        column: String,
-        fields: usize,
-    },
+    /// A missing or doubled column, a short row, malformed CSV.
+    #[error(transparent)]
+    Layout(#[from] LayoutError),
     #[error("{file}:{line}: column `{column}`: cannot parse '{text}' as a number")]
     Number {
         file: String,
@@ -128,28 +114,19 @@ pub enum RadarCsvError {
     },
     #[error("{file}:{line}: more than {max} rows (the longest measurement file replay reads)")]
     TooManyRows { file: String, line: u64, max: usize },
-    #[error("{file}:{line}: malformed CSV: {message}")]
-    Csv {
-        file: String,
-        line: u64,
-        message: String,
-    },
+}
+
+impl From<CsvFault> for RadarCsvError {
+    fn from(fault: CsvFault) -> Self {
+        match fault {
+            CsvFault::Io { file, source } => RadarCsvError::Io { file, source },
+            CsvFault::Malformed(e) => RadarCsvError::Layout(e),
+        }
+    }
 }
 
 fn csv_error(file: &str, e: csv::Error) -> RadarCsvError {
-    let line = e.position().map_or(0, |p| p.line());
-    let message = e.to_string();
-    match e.into_kind() {
-        csv::ErrorKind::Io(source) => RadarCsvError::Io {
-            file: file.to_string(),
-            source,
-        },
-        _ => RadarCsvError::Csv {
-            file: file.to_string(),
-            line,
-            message,
-        },
-    }
+    CsvFault::of(file, e).into()
 }
 
 /// Most rows a measurement file may have (about 5.5 hours at 1 kHz; 480 MB of rows in memory).
@@ -195,28 +172,8 @@ pub fn parse_radar_csv<R: Read>(reader: R, origin: &str) -> Result<Vec<RadarRow>
         }
         Some(r) => r.map_err(|e| csv_error(origin, e))?,
     };
-    let header_line = header.position().map_or(1, |p| p.line());
-    let find = |name: &str| -> Result<usize, RadarCsvError> {
-        let mut hits = header
-            .iter()
-            .enumerate()
-            .filter(|(_, h)| h.trim_start_matches('\u{feff}') == name);
-        let first = hits.next().map(|(i, _)| i);
-        if hits.next().is_some() {
-            return Err(RadarCsvError::DuplicateColumn {
-                file: origin.to_string(),
-                line: header_line,
-                column: name.to_string(),
-            });
-        }
-        first.ok_or_else(|| RadarCsvError::MissingColumn {
-            file: origin.to_string(),
-            line: header_line,
-            column: name.to_string(),
-            found: quote(&header.iter().collect::<Vec<_>>().join(",")),
-        })
-    };
-    let (it, ix, iy) = (find(COL_T)?, find(COL_X)?, find(COL_Y)?);
+    let cols = column_indices(&header, &COLUMNS, origin, quote)?;
+    let (it, ix, iy) = (cols[0], cols[1], cols[2]);
 
     let mut rows: Vec<RadarRow> = Vec::new();
     let mut prev: Option<(u64, f64)> = None;
@@ -231,12 +188,7 @@ pub fn parse_radar_csv<R: Read>(reader: R, origin: &str) -> Result<Vec<RadarRow>
             });
         }
         let field = |idx: usize, column: &str| -> Result<&str, RadarCsvError> {
-            rec.get(idx).ok_or_else(|| RadarCsvError::MissingField {
-                file: origin.to_string(),
-                line,
-                column: column.to_string(),
-                fields: rec.len(),
-            })
+            Ok(field(&rec, idx, column, origin, line)?)
         };
         let number = |text: &str, column: &str| -> Result<f64, RadarCsvError> {
             text.parse::<f64>().map_err(|_| RadarCsvError::Number {
@@ -302,10 +254,7 @@ pub fn parse_radar_csv<R: Read>(reader: R, origin: &str) -> Result<Vec<RadarRow>
 
 /// Writes radar rows as `t,x_meas,y_meas[,extra...]`.
 pub struct RadarCsvWriter<W: Write> {
-    w: csv::Writer<W>,
-    origin: String,
-    extra: usize,
-    buf: Vec<String>,
+    w: RowWriter<W>,
 }
 
 impl RadarCsvWriter<File> {
@@ -319,13 +268,9 @@ impl RadarCsvWriter<File> {
         path: impl AsRef<Path>,
         extra_columns: &[&str],
     ) -> Result<Self, RadarCsvError> {
-        let path = path.as_ref();
-        let file = path.display().to_string();
-        let f = File::create(path).map_err(|source| RadarCsvError::Io {
-            file: file.clone(),
-            source,
-        })?;
-        RadarCsvWriter::with_extra_columns(f, &file, extra_columns)
+        Ok(Self {
+            w: RowWriter::create(path.as_ref(), &COLUMNS, extra_columns)?,
+        })
     }
 }
 
@@ -341,17 +286,8 @@ impl<W: Write> RadarCsvWriter<W> {
         origin: &str,
         extra_columns: &[&str],
     ) -> Result<Self, RadarCsvError> {
-        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(w);
-        let header: Vec<&str> = [COL_T, COL_X, COL_Y]
-            .into_iter()
-            .chain(extra_columns.iter().copied())
-            .collect();
-        w.write_record(&header).map_err(|e| csv_error(origin, e))?;
         Ok(Self {
-            w,
-            origin: origin.to_string(),
-            extra: extra_columns.len(),
-            buf: Vec::with_capacity(3 + extra_columns.len()),
+            w: RowWriter::new(w, origin, &COLUMNS, extra_columns)?,
         })
     }
 
@@ -363,45 +299,18 @@ impl<W: Write> RadarCsvWriter<W> {
     /// Writes one row with values for the extra columns (missing ones are written as NaN;
     /// more values than extra columns is an error).
     pub fn write_row_with(&mut self, row: &RadarRow, extra: &[f64]) -> Result<(), RadarCsvError> {
-        if extra.len() > self.extra {
-            return Err(RadarCsvError::Csv {
-                file: self.origin.clone(),
-                line: 0,
-                message: format!(
-                    "{} extra values for {} extra columns",
-                    extra.len(),
-                    self.extra
-                ),
-            });
-        }
         let (x, y) = row.position().unwrap_or((f64::NAN, f64::NAN));
-        self.buf.clear();
-        self.buf.push(format!("{:?}", row.t_s));
-        self.buf.push(format!("{x:?}"));
-        self.buf.push(format!("{y:?}"));
-        for i in 0..self.extra {
-            self.buf
-                .push(format!("{:?}", extra.get(i).copied().unwrap_or(f64::NAN)));
-        }
-        self.w
-            .write_record(&self.buf)
-            .map_err(|e| csv_error(&self.origin, e))
+        let fields = [format!("{:?}", row.t_s), format!("{x:?}"), format!("{y:?}")];
+        Ok(self.w.write(fields, extra)?)
     }
 
     pub fn flush(&mut self) -> Result<(), RadarCsvError> {
-        self.w.flush().map_err(|source| RadarCsvError::Io {
-            file: self.origin.clone(),
-            source,
-        })
+        Ok(self.w.flush()?)
     }
 
     /// Flushes and returns the inner writer.
     pub fn into_inner(self) -> Result<W, RadarCsvError> {
-        let origin = self.origin;
-        self.w.into_inner().map_err(|e| RadarCsvError::Io {
-            file: origin,
-            source: std::io::Error::other(e.to_string()),
-        })
+        Ok(self.w.into_inner()?)
     }
 }
 

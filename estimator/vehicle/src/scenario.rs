@@ -72,6 +72,7 @@ use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 
 use crate::dynamic::{DynState, DynamicBicycle, DynamicParams};
+use crate::json_input::{self, field_path, file_line, stem_or, JsonErrorParts, PathSeg};
 use crate::model::{InputTerms, Inputs, KinematicBicycle, State};
 
 /// Longest scenario a file may describe, in seconds: the lab holds the whole truth at the
@@ -135,13 +136,6 @@ pub enum ScenarioError {
     /// A bad truth request (step, scale) or a truth that left the finite numbers.
     #[error("scenario '{scenario}': {message}")]
     Truth { scenario: String, message: String },
-}
-
-fn file_line(file: &str, line: Option<usize>) -> String {
-    match line {
-        Some(l) => format!("{file}:{l}"),
-        None => file.to_string(),
-    }
 }
 
 fn scenario_prefix(s: &Option<String>) -> String {
@@ -745,21 +739,13 @@ impl ScenarioSet {
             file: file.clone(),
             source,
         })?;
-        let stem = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "scenario".into());
-        parse(&text, &file, &stem)
+        parse(&text, &file, &stem_or(path, "scenario"))
     }
 
     /// Parses a set or a single scenario from text; `origin` names it in errors (and is the
     /// default name of a single scenario without `name`).
     pub fn from_json_str(text: &str, origin: &str) -> Result<ScenarioSet, ScenarioError> {
-        let stem = Path::new(origin)
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| origin.to_string());
-        parse(text, origin, &stem)
+        parse(text, origin, &stem_or(Path::new(origin), origin))
     }
 
     /// Resolves a command-line argument: `paper`, `extra` or `builtin` (both sets), a built-in
@@ -936,13 +922,8 @@ impl<'de> Deserialize<'de> for OrderedScenarios {
 }
 
 fn json_error(file: &str, err: serde_path_to_error::Error<serde_json::Error>) -> ScenarioError {
-    let path = err.path().to_string();
-    let inner = err.into_inner();
-    let (line, column) = (inner.line(), inner.column());
-    let full = inner.to_string();
-    let suffix = format!(" at line {line} column {column}");
-    let message = full.strip_suffix(&suffix).unwrap_or(&full).to_string();
-    let mut segs = path.split('.');
+    let parts = JsonErrorParts::new(err);
+    let mut segs = parts.path.split('.');
     let scenario = match (segs.next(), segs.next()) {
         (Some("scenarios"), Some(name)) if !name.is_empty() && name != "?" => {
             Some(name.to_string())
@@ -951,15 +932,11 @@ fn json_error(file: &str, err: serde_path_to_error::Error<serde_json::Error>) ->
     };
     ScenarioError::Json {
         file: file.to_string(),
-        line,
-        column,
+        line: parts.line,
+        column: parts.column,
         scenario,
-        path: if path.is_empty() || path == "." {
-            "(top level)".into()
-        } else {
-            path
-        },
-        message,
+        path: parts.path,
+        message: parts.message,
     }
 }
 
@@ -972,17 +949,13 @@ fn parse(text: &str, file: &str, default_name: &str) -> Result<ScenarioSet, Scen
             field,
             message,
         } => {
-            let mut segs = field_path(&field);
+            let segs = field_path(&field);
             let in_set = [
                 PathSeg::Key("scenarios".into()),
                 PathSeg::Key(scenario.clone()),
             ];
-            let line = json_locate::line_of(text, &[&in_set[..], &segs].concat()).or_else(|| {
-                if segs.is_empty() {
-                    segs.push(PathSeg::Key(String::new()));
-                }
-                json_locate::line_of(text, &segs)
-            });
+            let line = json_input::line_of(text, &[&in_set[..], &segs].concat())
+                .or_else(|| json_input::line_of(text, &segs));
             ScenarioError::Invalid {
                 file,
                 line,
@@ -993,167 +966,6 @@ fn parse(text: &str, file: &str, default_name: &str) -> Result<ScenarioSet, Scen
         }
         other => other,
     })
-}
-
-/// `delta_deg.knots[3]` -> \[Key(delta_deg), Key(knots), Index(3)\].
-fn field_path(field: &str) -> Vec<PathSeg> {
-    let mut out = Vec::new();
-    for part in field.split('.') {
-        let mut pieces = part.split('[');
-        if let Some(key) = pieces.next() {
-            if !key.is_empty() {
-                out.push(PathSeg::Key(key.to_string()));
-            }
-        }
-        for idx in pieces {
-            if let Ok(i) = idx.trim_end_matches(']').parse::<usize>() {
-                out.push(PathSeg::Index(i));
-            }
-        }
-    }
-    out
-}
-
-#[derive(Debug, Clone, PartialEq)]
-enum PathSeg {
-    Key(String),
-    Index(usize),
-}
-
-/// Finds the line where the value at a path starts, in JSON text already known to parse
-/// (serde_json reports positions only for its own errors; this gives them to validation errors).
-mod json_locate {
-    use super::PathSeg;
-
-    struct Scan<'a> {
-        b: &'a [u8],
-        pos: usize,
-        target: &'a [PathSeg],
-        found: Option<usize>,
-    }
-
-    impl Scan<'_> {
-        fn ws(&mut self) {
-            while self.pos < self.b.len() && self.b[self.pos].is_ascii_whitespace() {
-                self.pos += 1;
-            }
-        }
-
-        /// Skips a string starting at `pos` (on the quote); returns its raw content.
-        fn string(&mut self) -> Option<String> {
-            if self.b.get(self.pos) != Some(&b'"') {
-                return None;
-            }
-            let start = self.pos + 1;
-            self.pos += 1;
-            while self.pos < self.b.len() {
-                match self.b[self.pos] {
-                    b'\\' => self.pos += 2,
-                    b'"' => {
-                        let raw = String::from_utf8_lossy(&self.b[start..self.pos]).into_owned();
-                        self.pos += 1;
-                        return Some(raw);
-                    }
-                    _ => self.pos += 1,
-                }
-            }
-            None
-        }
-
-        fn value(&mut self, path: &mut Vec<PathSeg>) -> Option<()> {
-            self.ws();
-            if self.found.is_none() && path.as_slice() == self.target {
-                self.found = Some(self.pos);
-            }
-            match *self.b.get(self.pos)? {
-                b'{' => {
-                    self.pos += 1;
-                    loop {
-                        self.ws();
-                        if self.b.get(self.pos) == Some(&b'}') {
-                            self.pos += 1;
-                            return Some(());
-                        }
-                        let key = self.string()?;
-                        self.ws();
-                        if self.b.get(self.pos) != Some(&b':') {
-                            return None;
-                        }
-                        self.pos += 1;
-                        path.push(PathSeg::Key(key));
-                        self.value(path)?;
-                        path.pop();
-                        self.ws();
-                        match self.b.get(self.pos)? {
-                            b',' => self.pos += 1,
-                            b'}' => {
-                                self.pos += 1;
-                                return Some(());
-                            }
-                            _ => return None,
-                        }
-                    }
-                }
-                b'[' => {
-                    self.pos += 1;
-                    let mut i = 0;
-                    loop {
-                        self.ws();
-                        if self.b.get(self.pos) == Some(&b']') {
-                            self.pos += 1;
-                            return Some(());
-                        }
-                        path.push(PathSeg::Index(i));
-                        self.value(path)?;
-                        path.pop();
-                        i += 1;
-                        self.ws();
-                        match self.b.get(self.pos)? {
-                            b',' => self.pos += 1,
-                            b']' => {
-                                self.pos += 1;
-                                return Some(());
-                            }
-                            _ => return None,
-                        }
-                    }
-                }
-                b'"' => self.string().map(|_| ()),
-                _ => {
-                    while self.pos < self.b.len()
-                        && !matches!(self.b[self.pos], b',' | b']' | b'}')
-                        && !self.b[self.pos].is_ascii_whitespace()
-                    {
-                        self.pos += 1;
-                    }
-                    Some(())
-                }
-            }
-        }
-    }
-
-    /// 1-based line of the value at `target` (an empty path means the whole document).
-    pub(super) fn line_of(text: &str, target: &[PathSeg]) -> Option<usize> {
-        let target: &[PathSeg] = match target {
-            [PathSeg::Key(k)] if k.is_empty() => &[],
-            t => t,
-        };
-        let mut scan = Scan {
-            b: text.as_bytes(),
-            pos: 0,
-            target,
-            found: None,
-        };
-        scan.value(&mut Vec::new());
-        let at = scan.found?;
-        Some(
-            text.as_bytes()[..at]
-                .iter()
-                .filter(|&&c| c == b'\n')
-                .count()
-                + 1,
-        )
-    }
 }
 
 fn parse_unlocated(

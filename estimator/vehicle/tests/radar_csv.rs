@@ -1,5 +1,6 @@
 //! Measurement CSV: reading, dropouts, and an error naming file, line and field for every bad case.
 
+use vehicle::csv_layout::LayoutError;
 use vehicle::radar_csv::{
     parse_radar_csv_str, read_radar_csv, write_radar_csv, RadarCsvError, RadarCsvWriter, RadarRow,
 };
@@ -52,7 +53,10 @@ fn empty_file_and_header_only() {
 #[test]
 fn missing_column() {
     let (e, m) = err_of("t,x,y_meas\n0,1,2\n");
-    assert!(matches!(e, RadarCsvError::MissingColumn { .. }));
+    assert!(matches!(
+        e,
+        RadarCsvError::Layout(LayoutError::MissingColumn { .. })
+    ));
     assert_mentions(&m, &["meas.csv:1:", "`x_meas`", "t,x,y_meas"]);
     let (_, m) = err_of("t,x_meas,y_meas,x_meas\n0,1,2,3\n");
     assert_mentions(&m, &["meas.csv:1:", "`x_meas`", "twice"]);
@@ -72,7 +76,10 @@ fn unparsable_number_names_line_column_and_text() {
 #[test]
 fn short_row() {
     let (e, m) = err_of("t,x_meas,y_meas\n0,1,2\n0.1,1\n");
-    assert!(matches!(e, RadarCsvError::MissingField { .. }));
+    assert!(matches!(
+        e,
+        RadarCsvError::Layout(LayoutError::MissingField { .. })
+    ));
     assert_mentions(&m, &["meas.csv:3:", "`y_meas`", "2 fields"]);
 }
 

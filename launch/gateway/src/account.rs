@@ -15,7 +15,7 @@ use hdrhistogram::Histogram;
 use serde::Serialize;
 
 use crate::envelope::Envelope;
-use crate::service::{SeqStep, SeqTracker, Service};
+use crate::service::{Carried, SeqStep, SeqTracker, Service};
 
 /// Highest latency the histograms hold (larger values are clamped): 60 s.
 pub const HIST_MAX_NS: u64 = 60_000_000_000;
@@ -260,22 +260,8 @@ impl ImportAccount {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bytes::bytes_of;
+    use crate::bytes::radar_bytes;
     use crate::envelope::{MAGIC, VERSION};
-    use shared_types::payload::RadarSample;
-
-    fn radar(seq: u64) -> Vec<u8> {
-        let r = RadarSample {
-            seq,
-            t_sim_s: 0.0,
-            publish_ns: 0,
-            x_m: 0.0,
-            y_m: 0.0,
-            flags: 0,
-            _pad: 0,
-        };
-        bytes_of(&r).to_vec()
-    }
 
     fn env(epoch: u64, link_seq: u64, dropped: u64, t: u64) -> Envelope {
         Envelope {
@@ -296,8 +282,9 @@ mod tests {
     fn every_missing_seq_is_attributed_to_its_cause() {
         let mut a = ImportAccount::new(Service::Radar);
         let ms = 1_000_000;
-        let mut push =
-            |e: Envelope, seq: u64, now: u64| a.on_message(&e, &radar(seq), 104, now, 50 * ms);
+        let mut push = |e: Envelope, seq: u64, now: u64| {
+            a.on_message(&e, &radar_bytes(seq), 104, now, 50 * ms)
+        };
         // seq 0..=2 on time; seq 3 overflowed at the export; seq 5 lost on the link.
         assert_eq!(push(env(1, 0, 0, 0), 0, ms), Verdict::Forward);
         push(env(1, 1, 0, ms), 1, 2 * ms);

@@ -114,6 +114,21 @@ where
     bytemuck::try_pod_read_unaligned::<Wire<T>>(bytes).map(|w| w.0)
 }
 
+/// The bytes of a radar sample at rest (all zero but `seq`): the tests' payload.
+#[cfg(test)]
+pub(crate) fn radar_bytes(seq: u64) -> Vec<u8> {
+    let r = RadarSample {
+        seq,
+        t_sim_s: 0.0,
+        publish_ns: 0,
+        x_m: 0.0,
+        y_m: 0.0,
+        flags: 0,
+        _pad: 0,
+    };
+    bytes_of(&r).to_vec()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

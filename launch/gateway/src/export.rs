@@ -23,6 +23,7 @@ use pipeline_ipc::housekeeping::{run_waitset, termination_requested};
 use pipeline_ipc::ports::Receiver;
 use pipeline_ipc::services;
 use pipeline_ipc::slices::SliceReceiver;
+use pipeline_ipc::wait::RESCUE_INTERVAL;
 use pipeline_ipc::RunId;
 use serde::Serialize;
 use shared_types::payload::{
@@ -37,11 +38,8 @@ use crate::bytes::{bytes_of, slice_bytes, Wire};
 use crate::envelope::{Envelope, ENVELOPE_LEN, MAGIC, VERSION};
 use crate::host::{realtime_ns, HostId};
 use crate::procs::{CpuSummary, ProcSampler};
-use crate::service::{SeqStep, SeqTracker, Service};
+use crate::service::{Carried, SeqStep, SeqTracker, Service};
 use crate::{HostJson, SUMMARY_FORMAT};
-
-/// Safety-net drain interval (iceoryx2 0.10 can lose a wake-up; see `estimator-run`).
-const RESCUE_INTERVAL: Duration = Duration::from_millis(10);
 
 /// What an export needs.
 #[derive(Debug, Clone)]

@@ -40,7 +40,7 @@ use crate::bytes::{read, Wire};
 use crate::envelope::Envelope;
 use crate::host::{realtime_ns, HostId};
 use crate::procs::{CpuSummary, ProcSampler};
-use crate::service::Service;
+use crate::service::{Carried, Service};
 use crate::{HostJson, SUMMARY_FORMAT};
 
 /// Radar seqs remembered for `--local-latency` (8 s at 1 kHz).
@@ -342,7 +342,7 @@ pub fn run(
         }
     }
     let shared = Arc::new(Shared {
-        accounts: crate::service::ALL
+        accounts: Service::ALL
             .iter()
             .map(|&s| Mutex::new(ImportAccount::new(s)))
             .collect(),

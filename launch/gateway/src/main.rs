@@ -40,8 +40,8 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::Context;
-use clap::{ArgGroup, CommandFactory, Parser, ValueEnum};
-use cli_support::exit::{exit_code_for, BadInput};
+use clap::{ArgGroup, Parser, ValueEnum};
+use cli_support::exit::BadInput;
 use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, remove_stale};
 use pipeline_ipc::RunId;
 use serde::Serialize;
@@ -154,18 +154,7 @@ fn bad(msg: impl Into<String>) -> anyhow::Error {
 }
 
 fn main() -> ExitCode {
-    if let Some(code) = cli_support::docs::generate_if_asked(Args::command()) {
-        return code;
-    }
-    let args = Args::parse();
-    cli_support::logging::init("gateway");
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => exit_code_for("gateway", &err, &|c| {
-            c.downcast_ref::<pipeline_ipc::IpcError>()
-                .is_some_and(pipeline_ipc::IpcError::is_bad_input)
-        }),
-    }
+    cli_support::process::main("gateway", &pipeline_ipc::IpcError::is_input_error, run)
 }
 
 fn seconds(flag: &str, v: f64) -> anyhow::Result<Duration> {
@@ -319,7 +308,6 @@ mod tests {
 
     #[test]
     fn every_flag_has_a_help_line() {
-        assert!(cli_support::docs::undocumented_flags(&Args::command()).is_empty());
-        Args::command().debug_assert();
+        cli_support::docs::assert_flags_documented::<Args>();
     }
 }

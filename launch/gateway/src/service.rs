@@ -10,86 +10,41 @@ use shared_types::payload::{
 
 use crate::bytes::read;
 
-/// One service of a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Service {
-    Radar,
-    Truth,
-    Estimate,
-    Status,
-    Scan,
-    TruthScan,
-    Tracks,
+/// One service of a run (the list, local names and order are `pipeline_ipc`'s).
+pub use pipeline_ipc::services::ServiceKind as Service;
+
+/// What the gateway adds to a service: its code in the envelope, its zenoh key and how its seqs
+/// are counted.
+pub trait Carried {
+    /// Code carried in the envelope (1-7).
+    fn code(self) -> u16;
+    /// The zenoh key `ycoo/<key_run>/<service>`.
+    fn key(self, key_run: &str) -> String;
+    /// One publisher, one stream of seqs from 0 with +1 per sample (the emulator's radar, truth,
+    /// scans and truth scans): every hole in the seq is a sample lost upstream.
+    fn single_stream(self) -> bool;
+    /// `(stream key, seq)` of a payload (for slices: of its header), if it has one. Estimates and
+    /// track lists have one stream per publisher name; the status has no seq.
+    fn seq_of(self, payload: &[u8]) -> Option<(u64, u64)>;
 }
 
-/// Every service, in code order.
-pub const ALL: [Service; 7] = [
-    Service::Radar,
-    Service::Truth,
-    Service::Estimate,
-    Service::Status,
-    Service::Scan,
-    Service::TruthScan,
-    Service::Tracks,
-];
-
-impl Service {
-    /// The local name (`radar`, `emulator-status`, ...), as in `pipeline_ipc::services`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Service::Radar => svc::RADAR,
-            Service::Truth => svc::TRUTH,
-            Service::Estimate => svc::ESTIMATE,
-            Service::Status => svc::STATUS,
-            Service::Scan => svc::SCAN,
-            Service::TruthScan => svc::TRUTH_SCAN,
-            Service::Tracks => svc::TRACKS,
-        }
+impl Carried for Service {
+    fn code(self) -> u16 {
+        self as u16 + 1
     }
 
-    /// Code carried in the envelope (1-7).
-    pub fn code(self) -> u16 {
-        match self {
-            Service::Radar => 1,
-            Service::Truth => 2,
-            Service::Estimate => 3,
-            Service::Status => 4,
-            Service::Scan => 5,
-            Service::TruthScan => 6,
-            Service::Tracks => 7,
-        }
-    }
-
-    pub fn index(self) -> usize {
-        usize::from(self.code() - 1)
-    }
-
-    pub fn parse(name: &str) -> Option<Service> {
-        ALL.into_iter().find(|s| s.name() == name)
-    }
-
-    /// The zenoh key `ycoo/<key_run>/<service>`.
-    pub fn key(self, key_run: &str) -> String {
+    fn key(self, key_run: &str) -> String {
         format!("{}/{key_run}/{}", svc::PREFIX, self.name())
     }
 
-    /// One publisher, one stream of seqs from 0 with +1 per sample (the emulator's radar, truth,
-    /// scans and truth scans): every hole in the seq is a sample lost upstream.
-    pub fn single_stream(self) -> bool {
+    fn single_stream(self) -> bool {
         matches!(
             self,
             Service::Radar | Service::Truth | Service::Scan | Service::TruthScan
         )
     }
 
-    /// A header + slice service (scans, truth scans, track lists).
-    pub fn is_slice(self) -> bool {
-        matches!(self, Service::Scan | Service::TruthScan | Service::Tracks)
-    }
-
-    /// `(stream key, seq)` of a payload (for slices: of its header), if it has one. Estimates and
-    /// track lists have one stream per publisher name; the status has no seq.
-    pub fn seq_of(self, payload: &[u8]) -> Option<(u64, u64)> {
+    fn seq_of(self, payload: &[u8]) -> Option<(u64, u64)> {
         fn head<T>(payload: &[u8]) -> Option<T>
         where
             crate::bytes::Wire<T>: bytemuck::Pod,
@@ -119,7 +74,7 @@ pub fn parse_list(list: &[String]) -> Result<Vec<Service>, String> {
     let mut out = Vec::new();
     for name in list {
         let s = Service::parse(name).ok_or_else(|| {
-            let known: Vec<_> = ALL.iter().map(|s| s.name()).collect();
+            let known: Vec<_> = Service::ALL.iter().map(|s| s.name()).collect();
             format!("unknown service '{name}' (known: {})", known.join(", "))
         })?;
         if out.contains(&s) {
@@ -183,7 +138,7 @@ mod tests {
         assert!(parse_list(&["lidar".into()]).is_err());
         assert!(parse_list(&[]).is_err());
         assert_eq!(Service::Radar.key("R"), "ycoo/R/radar");
-        for (i, s) in ALL.iter().enumerate() {
+        for (i, s) in Service::ALL.iter().enumerate() {
             assert_eq!(s.index(), i);
         }
     }
@@ -201,16 +156,8 @@ mod tests {
 
     #[test]
     fn seqs_come_from_the_payload_bytes() {
-        let r = RadarSample {
-            seq: 77,
-            t_sim_s: 0.0,
-            publish_ns: 0,
-            x_m: 0.0,
-            y_m: 0.0,
-            flags: 0,
-            _pad: 0,
-        };
-        let b = crate::bytes::bytes_of(&r);
+        let bytes = crate::bytes::radar_bytes(77);
+        let b = bytes.as_slice();
         assert_eq!(Service::Radar.seq_of(b), Some((0, 77)));
         assert_eq!(Service::Radar.seq_of(&b[..10]), None);
         assert_eq!(Service::Status.seq_of(b), None);

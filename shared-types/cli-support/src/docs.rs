@@ -74,6 +74,15 @@ pub fn undocumented_flags(cmd: &clap::Command) -> Vec<String> {
     missing
 }
 
+/// The flag test of every binary: panics, naming them, if flags of `A` have no help line, or
+/// if clap finds `A`'s definition inconsistent (`Command::debug_assert`).
+pub fn assert_flags_documented<A: clap::CommandFactory>() {
+    let cmd = A::command();
+    let missing = undocumented_flags(&cmd);
+    assert!(missing.is_empty(), "flags without a help line: {missing:?}");
+    cmd.debug_assert();
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

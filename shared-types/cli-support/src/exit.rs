@@ -34,13 +34,31 @@ pub fn is_bad_input(
     })
 }
 
-/// Prints `PROGRAM: error: ...` with the cause chain and returns the exit code for `err`.
+/// The error and its causes, joined by `: `, each cause left out when the text before it already
+/// contains it (many error types, the standard library's and ours, print their source in their
+/// own message too, and a chain would otherwise print it twice).
+pub fn chain_text(err: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in err.chain() {
+        let part = cause.to_string();
+        if text.is_empty() {
+            text = part;
+        } else if !text.contains(&part) {
+            text.push_str(": ");
+            text.push_str(&part);
+        }
+    }
+    text
+}
+
+/// Prints `PROGRAM: error: ...` with the cause chain ([`chain_text`]) and returns the exit code
+/// for `err`.
 pub fn exit_code_for(
     program: &str,
     err: &anyhow::Error,
     is_input_error: &dyn Fn(&(dyn Error + 'static)) -> bool,
 ) -> ExitCode {
-    eprintln!("{program}: error: {err:#}");
+    eprintln!("{program}: error: {}", chain_text(err));
     if is_bad_input(err, is_input_error) {
         ExitCode::from(EXIT_BAD_INPUT)
     } else {
@@ -61,6 +79,33 @@ mod tests {
     #[derive(Debug, thiserror::Error)]
     #[error("bad line")]
     struct LineError;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("{file}: cannot read: {source}")]
+    struct ReadError {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    }
+
+    #[test]
+    fn a_cause_already_in_the_message_is_printed_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let err = anyhow::Error::new(ReadError {
+            file: "x.json".into(),
+            source: io,
+        })
+        .context("loading the scene");
+        assert_eq!(
+            chain_text(&err),
+            "loading the scene: x.json: cannot read: no such file"
+        );
+        // A cause not in the message is still printed.
+        let err: anyhow::Error = Err::<(), _>(std::io::Error::other("disk full"))
+            .context("writing out.csv")
+            .unwrap_err();
+        assert_eq!(chain_text(&err), "writing out.csv: disk full");
+    }
 
     #[test]
     fn bad_input_anywhere_in_the_chain_is_exit_2() {

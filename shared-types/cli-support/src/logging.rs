@@ -1,5 +1,8 @@
 //! Logging for every process: `tracing` events to stderr, filtered by `RUST_LOG` (default
 //! `info`); each process of a pipeline logs to its own file. A process's final summary is the only output that bypasses it.
+//! Colours (ANSI escapes) only when stderr is a terminal, so log files stay plain text.
+
+use std::io::IsTerminal;
 
 use tracing_subscriber::EnvFilter;
 
@@ -10,6 +13,7 @@ pub fn init(program: &'static str) {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_target(false)
         .without_time()
         .try_init();

@@ -26,6 +26,12 @@ pub fn termination_requested() -> bool {
     false
 }
 
+/// Remembers a termination request that iceoryx2 consumed (a WaitSet run that returned
+/// `TerminationRequest`), so that [`termination_requested`] says true from now on.
+pub(crate) fn latch_termination() {
+    TERMINATION.store(true, Ordering::Relaxed);
+}
+
 /// Runs `waitset` with `on_event` until SIGINT/SIGTERM or until the callback stops it.
 /// iceoryx2 0.10 returns `Interrupt` for *any* EINTR of its epoll (SIGCONT after a SIGSTOP, a
 /// debugger, SIGWINCH...): those are resumed here, only real termination requests end the loop.
@@ -41,7 +47,7 @@ where
         match result {
             WaitSetRunResult::TerminationRequest => {
                 // The WaitSet consumed the signal: remember it for the other loops.
-                TERMINATION.store(true, Ordering::Relaxed);
+                latch_termination();
                 return Ok(());
             }
             WaitSetRunResult::Interrupt if termination_requested() => return Ok(()),
@@ -153,6 +159,69 @@ fn dead_nodes(run: &RunId) -> Result<Vec<iceoryx2::node::DeadNodeView<ipc::Servi
     })
     .map_err(|e| IpcError::ipc("list nodes", run.as_str(), e))?;
     Ok(dead)
+}
+
+/// The ids of the dead nodes whose details (name, process) cannot be read: orphans of a process
+/// that died while its node was being created or removed. No run can claim them, and they are
+/// dead, so nobody uses them; iceoryx2's own clean-up can fail on them and leave them for good.
+pub fn orphan_nodes() -> Result<Vec<u128>, IpcError> {
+    Ok(orphan_views()?.iter().map(|v| v.id().value()).collect())
+}
+
+fn orphan_views() -> Result<Vec<iceoryx2::node::DeadNodeView<ipc::Service>>, IpcError> {
+    let mut out = Vec::new();
+    Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state {
+            if view.details().is_none() {
+                out.push(view);
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::ipc("list nodes", "orphans", e))?;
+    Ok(out)
+}
+
+/// Removes every orphan node ([`orphan_nodes`]): through iceoryx2 first; what that leaves (a node
+/// whose tags name services that are gone) by removing the node's files, its directory
+/// `NODE_DIR/<id>/` and its monitor files `NODE_DIR/iox2_<id>.node_monitor*`, which only a dead
+/// node (its monitor lock not held, as iceoryx2 just said) may lose.
+pub fn remove_orphans() -> Result<CleanupReport, IpcError> {
+    let orphans = orphan_views()?;
+    let node_dir = Config::global_config().global.node_dir().to_string();
+    let node_dir = std::path::Path::new(&node_dir);
+    let mut report = CleanupReport::default();
+    for view in orphans {
+        let id = view.id().value();
+        let _ = view.try_remove_stale_resources();
+        if !orphan_nodes()?.contains(&id) {
+            report.removed += 1;
+            continue;
+        }
+        let dir = node_dir.join(id.to_string());
+        let monitor_prefix = format!("iox2_{id}.node_monitor");
+        let mut ok = match std::fs::remove_dir_all(&dir) {
+            Ok(()) => true,
+            Err(e) => e.kind() == std::io::ErrorKind::NotFound,
+        };
+        if let Ok(entries) = std::fs::read_dir(node_dir) {
+            for entry in entries.flatten() {
+                if entry
+                    .file_name()
+                    .to_string_lossy()
+                    .starts_with(&monitor_prefix)
+                {
+                    ok &= std::fs::remove_file(entry.path()).is_ok();
+                }
+            }
+        }
+        if ok && !orphan_nodes()?.contains(&id) {
+            report.removed += 1;
+        } else {
+            report.failed += 1;
+        }
+    }
+    Ok(report)
 }
 
 /// Names of the services of the run that still exist.

@@ -2,6 +2,12 @@
 //! [`Receiver`] owns a subscriber and a listener on that event, so a process can sleep in a
 //! WaitSet (attach the receiver) or busy-poll [`Receiver::receive`]; a [`Poller`] is a subscriber
 //! alone, for a reader that only polls.
+//!
+//! Both pairs are generic over the payload `P` and the user header `H`: a fixed-size payload is
+//! `Sender<P>` / `Receiver<P>` (no header), a header + slice payload is `Sender<[T], H>` /
+//! `Receiver<[T], H>` (`crate::slices` adds its sending and receiving). The ports are created
+//! here alone, with the same settings for both; only opening the service and the publisher's memory layout differ
+//! ([`PayloadLayout`]).
 
 use std::fmt::Debug;
 
@@ -10,28 +16,66 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe as publish_subscribe_builder;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError as OpenOrCreateError;
+use iceoryx2::service::port_factory::publisher::PortFactoryPublisher;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::IpcError;
 
+/// The builder of a publish-subscribe service of payload `P` and user header `H`.
+pub type ServiceBuilder<P, H> = publish_subscribe_builder::Builder<P, H, ipc::Service>;
+/// The publisher builder of a service of payload `P` and user header `H`.
+pub type PublisherBuilder<'f, P, H> = PortFactoryPublisher<'f, ipc::Service, P, H>;
+
+/// What differs between a fixed-size payload `P` and a slice payload `[T]` in iceoryx2's
+/// builders (each has its own inherent method there): opening the service, and the publisher's
+/// shared memory (nothing to set for a fixed size; the initial room and growth of a slice, see
+/// `crate::slices`).
+pub trait PayloadLayout: IceoryxSend + Debug + 'static {
+    fn open_or_create<H: ZeroCopySend + Debug + 'static>(
+        builder: ServiceBuilder<Self, H>,
+    ) -> Result<publish_subscribe::PortFactory<ipc::Service, Self, H>, OpenOrCreateError>;
+
+    fn layout_publisher<'f, H: ZeroCopySend + Debug + 'static>(
+        builder: PublisherBuilder<'f, Self, H>,
+    ) -> PublisherBuilder<'f, Self, H>;
+}
+
+impl<P: ZeroCopySend + Debug + Copy + 'static> PayloadLayout for P {
+    fn open_or_create<H: ZeroCopySend + Debug + 'static>(
+        builder: ServiceBuilder<Self, H>,
+    ) -> Result<publish_subscribe::PortFactory<ipc::Service, Self, H>, OpenOrCreateError> {
+        builder.open_or_create()
+    }
+
+    fn layout_publisher<'f, H: ZeroCopySend + Debug + 'static>(
+        builder: PublisherBuilder<'f, Self, H>,
+    ) -> PublisherBuilder<'f, Self, H> {
+        builder
+    }
+}
+
 /// Publisher + notifier of one service. Never blocks: the publisher discards a sample for a
 /// subscriber whose buffer is full (and safe overflow drops the oldest one there).
 #[derive(Debug)]
-pub struct Sender<P: ZeroCopySend + Debug + Copy + 'static> {
-    publisher: Publisher<ipc::Service, P, ()>,
+pub struct Sender<P: IceoryxSend + Debug + ?Sized + 'static, H: ZeroCopySend + Debug + 'static = ()>
+{
+    publisher: Publisher<ipc::Service, P, H>,
     notifier: Notifier<ipc::Service>,
 }
 
-impl<P: ZeroCopySend + Debug + Copy + 'static> Sender<P> {
+impl<P: PayloadLayout + ?Sized, H: ZeroCopySend + Debug + 'static> Sender<P, H> {
     pub fn new(
-        service: &publish_subscribe::PortFactory<ipc::Service, P, ()>,
+        service: &publish_subscribe::PortFactory<ipc::Service, P, H>,
         events: &event::PortFactory<ipc::Service>,
     ) -> Result<Self, IpcError> {
         let name = service.name().as_str().to_string();
-        let publisher = service
+        let builder = service
             .publisher_builder()
             .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .max_loaned_samples(2)
+            .max_loaned_samples(2);
+        let publisher = P::layout_publisher(builder)
             .create()
             .map_err(|e| IpcError::ipc("create publisher", &name, e))?;
         let notifier = events
@@ -44,6 +88,20 @@ impl<P: ZeroCopySend + Debug + Copy + 'static> Sender<P> {
         })
     }
 
+    pub(crate) fn publisher(&self) -> &Publisher<ipc::Service, P, H> {
+        &self.publisher
+    }
+
+    /// Wakes the listeners (after a sample was sent).
+    pub(crate) fn notify(&self) -> Result<(), IpcError> {
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(|e| IpcError::ipc("notify", "event", e))
+    }
+}
+
+impl<P: ZeroCopySend + Debug + Copy + 'static> Sender<P> {
     /// Publishes `value` (written once into shared memory) and wakes the listeners.
     pub fn send(&self, value: P) -> Result<(), IpcError> {
         let sample = self
@@ -54,10 +112,7 @@ impl<P: ZeroCopySend + Debug + Copy + 'static> Sender<P> {
             .write_payload(value)
             .send()
             .map_err(|e| IpcError::ipc("send", "sample", e))?;
-        self.notifier
-            .notify()
-            .map_err(|e| IpcError::ipc("notify", "event", e))?;
-        Ok(())
+        self.notify()
     }
 
     /// Publishes without notifying (busy-polling receivers do not need the wake-up).
@@ -71,14 +126,17 @@ impl<P: ZeroCopySend + Debug + Copy + 'static> Sender<P> {
 
 /// Subscriber + listener of one service.
 #[derive(Debug)]
-pub struct Receiver<P: ZeroCopySend + Debug + Copy + 'static> {
-    subscriber: Subscriber<ipc::Service, P, ()>,
+pub struct Receiver<
+    P: IceoryxSend + Debug + ?Sized + 'static,
+    H: ZeroCopySend + Debug + 'static = (),
+> {
+    subscriber: Subscriber<ipc::Service, P, H>,
     listener: Listener<ipc::Service>,
 }
 
-impl<P: ZeroCopySend + Debug + Copy + 'static> Receiver<P> {
+impl<P: IceoryxSend + Debug + ?Sized + 'static, H: ZeroCopySend + Debug + 'static> Receiver<P, H> {
     pub fn new(
-        service: &publish_subscribe::PortFactory<ipc::Service, P, ()>,
+        service: &publish_subscribe::PortFactory<ipc::Service, P, H>,
         events: &event::PortFactory<ipc::Service>,
     ) -> Result<Self, IpcError> {
         let name = service.name().as_str().to_string();
@@ -97,13 +155,8 @@ impl<P: ZeroCopySend + Debug + Copy + 'static> Receiver<P> {
         })
     }
 
-    /// Takes one sample (a copy of the payload) if there is one. Never blocks.
-    pub fn receive(&self) -> Result<Option<P>, IpcError> {
-        match self.subscriber.receive() {
-            Ok(Some(sample)) => Ok(Some(*sample.payload())),
-            Ok(None) => Ok(None),
-            Err(e) => Err(IpcError::ipc("receive", "sample", e)),
-        }
+    pub(crate) fn subscriber(&self) -> &Subscriber<ipc::Service, P, H> {
+        &self.subscriber
     }
 
     /// Consumes pending event notifications (call after a WaitSet wake-up, before draining).
@@ -117,6 +170,26 @@ impl<P: ZeroCopySend + Debug + Copy + 'static> Receiver<P> {
     pub fn listener(&self) -> &Listener<ipc::Service> {
         &self.listener
     }
+}
+
+impl<P: ZeroCopySend + Debug + Copy + 'static> Receiver<P> {
+    /// Takes one sample (a copy of the payload) if there is one. Never blocks.
+    pub fn receive(&self) -> Result<Option<P>, IpcError> {
+        receive_copy(&self.subscriber)
+    }
+}
+
+impl<P: IceoryxSend + Debug + ?Sized + 'static, H: ZeroCopySend + Debug + 'static>
+    FileDescriptorBased for Receiver<P, H>
+{
+    fn file_descriptor(&self) -> &FileDescriptor {
+        self.listener.file_descriptor()
+    }
+}
+
+impl<P: IceoryxSend + Debug + ?Sized + 'static, H: ZeroCopySend + Debug + 'static>
+    SynchronousMultiplexing for Receiver<P, H>
+{
 }
 
 /// A subscriber without a listener, for a reader that polls (its publisher's notify then costs
@@ -140,60 +213,16 @@ impl<P: ZeroCopySend + Debug + Copy + 'static> Poller<P> {
 
     /// Takes one sample (a copy of the payload) if there is one. Never blocks.
     pub fn receive(&self) -> Result<Option<P>, IpcError> {
-        match self.subscriber.receive() {
-            Ok(Some(sample)) => Ok(Some(*sample.payload())),
-            Ok(None) => Ok(None),
-            Err(e) => Err(IpcError::ipc("receive", "sample", e)),
-        }
+        receive_copy(&self.subscriber)
     }
 }
 
-impl<P: ZeroCopySend + Debug + Copy + 'static> FileDescriptorBased for Receiver<P> {
-    fn file_descriptor(&self) -> &FileDescriptor {
-        self.listener.file_descriptor()
-    }
-}
-
-impl<P: ZeroCopySend + Debug + Copy + 'static> SynchronousMultiplexing for Receiver<P> {}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::housekeeping::list_services;
-    use crate::services::{self, RunId};
-    use shared_types::payload::{RadarSample, RADAR_VALID};
-
-    #[test]
-    fn a_sample_crosses_and_the_run_leaves_no_service_behind() {
-        let run = RunId::new(&format!("unit-{}", std::process::id())).unwrap();
-        {
-            let node = services::create_node(&run, "test").unwrap();
-            let radar = services::radar_service(&node, &run).unwrap();
-            let events = services::event_service(&node, &run, services::RADAR).unwrap();
-            let rx = Receiver::new(&radar, &events).unwrap();
-            let tx = Sender::new(&radar, &events).unwrap();
-            let sample = RadarSample {
-                seq: 7,
-                t_sim_s: 0.007,
-                publish_ns: 1,
-                x_m: 1.5,
-                y_m: -2.0,
-                flags: RADAR_VALID,
-                _pad: 0,
-            };
-            tx.send(sample).unwrap();
-            rx.clear_events().unwrap();
-            assert_eq!(rx.receive().unwrap(), Some(sample));
-            assert_eq!(rx.receive().unwrap(), None);
-            let poller = Poller::new(&radar).unwrap();
-            tx.send(sample).unwrap();
-            assert_eq!(poller.receive().unwrap(), Some(sample));
-            assert_eq!(rx.receive().unwrap(), Some(sample));
-            assert_eq!(
-                list_services(&run).unwrap(),
-                vec!["ycoo/".to_string() + run.as_str() + "/radar"]
-            );
-        }
-        assert!(list_services(&run).unwrap().is_empty());
+/// One sample of a fixed-size payload, copied out, if there is one.
+fn receive_copy<P: ZeroCopySend + Debug + Copy + 'static>(
+    subscriber: &Subscriber<ipc::Service, P, ()>,
+) -> Result<Option<P>, IpcError> {
+    match subscriber.receive() {
+        Ok(sample) => Ok(sample.map(|s| *s.payload())),
+        Err(e) => Err(IpcError::ipc("receive", "sample", e)),
     }
 }

@@ -13,6 +13,7 @@ use shared_types::payload::{
     TruthSample, TruthScanHeader, TruthVehicle,
 };
 
+use crate::ports::PayloadLayout;
 use crate::slices::SliceService;
 
 /// Prefix of every service and node name of this project.
@@ -79,6 +80,63 @@ pub const STATUS: &str = "emulator-status";
 pub const SCAN: &str = "scan";
 pub const TRUTH_SCAN: &str = "truth-scan";
 pub const TRACKS: &str = "tracks";
+
+/// The publish-subscribe services of a run, in code order (for the readers that handle them by
+/// kind: the monitor's intake account, the gateway).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ServiceKind {
+    Radar,
+    Truth,
+    Estimate,
+    Status,
+    Scan,
+    TruthScan,
+    Tracks,
+}
+
+impl ServiceKind {
+    /// Every service, in code order.
+    pub const ALL: [ServiceKind; 7] = [
+        ServiceKind::Radar,
+        ServiceKind::Truth,
+        ServiceKind::Estimate,
+        ServiceKind::Status,
+        ServiceKind::Scan,
+        ServiceKind::TruthScan,
+        ServiceKind::Tracks,
+    ];
+
+    /// The local name ([`RADAR`], [`STATUS`] = `emulator-status`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            ServiceKind::Radar => RADAR,
+            ServiceKind::Truth => TRUTH,
+            ServiceKind::Estimate => ESTIMATE,
+            ServiceKind::Status => STATUS,
+            ServiceKind::Scan => SCAN,
+            ServiceKind::TruthScan => TRUTH_SCAN,
+            ServiceKind::Tracks => TRACKS,
+        }
+    }
+
+    /// The service of a local name.
+    pub fn parse(name: &str) -> Option<ServiceKind> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// Position in [`ServiceKind::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// A header + slice service (scans, truth scans, track lists).
+    pub fn is_slice(self) -> bool {
+        matches!(
+            self,
+            ServiceKind::Scan | ServiceKind::TruthScan | ServiceKind::Tracks
+        )
+    }
+}
 
 /// Creates the iceoryx2 node of one pipeline process (`role` e.g. `emulator`, `monitor`,
 /// `estimator/<name>`).
@@ -177,64 +235,27 @@ pub const TRACKS_SETTINGS: PubSubSettings = PubSubSettings {
     max_subscribers: 4,
 };
 
-fn pubsub_slice<
-    T: ZeroCopySend + std::fmt::Debug + 'static,
-    H: ZeroCopySend + std::fmt::Debug + 'static,
->(
+/// Opens (or creates) the publish-subscribe service `what` of the run with the settings `s`: the
+/// one place where settings are applied, for fixed-size (`P`, `H = ()`) and slice payloads
+/// (`[T]` with a user header).
+fn pubsub<P: PayloadLayout + ?Sized, H: ZeroCopySend + std::fmt::Debug + 'static>(
     node: &Node<ipc::Service>,
     run: &RunId,
     what: &str,
     s: PubSubSettings,
-) -> Result<SliceService<T, H>, IpcError> {
+) -> Result<publish_subscribe::PortFactory<ipc::Service, P, H>, IpcError> {
     let name = service_name(run, what)?;
-    node.service_builder(&name)
-        .publish_subscribe::<[T]>()
+    let builder = node
+        .service_builder(&name)
+        .publish_subscribe::<P>()
         .user_header::<H>()
         .history_size(s.history_size)
         .subscriber_max_buffer_size(s.subscriber_max_buffer_size)
         .max_publishers(s.max_publishers)
         .max_subscribers(s.max_subscribers)
         .max_nodes(MAX_NODES)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| IpcError::ipc("open publish-subscribe service", name.as_str(), e))
-}
-
-pub type ScanService = SliceService<Detection, ScanHeader>;
-pub type TruthScanService = SliceService<TruthVehicle, TruthScanHeader>;
-pub type TracksService = SliceService<TrackEntry, TrackListHeader>;
-
-pub fn scan_service(node: &Node<ipc::Service>, run: &RunId) -> Result<ScanService, IpcError> {
-    pubsub_slice(node, run, SCAN, SCAN_SETTINGS)
-}
-
-pub fn truth_scan_service(
-    node: &Node<ipc::Service>,
-    run: &RunId,
-) -> Result<TruthScanService, IpcError> {
-    pubsub_slice(node, run, TRUTH_SCAN, TRUTH_SCAN_SETTINGS)
-}
-
-pub fn tracks_service(node: &Node<ipc::Service>, run: &RunId) -> Result<TracksService, IpcError> {
-    pubsub_slice(node, run, TRACKS, TRACKS_SETTINGS)
-}
-
-fn pubsub<P: ZeroCopySend + std::fmt::Debug + 'static>(
-    node: &Node<ipc::Service>,
-    run: &RunId,
-    what: &str,
-    s: PubSubSettings,
-) -> Result<publish_subscribe::PortFactory<ipc::Service, P, ()>, IpcError> {
-    let name = service_name(run, what)?;
-    node.service_builder(&name)
-        .publish_subscribe::<P>()
-        .history_size(s.history_size)
-        .subscriber_max_buffer_size(s.subscriber_max_buffer_size)
-        .max_publishers(s.max_publishers)
-        .max_subscribers(s.max_subscribers)
-        .max_nodes(MAX_NODES)
-        .enable_safe_overflow(true)
-        .open_or_create()
+        .enable_safe_overflow(true);
+    P::open_or_create(builder)
         .map_err(|e| IpcError::ipc("open publish-subscribe service", name.as_str(), e))
 }
 
@@ -258,24 +279,30 @@ pub type RadarService = publish_subscribe::PortFactory<ipc::Service, RadarSample
 pub type TruthService = publish_subscribe::PortFactory<ipc::Service, TruthSample, ()>;
 pub type EstimateService = publish_subscribe::PortFactory<ipc::Service, Estimate, ()>;
 pub type StatusService = publish_subscribe::PortFactory<ipc::Service, EmulatorStatus, ()>;
+pub type ScanService = SliceService<Detection, ScanHeader>;
+pub type TruthScanService = SliceService<TruthVehicle, TruthScanHeader>;
+pub type TracksService = SliceService<TrackEntry, TrackListHeader>;
 
-pub fn radar_service(node: &Node<ipc::Service>, run: &RunId) -> Result<RadarService, IpcError> {
-    pubsub(node, run, RADAR, RADAR_SETTINGS)
+/// The builder function of every publish-subscribe service, one row each: the function, the
+/// port factory it returns (payload and header types), the local name and the settings.
+macro_rules! pubsub_services {
+    ($($open:ident -> $factory:ty = ($what:ident, $settings:ident);)*) => {$(
+        #[doc = concat!("Opens (or creates) the run's `", stringify!($what), "` service with [`",
+            stringify!($settings), "`].")]
+        pub fn $open(node: &Node<ipc::Service>, run: &RunId) -> Result<$factory, IpcError> {
+            pubsub(node, run, $what, $settings)
+        }
+    )*};
 }
 
-pub fn truth_service(node: &Node<ipc::Service>, run: &RunId) -> Result<TruthService, IpcError> {
-    pubsub(node, run, TRUTH, TRUTH_SETTINGS)
-}
-
-pub fn estimate_service(
-    node: &Node<ipc::Service>,
-    run: &RunId,
-) -> Result<EstimateService, IpcError> {
-    pubsub(node, run, ESTIMATE, ESTIMATE_SETTINGS)
-}
-
-pub fn status_service(node: &Node<ipc::Service>, run: &RunId) -> Result<StatusService, IpcError> {
-    pubsub(node, run, STATUS, STATUS_SETTINGS)
+pubsub_services! {
+    radar_service -> RadarService = (RADAR, RADAR_SETTINGS);
+    truth_service -> TruthService = (TRUTH, TRUTH_SETTINGS);
+    estimate_service -> EstimateService = (ESTIMATE, ESTIMATE_SETTINGS);
+    status_service -> StatusService = (STATUS, STATUS_SETTINGS);
+    scan_service -> ScanService = (SCAN, SCAN_SETTINGS);
+    truth_scan_service -> TruthScanService = (TRUTH_SCAN, TRUTH_SCAN_SETTINGS);
+    tracks_service -> TracksService = (TRACKS, TRACKS_SETTINGS);
 }
 
 #[cfg(test)]
@@ -290,6 +317,16 @@ mod tests {
         assert!(RunId::new("").is_err());
         assert!(RunId::new("a/b").is_err());
         assert!(RunId::new(&"a".repeat(33)).is_err());
+    }
+
+    #[test]
+    fn service_kinds_round_trip_their_names_in_code_order() {
+        for (i, kind) in ServiceKind::ALL.into_iter().enumerate() {
+            assert_eq!(kind.index(), i);
+            assert_eq!(ServiceKind::parse(kind.name()), Some(kind));
+        }
+        assert_eq!(ServiceKind::Status.name(), "emulator-status");
+        assert_eq!(ServiceKind::parse("lidar"), None);
     }
 }
 
@@ -320,7 +357,7 @@ mod abi_guard_tests {
         let run = RunId::new(&format!("abi2-{}", std::process::id())).unwrap();
         let node = create_node(&run, "test").unwrap();
         let _ours = radar_service(&node, &run).unwrap();
-        let err = pubsub::<WrongLayoutRadar>(&node, &run, RADAR, RADAR_SETTINGS).unwrap_err();
+        let err = pubsub::<WrongLayoutRadar, ()>(&node, &run, RADAR, RADAR_SETTINGS).unwrap_err();
         let text = err.to_string();
         assert!(text.contains("open publish-subscribe service"), "{text}");
         assert!(text.contains(&run.service_name(RADAR)), "{text}");
@@ -336,13 +373,13 @@ mod abi_guard_tests {
         let run = RunId::new(&format!("abi-{}", std::process::id())).unwrap();
         let node = create_node(&run, "test").unwrap();
         let _ours = radar_service(&node, &run).unwrap();
-        let stale = pubsub::<StaleRadar>(&node, &run, RADAR, RADAR_SETTINGS);
+        let stale = pubsub::<StaleRadar, ()>(&node, &run, RADAR, RADAR_SETTINGS);
         assert!(stale.is_err(), "a v0 payload must not open a v1 service");
         // Settings are checked too: a peer asking for more than the service offers is refused.
         let greedy = PubSubSettings {
             subscriber_max_buffer_size: RADAR_SETTINGS.subscriber_max_buffer_size * 2,
             ..RADAR_SETTINGS
         };
-        assert!(pubsub::<RadarSample>(&node, &run, RADAR, greedy).is_err());
+        assert!(pubsub::<RadarSample, ()>(&node, &run, RADAR, greedy).is_err());
     }
 }

@@ -4,16 +4,18 @@
 //! needs more (iceoryx2's allocation strategy); a sample larger than [`MAX_SLICE_LEN`] carries the
 //! first `MAX_SLICE_LEN` elements and the caller counts the rest in its header (overflow), so a
 //! big scan is never a crash.
+//!
+//! The ports are the ones of [`crate::ports`] with a slice payload; this module adds the slice
+//! layout of the publisher, sending a header + slice and reading one in place.
 
 use std::fmt::Debug;
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::{event, publish_subscribe};
+use iceoryx2::service::port_factory::publish_subscribe;
 
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError as OpenOrCreateError;
+
+use crate::ports::{PayloadLayout, PublisherBuilder, Receiver, Sender, ServiceBuilder};
 use crate::IpcError;
 
 /// Elements a publisher has room for at start.
@@ -25,43 +27,32 @@ pub const MAX_SLICE_LEN: usize = 1 << 16;
 pub type SliceService<T, H> = publish_subscribe::PortFactory<ipc::Service, [T], H>;
 
 /// Publisher + notifier of a slice service.
-#[derive(Debug)]
-pub struct SliceSender<
-    T: ZeroCopySend + Debug + Copy + 'static,
-    H: ZeroCopySend + Debug + Copy + 'static,
-> {
-    publisher: Publisher<ipc::Service, [T], H>,
-    notifier: Notifier<ipc::Service>,
+pub type SliceSender<T, H> = Sender<[T], H>;
+
+/// Subscriber + listener of a slice service.
+pub type SliceReceiver<T, H> = Receiver<[T], H>;
+
+impl<T: ZeroCopySend + Debug + Copy + 'static> PayloadLayout for [T] {
+    fn open_or_create<H: ZeroCopySend + Debug + 'static>(
+        builder: ServiceBuilder<Self, H>,
+    ) -> Result<SliceService<T, H>, OpenOrCreateError> {
+        builder.open_or_create()
+    }
+
+    fn layout_publisher<'f, H: ZeroCopySend + Debug + 'static>(
+        builder: PublisherBuilder<'f, Self, H>,
+    ) -> PublisherBuilder<'f, Self, H> {
+        builder
+            .initial_max_slice_len(INITIAL_SLICE_LEN)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+    }
 }
 
 impl<
         T: ZeroCopySend + Debug + Copy + 'static,
         H: ZeroCopySend + Debug + Copy + Default + 'static,
-    > SliceSender<T, H>
+    > Sender<[T], H>
 {
-    pub fn new(
-        service: &SliceService<T, H>,
-        events: &event::PortFactory<ipc::Service>,
-    ) -> Result<Self, IpcError> {
-        let name = service.name().as_str().to_string();
-        let publisher = service
-            .publisher_builder()
-            .initial_max_slice_len(INITIAL_SLICE_LEN)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .max_loaned_samples(2)
-            .create()
-            .map_err(|e| IpcError::ipc("create publisher", &name, e))?;
-        let notifier = events
-            .notifier_builder()
-            .create()
-            .map_err(|e| IpcError::ipc("create notifier", &name, e))?;
-        Ok(Self {
-            publisher,
-            notifier,
-        })
-    }
-
     /// Publishes `header` and the first [`MAX_SLICE_LEN`] of `items`; returns how many items did
     /// not fit (the caller records them in the header it passes; see [`SliceSender::send_with`]).
     pub fn send(&self, header: H, items: &[T]) -> Result<usize, IpcError> {
@@ -80,7 +71,7 @@ impl<
     ) -> Result<(), IpcError> {
         let len = len.min(MAX_SLICE_LEN);
         let mut sample = self
-            .publisher
+            .publisher()
             .loan_slice_uninit(len)
             .map_err(|e| IpcError::ipc("loan", "slice", e))?;
         *sample.user_header_mut() = header(len);
@@ -88,73 +79,20 @@ impl<
             .write_from_fn(item)
             .send()
             .map_err(|e| IpcError::ipc("send", "slice", e))?;
-        self.notifier
-            .notify()
-            .map_err(|e| IpcError::ipc("notify", "event", e))?;
-        Ok(())
+        self.notify()
     }
-}
-
-/// Subscriber + listener of a slice service.
-#[derive(Debug)]
-pub struct SliceReceiver<
-    T: ZeroCopySend + Debug + Copy + 'static,
-    H: ZeroCopySend + Debug + Copy + 'static,
-> {
-    subscriber: Subscriber<ipc::Service, [T], H>,
-    listener: Listener<ipc::Service>,
 }
 
 impl<T: ZeroCopySend + Debug + Copy + 'static, H: ZeroCopySend + Debug + Copy + 'static>
-    SliceReceiver<T, H>
+    Receiver<[T], H>
 {
-    pub fn new(
-        service: &SliceService<T, H>,
-        events: &event::PortFactory<ipc::Service>,
-    ) -> Result<Self, IpcError> {
-        let name = service.name().as_str().to_string();
-        let listener = events
-            .listener_builder()
-            .create()
-            .map_err(|e| IpcError::ipc("create listener", &name, e))?;
-        let subscriber = service
-            .subscriber_builder()
-            .create()
-            .map_err(|e| IpcError::ipc("create subscriber", &name, e))?;
-        Ok(Self {
-            subscriber,
-            listener,
-        })
-    }
-
     /// Hands the next sample's header and elements (in shared memory, not copied) to `read`, if
     /// there is a sample. Never blocks.
     pub fn receive_with<R>(&self, read: impl FnOnce(&H, &[T]) -> R) -> Result<Option<R>, IpcError> {
-        match self.subscriber.receive() {
+        match self.subscriber().receive() {
             Ok(Some(sample)) => Ok(Some(read(sample.user_header(), sample.payload()))),
             Ok(None) => Ok(None),
             Err(e) => Err(IpcError::ipc("receive", "slice", e)),
         }
     }
-
-    /// Consumes pending event notifications.
-    pub fn clear_events(&self) -> Result<(), IpcError> {
-        self.listener
-            .try_wait(|_| {})
-            .map(|_| ())
-            .map_err(|e| IpcError::ipc("listener try_wait", "event", e))
-    }
-}
-
-impl<T: ZeroCopySend + Debug + Copy + 'static, H: ZeroCopySend + Debug + Copy + 'static>
-    FileDescriptorBased for SliceReceiver<T, H>
-{
-    fn file_descriptor(&self) -> &FileDescriptor {
-        self.listener.file_descriptor()
-    }
-}
-
-impl<T: ZeroCopySend + Debug + Copy + 'static, H: ZeroCopySend + Debug + Copy + 'static>
-    SynchronousMultiplexing for SliceReceiver<T, H>
-{
 }

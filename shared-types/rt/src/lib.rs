@@ -2,7 +2,7 @@
 //! (sched_setaffinity), SCHED_FIFO with mlockall, and absolute-deadline sleeping on
 //! CLOCK_MONOTONIC, and when to wake for the next sample of a periodic stream ([`predictive`]).
 //! Each refusal by the OS is returned as a warning string, so a process can
-//! print it and go on.
+//! print it and go on; [`prepare_thread`] is the start-up of every real-time process.
 
 pub mod clock;
 pub mod predictive;
@@ -66,6 +66,24 @@ pub fn set_timer_slack_ns(slack_ns: u64) -> Result<(), String> {
             std::io::Error::last_os_error()
         ))
     }
+}
+
+/// The start-up of a real-time process's thread: a 1 ns timer slack, the CPU `cpu` (if given)
+/// and SCHED_FIFO at `rt_priority` with mlockall (if given). Returns a warning for each part the
+/// OS refused; the process goes on without it.
+pub fn prepare_thread(cpu: Option<usize>, rt_priority: Option<i32>) -> Vec<String> {
+    let mut warnings: Vec<String> = set_timer_slack_ns(1).err().into_iter().collect();
+    if let Some(cpu) = cpu {
+        warnings.extend(pin_to_cpu(cpu).err());
+    }
+    if let Some(priority) = rt_priority {
+        warnings.extend(
+            make_realtime(priority)
+                .into_iter()
+                .map(|w| format!("{w} (continuing without it)")),
+        );
+    }
+    warnings
 }
 
 /// Sleeps until CLOCK_MONOTONIC reaches `deadline_ns` (clock_nanosleep with TIMER_ABSTIME,

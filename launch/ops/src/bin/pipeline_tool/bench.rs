@@ -1,8 +1,9 @@
 //! The two reference measurements of `launch/bench-latency.sh`:
 //! - `bench-hop`: a publisher (this process) sends radar-sized samples through the pipeline's own
 //!   radar service settings (same payload, same builders, notify after each sample) at the radar
-//!   rate with absolute-deadline pacing, to a subscriber in a child process that waits the same way
-//!   as `estimator-run --wait ...`; the child records receive time minus publish time.
+//!   rate with absolute-deadline pacing, to a subscriber in a child process that waits with the
+//!   estimators' own loop (`pipeline_ipc::wait`, `estimator-run --wait ...`); the child records
+//!   receive time minus publish time.
 //! - `bench-timer`: absolute sleeps at the radar rate (cyclictest-style), recording the wake-up
 //!   lateness; a deadline miss is a wake-up later than the deadline budget.
 
@@ -12,35 +13,15 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use iceoryx2::prelude::*;
+use iceoryx2::prelude::PortFactory as _;
 use monitor::stats::NsHistogram;
-use pipeline_ipc::housekeeping::{run_waitset, termination_requested};
+use pipeline_ipc::housekeeping::termination_requested;
 use pipeline_ipc::ports::{Receiver, Sender};
+use pipeline_ipc::wait::{self, Drained, PollPause, WaitMode};
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
 use pipeline_rt::clock::monotonic_ns;
 use shared_types::payload::{RadarSample, RADAR_LAST, RADAR_VALID};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Wait {
-    /// Sleep in an iceoryx2 WaitSet until notified.
-    Waitset,
-    /// Busy-poll the subscriber (a whole core).
-    Spin,
-    /// Like `estimator-run --wait predictive`: sleep to a learned margin before the next sample,
-    /// poll a learned window, fall back to the WaitSet.
-    Predictive,
-}
-
-impl Wait {
-    fn name(self) -> &'static str {
-        match self {
-            Wait::Waitset => "waitset",
-            Wait::Spin => "spin",
-            Wait::Predictive => "predictive",
-        }
-    }
-}
 
 #[derive(clap::Args, Debug)]
 pub struct HopArgs {
@@ -51,8 +32,8 @@ pub struct HopArgs {
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
     /// How the subscriber waits: like `estimator-run --wait waitset|spin|predictive`.
-    #[arg(long, value_enum, default_value_t = Wait::Waitset)]
-    wait: Wait,
+    #[arg(long, value_enum, default_value_t = WaitMode::Waitset)]
+    wait: WaitMode,
     /// Also write the latency distribution as an HdrHistogram `.hgrm` file (microseconds).
     #[arg(long)]
     hgrm: Option<PathBuf>,
@@ -74,7 +55,7 @@ pub struct HopSubArgs {
     run_id: String,
     /// How to wait for samples.
     #[arg(long, value_enum)]
-    wait: Wait,
+    wait: WaitMode,
     /// CPU to pin to.
     #[arg(long)]
     cpu: usize,
@@ -108,11 +89,10 @@ pub struct TimerArgs {
     rt_priority: Option<i32>,
 }
 
-fn realtime(tag: &str, priority: Option<i32>) {
-    if let Some(p) = priority {
-        for w in rt::make_realtime(p) {
-            tracing::warn!("{tag}: {w}");
-        }
+/// Timer slack, `cpu` and SCHED_FIFO like a pipeline process; a refusal is a warning.
+fn prepare(tag: &str, cpu: usize, rt_priority: Option<i32>) {
+    for w in rt::prepare_thread(Some(cpu), rt_priority) {
+        tracing::warn!("{tag}: {w}");
     }
 }
 
@@ -135,13 +115,7 @@ pub fn timer(a: TimerArgs) -> anyhow::Result<()> {
         a.rate_hz > 0.0 && a.rate_hz.is_finite(),
         "--rate-hz must be positive"
     );
-    if let Err(w) = rt::pin_to_cpu(a.cpu) {
-        tracing::warn!("bench-timer: {w}");
-    }
-    if let Err(w) = rt::set_timer_slack_ns(1) {
-        tracing::warn!("bench-timer: {w}");
-    }
-    realtime("bench-timer", a.rt_priority);
+    prepare("bench-timer", a.cpu, a.rt_priority);
     let period_ns = (1e9 / a.rate_hz).round() as u64;
     let deadline_ns = a.deadline_us.map_or(period_ns, |d| (d * 1e3) as u64);
     let mut h = NsHistogram::new();
@@ -170,13 +144,7 @@ pub fn hop(a: HopArgs) -> anyhow::Result<()> {
         "--rate-hz must be positive"
     );
     let run = RunId::new(&format!("bench-hop-{}", std::process::id()))?;
-    if let Err(w) = rt::pin_to_cpu(a.cpu_pub) {
-        tracing::warn!("bench-hop: {w}");
-    }
-    if let Err(w) = rt::set_timer_slack_ns(1) {
-        tracing::warn!("bench-hop: {w}");
-    }
-    realtime("bench-hop", a.rt_priority);
+    prepare("bench-hop", a.cpu_pub, a.rt_priority);
     let node = services::create_node(&run, "bench-pub")?;
     let service = services::radar_service(&node, &run)?;
     let tx = Sender::new(
@@ -236,163 +204,31 @@ pub fn hop(a: HopArgs) -> anyhow::Result<()> {
 
 pub fn hop_sub(a: HopSubArgs) -> anyhow::Result<()> {
     let run = RunId::new(&a.run_id)?;
-    if let Err(w) = rt::pin_to_cpu(a.cpu) {
-        tracing::warn!("bench-hop-sub: {w}");
-    }
-    if let Err(w) = rt::set_timer_slack_ns(1) {
-        tracing::warn!("bench-hop-sub: {w}");
-    }
-    realtime("bench-hop-sub", a.rt_priority);
+    prepare("bench-hop-sub", a.cpu, a.rt_priority);
     let node = services::create_node(&run, "bench-sub")?;
     let rx = Receiver::<RadarSample>::new(
         &services::radar_service(&node, &run)?,
         &services::event_service(&node, &run, services::RADAR)?,
     )?;
+    // The estimators' own wait loop, on a bare subscriber; every sample is one latency.
     let mut h = NsHistogram::new();
-    let mut done = false;
-    let take = |s: RadarSample, h: &mut NsHistogram| {
-        h.record(monotonic_ns().saturating_sub(s.publish_ns));
-        s.is_last()
-    };
-    match a.wait {
-        Wait::Spin => {
-            let mut idle = 0u32;
-            while !done {
-                match rx.receive()? {
-                    Some(s) => done = take(s, &mut h),
-                    None => {
-                        idle = idle.wrapping_add(1);
-                        if idle.is_multiple_of(4096) && termination_requested() {
-                            break;
-                        }
-                        std::hint::spin_loop();
-                    }
+    wait::serve(
+        &rx,
+        a.wait,
+        PollPause::Yield,
+        || -> anyhow::Result<Drained> {
+            let mut newest = None;
+            while let Some(s) = rx.receive()? {
+                h.record(monotonic_ns().saturating_sub(s.publish_ns));
+                if s.is_last() {
+                    return Ok(Drained::Finished);
                 }
+                newest = Some(s.publish_ns);
             }
-        }
-        Wait::Predictive => predictive_sub(&rx, &mut h)?,
-        Wait::Waitset => {
-            let ws = WaitSetBuilder::new()
-                .create::<ipc::Service>()
-                .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
-            let guard = ws
-                .attach_notification(&rx)
-                .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
-            // The same safety-net interval as `estimator-run` (10 ms), so both wait alike.
-            let rescue = ws
-                .attach_interval(Duration::from_millis(10))
-                .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
-            let mut failure = None;
-            run_waitset(&ws, |id| {
-                if id.has_event_from(&guard) || id.has_event_from(&rescue) {
-                    if let Err(e) = rx.clear_events() {
-                        failure = Some(e);
-                        return CallbackProgression::Stop;
-                    }
-                    loop {
-                        match rx.receive() {
-                            Ok(Some(s)) => {
-                                if take(s, &mut h) {
-                                    return CallbackProgression::Stop;
-                                }
-                            }
-                            Ok(None) => break,
-                            Err(e) => {
-                                failure = Some(e);
-                                return CallbackProgression::Stop;
-                            }
-                        }
-                    }
-                }
-                CallbackProgression::Continue
-            })?;
-            if let Some(e) = failure {
-                return Err(e.into());
-            }
-        }
-    }
+            Ok(Drained::from(newest))
+        },
+    )?;
     write_hgrm(a.hgrm.as_deref(), &h)?;
     println!("{}", json_latency(&h));
     Ok(())
-}
-
-/// The subscriber loop of `estimator-run --wait predictive` (estimator/run/src/pipeline.rs), on a
-/// bare subscriber: sleep to the learned margin, poll the learned window, else one WaitSet wait.
-fn predictive_sub(rx: &Receiver<RadarSample>, h: &mut NsHistogram) -> anyhow::Result<()> {
-    use iceoryx2::waitset::WaitSetRunResult;
-    use pipeline_rt::predictive::PredictiveWaiter;
-    let ws = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
-    let guard = ws
-        .attach_notification(rx)
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
-    let mut waiter = PredictiveWaiter::new();
-    // Every pending sample; (newest publish time, the last one was seen).
-    let drain = |h: &mut NsHistogram| -> anyhow::Result<(Option<u64>, bool)> {
-        let mut newest = None;
-        while let Some(s) = rx.receive()? {
-            h.record(monotonic_ns().saturating_sub(s.publish_ns));
-            newest = Some(s.publish_ns);
-            if s.is_last() {
-                return Ok((newest, true));
-            }
-        }
-        Ok((newest, false))
-    };
-    loop {
-        if termination_requested() {
-            return Ok(());
-        }
-        if let Some((wake_ns, until_ns)) = waiter.plan() {
-            if wake_ns > monotonic_ns() {
-                rt::sleep_until_ns(wake_ns, termination_requested);
-                waiter.on_wake(wake_ns, monotonic_ns());
-            }
-            let mut got = None;
-            loop {
-                let (newest, last) = drain(h)?;
-                if last {
-                    return Ok(());
-                }
-                if newest.is_some() {
-                    got = newest;
-                    break;
-                }
-                if monotonic_ns() > until_ns {
-                    break;
-                }
-                // sched_yield, not a pause: estimators sharing a core poll in the same window, and
-                // a yield lets the other one look too instead of waiting for the next tick.
-                std::thread::yield_now();
-            }
-            if let Some(p) = got {
-                rx.clear_events()?;
-                waiter.on_sample(p);
-                continue;
-            }
-            waiter.on_miss();
-        }
-        let result = ws
-            .wait_and_process_once_with_timeout(
-                |id| {
-                    if id.has_event_from(&guard) {
-                        let _ = rx.clear_events();
-                    }
-                    CallbackProgression::Continue
-                },
-                Duration::from_millis(10),
-            )
-            .map_err(|e| anyhow::anyhow!("wait: {e:?}"))?;
-        let (newest, last) = drain(h)?;
-        if last {
-            return Ok(());
-        }
-        if let Some(p) = newest {
-            waiter.on_sample(p);
-        }
-        if matches!(result, WaitSetRunResult::TerminationRequest) {
-            return Ok(());
-        }
-    }
 }

@@ -2,9 +2,9 @@
 //!
 //! | subcommand | what it does |
 //! |---|---|
-//! | `clean --run-id R` | removes the iceoryx2 resources of the run's dead nodes (killed processes) |
+//! | `clean --run-id R` | removes the iceoryx2 resources of the run's dead nodes (killed processes) and of orphan nodes (dead, no details: no run can claim them) |
 //! | `services --run-id R` | lists the run's services that still exist (one per line) |
-//! | `nodes --run-id R` | lists the run's nodes with pid and state |
+//! | `nodes --run-id R` | lists the run's nodes with pid and state, and the orphan nodes |
 //! | `abi-table` | prints the wire ABI field tables (Markdown) |
 //! | `python-abi` | prints `launch/ycoo_wire.py`, the ABI for Python peers, generated from the same tables |
 //! | `bench-hop` | one bare iceoryx2 hop between two processes, same payload and wait strategy |
@@ -20,9 +20,10 @@ mod plot;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use cli_support::exit::exit_code_for;
-use pipeline_ipc::housekeeping::{list_nodes, list_services, quiet_iceoryx_logs, remove_stale};
-use pipeline_ipc::RunId;
+use pipeline_ipc::housekeeping::{
+    list_nodes, list_services, orphan_nodes, quiet_iceoryx_logs, remove_orphans, remove_stale,
+};
+use pipeline_ipc::{IpcError, RunId};
 
 #[derive(Parser)]
 #[command(
@@ -76,10 +77,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Clean { run_id } => {
             let run = RunId::new(&run_id)?;
             let r = remove_stale(&run)?;
+            let o = remove_orphans()?;
             tracing::info!(run = %run, removed = r.removed, failed = r.failed, "cleaned");
-            println!("removed {} dead node(s), {} failed", r.removed, r.failed);
-            if r.failed > 0 {
-                anyhow::bail!("{} dead node(s) could not be cleaned", r.failed);
+            println!(
+                "removed {} dead node(s) of the run and {} orphan node(s) without details; {} failed",
+                r.removed,
+                o.removed,
+                r.failed + o.failed
+            );
+            if r.failed + o.failed > 0 {
+                anyhow::bail!("{} dead node(s) could not be cleaned", r.failed + o.failed);
             }
         }
         Command::Services { run_id } => {
@@ -88,6 +95,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Nodes { run_id } => {
+            for id in orphan_nodes()? {
+                println!("orphan {id} dead, no details (any run's; `clean` removes it)");
+            }
             for n in list_nodes(&RunId::new(&run_id)?)? {
                 println!(
                     "{} pid {} {}",
@@ -108,18 +118,5 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
-    if let Some(code) =
-        cli_support::docs::generate_if_asked(<Cli as clap::CommandFactory>::command())
-    {
-        return code;
-    }
-    let cli = Cli::parse();
-    cli_support::logging::init("pipeline-tool");
-    match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => exit_code_for("pipeline-tool", &e, &|c| {
-            c.downcast_ref::<pipeline_ipc::IpcError>()
-                .is_some_and(pipeline_ipc::IpcError::is_bad_input)
-        }),
-    }
+    cli_support::process::main("pipeline-tool", &IpcError::is_input_error, run)
 }

@@ -1,5 +1,4 @@
-#![allow(dead_code)]
-//! Shared by the `filters_*` tests (included with `#[path]`): truth generated with `KinematicBicycle::rk4_step` (1 ms steps),
+//! Shared by the filter tests (`mod common;`): truth generated with `KinematicBicycle::rk4_step` (1 ms steps),
 //! sampled at 10 Hz and 100 Hz with seeded Gaussian position noise.
 //!
 //! Justification of the thresholds:
@@ -16,6 +15,9 @@
 //! - NEES: on truth whose inputs are random walks with exactly the filter's intensities, the
 //!   run-average of the NEES of `[X, Y, V, psi]` over M independent runs at one instant is
 //!   chi2(4 M) / M; its 99 % band bounds the time-average too (metrics::nees_band).
+
+// Each test binary uses a part of these helpers.
+#![allow(dead_code)]
 
 use std::f64::consts::PI;
 
