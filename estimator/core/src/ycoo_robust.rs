@@ -179,7 +179,8 @@ pub const Q_JERK_DISCRETE: f64 = 1.0;
 pub enum RobustDesign {
     /// `G_c(s)` designed in continuous time (type-3 `M_T`, bandwidth rule 4, `w T_r <= 0.3`),
     /// discretised by ZOH at the radar period: the design of items 1-4 of the module doc. The
-    /// default: measured better than `Discrete` on the evaluation matrix (docs/robust-ycoo.md).
+    /// default: on the evaluation matrix `Discrete` is better on position but worse on psi and V
+    /// (docs/robust-ycoo.md has the per-state counts).
     #[default]
     Continuous,
     /// `G_c(z)` designed at the radar period for the ZOH model copy, H2-optimal closed loop
@@ -236,6 +237,12 @@ pub struct RobustTuning {
     /// Discrete design: bandwidth multiplier (1 = noise-optimal); the intensities are scaled by
     /// its sixth power, which scales the closed-loop bandwidth of a third-order loop by it.
     pub bandwidth_scale: f64,
+    /// Discrete design: time constant of the low-passed speed the lateral controller, its input
+    /// map and its covariance are scheduled on. The model copy's own speed carries the
+    /// longitudinal loop's sample-to-sample noise (the jump `T (u - u_bar)`); scheduled on it,
+    /// the controller's coefficients change at every sample and its integrators accumulate the
+    /// changes (docs/robust-ycoo.md, "The psi and V defect").
+    pub speed_schedule_tau_s: f64,
 }
 
 impl RobustTuning {
@@ -266,7 +273,7 @@ impl RobustTuning {
             max_substep_s: period.min(2e-3),
             model_sigma_m: 0.5,
             gate_accel_mps2: 8.0,
-            gate_chi2: crate::ekf::GATE_CHI2_2DOF_999,
+            gate_chi2: crate::supervision::GATE_CHI2_2DOF_999,
             acquisition_span_s: (4.0 * period).max(0.2),
             acquisition_max_s: 2.0,
             acquisition_min_samples: 3,
@@ -280,6 +287,7 @@ impl RobustTuning {
             q_steer_rate: Q_STEER_RATE,
             q_jerk: Q_JERK_DISCRETE,
             bandwidth_scale: 1.0,
+            speed_schedule_tau_s: (3.0 * period).max(0.2),
         }
     }
 }
@@ -308,6 +316,10 @@ struct DiscreteLoop {
     lat_now: ChannelCoeffs,
     q_steer: f64,
     q_jerk: f64,
+    /// Low-passed model speed the lateral design is scheduled on (m/s, positive).
+    v_sched_mps: f64,
+    /// Time of the last update of `v_sched_mps`.
+    v_sched_t_s: f64,
 }
 
 impl DiscreteLoop {
@@ -329,12 +341,39 @@ impl DiscreteLoop {
             lat_now,
             q_steer,
             q_jerk,
+            v_sched_mps: 10.0,
+            v_sched_t_s: 0.0,
         })
     }
 
-    fn reset(&mut self) {
+    /// Zero controller states; the speed schedule restarts at `v_mps` at `t_s`.
+    fn reset(&mut self, v_mps: f64, t_s: f64) {
         self.lat_state = ChannelState::default();
         self.lon_state = ChannelState::default();
+        self.v_sched_mps = Self::grid_speed(v_mps);
+        self.v_sched_t_s = t_s;
+    }
+
+    /// `|v|` clamped to the lateral schedule's grid (the grid's lowest speed if not finite).
+    fn grid_speed(v_mps: f64) -> f64 {
+        if v_mps.is_finite() {
+            v_mps
+                .abs()
+                .clamp(ycoo_discrete::V_GRID_MIN_MPS, ycoo_discrete::V_GRID_MAX_MPS)
+        } else {
+            ycoo_discrete::V_GRID_MIN_MPS
+        }
+    }
+
+    /// Moves the scheduled speed towards `v_mps` over the time since the last update (first
+    /// order, time constant `tau_s`).
+    fn update_schedule(&mut self, v_mps: f64, t_s: f64, tau_s: f64) {
+        let dt = t_s - self.v_sched_t_s;
+        let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.0 };
+        let w = if tau_s > 0.0 { dt / (tau_s + dt) } else { 1.0 };
+        let target = Self::grid_speed(v_mps);
+        self.v_sched_mps += w * (target - self.v_sched_mps);
+        self.v_sched_t_s = t_s;
     }
 }
 
@@ -533,8 +572,9 @@ impl YcooRobust {
         self.u_smooth = Inputs::ZERO;
         self.lat.reset();
         self.lon.reset();
+        let (v0, t0) = (init.v_mps, self.t_s);
         if let Some(d) = self.disc.as_mut() {
-            d.reset();
+            d.reset(v0, t0);
         }
         self.pre_lat = 0.0;
         self.nis_avg = 0.0;
@@ -612,7 +652,6 @@ impl YcooRobust {
             // through the exact ZOH input map of the linearised model as a state increment
             // J = F2^-1 G2 (u - u_bar), equal to holding it over the period at the next sample.
             let big = f64::MAX;
-            d.lat_now = d.lat.at(self.s.v_mps);
             let u_lat = d.lat_now.step(&mut d.lat_state, e_lat, -big, big);
             let u_lon = d.lon.step(&mut d.lon_state, e_lon, -big, big);
             let beta = t.radar_period_s / (t.coast_input_tau_s + t.radar_period_s);
@@ -621,12 +660,8 @@ impl YcooRobust {
             let delta = lp(self.u.delta_f_rad, u_lat, -t.max_steer_rad, t.max_steer_rad);
             let accel = lp(self.u.accel_mps2, u_lon, t.min_accel_mps2, t.max_accel_mps2);
             let period = t.radar_period_s;
-            let v = self
-                .s
-                .v_mps
-                .abs()
-                .clamp(ycoo_discrete::V_GRID_MIN_MPS, ycoo_discrete::V_GRID_MAX_MPS);
-            let (f_lat, _) = ChannelModel::lateral(&self.model, v, d.q_steer).discretise(period);
+            let (f_lat, _) =
+                ChannelModel::lateral(&self.model, d.v_sched_mps, d.q_steer).discretise(period);
             let (f_lon, _) = ChannelModel::longitudinal(d.q_jerk).discretise(period);
             let jump = |f: &nalgebra::Matrix3<f64>, du: f64| {
                 let (g0, g1) = (f[(0, 2)], f[(1, 2)]);
@@ -754,19 +789,17 @@ impl YcooRobust {
 
     /// The truth models of the two channels at the current speed (discrete design).
     fn channel_models(&self, d: &DiscreteLoop) -> (ChannelModel, ChannelModel) {
-        let v = self
-            .s
-            .v_mps
-            .abs()
-            .clamp(ycoo_discrete::V_GRID_MIN_MPS, ycoo_discrete::V_GRID_MAX_MPS);
         (
-            ChannelModel::lateral(&self.model, v, d.q_steer),
+            ChannelModel::lateral(&self.model, d.v_sched_mps, d.q_steer),
             ChannelModel::longitudinal(d.q_jerk),
         )
     }
 
     /// Discrete design: the model state corrected by the current innovation with the loop's own
-    /// gains (position and psi laterally, position and V longitudinally; reported only).
+    /// gains (position and psi laterally, position and V longitudinally; reported only). Called on
+    /// the prediction, before [`Self::correct`] moves the model copy: the gains are those of the
+    /// loop's prior covariance, which describes the prediction, not the state after the input's
+    /// increment.
     fn discrete_posterior(&self, m: Position) -> State {
         let Some(d) = self.disc.as_ref() else {
             return self.s;
@@ -827,9 +860,9 @@ impl Estimator for YcooRobust {
         } else {
             State::default()
         };
+        self.t_s = t_s;
         self.seed(&init);
         self.flip_if_reversing();
-        self.t_s = t_s;
         self.history.clear();
         self.last_accepted_s = t_s;
         self.acquiring_since_s = Some(t_s);
@@ -865,10 +898,14 @@ impl Estimator for YcooRobust {
                     ..self.s
                 });
                 self.resync_after_coast(t_sim_s, m);
-                self.correct(m);
-                if self.disc.is_some() {
+                if let Some(d) = self.disc.as_mut() {
+                    // the schedule first: the posterior and the step use the same design
+                    d.update_schedule(self.s.v_mps, t_sim_s, self.tuning.speed_schedule_tau_s);
+                    d.lat_now = d.lat.at(d.v_sched_mps);
+                    // formed on the prediction, before the step moves the model copy
                     posterior = Some(self.discrete_posterior(m));
                 }
+                self.correct(m);
                 self.last_accepted_s = t_sim_s;
                 accepted = true;
             } else {
