@@ -24,9 +24,14 @@
 //! `scans.csv`, one row per tracker and scan with its GOSPA ([`monitor::multi`]). The slices
 //! queued for the analysis are bounded by [`MAX_QUEUED_ELEMENTS`] (ingest waits beyond it).
 //!
+//! `--tui`: a dashboard ([`monitor::tui`]) on stdout instead of the status line, refreshed every
+//! second from a snapshot the analysis builds beside it (ingest never waits for the terminal);
+//! `q` or Ctrl-C ends the monitor like SIGINT. Without a terminal, the status line as usual.
+//!
 //! Exit codes: 0 complete run, 4 report written but the run is incomplete (a radar sample
 //! without all its estimates, or no end status), 1 failure, 2 bad input.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -49,6 +54,7 @@ use monitor::intake::Origin;
 use monitor::output::CsvSink;
 use monitor::procstat::clock_ticks_per_s;
 use monitor::report::Report;
+use monitor::tui::terminal::{init_ring_logging, LogRing, TerminalDashboard};
 use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, run_waitset, termination_requested};
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
@@ -129,6 +135,12 @@ struct Args {
     /// min/mean/max/p99 in us, CPU % and RSS in KiB).
     #[arg(long, value_name = "FILE.csv")]
     per_second: Option<PathBuf>,
+    /// Draw a terminal dashboard on stdout (refreshed every second; `q` or Ctrl-C stops the
+    /// monitor like SIGINT) instead of the status line. Without a terminal on stdout, the status
+    /// line as without it. With stderr on the same terminal, log lines show in the dashboard and
+    /// are printed when it closes.
+    #[arg(long)]
+    tui: bool,
 }
 
 /// The output file names of a segment (or the plain names).
@@ -166,8 +178,13 @@ fn main() -> ExitCode {
         print!("{}", monitor::report::schema_json());
         return ExitCode::SUCCESS;
     }
-    cli_support::logging::init("monitor");
-    match run(args) {
+    // Log lines on the terminal the dashboard draws on would tear it: they go to a ring.
+    let ring = (args.tui && std::io::stdout().is_terminal() && std::io::stderr().is_terminal())
+        .then(|| init_ring_logging("monitor"));
+    if ring.is_none() {
+        cli_support::logging::init("monitor");
+    }
+    match run(args, ring) {
         Ok(report) if report.complete => ExitCode::SUCCESS,
         Ok(_) => ExitCode::from(4),
         Err(err) => exit_code_for("monitor", &err, &|c| {
@@ -177,7 +194,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(args: Args) -> anyhow::Result<Report> {
+fn run(args: Args, ring: Option<LogRing>) -> anyhow::Result<Report> {
     quiet_iceoryx_logs();
     let run_id = RunId::new(args.run_id.as_deref().unwrap_or_default())
         .map_err(|e| BadInput(e.to_string()))?;
@@ -203,12 +220,17 @@ fn run(args: Args) -> anyhow::Result<Report> {
     };
     let csv = CsvSink::create(&names.samples)
         .with_context(|| format!("creating samples.csv in {}", args.out.display()))?;
+    let dashboard = start_dashboard(&args, &run_id, ring.clone());
     let cfg = AnalyzerConfig {
         run_id: run_id.to_string(),
         deadline_ns: (deadline_us * 1e3).round() as u64,
         expected: args.expect_estimators.clone(),
         drain_ns: args.drain_ms * 1_000_000,
-        status_every_ns: if args.quiet { 0 } else { 1_000_000_000 },
+        status_every_ns: if args.quiet && dashboard.is_none() {
+            0
+        } else {
+            1_000_000_000
+        },
         sample_proc: true,
     };
     if args.histogram_max_us == 0 || args.histogram_max_us > 10_000_000 {
@@ -226,6 +248,13 @@ fn run(args: Args) -> anyhow::Result<Report> {
         let ps = PerSecond::create(path, clock_ticks_per_s())
             .with_context(|| format!("creating --per-second {}", path.display()))?;
         analyzer = analyzer.with_per_second(ps);
+    }
+    if let Some(d) = dashboard {
+        // The analysis owns it: whatever ends the analysis (the end, an error, a panic) drops it
+        // and restores the terminal before the summary is printed. The status line stays in the
+        // log only when the log is not on the dashboard's terminal.
+        let keep_status_line = !args.quiet && ring.is_none();
+        analyzer = analyzer.with_dashboard(move |s| d.publish(s), keep_status_line);
     }
     let histogram = args
         .histogram
@@ -260,6 +289,29 @@ fn run(args: Args) -> anyhow::Result<Report> {
         .map_err(|_| anyhow::anyhow!("the analysis thread panicked"))??;
     ingest_result?;
     Ok(report)
+}
+
+/// `--tui`: the dashboard on stdout, or `None` (no terminal, or it cannot be set up: then the
+/// status line, said in a log line).
+fn start_dashboard(
+    args: &Args,
+    run_id: &RunId,
+    ring: Option<LogRing>,
+) -> Option<TerminalDashboard> {
+    if !args.tui {
+        return None;
+    }
+    if !std::io::stdout().is_terminal() {
+        tracing::info!("--tui: stdout is not a terminal: the one-line status each second instead");
+        return None;
+    }
+    match TerminalDashboard::start(run_id.as_str(), ring) {
+        Ok(d) => Some(d),
+        Err(e) => {
+            tracing::warn!("--tui: {e}: the one-line status each second instead");
+            None
+        }
+    }
 }
 
 /// The next event, or `None` when the run is over for the analysis: the channel closed, or
@@ -389,29 +441,16 @@ impl<P: ZeroCopySend + std::fmt::Debug + Copy + 'static> Tap<P> {
             l.try_wait(|_| {})
                 .map_err(|e| anyhow::anyhow!("listener try_wait: {e:?}"))?;
         }
-        for _ in 0..DRAIN_BATCH {
-            let sample = self
-                .subscriber
-                .receive()
-                .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?;
-            let Some(sample) = sample else {
-                break;
-            };
-            let header = sample.header();
-            let from = Origin {
-                publisher_id: header.publisher_id().value(),
-                node_pid: header
-                    .node_id()
-                    .pid::<ipc::Service>()
-                    .ok()
-                    .and_then(|p| u32::try_from(p.value()).ok()),
-            };
-            let payload = *sample.payload();
-            drop(sample);
-            // A closed channel means the analysis is over; the rest is dropped.
-            let _ = tx.send(make(payload, monotonic_ns(), from));
-        }
-        Ok(())
+        drain_batch(
+            || self.subscriber.receive(),
+            |sample| {
+                let from = origin_of(sample.header());
+                let payload = *sample.payload();
+                drop(sample);
+                // A closed channel means the analysis is over; the rest is dropped.
+                let _ = tx.send(make(payload, monotonic_ns(), from));
+            },
+        )
     }
 }
 
@@ -446,43 +485,62 @@ impl<
         stop: &AtomicBool,
         make: fn(&H, &[T], u64, Origin) -> Event,
     ) -> anyhow::Result<()> {
-        for _ in 0..DRAIN_BATCH {
-            let sample = self
-                .subscriber
-                .receive()
-                .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?;
-            let Some(sample) = sample else {
-                break;
-            };
-            let header = sample.header();
-            let from = Origin {
-                publisher_id: header.publisher_id().value(),
-                node_pid: header
-                    .node_id()
-                    .pid::<ipc::Service>()
-                    .ok()
-                    .and_then(|p| u32::try_from(p.value()).ok()),
-            };
-            let event = make(sample.user_header(), sample.payload(), monotonic_ns(), from);
-            drop(sample);
-            let n = event.elements();
-            // Back-pressure: wait while the analysis holds too many elements.
-            loop {
-                let q = queued.load(Ordering::Acquire);
-                if n == 0 || q == 0 || q + n <= MAX_QUEUED_ELEMENTS || stop.load(Ordering::Acquire)
-                {
-                    break;
+        drain_batch(
+            || self.subscriber.receive(),
+            |sample| {
+                let from = origin_of(sample.header());
+                let event = make(sample.user_header(), sample.payload(), monotonic_ns(), from);
+                drop(sample);
+                let n = event.elements();
+                // Back-pressure: wait while the analysis holds too many elements.
+                loop {
+                    let q = queued.load(Ordering::Acquire);
+                    if n == 0
+                        || q == 0
+                        || q + n <= MAX_QUEUED_ELEMENTS
+                        || stop.load(Ordering::Acquire)
+                    {
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(1));
                 }
-                std::thread::sleep(Duration::from_millis(1));
-            }
-            queued.fetch_add(n, Ordering::AcqRel);
-            // A closed channel means the analysis is over; the rest is dropped.
-            if tx.send(event).is_err() {
-                queued.fetch_sub(n, Ordering::AcqRel);
-            }
-        }
-        Ok(())
+                queued.fetch_add(n, Ordering::AcqRel);
+                // A closed channel means the analysis is over; the rest is dropped.
+                if tx.send(event).is_err() {
+                    queued.fetch_sub(n, Ordering::AcqRel);
+                }
+            },
+        )
     }
+}
+
+/// The publisher of a sample: iceoryx2's publisher id and the pid of its node (if it has one
+/// that fits).
+fn origin_of(header: &iceoryx2::service::header::publish_subscribe::Header) -> Origin {
+    Origin {
+        publisher_id: header.publisher_id().value(),
+        node_pid: header
+            .node_id()
+            .pid::<ipc::Service>()
+            .ok()
+            .and_then(|p| u32::try_from(p.value()).ok()),
+    }
+}
+
+/// Hands up to [`DRAIN_BATCH`] samples from `receive` to `take`, stopping early when there are
+/// no more.
+fn drain_batch<S, E: std::fmt::Debug>(
+    mut receive: impl FnMut() -> Result<Option<S>, E>,
+    mut take: impl FnMut(S),
+) -> anyhow::Result<()> {
+    for _ in 0..DRAIN_BATCH {
+        let sample = receive().map_err(|e| anyhow::anyhow!("receive: {e:?}"))?;
+        let Some(sample) = sample else {
+            break;
+        };
+        take(sample);
+    }
+    Ok(())
 }
 
 fn ingest(

@@ -189,6 +189,8 @@ struct TrackerBook {
     tracks_max: u64,
     track_overflow: u64,
     refused_detections: u64,
+    /// The largest latency since the dashboard last asked ([`MultiBook::take_window_max_ns`]).
+    window_max_ns: Option<u64>,
 }
 
 /// A list waiting for its truth: tracker name, list, latency.
@@ -305,6 +307,20 @@ impl MultiBook {
     /// The newest accepted scan seq.
     pub fn scan_last(&self) -> Option<u64> {
         self.scan_last
+    }
+
+    /// Per tracker, the largest latency (scan publish -> list publish) since the last call, and
+    /// `None` for a tracker that answered nothing since (the dashboard's sparkline, `--tui`).
+    pub fn take_window_max_ns(&mut self) -> BTreeMap<String, Option<u64>> {
+        self.trackers
+            .iter_mut()
+            .map(|(n, t)| (n.clone(), t.window_max_ns.take()))
+            .collect()
+    }
+
+    /// Scans accepted so far.
+    pub fn scans_received(&self) -> u64 {
+        self.scans_received
     }
 
     /// The trackers seen so far with their pids (for the process table).
@@ -447,6 +463,7 @@ impl MultiBook {
                 tracks_max: 0,
                 track_overflow: 0,
                 refused_detections: 0,
+                window_max_ns: None,
             });
         match book.seen.insert(h.seq) {
             Insert::New => {}
@@ -470,6 +487,7 @@ impl MultiBook {
             .unwrap_or(h.radar_publish_ns);
         let latency_ns = h.publish_ns.saturating_sub(published);
         book.latency.record(latency_ns);
+        book.window_max_ns = Some(book.window_max_ns.map_or(latency_ns, |m| m.max(latency_ns)));
         if latency_ns > self.deadline_ns {
             book.deadline_misses += 1;
         }

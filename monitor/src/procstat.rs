@@ -53,6 +53,27 @@ pub fn parse_proc_stat_cores(text: &str) -> BTreeMap<usize, (u64, u64)> {
     out
 }
 
+/// Share of one core in percent: `ticks` clock ticks of CPU time over `wall_ns` of wall time
+/// (`None` for an empty window).
+pub fn cpu_percent(ticks: u64, wall_ns: u64, ticks_per_s: f64) -> Option<f64> {
+    (wall_ns > 0).then(|| 100.0 * (ticks as f64 / ticks_per_s) / (wall_ns as f64 * 1e-9))
+}
+
+/// Busy percent per core between two /proc/stat snapshots ([`parse_proc_stat_cores`]); cores
+/// missing from `a` or without elapsed ticks are left out.
+pub fn busy_between(
+    a: &BTreeMap<usize, (u64, u64)>,
+    b: &BTreeMap<usize, (u64, u64)>,
+) -> BTreeMap<usize, f64> {
+    b.iter()
+        .filter_map(|(cpu, &(busy1, total1))| {
+            let &(busy0, total0) = a.get(cpu)?;
+            let dt = total1.checked_sub(total0)?;
+            (dt > 0).then(|| (*cpu, 100.0 * busy1.saturating_sub(busy0) as f64 / dt as f64))
+        })
+        .collect()
+}
+
 pub fn clock_ticks_per_s() -> f64 {
     // SAFETY: sysconf only reads a system constant.
     let t = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
@@ -181,10 +202,11 @@ impl ProcessTracker {
             .iter()
             .map(|(name, t)| {
                 let cpu = match (t.first, t.last) {
-                    (Some(a), Some(b)) if b.t_ns > a.t_ns => {
-                        let cpu_s = (b.ticks.saturating_sub(a.ticks)) as f64 / ticks_per_s;
-                        Some(100.0 * cpu_s / ((b.t_ns - a.t_ns) as f64 * 1e-9))
-                    }
+                    (Some(a), Some(b)) if b.t_ns > a.t_ns => cpu_percent(
+                        b.ticks.saturating_sub(a.ticks),
+                        b.t_ns - a.t_ns,
+                        ticks_per_s,
+                    ),
                     _ => None,
                 };
                 (
@@ -221,18 +243,19 @@ impl CoreTracker {
         }
     }
 
-    /// Busy percent per core (cores without two snapshots are left out).
+    /// Busy percent per core between the first and the last snapshot (cores without two
+    /// snapshots are left out).
     pub fn busy_percent(&self) -> BTreeMap<usize, f64> {
         let (Some(a), Some(b)) = (&self.first, &self.last) else {
             return BTreeMap::new();
         };
-        b.iter()
-            .filter_map(|(cpu, &(busy1, total1))| {
-                let &(busy0, total0) = a.get(cpu)?;
-                let dt = total1.checked_sub(total0)?;
-                (dt > 0).then(|| (*cpu, 100.0 * busy1.saturating_sub(busy0) as f64 / dt as f64))
-            })
-            .collect()
+        busy_between(a, b)
+    }
+
+    /// The newest snapshot (per core busy and total jiffies), for a shorter window than the
+    /// run's ([`busy_between`]; the dashboard's last second).
+    pub fn last(&self) -> Option<&BTreeMap<usize, (u64, u64)>> {
+        self.last.as_ref()
     }
 }
 
