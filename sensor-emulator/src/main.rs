@@ -12,9 +12,15 @@
 //! Multi-target (`--scene S`, a built-in scene or a scenes-v1 file): scans and truth scans of the
 //! scene at its radar rate instead of radar samples ([`scene_feed`]).
 //!
+//! Replay (`--replay FILE.mcap`, a recording of the `recorder`): the recorded radar samples (and
+//! truth) again, at the recorded pace or `--as-fast-as-possible` in lock-step with the estimators
+//! ([`mcap_replay`]).
+//!
 //! Exit codes: 0 success, 1 failure, 2 bad input (scenario, noise, arguments).
 
 mod inject;
+mod lifecycle;
+mod mcap_replay;
 mod pacing;
 mod scene_feed;
 mod source;
@@ -23,20 +29,17 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use cli_support::exit::{exit_code_for, BadInput};
-use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::{Parser, ValueEnum};
 use cli_support::atomic_file::write_atomic;
 use iceoryx2::prelude::*;
-use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, termination_requested};
+use pipeline_ipc::housekeeping::termination_requested;
 use pipeline_ipc::ports::Sender;
 use pipeline_ipc::{services, RunId};
-use pipeline_rt as rt;
 use pipeline_rt::clock::monotonic_ns;
 use shared_types::payload::{
-    encode_name, EmulatorStatus, RadarSample, TruthSample, NAME_LEN, PHASE_FINISHED, PHASE_RUNNING,
-    RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
+    encode_name, RadarSample, TruthSample, NAME_LEN, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
 };
 use vehicle::noise::NoiseSpec;
 use vehicle::scenario::ScenarioSet;
@@ -82,10 +85,27 @@ struct Args {
     /// samples (`--seed` seeds its noise and clutter; `--duration` cuts it).
     #[arg(long, conflicts_with_all = ["csv", "noise", "noise_std", "inject"])]
     scene: Option<String>,
+    /// Publish the radar samples (and truth) of this recording (MCAP, as the `recorder` writes
+    /// it) again, as recorded, at the recorded pace (its t_sim_s differences) unless
+    /// --as-fast-as-possible; the status carries the recorded rate and scenario name.
+    #[arg(
+        long,
+        value_name = "FILE.mcap",
+        conflicts_with_all = ["csv", "scene", "noise", "noise_std", "inject", "start_seq"]
+    )]
+    replay: Option<PathBuf>,
+    /// With --replay: publish each sample as soon as every estimator of the run has answered the
+    /// previous one (lock-step: no sample can be lost), instead of at the recorded pace.
+    #[arg(long, requires = "replay")]
+    as_fast_as_possible: bool,
+    /// With --as-fast-as-possible: an estimator that has not answered a sample after this many
+    /// seconds ends the replay with an error.
+    #[arg(long, default_value_t = 10.0)]
+    answer_timeout_s: f64,
     /// With --scene: the radar rate instead of the scene's (a scale-N scene is generated at it).
     #[arg(long, requires = "scene")]
     scene_rate_hz: Option<f64>,
-    /// Radar rate, (0, 100000] Hz.
+    /// Radar rate, (0, 100000] Hz (with --replay: only when the recording has none).
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
     /// Seconds of simulated (and wall) time; default: the scenario's duration.
@@ -194,6 +214,7 @@ fn main() -> ExitCode {
                 || c.is::<traffic::SceneError>()
                 || c.is::<vehicle::noise::NoiseError>()
                 || c.is::<vehicle::radar_csv::RadarCsvError>()
+                || c.is::<recorder::ReadError>()
                 || c.downcast_ref::<pipeline_ipc::IpcError>()
                     .is_some_and(pipeline_ipc::IpcError::is_bad_input)
         }),
@@ -201,6 +222,22 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(path) = &args.replay {
+        return mcap_replay::run(mcap_replay::ReplayArgs {
+            run_id: &args.run_id,
+            path,
+            as_fast_as_possible: args.as_fast_as_possible,
+            answer_timeout_s: args.answer_timeout_s,
+            duration_s: args.duration,
+            fallback_rate_hz: args.rate_hz,
+            cpu: args.cpu,
+            rt_priority: args.rt_priority,
+            wait_for_subscribers: args.wait_for_subscribers,
+            wait_timeout_s: args.wait_timeout_s,
+            linger_ms: args.linger_ms,
+            summary_out: args.summary_out.as_deref(),
+        });
+    }
     if let Some(scene) = &args.scene {
         return scene_feed::run(scene_feed::SceneArgs {
             run_id: &args.run_id,
@@ -267,12 +304,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             )
         }
     };
-    let label_bytes = label.as_bytes();
-    let mut cut = label_bytes.len().min(NAME_LEN);
-    while !label.is_char_boundary(cut) {
-        cut -= 1;
-    }
-    let scenario_name: [u8; NAME_LEN] = encode_name(&label[..cut])?;
+    let scenario_name: [u8; NAME_LEN] = encode_name(lifecycle::name_prefix(&label))?;
     let schedule = Schedule::parse(args.inject.as_deref().unwrap_or(""), args.rate_hz)
         .map_err(|e| BadInput(e.to_string()))?;
     check_run_bounds(&args, n_samples, &schedule)?;
@@ -281,20 +313,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             .with_context(|| format!("writing --inject-log {}", path.display()))?;
     }
 
-    quiet_iceoryx_logs();
-    if let Err(w) = rt::set_timer_slack_ns(1) {
-        tracing::warn!("{w}");
-    }
-    if let Some(cpu) = args.cpu {
-        if let Err(w) = rt::pin_to_cpu(cpu) {
-            tracing::warn!("{w}");
-        }
-    }
-    if let Some(prio) = args.rt_priority {
-        for w in rt::make_realtime(prio) {
-            tracing::warn!("{w} (continuing without it)");
-        }
-    }
+    lifecycle::setup_realtime(args.cpu, args.rt_priority);
 
     let node = services::create_node(&run_id, "emulator")?;
     let radar_service = services::radar_service(&node, &run_id)?;
@@ -306,44 +325,18 @@ fn run(args: Args) -> anyhow::Result<()> {
         &services::truth_service(&node, &run_id)?,
         &services::event_service(&node, &run_id, services::TRUTH)?,
     )?;
-    let status = Sender::new(
-        &services::status_service(&node, &run_id)?,
-        &services::event_service(&node, &run_id, services::STATUS)?,
-    )?;
-    let pid = std::process::id();
-    let mut status_msg = EmulatorStatus {
-        phase: PHASE_RUNNING,
-        pid,
-        rate_hz: args.rate_hz,
-        samples: 0,
-        last_seq: u64::MAX,
-        wake_lateness_p50_ns: 0,
-        wake_lateness_p99_ns: 0,
-        wake_lateness_max_ns: 0,
-        overruns: 0,
-        scenario: scenario_name,
-    };
+    let mut status = lifecycle::StatusPublisher::new(&node, &run_id, args.rate_hz, scenario_name)?;
 
     // Startup ordering: wait for every expected radar subscriber.
-    let waited_since = Instant::now();
-    while radar_service.dynamic_config().number_of_subscribers() < args.wait_for_subscribers {
-        if termination_requested() {
-            tracing::info!("stopped while waiting for subscribers");
-            return Ok(());
-        }
-        if waited_since.elapsed() > Duration::from_secs_f64(args.wait_timeout_s.max(0.0)) {
-            anyhow::bail!(
-                "only {} of {} radar subscribers connected after {} s",
-                radar_service.dynamic_config().number_of_subscribers(),
-                args.wait_for_subscribers,
-                args.wait_timeout_s
-            );
-        }
-        std::thread::sleep(Duration::from_millis(1));
+    if !lifecycle::wait_for_subscribers(
+        || radar_service.dynamic_config().number_of_subscribers(),
+        args.wait_for_subscribers,
+        args.wait_timeout_s,
+        "radar",
+    )? {
+        return Ok(());
     }
-    // Sent once the subscribers are there (iceoryx2 delivers history only when the publisher
-    // next updates its connections, so an early status could reach a late monitor at the end).
-    status.send(status_msg)?;
+    status.send_running()?;
     tracing::info!(
         "run '{}', source '{}', {} samples at {} Hz, noise {}, {} radar subscriber(s)",
         run_id,
@@ -458,14 +451,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
 
     let lateness = pacer.lateness();
-    status_msg.phase = PHASE_FINISHED;
-    status_msg.samples = sent;
-    status_msg.last_seq = last_sent.unwrap_or(u64::MAX);
-    status_msg.wake_lateness_p50_ns = lateness.p50_ns;
-    status_msg.wake_lateness_p99_ns = lateness.p99_ns;
-    status_msg.wake_lateness_max_ns = lateness.max_ns;
-    status_msg.overruns = lateness.overruns;
-    status.send(status_msg)?;
+    status.send_finished(sent, last_sent, &lateness)?;
 
     let summary = Summary {
         run_id: run_id.to_string(),
@@ -478,18 +464,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         wake_lateness: lateness,
         stopped_early,
     };
-    let json = serde_json::to_string(&summary)?;
-    println!("{json}");
-    if let Some(path) = &args.summary_out {
-        write_atomic(path, json.as_bytes())
-            .with_context(|| format!("writing --summary-out {}", path.display()))?;
-    }
-    // Linger so that readers drain the last samples while the publishers still exist.
-    let until = Instant::now() + Duration::from_millis(args.linger_ms);
-    while Instant::now() < until && !termination_requested() {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    Ok(())
+    lifecycle::finish(&summary, args.summary_out.as_deref(), args.linger_ms)
 }
 
 /// Where the radar instants come from, with their offsets from the start of pacing.

@@ -14,25 +14,19 @@
 //! one scan (p50/p99/max) and the process's CPU share over the run, so whether the emulator keeps
 //! up at a scale is measured, not assumed.
 
-use std::time::{Duration, Instant};
-
 use anyhow::Context;
-use cli_support::atomic_file::write_atomic;
 use cli_support::exit::BadInput;
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::PortFactory;
-use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, termination_requested};
-use pipeline_ipc::ports::Sender;
+use pipeline_ipc::housekeeping::termination_requested;
 use pipeline_ipc::slices::{SliceSender, MAX_SLICE_LEN};
 use pipeline_ipc::{services, RunId};
-use pipeline_rt as rt;
 use pipeline_rt::clock::{monotonic_ns, thread_cpu_ns};
 use shared_types::payload::{
-    encode_name, Detection, EmulatorStatus, ScanHeader, TruthScanHeader, TruthVehicle, NAME_LEN,
-    PHASE_FINISHED, PHASE_RUNNING, RADAR_LAST,
+    encode_name, Detection, ScanHeader, TruthScanHeader, TruthVehicle, RADAR_LAST,
 };
-use traffic::Scene;
 
+use crate::lifecycle;
 use crate::pacing::{Lateness, Pacer};
 
 /// What the scene mode needs from the command line.
@@ -76,38 +70,6 @@ struct SceneSummary {
     stopped_early: bool,
 }
 
-/// The scene named `arg`: a built-in name, else a scenes-v1 file; `rate_hz` overrides its radar
-/// rate (a `scale-N` scene is generated at that rate, [`traffic::builtin::scale_scene`]).
-pub fn load_scene(arg: &str, rate_hz: Option<f64>) -> anyhow::Result<Scene> {
-    if let Some(r) = rate_hz {
-        if !(r.is_finite() && r > 0.0 && r <= traffic::scene::MAX_RATE_HZ) {
-            return Err(BadInput(format!(
-                "--scene-rate-hz {r} must be in (0, {}]",
-                traffic::scene::MAX_RATE_HZ
-            ))
-            .into());
-        }
-    }
-    let scale_n = arg
-        .strip_prefix("scale-")
-        .and_then(|n| n.parse::<usize>().ok());
-    let mut scene = match (scale_n, rate_hz) {
-        (Some(n), Some(r)) => traffic::builtin::scale_scene(n, r, 0)?,
-        _ => match traffic::builtin::builtin(arg) {
-            Ok(s) => s,
-            Err(traffic::SceneError::UnknownScene { .. }) if std::path::Path::new(arg).exists() => {
-                traffic::scene_json::load(arg)?
-            }
-            Err(e) => return Err(e.into()),
-        },
-    };
-    if let (Some(r), None) = (rate_hz, scale_n) {
-        scene.radar.rate_hz = r;
-        scene.validate()?;
-    }
-    Ok(scene)
-}
-
 fn quantiles_us(h: &Histogram<u64>) -> ComputeUs {
     if h.is_empty() {
         return ComputeUs::default();
@@ -123,7 +85,7 @@ fn quantiles_us(h: &Histogram<u64>) -> ComputeUs {
 /// Runs the scene mode (module docs).
 pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
     let run_id = RunId::new(a.run_id)?;
-    let scene = load_scene(a.scene, a.scene_rate_hz)?;
+    let scene = traffic::builtin::builtin_or_file(a.scene, a.scene_rate_hz)?;
     let rate_hz = scene.radar.rate_hz;
     let period_ns = (1e9 / rate_hz).round() as u64;
     let mut n_scans = scene.n_scans();
@@ -135,27 +97,11 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
     }
     let label = scene.name.clone();
     let vehicles = scene.vehicles.len();
-    let mut cut = label.len().min(NAME_LEN);
-    while !label.is_char_boundary(cut) {
-        cut -= 1;
-    }
-    let scene_name = encode_name(if cut == 0 { "scene" } else { &label[..cut] })?;
+    let cut = lifecycle::name_prefix(&label);
+    let scene_name = encode_name(if cut.is_empty() { "scene" } else { cut })?;
     let mut stream = traffic::ScanStream::new(scene, a.seed).context("starting the scan stream")?;
 
-    quiet_iceoryx_logs();
-    if let Err(w) = rt::set_timer_slack_ns(1) {
-        tracing::warn!("{w}");
-    }
-    if let Some(cpu) = a.cpu {
-        if let Err(w) = rt::pin_to_cpu(cpu) {
-            tracing::warn!("{w}");
-        }
-    }
-    if let Some(prio) = a.rt_priority {
-        for w in rt::make_realtime(prio) {
-            tracing::warn!("{w} (continuing without it)");
-        }
-    }
+    lifecycle::setup_realtime(a.cpu, a.rt_priority);
     let node = services::create_node(&run_id, "emulator")?;
     let scan_service = services::scan_service(&node, &run_id)?;
     let scans = SliceSender::new(
@@ -166,39 +112,16 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
         &services::truth_scan_service(&node, &run_id)?,
         &services::event_service(&node, &run_id, services::TRUTH_SCAN)?,
     )?;
-    let status = Sender::new(
-        &services::status_service(&node, &run_id)?,
-        &services::event_service(&node, &run_id, services::STATUS)?,
-    )?;
-    let mut status_msg = EmulatorStatus {
-        phase: PHASE_RUNNING,
-        pid: std::process::id(),
-        rate_hz,
-        samples: 0,
-        last_seq: u64::MAX,
-        wake_lateness_p50_ns: 0,
-        wake_lateness_p99_ns: 0,
-        wake_lateness_max_ns: 0,
-        overruns: 0,
-        scenario: scene_name,
-    };
-    let waited_since = Instant::now();
-    while scan_service.dynamic_config().number_of_subscribers() < a.wait_for_subscribers {
-        if termination_requested() {
-            tracing::info!("stopped while waiting for subscribers");
-            return Ok(());
-        }
-        if waited_since.elapsed() > Duration::from_secs_f64(a.wait_timeout_s.max(0.0)) {
-            anyhow::bail!(
-                "only {} of {} scan subscribers connected after {} s",
-                scan_service.dynamic_config().number_of_subscribers(),
-                a.wait_for_subscribers,
-                a.wait_timeout_s
-            );
-        }
-        std::thread::sleep(Duration::from_millis(1));
+    let mut status = lifecycle::StatusPublisher::new(&node, &run_id, rate_hz, scene_name)?;
+    if !lifecycle::wait_for_subscribers(
+        || scan_service.dynamic_config().number_of_subscribers(),
+        a.wait_for_subscribers,
+        a.wait_timeout_s,
+        "scan",
+    )? {
+        return Ok(());
     }
-    status.send(status_msg)?;
+    status.send_running()?;
     tracing::info!(
         "run '{run_id}', scene '{label}' ({vehicles} vehicles), {n_scans} scans at {rate_hz} Hz, seed {}, {} scan subscriber(s)",
         a.seed,
@@ -273,14 +196,7 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
     let wall_ns = monotonic_ns().saturating_sub(wall_start_ns).max(1);
     let cpu_percent = 100.0 * thread_cpu_ns().saturating_sub(cpu_start_ns) as f64 / wall_ns as f64;
     let lateness = pacer.lateness();
-    status_msg.phase = PHASE_FINISHED;
-    status_msg.samples = sent;
-    status_msg.last_seq = last_sent.unwrap_or(u64::MAX);
-    status_msg.wake_lateness_p50_ns = lateness.p50_ns;
-    status_msg.wake_lateness_p99_ns = lateness.p99_ns;
-    status_msg.wake_lateness_max_ns = lateness.max_ns;
-    status_msg.overruns = lateness.overruns;
-    status.send(status_msg)?;
+    status.send_finished(sent, last_sent, &lateness)?;
     let summary = SceneSummary {
         run_id: run_id.to_string(),
         scene: label,
@@ -295,33 +211,5 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
         cpu_percent,
         stopped_early,
     };
-    let json = serde_json::to_string(&summary)?;
-    println!("{json}");
-    if let Some(path) = a.summary_out {
-        write_atomic(path, json.as_bytes())
-            .with_context(|| format!("writing --summary-out {}", path.display()))?;
-    }
-    let until = Instant::now() + Duration::from_millis(a.linger_ms);
-    while Instant::now() < until && !termination_requested() {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn scenes_load_by_name_or_rate_and_bad_ones_are_refused() {
-        assert_eq!(load_scene("crossing", None).unwrap().radar.rate_hz, 20.0);
-        let s = load_scene("scale-100", Some(100.0)).unwrap();
-        assert_eq!((s.vehicles.len(), s.radar.rate_hz), (100, 100.0));
-        assert_eq!(
-            load_scene("crossing", Some(5.0)).unwrap().radar.rate_hz,
-            5.0
-        );
-        assert!(load_scene("no-such-scene", None).is_err());
-        assert!(load_scene("crossing", Some(0.0)).is_err());
-    }
+    lifecycle::finish(&summary, a.summary_out, a.linger_ms)
 }

@@ -4,18 +4,22 @@
 //! |---|---|---|
 //! | `design` | prints a Youla observer design (eqs 72/74/76) and its frequency responses | [`design`] |
 //! | `tables` | the paper's Monte Carlo experiments, Tables V-IX and figures | [`tables`] |
-//! | `replay` | runs an estimator over a measurement CSV | [`replay`] |
+//! | `replay` | runs an estimator over a measurement CSV or a recording (MCAP, [`mcap_input`]) | [`replay`] |
 //! | `matrix` | the evaluation matrix: rate x noise x scenario x estimator | [`matrix`] |
 //! | `traffic` | multi-target scenes: generate, list the built-in ones, export detections and truth | [`traffic_cmd`] |
 //! | `track` | the multi-target tracker over a detections CSV | [`track_cmd`] |
 //! | `track-eval` | GOSPA and identity metrics of a tracks CSV against the truth | [`track_eval_cmd`] |
 //!
+//! `replay` and `track` share their file flags and output handling ([`csv_run`]).
+//!
 //! The live pipeline process is the separate, lean binary `estimator-run`.
 //!
 //! Exit codes: 0 success, 1 failure (for example a diverged estimator), 2 bad input.
 
+mod csv_run;
 mod design;
 mod matrix;
+mod mcap_input;
 mod replay;
 mod tables;
 mod track_cmd;
@@ -44,7 +48,8 @@ enum Command {
     Design(design::Args),
     /// Run the paper's Monte Carlo experiments and print Tables V-IX beside the printed values.
     Tables(tables::Args),
-    /// Run one estimator over a measurement CSV (t,x_meas,y_meas) and write its estimates.
+    /// Run one estimator over a measurement CSV (t,x_meas,y_meas) or a recording (MCAP) and write
+    /// its estimates.
     Replay(replay::Args),
     /// Run the evaluation matrix (radar rate x noise x scenario x estimator).
     Matrix(matrix::Args),

@@ -1,16 +1,14 @@
 //! `estimator replay`: runs one estimator over a measurement CSV (`t,x_meas,y_meas`, NaN =
-//! dropout) and writes its estimate at every radar instant. The output appears only when the whole
-//! run succeeded: a diverged estimator ends with an error naming the time and input line, and no
-//! file.
+//! dropout) or a recording (`--input FILE.mcap`, the `recorder`'s file: its `/radar` samples, see
+//! [`crate::mcap_input`] for how they are taken) and writes its estimate at every radar instant,
+//! the same columns for both. The output appears only when the whole run succeeded: a diverged
+//! estimator ends with an error naming the time and input line (or radar message), and no file.
 
 use std::io::Write;
-use std::path::PathBuf;
 
-use anyhow::Context;
-use cli_support::atomic_file::{check_output, AtomicFile};
 use cli_support::shutdown;
 use estimator_core::blend::BlendKind;
-use estimator_core::estimate::{Algo, EstimateStatus, Position, RadarHints};
+use estimator_core::estimate::{EstimateStatus, Position, RadarHints};
 use estimator_core::registry::{self, EstimatorConfig, MAX_DT_S, MIN_DT_S};
 use estimator_core::substep::MeasurementHold;
 use estimator_core::tracker::{InitPolicy, Tracker, DEFAULT_ACQUISITION_SPAN_S, DEFAULT_GATE_M};
@@ -19,17 +17,13 @@ use vehicle::State;
 
 use cli_support::exit::BadInput;
 
+use crate::csv_run::{median_step_s, CsvRun};
+use crate::mcap_input::{self, RecordedSample};
+
 #[derive(clap::Args)]
 pub struct Args {
-    /// The estimator to run.
-    #[arg(long, value_enum)]
-    algo: Algo,
-    /// Measurement CSV with a header naming t, x_meas, y_meas (extra columns ignored).
-    #[arg(long)]
-    input: PathBuf,
-    /// Where to write the estimates (CSV).
-    #[arg(long)]
-    output: PathBuf,
+    #[command(flatten)]
+    files: CsvRun,
     /// Internal observer step in seconds.
     #[arg(long, default_value_t = 1e-4)]
     dt: f64,
@@ -53,22 +47,58 @@ pub struct Args {
     /// (flagged GATED; after 100 in a row the gate reopens). 0 turns it off.
     #[arg(long, default_value_t = DEFAULT_GATE_M)]
     gate_m: f64,
+    /// Nominal radar rate the filters are tuned for (their period is 1 / rate), as
+    /// `estimator-run --rate-hz`; default: the recorded run's (MCAP) or the median step of the
+    /// input's times (CSV, or a recording without it).
+    #[arg(long)]
+    rate_hz: Option<f64>,
 }
 
-/// The median time between rows (of the first 10 001): the radar period the filters are tuned
-/// for, robust to a few long gaps.
-fn median_period_s(rows: &[vehicle::radar_csv::RadarRow]) -> Option<f64> {
-    let head = &rows[..rows.len().min(10_001)];
-    let mut dts: Vec<f64> = head.windows(2).map(|w| w[1].t_s - w[0].t_s).collect();
-    if dts.is_empty() {
-        return None;
-    }
-    dts.sort_by(f64::total_cmp);
-    Some(dts[dts.len() / 2])
+/// The replay's input: the rows of a CSV or the radar samples of a recording.
+enum Input {
+    Csv(Vec<vehicle::radar_csv::RadarRow>),
+    Mcap(mcap_input::McapInput),
 }
+
+impl Input {
+    fn len(&self) -> usize {
+        match self {
+            Input::Csv(rows) => rows.len(),
+            Input::Mcap(m) => m.samples.len(),
+        }
+    }
+
+    fn times_s(&self) -> impl Iterator<Item = f64> + '_ {
+        let (csv, mcap) = match self {
+            Input::Csv(rows) => (Some(rows.iter().map(|r| r.t_s)), None),
+            Input::Mcap(m) => (None, Some(m.samples.iter().map(|s| s.t_s))),
+        };
+        csv.into_iter().flatten().chain(mcap.into_iter().flatten())
+    }
+
+    /// How an error names sample `i` (0-based).
+    fn locate(&self, path: &std::path::Path, i: usize) -> String {
+        match self {
+            Input::Csv(_) => format!("data row {} of {}", i + 1, path.display()),
+            Input::Mcap(_) => format!("/radar message {i} of {}", path.display()),
+        }
+    }
+}
+
+/// What the recording's intake skipped (MCAP input only; see [`crate::mcap_input`]).
+#[derive(Default)]
+struct Skipped {
+    unknown_flags: u64,
+    refused: u64,
+    non_finite: u64,
+}
+
+/// Rows (the first) whose times give the radar period the filters are tuned for.
+const PERIOD_PROBE_ROWS: usize = 10_001;
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let algo = args.algo;
+    let files = &args.files;
+    let algo = files.algo;
     if !(MIN_DT_S..=MAX_DT_S).contains(&args.dt) {
         return Err(BadInput(format!(
             "--dt {} must be in [{MIN_DT_S}, {MAX_DT_S}] s",
@@ -93,10 +123,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             span_s: args.acquire_s,
         },
     };
+    if let Some(r) = args.rate_hz {
+        if !(r.is_finite() && r > 0.0 && r <= 100_000.0) {
+            return Err(BadInput(format!("--rate-hz {r} must be in (0, 100000]")).into());
+        }
+    }
     // The output is checked before the long part: not a directory, not the input.
-    check_output(&args.output, &[&args.input])?;
-    let rows = read_radar_csv(&args.input)?;
-    let radar_period_s = median_period_s(&rows).unwrap_or(1e-3);
+    files.check_output()?;
+    let input = if mcap_input::is_mcap(&files.input) {
+        Input::Mcap(mcap_input::read(&files.input)?)
+    } else {
+        Input::Csv(read_radar_csv(&files.input)?)
+    };
+    let recorded_rate_hz = match &input {
+        Input::Mcap(m) => m.rate_hz,
+        Input::Csv(_) => None,
+    };
+    let radar_period_s = match args.rate_hz.or(recorded_rate_hz) {
+        Some(rate_hz) => 1.0 / rate_hz,
+        None => median_step_s(input.times_s().take(PERIOD_PROBE_ROWS)).unwrap_or(1e-3),
+    };
     let config = EstimatorConfig {
         dt_s: args.dt,
         blend: args.blend,
@@ -107,23 +153,47 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let estimator = registry::build(algo, &config).map_err(|e| BadInput(e.to_string()))?;
     let mut tracker = Tracker::new(estimator, policy).with_gate(Some(args.gate_m));
 
-    let mut out = AtomicFile::create_checked(&args.output, &[&args.input])
-        .with_context(|| format!("creating {}", args.output.display()))?;
+    let mut out = files.create_output()?;
     writeln!(out, "t,x,y,v,psi,delta_f,accel,w1,w2,w3,status")?;
-    for (i, row) in rows.iter().enumerate() {
+    let mut skipped = Skipped::default();
+    for i in 0..input.len() {
         if i % 1024 == 0 {
             shutdown::check()?;
         }
-        let m = row.position().map(|(x, y)| Position::new(x, y));
-        let est = tracker
-            .on_sample(row.t_s, m)
-            .map_err(|e| BadInput(format!("{}: data row {}: {e}", args.input.display(), i + 1)))?;
+        let (t_s, est) = match &input {
+            Input::Csv(rows) => {
+                let row = &rows[i];
+                let m = row.position().map(|(x, y)| Position::new(x, y));
+                let est = tracker.on_sample(row.t_s, m).map_err(|e| {
+                    BadInput(format!(
+                        "{}: data row {}: {e}",
+                        files.input.display(),
+                        i + 1
+                    ))
+                })?;
+                (row.t_s, est)
+            }
+            Input::Mcap(m) => {
+                let s: &RecordedSample = &m.samples[i];
+                if s.unknown_flags {
+                    skipped.unknown_flags += 1;
+                    continue;
+                }
+                skipped.non_finite += u64::from(s.non_finite);
+                match tracker.on_radar(s.seq, s.t_s, s.measurement) {
+                    Ok(est) => (s.t_s, est),
+                    Err(_) => {
+                        skipped.refused += 1;
+                        continue;
+                    }
+                }
+            }
+        };
         if est.status.has(EstimateStatus::DIVERGED) {
             anyhow::bail!(
-                "{algo} diverged at t = {} s (data row {} of {}): state {:?}; no output written",
-                row.t_s,
-                i + 1,
-                args.input.display(),
+                "{algo} diverged at t = {} s ({}): state {:?}; no output written",
+                t_s,
+                input.locate(&files.input, i),
                 est.state
             );
         }
@@ -131,7 +201,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         writeln!(
             out,
             "{},{},{},{},{},{},{},{},{},{},{}",
-            row.t_s,
+            t_s,
             s.x_m,
             s.y_m,
             s.v_mps,
@@ -144,15 +214,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             est.status.0
         )?;
     }
-    out.commit()
-        .with_context(|| format!("writing {}", args.output.display()))?;
+    files.commit(out)?;
     eprintln!(
         "{algo}: {} samples from {} -> {} ({} refused by the {} m gate)",
-        rows.len(),
-        args.input.display(),
-        args.output.display(),
+        input.len(),
+        files.input.display(),
+        files.output.display(),
         tracker.gated_total(),
         args.gate_m
     );
+    if let Input::Mcap(_) = input {
+        eprintln!(
+            "{algo}: radar period {radar_period_s} s; skipped as live: {} refused by the intake, {} with unknown flag bits; {} valid samples without a finite position coasted",
+            skipped.refused, skipped.unknown_flags, skipped.non_finite
+        );
+    }
     Ok(())
 }

@@ -9,13 +9,24 @@
 //! | `/emulator/status` | `ycoo.EmulatorStatus` | receipt time | emulator status (start, end) |
 //! | `/world/truth` | `foxglove.PoseInFrame` | as `/truth` | truth sample |
 //! | `/world/estimate/<name>` | `foxglove.PoseInFrame` | as `/estimate/<name>` | estimate with a finite position |
+//! | `/scan` | `ycoo.Scan` | `publish_ns` | multi-target scan (its detections) |
+//! | `/truth_scan` | `ycoo.TruthScan` | publish time of the same seq's scan | truth scan (vehicles in view) |
+//! | `/tracks/<name>` | `ycoo.TrackList` | `publish_ns` | track list of tracker `<name>` |
+//! | `/world/scan` | `foxglove.PosesInFrame` | as `/scan` | scan (finite detections, heading 0) |
+//! | `/world/truth_scan` | `foxglove.PosesInFrame` | as `/truth_scan` | truth scan |
+//! | `/world/tracks/<name>` | `foxglove.PosesInFrame` | as `/tracks/<name>` | track list |
 //!
-//! Adding a channel (e.g. multi-target scans) is one function here returning a [`ChannelSpec`]
-//! (for a [`crate::records::Record`] type: `ChannelSpec::json::<T>(topic)`), one record type in
-//! [`crate::records`], and one arm in [`crate::writer::Writer::write`].
+//! The first four and `/world/truth` exist from the start ([`fixed`]); the others appear with
+//! their first message (a single-target recording has no scan channels, a multi-target one has
+//! empty `/radar` and `/truth`).
+//!
+//! Adding a channel is one function here returning a [`ChannelSpec`] (for a
+//! [`crate::records::Record`] type: `ChannelSpec::json::<T>(topic)`), one record type in
+//! [`crate::records`] or [`crate::multi`], and one arm in [`crate::writer::Writer::write`].
 
 use std::sync::Arc;
 
+use crate::multi::{RecordedScan, RecordedTrackList, RecordedTruthScan};
 use crate::records::{Record, RecordedEstimate, RecordedRadar, RecordedStatus, RecordedTruth};
 
 /// The frame every pose is in (the 3D panel's display frame).
@@ -34,9 +45,21 @@ pub const TRUTH_POSE_TOPIC: &str = "/world/truth";
 /// `/world/estimate/<name>`.
 pub const ESTIMATE_POSE_TOPIC_PREFIX: &str = "/world/estimate/";
 
+pub const SCAN_TOPIC: &str = "/scan";
+pub const TRUTH_SCAN_TOPIC: &str = "/truth_scan";
+/// `/tracks/<name>`.
+pub const TRACKS_TOPIC_PREFIX: &str = "/tracks/";
+pub const SCAN_POSES_TOPIC: &str = "/world/scan";
+pub const TRUTH_SCAN_POSES_TOPIC: &str = "/world/truth_scan";
+/// `/world/tracks/<name>`.
+pub const TRACKS_POSES_TOPIC_PREFIX: &str = "/world/tracks/";
+
 /// Schema name of the pose channels (Foxglove's well-known schema).
 pub const POSE_SCHEMA_NAME: &str = "foxglove.PoseInFrame";
 const POSE_SCHEMA: &str = include_str!("../schemas/foxglove.PoseInFrame.json");
+/// Schema name of the multi-target position channels (Foxglove's well-known schema).
+pub const POSES_SCHEMA_NAME: &str = "foxglove.PosesInFrame";
+const POSES_SCHEMA: &str = include_str!("../schemas/foxglove.PosesInFrame.json");
 
 /// One channel: topic, schema name and schema (JSON Schema text).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -64,6 +87,15 @@ impl ChannelSpec {
             topic: topic.to_string(),
             schema_name: POSE_SCHEMA_NAME.to_string(),
             schema: Arc::from(POSE_SCHEMA.as_bytes()),
+        }
+    }
+
+    /// A `foxglove.PosesInFrame` channel.
+    pub fn poses(topic: &str) -> Self {
+        Self {
+            topic: topic.to_string(),
+            schema_name: POSES_SCHEMA_NAME.to_string(),
+            schema: Arc::from(POSES_SCHEMA.as_bytes()),
         }
     }
 }
@@ -94,6 +126,32 @@ pub fn estimate_pose(name: &str) -> ChannelSpec {
     ChannelSpec::pose(&format!("{ESTIMATE_POSE_TOPIC_PREFIX}{name}"))
 }
 
+pub fn scan() -> ChannelSpec {
+    ChannelSpec::json::<RecordedScan>(SCAN_TOPIC)
+}
+
+pub fn truth_scan() -> ChannelSpec {
+    ChannelSpec::json::<RecordedTruthScan>(TRUTH_SCAN_TOPIC)
+}
+
+/// The track-list channel of tracker `name`.
+pub fn tracks(name: &str) -> ChannelSpec {
+    ChannelSpec::json::<RecordedTrackList>(&format!("{TRACKS_TOPIC_PREFIX}{name}"))
+}
+
+pub fn scan_poses() -> ChannelSpec {
+    ChannelSpec::poses(SCAN_POSES_TOPIC)
+}
+
+pub fn truth_scan_poses() -> ChannelSpec {
+    ChannelSpec::poses(TRUTH_SCAN_POSES_TOPIC)
+}
+
+/// The positions channel of tracker `name`.
+pub fn tracks_poses(name: &str) -> ChannelSpec {
+    ChannelSpec::poses(&format!("{TRACKS_POSES_TOPIC_PREFIX}{name}"))
+}
+
 /// The channels that exist from the start (estimators' channels appear with their first
 /// estimate).
 pub fn fixed() -> Vec<ChannelSpec> {
@@ -109,6 +167,8 @@ mod tests {
         for spec in fixed()
             .into_iter()
             .chain([estimate("ycoo"), estimate_pose("ycoo")])
+            .chain([scan(), truth_scan(), tracks("imm"), scan_poses()])
+            .chain([truth_scan_poses(), tracks_poses("imm")])
         {
             let v: serde_json::Value =
                 serde_json::from_slice(&spec.schema).expect("schema is JSON");
@@ -120,5 +180,11 @@ mod tests {
             assert!(radar["properties"][field].is_object(), "{field}");
         }
         assert_eq!(estimate("a b").topic, "/estimate/a b");
+        let scan: serde_json::Value = serde_json::from_slice(&scan().schema).expect("JSON");
+        for field in ["seq", "t_sim_s", "publish_ns", "overflow", "detections"] {
+            assert!(scan["properties"][field].is_object(), "{field}");
+        }
+        assert_eq!(tracks("imm").topic, "/tracks/imm");
+        assert_eq!(tracks_poses("imm").schema_name, POSES_SCHEMA_NAME);
     }
 }

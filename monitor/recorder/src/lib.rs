@@ -1,7 +1,8 @@
 //! Recording, live viewing and reading back a pipeline run.
 //!
 //! The `recorder` binary joins a run like the monitor (an ordinary subscriber of radar, truth,
-//! estimates and the emulator's status), copies each sample out of shared memory and hands it
+//! estimates, the emulator's status and the multi-target scans, truth scans and track lists),
+//! copies each sample out of shared memory and hands it
 //! over a bounded channel to a writer thread, which encodes JSON messages (see [`channels`]) and
 //! writes them to an MCAP file ([`sink::McapSink`], zstd chunks, atomic rename at the end) and/or
 //! serves them live on a Foxglove WebSocket (`live::LiveSink`, feature `live`). The reading
@@ -10,25 +11,34 @@
 //! | module | owns |
 //! |---|---|
 //! | [`records`] | the JSON message types (written and read back; their JSON Schemas are derived) |
+//! | [`multi`] | the multi-target message types (scans, truth scans, track lists) |
 //! | [`channels`] | topics, schema names and schemas of the channels |
 //! | [`writer`] | wire sample -> messages, fanned out to every sink |
 //! | [`sink`] | the MCAP file sink and the sink trait |
 //! | `live` | the Foxglove WebSocket sink (feature `live`) |
 //! | [`stats`] | received / missing / dropped counters of the subscriber loop |
-//! | [`read`] | `read_radar_mcap`, `read_estimates_mcap`, `read_truth_mcap`, metadata |
+//! | [`taps`] | the subscriptions to the scan, truth-scan and track-list slice services |
+//! | [`read`] | bounded streaming readers: `read_radar_mcap`, `read_run_mcap`, estimates, truth, scans, track lists, metadata |
+//!
+//! The `recorder-export` binary (`src/bin/export.rs`) writes a recording's radar samples or an
+//! estimator's estimates as CSV at full precision.
 
 pub mod channels;
 #[cfg(feature = "live")]
 pub mod live;
+pub mod multi;
 pub mod read;
 pub mod records;
 pub mod sink;
 pub mod stats;
+pub mod taps;
 pub mod writer;
 
+pub use multi::{RecordedScan, RecordedTrackList, RecordedTruthScan};
 pub use read::{
-    read_estimates_mcap, read_radar_mcap, read_recorder_metadata, read_status_mcap,
-    read_truth_mcap, ReadError,
+    has_mcap_magic, read_estimates_mcap, read_radar_mcap, read_recorder_metadata, read_run_mcap,
+    read_scans_mcap, read_status_mcap, read_track_lists_mcap, read_truth_mcap,
+    read_truth_scans_mcap, ReadError, RecordedRun,
 };
 pub use records::{RecordedEstimate, RecordedRadar, RecordedStatus, RecordedTruth};
 

@@ -11,7 +11,7 @@ use foxglove::{
 };
 
 use crate::channels::{ChannelSpec, MESSAGE_ENCODING, SCHEMA_ENCODING};
-use crate::sink::Sink;
+use crate::sink::{Message, Sink};
 use crate::RecorderError;
 
 /// The address the server binds.
@@ -69,12 +69,12 @@ impl Sink for LiveSink {
         Ok((self.channels.len() - 1) as u32)
     }
 
-    fn log(&mut self, id: u32, log_time_ns: u64, _: u64, data: &[u8]) -> Result<(), RecorderError> {
-        if let Some(channel) = self.channels.get(id as usize) {
+    fn log(&mut self, message: Message<'_>) -> Result<(), RecorderError> {
+        if let Some(channel) = self.channels.get(message.channel_id as usize) {
             channel.log_with_meta(
-                data,
+                message.data,
                 PartialMetadata {
-                    log_time: Some(log_time_ns),
+                    log_time: Some(message.log_time_ns),
                 },
             );
         }

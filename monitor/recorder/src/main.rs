@@ -1,8 +1,10 @@
 //! `recorder`: records a pipeline run as MCAP and/or serves it live to Foxglove.
 //!
 //! It joins any run id like the monitor: an ordinary subscriber of estimates, truth, the
-//! emulator's status and radar (radar last, so once the emulator counts this radar subscriber
-//! everything else is already subscribed: count the recorder in `--wait-for-subscribers`). Its
+//! emulator's status, track lists, truth scans, scans and radar (scans after the track lists and
+//! truth scans, radar last, so once the emulator counts this radar subscriber, or with `--scene`
+//! this scan subscriber, everything else is already subscribed: count the recorder in
+//! `--wait-for-subscribers` in both modes). Its
 //! subscribers have no listener, so publishers pay no notification for it; this (intake) thread
 //! drains them every `--poll-us` and hands each sample to the writer thread over a bounded
 //! channel of `--queue-len` samples: encoding, compression and disk never delay the intake, and
@@ -26,7 +28,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Parser;
-use cli_support::exit::{exit_code_for, BadInput};
+use cli_support::exit::BadInput;
 use crossbeam_channel::{bounded, Sender as ChanTx, TrySendError};
 use iceoryx2::prelude::ZeroCopySend;
 use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, termination_requested};
@@ -36,6 +38,7 @@ use pipeline_rt::clock::monotonic_ns;
 use recorder::live::LiveSink;
 use recorder::sink::{McapSink, Sink};
 use recorder::stats::IngestStats;
+use recorder::taps::{ScanTaps, TapSink};
 use recorder::writer::{Sample, Writer, Written};
 use shared_types::payload::{decode_name, PHASE_FINISHED};
 use shared_types::{EmulatorStatus, Estimate, RadarSample, TruthSample};
@@ -79,24 +82,15 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    if let Some(code) =
-        cli_support::docs::generate_if_asked(<Args as clap::CommandFactory>::command())
-    {
-        return code;
-    }
-    let args = Args::parse();
-    cli_support::logging::init("recorder");
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => exit_code_for("recorder", &err, &|cause| {
-            cause
-                .downcast_ref::<pipeline_ipc::IpcError>()
-                .is_some_and(pipeline_ipc::IpcError::is_bad_input)
-                || cause
-                    .downcast_ref::<recorder::RecorderError>()
-                    .is_some_and(recorder::RecorderError::is_bad_input)
-        }),
-    }
+    cli_support::process::main("recorder", &is_input_error, run)
+}
+
+/// The input errors of the libraries (exit code 2).
+fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
+    pipeline_ipc::IpcError::is_input_error(cause)
+        || cause
+            .downcast_ref::<recorder::RecorderError>()
+            .is_some_and(recorder::RecorderError::is_bad_input)
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
@@ -219,6 +213,16 @@ struct Intake<'a> {
     last_sample: Instant,
 }
 
+impl TapSink for Intake<'_> {
+    fn stats(&mut self) -> &mut IngestStats {
+        self.stats
+    }
+
+    fn push(&mut self, sample: Sample) {
+        Intake::push(self, sample);
+    }
+}
+
 impl Intake<'_> {
     fn push(&mut self, sample: Sample) {
         self.last_sample = Instant::now();
@@ -255,6 +259,8 @@ fn ingest(
     let estimates = Poller::<Estimate>::new(&services::estimate_service(&node, run_id)?)?;
     let truth = Poller::<TruthSample>::new(&services::truth_service(&node, run_id)?)?;
     let status = Poller::<EmulatorStatus>::new(&services::status_service(&node, run_id)?)?;
+    // Multi-target: track lists, truth scans, then scans (the one a `--scene` emulator counts).
+    let mut scan_taps = ScanTaps::new(&node, run_id)?;
     let radar = Poller::<RadarSample>::new(&services::radar_service(&node, run_id)?)?;
     tracing::info!(
         "run '{run_id}' subscribed{}",
@@ -307,6 +313,7 @@ fn ingest(
                 recorded_ns,
             });
         })?;
+        scan_taps.drain(&mut intake)?;
         drain(&status, &mut intake, |i, sample, recorded_ns| {
             i.stats.status_received += 1;
             if sample.phase == PHASE_FINISHED {
@@ -342,10 +349,6 @@ fn ingest(
 mod flag_tests {
     #[test]
     fn every_flag_has_a_help_line() {
-        let cmd = <super::Args as clap::CommandFactory>::command();
-        assert_eq!(
-            cli_support::docs::undocumented_flags(&cmd),
-            Vec::<String>::new()
-        );
+        cli_support::docs::assert_flags_documented::<super::Args>();
     }
 }

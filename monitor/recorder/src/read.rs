@@ -1,17 +1,52 @@
 //! Reading a recording back (for `estimator replay --input FILE.mcap`, `sensor-emulator --replay
-//! FILE.mcap` and the tests): plain `mcap` + serde_json, no async runtime. The file is read into
-//! memory whole (a 10 s run at 1 kHz with two estimators is a few MB of zstd chunks).
+//! FILE.mcap`, `recorder-export` and the tests): plain `mcap` (its sans-io linear reader) +
+//! serde_json, no async runtime.
+//!
+//! A recording is untrusted input, so reading it is bounded whatever the file says: the file is
+//! streamed (never read into memory whole; each read is at most [`READ_BLOCK_BYTES`]), no record
+//! may be longer than [`MAX_RECORD_BYTES`] (the `mcap` reader's `record_length_limit`, which also
+//! bounds what a chunk's decompression buffers), no message longer than [`MAX_MESSAGE_BYTES`], at
+//! most [`MAX_CHANNELS`] channels with topics of at most [`MAX_TOPIC_BYTES`], and one read keeps at
+//! most [`MAX_MESSAGES`] messages and [`MAX_KEPT_BYTES`] bytes of their JSON. Going past a limit is
+//! a [`ReadError::Limit`] naming the file and the message index, never a panic or an allocation in
+//! proportion to a length field. The CRCs the file carries (chunks, data section; a CRC of 0 means
+//! none) are checked, so a corrupted recording is refused rather than replayed with other values.
 //!
 //! Messages are returned in publish order (log time, stable for equal times), whatever order the
-//! file holds them in. A message on a known topic that does not parse is an error naming the
-//! file, topic and MCAP sequence number; other topics are ignored.
+//! file holds them in. A message on a wanted topic that does not parse is an error naming the file,
+//! the message's index in the file (0-based, in file order), its MCAP sequence number and topic;
+//! other topics are skipped unparsed.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use crate::channels::{ESTIMATE_TOPIC_PREFIX, RADAR_TOPIC, STATUS_TOPIC, TRUTH_TOPIC};
+use mcap::records::op;
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+
+use crate::channels::{
+    ESTIMATE_TOPIC_PREFIX, RADAR_TOPIC, SCAN_TOPIC, STATUS_TOPIC, TRACKS_TOPIC_PREFIX,
+    TRUTH_SCAN_TOPIC, TRUTH_TOPIC,
+};
+use crate::multi::{RecordedScan, RecordedTrackList, RecordedTruthScan};
 use crate::records::{Record, RecordedEstimate, RecordedRadar, RecordedStatus, RecordedTruth};
 use crate::sink::METADATA_NAME;
+
+/// Longest record (the `mcap` reader's `record_length_limit`).
+pub const MAX_RECORD_BYTES: usize = 64 << 20;
+/// Longest message (a scan of `pipeline_ipc::slices::MAX_SLICE_LEN` detections is about 3 MB of
+/// JSON).
+pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
+/// Most messages one read keeps (2.8 h of radar at 1 kHz).
+pub const MAX_MESSAGES: usize = 10_000_000;
+/// Most bytes of JSON one read keeps (the parsed values take about as much).
+pub const MAX_KEPT_BYTES: u64 = 2 << 30;
+/// Most channels a file may define.
+pub const MAX_CHANNELS: usize = 4096;
+/// Longest topic.
+pub const MAX_TOPIC_BYTES: usize = 1024;
+/// Most bytes handed to the reader per read call.
+pub const READ_BLOCK_BYTES: usize = 1 << 20;
 
 /// Why a recording could not be read.
 #[derive(Debug, thiserror::Error)]
@@ -21,27 +56,222 @@ pub enum ReadError {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("'{path}' is not a readable MCAP file: {source}")]
+    #[error("'{path}' is not a readable MCAP file (after {messages} messages): {source}")]
     Mcap {
         path: PathBuf,
+        /// Messages read before the failure.
+        messages: u64,
         source: mcap::McapError,
     },
-    #[error("'{path}': message {sequence} on '{topic}' is not a {schema}: {source}")]
+    #[error(
+        "'{path}': message #{index} (MCAP sequence {sequence}) on '{topic}' is not a {schema}: {source}"
+    )]
     Message {
         path: PathBuf,
+        /// 0-based index of the message in the file.
+        index: u64,
         topic: String,
         sequence: u32,
         schema: &'static str,
         source: serde_json::Error,
     },
+    #[error("'{path}': {what} (at message #{index})")]
+    Limit {
+        path: PathBuf,
+        index: u64,
+        what: String,
+    },
 }
 
-/// The whole file.
-fn load(path: &Path) -> Result<Vec<u8>, ReadError> {
-    std::fs::read(path).map_err(|source| ReadError::Io {
+/// One message as the file holds it.
+struct RawMessage<'a> {
+    /// 0-based index in the file.
+    index: u64,
+    topic: &'a str,
+    sequence: u32,
+    log_time: u64,
+    data: &'a [u8],
+}
+
+/// What [`visit`] hands to its callback.
+enum Visit<'a> {
+    Message(RawMessage<'a>),
+    Metadata(mcap::records::Metadata),
+}
+
+/// Streams every message (with its topic) and metadata record of `path` to `on`, bounded as the
+/// module docs say.
+fn visit(
+    path: &Path,
+    mut on: impl FnMut(Visit<'_>) -> Result<(), ReadError>,
+) -> Result<(), ReadError> {
+    let io_err = |source| ReadError::Io {
         path: path.to_path_buf(),
         source,
-    })
+    };
+    let mut file = std::fs::File::open(path).map_err(io_err)?;
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_record_length_limit(MAX_RECORD_BYTES)
+            .with_validate_chunk_crcs(true)
+            .with_validate_data_section_crc(true),
+    );
+    let mut topics: HashMap<u16, String> = HashMap::new();
+    let mut index = 0u64;
+    let mcap_err = |messages: u64, source| ReadError::Mcap {
+        path: path.to_path_buf(),
+        messages,
+        source,
+    };
+    let limit = |index: u64, what: String| ReadError::Limit {
+        path: path.to_path_buf(),
+        index,
+        what,
+    };
+    while let Some(event) = reader.next_event() {
+        match event.map_err(|e| mcap_err(index, e))? {
+            LinearReadEvent::ReadRequest(need) => {
+                let block = reader.insert(need.clamp(1, READ_BLOCK_BYTES));
+                let n = loop {
+                    match file.read(block) {
+                        Ok(n) => break n,
+                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                        Err(e) => return Err(io_err(e)),
+                    }
+                };
+                reader.notify_read(n);
+            }
+            LinearReadEvent::Record { opcode, data } => match opcode {
+                op::CHANNEL => {
+                    let mcap::records::Record::Channel(ch) =
+                        mcap::parse_record(opcode, data).map_err(|e| mcap_err(index, e))?
+                    else {
+                        continue;
+                    };
+                    if ch.topic.len() > MAX_TOPIC_BYTES {
+                        return Err(limit(
+                            index,
+                            format!(
+                                "channel {} has a topic of {} bytes (at most {MAX_TOPIC_BYTES})",
+                                ch.id,
+                                ch.topic.len()
+                            ),
+                        ));
+                    }
+                    if !topics.contains_key(&ch.id) && topics.len() >= MAX_CHANNELS {
+                        return Err(limit(index, format!("more than {MAX_CHANNELS} channels")));
+                    }
+                    topics.insert(ch.id, ch.topic);
+                }
+                op::MESSAGE => {
+                    let mcap::records::Record::Message { header, data } =
+                        mcap::parse_record(opcode, data).map_err(|e| mcap_err(index, e))?
+                    else {
+                        continue;
+                    };
+                    let Some(topic) = topics.get(&header.channel_id) else {
+                        return Err(limit(
+                            index,
+                            format!(
+                                "the message is on channel {}, which no Channel record defines",
+                                header.channel_id
+                            ),
+                        ));
+                    };
+                    if data.len() > MAX_MESSAGE_BYTES {
+                        return Err(limit(
+                            index,
+                            format!(
+                                "a message of {} bytes on '{topic}' (at most {MAX_MESSAGE_BYTES})",
+                                data.len()
+                            ),
+                        ));
+                    }
+                    on(Visit::Message(RawMessage {
+                        index,
+                        topic,
+                        sequence: header.sequence,
+                        log_time: header.log_time,
+                        data: &data,
+                    }))?;
+                    index += 1;
+                }
+                op::METADATA => {
+                    if let mcap::records::Record::Metadata(m) =
+                        mcap::parse_record(opcode, data).map_err(|e| mcap_err(index, e))?
+                    {
+                        on(Visit::Metadata(m))?;
+                    }
+                }
+                _ => {}
+            },
+        }
+    }
+    Ok(())
+}
+
+/// Messages kept by one read, with the bounds of the module docs.
+struct Kept<T> {
+    items: Vec<(u64, T)>,
+}
+
+impl<T> Kept<T> {
+    fn new() -> Self {
+        Self { items: Vec::new() }
+    }
+
+    /// Parses `m` as `T` and keeps it.
+    fn keep(&mut self, path: &Path, m: &RawMessage<'_>, total: &mut Budget) -> Result<(), ReadError>
+    where
+        T: Record,
+    {
+        total.take(path, m)?;
+        let value = serde_json::from_slice::<T>(m.data).map_err(|source| ReadError::Message {
+            path: path.to_path_buf(),
+            index: m.index,
+            topic: m.topic.to_string(),
+            sequence: m.sequence,
+            schema: T::SCHEMA_NAME,
+            source,
+        })?;
+        self.items.push((m.log_time, value));
+        Ok(())
+    }
+
+    /// The values in publish order (log time, stable).
+    fn sorted(mut self) -> Vec<T> {
+        self.items.sort_by_key(|(t, _)| *t);
+        self.items.into_iter().map(|(_, v)| v).collect()
+    }
+}
+
+/// What one read has kept so far, across topics.
+#[derive(Default)]
+struct Budget {
+    messages: usize,
+    bytes: u64,
+}
+
+impl Budget {
+    fn take(&mut self, path: &Path, m: &RawMessage<'_>) -> Result<(), ReadError> {
+        self.messages += 1;
+        self.bytes += m.data.len() as u64;
+        if self.messages > MAX_MESSAGES {
+            return Err(ReadError::Limit {
+                path: path.to_path_buf(),
+                index: m.index,
+                what: format!("more than {MAX_MESSAGES} messages to keep"),
+            });
+        }
+        if self.bytes > MAX_KEPT_BYTES {
+            return Err(ReadError::Limit {
+                path: path.to_path_buf(),
+                index: m.index,
+                what: format!("more than {MAX_KEPT_BYTES} bytes of messages to keep"),
+            });
+        }
+        Ok(())
+    }
 }
 
 /// Every message whose topic `wanted` accepts, parsed as `T`, in publish order.
@@ -49,29 +279,13 @@ pub fn read_topic<T: Record>(
     path: &Path,
     wanted: impl Fn(&str) -> bool,
 ) -> Result<Vec<T>, ReadError> {
-    let bytes = load(path)?;
-    let mcap_err = |source| ReadError::Mcap {
-        path: path.to_path_buf(),
-        source,
-    };
-    let mut out: Vec<(u64, T)> = Vec::new();
-    for message in mcap::MessageStream::new(&bytes).map_err(mcap_err)? {
-        let message = message.map_err(mcap_err)?;
-        if !wanted(&message.channel.topic) {
-            continue;
-        }
-        let value =
-            serde_json::from_slice::<T>(&message.data).map_err(|source| ReadError::Message {
-                path: path.to_path_buf(),
-                topic: message.channel.topic.clone(),
-                sequence: message.sequence,
-                schema: T::SCHEMA_NAME,
-                source,
-            })?;
-        out.push((message.log_time, value));
-    }
-    out.sort_by_key(|(t, _)| *t);
-    Ok(out.into_iter().map(|(_, v)| v).collect())
+    let mut kept = Kept::<T>::new();
+    let mut budget = Budget::default();
+    visit(path, |v| match v {
+        Visit::Message(m) if wanted(m.topic) => kept.keep(path, &m, &mut budget),
+        _ => Ok(()),
+    })?;
+    Ok(kept.sorted())
 }
 
 /// The radar samples (`/radar`) in publish order.
@@ -95,25 +309,91 @@ pub fn read_status_mcap(path: impl AsRef<Path>) -> Result<Vec<RecordedStatus>, R
     read_topic(path.as_ref(), |t| t == STATUS_TOPIC)
 }
 
+/// The scans (`/scan`) in publish order.
+pub fn read_scans_mcap(path: impl AsRef<Path>) -> Result<Vec<RecordedScan>, ReadError> {
+    read_topic(path.as_ref(), |t| t == SCAN_TOPIC)
+}
+
+/// The truth scans (`/truth_scan`) in publish order.
+pub fn read_truth_scans_mcap(path: impl AsRef<Path>) -> Result<Vec<RecordedTruthScan>, ReadError> {
+    read_topic(path.as_ref(), |t| t == TRUTH_SCAN_TOPIC)
+}
+
+/// The track lists of every tracker (`/tracks/<name>`) in publish order; `name` tells them apart.
+pub fn read_track_lists_mcap(path: impl AsRef<Path>) -> Result<Vec<RecordedTrackList>, ReadError> {
+    read_topic(path.as_ref(), |t| t.starts_with(TRACKS_TOPIC_PREFIX))
+}
+
+/// What a replay needs from a recording, read in one pass: the radar samples, the truth and the
+/// emulator's status messages, each in publish order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RecordedRun {
+    pub radar: Vec<RecordedRadar>,
+    pub truth: Vec<RecordedTruth>,
+    pub status: Vec<RecordedStatus>,
+}
+
+impl RecordedRun {
+    /// The radar rate of the recorded run (its emulator's status), if recorded and plausible
+    /// (finite, in (0, 100000] Hz).
+    pub fn rate_hz(&self) -> Option<f64> {
+        self.status
+            .iter()
+            .map(|s| s.rate_hz)
+            .find(|r| r.is_finite() && *r > 0.0 && *r <= 100_000.0)
+    }
+
+    /// The scenario name of the recorded run (its emulator's status), if recorded and not empty.
+    pub fn scenario(&self) -> Option<&str> {
+        self.status
+            .iter()
+            .map(|s| s.scenario.as_str())
+            .find(|s| !s.is_empty())
+    }
+}
+
+/// Reads `/radar`, `/truth` and `/emulator/status` of `path` in one pass.
+pub fn read_run_mcap(path: impl AsRef<Path>) -> Result<RecordedRun, ReadError> {
+    let path = path.as_ref();
+    let mut radar = Kept::<RecordedRadar>::new();
+    let mut truth = Kept::<RecordedTruth>::new();
+    let mut status = Kept::<RecordedStatus>::new();
+    let mut budget = Budget::default();
+    visit(path, |v| match v {
+        Visit::Message(m) if m.topic == RADAR_TOPIC => radar.keep(path, &m, &mut budget),
+        Visit::Message(m) if m.topic == TRUTH_TOPIC => truth.keep(path, &m, &mut budget),
+        Visit::Message(m) if m.topic == STATUS_TOPIC => status.keep(path, &m, &mut budget),
+        _ => Ok(()),
+    })?;
+    Ok(RecordedRun {
+        radar: radar.sorted(),
+        truth: truth.sorted(),
+        status: status.sorted(),
+    })
+}
+
 /// The recorder's metadata record (`ycoo.recorder`: run id, counts received, dropped and
 /// written), empty if the file has none.
 pub fn read_recorder_metadata(
     path: impl AsRef<Path>,
 ) -> Result<BTreeMap<String, String>, ReadError> {
-    let path = path.as_ref();
-    let bytes = load(path)?;
-    let mcap_err = |source| ReadError::Mcap {
-        path: path.to_path_buf(),
-        source,
-    };
-    let Some(summary) = mcap::Summary::read(&bytes).map_err(mcap_err)? else {
-        return Ok(BTreeMap::new());
-    };
-    for index in summary.metadata_indexes.iter() {
-        if index.name == METADATA_NAME {
-            let record = mcap::read::metadata(&bytes, index).map_err(mcap_err)?;
-            return Ok(record.metadata);
+    let mut found = BTreeMap::new();
+    visit(path.as_ref(), |v| {
+        if let Visit::Metadata(m) = v {
+            if m.name == METADATA_NAME {
+                found = m.metadata;
+            }
         }
-    }
-    Ok(BTreeMap::new())
+        Ok(())
+    })?;
+    Ok(found)
+}
+
+/// Whether the file at `path` starts with the MCAP magic bytes (`\x89MCAP0\r\n`); `false` for a
+/// file that cannot be read or is shorter.
+pub fn has_mcap_magic(path: impl AsRef<Path>) -> bool {
+    let mut head = [0u8; 8];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok_and(|()| head == mcap::MAGIC)
 }

@@ -26,7 +26,7 @@ pub trait Record: Serialize + DeserializeOwned + JsonSchema {
 }
 
 /// Non-finite floats as `null` (JSON has no NaN), `null` read back as NaN.
-mod nan_as_null {
+pub(crate) mod nan_as_null {
     use serde::{Deserialize, Deserializer, Serializer};
 
     pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {

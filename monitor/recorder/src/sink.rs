@@ -20,18 +20,23 @@ use crate::RecorderError;
 /// The name of the MCAP metadata record the recorder writes at the end (counts and drops).
 pub const METADATA_NAME: &str = "ycoo.recorder";
 
+/// One encoded message, as the writer hands it to each sink.
+#[derive(Debug, Clone, Copy)]
+pub struct Message<'a> {
+    /// The sink's id of the channel ([`Sink::add_channel`]).
+    pub channel_id: u32,
+    pub log_time_ns: u64,
+    pub publish_time_ns: u64,
+    /// The encoded message (JSON).
+    pub data: &'a [u8],
+}
+
 /// A destination of the recording's messages.
 pub trait Sink: Send {
     /// Registers `spec`; returns the sink's id for it.
     fn add_channel(&mut self, spec: &ChannelSpec) -> Result<u32, RecorderError>;
-    /// Logs one encoded message on channel `id` (times in ns).
-    fn log(
-        &mut self,
-        id: u32,
-        log_time_ns: u64,
-        publish_time_ns: u64,
-        data: &[u8],
-    ) -> Result<(), RecorderError>;
+    /// Logs one encoded message.
+    fn log(&mut self, message: Message<'_>) -> Result<(), RecorderError>;
     /// Ends the sink; `metadata` is the run's summary (the MCAP metadata record).
     fn finish(self: Box<Self>, metadata: &BTreeMap<String, String>) -> Result<(), RecorderError>;
 }
@@ -85,22 +90,16 @@ impl Sink for McapSink {
         Ok(u32::from(id))
     }
 
-    fn log(
-        &mut self,
-        id: u32,
-        log_time_ns: u64,
-        publish_time_ns: u64,
-        data: &[u8],
-    ) -> Result<(), RecorderError> {
+    fn log(&mut self, message: Message<'_>) -> Result<(), RecorderError> {
         self.sequence = self.sequence.wrapping_add(1);
         let header = MessageHeader {
-            channel_id: u16::try_from(id).unwrap_or(u16::MAX),
+            channel_id: u16::try_from(message.channel_id).unwrap_or(u16::MAX),
             sequence: self.sequence,
-            log_time: log_time_ns,
-            publish_time: publish_time_ns,
+            log_time: message.log_time_ns,
+            publish_time: message.publish_time_ns,
         };
         self.writer
-            .write_to_known_channel(&header, data)
+            .write_to_known_channel(&header, message.data)
             .map_err(|e| self.err(e))
     }
 

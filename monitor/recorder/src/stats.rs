@@ -1,9 +1,12 @@
 //! What the subscriber loop counts: samples received per stream, seqs missing between two
 //! received ones (an overflowed subscriber buffer, or samples never published: an emulator's
 //! injected silence or restart looks the same from here), and samples dropped because the
-//! writer's channel was full. Printed at the end and written as the MCAP metadata record.
+//! writer's channel was full (or, for scans, truth scans and track lists, its element budget
+//! was spent). Printed at the end and written as the MCAP metadata record.
 
 use std::collections::BTreeMap;
+
+use crate::writer::KINDS;
 
 /// Received samples and seq gaps of one stream (seqs should rise by 1).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -40,6 +43,14 @@ pub struct IngestStats {
     pub status_received: u64,
     /// Per estimator name.
     pub estimates: BTreeMap<String, SeqCounter>,
+    /// Multi-target scans.
+    pub scans: SeqCounter,
+    pub truth_scans: SeqCounter,
+    /// Per tracker name.
+    pub tracks: BTreeMap<String, SeqCounter>,
+    /// Track lists not recorded because their tracker name was one too many
+    /// (`crate::taps::MAX_TRACKER_NAMES`).
+    pub tracker_names_refused: u64,
     /// Samples not handed to the writer because its channel was full, per stream kind.
     pub dropped_queue_full: BTreeMap<&'static str, u64>,
 }
@@ -53,6 +64,14 @@ impl IngestStats {
         self.radar.missing
             + self.truth.missing
             + self.estimates.values().map(|c| c.missing).sum::<u64>()
+            + self.scans.missing
+            + self.truth_scans.missing
+            + self.tracks.values().map(|c| c.missing).sum::<u64>()
+    }
+
+    /// Whether anything of a multi-target run came.
+    pub fn saw_scans(&self) -> bool {
+        self.scans.received > 0 || self.truth_scans.received > 0 || !self.tracks.is_empty()
     }
 
     /// The counts as flat `key = value` pairs (the MCAP metadata record).
@@ -61,21 +80,35 @@ impl IngestStats {
         let mut put = |k: String, v: u64| {
             m.insert(k, v.to_string());
         };
-        for (name, c) in [("radar", &self.radar), ("truth", &self.truth)]
+        let fixed = [
+            ("radar".to_string(), &self.radar),
+            ("truth".to_string(), &self.truth),
+        ];
+        let scans = [
+            ("scan".to_string(), &self.scans),
+            ("truth_scan".to_string(), &self.truth_scans),
+        ];
+        let estimates = self
+            .estimates
+            .iter()
+            .map(|(n, c)| (format!("estimate/{n}"), c));
+        let tracks = self.tracks.iter().map(|(n, c)| (format!("tracks/{n}"), c));
+        let multi = self.saw_scans();
+        for (key, c) in fixed
             .into_iter()
-            .chain(self.estimates.iter().map(|(n, c)| (n.as_str(), c)))
+            .chain(estimates)
+            .chain(scans.into_iter().filter(|_| multi))
+            .chain(tracks)
         {
-            let key = if name == "radar" || name == "truth" {
-                name.to_string()
-            } else {
-                format!("estimate/{name}")
-            };
             put(format!("received.{key}"), c.received);
             put(format!("missing_seqs.{key}"), c.missing);
             put(format!("not_increasing.{key}"), c.not_increasing);
         }
         put("received.status".into(), self.status_received);
-        for kind in ["radar", "truth", "estimate", "status"] {
+        if self.tracker_names_refused > 0 {
+            put("tracker_names_refused".into(), self.tracker_names_refused);
+        }
+        for kind in KINDS {
             put(
                 format!("dropped_queue_full.{kind}"),
                 self.dropped_queue_full.get(kind).copied().unwrap_or(0),
@@ -105,6 +138,30 @@ impl IngestStats {
             self.dropped_queue_full.get("truth").copied().unwrap_or(0),
             self.dropped_queue_full.get("estimate").copied().unwrap_or(0),
             self.dropped_queue_full.get("status").copied().unwrap_or(0),
+        ) + &self.scan_summary()
+    }
+
+    /// The multi-target line of [`IngestStats::summary`] (empty without scans).
+    fn scan_summary(&self) -> String {
+        if !self.saw_scans() {
+            return String::new();
+        }
+        let lists: Vec<String> = self
+            .tracks
+            .iter()
+            .map(|(n, c)| format!("{n} {} (missing {})", c.received, c.missing))
+            .collect();
+        let dropped: u64 = ["scan", "truth_scan", "tracks"]
+            .iter()
+            .map(|k| self.dropped_queue_full.get(k).copied().unwrap_or(0))
+            .sum();
+        format!(
+            "scans {} (missing seqs {}), truth scans {} (missing seqs {}), track lists: {}; dropped {dropped}\n",
+            self.scans.received,
+            self.scans.missing,
+            self.truth_scans.received,
+            self.truth_scans.missing,
+            if lists.is_empty() { "none".to_string() } else { lists.join(", ") },
         )
     }
 }

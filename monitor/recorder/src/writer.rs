@@ -2,21 +2,76 @@
 //! them to every [`Sink`]. It runs on the recorder's writer thread, behind the bounded channel
 //! that decouples it from the subscriber loop, so encoding, compression and disk never delay the
 //! intake.
+//!
+//! The multi-target samples (scans, truth scans, track lists) carry their elements copied out of
+//! shared memory in a [`Slice`], which counts them against the intake's element budget until the
+//! writer has written them (so the channel's memory is bounded in elements, not only in samples).
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 
 use serde::Serialize;
 use shared_types::payload::{
-    decode_name, EmulatorStatus, Estimate, RadarSample, TruthSample, NAME_LEN,
+    decode_name, Detection, EmulatorStatus, Estimate, RadarSample, ScanHeader, TrackEntry,
+    TrackListHeader, TruthSample, TruthScanHeader, TruthVehicle, NAME_LEN,
 };
 
 use crate::channels::{self, ChannelSpec};
+use crate::multi::{PosesInFrame, RecordedScan, RecordedTrackList, RecordedTruthScan};
 use crate::records::{PoseInFrame, RecordedEstimate, RecordedRadar, RecordedStatus, RecordedTruth};
-use crate::sink::Sink;
+use crate::sink::{Message, Sink};
 use crate::RecorderError;
 
+/// The elements of one header + slice sample, copied out of shared memory, and how many the copy
+/// left out (beyond `pipeline_ipc::slices::MAX_SLICE_LEN`). While it lives, its length is counted
+/// in the element budget it was taken from (see [`Slice::budgeted`]).
+#[derive(Debug)]
+pub struct Slice<T> {
+    items: Vec<T>,
+    cut: u64,
+    budget: Option<Arc<AtomicUsize>>,
+}
+
+impl<T> Slice<T> {
+    /// Elements not counted in any budget.
+    pub fn new(items: Vec<T>, cut: u64) -> Self {
+        Self {
+            items,
+            cut,
+            budget: None,
+        }
+    }
+
+    /// Elements already added to `budget`; dropping the slice takes them out again.
+    pub fn budgeted(items: Vec<T>, cut: u64, budget: Arc<AtomicUsize>) -> Self {
+        Self {
+            items,
+            cut,
+            budget: Some(budget),
+        }
+    }
+
+    pub fn items(&self) -> &[T] {
+        &self.items
+    }
+
+    /// Elements the copy left out.
+    pub fn cut(&self) -> u64 {
+        self.cut
+    }
+}
+
+impl<T> Drop for Slice<T> {
+    fn drop(&mut self) {
+        if let Some(b) = &self.budget {
+            b.fetch_sub(self.items.len(), Ordering::AcqRel);
+        }
+    }
+}
+
 /// One sample taken from shared memory, with the CLOCK_MONOTONIC time the recorder took it.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug)]
 pub enum Sample {
     Radar {
         sample: RadarSample,
@@ -34,17 +89,47 @@ pub enum Sample {
         sample: EmulatorStatus,
         recorded_ns: u64,
     },
+    Scan {
+        header: ScanHeader,
+        detections: Slice<Detection>,
+        recorded_ns: u64,
+    },
+    TruthScan {
+        header: TruthScanHeader,
+        vehicles: Slice<TruthVehicle>,
+        recorded_ns: u64,
+    },
+    Tracks {
+        header: TrackListHeader,
+        /// The tracker's name, decoded from the header.
+        name: Arc<str>,
+        tracks: Slice<TrackEntry>,
+        recorded_ns: u64,
+    },
 }
 
+/// The stream kinds, the keys of the drop counters (see [`Sample::kind`]).
+pub const KINDS: [&str; 7] = [
+    "radar",
+    "truth",
+    "estimate",
+    "status",
+    "scan",
+    "truth_scan",
+    "tracks",
+];
+
 impl Sample {
-    /// The stream it belongs to (`radar`, `truth`, `estimate`, `status`): the key of the drop
-    /// counters.
+    /// The stream it belongs to (one of [`KINDS`]): the key of the drop counters.
     pub fn kind(&self) -> &'static str {
         match self {
-            Sample::Radar { .. } => "radar",
-            Sample::Truth { .. } => "truth",
-            Sample::Estimate { .. } => "estimate",
-            Sample::Status { .. } => "status",
+            Sample::Radar { .. } => KINDS[0],
+            Sample::Truth { .. } => KINDS[1],
+            Sample::Estimate { .. } => KINDS[2],
+            Sample::Status { .. } => KINDS[3],
+            Sample::Scan { .. } => KINDS[4],
+            Sample::TruthScan { .. } => KINDS[5],
+            Sample::Tracks { .. } => KINDS[6],
         }
     }
 }
@@ -54,6 +139,47 @@ const RADAR_TIMES: usize = 4096;
 /// Truth samples held until their radar sample arrives (the intake can take a truth sample of a
 /// tick before that tick's radar sample: both are published between two of its drains).
 const PENDING_TRUTH: usize = 1024;
+/// Scan publish times kept to time-stamp the truth scan of the same seq.
+const SCAN_TIMES: usize = 256;
+/// Truth scans held until their scan arrives (as [`PENDING_TRUTH`]).
+const PENDING_TRUTH_SCANS: usize = 16;
+
+/// The publish times of the latest seqs of a stream (a ring), to time-stamp what the emulator
+/// publishes right after it with the same seq.
+struct PublishTimes {
+    ring: Vec<(u64, u64)>,
+    last_seq: Option<u64>,
+}
+
+impl PublishTimes {
+    fn new(len: usize) -> Self {
+        Self {
+            ring: vec![(u64::MAX, 0); len],
+            last_seq: None,
+        }
+    }
+
+    fn slot(&self, seq: u64) -> usize {
+        (seq % self.ring.len() as u64) as usize
+    }
+
+    fn record(&mut self, seq: u64, publish_ns: u64) {
+        let i = self.slot(seq);
+        self.ring[i] = (seq, publish_ns);
+        self.last_seq = Some(self.last_seq.map_or(seq, |l| l.max(seq)));
+    }
+
+    fn get(&self, seq: u64) -> Option<u64> {
+        let (s, ns) = self.ring[self.slot(seq)];
+        (s == seq).then_some(ns)
+    }
+
+    /// A follower of `seq` that should wait for its leader: newer than any leader seen, and no
+    /// leader time known.
+    fn should_wait(&self, seq: u64) -> bool {
+        self.last_seq.is_none_or(|l| seq > l) && self.get(seq).is_none()
+    }
+}
 
 struct Channel {
     spec: ChannelSpec,
@@ -75,9 +201,12 @@ pub struct Writer {
     channels: Vec<Channel>,
     by_topic: HashMap<String, usize>,
     estimators: HashMap<[u8; NAME_LEN], EstimatorChannels>,
-    radar_times: Vec<(u64, u64)>,
-    last_radar_seq: Option<u64>,
+    trackers: HashMap<[u8; NAME_LEN], EstimatorChannels>,
+    radar_times: PublishTimes,
     pending_truth: VecDeque<(TruthSample, u64)>,
+    scan_times: PublishTimes,
+    /// Built without the scan's publish time, filled in when it is written.
+    pending_truth_scans: VecDeque<RecordedTruthScan>,
     buf: Vec<u8>,
 }
 
@@ -101,9 +230,11 @@ impl Writer {
             channels: Vec::new(),
             by_topic: HashMap::new(),
             estimators: HashMap::new(),
-            radar_times: vec![(u64::MAX, 0); RADAR_TIMES],
-            last_radar_seq: None,
+            trackers: HashMap::new(),
+            radar_times: PublishTimes::new(RADAR_TIMES),
             pending_truth: VecDeque::new(),
+            scan_times: PublishTimes::new(SCAN_TIMES),
+            pending_truth_scans: VecDeque::new(),
             buf: Vec::with_capacity(1024),
         };
         for spec in channels::fixed() {
@@ -144,7 +275,12 @@ impl Writer {
         let channel = &mut self.channels[index];
         channel.messages += 1;
         for (sink, &id) in self.sinks.iter_mut().zip(&channel.ids) {
-            sink.log(id, log_time_ns, publish_time_ns, &self.buf)?;
+            sink.log(Message {
+                channel_id: id,
+                log_time_ns,
+                publish_time_ns,
+                data: &self.buf,
+            })?;
         }
         Ok(())
     }
@@ -153,19 +289,127 @@ impl Writer {
         self.by_topic[topic]
     }
 
-    /// Writes the messages of one sample.
+    /// Writes the messages of one sample (a slice's elements leave the budget when the caller
+    /// drops the sample).
     pub fn write(&mut self, sample: &Sample) -> Result<(), RecorderError> {
+        match sample {
+            Sample::Scan {
+                header,
+                detections,
+                recorded_ns,
+            } => self.write_scan(header, detections, *recorded_ns),
+            Sample::TruthScan {
+                header,
+                vehicles,
+                recorded_ns,
+            } => {
+                let rec = RecordedTruthScan::from_wire(
+                    header,
+                    vehicles.items(),
+                    vehicles.cut(),
+                    None,
+                    *recorded_ns,
+                );
+                if self.scan_times.should_wait(header.seq) {
+                    if self.pending_truth_scans.len() == PENDING_TRUTH_SCANS {
+                        if let Some(old) = self.pending_truth_scans.pop_front() {
+                            self.write_truth_scan(old)?;
+                        }
+                    }
+                    self.pending_truth_scans.push_back(rec);
+                    return Ok(());
+                }
+                self.write_truth_scan(rec)
+            }
+            Sample::Tracks {
+                header,
+                name,
+                tracks,
+                recorded_ns,
+            } => self.write_tracks(header, name, tracks, *recorded_ns),
+            other => self.write_fixed(other),
+        }
+    }
+
+    /// Writes a scan and then the truth scans that waited for it.
+    fn write_scan(
+        &mut self,
+        header: &ScanHeader,
+        detections: &Slice<Detection>,
+        recorded_ns: u64,
+    ) -> Result<(), RecorderError> {
+        self.scan_times.record(header.seq, header.publish_ns);
+        let t = header.publish_ns;
+        let ch = self.channel(channels::scan())?;
+        let rec =
+            RecordedScan::from_wire(header, detections.items(), detections.cut(), recorded_ns);
+        self.log(ch, t, t, &rec)?;
+        let poses = PosesInFrame::planar(t, rec.detections.iter().map(|d| (d.x_m, d.y_m, 0.0)));
+        let ch = self.channel(channels::scan_poses())?;
+        self.log(ch, t, t, &poses)?;
+        while self
+            .pending_truth_scans
+            .front()
+            .is_some_and(|r| r.seq <= header.seq)
+        {
+            if let Some(rec) = self.pending_truth_scans.pop_front() {
+                self.write_truth_scan(rec)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes a truth scan, time-stamped with its scan's publish time when known (else with its
+    /// receipt time).
+    fn write_truth_scan(&mut self, mut rec: RecordedTruthScan) -> Result<(), RecorderError> {
+        rec.scan_publish_ns = self.scan_times.get(rec.seq);
+        let t = rec.scan_publish_ns.unwrap_or(rec.recorded_ns);
+        let ch = self.channel(channels::truth_scan())?;
+        self.log(ch, t, t, &rec)?;
+        let poses = PosesInFrame::planar(t, rec.vehicles.iter().map(|v| (v.x_m, v.y_m, v.psi_rad)));
+        let ch = self.channel(channels::truth_scan_poses())?;
+        self.log(ch, t, t, &poses)
+    }
+
+    fn write_tracks(
+        &mut self,
+        header: &TrackListHeader,
+        name: &str,
+        tracks: &Slice<TrackEntry>,
+        recorded_ns: u64,
+    ) -> Result<(), RecorderError> {
+        let chans = match self.trackers.get(&header.name) {
+            Some(c) => *c,
+            None => {
+                let c = EstimatorChannels {
+                    estimate: self.channel(channels::tracks(name))?,
+                    pose: self.channel(channels::tracks_poses(name))?,
+                };
+                self.trackers.insert(header.name, c);
+                c
+            }
+        };
+        let t = header.publish_ns;
+        let rec = RecordedTrackList::from_wire(
+            header,
+            name.to_string(),
+            tracks.items(),
+            tracks.cut(),
+            recorded_ns,
+        );
+        self.log(chans.estimate, t, t, &rec)?;
+        let poses = PosesInFrame::planar(t, rec.tracks.iter().map(|e| (e.x_m, e.y_m, e.psi_rad)));
+        self.log(chans.pose, t, t, &poses)
+    }
+
+    /// Writes the messages of a fixed-size sample.
+    fn write_fixed(&mut self, sample: &Sample) -> Result<(), RecorderError> {
         match *sample {
             Sample::Radar {
                 sample,
                 recorded_ns,
             } => {
-                self.radar_times[(sample.seq % RADAR_TIMES as u64) as usize] =
-                    (sample.seq, sample.publish_ns);
-                self.last_radar_seq = Some(
-                    self.last_radar_seq
-                        .map_or(sample.seq, |l| l.max(sample.seq)),
-                );
+                self.radar_times.record(sample.seq, sample.publish_ns);
                 let ch = self.fixed(channels::RADAR_TOPIC);
                 let rec = RecordedRadar::from_wire(&sample, recorded_ns);
                 self.log(ch, sample.publish_ns, sample.publish_ns, &rec)?;
@@ -183,8 +427,7 @@ impl Writer {
                 sample,
                 recorded_ns,
             } => {
-                let ahead = self.last_radar_seq.is_none_or(|l| sample.seq > l);
-                if ahead && self.radar_time(sample.seq).is_none() {
+                if self.radar_times.should_wait(sample.seq) {
                     if self.pending_truth.len() == PENDING_TRUTH {
                         if let Some((old, old_ns)) = self.pending_truth.pop_front() {
                             self.write_truth(&old, old_ns)?;
@@ -227,19 +470,15 @@ impl Writer {
                 let rec = RecordedStatus::from_wire(&sample, recorded_ns);
                 self.log(ch, recorded_ns, recorded_ns, &rec)
             }
+            // The slice samples are written by `write`.
+            Sample::Scan { .. } | Sample::TruthScan { .. } | Sample::Tracks { .. } => Ok(()),
         }
-    }
-
-    /// The publish time of radar sample `seq`, if it was seen recently.
-    fn radar_time(&self, seq: u64) -> Option<u64> {
-        let (s, ns) = self.radar_times[(seq % RADAR_TIMES as u64) as usize];
-        (s == seq).then_some(ns)
     }
 
     /// Writes a truth sample (and its pose), time-stamped with its radar sample's publish time
     /// when known, else with its receipt time.
     fn write_truth(&mut self, sample: &TruthSample, recorded_ns: u64) -> Result<(), RecorderError> {
-        let radar_ns = self.radar_time(sample.seq);
+        let radar_ns = self.radar_times.get(sample.seq);
         let time_ns = radar_ns.unwrap_or(recorded_ns);
         let rec = RecordedTruth::from_wire(sample, radar_ns, recorded_ns);
         let ch = self.fixed(channels::TRUTH_TOPIC);
@@ -251,10 +490,14 @@ impl Writer {
         Ok(())
     }
 
-    /// Writes the truth samples still waiting for their radar sample (at the end).
+    /// Writes the truth samples and truth scans still waiting for their radar sample or scan (at
+    /// the end).
     pub fn flush(&mut self) -> Result<(), RecorderError> {
         while let Some((truth, recorded_ns)) = self.pending_truth.pop_front() {
             self.write_truth(&truth, recorded_ns)?;
+        }
+        while let Some(rec) = self.pending_truth_scans.pop_front() {
+            self.write_truth_scan(rec)?;
         }
         Ok(())
     }

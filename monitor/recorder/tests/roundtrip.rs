@@ -23,6 +23,20 @@ fn radar(seq: u64) -> RadarSample {
     }
 }
 
+/// The truth at radar instant `seq`: at (1, 2), 3 m/s east.
+fn truth(seq: u64) -> TruthSample {
+    TruthSample {
+        seq,
+        t_sim_s: seq as f64 * 0.01,
+        x_m: 1.0,
+        y_m: 2.0,
+        v_mps: 3.0,
+        psi_rad: 0.0,
+        delta_f_rad: 0.0,
+        accel_mps2: 0.0,
+    }
+}
+
 fn estimate(name: &str, seq: u64) -> Estimate {
     let r = radar(seq);
     Estimate {
@@ -60,18 +74,8 @@ fn written_samples_read_back_equal_and_in_publish_order() -> anyhow::Result<()> 
             sample: radar(seq),
             recorded_ns: 7,
         })?;
-        let truth = TruthSample {
-            seq,
-            t_sim_s: seq as f64 * 0.01,
-            x_m: 1.0,
-            y_m: 2.0,
-            v_mps: 3.0,
-            psi_rad: 0.0,
-            delta_f_rad: 0.0,
-            accel_mps2: 0.0,
-        };
         w.write(&Sample::Truth {
-            sample: truth,
+            sample: truth(seq),
             recorded_ns: 8,
         })?;
         for name in ["ekf", "imm"] {
@@ -82,18 +86,8 @@ fn written_samples_read_back_equal_and_in_publish_order() -> anyhow::Result<()> 
         }
     }
     // The intake can take a tick's truth before its radar sample: it waits for it.
-    let truth4 = TruthSample {
-        seq: 4,
-        t_sim_s: 0.04,
-        x_m: 1.0,
-        y_m: 2.0,
-        v_mps: 3.0,
-        psi_rad: 0.0,
-        delta_f_rad: 0.0,
-        accel_mps2: 0.0,
-    };
     w.write(&Sample::Truth {
-        sample: truth4,
+        sample: truth(4),
         recorded_ns: 8,
     })?;
     w.write(&Sample::Radar {
@@ -102,7 +96,7 @@ fn written_samples_read_back_equal_and_in_publish_order() -> anyhow::Result<()> 
     })?;
     // A truth whose radar sample never comes is written at the end with its receipt time.
     w.write(&Sample::Truth {
-        sample: TruthSample { seq: 5, ..truth4 },
+        sample: TruthSample { seq: 5, ..truth(4) },
         recorded_ns: 99,
     })?;
     let written = w.written();

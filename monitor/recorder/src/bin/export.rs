@@ -1,0 +1,126 @@
+//! `recorder-export`: writes what a recording holds as CSV at full precision (every float in its
+//! shortest form that parses back to the same bits; NaN as `NaN`), so tools without an MCAP reader
+//! (and the determinism test) can compare values bit for bit:
+//!
+//! * `--radar`: `seq,t,x_meas,y_meas,flags`, one row per `/radar` message in publish order (a
+//!   measurement CSV that `estimator replay --input` reads: a dropout's position is NaN);
+//! * `--estimates NAME`: `seq,t,x,y,v,psi,delta_f,accel,w1,w2,w3,status`, one row per
+//!   `/estimate/NAME` message in publish order (after `seq`, the columns of `estimator replay`'s
+//!   output).
+//!
+//! The output appears whole (temporary file renamed at the end). Exit codes: 0 written, 1 failure,
+//! 2 bad input (an unreadable or malformed recording, a bad output path, an estimator the
+//! recording does not hold).
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use cli_support::atomic_file::AtomicFile;
+use cli_support::exit::BadInput;
+
+/// Writes a recording's radar samples or one estimator's estimates as CSV at full precision.
+#[derive(clap::Parser, Debug)]
+#[command(name = "recorder-export", version)]
+struct Args {
+    /// The recording (MCAP, as the recorder writes it).
+    #[arg(long, value_name = "FILE.mcap")]
+    input: PathBuf,
+    /// Where to write the CSV (appears whole at the end).
+    #[arg(long)]
+    output: PathBuf,
+    /// Export the radar samples (`/radar`).
+    #[arg(
+        long,
+        conflicts_with = "estimates",
+        required_unless_present = "estimates"
+    )]
+    radar: bool,
+    /// Export the estimates of this estimator (`/estimate/NAME`).
+    #[arg(long, value_name = "NAME")]
+    estimates: Option<String>,
+}
+
+fn main() -> ExitCode {
+    cli_support::process::main("recorder-export", &is_input_error, run)
+}
+
+/// A recording that cannot be read is the user's input at fault.
+fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
+    cause.is::<recorder::ReadError>()
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    let mut out = AtomicFile::create_checked(&args.output, &[&args.input])
+        .with_context(|| format!("creating --output {}", args.output.display()))?;
+    let rows = match &args.estimates {
+        Some(name) => {
+            let all = recorder::read_estimates_mcap(&args.input)?;
+            let mine: Vec<_> = all.iter().filter(|e| &e.name == name).collect();
+            if mine.is_empty() {
+                let mut names: Vec<&str> = all.iter().map(|e| e.name.as_str()).collect();
+                names.sort_unstable();
+                names.dedup();
+                return Err(BadInput(format!(
+                    "{}: no estimates of '{name}' (the recording has: {})",
+                    args.input.display(),
+                    if names.is_empty() {
+                        "none".to_string()
+                    } else {
+                        names.join(", ")
+                    }
+                ))
+                .into());
+            }
+            writeln!(out, "seq,t,x,y,v,psi,delta_f,accel,w1,w2,w3,status")?;
+            for e in &mine {
+                writeln!(
+                    out,
+                    "{},{},{},{},{},{},{},{},{},{},{},{}",
+                    e.seq,
+                    e.t_sim_s,
+                    e.x_m,
+                    e.y_m,
+                    e.v_mps,
+                    e.psi_rad,
+                    e.delta_f_rad,
+                    e.accel_mps2,
+                    e.weights[0],
+                    e.weights[1],
+                    e.weights[2],
+                    e.status
+                )?;
+            }
+            mine.len()
+        }
+        None => {
+            let radar = recorder::read_radar_mcap(&args.input)?;
+            writeln!(out, "seq,t,x_meas,y_meas,flags")?;
+            for r in &radar {
+                writeln!(
+                    out,
+                    "{},{},{},{},{}",
+                    r.seq, r.t_sim_s, r.x_m, r.y_m, r.flags
+                )?;
+            }
+            radar.len()
+        }
+    };
+    out.commit()
+        .with_context(|| format!("writing {}", args.output.display()))?;
+    eprintln!(
+        "recorder-export: {rows} rows from {} -> {}",
+        args.input.display(),
+        args.output.display()
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod flag_tests {
+    #[test]
+    fn every_flag_has_a_help_line() {
+        cli_support::docs::assert_flags_documented::<super::Args>();
+    }
+}
