@@ -6,8 +6,10 @@
 #                 [--csv FILE --init X,Y,V,PSI_RAD]
 #                 [--wait waitset|spin|predictive] [--histogram FILE] [--dt S] [--cpu-emulator N] [--cpu-monitor N]
 #                 [--cpu-estimators N] [--rt-priority P] [--profile release|debug] [--no-build]
+#                 [--record FILE.mcap] [--foxglove [--foxglove-port 8765]]
 #   launch/run.sh --scene S [--tracker-algo ekf|imm|ycoo-robust] [--tracker-threads K]
 #                 [--scene-rate-hz HZ] [--duration S] [--seed N] [--wait waitset|predictive] ...
+#   launch/run.sh --config FILE.toml [any flag above: it overrides the file]
 #
 # Multi-target (--scene): the emulator publishes the scene's scans (built-in crossing, highway,
 # scale-N, or a scenes-v1 file) at its radar rate, one tracker-run (--tracker-algo, default ekf)
@@ -27,6 +29,18 @@
 # removed, also on failure. An estimator entry is ALGO or NAME=ALGO. Output in
 # out/pipeline/<run-id>/ (--out): report.json, samples.csv, summary.txt, emulator.json, and
 # LABEL.log + LABEL.stdout per process (monitor, emulator, estimator-NAME).
+#
+# Recording (--record FILE.mcap) and the live view (--foxglove): the recorder (monitor/recorder)
+# starts before the emulator as one more radar subscriber (the emulator waits for it; with --scene
+# it records only the emulator's status and is not waited for: it does not subscribe to scans),
+# pinned to the monitor's CPU, and ends by itself after the emulator's end; the MCAP file appears
+# whole at the end and the summary says where it is. Its log is recorder.log.
+#
+# One pipeline file (--config FILE.toml, examples in launch/pipelines/): the source, radar,
+# estimators or trackers, scheduling, monitor and outputs of a run; keys and rules in
+# launch/ops/src/pipeline_file.rs. pipeline-launch checks the whole file before it creates or
+# starts anything (an error is FILE:LINE:COLUMN: key: message, exit 2); every flag given here
+# overrides the file, wherever it stands.
 #
 # Exit code: 0 when every process ended cleanly and the report is complete (every radar seq has an
 # estimate from every estimator); 1 otherwise; 2 for bad arguments.
@@ -50,6 +64,9 @@
 #   --scene-rate-hz the scene's radar rate instead of its own, 0.001..1000 Hz
 #   --histogram    the monitor's latency histogram FILE (+ one .hgrm per estimator); its directory
 #                  must exist
+#   --record       the MCAP FILE to write; its directory must exist, it is not a directory
+#   --foxglove     serve the run live on ws://127.0.0.1:PORT    --foxglove-port PORT  1..65535
+#   --config       an existing pipeline FILE.toml
 SCRIPT=run.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
 SCENARIO=lane_change
@@ -75,10 +92,17 @@ SCENE=""
 TRACKER_ALGO=ekf
 TRACKER_THREADS=1
 SCENE_RATE=""
+RECORD=""
+FOXGLOVE=0
+FOX_PORT=""
+CONFIG=""
+# The flags as given (for pipeline-launch after --config, so that they override the file).
+GIVEN=()
 
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --no-build) BUILD=0; shift; continue ;;
+    --foxglove) FOXGLOVE=1; GIVEN+=(--foxglove); shift; continue ;;
     -h|--help) usage_from_header; exit 0 ;;
     --*) ;;
     *) die "unknown argument '$1' (see --help)" ;;
@@ -86,7 +110,7 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenario|--estimators|--duration|--out|--run-id|--rate-hz|--noise|--noise-std|--seed|--wait|\
     --dt|--cpu-emulator|--cpu-monitor|--cpu-estimators|--rt-priority|--profile|--csv|--init|--histogram|\
-    --scene|--tracker-algo|--tracker-threads|--scene-rate-hz)
+    --scene|--tracker-algo|--tracker-threads|--scene-rate-hz|--record|--foxglove-port|--config)
       need_value "$@" ;;
     *) die "unknown argument '$1' (see --help)" ;;
   esac
@@ -116,23 +140,51 @@ while [[ $# -gt 0 ]]; do
     --tracker-algo) check_choice "$1" "$2" 'ekf|imm|ycoo-robust'; TRACKER_ALGO="$2" ;;
     --tracker-threads) check_int "$1" "$2" 1 256; TRACKER_THREADS="$2" ;;
     --scene-rate-hz) check_number "$1" "$2" 0.001 1000; SCENE_RATE="$2" ;;
+    --record) check_output_file "$1" "$2"; RECORD="$2" ;;
+    --foxglove-port) check_int "$1" "$2" 1 65535; FOX_PORT="$2" ;;
+    --config) check_input_file "$1" "$2"; CONFIG="$2" ;;
+  esac
+  case "$1" in
+    --profile|--config) ;;
+    --tracker-algo) GIVEN+=(--trackers "$2") ;;
+    *) GIVEN+=("$1" "$2") ;;
   esac
   shift 2
 done
 check_estimators --estimators "$ESTIMATORS"   # the default too
-[[ -z "$CSV" || -n "$INIT" ]] || die "--csv needs --init X,Y,V,PSI_RAD (a CSV has no initial state)"
-[[ -z "$SCENE" || -z "$CSV" ]] || die "--scene and --csv exclude each other"
-[[ -z "$SCENE" || "$WAIT" != spin ]] || die "--wait spin is not available with --scene (waitset or predictive)"
-[[ -n "$SCENE" || -z "$SCENE_RATE" ]] || die "--scene-rate-hz needs --scene"
+if [[ -z "$CONFIG" ]]; then   # with a file, pipeline-launch checks the flags and the file together
+  [[ -z "$CSV" || -n "$INIT" ]] || die "--csv needs --init X,Y,V,PSI_RAD (a CSV has no initial state)"
+  [[ -z "$SCENE" || -z "$CSV" ]] || die "--scene and --csv exclude each other"
+  [[ -z "$SCENE" || "$WAIT" != spin ]] || die "--wait spin is not available with --scene (waitset or predictive)"
+  [[ -n "$SCENE" || -z "$SCENE_RATE" ]] || die "--scene-rate-hz needs --scene"
+  [[ -z "$FOX_PORT" || $FOXGLOVE == 1 ]] || die "--foxglove-port needs --foxglove"
+fi
 
 TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 BIN="$TARGET_DIR/$PROFILE"
 BINARIES=(estimator-run tracker-run sensor-emulator monitor pipeline-tool pipeline-launch)
+PACKAGES=(-p estimator-run -p tracker-run -p sensor-emulator -p monitor -p pipeline-ops)
+if [[ -n "$RECORD" || $FOXGLOVE == 1 || -n "$CONFIG" ]]; then
+  BINARIES+=(recorder); PACKAGES+=(-p recorder)
+fi
 [[ $BUILD == 1 ]] || need_binaries "$BIN" "${BINARIES[@]}"
-OUT="${OUT:-$ROOT/out/pipeline/$RUN_ID}"
+DEFAULT_OUT="$ROOT/out/pipeline/$RUN_ID"
+if [[ -n "$CONFIG" ]]; then
+  # The file may name the out directory, and a bad file must leave none behind: pipeline-launch
+  # checks it and creates the directory; the build log goes to a temporary file.
+  if [[ $BUILD == 1 ]]; then
+    BUILD_LOG="$(mktemp "${TMPDIR:-/tmp}/run-sh-build.XXXXXX")"
+    cargo_build "$PROFILE" "$BUILD_LOG" "${PACKAGES[@]}"
+    rm -f "$BUILD_LOG"
+    need_binaries "$BIN" "${BINARIES[@]}"
+  fi
+  exec "$BIN/pipeline-launch" --run-id "$RUN_ID" --out "$DEFAULT_OUT" --bin-dir "$BIN" \
+    --config "$CONFIG" "${GIVEN[@]}"
+fi
+OUT="${OUT:-$DEFAULT_OUT}"
 mkdir -p "$OUT"
 if [[ $BUILD == 1 ]]; then
-  cargo_build "$PROFILE" "$OUT/build.log" -p estimator-run -p tracker-run -p sensor-emulator -p monitor -p pipeline-ops
+  cargo_build "$PROFILE" "$OUT/build.log" "${PACKAGES[@]}"
   need_binaries "$BIN" "${BINARIES[@]}"
 fi
 
@@ -144,6 +196,9 @@ DUR=(); [[ -n "$DURATION" ]] && DUR=(--duration "$DURATION")
 FEED=(); [[ -n "$CSV" ]] && FEED=(--csv "$CSV")
 START=(); [[ -n "$INIT" ]] && START=(--init "$INIT")
 HIST=(); [[ -n "$HISTOGRAM" ]] && HIST=(--histogram "$HISTOGRAM")
+REC=(); [[ -n "$RECORD" ]] && REC=(--record "$RECORD")
+[[ $FOXGLOVE == 1 ]] && REC+=(--foxglove)
+[[ -n "$FOX_PORT" ]] && REC+=(--foxglove-port "$FOX_PORT")
 MULTI=()
 if [[ -n "$SCENE" ]]; then
   MULTI=(--scene "$SCENE" --trackers "$TRACKER_ALGO" --tracker-threads "$TRACKER_THREADS")
@@ -152,4 +207,4 @@ fi
 exec "$BIN/pipeline-launch" --run-id "$RUN_ID" --out "$OUT" --bin-dir "$BIN" \
   --scenario "$SCENARIO" --estimators "$ESTIMATORS" "${DUR[@]}" --rate-hz "$RATE_HZ" \
   "${NOISE[@]}" --seed "$SEED" --wait "$WAIT" --dt "$DT" "${FEED[@]}" "${START[@]}" "${HIST[@]}" "${MULTI[@]}" \
-  --cpu-emulator "$CPU_EMU" --cpu-monitor "$CPU_MON" --cpu-estimators "$CPU_EST" "${RT[@]}"
+  --cpu-emulator "$CPU_EMU" --cpu-monitor "$CPU_MON" --cpu-estimators "$CPU_EST" "${RT[@]}" "${REC[@]}"

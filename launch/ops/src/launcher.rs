@@ -15,16 +15,29 @@
 //! stragglers. Dropping the [`Pipeline`] (also on an error or a panic) stops whatever still runs
 //! the same way and removes the run's iceoryx2 resources (`/dev/shm/iox2_*`, `/tmp/iceoryx2`).
 //!
+//! Recording ([`RecorderSpec`]): the `recorder` starts after the estimators, peers and trackers
+//! (it subscribes to radar last, so once the emulator counts it everything else of it is
+//! subscribed) and before the emulator, which counts it as one more radar subscriber. It is not
+//! counted in multi-target runs: it does not subscribe to scans (it records the emulator's status
+//! there, nothing else). It runs with `--until-finished`, so it ends by itself once the emulator
+//! published its final status; [`Pipeline::finish`] waits for it after the monitor (SIGTERM after
+//! [`Timeouts::monitor`]; SIGTERM also ends a recording cleanly). It is pinned to the monitor's
+//! CPU unless [`RecorderSpec::cpu`] says otherwise. A recorder that fails while the emulator runs
+//! (e.g. its port is taken) fails the run at once, like a dead estimator. The MCAP file appears
+//! whole (the recorder writes a temporary file and renames it); [`recording_counts`] reads its
+//! message counts back for the run's summary and [`read_recording`] every message's seq.
+//!
 //! Multi-target runs ([`TrackerSpec`]): every `tracker-run` starts after the estimators (each
 //! creates its track-list publisher before its scan subscriber) and counts as a subscriber the
 //! emulator waits for (with `--scene` it counts scan subscribers: trackers + the monitor); the
 //! monitor gets `--expect-trackers`; trackers are stopped like the estimators.
 //!
 //! Files in the out directory, per process label (`monitor`, `emulator`, `estimator-NAME`,
-//! `tracker-NAME`):
+//! `tracker-NAME`, `recorder`):
 //! `LABEL.log` (stderr) and `LABEL.stdout`; the emulator's summary goes to `emulator.json`, the
 //! monitor writes `report.json`, `samples.csv` and `summary.txt`.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitStatus;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -44,6 +57,8 @@ pub const MONITOR_INCOMPLETE: i32 = 4;
 pub const MONITOR: &str = "monitor";
 /// Label of the emulator process.
 pub const EMULATOR: &str = "emulator";
+/// Label of the recorder process.
+pub const RECORDER: &str = "recorder";
 
 /// The label (and log file stem) of the estimator or peer named `name`.
 pub fn estimator_label(name: &str) -> String {
@@ -141,6 +156,20 @@ pub struct PeerSpec {
     pub expected: bool,
 }
 
+/// The `recorder` of a run: an MCAP file and/or the Foxglove live view (at least one of them).
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct RecorderSpec {
+    /// The MCAP file (`--output`; appears whole at the end).
+    pub output: Option<PathBuf>,
+    /// Serve the live view on this port of 127.0.0.1 (`--foxglove --foxglove-port P`; 0: any
+    /// free port, printed in `recorder.log`).
+    pub foxglove_port: Option<u16>,
+    /// Its CPU; `None`: the monitor's ([`Cpus::monitor`], so unpinned when the monitor is).
+    pub cpu: Option<usize>,
+    /// Further `recorder` arguments (e.g. `--poll-us 1000`).
+    pub args: Vec<String>,
+}
+
 /// CPUs to pin the processes to (`--cpu` of each binary); `None` leaves a process unpinned.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Cpus {
@@ -197,6 +226,8 @@ pub struct PipelineSpec {
     pub cpus: Cpus,
     /// SCHED_FIFO priority for the monitor's ingest thread, the estimators and the emulator.
     pub rt_priority: Option<i32>,
+    /// The recorder, if the run is recorded or viewed live.
+    pub recorder: Option<RecorderSpec>,
     pub timeouts: Timeouts,
 }
 
@@ -217,14 +248,23 @@ impl PipelineSpec {
             rate_hz: None,
             cpus: Cpus::default(),
             rt_priority: None,
+            recorder: None,
             timeouts: Timeouts::default(),
         }
     }
 
-    /// Subscribers the emulator waits for: every estimator, every peer, every tracker and the
-    /// monitor (radar subscribers, or scan subscribers with `--scene`).
+    /// Subscribers the emulator waits for: every estimator, every peer, every tracker, the
+    /// monitor and the recorder (radar subscribers, or scan subscribers with `--scene`; the
+    /// recorder subscribes to both).
     pub fn radar_subscribers(&self) -> usize {
-        self.estimators.len() + self.peers.len() + self.trackers.len() + 1
+        let recorder = usize::from(self.recorder_counted());
+        self.estimators.len() + self.peers.len() + self.trackers.len() + 1 + recorder
+    }
+
+    /// Is the recorder one of the subscribers the emulator waits for? Whenever it runs (it
+    /// subscribes to radar and to scans, after everything else it records).
+    pub fn recorder_counted(&self) -> bool {
+        self.recorder.is_some()
     }
 
     /// Names the monitor must see answer every radar sample.
@@ -297,6 +337,32 @@ impl PipelineSpec {
         a.extend(self.tracker_args.iter().cloned());
         a.extend(t.args.iter().cloned());
         a
+    }
+
+    /// The recorder's command line (`None` without a recorder): `--until-finished`, so it ends
+    /// by itself after the emulator's final status.
+    pub fn recorder_argv(&self) -> Option<Vec<String>> {
+        let r = self.recorder.as_ref()?;
+        let mut a = vec![
+            "--run-id".to_string(),
+            self.run_id.to_string(),
+            "--until-finished".into(),
+        ];
+        if let Some(out) = &r.output {
+            a.extend(["--output".into(), out.display().to_string()]);
+        }
+        if let Some(port) = r.foxglove_port {
+            a.extend([
+                "--foxglove".into(),
+                "--foxglove-port".into(),
+                port.to_string(),
+            ]);
+        }
+        if let Some(c) = r.cpu.or(self.cpus.monitor) {
+            a.extend(["--cpu".into(), c.to_string()]);
+        }
+        a.extend(r.args.iter().cloned());
+        Some(a)
     }
 
     /// The emulator's command line, waiting for `wait_for_subscribers` radar subscribers and
@@ -373,6 +439,52 @@ impl Drop for RunCleanup {
     }
 }
 
+/// The messages per topic of a finished recording, as its writer counted them (the MCAP
+/// metadata record `ycoo.recorder`; cheap: no message is parsed). Topics with no message are
+/// left out.
+pub fn recording_counts(path: &Path) -> Result<BTreeMap<String, u64>, LaunchError> {
+    let meta = recorder::read_recorder_metadata(path).map_err(|source| LaunchError::Recording {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(meta
+        .iter()
+        .filter_map(|(k, v)| Some((k.strip_prefix("written.")?, v.parse::<u64>().ok()?)))
+        .filter(|(topic, n)| topic.starts_with('/') && *n > 0)
+        .map(|(topic, n)| (topic.to_string(), n))
+        .collect())
+}
+
+/// What a recording holds, read back message by message with the recorder's readers.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RecordingContents {
+    /// The seq of every `/radar` message, in publish order.
+    pub radar_seqs: Vec<u64>,
+    /// Per estimator name: the seq of every `/estimate/<name>` message, in publish order.
+    pub estimate_seqs: BTreeMap<String, Vec<u64>>,
+}
+
+/// Reads every radar and estimate message of the recording at `path`.
+pub fn read_recording(path: &Path) -> Result<RecordingContents, LaunchError> {
+    let err = |source| LaunchError::Recording {
+        path: path.to_path_buf(),
+        source,
+    };
+    let radar_seqs = recorder::read_radar_mcap(path)
+        .map_err(err)?
+        .iter()
+        .map(|r| r.seq)
+        .collect();
+    let mut estimate_seqs: BTreeMap<String, Vec<u64>> = BTreeMap::new();
+    for e in recorder::read_estimates_mcap(path).map_err(err)? {
+        estimate_seqs.entry(e.name).or_default().push(e.seq);
+    }
+    Ok(RecordingContents {
+        radar_seqs,
+        estimate_seqs,
+    })
+}
+
 /// How a finished run went.
 #[derive(Debug, Clone)]
 pub struct Outcome {
@@ -382,7 +494,13 @@ pub struct Outcome {
     pub monitor_stopped: bool,
     /// Every estimator and peer with its exit status after SIGTERM.
     pub estimators: Vec<(String, ExitStatus)>,
-    /// An estimator or peer that ended while the emulator still ran.
+    /// The recorder's exit status (`None`: the run had no recorder, or it did not end).
+    pub recorder: Option<ExitStatus>,
+    /// The recorder did not end by itself within [`Timeouts::monitor`] after the monitor and
+    /// got SIGTERM (its file is still written whole).
+    pub recorder_stopped: bool,
+    /// An estimator, peer or tracker that ended (or the recorder that failed) while the emulator
+    /// still ran.
     pub died_early: Option<String>,
     /// Stopped by SIGINT/SIGTERM ([`stop_requested`]).
     pub interrupted: bool,
@@ -419,6 +537,9 @@ impl Outcome {
             if !s.success() {
                 out.push(format!("{label} exited with {}", code_of(*s)));
             }
+        }
+        if let Some(s) = self.recorder.filter(|s| !s.success()) {
+            out.push(format!("the recorder failed (exit {})", code_of(s)));
         }
         out
     }
@@ -466,6 +587,9 @@ impl Pipeline {
         }
         for t in p.spec.trackers.clone() {
             p.spawn_tracker(&t)?;
+        }
+        if p.spec.recorder.is_some() {
+            p.spawn_recorder()?;
         }
         p.spawn_emulator(p.spec.radar_subscribers())?;
         tracing::info!(
@@ -538,6 +662,15 @@ impl Pipeline {
         self.spawn(&label, &peer.program, &peer.args)
     }
 
+    /// Starts the recorder of the spec ([`PipelineSpec::recorder`]).
+    pub fn spawn_recorder(&mut self) -> Result<&mut Process, LaunchError> {
+        let args = self
+            .spec
+            .recorder_argv()
+            .ok_or_else(|| LaunchError::NoSuchProcess(RECORDER.to_string()))?;
+        self.spawn(RECORDER, "recorder", &args)
+    }
+
     pub fn spawn_emulator(&mut self, wait_for: usize) -> Result<&mut Process, LaunchError> {
         let summary = self.spec.out_dir.join("emulator.json");
         let args = self.spec.emulator_argv(wait_for, &summary);
@@ -585,6 +718,8 @@ impl Pipeline {
             monitor: None,
             monitor_stopped: false,
             estimators: Vec::new(),
+            recorder: None,
+            recorder_stopped: false,
             died_early: None,
             interrupted: false,
         };
@@ -595,7 +730,7 @@ impl Pipeline {
             if !self.is_alive(EMULATOR) {
                 break;
             }
-            if let Some(dead) = self.dead_estimator() {
+            if let Some(dead) = self.dead_estimator().or_else(|| self.failed_recorder()) {
                 tracing::warn!("{dead} died early; its log:\n{}", self.log(&dead));
                 outcome.died_early = Some(dead);
                 break;
@@ -618,6 +753,7 @@ impl Pipeline {
             self.stop_everything();
             outcome.emulator = self.exit_of(EMULATOR);
             outcome.monitor = self.exit_of(MONITOR);
+            outcome.recorder = self.exit_of(RECORDER);
             return outcome;
         }
         outcome.emulator = match self.process(EMULATOR) {
@@ -639,6 +775,18 @@ impl Pipeline {
                     t.monitor
                 );
                 outcome.monitor = Some(mon.stop(t.stop_grace));
+            }
+        }
+        // The recorder ends by itself after the emulator's final status (--until-finished).
+        if let Ok(rec) = self.process(RECORDER) {
+            outcome.recorder = rec.wait_timeout(t.monitor);
+            if outcome.recorder.is_none() {
+                outcome.recorder_stopped = true;
+                tracing::warn!(
+                    "the recorder did not end {:?} after the monitor: SIGTERM",
+                    t.monitor
+                );
+                outcome.recorder = Some(rec.stop(t.stop_grace));
             }
         }
         let labels = self.estimators.clone();
@@ -672,6 +820,14 @@ impl Pipeline {
     fn dead_estimator(&mut self) -> Option<String> {
         let labels = self.estimators.clone();
         labels.into_iter().find(|l| !self.is_alive(l))
+    }
+
+    /// The recorder's label if it has ended with a failure (ending cleanly after the emulator's
+    /// final status, while the emulator lingers, is not one).
+    fn failed_recorder(&mut self) -> Option<String> {
+        let failed =
+            !self.is_alive(RECORDER) && self.exit_of(RECORDER).is_some_and(|s| !s.success());
+        failed.then(|| RECORDER.to_string())
     }
 
     /// Stops every process still running (SIGTERM to all, grace, SIGKILL).
@@ -738,5 +894,39 @@ mod tests {
         let emu = s.emulator_argv(4, Path::new("/o/emulator.json"));
         assert!(emu.windows(2).any(|w| w == ["--wait-for-subscribers", "4"]));
         assert!(!emu.iter().any(|a| a == "--cpu"));
+    }
+
+    #[test]
+    fn the_recorder_is_one_more_radar_subscriber_on_the_monitors_cpu() {
+        let mut s = spec();
+        assert_eq!(s.recorder_argv(), None);
+        s.cpus.monitor = Some(0);
+        s.recorder = Some(RecorderSpec {
+            output: Some("/o/run.mcap".into()),
+            foxglove_port: Some(9000),
+            ..RecorderSpec::default()
+        });
+        assert_eq!(s.radar_subscribers(), 4);
+        let rec = s.recorder_argv().expect("a recorder");
+        for pair in [
+            ["--run-id", "unit"],
+            ["--output", "/o/run.mcap"],
+            ["--foxglove-port", "9000"],
+            ["--cpu", "0"],
+        ] {
+            assert!(rec.windows(2).any(|w| w == pair), "{pair:?} in {rec:?}");
+        }
+        assert!(rec.iter().any(|a| a == "--until-finished"));
+        assert!(rec.iter().any(|a| a == "--foxglove"));
+        if let Some(r) = s.recorder.as_mut() {
+            r.cpu = Some(1);
+        }
+        let rec = s.recorder_argv().expect("a recorder");
+        assert!(rec.windows(2).any(|w| w == ["--cpu", "1"]), "{rec:?}");
+        // A multi-target run counts scan subscribers: the tracker, the monitor, the recorder.
+        s.estimators.clear();
+        s.trackers = vec![TrackerSpec::parse("imm").expect("tracker")];
+        assert!(s.recorder_counted());
+        assert_eq!(s.radar_subscribers(), 3);
     }
 }

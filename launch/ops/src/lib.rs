@@ -3,6 +3,7 @@
 //! | module | owns |
 //! |---|---|
 //! | [`launcher`] | [`launcher::PipelineSpec`] and the [`launcher::Pipeline`] guard: the start order, the stop order and the clean-up of a run (used by `pipeline-launch`, the soak supervisor and the tests) |
+//! | [`pipeline_file`] | `pipeline.toml`: one file naming a whole run (source, radar, estimators or trackers, scheduling, outputs), validated with every error located, turned into `pipeline-launch` arguments |
 //! | [`process`] | one child process: log files, signals, SIGTERM-then-SIGKILL stop |
 //! | [`python_abi`] | `launch/ycoo_wire.py` generated from the wire ABI (`pipeline-tool python-abi`) |
 //!
@@ -11,6 +12,7 @@
 //! `pipeline-tool` (housekeeping, benchmarks, the ABI tables).
 
 pub mod launcher;
+pub mod pipeline_file;
 pub mod process;
 pub mod python_abi;
 
@@ -43,6 +45,13 @@ pub enum LaunchError {
     DuplicateLabel(String),
     #[error("estimator entry '{entry}': {reason}")]
     BadEstimator { entry: String, reason: String },
+    #[error("reading the recording: {source}")]
+    Recording {
+        path: PathBuf,
+        source: recorder::ReadError,
+    },
+    #[error(transparent)]
+    PipelineFile(#[from] pipeline_file::PipelineFileError),
     #[error(transparent)]
     Ipc(#[from] pipeline_ipc::IpcError),
 }
@@ -51,7 +60,7 @@ impl LaunchError {
     /// True when the user's input is at fault (exit code 2).
     pub fn is_bad_input(&self) -> bool {
         match self {
-            LaunchError::BadEstimator { .. } => true,
+            LaunchError::BadEstimator { .. } | LaunchError::PipelineFile(_) => true,
             LaunchError::Ipc(e) => e.is_bad_input(),
             _ => false,
         }

@@ -21,11 +21,13 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::{Parser, ValueEnum};
-use cli_support::exit::{exit_code_for, BadInput};
+use cli_support::exit::BadInput;
+// How the estimators (and trackers) wait: the flag values of `estimator-run --wait`.
+use pipeline_ipc::wait::WaitMode as Wait;
 use pipeline_ipc::RunId;
 use pipeline_ops::launcher::{
-    install_stop_signals, services_left, Cpus, EstimatorSpec, PeerSpec, Pipeline, PipelineSpec,
-    TrackerSpec, EMULATOR, MONITOR, MONITOR_INCOMPLETE,
+    install_stop_signals, recording_counts, services_left, Cpus, EstimatorSpec, PeerSpec, Pipeline,
+    PipelineSpec, RecorderSpec, TrackerSpec, EMULATOR, MONITOR, MONITOR_INCOMPLETE, RECORDER,
 };
 use pipeline_ops::LaunchError;
 
@@ -38,31 +40,17 @@ enum Noise {
     None,
 }
 
-/// How the estimators wait for radar samples (`estimator-run --wait`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Wait {
-    /// Sleep in an iceoryx2 WaitSet.
-    Waitset,
-    /// Busy-poll (a whole core each).
-    Spin,
-    /// Sleep to a learned margin before the next sample, poll a learned window, then the WaitSet.
-    Predictive,
-}
-
-impl Wait {
-    fn name(self) -> &'static str {
-        match self {
-            Wait::Waitset => "waitset",
-            Wait::Spin => "spin",
-            Wait::Predictive => "predictive",
-        }
-    }
-}
-
 /// Runs the pipeline once (monitor, estimators, emulator) and prints the monitor's summary.
+///
+/// A flag given twice takes its last value (`args_override_self`): that is how the flags after
+/// `--config FILE` override the file (pipeline_ops::pipeline_file).
 #[derive(Parser, Debug)]
-#[command(version, about)]
+#[command(name = "pipeline-launch", version, about, args_override_self = true)]
 struct Args {
+    /// A pipeline file (pipeline.toml: source, radar, estimators or trackers, scheduling,
+    /// outputs); its settings stand where this flag stands: later flags override them.
+    #[arg(long, value_name = "FILE.toml")]
+    config: Option<PathBuf>,
     /// Run id namespacing every service (1-32 of [A-Za-z0-9_-]); default run-UNIXTIME-PID.
     #[arg(long)]
     run_id: Option<String>,
@@ -76,7 +64,7 @@ struct Args {
     #[arg(long, default_value = "lane_change")]
     scenario: String,
     /// Comma-separated ALGO or NAME=ALGO (ALGO: ycoo, ycoo-robust, luenberger, ekf, imm).
-    #[arg(long, value_delimiter = ',', default_value = "ycoo,luenberger", value_parser = parse_estimator)]
+    #[arg(long, value_delimiter = ',', default_value = "ycoo,luenberger", value_parser = parse_estimator, action = clap::ArgAction::Set)]
     estimators: Vec<EstimatorSpec>,
     /// Seconds of the run; default: the scenario's duration.
     #[arg(long)]
@@ -85,10 +73,10 @@ struct Args {
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
     /// The emulator's noise preset (when no --noise-std).
-    #[arg(long, value_enum, conflicts_with = "noise_std")]
+    #[arg(long, value_enum, overrides_with = "noise_std")]
     noise: Option<Noise>,
-    /// Per-sample noise sigma in metres instead of a preset.
-    #[arg(long)]
+    /// Per-sample noise sigma in metres instead of a preset (the later of the two wins).
+    #[arg(long, overrides_with = "noise")]
     noise_std: Option<f64>,
     /// Seed of the emulator's noise.
     #[arg(long, default_value_t = 1)]
@@ -111,6 +99,9 @@ struct Args {
     /// CPU of the estimators; default 1 (or the highest CPU on a smaller machine).
     #[arg(long)]
     cpu_estimators: Option<usize>,
+    /// CPU of the recorder (--record, --foxglove); default: the monitor's.
+    #[arg(long)]
+    cpu_recorder: Option<usize>,
     /// Pin nothing (ignores the --cpu-* flags).
     #[arg(long)]
     no_pin: bool,
@@ -118,7 +109,7 @@ struct Args {
     #[arg(long)]
     rt_priority: Option<i32>,
     /// Replay this measurement CSV instead of the scenario (needs --init).
-    #[arg(long, requires = "init")]
+    #[arg(long)]
     csv: Option<PathBuf>,
     /// Initial state X,Y,V,PSI_RAD of the estimators instead of the scenario's.
     #[arg(long)]
@@ -127,15 +118,29 @@ struct Args {
     /// publish) in FILE and one HdrHistogram `.hgrm` per estimator beside it.
     #[arg(long)]
     histogram: Option<PathBuf>,
+    /// Passed to the monitor: its deadline radar publish -> estimate publish in microseconds
+    /// (default: the radar period).
+    #[arg(long)]
+    deadline_us: Option<f64>,
+    /// Record the run as MCAP into this file (the `recorder`, counted as a subscriber; the file
+    /// appears whole at the end). Its directory must exist.
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// Serve the run live to Foxglove (the `recorder`'s WebSocket on 127.0.0.1).
+    #[arg(long)]
+    foxglove: bool,
+    /// With --foxglove: the port of the live view, 1..65535 [default: 8765].
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    foxglove_port: Option<u16>,
     /// Multi-target: publish the scans of this scene (built-in crossing, highway, scale-N, or a
     /// scenes-v1 file) and run --trackers instead of the estimators.
     #[arg(long, conflicts_with_all = ["csv", "init", "peer"])]
     scene: Option<String>,
     /// With --scene: the radar rate instead of the scene's (scale-N is generated at it).
-    #[arg(long, requires = "scene")]
+    #[arg(long)]
     scene_rate_hz: Option<f64>,
     /// With --scene: comma-separated ALGO or NAME=ALGO of the trackers (ekf, imm, ycoo-robust).
-    #[arg(long, value_delimiter = ',', default_value = "ekf", value_parser = parse_tracker)]
+    #[arg(long, value_delimiter = ',', default_value = "ekf", value_parser = parse_tracker, action = clap::ArgAction::Set)]
     trackers: Vec<TrackerSpec>,
     /// With --scene: threads of each tracker (prediction, gating, update).
     #[arg(long, default_value_t = 1)]
@@ -159,31 +164,18 @@ fn parse_tracker(entry: &str) -> Result<TrackerSpec, LaunchError> {
     TrackerSpec::parse(entry)
 }
 
-/// The scene's radar as `tracker-run` is told it (the emulator loads the scene the same way:
-/// a built-in name, else a file; `scale-N` at `rate_hz` is generated at that rate).
+/// The scene's radar as `tracker-run` is told it: the scene loaded as the emulator loads it
+/// ([`traffic::builtin::builtin_or_file`]).
 fn scene_radar(scene: &str, rate_hz: Option<f64>) -> anyhow::Result<traffic::Radar> {
-    let scale_n = scene
-        .strip_prefix("scale-")
-        .and_then(|n| n.parse::<usize>().ok());
-    let mut radar = match (scale_n, rate_hz) {
-        (Some(n), Some(r)) => traffic::builtin::scale_scene(n, r, 0)?.radar,
-        _ => match traffic::builtin::builtin(scene) {
-            Ok(s) => s.radar,
-            Err(traffic::SceneError::UnknownScene { .. })
-                if std::path::Path::new(scene).exists() =>
-            {
-                traffic::scene_json::load(scene)?.radar
-            }
-            Err(e) => return Err(BadInput(format!("--scene {scene}: {e}")).into()),
-        },
-    };
-    if let Some(r) = rate_hz {
-        if !(r.is_finite() && r > 0.0 && r <= traffic::scene::MAX_RATE_HZ) {
-            return Err(BadInput(format!("--scene-rate-hz {r} must be in (0, 1000]")).into());
+    use traffic::SceneError;
+    match traffic::builtin::builtin_or_file(scene, rate_hz) {
+        Ok(s) => Ok(s.radar),
+        Err(e @ SceneError::UnknownScene { .. }) => {
+            Err(BadInput(format!("--scene {scene}: {e}")).into())
         }
-        radar.rate_hz = r;
+        Err(e @ SceneError::RateOverride { .. }) => Err(BadInput(e.to_string()).into()),
+        Err(e) => Err(e.into()),
     }
-    Ok(radar)
 }
 
 /// `--scene`: trackers instead of estimators, the scene's radar for the trackers, the monitor
@@ -244,23 +236,75 @@ fn scene_spec(args: &Args, scene: &str, spec: &mut PipelineSpec) -> anyhow::Resu
 }
 
 fn main() -> ExitCode {
-    if let Some(code) =
-        cli_support::docs::generate_if_asked(<Args as clap::CommandFactory>::command())
-    {
-        return code;
+    // `run` says whether every process ended cleanly with every estimate (exit 0, else 1).
+    cli_support::process::main("pipeline-launch", &is_input_error, run)
+}
+
+/// The input errors of the libraries (exit code 2).
+fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
+    cause
+        .downcast_ref::<LaunchError>()
+        .is_some_and(LaunchError::is_bad_input)
+        || pipeline_ipc::IpcError::is_input_error(cause)
+        // A scene the user named (a file or a built-in name) that cannot be loaded.
+        || cause.is::<traffic::SceneError>()
+}
+
+/// `args` again with the pipeline file of `--config` expanded where the flag stands
+/// (pipeline_ops::pipeline_file); `args` itself without `--config`. A bad file is bad input
+/// (exit 2) before anything is created.
+fn with_config(args: Args) -> anyhow::Result<Args> {
+    if args.config.is_none() {
+        return Ok(args);
     }
-    let args = Args::parse();
-    cli_support::logging::init("pipeline-launch");
-    match run(args) {
-        Ok(true) => ExitCode::SUCCESS,
-        Ok(false) => ExitCode::FAILURE,
-        Err(e) => exit_code_for("pipeline-launch", &e, &|c| {
-            c.downcast_ref::<LaunchError>()
-                .is_some_and(LaunchError::is_bad_input)
-                || c.downcast_ref::<pipeline_ipc::IpcError>()
-                    .is_some_and(pipeline_ipc::IpcError::is_bad_input)
-        }),
+    let argv = pipeline_ops::pipeline_file::expand_config(std::env::args_os())
+        .map_err(LaunchError::from)?;
+    Ok(Args::parse_from(argv))
+}
+
+/// The run's summary line of the recording: where it is and what it holds (`no_scans`: a
+/// multi-target run, whose scans the recorder does not subscribe to).
+fn print_recording(file: &std::path::Path) {
+    match recording_counts(file) {
+        Ok(counts) => {
+            let total: u64 = counts.values().sum();
+            let count = |topic: &str| counts.get(topic).copied().unwrap_or(0);
+            let under = |prefix: &str| -> u64 {
+                counts
+                    .iter()
+                    .filter(|(t, _)| t.starts_with(prefix))
+                    .map(|(_, n)| n)
+                    .sum()
+            };
+            let scans = count("/scan");
+            let what = if scans > 0 {
+                format!("/scan {scans}, /tracks/* {}", under("/tracks/"))
+            } else {
+                format!(
+                    "/radar {}, /estimate/* {}",
+                    count("/radar"),
+                    under("/estimate/")
+                )
+            };
+            println!("recording: {} ({total} messages: {what})", file.display());
+        }
+        Err(e) => println!("recording: {} (not readable: {e})", file.display()),
     }
+}
+
+/// `--record FILE`, absolute: not a directory, in an existing directory.
+fn recording_path(path: &std::path::Path) -> anyhow::Result<PathBuf> {
+    let abs = std::path::absolute(path)
+        .map_err(|e| BadInput(format!("--record {}: {e}", path.display())))?;
+    let dir = abs.parent().unwrap_or(std::path::Path::new("/"));
+    if abs.is_dir() || !dir.is_dir() {
+        return Err(BadInput(format!(
+            "--record {}: must be a file in an existing directory",
+            path.display()
+        ))
+        .into());
+    }
+    Ok(abs)
 }
 
 /// The spec of `args`: run.sh's command lines, and its defaults.
@@ -288,6 +332,23 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
     if !(args.monitor_timeout_s.is_finite() && args.monitor_timeout_s > 0.0) {
         return Err(BadInput("--monitor-timeout-s must be positive".into()).into());
     }
+    // Checked here, not by clap's `requires`, so that a pipeline file can give the other half.
+    if args.csv.is_some() && args.init.is_none() {
+        return Err(BadInput(
+            "--csv needs --init X,Y,V,PSI_RAD (a CSV has no initial state)".into(),
+        )
+        .into());
+    }
+    if args.scene_rate_hz.is_some() && args.scene.is_none() {
+        return Err(BadInput("--scene-rate-hz needs --scene".into()).into());
+    }
+    if args.foxglove_port.is_some() && !args.foxglove {
+        return Err(BadInput("--foxglove-port needs --foxglove".into()).into());
+    }
+    if let Some(d) = args.deadline_us.filter(|d| !(d.is_finite() && *d > 0.0)) {
+        return Err(BadInput(format!("--deadline-us {d} must be positive")).into());
+    }
+    let record = args.record.as_deref().map(recording_path).transpose()?;
     let out = args
         .out
         .clone()
@@ -328,6 +389,25 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
         spec.monitor_args
             .extend(["--histogram".into(), h.display().to_string()]);
     }
+    if let Some(d) = args.deadline_us {
+        spec.monitor_args
+            .extend(["--deadline-us".into(), d.to_string()]);
+    }
+    if record.is_some() || args.foxglove {
+        let recorder = spec.bin_dir.join("recorder");
+        if !recorder.is_file() {
+            anyhow::bail!(
+                "--record/--foxglove need {} (cargo build --release -p recorder)",
+                recorder.display()
+            );
+        }
+        spec.recorder = Some(RecorderSpec {
+            output: record,
+            foxglove_port: args.foxglove.then_some(args.foxglove_port.unwrap_or(8765)),
+            cpu: args.cpu_recorder.filter(|_| !args.no_pin),
+            args: Vec::new(),
+        });
+    }
     if let Some(sigma) = args.meas_sigma {
         spec.estimator_args
             .extend(["--meas-sigma".into(), sigma.to_string()]);
@@ -365,6 +445,7 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
 }
 
 fn run(args: Args) -> anyhow::Result<bool> {
+    let args = with_config(args)?;
     let spec = spec_of(&args)?;
     install_stop_signals();
     pipeline_ipc::housekeeping::quiet_iceoryx_logs();
@@ -391,6 +472,11 @@ fn run(args: Args) -> anyhow::Result<bool> {
         args.wait.name(),
         spec.out_dir.display()
     );
+    if let Some(port) = spec.recorder.as_ref().and_then(|r| r.foxglove_port) {
+        tracing::info!(
+            "live view on ws://127.0.0.1:{port} (Foxglove: Open connection -> Foxglove WebSocket)"
+        );
+    }
     let run = spec.run_id.clone();
     let out = spec.out_dir.clone();
     let mut pipeline = Pipeline::start(spec)?;
@@ -415,6 +501,17 @@ fn run(args: Args) -> anyhow::Result<bool> {
     }
     if outcome.emulator.is_some_and(|s| !s.success()) {
         tracing::error!("emulator's log:\n{}", pipeline.log(EMULATOR));
+    }
+    if outcome.recorder.is_some_and(|s| !s.success()) {
+        tracing::error!("recorder's log:\n{}", pipeline.log(RECORDER));
+    }
+    if let Some(file) = pipeline
+        .spec()
+        .recorder
+        .as_ref()
+        .and_then(|r| r.output.clone())
+    {
+        print_recording(&file);
     }
     drop(pipeline); // stops whatever still runs and removes the run's resources
     let left = services_left(&run);

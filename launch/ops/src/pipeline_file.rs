@@ -1,0 +1,1418 @@
+//! One pipeline file: a `pipeline.toml` names a whole run of `pipeline-launch` (and so of
+//! `launch/run.sh --config FILE`), validated before anything is created or started.
+//!
+//! ```toml
+//! [source]                 # exactly one of scenario, scene, csv
+//! scenario = "lane_change" # built-in name, FILE or FILE#NAME
+//! # scene = "highway"      # multi-target: crossing, highway, scale-N or a scenes-v1 FILE
+//! # csv = "meas.csv"       # replay t,x_meas,y_meas (needs init)
+//! # init = [0.0, 0.0, 10.0, 0.0]  # X_m, Y_m, V_mps, PSI_rad of the estimators
+//! duration_s = 10.0
+//!
+//! [radar]
+//! rate_hz = 1000.0         # with a scene: its radar rate instead of the scene's (<= 1000)
+//! noise = "paper"          # "paper" or "none"; or noise_sigma_m = 0.1 (not with a scene)
+//! seed = 1
+//!
+//! [[estimator]]            # repeated; name defaults to the algorithm's
+//! name = "ycoo"
+//! algo = "ycoo"            # ycoo, ycoo-robust, luenberger, ekf, imm
+//!
+//! [estimator_options]
+//! dt_s = 1e-4
+//! meas_sigma_m = 0.1
+//! wait = "waitset"         # waitset, spin, predictive
+//!
+//! [[tracker]]              # scenes only: ekf, imm, ycoo-robust
+//! algo = "imm"
+//!
+//! [tracker_options]
+//! threads = 1
+//! wait = "waitset"         # waitset, predictive
+//!
+//! [scheduling]
+//! cpu_emulator = 0
+//! cpu_monitor = 0
+//! cpu_estimators = 1
+//! cpu_recorder = 0         # default: the monitor's
+//! pin = true               # false: pin nothing
+//! rt_priority = 80         # SCHED_FIFO 1..99
+//!
+//! [monitor]
+//! deadline_us = 1000.0     # default: the radar period
+//! timeout_s = 30.0         # for the monitor to end after the emulator
+//!
+//! [outputs]
+//! out_dir = "out/run"
+//! histogram = "latency.txt"
+//! record = "run.mcap"
+//! foxglove = true
+//! foxglove_port = 8765
+//! ```
+//!
+//! Relative paths (scenario, scene and CSV files, every output) are taken relative to the
+//! directory of the pipeline file, so a file works from any current directory.
+//!
+//! **Errors.** The file is read with serde (`deny_unknown_fields` on every table, typed fields)
+//! through `serde_path_to_error` (the key of a serde error) and every value is a
+//! [`toml::Spanned`] (the place of a checked value), so every error, from a TOML syntax error to an
+//! unknown key, a wrong type or an impossible value (rate <= 0 or > 10 000 Hz, a negative
+//! duration, an unknown algorithm, duplicate or bad names, a CPU beyond this machine, a priority
+//! outside 1..99, port 0, a missing input file, an output directory that does not exist), is one
+//! [`PipelineFileError::Invalid`] printed as `FILE:LINE:COLUMN: key: message`. It is bad input:
+//! `pipeline-launch` exits 2 with nothing created or started.
+//!
+//! **Command line over the file.** A valid file becomes `pipeline-launch` arguments
+//! ([`PipelineFile::to_args`]) that [`expand_config`] puts where `--config FILE` stands, and
+//! `pipeline-launch` parses the result with clap's `args_override_self`: the last occurrence of
+//! a flag wins, so a flag after `--config` overrides the file and one before it is overridden by
+//! it (`launch/run.sh` passes its run id and default out directory before `--config` and what
+//! the user typed after it). Chosen over merging with clap's `value_source` because the file then
+//! goes through exactly the flag checks a command line goes through, and there is one list of
+//! defaults (pipeline-launch's), not two. What this cannot do: switch off a flag the file turns
+//! on (`pin = false`, `foxglove = true`) or switch the kind of source (`--csv` after a file with
+//! a scenario is refused by clap as a conflict, or is ignored where pipeline-launch prefers one).
+//!
+//! Not supported: replaying an MCAP recording (`sensor-emulator` has no `--replay` yet), and
+//! per-estimator options (pipeline-launch passes one set to every estimator).
+
+use std::ffi::OsString;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use estimator_core::estimate::Algo;
+use pipeline_ipc::wait::WaitMode;
+use serde::Deserialize;
+use toml::Spanned;
+
+/// The flag of `pipeline-launch` that names a pipeline file.
+pub const CONFIG_FLAG: &str = "--config";
+/// Highest radar rate of a scenario or CSV run, Hz.
+pub const MAX_RATE_HZ: f64 = 10_000.0;
+/// Highest radar rate of a scene, Hz (traffic's limit).
+pub const MAX_SCENE_RATE_HZ: f64 = 1_000.0;
+/// Longest run, s (as `launch/run.sh --duration`).
+pub const MAX_DURATION_S: f64 = 86_400.0;
+/// Longest estimator or tracker name (the wire's char[32] with its NUL).
+pub const NAME_MAX: usize = 31;
+
+/// Why a pipeline file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineFileError {
+    #[error("{}: cannot read the pipeline file: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{file}:{line}:{column}: {key}: {message}")]
+    Invalid {
+        file: String,
+        /// 1-based.
+        line: usize,
+        /// 1-based, in characters.
+        column: usize,
+        /// Dotted path of the key (`radar.rate_hz`, `estimator[1].name`).
+        key: String,
+        message: String,
+    },
+    #[error("{CONFIG_FLAG} needs a FILE.toml")]
+    MissingPath,
+}
+
+impl PipelineFileError {
+    /// The key at fault (`None` for an unreadable file).
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            PipelineFileError::Invalid { key, .. } => Some(key),
+            _ => None,
+        }
+    }
+
+    /// The 1-based line and column (`None` for an unreadable file).
+    pub fn location(&self) -> Option<(usize, usize)> {
+        match self {
+            PipelineFileError::Invalid { line, column, .. } => Some((*line, *column)),
+            _ => None,
+        }
+    }
+}
+
+// ---- the file as written (every table closed to unknown keys, every value spanned) ----
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    source: Option<Spanned<RawSource>>,
+    radar: Option<Spanned<RawRadar>>,
+    #[serde(default)]
+    estimator: Vec<Spanned<RawEntry>>,
+    estimator_options: Option<Spanned<RawEstimatorOptions>>,
+    #[serde(default)]
+    tracker: Vec<Spanned<RawEntry>>,
+    tracker_options: Option<Spanned<RawTrackerOptions>>,
+    scheduling: Option<Spanned<RawScheduling>>,
+    monitor: Option<Spanned<RawMonitor>>,
+    outputs: Option<Spanned<RawOutputs>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSource {
+    scenario: Option<Spanned<String>>,
+    scene: Option<Spanned<String>>,
+    csv: Option<Spanned<String>>,
+    init: Option<Spanned<Vec<f64>>>,
+    duration_s: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRadar {
+    rate_hz: Option<Spanned<f64>>,
+    noise: Option<Spanned<NoisePreset>>,
+    noise_sigma_m: Option<Spanned<f64>>,
+    seed: Option<Spanned<u64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEntry {
+    name: Option<Spanned<String>>,
+    algo: Spanned<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEstimatorOptions {
+    dt_s: Option<Spanned<f64>>,
+    meas_sigma_m: Option<Spanned<f64>>,
+    wait: Option<Spanned<WaitMode>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTrackerOptions {
+    threads: Option<Spanned<i64>>,
+    wait: Option<Spanned<WaitMode>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScheduling {
+    cpu_emulator: Option<Spanned<i64>>,
+    cpu_monitor: Option<Spanned<i64>>,
+    cpu_estimators: Option<Spanned<i64>>,
+    cpu_recorder: Option<Spanned<i64>>,
+    pin: Option<Spanned<bool>>,
+    rt_priority: Option<Spanned<i64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMonitor {
+    deadline_us: Option<Spanned<f64>>,
+    timeout_s: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawOutputs {
+    out_dir: Option<Spanned<String>>,
+    histogram: Option<Spanned<String>>,
+    record: Option<Spanned<String>>,
+    foxglove: Option<Spanned<bool>>,
+    foxglove_port: Option<Spanned<i64>>,
+}
+
+/// The emulator's noise presets (`radar.noise`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NoisePreset {
+    Paper,
+    None,
+}
+
+// ---- the validated file ----
+
+/// Where the radar samples come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Source {
+    /// A built-in scenario name, or FILE / FILE#NAME (FILE resolved).
+    Scenario(String),
+    /// A multi-target scene: a built-in name or a scenes-v1 FILE (resolved).
+    Scene(String),
+    /// A measurement CSV (resolved).
+    Csv(PathBuf),
+}
+
+/// The radar noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Noise {
+    Preset(NoisePreset),
+    SigmaM(f64),
+}
+
+/// A validated pipeline file; `None` leaves pipeline-launch's default.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PipelineFile {
+    /// The file it was read from.
+    pub path: PathBuf,
+    pub source: Source,
+    /// X_m, Y_m, V_mps, PSI_rad the estimators start from.
+    pub init: Option<[f64; 4]>,
+    pub duration_s: Option<f64>,
+    pub rate_hz: Option<f64>,
+    pub noise: Option<Noise>,
+    pub seed: Option<u64>,
+    /// (name, algorithm) of every estimator; empty: pipeline-launch's default.
+    pub estimators: Vec<(String, Algo)>,
+    pub dt_s: Option<f64>,
+    pub meas_sigma_m: Option<f64>,
+    /// Of the estimators, or of the trackers of a scene.
+    pub wait: Option<WaitMode>,
+    /// (name, algorithm) of every tracker of a scene; empty: pipeline-launch's default.
+    pub trackers: Vec<(String, Algo)>,
+    pub tracker_threads: Option<usize>,
+    pub cpu_emulator: Option<usize>,
+    pub cpu_monitor: Option<usize>,
+    pub cpu_estimators: Option<usize>,
+    pub cpu_recorder: Option<usize>,
+    /// `Some(false)`: pin nothing.
+    pub pin: Option<bool>,
+    pub rt_priority: Option<i32>,
+    pub deadline_us: Option<f64>,
+    pub monitor_timeout_s: Option<f64>,
+    pub out_dir: Option<PathBuf>,
+    pub histogram: Option<PathBuf>,
+    pub record: Option<PathBuf>,
+    pub foxglove: bool,
+    pub foxglove_port: Option<u16>,
+}
+
+/// Reads and validates the pipeline file at `path`.
+pub fn load(path: &Path) -> Result<PipelineFile, PipelineFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| PipelineFileError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse(&text, path)
+}
+
+/// Validates `text`, read from `path` (named in errors; relative paths inside are taken relative
+/// to its directory).
+pub fn parse(text: &str, path: &Path) -> Result<PipelineFile, PipelineFileError> {
+    let cx = Cx { text, path };
+    let de = toml::Deserializer::parse(text).map_err(|e| cx.toml_error(&e, "(syntax)"))?;
+    let raw: RawFile = serde_path_to_error::deserialize(de).map_err(|e| {
+        let key = key_of(e.path(), e.inner().message());
+        cx.toml_error(e.inner(), &key)
+    })?;
+    cx.validate(raw)
+}
+
+/// `args` (a whole command line, program first) with every `--config FILE` (or
+/// `--config=FILE`) before a `--` followed by the arguments of that file
+/// ([`PipelineFile::to_args`]); `--config FILE` itself stays, so the program sees which file it
+/// ran. The file is validated here: an error means nothing may start.
+pub fn expand_config(
+    args: impl IntoIterator<Item = OsString>,
+) -> Result<Vec<OsString>, PipelineFileError> {
+    let mut out = Vec::new();
+    let mut it = args.into_iter();
+    while let Some(arg) = it.next() {
+        if arg == "--" {
+            out.push(arg);
+            out.extend(it);
+            break;
+        }
+        let path = if arg == CONFIG_FLAG {
+            match it.next() {
+                Some(p) if !p.is_empty() && !p.to_string_lossy().starts_with("--") => {
+                    PathBuf::from(p)
+                }
+                _ => return Err(PipelineFileError::MissingPath),
+            }
+        } else if let Some(p) = arg
+            .to_str()
+            .and_then(|a| a.strip_prefix(CONFIG_FLAG)?.strip_prefix('='))
+        {
+            if p.is_empty() {
+                return Err(PipelineFileError::MissingPath);
+            }
+            PathBuf::from(p)
+        } else {
+            out.push(arg);
+            continue;
+        };
+        let file = load(&path)?;
+        out.push(CONFIG_FLAG.into());
+        out.push(path.into_os_string());
+        out.extend(file.to_args().into_iter().map(OsString::from));
+    }
+    Ok(out)
+}
+
+impl PipelineFile {
+    /// The `pipeline-launch` arguments this file stands for (only the keys it sets).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a: Vec<String> = Vec::new();
+        let mut push = |flag: &str, value: String| {
+            a.push(flag.to_string());
+            a.push(value);
+        };
+        let path = |p: &Path| p.display().to_string();
+        let scene = matches!(self.source, Source::Scene(_));
+        match &self.source {
+            Source::Scenario(s) => push("--scenario", s.clone()),
+            Source::Scene(s) => push("--scene", s.clone()),
+            Source::Csv(p) => push("--csv", path(p)),
+        }
+        if let Some([x, y, v, psi]) = self.init {
+            push("--init", format!("{x},{y},{v},{psi}"));
+        }
+        if let Some(d) = self.duration_s {
+            push("--duration", d.to_string());
+        }
+        if let Some(r) = self.rate_hz {
+            push(
+                if scene {
+                    "--scene-rate-hz"
+                } else {
+                    "--rate-hz"
+                },
+                r.to_string(),
+            );
+        }
+        match self.noise {
+            Some(Noise::Preset(NoisePreset::Paper)) => push("--noise", "paper".into()),
+            Some(Noise::Preset(NoisePreset::None)) => push("--noise", "none".into()),
+            Some(Noise::SigmaM(s)) => push("--noise-std", s.to_string()),
+            None => {}
+        }
+        if let Some(s) = self.seed {
+            push("--seed", s.to_string());
+        }
+        let entries = |list: &[(String, Algo)]| {
+            list.iter()
+                .map(|(n, a)| format!("{n}={}", a.name()))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        if !self.estimators.is_empty() {
+            push("--estimators", entries(&self.estimators));
+        }
+        if !self.trackers.is_empty() {
+            push("--trackers", entries(&self.trackers));
+        }
+        if let Some(t) = self.tracker_threads {
+            push("--tracker-threads", t.to_string());
+        }
+        if let Some(dt) = self.dt_s {
+            push("--dt", dt.to_string());
+        }
+        if let Some(s) = self.meas_sigma_m {
+            push("--meas-sigma", s.to_string());
+        }
+        if let Some(w) = self.wait {
+            push("--wait", w.name().into());
+        }
+        for (flag, cpu) in [
+            ("--cpu-emulator", self.cpu_emulator),
+            ("--cpu-monitor", self.cpu_monitor),
+            ("--cpu-estimators", self.cpu_estimators),
+            ("--cpu-recorder", self.cpu_recorder),
+        ] {
+            if let Some(c) = cpu {
+                push(flag, c.to_string());
+            }
+        }
+        if let Some(p) = self.rt_priority {
+            push("--rt-priority", p.to_string());
+        }
+        if let Some(d) = self.deadline_us {
+            push("--deadline-us", d.to_string());
+        }
+        if let Some(t) = self.monitor_timeout_s {
+            push("--monitor-timeout-s", t.to_string());
+        }
+        if let Some(o) = &self.out_dir {
+            push("--out", path(o));
+        }
+        if let Some(h) = &self.histogram {
+            push("--histogram", path(h));
+        }
+        if let Some(r) = &self.record {
+            push("--record", path(r));
+        }
+        if let Some(p) = self.foxglove_port {
+            push("--foxglove-port", p.to_string());
+        }
+        if self.pin == Some(false) {
+            a.push("--no-pin".into());
+        }
+        if self.foxglove {
+            a.push("--foxglove".into());
+        }
+        a
+    }
+}
+
+/// The dotted key of a serde error: its path without the private segments of `Spanned`, plus
+/// the field an "unknown field" / "missing field" message names.
+fn key_of(path: &serde_path_to_error::Path, message: &str) -> String {
+    let mut key = String::new();
+    for seg in path.iter() {
+        let text = seg.to_string();
+        if text.starts_with("$__") || text == "?" {
+            continue;
+        }
+        if !key.is_empty() && !text.starts_with('[') {
+            key.push('.');
+        }
+        key.push_str(&text);
+    }
+    for prefix in ["unknown field `", "missing field `"] {
+        if let Some(field) = message
+            .strip_prefix(prefix)
+            .and_then(|rest| rest.split('`').next())
+        {
+            if !key.ends_with(field) {
+                if !key.is_empty() {
+                    key.push('.');
+                }
+                key.push_str(field);
+            }
+        }
+    }
+    if key.is_empty() {
+        key.push_str("(top level)");
+    }
+    key
+}
+
+/// 1-based line and column (in characters) of byte `offset` of `text`.
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let mut end = offset.min(text.len());
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    let before = &text[..end];
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let column = before[line_start..].chars().count() + 1;
+    (line, column)
+}
+
+/// The file being validated: its text (for locations) and path (for messages and relative
+/// paths).
+struct Cx<'a> {
+    text: &'a str,
+    path: &'a Path,
+}
+
+type Res<T> = Result<T, PipelineFileError>;
+
+impl Cx<'_> {
+    fn error(
+        &self,
+        span: Range<usize>,
+        key: &str,
+        message: impl Into<String>,
+    ) -> PipelineFileError {
+        let (line, column) = line_column(self.text, span.start);
+        PipelineFileError::Invalid {
+            file: self.path.display().to_string(),
+            line,
+            column,
+            key: key.to_string(),
+            message: message.into(),
+        }
+    }
+
+    fn toml_error(&self, e: &toml::de::Error, key: &str) -> PipelineFileError {
+        let message = e.message().trim().replace('\n', " ");
+        self.error(e.span().unwrap_or(0..0), key, message)
+    }
+
+    fn base(&self) -> PathBuf {
+        match self.path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        }
+    }
+
+    fn resolve(&self, p: &str) -> PathBuf {
+        self.base().join(p)
+    }
+
+    fn range_f64(&self, v: &Spanned<f64>, key: &str, lo: f64, lo_open: bool, hi: f64) -> Res<f64> {
+        let x = *v.get_ref();
+        let above = if lo_open { x > lo } else { x >= lo };
+        if x.is_finite() && above && x <= hi {
+            Ok(x)
+        } else {
+            let open = if lo_open { "(" } else { "[" };
+            Err(self.error(
+                v.span(),
+                key,
+                format!("{x} is out of range {open}{lo}, {hi}]"),
+            ))
+        }
+    }
+
+    fn range_int(&self, v: &Spanned<i64>, key: &str, lo: i64, hi: i64) -> Res<i64> {
+        let x = *v.get_ref();
+        if (lo..=hi).contains(&x) {
+            Ok(x)
+        } else {
+            Err(self.error(v.span(), key, format!("{x} is out of range [{lo}, {hi}]")))
+        }
+    }
+
+    fn cpu(&self, v: &Option<Spanned<i64>>, key: &str) -> Res<Option<usize>> {
+        let Some(v) = v else { return Ok(None) };
+        let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let max = i64::try_from(n).unwrap_or(i64::MAX) - 1;
+        let x = *v.get_ref();
+        if (0..=max).contains(&x) {
+            Ok(usize::try_from(x).ok())
+        } else {
+            Err(self.error(
+                v.span(),
+                key,
+                format!("CPU {x} does not exist on this machine (0..={max})"),
+            ))
+        }
+    }
+
+    fn name(&self, v: &Spanned<String>, key: &str) -> Res<String> {
+        let s = v.get_ref();
+        let ok_chars = s
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'.' | b'-'));
+        let why = if s.is_empty() || s.len() > NAME_MAX {
+            Some(format!("a name has 1..={NAME_MAX} bytes (got {})", s.len()))
+        } else if !ok_chars {
+            Some("a name may contain only letters, digits, '_', '.' and '-'".to_string())
+        } else if s == "." || s.contains("..") {
+            Some("a name must not be '.' or contain '..'".to_string())
+        } else {
+            None
+        };
+        match why {
+            Some(why) => Err(self.error(v.span(), key, format!("'{s}': {why}"))),
+            None => Ok(s.clone()),
+        }
+    }
+
+    fn output_file(&self, v: &Spanned<String>, key: &str) -> Res<PathBuf> {
+        let p = self.resolve(v.get_ref());
+        if v.get_ref().is_empty() || p.is_dir() {
+            return Err(self.error(v.span(), key, format!("'{}' is a directory", p.display())));
+        }
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        if !dir.is_dir() {
+            return Err(self.error(
+                v.span(),
+                key,
+                format!("directory '{}' does not exist", dir.display()),
+            ));
+        }
+        Ok(p)
+    }
+
+    fn input_file(&self, v: &Spanned<String>, key: &str) -> Res<PathBuf> {
+        let p = self.resolve(v.get_ref());
+        if p.is_file() {
+            Ok(p)
+        } else {
+            Err(self.error(
+                v.span(),
+                key,
+                format!("'{}' is not an existing file", p.display()),
+            ))
+        }
+    }
+
+    fn scenario(&self, v: &Spanned<String>) -> Res<String> {
+        let key = "source.scenario";
+        let s = v.get_ref();
+        let builtin = vehicle::scenario::ScenarioSet::builtin();
+        let resolved = if builtin.get(s).is_ok() {
+            s.clone()
+        } else {
+            let (file, pick) = match s.rsplit_once('#') {
+                Some((f, n)) if !n.is_empty() => (f, Some(n)),
+                _ => (s.as_str(), None),
+            };
+            let path = self.resolve(file);
+            if !path.is_file() {
+                return Err(self.error(
+                    v.span(),
+                    key,
+                    format!(
+                        "unknown scenario '{s}' (built-in: {}; or FILE or FILE#NAME)",
+                        builtin.names().join(", ")
+                    ),
+                ));
+            }
+            let path = path.display().to_string();
+            pick.map_or(path.clone(), |n| format!("{path}#{n}"))
+        };
+        match vehicle::scenario::ScenarioSet::from_cli(&resolved) {
+            Ok(set) if set.len() == 1 => Ok(resolved),
+            Ok(set) => Err(self.error(
+                v.span(),
+                key,
+                format!(
+                    "'{s}' names {} scenarios ({}); pick one with FILE#NAME",
+                    set.len(),
+                    set.names().join(", ")
+                ),
+            )),
+            Err(e) => Err(self.error(v.span(), key, e.to_string())),
+        }
+    }
+
+    fn scene(&self, v: &Spanned<String>) -> Res<String> {
+        let s = v.get_ref();
+        let scale_n = s
+            .strip_prefix("scale-")
+            .and_then(|n| n.parse::<u64>().ok())
+            .is_some_and(|n| (1..=100_000).contains(&n));
+        if s == "crossing" || s == "highway" || scale_n {
+            return Ok(s.clone());
+        }
+        let p = self.resolve(s);
+        if p.is_file() {
+            Ok(p.display().to_string())
+        } else {
+            Err(self.error(
+                v.span(),
+                "source.scene",
+                format!(
+                    "unknown scene '{s}' (built-in: crossing, highway, scale-N with N = 1..100000; or a scenes-v1 FILE)"
+                ),
+            ))
+        }
+    }
+
+    /// `[[estimator]]` or `[[tracker]]` entries: names valid and unique, algorithms known.
+    fn entries(&self, list: &[Spanned<RawEntry>], table: &str) -> Res<Vec<(String, Algo)>> {
+        let mut out: Vec<(String, Algo)> = Vec::new();
+        for (i, e) in list.iter().enumerate() {
+            let e = e.get_ref();
+            let algo_key = format!("{table}[{i}].algo");
+            let algo: Algo = e.algo.get_ref().parse().map_err(|_| {
+                let known: Vec<&str> = Algo::ALL.iter().map(|a| a.name()).collect();
+                self.error(
+                    e.algo.span(),
+                    &algo_key,
+                    format!(
+                        "unknown algorithm '{}' (known: {})",
+                        e.algo.get_ref(),
+                        known.join(", ")
+                    ),
+                )
+            })?;
+            if table == "tracker" && matches!(algo, Algo::Ycoo | Algo::Luenberger) {
+                return Err(self.error(
+                    e.algo.span(),
+                    &algo_key,
+                    format!(
+                        "{algo} cannot start tracks (it assumes the true initial state): use ekf, imm or ycoo-robust"
+                    ),
+                ));
+            }
+            let name_key = format!("{table}[{i}].name");
+            let (name, span) = match &e.name {
+                Some(n) => (self.name(n, &name_key)?, n.span()),
+                None => (algo.name().to_string(), e.algo.span()),
+            };
+            if out.iter().any(|(n, _)| *n == name) {
+                return Err(self.error(
+                    span,
+                    &name_key,
+                    format!("the name '{name}' is given twice (names must be unique)"),
+                ));
+            }
+            out.push((name, algo));
+        }
+        Ok(out)
+    }
+
+    fn validate(&self, raw: RawFile) -> Res<PipelineFile> {
+        let Some(source) = &raw.source else {
+            return Err(self.error(
+                0..0,
+                "source",
+                "a [source] table is needed (scenario, scene or csv)",
+            ));
+        };
+        let src_span = source.span();
+        let src = source.get_ref();
+        let given: Vec<&str> = [
+            ("scenario", src.scenario.is_some()),
+            ("scene", src.scene.is_some()),
+            ("csv", src.csv.is_some()),
+        ]
+        .iter()
+        .filter(|(_, g)| *g)
+        .map(|(k, _)| *k)
+        .collect();
+        if given.len() != 1 {
+            let span = [&src.scenario, &src.scene, &src.csv]
+                .into_iter()
+                .flatten()
+                .nth(1)
+                .map_or(src_span, Spanned::span);
+            return Err(self.error(
+                span,
+                "source",
+                format!(
+                    "give exactly one of scenario, scene, csv (got {})",
+                    if given.is_empty() {
+                        "none".to_string()
+                    } else {
+                        given.join(", ")
+                    }
+                ),
+            ));
+        }
+        let source_kind = if let Some(s) = &src.scenario {
+            Source::Scenario(self.scenario(s)?)
+        } else if let Some(s) = &src.scene {
+            Source::Scene(self.scene(s)?)
+        } else if let Some(c) = &src.csv {
+            Source::Csv(self.input_file(c, "source.csv")?)
+        } else {
+            unreachable!("exactly one source is given")
+        };
+        let scene = matches!(source_kind, Source::Scene(_));
+        let init = match &src.init {
+            Some(v) => {
+                if scene {
+                    return Err(self.error(
+                        v.span(),
+                        "source.init",
+                        "a scene has no initial state to give (its trackers start their own tracks)",
+                    ));
+                }
+                let xs = v.get_ref();
+                if xs.len() != 4 || xs.iter().any(|x| !(x.is_finite() && x.abs() <= 1e9)) {
+                    return Err(self.error(
+                        v.span(),
+                        "source.init",
+                        "must be [X_m, Y_m, V_mps, PSI_rad]: four finite numbers within +-1e9",
+                    ));
+                }
+                Some([xs[0], xs[1], xs[2], xs[3]])
+            }
+            None => None,
+        };
+        if let (Source::Csv(_), None) = (&source_kind, &init) {
+            let span = src.csv.as_ref().map_or(src_span, Spanned::span);
+            return Err(self.error(
+                span,
+                "source.init",
+                "a csv source needs init = [X_m, Y_m, V_mps, PSI_rad] (a CSV has no initial state)",
+            ));
+        }
+        let duration_s = src
+            .duration_s
+            .as_ref()
+            .map(|d| self.range_f64(d, "source.duration_s", 0.0, true, MAX_DURATION_S))
+            .transpose()?;
+
+        // [radar]
+        let (mut rate_hz, mut noise, mut seed) = (None, None, None);
+        if let Some(radar) = &raw.radar {
+            let r = radar.get_ref();
+            if let Some(v) = &r.rate_hz {
+                let hi = if scene {
+                    MAX_SCENE_RATE_HZ
+                } else {
+                    MAX_RATE_HZ
+                };
+                rate_hz = Some(self.range_f64(v, "radar.rate_hz", 0.0, true, hi)?);
+            }
+            noise = match (&r.noise, &r.noise_sigma_m) {
+                (Some(_), Some(s)) => {
+                    return Err(self.error(
+                        s.span(),
+                        "radar.noise_sigma_m",
+                        "give noise or noise_sigma_m, not both",
+                    ))
+                }
+                (Some(n), None) => Some((n.span(), Noise::Preset(*n.get_ref()), "radar.noise")),
+                (None, Some(s)) => Some((
+                    s.span(),
+                    Noise::SigmaM(self.range_f64(s, "radar.noise_sigma_m", 0.0, false, 100.0)?),
+                    "radar.noise_sigma_m",
+                )),
+                (None, None) => None,
+            }
+            .map(|(span, n, key)| {
+                if scene {
+                    Err(self.error(
+                        span,
+                        key,
+                        "a scene has its own radar noise (its sigma, P_D and clutter)",
+                    ))
+                } else {
+                    Ok(n)
+                }
+            })
+            .transpose()?;
+            seed = r.seed.as_ref().map(|s| *s.get_ref());
+        }
+
+        // [[estimator]], [estimator_options], [[tracker]], [tracker_options]
+        if scene {
+            if let Some(e) = raw.estimator.first() {
+                return Err(self.error(
+                    e.span(),
+                    "estimator",
+                    "a scene runs trackers ([[tracker]]), not estimators",
+                ));
+            }
+            if let Some(o) = &raw.estimator_options {
+                return Err(self.error(
+                    o.span(),
+                    "estimator_options",
+                    "a scene runs trackers: use [tracker_options]",
+                ));
+            }
+        } else {
+            if let Some(t) = raw.tracker.first() {
+                return Err(self.error(
+                    t.span(),
+                    "tracker",
+                    "trackers run on a scene only (source.scene)",
+                ));
+            }
+            if let Some(o) = &raw.tracker_options {
+                return Err(self.error(
+                    o.span(),
+                    "tracker_options",
+                    "trackers run on a scene only (source.scene)",
+                ));
+            }
+        }
+        let estimators = self.entries(&raw.estimator, "estimator")?;
+        let max = pipeline_ipc::services::MAX_ESTIMATORS;
+        if estimators.len() > max {
+            return Err(self.error(
+                raw.estimator[max].span(),
+                "estimator",
+                format!("at most {max} estimators (got {})", estimators.len()),
+            ));
+        }
+        let trackers = self.entries(&raw.tracker, "tracker")?;
+        let (mut dt_s, mut meas_sigma_m, mut wait, mut tracker_threads) = (None, None, None, None);
+        if let Some(o) = &raw.estimator_options {
+            let o = o.get_ref();
+            if let Some(v) = &o.dt_s {
+                dt_s = Some(self.range_f64(v, "estimator_options.dt_s", 1e-6, false, 1e-2)?);
+            }
+            if let Some(v) = &o.meas_sigma_m {
+                meas_sigma_m =
+                    Some(self.range_f64(v, "estimator_options.meas_sigma_m", 0.0, true, 100.0)?);
+            }
+            wait = o.wait.as_ref().map(|w| *w.get_ref());
+        }
+        if let Some(o) = &raw.tracker_options {
+            let o = o.get_ref();
+            if let Some(v) = &o.threads {
+                let t = self.range_int(v, "tracker_options.threads", 1, 256)?;
+                tracker_threads = usize::try_from(t).ok();
+            }
+            if let Some(w) = &o.wait {
+                if *w.get_ref() == WaitMode::Spin {
+                    return Err(self.error(
+                        w.span(),
+                        "tracker_options.wait",
+                        "tracker-run waits with waitset or predictive",
+                    ));
+                }
+                wait = Some(*w.get_ref());
+            }
+        }
+
+        // [scheduling]
+        let mut file = PipelineFile {
+            path: self.path.to_path_buf(),
+            source: source_kind,
+            init,
+            duration_s,
+            rate_hz,
+            noise,
+            seed,
+            estimators,
+            dt_s,
+            meas_sigma_m,
+            wait,
+            trackers,
+            tracker_threads,
+            cpu_emulator: None,
+            cpu_monitor: None,
+            cpu_estimators: None,
+            cpu_recorder: None,
+            pin: None,
+            rt_priority: None,
+            deadline_us: None,
+            monitor_timeout_s: None,
+            out_dir: None,
+            histogram: None,
+            record: None,
+            foxglove: false,
+            foxglove_port: None,
+        };
+        if let Some(s) = &raw.scheduling {
+            let s = s.get_ref();
+            file.cpu_emulator = self.cpu(&s.cpu_emulator, "scheduling.cpu_emulator")?;
+            file.cpu_monitor = self.cpu(&s.cpu_monitor, "scheduling.cpu_monitor")?;
+            file.cpu_estimators = self.cpu(&s.cpu_estimators, "scheduling.cpu_estimators")?;
+            file.cpu_recorder = self.cpu(&s.cpu_recorder, "scheduling.cpu_recorder")?;
+            file.pin = s.pin.as_ref().map(|p| *p.get_ref());
+            if let Some(p) = &s.rt_priority {
+                let p = self.range_int(p, "scheduling.rt_priority", 1, 99)?;
+                file.rt_priority = i32::try_from(p).ok();
+            }
+        }
+
+        // [monitor]
+        if let Some(m) = &raw.monitor {
+            let m = m.get_ref();
+            if let Some(v) = &m.deadline_us {
+                file.deadline_us =
+                    Some(self.range_f64(v, "monitor.deadline_us", 0.0, true, 1e9)?);
+            }
+            if let Some(v) = &m.timeout_s {
+                file.monitor_timeout_s =
+                    Some(self.range_f64(v, "monitor.timeout_s", 0.0, true, MAX_DURATION_S)?);
+            }
+        }
+
+        // [outputs]
+        if let Some(o) = &raw.outputs {
+            let o = o.get_ref();
+            if let Some(v) = &o.out_dir {
+                let p = self.resolve(v.get_ref());
+                if v.get_ref().is_empty() || (p.exists() && !p.is_dir()) {
+                    return Err(self.error(
+                        v.span(),
+                        "outputs.out_dir",
+                        format!("'{}' exists and is not a directory", p.display()),
+                    ));
+                }
+                file.out_dir = Some(p);
+            }
+            if let Some(v) = &o.histogram {
+                file.histogram = Some(self.output_file(v, "outputs.histogram")?);
+            }
+            if let Some(v) = &o.record {
+                file.record = Some(self.output_file(v, "outputs.record")?);
+            }
+            file.foxglove = o.foxglove.as_ref().is_some_and(|f| *f.get_ref());
+            if let Some(v) = &o.foxglove_port {
+                let p = self.range_int(v, "outputs.foxglove_port", 1, 65_535)?;
+                if !file.foxglove {
+                    return Err(self.error(
+                        v.span(),
+                        "outputs.foxglove_port",
+                        "needs foxglove = true",
+                    ));
+                }
+                file.foxglove_port = u16::try_from(p).ok();
+            }
+        }
+        Ok(file)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PAPER: &str = include_str!("../../pipelines/paper.toml");
+    /// Every example of launch/pipelines/.
+    const EXAMPLES: [&str; 3] = [
+        PAPER,
+        include_str!("../../pipelines/realistic-radar.toml"),
+        include_str!("../../pipelines/highway.toml"),
+    ];
+
+    #[test]
+    fn every_example_is_valid() {
+        for text in EXAMPLES {
+            let f = parse(text, Path::new("launch/pipelines/x.toml"))
+                .unwrap_or_else(|e| panic!("{e}\n{text}"));
+            assert!(!f.to_args().is_empty());
+        }
+    }
+
+    fn err(text: &str) -> PipelineFileError {
+        match parse(text, Path::new("/nowhere/p.toml")) {
+            Ok(f) => panic!("accepted: {f:?}"),
+            Err(e) => e,
+        }
+    }
+
+    /// The error's (line, key) and that its text has the FILE:LINE:COLUMN: key: form.
+    fn at(text: &str) -> (usize, String) {
+        let e = err(text);
+        let (line, column) = e.location().expect("located");
+        let key = e.key().expect("key").to_string();
+        let shown = e.to_string();
+        assert!(
+            shown.starts_with(&format!("/nowhere/p.toml:{line}:{column}: {key}: ")),
+            "{shown}"
+        );
+        (line, key)
+    }
+
+    #[test]
+    fn the_paper_example_is_the_default_run() {
+        let f = parse(PAPER, Path::new("launch/pipelines/paper.toml")).expect("valid");
+        assert_eq!(f.source, Source::Scenario("lane_change".into()));
+        assert_eq!(
+            f.estimators,
+            vec![
+                ("ycoo".to_string(), Algo::Ycoo),
+                ("luenberger".to_string(), Algo::Luenberger)
+            ]
+        );
+        assert_eq!(f.rate_hz, Some(1000.0));
+        assert_eq!(f.noise, Some(Noise::Preset(NoisePreset::Paper)));
+        let args = f.to_args();
+        for pair in [
+            ["--scenario", "lane_change"],
+            ["--estimators", "ycoo=ycoo,luenberger=luenberger"],
+            ["--rate-hz", "1000"],
+            ["--noise", "paper"],
+        ] {
+            assert!(args.windows(2).any(|w| w == pair), "{pair:?} in {args:?}");
+        }
+    }
+
+    #[test]
+    fn a_syntax_error_names_its_line() {
+        let (line, key) = at("[source]\nscenario = \"lane_change\"\nduration_s = = 3\n");
+        assert_eq!((line, key.as_str()), (3, "(syntax)"));
+    }
+
+    #[test]
+    fn an_unknown_key_names_its_line_and_key() {
+        let (line, key) = at("[source]\nscenario = \"lane_change\"\n\n[radar]\nrate = 100\n");
+        assert_eq!((line, key.as_str()), (5, "radar.rate"));
+        let (line, key) = at("[source]\nscenario = \"lane_change\"\n[radr]\n");
+        assert_eq!((line, key.as_str()), (3, "radr"));
+        let (line, key) = at(
+            "[source]\nscenario = \"lane_change\"\n[[estimator]]\nalgo = \"ekf\"\n\
+             [[estimator]]\nalgo = \"imm\"\nnmae = \"x\"\n",
+        );
+        assert_eq!((line, key.as_str()), (7, "estimator[1].nmae"));
+    }
+
+    #[test]
+    fn a_wrong_type_names_its_line_and_key() {
+        let (line, key) = at("[source]\nscenario = \"lane_change\"\n[radar]\nrate_hz = \"fast\"\n");
+        assert_eq!((line, key.as_str()), (4, "radar.rate_hz"));
+        let (line, key) = at("[source]\nscenario = 3\n");
+        assert_eq!((line, key.as_str()), (2, "source.scenario"));
+        let (line, key) =
+            at("[source]\nscenario = \"lane_change\"\n[outputs]\nfoxglove = \"yes\"\n");
+        assert_eq!((line, key.as_str()), (4, "outputs.foxglove"));
+        let (line, key) = at("[source]\nscenario = \"lane_change\"\n[radar]\nseed = -1\n");
+        assert_eq!((line, key.as_str()), (4, "radar.seed"));
+    }
+
+    #[test]
+    fn impossible_values_name_their_line_and_key() {
+        let head = "[source]\nscenario = \"lane_change\"\n";
+        for (body, line, key) in [
+            ("[radar]\nrate_hz = 0\n", 4, "radar.rate_hz"),
+            ("[radar]\nrate_hz = 10001\n", 4, "radar.rate_hz"),
+            ("[radar]\nrate_hz = -5.0\n", 4, "radar.rate_hz"),
+            ("[radar]\nrate_hz = nan\n", 4, "radar.rate_hz"),
+            ("duration_s = -1\n", 3, "source.duration_s"),
+            ("duration_s = 0\n", 3, "source.duration_s"),
+            ("[[estimator]]\nalgo = \"kalman\"\n", 4, "estimator[0].algo"),
+            (
+                "[[estimator]]\nalgo = \"ekf\"\n[[estimator]]\nname = \"ekf\"\nalgo = \"imm\"\n",
+                6,
+                "estimator[1].name",
+            ),
+            (
+                "[[estimator]]\nname = \"a b\"\nalgo = \"ekf\"\n",
+                4,
+                "estimator[0].name",
+            ),
+            (
+                "[[estimator]]\nname = \"..\"\nalgo = \"ekf\"\n",
+                4,
+                "estimator[0].name",
+            ),
+            (
+                "[[estimator]]\nname = \"abcdefghijklmnopqrstuvwxyz0123456\"\nalgo = \"ekf\"\n",
+                4,
+                "estimator[0].name",
+            ),
+            (
+                "[scheduling]\ncpu_monitor = 100000\n",
+                4,
+                "scheduling.cpu_monitor",
+            ),
+            (
+                "[scheduling]\ncpu_estimators = -1\n",
+                4,
+                "scheduling.cpu_estimators",
+            ),
+            (
+                "[scheduling]\nrt_priority = 0\n",
+                4,
+                "scheduling.rt_priority",
+            ),
+            (
+                "[scheduling]\nrt_priority = 100\n",
+                4,
+                "scheduling.rt_priority",
+            ),
+            (
+                "[outputs]\nfoxglove = true\nfoxglove_port = 0\n",
+                5,
+                "outputs.foxglove_port",
+            ),
+            (
+                "[outputs]\nfoxglove_port = 8765\n",
+                4,
+                "outputs.foxglove_port",
+            ),
+            (
+                "[outputs]\nrecord = \"/no/such/dir/run.mcap\"\n",
+                4,
+                "outputs.record",
+            ),
+            (
+                "[estimator_options]\ndt_s = 1.0\n",
+                4,
+                "estimator_options.dt_s",
+            ),
+            ("[radar]\nnoise = \"loud\"\n", 4, "radar.noise"),
+            (
+                "[radar]\nnoise = \"paper\"\nnoise_sigma_m = 0.1\n",
+                5,
+                "radar.noise_sigma_m",
+            ),
+            ("[[tracker]]\nalgo = \"imm\"\n", 3, "tracker"),
+        ] {
+            let text = format!("{head}{body}");
+            let (l, k) = at(&text);
+            assert_eq!((l, k.as_str()), (line, key), "{text}");
+        }
+    }
+
+    #[test]
+    fn sources_are_exactly_one_and_checked() {
+        assert_eq!(at("[radar]\nrate_hz = 10\n").1, "source");
+        let (line, key) = at("[source]\nscenario = \"lane_change\"\nscene = \"highway\"\n");
+        assert_eq!((line, key.as_str()), (3, "source"));
+        let (line, key) = at("[source]\nscenario = \"no_such_scenario\"\n");
+        assert_eq!((line, key.as_str()), (2, "source.scenario"));
+        let (line, key) = at("[source]\ncsv = \"missing.csv\"\ninit = [0, 0, 1, 0]\n");
+        assert_eq!((line, key.as_str()), (2, "source.csv"));
+        let (line, key) = at("[source]\nscene = \"highway\"\n[radar]\nrate_hz = 2000\n");
+        assert_eq!((line, key.as_str()), (4, "radar.rate_hz"));
+        let (line, key) = at("[source]\nscene = \"highway\"\n[[estimator]]\nalgo = \"ekf\"\n");
+        assert_eq!((line, key.as_str()), (3, "estimator"));
+        let (line, key) = at("[source]\nscene = \"highway\"\n[[tracker]]\nalgo = \"ycoo\"\n");
+        assert_eq!((line, key.as_str()), (4, "tracker[0].algo"));
+        let (line, key) = at("[source]\nscenario = \"lane_change\"\ninit = [1, 2]\n");
+        assert_eq!((line, key.as_str()), (3, "source.init"));
+    }
+
+    #[test]
+    fn csv_sources_and_relative_paths_resolve_against_the_file() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        std::fs::write(dir.path().join("m.csv"), "t,x_meas,y_meas\n").expect("csv");
+        std::fs::create_dir(dir.path().join("rec")).expect("rec dir");
+        let file = dir.path().join("p.toml");
+        let text = "[source]\ncsv = \"m.csv\"\ninit = [0, 0, 10, 0.5]\n\
+                    [outputs]\nrecord = \"rec/run.mcap\"\nfoxglove = true\nfoxglove_port = 9000\n";
+        let f = parse(text, &file).expect("valid");
+        assert_eq!(f.source, Source::Csv(dir.path().join("m.csv")));
+        assert_eq!(f.record, Some(dir.path().join("rec/run.mcap")));
+        let args = f.to_args();
+        assert!(args.windows(2).any(|w| w == ["--init", "0,0,10,0.5"]));
+        assert!(args.iter().any(|a| a == "--foxglove"));
+        // Without init, a CSV source is refused.
+        let e = parse("[source]\ncsv = \"m.csv\"\n", &file).expect_err("no init");
+        assert_eq!(e.key(), Some("source.init"));
+    }
+
+    #[test]
+    fn expand_config_puts_the_file_where_the_flag_stands() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let file = dir.path().join("p.toml");
+        std::fs::write(
+            &file,
+            "[source]\nscenario = \"lane_change\"\nduration_s = 3\n",
+        )
+        .expect("file");
+        let argv: Vec<OsString> = ["pl", "--seed", "4", "--config"]
+            .into_iter()
+            .map(OsString::from)
+            .chain([file.clone().into_os_string()])
+            .chain(["--duration", "1", "--", "--config", "x"].map(OsString::from))
+            .collect();
+        let out: Vec<String> = expand_config(argv)
+            .expect("expanded")
+            .into_iter()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect();
+        let file = file.display().to_string();
+        let want = [
+            "pl",
+            "--seed",
+            "4",
+            "--config",
+            &file,
+            "--scenario",
+            "lane_change",
+            "--duration",
+            "3",
+            "--duration",
+            "1",
+            "--",
+            "--config",
+            "x",
+        ];
+        assert_eq!(out, want);
+        assert!(matches!(
+            expand_config(["pl", "--config"].map(OsString::from)),
+            Err(PipelineFileError::MissingPath)
+        ));
+        let e = expand_config(["pl", "--config=/no/such.toml"].map(OsString::from))
+            .expect_err("missing file");
+        assert!(matches!(e, PipelineFileError::Read { .. }), "{e}");
+    }
+
+    #[test]
+    fn line_and_column_count_characters() {
+        assert_eq!(line_column("ab\ncd", 0), (1, 1));
+        assert_eq!(line_column("ab\ncd", 4), (2, 2));
+        assert_eq!(line_column("é\nx", 1), (1, 1));
+        assert_eq!(line_column("é\nx", 99), (2, 2));
+    }
+
+    mod fuzz {
+        use super::*;
+        use proptest::prelude::*;
+
+        /// Characters TOML text is made of, more often than not.
+        fn toml_char() -> impl Strategy<Value = char> {
+            prop_oneof![
+                3 => prop::sample::select(
+                    "[]=\"'#.,-_ \n\t{}0123456789eE+abcdefghijklmnopqrstuvwxyz".chars().collect::<Vec<_>>()
+                ),
+                1 => any::<char>(),
+            ]
+        }
+
+        #[derive(Debug, Clone)]
+        enum Edit {
+            Insert(usize, String),
+            Delete(usize, usize),
+            DuplicateLine(usize),
+            SwapLines(usize, usize),
+        }
+
+        fn edit() -> impl Strategy<Value = Edit> {
+            prop_oneof![
+                (any::<usize>(), prop::collection::vec(toml_char(), 1..12))
+                    .prop_map(|(i, cs)| Edit::Insert(i, cs.into_iter().collect())),
+                (any::<usize>(), 1usize..20).prop_map(|(i, n)| Edit::Delete(i, n)),
+                any::<usize>().prop_map(Edit::DuplicateLine),
+                (any::<usize>(), any::<usize>()).prop_map(|(a, b)| Edit::SwapLines(a, b)),
+            ]
+        }
+
+        fn apply(text: &str, e: &Edit) -> String {
+            let chars: Vec<char> = text.chars().collect();
+            match e {
+                Edit::Insert(i, s) => {
+                    let i = i % (chars.len() + 1);
+                    let mut out: String = chars[..i].iter().collect();
+                    out.push_str(s);
+                    out.extend(&chars[i..]);
+                    out
+                }
+                Edit::Delete(i, n) => {
+                    let i = i % (chars.len() + 1);
+                    let end = (i + n).min(chars.len());
+                    chars[..i].iter().chain(&chars[end..]).collect()
+                }
+                Edit::DuplicateLine(i) | Edit::SwapLines(i, _) => {
+                    let mut lines: Vec<&str> = text.lines().collect();
+                    if lines.is_empty() {
+                        return text.to_string();
+                    }
+                    let a = i % lines.len();
+                    if let Edit::SwapLines(_, j) = e {
+                        let b = j % lines.len();
+                        lines.swap(a, b);
+                    } else {
+                        lines.insert(a, lines[a]);
+                    }
+                    lines.join("\n")
+                }
+            }
+        }
+
+        /// Parses or gives a located error within the text.
+        fn check(text: &str) -> Result<(), TestCaseError> {
+            match parse(text, Path::new("/nowhere/p.toml")) {
+                Ok(_) => Ok(()),
+                Err(e) => {
+                    let (line, column) = e
+                        .location()
+                        .ok_or_else(|| TestCaseError::fail(format!("unlocated: {e}")))?;
+                    let lines = text.lines().count().max(1) + 1;
+                    prop_assert!(line >= 1 && line <= lines, "{e} (of {lines} lines)");
+                    prop_assert!(column >= 1, "{e}");
+                    prop_assert!(e.key().is_some_and(|k| !k.is_empty()), "{e}");
+                    prop_assert!(e.to_string().starts_with("/nowhere/p.toml:"), "{e}");
+                    Ok(())
+                }
+            }
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(512))]
+
+            #[test]
+            fn mutated_examples_parse_or_give_a_located_error(
+                example in prop::sample::select(EXAMPLES.to_vec()),
+                edits in prop::collection::vec(edit(), 1..6)
+            ) {
+                let mut text = example.to_string();
+                for e in &edits {
+                    text = apply(&text, e);
+                }
+                check(&text)?;
+            }
+
+            #[test]
+            fn random_text_parses_or_gives_a_located_error(
+                cs in prop::collection::vec(toml_char(), 0..200)
+            ) {
+                let text: String = cs.into_iter().collect();
+                check(&text)?;
+            }
+        }
+    }
+}
