@@ -67,6 +67,8 @@ pub fn binaries() -> &'static Path {
             "recorder",
             "-p",
             "zenoh-gateway",
+            "-p",
+            "estimator",
         ]);
         if dir.file_name().is_some_and(|n| n == "release") {
             cmd.arg("--release");
@@ -83,6 +85,7 @@ pub fn binaries() -> &'static Path {
             "tracker-run",
             "recorder",
             "gateway",
+            "estimator",
         ] {
             assert!(dir.join(b).exists(), "{} missing", dir.join(b).display());
         }

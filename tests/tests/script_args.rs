@@ -397,6 +397,29 @@ fn peers_run_sh_refuses_bad_arguments_before_doing_anything() {
 }
 
 #[test]
+fn tui_demo_and_gen_docs_refuse_bad_arguments() {
+    let sb = Sandbox::new();
+    let mut cases = vec![
+        bad(&["--end"], "--end"),
+        bad(&["--end", "later"], "--end"),
+        bad(&["--cols", "5"], "--cols"),
+        bad(&["--rows", "x"], "--rows"),
+        bad(&["--capture-after", "0"], "--capture-after"),
+        bad(&["--duration", "-1"], "--duration"),
+        bad(&["--run-id", "../x"], "--run-id"),
+        bad(&["--out"], "--out"),
+    ];
+    cases.extend(estimator_cases());
+    check_all(&sb, "launch/tui-demo.sh", &["--no-build"], &cases);
+    check_all(
+        &sb,
+        "launch/gen-docs.sh",
+        &[],
+        &[bad(&["--bogus"], "--bogus")],
+    );
+}
+
+#[test]
 fn test_sh_refuses_an_empty_argument() {
     let sb = Sandbox::new();
     check_all(
@@ -526,6 +549,8 @@ fn good_arguments_pass_the_checks() {
         "launch/test.sh",
         "bench/peers/live.sh",
         "bench/peers/run.sh",
+        "launch/tui-demo.sh",
+        "launch/gen-docs.sh",
     ] {
         let out = sb.run(script, &["--help"], &[]);
         assert_eq!(out.status.code(), Some(0), "{script}");
