@@ -53,7 +53,9 @@ fn every_binary_generates_its_docs_and_the_committed_man_pages_are_current() {
         }
     }
     let man_pages = |m: BTreeMap<String, Vec<u8>>| -> BTreeMap<String, Vec<u8>> {
-        m.into_iter().filter(|(name, _)| name.ends_with(".1")).collect()
+        m.into_iter()
+            .filter(|(name, _)| name.ends_with(".1"))
+            .collect()
     };
     let generated = man_pages(files_of(tmp.path()));
     let committed = man_pages(files_of(&workspace().join("docs/cli")));

@@ -44,10 +44,15 @@
 //! runs as the difference equation `u_k = (1 + c) u_{k-1} - c u_{k-2} + (m2 e_k + m1 e_{k-1} +
 //! m0 e_{k-2}) / b1` ([`ChannelCoeffs::step`]). Its states are past inputs and past errors, so
 //! (a) feeding back the *clamped* input is the anti-windup (the velocity form of a PID), and
-//! (b) coefficients can change from one sample to the next without a bump: the lateral design
-//! depends on `V` and is tabulated on a speed grid ([`LateralSchedule`]) and interpolated at the
-//! current speed estimate. The closed-loop poles are the Kalman poles (and `p4`), inside the unit
-//! circle at any share of Nyquist: the bandwidth is limited by the noise and the manoeuvre
+//! (b) coefficients can change *slowly* without a bump: the lateral design depends on `V` and is
+//! tabulated on a speed grid ([`LateralSchedule`]) and interpolated at a **low-passed** speed
+//! estimate. Not at the model copy's instantaneous speed: that one carries the longitudinal
+//! loop's per-sample noise, the coefficients then change at every sample (the pole `c` multiplies
+//! `u_{k-1} - u_{k-2}`, of the order of a radian at 1 kHz) and the input integrator accumulates
+//! the changes; measured at 1 kHz with sigma 0.3 m: psi RMS 13 deg against the 1.3 deg of the
+//! loop's own covariance, 1.0 deg once scheduled on the low-passed speed
+//! (`RobustTuning::speed_schedule_tau_s`, docs/robust-ycoo.md). The closed-loop poles are the
+//! Kalman poles (and `p4`), inside the unit circle at any share of Nyquist: the bandwidth is limited by the noise and the manoeuvre
 //! intensity, no longer by a `w T <= 0.3` rule.
 //!
 //! **Closed-loop covariance.** With `d` the unknown input, the stationary coordinates
