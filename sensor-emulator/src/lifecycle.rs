@@ -14,6 +14,7 @@ use pipeline_ipc::ports::Sender;
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
 use shared_types::payload::{EmulatorStatus, NAME_LEN, PHASE_FINISHED, PHASE_RUNNING};
+use shared_types::{RadarSample, TruthSample};
 
 use crate::pacing::Lateness;
 
@@ -33,6 +34,54 @@ pub fn setup_realtime(cpu: Option<usize>, rt_priority: Option<i32>) {
         for w in rt::make_realtime(prio) {
             tracing::warn!("{w} (continuing without it)");
         }
+    }
+}
+
+/// How every feed (scenario, scene, recording) is scheduled, starts and ends: the emulator's
+/// own flags, the same for all.
+#[derive(Debug, Clone, Copy)]
+pub struct FeedSettings<'a> {
+    pub cpu: Option<usize>,
+    pub rt_priority: Option<i32>,
+    pub wait_for_subscribers: usize,
+    pub wait_timeout_s: f64,
+    pub linger_ms: u64,
+    pub summary_out: Option<&'a Path>,
+}
+
+/// The ports of a radar feed (a scenario, a CSV or a recording): radar and truth samples with
+/// their events, and the status.
+pub struct RadarPorts {
+    pub radar_service: services::RadarService,
+    pub radar: Sender<RadarSample>,
+    pub truth: Sender<TruthSample>,
+    pub status: StatusPublisher,
+}
+
+impl RadarPorts {
+    /// Opens them on `node` for `run_id`; the status names `scenario` at `rate_hz`.
+    pub fn open(
+        node: &Node<ipc::Service>,
+        run_id: &RunId,
+        rate_hz: f64,
+        scenario: [u8; NAME_LEN],
+    ) -> anyhow::Result<Self> {
+        let radar_service = services::radar_service(node, run_id)?;
+        let radar = Sender::new(
+            &radar_service,
+            &services::event_service(node, run_id, services::RADAR)?,
+        )?;
+        let truth = Sender::new(
+            &services::truth_service(node, run_id)?,
+            &services::event_service(node, run_id, services::TRUTH)?,
+        )?;
+        let status = StatusPublisher::new(node, run_id, rate_hz, scenario)?;
+        Ok(Self {
+            radar_service,
+            radar,
+            truth,
+            status,
+        })
     }
 }
 

@@ -35,7 +35,6 @@ use clap::{Parser, ValueEnum};
 use cli_support::atomic_file::write_atomic;
 use iceoryx2::prelude::*;
 use pipeline_ipc::housekeeping::termination_requested;
-use pipeline_ipc::ports::Sender;
 use pipeline_ipc::{services, RunId};
 use pipeline_rt::clock::monotonic_ns;
 use shared_types::payload::{
@@ -222,6 +221,14 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
+    let feed = lifecycle::FeedSettings {
+        cpu: args.cpu,
+        rt_priority: args.rt_priority,
+        wait_for_subscribers: args.wait_for_subscribers,
+        wait_timeout_s: args.wait_timeout_s,
+        linger_ms: args.linger_ms,
+        summary_out: args.summary_out.as_deref(),
+    };
     if let Some(path) = &args.replay {
         return mcap_replay::run(mcap_replay::ReplayArgs {
             run_id: &args.run_id,
@@ -230,12 +237,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             answer_timeout_s: args.answer_timeout_s,
             duration_s: args.duration,
             fallback_rate_hz: args.rate_hz,
-            cpu: args.cpu,
-            rt_priority: args.rt_priority,
-            wait_for_subscribers: args.wait_for_subscribers,
-            wait_timeout_s: args.wait_timeout_s,
-            linger_ms: args.linger_ms,
-            summary_out: args.summary_out.as_deref(),
+            feed,
         });
     }
     if let Some(scene) = &args.scene {
@@ -245,12 +247,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             scene_rate_hz: args.scene_rate_hz,
             seed: args.seed,
             duration_s: args.duration,
-            cpu: args.cpu,
-            rt_priority: args.rt_priority,
-            wait_for_subscribers: args.wait_for_subscribers,
-            wait_timeout_s: args.wait_timeout_s,
-            linger_ms: args.linger_ms,
-            summary_out: args.summary_out.as_deref(),
+            feed,
         });
     }
     let run_id = RunId::new(&args.run_id)?;
@@ -316,16 +313,12 @@ fn run(args: Args) -> anyhow::Result<()> {
     lifecycle::setup_realtime(args.cpu, args.rt_priority);
 
     let node = services::create_node(&run_id, "emulator")?;
-    let radar_service = services::radar_service(&node, &run_id)?;
-    let radar = Sender::new(
-        &radar_service,
-        &services::event_service(&node, &run_id, services::RADAR)?,
-    )?;
-    let truth = Sender::new(
-        &services::truth_service(&node, &run_id)?,
-        &services::event_service(&node, &run_id, services::TRUTH)?,
-    )?;
-    let mut status = lifecycle::StatusPublisher::new(&node, &run_id, args.rate_hz, scenario_name)?;
+    let lifecycle::RadarPorts {
+        radar_service,
+        radar,
+        truth,
+        mut status,
+    } = lifecycle::RadarPorts::open(&node, &run_id, args.rate_hz, scenario_name)?;
 
     // Startup ordering: wait for every expected radar subscriber.
     if !lifecycle::wait_for_subscribers(

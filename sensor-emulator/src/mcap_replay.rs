@@ -40,7 +40,7 @@ use cli_support::exit::BadInput;
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::PortFactory;
 use pipeline_ipc::housekeeping::termination_requested;
-use pipeline_ipc::ports::{Receiver, Sender};
+use pipeline_ipc::ports::Receiver;
 use pipeline_ipc::{services, RunId};
 use pipeline_rt::clock::monotonic_ns;
 use recorder::{RecordedRadar, RecordedRun};
@@ -76,12 +76,7 @@ pub struct ReplayArgs<'a> {
     pub duration_s: Option<f64>,
     /// The rate of the status messages when the recording has no plausible one.
     pub fallback_rate_hz: f64,
-    pub cpu: Option<usize>,
-    pub rt_priority: Option<i32>,
-    pub wait_for_subscribers: usize,
-    pub wait_timeout_s: f64,
-    pub linger_ms: u64,
-    pub summary_out: Option<&'a Path>,
+    pub feed: lifecycle::FeedSettings<'a>,
 }
 
 /// One sample to publish.
@@ -381,7 +376,7 @@ pub fn run(a: ReplayArgs<'_>) -> anyhow::Result<()> {
     })?;
     let period_ns = (1e9 / plan.rate_hz).round().max(1.0) as u64;
 
-    lifecycle::setup_realtime(a.cpu, a.rt_priority);
+    lifecycle::setup_realtime(a.feed.cpu, a.feed.rt_priority);
     let node = services::create_node(&run_id, "emulator")?;
     let estimate_service = services::estimate_service(&node, &run_id)?;
     let estimates = if a.as_fast_as_possible {
@@ -392,20 +387,16 @@ pub fn run(a: ReplayArgs<'_>) -> anyhow::Result<()> {
     } else {
         None
     };
-    let radar_service = services::radar_service(&node, &run_id)?;
-    let radar = Sender::new(
-        &radar_service,
-        &services::event_service(&node, &run_id, services::RADAR)?,
-    )?;
-    let truth = Sender::new(
-        &services::truth_service(&node, &run_id)?,
-        &services::event_service(&node, &run_id, services::TRUTH)?,
-    )?;
-    let mut status = lifecycle::StatusPublisher::new(&node, &run_id, plan.rate_hz, scenario_name)?;
+    let lifecycle::RadarPorts {
+        radar_service,
+        radar,
+        truth,
+        mut status,
+    } = lifecycle::RadarPorts::open(&node, &run_id, plan.rate_hz, scenario_name)?;
     if !lifecycle::wait_for_subscribers(
         || radar_service.dynamic_config().number_of_subscribers(),
-        a.wait_for_subscribers,
-        a.wait_timeout_s,
+        a.feed.wait_for_subscribers,
+        a.feed.wait_timeout_s,
         "radar",
     )? {
         return Ok(());
@@ -515,7 +506,7 @@ pub fn run(a: ReplayArgs<'_>) -> anyhow::Result<()> {
         wake_lateness: lateness,
         stopped_early,
     };
-    lifecycle::finish(&summary, a.summary_out, a.linger_ms)
+    lifecycle::finish(&summary, a.feed.summary_out, a.feed.linger_ms)
 }
 
 #[cfg(test)]

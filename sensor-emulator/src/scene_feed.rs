@@ -36,12 +36,7 @@ pub struct SceneArgs<'a> {
     pub scene_rate_hz: Option<f64>,
     pub seed: u64,
     pub duration_s: Option<f64>,
-    pub cpu: Option<usize>,
-    pub rt_priority: Option<i32>,
-    pub wait_for_subscribers: usize,
-    pub wait_timeout_s: f64,
-    pub linger_ms: u64,
-    pub summary_out: Option<&'a std::path::Path>,
+    pub feed: lifecycle::FeedSettings<'a>,
 }
 
 /// CPU time of computing one scan, microseconds.
@@ -101,7 +96,7 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
     let scene_name = encode_name(if cut.is_empty() { "scene" } else { cut })?;
     let mut stream = traffic::ScanStream::new(scene, a.seed).context("starting the scan stream")?;
 
-    lifecycle::setup_realtime(a.cpu, a.rt_priority);
+    lifecycle::setup_realtime(a.feed.cpu, a.feed.rt_priority);
     let node = services::create_node(&run_id, "emulator")?;
     let scan_service = services::scan_service(&node, &run_id)?;
     let scans = SliceSender::new(
@@ -115,8 +110,8 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
     let mut status = lifecycle::StatusPublisher::new(&node, &run_id, rate_hz, scene_name)?;
     if !lifecycle::wait_for_subscribers(
         || scan_service.dynamic_config().number_of_subscribers(),
-        a.wait_for_subscribers,
-        a.wait_timeout_s,
+        a.feed.wait_for_subscribers,
+        a.feed.wait_timeout_s,
         "scan",
     )? {
         return Ok(());
@@ -211,5 +206,5 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
         cpu_percent,
         stopped_early,
     };
-    lifecycle::finish(&summary, a.summary_out, a.linger_ms)
+    lifecycle::finish(&summary, a.feed.summary_out, a.feed.linger_ms)
 }

@@ -223,10 +223,4 @@ mod wire_tests {
     }
 }
 
-#[cfg(test)]
-mod flag_tests {
-    #[test]
-    fn every_flag_has_a_help_line() {
-        cli_support::docs::assert_flags_documented::<super::Args>();
-    }
-}
+cli_support::flag_test!(Args);

@@ -83,6 +83,21 @@ pub fn assert_flags_documented<A: clap::CommandFactory>() {
     cmd.debug_assert();
 }
 
+/// The flag test of a binary whose clap definition is `$args`, as a `#[test]` in a `flag_tests`
+/// module: `cli_support::flag_test!(Args);` at the end of its `main.rs`.
+#[macro_export]
+macro_rules! flag_test {
+    ($args:ident) => {
+        #[cfg(test)]
+        mod flag_tests {
+            #[test]
+            fn every_flag_has_a_help_line() {
+                $crate::docs::assert_flags_documented::<super::$args>();
+            }
+        }
+    };
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
