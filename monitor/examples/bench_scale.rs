@@ -336,7 +336,10 @@ fn main() -> anyhow::Result<()> {
     for (n, r, dir) in &runs {
         match read_row(*n, *r, dir) {
             Ok(row) => rows.push(row),
-            Err(e) => eprintln!("bench-scale: N = {n} at {r} Hz: no result ({e:#})"),
+            Err(e) => eprintln!(
+                "bench-scale: N = {n} at {r} Hz: no result ({})",
+                cli_support::exit::chain_text(&e)
+            ),
         }
     }
     rows.sort_by(|a, b| {

@@ -19,11 +19,10 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
 
 use estimator_core::estimate::Algo;
 use pipeline_ops::launcher::{RecorderSpec, RECORDER};
-use pipeline_tests::{bin, bin_dir, binaries, services_of, workspace, TestRun};
+use pipeline_tests::{bin, services_of, TestRun};
 
 /// The estimators compared, with the same start-up live and offline (acquisition over 0.1 s, the
 /// offline default).
@@ -34,27 +33,9 @@ const COLUMNS: [&str; 11] = [
     "t", "x", "y", "v", "psi", "delta_f", "accel", "w1", "w2", "w3", "status",
 ];
 
-/// The offline `estimator` binary (not among the pipeline binaries): built once, same profile.
+/// The offline `estimator` binary (built with the pipeline binaries by `binaries()`).
 fn estimator_cli() -> PathBuf {
-    static BUILT: OnceLock<PathBuf> = OnceLock::new();
-    BUILT
-        .get_or_init(|| {
-            binaries();
-            let dir = bin_dir();
-            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-            let mut cmd = Command::new(cargo);
-            cmd.current_dir(workspace())
-                .args(["build", "-p", "estimator"]);
-            if dir.file_name().is_some_and(|n| n == "release") {
-                cmd.arg("--release");
-            }
-            assert!(
-                cmd.status().expect("cargo build").success(),
-                "building estimator failed"
-            );
-            dir.join("estimator")
-        })
-        .clone()
+    bin("estimator")
 }
 
 /// Runs `program args` and panics with its stderr unless it succeeds.

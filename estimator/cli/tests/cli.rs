@@ -2,27 +2,14 @@
 //! message naming file, line and field, and no output file left behind).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use serde_json::Value;
 use vehicle::noise::{NoiseSpec, RadarNoise};
 use vehicle::radar_csv::{radar_rows_from_truth, write_radar_csv};
 use vehicle::scenario::Scenario;
 
-fn estimator(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_estimator"))
-        .args(args)
-        .output()
-        .expect("the estimator binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn path_str(p: &Path) -> &str {
-    p.to_str().expect("utf-8 temp path")
-}
+mod common;
+use common::{estimator, path_str, stderr};
 
 /// Writes the radar CSV of a paper scenario, `seconds` long, at `stride` truth steps.
 fn scenario_csv(dir: &Path, name: &str, seconds: f64, stride: usize, noise: NoiseSpec) -> PathBuf {

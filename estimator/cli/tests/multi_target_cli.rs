@@ -3,22 +3,10 @@
 //! their ids; and bad input, which exits 2 naming the file, the line and the column.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn estimator(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_estimator"))
-        .args(args)
-        .output()
-        .expect("the estimator binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 temp path")
-}
+mod common;
+use common::{estimator, path_str, stderr};
 
 fn ok(o: Output) -> Output {
     assert!(o.status.success(), "failed: {}", stderr(&o));
@@ -30,9 +18,9 @@ fn eval(tracks: &Path, truth: &Path) -> serde_json::Value {
     let o = ok(estimator(&[
         "track-eval",
         "--tracks",
-        s(tracks),
+        path_str(tracks),
         "--truth",
-        s(truth),
+        path_str(truth),
         "--json",
     ]));
     serde_json::from_slice(&o.stdout).expect("track-eval prints JSON")
@@ -54,9 +42,9 @@ fn crossing_scene_export_track_and_eval() {
         "--scene",
         "crossing",
         "--detections",
-        s(&det),
+        path_str(&det),
         "--truth",
-        s(&truth),
+        path_str(&truth),
         "--seed",
         "2",
     ]));
@@ -67,9 +55,9 @@ fn crossing_scene_export_track_and_eval() {
             "--algo",
             algo,
             "--input",
-            s(&det),
+            path_str(&det),
             "--output",
-            s(&tracks),
+            path_str(&tracks),
             "--meas-sigma-m",
             "0.3",
             "--p-detect",
@@ -95,9 +83,9 @@ fn crossing_scene_export_track_and_eval() {
     let o = ok(estimator(&[
         "track-eval",
         "--tracks",
-        s(&dir.path().join("imm.csv")),
+        path_str(&dir.path().join("imm.csv")),
         "--truth",
-        s(&truth),
+        path_str(&truth),
     ]));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("GOSPA (p = 1, c = 5 m, alpha = 2)"), "{text}");
@@ -129,11 +117,11 @@ fn crossing_pairs_keep_their_ids() {
         "traffic",
         "export",
         "--scene",
-        s(&scene),
+        path_str(&scene),
         "--detections",
-        s(&det),
+        path_str(&det),
         "--truth",
-        s(&truth),
+        path_str(&truth),
     ]));
     for algo in ["ekf", "imm"] {
         let tracks = dir.path().join(format!("{algo}.csv"));
@@ -142,9 +130,9 @@ fn crossing_pairs_keep_their_ids() {
             "--algo",
             algo,
             "--input",
-            s(&det),
+            path_str(&det),
             "--output",
-            s(&tracks),
+            path_str(&tracks),
             "--meas-sigma-m",
             "0.3",
             "--p-detect",
@@ -169,9 +157,9 @@ fn track_exit(dir: &Path, csv: &str, algo: &str) -> (Output, std::path::PathBuf)
         "--algo",
         algo,
         "--input",
-        s(&input),
+        path_str(&input),
         "--output",
-        s(&out),
+        path_str(&out),
     ]);
     (o, out)
 }
@@ -265,9 +253,9 @@ fn bad_scene_and_truth_inputs_exit_2() {
         "--scene",
         "roundabout",
         "--detections",
-        s(&det),
+        path_str(&det),
         "--truth",
-        s(&truth),
+        path_str(&truth),
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("unknown built-in scene 'roundabout'"));
@@ -283,11 +271,11 @@ fn bad_scene_and_truth_inputs_exit_2() {
         "traffic",
         "export",
         "--scene",
-        s(&scene),
+        path_str(&scene),
         "--detections",
-        s(&det),
+        path_str(&det),
         "--truth",
-        s(&truth),
+        path_str(&truth),
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
@@ -299,7 +287,13 @@ fn bad_scene_and_truth_inputs_exit_2() {
     std::fs::write(&truth, "t,id,x,y,v,psi\n0.0,1,0,0,1,0\n0.0,1,5,0,1,0\n").expect("write");
     let tracks = dir.path().join("tracks.csv");
     std::fs::write(&tracks, "t,track_id,x,y,v,psi\n0.0,7,0,0,1,0\n").expect("write");
-    let o = estimator(&["track-eval", "--tracks", s(&tracks), "--truth", s(&truth)]);
+    let o = estimator(&[
+        "track-eval",
+        "--tracks",
+        path_str(&tracks),
+        "--truth",
+        path_str(&truth),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("truth.csv:3"), "{}", stderr(&o));
     // Generate: a bad area is refused by the flag parser (exit 2).
@@ -313,7 +307,7 @@ fn bad_scene_and_truth_inputs_exit_2() {
         "--duration-s",
         "5",
         "--output",
-        s(&dir.path().join("g.json")),
+        path_str(&dir.path().join("g.json")),
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
@@ -334,18 +328,18 @@ fn generate_writes_a_scene_that_exports() {
         "--seed",
         "4",
         "--output",
-        s(&scene),
+        path_str(&scene),
     ]));
     let (det, truth) = (dir.path().join("det.csv"), dir.path().join("truth.csv"));
     let o = ok(estimator(&[
         "traffic",
         "export",
         "--scene",
-        s(&scene),
+        path_str(&scene),
         "--detections",
-        s(&det),
+        path_str(&det),
         "--truth",
-        s(&truth),
+        path_str(&truth),
     ]));
     assert!(stderr(&o).contains("51 scans"), "{}", stderr(&o));
     let o = ok(estimator(&["traffic", "list"]));

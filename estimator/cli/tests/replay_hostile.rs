@@ -2,23 +2,11 @@
 //! no single row can make it run for hours, and every refusal is exit code 2 naming the culprit.
 
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn estimator(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_estimator"))
-        .args(args)
-        .output()
-        .expect("the estimator binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 temp path")
-}
+mod common;
+use common::{estimator, path_str, stderr};
 
 fn entries(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
@@ -54,9 +42,9 @@ fn output_equal_to_the_input_is_refused_and_the_input_survives() {
         "--algo",
         "ekf",
         "--input",
-        s(&input),
+        path_str(&input),
         "--output",
-        s(&alias),
+        path_str(&alias),
     ]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(stderr(&out).contains("is the input"), "{}", stderr(&out));
@@ -76,9 +64,9 @@ fn a_directory_as_output_is_refused_and_nothing_is_left_behind() {
         "--algo",
         "ekf",
         "--input",
-        s(&input),
+        path_str(&input),
         "--output",
-        s(&sub),
+        path_str(&sub),
     ]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(stderr(&out).contains("is a directory"), "{}", stderr(&out));
@@ -101,9 +89,9 @@ fn a_huge_gap_re_acquires_instead_of_stepping_through_it() {
             "--algo",
             algo,
             "--input",
-            s(&input),
+            path_str(&input),
             "--output",
-            s(&output),
+            path_str(&output),
         ];
         if algo == "luenberger" {
             args.extend(["--init", "0,0,10,0"]);
@@ -136,9 +124,9 @@ fn absurd_steps_are_refused() {
             "--algo",
             "ekf",
             "--input",
-            s(&input),
+            path_str(&input),
             "--output",
-            s(&output),
+            path_str(&output),
             &flag,
         ]);
         assert_eq!(out.status.code(), Some(2), "--dt {dt}: {}", stderr(&out));
@@ -167,9 +155,9 @@ fn sigterm_during_a_long_replay_leaves_no_partial_file() {
             "--init",
             "0,0,10,0",
             "--input",
-            s(&input),
+            path_str(&input),
             "--output",
-            s(&output),
+            path_str(&output),
         ])
         .stderr(Stdio::piped())
         .spawn()

@@ -393,7 +393,11 @@ pub fn run(
             Err(e) => {
                 failed[service.index()] += 1;
                 if last_warn.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
-                    tracing::warn!(service = service.name(), "republish failed: {e:#}");
+                    tracing::warn!(
+                        service = service.name(),
+                        "republish failed: {}",
+                        cli_support::exit::chain_text(&e)
+                    );
                     last_warn = Some(Instant::now());
                 }
             }

@@ -28,7 +28,7 @@ pub fn generate_if_asked(cmd: clap::Command) -> Option<ExitCode> {
     match generate(cmd, Path::new(&dir)) {
         Ok(()) => Some(ExitCode::SUCCESS),
         Err(e) => {
-            eprintln!("{GENERATE_FLAG}: {e:#}");
+            eprintln!("{GENERATE_FLAG}: {}", crate::exit::chain_text(&e));
             Some(ExitCode::FAILURE)
         }
     }

@@ -140,25 +140,34 @@ pub fn remove_stale(run: &RunId) -> Result<CleanupReport, IpcError> {
     })
 }
 
-fn dead_nodes(run: &RunId) -> Result<Vec<iceoryx2::node::DeadNodeView<ipc::Service>>, IpcError> {
-    let prefix = run.prefix();
+type DeadNode = iceoryx2::node::DeadNodeView<ipc::Service>;
+
+/// The dead nodes whose details (`None`: unreadable) satisfy `wanted`; `what` names the listing
+/// in an error.
+fn dead_nodes_where(
+    what: &str,
+    wanted: impl Fn(Option<&iceoryx2::node::NodeDetails>) -> bool,
+) -> Result<Vec<DeadNode>, IpcError> {
     let mut dead = Vec::new();
     Node::<ipc::Service>::list(Config::global_config(), |state| {
         if let NodeState::Dead(view) = state {
-            // Only nodes named under the run (a dead node without readable details is nobody's
-            // to judge here; iceoryx2 itself cleans those on node creation if it can).
-            let ours = view
-                .details()
-                .as_ref()
-                .is_some_and(|d| d.name().as_str().starts_with(&prefix));
-            if ours {
+            if wanted(view.details().as_ref()) {
                 dead.push(view);
             }
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| IpcError::ipc("list nodes", run.as_str(), e))?;
+    .map_err(|e| IpcError::ipc("list nodes", what, e))?;
     Ok(dead)
+}
+
+/// The run's dead nodes: those named under its prefix (one without readable details is an
+/// orphan, [`orphan_nodes`]).
+fn dead_nodes(run: &RunId) -> Result<Vec<DeadNode>, IpcError> {
+    let prefix = run.prefix();
+    dead_nodes_where(run.as_str(), |d| {
+        d.is_some_and(|d| d.name().as_str().starts_with(&prefix))
+    })
 }
 
 /// The ids of the dead nodes whose details (name, process) cannot be read: orphans of a process
@@ -168,18 +177,8 @@ pub fn orphan_nodes() -> Result<Vec<u128>, IpcError> {
     Ok(orphan_views()?.iter().map(|v| v.id().value()).collect())
 }
 
-fn orphan_views() -> Result<Vec<iceoryx2::node::DeadNodeView<ipc::Service>>, IpcError> {
-    let mut out = Vec::new();
-    Node::<ipc::Service>::list(Config::global_config(), |state| {
-        if let NodeState::Dead(view) = state {
-            if view.details().is_none() {
-                out.push(view);
-            }
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| IpcError::ipc("list nodes", "orphans", e))?;
-    Ok(out)
+fn orphan_views() -> Result<Vec<DeadNode>, IpcError> {
+    dead_nodes_where("orphans", |d| d.is_none())
 }
 
 /// Removes every orphan node ([`orphan_nodes`]): through iceoryx2 first; what that leaves (a node
