@@ -23,8 +23,9 @@
 #
 # Report: completeness (every radar sample answered by every estimator, and every missing one
 # explained by the gateways' counts), link latency (import minus export CLOCK_REALTIME) beside the
-# monitor's radar-publish -> estimate latency and the local pipeline's (import republish ->
-# estimate), deadline misses, CPU on both sides. --json F writes it (atomically) as
+# monitor's radar-publish -> estimate latency (across the hosts, so by the payloads'
+# CLOCK_REALTIME stamps: `latency_clock` "realtime-cross-host") and the local pipeline's (import
+# republish -> estimate), deadline misses, CPU on both sides. --json F writes it (atomically) as
 # {"complete":..,"complete_except_gateway_gap":..,"radar_samples":N,"forwarded":N,
 #  "dropped_by_gateway":N,"estimators":{NAME:{"estimates":N,"missing":N,"latency_us":{..}}},..}.
 # Output in out/two-hosts/<run-id>/ (--out): the JSON report, each process's log, the gateway
@@ -163,10 +164,13 @@ ip -n "$NS_A" link set "$VETH_A" up
 ip -n "$NS_B" link set "$VETH_B" up
 log "hosts: $NS_A ($ADDR_A, run $RUN_A) <-> $NS_B ($ADDR_B, run $RUN_B); out $OUT"
 
-# start LABEL NS PROGRAM ARGS...: runs PROGRAM inside NS with its output in OUT/LABEL.{log,stdout}.
+# start LABEL NS PROGRAM ARGS...: runs PROGRAM inside NS with its output in OUT/LABEL.{log,stdout}
+# and the namespace's host label (YCOO_HOST_LABEL: the two "hosts" share /etc/machine-id and the
+# hostname, so the label is what gives each its own host id on the wire).
 start() {
-  local label="$1" ns="$2"; shift 2
-  ip netns exec "$ns" "$@" >"$OUT/$label.stdout" 2>"$OUT/$label.log" &
+  local label="$1" ns="$2" host=track-host; shift 2
+  [[ $ns == "$NS_A" ]] && host=radar-host
+  ip netns exec "$ns" env YCOO_HOST_LABEL="$host" "$@" >"$OUT/$label.stdout" 2>"$OUT/$label.log" &
   PIDS+=("$!")
   LAST_PID=$!
 }
@@ -301,6 +305,7 @@ for name, e in (mon.get("estimators") or {}).items():
         "missing": e.get("missing"),
         "duplicates": e.get("duplicates"),
         "deadline_misses": e.get("deadline_misses"),
+        "latency_clock": e.get("latency_clock"),
         "latency_us": {k: lat.get(k) for k in ("p50", "p99", "max")},
         "local_latency_us": {k: (local.get(name) or {}).get(k) for k in ("p50", "p99", "max")},
         "cpu_percent": e.get("cpu_percent"),
@@ -365,7 +370,7 @@ print(f"two hosts over zenoh: {samples} radar samples, forwarded {forwarded}, dr
 print(f"link latency us (export -> import, realtime): p50 {f(link.get('p50'))} p99 {f(link.get('p99'))} max {f(link.get('max'))}")
 for n, e in ests.items():
     print(f"  {n:14} estimates {e['estimates']} missing {e['missing']} deadline misses {e['deadline_misses']}; "
-          f"radar publish -> estimate us p50 {f(e['latency_us']['p50'])} p99 {f(e['latency_us']['p99'])}; "
+          f"radar publish -> estimate us ({e['latency_clock']}) p50 {f(e['latency_us']['p50'])} p99 {f(e['latency_us']['p99'])}; "
           f"local (republish -> estimate) p50 {f(e['local_latency_us']['p50'])} p99 {f(e['local_latency_us']['p99'])}; "
           f"link p50 / local p50 {f(e['link_over_local_p50'], 1)}")
 g = rep["gateway_cpu_percent"]

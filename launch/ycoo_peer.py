@@ -62,6 +62,28 @@ def encode_name(name):
     return (ctypes.c_uint8 * NAME_LEN)(*raw)
 
 
+def _read_trimmed(path):
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            return f.read().strip()
+    except OSError:
+        return ""
+
+
+def host_id():
+    """This process's host id, as the Rust processes make it (pipeline_rt::host): FNV-1a 64 of
+    "<machine-id>/<hostname>/<$YCOO_HOST_LABEL>"."""
+    text = "{}/{}/{}".format(
+        _read_trimmed("/etc/machine-id"),
+        _read_trimmed("/proc/sys/kernel/hostname"),
+        os.environ.get("YCOO_HOST_LABEL", ""),
+    )
+    h = 0xCBF29CE484222325
+    for b in text.encode("utf-8"):
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
 class EstimatorPorts:
     """An estimator process on run `run_id`: its node, the estimate publisher and notifier first,
     then the radar listener and subscriber (the start-up contract: no first sample is lost)."""
@@ -72,6 +94,7 @@ class EstimatorPorts:
         self.iox2, self.algo = iox2, algo
         self.wire_name = encode_name(name)
         self.pid = os.getpid()
+        self.host_id = host_id()
         self.node = (
             iox2.NodeBuilder.new()
             .name(iox2.NodeName.new(prefix + "estimator/" + name))
@@ -90,11 +113,13 @@ class EstimatorPorts:
         e = Estimate()
         e.seq, e.name, e.algo, e.pid = r.seq, self.wire_name, self.algo, self.pid
         e.t_sim_s, e.radar_publish_ns, e.receive_ns = r.t_sim_s, r.publish_ns, receive_ns
+        e.radar_publish_realtime_ns, e.radar_host_id = r.publish_realtime_ns, r.host_id
+        e.host_id = self.host_id
         for k in range(4):
             e.variance[k] = float("nan")
         answer(r, e)
         e.compute_ns = time.thread_time_ns() - cpu0
-        e.publish_ns = time.monotonic_ns()
+        e.publish_ns, e.publish_realtime_ns = time.monotonic_ns(), time.time_ns()
         self.publisher.loan_uninit().write_payload(e).send()
         self.notifier.notify()
 

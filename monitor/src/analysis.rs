@@ -26,8 +26,8 @@ use crate::procstat::{
     busy_between, clock_ticks_per_s, cpu_percent, CoreTracker, Latest, ProcessTracker,
 };
 use crate::report::{
-    finite, CoreReport, ErrorReport, EstimatorReport, ProcessReport, RadarReport, Report,
-    ReportFormat, WakeLatenessUs,
+    finite, CoreReport, ErrorReport, EstimatorReport, LatencyClock, ProcessReport, RadarReport,
+    Report, ReportFormat, WakeLatenessUs,
 };
 use crate::slots::SlotBook;
 use crate::stats::NsHistogram;
@@ -86,6 +86,9 @@ pub struct Analyzer {
     truth_seen: bool,
     estimators: BTreeMap<String, EstimatorTrack>,
     procs: ProcessTracker,
+    /// This monitor's host id: a publisher of another host has a pid that /proc here does not
+    /// know (its host reports its own CPU, e.g. through the gateway there).
+    local_host_id: u64,
     cores: CoreTracker,
     start_ns: Option<u64>,
     next_status_ns: u64,
@@ -148,6 +151,7 @@ impl Analyzer {
             truth_seen: false,
             estimators: BTreeMap::new(),
             procs,
+            local_host_id: pipeline_rt::host::this_host_id(),
             cores: CoreTracker::default(),
             start_ns: None,
             next_status_ns: 0,
@@ -339,13 +343,20 @@ impl Analyzer {
         }
     }
 
+    /// Whether a publisher of host `host_id` runs on this host (0: it does not say; assumed).
+    fn is_local(&self, host_id: u64) -> bool {
+        host_id == 0 || host_id == self.local_host_id
+    }
+
     fn on_status(&mut self, s: EmulatorStatus, recv_ns: u64, from: Origin) {
         let verdict = self.slots.judge_status(&s);
         self.intake.book(from, Source::Status, None, verdict);
         if verdict.is_err() {
             return;
         }
-        self.procs.track("sensor-emulator", s.pid);
+        if self.is_local(s.host_id) {
+            self.procs.track("sensor-emulator", s.pid);
+        }
         if s.phase == PHASE_FINISHED && self.finished_at_ns.is_none() {
             self.finished_at_ns = Some(recv_ns);
         }
@@ -378,7 +389,9 @@ impl Analyzer {
             self.estimators
                 .insert(name.clone(), EstimatorTrack::new(&e));
         }
-        self.procs.track(&name, e.pid);
+        if self.is_local(e.times.host_id) {
+            self.procs.track(&name, e.pid);
+        }
         let deadline = self.cfg.deadline_ns;
         let Some(track) = self.estimators.get_mut(&name) else {
             return;
@@ -403,12 +416,12 @@ impl Analyzer {
             ps.record(
                 &name,
                 e.seq,
-                e.publish_ns.saturating_sub(e.radar_publish_ns),
+                e.times.since_radar_ns(e.times.publish_ns),
                 recv_ns,
             );
         }
         if let Some(d) = self.dashboard.as_mut() {
-            let latency_ns = e.publish_ns.saturating_sub(e.radar_publish_ns);
+            let latency_ns = e.times.since_radar_ns(e.times.publish_ns);
             let m = d.window_max_ns.entry(name.clone()).or_default();
             *m = (*m).max(latency_ns);
         }
@@ -710,6 +723,11 @@ impl Analyzer {
                         diverged: tr.diverged,
                         first_seq: tr.first_seq,
                         last_seq: tr.max_seq,
+                        latency_clock: if tr.cross_host {
+                            LatencyClock::RealtimeCrossHost
+                        } else {
+                            LatencyClock::Monotonic
+                        },
                         latency_us: tr.publish_latency.latency_us(),
                         receipt_latency_us: tr.receipt_latency.latency_us(),
                         wake_latency_us: tr.wake_latency.latency_us(),
@@ -739,6 +757,7 @@ impl Analyzer {
                         diverged: 0,
                         first_seq: None,
                         last_seq: None,
+                        latency_clock: LatencyClock::Monotonic,
                         latency_us: nothing.latency_us(),
                         receipt_latency_us: nothing.latency_us(),
                         wake_latency_us: nothing.latency_us(),
@@ -882,10 +901,8 @@ mod tests {
                 seq,
                 t_sim_s: seq as f64 * 1e-3,
                 publish_ns: 1_000_000 * seq,
-                x_m: 0.0,
-                y_m: 0.0,
                 flags: RADAR_VALID,
-                _pad: 0,
+                ..RadarSample::default()
             },
             recv_ns: 1_000_000 * seq + 30_000,
             from: EMU,
@@ -914,6 +931,7 @@ mod tests {
                 wake_lateness_max_ns: 90_000,
                 overruns: 0,
                 scenario: encode_name("lane_change").unwrap(),
+                host_id: 0,
             },
             recv_ns,
             from: EMU,
@@ -1096,7 +1114,7 @@ mod tests {
         for key in ["pos_m", "psi_deg", "v_mps"] {
             assert!(e["rms"].get(key).is_some(), "{key}");
         }
-        assert_eq!(v["format"], "ycoo-report-v3");
+        assert_eq!(v["format"], "ycoo-report-v4");
         let back: Report = serde_json::from_value(v).expect("the report reads back");
         assert_eq!(back, r);
         checked(&r);
@@ -1196,7 +1214,7 @@ mod tests {
                 a.handle(rogue_est(&|e| e.seq = u64::MAX));
                 a.handle(rogue_est(&|e| e.algo = 77));
                 a.handle(rogue_est(&|e| e.name[..3].copy_from_slice(b"\xff\xfe\x01")));
-                a.handle(rogue_est(&|e| e.x_m = f64::NAN));
+                a.handle(rogue_est(&|e| e.state.x_m = f64::NAN));
                 let mut t = truth(u64::MAX, 0.0, 0.0);
                 t.t_sim_s = 0.005;
                 a.handle(Event::Truth {
@@ -1269,8 +1287,8 @@ mod tests {
             a.handle(r);
             if !(100..105).contains(&seq) && seq < 348 {
                 let mut e = estimate("a", seq, 0.0, 0.0);
-                e.radar_publish_ns = at;
-                e.publish_ns = at + 40_000 + seq;
+                e.times.radar_publish_ns = at;
+                e.times.publish_ns = at + 40_000 + seq;
                 a.handle(Event::Estimate {
                     sample: e,
                     recv_ns: at + 50_000,

@@ -480,12 +480,17 @@ impl MultiBook {
         }
         book.first_seq = Some(book.first_seq.map_or(h.seq, |f| f.min(h.seq)));
         book.max_seq = Some(book.max_seq.map_or(h.seq, |m| m.max(h.seq)));
-        let published = self
-            .scan_times
-            .get(&h.seq)
-            .copied()
-            .unwrap_or(h.radar_publish_ns);
-        let latency_ns = h.publish_ns.saturating_sub(published);
+        // Across hosts only the payloads' CLOCK_REALTIME relates the two hosts' times.
+        let latency_ns = if h.times.cross_host() {
+            h.times.since_radar_ns(h.times.publish_ns)
+        } else {
+            let published = self
+                .scan_times
+                .get(&h.seq)
+                .copied()
+                .unwrap_or(h.times.radar_publish_ns);
+            h.times.publish_ns.saturating_sub(published)
+        };
         book.latency.record(latency_ns);
         book.window_max_ns = Some(book.window_max_ns.map_or(latency_ns, |m| m.max(latency_ns)));
         if latency_ns > self.deadline_ns {
@@ -824,12 +829,14 @@ mod tests {
                 algo: ALGO_EKF,
                 pid: 7,
                 t_sim_s: seq as f64 * 0.1,
-                radar_publish_ns: 1_000,
-                receive_ns: 1_100,
-                publish_ns: 1_000 + latency_ns,
+                times: shared_types::payload::AnswerTimes {
+                    radar_publish_ns: 1_000,
+                    receive_ns: 1_100,
+                    publish_ns: 1_000 + latency_ns,
+                    ..shared_types::payload::AnswerTimes::default()
+                },
                 compute_ns: 500,
-                overflow: 0,
-                refused_detections: 0,
+                ..TrackListHeader::default()
             },
             tracks: tracks
                 .iter()

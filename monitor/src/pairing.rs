@@ -2,7 +2,7 @@
 //! deadline and compute histograms, and the estimation error against truth paired by seq. The
 //! seqs answered are a [`SeqSet`] of ranges (memory by fragmentation, not by seq value).
 
-use shared_types::payload::{decode_name, Estimate, TruthSample, STATUS_DIVERGED};
+use shared_types::payload::{decode_name, Estimate, TruthSample, VehicleState, STATUS_DIVERGED};
 use vehicle::{State, StateError};
 
 use crate::seqset::{Insert, SeqSet};
@@ -15,10 +15,8 @@ pub struct PairedRow {
     pub t_sim_s: f64,
     pub status: u32,
     pub truth: TruthSample,
-    pub x_m: f64,
-    pub y_m: f64,
-    pub v_mps: f64,
-    pub psi_rad: f64,
+    /// The estimated state.
+    pub state: VehicleState,
     pub err_pos_m: f64,
     pub err_v_mps: f64,
     pub err_psi_deg: f64,
@@ -30,29 +28,27 @@ pub struct PairedRow {
 impl PairedRow {
     /// The row of `e` against `truth` with the error `err` between them.
     fn new(e: &Estimate, truth: TruthSample, err: &StateError, recv_ns: u64) -> Self {
-        let since_radar_us = |ns: u64| ns.saturating_sub(e.radar_publish_ns) as f64 / 1e3;
+        let since_radar_us = |ns: u64| e.times.since_radar_ns(ns) as f64 / 1e3;
         PairedRow {
             seq: e.seq,
             t_sim_s: e.t_sim_s,
             status: e.status,
             truth,
-            x_m: e.x_m,
-            y_m: e.y_m,
-            v_mps: e.v_mps,
-            psi_rad: e.psi_rad,
+            state: e.state,
             err_pos_m: err.pos_m,
             err_v_mps: err.v_mps,
             err_psi_deg: err.psi_deg,
-            latency_publish_us: since_radar_us(e.publish_ns),
+            latency_publish_us: since_radar_us(e.times.publish_ns),
             latency_receipt_us: since_radar_us(recv_ns),
             compute_ns: e.compute_ns,
         }
     }
 }
 
-/// The position, speed and heading of an estimate or a truth sample.
-fn state(x_m: f64, y_m: f64, v_mps: f64, psi_rad: f64) -> State {
-    State::new(x_m, y_m, v_mps, psi_rad)
+/// The position, speed and heading of a wire state (an estimate's or a truth's), as the error
+/// formula takes them.
+pub fn kinematic(s: &VehicleState) -> State {
+    State::new(s.x_m, s.y_m, s.v_mps, s.psi_rad)
 }
 
 /// The samples.csv row of an estimate whose truth never arrived (truth and errors NaN).
@@ -61,12 +57,14 @@ pub fn unpaired_row(e: &Estimate, recv_ns: u64) -> PairedRow {
     let truth = TruthSample {
         seq: e.seq,
         t_sim_s: e.t_sim_s,
-        x_m: nan,
-        y_m: nan,
-        v_mps: nan,
-        psi_rad: nan,
-        delta_f_rad: nan,
-        accel_mps2: nan,
+        state: VehicleState {
+            x_m: nan,
+            y_m: nan,
+            v_mps: nan,
+            psi_rad: nan,
+            delta_f_rad: nan,
+            accel_mps2: nan,
+        },
     };
     let err = StateError {
         dx_m: nan,
@@ -95,6 +93,9 @@ pub struct EstimatorTrack {
     pub first_seq: Option<u64>,
     pub max_seq: Option<u64>,
     pub last_recv_ns: u64,
+    /// Some estimate came from another host than its radar sample: the latencies are measured
+    /// through CLOCK_REALTIME ([`since_radar_ns`]).
+    pub cross_host: bool,
     /// Radar publish -> estimate publish.
     pub publish_latency: NsHistogram,
     /// Radar publish -> monitor receipt.
@@ -139,6 +140,7 @@ impl EstimatorTrack {
             first_seq: None,
             max_seq: None,
             last_recv_ns: 0,
+            cross_host: false,
             publish_latency: NsHistogram::new(),
             receipt_latency: NsHistogram::new(),
             wake_latency: NsHistogram::new(),
@@ -172,12 +174,13 @@ impl EstimatorTrack {
         }
         self.first_seq = Some(self.first_seq.map_or(e.seq, |f| f.min(e.seq)));
         self.max_seq = Some(self.max_seq.map_or(e.seq, |m| m.max(e.seq)));
-        let publish = e.publish_ns.saturating_sub(e.radar_publish_ns);
-        let receipt = recv_ns.saturating_sub(e.radar_publish_ns);
+        self.cross_host |= e.times.cross_host();
+        let publish = e.times.since_radar_ns(e.times.publish_ns);
+        let receipt = e.times.since_radar_ns(recv_ns);
         self.publish_latency.record(publish);
         self.receipt_latency.record(receipt);
         self.wake_latency
-            .record(e.receive_ns.saturating_sub(e.radar_publish_ns));
+            .record(e.times.since_radar_ns(e.times.receive_ns));
         self.compute.record(e.compute_ns);
         if publish > deadline_ns {
             self.deadline_misses += 1;
@@ -194,10 +197,7 @@ impl EstimatorTrack {
     /// Adds the error of `e` against `truth` (same seq; [`StateError::between`], the formula
     /// the lab uses too) and returns the samples.csv row.
     pub fn pair(&mut self, e: &Estimate, truth: &TruthSample, recv_ns: u64) -> PairedRow {
-        let err = StateError::between(
-            &state(e.x_m, e.y_m, e.v_mps, e.psi_rad),
-            &state(truth.x_m, truth.y_m, truth.v_mps, truth.psi_rad),
-        );
+        let err = StateError::between(&kinematic(&e.state), &kinematic(&truth.state));
         self.err_x.add(err.dx_m);
         self.err_y.add(err.dy_m);
         self.err_pos.add(err.pos_m);
@@ -227,16 +227,17 @@ pub(crate) mod tests {
             algo: ALGO_LUENBERGER,
             status: STATUS_MEASUREMENT_USED,
             t_sim_s: t.t_sim_s,
-            radar_publish_ns: 1_000_000 * seq,
-            receive_ns: 1_000_000 * seq + 20_000,
-            publish_ns: 1_000_000 * seq + 50_000,
+            times: shared_types::payload::AnswerTimes {
+                radar_publish_ns: 1_000_000 * seq,
+                radar_publish_realtime_ns: 0,
+                radar_host_id: 0,
+                receive_ns: 1_000_000 * seq + 20_000,
+                publish_ns: 1_000_000 * seq + 50_000,
+                publish_realtime_ns: 0,
+                host_id: 0,
+            },
             compute_ns: 2_000,
-            x_m: t.x_m,
-            y_m: t.y_m,
-            v_mps: t.v_mps,
-            psi_rad: t.psi_rad,
-            delta_f_rad: t.delta_f_rad,
-            accel_mps2: t.accel_mps2,
+            state: t.state,
             weights: [0.0; 3],
             variance: [f64::NAN; 4],
             pid: 77,
@@ -248,13 +249,44 @@ pub(crate) mod tests {
         TruthSample {
             seq,
             t_sim_s: seq as f64 * 1e-3,
-            x_m,
-            y_m: 0.0,
-            v_mps: 10.0,
-            psi_rad,
-            delta_f_rad: 0.0,
-            accel_mps2: 0.0,
+            state: VehicleState {
+                x_m,
+                v_mps: 10.0,
+                psi_rad,
+                ..VehicleState::default()
+            },
         }
+    }
+
+    /// Across hosts the monotonic clocks are unrelated (here 1e12 ns apart): the latency comes
+    /// from CLOCK_REALTIME, and on one host (or with a host id unknown) from CLOCK_MONOTONIC.
+    #[test]
+    fn latency_across_hosts_uses_the_realtime_clock() {
+        let mut e = estimate("a", 3, 0.0, 0.0);
+        assert!(!e.times.cross_host());
+        assert_eq!(e.times.since_radar_ns(e.times.publish_ns), 50_000);
+        e.times.radar_host_id = 1;
+        e.times.host_id = 1;
+        e.times.publish_ns += 1_000_000_000_000;
+        e.times.receive_ns += 1_000_000_000_000;
+        assert_eq!(
+            e.times.since_radar_ns(e.times.publish_ns),
+            1_000_000_050_000
+        );
+        e.times.host_id = 2;
+        e.times.radar_publish_realtime_ns = 1_700_000_000_000_000_000;
+        e.times.publish_realtime_ns = e.times.radar_publish_realtime_ns + 180_000;
+        assert!(e.times.cross_host());
+        assert_eq!(e.times.since_radar_ns(e.times.publish_ns), 180_000);
+        assert_eq!(e.times.since_radar_ns(e.times.receive_ns), 150_000);
+        // A receipt on the tracking host 20 us after the publish.
+        assert_eq!(e.times.since_radar_ns(e.times.publish_ns + 20_000), 200_000);
+        // Clocks so far apart that the estimate seems older than the radar sample: 0, not a wrap.
+        e.times.publish_realtime_ns = e.times.radar_publish_realtime_ns - 5;
+        assert_eq!(e.times.since_radar_ns(e.times.publish_ns), 0);
+        let mut t = EstimatorTrack::new(&e);
+        t.arrive(&e, e.times.publish_ns, 1_000_000);
+        assert!(t.cross_host);
     }
 
     #[test]
@@ -306,15 +338,15 @@ pub(crate) mod tests {
         for i in 0..2000u64 {
             let f = i as f64;
             let mut e = estimate("a", i, 0.37 * f + 0.1, (0.013 * f).sin() * 3.1);
-            e.y_m = -0.21 * f + 0.03;
-            e.v_mps = 10.0 + 0.001 * f;
+            e.state.y_m = -0.21 * f + 0.03;
+            e.state.v_mps = 10.0 + 0.001 * f;
             let mut t = truth(i, 0.37 * f, (0.0131 * f).cos() * 3.0);
-            t.y_m = -0.21 * f;
+            t.state.y_m = -0.21 * f;
             let mut track = EstimatorTrack::new(&e);
             let row = track.pair(&e, &t, 0);
             let want = StateError::between(
-                &State::new(e.x_m, e.y_m, e.v_mps, e.psi_rad),
-                &State::new(t.x_m, t.y_m, t.v_mps, t.psi_rad),
+                &State::new(e.state.x_m, e.state.y_m, e.state.v_mps, e.state.psi_rad),
+                &State::new(t.state.x_m, t.state.y_m, t.state.v_mps, t.state.psi_rad),
             );
             let bits = |a: f64, b: f64| a.to_bits() == b.to_bits();
             assert!(

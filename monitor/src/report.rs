@@ -26,7 +26,9 @@ use crate::stats::{LatencyUs, PercentilesNs};
 /// v3: the `multi_target` section (scans, truth scans, track lists per tracker: GOSPA, id
 /// switches, latency); intake sources `scan`, `truth-scan`, `tracks` and the drop kind
 /// `duplicate_id`.
-pub const REPORT_FORMAT: &str = "ycoo-report-v3";
+/// v4: `estimators.NAME.latency_clock` (the latencies of an estimator on another host than the
+/// radar are measured through CLOCK_REALTIME); wire v2 payloads (CLOCK_REALTIME and host ids).
+pub const REPORT_FORMAT: &str = "ycoo-report-v4";
 
 pub use crate::stats::finite;
 
@@ -170,6 +172,8 @@ pub struct EstimatorReport {
     pub diverged: u64,
     pub first_seq: Option<u64>,
     pub last_seq: Option<u64>,
+    /// Which clock the latencies were measured with.
+    pub latency_clock: LatencyClock,
     /// Radar publish -> estimate publish.
     pub latency_us: LatencyUs,
     /// Radar publish -> monitor receipt.
@@ -182,6 +186,18 @@ pub struct EstimatorReport {
     pub cpu_percent: Option<f64>,
     pub rms: ErrorReport,
     pub max_err: ErrorReport,
+}
+
+/// The clock an estimator's latencies were measured with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum LatencyClock {
+    /// The estimator and the radar are on one host: CLOCK_MONOTONIC, exact.
+    Monotonic,
+    /// The estimator is on another host than the radar (their host ids differ): CLOCK_REALTIME
+    /// of both hosts, so the latency is only as good as their clock synchronisation (PTP or
+    /// chrony; typically microseconds with PTP, a millisecond or less with chrony on a LAN).
+    RealtimeCrossHost,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]

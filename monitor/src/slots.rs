@@ -34,6 +34,7 @@ use crate::intake::{
     DropKind, CONFIRM_SILENCE_NS, MAX_GAP_S, MAX_NAMES, MAX_POSITION_M, MAX_PROCESSES_PER_SLOT,
     SEQ_WINDOW,
 };
+use crate::pairing::kinematic;
 use crate::seqset::{complement, difference, Insert, SeqSet};
 use crate::stats::finite;
 
@@ -211,10 +212,6 @@ pub struct SlotBook {
     slots: BTreeMap<String, Slot>,
 }
 
-fn state_of(e: &Estimate) -> State {
-    State::new(e.x_m, e.y_m, e.v_mps, e.psi_rad)
-}
-
 /// Whether a raw wire name is a name: 1-32 bytes of UTF-8 without control characters, then only
 /// NUL padding.
 pub fn name_is_valid(raw: &[u8; NAME_LEN]) -> bool {
@@ -343,7 +340,7 @@ impl SlotBook {
         if e.status & !STATUS_KNOWN_BITS != 0 {
             return Err(DropKind::BadFlags);
         }
-        let state_finite = [e.x_m, e.y_m, e.v_mps, e.psi_rad]
+        let state_finite = [e.state.x_m, e.state.y_m, e.state.v_mps, e.state.psi_rad]
             .iter()
             .all(|v| v.is_finite());
         if !e.t_sim_s.is_finite() || (!state_finite && e.status & STATUS_DIVERGED == 0) {
@@ -407,7 +404,7 @@ impl SlotBook {
         // A refused insert (the range cap) leaves the seq unanswered; nothing else changes.
         let _ = slot.answered.insert(e.seq);
         let _ = self.answered_any.insert(e.seq);
-        let state = state_of(e);
+        let state = kinematic(&e.state);
         let idx = match slot.procs.iter().position(|p| p.pid == e.pid) {
             Some(i) => i,
             None => {
@@ -563,11 +560,9 @@ mod tests {
         RadarSample {
             seq,
             t_sim_s: seq as f64 * 1e-3,
-            publish_ns: 0,
             x_m,
-            y_m: 0.0,
             flags: RADAR_VALID,
-            _pad: 0,
+            ..RadarSample::default()
         }
     }
 
@@ -829,7 +824,7 @@ mod tests {
             bad.push((e, DropKind::BadName));
         }
         let mut e = ok;
-        e.x_m = f64::NAN;
+        e.state.x_m = f64::NAN;
         bad.push((e, DropKind::NonFinite));
         let mut e = ok;
         e.t_sim_s = f64::INFINITY;
@@ -840,7 +835,7 @@ mod tests {
         }
         // A diverged estimator's NaN state is honest: accepted.
         let mut diverged = ok;
-        diverged.x_m = f64::NAN;
+        diverged.state.x_m = f64::NAN;
         diverged.status |= STATUS_DIVERGED;
         assert_eq!(b.judge_estimate(&diverged), Ok(()));
     }

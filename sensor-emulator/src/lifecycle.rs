@@ -13,6 +13,7 @@ use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, termination_requested};
 use pipeline_ipc::ports::Sender;
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
+use pipeline_rt::host::this_host_id;
 use shared_types::payload::{EmulatorStatus, NAME_LEN, PHASE_FINISHED, PHASE_RUNNING};
 use shared_types::{RadarSample, TruthSample};
 
@@ -154,6 +155,7 @@ impl StatusPublisher {
                 wake_lateness_max_ns: 0,
                 overruns: 0,
                 scenario: name,
+                host_id: this_host_id(),
             },
         })
     }

@@ -36,9 +36,11 @@ use cli_support::atomic_file::write_atomic;
 use iceoryx2::prelude::*;
 use pipeline_ipc::housekeeping::termination_requested;
 use pipeline_ipc::{services, RunId};
-use pipeline_rt::clock::monotonic_ns;
+use pipeline_rt::clock::publish_stamp_ns;
+use pipeline_rt::host::this_host_id;
 use shared_types::payload::{
-    encode_name, RadarSample, TruthSample, NAME_LEN, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
+    encode_name, RadarSample, TruthSample, VehicleState, NAME_LEN, RADAR_DROPOUT, RADAR_LAST,
+    RADAR_VALID,
 };
 use vehicle::noise::NoiseSpec;
 use vehicle::scenario::ScenarioSet;
@@ -406,10 +408,13 @@ fn run(args: Args) -> anyhow::Result<()> {
             Some(FaultKind::Backwards) => t_sim_s -= inject::BACKWARDS_S,
             _ => {}
         }
+        let (publish_ns, publish_realtime_ns) = publish_stamp_ns();
         let sample = RadarSample {
             seq,
             t_sim_s,
-            publish_ns: monotonic_ns(),
+            publish_ns,
+            publish_realtime_ns,
+            host_id: this_host_id(),
             x_m,
             y_m,
             flags,
@@ -418,12 +423,14 @@ fn run(args: Args) -> anyhow::Result<()> {
         let truth_sample = inst.truth.map(|(state, inputs)| TruthSample {
             seq,
             t_sim_s: inst.t_sim_s,
-            x_m: state.x_m,
-            y_m: state.y_m,
-            v_mps: state.v_mps,
-            psi_rad: state.psi_rad,
-            delta_f_rad: inputs.delta_f_rad,
-            accel_mps2: inputs.accel_mps2,
+            state: VehicleState {
+                x_m: state.x_m,
+                y_m: state.y_m,
+                v_mps: state.v_mps,
+                psi_rad: state.psi_rad,
+                delta_f_rad: inputs.delta_f_rad,
+                accel_mps2: inputs.accel_mps2,
+            },
         });
         sent += 1;
         last_sent = Some(seq);

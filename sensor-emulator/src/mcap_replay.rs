@@ -42,7 +42,8 @@ use iceoryx2::prelude::PortFactory;
 use pipeline_ipc::housekeeping::termination_requested;
 use pipeline_ipc::ports::Receiver;
 use pipeline_ipc::{services, RunId};
-use pipeline_rt::clock::monotonic_ns;
+use pipeline_rt::clock::{monotonic_ns, publish_stamp_ns};
+use pipeline_rt::host::this_host_id;
 use recorder::{RecordedRadar, RecordedRun};
 use shared_types::payload::{
     encode_name, Estimate, RadarSample, TruthSample, NAME_LEN, RADAR_DROPOUT, RADAR_LAST,
@@ -144,16 +145,7 @@ impl Plan {
         };
         let mut truth: HashMap<u64, TruthSample> = HashMap::with_capacity(rec.truth.len());
         for t in &rec.truth {
-            truth.entry(t.seq).or_insert(TruthSample {
-                seq: t.seq,
-                t_sim_s: t.t_sim_s,
-                x_m: t.x_m,
-                y_m: t.y_m,
-                v_mps: t.v_mps,
-                psi_rad: t.psi_rad,
-                delta_f_rad: t.delta_f_rad,
-                accel_mps2: t.accel_mps2,
-            });
+            truth.entry(t.seq).or_insert_with(|| t.to_wire());
         }
         let mut steps = Vec::with_capacity(rec.radar.len());
         let mut prev: Option<&RecordedRadar> = None;
@@ -220,11 +212,12 @@ fn check_lock_step(
             r.flags & !known
         ))
     } else if r.flags & RADAR_VALID != 0
-        && (r.x_m.abs() > MAX_AFAP_POSITION_M || r.y_m.abs() > MAX_AFAP_POSITION_M)
+        && (r.position.x_m.abs() > MAX_AFAP_POSITION_M
+            || r.position.y_m.abs() > MAX_AFAP_POSITION_M)
     {
         Some(format!(
             "position ({}, {}) beyond {MAX_AFAP_POSITION_M} m",
-            r.x_m, r.y_m
+            r.position.x_m, r.position.y_m
         ))
     } else if let Some(p) = prev {
         if r.seq <= p.seq || r.seq - p.seq > MAX_AFAP_SEQ_STEP {
@@ -449,7 +442,8 @@ pub fn run(a: ReplayArgs<'_>) -> anyhow::Result<()> {
             break;
         }
         let mut r = step.radar;
-        r.publish_ns = monotonic_ns();
+        (r.publish_ns, r.publish_realtime_ns) = publish_stamp_ns();
+        r.host_id = this_host_id();
         started_ns.get_or_insert(r.publish_ns);
         radar.send(r).context("publishing a radar sample")?;
         if let Some(t) = step.truth {
@@ -518,8 +512,9 @@ mod tests {
             seq,
             t_sim_s: t,
             publish_ns: 0,
-            x_m: 1.0,
-            y_m: 2.0,
+            publish_realtime_ns: 0,
+            host_id: 0,
+            position: recorder::RecordedPoint { x_m: 1.0, y_m: 2.0 },
             flags,
             valid: flags & RADAR_VALID != 0,
             dropout: flags & RADAR_DROPOUT != 0,
@@ -542,18 +537,16 @@ mod tests {
             radar(6, 1.01, RADAR_VALID),
             radar(8, 1.03, RADAR_DROPOUT),
         ]);
-        rec.radar[2].x_m = f64::NAN;
+        rec.radar[2].position.x_m = f64::NAN;
         rec.truth.push(recorder::RecordedTruth {
             seq: 6,
             t_sim_s: 1.01,
             radar_publish_ns: None,
-            x_m: 3.0,
-            y_m: 4.0,
-            v_mps: 5.0,
-            psi_rad: 0.1,
-            psi_deg: 0.0,
-            delta_f_rad: 0.0,
-            accel_mps2: 0.0,
+            state: recorder::RecordedState {
+                pose: recorder::RecordedPose::new(3.0, 4.0, 5.0, 0.1),
+                delta_f_rad: 0.0,
+                accel_mps2: 0.0,
+            },
             recorded_ns: 0,
         });
         let plan = Plan::new(Path::new("r.mcap"), &rec, None, true, 1000.0).unwrap();
@@ -562,7 +555,7 @@ mod tests {
         assert_eq!(plan.steps[2].offset_ns, 30_000_000);
         assert_eq!(plan.steps[2].radar.flags, RADAR_DROPOUT);
         assert!(plan.steps[2].radar.x_m.is_nan());
-        assert_eq!(plan.steps[1].truth.map(|t| t.x_m), Some(3.0));
+        assert_eq!(plan.steps[1].truth.map(|t| t.state.x_m), Some(3.0));
         assert!(plan.steps[0].truth.is_none());
         assert!((plan.rate_hz - 50.0).abs() < 1e-6, "median step 0.02 s");
         assert_eq!(plan.scenario, "r");

@@ -21,7 +21,8 @@ use iceoryx2::prelude::PortFactory;
 use pipeline_ipc::housekeeping::termination_requested;
 use pipeline_ipc::slices::{SliceSender, MAX_SLICE_LEN};
 use pipeline_ipc::{services, RunId};
-use pipeline_rt::clock::{monotonic_ns, thread_cpu_ns};
+use pipeline_rt::clock::{monotonic_ns, publish_stamp_ns, thread_cpu_ns};
+use pipeline_rt::host::this_host_id;
 use shared_types::payload::{
     encode_name, Detection, ScanHeader, TruthScanHeader, TruthVehicle, RADAR_LAST,
 };
@@ -163,12 +164,17 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
         let (n_det, n_truth) = (dets.len(), truth_rows.len());
         scans.send_with(
             n_det,
-            |_| ScanHeader {
-                seq,
-                t_sim_s: scan.t_s,
-                publish_ns: monotonic_ns(),
-                overflow: cut(n_det),
-                flags,
+            |_| {
+                let (publish_ns, publish_realtime_ns) = publish_stamp_ns();
+                ScanHeader {
+                    seq,
+                    t_sim_s: scan.t_s,
+                    publish_ns,
+                    publish_realtime_ns,
+                    host_id: this_host_id(),
+                    overflow: cut(n_det),
+                    flags,
+                }
             },
             |i| dets[i],
         )?;

@@ -55,6 +55,6 @@ fn python_accepts_the_generated_layout_checks() {
     );
     assert_eq!(
         stdout.trim(),
-        "ycoo.Estimate.v1 200 32 5 5 emulator-status 2048"
+        "ycoo.Estimate.v2 232 32 5 5 emulator-status 2048"
     );
 }

@@ -358,6 +358,13 @@ fn two_hosts_over_zenoh_survive_a_link_fault_and_a_gateway_restart() {
         assert_eq!(e.get("missing").int(), dropped, "{name}: {ctx}");
         assert_eq!(e.get("estimates").int(), forwarded, "{name}: {ctx}");
         assert_eq!(e.get("duplicates").int(), 0, "{name}: {ctx}");
+        // The estimators and the radar have different host ids: the monitor measured their
+        // latency through the payloads' CLOCK_REALTIME, not by mixing two hosts' monotonic clocks.
+        assert_eq!(
+            e.get("latency_clock"),
+            &Json::Str("realtime-cross-host".into()),
+            "{name}: {ctx}"
+        );
         assert!(
             e.get("latency_us").get("p50").num().is_some(),
             "{name}: {ctx}"

@@ -64,11 +64,12 @@ pub fn read(path: &Path) -> anyhow::Result<McapInput> {
         .iter()
         .map(|r| {
             let valid = r.flags & RADAR_VALID != 0;
-            let finite = r.x_m.is_finite() && r.y_m.is_finite();
+            let finite = r.position.x_m.is_finite() && r.position.y_m.is_finite();
             RecordedSample {
                 seq: r.seq,
                 t_s: r.t_sim_s,
-                measurement: (valid && finite).then(|| Position::new(r.x_m, r.y_m)),
+                measurement: (valid && finite)
+                    .then(|| Position::new(r.position.x_m, r.position.y_m)),
                 unknown_flags: r.flags & !known != 0,
                 non_finite: valid && !finite,
             }

@@ -23,10 +23,12 @@ use pipeline_ipc::ports::{Poller, Receiver, Sender};
 use pipeline_ipc::wait::{self, Drained, PollPause, WaitMode};
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
-use pipeline_rt::clock::{monotonic_ns, thread_cpu_ns};
+use pipeline_rt::clock::{monotonic_ns, publish_stamp_ns, thread_cpu_ns};
+use pipeline_rt::host::this_host_id;
 use shared_types::payload::decode_name;
 use shared_types::payload::{
-    encode_instance_name, Estimate, RadarSample, NAME_LEN, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
+    encode_instance_name, AnswerTimes, Estimate, RadarSample, VehicleState, NAME_LEN,
+    RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
 };
 
 use estimator_core::tracker::{Refusal, Tracker};
@@ -104,6 +106,8 @@ struct Worker {
     tag: String,
     algo: u32,
     pid: u32,
+    /// This process's host id (`pipeline_rt::host`), read before the loop.
+    host_id: u64,
     counters: Counters,
     estimates: Sender<Estimate>,
     startup: Startup,
@@ -138,7 +142,12 @@ impl Worker {
             let mut replay: Vec<RadarSample> = seeding.buffer.into_iter().collect();
             match seeding.best {
                 Some(e) => {
-                    let state = vehicle::State::new(e.x_m, e.y_m, e.v_mps, e.psi_rad);
+                    let state = vehicle::State::new(
+                        e.state.x_m,
+                        e.state.y_m,
+                        e.state.v_mps,
+                        e.state.psi_rad,
+                    );
                     let mut stepper = (self.startup.make)(Some(
                         estimator_core::tracker::InitPolicy::Given(state),
                     ))?;
@@ -231,22 +240,31 @@ impl Worker {
                 self.announce_ready(radar.seq)?;
             }
         }
+        let (publish_ns, publish_realtime_ns) = publish_stamp_ns();
         self.estimates.send(Estimate {
             seq: radar.seq,
             name: self.name,
             algo: self.algo,
             status: est.status.0,
             t_sim_s: est.t_sim_s,
-            radar_publish_ns: radar.publish_ns,
-            receive_ns,
-            publish_ns: monotonic_ns(),
+            times: AnswerTimes {
+                radar_publish_ns: radar.publish_ns,
+                radar_publish_realtime_ns: radar.publish_realtime_ns,
+                radar_host_id: radar.host_id,
+                receive_ns,
+                publish_ns,
+                publish_realtime_ns,
+                host_id: self.host_id,
+            },
             compute_ns,
-            x_m: est.state.x_m,
-            y_m: est.state.y_m,
-            v_mps: est.state.v_mps,
-            psi_rad: est.state.psi_rad,
-            delta_f_rad: est.inputs.delta_f_rad,
-            accel_mps2: est.inputs.accel_mps2,
+            state: VehicleState {
+                x_m: est.state.x_m,
+                y_m: est.state.y_m,
+                v_mps: est.state.v_mps,
+                psi_rad: est.state.psi_rad,
+                delta_f_rad: est.inputs.delta_f_rad,
+                accel_mps2: est.inputs.accel_mps2,
+            },
             weights: est.weights,
             variance: est.variance,
             pid: self.pid,
@@ -314,6 +332,7 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
         tag: tag.clone(),
         algo: settings.algo_code,
         pid: std::process::id(),
+        host_id: this_host_id(),
         counters: Counters::default(),
         estimates,
         startup,

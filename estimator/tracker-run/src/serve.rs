@@ -17,7 +17,7 @@ use pipeline_ipc::slices::{SliceReceiver, SliceSender};
 use pipeline_ipc::wait::{self, Drained, PollPause};
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
-use pipeline_rt::clock::monotonic_ns;
+use pipeline_rt::clock::{monotonic_ns, publish_stamp_ns};
 use shared_types::payload::{encode_name, Detection, ScanHeader, TrackEntry, TrackListHeader};
 
 use crate::worker::{MakeTracker, Worker};
@@ -63,7 +63,7 @@ impl Shell {
                 entries.len(),
                 |_| {
                     let mut h: TrackListHeader = header;
-                    h.publish_ns = monotonic_ns();
+                    (h.times.publish_ns, h.times.publish_realtime_ns) = publish_stamp_ns();
                     h
                 },
                 |i| entries[i],

@@ -22,7 +22,10 @@ use estimator_core::tracker::{Refusal, StreamIntake};
 use multi_target::adapter::{BuildError, EstimatorFactory};
 use multi_target::{Detection, Tracker};
 use pipeline_ipc::slices::MAX_SLICE_LEN;
-use shared_types::payload::{self as wire, ScanHeader, TrackEntry, TrackListHeader, NAME_LEN};
+use pipeline_rt::host::this_host_id;
+use shared_types::payload::{
+    self as wire, AnswerTimes, ScanHeader, TrackEntry, TrackListHeader, NAME_LEN,
+};
 
 /// Every flag bit a scan may carry.
 pub const SCAN_KNOWN_FLAGS: u32 = wire::RADAR_LAST;
@@ -100,6 +103,8 @@ pub struct Worker {
     name: [u8; NAME_LEN],
     algo: u32,
     pid: u32,
+    /// This process's host id (`pipeline_rt::host`).
+    host_id: u64,
     /// Time the compute with the process CPU clock (helper threads included).
     process_clock: bool,
     pub counters: Counters,
@@ -137,6 +142,7 @@ impl Worker {
             name,
             algo,
             pid: std::process::id(),
+            host_id: this_host_id(),
             process_clock: threads > 1,
             counters: Counters::default(),
         })
@@ -244,9 +250,15 @@ impl Worker {
             algo: self.algo,
             pid: self.pid,
             t_sim_s: h.t_sim_s,
-            radar_publish_ns: h.publish_ns,
-            receive_ns: taken.receive_ns,
-            publish_ns: 0,
+            times: AnswerTimes {
+                radar_publish_ns: h.publish_ns,
+                radar_publish_realtime_ns: h.publish_realtime_ns,
+                radar_host_id: h.host_id,
+                receive_ns: taken.receive_ns,
+                publish_ns: 0,
+                publish_realtime_ns: 0,
+                host_id: self.host_id,
+            },
             compute_ns,
             overflow: u32::try_from(n - kept).unwrap_or(u32::MAX),
             refused_detections: taken.skipped,

@@ -78,15 +78,15 @@ macro_rules! wire_pod {
 }
 
 wire_pod! {
-    RadarSample => "ycoo.RadarSample.v1",
+    RadarSample => "ycoo.RadarSample.v2",
     TruthSample => "ycoo.TruthSample.v1",
-    Estimate => "ycoo.Estimate.v1",
-    EmulatorStatus => "ycoo.EmulatorStatus.v1",
-    ScanHeader => "ycoo.ScanHeader.v1",
+    Estimate => "ycoo.Estimate.v2",
+    EmulatorStatus => "ycoo.EmulatorStatus.v2",
+    ScanHeader => "ycoo.ScanHeader.v2",
     Detection => "ycoo.Detection.v1",
     TruthScanHeader => "ycoo.TruthScanHeader.v1",
     TruthVehicle => "ycoo.TruthVehicle.v1",
-    TrackListHeader => "ycoo.TrackListHeader.v1",
+    TrackListHeader => "ycoo.TrackListHeader.v2",
     TrackEntry => "ycoo.TrackEntry.v1",
 }
 
@@ -119,12 +119,7 @@ where
 pub(crate) fn radar_bytes(seq: u64) -> Vec<u8> {
     let r = RadarSample {
         seq,
-        t_sim_s: 0.0,
-        publish_ns: 0,
-        x_m: 0.0,
-        y_m: 0.0,
-        flags: 0,
-        _pad: 0,
+        ..RadarSample::default()
     };
     bytes_of(&r).to_vec()
 }
@@ -140,18 +135,20 @@ mod tests {
             seq: 42,
             t_sim_s: 0.042,
             publish_ns: 123_456,
+            publish_realtime_ns: 1_700_000_000_123_456_789,
+            host_id: 0xfeed,
             x_m: 1.25,
             y_m: f64::NAN,
             flags: RADAR_VALID,
             _pad: 0,
         };
         let b = bytes_of(&r);
-        assert_eq!(b.len(), 48);
+        assert_eq!(b.len(), std::mem::size_of::<RadarSample>());
         assert_eq!(&b[..8], &42u64.to_ne_bytes());
         // At an odd offset (zenoh buffers have no alignment guarantee).
         let mut shifted = vec![0u8];
         shifted.extend_from_slice(b);
-        let back: RadarSample = read(&shifted[1..]).expect("48 bytes");
+        let back: RadarSample = read(&shifted[1..]).expect("one sample's bytes");
         assert_eq!(bytes_of(&back), b, "bit-identical, NaN included");
         assert!(
             read::<RadarSample>(&shifted).is_err(),
@@ -167,7 +164,8 @@ mod tests {
             assert_eq!(fields, size, "{}", p.type_name);
         }
         assert_eq!(documented("ycoo.Nothing.v1"), (0, 0, 1));
-        let mut e: Estimate = read(&[0u8; 200]).expect("zeroed estimate");
+        let mut e: Estimate =
+            read(&[0u8; std::mem::size_of::<Estimate>()]).expect("zeroed estimate");
         e.name = encode_name("ekf").expect("name");
         let back: Estimate = read(bytes_of(&e)).expect("estimate");
         assert_eq!(back.name, e.name);

@@ -38,7 +38,7 @@ pub struct Envelope {
     pub link_seq: u64,
     /// CLOCK_REALTIME ns at the export, just before the put.
     pub export_realtime_ns: u64,
-    /// Host id of the export ([`crate::host::HostId`]).
+    /// Host id of the export ([`pipeline_rt::host::HostId`]).
     pub export_host: u64,
     /// Samples of this service this export instance could not forward so far.
     pub export_dropped: u64,

@@ -36,29 +36,41 @@ use zenoh::Wait;
 use crate::account::ExportCounts;
 use crate::bytes::{bytes_of, slice_bytes, Wire};
 use crate::envelope::{Envelope, ENVELOPE_LEN, MAGIC, VERSION};
-use crate::host::{realtime_ns, HostId};
 use crate::procs::{CpuSummary, ProcSampler};
 use crate::service::{Carried, SeqStep, SeqTracker, Service};
 use crate::{HostJson, SUMMARY_FORMAT};
+use pipeline_rt::clock::realtime_ns;
+use pipeline_rt::host::HostId;
 
 /// What an export needs.
 #[derive(Debug, Clone)]
 pub struct ExportOptions {
+    /// The local iceoryx2 run whose services are carried.
     pub run: RunId,
+    /// The run's name in the zenoh keys (`ycoo/<key_run>/<service>`), shared by both sides.
     pub key_run: String,
+    /// The services to carry.
     pub services: Vec<Service>,
+    /// How long to wait for a remote subscriber of every key before going on.
     pub wait_match: Duration,
+    /// This host (its id goes into every envelope).
     pub host: HostId,
+    /// Interval of the /proc CPU and RSS sampling.
     pub proc_interval: Duration,
 }
 
 /// The export's summary (`--summary-out`).
 #[derive(Debug, Serialize)]
 pub struct ExportSummary {
+    /// `SUMMARY_FORMAT`: the version of this file's shape.
     pub format: &'static str,
-    pub direction: &'static str,
+    /// Always `export`.
+    pub direction: crate::Direction,
+    /// The local iceoryx2 run id.
     pub run_id: String,
+    /// The run's name in the zenoh keys.
     pub key_run: String,
+    /// This host.
     pub host: HostJson,
     /// This instance's epoch (hex), as carried in every envelope.
     pub epoch: String,
@@ -415,7 +427,7 @@ pub fn run(
         .collect();
     Ok(ExportSummary {
         format: SUMMARY_FORMAT,
-        direction: "export",
+        direction: crate::Direction::Export,
         run_id: opts.run.to_string(),
         key_run: opts.key_run.clone(),
         host: HostJson::of(&opts.host),

@@ -38,10 +38,11 @@ use zenoh::Wait;
 use crate::account::{new_histogram, record, ImportAccount, ImportCounts, LatencyUs, Verdict};
 use crate::bytes::{read, Wire};
 use crate::envelope::Envelope;
-use crate::host::{realtime_ns, HostId};
 use crate::procs::{CpuSummary, ProcSampler};
 use crate::service::{Carried, Service};
 use crate::{HostJson, SUMMARY_FORMAT};
+use pipeline_rt::clock::realtime_ns;
+use pipeline_rt::host::HostId;
 
 /// Radar seqs remembered for `--local-latency` (8 s at 1 kHz).
 const RING: usize = 8192;
@@ -83,7 +84,7 @@ pub struct EmulatorEnd {
 #[derive(Debug, Serialize)]
 pub struct ImportSummary {
     pub format: &'static str,
-    pub direction: &'static str,
+    pub direction: crate::Direction,
     pub run_id: String,
     pub key_run: String,
     pub host: HostJson,
@@ -411,7 +412,7 @@ pub fn run(
                 let h = local
                     .entry(decode_name(&e.name))
                     .or_insert_with(new_histogram);
-                record(h, e.publish_ns.saturating_sub(t));
+                record(h, e.times.publish_ns.saturating_sub(t));
             }
         }
     };
@@ -472,7 +473,7 @@ pub fn run(
     }
     Ok(ImportSummary {
         format: SUMMARY_FORMAT,
-        direction: "import",
+        direction: crate::Direction::Import,
         run_id: opts.run.to_string(),
         key_run: opts.key_run.clone(),
         host: HostJson::of(&opts.host),

@@ -23,13 +23,11 @@
 //! | [`link`] | the zenoh session (peer, one TCP endpoint) |
 //! | [`export`] / [`import`] | the two directions |
 //! | [`procs`] | /proc sampling of the run's processes and the cores |
-//! | [`host`] | host id and CLOCK_REALTIME |
 
 mod account;
 mod bytes;
 mod envelope;
 mod export;
-mod host;
 mod import;
 mod link;
 mod procs;
@@ -44,6 +42,7 @@ use clap::{ArgGroup, Parser, ValueEnum};
 use cli_support::exit::BadInput;
 use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, remove_stale};
 use pipeline_ipc::RunId;
+use pipeline_rt::host::HostId;
 use serde::Serialize;
 use zenoh::Wait as _;
 
@@ -51,8 +50,9 @@ use zenoh::Wait as _;
 pub const SUMMARY_FORMAT: &str = "ycoo-gateway-summary-v1";
 
 /// Which way samples go.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Direction {
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub(crate) enum Direction {
     /// Local iceoryx2 services -> zenoh.
     Export,
     /// zenoh -> local iceoryx2 services.
@@ -117,7 +117,8 @@ struct Args {
     /// Import: also measure local radar republish -> estimate publish latency per estimator
     #[arg(long)]
     local_latency: bool,
-    /// A label mixed into the host id (tells apart two "hosts" that share /etc/machine-id)
+    /// A label mixed into the host id (tells apart two "hosts" that share /etc/machine-id);
+    /// empty: $YCOO_HOST_LABEL, as every process of the pipeline takes it
     #[arg(long, default_value = "")]
     host_label: String,
     /// Interval of the /proc CPU and RSS sampling, in ms
@@ -140,9 +141,9 @@ pub struct HostJson {
 }
 
 impl HostJson {
-    pub fn of(h: &host::HostId) -> Self {
+    pub fn of(h: &HostId) -> Self {
         Self {
-            id: host::HostId::hex(h.id),
+            id: HostId::hex(h.id),
             label: h.label.clone(),
             hostname: h.hostname.clone(),
         }
@@ -215,7 +216,11 @@ fn run(args: Args) -> anyhow::Result<()> {
             tracing::warn!("{w}");
         }
     }
-    let host = host::HostId::detect(&args.host_label);
+    let host = if args.host_label.is_empty() {
+        HostId::of_this_process()
+    } else {
+        HostId::detect(&args.host_label)
+    };
     let proc_interval = Duration::from_millis(args.proc_interval_ms);
     let role = match (args.listen, args.connect) {
         (true, _) => link::Role::Listen,
@@ -233,7 +238,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         ?direction,
         %endpoint,
         ?role,
-        host = %host::HostId::hex(host.id),
+        host = %HostId::hex(host.id),
         zid = %session.zid(),
         "zenoh session open"
     );

@@ -98,7 +98,7 @@ impl From<PubSubSettings> for Settings {
     }
 }
 
-/// `RadarSample` from `ycoo.RadarSample.v1`.
+/// `RadarSample` from `ycoo.RadarSample.v2`.
 fn class_name(p: &PayloadDesc) -> &'static str {
     p.type_name.split('.').nth(1).unwrap_or(p.type_name)
 }
@@ -156,7 +156,7 @@ fn abi() -> WireAbi {
                 type_name: p.type_name,
                 size: p.size,
                 align: p.align,
-                fields: p.fields.iter().map(Field::from).collect(),
+                fields: p.flat_fields().iter().map(Field::from).collect(),
             })
             .collect(),
         constants: constants(),
@@ -193,12 +193,13 @@ mod tests {
             assert_eq!(j["type_name"], p.type_name);
             assert_eq!(j["size"], p.size);
             let fields = j["fields"].as_array().expect("fields");
-            for (f, jf) in p.fields.iter().zip(fields) {
+            let flat = p.flat_fields();
+            for (f, jf) in flat.iter().zip(fields) {
                 assert_eq!(jf["name"], f.name);
                 assert_eq!(jf["offset"], f.offset);
                 assert_eq!(jf["c_type"], f.c_type);
             }
-            assert_eq!(fields.len(), p.fields.len());
+            assert_eq!(fields.len(), flat.len());
         }
         assert_eq!(json["constants"]["ALGO_IMM"], ALGO_IMM);
         assert_eq!(json["constants"]["PREFIX"], PREFIX);

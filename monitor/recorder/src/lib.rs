@@ -40,7 +40,10 @@ pub use read::{
     read_scans_mcap, read_status_mcap, read_track_lists_mcap, read_truth_mcap,
     read_truth_scans_mcap, ReadError, RecordedRun,
 };
-pub use records::{RecordedEstimate, RecordedRadar, RecordedStatus, RecordedTruth};
+pub use records::{
+    RecordedEstimate, RecordedPoint, RecordedPose, RecordedRadar, RecordedState, RecordedStatus,
+    RecordedTruth,
+};
 
 /// Why recording failed.
 #[derive(Debug, thiserror::Error)]

@@ -13,20 +13,12 @@ use shared_types::payload::{
     RADAR_LAST,
 };
 
-use crate::records::{nan_as_null, Pose, Quaternion, Record, Time, Vector3, FRAME_ID};
+use crate::records::{
+    nan_as_null, Pose, Quaternion, Record, RecordedPoint, RecordedPose, Time, Vector3, FRAME_ID,
+};
 
 /// One detection of a scan.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
-pub struct RecordedDetection {
-    /// X [m].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub x_m: f64,
-    /// Y [m].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub y_m: f64,
-}
+pub type RecordedDetection = RecordedPoint;
 
 /// One radar scan (channel `/scan`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -40,6 +32,12 @@ pub struct RecordedScan {
     pub t_sim_s: f64,
     /// CLOCK_MONOTONIC just before the emulator published it [ns] (the message's log time).
     pub publish_ns: u64,
+    /// CLOCK_REALTIME at the same instant [ns] (0 in older recordings).
+    #[serde(default)]
+    pub publish_realtime_ns: u64,
+    /// The emulator's host id (0: unknown).
+    #[serde(default)]
+    pub host_id: u64,
     /// Detections the scan had but did not carry.
     pub overflow: u64,
     /// Wire flag bits (bit2: the last scan of the run).
@@ -65,6 +63,8 @@ impl RecordedScan {
             seq: h.seq,
             t_sim_s: h.t_sim_s,
             publish_ns: h.publish_ns,
+            publish_realtime_ns: h.publish_realtime_ns,
+            host_id: h.host_id,
             overflow: u64::from(h.overflow).saturating_add(cut),
             flags: h.flags,
             last: h.flags & RADAR_LAST != 0,
@@ -85,26 +85,9 @@ impl RecordedScan {
 pub struct RecordedTruthVehicle {
     /// Vehicle id.
     pub id: u64,
-    /// X [m].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub x_m: f64,
-    /// Y [m].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub y_m: f64,
-    /// Speed [m/s].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub v_mps: f64,
-    /// Heading [rad].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub psi_rad: f64,
-    /// Heading [deg] (for plots).
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub psi_deg: f64,
+    /// Its true pose.
+    #[serde(flatten)]
+    pub pose: RecordedPose,
 }
 
 /// The vehicles in view at one scan (channel `/truth_scan`).
@@ -150,11 +133,7 @@ impl RecordedTruthScan {
                 .iter()
                 .map(|t| RecordedTruthVehicle {
                     id: t.id,
-                    x_m: t.x_m,
-                    y_m: t.y_m,
-                    v_mps: t.v_mps,
-                    psi_rad: t.psi_rad,
-                    psi_deg: t.psi_rad.to_degrees(),
+                    pose: RecordedPose::new(t.x_m, t.y_m, t.v_mps, t.psi_rad),
                 })
                 .collect(),
             recorded_ns,
@@ -167,26 +146,9 @@ impl RecordedTruthScan {
 pub struct RecordedTrack {
     /// Stable track id.
     pub track_id: u64,
-    /// X [m].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub x_m: f64,
-    /// Y [m].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub y_m: f64,
-    /// Speed [m/s].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub v_mps: f64,
-    /// Heading [rad].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub psi_rad: f64,
-    /// Heading [deg] (for plots).
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub psi_deg: f64,
+    /// Its estimated pose.
+    #[serde(flatten)]
+    pub pose: RecordedPose,
 }
 
 /// One tracker's answer to one scan (channel `/tracks/<name>`).
@@ -209,10 +171,22 @@ pub struct RecordedTrackList {
     pub t_sim_s: f64,
     /// Publish time of the scan answered [ns].
     pub radar_publish_ns: u64,
+    /// CLOCK_REALTIME of the scan answered [ns] (0 in older recordings).
+    #[serde(default)]
+    pub radar_publish_realtime_ns: u64,
+    /// Host id of the scan answered (0: unknown).
+    #[serde(default)]
+    pub radar_host_id: u64,
     /// When the tracker took the scan [ns].
     pub receive_ns: u64,
     /// When the tracker published this list [ns] (the message's log time).
     pub publish_ns: u64,
+    /// CLOCK_REALTIME at the same instant [ns] (0 in older recordings).
+    #[serde(default)]
+    pub publish_realtime_ns: u64,
+    /// The tracker's host id (0: unknown).
+    #[serde(default)]
+    pub host_id: u64,
     /// Thread CPU time of the tracker for this scan [ns].
     pub compute_ns: u64,
     /// Tracks the slice did not carry.
@@ -245,9 +219,13 @@ impl RecordedTrackList {
             algo_code: h.algo,
             pid: h.pid,
             t_sim_s: h.t_sim_s,
-            radar_publish_ns: h.radar_publish_ns,
-            receive_ns: h.receive_ns,
-            publish_ns: h.publish_ns,
+            radar_publish_ns: h.times.radar_publish_ns,
+            radar_publish_realtime_ns: h.times.radar_publish_realtime_ns,
+            radar_host_id: h.times.radar_host_id,
+            receive_ns: h.times.receive_ns,
+            publish_ns: h.times.publish_ns,
+            publish_realtime_ns: h.times.publish_realtime_ns,
+            host_id: h.times.host_id,
             compute_ns: h.compute_ns,
             overflow: u64::from(h.overflow).saturating_add(cut),
             refused_detections: h.refused_detections,
@@ -255,11 +233,7 @@ impl RecordedTrackList {
                 .iter()
                 .map(|e| RecordedTrack {
                     track_id: e.track_id,
-                    x_m: e.x_m,
-                    y_m: e.y_m,
-                    v_mps: e.v_mps,
-                    psi_rad: e.psi_rad,
-                    psi_deg: e.psi_rad.to_degrees(),
+                    pose: RecordedPose::new(e.x_m, e.y_m, e.v_mps, e.psi_rad),
                 })
                 .collect(),
             recorded_ns,
@@ -319,6 +293,7 @@ mod tests {
             publish_ns: 11,
             overflow: 2,
             flags: RADAR_LAST,
+            ..ScanHeader::default()
         };
         let d = [
             Detection { x_m: 1.0, y_m: 2.0 },
@@ -346,7 +321,10 @@ mod tests {
             algo: shared_types::payload::ALGO_IMM,
             pid: 9,
             t_sim_s: 0.15,
-            publish_ns: 40,
+            times: shared_types::payload::AnswerTimes {
+                publish_ns: 40,
+                ..shared_types::payload::AnswerTimes::default()
+            },
             ..TrackListHeader::default()
         };
         let t = [TrackEntry {
@@ -361,6 +339,6 @@ mod tests {
             serde_json::from_str(&serde_json::to_string(&rec).expect("ser")).expect("parses");
         assert_eq!(back, rec);
         assert_eq!(back.algo, "imm");
-        assert!((back.tracks[0].psi_deg - 180.0).abs() < 1e-12);
+        assert!((back.tracks[0].pose.psi_deg - 180.0).abs() < 1e-12);
     }
 }

@@ -14,8 +14,8 @@ use schemars::JsonSchema;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use shared_types::payload::{
-    algo_name, decode_name, EmulatorStatus, Estimate, RadarSample, TruthSample, PHASE_FINISHED,
-    PHASE_RUNNING, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
+    algo_name, decode_name, EmulatorStatus, Estimate, RadarSample, TruthSample, VehicleState,
+    PHASE_FINISHED, PHASE_RUNNING, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
 };
 
 /// A message type of a recording: its MCAP schema name (the JSON Schema's title).
@@ -72,6 +72,91 @@ mod nan_as_null_array {
     }
 }
 
+/// A position in the plane, flattened into its message (`x_m`, `y_m`): a radar measurement, a
+/// detection, or the position of a pose; a non-finite value (a dropout, a diverged estimate) is
+/// `null`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct RecordedPoint {
+    /// X [m].
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub x_m: f64,
+    /// Y [m].
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub y_m: f64,
+}
+
+/// Where a vehicle is, how fast and where it heads: the pose every recorded truth, estimate,
+/// vehicle and track carries, flattened into its message (`x_m`, `y_m`, `v_mps`, `psi_rad`,
+/// `psi_deg`); a non-finite value is `null`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct RecordedPose {
+    #[serde(flatten)]
+    pub position: RecordedPoint,
+    /// Speed [m/s].
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub v_mps: f64,
+    /// Heading [rad].
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub psi_rad: f64,
+    /// Heading [deg] (psi_rad in degrees, for plots).
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub psi_deg: f64,
+}
+
+impl RecordedPose {
+    pub fn new(x_m: f64, y_m: f64, v_mps: f64, psi_rad: f64) -> Self {
+        Self {
+            position: RecordedPoint { x_m, y_m },
+            v_mps,
+            psi_rad,
+            psi_deg: psi_rad.to_degrees(),
+        }
+    }
+}
+
+/// The wire's [`VehicleState`] as recorded: the pose plus steering and acceleration, flattened
+/// into a truth's or an estimate's message.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct RecordedState {
+    #[serde(flatten)]
+    pub pose: RecordedPose,
+    /// Steering angle [rad] (an estimate's is 0 if not estimated).
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub delta_f_rad: f64,
+    /// Acceleration [m/s^2] (an estimate's is 0 if not estimated).
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub accel_mps2: f64,
+}
+
+impl RecordedState {
+    pub fn from_wire(s: &VehicleState) -> Self {
+        Self {
+            pose: RecordedPose::new(s.x_m, s.y_m, s.v_mps, s.psi_rad),
+            delta_f_rad: s.delta_f_rad,
+            accel_mps2: s.accel_mps2,
+        }
+    }
+
+    /// The wire state again (`psi_deg` is derived, not carried).
+    pub fn to_wire(&self) -> VehicleState {
+        VehicleState {
+            x_m: self.pose.position.x_m,
+            y_m: self.pose.position.y_m,
+            v_mps: self.pose.v_mps,
+            psi_rad: self.pose.psi_rad,
+            delta_f_rad: self.delta_f_rad,
+            accel_mps2: self.accel_mps2,
+        }
+    }
+}
+
 /// One radar sample (channel `/radar`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[schemars(title = "ycoo.RadarSample")]
@@ -82,14 +167,15 @@ pub struct RecordedRadar {
     pub t_sim_s: f64,
     /// CLOCK_MONOTONIC just before the emulator published it [ns] (the message's log time).
     pub publish_ns: u64,
-    /// Measured X [m]; null (NaN) when there is no measurement.
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub x_m: f64,
-    /// Measured Y [m]; null (NaN) when there is no measurement.
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub y_m: f64,
+    /// CLOCK_REALTIME at the same instant [ns since the Unix epoch] (0 in older recordings).
+    #[serde(default)]
+    pub publish_realtime_ns: u64,
+    /// The emulator's host id (0 in older recordings: unknown).
+    #[serde(default)]
+    pub host_id: u64,
+    /// The measured position; null (NaN) when there is no measurement.
+    #[serde(flatten)]
+    pub position: RecordedPoint,
     /// Wire flag bits: bit0 valid, bit1 dropout, bit2 last.
     pub flags: u32,
     /// Bit 0 of `flags`: the position holds a measurement.
@@ -116,8 +202,12 @@ impl RecordedRadar {
             seq: s.seq,
             t_sim_s: s.t_sim_s,
             publish_ns: s.publish_ns,
-            x_m: s.x_m,
-            y_m: s.y_m,
+            publish_realtime_ns: s.publish_realtime_ns,
+            host_id: s.host_id,
+            position: RecordedPoint {
+                x_m: s.x_m,
+                y_m: s.y_m,
+            },
             flags: s.flags,
             valid: s.flags & RADAR_VALID != 0,
             dropout: s.flags & RADAR_DROPOUT != 0,
@@ -133,8 +223,10 @@ impl RecordedRadar {
             seq: self.seq,
             t_sim_s: self.t_sim_s,
             publish_ns: self.publish_ns,
-            x_m: self.x_m,
-            y_m: self.y_m,
+            publish_realtime_ns: self.publish_realtime_ns,
+            host_id: self.host_id,
+            x_m: self.position.x_m,
+            y_m: self.position.y_m,
             flags: self.flags,
             _pad: 0,
         }
@@ -153,20 +245,9 @@ pub struct RecordedTruth {
     /// right after it; the truth payload has no time of its own): the message's log time. Null if
     /// the recorder did not see that radar sample (the log time is then `recorded_ns`).
     pub radar_publish_ns: Option<u64>,
-    /// X [m].
-    pub x_m: f64,
-    /// Y [m].
-    pub y_m: f64,
-    /// Speed [m/s].
-    pub v_mps: f64,
-    /// Heading [rad].
-    pub psi_rad: f64,
-    /// Heading [deg] (psi_rad in degrees, for plots).
-    pub psi_deg: f64,
-    /// Steering angle [rad].
-    pub delta_f_rad: f64,
-    /// Acceleration [m/s^2].
-    pub accel_mps2: f64,
+    /// The true state.
+    #[serde(flatten)]
+    pub state: RecordedState,
     /// CLOCK_MONOTONIC when the recorder took it [ns].
     #[serde(default)]
     pub recorded_ns: u64,
@@ -182,14 +263,17 @@ impl RecordedTruth {
             seq: s.seq,
             t_sim_s: s.t_sim_s,
             radar_publish_ns,
-            x_m: s.x_m,
-            y_m: s.y_m,
-            v_mps: s.v_mps,
-            psi_rad: s.psi_rad,
-            psi_deg: s.psi_rad.to_degrees(),
-            delta_f_rad: s.delta_f_rad,
-            accel_mps2: s.accel_mps2,
+            state: RecordedState::from_wire(&s.state),
             recorded_ns,
+        }
+    }
+
+    /// The wire payload again (for a replay that publishes it).
+    pub fn to_wire(&self) -> TruthSample {
+        TruthSample {
+            seq: self.seq,
+            t_sim_s: self.t_sim_s,
+            state: self.state.to_wire(),
         }
     }
 }
@@ -213,40 +297,27 @@ pub struct RecordedEstimate {
     pub t_sim_s: f64,
     /// Publish time of the radar sample answered [ns].
     pub radar_publish_ns: u64,
+    /// CLOCK_REALTIME of the radar sample answered [ns] (0 in older recordings).
+    #[serde(default)]
+    pub radar_publish_realtime_ns: u64,
+    /// Host id of the radar sample answered (0: unknown).
+    #[serde(default)]
+    pub radar_host_id: u64,
     /// When the estimator took the radar sample [ns].
     pub receive_ns: u64,
     /// When the estimator published this estimate [ns] (the message's log time).
     pub publish_ns: u64,
+    /// CLOCK_REALTIME at the same instant [ns] (0 in older recordings).
+    #[serde(default)]
+    pub publish_realtime_ns: u64,
+    /// The estimator's host id (0: unknown).
+    #[serde(default)]
+    pub host_id: u64,
     /// Thread CPU time of the estimator step [ns].
     pub compute_ns: u64,
-    /// X [m].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub x_m: f64,
-    /// Y [m].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub y_m: f64,
-    /// Speed [m/s].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub v_mps: f64,
-    /// Heading [rad].
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub psi_rad: f64,
-    /// Heading [deg] (psi_rad in degrees, for plots).
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub psi_deg: f64,
-    /// Estimated steering angle [rad] (0 if not estimated).
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub delta_f_rad: f64,
-    /// Estimated acceleration [m/s^2] (0 if not estimated).
-    #[serde(with = "nan_as_null")]
-    #[schemars(with = "Option<f64>")]
-    pub accel_mps2: f64,
+    /// The estimated state.
+    #[serde(flatten)]
+    pub state: RecordedState,
     /// YCOO blend weights of observers 1-3 (0 for other algorithms).
     #[serde(with = "nan_as_null_array")]
     #[schemars(with = "[Option<f64>; 3]")]
@@ -280,17 +351,15 @@ impl RecordedEstimate {
             algo_code: e.algo,
             status: e.status,
             t_sim_s: e.t_sim_s,
-            radar_publish_ns: e.radar_publish_ns,
-            receive_ns: e.receive_ns,
-            publish_ns: e.publish_ns,
+            radar_publish_ns: e.times.radar_publish_ns,
+            radar_publish_realtime_ns: e.times.radar_publish_realtime_ns,
+            radar_host_id: e.times.radar_host_id,
+            receive_ns: e.times.receive_ns,
+            publish_ns: e.times.publish_ns,
+            publish_realtime_ns: e.times.publish_realtime_ns,
+            host_id: e.times.host_id,
             compute_ns: e.compute_ns,
-            x_m: e.x_m,
-            y_m: e.y_m,
-            v_mps: e.v_mps,
-            psi_rad: e.psi_rad,
-            psi_deg: e.psi_rad.to_degrees(),
-            delta_f_rad: e.delta_f_rad,
-            accel_mps2: e.accel_mps2,
+            state: RecordedState::from_wire(&e.state),
             weights: e.weights,
             variance: e.variance,
             pid: e.pid,
@@ -325,6 +394,9 @@ pub struct RecordedStatus {
     pub overruns: u64,
     /// Scenario name.
     pub scenario: String,
+    /// The emulator's host id (0: unknown).
+    #[serde(default)]
+    pub host_id: u64,
     /// CLOCK_MONOTONIC when the recorder took it [ns] (the message's log time: the status
     /// payload has no time of its own).
     pub recorded_ns: u64,
@@ -353,6 +425,7 @@ impl RecordedStatus {
             wake_lateness_max_ns: s.wake_lateness_max_ns,
             overruns: s.overruns,
             scenario: decode_name(&s.scenario),
+            host_id: s.host_id,
             recorded_ns,
         }
     }
@@ -442,14 +515,14 @@ mod tests {
             x_m: f64::NAN,
             y_m: f64::NAN,
             flags: RADAR_DROPOUT,
-            _pad: 0,
+            ..RadarSample::default()
         };
         let r = RecordedRadar::from_wire(&s, 50);
         let json = serde_json::to_string(&r).expect("serialises");
         assert!(json.contains("\"x_m\":null"), "{json}");
         assert!(json.contains("\"dropout\":true"), "{json}");
         let back: RecordedRadar = serde_json::from_str(&json).expect("parses");
-        assert!(back.x_m.is_nan() && back.y_m.is_nan());
+        assert!(back.position.x_m.is_nan() && back.position.y_m.is_nan());
         assert_eq!(
             (back.seq, back.flags, back.publish_ns),
             (3, RADAR_DROPOUT, 42)
@@ -466,20 +539,24 @@ mod tests {
                 algo: 1,
                 status: 1,
                 t_sim_s: 0.001,
-                radar_publish_ns: 1,
-                receive_ns: 2,
-                publish_ns: 3,
+                times: shared_types::payload::AnswerTimes {
+                    radar_publish_ns: 1,
+                    receive_ns: 2,
+                    publish_ns: 3,
+                    ..shared_types::payload::AnswerTimes::default()
+                },
                 compute_ns: 4,
-                x_m: 1.0,
-                y_m: 2.0,
-                v_mps: 3.0,
-                psi_rad: 0.5,
-                delta_f_rad: 0.0,
-                accel_mps2: 0.0,
+                state: VehicleState {
+                    x_m: 1.0,
+                    y_m: 2.0,
+                    v_mps: 3.0,
+                    psi_rad: 0.5,
+                    ..VehicleState::default()
+                },
                 weights: [1.0, 0.0, 0.0],
                 variance: [f64::NAN; 4],
                 pid: 7,
-                _pad: 0,
+                ..Estimate::default()
             },
             "ycoo".into(),
             9,
@@ -493,6 +570,32 @@ mod tests {
         assert!(back.variance.iter().all(|v| v.is_nan()));
         e.variance = back.variance;
         assert_eq!(format!("{e:?}"), format!("{back:?}"));
+    }
+
+    /// A truth whose state is not finite (a scenario that blew up) is written as nulls and read
+    /// back as NaN, flattened as before (`x_m` at the top level of the message).
+    #[test]
+    fn a_non_finite_truth_round_trips() {
+        let t = TruthSample {
+            seq: 4,
+            t_sim_s: 0.004,
+            state: VehicleState {
+                x_m: f64::NAN,
+                y_m: 2.0,
+                v_mps: f64::INFINITY,
+                psi_rad: 0.25,
+                delta_f_rad: 0.01,
+                accel_mps2: -1.0,
+            },
+        };
+        let r = RecordedTruth::from_wire(&t, Some(9), 10);
+        let json = serde_json::to_string(&r).expect("serialises");
+        assert!(json.contains("\"x_m\":null"), "{json}");
+        assert!(json.contains("\"psi_deg\":"), "{json}");
+        let back: RecordedTruth = serde_json::from_str(&json).expect("parses");
+        let w = back.to_wire();
+        assert!(w.state.x_m.is_nan() && w.state.v_mps.is_nan());
+        assert_eq!((w.seq, w.state.y_m, w.state.accel_mps2), (4, 2.0, -1.0));
     }
 
     #[test]

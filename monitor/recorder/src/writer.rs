@@ -366,7 +366,12 @@ impl Writer {
         let t = rec.scan_publish_ns.unwrap_or(rec.recorded_ns);
         let ch = self.channel(channels::truth_scan())?;
         self.log(ch, t, t, &rec)?;
-        let poses = PosesInFrame::planar(t, rec.vehicles.iter().map(|v| (v.x_m, v.y_m, v.psi_rad)));
+        let poses = PosesInFrame::planar(
+            t,
+            rec.vehicles
+                .iter()
+                .map(|v| (v.pose.position.x_m, v.pose.position.y_m, v.pose.psi_rad)),
+        );
         let ch = self.channel(channels::truth_scan_poses())?;
         self.log(ch, t, t, &poses)
     }
@@ -389,7 +394,7 @@ impl Writer {
                 c
             }
         };
-        let t = header.publish_ns;
+        let t = header.times.publish_ns;
         let rec = RecordedTrackList::from_wire(
             header,
             name.to_string(),
@@ -398,7 +403,12 @@ impl Writer {
             recorded_ns,
         );
         self.log(chans.estimate, t, t, &rec)?;
-        let poses = PosesInFrame::planar(t, rec.tracks.iter().map(|e| (e.x_m, e.y_m, e.psi_rad)));
+        let poses = PosesInFrame::planar(
+            t,
+            rec.tracks
+                .iter()
+                .map(|e| (e.pose.position.x_m, e.pose.position.y_m, e.pose.psi_rad)),
+        );
         self.log(chans.pose, t, t, &poses)
     }
 
@@ -454,10 +464,15 @@ impl Writer {
                         c
                     }
                 };
-                let t = sample.publish_ns;
+                let t = sample.times.publish_ns;
                 let rec = RecordedEstimate::from_wire(&sample, recorded_ns);
                 self.log(chans.estimate, t, t, &rec)?;
-                if let Some(pose) = PoseInFrame::planar(t, rec.x_m, rec.y_m, rec.psi_rad) {
+                if let Some(pose) = PoseInFrame::planar(
+                    t,
+                    rec.state.pose.position.x_m,
+                    rec.state.pose.position.y_m,
+                    rec.state.pose.psi_rad,
+                ) {
                     self.log(chans.pose, t, t, &pose)?;
                 }
                 Ok(())
@@ -483,7 +498,12 @@ impl Writer {
         let rec = RecordedTruth::from_wire(sample, radar_ns, recorded_ns);
         let ch = self.fixed(channels::TRUTH_TOPIC);
         self.log(ch, time_ns, time_ns, &rec)?;
-        if let Some(pose) = PoseInFrame::planar(time_ns, rec.x_m, rec.y_m, rec.psi_rad) {
+        if let Some(pose) = PoseInFrame::planar(
+            time_ns,
+            rec.state.pose.position.x_m,
+            rec.state.pose.position.y_m,
+            rec.state.pose.psi_rad,
+        ) {
             let ch = self.fixed(channels::TRUTH_POSE_TOPIC);
             self.log(ch, time_ns, time_ns, &pose)?;
         }

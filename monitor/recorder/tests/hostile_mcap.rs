@@ -53,6 +53,8 @@ fn recording(dir: &Path) -> Vec<u8> {
                 seq,
                 t_sim_s: seq as f64 * 1e-3,
                 publish_ns: 1000 + seq,
+                publish_realtime_ns: 1_700_000_000_000_000_000 + seq,
+                host_id: 7,
                 x_m: seq as f64 * 0.1,
                 y_m: 1.0 / (seq as f64 + 3.0),
                 flags: RADAR_VALID,

@@ -231,7 +231,7 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
     assert!(radar.windows(2).all(|w| w[0].publish_ns <= w[1].publish_ns));
     assert!(radar
         .iter()
-        .all(|r| r.flags & RADAR_VALID != 0 && r.x_m.is_finite()));
+        .all(|r| r.flags & RADAR_VALID != 0 && r.position.x_m.is_finite()));
     assert!(radar.last().is_some_and(|r| r.flags & RADAR_LAST != 0));
     assert!((radar[1000].t_sim_s - 1.0).abs() < 1e-9);
     let estimates = recorder::read_estimates_mcap(&file).expect("estimates read");

@@ -7,7 +7,8 @@ use std::collections::BTreeMap;
 use recorder::sink::{McapSink, Sink};
 use recorder::writer::{Sample, Writer};
 use shared_types::payload::{
-    encode_name, Estimate, RadarSample, TruthSample, RADAR_DROPOUT, RADAR_VALID,
+    encode_name, AnswerTimes, Estimate, RadarSample, TruthSample, VehicleState, RADAR_DROPOUT,
+    RADAR_VALID,
 };
 
 fn radar(seq: u64) -> RadarSample {
@@ -16,6 +17,8 @@ fn radar(seq: u64) -> RadarSample {
         seq,
         t_sim_s: seq as f64 * 0.01,
         publish_ns: 1_000_000 + seq * 10_000_000,
+        publish_realtime_ns: 1_700_000_000_000_000_000 + seq * 10_000_000,
+        host_id: 7,
         x_m: if dropout { f64::NAN } else { seq as f64 },
         y_m: if dropout { f64::NAN } else { -(seq as f64) },
         flags: if dropout { RADAR_DROPOUT } else { RADAR_VALID },
@@ -28,12 +31,12 @@ fn truth(seq: u64) -> TruthSample {
     TruthSample {
         seq,
         t_sim_s: seq as f64 * 0.01,
-        x_m: 1.0,
-        y_m: 2.0,
-        v_mps: 3.0,
-        psi_rad: 0.0,
-        delta_f_rad: 0.0,
-        accel_mps2: 0.0,
+        state: VehicleState {
+            x_m: 1.0,
+            y_m: 2.0,
+            v_mps: 3.0,
+            ..VehicleState::default()
+        },
     }
 }
 
@@ -45,16 +48,23 @@ fn estimate(name: &str, seq: u64) -> Estimate {
         algo: 4,
         status: 1,
         t_sim_s: r.t_sim_s,
-        radar_publish_ns: r.publish_ns,
-        receive_ns: r.publish_ns + 10,
-        publish_ns: r.publish_ns + 100,
+        times: AnswerTimes {
+            radar_publish_ns: r.publish_ns,
+            radar_publish_realtime_ns: r.publish_realtime_ns,
+            radar_host_id: r.host_id,
+            receive_ns: r.publish_ns + 10,
+            publish_ns: r.publish_ns + 100,
+            publish_realtime_ns: r.publish_realtime_ns + 100,
+            host_id: 8,
+        },
         compute_ns: 5,
-        x_m: seq as f64,
-        y_m: 0.5,
-        v_mps: 10.0,
-        psi_rad: 0.1,
-        delta_f_rad: 0.0,
-        accel_mps2: 0.0,
+        state: VehicleState {
+            x_m: seq as f64,
+            y_m: 0.5,
+            v_mps: 10.0,
+            psi_rad: 0.1,
+            ..VehicleState::default()
+        },
         weights: [0.0; 3],
         variance: [0.01, 0.01, f64::NAN, 0.001],
         pid: 1,
@@ -121,9 +131,9 @@ fn written_samples_read_back_equal_and_in_publish_order() -> anyhow::Result<()> 
         assert_eq!(r.publish_ns, wire.publish_ns);
         assert_eq!(r.flags, wire.flags);
         if r.seq == 2 {
-            assert!(r.x_m.is_nan() && r.y_m.is_nan() && r.dropout && !r.valid);
+            assert!(r.position.x_m.is_nan() && r.position.y_m.is_nan() && r.dropout && !r.valid);
         } else {
-            assert_eq!((r.x_m, r.y_m), (wire.x_m, wire.y_m));
+            assert_eq!((r.position.x_m, r.position.y_m), (wire.x_m, wire.y_m));
             assert_eq!(r.to_wire(), wire);
         }
     }
@@ -134,9 +144,23 @@ fn written_samples_read_back_equal_and_in_publish_order() -> anyhow::Result<()> 
         .iter()
         .all(|e| e.variance[2].is_nan() && e.variance[0] == 0.01));
     assert_eq!(est.iter().filter(|e| e.name == "imm").count(), 4);
+    for e in &est {
+        let r = radar(e.seq);
+        assert_eq!(
+            (e.radar_publish_realtime_ns, e.radar_host_id, e.host_id),
+            (r.publish_realtime_ns, r.host_id, 8),
+            "the cross-host clock fields are kept"
+        );
+        assert_eq!(e.publish_realtime_ns, r.publish_realtime_ns + 100);
+    }
     let truth = recorder::read_truth_mcap(&file)?;
     assert_eq!(truth.len(), 6);
     for t in &truth {
+        assert_eq!(
+            t.to_wire().state,
+            self::truth(t.seq).state,
+            "the truth round-trips"
+        );
         if t.seq == 5 {
             assert_eq!((t.radar_publish_ns, t.recorded_ns), (None, 99));
         } else {

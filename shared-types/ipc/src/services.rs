@@ -337,19 +337,19 @@ mod abi_guard_tests {
 
     /// Same size and alignment as `RadarSample`, older type name: a stale peer.
     #[derive(Debug, Clone, Copy, ZeroCopySend)]
-    #[type_name("ycoo.RadarSample.v0")]
+    #[type_name("ycoo.RadarSample.v1")]
     #[repr(C)]
     struct StaleRadar {
-        raw: [u64; 6],
+        raw: [u64; 8],
     }
 
     /// The current type name on another layout: a peer built from an edited struct whose
     /// version suffix was not bumped.
     #[derive(Debug, Clone, Copy, ZeroCopySend)]
-    #[type_name("ycoo.RadarSample.v1")]
+    #[type_name("ycoo.RadarSample.v2")]
     #[repr(C)]
     struct WrongLayoutRadar {
-        raw: [u64; 7],
+        raw: [u64; 9],
     }
 
     #[test]

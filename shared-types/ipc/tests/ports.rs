@@ -32,6 +32,8 @@ fn a_sample_crosses_and_the_run_leaves_no_service_behind() {
             seq: 7,
             t_sim_s: 0.007,
             publish_ns: 1,
+            publish_realtime_ns: 2,
+            host_id: 3,
             x_m: 1.5,
             y_m: -2.0,
             flags: RADAR_VALID,

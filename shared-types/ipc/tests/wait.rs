@@ -11,10 +11,8 @@ fn sample(seq: u64, last: bool) -> RadarSample {
         seq,
         t_sim_s: seq as f64 * 1e-3,
         publish_ns: pipeline_rt::clock::monotonic_ns(),
-        x_m: 0.0,
-        y_m: 0.0,
         flags: RADAR_VALID | if last { RADAR_LAST } else { 0 },
-        _pad: 0,
+        ..RadarSample::default()
     }
 }
 

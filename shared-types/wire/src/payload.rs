@@ -2,14 +2,22 @@
 //! carries a versioned iceoryx2 type name: opening a service compares only type name, size and
 //! alignment, so the `.vN` suffix is the ABI guard and must be bumped on every layout change.
 //!
-//! Conventions: times `*_ns` are CLOCK_MONOTONIC nanoseconds of the machine (all processes share
-//! the clock), `t_sim_s` is simulated time in seconds, positions in metres, angles in radians,
+//! Conventions: times `*_ns` are CLOCK_MONOTONIC nanoseconds of the publishing machine (all
+//! processes of a machine share the clock; it cannot be compared between machines), times
+//! `*_realtime_ns` are CLOCK_REALTIME nanoseconds since the Unix epoch (comparable between hosts
+//! as well as their clocks are synchronised, by PTP or chrony), `host_id` names the publisher's
+//! host ([`HOST_ID_DOC`]), `t_sim_s` is simulated time in seconds, positions in metres, angles in radians,
 //! `seq` is the radar sample number (starts at 0, +1 per radar instant) that pairs everything.
 //! Explicit `_pad` fields make every byte defined (they are written as zero).
 
 use core::mem::{align_of, offset_of, size_of};
 
 use iceoryx2::prelude::ZeroCopySend;
+
+/// How a `host_id` is made: FNV-1a 64 of `/etc/machine-id`, the hostname and the host label
+/// (`YCOO_HOST_LABEL`, which tells apart two "hosts" sharing a machine, as network namespaces
+/// do); see `pipeline_rt::host`. 0 = unknown (a publisher that does not say).
+pub const HOST_ID_DOC: &str = "FNV-1a 64 of machine-id/hostname/YCOO_HOST_LABEL; 0 = unknown";
 
 /// Bytes of a fixed-size, NUL-padded UTF-8 name (estimator name, scenario name).
 pub const NAME_LEN: usize = 32;
@@ -81,6 +89,9 @@ pub const PHASE_FINISHED: u32 = 2;
 /// name it (`uint64_t`, `double[3]`, `char[32]`: a name is bytes, NUL-padded UTF-8).
 pub trait CType {
     const C_TYPE: &'static str;
+    /// The fields of a nested struct (listed flat in the field tables); empty for scalars and
+    /// arrays.
+    const FIELDS: &'static [FieldDesc] = &[];
 }
 
 impl CType for u32 {
@@ -117,6 +128,8 @@ pub struct FieldDesc {
     pub size: usize,
     pub c_type: &'static str,
     pub unit: &'static str,
+    /// The fields of a nested struct ([`VehicleState`]), offsets relative to it; empty otherwise.
+    pub nested: &'static [FieldDesc],
 }
 
 /// A payload's type name, size, alignment and fields.
@@ -126,6 +139,42 @@ pub struct PayloadDesc {
     pub size: usize,
     pub align: usize,
     pub fields: &'static [FieldDesc],
+}
+
+impl PayloadDesc {
+    /// The fields as foreign-language peers and the tables see them: a nested struct's fields in
+    /// its place, with their offsets in the payload (names stay flat: `x_m`, not `state.x_m`).
+    pub fn flat_fields(&self) -> Vec<FieldDesc> {
+        let mut out = Vec::with_capacity(self.fields.len());
+        for fd in self.fields {
+            if fd.nested.is_empty() {
+                out.push(*fd);
+            } else {
+                out.extend(fd.nested.iter().map(|inner| FieldDesc {
+                    offset: fd.offset + inner.offset,
+                    ..*inner
+                }));
+            }
+        }
+        out
+    }
+}
+
+/// The [`FieldDesc`]s of struct `$name` from its field list (offsets and sizes from the compiler,
+/// C types from [`CType`]).
+macro_rules! field_descs {
+    ($name:ident { $($field:ident: $ty:ty => $unit:literal),+ $(,)? }) => {
+        &[$(
+            FieldDesc {
+                name: stringify!($field),
+                offset: offset_of!($name, $field),
+                size: size_of::<$ty>(),
+                c_type: <$ty as CType>::C_TYPE,
+                unit: $unit,
+                nested: <$ty as CType>::FIELDS,
+            },
+        )+]
+    };
 }
 
 /// Defines every payload and [`PAYLOADS`] from one list: each struct becomes `#[repr(C)]` and
@@ -162,28 +211,111 @@ macro_rules! payloads {
                 type_name: $type_name,
                 size: size_of::<$name>(),
                 align: align_of::<$name>(),
-                fields: &[$(
-                    FieldDesc {
-                        name: stringify!($field),
-                        offset: offset_of!($name, $field),
-                        size: size_of::<$ty>(),
-                        c_type: <$ty as CType>::C_TYPE,
-                        unit: $unit,
-                    },
-                )+],
+                fields: field_descs!($name { $($field: $ty => $unit),+ }),
             },
         )+];
     };
 }
 
+/// The vehicle state on the wire, a truth's ([`TruthSample::state`]) or an estimate's
+/// ([`Estimate::state`]): the one place its fields are declared. The field tables and
+/// foreign-language peers see its fields flat, in its place.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct VehicleState {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub v_mps: f64,
+    pub psi_rad: f64,
+    /// Steering angle (an estimate's is 0 for algorithms that do not estimate it).
+    pub delta_f_rad: f64,
+    /// Acceleration (an estimate's is 0 likewise).
+    pub accel_mps2: f64,
+}
+
+impl CType for VehicleState {
+    const C_TYPE: &'static str = "VehicleState";
+    const FIELDS: &'static [FieldDesc] = field_descs!(VehicleState {
+        x_m: f64 => "m",
+        y_m: f64 => "m",
+        v_mps: f64 => "m/s",
+        psi_rad: f64 => "rad",
+        delta_f_rad: f64 => "rad",
+        accel_mps2: f64 => "m/s^2",
+    });
+}
+
+/// When a radar sample (or scan) was published and when and where it was answered: the clock
+/// stamps of an [`Estimate`] and of a [`TrackListHeader`], listed flat in the field tables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct AnswerTimes {
+    /// Copied from the radar sample or scan answered.
+    pub radar_publish_ns: u64,
+    /// Copied from the radar sample or scan answered.
+    pub radar_publish_realtime_ns: u64,
+    /// Copied from the radar sample or scan answered: the emulator's host.
+    pub radar_host_id: u64,
+    /// CLOCK_MONOTONIC when the answering process took the sample.
+    pub receive_ns: u64,
+    /// CLOCK_MONOTONIC just before publishing the answer.
+    pub publish_ns: u64,
+    /// CLOCK_REALTIME at the same instant.
+    pub publish_realtime_ns: u64,
+    /// The answering process's host ([`HOST_ID_DOC`]).
+    pub host_id: u64,
+}
+
+impl CType for AnswerTimes {
+    const C_TYPE: &'static str = "AnswerTimes";
+    const FIELDS: &'static [FieldDesc] = field_descs!(AnswerTimes {
+        radar_publish_ns: u64 => "ns CLOCK_MONOTONIC",
+        radar_publish_realtime_ns: u64 => "ns CLOCK_REALTIME",
+        radar_host_id: u64 => "radar's host id",
+        receive_ns: u64 => "ns CLOCK_MONOTONIC",
+        publish_ns: u64 => "ns CLOCK_MONOTONIC",
+        publish_realtime_ns: u64 => "ns CLOCK_REALTIME",
+        host_id: u64 => "publisher host id",
+    });
+}
+
+impl AnswerTimes {
+    /// Whether the answer comes from another host than the radar sample (both host ids known
+    /// and different): its CLOCK_MONOTONIC times cannot be compared with the radar sample's.
+    pub fn cross_host(&self) -> bool {
+        self.host_id != 0 && self.radar_host_id != 0 && self.host_id != self.radar_host_id
+    }
+
+    /// The time from the radar sample's publish to `t_ns`, an instant on the answering host's
+    /// CLOCK_MONOTONIC (its receipt, its publish, or a monitor's receipt on that host). On one
+    /// host by CLOCK_MONOTONIC; across hosts ([`Self::cross_host`]) through CLOCK_REALTIME,
+    /// which the answer carries beside CLOCK_MONOTONIC at its publish, so it is only as good as
+    /// the hosts' clock synchronisation (PTP or chrony). Never negative (0 instead).
+    pub fn since_radar_ns(&self, t_ns: u64) -> u64 {
+        if self.cross_host() {
+            let t_realtime_ns = i128::from(self.publish_realtime_ns) + i128::from(t_ns)
+                - i128::from(self.publish_ns);
+            let d = t_realtime_ns - i128::from(self.radar_publish_realtime_ns);
+            u64::try_from(d.max(0)).unwrap_or(u64::MAX)
+        } else {
+            t_ns.saturating_sub(self.radar_publish_ns)
+        }
+    }
+}
+
 payloads! {
     /// One radar measurement, published by the sensor emulator at every radar instant.
-    #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct RadarSample: "ycoo.RadarSample.v1" {
+    #[derive(Debug, Clone, Copy, PartialEq, Default)]
+    pub struct RadarSample: "ycoo.RadarSample.v2" {
         pub seq: u64 => "radar sample number",
         pub t_sim_s: f64 => "s (simulated)",
         /// CLOCK_MONOTONIC just before publishing.
         pub publish_ns: u64 => "ns CLOCK_MONOTONIC",
+        /// CLOCK_REALTIME at the same instant: comparable on another host (as well as the
+        /// hosts' clocks are synchronised).
+        pub publish_realtime_ns: u64 => "ns CLOCK_REALTIME",
+        /// The emulator's host ([`HOST_ID_DOC`]).
+        pub host_id: u64 => "publisher host id",
         pub x_m: f64 => "m",
         pub y_m: f64 => "m",
         /// `RADAR_*` bits.
@@ -192,21 +324,16 @@ payloads! {
     }
 
     /// The true vehicle state and inputs at a radar instant (same `seq` as the radar sample).
-    #[derive(Debug, Clone, Copy, PartialEq)]
+    #[derive(Debug, Clone, Copy, PartialEq, Default)]
     pub struct TruthSample: "ycoo.TruthSample.v1" {
         pub seq: u64 => "radar sample number",
         pub t_sim_s: f64 => "s (simulated)",
-        pub x_m: f64 => "m",
-        pub y_m: f64 => "m",
-        pub v_mps: f64 => "m/s",
-        pub psi_rad: f64 => "rad",
-        pub delta_f_rad: f64 => "rad",
-        pub accel_mps2: f64 => "m/s^2",
+        pub state: VehicleState => "true state",
     }
 
     /// One estimate, published by an estimator process for each radar sample it received.
-    #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct Estimate: "ycoo.Estimate.v1" {
+    #[derive(Debug, Clone, Copy, PartialEq, Default)]
+    pub struct Estimate: "ycoo.Estimate.v2" {
         /// The radar `seq` this estimate answers.
         pub seq: u64 => "radar seq answered",
         /// Estimator instance name, NUL-padded UTF-8 (see [`encode_name`]).
@@ -218,22 +345,11 @@ payloads! {
         /// `estimator_core::EstimateStatus`).
         pub status: u32 => "EstimateStatus bits",
         pub t_sim_s: f64 => "s (simulated)",
-        /// Copied from the radar sample.
-        pub radar_publish_ns: u64 => "ns CLOCK_MONOTONIC",
-        /// CLOCK_MONOTONIC when the estimator took the radar sample.
-        pub receive_ns: u64 => "ns CLOCK_MONOTONIC",
-        /// CLOCK_MONOTONIC just before publishing this estimate.
-        pub publish_ns: u64 => "ns CLOCK_MONOTONIC",
+        /// When the radar sample was published, taken and answered, on which hosts.
+        pub times: AnswerTimes => "answer times",
         /// Thread CPU time (CLOCK_THREAD_CPUTIME_ID) spent stepping the estimator for this sample.
         pub compute_ns: u64 => "ns thread CPU time",
-        pub x_m: f64 => "m",
-        pub y_m: f64 => "m",
-        pub v_mps: f64 => "m/s",
-        pub psi_rad: f64 => "rad",
-        /// Estimated steering angle (0 for algorithms that do not estimate it).
-        pub delta_f_rad: f64 => "rad",
-        /// Estimated acceleration (0 likewise).
-        pub accel_mps2: f64 => "m/s^2",
+        pub state: VehicleState => "estimated state",
         /// YCOO blend weights of observers 1-3 (0 for other algorithms).
         pub weights: [f64; 3] => "YCOO weights, 0 otherwise",
         /// Diagonal of the state covariance [x, y, v, psi] (filters only; NaN otherwise).
@@ -245,8 +361,8 @@ payloads! {
 
     /// Published by the emulator when it starts and when it ends (the end one carries its pacing
     /// statistics). Kept as service history so that a late monitor still sees it.
-    #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct EmulatorStatus: "ycoo.EmulatorStatus.v1" {
+    #[derive(Debug, Clone, Copy, PartialEq, Default)]
+    pub struct EmulatorStatus: "ycoo.EmulatorStatus.v2" {
         /// `PHASE_*`.
         pub phase: u32 => "1 running, 2 finished",
         pub pid: u32 => "emulator process id",
@@ -264,18 +380,24 @@ payloads! {
         pub overruns: u64 => "ticks later than the next deadline",
         /// Scenario name, NUL-padded UTF-8.
         pub scenario: [u8; NAME_LEN] => "UTF-8, NUL-padded",
+        /// The emulator's host (its `pid` is a process of that host).
+        pub host_id: u64 => "publisher host id",
     }
 
     /// Multi-target scan: the user header of one radar scan (service `scan`); the payload is a
     /// slice of [`Detection`]s (true detections and clutter, in no particular order, no vehicle
     /// ids).
     #[derive(Debug, Clone, Copy, PartialEq, Default)]
-    pub struct ScanHeader: "ycoo.ScanHeader.v1" {
+    pub struct ScanHeader: "ycoo.ScanHeader.v2" {
         /// Scan number (starts at 0, +1 per scan) that pairs the scan, its truth and track lists.
         pub seq: u64 => "scan number",
         pub t_sim_s: f64 => "s (simulated)",
         /// CLOCK_MONOTONIC just before publishing.
         pub publish_ns: u64 => "ns CLOCK_MONOTONIC",
+        /// CLOCK_REALTIME at the same instant.
+        pub publish_realtime_ns: u64 => "ns CLOCK_REALTIME",
+        /// The emulator's host.
+        pub host_id: u64 => "publisher host id",
         /// Detections the scan had but the slice could not hold (counted, never a crash).
         pub overflow: u32 => "detections not carried",
         /// `RADAR_LAST` on the last scan of a run; other bits reserved (0).
@@ -314,7 +436,7 @@ payloads! {
     /// tracker process for each scan it received; the payload is a slice of [`TrackEntry`] (the
     /// confirmed tracks).
     #[derive(Debug, Clone, Copy, PartialEq, Default)]
-    pub struct TrackListHeader: "ycoo.TrackListHeader.v1" {
+    pub struct TrackListHeader: "ycoo.TrackListHeader.v2" {
         /// The scan `seq` this list answers.
         pub seq: u64 => "scan seq answered",
         /// Tracker instance name, NUL-padded UTF-8.
@@ -324,12 +446,8 @@ payloads! {
         /// Publisher process id.
         pub pid: u32 => "publisher process id",
         pub t_sim_s: f64 => "s (simulated)",
-        /// Copied from the scan.
-        pub radar_publish_ns: u64 => "ns CLOCK_MONOTONIC",
-        /// CLOCK_MONOTONIC when the tracker took the scan.
-        pub receive_ns: u64 => "ns CLOCK_MONOTONIC",
-        /// CLOCK_MONOTONIC just before publishing.
-        pub publish_ns: u64 => "ns CLOCK_MONOTONIC",
+        /// When the scan was published, taken and answered, on which hosts.
+        pub times: AnswerTimes => "answer times",
         /// Thread CPU time spent on this scan.
         pub compute_ns: u64 => "ns thread CPU time",
         /// Tracks the slice could not hold.
@@ -417,7 +535,7 @@ pub fn field_table_markdown() -> String {
             "\n`{}` (size {} bytes, alignment {})\n\n| offset | size | field | C type | unit / meaning |\n|---:|---:|---|---|---|\n",
             p.type_name, p.size, p.align
         ));
-        for fd in p.fields {
+        for fd in p.flat_fields() {
             out.push_str(&format!(
                 "| {} | {} | `{}` | `{}` | {} |\n",
                 fd.offset, fd.size, fd.name, fd.c_type, fd.unit
@@ -435,15 +553,15 @@ mod tests {
     /// Type name, size and alignment of every payload, as peers in other languages rely on them
     /// (a change here is an ABI change and must bump the `.vN` suffix).
     const ABI: [(&str, usize, usize); 10] = [
-        ("ycoo.RadarSample.v1", 48, 8),
+        ("ycoo.RadarSample.v2", 64, 8),
         ("ycoo.TruthSample.v1", 64, 8),
-        ("ycoo.Estimate.v1", 200, 8),
-        ("ycoo.EmulatorStatus.v1", 96, 8),
-        ("ycoo.ScanHeader.v1", 32, 8),
+        ("ycoo.Estimate.v2", 232, 8),
+        ("ycoo.EmulatorStatus.v2", 104, 8),
+        ("ycoo.ScanHeader.v2", 48, 8),
         ("ycoo.Detection.v1", 16, 8),
         ("ycoo.TruthScanHeader.v1", 24, 8),
         ("ycoo.TruthVehicle.v1", 40, 8),
-        ("ycoo.TrackListHeader.v1", 96, 8),
+        ("ycoo.TrackListHeader.v2", 128, 8),
         ("ycoo.TrackEntry.v1", 40, 8),
     ];
 
@@ -462,7 +580,7 @@ mod tests {
     fn fields_tile_every_payload() {
         for p in PAYLOADS {
             let mut next = 0;
-            for fd in p.fields {
+            for fd in p.flat_fields() {
                 assert_eq!(
                     fd.offset, next,
                     "{}.{}: hole before it",
@@ -553,7 +671,7 @@ mod tests {
         let table = field_table_markdown();
         for p in PAYLOADS {
             assert!(table.contains(p.type_name));
-            for fd in p.fields {
+            for fd in p.flat_fields() {
                 assert!(table.contains(&format!("`{}`", fd.name)));
             }
         }

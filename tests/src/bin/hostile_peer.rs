@@ -39,7 +39,9 @@ use std::time::Duration;
 use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, termination_requested};
 use pipeline_ipc::ports::{Receiver, Sender};
 use pipeline_ipc::{services, RunId};
-use shared_types::payload::{encode_name, Estimate, RadarSample, ALGO_EKF, RADAR_VALID};
+use shared_types::payload::{
+    encode_name, AnswerTimes, Estimate, RadarSample, VehicleState, ALGO_EKF, RADAR_VALID,
+};
 
 /// How many samples before the newest one the "old" sample `O` is.
 const BACK: u64 = 100;
@@ -155,16 +157,22 @@ fn estimate_burst(old: &RadarSample, name: [u8; 32], pid: u32) -> Vec<(&'static 
         algo: ALGO_EKF,
         status: 1,
         t_sim_s: old.t_sim_s,
-        radar_publish_ns: old.publish_ns,
-        receive_ns: old.publish_ns,
-        publish_ns: old.publish_ns,
+        times: AnswerTimes {
+            radar_publish_ns: old.publish_ns,
+            radar_publish_realtime_ns: old.publish_realtime_ns,
+            radar_host_id: old.host_id,
+            receive_ns: old.publish_ns,
+            publish_ns: old.publish_ns,
+            publish_realtime_ns: old.publish_realtime_ns,
+            host_id: old.host_id,
+        },
         compute_ns: 0,
-        x_m: if old.x_m.is_finite() { old.x_m } else { 0.0 },
-        y_m: if old.y_m.is_finite() { old.y_m } else { 0.0 },
-        v_mps: 10.0,
-        psi_rad: 0.0,
-        delta_f_rad: 0.0,
-        accel_mps2: 0.0,
+        state: VehicleState {
+            x_m: if old.x_m.is_finite() { old.x_m } else { 0.0 },
+            y_m: if old.y_m.is_finite() { old.y_m } else { 0.0 },
+            v_mps: 10.0,
+            ..VehicleState::default()
+        },
         weights: [0.0; 3],
         variance: [f64::NAN; 4],
         pid,
@@ -191,8 +199,11 @@ fn estimate_burst(old: &RadarSample, name: [u8; 32], pid: u32) -> Vec<(&'static 
         (
             "nan_state",
             Estimate {
-                x_m: f64::NAN,
-                y_m: f64::NAN,
+                state: VehicleState {
+                    x_m: f64::NAN,
+                    y_m: f64::NAN,
+                    ..base.state
+                },
                 ..base
             },
         ),

@@ -80,12 +80,12 @@ fn run(args: Args) -> anyhow::Result<()> {
                     "{},{},{},{},{},{},{},{},{},{},{},{}",
                     e.seq,
                     e.t_sim_s,
-                    e.x_m,
-                    e.y_m,
-                    e.v_mps,
-                    e.psi_rad,
-                    e.delta_f_rad,
-                    e.accel_mps2,
+                    e.state.pose.position.x_m,
+                    e.state.pose.position.y_m,
+                    e.state.pose.v_mps,
+                    e.state.pose.psi_rad,
+                    e.state.delta_f_rad,
+                    e.state.accel_mps2,
                     e.weights[0],
                     e.weights[1],
                     e.weights[2],
@@ -101,7 +101,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 writeln!(
                     out,
                     "{},{},{},{},{}",
-                    r.seq, r.t_sim_s, r.x_m, r.y_m, r.flags
+                    r.seq, r.t_sim_s, r.position.x_m, r.position.y_m, r.flags
                 )?;
             }
             radar.len()

@@ -186,6 +186,9 @@ pub fn hop(a: HopArgs) -> anyhow::Result<()> {
             seq,
             t_sim_s: seq as f64 / a.rate_hz,
             publish_ns: monotonic_ns(),
+            // The bare hop measures CLOCK_MONOTONIC only; 0 = no realtime stamp, unknown host.
+            publish_realtime_ns: 0,
+            host_id: 0,
             x_m: 0.0,
             y_m: 0.0,
             flags: RADAR_VALID | if last { RADAR_LAST } else { 0 },

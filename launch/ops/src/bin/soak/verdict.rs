@@ -678,7 +678,9 @@ mod tests {
 
     use monitor::analysis::{Analyzer, AnalyzerConfig};
     use monitor::slots::SlotBook;
-    use shared_types::payload::{encode_name, ALGO_EKF, RADAR_VALID, STATUS_MEASUREMENT_USED};
+    use shared_types::payload::{
+        encode_name, VehicleState, ALGO_EKF, RADAR_VALID, STATUS_MEASUREMENT_USED,
+    };
     use shared_types::{Estimate, RadarSample};
 
     /// A scratch directory removed on drop.
@@ -714,11 +716,8 @@ mod tests {
         RadarSample {
             seq,
             t_sim_s: seq as f64 * 1e-3,
-            publish_ns: 0,
-            x_m: 0.0,
-            y_m: 0.0,
             flags: RADAR_VALID,
-            _pad: 0,
+            ..RadarSample::default()
         }
     }
 
@@ -729,20 +728,14 @@ mod tests {
             algo: ALGO_EKF,
             status: STATUS_MEASUREMENT_USED,
             t_sim_s: seq as f64 * 1e-3,
-            radar_publish_ns: 0,
-            receive_ns: 0,
-            publish_ns: 0,
-            compute_ns: 0,
-            x_m,
-            y_m: 0.0,
-            v_mps: 10.0,
-            psi_rad: 0.0,
-            delta_f_rad: 0.0,
-            accel_mps2: 0.0,
-            weights: [0.0; 3],
+            state: VehicleState {
+                x_m,
+                v_mps: 10.0,
+                ..VehicleState::default()
+            },
             variance: [f64::NAN; 4],
             pid,
-            _pad: 0,
+            ..Estimate::default()
         }
     }
 

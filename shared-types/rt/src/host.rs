@@ -1,24 +1,19 @@
-//! Host identity and CLOCK_REALTIME.
-//!
-//! CLOCK_MONOTONIC (the payloads' `*_ns`) cannot be compared between hosts; the gateway stamps
-//! each message with CLOCK_REALTIME at the export and reads it again at the import, so the link
-//! latency it reports is only as good as the two hosts' clock synchronisation (PTP or chrony).
+//! Which host a process runs on: the `host_id` every payload that can cross hosts carries
+//! (`shared_types::payload::HOST_ID_DOC`), so that a monitor knows whether an estimate's
+//! CLOCK_MONOTONIC times are comparable with the radar sample's (same host) or only their
+//! CLOCK_REALTIME times are (another host, as well as the clocks are synchronised).
 
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::sync::OnceLock;
 
-/// CLOCK_REALTIME in ns since the Unix epoch (0 before 1970, saturated after 2554).
-pub fn realtime_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
-        .unwrap_or(0)
-}
+/// The environment variable that names this "host" when several share a machine (network
+/// namespaces share /etc/machine-id and the hostname); `launch/two-hosts.sh` sets it per side.
+pub const HOST_LABEL_ENV: &str = "YCOO_HOST_LABEL";
 
 /// A host's id: FNV-1a 64 of /etc/machine-id, the hostname and the operator's label.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct HostId {
     pub id: u64,
-    /// What went into it (for the summary).
+    /// What went into it (for summaries).
     pub label: String,
     pub hostname: String,
 }
@@ -39,8 +34,7 @@ fn read_trimmed(path: &str) -> String {
 }
 
 impl HostId {
-    /// The id of this host; `label` tells apart two "hosts" that share a machine (network
-    /// namespaces share /etc/machine-id and the hostname).
+    /// The id of this host with the label `label`.
     pub fn detect(label: &str) -> Self {
         let machine = read_trimmed("/etc/machine-id");
         let hostname = read_trimmed("/proc/sys/kernel/hostname");
@@ -52,9 +46,21 @@ impl HostId {
         }
     }
 
+    /// The id of this process's host: the label is `$YCOO_HOST_LABEL` (empty if unset).
+    pub fn of_this_process() -> Self {
+        Self::detect(&std::env::var(HOST_LABEL_ENV).unwrap_or_default())
+    }
+
     pub fn hex(id: u64) -> String {
         format!("{id:016x}")
     }
+}
+
+/// This process's host id ([`HostId::of_this_process`]), read once (call it before a real-time
+/// loop, so the loop never reads a file).
+pub fn this_host_id() -> u64 {
+    static ID: OnceLock<u64> = OnceLock::new();
+    *ID.get_or_init(|| HostId::of_this_process().id)
 }
 
 #[cfg(test)]
@@ -62,11 +68,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn labels_tell_hosts_apart_and_the_clock_is_plausible() {
+    fn labels_tell_hosts_apart() {
         assert_ne!(HostId::detect("a").id, HostId::detect("b").id);
         assert_eq!(HostId::detect("a"), HostId::detect("a"));
         assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
-        assert!(realtime_ns() > 1_600_000_000_000_000_000);
         assert_eq!(HostId::hex(255), "00000000000000ff");
     }
 }
