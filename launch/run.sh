@@ -6,7 +6,7 @@
 #                 [--csv FILE --init X,Y,V,PSI_RAD]
 #                 [--wait waitset|spin|predictive] [--histogram FILE] [--dt S] [--cpu-emulator N] [--cpu-monitor N]
 #                 [--cpu-estimators N] [--rt-priority P] [--profile release|debug] [--no-build]
-#                 [--record FILE.mcap] [--foxglove [--foxglove-port 8765]]
+#                 [--record FILE.mcap] [--foxglove [--foxglove-port 8765]] [--tui] [--check-only]
 #   launch/run.sh --scene S [--tracker-algo ekf|imm|ycoo-robust] [--tracker-threads K]
 #                 [--scene-rate-hz HZ] [--duration S] [--seed N] [--wait waitset|predictive] ...
 #   launch/run.sh --config FILE.toml [any flag above: it overrides the file]
@@ -36,6 +36,17 @@
 # pinned to the monitor's CPU, and ends by itself after the emulator's end; the MCAP file appears
 # whole at the end and the summary says where it is. Its log is recorder.log.
 #
+# The dashboard (--tui; needs a terminal on stdout, else exit 2): the monitor runs `monitor --tui`
+# on this terminal instead of logging to monitor.log/monitor.stdout (every other process still
+# logs to its files; the launcher's own log lines go to launcher.log while the dashboard is up).
+# When the run ends the dashboard closes and the monitor prints its summary on the terminal.
+# `q` (or Ctrl-C) before the end stops the run: the monitor writes its report, the emulator and
+# the estimators get SIGTERM, the run's iceoryx2 resources are removed, exit 1. In a pipeline
+# file: `[monitor] tui = true`. launch/tui-demo.sh runs it in a detached tmux pane.
+#
+# --check-only: checks the arguments (as below) and exits 0 without building or starting
+# anything (launch/tui-demo.sh checks its run.sh flags so before it starts tmux).
+#
 # One pipeline file (--config FILE.toml, examples in launch/pipelines/): the source, radar,
 # estimators or trackers, scheduling, monitor and outputs of a run; keys and rules in
 # launch/ops/src/pipeline_file.rs. pipeline-launch checks the whole file before it creates or
@@ -43,7 +54,8 @@
 # overrides the file, wherever it stands.
 #
 # Exit code: 0 when every process ended cleanly and the report is complete (every radar seq has an
-# estimate from every estimator); 1 otherwise; 2 for bad arguments.
+# estimate from every estimator); 1 otherwise (also when stopped by Ctrl-C or q); 2 for bad
+# arguments.
 #
 # Arguments (checked before anything is created, built or started; a bad one exits 2):
 #   --scenario     a built-in name (lane_change, ...) or FILE or FILE#NAME (FILE must exist)
@@ -66,6 +78,7 @@
 #                  must exist
 #   --record       the MCAP FILE to write; its directory must exist, it is not a directory
 #   --foxglove     serve the run live on ws://127.0.0.1:PORT    --foxglove-port PORT  1..65535
+#   --tui          the monitor's dashboard on this terminal (stdout must be a terminal)
 #   --config       an existing pipeline FILE.toml
 SCRIPT=run.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
@@ -95,6 +108,8 @@ SCENE_RATE=""
 RECORD=""
 FOXGLOVE=0
 FOX_PORT=""
+TUI=0
+CHECK_ONLY=0
 CONFIG=""
 # The flags as given (for pipeline-launch after --config, so that they override the file).
 GIVEN=()
@@ -103,6 +118,8 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     --no-build) BUILD=0; shift; continue ;;
     --foxglove) FOXGLOVE=1; GIVEN+=(--foxglove); shift; continue ;;
+    --tui) TUI=1; GIVEN+=(--tui); shift; continue ;;
+    --check-only) CHECK_ONLY=1; shift; continue ;;
     -h|--help) usage_from_header; exit 0 ;;
     --*) ;;
     *) die "unknown argument '$1' (see --help)" ;;
@@ -159,6 +176,10 @@ if [[ -z "$CONFIG" ]]; then   # with a file, pipeline-launch checks the flags an
   [[ -n "$SCENE" || -z "$SCENE_RATE" ]] || die "--scene-rate-hz needs --scene"
   [[ -z "$FOX_PORT" || $FOXGLOVE == 1 ]] || die "--foxglove-port needs --foxglove"
 fi
+[[ $CHECK_ONLY == 0 ]] || exit 0
+# The dashboard draws on stdout (pipeline-launch checks it too, also for a file's `tui = true`).
+[[ $TUI == 0 || -t 1 ]] \
+  || die "--tui needs a terminal on stdout (the monitor's dashboard draws there); run without --tui to log the monitor to files"
 
 TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 BIN="$TARGET_DIR/$PROFILE"
@@ -199,6 +220,7 @@ HIST=(); [[ -n "$HISTOGRAM" ]] && HIST=(--histogram "$HISTOGRAM")
 REC=(); [[ -n "$RECORD" ]] && REC=(--record "$RECORD")
 [[ $FOXGLOVE == 1 ]] && REC+=(--foxglove)
 [[ -n "$FOX_PORT" ]] && REC+=(--foxglove-port "$FOX_PORT")
+DASH=(); [[ $TUI == 1 ]] && DASH=(--tui)
 MULTI=()
 if [[ -n "$SCENE" ]]; then
   MULTI=(--scene "$SCENE" --trackers "$TRACKER_ALGO" --tracker-threads "$TRACKER_THREADS")
@@ -207,4 +229,5 @@ fi
 exec "$BIN/pipeline-launch" --run-id "$RUN_ID" --out "$OUT" --bin-dir "$BIN" \
   --scenario "$SCENARIO" --estimators "$ESTIMATORS" "${DUR[@]}" --rate-hz "$RATE_HZ" \
   "${NOISE[@]}" --seed "$SEED" --wait "$WAIT" --dt "$DT" "${FEED[@]}" "${START[@]}" "${HIST[@]}" "${MULTI[@]}" \
-  --cpu-emulator "$CPU_EMU" --cpu-monitor "$CPU_MON" --cpu-estimators "$CPU_EST" "${RT[@]}" "${REC[@]}"
+  --cpu-emulator "$CPU_EMU" --cpu-monitor "$CPU_MON" --cpu-estimators "$CPU_EST" "${RT[@]}" "${REC[@]}" \
+  "${DASH[@]}"

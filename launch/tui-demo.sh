@@ -1,180 +1,126 @@
 #!/usr/bin/env bash
-# launch/tui-demo.sh: a short real pipeline with the monitor's terminal dashboard (monitor --tui)
-# in a detached tmux session; prints the pane as captured a few seconds in, then cleans up.
+# launch/tui-demo.sh: `launch/run.sh --tui` in a detached tmux pane: prints the monitor's dashboard
+# as captured a few seconds into the run, then presses q (or waits for the run's end) and prints
+# the pane after, with the summary the monitor prints once the terminal is restored.
 #
-#   launch/tui-demo.sh [--estimators ycoo,luenberger] [--scenario S] [--duration S] [--rate-hz HZ]
-#                      [--capture-after S] [--end q|wait] [--cols N] [--rows N] [--run-id R]
-#                      [--out DIR] [--bin-dir DIR | --no-build]
+#   launch/tui-demo.sh [--capture-after S] [--end q|ctrl-c|wait] [--cols N] [--rows N]
+#                      [any launch/run.sh flag: --estimators, --scenario, --duration, --run-id,
+#                       --out, --no-build, --profile, --config ...]
 #
-# The processes start in the launcher's order (launch/ops/src/launcher.rs), but the monitor runs
-# in the tmux pane (its stdout and stderr are the pane's terminal) instead of writing to files:
-# stale iceoryx2 resources of the run id are removed; the monitor starts with --tui and
-# --expect-estimators NAMES; then every estimator (estimator-run --algo A --name N); then the
-# emulator with --wait-for-subscribers = estimators + 1. After --capture-after seconds the pane is
-# captured (tmux capture-pane -p) and printed between two marker lines. Then, with --end q (the
-# default) or --end ctrl-c, that key is sent to the pane: the monitor ends the way SIGINT ends it
-# (report written); with --end wait the run goes to its end and the monitor ends by itself. The
-# pane is captured once more after the monitor's exit (the summary it prints once the terminal
-# is restored), and printed too; the pane's terminal must be restored (alternate screen left,
+# Everything but its own four flags goes to launch/run.sh, after this script's defaults for it:
+# --duration 8, --run-id tuidemo-PID, --out out/tui-demo/<run-id> (a flag given overrides them;
+# --out must be where the run writes, not a pipeline file's out_dir). The run.sh flags are checked
+# first (`run.sh --check-only`), so a bad one exits 2 before tmux or a build starts. The pane
+# (`tmux -L tui-demo-RUN`, COLS x ROWS) runs run.sh --tui: the launcher's start order, the monitor
+# on the pane's terminal, every other process logging to its files. --capture-after seconds after
+# the emulator's start the pane is captured (tmux capture-pane -p) and printed between two marker
+# lines. Then, with --end q (the default) or --end ctrl-c, that key is sent: the monitor writes its
+# report and the launcher stops the emulator and the estimators (exit 1, "the dashboard was
+# quit"); with --end wait the run goes to its end (exit 0). The pane is captured once more
+# after run.sh's exit and printed; the pane's terminal must be restored (alternate screen left,
 # canonical mode and echo back on: checked with tmux and stty), else the exit code is 1.
 #
-# Clean-up on every exit (also on failure or Ctrl-C): a monitor still running gets SIGINT, the
-# tmux server of this run (its own socket, `tmux -L tui-demo-RUN`) is killed, the estimators and
-# the emulator get SIGTERM (SIGKILL after 5 s), and `pipeline-tool clean --run-id R` removes the
-# run's iceoryx2 resources.
+# Clean-up on every exit (also on failure or Ctrl-C): a launcher still running in the pane gets
+# SIGTERM (it stops its processes and removes the run's iceoryx2 resources), then the tmux server
+# of this run is killed.
 #
-# Output in out/tui-demo/<run-id>/ (--out): report.json, samples.csv, summary.txt (the
-# monitor's), dashboard.txt (the first capture), after.txt (the second), monitor.exit (its exit
-# status) and tty-after.txt (stty -a of the pane after it), emulator.json, and LABEL.log +
-# LABEL.stdout of the emulator and each estimator.
+# Output in the run's out directory: run.sh's (report.json, samples.csv, summary.txt,
+# emulator.json, LABEL.log + LABEL.stdout of the emulator and each estimator, launcher.log), and
+# dashboard.txt (the first capture), after.txt (the second), run.exit (run.sh's exit status) and
+# tty-after.txt (stty -a of the pane after it).
 #
-# Exit code: 0 when the dashboard was captured and the monitor wrote its report (exit 0, or 4
-# for a run stopped with q); 1 otherwise; 2 for bad arguments or when tmux is missing
-# (apt-get install -y tmux).
+# Exit code: 0 when the dashboard was captured, the report written and the run ended as --end
+# says; 1 otherwise; 2 for bad arguments or when tmux is missing (apt-get install -y tmux).
 #
 # Arguments (checked before anything is created, built or started; a bad one exits 2):
-#   --estimators     1-16 comma-separated ALGO or NAME=ALGO (as launch/run.sh)
-#   --scenario       a built-in name or FILE or FILE#NAME      --rate-hz  1..10000 (default 1000)
-#   --duration       seconds of radar, > 0 and <= 3600 (default 8)
 #   --capture-after  seconds after the emulator's start, > 0 and <= 3600 (default 4)
 #   --end            q (default: press q after the capture), ctrl-c, or wait (the run's own end)
 #   --cols, --rows   the pane's size, 40..500 and 10..200 (default 132 x 34)
-#   --run-id         1-32 characters of [A-Za-z0-9_-] (default tuidemo-PID)
-#   --out            a directory (created; must not be an existing file)
-#   --bin-dir        where monitor, estimator-run, sensor-emulator and pipeline-tool are (no build)
-#   --no-build       use target/release as it is
+#   the rest         as launch/run.sh --help says
 SCRIPT=tui-demo.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
-ESTIMATORS=ycoo,luenberger
-SCENARIO=lane_change
-DURATION=8
-RATE_HZ=1000
 CAPTURE_AFTER=4
 END=q
 COLS=132
 ROWS=34
 RUN_ID="tuidemo-$$"
 OUT=""
-BIN_DIR=""
-BUILD=1
+RUN_SH=()
 
 while [[ $# -gt 0 ]]; do
   case "$1" in
-    --no-build) BUILD=0; shift; continue ;;
     -h|--help) usage_from_header; exit 0 ;;
-    --estimators|--scenario|--duration|--rate-hz|--capture-after|--end|--cols|--rows|--run-id|\
-    --out|--bin-dir)
-      need_value "$@" ;;
-    *) die "unknown argument '$1' (see --help)" ;;
+    --capture-after|--end|--cols|--rows) need_value "$@" ;;
+    # run.sh checks these; the demo needs to know where the run writes.
+    --run-id|--out)
+      [[ $# -ge 2 ]] || { RUN_SH+=("$1"); shift; continue; }
+      [[ $1 == --run-id ]] && RUN_ID="$2" || OUT="$2"
+      RUN_SH+=("$1" "$2"); shift 2; continue ;;
+    *) RUN_SH+=("$1"); shift; continue ;;
   esac
   case "$1" in
-    --estimators) check_estimators "$1" "$2"; ESTIMATORS="$2" ;;
-    --scenario) check_scenario "$1" "$2"; SCENARIO="$2" ;;
-    --duration) check_number "$1" "$2" '>0' 3600; DURATION="$2" ;;
-    --rate-hz) check_number "$1" "$2" 1 10000; RATE_HZ="$2" ;;
     --capture-after) check_number "$1" "$2" '>0' 3600; CAPTURE_AFTER="$2" ;;
     --end) check_choice "$1" "$2" 'q|ctrl-c|wait'; END="$2" ;;
     --cols) check_int "$1" "$2" 40 500; COLS="$2" ;;
     --rows) check_int "$1" "$2" 10 200; ROWS="$2" ;;
-    --run-id) check_run_id "$1" "$2"; RUN_ID="$2" ;;
-    --out) check_out_dir "$1" "$2"; OUT="$2" ;;
-    --bin-dir) [[ -d "$2" ]] || die "--bin-dir '$2' is not a directory"; BIN_DIR="$2"; BUILD=0 ;;
   esac
   shift 2
 done
-check_estimators --estimators "$ESTIMATORS"   # the default too: sets EST_NAMES, EST_ALGOS
-command -v tmux >/dev/null || {
-  echo "$SCRIPT: tmux is missing (apt-get install -y tmux)" >&2
-  exit 2
-}
-
-BIN="${BIN_DIR:-${CARGO_TARGET_DIR:-$ROOT/target}/release}"
-BINARIES=(monitor estimator-run sensor-emulator pipeline-tool)
+DEFAULTS=(--duration 8 --run-id "$RUN_ID")
+[[ -n "$OUT" ]] || DEFAULTS+=(--out "$ROOT/out/tui-demo/$RUN_ID")
+RUN=(bash "$ROOT/launch/run.sh" "${DEFAULTS[@]}" "${RUN_SH[@]}")
+"${RUN[@]}" --check-only || die "launch/run.sh refused the arguments (see its message above)"
+command -v tmux >/dev/null || die "tmux is missing (apt-get install -y tmux)"
 OUT="${OUT:-$ROOT/out/tui-demo/$RUN_ID}"
 mkdir -p "$OUT"
-if [[ $BUILD == 1 ]]; then
-  cargo_build release "$OUT/build.log" -p monitor -p estimator-run -p sensor-emulator -p pipeline-ops
-fi
-need_binaries "$BIN" "${BINARIES[@]}"
+rm -f "$OUT/emulator.log" "$OUT/run.exit" "$OUT/tty-after.txt"
 
 SESSION=demo
 TM=(tmux -L "tui-demo-$RUN_ID" -f /dev/null)
-PIDS=()
 pane() { "${TM[@]}" display-message -p -t "$SESSION" "$1" 2>/dev/null; }
+run_ended() { [[ -s "$OUT/run.exit" ]]; }
+# wait_for SECONDS TEST...: true once TEST holds (checked every 0.1 s).
+wait_for() {
+  local i n=$(( $1 * 10 )); shift
+  for (( i = 0; i < n; i++ )); do "$@" && return 0; sleep 0.1; done
+  return 1
+}
+emulator_started() { [[ -e "$OUT/emulator.log" ]] || run_ended; }
 pane_dead() { [[ "$(pane '#{pane_dead}')" == 1 ]]; }
-monitor_ended() { [[ -s "$OUT/monitor.exit" ]]; }
-# wait_monitor SECONDS: true once the pane's shell recorded the monitor's exit status.
-wait_monitor() {
-  local i
-  for (( i = 0; i < $1 * 10; i++ )); do monitor_ended && return 0; sleep 0.1; done
-  return 1
-}
-# wait_pane_dead SECONDS: true once tmux saw the pane's terminal close.
-wait_pane_dead() {
-  local i
-  for (( i = 0; i < $1 * 10; i++ )); do pane_dead && return 0; sleep 0.1; done
-  return 1
-}
 cleanup() {
-  local rc=$? p i sock
+  local rc=$? p sock
   trap - EXIT INT TERM
   if "${TM[@]}" has-session -t "$SESSION" 2>/dev/null; then
-    if ! monitor_ended; then
-      # The pane runs sh, whose child is the monitor.
+    if ! run_ended; then
+      # The pane runs sh, whose child is run.sh exec'd into pipeline-launch.
       for p in $(ps -o pid= --ppid "$(pane '#{pane_pid}')" 2>/dev/null); do
-        kill -INT "$p" 2>/dev/null || true
+        kill -TERM "$p" 2>/dev/null || true
       done
-      wait_monitor 5 || true
+      wait_for 15 run_ended || echo "$SCRIPT: the launcher did not end within 15 s of SIGTERM" >&2
     fi
     sock="$("${TM[@]}" display-message -p '#{socket_path}' 2>/dev/null || true)"
     "${TM[@]}" kill-server 2>/dev/null || true
     [[ -z "$sock" ]] || rm -f "$sock"
   fi
-  for p in "${PIDS[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
-  for p in "${PIDS[@]}"; do
-    for (( i = 0; i < 50; i++ )); do kill -0 "$p" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL "$p" 2>/dev/null || true
-    wait "$p" 2>/dev/null || true
-  done
-  "$BIN/pipeline-tool" clean --run-id "$RUN_ID" >/dev/null 2>&1 \
-    || echo "$SCRIPT: pipeline-tool clean --run-id $RUN_ID failed" >&2
   exit "$rc"
 }
 trap cleanup EXIT
 trap 'exit 130' INT TERM
 
-"$BIN/pipeline-tool" clean --run-id "$RUN_ID" >/dev/null
-NAMES="$(IFS=,; echo "${EST_NAMES[*]}")"
-MONITOR=("$BIN/monitor" --run-id "$RUN_ID" --out "$OUT" --rate-hz "$RATE_HZ"
-  --expect-estimators "$NAMES" --tui)
-# The pane runs the monitor, then records the terminal's modes (stty -a on the pane's tty, which
-# closes with the pane) and exits with the monitor's status; remain-on-exit keeps the pane (and
-# the summary) after it ends.
-PANE_CMD="$(printf '%q ' "${MONITOR[@]}"); rc=\$?; stty -a >$(printf '%q' "$OUT/tty-after.txt") 2>&1;"
-PANE_CMD+=" echo \$rc >$(printf '%q' "$OUT/monitor.exit"); exit \$rc"
-rm -f "$OUT/tty-after.txt" "$OUT/monitor.exit"
+# The pane runs run.sh --tui, then records the terminal's modes (stty -a on the pane's tty, which
+# closes with the pane) and run.sh's status; remain-on-exit keeps the pane (and the summary).
+PANE_CMD="$(printf '%q ' "${RUN[@]}" --tui); rc=\$?; stty -a >$(printf '%q' "$OUT/tty-after.txt") 2>&1;"
+PANE_CMD+=" echo \$rc >$(printf '%q' "$OUT/run.exit"); exit \$rc"
 "${TM[@]}" new-session -d -s "$SESSION" -x "$COLS" -y "$ROWS" "$PANE_CMD" \
   \; set-option -t "$SESSION" remain-on-exit on
-for i in "${!EST_NAMES[@]}"; do
-  name="${EST_NAMES[$i]}"
-  "$BIN/estimator-run" --algo "${EST_ALGOS[$i]}" --name "$name" --run-id "$RUN_ID" \
-    --rate-hz "$RATE_HZ" --scenario "$SCENARIO" --dt 1e-4 --wait waitset \
-    >"$OUT/estimator-$name.stdout" 2>"$OUT/estimator-$name.log" &
-  PIDS+=("$!")
-done
-"$BIN/sensor-emulator" --run-id "$RUN_ID" --rate-hz "$RATE_HZ" \
-  --wait-for-subscribers "$(( ${#EST_NAMES[@]} + 1 ))" --summary-out "$OUT/emulator.json" \
-  --scenario "$SCENARIO" --noise paper --seed 1 --duration "$DURATION" \
-  >"$OUT/emulator.stdout" 2>"$OUT/emulator.log" &
-EMULATOR=$!
-PIDS+=("$EMULATOR")
-echo "$SCRIPT: run '$RUN_ID': monitor --tui in tmux (${COLS}x${ROWS}), estimators $NAMES," \
-  "emulator $SCENARIO ${DURATION}s at ${RATE_HZ} Hz; capture in ${CAPTURE_AFTER}s" >&2
-
+echo "$SCRIPT: run '$RUN_ID': launch/run.sh --tui in tmux (${COLS}x${ROWS}), output in $OUT;" \
+  "capture ${CAPTURE_AFTER}s after the emulator's start" >&2
+# The build (without --no-build) runs in the pane first.
+wait_for 900 emulator_started || { echo "$SCRIPT: the emulator did not start" >&2; exit 1; }
 sleep "$CAPTURE_AFTER"
-if monitor_ended; then
-  echo "$SCRIPT: the monitor ended before the capture (exit $(cat "$OUT/monitor.exit")):" >&2
-  "${TM[@]}" capture-pane -p -t "$SESSION" >&2 || true
+if run_ended; then
+  echo "$SCRIPT: run.sh ended before the capture (exit $(cat "$OUT/run.exit")):" >&2
+  "${TM[@]}" capture-pane -p -S - -t "$SESSION" >&2 || true
   exit 1
 fi
 "${TM[@]}" capture-pane -p -t "$SESSION" >"$OUT/dashboard.txt"
@@ -185,19 +131,17 @@ echo "----- end of capture -----"
 if [[ $END != wait ]]; then
   KEY=q; [[ $END == ctrl-c ]] && KEY=C-c
   "${TM[@]}" send-keys -t "$SESSION" "$KEY"
-  wait_monitor 10 || { echo "$SCRIPT: the monitor did not end within 10 s of $END" >&2; exit 1; }
+  wait_for 30 run_ended || { echo "$SCRIPT: run.sh did not end within 30 s of $END" >&2; exit 1; }
 else
-  wait "$EMULATOR" || echo "$SCRIPT: the emulator failed (see $OUT/emulator.log)" >&2
-  wait_monitor 30 || { echo "$SCRIPT: the monitor did not end within 30 s of the emulator" >&2; exit 1; }
+  wait_for 90000 run_ended || { echo "$SCRIPT: run.sh did not end" >&2; exit 1; }
 fi
-# The pane's shell wrote the monitor's status; tmux has read all of the pane's output once it
-# marks the pane dead (its status there may come later: the file is the reference).
-STATUS="$(cat "$OUT/monitor.exit")"
-wait_pane_dead 2 || true
+STATUS="$(cat "$OUT/run.exit")"
+wait_for 2 pane_dead || true
 ALT="$(pane '#{alternate_on}')"
 TTY_MODES="$(cat "$OUT/tty-after.txt" 2>/dev/null || true)"
-"${TM[@]}" capture-pane -p -t "$SESSION" >"$OUT/after.txt"
-echo "----- the pane after the monitor's exit (status $STATUS) -----"
+# The whole pane with its history: the summary and the launcher's last lines may have scrolled.
+"${TM[@]}" capture-pane -p -J -S - -t "$SESSION" >"$OUT/after.txt"
+echo "----- the pane after run.sh's exit (status $STATUS) -----"
 # The pane's trailing blank rows are left out.
 awk '{ rows[NR] = $0 } NF { last = NR } END { for (i = 1; i <= last; i++) print rows[i] }' "$OUT/after.txt"
 echo "----- end of capture -----"
@@ -215,7 +159,11 @@ if [[ ! -s "$OUT/report.json" ]]; then
   echo "$SCRIPT: no report.json in $OUT" >&2
   exit 1
 fi
-case "$STATUS" in
-  0|4) echo "$SCRIPT: monitor exit $STATUS, report $OUT/report.json" >&2 ;;
-  *) echo "$SCRIPT: monitor failed (exit $STATUS); output in $OUT" >&2; exit 1 ;;
-esac
+# A key before the end stops the run (exit 1, said by the launcher); after it, the run is whole.
+if [[ $STATUS == 0 ]] \
+  || { [[ $END != wait && $STATUS == 1 ]] && grep -q 'the dashboard was quit' "$OUT/after.txt"; }; then
+  echo "$SCRIPT: run.sh exit $STATUS, report $OUT/report.json" >&2
+else
+  echo "$SCRIPT: run.sh failed (exit $STATUS); output in $OUT" >&2
+  exit 1
+fi

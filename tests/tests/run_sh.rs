@@ -52,3 +52,45 @@ fn run_sh_runs_a_short_pipeline_and_reports_it_complete() {
     }
     assert!(services_of(&run).is_empty());
 }
+
+/// `--tui` needs a terminal on stdout: run.sh refuses the flag itself, and pipeline-launch a
+/// pipeline file's `[monitor] tui = true` (run.sh does not read the file), both with exit 2,
+/// before anything of the run is created or started.
+#[test]
+fn tui_without_a_terminal_is_refused_before_anything_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("tui.toml");
+    std::fs::write(
+        &config,
+        "[source]\nscenario = \"lane_change\"\nduration_s = 1\n[monitor]\ntui = true\n",
+    )
+    .unwrap();
+    let run = run_id("runshtui");
+    let _clean = RunCleanup(run.clone());
+    let out = dir.path().join("out");
+    for (args, who) in [
+        (vec!["--tui".to_string()], "run.sh:"),
+        (
+            vec!["--config".to_string(), config.display().to_string()],
+            "pipeline-launch:",
+        ),
+    ] {
+        // stdout is a pipe here, never a terminal.
+        let result = Command::new("env")
+            .args(script_argv("run.sh"))
+            .args(&args)
+            .args(["--run-id", run.as_str(), "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(who), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains("--tui needs a terminal on stdout"),
+            "{args:?}: {stderr}"
+        );
+        assert!(!out.exists(), "{args:?}: {} was created", out.display());
+        assert!(services_of(&run).is_empty());
+    }
+}

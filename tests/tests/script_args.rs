@@ -282,6 +282,12 @@ fn run_sh_refuses_bad_arguments_before_doing_anything() {
         ),
         bad(&["--bogus"], "--bogus"),
         bad(&["stray"], "stray"),
+        // stdout is a pipe here: no terminal for the dashboard.
+        bad(&["--tui"], "--tui"),
+        bad(&["--duration", "1", "--tui"], "--tui"),
+        bad(&["--tui", "--rate-hz", "0"], "--rate-hz"),
+        bad(&["--tui=yes"], "--tui=yes"),
+        bad(&["--check-only", "--duration", "0"], "--duration"),
     ];
     cases.extend(run_id_cases());
     cases.extend(estimator_cases());
@@ -396,6 +402,8 @@ fn peers_run_sh_refuses_bad_arguments_before_doing_anything() {
     check_all(&sb, "bench/peers/run.sh", &[], &cases);
 }
 
+/// tui-demo.sh checks its own flags and has `run.sh --check-only` check the rest (run.sh's
+/// message, then its own), all before tmux, a build or a directory.
 #[test]
 fn tui_demo_and_gen_docs_refuse_bad_arguments() {
     let sb = Sandbox::new();
@@ -407,10 +415,15 @@ fn tui_demo_and_gen_docs_refuse_bad_arguments() {
         bad(&["--capture-after", "0"], "--capture-after"),
         bad(&["--duration", "-1"], "--duration"),
         bad(&["--run-id", "../x"], "--run-id"),
+        bad(&["--run-id"], "--run-id"),
         bad(&["--out"], "--out"),
+        bad(&["--rate-hz", "0"], "--rate-hz"),
+        bad(&["--bogus"], "--bogus"),
+        bad(&["--duration", "1", "stray"], "stray"),
     ];
     cases.extend(estimator_cases());
     check_all(&sb, "launch/tui-demo.sh", &["--no-build"], &cases);
+    check_all(&sb, "launch/tui-demo.sh", &[], &cases);
     check_all(
         &sb,
         "launch/gen-docs.sh",
@@ -500,6 +513,35 @@ fn good_arguments_pass_the_checks() {
         assert_eq!(sb.snapshot(), before, "{script} created something");
         assert!(sb.marks().is_empty(), "{script} started {:?}", sb.marks());
     }
+
+    // run.sh --check-only: good arguments (with --tui: the terminal is not checked) exit 0
+    // with nothing built, created or started.
+    let before = sb.snapshot();
+    for args in [
+        vec![
+            "--check-only",
+            "--duration",
+            "2",
+            "--tui",
+            "--estimators",
+            "a=ekf",
+        ],
+        vec!["--tui", "--run-id", "x", "--check-only"],
+    ] {
+        let out = sb.run("launch/run.sh", &args, &[]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "run.sh {args:?}: {stderr}");
+    }
+    assert_eq!(
+        sb.snapshot(),
+        before,
+        "run.sh --check-only created something"
+    );
+    assert!(
+        sb.marks().is_empty(),
+        "run.sh --check-only started {:?}",
+        sb.marks()
+    );
 
     // Without --no-build the build starts (the stub cargo fails it) and says so first.
     let out_dir = tempfile::tempdir().unwrap();

@@ -32,6 +32,17 @@
 //! emulator waits for (with `--scene` it counts scan subscribers: trackers + the monitor); the
 //! monitor gets `--expect-trackers`; trackers are stopped like the estimators.
 //!
+//! The dashboard ([`PipelineSpec::tui`], `pipeline-launch --tui`): the monitor gets `--tui` and
+//! the launcher's terminal (stdin, stdout and stderr inherited, [`Logs::Terminal`]: no
+//! `monitor.log` / `monitor.stdout`), and the launcher's own stderr goes to `launcher.log` until
+//! every process has ended (its log lines would tear the dashboard), then back to the terminal.
+//! Every other process logs to its files as usual. The monitor ending while the emulator's feed
+//! still runs (the user quit the dashboard with `q`, or the monitor failed) ends the run: the
+//! same stop as on SIGINT/SIGTERM ([`Pipeline::stop_everything`]), [`Outcome::monitor_quit`].
+//! The feed is over once the emulator has printed its summary (its one stdout line, in
+//! `emulator.stdout`; it gets [`FEED_END_WAIT`] for it) and lingers, or when the monitor's report
+//! is complete; a monitor ending then ended by itself, the run goes on to the usual stop order.
+//!
 //! Files in the out directory, per process label (`monitor`, `emulator`, `estimator-NAME`,
 //! `tracker-NAME`, `recorder`):
 //! `LABEL.log` (stderr) and `LABEL.stdout`; the emulator's summary goes to `emulator.json`, the
@@ -47,7 +58,7 @@ use estimator_core::estimate::Algo;
 use pipeline_ipc::housekeeping::{list_services, quiet_iceoryx_logs, remove_stale, CleanupReport};
 use pipeline_ipc::RunId;
 
-use crate::process::{code_of, stop_all, Logs, Process, Signal};
+use crate::process::{code_of, stop_all, Logs, Process, Signal, StderrToFile};
 use crate::LaunchError;
 
 /// The monitor's exit code for "report written, but a radar sample lacks an estimate".
@@ -59,6 +70,11 @@ pub const MONITOR: &str = "monitor";
 pub const EMULATOR: &str = "emulator";
 /// Label of the recorder process.
 pub const RECORDER: &str = "recorder";
+/// How long a monitor that ended on the terminal waits for the emulator's summary before its end
+/// counts as the user's stop ([`Outcome::monitor_quit`]).
+pub const FEED_END_WAIT: Duration = Duration::from_millis(500);
+/// The launcher's own log while the monitor owns the terminal ([`PipelineSpec::tui`]).
+pub const LAUNCHER_LOG: &str = "launcher.log";
 
 /// The label (and log file stem) of the estimator or peer named `name`.
 pub fn estimator_label(name: &str) -> String {
@@ -228,6 +244,8 @@ pub struct PipelineSpec {
     pub rt_priority: Option<i32>,
     /// The recorder, if the run is recorded or viewed live.
     pub recorder: Option<RecorderSpec>,
+    /// The monitor's dashboard on the launcher's terminal (`--tui`; see the module docs).
+    pub tui: bool,
     pub timeouts: Timeouts,
 }
 
@@ -249,6 +267,7 @@ impl PipelineSpec {
             cpus: Cpus::default(),
             rt_priority: None,
             recorder: None,
+            tui: false,
             timeouts: Timeouts::default(),
         }
     }
@@ -306,6 +325,9 @@ impl PipelineSpec {
             .collect();
         if !trackers.is_empty() {
             a.extend(["--expect-trackers".into(), trackers.join(",")]);
+        }
+        if self.tui {
+            a.push("--tui".into());
         }
         a.extend(self.monitor_args.iter().cloned());
         a
@@ -502,6 +524,9 @@ pub struct Outcome {
     /// An estimator, peer or tracker that ended (or the recorder that failed) while the emulator
     /// still ran.
     pub died_early: Option<String>,
+    /// [`PipelineSpec::tui`]: the monitor ended while the emulator's feed still ran (`q` on the
+    /// dashboard, or a failed monitor), which stopped the run.
+    pub monitor_quit: bool,
     /// Stopped by SIGINT/SIGTERM ([`stop_requested`]).
     pub interrupted: bool,
 }
@@ -521,6 +546,12 @@ impl Outcome {
         if let Some(label) = &self.died_early {
             out.push(format!("{label} died while the emulator ran"));
         }
+        if self.monitor_quit {
+            out.push(
+                "the monitor ended before the emulator's feed (the dashboard was quit): the run was stopped"
+                    .to_string(),
+            );
+        }
         match self.emulator {
             Some(s) if s.success() => {}
             Some(s) => out.push(format!("sensor-emulator failed (exit {})", code_of(s))),
@@ -528,6 +559,9 @@ impl Outcome {
         }
         match self.monitor {
             Some(s) if s.success() => {}
+            Some(s) if s.code() == Some(MONITOR_INCOMPLETE) && self.monitor_quit => {
+                out.push("INCOMPLETE: the run was cut short (see report.json)".to_string())
+            }
             Some(s) if s.code() == Some(MONITOR_INCOMPLETE) => out
                 .push("INCOMPLETE: a radar sample lacks an estimate (see report.json)".to_string()),
             Some(s) => out.push(format!("monitor failed (exit {})", code_of(s))),
@@ -557,6 +591,8 @@ pub struct Pipeline {
     procs: Vec<Process>,
     /// Labels of the estimators and peers, in start order.
     estimators: Vec<String>,
+    /// The launcher's stderr in [`LAUNCHER_LOG`] while the monitor owns the terminal.
+    stderr: Option<StderrToFile>,
 }
 
 impl Pipeline {
@@ -572,6 +608,7 @@ impl Pipeline {
             spec,
             procs: Vec::new(),
             estimators: Vec::new(),
+            stderr: None,
         })
     }
 
@@ -631,13 +668,64 @@ impl Pipeline {
             program.to_path_buf()
         };
         let logs = Logs::split_in(&self.spec.out_dir, label);
-        self.procs.push(Process::spawn(label, &path, args, logs)?);
+        self.spawn_with(label, &path, args, logs)
+    }
+
+    fn spawn_with(
+        &mut self,
+        label: &str,
+        path: &Path,
+        args: &[String],
+        logs: Logs,
+    ) -> Result<&mut Process, LaunchError> {
+        self.procs.push(Process::spawn(label, path, args, logs)?);
         Ok(self.procs.last_mut().expect("just pushed"))
     }
 
+    /// Starts the monitor; with [`PipelineSpec::tui`] on the launcher's terminal, and from then
+    /// on the launcher's stderr goes to [`LAUNCHER_LOG`] (until [`Pipeline::finish`] ends).
     pub fn spawn_monitor(&mut self) -> Result<&mut Process, LaunchError> {
         let args = self.spec.monitor_argv();
-        self.spawn(MONITOR, "monitor", &args)
+        if !self.spec.tui {
+            return self.spawn(MONITOR, "monitor", &args);
+        }
+        if self.procs.iter().any(|p| p.label() == MONITOR) {
+            return Err(LaunchError::DuplicateLabel(MONITOR.to_string()));
+        }
+        let path = self.spec.bin_dir.join("monitor");
+        self.spawn_with(MONITOR, &path, &args, Logs::Terminal)?;
+        self.stderr = Some(StderrToFile::start(&self.spec.out_dir.join(LAUNCHER_LOG))?);
+        self.process(MONITOR)
+    }
+
+    /// The monitor (on the terminal) has ended: was that before the emulator's feed was over?
+    /// Not when its report is complete (every radar seq answered: the feed was over); else the
+    /// emulator gets [`FEED_END_WAIT`] to print its summary (it publishes its final status just
+    /// before, which may end the monitor first).
+    fn quit_before_the_end(&mut self) -> bool {
+        if self.exit_of(MONITOR).is_some_and(|s| s.success()) {
+            return false;
+        }
+        let until = Instant::now() + FEED_END_WAIT;
+        while !self.feed_done() {
+            if Instant::now() >= until {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        false
+    }
+
+    /// True once the emulator's feed is over: it printed its summary (its one stdout line)
+    /// and lingers (or it has ended).
+    fn feed_done(&mut self) -> bool {
+        let printed = self
+            .process(EMULATOR)
+            .ok()
+            .and_then(|p| p.logs().stdout_file().map(Path::to_path_buf))
+            .and_then(|f| std::fs::metadata(f).ok())
+            .is_some_and(|m| m.len() > 0);
+        printed || !self.is_alive(EMULATOR)
     }
 
     /// Starts estimator `e` (also one not in the spec: a late joiner).
@@ -721,6 +809,7 @@ impl Pipeline {
             recorder: None,
             recorder_stopped: false,
             died_early: None,
+            monitor_quit: false,
             interrupted: false,
         };
         let started = Instant::now();
@@ -735,8 +824,10 @@ impl Pipeline {
                 outcome.died_early = Some(dead);
                 break;
             }
-            // The monitor may end before the emulator (which lingers after its last sample).
+            // The monitor may end before the emulator (which lingers after its last sample);
+            // on the terminal, ending before the feed is over is the user's stop.
             if !self.is_alive(MONITOR) {
+                outcome.monitor_quit = self.spec.tui && self.quit_before_the_end();
                 break;
             }
             if stop_requested() {
@@ -749,11 +840,12 @@ impl Pipeline {
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        if outcome.died_early.is_some() || outcome.interrupted {
+        if outcome.died_early.is_some() || outcome.interrupted || outcome.monitor_quit {
             self.stop_everything();
             outcome.emulator = self.exit_of(EMULATOR);
             outcome.monitor = self.exit_of(MONITOR);
             outcome.recorder = self.exit_of(RECORDER);
+            self.stderr = None; // every process has ended: the launcher's stderr is back
             return outcome;
         }
         outcome.emulator = match self.process(EMULATOR) {
@@ -803,6 +895,7 @@ impl Pipeline {
             }
         }
         self.stop_everything();
+        self.stderr = None;
         outcome
     }
 
@@ -894,6 +987,9 @@ mod tests {
         let emu = s.emulator_argv(4, Path::new("/o/emulator.json"));
         assert!(emu.windows(2).any(|w| w == ["--wait-for-subscribers", "4"]));
         assert!(!emu.iter().any(|a| a == "--cpu"));
+        assert!(!mon.iter().any(|a| a == "--tui"));
+        s.tui = true;
+        assert!(s.monitor_argv().iter().any(|a| a == "--tui"));
     }
 
     #[test]

@@ -41,6 +41,7 @@
 //! [monitor]
 //! deadline_us = 1000.0     # default: the radar period
 //! timeout_s = 30.0         # for the monitor to end after the emulator
+//! tui = true               # its dashboard on this terminal (pipeline-launch --tui)
 //!
 //! [outputs]
 //! out_dir = "out/run"
@@ -70,7 +71,7 @@
 //! the user typed after it). Chosen over merging with clap's `value_source` because the file then
 //! goes through exactly the flag checks a command line goes through, and there is one list of
 //! defaults (pipeline-launch's), not two. What this cannot do: switch off a flag the file turns
-//! on (`pin = false`, `foxglove = true`) or switch the kind of source (`--csv` after a file with
+//! on (`pin = false`, `foxglove = true`, `tui = true`) or switch the kind of source (`--csv` after a file with
 //! a scenario is refused by clap as a conflict, or is ignored where pipeline-launch prefers one).
 //!
 //! Not supported: replaying an MCAP recording (`sensor-emulator` has no `--replay` yet), and
@@ -212,6 +213,7 @@ struct RawScheduling {
 struct RawMonitor {
     deadline_us: Option<Spanned<f64>>,
     timeout_s: Option<Spanned<f64>>,
+    tui: Option<Spanned<bool>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -282,6 +284,8 @@ pub struct PipelineFile {
     pub rt_priority: Option<i32>,
     pub deadline_us: Option<f64>,
     pub monitor_timeout_s: Option<f64>,
+    /// The monitor's dashboard on the terminal (`--tui`).
+    pub tui: bool,
     pub out_dir: Option<PathBuf>,
     pub histogram: Option<PathBuf>,
     pub record: Option<PathBuf>,
@@ -452,6 +456,9 @@ impl PipelineFile {
         }
         if self.foxglove {
             a.push("--foxglove".into());
+        }
+        if self.tui {
+            a.push("--tui".into());
         }
         a
     }
@@ -965,6 +972,7 @@ impl Cx<'_> {
             rt_priority: None,
             deadline_us: None,
             monitor_timeout_s: None,
+            tui: false,
             out_dir: None,
             histogram: None,
             record: None,
@@ -995,6 +1003,7 @@ impl Cx<'_> {
                 file.monitor_timeout_s =
                     Some(self.range_f64(v, "monitor.timeout_s", 0.0, true, MAX_DURATION_S)?);
             }
+            file.tui = m.tui.as_ref().is_some_and(|t| *t.get_ref());
         }
 
         // [outputs]
@@ -1252,6 +1261,20 @@ mod tests {
         // Without init, a CSV source is refused.
         let e = parse("[source]\ncsv = \"m.csv\"\n", &file).expect_err("no init");
         assert_eq!(e.key(), Some("source.init"));
+    }
+
+    #[test]
+    fn the_monitor_tui_key_becomes_the_tui_flag() {
+        let head = "[source]\nscenario = \"lane_change\"\n[monitor]\n";
+        let f = parse(&format!("{head}tui = true\n"), Path::new("/p.toml")).expect("valid");
+        assert!(f.tui);
+        assert!(f.to_args().iter().any(|a| a == "--tui"));
+        let f = parse(&format!("{head}tui = false\n"), Path::new("/p.toml")).expect("valid");
+        assert!(!f.to_args().iter().any(|a| a == "--tui"));
+        let (line, key) = at(&format!("{head}tui = \"yes\"\n"));
+        assert_eq!((line, key.as_str()), (4, "monitor.tui"));
+        let (line, key) = at(&format!("{head}dashboard = true\n"));
+        assert_eq!((line, key.as_str()), (4, "monitor.dashboard"));
     }
 
     #[test]

@@ -1,9 +1,13 @@
-//! One child process of a pipeline: started with its output in log files, signalled by pid while
-//! it is ours (not yet reaped), stopped with SIGTERM then SIGKILL after a grace period. Every
-//! launcher of the project (`pipeline-launch`, the soak supervisor, the tests) starts its
-//! children through [`Process`].
+//! One child process of a pipeline: started with its output in log files (or, for the monitor's
+//! dashboard, on the launcher's terminal), signalled by pid while it is ours (not yet reaped),
+//! stopped with SIGTERM then SIGKILL after a grace period. Every launcher of the project
+//! (`pipeline-launch`, the soak supervisor, the tests) starts its children through [`Process`].
+//!
+//! [`StderrToFile`] moves the launcher's own stderr into a file while a child owns the terminal
+//! (`pipeline-launch --tui`: the launcher's log lines would tear the dashboard).
 
 use std::fs::File;
+use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -40,7 +44,13 @@ pub enum Logs {
     Split { stdout: PathBuf, log: PathBuf },
     /// Both into one log file.
     Combined(PathBuf),
+    /// The launcher's own stdin, stdout and stderr, inherited: the child owns the terminal
+    /// (`monitor --tui`). No file holds its output.
+    Terminal,
 }
+
+/// What [`Logs::log`] and [`Logs::stdout`] name for [`Logs::Terminal`] (not a file to read).
+const TERMINAL: &str = "/dev/tty";
 
 impl Logs {
     /// `<dir>/<label>.stdout` and `<dir>/<label>.log`.
@@ -51,18 +61,30 @@ impl Logs {
         }
     }
 
-    /// The file that holds stderr.
+    /// The file that holds stderr (`/dev/tty` for [`Logs::Terminal`]: see [`Logs::log_file`]).
     pub fn log(&self) -> &Path {
+        self.log_file().unwrap_or(Path::new(TERMINAL))
+    }
+
+    /// The file that holds stdout (`/dev/tty` for [`Logs::Terminal`]).
+    pub fn stdout(&self) -> &Path {
+        self.stdout_file().unwrap_or(Path::new(TERMINAL))
+    }
+
+    /// The file that holds stderr; `None` on the terminal.
+    pub fn log_file(&self) -> Option<&Path> {
         match self {
-            Logs::Split { log, .. } | Logs::Combined(log) => log,
+            Logs::Split { log, .. } | Logs::Combined(log) => Some(log),
+            Logs::Terminal => None,
         }
     }
 
-    /// The file that holds stdout.
-    pub fn stdout(&self) -> &Path {
+    /// The file that holds stdout; `None` on the terminal.
+    pub fn stdout_file(&self) -> Option<&Path> {
         match self {
-            Logs::Split { stdout, .. } => stdout,
-            Logs::Combined(log) => log,
+            Logs::Split { stdout, .. } => Some(stdout),
+            Logs::Combined(log) => Some(log),
+            Logs::Terminal => None,
         }
     }
 }
@@ -84,7 +106,8 @@ pub struct Process {
 }
 
 impl Process {
-    /// Starts `program args...` with stdin closed and its output in `logs`.
+    /// Starts `program args...` with its output in `logs`; stdin is closed, except on the
+    /// terminal ([`Logs::Terminal`]: all three inherited).
     pub fn spawn(
         label: &str,
         program: &Path,
@@ -97,22 +120,27 @@ impl Process {
                 source,
             })
         };
-        let (stdout, stderr) = match &logs {
-            Logs::Split { stdout, log } => (create(stdout)?, create(log)?),
+        let (stdin, stdout, stderr) = match &logs {
+            Logs::Split { stdout, log } => (
+                Stdio::null(),
+                Stdio::from(create(stdout)?),
+                Stdio::from(create(log)?),
+            ),
             Logs::Combined(log) => {
                 let file = create(log)?;
                 let copy = file.try_clone().map_err(|source| LaunchError::Log {
                     path: log.clone(),
                     source,
                 })?;
-                (file, copy)
+                (Stdio::null(), Stdio::from(file), Stdio::from(copy))
             }
+            Logs::Terminal => (Stdio::inherit(), Stdio::inherit(), Stdio::inherit()),
         };
         let child = Command::new(program)
             .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::from(stdout))
-            .stderr(Stdio::from(stderr))
+            .stdin(stdin)
+            .stdout(stdout)
+            .stderr(stderr)
             .spawn()
             .map_err(|source| LaunchError::Spawn {
                 label: label.to_string(),
@@ -141,9 +169,12 @@ impl Process {
         &self.logs
     }
 
-    /// The log's text so far (empty if unreadable).
+    /// The log's text so far (empty if unreadable, or on the terminal).
     pub fn log_text(&self) -> String {
-        std::fs::read_to_string(self.logs.log()).unwrap_or_default()
+        self.logs
+            .log_file()
+            .and_then(|f| std::fs::read_to_string(f).ok())
+            .unwrap_or_default()
     }
 
     /// The exit status, once the process has ended and been reaped.
@@ -237,6 +268,118 @@ impl Drop for Process {
     }
 }
 
+/// This process's stderr (fd 2) sent into a file until dropped, when the stderr it had is put
+/// back: while a child owns the terminal (started with [`Logs::Terminal`] before this), the
+/// launcher's log lines go to the file instead of across the child's screen. fd 2 becomes a pipe
+/// whose reader thread writes the file without the terminal's colour codes (the log subscriber
+/// chose them for the terminal it started on); dropping this restores fd 2 and waits for the
+/// reader to write the rest.
+#[derive(Debug)]
+pub struct StderrToFile {
+    /// The stderr before (a duplicate of fd 2).
+    saved: OwnedFd,
+    path: PathBuf,
+    reader: Option<std::thread::JoinHandle<()>>,
+}
+
+impl StderrToFile {
+    /// Creates (truncates) `path` and sends fd 2 there.
+    pub fn start(path: &Path) -> Result<Self, LaunchError> {
+        let err = |source| LaunchError::Log {
+            path: path.to_path_buf(),
+            source,
+        };
+        let last = || err(std::io::Error::last_os_error());
+        let file = File::create(path).map_err(err)?;
+        let mut fds = [0 as libc::c_int; 2];
+        // SAFETY: pipe2(2) fills two fresh descriptors (close-on-exec: no child inherits them).
+        if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) } < 0 {
+            return Err(last());
+        }
+        // SAFETY: both are fresh descriptors owned by nobody else.
+        let (read, write) = unsafe { (OwnedFd::from_raw_fd(fds[0]), OwnedFd::from_raw_fd(fds[1])) };
+        // SAFETY: dup(2) of fd 2 returns a new descriptor (or -1), owned by us alone.
+        let saved = unsafe { libc::fcntl(libc::STDERR_FILENO, libc::F_DUPFD_CLOEXEC, 0) };
+        if saved < 0 {
+            return Err(last());
+        }
+        // SAFETY: `saved` is a fresh descriptor nobody else owns.
+        let saved = unsafe { OwnedFd::from_raw_fd(saved) };
+        let reader = std::thread::Builder::new()
+            .name("stderr-to-file".into())
+            .spawn(move || copy_without_colours(File::from(read), file))
+            .map_err(err)?;
+        // SAFETY: dup2 of the pipe's write end onto fd 2 (atomically replaced: no thread sees
+        // fd 2 closed). `write` is closed at the end of this function; fd 2 is then the only
+        // write end, so restoring fd 2 ends the reader.
+        if unsafe { libc::dup2(write.as_raw_fd(), libc::STDERR_FILENO) } < 0 {
+            return Err(last());
+        }
+        Ok(Self {
+            saved,
+            path: path.to_path_buf(),
+            reader: Some(reader),
+        })
+    }
+
+    /// The file fd 2 goes to.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for StderrToFile {
+    fn drop(&mut self) {
+        // SAFETY: dup2 of our own open descriptor onto fd 2 (atomic replacement); this closes
+        // the pipe's last write end.
+        unsafe {
+            libc::dup2(self.saved.as_raw_fd(), libc::STDERR_FILENO);
+        }
+        if let Some(reader) = self.reader.take() {
+            let _ = reader.join();
+        }
+    }
+}
+
+/// Copies `from` into `to` until end of file, leaving out ANSI escape sequences (ESC `[` ...
+/// final byte, the colours of a log line).
+fn copy_without_colours(mut from: File, mut to: File) {
+    use std::io::{Read, Write};
+    #[derive(Clone, Copy, PartialEq)]
+    enum State {
+        Text,
+        Escape,
+        Sequence,
+    }
+    let mut state = State::Text;
+    let mut buf = [0u8; 4096];
+    loop {
+        let n = match from.read(&mut buf) {
+            Ok(0) => return,
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(_) => return,
+        };
+        let mut out = Vec::with_capacity(n);
+        for &b in &buf[..n] {
+            state = match (state, b) {
+                (State::Text, 0x1b) => State::Escape,
+                (State::Text, _) => {
+                    out.push(b);
+                    State::Text
+                }
+                (State::Escape, b'[') => State::Sequence,
+                (State::Escape, _) => State::Text,
+                (State::Sequence, 0x40..=0x7e) => State::Text,
+                (State::Sequence, _) => State::Sequence,
+            };
+        }
+        if to.write_all(&out).is_err() {
+            return;
+        }
+    }
+}
+
 /// Stops several processes together: SIGTERM to all, up to `grace` for them all, then SIGKILL
 /// to the stragglers.
 pub fn stop_all<'a>(procs: impl IntoIterator<Item = &'a mut Process>, grace: Duration) {
@@ -253,5 +396,23 @@ pub fn stop_all<'a>(procs: impl IntoIterator<Item = &'a mut Process>, grace: Dur
             tracing::warn!(label = %p.label, pid = p.pid, "no exit {grace:?} after SIGTERM: SIGKILL");
             p.kill();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_copy_leaves_out_colour_codes() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let (src, dst) = (dir.path().join("in"), dir.path().join("out"));
+        std::fs::write(&src, "\x1b[32m INFO\x1b[0m started \x1b[3mrun\x1b[0m=x\n").expect("in");
+        copy_without_colours(
+            File::open(&src).expect("open"),
+            File::create(&dst).expect("create"),
+        );
+        let text = std::fs::read_to_string(&dst).expect("out");
+        assert_eq!(text, " INFO started run=x\n");
     }
 }

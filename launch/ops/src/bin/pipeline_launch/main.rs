@@ -12,9 +12,19 @@
 //! `--trackers` (`tracker-run`, `--tracker-threads` each) track them, told the scene's radar
 //! (rate, sigma, P_D, clutter per scan); no estimators run. The monitor adds `scans.csv`.
 //!
+//! The dashboard (`--tui`, or `tui = true` in the pipeline file's `[monitor]`): the monitor runs
+//! `--tui` on this program's terminal (stdin, stdout and stderr inherited; every other process
+//! logs to its files) and prints its summary there when the dashboard closes; this program's own
+//! log lines go to `launcher.log` meanwhile and come back to the terminal once every process has
+//! ended. `q` (or Ctrl-C) on the dashboard before the end of the emulator's feed stops the run
+//! like SIGINT: the monitor writes its report, the emulator, estimators and recorder get SIGTERM,
+//! the run's resources are removed, exit 1. Without a terminal on stdout `--tui` is refused
+//! (exit 2): run without it to log the monitor to files.
+//!
 //! Exit codes: 0 every process ended cleanly and every radar seq has an estimate from every
-//! estimator; 1 otherwise; 2 bad arguments.
+//! estimator; 1 otherwise (also a run stopped by SIGINT/SIGTERM or by `q`); 2 bad arguments.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -145,6 +155,10 @@ struct Args {
     /// With --scene: threads of each tracker (prediction, gating, update).
     #[arg(long, default_value_t = 1)]
     tracker_threads: usize,
+    /// The monitor's dashboard (`monitor --tui`) on this terminal instead of monitor.log; `q`
+    /// stops the run. Needs a terminal on stdout.
+    #[arg(long)]
+    tui: bool,
     /// Seconds the monitor may take to end by itself after the emulator ended.
     #[arg(long, default_value_t = 30.0)]
     monitor_timeout_s: f64,
@@ -345,6 +359,12 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
     if args.foxglove_port.is_some() && !args.foxglove {
         return Err(BadInput("--foxglove-port needs --foxglove".into()).into());
     }
+    if args.tui && !std::io::stdout().is_terminal() {
+        return Err(BadInput(
+            "--tui needs a terminal on stdout (the monitor's dashboard draws there); without one, run without --tui (the monitor logs to monitor.log)".into(),
+        )
+        .into());
+    }
     if let Some(d) = args.deadline_us.filter(|d| !(d.is_finite() && *d > 0.0)) {
         return Err(BadInput(format!("--deadline-us {d} must be positive")).into());
     }
@@ -365,6 +385,7 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
     spec.estimators = args.estimators.clone();
     spec.rate_hz = Some(args.rate_hz);
     spec.rt_priority = args.rt_priority;
+    spec.tui = args.tui;
     spec.timeouts.monitor = Duration::from_secs_f64(args.monitor_timeout_s);
     if !args.no_pin {
         let highest = std::thread::available_parallelism().map_or(0, |n| n.get() - 1);
@@ -479,10 +500,12 @@ fn run(args: Args) -> anyhow::Result<bool> {
     }
     let run = spec.run_id.clone();
     let out = spec.out_dir.clone();
+    let tui = spec.tui;
     let mut pipeline = Pipeline::start(spec)?;
     let outcome = pipeline.finish();
+    // On the terminal the monitor printed its summary itself (also in summary.txt).
     let monitor_stdout = out.join(format!("{MONITOR}.stdout"));
-    if let Ok(summary) = std::fs::read_to_string(&monitor_stdout) {
+    if let (false, Ok(summary)) = (tui, std::fs::read_to_string(&monitor_stdout)) {
         print!("{summary}");
     }
     for why in outcome.failures() {
@@ -493,9 +516,10 @@ fn run(args: Args) -> anyhow::Result<bool> {
             tracing::error!("{label}'s log:\n{}", pipeline.log(label));
         }
     }
-    if outcome
-        .monitor
-        .is_some_and(|s| !s.success() && s.code() != Some(MONITOR_INCOMPLETE))
+    if !tui
+        && outcome
+            .monitor
+            .is_some_and(|s| !s.success() && s.code() != Some(MONITOR_INCOMPLETE))
     {
         tracing::error!("monitor's log:\n{}", pipeline.log(MONITOR));
     }
