@@ -511,9 +511,11 @@ mod tests {
         RecordedRadar {
             seq,
             t_sim_s: t,
-            publish_ns: 0,
-            publish_realtime_ns: 0,
-            host_id: 0,
+            stamp: recorder::RecordedPublishStamp {
+                publish_ns: 0,
+                publish_realtime_ns: 0,
+                host_id: 0,
+            },
             position: recorder::RecordedPoint { x_m: 1.0, y_m: 2.0 },
             flags,
             valid: flags & RADAR_VALID != 0,

@@ -41,8 +41,8 @@ pub use read::{
     read_truth_scans_mcap, ReadError, RecordedRun,
 };
 pub use records::{
-    RecordedEstimate, RecordedPoint, RecordedPose, RecordedRadar, RecordedState, RecordedStatus,
-    RecordedTruth,
+    RecordedAnswerTimes, RecordedEstimate, RecordedPoint, RecordedPose, RecordedPublishStamp,
+    RecordedRadar, RecordedState, RecordedStatus, RecordedTruth,
 };
 
 /// Why recording failed.

@@ -14,7 +14,8 @@ use shared_types::payload::{
 };
 
 use crate::records::{
-    nan_as_null, Pose, Quaternion, Record, RecordedPoint, RecordedPose, Time, Vector3, FRAME_ID,
+    nan_as_null, Pose, Quaternion, Record, RecordedAnswerTimes, RecordedPoint, RecordedPose,
+    RecordedPublishStamp, Time, Vector3, FRAME_ID,
 };
 
 /// One detection of a scan.
@@ -30,14 +31,9 @@ pub struct RecordedScan {
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub t_sim_s: f64,
-    /// CLOCK_MONOTONIC just before the emulator published it [ns] (the message's log time).
-    pub publish_ns: u64,
-    /// CLOCK_REALTIME at the same instant [ns] (0 in older recordings).
-    #[serde(default)]
-    pub publish_realtime_ns: u64,
-    /// The emulator's host id (0: unknown).
-    #[serde(default)]
-    pub host_id: u64,
+    /// When and where the emulator published it.
+    #[serde(flatten)]
+    pub stamp: RecordedPublishStamp,
     /// Detections the scan had but did not carry.
     pub overflow: u64,
     /// Wire flag bits (bit2: the last scan of the run).
@@ -62,9 +58,11 @@ impl RecordedScan {
         Self {
             seq: h.seq,
             t_sim_s: h.t_sim_s,
-            publish_ns: h.publish_ns,
-            publish_realtime_ns: h.publish_realtime_ns,
-            host_id: h.host_id,
+            stamp: RecordedPublishStamp {
+                publish_ns: h.publish_ns,
+                publish_realtime_ns: h.publish_realtime_ns,
+                host_id: h.host_id,
+            },
             overflow: u64::from(h.overflow).saturating_add(cut),
             flags: h.flags,
             last: h.flags & RADAR_LAST != 0,
@@ -169,24 +167,9 @@ pub struct RecordedTrackList {
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub t_sim_s: f64,
-    /// Publish time of the scan answered [ns].
-    pub radar_publish_ns: u64,
-    /// CLOCK_REALTIME of the scan answered [ns] (0 in older recordings).
-    #[serde(default)]
-    pub radar_publish_realtime_ns: u64,
-    /// Host id of the scan answered (0: unknown).
-    #[serde(default)]
-    pub radar_host_id: u64,
-    /// When the tracker took the scan [ns].
-    pub receive_ns: u64,
-    /// When the tracker published this list [ns] (the message's log time).
-    pub publish_ns: u64,
-    /// CLOCK_REALTIME at the same instant [ns] (0 in older recordings).
-    #[serde(default)]
-    pub publish_realtime_ns: u64,
-    /// The tracker's host id (0: unknown).
-    #[serde(default)]
-    pub host_id: u64,
+    /// When the scan was published, taken and answered.
+    #[serde(flatten)]
+    pub times: RecordedAnswerTimes,
     /// Thread CPU time of the tracker for this scan [ns].
     pub compute_ns: u64,
     /// Tracks the slice did not carry.
@@ -219,13 +202,7 @@ impl RecordedTrackList {
             algo_code: h.algo,
             pid: h.pid,
             t_sim_s: h.t_sim_s,
-            radar_publish_ns: h.times.radar_publish_ns,
-            radar_publish_realtime_ns: h.times.radar_publish_realtime_ns,
-            radar_host_id: h.times.radar_host_id,
-            receive_ns: h.times.receive_ns,
-            publish_ns: h.times.publish_ns,
-            publish_realtime_ns: h.times.publish_realtime_ns,
-            host_id: h.times.host_id,
+            times: RecordedAnswerTimes::from_wire(&h.times),
             compute_ns: h.compute_ns,
             overflow: u64::from(h.overflow).saturating_add(cut),
             refused_detections: h.refused_detections,
@@ -309,7 +286,10 @@ mod tests {
         let back: RecordedScan = serde_json::from_str(&json).expect("parses");
         assert!(back.detections[1].x_m.is_nan());
         assert_eq!(back.detections[0], rec.detections[0]);
-        assert_eq!((back.seq, back.publish_ns, back.flags), (7, 11, RADAR_LAST));
+        assert_eq!(
+            (back.seq, back.stamp.publish_ns, back.flags),
+            (7, 11, RADAR_LAST)
+        );
         let poses = PosesInFrame::planar(11, back.detections.iter().map(|d| (d.x_m, d.y_m, 0.0)));
         assert_eq!(poses.poses.len(), 1, "the NaN detection has no pose");
     }

@@ -14,8 +14,8 @@ use schemars::JsonSchema;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use shared_types::payload::{
-    algo_name, decode_name, EmulatorStatus, Estimate, RadarSample, TruthSample, VehicleState,
-    PHASE_FINISHED, PHASE_RUNNING, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
+    algo_name, decode_name, AnswerTimes, EmulatorStatus, Estimate, RadarSample, TruthSample,
+    VehicleState, PHASE_FINISHED, PHASE_RUNNING, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
 };
 
 /// A message type of a recording: its MCAP schema name (the JSON Schema's title).
@@ -157,14 +157,9 @@ impl RecordedState {
     }
 }
 
-/// One radar sample (channel `/radar`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[schemars(title = "ycoo.RadarSample")]
-pub struct RecordedRadar {
-    /// Radar sample number (starts at 0, +1 per radar instant).
-    pub seq: u64,
-    /// Simulated time [s].
-    pub t_sim_s: f64,
+/// When and where the emulator published a radar sample or a scan, listed flat in the message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+pub struct RecordedPublishStamp {
     /// CLOCK_MONOTONIC just before the emulator published it [ns] (the message's log time).
     pub publish_ns: u64,
     /// CLOCK_REALTIME at the same instant [ns since the Unix epoch] (0 in older recordings).
@@ -173,6 +168,19 @@ pub struct RecordedRadar {
     /// The emulator's host id (0 in older recordings: unknown).
     #[serde(default)]
     pub host_id: u64,
+}
+
+/// One radar sample (channel `/radar`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[schemars(title = "ycoo.RadarSample")]
+pub struct RecordedRadar {
+    /// Radar sample number (starts at 0, +1 per radar instant).
+    pub seq: u64,
+    /// Simulated time [s].
+    pub t_sim_s: f64,
+    /// When and where the emulator published it.
+    #[serde(flatten)]
+    pub stamp: RecordedPublishStamp,
     /// The measured position; null (NaN) when there is no measurement.
     #[serde(flatten)]
     pub position: RecordedPoint,
@@ -201,9 +209,11 @@ impl RecordedRadar {
         Self {
             seq: s.seq,
             t_sim_s: s.t_sim_s,
-            publish_ns: s.publish_ns,
-            publish_realtime_ns: s.publish_realtime_ns,
-            host_id: s.host_id,
+            stamp: RecordedPublishStamp {
+                publish_ns: s.publish_ns,
+                publish_realtime_ns: s.publish_realtime_ns,
+                host_id: s.host_id,
+            },
             position: RecordedPoint {
                 x_m: s.x_m,
                 y_m: s.y_m,
@@ -222,9 +232,9 @@ impl RecordedRadar {
         RadarSample {
             seq: self.seq,
             t_sim_s: self.t_sim_s,
-            publish_ns: self.publish_ns,
-            publish_realtime_ns: self.publish_realtime_ns,
-            host_id: self.host_id,
+            publish_ns: self.stamp.publish_ns,
+            publish_realtime_ns: self.stamp.publish_realtime_ns,
+            host_id: self.stamp.host_id,
             x_m: self.position.x_m,
             y_m: self.position.y_m,
             flags: self.flags,
@@ -278,6 +288,44 @@ impl RecordedTruth {
     }
 }
 
+/// The times of one answer (an estimate or a track list) to one input (a radar sample or a
+/// scan), listed flat in the message: the wire's [`AnswerTimes`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+pub struct RecordedAnswerTimes {
+    /// Publish time of the input answered [ns].
+    pub radar_publish_ns: u64,
+    /// CLOCK_REALTIME of the input answered [ns] (0 in older recordings).
+    #[serde(default)]
+    pub radar_publish_realtime_ns: u64,
+    /// Host id of the input answered (0: unknown).
+    #[serde(default)]
+    pub radar_host_id: u64,
+    /// When the answering process took the input [ns].
+    pub receive_ns: u64,
+    /// When it published the answer [ns] (the message's log time).
+    pub publish_ns: u64,
+    /// CLOCK_REALTIME at the same instant [ns] (0 in older recordings).
+    #[serde(default)]
+    pub publish_realtime_ns: u64,
+    /// The answering process's host id (0: unknown).
+    #[serde(default)]
+    pub host_id: u64,
+}
+
+impl RecordedAnswerTimes {
+    pub fn from_wire(t: &AnswerTimes) -> Self {
+        Self {
+            radar_publish_ns: t.radar_publish_ns,
+            radar_publish_realtime_ns: t.radar_publish_realtime_ns,
+            radar_host_id: t.radar_host_id,
+            receive_ns: t.receive_ns,
+            publish_ns: t.publish_ns,
+            publish_realtime_ns: t.publish_realtime_ns,
+            host_id: t.host_id,
+        }
+    }
+}
+
 /// One estimate of one estimator (channel `/estimate/<name>`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[schemars(title = "ycoo.Estimate")]
@@ -295,24 +343,9 @@ pub struct RecordedEstimate {
     pub status: u32,
     /// Simulated time [s].
     pub t_sim_s: f64,
-    /// Publish time of the radar sample answered [ns].
-    pub radar_publish_ns: u64,
-    /// CLOCK_REALTIME of the radar sample answered [ns] (0 in older recordings).
-    #[serde(default)]
-    pub radar_publish_realtime_ns: u64,
-    /// Host id of the radar sample answered (0: unknown).
-    #[serde(default)]
-    pub radar_host_id: u64,
-    /// When the estimator took the radar sample [ns].
-    pub receive_ns: u64,
-    /// When the estimator published this estimate [ns] (the message's log time).
-    pub publish_ns: u64,
-    /// CLOCK_REALTIME at the same instant [ns] (0 in older recordings).
-    #[serde(default)]
-    pub publish_realtime_ns: u64,
-    /// The estimator's host id (0: unknown).
-    #[serde(default)]
-    pub host_id: u64,
+    /// When the radar sample was published, taken and answered.
+    #[serde(flatten)]
+    pub times: RecordedAnswerTimes,
     /// Thread CPU time of the estimator step [ns].
     pub compute_ns: u64,
     /// The estimated state.
@@ -351,13 +384,7 @@ impl RecordedEstimate {
             algo_code: e.algo,
             status: e.status,
             t_sim_s: e.t_sim_s,
-            radar_publish_ns: e.times.radar_publish_ns,
-            radar_publish_realtime_ns: e.times.radar_publish_realtime_ns,
-            radar_host_id: e.times.radar_host_id,
-            receive_ns: e.times.receive_ns,
-            publish_ns: e.times.publish_ns,
-            publish_realtime_ns: e.times.publish_realtime_ns,
-            host_id: e.times.host_id,
+            times: RecordedAnswerTimes::from_wire(&e.times),
             compute_ns: e.compute_ns,
             state: RecordedState::from_wire(&e.state),
             weights: e.weights,
@@ -524,7 +551,7 @@ mod tests {
         let back: RecordedRadar = serde_json::from_str(&json).expect("parses");
         assert!(back.position.x_m.is_nan() && back.position.y_m.is_nan());
         assert_eq!(
-            (back.seq, back.flags, back.publish_ns),
+            (back.seq, back.flags, back.stamp.publish_ns),
             (3, RADAR_DROPOUT, 42)
         );
         assert_eq!(back.to_wire().flags, s.flags);

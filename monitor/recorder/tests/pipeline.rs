@@ -228,7 +228,9 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
     // The library's readers: publish order, fields, and estimates paired with their radar.
     let radar = recorder::read_radar_mcap(&file).expect("radar reads");
     assert_eq!(radar.iter().map(|r| r.seq).collect::<Vec<_>>(), all);
-    assert!(radar.windows(2).all(|w| w[0].publish_ns <= w[1].publish_ns));
+    assert!(radar
+        .windows(2)
+        .all(|w| w[0].stamp.publish_ns <= w[1].stamp.publish_ns));
     assert!(radar
         .iter()
         .all(|r| r.flags & RADAR_VALID != 0 && r.position.x_m.is_finite()));
@@ -245,15 +247,22 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
         );
         for e in mine {
             let r = &radar[e.seq as usize];
-            assert_eq!(e.radar_publish_ns, r.publish_ns, "{name} seq {}", e.seq);
-            assert!(e.publish_ns >= r.publish_ns && e.algo == name, "{e:?}");
+            assert_eq!(
+                e.times.radar_publish_ns, r.stamp.publish_ns,
+                "{name} seq {}",
+                e.seq
+            );
+            assert!(
+                e.times.publish_ns >= r.stamp.publish_ns && e.algo == name,
+                "{e:?}"
+            );
         }
     }
     let truth = recorder::read_truth_mcap(&file).expect("truth reads");
     assert_eq!(truth.len() as u64, samples);
     assert!(truth
         .iter()
-        .all(|t| t.radar_publish_ns == Some(radar[t.seq as usize].publish_ns)));
+        .all(|t| t.radar_publish_ns == Some(radar[t.seq as usize].stamp.publish_ns)));
     let meta = recorder::read_recorder_metadata(&file).expect("metadata reads");
     assert_eq!(meta["run_id"], run.as_str());
     assert_eq!(meta["received.radar"], samples.to_string());

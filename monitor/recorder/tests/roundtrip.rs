@@ -128,7 +128,7 @@ fn written_samples_read_back_equal_and_in_publish_order() -> anyhow::Result<()> 
     );
     for r in &back {
         let wire = radar(r.seq);
-        assert_eq!(r.publish_ns, wire.publish_ns);
+        assert_eq!(r.stamp.publish_ns, wire.publish_ns);
         assert_eq!(r.flags, wire.flags);
         if r.seq == 2 {
             assert!(r.position.x_m.is_nan() && r.position.y_m.is_nan() && r.dropout && !r.valid);
@@ -139,7 +139,9 @@ fn written_samples_read_back_equal_and_in_publish_order() -> anyhow::Result<()> 
     }
     let est = recorder::read_estimates_mcap(&file)?;
     assert_eq!(est.len(), 8);
-    assert!(est.windows(2).all(|p| p[0].publish_ns <= p[1].publish_ns));
+    assert!(est
+        .windows(2)
+        .all(|p| p[0].times.publish_ns <= p[1].times.publish_ns));
     assert!(est
         .iter()
         .all(|e| e.variance[2].is_nan() && e.variance[0] == 0.01));
@@ -147,11 +149,15 @@ fn written_samples_read_back_equal_and_in_publish_order() -> anyhow::Result<()> 
     for e in &est {
         let r = radar(e.seq);
         assert_eq!(
-            (e.radar_publish_realtime_ns, e.radar_host_id, e.host_id),
+            (
+                e.times.radar_publish_realtime_ns,
+                e.times.radar_host_id,
+                e.times.host_id
+            ),
             (r.publish_realtime_ns, r.host_id, 8),
             "the cross-host clock fields are kept"
         );
-        assert_eq!(e.publish_realtime_ns, r.publish_realtime_ns + 100);
+        assert_eq!(e.times.publish_realtime_ns, r.publish_realtime_ns + 100);
     }
     let truth = recorder::read_truth_mcap(&file)?;
     assert_eq!(truth.len(), 6);

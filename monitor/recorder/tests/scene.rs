@@ -97,14 +97,19 @@ fn a_recorded_scene_has_one_scan_and_one_track_list_per_tracker_per_scan() {
     assert_eq!(truth.iter().map(|s| s.seq).collect::<Vec<_>>(), all);
     for ts in &truth {
         let scan = &scan_msgs[ts.seq as usize];
-        assert_eq!(ts.scan_publish_ns, Some(scan.publish_ns), "seq {}", ts.seq);
+        assert_eq!(
+            ts.scan_publish_ns,
+            Some(scan.stamp.publish_ns),
+            "seq {}",
+            ts.seq
+        );
     }
     let lists = recorder::read_track_lists_mcap(&file).expect("track lists read");
     let mut per_name: BTreeMap<String, Vec<u64>> = BTreeMap::new();
     for l in &lists {
         per_name.entry(l.name.clone()).or_default().push(l.seq);
         assert_eq!(
-            l.radar_publish_ns, scan_msgs[l.seq as usize].publish_ns,
+            l.times.radar_publish_ns, scan_msgs[l.seq as usize].stamp.publish_ns,
             "{} seq {}",
             l.name, l.seq
         );
