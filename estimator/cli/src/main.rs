@@ -6,6 +6,7 @@
 //! | `tables` | the paper's Monte Carlo experiments, Tables V-IX and figures | [`tables`] |
 //! | `replay` | runs an estimator over a measurement CSV or a recording (MCAP, [`mcap_input`]) | [`replay`] |
 //! | `matrix` | the evaluation matrix: rate x noise x scenario x estimator | [`matrix`] |
+//! | `tradeoff` | ycoo-robust's RMS against its bandwidth multiplier, both designs, with a figure | [`tradeoff_cmd`] |
 //! | `traffic` | multi-target scenes: generate, list the built-in ones, export detections and truth | [`traffic_cmd`] |
 //! | `track` | the multi-target tracker over a detections CSV | [`track_cmd`] |
 //! | `track-eval` | GOSPA and identity metrics of a tracks CSV against the truth | [`track_eval_cmd`] |
@@ -24,6 +25,7 @@ mod replay;
 mod tables;
 mod track_cmd;
 mod track_eval_cmd;
+mod tradeoff_cmd;
 mod traffic_cmd;
 
 use std::process::ExitCode;
@@ -53,6 +55,9 @@ enum Command {
     Replay(replay::Args),
     /// Run the evaluation matrix (radar rate x noise x scenario x estimator).
     Matrix(matrix::Args),
+    /// Sweep ycoo-robust's bandwidth multiplier for both Youla designs on two matrix cells: RMS
+    /// against bandwidth beside the best filter, as a table, JSON and a figure.
+    Tradeoff(tradeoff_cmd::Args),
     /// Multi-target scenes: generate one, list the built-in ones, export detections and truth.
     Traffic(traffic_cmd::Args),
     /// Track many vehicles from a detections CSV (t,x_meas,y_meas) and write the tracks.
@@ -87,6 +92,7 @@ fn main() -> ExitCode {
         Command::Tables(args) => tables::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Matrix(args) => matrix::run(args),
+        Command::Tradeoff(args) => tradeoff_cmd::run(args),
         Command::Traffic(args) => traffic_cmd::run(args),
         Command::Track(args) => track_cmd::run(args),
         Command::TrackEval(args) => track_eval_cmd::run(args),

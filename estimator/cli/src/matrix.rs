@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use cli_support::atomic_file::AtomicFile;
 use estimator_core::estimate::Algo;
+use estimator_core::ycoo_robust::RobustDesign;
 use estimator_lab::matrix::{
     builtin_scenarios, export_csv, render_text, run_matrix, InitMode, MatrixConfig, MatrixReport,
 };
@@ -41,6 +42,11 @@ pub struct Args {
     /// Estimators, comma-separated (default: every one in the registry).
     #[arg(long, value_enum, value_delimiter = ',')]
     algos: Option<Vec<Algo>>,
+    /// Youla design of ycoo-robust: discrete (G_c(z) H2-optimal at the radar period, with a
+    /// covariance and the MMSE estimate of the loop's error; the default) or continuous (G_c(s)
+    /// discretised at the radar period).
+    #[arg(long, value_enum, default_value_t = RobustDesign::default())]
+    robust_design: RobustDesign,
     /// Initial state of each estimator.
     #[arg(long, value_enum, default_value_t = InitMode::ByAlgorithm)]
     init: InitMode,
@@ -59,7 +65,7 @@ pub struct Args {
     export_csv: Option<PathBuf>,
 }
 
-fn parse_noise(text: &str) -> Result<NoiseSpec, BadInput> {
+pub(crate) fn parse_noise(text: &str) -> Result<NoiseSpec, BadInput> {
     let t = text.trim();
     if t.eq_ignore_ascii_case("paper") {
         return Ok(NoiseSpec::paper());
@@ -114,6 +120,7 @@ fn config(args: &Args, runs_given: bool) -> anyhow::Result<MatrixConfig> {
         cfg.algos = algos.clone();
     }
     cfg.init = args.init;
+    cfg.robust_design = args.robust_design;
     if !(args.settle_s >= 0.0 && args.settle_s.is_finite()) {
         return Err(BadInput(format!("--settle-s {} must be >= 0", args.settle_s)).into());
     }

@@ -10,7 +10,7 @@ use crate::imm::{Imm, ImmTuning};
 use crate::luenberger::{InputOracle, Luenberger, LuenbergerInputs};
 use crate::substep::MeasurementHold;
 use crate::ycoo::Ycoo;
-use crate::ycoo_robust::YcooRobust;
+use crate::ycoo_robust::{RobustDesign, RobustTuning, YcooRobust};
 
 /// Everything any estimator may need to be built.
 #[derive(Clone)]
@@ -27,6 +27,11 @@ pub struct EstimatorConfig {
     pub radar: RadarHints,
     /// How continuous-time observers see the measurement between radar instants.
     pub hold: MeasurementHold,
+    /// `ycoo-robust` only: which Youla design runs its loop.
+    pub robust_design: RobustDesign,
+    /// `ycoo-robust` only: bandwidth multiplier (1 = the design's own choice;
+    /// [`RobustTuning::bandwidth_scale`]), for trade-off studies.
+    pub robust_bandwidth_scale: f64,
 }
 
 impl Default for EstimatorConfig {
@@ -39,6 +44,8 @@ impl Default for EstimatorConfig {
             known_inputs: None,
             radar: RadarHints::new(1e-3, 0.1),
             hold: MeasurementHold::Linear,
+            robust_design: RobustDesign::default(),
+            robust_bandwidth_scale: 1.0,
         }
     }
 }
@@ -96,11 +103,13 @@ pub fn build(algo: Algo, cfg: &EstimatorConfig) -> Result<Box<dyn Estimator>, Bu
         ))),
         Algo::Imm => Ok(Box::new(Imm::new(ImmTuning::for_radar(cfg.radar)))),
         Algo::YcooRobust => {
-            let est =
-                YcooRobust::for_radar(cfg.model, cfg.radar).map_err(|e| BuildError::Design {
-                    algo,
-                    reason: e.to_string(),
-                })?;
+            let mut tuning = RobustTuning::for_radar(cfg.model, cfg.radar);
+            tuning.design = cfg.robust_design;
+            tuning.bandwidth_scale = cfg.robust_bandwidth_scale;
+            let est = YcooRobust::new(cfg.model, tuning).map_err(|e| BuildError::Design {
+                algo,
+                reason: e.to_string(),
+            })?;
             Ok(Box::new(est))
         }
     }

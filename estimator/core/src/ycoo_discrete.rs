@@ -64,6 +64,14 @@
 //! MMSE correction with the loop's own prior; it is only reported, never fed back), and the
 //! posterior covariance of `[eps_p, eps_v, d - u_k]` ([`ChannelCoeffs::post_cov`]), which the
 //! estimator propagates open-loop with the truth model for predictions and coasts.
+//!
+//! **The loop's error filter** ([`ErrorFilterState`]). The loop is H2-optimal on position only:
+//! the model copy's second state is fixed by its input sequence. A steady-state Kalman filter of
+//! the closed-loop error system above, run on the loop's innovations, gives `E[z_k | e_0..e_k]`;
+//! the model copy plus it is the Kalman filter's estimate of the linearised model on every state
+//! (the innovations are causally equivalent to the measurements). Its gains and variances are
+//! tabulated with the design ([`ChannelCoeffs::err_gain`], [`ChannelCoeffs::err_var`]); the
+//! estimator reports it (`RobustTuning::loop_error_filter`) and feeds nothing back.
 
 use nalgebra::{Matrix2, Matrix3, SMatrix, Vector3};
 use vehicle::KinematicBicycle;
@@ -166,6 +174,15 @@ pub struct ChannelCoeffs {
     /// Covariance of `[p - p_model, s - s_model, d - u]` just after a step, the model copy not
     /// corrected (what a prediction of the model copy starts from).
     pub pred_cov: [[f64; 3]; 3],
+    /// The loop's error filter ([`ErrorFilterState`]): gain of the filtered estimate of `z` on
+    /// the innovation's surprise `nu = e - z1_pred`.
+    pub err_gain: [f64; 6],
+    /// `E[n | nu] / nu = sigma^2 / (Sigma_f,11 + sigma^2)`: the part of the surprise that is
+    /// measurement noise, which enters the next `z` through `B_n`.
+    pub err_noise_gain: f64,
+    /// Variances of `[p, s]` after the error filter's estimate (the posterior variances of the
+    /// reported output).
+    pub err_var: [f64; 2],
 }
 
 /// Past inputs and errors of one channel's difference equation.
@@ -233,7 +250,70 @@ impl ChannelCoeffs {
                 out.pred_cov[i][j] = l(self.pred_cov[i][j], b.pred_cov[i][j]);
             }
         }
+        for i in 0..6 {
+            out.err_gain[i] = l(self.err_gain[i], b.err_gain[i]);
+        }
+        out.err_noise_gain = l(self.err_noise_gain, b.err_noise_gain);
+        out.err_var = [
+            l(self.err_var[0], b.err_var[0]),
+            l(self.err_var[1], b.err_var[1]),
+        ];
         out
+    }
+}
+
+/// The steady-state Kalman filter of one channel's closed-loop error system
+/// `z+ = A_cl z + B_w w + B_n n`, `e = z1 + n` ([`closed_loop_matrices`]), run on the loop's
+/// innovations. The loop's innovations are a causal, causally invertible function of the
+/// measurements (`y_k = e_k + y_hat_k(e_0..e_{k-1})`), so the model copy plus this filter's
+/// estimate of its error `E[z_k | e_0..e_k]` is the MMSE estimate of the truth for the
+/// linearised model: the Kalman filter's, on every state, although the loop itself is optimal
+/// only on position. It only changes what is reported; nothing is fed back into the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ErrorFilterState {
+    /// `E[z_k | e_0..e_{k-1}]`, the predicted loop error at the next radar instant.
+    pub z_pred: [f64; 6],
+}
+
+impl ErrorFilterState {
+    /// The filtered estimate `E[z_k | e_0..e_k]` for innovation `e` with the gains of `k`, and
+    /// the surprise `nu = e - z1_pred` (the state is not changed).
+    #[inline]
+    pub fn filtered(&self, k: &ChannelCoeffs, e: f64) -> ([f64; 6], f64) {
+        let nu = e - self.z_pred[0];
+        let mut zf = self.z_pred;
+        for (z, g) in zf.iter_mut().zip(k.err_gain) {
+            *z += g * nu;
+        }
+        (zf, nu)
+    }
+
+    /// Moves to the next radar instant after the loop stepped with the controller `k` on plant
+    /// `ch` at period `t_s`: `z_pred = A_cl z_f + B_n E[n | nu]`. A non-finite result restarts
+    /// the filter at zero (the stationary mean).
+    pub fn advance(
+        &mut self,
+        ch: &ChannelModel,
+        t_s: f64,
+        k: &ChannelCoeffs,
+        zf: &[f64; 6],
+        nu: f64,
+    ) {
+        let (a, _, bn) = closed_loop_matrices(ch, t_s, k);
+        let zf = SMatrix::<f64, 6, 1>::from_column_slice(zf);
+        let next = a * zf + bn * (k.err_noise_gain * nu);
+        if next.iter().all(|v| v.is_finite()) {
+            self.z_pred.copy_from_slice(next.as_slice());
+        } else {
+            *self = Self::default();
+        }
+    }
+
+    /// Negates the estimate (the forward-motion flip negates the body-frame errors).
+    pub fn negate(&mut self) {
+        for z in &mut self.z_pred {
+            *z = -*z;
+        }
     }
 }
 
@@ -244,12 +324,21 @@ pub fn dare_prior(
     q: &Matrix3<f64>,
     r: f64,
 ) -> Result<Matrix3<f64>, DiscreteDesignError> {
+    dare_doubling(f, q, r)
+}
+
+/// [`dare_prior`] for any state dimension `N` (the measurement is the first state).
+fn dare_doubling<const N: usize>(
+    f: &SMatrix<f64, N, N>,
+    q: &SMatrix<f64, N, N>,
+    r: f64,
+) -> Result<SMatrix<f64, N, N>, DiscreteDesignError> {
     // control form X = A' X (I + G X)^-1 A + H0 with A = F', G = H' r^-1 H
     let mut a = f.transpose();
-    let mut g = Matrix3::zeros();
+    let mut g = SMatrix::<f64, N, N>::zeros();
     g[(0, 0)] = 1.0 / r;
     let mut h = *q;
-    let eye = Matrix3::identity();
+    let eye = SMatrix::<f64, N, N>::identity();
     for _ in 0..80 {
         let w = (eye + g * h)
             .try_inverse()
@@ -388,8 +477,52 @@ fn design_with(
         beta2: m[2] / b1,
         ..ChannelCoeffs::default()
     };
-    closed_loop_covariance(ch, t_s, r, &mut out)?;
+    let cl = ClosedLoop::of(ch, t_s, &out);
+    closed_loop_covariance(&cl, r, &mut out)?;
+    error_filter(&cl, r, &mut out)?;
     Ok(out)
+}
+
+/// The closed-loop error system of one channel with its controller ([`closed_loop_matrices`])
+/// and the channel's process noise covariance over one period: what the covariance and the
+/// error filter are computed from.
+struct ClosedLoop {
+    a: Mat6,
+    bw: SMatrix<f64, 6, 3>,
+    bn: SMatrix<f64, 6, 1>,
+    q: Matrix3<f64>,
+}
+
+impl ClosedLoop {
+    fn of(ch: &ChannelModel, t_s: f64, k: &ChannelCoeffs) -> Self {
+        let (_, q) = ch.discretise(t_s);
+        let (a, bw, bn) = closed_loop_matrices(ch, t_s, k);
+        Self { a, bw, bn, q }
+    }
+}
+
+/// Fills `err_gain`, `err_noise_gain` and `err_var` of `k`: the steady-state Kalman filter of the
+/// closed-loop error system ([`ErrorFilterState`]). The measurement noise `n` enters both the
+/// innovation and the next state (`B_n`), so the Riccati equation is solved for the decorrelated
+/// system `A~ = A_cl - B_n H`, `W~ = B_w Q B_w'` (`cov(B_n n, n) = B_n sigma^2`).
+fn error_filter(cl: &ClosedLoop, r: f64, k: &mut ChannelCoeffs) -> Result<(), DiscreteDesignError> {
+    let ClosedLoop { a, bw, bn, q } = cl;
+    let mut a_dec = *a;
+    for i in 0..6 {
+        a_dec[(i, 0)] -= bn[i];
+    }
+    let w_dec = bw * q * bw.transpose();
+    let p = dare_doubling(&a_dec, &w_dec, r)?;
+    let s = p[(0, 0)] + r;
+    for i in 0..6 {
+        k.err_gain[i] = p[(i, 0)] / s;
+    }
+    k.err_noise_gain = r / s;
+    k.err_var = [
+        (p[(0, 0)] - p[(0, 0)] * p[(0, 0)] / s).max(0.0),
+        (p[(1, 1)] - p[(1, 0)] * p[(1, 0)] / s).max(0.0),
+    ];
+    Ok(())
 }
 
 /// `A_cl`, `B_w`, `B_n` of the stationary closed-loop coordinates (module doc) for the plant
@@ -433,15 +566,13 @@ pub fn closed_loop_matrices(
 
 /// Fills `k_post`, `prior_cov` and `post_cov` of `k` from the closed-loop Lyapunov equation.
 fn closed_loop_covariance(
-    ch: &ChannelModel,
-    t_s: f64,
+    cl: &ClosedLoop,
     r: f64,
     k: &mut ChannelCoeffs,
 ) -> Result<(), DiscreteDesignError> {
-    let (_, q) = ch.discretise(t_s);
-    let (a, bw, bn) = closed_loop_matrices(ch, t_s, k);
+    let ClosedLoop { a, bw, bn, q } = cl;
     let w = bw * q * bw.transpose() + bn * bn.transpose() * r;
-    let sig = lyapunov6(&a, &w)?;
+    let sig = lyapunov6(a, &w)?;
     let s = sig[(0, 0)] + r;
     let kp = [sig[(0, 0)] / s, sig[(1, 0)] / s];
     // posterior vector = Lm [z; n]: [z1 - K0 e, z2 - K1 e, delta_k]
@@ -595,6 +726,23 @@ pub fn rotate_cov(var_lon: f64, var_lat: f64, psi_rad: f64) -> [[f64; 2]; 2] {
     [[p[(0, 0)], p[(0, 1)]], [p[(1, 0)], p[(1, 1)]]]
 }
 
+/// Kalman filter's posterior variances of `[p, s]` (for the tests: the error filter must reach
+/// them).
+pub fn kalman_posterior(
+    ch: &ChannelModel,
+    t_s: f64,
+    r_m2: f64,
+) -> Result<[f64; 2], DiscreteDesignError> {
+    let (f, q) = ch.discretise(t_s);
+    let r = r_m2.max(MIN_MEAS_VAR_M2);
+    let p = dare_prior(&f, &q, r)?;
+    let s = p[(0, 0)] + r;
+    Ok([
+        p[(0, 0)] - p[(0, 0)] * p[(0, 0)] / s,
+        p[(1, 1)] - p[(1, 0)] * p[(1, 0)] / s,
+    ])
+}
+
 /// Kalman predictor's prior covariance diagonal (for the tests: the lateral loop must equal it).
 pub fn kalman_prior(
     ch: &ChannelModel,
@@ -646,6 +794,43 @@ mod tests {
                 p1[(0, 0)],
                 k.prior_cov[0][0]
             );
+        }
+    }
+
+    #[test]
+    fn the_error_filter_reaches_the_kalman_filter_on_both_states() {
+        let m = KinematicBicycle::paper();
+        for (t, r) in [
+            (0.1, 0.04),
+            (0.05, 1e-2),
+            (0.01, 1e-2),
+            (1e-3, 0.09),
+            (1e-3, 1e-6),
+        ] {
+            let checks = [
+                (
+                    "lateral",
+                    ChannelModel::lateral(&m, 10.0, 0.02),
+                    lateral_design(&m, 10.0, t, r, 0.02).expect("lateral"),
+                ),
+                (
+                    "longitudinal",
+                    ChannelModel::longitudinal(1.0),
+                    longitudinal_design(t, r, 1.0).expect("longitudinal").0,
+                ),
+            ];
+            for (name, ch, k) in checks {
+                let kf = kalman_posterior(&ch, t, r).expect("kf");
+                for (i, (&got, &want)) in k.err_var.iter().zip(&kf).enumerate() {
+                    let rel = (got - want).abs() / want;
+                    assert!(rel < 1e-5, "{name} T {t} r {r} state {i}: {got} vs {want}");
+                }
+                // and the loop alone does not (state 1: the loop is optimal on position only)
+                assert!(
+                    k.post_cov[1][1] >= kf[1] * (1.0 - 1e-9),
+                    "{name} T {t} r {r}"
+                );
+            }
         }
     }
 }

@@ -2,8 +2,13 @@
 //! [`crate::ycoo`] stays exactly as printed; NOTES.md records where that one diverges).
 //!
 //! The structure is the paper's: a copy of the kinematic bicycle driven by an input estimate
-//! `u = [delta_f, a]` that a Youla-designed `G_c` computes from the position error. What changed,
-//! and why:
+//! `u = [delta_f, a]` that a Youla-designed `G_c` computes from the position error. Two designs
+//! of `G_c` exist ([`RobustDesign`]): the **discrete** one (the default; [`crate::ycoo_discrete`],
+//! H2-optimal at the radar period, with its closed-loop covariance, and reporting the model copy
+//! plus the MMSE estimate of the loop's error from its innovation history,
+//! [`RobustTuning::loop_error_filter`]) and the **continuous** one of items 1-5 below. Items 6-7
+//! (supervision, output) are shared, except that the discrete design reports its own
+//! a-posteriori estimate instead of item 7's. What changed against the paper, and why:
 //!
 //! 1. **Sampled-data loop, error only at radar instants.** Between radar samples the model copy
 //!    runs open-loop (RK4, substeps of at most [`RobustTuning::max_substep_s`]) on the input
@@ -118,7 +123,8 @@ use crate::poly::C64;
 use crate::rational::{RMat2, Rational};
 use crate::substep::Substeps;
 use crate::ycoo_discrete::{
-    self, ChannelCoeffs, ChannelModel, ChannelState, DiscreteDesignError, LateralSchedule,
+    self, ChannelCoeffs, ChannelModel, ChannelState, DiscreteDesignError, ErrorFilterState,
+    LateralSchedule,
 };
 use crate::youla::{self, YoulaSpec};
 
@@ -176,17 +182,39 @@ pub const Q_JERK_DISCRETE: f64 = 1.0;
 
 /// Which Youla design runs the loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum RobustDesign {
     /// `G_c(s)` designed in continuous time (type-3 `M_T`, bandwidth rule 4, `w T_r <= 0.3`),
-    /// discretised by ZOH at the radar period: the design of items 1-4 of the module doc. The
-    /// default: on the evaluation matrix `Discrete` is better on position but worse on psi and V
-    /// (docs/robust-ycoo.md has the per-state counts).
-    #[default]
+    /// discretised by ZOH at the radar period: the design of items 1-4 of the module doc. Reports
+    /// no covariance (`variance` NaN, no `predict`).
     Continuous,
     /// `G_c(z)` designed at the radar period for the ZOH model copy, H2-optimal closed loop
     /// (the steady-state Kalman predictor of the unknown-input model), with its own closed-loop
-    /// covariance ([`crate::ycoo_discrete`]); reports `variance` and `predict`. Experimental.
+    /// covariance ([`crate::ycoo_discrete`]); reports `variance` and `predict`, and (with
+    /// [`RobustTuning::loop_error_filter`]) the model copy plus the MMSE estimate of the loop's
+    /// error. The default: on the evaluation matrix it is closer to the best filter than
+    /// `Continuous` on position, psi and V (docs/robust-ycoo.md has the per-state counts).
+    #[default]
     Discrete,
+}
+
+impl RobustDesign {
+    /// Both designs, the default first.
+    pub const ALL: [RobustDesign; 2] = [RobustDesign::Continuous, RobustDesign::Discrete];
+
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            RobustDesign::Continuous => "continuous",
+            RobustDesign::Discrete => "discrete",
+        }
+    }
+}
+
+impl std::fmt::Display for RobustDesign {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// Everything that tunes the robust YCOO.
@@ -234,8 +262,11 @@ pub struct RobustTuning {
     pub q_steer_rate: f64,
     /// Discrete design: white jerk intensity of the longitudinal channel (m^2/s^5).
     pub q_jerk: f64,
-    /// Discrete design: bandwidth multiplier (1 = noise-optimal); the intensities are scaled by
-    /// its sixth power, which scales the closed-loop bandwidth of a third-order loop by it.
+    /// Bandwidth multiplier for trade-off studies (1 = the design's own choice). Discrete
+    /// design: the intensities are scaled by its sixth power, which scales the closed-loop
+    /// bandwidth of a third-order loop by it. Continuous design: `w_lat`, `w_lon` of `spec` are
+    /// multiplied by it and the roll-off time constant divided (above 1 the `w T <= 0.3` rule of
+    /// item 4 no longer holds).
     pub bandwidth_scale: f64,
     /// Discrete design: time constant of the low-passed speed the lateral controller, its input
     /// map and its covariance are scheduled on. The model copy's own speed carries the
@@ -243,6 +274,11 @@ pub struct RobustTuning {
     /// the controller's coefficients change at every sample and its integrators accumulate the
     /// changes (docs/robust-ycoo.md, "The psi and V defect").
     pub speed_schedule_tau_s: f64,
+    /// Discrete design: report the model copy plus the MMSE estimate of the loop's error from
+    /// its whole innovation history ([`ycoo_discrete::ErrorFilterState`], the Kalman filter's
+    /// accuracy on every state for the linearised model) instead of the model copy corrected by
+    /// the current innovation alone. Reported output and `variance` only: nothing is fed back.
+    pub loop_error_filter: bool,
 }
 
 impl RobustTuning {
@@ -288,6 +324,7 @@ impl RobustTuning {
             q_jerk: Q_JERK_DISCRETE,
             bandwidth_scale: 1.0,
             speed_schedule_tau_s: (3.0 * period).max(0.2),
+            loop_error_filter: true,
         }
     }
 }
@@ -320,6 +357,11 @@ struct DiscreteLoop {
     v_sched_mps: f64,
     /// Time of the last update of `v_sched_mps`.
     v_sched_t_s: f64,
+    /// The error filters of the two channels (reported output only).
+    lat_err: ErrorFilterState,
+    lon_err: ErrorFilterState,
+    /// `(z_f, nu)` of both channels at the current instant, until the loop has stepped.
+    err_pending: Option<([f64; 6], f64, [f64; 6], f64)>,
 }
 
 impl DiscreteLoop {
@@ -343,6 +385,9 @@ impl DiscreteLoop {
             q_jerk,
             v_sched_mps: 10.0,
             v_sched_t_s: 0.0,
+            lat_err: ErrorFilterState::default(),
+            lon_err: ErrorFilterState::default(),
+            err_pending: None,
         })
     }
 
@@ -350,8 +395,17 @@ impl DiscreteLoop {
     fn reset(&mut self, v_mps: f64, t_s: f64) {
         self.lat_state = ChannelState::default();
         self.lon_state = ChannelState::default();
+        self.restart_error_filters();
         self.v_sched_mps = Self::grid_speed(v_mps);
         self.v_sched_t_s = t_s;
+    }
+
+    /// The error filters restart at their stationary mean (zero): after a reset, and after a
+    /// coast, when the loop did not step and their model of it does not hold.
+    fn restart_error_filters(&mut self) {
+        self.lat_err = ErrorFilterState::default();
+        self.lon_err = ErrorFilterState::default();
+        self.err_pending = None;
     }
 
     /// `|v|` clamped to the lateral schedule's grid (the grid's lowest speed if not finite).
@@ -501,7 +555,22 @@ impl YcooRobust {
         if !(tuning.max_substep_s > 0.0 && tuning.max_substep_s.is_finite()) {
             return Err(RobustError::Tuning("max_substep_s must be positive"));
         }
-        let design = robust_design(&tuning.spec)?;
+        let scale = tuning.bandwidth_scale;
+        if !(scale > 0.0 && scale.is_finite()) {
+            return Err(RobustError::Tuning("bandwidth_scale must be positive"));
+        }
+        // the discrete design scales its intensities instead ([`DiscreteLoop::new`])
+        let scale = match tuning.design {
+            RobustDesign::Continuous => scale,
+            RobustDesign::Discrete => 1.0,
+        };
+        let spec = YoulaSpec {
+            w_lat_rad_s: tuning.spec.w_lat_rad_s * scale,
+            w_lon_rad_s: tuning.spec.w_lon_rad_s * scale,
+            rolloff_tau_s: tuning.spec.rolloff_tau_s / scale,
+            ..tuning.spec
+        };
+        let design = robust_design(&spec)?;
         let lat = DiscreteObserver::for_row(&design.g_c, 0, tuning.radar_period_s)?;
         let lon = DiscreteObserver::for_row(&design.g_c, 1, tuning.radar_period_s)?;
         let disc = match tuning.design {
@@ -598,6 +667,8 @@ impl YcooRobust {
             if let Some(d) = self.disc.as_mut() {
                 d.lat_state.negate();
                 d.lon_state.negate();
+                d.lat_err.negate();
+                d.lon_err.negate();
             }
         }
     }
@@ -800,22 +871,51 @@ impl YcooRobust {
     /// the prediction, before [`Self::correct`] moves the model copy: the gains are those of the
     /// loop's prior covariance, which describes the prediction, not the state after the input's
     /// increment.
-    fn discrete_posterior(&self, m: Position) -> State {
-        let Some(d) = self.disc.as_ref() else {
+    ///
+    /// With [`RobustTuning::loop_error_filter`] the correction is the error filters' estimate of
+    /// the loop's error from the whole innovation history; their `(z_f, nu)` are kept until
+    /// [`Self::advance_error_filters`] after the loop's step.
+    fn discrete_posterior(&mut self, m: Position) -> State {
+        let use_filter = self.tuning.loop_error_filter;
+        let Some(d) = self.disc.as_mut() else {
             return self.s;
         };
         let (ex, ey) = (m.x_m - self.s.x_m, m.y_m - self.s.y_m);
         let (sin_p, cos_p) = self.s.psi_rad.sin_cos();
         let e_lon = cos_p * ex + sin_p * ey;
         let e_lat = -sin_p * ex + cos_p * ey;
-        let (kl, ko) = (d.lat_now.k_post, d.lon.k_post);
-        let (dl, dlat) = (ko[0] * e_lon, kl[0] * e_lat);
+        let (dl, dlat, dv, dpsi) = if use_filter {
+            let (zl, nl) = d.lat_err.filtered(&d.lat_now, e_lat);
+            let (zo, no) = d.lon_err.filtered(&d.lon, e_lon);
+            d.err_pending = Some((zl, nl, zo, no));
+            (zo[0], zl[0], zo[1], zl[1])
+        } else {
+            let (kl, ko) = (d.lat_now.k_post, d.lon.k_post);
+            (ko[0] * e_lon, kl[0] * e_lat, ko[1] * e_lon, kl[1] * e_lat)
+        };
         State {
             x_m: self.s.x_m + cos_p * dl - sin_p * dlat,
             y_m: self.s.y_m + sin_p * dl + cos_p * dlat,
-            v_mps: self.s.v_mps + ko[1] * e_lon,
-            psi_rad: self.s.psi_rad + kl[1] * e_lat,
+            v_mps: self.s.v_mps + dv,
+            psi_rad: self.s.psi_rad + dpsi,
         }
+    }
+
+    /// The error filters move to the next radar instant with the controllers the loop has just
+    /// stepped with (the lateral one at the scheduled speed).
+    fn advance_error_filters(&mut self) {
+        let t_s = self.tuning.radar_period_s;
+        let model = self.model;
+        let Some(d) = self.disc.as_mut() else {
+            return;
+        };
+        let Some((zl, nl, zo, no)) = d.err_pending.take() else {
+            return;
+        };
+        let lat = ChannelModel::lateral(&model, d.v_sched_mps, d.q_steer);
+        let lon = ChannelModel::longitudinal(d.q_jerk);
+        d.lat_err.advance(&lat, t_s, &d.lat_now, &zl, nl);
+        d.lon_err.advance(&lon, t_s, &d.lon, &zo, no);
     }
 
     /// `[var_x, var_y, var_v, var_psi]` of the reported estimate (discrete design; NaN
@@ -826,7 +926,11 @@ impl YcooRobust {
             return [f64::NAN; 4];
         };
         let (lat, lon) = self.channel_models(d);
-        let (p_lat, p_lon) = if corrected {
+        let (p_lat, p_lon) = if corrected && self.tuning.loop_error_filter {
+            let (l, o) = (d.lat_now.err_var, d.lon.err_var);
+            let xy = ycoo_discrete::rotate_cov(o[0], l[0], self.s.psi_rad);
+            return [xy[0][0], xy[1][1], o[1], l[1]];
+        } else if corrected {
             (
                 nalgebra::Matrix3::from_fn(|i, j| d.lat_now.post_cov[i][j]),
                 nalgebra::Matrix3::from_fn(|i, j| d.lon.post_cov[i][j]),
@@ -892,6 +996,10 @@ impl Estimator for YcooRobust {
                 self.nis_avg += alpha * (nis - self.nis_avg);
                 self.innov_ms_m2 += alpha * (0.5 * e2 - self.innov_ms_m2);
                 let kappa = self.output_gain();
+                let coasted = t_sim_s - self.last_accepted_s >= 1.5 * self.tuning.radar_period_s;
+                if let Some(d) = self.disc.as_mut().filter(|_| coasted) {
+                    d.restart_error_filters();
+                }
                 posterior = Some(State {
                     x_m: self.s.x_m + kappa * (m.x_m - self.s.x_m),
                     y_m: self.s.y_m + kappa * (m.y_m - self.s.y_m),
@@ -906,6 +1014,7 @@ impl Estimator for YcooRobust {
                     posterior = Some(self.discrete_posterior(m));
                 }
                 self.correct(m);
+                self.advance_error_filters();
                 self.last_accepted_s = t_sim_s;
                 accepted = true;
             } else {

@@ -32,9 +32,21 @@ struct Rms {
 }
 
 fn discrete(rate_hz: f64, sigma_m: f64, design: RobustDesign) -> Box<dyn Estimator> {
+    discrete_with(rate_hz, sigma_m, design, true)
+}
+
+/// As [`discrete`], the reported output with or without the loop's error filter
+/// (`RobustTuning::loop_error_filter`).
+fn discrete_with(
+    rate_hz: f64,
+    sigma_m: f64,
+    design: RobustDesign,
+    error_filter: bool,
+) -> Box<dyn Estimator> {
     let model = KinematicBicycle::paper();
     let mut t = RobustTuning::for_radar(model, RadarHints::new(1.0 / rate_hz, sigma_m));
     t.design = design;
+    t.loop_error_filter = error_filter;
     Box::new(YcooRobust::new(model, t).expect("design"))
 }
 
@@ -207,8 +219,8 @@ fn low_rate_dropouts_are_bounded_and_at_20_hz_within_the_goal() {
 /// to psi errors of 11-38 deg while its own covariance said about 1.3 deg. On the straight line
 /// (with its acceleration steps) the position is within the goal of the best filter, and the psi
 /// error stays below 1.5 times the RMS of the psi sigma the estimator reports (the filters'
-/// criterion in `estimator/lab/tests/common/mod.rs`: not over-confident). Psi itself is 1.52x
-/// the best filter here (not asserted; docs/robust-ycoo.md).
+/// criterion in `estimator/lab/tests/common/mod.rs`: not over-confident). Psi itself is 1.15x
+/// the best filter here with the loop's error filter (1.52x without it; not asserted).
 #[test]
 fn high_rate_high_noise_heading_matches_its_own_covariance() {
     let (d, best) = cell("straight_line", 1000.0, 0.3);
@@ -233,6 +245,44 @@ fn high_rate_high_noise_heading_matches_its_own_covariance() {
     let (rms, sd) = ((se / n as f64).sqrt(), (sv / n as f64).sqrt());
     println!("psi RMS {rms:.3} deg, reported sigma (RMS) {sd:.3} deg");
     assert!(rms < 1.5 * sd, "psi RMS {rms} deg vs reported {sd} deg");
+}
+
+/// The reported output with the loop's error filter (the MMSE estimate of the loop's error from
+/// its whole innovation history): where the loop alone reported psi and V at 1.4-2.3x the best
+/// filter (docs/robust-ycoo.md), psi and V are within the goal, and better than the model copy
+/// corrected by the current innovation alone; position is within the goal too.
+#[test]
+fn the_error_filter_brings_psi_and_v_within_the_goal() {
+    for (name, rate_hz) in [
+        ("lane_change", 20.0),
+        ("full_loop", 20.0),
+        ("lane_change", 100.0),
+        ("double_lane_change", 100.0),
+    ] {
+        let sigma_m = 0.1;
+        let (d, best) = cell(name, rate_hz, sigma_m);
+        let case = scenario(name);
+        let alone = run(
+            &|| discrete_with(rate_hz, sigma_m, RobustDesign::Discrete, false),
+            &case,
+            rate_hz,
+            sigma_m,
+        );
+        println!(
+            "{name} {rate_hz} Hz: without the error filter {:.4} m / {:.3} deg / {:.4} m/s",
+            alone.pos_m, alone.psi_deg, alone.v_mps
+        );
+        assert!(
+            d.pos_m < GOAL_RATIO * best.pos_m
+                && d.psi_deg < GOAL_RATIO * best.psi_deg
+                && d.v_mps < GOAL_RATIO * best.v_mps,
+            "{name} {rate_hz} Hz: {d:?} vs {best:?}"
+        );
+        assert!(
+            d.psi_deg < alone.psi_deg && d.v_mps < alone.v_mps,
+            "{name} {rate_hz} Hz: {d:?} vs the loop alone {alone:?}"
+        );
+    }
 }
 
 #[test]

@@ -11,6 +11,7 @@
 //! | [`plots`] | Figures 7-13 |
 //! | [`figure`] | the embedded font and the atomic PNG write every figure shares |
 //! | [`bode`] | frequency responses of a design (Figures 3-4), as data and as figures |
+//! | [`tradeoff`] | the robust YCOO's RMS against its bandwidth multiplier, as data and figure |
 //! | [`paper_values`] | the printed values of Tables V-IX, for comparison |
 //! | [`run`] | one Monte Carlo run of one estimator on one scenario, and its errors |
 //!
@@ -25,5 +26,6 @@ pub mod paper_values;
 pub mod plots;
 pub mod run;
 pub mod tables;
+pub mod tradeoff;
 
 pub use run::{input_oracle, run_one, run_with, LabError, PerState, RunOutcome, RunSetup};

@@ -41,6 +41,7 @@ use estimator_core::estimate::RadarHints;
 use estimator_core::estimate::{Algo, EstimateStatus, Position};
 use estimator_core::registry::{self, BuildError, EstimatorConfig};
 use estimator_core::tracker::{InitPolicy, Tracker, DEFAULT_ACQUISITION_SPAN_S};
+use estimator_core::ycoo_robust::RobustDesign;
 
 /// Position error beyond which a run counts as diverged.
 pub const DIVERGED_POSITION_M: f64 = 20.0;
@@ -124,6 +125,10 @@ pub struct MatrixConfig {
     pub settle_s: f64,
     /// Scenarios longer than this are cut (None: full length).
     pub max_duration_s: Option<f64>,
+    /// The Youla design of `ycoo-robust` ([`RobustDesign`]).
+    pub robust_design: RobustDesign,
+    /// `ycoo-robust`'s bandwidth multiplier (1 = its own choice; the trade-off study varies it).
+    pub robust_bandwidth_scale: f64,
 }
 
 impl MatrixConfig {
@@ -139,6 +144,8 @@ impl MatrixConfig {
             init: InitMode::default(),
             settle_s: 1.0,
             max_duration_s: None,
+            robust_design: RobustDesign::default(),
+            robust_bandwidth_scale: 1.0,
         })
     }
 
@@ -155,6 +162,8 @@ impl MatrixConfig {
             init: InitMode::default(),
             settle_s: 1.0,
             max_duration_s: Some(6.0),
+            robust_design: RobustDesign::default(),
+            robust_bandwidth_scale: 1.0,
         })
     }
 }
@@ -205,6 +214,10 @@ pub struct MatrixReport {
     pub init: InitMode,
     pub settle_s: f64,
     pub max_duration_s: Option<f64>,
+    /// The Youla design the ycoo-robust cells ran with (`continuous` or `discrete`).
+    pub robust_design: &'static str,
+    /// Their bandwidth multiplier (1 = the design's own choice).
+    pub robust_bandwidth_scale: f64,
     pub threads: usize,
     pub elapsed_s: f64,
     pub cells: Vec<Cell>,
@@ -381,6 +394,8 @@ pub fn run_matrix(
         init: cfg.init,
         settle_s: cfg.settle_s,
         max_duration_s: cfg.max_duration_s,
+        robust_design: cfg.robust_design.name(),
+        robust_bandwidth_scale: cfg.robust_bandwidth_scale,
         threads: rayon::current_num_threads(),
         elapsed_s: started.elapsed().as_secs_f64(),
         cells,
@@ -402,6 +417,8 @@ fn run_cell(
     let config = EstimatorConfig {
         radar: RadarHints::new(period, sigma),
         model: p.scenario.vehicle,
+        robust_design: cfg.robust_design,
+        robust_bandwidth_scale: cfg.robust_bandwidth_scale,
         ..EstimatorConfig::default()
     };
     let mut cell = Cell {
@@ -579,11 +596,17 @@ pub fn render_text(r: &MatrixReport) -> String {
     let mut o = String::new();
     let _ = writeln!(
         o,
-        "Evaluation matrix: {} run(s) per cell, seed {}, init {:?}, errors scored from t = {} s{}, \
-         {:.1} s on {} threads.",
+        "Evaluation matrix: {} run(s) per cell, seed {}, init {:?}, ycoo-robust design {}{}, \
+         errors scored from t = {} s{}, {:.1} s on {} threads.",
         r.runs,
         r.seed,
         r.init,
+        r.robust_design,
+        if r.robust_bandwidth_scale == 1.0 {
+            String::new()
+        } else {
+            format!(" (bandwidth x{})", r.robust_bandwidth_scale)
+        },
         r.settle_s,
         r.max_duration_s
             .map(|d| format!(", scenarios cut to {d} s"))
@@ -767,7 +790,7 @@ impl RobustVsFilter {
 
 /// The best (smallest) RMS of the filters (ekf, imm) that did not diverge, per state, among
 /// `cells` of one (rate, noise, scenario).
-fn best_filter<'a>(cells: impl Iterator<Item = &'a Cell>) -> CellRms {
+pub fn best_filter<'a>(cells: impl Iterator<Item = &'a Cell>) -> CellRms {
     let mut best = CellRms {
         pos_m: f64::INFINITY,
         psi_deg: f64::INFINITY,

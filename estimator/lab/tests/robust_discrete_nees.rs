@@ -37,17 +37,26 @@ const SCORED_FROM_S: f64 = 2.0;
 /// The radar configurations: 10 Hz / 0.2 m (the EKF test's), 100 Hz / 0.1 m, 1 kHz / 0.3 m.
 const RADARS: [(f64, f64); 3] = [(0.1, 0.2), (0.01, 0.1), (0.001, 0.3)];
 
-fn discrete(period_s: f64, sigma_m: f64, q_steer: f64) -> YcooRobust {
+/// The reported output: the model copy plus the loop's error filter (the default), or the model
+/// copy corrected by the current innovation alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Output {
+    ErrorFilter,
+    InnovationOnly,
+}
+
+fn discrete(period_s: f64, sigma_m: f64, q_steer: f64, output: Output) -> YcooRobust {
     let model = KinematicBicycle::paper();
     let mut t = RobustTuning::for_radar(model, RadarHints::new(period_s, sigma_m));
     t.design = RobustDesign::Discrete;
+    t.loop_error_filter = output == Output::ErrorFilter;
     t.q_steer_rate = q_steer;
     t.q_jerk = Q_JERK;
     YcooRobust::new(model, t).expect("discrete design")
 }
 
 /// Time- and run-averaged NEES of `[position (2 dof), psi, V]` at one radar configuration.
-fn average_nees(period_s: f64, sigma_m: f64, q_steer: f64) -> [f64; 3] {
+fn average_nees(period_s: f64, sigma_m: f64, q_steer: f64, output: Output) -> [f64; 3] {
     let init = State::new(0.0, 0.0, 12.0, 0.5);
     let mut sum = [0.0; 3];
     let mut count = 0usize;
@@ -61,7 +70,7 @@ fn average_nees(period_s: f64, sigma_m: f64, q_steer: f64) -> [f64; 3] {
             sigma_m,
             100 + run_index as u64,
         );
-        let mut f = discrete(period_s, sigma_m, q_steer);
+        let mut f = discrete(period_s, sigma_m, q_steer, output);
         f.reset(&init, 0.0);
         for s in &samples {
             let e = f.step_to(s.t_s, Some(s.meas));
@@ -84,7 +93,7 @@ fn average_nees(period_s: f64, sigma_m: f64, q_steer: f64) -> [f64; 3] {
 
 /// Checks the NEES of the states in `which` (0 position, 1 psi, 2 V) at every radar of
 /// [`RADARS`] with steering intensity `q_steer`; prints all three.
-fn check(q_steer: f64, which: &[usize]) {
+fn check(q_steer: f64, which: &[usize], output: Output) {
     let bands = [
         nees_band(2, RUNS, 0.99).unwrap(),
         nees_band(1, RUNS, 0.99).unwrap(),
@@ -93,9 +102,9 @@ fn check(q_steer: f64, which: &[usize]) {
     let names = ["position", "psi", "V"];
     let mut failures = Vec::new();
     for (period_s, sigma_m) in RADARS {
-        let avg = average_nees(period_s, sigma_m, q_steer);
+        let avg = average_nees(period_s, sigma_m, q_steer, output);
         println!(
-            "q_steer {q_steer}, T {period_s} s, sigma {sigma_m} m: average NEES position {:.3} \
+            "{output:?}: q_steer {q_steer}, T {period_s} s, sigma {sigma_m} m: average NEES position {:.3} \
              (band [{:.3}, {:.3}]), psi {:.3}, V {:.3} (band [{:.3}, {:.3}])",
             avg[0], bands[0].0, bands[0].1, avg[1], avg[2], bands[1].0, bands[1].1
         );
@@ -117,15 +126,24 @@ fn check(q_steer: f64, which: &[usize]) {
 /// is consistent for every reported state.
 #[test]
 fn discrete_design_nees_is_consistent_where_its_model_holds() {
-    check(Q_STEER_GENTLE, &[0, 1, 2]);
+    check(Q_STEER_GENTLE, &[0, 1, 2], Output::ErrorFilter);
+}
+
+/// The same for the output without the error filter (the loop's own prior corrected by the
+/// current innovation, `RobustTuning::loop_error_filter = false`) and its covariance.
+#[test]
+fn innovation_only_output_nees_is_consistent_where_its_model_holds() {
+    check(Q_STEER_GENTLE, &[0, 1, 2], Output::InnovationOnly);
 }
 
 /// On the filters' own NEES truth (steering to 0.35 rad, yaw rates to 1.5 rad/s) position and
-/// psi stay consistent. V does not and is not asserted: measured 1.33 at 10 Hz and 2.0 at 100 Hz
-/// and 1 kHz (docs/robust-ycoo.md): the longitudinal channel's covariance is that of the design
-/// linearised at `delta = 0`, which has no coupling of the lateral error into the longitudinal
-/// one by the rotation of the body frame (`e_lon' = ... + psi' e_lat`).
+/// psi stay consistent. V does not and is not asserted: measured 1.50 at 10 Hz, 2.44 at 100 Hz
+/// and 2.72 at 1 kHz with the error filter (1.33 / 2.04 / 2.00 without it; docs/robust-ycoo.md):
+/// the longitudinal channel's covariance is that of the design linearised at `delta = 0`, which
+/// has no coupling of the lateral error into the longitudinal one by the rotation of the body
+/// frame (`e_lon' = ... + psi' e_lat`); the error filter's smaller V variance makes that
+/// unmodelled part weigh more.
 #[test]
 fn discrete_design_position_and_psi_nees_are_consistent_on_the_filters_truth() {
-    check(Q_STEER_URBAN, &[0, 1]);
+    check(Q_STEER_URBAN, &[0, 1], Output::ErrorFilter);
 }
