@@ -214,7 +214,7 @@ fn bad_input_is_exit_code_2_with_the_culprit_named() {
     // Each refused before it opens anything; still a run id of its own.
     let run = run_id("bad");
     let run = run.as_str();
-    let cases: [(&str, Vec<&str>, &str); 8] = [
+    let cases: [(&str, Vec<&str>, &str); 9] = [
         (
             "estimator-run",
             vec!["--algo", "kalman", "--init", "0,0,1,0"],
@@ -224,6 +224,11 @@ fn bad_input_is_exit_code_2_with_the_culprit_named() {
             "estimator-run",
             vec!["--algo", "luenberger", "--init", "0,0,x,0"],
             "V",
+        ),
+        (
+            "estimator-run",
+            vec!["--algo", "ycoo-robust", "--robust-design", "hybrid"],
+            "--robust-design",
         ),
         (
             "sensor-emulator",

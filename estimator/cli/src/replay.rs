@@ -12,6 +12,7 @@ use estimator_core::estimate::{EstimateStatus, Position, RadarHints};
 use estimator_core::registry::{self, EstimatorConfig, MAX_DT_S, MIN_DT_S};
 use estimator_core::substep::MeasurementHold;
 use estimator_core::tracker::{InitPolicy, Tracker, DEFAULT_ACQUISITION_SPAN_S, DEFAULT_GATE_M};
+use estimator_core::ycoo_robust::RobustDesign;
 use vehicle::radar_csv::read_radar_csv;
 use vehicle::State;
 
@@ -52,6 +53,10 @@ pub struct Args {
     /// input's times (CSV, or a recording without it).
     #[arg(long)]
     rate_hz: Option<f64>,
+    /// Youla design of ycoo-robust (as `estimator matrix --robust-design`): discrete (the
+    /// default) or continuous.
+    #[arg(long, value_enum, default_value_t = RobustDesign::default())]
+    robust_design: RobustDesign,
 }
 
 /// The replay's input: the rows of a CSV or the radar samples of a recording.
@@ -148,6 +153,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         blend: args.blend,
         hold: args.hold,
         radar: RadarHints::new(radar_period_s, args.meas_sigma),
+        robust_design: args.robust_design,
         ..EstimatorConfig::default()
     };
     let estimator = registry::build(algo, &config).map_err(|e| BadInput(e.to_string()))?;

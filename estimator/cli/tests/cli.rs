@@ -167,6 +167,69 @@ fn replay_writes_one_estimate_per_radar_row() {
 }
 
 #[test]
+fn replay_runs_either_robust_design_and_refuses_an_unknown_one() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // 100 Hz, the paper's noise: the rate the robust YCOO is built for.
+    let input = scenario_csv(dir.path(), "lane_change", 8.0, 100, NoiseSpec::paper());
+    let s = Scenario::paper("lane_change").expect("scenario");
+    let truth = s.truth(1e-4, 1.0).expect("truth");
+    let init = format!(
+        "{},{},{},{}",
+        s.init.x_m, s.init.y_m, s.init.v_mps, s.init.psi_rad
+    );
+    let mut outputs = Vec::new();
+    for design in ["discrete", "continuous"] {
+        let output = dir.path().join(format!("est-{design}.csv"));
+        let out = estimator(&[
+            "replay",
+            "--algo",
+            "ycoo-robust",
+            "--robust-design",
+            design,
+            "--input",
+            path_str(&input),
+            "--output",
+            path_str(&output),
+            "--init",
+            &init,
+        ]);
+        assert!(out.status.success(), "{design}: {}", stderr(&out));
+        let text = std::fs::read_to_string(&output).expect("output");
+        let rows: Vec<Vec<f64>> = text
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|f| f.parse().expect("number")).collect())
+            .collect();
+        assert_eq!(rows.len(), 801, "{design}: one row per radar sample");
+        // After the first second the position stays within a few sigma of the truth.
+        for (k, r) in rows.iter().enumerate().skip(100) {
+            let t = &truth.states[k * 100];
+            let err_m = (r[1] - t.x_m).hypot(r[2] - t.y_m);
+            assert!(err_m < 1.0, "{design}: {err_m} m at row {k}");
+        }
+        outputs.push(text);
+    }
+    assert_ne!(
+        outputs[0], outputs[1],
+        "the two designs are different observers"
+    );
+    let unknown = estimator(&[
+        "replay",
+        "--algo",
+        "ycoo-robust",
+        "--robust-design",
+        "hybrid",
+        "--input",
+        path_str(&input),
+        "--output",
+        path_str(&dir.path().join("never.csv")),
+    ]);
+    assert_eq!(unknown.status.code(), Some(2), "{}", stderr(&unknown));
+    assert!(stderr(&unknown).contains("--robust-design"));
+    assert!(!dir.path().join("never.csv").exists());
+}
+
+#[test]
 fn a_diverging_replay_fails_and_leaves_no_file() {
     // docs/errata.md: the printed YCOO diverges with realistic radar noise (sigma 0.1 m at 1 kHz here):
     // its unbounded steering estimate passes the pole of tan() at 90 deg.

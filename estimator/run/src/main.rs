@@ -20,6 +20,7 @@ use estimator_core::estimate::{Algo, RadarHints};
 use estimator_core::registry::{self, EstimatorConfig};
 use estimator_core::substep::MeasurementHold;
 use estimator_core::tracker::{InitPolicy, Tracker};
+use estimator_core::ycoo_robust::RobustDesign;
 use pipeline_ipc::wait::WaitMode;
 use pipeline_ipc::IpcError;
 use vehicle::State;
@@ -80,6 +81,10 @@ pub struct Args {
     /// the gate reopens). 0 turns it off.
     #[arg(long, default_value_t = estimator_core::tracker::DEFAULT_GATE_M)]
     pub gate_m: f64,
+    /// Youla design of ycoo-robust (as `estimator matrix --robust-design`): discrete (the
+    /// default) or continuous.
+    #[arg(long, value_enum, default_value_t = RobustDesign::default())]
+    pub robust_design: RobustDesign,
 }
 
 fn main() -> ExitCode {
@@ -123,6 +128,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             dt_s: args.dt,
             radar: RadarHints::new(1.0 / args.rate_hz, args.meas_sigma),
             hold,
+            robust_design: args.robust_design,
             ..EstimatorConfig::default()
         };
         let gate_m = args.gate_m;
