@@ -9,8 +9,9 @@
 //! * `launch/tui-demo.sh` (the wrapper over `run.sh --tui`) captures the dashboard and presses q.
 //!
 //! Each test removes the run's iceoryx2 resources on the way out (`pipeline-tool clean`, also
-//! when an assertion fails) and kills its tmux server. Without tmux, or without the pipeline's
-//! binaries beside this monitor, the test prints "SKIPPED: ...". Without a terminal, `monitor
+//! when an assertion fails) and kills its tmux server. The pipeline's binaries come from the
+//! project's test helper (`pipeline_tests::binaries`, built once). Without tmux the test prints
+//! "SKIPPED: no tmux". Without a terminal, `monitor
 //! --tui` falls back to the one-line status.
 
 use std::path::{Path, PathBuf};
@@ -20,19 +21,10 @@ use std::time::{Duration, Instant};
 use monitor::report::Report;
 use monitor::tui::TITLE;
 
-fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("monitor/ is inside the workspace")
-        .to_path_buf()
-}
-
-/// Where cargo put this monitor (and, built beside it, the other binaries of the pipeline).
+/// The pipeline's binaries, built once per test process by the project's test helper (the same
+/// build the integration tests use).
 fn bin_dir() -> PathBuf {
-    Path::new(env!("CARGO_BIN_EXE_monitor"))
-        .parent()
-        .expect("the monitor binary is in a directory")
-        .to_path_buf()
+    pipeline_tests::binaries().to_path_buf()
 }
 
 /// Removes the run's iceoryx2 resources when dropped (also when an assertion fails).
@@ -63,33 +55,10 @@ fn processes_of(run_id: &str) -> Vec<String> {
     left
 }
 
-/// The binaries `launch/run.sh --no-build` needs beside the monitor.
-const PIPELINE: [&str; 5] = [
-    "estimator-run",
-    "tracker-run",
-    "sensor-emulator",
-    "pipeline-tool",
-    "pipeline-launch",
-];
-
-/// Why the tmux tests cannot run here (tmux or a binary missing), to print as SKIPPED.
+/// Why the tmux tests cannot run here (no tmux), to print as SKIPPED.
 fn skip_reason() -> Option<String> {
     let tmux = Command::new("tmux").arg("-V").output();
-    if !tmux.is_ok_and(|o| o.status.success()) {
-        return Some("no tmux".into());
-    }
-    let bin = bin_dir();
-    let missing: Vec<&str> = PIPELINE
-        .into_iter()
-        .filter(|b| !bin.join(b).is_file())
-        .collect();
-    (!missing.is_empty()).then(|| {
-        format!(
-            "{} not built in {} (cargo build --release -p estimator-run -p tracker-run -p sensor-emulator -p pipeline-ops)",
-            missing.join(", "),
-            bin.display()
-        )
-    })
+    (!tmux.is_ok_and(|o| o.status.success())).then(|| "no tmux".into())
 }
 
 /// `env CARGO_TARGET_DIR=.. bash launch/SCRIPT --no-build --profile P`: a script on the binaries
@@ -102,7 +71,11 @@ fn script(name: &str) -> Vec<String> {
         "env".into(),
         format!("CARGO_TARGET_DIR={}", target.display()),
         "bash".into(),
-        workspace().join("launch").join(name).display().to_string(),
+        pipeline_tests::workspace()
+            .join("launch")
+            .join(name)
+            .display()
+            .to_string(),
         "--no-build".into(),
         "--profile".into(),
         profile.into_owned(),

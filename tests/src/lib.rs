@@ -51,25 +51,11 @@ pub fn binaries() -> &'static Path {
         let dir = bin_dir();
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut cmd = Command::new(cargo);
-        cmd.current_dir(workspace()).args([
-            "build",
-            "-p",
-            "estimator-run",
-            "-p",
-            "sensor-emulator",
-            "-p",
-            "monitor",
-            "-p",
-            "pipeline-ops",
-            "-p",
-            "tracker-run",
-            "-p",
-            "recorder",
-            "-p",
-            "zenoh-gateway",
-            "-p",
-            "estimator",
-        ]);
+        // Every binary of the workspace, not a `-p` list: cargo resolves features over the packages
+        // it is given, so a subset resolves some dependencies (zenoh, tokio) differently from the
+        // `cargo test --workspace` that runs this and recompiles them (287 s of a cold CI run).
+        cmd.current_dir(workspace())
+            .args(["build", "--workspace", "--bins", "--locked"]);
         if dir.file_name().is_some_and(|n| n == "release") {
             cmd.arg("--release");
         }
