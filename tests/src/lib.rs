@@ -51,11 +51,20 @@ pub fn binaries() -> &'static Path {
         let dir = bin_dir();
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut cmd = Command::new(cargo);
-        // Every binary of the workspace, not a `-p` list: cargo resolves features over the packages
-        // it is given, so a subset resolves some dependencies (zenoh, tokio) differently from the
-        // `cargo test --workspace` that runs this and recompiles them (287 s of a cold CI run).
-        cmd.current_dir(workspace())
-            .args(["build", "--workspace", "--bins", "--locked"]);
+        // Every binary of the workspace, with `--tests`: cargo resolves features over what it is
+        // asked to build, so a `-p` subset, or the bins without the test targets'
+        // dev-dependencies, resolve some dependencies (zerocopy, rand, zenoh) differently from the
+        // `cargo test --workspace` that runs this and recompile them. Measured after the test
+        // build of a cold CI run: 287 s with a `-p` list, 233 s with `--bins` alone, 55 s with
+        // `--bins --tests` (only the binaries `cargo test` does not build itself; nothing when
+        // they are fresh).
+        cmd.current_dir(workspace()).args([
+            "build",
+            "--workspace",
+            "--bins",
+            "--tests",
+            "--locked",
+        ]);
         if dir.file_name().is_some_and(|n| n == "release") {
             cmd.arg("--release");
         }
