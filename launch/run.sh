@@ -7,6 +7,7 @@
 #                 [--wait waitset|spin|predictive] [--histogram FILE] [--dt S] [--cpu-emulator N] [--cpu-monitor N]
 #                 [--cpu-estimators N] [--rt-priority P] [--profile release|debug] [--no-build]
 #                 [--record FILE.mcap] [--foxglove [--foxglove-port 8765]] [--tui] [--check-only]
+#                 [--no-tui] [--no-foxglove] [--pin]
 #   launch/run.sh --scene S [--tracker-algo ekf|imm|ycoo-robust] [--tracker-threads K]
 #                 [--scene-rate-hz HZ] [--duration S] [--seed N] [--wait waitset|predictive] ...
 #   launch/run.sh --config FILE.toml [any flag above: it overrides the file]
@@ -79,6 +80,10 @@
 #   --record       the MCAP FILE to write; its directory must exist, it is not a directory
 #   --foxglove     serve the run live on ws://127.0.0.1:PORT    --foxglove-port PORT  1..65535
 #   --tui          the monitor's dashboard on this terminal (stdout must be a terminal)
+#   --no-tui, --no-foxglove  undo an earlier --tui / --foxglove, e.g. a pipeline file's
+#                  `tui = true` / `foxglove = true` (the last one given wins; a port is then
+#                  ignored)
+#   --pin          pin as the --cpu-* flags say (undoes a pipeline file's `pin = false`)
 #   --config       an existing pipeline FILE.toml
 SCRIPT=run.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
@@ -107,6 +112,7 @@ TRACKER_THREADS=1
 SCENE_RATE=""
 RECORD=""
 FOXGLOVE=0
+NO_FOXGLOVE=0
 FOX_PORT=""
 TUI=0
 CHECK_ONLY=0
@@ -119,6 +125,9 @@ while [[ $# -gt 0 ]]; do
     --no-build) BUILD=0; shift; continue ;;
     --foxglove) FOXGLOVE=1; GIVEN+=(--foxglove); shift; continue ;;
     --tui) TUI=1; GIVEN+=(--tui); shift; continue ;;
+    --no-foxglove) FOXGLOVE=0; NO_FOXGLOVE=1; GIVEN+=(--no-foxglove); shift; continue ;;
+    --no-tui) TUI=0; GIVEN+=(--no-tui); shift; continue ;;
+    --pin) GIVEN+=(--pin); shift; continue ;;
     --check-only) CHECK_ONLY=1; shift; continue ;;
     -h|--help) usage_from_header; exit 0 ;;
     --*) ;;
@@ -174,7 +183,7 @@ if [[ -z "$CONFIG" ]]; then   # with a file, pipeline-launch checks the flags an
   [[ -z "$SCENE" || -z "$CSV" ]] || die "--scene and --csv exclude each other"
   [[ -z "$SCENE" || "$WAIT" != spin ]] || die "--wait spin is not available with --scene (waitset or predictive)"
   [[ -n "$SCENE" || -z "$SCENE_RATE" ]] || die "--scene-rate-hz needs --scene"
-  [[ -z "$FOX_PORT" || $FOXGLOVE == 1 ]] || die "--foxglove-port needs --foxglove"
+  [[ -z "$FOX_PORT" || $FOXGLOVE == 1 || $NO_FOXGLOVE == 1 ]] || die "--foxglove-port needs --foxglove"
 fi
 [[ $CHECK_ONLY == 0 ]] || exit 0
 # The dashboard draws on stdout (pipeline-launch checks it too, also for a file's `tui = true`).
@@ -219,7 +228,7 @@ START=(); [[ -n "$INIT" ]] && START=(--init "$INIT")
 HIST=(); [[ -n "$HISTOGRAM" ]] && HIST=(--histogram "$HISTOGRAM")
 REC=(); [[ -n "$RECORD" ]] && REC=(--record "$RECORD")
 [[ $FOXGLOVE == 1 ]] && REC+=(--foxglove)
-[[ -n "$FOX_PORT" ]] && REC+=(--foxglove-port "$FOX_PORT")
+[[ -n "$FOX_PORT" && $FOXGLOVE == 1 ]] && REC+=(--foxglove-port "$FOX_PORT")
 DASH=(); [[ $TUI == 1 ]] && DASH=(--tui)
 MULTI=()
 if [[ -n "$SCENE" ]]; then

@@ -132,6 +132,58 @@ fn command_line_flags_override_the_file() {
     assert!(services_of(&run).is_empty());
 }
 
+/// A flag the file turns on is turned off from the command line (`--no-tui`, `--no-foxglove`,
+/// `--pin`): without a terminal the file's `tui = true` is refused (exit 2, nothing started), and
+/// with `--no-tui` after it the same file runs to a complete report.
+#[test]
+fn the_command_line_turns_off_what_the_file_turns_on() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let run = run_id("pfoff");
+    let _clean = RunCleanup(run.clone());
+    let file = dir.path().join("dashboard.toml");
+    std::fs::write(
+        &file,
+        "[source]\nscenario = \"lane_change\"\nduration_s = 0.5\n\n[radar]\nrate_hz = 200.0\n\n\
+         [[estimator]]\nname = \"e\"\nalgo = \"ekf\"\n\n[scheduling]\npin = false\n\n\
+         [monitor]\ntui = true\n\n[outputs]\nfoxglove = true\nfoxglove_port = 18765\n",
+    )
+    .expect("write the file");
+    let out = dir.path().join("out");
+    let common = ["--run-id", run.as_str()];
+    let refused = run_sh(
+        &file,
+        &[&common[..], &["--out", &out.display().to_string()]].concat(),
+    );
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--tui needs a terminal"), "{stderr}");
+    assert!(!out.exists(), "nothing created when refused");
+    let ran = run_sh(
+        &file,
+        &[
+            &common[..],
+            &[
+                "--out",
+                &out.display().to_string(),
+                "--no-tui",
+                "--no-foxglove",
+                "--pin",
+            ],
+        ]
+        .concat(),
+    );
+    let stderr = String::from_utf8_lossy(&ran.stderr);
+    assert_eq!(ran.status.code(), Some(0), "{stderr}");
+    let r = report(&out);
+    assert_eq!(r["radar"]["samples"], 101, "{r}");
+    assert_eq!(r["estimators"]["e"]["missing"], 0, "{r}");
+    assert!(
+        !out.join("recorder.log").exists(),
+        "--no-foxglove: no recorder started"
+    );
+    assert!(services_of(&run).is_empty());
+}
+
 #[test]
 fn a_bad_file_exits_2_located_and_creates_nothing() {
     let dir = tempfile::tempdir().expect("temp dir");

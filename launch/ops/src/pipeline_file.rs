@@ -70,8 +70,9 @@
 //! it (`launch/run.sh` passes its run id and default out directory before `--config` and what
 //! the user typed after it). Chosen over merging with clap's `value_source` because the file then
 //! goes through exactly the flag checks a command line goes through, and there is one list of
-//! defaults (pipeline-launch's), not two. What this cannot do: switch off a flag the file turns
-//! on (`pin = false`, `foxglove = true`, `tui = true`) or switch the kind of source (`--csv` after a file with
+//! defaults (pipeline-launch's), not two. A flag the file turns on is turned off by its pair
+//! after `--config` (`--pin` after `pin = false`, `--no-foxglove`, `--no-tui`; clap's
+//! `overrides_with`). What this cannot do: switch the kind of source (`--csv` after a file with
 //! a scenario is refused by clap as a conflict, or is ignored where pipeline-launch prefers one).
 //!
 //! Not supported: replaying an MCAP recording (`sensor-emulator` has no `--replay` yet), and

@@ -113,8 +113,12 @@ struct Args {
     #[arg(long)]
     cpu_recorder: Option<usize>,
     /// Pin nothing (ignores the --cpu-* flags).
-    #[arg(long)]
+    #[arg(long, overrides_with = "pin")]
     no_pin: bool,
+    /// Pin as the --cpu-* flags say (the default; undoes an earlier --no-pin, e.g. a pipeline
+    /// file's `pin = false`).
+    #[arg(long, overrides_with = "no_pin")]
+    pin: bool,
     /// SCHED_FIFO priority of the emulator, the estimators and the monitor's ingest thread.
     #[arg(long)]
     rt_priority: Option<i32>,
@@ -137,8 +141,12 @@ struct Args {
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
     /// Serve the run live to Foxglove (the `recorder`'s WebSocket on 127.0.0.1).
-    #[arg(long)]
+    #[arg(long, overrides_with = "no_foxglove")]
     foxglove: bool,
+    /// No live Foxglove view (undoes an earlier --foxglove, e.g. a pipeline file's
+    /// `foxglove = true`; its port is then ignored).
+    #[arg(long, overrides_with = "foxglove")]
+    no_foxglove: bool,
     /// With --foxglove: the port of the live view, 1..65535 [default: 8765].
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
     foxglove_port: Option<u16>,
@@ -157,8 +165,12 @@ struct Args {
     tracker_threads: usize,
     /// The monitor's dashboard (`monitor --tui`) on this terminal instead of monitor.log; `q`
     /// stops the run. Needs a terminal on stdout.
-    #[arg(long)]
+    #[arg(long, overrides_with = "no_tui")]
     tui: bool,
+    /// No dashboard: the monitor logs to monitor.log (undoes an earlier --tui, e.g. a pipeline
+    /// file's `tui = true`).
+    #[arg(long, overrides_with = "tui")]
+    no_tui: bool,
     /// Seconds the monitor may take to end by itself after the emulator ended.
     #[arg(long, default_value_t = 30.0)]
     monitor_timeout_s: f64,
@@ -356,7 +368,7 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
     if args.scene_rate_hz.is_some() && args.scene.is_none() {
         return Err(BadInput("--scene-rate-hz needs --scene".into()).into());
     }
-    if args.foxglove_port.is_some() && !args.foxglove {
+    if args.foxglove_port.is_some() && !args.foxglove && !args.no_foxglove {
         return Err(BadInput("--foxglove-port needs --foxglove".into()).into());
     }
     if args.tui && !std::io::stdout().is_terminal() {
