@@ -367,6 +367,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
         Ok(())
     };
+    let host_id = this_host_id();
     for seq in args.start_seq..n_samples {
         // The instant is computed before sleeping, so the deadline-to-publish path is short.
         let Some((offset_ns, inst)) = feed.next_instant() else {
@@ -414,7 +415,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             t_sim_s,
             publish_ns,
             publish_realtime_ns,
-            host_id: this_host_id(),
+            host_id,
             x_m,
             y_m,
             flags,

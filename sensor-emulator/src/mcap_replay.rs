@@ -433,6 +433,7 @@ pub fn run(a: ReplayArgs<'_>) -> anyhow::Result<()> {
     let (mut first_seq, mut last_seq) = (None, None::<u64>);
     let mut stopped_early = false;
     let mut started_ns = None;
+    let host_id = this_host_id();
     for step in &plan.steps {
         if waiter.is_none() {
             pacer.wait_until_offset(step.offset_ns);
@@ -443,7 +444,7 @@ pub fn run(a: ReplayArgs<'_>) -> anyhow::Result<()> {
         }
         let mut r = step.radar;
         (r.publish_ns, r.publish_realtime_ns) = publish_stamp_ns();
-        r.host_id = this_host_id();
+        r.host_id = host_id;
         started_ns.get_or_insert(r.publish_ns);
         radar.send(r).context("publishing a radar sample")?;
         if let Some(t) = step.truth {

@@ -132,6 +132,7 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
     let mut truth_rows: Vec<TruthVehicle> = Vec::new();
     let cpu_start_ns = thread_cpu_ns();
     let mut pacer = Pacer::new(period_ns, 2_000_000)?;
+    let host_id = this_host_id();
     let wall_start_ns = monotonic_ns();
     for seq in 0..n_scans {
         // Computed before sleeping: the deadline-to-publish path is the copy only.
@@ -171,7 +172,7 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
                     t_sim_s: scan.t_s,
                     publish_ns,
                     publish_realtime_ns,
-                    host_id: this_host_id(),
+                    host_id,
                     overflow: cut(n_det),
                     flags,
                 }

@@ -22,6 +22,7 @@ mod design;
 mod matrix;
 mod mcap_input;
 mod replay;
+mod report_out;
 mod tables;
 mod track_cmd;
 mod track_eval_cmd;

@@ -2,20 +2,19 @@
 //! as a text table grouped by (rate, noise), optionally as JSON, and optionally the radar CSVs of
 //! every run for a peer implementation (FilterPy, `bench/peers/`).
 
-use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use cli_support::atomic_file::AtomicFile;
 use estimator_core::estimate::Algo;
 use estimator_core::ycoo_robust::RobustDesign;
 use estimator_lab::matrix::{
-    builtin_scenarios, export_csv, render_text, run_matrix, InitMode, MatrixConfig, MatrixReport,
+    builtin_scenarios, export_csv, render_text, run_matrix, InitMode, MatrixConfig,
 };
-use indicatif::{ProgressBar, ProgressStyle};
 use vehicle::noise::NoiseSpec;
 
 use cli_support::exit::BadInput;
+
+use crate::report_out::{progress_bar, write_json};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -143,27 +142,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eprintln!("wrote {n} CSV files and manifest.json to {}", dir.display());
         return Ok(());
     }
-    let total =
-        (cfg.rates_hz.len() * cfg.noises.len() * cfg.scenarios.len() * cfg.algos.len()) as u64;
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} cells, eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let total = cfg.rates_hz.len() * cfg.noises.len() * cfg.scenarios.len() * cfg.algos.len();
+    let bar = progress_bar(total, "cells");
     let report = run_matrix(&cfg, &|| bar.inc(1)).context("running the matrix")?;
     bar.finish_and_clear();
     println!("{}", render_text(&report));
     if let Some(path) = &args.json {
         write_json(path, &report)?;
-        eprintln!("wrote {}", path.display());
     }
     Ok(())
-}
-
-fn write_json(path: &PathBuf, report: &MatrixReport) -> anyhow::Result<()> {
-    let mut f = AtomicFile::create(path).with_context(|| format!("creating {}", path.display()))?;
-    serde_json::to_writer_pretty(&mut f, report).context("serialising the report")?;
-    writeln!(f)?;
-    f.commit()
-        .with_context(|| format!("writing {}", path.display()))
 }

@@ -1,22 +1,21 @@
 //! `estimator tables`: the paper's Monte Carlo experiments (Tables V-IX), printed with the paper's
 //! value beside each of ours, optionally as JSON and as figures.
 
-use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use cli_support::atomic_file::AtomicFile;
 use estimator_core::blend::BlendKind;
 use estimator_core::luenberger::LuenbergerInputs;
 use estimator_core::registry::EstimatorConfig;
 use estimator_core::substep::MeasurementHold;
 use estimator_lab::plots;
 use estimator_lab::tables::{render_text, run_tables, TablesConfig, TablesReport};
-use indicatif::{ProgressBar, ProgressStyle};
 use vehicle::noise::NoiseSpec;
 use vehicle::scenario::ScenarioSet;
 
 use cli_support::exit::BadInput;
+
+use crate::report_out::{progress_bar, write_json};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -118,33 +117,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .with_context(|| format!("creating the plots directory {}", dir.display()))?;
     }
 
-    let total = (cfg.scenarios.len() * cfg.runs * 2) as u64;
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} runs, eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = progress_bar(cfg.scenarios.len() * cfg.runs * 2, "runs");
     let report = run_tables(&cfg, &|| bar.inc(1)).context("running the experiments")?;
     bar.finish_and_clear();
 
     println!("{}", render_text(&report));
     if let Some(path) = &args.json {
         write_json(path, &report)?;
-        eprintln!("wrote {}", path.display());
     }
     if let Some(dir) = &args.plots {
         write_figures(dir, &cfg, &report)?;
         eprintln!("wrote figures to {}", dir.display());
     }
     Ok(())
-}
-
-fn write_json(path: &PathBuf, report: &TablesReport) -> anyhow::Result<()> {
-    let mut f = AtomicFile::create(path).with_context(|| format!("creating {}", path.display()))?;
-    serde_json::to_writer_pretty(&mut f, report).context("serialising the report")?;
-    writeln!(f)?;
-    f.commit()
-        .with_context(|| format!("writing {}", path.display()))
 }
 
 fn write_figures(

@@ -2,19 +2,17 @@
 //! multiplier, both Youla designs, for two cells of the evaluation matrix, beside the best
 //! filter's (issue 14, item 2). Prints a table, optionally writes the JSON and the figure.
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::Context;
-use cli_support::atomic_file::AtomicFile;
 use cli_support::exit::BadInput;
 use estimator_lab::matrix::builtin_scenarios;
 use estimator_lab::tradeoff::{
     default_scales, render_text, run_tradeoff, tradeoff_figure, TradeoffCellSpec, TradeoffConfig,
-    TradeoffReport,
 };
 
 use crate::matrix::parse_noise;
+use crate::report_out::{progress_bar, write_json};
 
 fn parse_cell(text: &str) -> Result<TradeoffCellSpec, BadInput> {
     let parts: Vec<&str> = text.trim().split(':').collect();
@@ -38,7 +36,6 @@ fn parse_cell(text: &str) -> Result<TradeoffCellSpec, BadInput> {
         scenario: scenario.to_string(),
     })
 }
-use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -99,30 +96,16 @@ fn config(args: &Args) -> Result<TradeoffConfig, BadInput> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = config(&args)?;
-    let total = (cfg.cells.len() * (1 + 2 * cfg.scales.len())) as u64;
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} points, eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = progress_bar(cfg.cells.len() * (1 + 2 * cfg.scales.len()), "points");
     let report = run_tradeoff(&cfg, &|| bar.inc(1)).context("running the trade-off study")?;
     bar.finish_and_clear();
     println!("{}", render_text(&report));
     if let Some(path) = &args.json {
         write_json(path, &report)?;
-        eprintln!("wrote {}", path.display());
     }
     if let Some(path) = &args.plot {
         tradeoff_figure(&report, path).with_context(|| format!("drawing {}", path.display()))?;
         eprintln!("wrote {}", path.display());
     }
     Ok(())
-}
-
-fn write_json(path: &Path, report: &TradeoffReport) -> anyhow::Result<()> {
-    let mut f = AtomicFile::create(path).with_context(|| format!("creating {}", path.display()))?;
-    serde_json::to_writer_pretty(&mut f, report).context("serialising the report")?;
-    writeln!(f)?;
-    f.commit()
-        .with_context(|| format!("writing {}", path.display()))
 }

@@ -199,7 +199,7 @@ pub enum RobustDesign {
 }
 
 impl RobustDesign {
-    /// Both designs, the default first.
+    /// Both designs, in the order reports list them (continuous, then the default discrete).
     pub const ALL: [RobustDesign; 2] = [RobustDesign::Continuous, RobustDesign::Discrete];
 
     /// The name used on the command line and in reports.
