@@ -1,20 +1,15 @@
 //! What the subcommands that run one algorithm over a CSV (`replay`, `track`) share: the
-//! `--algo`, `--input` and `--output` flags, the output file that appears only when the whole run
+//! `--input` and `--output` flags, the output file that appears only when the whole run
 //! succeeded, and the radar period found in the input's times.
 
 use std::path::PathBuf;
 
 use anyhow::Context;
 use cli_support::atomic_file::{check_output, AtomicFile};
-use estimator_core::estimate::Algo;
 
-/// `--algo`, `--input`, `--output`.
+/// `--input`, `--output`.
 #[derive(clap::Args)]
 pub struct CsvRun {
-    /// The estimator to run (`track`: the estimator of each track; ycoo and luenberger cannot
-    /// start tracks and are refused).
-    #[arg(long, value_enum)]
-    pub algo: Algo,
     /// Input CSV with a header naming t, x_meas, y_meas (`replay`: measurements, extra columns
     /// ignored, or a recording: FILE.mcap, by its magic bytes or extension; `track`: detections,
     /// NaN or empty: no detection).

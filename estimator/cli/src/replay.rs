@@ -8,7 +8,7 @@ use std::io::Write;
 
 use cli_support::shutdown;
 use estimator_core::blend::BlendKind;
-use estimator_core::estimate::{EstimateStatus, Position, RadarHints};
+use estimator_core::estimate::{Algo, EstimateStatus, Position, RadarHints};
 use estimator_core::registry::{self, EstimatorConfig, MAX_DT_S, MIN_DT_S};
 use estimator_core::substep::MeasurementHold;
 use estimator_core::tracker::{InitPolicy, Tracker, DEFAULT_ACQUISITION_SPAN_S, DEFAULT_GATE_M};
@@ -23,6 +23,9 @@ use crate::mcap_input::{self, RecordedSample};
 
 #[derive(clap::Args)]
 pub struct Args {
+    /// The estimator to run.
+    #[arg(long, value_enum)]
+    algo: Algo,
     #[command(flatten)]
     files: CsvRun,
     /// Internal observer step in seconds.
@@ -103,7 +106,7 @@ const PERIOD_PROBE_ROWS: usize = 10_001;
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let files = &args.files;
-    let algo = files.algo;
+    let algo = args.algo;
     if !(MIN_DT_S..=MAX_DT_S).contains(&args.dt) {
         return Err(BadInput(format!(
             "--dt {} must be in [{MIN_DT_S}, {MAX_DT_S}] s",

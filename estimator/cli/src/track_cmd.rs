@@ -1,13 +1,16 @@
 //! `estimator track`: the multi-target tracker ([`multi_target::Tracker`]) over a detections CSV
-//! (`t,x_meas,y_meas`, [`traffic::csv_io`]), one of the project's estimators per track
-//! ([`multi_target::adapter`]), writing the confirmed tracks of every scan as a tracks CSV
-//! (`t,track_id,x,y,v,psi`). The output appears only when the whole run succeeded.
+//! (`t,x_meas,y_meas`, [`traffic::csv_io`]), with the traffic IMM (default) or one of the
+//! project's estimators per track ([`multi_target::adapter`]) and GNN or JPDA association,
+//! writing the confirmed tracks of every scan as a tracks CSV (`t,track_id,x,y,v,psi`, then
+//! `var_x,var_y,cov_xy,v_sigma,psi_sigma`, NaN where the filter has no covariance). The output
+//! appears only when the whole run succeeded.
 //!
 //! The radar flags are what the tracker is told about the sensor (like `RadarHints` for one
 //! estimator): `--meas-sigma-m` tunes the filters and the innovation covariance; `--rate-hz`
-//! (default: the median time between the first scans) tunes the filters' substeps;
-//! `--p-detect` sets the deletion rule ([`multi_target::tracker::TrackerConfig::for_radar`]);
-//! `--clutter-per-scan` is validated and passed on but not used by the rules yet.
+//! (default: the median time between the first scans) tunes the estimators' substeps;
+//! `--p-detect` and `--clutter-per-scan` set the deletion rule, the track score and JPDA's
+//! weights ([`multi_target::tracker::TrackerConfig::for_radar`]); `--fov` makes the clutter
+//! density exact (without it, the clutter is spread over the detections' extent).
 //!
 //! Prints on stderr the scans, detections (and NaN rows skipped), tracks started, and the wall
 //! time of one `Tracker::step` per scan (median and 99th percentile; reading and writing the
@@ -18,14 +21,30 @@ use std::time::Instant;
 use anyhow::Context;
 use cli_support::exit::BadInput;
 use cli_support::shutdown;
+use multi_target::adapter::{TrackAlgo, TrackerChoice};
 use multi_target::tracker::RadarModel;
-use multi_target::Detection;
+use multi_target::{Association, Detection, Fov, StateSpread};
 use traffic::csv_io::{CsvScan, DetectionsReader, ScanWriter, TrackRow};
 
 use crate::csv_run::{median_step_s, CsvRun};
 
+/// The extra columns of the tracks CSV, after the six standard ones.
+pub const SPREAD_COLUMNS: [&str; 5] = ["var_x", "var_y", "cov_xy", "v_sigma", "psi_sigma"];
+
 #[derive(clap::Args)]
 pub struct Args {
+    /// The filter of each track: traffic-imm (cruise, manoeuvre, turn and stopped modes), ekf,
+    /// imm or ycoo-robust (ycoo and luenberger cannot start tracks).
+    #[arg(long, default_value_t = TrackAlgo::DEFAULT)]
+    algo: TrackAlgo,
+    /// How confirmed tracks take the detections: gnn (one each, optimal assignment) or jpda
+    /// (every gated detection by its joint association probability).
+    #[arg(long, default_value_t = TrackerChoice::default().association)]
+    association: Association,
+    /// The radar's field of view XMIN,XMAX,YMIN,YMAX in metres: the clutter density is then
+    /// exact (without it, the clutter is spread over the detections' extent).
+    #[arg(long, allow_hyphen_values = true)]
+    fov: Option<Fov>,
     #[command(flatten)]
     files: CsvRun,
     /// Per-axis position noise sigma of a detection, metres.
@@ -43,6 +62,19 @@ pub struct Args {
     /// Threads for prediction, gating and update.
     #[arg(long, default_value_t = 1)]
     threads: usize,
+}
+
+/// The extra column values of a track (NaN without a covariance).
+fn spread_values(s: Option<StateSpread>) -> [f64; 5] {
+    s.map_or([f64::NAN; 5], |s| {
+        [
+            s.var_x_m2,
+            s.var_y_m2,
+            s.cov_xy_m2,
+            s.v_sigma_mps,
+            s.psi_sigma_rad,
+        ]
+    })
 }
 
 /// Scans read ahead to find the radar period.
@@ -109,12 +141,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         p_detect: args.p_detect,
         clutter_per_scan: args.clutter_per_scan,
     };
-    let mut tracker = multi_target::adapter::estimator_tracker(files.algo, &radar, args.threads)?;
+    let choice = TrackerChoice {
+        algo: args.algo,
+        association: args.association,
+        fov: args.fov,
+    };
+    let mut tracker = multi_target::adapter::build_tracker(&choice, &radar, args.threads)?;
 
     let out = files.create_output()?;
-    let mut writer = ScanWriter::tracks(out, &files.output.display().to_string(), &[])?;
+    let mut writer = ScanWriter::tracks(out, &files.output.display().to_string(), &SPREAD_COLUMNS)?;
     let mut times_s: Vec<f64> = Vec::new();
-    let (mut n_dets, mut n_rows) = (0u64, 0u64);
+    let (mut n_dets, mut n_rows, mut n_jpda_approximate) = (0u64, 0u64, 0u64);
     let mut dets: Vec<Detection> = Vec::new();
     let mut ahead = ahead.into_iter();
     loop {
@@ -136,13 +173,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .step(scan.t_s, &dets)
             .with_context(|| format!("{}: scan at t = {} s", files.input.display(), scan.t_s))?;
         times_s.push(t0.elapsed().as_secs_f64());
+        n_jpda_approximate += tracker.stats().n_jpda_approximate as u64;
         for r in tracker.confirmed() {
             let s = r.state;
             let row = TrackRow {
                 track_id: r.id,
                 state: vehicle::State::new(s.x_m, s.y_m, s.v_mps, s.psi_rad),
             };
-            writer.write_track(scan.t_s, &row, &[])?;
+            writer.write_track(scan.t_s, &row, &spread_values(r.spread))?;
             n_rows += 1;
         }
     }
@@ -155,13 +193,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (median(&times_s) * 1e6, quantile(&times_s, 0.99) * 1e6)
     };
     eprintln!(
-        "{}: {n_scans} scans, {n_dets} detections ({} NaN rows skipped), {} tracks started, \
-         {n_rows} track rows -> {}",
-        files.algo,
+        "{} with {}: {n_scans} scans, {n_dets} detections ({} NaN rows skipped), {} tracks \
+         started, {n_rows} track rows -> {}",
+        args.algo,
+        args.association,
         reader.nan_rows(),
         tracker.tracks_started(),
         files.output.display()
     );
     eprintln!("time per scan: median {med_us:.1} us, p99 {p99_us:.1} us ({n_scans} scans)");
+    if n_jpda_approximate > 0 {
+        eprintln!(
+            "jpda: {n_jpda_approximate} clusters too large to enumerate, solved by belief \
+             propagation"
+        );
+    }
     Ok(())
 }

@@ -27,17 +27,21 @@
 //!   not know. An estimator without a variance (NaN) gives no covariance and is gated by
 //!   distance ([`crate::gate`]).
 //!
-//! [`estimator_tracker`] builds a whole multi-target [`Tracker`] of one algorithm from what is
-//! known about the radar: the one place where `estimator track` (offline) and `tracker-run`
-//! (live) make their tracker, so both track with the same configuration.
+//! [`TrackAlgo`] names the filter a track runs: the traffic IMM ([`crate::traffic_imm`], the
+//! default) or one of the estimators above, and [`AlgoFactory`] makes either. [`build_tracker`]
+//! builds a whole multi-target [`Tracker`] from that choice, the association and what is known
+//! about the radar: the one place where `estimator track` (offline) and `tracker-run` (live)
+//! make their tracker, so both track with the same configuration.
 
 use estimator_core::estimate::{Algo, Estimator, Position, RadarHints, State, StateEstimate};
 use estimator_core::registry::{build, EstimatorConfig};
 
-use crate::tracker::{RadarModel, Tracker, TrackerConfig, TrackerError};
+use crate::tracker::{Association, Fov, RadarModel, Tracker, TrackerConfig, TrackerError};
+use crate::traffic_imm::{TrafficImm, TrafficImmFactory};
 
 use crate::filter::{
-    Detection, FilterError, FilterFactory, Prediction, TrackFilter, TrackInit, TrackState,
+    Detection, FilterError, FilterFactory, Prediction, StateSpread, TrackFilter, TrackInit,
+    TrackState, WeightedDetection,
 };
 
 /// Why an [`EstimatorFactory`] cannot be made.
@@ -122,6 +126,21 @@ impl TrackFilter for EstimatorFilter {
     fn state(&self) -> TrackState {
         track_state(&self.last.state)
     }
+
+    /// From the estimate's variance diagonal (no cross terms), where it has one.
+    fn spread(&self) -> Option<StateSpread> {
+        let [vx, vy, vv, vpsi] = self.last.variance;
+        [vx, vy, vv, vpsi]
+            .iter()
+            .all(|v| v.is_finite() && *v >= 0.0)
+            .then(|| StateSpread {
+                var_x_m2: vx,
+                var_y_m2: vy,
+                cov_xy_m2: 0.0,
+                v_sigma_mps: vv.sqrt(),
+                psi_sigma_rad: vpsi.sqrt(),
+            })
+    }
 }
 
 /// Makes an [`EstimatorFilter`] of one algorithm per new track (module docs).
@@ -190,32 +209,182 @@ impl FilterFactory for EstimatorFactory {
     }
 }
 
-/// Why [`estimator_tracker`] could not build a tracker (the cause is the source).
+/// The filter each confirmed track runs (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TrackAlgo {
+    /// The traffic IMM ([`crate::traffic_imm`]): the default.
+    TrafficImm,
+    /// One of the project's estimators that can start tracks (ekf, imm, ycoo-robust).
+    Estimator(Algo),
+}
+
+impl TrackAlgo {
+    /// The default: the traffic IMM.
+    pub const DEFAULT: TrackAlgo = TrackAlgo::TrafficImm;
+    /// Every choice, the default first.
+    pub const ALL: [TrackAlgo; 4] = [
+        TrackAlgo::TrafficImm,
+        TrackAlgo::Estimator(Algo::Ekf),
+        TrackAlgo::Estimator(Algo::Imm),
+        TrackAlgo::Estimator(Algo::YcooRobust),
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackAlgo::TrafficImm => "traffic-imm",
+            TrackAlgo::Estimator(a) => a.name(),
+        }
+    }
+
+    /// The names of [`TrackAlgo::ALL`], comma-separated.
+    pub fn names() -> String {
+        TrackAlgo::ALL.map(TrackAlgo::name).join(", ")
+    }
+}
+
+impl std::fmt::Display for TrackAlgo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for TrackAlgo {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if let Some(a) = TrackAlgo::ALL.into_iter().find(|a| a.name() == s) {
+            return Ok(a);
+        }
+        match Algo::ALL.into_iter().find(|a| a.name() == s) {
+            Some(a) => Err(AdapterError::CannotAcquire(a).to_string()),
+            None => Err(format!(
+                "unknown track filter '{s}' (one of: {})",
+                TrackAlgo::names()
+            )),
+        }
+    }
+}
+
+/// Makes the filter of a [`TrackAlgo`].
+#[derive(Clone)]
+pub enum AlgoFactory {
+    TrafficImm(TrafficImmFactory),
+    Estimator(EstimatorFactory),
+}
+
+/// The filter an [`AlgoFactory`] makes.
+pub enum AlgoFilter {
+    TrafficImm(TrafficImm),
+    Estimator(EstimatorFilter),
+}
+
+impl AlgoFilter {
+    fn inner(&self) -> &dyn TrackFilter {
+        match self {
+            AlgoFilter::TrafficImm(f) => f,
+            AlgoFilter::Estimator(f) => f,
+        }
+    }
+
+    fn inner_mut(&mut self) -> &mut dyn TrackFilter {
+        match self {
+            AlgoFilter::TrafficImm(f) => f,
+            AlgoFilter::Estimator(f) => f,
+        }
+    }
+}
+
+impl TrackFilter for AlgoFilter {
+    fn predict(&self, t_s: f64) -> Prediction {
+        self.inner().predict(t_s)
+    }
+    fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {
+        self.inner_mut().update(t_s, detection)
+    }
+    fn state(&self) -> TrackState {
+        self.inner().state()
+    }
+    fn update_weighted(
+        &mut self,
+        t_s: f64,
+        hyps: &[WeightedDetection],
+        weight_none: f64,
+    ) -> TrackState {
+        self.inner_mut().update_weighted(t_s, hyps, weight_none)
+    }
+    fn spread(&self) -> Option<StateSpread> {
+        self.inner().spread()
+    }
+}
+
+impl FilterFactory for AlgoFactory {
+    type Filter = AlgoFilter;
+    fn create(&self, init: &TrackInit) -> Result<AlgoFilter, FilterError> {
+        Ok(match self {
+            AlgoFactory::TrafficImm(f) => AlgoFilter::TrafficImm(f.create(init)?),
+            AlgoFactory::Estimator(f) => AlgoFilter::Estimator(f.create(init)?),
+        })
+    }
+}
+
+/// What a user chooses of a multi-target tracker beyond the radar: the track filter, the
+/// association and, if known, the field of view.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerChoice {
+    pub algo: TrackAlgo,
+    pub association: Association,
+    pub fov: Option<Fov>,
+}
+
+impl Default for TrackerChoice {
+    /// The traffic IMM with JPDA, no field of view.
+    fn default() -> Self {
+        Self {
+            algo: TrackAlgo::DEFAULT,
+            association: Association::Jpda,
+            fov: None,
+        }
+    }
+}
+
+/// Why [`build_tracker`] could not build a tracker (the cause is the source).
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
     #[error("building the {0} track filters")]
     Adapter(Algo, #[source] AdapterError),
+    #[error("building the traffic IMM track filters")]
+    TrafficImm(#[source] FilterError),
     #[error("building the multi-target tracker")]
     Tracker(#[source] TrackerError),
 }
 
-/// The multi-target tracker of `algo` for `radar`, stepping over `threads` threads: per-track
-/// estimators tuned with the radar's period and sigma ([`EstimatorConfig`] defaults otherwise),
-/// the adapter's acceleration density [`RadarModel::accel_psd_m2ps3`], and the rules of
-/// [`TrackerConfig::for_radar`].
-pub fn estimator_tracker(
-    algo: Algo,
+/// The multi-target tracker of `choice` for `radar`, stepping over `threads` threads: the
+/// traffic IMM for the radar's sigma, or per-track estimators tuned with the radar's period and
+/// sigma ([`EstimatorConfig`] defaults otherwise) and the adapter's acceleration density
+/// [`RadarModel::accel_psd_m2ps3`]; the rules of [`TrackerConfig::for_radar`].
+pub fn build_tracker(
+    choice: &TrackerChoice,
     radar: &RadarModel,
     threads: usize,
-) -> Result<Tracker<EstimatorFactory>, BuildError> {
-    let est_cfg = EstimatorConfig {
-        radar: RadarHints::new(radar.period_s, radar.meas_sigma_m),
-        ..EstimatorConfig::default()
+) -> Result<Tracker<AlgoFactory>, BuildError> {
+    let factory = match choice.algo {
+        TrackAlgo::TrafficImm => AlgoFactory::TrafficImm(
+            TrafficImmFactory::new(radar.meas_sigma_m).map_err(BuildError::TrafficImm)?,
+        ),
+        TrackAlgo::Estimator(algo) => {
+            let est_cfg = EstimatorConfig {
+                radar: RadarHints::new(radar.period_s, radar.meas_sigma_m),
+                ..EstimatorConfig::default()
+            };
+            AlgoFactory::Estimator(
+                EstimatorFactory::new(algo, est_cfg, radar.accel_psd_m2ps3())
+                    .map_err(|e| BuildError::Adapter(algo, e))?,
+            )
+        }
     };
-    let factory = EstimatorFactory::new(algo, est_cfg, radar.accel_psd_m2ps3())
-        .map_err(|e| BuildError::Adapter(algo, e))?;
     let cfg = TrackerConfig {
         threads,
+        association: choice.association,
+        fov: choice.fov,
         ..TrackerConfig::for_radar(radar)
     };
     Tracker::new(cfg, factory).map_err(BuildError::Tracker)

@@ -45,6 +45,25 @@ impl TrackState {
     }
 }
 
+/// A detection with its association weight (the probability that it is the track's target's),
+/// for [`TrackFilter::update_weighted`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WeightedDetection {
+    pub detection: Detection,
+    pub weight: f64,
+}
+
+/// How uncertain a track's state is: the position covariance and the speed and heading
+/// sigmas ([`TrackFilter::spread`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateSpread {
+    pub var_x_m2: f64,
+    pub var_y_m2: f64,
+    pub cov_xy_m2: f64,
+    pub v_sigma_mps: f64,
+    pub psi_sigma_rad: f64,
+}
+
 /// Where a filter expects its target's detection at a time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Prediction {
@@ -64,6 +83,26 @@ pub trait TrackFilter: Send {
     fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState;
     /// The current state estimate.
     fn state(&self) -> TrackState;
+    /// Advances to `t_s` with a probabilistic association: each of `hyps` is the target's with
+    /// its weight, none of them with `weight_none` (the weights sum to 1). A filter with a
+    /// probabilistic update (the PDA of [`crate::linear`]) overrides it; the default takes the
+    /// likeliest choice: the heaviest detection if it outweighs `weight_none`, else a coast.
+    fn update_weighted(
+        &mut self,
+        t_s: f64,
+        hyps: &[WeightedDetection],
+        weight_none: f64,
+    ) -> TrackState {
+        let best = hyps
+            .iter()
+            .filter(|h| h.weight > weight_none)
+            .max_by(|a, b| a.weight.total_cmp(&b.weight));
+        self.update(t_s, best.map(|h| h.detection))
+    }
+    /// The state's uncertainty, for filters that have one.
+    fn spread(&self) -> Option<StateSpread> {
+        None
+    }
 }
 
 /// The start of a new track: two detections one scan apart (the second at `t_s`), and the state
@@ -126,5 +165,16 @@ impl TrackFilter for Box<dyn TrackFilter> {
     }
     fn state(&self) -> TrackState {
         (**self).state()
+    }
+    fn update_weighted(
+        &mut self,
+        t_s: f64,
+        hyps: &[WeightedDetection],
+        weight_none: f64,
+    ) -> TrackState {
+        (**self).update_weighted(t_s, hyps, weight_none)
+    }
+    fn spread(&self) -> Option<StateSpread> {
+        (**self).spread()
     }
 }

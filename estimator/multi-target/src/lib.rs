@@ -29,14 +29,21 @@ pub mod gate;
 pub mod gospa;
 pub mod grid;
 pub mod identity;
+pub mod jpda;
+pub mod linear;
 pub mod parallel;
 pub mod track;
 pub mod tracker;
+pub mod traffic_imm;
 
 pub use filter::{
-    Detection, FilterError, FilterFactory, Prediction, TrackFilter, TrackInit, TrackState,
+    Detection, FilterError, FilterFactory, Prediction, StateSpread, TrackFilter, TrackInit,
+    TrackState, WeightedDetection,
 };
 pub use gospa::{gospa, Gospa, GospaParams};
 pub use identity::IdentityMetrics;
 pub use track::TrackStatus;
-pub use tracker::{RadarModel, TrackReport, Tracker, TrackerConfig, TrackerError};
+pub use tracker::{
+    Association, Fov, RadarModel, TrackReport, Tracker, TrackerConfig, TrackerError,
+};
+pub use traffic_imm::{TrafficImm, TrafficImmFactory, TrafficMotion};

@@ -43,9 +43,11 @@
 use crate::assign::{self, Edge};
 use crate::cv::CvKalman;
 use crate::filter::{
-    Detection, FilterError, FilterFactory, Prediction, TrackFilter, TrackInit, TrackState,
+    Detection, FilterError, FilterFactory, Prediction, StateSpread, TrackFilter, TrackInit,
+    TrackState, WeightedDetection,
 };
 use crate::gate::{gated_pairs, GateConfig, CHI2_2DOF_999};
+use crate::jpda::{self, WeightedEdge};
 use crate::parallel;
 use crate::track::{Extent, ScoreRules, TrackBook, TrackRules, TrackStatus};
 
@@ -73,6 +75,116 @@ pub struct TrackerConfig {
     pub exit_deletion: bool,
     /// Scans a side of the extent must stay within `3 meas_sigma_m` to be settled.
     pub extent_settle_scans: u32,
+    /// How confirmed tracks are associated with the detections ([`Association`]); tentative
+    /// tracks always by GNN.
+    pub association: Association,
+    /// The field of view, if known: the clutter density is then the clutter per scan over its
+    /// area (else over the detections' extent).
+    pub fov: Option<Fov>,
+    /// Nodes of JPDA's exact enumeration per cluster before it falls back to belief
+    /// propagation ([`crate::jpda`]).
+    pub jpda_max_nodes: usize,
+}
+
+/// How confirmed tracks are associated with a scan's detections.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Association {
+    /// Global nearest neighbour: the optimal one-to-one assignment ([`crate::assign`]).
+    Gnn,
+    /// Joint probabilistic data association: every gated detection weighted by its marginal
+    /// probability ([`crate::jpda`]), each track updated with the mixture
+    /// ([`TrackFilter::update_weighted`]). Needs the track score's radar parameters
+    /// ([`TrackerConfig::score`]).
+    Jpda,
+}
+
+impl Association {
+    /// Every association, in the order of [`Association::NAMES`].
+    pub const ALL: [Association; 2] = [Association::Gnn, Association::Jpda];
+    /// Their names on command lines and in reports.
+    pub const NAMES: [&'static str; 2] = ["gnn", "jpda"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Association::Gnn => "gnn",
+            Association::Jpda => "jpda",
+        }
+    }
+}
+
+impl std::fmt::Display for Association {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Association {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Association::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown association '{s}' (one of: {})",
+                    Association::NAMES.join(", ")
+                )
+            })
+    }
+}
+
+/// A rectangular field of view, metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fov {
+    pub x_min_m: f64,
+    pub x_max_m: f64,
+    pub y_min_m: f64,
+    pub y_max_m: f64,
+}
+
+impl Fov {
+    /// The rectangle, refused when a bound is not finite or it is empty or inverted.
+    pub fn new(x_min_m: f64, x_max_m: f64, y_min_m: f64, y_max_m: f64) -> Result<Self, String> {
+        let all = [x_min_m, x_max_m, y_min_m, y_max_m];
+        if !all.iter().all(|v| v.is_finite()) {
+            return Err(format!("the field of view's bounds must be finite, got {all:?}"));
+        }
+        if !(x_max_m > x_min_m && y_max_m > y_min_m) {
+            return Err(format!(
+                "the field of view must have XMIN < XMAX and YMIN < YMAX, got \
+                 {x_min_m},{x_max_m},{y_min_m},{y_max_m}"
+            ));
+        }
+        Ok(Self {
+            x_min_m,
+            x_max_m,
+            y_min_m,
+            y_max_m,
+        })
+    }
+
+    pub fn area_m2(&self) -> f64 {
+        (self.x_max_m - self.x_min_m) * (self.y_max_m - self.y_min_m)
+    }
+}
+
+impl std::str::FromStr for Fov {
+    type Err = String;
+    /// `XMIN,XMAX,YMIN,YMAX` in metres ([`Fov::new`]'s checks).
+    fn from_str(s: &str) -> Result<Self, String> {
+        let v: Vec<f64> = s
+            .split(',')
+            .map(|p| p.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("'{s}': {e} (expected XMIN,XMAX,YMIN,YMAX in metres)"))?;
+        match v[..] {
+            [x0, x1, y0, y1] => Fov::new(x0, x1, y0, y1),
+            _ => Err(format!(
+                "'{s}': expected 4 numbers XMIN,XMAX,YMIN,YMAX, got {}",
+                v.len()
+            )),
+        }
+    }
 }
 
 impl Default for TrackerConfig {
@@ -100,6 +212,9 @@ impl Default for TrackerConfig {
             score: None,
             exit_deletion: false,
             extent_settle_scans: 10,
+            association: Association::Gnn,
+            fov: None,
+            jpda_max_nodes: jpda::DEFAULT_MAX_NODES,
         }
     }
 }
@@ -275,6 +390,20 @@ impl TrackerConfig {
         if self.extent_settle_scans == 0 {
             return bad("extent_settle_scans", "must be >= 1".into());
         }
+        if self.association == Association::Jpda && self.score.is_none() {
+            return bad(
+                "association",
+                "jpda needs the radar's P_D and clutter (the track score)".into(),
+            );
+        }
+        if let Some(f) = self.fov {
+            if let Err(message) = Fov::new(f.x_min_m, f.x_max_m, f.y_min_m, f.y_max_m) {
+                return bad("fov", message);
+            }
+        }
+        if self.jpda_max_nodes == 0 {
+            return bad("jpda_max_nodes", "must be >= 1".into());
+        }
         Ok(())
     }
 }
@@ -285,6 +414,8 @@ pub struct TrackReport {
     pub id: u64,
     pub status: TrackStatus,
     pub state: TrackState,
+    /// The state's uncertainty, where the track's filter has one.
+    pub spread: Option<StateSpread>,
     /// Whether a detection was assigned to it at this scan (a track born at this scan: true).
     pub hit: bool,
     pub age_scans: u32,
@@ -302,6 +433,70 @@ pub struct ScanStats {
     pub n_assigned: usize,
     pub n_born: usize,
     pub n_deleted: usize,
+    /// JPDA clusters too large to be exact, solved by belief propagation ([`crate::jpda`]).
+    pub n_jpda_approximate: usize,
+}
+
+/// One track's association at a scan.
+#[derive(Debug, Clone, PartialEq)]
+enum Outcome {
+    /// The detection assigned (GNN), or none.
+    Hard(Option<u32>),
+    /// The gated detections with their marginal probabilities, and that of none (JPDA).
+    Soft { hyps: Vec<(u32, f64)>, none: f64 },
+}
+
+/// A scan's associations so far: each track's outcome and the detections claimed.
+struct ScanAssociation {
+    outcome: Vec<Outcome>,
+    claimed: Vec<bool>,
+}
+
+/// A detection whose marginals over the confirmed tracks sum to at least this is theirs, and
+/// starts no track.
+const CLAIM_PROBABILITY: f64 = 0.5;
+
+impl ScanAssociation {
+    fn new(n_tracks: usize, n_dets: usize) -> Self {
+        Self {
+            outcome: vec![Outcome::Hard(None); n_tracks],
+            claimed: vec![false; n_dets],
+        }
+    }
+
+    /// The JPDA marginals `m` of tracks `rows` over detections `cols` (local indices in
+    /// `edges`) as soft outcomes; claims the detections the tracks most likely hold.
+    fn take_marginals(
+        &mut self,
+        rows: &[usize],
+        cols: &[u32],
+        edges: &[WeightedEdge],
+        m: &jpda::Marginals,
+        n_assigned: &mut usize,
+    ) {
+        let mut hyps: Vec<Vec<(u32, f64)>> = vec![Vec::new(); rows.len()];
+        let mut col_mass = vec![0.0; cols.len()];
+        for (e, &beta) in edges.iter().zip(&m.edge) {
+            if beta > 0.0 {
+                hyps[e.row as usize].push((cols[e.col as usize], beta));
+                col_mass[e.col as usize] += beta;
+            }
+        }
+        for (r, h) in hyps.into_iter().enumerate() {
+            if m.none[r] < 0.5 {
+                *n_assigned += 1;
+            }
+            self.outcome[rows[r]] = Outcome::Soft {
+                hyps: h,
+                none: m.none[r],
+            };
+        }
+        for (c, mass) in col_mass.iter().enumerate() {
+            if *mass >= CLAIM_PROBABILITY {
+                self.claimed[cols[c] as usize] = true;
+            }
+        }
+    }
 }
 
 /// A track's filter: the tracker's own until confirmation (module docs, step 6), then the
@@ -336,6 +531,28 @@ impl<F: TrackFilter> SlotFilter<F> {
                 t.cv.update(t_s, z)
             }
             SlotFilter::Confirmed(f) => f.update(t_s, z),
+        }
+    }
+
+    fn update_weighted(&mut self, t_s: f64, hyps: &[WeightedDetection], none: f64) -> TrackState {
+        match self {
+            SlotFilter::Tentative(t) => {
+                let best = hyps
+                    .iter()
+                    .filter(|h| h.weight > none)
+                    .max_by(|a, b| a.weight.total_cmp(&b.weight))
+                    .map(|h| h.detection);
+                t.since.push((t_s, best));
+                t.cv.update(t_s, best)
+            }
+            SlotFilter::Confirmed(f) => f.update_weighted(t_s, hyps, none),
+        }
+    }
+
+    fn spread(&self) -> Option<StateSpread> {
+        match self {
+            SlotFilter::Tentative(t) => t.cv.spread(),
+            SlotFilter::Confirmed(f) => f.spread(),
         }
     }
 }
@@ -437,16 +654,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         t_s: f64,
         detections: &[Detection],
     ) -> Result<&[TrackReport], TrackerError> {
-        if !t_s.is_finite() {
-            return Err(TrackerError::NonFiniteTime { t_s });
-        }
-        if let Some(prev_t_s) = self.last_t_s {
-            if t_s < prev_t_s {
-                return Err(TrackerError::TimeBackwards { t_s, prev_t_s });
-            }
-        }
-        self.last_t_s = Some(t_s);
-        let threads = self.cfg.threads;
+        self.check_time(t_s)?;
         let dets: Vec<Detection> = detections
             .iter()
             .copied()
@@ -457,66 +665,149 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             n_non_finite_skipped: detections.len() - dets.len(),
             ..ScanStats::default()
         };
-
         self.extent.add_scan(dets.iter().map(|d| (d.x_m, d.y_m)));
-        let density = self
-            .cfg
-            .score
-            .map(|sc| sc.clutter_density(self.extent.area_m2()));
+        let density = self.clutter_density();
 
-        // 1. Predict.
+        self.predict_all(t_s);
+        let mut scan = ScanAssociation::new(self.tracks.len(), dets.len());
+        let confirmed_by = self.cfg.association;
+        self.associate(TrackStatus::Confirmed, confirmed_by, &dets, density, &mut scan, &mut stats);
+        self.associate(TrackStatus::Tentative, Association::Gnn, &dets, density, &mut scan, &mut stats);
+        self.update_all(t_s, &dets, density, &scan.outcome);
+        self.initiate(t_s, &dets, &scan.claimed, density, &mut stats);
+        self.confirm()?;
+        stats.n_deleted = self.delete();
+        self.report();
+        self.stats = stats;
+        Ok(&self.reports)
+    }
+
+    /// Refuses a non-finite scan time or one before the last.
+    fn check_time(&mut self, t_s: f64) -> Result<(), TrackerError> {
+        if !t_s.is_finite() {
+            return Err(TrackerError::NonFiniteTime { t_s });
+        }
+        if let Some(prev_t_s) = self.last_t_s {
+            if t_s < prev_t_s {
+                return Err(TrackerError::TimeBackwards { t_s, prev_t_s });
+            }
+        }
+        self.last_t_s = Some(t_s);
+        Ok(())
+    }
+
+    /// The clutter density per m^2 the score and JPDA use: clutter per scan over the field of
+    /// view ([`TrackerConfig::fov`]) or, without one, over the detections' extent.
+    fn clutter_density(&self) -> Option<f64> {
+        let area_m2 = self
+            .cfg
+            .fov
+            .map_or_else(|| self.extent.area_m2(), |f| f.area_m2());
+        self.cfg.score.map(|sc| sc.clutter_density(area_m2))
+    }
+
+    /// Step 1: every track's prediction at `t_s`, over `threads` threads.
+    fn predict_all(&mut self, t_s: f64) {
         // (Through `&mut` chunks: filters need only be `Send`, not `Sync`.)
-        parallel::for_each_mut(&mut self.tracks, threads, |_, s| {
+        parallel::for_each_mut(&mut self.tracks, self.cfg.threads, |_, s| {
             s.pred = s.filter.predict(t_s)
         });
-        let preds: Vec<Prediction> = self.tracks.iter().map(|s| s.pred).collect();
+    }
 
-        // 2-3. Associate, confirmed first.
-        let mut assigned: Vec<Option<u32>> = vec![None; self.tracks.len()];
-        let mut claimed = vec![false; dets.len()];
-        for status in [TrackStatus::Confirmed, TrackStatus::Tentative] {
-            let rows: Vec<usize> = (0..self.tracks.len())
-                .filter(|&i| self.tracks[i].book.status == status)
-                .collect();
-            let cols: Vec<u32> = (0..dets.len() as u32)
-                .filter(|&j| !claimed[j as usize])
-                .collect();
-            if rows.is_empty() || cols.is_empty() {
-                continue;
+    /// Steps 2-3: the tracks of `status` against the detections not claimed yet, by `how`.
+    fn associate(
+        &self,
+        status: TrackStatus,
+        how: Association,
+        dets: &[Detection],
+        density: Option<f64>,
+        scan: &mut ScanAssociation,
+        stats: &mut ScanStats,
+    ) {
+        let rows: Vec<usize> = (0..self.tracks.len())
+            .filter(|&i| self.tracks[i].book.status == status)
+            .collect();
+        let cols: Vec<u32> = (0..dets.len() as u32)
+            .filter(|&j| !scan.claimed[j as usize])
+            .collect();
+        if rows.is_empty() || cols.is_empty() {
+            return;
+        }
+        let row_preds: Vec<Prediction> = rows.iter().map(|&i| self.tracks[i].pred).collect();
+        let col_dets: Vec<Detection> = cols.iter().map(|&j| dets[j as usize]).collect();
+        let gate = &self.cfg.gate;
+        let edges = gated_pairs(&row_preds, &col_dets, gate, self.cfg.threads);
+        stats.n_gated_pairs += edges.len();
+        match (how, self.cfg.score, density) {
+            (Association::Jpda, Some(sc), Some(rho)) => {
+                let weighted: Vec<WeightedEdge> = edges
+                    .iter()
+                    .map(|e| WeightedEdge {
+                        row: e.row,
+                        col: e.col,
+                        weight: sc.p_detect
+                            * (log_likelihood(&row_preds[e.row as usize], &col_dets[e.col as usize], gate)
+                                - rho.ln())
+                            .min(700.0)
+                            .exp(),
+                    })
+                    .collect();
+                let p_gate = 1.0 - (-0.5 * gate.chi2).exp();
+                let none = vec![(1.0 - sc.p_detect * p_gate).max(1e-6); rows.len()];
+                let m = jpda::marginals(rows.len(), cols.len(), &weighted, &none, self.cfg.jpda_max_nodes);
+                stats.n_components += m.n_clusters;
+                stats.n_jpda_approximate += m.n_approximate;
+                stats.largest_component_rows = stats.largest_component_rows.max(m.largest_cluster_rows);
+                scan.take_marginals(&rows, &cols, &weighted, &m, &mut stats.n_assigned);
             }
-            let row_preds: Vec<Prediction> = rows.iter().map(|&i| preds[i]).collect();
-            let col_dets: Vec<Detection> = cols.iter().map(|&j| dets[j as usize]).collect();
-            let edges = gated_pairs(&row_preds, &col_dets, &self.cfg.gate, threads);
-            let miss = vec![self.cfg.gate.chi2; rows.len()];
-            let a = assign::solve(rows.len(), cols.len(), &edges, &miss);
-            stats.n_gated_pairs += edges.len();
-            stats.n_components += a.n_components;
-            stats.largest_component_rows =
-                stats.largest_component_rows.max(a.largest_component_rows);
-            for (r, c) in a.row_to_col.iter().enumerate() {
-                if let Some(c) = c {
-                    let j = cols[*c as usize];
-                    assigned[rows[r]] = Some(j);
-                    claimed[j as usize] = true;
-                    stats.n_assigned += 1;
+            _ => {
+                let miss = vec![gate.chi2; rows.len()];
+                let a = assign::solve(rows.len(), cols.len(), &edges, &miss);
+                stats.n_components += a.n_components;
+                stats.largest_component_rows = stats.largest_component_rows.max(a.largest_component_rows);
+                for (r, c) in a.row_to_col.iter().enumerate() {
+                    if let Some(c) = c {
+                        let j = cols[*c as usize];
+                        scan.outcome[rows[r]] = Outcome::Hard(Some(j));
+                        scan.claimed[j as usize] = true;
+                        stats.n_assigned += 1;
+                    }
                 }
             }
         }
+    }
 
-        // 4. Update or coast (the score of a tentative track from its prediction first).
+    /// Step 4: every track updated with its association (or coasted), its score and its
+    /// hit-or-miss history recorded, over `threads` threads.
+    fn update_all(&mut self, t_s: f64, dets: &[Detection], density: Option<f64>, outcome: &[Outcome]) {
         let rules = self.cfg.rules;
         let score = self.cfg.score;
         let gate = self.cfg.gate;
-        parallel::for_each_mut(&mut self.tracks, threads, |i, s| {
-            let z = assigned[i].map(|j| dets[j as usize]);
-            if let (Some(sc), Some(rho), TrackStatus::Tentative) = (score, density, s.book.status) {
-                s.score += match z {
-                    Some(z) => sc.hit_increment(rho, log_likelihood(&s.pred, &z, &gate)),
-                    None => sc.miss_increment(),
-                };
+        parallel::for_each_mut(&mut self.tracks, self.cfg.threads, |i, s| {
+            match &outcome[i] {
+                Outcome::Hard(j) => {
+                    let z = j.map(|j| dets[j as usize]);
+                    if let (Some(sc), Some(rho), TrackStatus::Tentative) = (score, density, s.book.status) {
+                        s.score += match z {
+                            Some(z) => sc.hit_increment(rho, log_likelihood(&s.pred, &z, &gate)),
+                            None => sc.miss_increment(),
+                        };
+                    }
+                    s.state = s.filter.update(t_s, z);
+                    s.hit = z.is_some();
+                }
+                Outcome::Soft { hyps, none } => {
+                    let weighted: Vec<WeightedDetection> = hyps
+                        .iter()
+                        .map(|&(j, weight)| WeightedDetection {
+                            detection: dets[j as usize],
+                            weight,
+                        })
+                        .collect();
+                    s.state = s.filter.update_weighted(t_s, &weighted, *none);
+                    s.hit = *none < 0.5;
+                }
             }
-            s.state = s.filter.update(t_s, z);
-            s.hit = z.is_some();
             match score {
                 None => s.book.record(s.hit, &rules),
                 Some(sc) => {
@@ -530,10 +821,18 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 }
             }
         });
+    }
 
-        // 5. Initiate from the previous scan's seeds.
-        let r_m2 = self.cfg.meas_sigma_m * self.cfg.meas_sigma_m;
-        let q = self.cfg.tentative_accel_psd_m2ps3;
+    /// Step 5: the detections no track claimed, paired with the previous scan's seeds into
+    /// tentative tracks; the unpaired ones become the next scan's seeds.
+    fn initiate(
+        &mut self,
+        t_s: f64,
+        dets: &[Detection],
+        claimed: &[bool],
+        density: Option<f64>,
+        stats: &mut ScanStats,
+    ) {
         let left: Vec<Detection> = (0..dets.len())
             .filter(|&j| !claimed[j])
             .map(|j| dets[j])
@@ -542,7 +841,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         let dt = t_s - self.seeds_t_s;
         if !self.seeds.is_empty() && !left.is_empty() && dt > 0.0 {
             let radius_m = self.cfg.max_speed_mps * dt + self.cfg.init_margin_m;
-            let birth_score = match (score, density) {
+            let birth_score = match (self.cfg.score, density) {
                 (Some(sc), Some(rho)) => sc.birth_score(rho, radius_m),
                 _ => 0.0,
             };
@@ -560,39 +859,13 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                     innovation_cov_m2: None,
                 })
                 .collect();
-            let edges: Vec<Edge> = gated_pairs(&seed_preds, &left, &seed_gate, threads);
-            let a = assign::solve(
-                self.seeds.len(),
-                left.len(),
-                &edges,
-                &vec![1.0; self.seeds.len()],
-            );
+            let edges: Vec<Edge> = gated_pairs(&seed_preds, &left, &seed_gate, self.cfg.threads);
+            let a = assign::solve(self.seeds.len(), left.len(), &edges, &vec![1.0; self.seeds.len()]);
             for (r, c) in a.row_to_col.iter().enumerate() {
                 if let Some(c) = c {
                     paired[*c as usize] = true;
-                    let init =
-                        TrackInit::two_point(self.seeds[r], self.seeds_t_s, left[*c as usize], t_s);
-                    let cv = CvKalman::from_init(&init, q, r_m2);
-                    let state = cv.state();
-                    let filter = SlotFilter::Tentative(Box::new(Tentative {
-                        cv,
-                        init,
-                        since: Vec::new(),
-                    }));
-                    let book = TrackBook::new(self.next_id, &rules);
-                    self.next_id += 1;
-                    self.tracks.push(Slot {
-                        book,
-                        filter,
-                        state,
-                        hit: true,
-                        pred: Prediction {
-                            x_m: state.x_m,
-                            y_m: state.y_m,
-                            innovation_cov_m2: None,
-                        },
-                        score: birth_score,
-                    });
+                    let init = TrackInit::two_point(self.seeds[r], self.seeds_t_s, left[*c as usize], t_s);
+                    self.start_track(init, birth_score);
                     stats.n_born += 1;
                 }
             }
@@ -604,8 +877,37 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             .map(|(d, _)| *d)
             .collect();
         self.seeds_t_s = t_s;
+    }
 
-        // 6. Confirm: hand confirmed tracks over to the factory's filter.
+    /// A tentative track from a two-point start, on the tracker's constant-velocity filter.
+    fn start_track(&mut self, init: TrackInit, birth_score: f64) {
+        let r_m2 = self.cfg.meas_sigma_m * self.cfg.meas_sigma_m;
+        let cv = CvKalman::from_init(&init, self.cfg.tentative_accel_psd_m2ps3, r_m2);
+        let state = cv.state();
+        let filter = SlotFilter::Tentative(Box::new(Tentative {
+            cv,
+            init,
+            since: Vec::new(),
+        }));
+        let book = TrackBook::new(self.next_id, &self.cfg.rules);
+        self.next_id += 1;
+        self.tracks.push(Slot {
+            book,
+            filter,
+            state,
+            hit: true,
+            pred: Prediction {
+                x_m: state.x_m,
+                y_m: state.y_m,
+                innovation_cov_m2: None,
+            },
+            score: birth_score,
+        });
+    }
+
+    /// Step 6: every newly confirmed track handed over to the factory's filter, which is given
+    /// the track's detections since its start.
+    fn confirm(&mut self) -> Result<(), TrackerError> {
         for s in &mut self.tracks {
             if s.book.status != TrackStatus::Confirmed {
                 continue;
@@ -626,11 +928,16 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 s.filter = SlotFilter::Confirmed(f);
             }
         }
+        Ok(())
+    }
 
-        // 7. Delete.
+    /// Step 7: the tracks the rules delete, those that left the view and those whose state is
+    /// not finite; returns how many.
+    fn delete(&mut self) -> usize {
         let before = self.tracks.len();
         let extent = &self.extent;
         let exit = self.cfg.exit_deletion;
+        let (score, rules) = (self.cfg.score, self.cfg.rules);
         self.tracks.retain(|s| {
             let by_rules = match (score, s.book.status) {
                 (Some(sc), TrackStatus::Tentative) => {
@@ -648,19 +955,21 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             };
             s.state.is_finite() && !by_rules && !left_view
         });
-        stats.n_deleted = before - self.tracks.len();
+        before - self.tracks.len()
+    }
 
+    /// The reports of every track after the scan.
+    fn report(&mut self) {
         self.reports.clear();
         self.reports.extend(self.tracks.iter().map(|s| TrackReport {
             id: s.book.id,
             status: s.book.status,
             state: s.state,
+            spread: s.filter.spread(),
             hit: s.hit,
             age_scans: s.book.age_scans,
             consecutive_misses: s.book.consecutive_misses,
         }));
-        self.stats = stats;
-        Ok(&self.reports)
     }
 }
 

@@ -1,6 +1,6 @@
 //! `tracker-run`: the live multi-target tracker process. For each radar scan of the run (service
 //! `scan`: a `ScanHeader` and its detections) it steps one multi-target tracker
-//! ([`multi_target::Tracker`], built by [`multi_target::adapter::estimator_tracker`], the same
+//! ([`multi_target::Tracker`], built by [`multi_target::adapter::build_tracker`], the same
 //! constructor as `estimator track`) and publishes the confirmed tracks (service `tracks`: a
 //! `TrackListHeader` with the scan's seq, its timestamps and the compute time, and the tracks).
 //!
@@ -22,8 +22,9 @@ mod worker;
 use std::process::ExitCode;
 
 use cli_support::exit::BadInput;
-use estimator_core::estimate::Algo;
+use multi_target::adapter::{TrackAlgo, TrackerChoice};
 use multi_target::tracker::RadarModel;
+use multi_target::{Association, Fov};
 use pipeline_ipc::IpcError;
 
 /// How to wait for the next scan: the modes of `pipeline_ipc::wait::WaitMode` but `spin`, which
@@ -50,9 +51,17 @@ impl From<WaitMode> for pipeline_ipc::wait::WaitMode {
 #[derive(clap::Parser, Debug)]
 #[command(name = "tracker-run", version)]
 pub struct Args {
-    /// The estimator of each track (ycoo and luenberger cannot start tracks and are refused).
-    #[arg(long, value_enum)]
-    pub algo: Algo,
+    /// The filter of each track: traffic-imm, ekf, imm or ycoo-robust (ycoo and luenberger
+    /// cannot start tracks and are refused).
+    #[arg(long, default_value_t = TrackAlgo::DEFAULT)]
+    pub algo: TrackAlgo,
+    /// How confirmed tracks take the detections: gnn or jpda.
+    #[arg(long, default_value_t = TrackerChoice::default().association)]
+    pub association: Association,
+    /// The radar's field of view XMIN,XMAX,YMIN,YMAX in metres (the clutter density is then
+    /// exact).
+    #[arg(long, allow_hyphen_values = true)]
+    pub fov: Option<Fov>,
     #[command(flatten)]
     pub process: cli_support::process::ProcessArgs,
     /// Nominal radar scan rate (the filters' tuning, the deletion rule's time scale).
@@ -130,8 +139,13 @@ fn radar_model(args: &Args) -> Result<RadarModel, BadInput> {
 fn run(args: Args) -> anyhow::Result<()> {
     let radar = radar_model(&args)?;
     let (algo, threads) = (args.algo, args.threads);
+    let choice = TrackerChoice {
+        algo,
+        association: args.association,
+        fov: args.fov,
+    };
     let make: worker::MakeTracker =
-        Box::new(move || multi_target::adapter::estimator_tracker(algo, &radar, threads));
+        Box::new(move || multi_target::adapter::build_tracker(&choice, &radar, threads));
     let name = args
         .process
         .name
@@ -161,7 +175,7 @@ mod tests {
 
     #[test]
     fn algorithm_codes_match_the_wire() {
-        for algo in Algo::ALL {
+        for algo in TrackAlgo::ALL {
             assert_eq!(
                 shared_types::payload::algo_name(shared_types::payload::algo_code(algo.name())),
                 algo.name()
@@ -187,12 +201,15 @@ mod tests {
             assert!(radar_model(&args(bad)).is_err(), "{bad:?}");
         }
         let radar = radar_model(&args(&[])).unwrap();
-        let err = multi_target::adapter::estimator_tracker(Algo::Ycoo, &radar, 1)
+        assert!(multi_target::adapter::build_tracker(&TrackerChoice::default(), &radar, 1).is_ok());
+        let err = Args::try_parse_from(["tracker-run", "--algo", "ycoo", "--run-id", "r"])
             .err()
             .expect("ycoo refused");
-        let chain = anyhow::Error::new(err);
-        assert!(chain
-            .chain()
-            .any(|c| c.is::<multi_target::adapter::AdapterError>()));
+        assert!(err.to_string().contains("cannot start tracks"), "{err}");
+        for bad in [&["--fov", "0,0,0,1"][..], &["--association", "mht"]] {
+            let mut v = vec!["tracker-run", "--run-id", "r"];
+            v.extend_from_slice(bad);
+            assert!(Args::try_parse_from(v).is_err(), "{bad:?}");
+        }
     }
 }

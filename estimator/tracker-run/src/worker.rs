@@ -19,7 +19,7 @@
 use anyhow::Context;
 use estimator_core::estimate::RUNAWAY_POSITION_M;
 use estimator_core::tracker::{Refusal, StreamIntake};
-use multi_target::adapter::{BuildError, EstimatorFactory};
+use multi_target::adapter::{AlgoFactory, BuildError};
 use multi_target::{Detection, Tracker};
 use pipeline_ipc::slices::MAX_SLICE_LEN;
 use pipeline_rt::host::this_host_id;
@@ -31,7 +31,7 @@ use shared_types::payload::{
 pub const SCAN_KNOWN_FLAGS: u32 = wire::RADAR_LAST;
 
 /// Makes a fresh tracker (at start and after a restart of the stream).
-pub type MakeTracker = Box<dyn Fn() -> Result<Tracker<EstimatorFactory>, BuildError>>;
+pub type MakeTracker = Box<dyn Fn() -> Result<Tracker<AlgoFactory>, BuildError>>;
 
 /// Per-process counters, printed at exit as one JSON line (`stats {..}`).
 #[derive(Debug, Default, Clone, PartialEq, Eq, serde::Serialize)]
@@ -93,7 +93,7 @@ pub struct Taken {
 
 /// The tracker and everything it keeps between scans.
 pub struct Worker {
-    tracker: Tracker<EstimatorFactory>,
+    tracker: Tracker<AlgoFactory>,
     make: MakeTracker,
     /// Added to the current tracker's ids (the ids the earlier trackers used).
     id_base: u64,
@@ -280,8 +280,13 @@ mod tests {
             p_detect: 0.95,
             clutter_per_scan: 0.0,
         };
+        let choice = multi_target::adapter::TrackerChoice {
+            algo: multi_target::adapter::TrackAlgo::Estimator(Algo::Ekf),
+            association: multi_target::Association::Gnn,
+            fov: None,
+        };
         let make: MakeTracker =
-            Box::new(move || multi_target::adapter::estimator_tracker(Algo::Ekf, &radar, 1));
+            Box::new(move || multi_target::adapter::build_tracker(&choice, &radar, 1));
         Worker::new(make, wire::encode_name("t").unwrap(), wire::ALGO_EKF, 1).unwrap()
     }
 

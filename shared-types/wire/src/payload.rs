@@ -54,14 +54,17 @@ pub const ALGO_LUENBERGER: u32 = 3;
 pub const ALGO_EKF: u32 = 4;
 /// [`Estimate::algo`]: the interacting multiple model filter.
 pub const ALGO_IMM: u32 = 5;
+/// [`Estimate::algo`]: the multi-target tracker's traffic IMM (`traffic-imm`).
+pub const ALGO_TRAFFIC_IMM: u32 = 6;
 
 /// Every algorithm code of the wire with the name users type (the estimators' `Algo::name`).
-pub const ALGO_CODES: [(u32, &str); 5] = [
+pub const ALGO_CODES: [(u32, &str); 6] = [
     (ALGO_YCOO, "ycoo"),
     (ALGO_YCOO_ROBUST, "ycoo-robust"),
     (ALGO_LUENBERGER, "luenberger"),
     (ALGO_EKF, "ekf"),
     (ALGO_IMM, "imm"),
+    (ALGO_TRAFFIC_IMM, "traffic-imm"),
 ];
 
 /// The algorithm name of a wire code ([`Estimate::algo`]); unknown codes are "other".

@@ -1,0 +1,321 @@
+//! Joint probabilistic data association: the marginal probability `beta_ij` that detection `j`
+//! is track `i`'s target, and `beta_i0` that none is, over every joint association event
+//! (each track takes at most one gated detection, each detection at most one track):
+//!
+//! ```text
+//! P(event) ∝ prod over tracks i of  w_i0            if i takes no detection
+//!                                   w_ij            if i takes detection j
+//! w_ij = P_D N(z_j; z_i, S_i) / lambda,   w_i0 = 1 - P_D P_G
+//! ```
+//!
+//! (Bar-Shalom, Daum and Huang 2009; `lambda` the clutter density per m^2, `P_G` the gate's
+//! probability). The gated pairs form a bipartite graph whose connected components (the
+//! *clusters*) are independent, so each is solved alone:
+//!
+//! * **Exact** by depth-first enumeration of the cluster's events, while the enumeration
+//!   visits at most `max_nodes` nodes (each a partial event). Each track's weights are first
+//!   scaled by their largest, which leaves the marginals unchanged and keeps the products
+//!   within `[0, 1]`.
+//! * **Fallback** for a cluster too large for that budget: loopy belief propagation on the
+//!   association graph (Williams and Lau, "Approximate evaluation of marginal association
+//!   probabilities with belief propagation", IEEE TAES 2014), whose messages are
+//!
+//! ```text
+//! mu_ij = w_ij / (w_i0 + sum_{j' != j} w_ij' nu_j'i)      (track to detection)
+//! nu_ji = 1 / (1 + sum_{i' != i} mu_i'j)                  (detection to track)
+//! beta_ij ∝ w_ij nu_ji,   beta_i0 ∝ w_i0
+//! ```
+//!
+//!   iterated until no message moves by more than 1e-9 (at most [`LBP_MAX_ITERATIONS`]); it
+//!   costs linear time in the pairs per iteration and converges on these graphs. The fallback
+//!   is counted ([`Marginals::n_approximate`]); its time and memory are bounded whatever the
+//!   cluster.
+
+use crate::assign::Dsu;
+
+/// Nodes of the exact enumeration per cluster before it falls back to belief propagation.
+pub const DEFAULT_MAX_NODES: usize = 100_000;
+
+/// Iterations of loopy belief propagation at most.
+pub const LBP_MAX_ITERATIONS: usize = 200;
+
+/// A gated pair and its weight `w_ij` (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WeightedEdge {
+    pub row: u32,
+    pub col: u32,
+    pub weight: f64,
+}
+
+/// The marginal association probabilities of one scan.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Marginals {
+    /// `beta_i0` per row.
+    pub none: Vec<f64>,
+    /// `beta_ij` per edge, in the order of the edges given.
+    pub edge: Vec<f64>,
+    /// Clusters with at least one pair.
+    pub n_clusters: usize,
+    /// Clusters solved by belief propagation instead of exactly.
+    pub n_approximate: usize,
+    /// Rows in the largest cluster.
+    pub largest_cluster_rows: usize,
+}
+
+/// The marginals of the module docs for `n_rows` tracks with `none_weight[i] = w_i0 > 0` and
+/// the gated `edges` (a pair listed twice counts as two choices; edges with a row or column
+/// out of range or a weight that is not finite and > 0 get probability 0).
+pub fn marginals(
+    n_rows: usize,
+    n_cols: usize,
+    edges: &[WeightedEdge],
+    none_weight: &[f64],
+    max_nodes: usize,
+) -> Marginals {
+    assert_eq!(none_weight.len(), n_rows, "one none-weight per row");
+    let mut out = Marginals {
+        none: vec![1.0; n_rows],
+        edge: vec![0.0; edges.len()],
+        ..Marginals::default()
+    };
+    let valid = |e: &WeightedEdge| {
+        (e.row as usize) < n_rows && (e.col as usize) < n_cols && e.weight.is_finite() && e.weight > 0.0
+    };
+    let mut dsu = Dsu::new(n_rows + n_cols);
+    for e in edges.iter().filter(|e| valid(e)) {
+        dsu.union(e.row, n_rows as u32 + e.col);
+    }
+    let mut by_root: Vec<(u32, u32)> = edges
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| valid(e))
+        .map(|(i, e)| (dsu.find(e.row), i as u32))
+        .collect();
+    by_root.sort_unstable();
+    for group in by_root.chunk_by(|a, b| a.0 == b.0) {
+        let ids: Vec<u32> = group.iter().map(|&(_, i)| i).collect();
+        let cluster = Cluster::new(edges, &ids, none_weight);
+        out.n_clusters += 1;
+        out.largest_cluster_rows = out.largest_cluster_rows.max(cluster.rows.len());
+        let solved = cluster.exact(max_nodes).unwrap_or_else(|| {
+            out.n_approximate += 1;
+            cluster.belief_propagation()
+        });
+        for (r, &row) in cluster.rows.iter().enumerate() {
+            out.none[row as usize] = solved.none[r];
+        }
+        for (k, &e) in cluster.edge_ids.iter().enumerate() {
+            out.edge[e as usize] = solved.edge[k];
+        }
+    }
+    out
+}
+
+/// One cluster in local indices: rows with their scaled none-weight and choices.
+struct Cluster {
+    /// Global row of each local row.
+    rows: Vec<u32>,
+    /// Global edge index of each local edge.
+    edge_ids: Vec<u32>,
+    /// Scaled `w_i0` per local row.
+    none: Vec<f64>,
+    /// Per local row: (local edge, local column, scaled weight).
+    choices: Vec<Vec<(usize, usize, f64)>>,
+    n_cols: usize,
+}
+
+/// A cluster's marginals in local indices.
+struct Solved {
+    none: Vec<f64>,
+    edge: Vec<f64>,
+}
+
+impl Cluster {
+    fn new(edges: &[WeightedEdge], ids: &[u32], none_weight: &[f64]) -> Self {
+        let (mut rows, mut cols): (Vec<u32>, Vec<u32>) = (Vec::new(), Vec::new());
+        let local = |v: &mut Vec<u32>, g: u32| match v.iter().position(|&x| x == g) {
+            Some(l) => l,
+            None => {
+                v.push(g);
+                v.len() - 1
+            }
+        };
+        let mut choices: Vec<Vec<(usize, usize, f64)>> = Vec::new();
+        for (k, &i) in ids.iter().enumerate() {
+            let e = edges[i as usize];
+            let r = local(&mut rows, e.row);
+            let c = local(&mut cols, e.col);
+            if choices.len() < rows.len() {
+                choices.resize(rows.len(), Vec::new());
+            }
+            choices[r].push((k, c, e.weight));
+        }
+        let mut none: Vec<f64> = rows.iter().map(|&r| none_weight[r as usize]).collect();
+        for (r, ch) in choices.iter_mut().enumerate() {
+            let scale = ch.iter().map(|c| c.2).fold(none[r], f64::max);
+            none[r] /= scale;
+            ch.iter_mut().for_each(|c| c.2 /= scale);
+        }
+        Self {
+            rows,
+            edge_ids: ids.to_vec(),
+            none,
+            choices,
+            n_cols: cols.len(),
+        }
+    }
+
+    /// Exact marginals by enumeration, or `None` past `max_nodes` nodes.
+    fn exact(&self, max_nodes: usize) -> Option<Solved> {
+        let mut e = Enumeration {
+            cluster: self,
+            used: vec![false; self.n_cols],
+            path: Vec::with_capacity(self.rows.len()),
+            none: vec![0.0; self.rows.len()],
+            edge: vec![0.0; self.edge_ids.len()],
+            total: 0.0,
+            nodes: 0,
+            max_nodes,
+        };
+        if !e.visit(0, 1.0) || !(e.total > 0.0) {
+            return None;
+        }
+        let t = e.total;
+        Some(Solved {
+            none: e.none.iter().map(|v| v / t).collect(),
+            edge: e.edge.iter().map(|v| v / t).collect(),
+        })
+    }
+
+    /// Marginals by loopy belief propagation (module docs).
+    fn belief_propagation(&self) -> Solved {
+        let n_edges = self.edge_ids.len();
+        let mut mu = vec![0.0; n_edges];
+        let mut nu = vec![1.0; n_edges];
+        let mut col_of = vec![0usize; n_edges];
+        for ch in &self.choices {
+            for &(k, c, _) in ch {
+                col_of[k] = c;
+            }
+        }
+        let mut col_sum = vec![0.0; self.n_cols];
+        for _ in 0..LBP_MAX_ITERATIONS {
+            for (r, ch) in self.choices.iter().enumerate() {
+                let s: f64 = self.none[r] + ch.iter().map(|&(k, _, w)| w * nu[k]).sum::<f64>();
+                for &(k, _, w) in ch {
+                    mu[k] = w / (s - w * nu[k]).max(1e-300);
+                }
+            }
+            col_sum.iter_mut().for_each(|v| *v = 0.0);
+            for k in 0..n_edges {
+                col_sum[col_of[k]] += mu[k];
+            }
+            let mut change: f64 = 0.0;
+            for k in 0..n_edges {
+                let new = 1.0 / (1.0 + col_sum[col_of[k]] - mu[k]);
+                change = change.max((new - nu[k]).abs());
+                nu[k] = new;
+            }
+            if change < 1e-9 {
+                break;
+            }
+        }
+        let mut none = vec![0.0; self.rows.len()];
+        let mut edge = vec![0.0; n_edges];
+        for (r, ch) in self.choices.iter().enumerate() {
+            let s: f64 = self.none[r] + ch.iter().map(|&(k, _, w)| w * nu[k]).sum::<f64>();
+            none[r] = self.none[r] / s;
+            for &(k, _, w) in ch {
+                edge[k] = w * nu[k] / s;
+            }
+        }
+        Solved { none, edge }
+    }
+}
+
+/// The depth-first enumeration of a cluster's joint events.
+struct Enumeration<'a> {
+    cluster: &'a Cluster,
+    used: Vec<bool>,
+    /// The choice of each row so far: a local edge, or `None`.
+    path: Vec<Option<usize>>,
+    none: Vec<f64>,
+    edge: Vec<f64>,
+    total: f64,
+    nodes: usize,
+    max_nodes: usize,
+}
+
+impl Enumeration<'_> {
+    /// Extends the event of rows `..r` with weight `w`; false when over budget.
+    fn visit(&mut self, r: usize, w: f64) -> bool {
+        self.nodes += 1;
+        if self.nodes > self.max_nodes {
+            return false;
+        }
+        if r == self.cluster.rows.len() {
+            self.total += w;
+            for (row, choice) in self.path.iter().enumerate() {
+                match choice {
+                    Some(k) => self.edge[*k] += w,
+                    None => self.none[row] += w,
+                }
+            }
+            return true;
+        }
+        self.path.push(None);
+        if !self.visit(r + 1, w * self.cluster.none[r]) {
+            return false;
+        }
+        for &(k, c, wk) in &self.cluster.choices[r] {
+            if self.used[c] {
+                continue;
+            }
+            self.used[c] = true;
+            self.path[r] = Some(k);
+            let ok = self.visit(r + 1, w * wk);
+            self.used[c] = false;
+            if !ok {
+                return false;
+            }
+        }
+        self.path.pop();
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn e(row: u32, col: u32, weight: f64) -> WeightedEdge {
+        WeightedEdge { row, col, weight }
+    }
+
+    #[test]
+    fn one_track_is_the_pda_weights() {
+        let m = marginals(1, 2, &[e(0, 0, 3.0), e(0, 1, 1.0)], &[1.0], DEFAULT_MAX_NODES);
+        assert!((m.none[0] - 0.2).abs() < 1e-12);
+        assert!((m.edge[0] - 0.6).abs() < 1e-12 && (m.edge[1] - 0.2).abs() < 1e-12);
+        assert_eq!((m.n_clusters, m.n_approximate), (1, 0));
+    }
+
+    #[test]
+    fn two_tracks_sharing_a_detection_exclude_each_other() {
+        // Events: (0,0): w0 w1 = 1; (A,0): 4; (0,A): 2; A cannot be taken by both.
+        let m = marginals(2, 1, &[e(0, 0, 4.0), e(1, 0, 2.0)], &[1.0, 1.0], DEFAULT_MAX_NODES);
+        assert!((m.edge[0] - 4.0 / 7.0).abs() < 1e-12);
+        assert!((m.edge[1] - 2.0 / 7.0).abs() < 1e-12);
+        assert!((m.none[0] - 3.0 / 7.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_budget_of_one_node_falls_back_to_belief_propagation() {
+        let edges = [e(0, 0, 4.0), e(1, 0, 2.0)];
+        let m = marginals(2, 1, &edges, &[1.0, 1.0], 1);
+        assert_eq!(m.n_approximate, 1);
+        let sum0 = m.none[0] + m.edge[0];
+        assert!((sum0 - 1.0).abs() < 1e-12);
+        assert!((m.edge[0] - 4.0 / 7.0).abs() < 0.05, "{m:?}");
+    }
+}
