@@ -156,7 +156,7 @@ PEER=bench/peers/stonesoup_peer.py
 # A number from the scene's description line ("sigma 0.3,0.3 m, P_D 0.9, 8 clutter/scan").
 radar_field() {
   local v
-  v="$(sed -nE "s/.*$1.*/\\1/p" <<< "$2")"
+  v="$(sed -nE "s|.*$1.*|\\1|p" <<< "$2")"
   [[ -n "$v" ]] || { echo "$SCRIPT: no '$3' in the scene description: $2" >&2; exit 1; }
   echo "$v"
 }

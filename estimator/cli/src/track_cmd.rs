@@ -202,6 +202,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         files.output.display()
     );
     eprintln!("time per scan: median {med_us:.1} us, p99 {p99_us:.1} us ({n_scans} scans)");
+    if tracker.config().learn_meas_noise {
+        eprintln!(
+            "detection sigma: {:.3} m learnt from the tracks' innovations ({} m stated)",
+            tracker.meas_sigma_m(),
+            args.meas_sigma_m
+        );
+    }
     if n_jpda_approximate > 0 {
         eprintln!(
             "jpda: {n_jpda_approximate} clusters too large to enumerate, solved by belief \

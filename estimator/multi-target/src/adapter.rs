@@ -314,6 +314,9 @@ impl TrackFilter for AlgoFilter {
     fn spread(&self) -> Option<StateSpread> {
         self.inner().spread()
     }
+    fn set_meas_sigma(&mut self, sigma_m: f64) {
+        self.inner_mut().set_meas_sigma(sigma_m)
+    }
 }
 
 impl FilterFactory for AlgoFactory {

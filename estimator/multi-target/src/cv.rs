@@ -83,4 +83,10 @@ impl TrackFilter for CvKalman {
     fn spread(&self) -> Option<StateSpread> {
         Some(self.g.spread())
     }
+
+    fn set_meas_sigma(&mut self, sigma_m: f64) {
+        if sigma_m.is_finite() && sigma_m > 0.0 {
+            self.r = sigma_m * sigma_m;
+        }
+    }
 }

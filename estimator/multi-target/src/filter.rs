@@ -103,6 +103,9 @@ pub trait TrackFilter: Send {
     fn spread(&self) -> Option<StateSpread> {
         None
     }
+    /// Takes a new per-axis detection noise sigma for the scans to come (the tracker's learnt
+    /// one, [`crate::meas_noise`]); filters that cannot change it ignore it.
+    fn set_meas_sigma(&mut self, _sigma_m: f64) {}
 }
 
 /// The start of a new track: two detections one scan apart (the second at `t_s`), and the state
@@ -176,5 +179,8 @@ impl TrackFilter for Box<dyn TrackFilter> {
     }
     fn spread(&self) -> Option<StateSpread> {
         (**self).spread()
+    }
+    fn set_meas_sigma(&mut self, sigma_m: f64) {
+        (**self).set_meas_sigma(sigma_m)
     }
 }

@@ -31,6 +31,7 @@ pub mod grid;
 pub mod identity;
 pub mod jpda;
 pub mod linear;
+pub mod meas_noise;
 pub mod parallel;
 pub mod track;
 pub mod tracker;

@@ -48,6 +48,7 @@ use crate::filter::{
 };
 use crate::gate::{gated_pairs, GateConfig, CHI2_2DOF_999};
 use crate::jpda::{self, WeightedEdge};
+use crate::meas_noise::MeasNoiseEstimator;
 use crate::parallel;
 use crate::track::{Extent, ScoreRules, TrackBook, TrackRules, TrackStatus};
 
@@ -84,6 +85,9 @@ pub struct TrackerConfig {
     /// Nodes of JPDA's exact enumeration per cluster before it falls back to belief
     /// propagation ([`crate::jpda`]).
     pub jpda_max_nodes: usize,
+    /// Learn the detection noise from the confirmed tracks' innovations
+    /// ([`crate::meas_noise`]), starting from `meas_sigma_m`; `false`: `meas_sigma_m` throughout.
+    pub learn_meas_noise: bool,
 }
 
 /// How confirmed tracks are associated with a scan's detections.
@@ -147,7 +151,9 @@ impl Fov {
     pub fn new(x_min_m: f64, x_max_m: f64, y_min_m: f64, y_max_m: f64) -> Result<Self, String> {
         let all = [x_min_m, x_max_m, y_min_m, y_max_m];
         if !all.iter().all(|v| v.is_finite()) {
-            return Err(format!("the field of view's bounds must be finite, got {all:?}"));
+            return Err(format!(
+                "the field of view's bounds must be finite, got {all:?}"
+            ));
         }
         if !(x_max_m > x_min_m && y_max_m > y_min_m) {
             return Err(format!(
@@ -215,6 +221,7 @@ impl Default for TrackerConfig {
             association: Association::Gnn,
             fov: None,
             jpda_max_nodes: jpda::DEFAULT_MAX_NODES,
+            learn_meas_noise: false,
         }
     }
 }
@@ -233,9 +240,13 @@ pub struct RadarModel {
     pub clutter_per_scan: f64,
 }
 
-/// Largest probability accepted that a real target is deleted by a run of misses
-/// ([`TrackerConfig::for_radar`]).
-pub const P_DELETE_REAL_TARGET: f64 = 1e-3;
+/// Largest probability accepted that a real target is deleted by a run of misses during
+/// [`TRACK_LIFE_S`] of tracking ([`RadarModel::delete_misses`]).
+pub const P_DELETE_REAL_TARGET: f64 = 1e-2;
+
+/// The tracking time over which [`P_DELETE_REAL_TARGET`] holds: a vehicle crosses a radar's view
+/// in about a minute.
+pub const TRACK_LIFE_S: f64 = 60.0;
 
 /// Accepted probability that a clutter track is confirmed by the track score
 /// ([`TrackerConfig::for_radar`], [`ScoreRules::false_confirm_prob`]).
@@ -250,18 +261,27 @@ impl RadarModel {
         4.0
     }
 
-    /// Consecutive misses that delete a confirmed track: the fewest `K` with
-    /// `(1 - P_D)^K <= P_DELETE_REAL_TARGET`, within `2..=10` (3 for P_D 0.9 and 0.95).
+    /// Consecutive misses that delete a confirmed track: the fewest `K` for which a run of `K`
+    /// misses, which may start at any of the `N = TRACK_LIFE_S / period_s` scans of a track's
+    /// life, is rarer than [`P_DELETE_REAL_TARGET`]: `N (1 - P_D)^K <= P_DELETE_REAL_TARGET`,
+    /// within `2..=30` (6 at 20 Hz and P_D 0.9, 4 at 10 Hz and P_D 0.95). An unknown period
+    /// counts as 10 Hz.
     pub fn delete_misses(&self) -> u32 {
         let miss = (1.0 - self.p_detect).clamp(0.0, 1.0);
         if miss <= 0.0 {
             return 2;
         }
-        let k = (P_DELETE_REAL_TARGET.ln() / miss.ln() - 1e-9).ceil();
-        if k.is_finite() {
-            (k as u32).clamp(2, 10)
+        let period_s = if self.period_s.is_finite() && self.period_s > 0.0 {
+            self.period_s
         } else {
-            10
+            0.1
+        };
+        let scans = (TRACK_LIFE_S / period_s).max(1.0);
+        let k = ((P_DELETE_REAL_TARGET / scans).ln() / miss.ln() - 1e-9).ceil();
+        if k.is_finite() {
+            (k as u32).clamp(2, 30)
+        } else {
+            30
         }
     }
 }
@@ -314,6 +334,7 @@ impl TrackerConfig {
             max_tentative_scans: 2 * c.rules.confirm_window,
         });
         c.exit_deletion = true;
+        c.learn_meas_noise = true;
         c
     }
 
@@ -450,6 +471,27 @@ enum Outcome {
 struct ScanAssociation {
     outcome: Vec<Outcome>,
     claimed: Vec<bool>,
+    /// (track, detection) pairs of confirmed tracks that gated only each other: the samples of
+    /// the detection noise ([`crate::meas_noise`]).
+    isolated: Vec<(usize, u32)>,
+}
+
+/// The gated pairs `(row, col)` whose row gated no other column and whose column no other row.
+fn isolated_pairs(
+    n_rows: usize,
+    n_cols: usize,
+    edges: &[Edge],
+) -> impl Iterator<Item = (usize, usize)> + '_ {
+    let mut row_deg = vec![0u32; n_rows];
+    let mut col_deg = vec![0u32; n_cols];
+    for e in edges {
+        row_deg[e.row as usize] += 1;
+        col_deg[e.col as usize] += 1;
+    }
+    edges
+        .iter()
+        .filter(move |e| row_deg[e.row as usize] == 1 && col_deg[e.col as usize] == 1)
+        .map(|e| (e.row as usize, e.col as usize))
 }
 
 /// A detection whose marginals over the confirmed tracks sum to at least this is theirs, and
@@ -461,6 +503,7 @@ impl ScanAssociation {
         Self {
             outcome: vec![Outcome::Hard(None); n_tracks],
             claimed: vec![false; n_dets],
+            isolated: Vec::new(),
         }
     }
 
@@ -555,6 +598,13 @@ impl<F: TrackFilter> SlotFilter<F> {
             SlotFilter::Confirmed(f) => f.spread(),
         }
     }
+
+    fn set_meas_sigma(&mut self, sigma_m: f64) {
+        match self {
+            SlotFilter::Tentative(t) => t.cv.set_meas_sigma(sigma_m),
+            SlotFilter::Confirmed(f) => f.set_meas_sigma(sigma_m),
+        }
+    }
 }
 
 #[derive(Clone)]
@@ -581,6 +631,7 @@ pub struct Tracker<Fa: FilterFactory> {
     reports: Vec<TrackReport>,
     stats: ScanStats,
     extent: Extent,
+    noise: MeasNoiseEstimator,
 }
 
 /// A copy with the same tracks, seeds and counters (for benchmarks and what-if runs).
@@ -601,6 +652,7 @@ where
             reports: self.reports.clone(),
             stats: self.stats,
             extent: self.extent.clone(),
+            noise: self.noise.clone(),
         }
     }
 }
@@ -620,7 +672,14 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             reports: Vec::new(),
             stats: ScanStats::default(),
             extent: Extent::new(3.0 * cfg.meas_sigma_m, cfg.extent_settle_scans),
+            noise: MeasNoiseEstimator::new(cfg.meas_sigma_m),
         })
+    }
+
+    /// The per-axis detection noise sigma the filters use now: the configured one, or the one
+    /// learnt from the innovations ([`TrackerConfig::learn_meas_noise`]).
+    pub fn meas_sigma_m(&self) -> f64 {
+        self.noise.sigma_m()
     }
 
     pub fn config(&self) -> &TrackerConfig {
@@ -671,8 +730,23 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         self.predict_all(t_s);
         let mut scan = ScanAssociation::new(self.tracks.len(), dets.len());
         let confirmed_by = self.cfg.association;
-        self.associate(TrackStatus::Confirmed, confirmed_by, &dets, density, &mut scan, &mut stats);
-        self.associate(TrackStatus::Tentative, Association::Gnn, &dets, density, &mut scan, &mut stats);
+        self.associate(
+            TrackStatus::Confirmed,
+            confirmed_by,
+            &dets,
+            density,
+            &mut scan,
+            &mut stats,
+        );
+        self.associate(
+            TrackStatus::Tentative,
+            Association::Gnn,
+            &dets,
+            density,
+            &mut scan,
+            &mut stats,
+        );
+        self.learn_noise(&dets, &scan.isolated);
         self.update_all(t_s, &dets, density, &scan.outcome);
         self.initiate(t_s, &dets, &scan.claimed, density, &mut stats);
         self.confirm()?;
@@ -738,6 +812,11 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         let gate = &self.cfg.gate;
         let edges = gated_pairs(&row_preds, &col_dets, gate, self.cfg.threads);
         stats.n_gated_pairs += edges.len();
+        if status == TrackStatus::Confirmed && self.cfg.learn_meas_noise {
+            scan.isolated = isolated_pairs(rows.len(), cols.len(), &edges)
+                .map(|(r, c)| (rows[r], cols[c]))
+                .collect();
+        }
         match (how, self.cfg.score, density) {
             (Association::Jpda, Some(sc), Some(rho)) => {
                 let weighted: Vec<WeightedEdge> = edges
@@ -746,25 +825,36 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                         row: e.row,
                         col: e.col,
                         weight: sc.p_detect
-                            * (log_likelihood(&row_preds[e.row as usize], &col_dets[e.col as usize], gate)
-                                - rho.ln())
+                            * (log_likelihood(
+                                &row_preds[e.row as usize],
+                                &col_dets[e.col as usize],
+                                gate,
+                            ) - rho.ln())
                             .min(700.0)
                             .exp(),
                     })
                     .collect();
                 let p_gate = 1.0 - (-0.5 * gate.chi2).exp();
                 let none = vec![(1.0 - sc.p_detect * p_gate).max(1e-6); rows.len()];
-                let m = jpda::marginals(rows.len(), cols.len(), &weighted, &none, self.cfg.jpda_max_nodes);
+                let m = jpda::marginals(
+                    rows.len(),
+                    cols.len(),
+                    &weighted,
+                    &none,
+                    self.cfg.jpda_max_nodes,
+                );
                 stats.n_components += m.n_clusters;
                 stats.n_jpda_approximate += m.n_approximate;
-                stats.largest_component_rows = stats.largest_component_rows.max(m.largest_cluster_rows);
+                stats.largest_component_rows =
+                    stats.largest_component_rows.max(m.largest_cluster_rows);
                 scan.take_marginals(&rows, &cols, &weighted, &m, &mut stats.n_assigned);
             }
             _ => {
                 let miss = vec![gate.chi2; rows.len()];
                 let a = assign::solve(rows.len(), cols.len(), &edges, &miss);
                 stats.n_components += a.n_components;
-                stats.largest_component_rows = stats.largest_component_rows.max(a.largest_component_rows);
+                stats.largest_component_rows =
+                    stats.largest_component_rows.max(a.largest_component_rows);
                 for (r, c) in a.row_to_col.iter().enumerate() {
                     if let Some(c) = c {
                         let j = cols[*c as usize];
@@ -777,9 +867,38 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         }
     }
 
+    /// Step 3b: the isolated pairs' innovations given to the noise estimate; when it has
+    /// changed, every track's filter takes it (for the next scan).
+    fn learn_noise(&mut self, dets: &[Detection], isolated: &[(usize, u32)]) {
+        if !self.cfg.learn_meas_noise {
+            return;
+        }
+        let r_m2 = self.noise.sigma_m().powi(2);
+        for &(i, j) in isolated {
+            let pred = &self.tracks[i].pred;
+            if let Some(s) = pred.innovation_cov_m2 {
+                let z = dets[j as usize];
+                self.noise
+                    .add([z.x_m - pred.x_m, z.y_m - pred.y_m], s, r_m2);
+            }
+        }
+        if self.noise.refresh() {
+            let sigma_m = self.noise.sigma_m();
+            for s in &mut self.tracks {
+                s.filter.set_meas_sigma(sigma_m);
+            }
+        }
+    }
+
     /// Step 4: every track updated with its association (or coasted), its score and its
     /// hit-or-miss history recorded, over `threads` threads.
-    fn update_all(&mut self, t_s: f64, dets: &[Detection], density: Option<f64>, outcome: &[Outcome]) {
+    fn update_all(
+        &mut self,
+        t_s: f64,
+        dets: &[Detection],
+        density: Option<f64>,
+        outcome: &[Outcome],
+    ) {
         let rules = self.cfg.rules;
         let score = self.cfg.score;
         let gate = self.cfg.gate;
@@ -787,7 +906,9 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             match &outcome[i] {
                 Outcome::Hard(j) => {
                     let z = j.map(|j| dets[j as usize]);
-                    if let (Some(sc), Some(rho), TrackStatus::Tentative) = (score, density, s.book.status) {
+                    if let (Some(sc), Some(rho), TrackStatus::Tentative) =
+                        (score, density, s.book.status)
+                    {
                         s.score += match z {
                             Some(z) => sc.hit_increment(rho, log_likelihood(&s.pred, &z, &gate)),
                             None => sc.miss_increment(),
@@ -860,11 +981,17 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 })
                 .collect();
             let edges: Vec<Edge> = gated_pairs(&seed_preds, &left, &seed_gate, self.cfg.threads);
-            let a = assign::solve(self.seeds.len(), left.len(), &edges, &vec![1.0; self.seeds.len()]);
+            let a = assign::solve(
+                self.seeds.len(),
+                left.len(),
+                &edges,
+                &vec![1.0; self.seeds.len()],
+            );
             for (r, c) in a.row_to_col.iter().enumerate() {
                 if let Some(c) = c {
                     paired[*c as usize] = true;
-                    let init = TrackInit::two_point(self.seeds[r], self.seeds_t_s, left[*c as usize], t_s);
+                    let init =
+                        TrackInit::two_point(self.seeds[r], self.seeds_t_s, left[*c as usize], t_s);
                     self.start_track(init, birth_score);
                     stats.n_born += 1;
                 }
@@ -881,7 +1008,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
 
     /// A tentative track from a two-point start, on the tracker's constant-velocity filter.
     fn start_track(&mut self, init: TrackInit, birth_score: f64) {
-        let r_m2 = self.cfg.meas_sigma_m * self.cfg.meas_sigma_m;
+        let r_m2 = self.noise.sigma_m().powi(2);
         let cv = CvKalman::from_init(&init, self.cfg.tentative_accel_psd_m2ps3, r_m2);
         let state = cv.state();
         let filter = SlotFilter::Tentative(Box::new(Tentative {
@@ -915,6 +1042,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             let made = match &s.filter {
                 SlotFilter::Tentative(tent) => {
                     let mut f = self.factory.create(&tent.init)?;
+                    f.set_meas_sigma(self.noise.sigma_m());
                     let mut state = f.state();
                     for &(t, z) in &tent.since {
                         state = f.update(t, z);
