@@ -142,13 +142,13 @@ fn list() -> anyhow::Result<()> {
     for name in BUILTIN_NAMES {
         if name == "scale-N" {
             println!(
-                "scale-N     N = 100..10000 vehicles on a square of N x 2500 m^2, 60 s, radar 10 Hz, sigma 0.5 m, P_D 0.95, 1e-5 clutter/m^2/scan"
+                "scale-N       N = 100..10000 vehicles on a square of N x 2500 m^2, 60 s, radar 10 Hz, sigma 0.5 m, P_D 0.95, 1e-5 clutter/m^2/scan"
             );
             continue;
         }
         let scene = builtin::builtin(name)?;
         let what = scene.description.clone().unwrap_or_default();
-        println!("{name:<11} {what}: {}", describe(&scene));
+        println!("{name:<13} {what}: {}", describe(&scene));
     }
     Ok(())
 }

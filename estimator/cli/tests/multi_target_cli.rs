@@ -348,4 +348,27 @@ fn generate_writes_a_scene_that_exports() {
         text.contains("crossing") && text.contains("highway"),
         "{text}"
     );
+    for name in ["intersection", "stop-and-go"] {
+        assert!(text.contains(&format!("{name} ")), "{text}");
+    }
+}
+
+#[test]
+fn the_intersection_scene_exports_detections_and_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let (det, truth) = (dir.path().join("d.csv"), dir.path().join("t.csv"));
+    let o = ok(estimator(&[
+        "traffic",
+        "export",
+        "--scene",
+        "intersection",
+        "--detections",
+        path_str(&det),
+        "--truth",
+        path_str(&truth),
+    ]));
+    assert!(stderr(&o).contains("801 scans"), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&truth).unwrap();
+    assert!(text.starts_with("t,id,x,y,v,psi\n"));
+    assert!(text.lines().count() > 10_000);
 }

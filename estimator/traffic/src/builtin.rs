@@ -4,6 +4,8 @@
 //! |---|---|
 //! | `crossing` | a four-way intersection at the origin, field of view `[-100, 100]^2` m; 12 vehicles, three per approach (straight on, left turn, right turn; right-hand traffic, lanes 1.75 m off the centre line), entering at 0-11 s at 10-13.5 m/s; 30 s; radar 20 Hz, sigma 0.3 m, P_D 0.9, 8 clutter per scan |
 //! | `highway` | a straight road along X, field of view `x in [0, 1000]`, `y in [-5, 15.5]` m; 60 vehicles on 4 lanes at `y = 0, 3.5, 7, 10.5` m (two eastbound at 25 and 30 m/s, two westbound at 30 and 25 m/s, +-0.5 m/s), 15 per lane spread over 1300 m so that vehicles enter and leave, every fifth changing lane once; 40 s; radar 10 Hz, sigma 0.5 m, P_D 0.95, 20 clutter per scan |
+//! | `intersection` | a signalised four-way junction at the origin, field of view `[-150, 150]^2` m: one lane each way, a 46 s two-phase signal with 3 s of amber and all-red, arrivals on every approach until 62 s, queues that stand through the red and start one by one, left and right turns slowed to 3 m/s^2 of lateral acceleration ([`crate::intersection`]); 80 s; radar 10 Hz, sigma 0.5 m, P_D 0.9, 10 clutter per scan |
+//! | `stop-and-go` | three eastbound lanes 3.5 m apart, field of view `x in [0, 600]`, `y in [-3, 10]` m: 112 vehicles crossed by two jam waves travelling upstream at 5 m/s (each vehicle brakes to a standstill twice and starts again one pitch behind the one ahead), four lane changes over 4 s ([`crate::stop_and_go`]); 60 s; radar 10 Hz, sigma 0.5 m, P_D 0.9, 10 clutter per scan |
 //! | `scale-N` | [`scale_scene`]`(N, 10.0, 0)` for `N` in `100..=10000` |
 //!
 //! [`builtin_or_file`] is the one way the binaries resolve a `--scene` argument (a built-in name,
@@ -28,17 +30,25 @@ pub const SCALE_AREA_PER_VEHICLE_M2: f64 = 2_500.0;
 pub const SCALE_DURATION_S: f64 = 60.0;
 
 /// The names [`builtin`] knows (`scale-N` stands for the family).
-pub const BUILTIN_NAMES: [&str; 3] = ["crossing", "highway", "scale-N"];
+pub const BUILTIN_NAMES: [&str; 5] = [
+    "crossing",
+    "highway",
+    "intersection",
+    "stop-and-go",
+    "scale-N",
+];
 
 /// A built-in scene by name (module docs).
 pub fn builtin(name: &str) -> Result<Scene, SceneError> {
     let unknown = || SceneError::UnknownScene {
         name: name.to_string(),
-        available: "crossing, highway, scale-N (N = 100..10000)".into(),
+        available: "crossing, highway, intersection, stop-and-go, scale-N (N = 100..10000)".into(),
     };
     match name {
         "crossing" => crossing(),
         "highway" => highway(),
+        "intersection" => crate::intersection::intersection(),
+        "stop-and-go" => crate::stop_and_go::stop_and_go(),
         _ => {
             let n: usize = name
                 .strip_prefix("scale-")

@@ -1,4 +1,4 @@
-//! Multi-target traffic for issue 10: many vehicles driven by the `vehicle` crate's scenario
+//! Multi-target traffic: many vehicles driven by the `vehicle` crate's scenario
 //! engine, seen by one radar with noise, missed detections and clutter.
 //!
 //! | module | owns |
@@ -7,7 +7,10 @@
 //! | [`fov`] | the radar's field of view: rectangle or range/azimuth sector, containment, area, uniform sampling |
 //! | [`scene_json`] | the `scenes-v1` JSON file format: reading with file/line/field errors, writing |
 //! | [`generate`] | the seeded generator of scenes of any size (random manoeuvres, entries, exits, close passes) |
-//! | [`builtin`] | the built-in scenes `crossing`, `highway` and the scale scenes ([`builtin::scale_scene`]) |
+//! | [`builtin`] | the built-in scenes `crossing`, `highway`, `intersection`, `stop-and-go` and the scale scenes ([`builtin::scale_scene`]) |
+//! | [`intersection`] | the `intersection` scene: a signalised four-way junction with queues and turns |
+//! | [`stop_and_go`] | the `stop-and-go` scene: a three-lane road crossed by moving jam waves |
+//! | `plan` (crate-private) | closed-form longitudinal plans (constant-acceleration pulses) shared by those two |
 //! | [`simulate`] | the streaming scan generator ([`ScanStream`]): detections, clutter, truth rows per scan |
 //! | [`csv_io`] | the detections, truth and tracks CSV formats (readers and writers) |
 //!
@@ -18,9 +21,12 @@ pub mod builtin;
 pub mod csv_io;
 pub mod fov;
 pub mod generate;
+pub mod intersection;
+pub(crate) mod plan;
 pub mod scene;
 pub mod scene_json;
 pub mod simulate;
+pub mod stop_and_go;
 
 pub use fov::FieldOfView;
 pub use scene::{Radar, Scene, SceneError, SceneVehicle};

@@ -217,7 +217,7 @@ fn the_generator_is_deterministic_with_entries_exits_and_close_passes() {
 }
 
 #[test]
-fn builtin_scenes_have_the_issue_parameters() {
+fn builtin_scenes_have_their_radar_parameters() {
     let c = crossing().unwrap();
     assert_eq!(c.vehicles.len(), 12);
     assert_eq!(
@@ -249,6 +249,18 @@ fn builtin_scenes_have_the_issue_parameters() {
     lanes.sort_unstable();
     lanes.dedup();
     assert_eq!(lanes, vec![0, 1, 2, 3]);
+    for (name, radar) in [
+        ("intersection", (10.0, 0.5, 0.9, 10.0)),
+        ("stop-and-go", (10.0, 0.5, 0.9, 10.0)),
+    ] {
+        let s = builtin(name).unwrap();
+        let r = s.radar;
+        assert_eq!(s.name, name);
+        assert_eq!(
+            (r.rate_hz, r.sigma_x_m, r.p_detect, r.clutter_per_scan),
+            radar
+        );
+    }
     let s100 = scale_scene(100, 10.0, 0).unwrap();
     let s400 = scale_scene(400, 10.0, 0).unwrap();
     assert!(
