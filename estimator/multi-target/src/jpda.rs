@@ -79,7 +79,10 @@ pub fn marginals(
         ..Marginals::default()
     };
     let valid = |e: &WeightedEdge| {
-        (e.row as usize) < n_rows && (e.col as usize) < n_cols && e.weight.is_finite() && e.weight > 0.0
+        (e.row as usize) < n_rows
+            && (e.col as usize) < n_cols
+            && e.weight.is_finite()
+            && e.weight > 0.0
     };
     let mut dsu = Dsu::new(n_rows + n_cols);
     for e in edges.iter().filter(|e| valid(e)) {
@@ -294,7 +297,13 @@ mod tests {
 
     #[test]
     fn one_track_is_the_pda_weights() {
-        let m = marginals(1, 2, &[e(0, 0, 3.0), e(0, 1, 1.0)], &[1.0], DEFAULT_MAX_NODES);
+        let m = marginals(
+            1,
+            2,
+            &[e(0, 0, 3.0), e(0, 1, 1.0)],
+            &[1.0],
+            DEFAULT_MAX_NODES,
+        );
         assert!((m.none[0] - 0.2).abs() < 1e-12);
         assert!((m.edge[0] - 0.6).abs() < 1e-12 && (m.edge[1] - 0.2).abs() < 1e-12);
         assert_eq!((m.n_clusters, m.n_approximate), (1, 0));
@@ -303,7 +312,13 @@ mod tests {
     #[test]
     fn two_tracks_sharing_a_detection_exclude_each_other() {
         // Events: (0,0): w0 w1 = 1; (A,0): 4; (0,A): 2; A cannot be taken by both.
-        let m = marginals(2, 1, &[e(0, 0, 4.0), e(1, 0, 2.0)], &[1.0, 1.0], DEFAULT_MAX_NODES);
+        let m = marginals(
+            2,
+            1,
+            &[e(0, 0, 4.0), e(1, 0, 2.0)],
+            &[1.0, 1.0],
+            DEFAULT_MAX_NODES,
+        );
         assert!((m.edge[0] - 4.0 / 7.0).abs() < 1e-12);
         assert!((m.edge[1] - 2.0 / 7.0).abs() < 1e-12);
         assert!((m.none[0] - 3.0 / 7.0).abs() < 1e-12);

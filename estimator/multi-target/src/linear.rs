@@ -204,10 +204,13 @@ impl Gauss4 {
             .iter()
             .zip(weights)
             .fold(Vec4::zeros(), |acc, (g, &w)| acc + g.x * w);
-        let p = parts.iter().zip(weights).fold(Mat4::zeros(), |acc, (g, &w)| {
-            let d = g.x - x;
-            acc + (g.p + d * d.transpose()) * w
-        });
+        let p = parts
+            .iter()
+            .zip(weights)
+            .fold(Mat4::zeros(), |acc, (g, &w)| {
+                let d = g.x - x;
+                acc + (g.p + d * d.transpose()) * w
+            });
         Gauss4 { x, p }
     }
 }

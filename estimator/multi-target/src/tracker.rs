@@ -147,7 +147,9 @@ impl Fov {
     pub fn new(x_min_m: f64, x_max_m: f64, y_min_m: f64, y_max_m: f64) -> Result<Self, String> {
         let all = [x_min_m, x_max_m, y_min_m, y_max_m];
         if !all.iter().all(|v| v.is_finite()) {
-            return Err(format!("the field of view's bounds must be finite, got {all:?}"));
+            return Err(format!(
+                "the field of view's bounds must be finite, got {all:?}"
+            ));
         }
         if !(x_max_m > x_min_m && y_max_m > y_min_m) {
             return Err(format!(
@@ -671,8 +673,22 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         self.predict_all(t_s);
         let mut scan = ScanAssociation::new(self.tracks.len(), dets.len());
         let confirmed_by = self.cfg.association;
-        self.associate(TrackStatus::Confirmed, confirmed_by, &dets, density, &mut scan, &mut stats);
-        self.associate(TrackStatus::Tentative, Association::Gnn, &dets, density, &mut scan, &mut stats);
+        self.associate(
+            TrackStatus::Confirmed,
+            confirmed_by,
+            &dets,
+            density,
+            &mut scan,
+            &mut stats,
+        );
+        self.associate(
+            TrackStatus::Tentative,
+            Association::Gnn,
+            &dets,
+            density,
+            &mut scan,
+            &mut stats,
+        );
         self.update_all(t_s, &dets, density, &scan.outcome);
         self.initiate(t_s, &dets, &scan.claimed, density, &mut stats);
         self.confirm()?;
@@ -746,25 +762,36 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                         row: e.row,
                         col: e.col,
                         weight: sc.p_detect
-                            * (log_likelihood(&row_preds[e.row as usize], &col_dets[e.col as usize], gate)
-                                - rho.ln())
+                            * (log_likelihood(
+                                &row_preds[e.row as usize],
+                                &col_dets[e.col as usize],
+                                gate,
+                            ) - rho.ln())
                             .min(700.0)
                             .exp(),
                     })
                     .collect();
                 let p_gate = 1.0 - (-0.5 * gate.chi2).exp();
                 let none = vec![(1.0 - sc.p_detect * p_gate).max(1e-6); rows.len()];
-                let m = jpda::marginals(rows.len(), cols.len(), &weighted, &none, self.cfg.jpda_max_nodes);
+                let m = jpda::marginals(
+                    rows.len(),
+                    cols.len(),
+                    &weighted,
+                    &none,
+                    self.cfg.jpda_max_nodes,
+                );
                 stats.n_components += m.n_clusters;
                 stats.n_jpda_approximate += m.n_approximate;
-                stats.largest_component_rows = stats.largest_component_rows.max(m.largest_cluster_rows);
+                stats.largest_component_rows =
+                    stats.largest_component_rows.max(m.largest_cluster_rows);
                 scan.take_marginals(&rows, &cols, &weighted, &m, &mut stats.n_assigned);
             }
             _ => {
                 let miss = vec![gate.chi2; rows.len()];
                 let a = assign::solve(rows.len(), cols.len(), &edges, &miss);
                 stats.n_components += a.n_components;
-                stats.largest_component_rows = stats.largest_component_rows.max(a.largest_component_rows);
+                stats.largest_component_rows =
+                    stats.largest_component_rows.max(a.largest_component_rows);
                 for (r, c) in a.row_to_col.iter().enumerate() {
                     if let Some(c) = c {
                         let j = cols[*c as usize];
@@ -779,7 +806,13 @@ impl<Fa: FilterFactory> Tracker<Fa> {
 
     /// Step 4: every track updated with its association (or coasted), its score and its
     /// hit-or-miss history recorded, over `threads` threads.
-    fn update_all(&mut self, t_s: f64, dets: &[Detection], density: Option<f64>, outcome: &[Outcome]) {
+    fn update_all(
+        &mut self,
+        t_s: f64,
+        dets: &[Detection],
+        density: Option<f64>,
+        outcome: &[Outcome],
+    ) {
         let rules = self.cfg.rules;
         let score = self.cfg.score;
         let gate = self.cfg.gate;
@@ -787,7 +820,9 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             match &outcome[i] {
                 Outcome::Hard(j) => {
                     let z = j.map(|j| dets[j as usize]);
-                    if let (Some(sc), Some(rho), TrackStatus::Tentative) = (score, density, s.book.status) {
+                    if let (Some(sc), Some(rho), TrackStatus::Tentative) =
+                        (score, density, s.book.status)
+                    {
                         s.score += match z {
                             Some(z) => sc.hit_increment(rho, log_likelihood(&s.pred, &z, &gate)),
                             None => sc.miss_increment(),
@@ -860,11 +895,17 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 })
                 .collect();
             let edges: Vec<Edge> = gated_pairs(&seed_preds, &left, &seed_gate, self.cfg.threads);
-            let a = assign::solve(self.seeds.len(), left.len(), &edges, &vec![1.0; self.seeds.len()]);
+            let a = assign::solve(
+                self.seeds.len(),
+                left.len(),
+                &edges,
+                &vec![1.0; self.seeds.len()],
+            );
             for (r, c) in a.row_to_col.iter().enumerate() {
                 if let Some(c) = c {
                     paired[*c as usize] = true;
-                    let init = TrackInit::two_point(self.seeds[r], self.seeds_t_s, left[*c as usize], t_s);
+                    let init =
+                        TrackInit::two_point(self.seeds[r], self.seeds_t_s, left[*c as usize], t_s);
                     self.start_track(init, birth_score);
                     stats.n_born += 1;
                 }

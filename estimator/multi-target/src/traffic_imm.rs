@@ -31,7 +31,8 @@ use crate::linear::{cv_transition, white_accel_noise, Gauss4, Mat4};
 pub const N_MODES: usize = 5;
 
 /// The modes, in their order in [`TrafficImm::mode_probabilities`].
-pub const MODE_NAMES: [&str; N_MODES] = ["cruise", "manoeuvre", "turn-left", "turn-right", "stopped"];
+pub const MODE_NAMES: [&str; N_MODES] =
+    ["cruise", "manoeuvre", "turn-left", "turn-right", "stopped"];
 
 const CRUISE: usize = 0;
 const MANOEUVRE: usize = 1;
@@ -104,7 +105,9 @@ impl TrafficMotion {
         if !self.sojourn_s.iter().all(|&s| s.is_finite() && s > 0.0) {
             return bad("sojourn times must be finite and > 0");
         }
-        if !self.entry_weight.iter().all(|&w| nonneg(w)) || self.entry_weight.iter().sum::<f64>() <= 0.0 {
+        if !self.entry_weight.iter().all(|&w| nonneg(w))
+            || self.entry_weight.iter().sum::<f64>() <= 0.0
+        {
             return bad("entry weights must be finite, >= 0 and not all 0");
         }
         let p0: f64 = self.initial_mode_probability.iter().sum();
@@ -120,7 +123,10 @@ impl TrafficMotion {
         let mut m = [[0.0; N_MODES]; N_MODES];
         for (i, row) in m.iter_mut().enumerate() {
             let stay = (-dt_s / self.sojourn_s[i]).exp();
-            let others: f64 = (0..N_MODES).filter(|&j| j != i).map(|j| self.entry_weight[j]).sum();
+            let others: f64 = (0..N_MODES)
+                .filter(|&j| j != i)
+                .map(|j| self.entry_weight[j])
+                .sum();
             for (j, p) in row.iter_mut().enumerate() {
                 *p = if j == i {
                     stay
@@ -149,11 +155,17 @@ impl TrafficMotion {
             ),
             TURN_LEFT | TURN_RIGHT => {
                 let w = if mode == TURN_LEFT { 1.0 } else { -1.0 } * self.turn_rate_rad_s;
-                (turn_transition(w, dt_s), white_accel_noise(self.turn_accel_psd_m2ps3, dt_s))
+                (
+                    turn_transition(w, dt_s),
+                    white_accel_noise(self.turn_accel_psd_m2ps3, dt_s),
+                )
             }
             m => {
                 debug_assert_eq!(m, CRUISE, "a mode index within N_MODES");
-                (cv_transition(dt_s), white_accel_noise(self.cruise_accel_psd_m2ps3, dt_s))
+                (
+                    cv_transition(dt_s),
+                    white_accel_noise(self.cruise_accel_psd_m2ps3, dt_s),
+                )
             }
         }
     }
@@ -245,7 +257,11 @@ impl TrafficImm {
                     *wi = pi[i][j] * self.mu[i] / c[j];
                 }
             }
-            let mixed = if c[j] > 0.0 { Gauss4::mixture(&self.modes, &w) } else { self.combined };
+            let mixed = if c[j] > 0.0 {
+                Gauss4::mixture(&self.modes, &w)
+            } else {
+                self.combined
+            };
             let (f, q) = self.motion.model(j, dt);
             *out = mixed.predicted(&f, &q);
         }
@@ -265,7 +281,8 @@ impl TrafficImm {
             for (j, g) in p.modes.iter_mut().enumerate() {
                 let mut lik = weight_none / total;
                 for (h, llc) in hyps.iter().zip(&ll_combined) {
-                    if let (Some(llj), Some(llc)) = (g.log_likelihood(&h.detection, self.r_m2), llc) {
+                    if let (Some(llj), Some(llc)) = (g.log_likelihood(&h.detection, self.r_m2), llc)
+                    {
                         lik += h.weight / total * (llj - llc).min(50.0).exp();
                     }
                 }
@@ -361,7 +378,11 @@ impl FilterFactory for TrafficImmFactory {
     type Filter = TrafficImm;
     fn create(&self, init: &TrackInit) -> Result<TrafficImm, FilterError> {
         self.motion.validate()?;
-        Ok(TrafficImm::new(init, self.motion, self.meas_sigma_m * self.meas_sigma_m))
+        Ok(TrafficImm::new(
+            init,
+            self.motion,
+            self.meas_sigma_m * self.meas_sigma_m,
+        ))
     }
 }
 
@@ -370,7 +391,12 @@ mod tests {
     use super::*;
 
     fn start(v_mps: f64, dt: f64) -> TrackInit {
-        TrackInit::two_point(Detection::new(0.0, 0.0), 0.0, Detection::new(v_mps * dt, 0.0), dt)
+        TrackInit::two_point(
+            Detection::new(0.0, 0.0),
+            0.0,
+            Detection::new(v_mps * dt, 0.0),
+            dt,
+        )
     }
 
     #[test]
@@ -379,7 +405,10 @@ mod tests {
         assert!(m.validate().is_ok());
         for dt in [0.0, 0.01, 0.1, 1.0, 100.0] {
             for row in m.transition_matrix(dt) {
-                assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-12, "dt {dt}: {row:?}");
+                assert!(
+                    (row.iter().sum::<f64>() - 1.0).abs() < 1e-12,
+                    "dt {dt}: {row:?}"
+                );
                 assert!(row.iter().all(|&p| (0.0..=1.0).contains(&p)));
             }
         }
@@ -392,7 +421,10 @@ mod tests {
         let f = turn_transition(w, std::f64::consts::FRAC_PI_2 / w);
         let x = f * crate::linear::Vec4::new(0.0, 0.0, 10.0, 0.0);
         // Radius 20 m: ends at (20, 20) heading +y.
-        assert!((x[0] - 20.0).abs() < 1e-9 && (x[1] - 20.0).abs() < 1e-9, "{x:?}");
+        assert!(
+            (x[0] - 20.0).abs() < 1e-9 && (x[1] - 20.0).abs() < 1e-9,
+            "{x:?}"
+        );
         assert!(x[2].abs() < 1e-9 && (x[3] - 10.0).abs() < 1e-9);
     }
 
