@@ -13,12 +13,14 @@
 //! | `plan` (crate-private) | closed-form longitudinal plans (constant-acceleration pulses) shared by those two |
 //! | [`simulate`] | the streaming scan generator ([`ScanStream`]): detections, clutter, truth rows per scan |
 //! | [`csv_io`] | the detections, truth and tracks CSV formats (readers and writers) |
+//! | [`fcd`] | traffic from the SUMO simulator: its FCD output read into trajectories, seen by the same radar |
 //!
 //! Nothing here knows about trackers: the `multi-target` crate consumes [`simulate::Scan`]s (or the
 //! detections CSV) and its tracks are written with [`csv_io::TracksWriter`].
 
 pub mod builtin;
 pub mod csv_io;
+pub mod fcd;
 pub mod fov;
 pub mod generate;
 pub mod intersection;
@@ -30,4 +32,4 @@ pub mod stop_and_go;
 
 pub use fov::FieldOfView;
 pub use scene::{Radar, Scene, SceneError, SceneVehicle};
-pub use simulate::{Detection, Scan, ScanStream, TruthRow};
+pub use simulate::{Detection, RadarSampler, Scan, ScanStream, TruthRow};

@@ -248,7 +248,8 @@ pub fn entry_step(t_enter_s: f64, dt_s: f64) -> u64 {
     (t_enter_s / dt_s - 1e-9).ceil().max(0.0) as u64
 }
 
-fn validate_radar(r: &Radar, file: &str) -> Result<(), SceneError> {
+/// Checks a radar's bounds (module docs); `file` names the origin in errors.
+pub(crate) fn validate_radar(r: &Radar, file: &str) -> Result<(), SceneError> {
     let err = |field: &str, message: String| Err(SceneError::invalid(file, field, message));
     if let Some((f, m)) = r.fov.invalid() {
         return err(&format!("radar.fov.{}.{f}", r.fov.kind()), m);

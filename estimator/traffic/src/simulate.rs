@@ -18,6 +18,9 @@
 //! A detection's noisy position may fall just outside the field of view; it is kept (the radar
 //! reports what it measured).
 //!
+//! Steps 2-4 are [`RadarSampler`], which any source of truth can drive (the SUMO import,
+//! [`crate::fcd`], does); the same truth rows and seed give the same scans whoever drives it.
+//!
 //! Cost, measured with `cargo run --release -p traffic --example stream_speed` (scale scene of
 //! 10 000 vehicles, 10 Hz, 60 s, 250 clutter per scan, on the project's 2-core VM): 8.6 ms per
 //! scan on average, 22 ms at worst, against the 100 ms period (11.6x faster than real time),
@@ -30,7 +33,7 @@ use rand_distr::{Distribution, Poisson, StandardNormal};
 use vehicle::scenario::TruthStepper;
 use vehicle::State;
 
-use crate::scene::{Scene, SceneError};
+use crate::scene::{Radar, Scene, SceneError};
 
 /// One radar detection (a measured position).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,11 +76,93 @@ struct Active {
     state: State,
 }
 
+/// The radar's part of each scan (steps 2-4 of the module docs): detections with noise and
+/// misses, uniform clutter, the shuffle; one `ChaCha8Rng` stream for all scans.
+pub struct RadarSampler {
+    radar: Radar,
+    rng: ChaCha8Rng,
+    clutter: Option<Poisson<f64>>,
+}
+
+impl RadarSampler {
+    /// A sampler for `radar` (validated here; `origin` names it in errors) with the seed.
+    pub fn new(radar: Radar, seed: u64, origin: &str) -> Result<Self, SceneError> {
+        crate::scene::validate_radar(&radar, origin)?;
+        let lambda = radar.clutter_per_scan;
+        let clutter = if lambda > 0.0 {
+            Some(Poisson::new(lambda).map_err(|e| {
+                SceneError::invalid(origin, "radar.clutter_per_scan", e.to_string())
+            })?)
+        } else {
+            None
+        };
+        Ok(Self {
+            radar,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            clutter,
+        })
+    }
+
+    pub fn radar(&self) -> &Radar {
+        &self.radar
+    }
+
+    /// Scan `k` at `t_s` of the vehicles `present` (in id order; those outside the field of view
+    /// are left out of the truth and never detected).
+    pub fn scan(&mut self, k: u64, t_s: f64, present: impl IntoIterator<Item = TruthRow>) -> Scan {
+        let radar = self.radar;
+        let mut scan = Scan {
+            k,
+            t_s,
+            ..Scan::default()
+        };
+        for row in present {
+            let s = row.state;
+            if !radar.fov.contains(s.x_m, s.y_m) {
+                continue;
+            }
+            scan.truth.push(row);
+            if self.rng.random::<f64>() < radar.p_detect {
+                let n1: f64 = StandardNormal.sample(&mut self.rng);
+                let n2: f64 = StandardNormal.sample(&mut self.rng);
+                scan.detections.push(Detection {
+                    x_m: s.x_m + radar.sigma_x_m * n1,
+                    y_m: s.y_m + radar.sigma_y_m * n2,
+                });
+                scan.detection_sources.push(Some(row.id));
+            }
+        }
+        self.add_clutter(&mut scan);
+        // Fisher-Yates on an index permutation keeps detections and sources together.
+        let mut order: Vec<usize> = (0..scan.detections.len()).collect();
+        order.shuffle(&mut self.rng);
+        scan.detections = order.iter().map(|&i| scan.detections[i]).collect();
+        scan.detection_sources = order.iter().map(|&i| scan.detection_sources[i]).collect();
+        scan
+    }
+
+    /// Step 3: a Poisson number of clutter detections, uniform over the field of view.
+    fn add_clutter(&mut self, scan: &mut Scan) {
+        let Some(p) = &self.clutter else {
+            return;
+        };
+        // The mean is bounded by validation; the cap bounds a (vanishingly unlikely) tail.
+        let n = p
+            .sample(&mut self.rng)
+            .min(10.0 * crate::scene::MAX_CLUTTER_PER_SCAN) as usize;
+        scan.detections.reserve(n);
+        for _ in 0..n {
+            let (x_m, y_m) = self.radar.fov.sample_uniform(&mut self.rng);
+            scan.detections.push(Detection { x_m, y_m });
+            scan.detection_sources.push(None);
+        }
+    }
+}
+
 /// The scans of a scene, one per radar period (module docs).
 pub struct ScanStream {
     scene: Scene,
-    rng: ChaCha8Rng,
-    clutter: Option<Poisson<f64>>,
+    sampler: RadarSampler,
     dt_s: f64,
     steps_per_scan: u64,
     n_scans: u64,
@@ -100,17 +185,8 @@ impl ScanStream {
             .map(|(i, v)| (scene.entry_step(v), i))
             .collect();
         pending.sort_unstable_by(|a, b| b.cmp(a));
-        let lambda = scene.radar.clutter_per_scan;
-        let clutter = if lambda > 0.0 {
-            Some(Poisson::new(lambda).map_err(|e| {
-                SceneError::invalid(&scene.origin, "radar.clutter_per_scan", e.to_string())
-            })?)
-        } else {
-            None
-        };
         Ok(Self {
-            rng: ChaCha8Rng::seed_from_u64(seed),
-            clutter,
+            sampler: RadarSampler::new(scene.radar, seed, &scene.origin)?,
             dt_s,
             steps_per_scan: scene.truth_steps_per_scan(),
             n_scans: scene.n_scans(),
@@ -192,46 +268,13 @@ impl ScanStream {
             self.k = self.n_scans;
             return Some(Err(e));
         }
-        let radar = self.scene.radar;
-        let mut scan = Scan {
-            k,
-            t_s: self.scene.scan_time_s(k),
-            ..Scan::default()
-        };
         self.active.sort_unstable_by_key(|a| a.id);
-        for a in &self.active {
-            let s = a.state;
-            if !radar.fov.contains(s.x_m, s.y_m) {
-                continue;
-            }
-            scan.truth.push(TruthRow { id: a.id, state: s });
-            if self.rng.random::<f64>() < radar.p_detect {
-                let n1: f64 = StandardNormal.sample(&mut self.rng);
-                let n2: f64 = StandardNormal.sample(&mut self.rng);
-                scan.detections.push(Detection {
-                    x_m: s.x_m + radar.sigma_x_m * n1,
-                    y_m: s.y_m + radar.sigma_y_m * n2,
-                });
-                scan.detection_sources.push(Some(a.id));
-            }
-        }
-        if let Some(p) = &self.clutter {
-            // The mean is bounded by validation; the cap bounds a (vanishingly unlikely) tail.
-            let n = p
-                .sample(&mut self.rng)
-                .min(10.0 * crate::scene::MAX_CLUTTER_PER_SCAN) as usize;
-            scan.detections.reserve(n);
-            for _ in 0..n {
-                let (x_m, y_m) = radar.fov.sample_uniform(&mut self.rng);
-                scan.detections.push(Detection { x_m, y_m });
-                scan.detection_sources.push(None);
-            }
-        }
-        // Fisher-Yates on an index permutation keeps detections and sources together.
-        let mut order: Vec<usize> = (0..scan.detections.len()).collect();
-        order.shuffle(&mut self.rng);
-        scan.detections = order.iter().map(|&i| scan.detections[i]).collect();
-        scan.detection_sources = order.iter().map(|&i| scan.detection_sources[i]).collect();
+        let t_s = self.scene.scan_time_s(k);
+        let present = self.active.iter().map(|a| TruthRow {
+            id: a.id,
+            state: a.state,
+        });
+        let scan = self.sampler.scan(k, t_s, present);
         Some(Ok(scan))
     }
 }
