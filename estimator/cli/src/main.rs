@@ -74,6 +74,7 @@ fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
         || cause.is::<estimator_core::estimate::UnknownAlgo>()
         || cause.is::<traffic::SceneError>()
         || cause.is::<traffic::csv_io::CsvError>()
+        || cause.is::<traffic::fcd::FcdError>()
         || cause.is::<multi_target::adapter::AdapterError>()
         || cause.is::<multi_target::TrackerError>()
 }

@@ -6,6 +6,10 @@
 //! * `export --scene S --detections F --truth G [--seed K]`: runs the scan simulator
 //!   ([`traffic::simulate`]) over a built-in scene or a scene file and writes the detections and
 //!   truth CSVs ([`traffic::csv_io`]). Both files appear only when the whole run succeeded.
+//! * `import-fcd --fcd FILE.xml --detections F --truth G [--rate-hz R] [--meas-sigma-m S]
+//!   [--p-detect P] [--clutter-per-scan L] [--fov X0,X1,Y0,Y1] [--seed K]`: traffic from the
+//!   SUMO simulator's FCD output ([`traffic::fcd`]) seen by the same radar sampling as `export`,
+//!   written as the same two CSVs, with the same all-or-nothing rule.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -16,8 +20,10 @@ use cli_support::exit::BadInput;
 use cli_support::shutdown;
 use traffic::builtin::{self, BUILTIN_NAMES};
 use traffic::csv_io::ScanWriter;
+use traffic::fcd::{read_fcd, FcdOptions, FcdRadar, FcdScans};
+use traffic::fov::{FieldOfView, Rectangle};
 use traffic::generate::{generate_scene, GenerateParams};
-use traffic::{ScanStream, Scene};
+use traffic::{Scan, ScanStream, Scene};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -33,6 +39,8 @@ enum TrafficCommand {
     List,
     /// Simulate the radar over a scene and write its detections and truth CSVs.
     Export(ExportArgs),
+    /// Read SUMO FCD output, simulate the radar over it and write detections and truth CSVs.
+    ImportFcd(ImportFcdArgs),
 }
 
 /// Width and height of an area, "W,H" in metres.
@@ -93,11 +101,69 @@ pub struct ExportArgs {
     seed: u64,
 }
 
+#[derive(clap::Args)]
+pub struct ImportFcdArgs {
+    /// SUMO floating-car-data XML (`sumo --fcd-output`): front bumper x, y, angle, speed.
+    #[arg(long)]
+    fcd: PathBuf,
+    /// Where to write the detections CSV (t,x_meas,y_meas).
+    #[arg(long)]
+    detections: PathBuf,
+    /// Where to write the truth CSV (t,id,x,y,v,psi; ids 1, 2, ... by first appearance).
+    #[arg(long)]
+    truth: PathBuf,
+    /// Radar scans per second (scan k at t = k / rate in the FCD's time).
+    #[arg(long, default_value_t = 10.0)]
+    rate_hz: f64,
+    /// Per-axis position noise sigma of a detection, metres.
+    #[arg(long, default_value_t = 0.5)]
+    meas_sigma_m: f64,
+    /// Probability that a vehicle in view is detected in a scan.
+    #[arg(long, default_value_t = 0.9)]
+    p_detect: f64,
+    /// Mean number of false detections per scan, uniform over the field of view.
+    #[arg(long, default_value_t = 10.0)]
+    clutter_per_scan: f64,
+    /// The radar's field of view XMIN,XMAX,YMIN,YMAX in metres (default: the bounding box of
+    /// the vehicles' centres, widened to whole metres).
+    #[arg(long, allow_hyphen_values = true)]
+    fov: Option<multi_target::tracker::Fov>,
+    /// Seed of the radar noise, misses and clutter.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// First scan time, seconds of FCD time (default: the first timestep).
+    #[arg(long)]
+    begin_s: Option<f64>,
+    /// Last scan time, seconds of FCD time (default: the last timestep).
+    #[arg(long)]
+    end_s: Option<f64>,
+    /// Length of a vehicle whose FCD row has no `length` and whose type has no --type-length,
+    /// metres (SUMO's default car is 5 m).
+    #[arg(long, default_value_t = traffic::fcd::DEFAULT_LENGTH_M)]
+    default_length_m: f64,
+    /// The length of a SUMO vehicle type, TYPE=METRES (repeatable).
+    #[arg(long, value_parser = parse_type_length)]
+    type_length: Vec<(String, f64)>,
+}
+
+/// `TYPE=METRES`.
+fn parse_type_length(text: &str) -> Result<(String, f64), String> {
+    let (name, len) = text
+        .split_once('=')
+        .ok_or_else(|| format!("expected TYPE=METRES, got '{text}'"))?;
+    let len: f64 = len
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{len}' is not a number (in '{text}')"))?;
+    Ok((name.trim().to_string(), len))
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         TrafficCommand::Generate(a) => generate(a),
         TrafficCommand::List => list(),
         TrafficCommand::Export(a) => export(a),
+        TrafficCommand::ImportFcd(a) => import_fcd(a),
     }
 }
 
@@ -177,36 +243,167 @@ fn export(a: ExportArgs) -> anyhow::Result<()> {
     check_output(&a.truth, &inputs)?;
     let name = scene.name.clone();
     let desc = describe(&scene);
-    let dets_file = AtomicFile::create_checked(&a.detections, &inputs)
-        .with_context(|| format!("creating {}", a.detections.display()))?;
-    let truth_file = AtomicFile::create_checked(&a.truth, &inputs)
-        .with_context(|| format!("creating {}", a.truth.display()))?;
-    let mut dets = ScanWriter::detections(dets_file, &a.detections.display().to_string())?;
-    let mut truth = ScanWriter::truth(truth_file, &a.truth.display().to_string())?;
-    let (mut n_scans, mut n_dets, mut n_truth) = (0u64, 0u64, 0u64);
-    for scan in ScanStream::new(scene, a.seed)? {
-        if n_scans % 64 == 0 {
+    let counts = write_scans(
+        ScanStream::new(scene, a.seed)?,
+        &a.detections,
+        &a.truth,
+        &inputs,
+    )?;
+    eprintln!(
+        "{name} ({desc}), seed {}: {} scans, {} detections -> {}, {} truth rows -> {}",
+        a.seed,
+        counts.scans,
+        counts.detections,
+        a.detections.display(),
+        counts.truth_rows,
+        a.truth.display()
+    );
+    Ok(())
+}
+
+/// What [`write_scans`] wrote.
+struct Counts {
+    scans: u64,
+    detections: u64,
+    truth_rows: u64,
+}
+
+/// Writes every scan to the detections and truth CSVs; both files appear (renamed from
+/// temporary files) only when every scan is written.
+fn write_scans<E>(
+    scans: impl Iterator<Item = Result<Scan, E>>,
+    det_path: &Path,
+    truth_path: &Path,
+    inputs: &[&Path],
+) -> anyhow::Result<Counts>
+where
+    anyhow::Error: From<E>,
+{
+    let dets_file = AtomicFile::create_checked(det_path, inputs)
+        .with_context(|| format!("creating {}", det_path.display()))?;
+    let truth_file = AtomicFile::create_checked(truth_path, inputs)
+        .with_context(|| format!("creating {}", truth_path.display()))?;
+    let mut dets = ScanWriter::detections(dets_file, &det_path.display().to_string())?;
+    let mut truth = ScanWriter::truth(truth_file, &truth_path.display().to_string())?;
+    let mut n = Counts {
+        scans: 0,
+        detections: 0,
+        truth_rows: 0,
+    };
+    for scan in scans {
+        if n.scans % 64 == 0 {
             shutdown::check()?;
         }
         let scan = scan?;
         dets.write_detections(scan.t_s, &scan.detections)?;
         truth.write_truth(scan.t_s, &scan.truth)?;
-        n_scans += 1;
-        n_dets += scan.detections.len() as u64;
-        n_truth += scan.truth.len() as u64;
+        n.scans += 1;
+        n.detections += scan.detections.len() as u64;
+        n.truth_rows += scan.truth.len() as u64;
     }
     dets.into_inner()?
         .commit()
-        .with_context(|| format!("writing {}", a.detections.display()))?;
+        .with_context(|| format!("writing {}", det_path.display()))?;
     truth
         .into_inner()?
         .commit()
-        .with_context(|| format!("writing {}", a.truth.display()))?;
+        .with_context(|| format!("writing {}", truth_path.display()))?;
+    Ok(n)
+}
+
+/// The radar flags of `import-fcd`, checked with the flags' names.
+fn fcd_radar(a: &ImportFcdArgs) -> anyhow::Result<FcdRadar> {
+    let bad = |m: String| Err(BadInput(m).into());
+    if !(a.rate_hz.is_finite() && a.rate_hz > 0.0 && a.rate_hz <= 1000.0) {
+        return bad(format!("--rate-hz must be in (0, 1000], got {}", a.rate_hz));
+    }
+    if !(a.meas_sigma_m.is_finite() && a.meas_sigma_m >= 0.0) {
+        return bad(format!(
+            "--meas-sigma-m must be finite and >= 0, got {}",
+            a.meas_sigma_m
+        ));
+    }
+    if !(0.0..=1.0).contains(&a.p_detect) {
+        return bad(format!("--p-detect must be in [0, 1], got {}", a.p_detect));
+    }
+    if !(a.clutter_per_scan.is_finite() && a.clutter_per_scan >= 0.0) {
+        return bad(format!(
+            "--clutter-per-scan must be finite and >= 0, got {}",
+            a.clutter_per_scan
+        ));
+    }
+    Ok(FcdRadar {
+        rate_hz: a.rate_hz,
+        sigma_m: a.meas_sigma_m,
+        p_detect: a.p_detect,
+        clutter_per_scan: a.clutter_per_scan,
+        fov: a.fov.map(|f| {
+            FieldOfView::Rectangle(Rectangle {
+                x_min_m: f.x_min_m,
+                x_max_m: f.x_max_m,
+                y_min_m: f.y_min_m,
+                y_max_m: f.y_max_m,
+            })
+        }),
+        seed: a.seed,
+        begin_s: a.begin_s,
+        end_s: a.end_s,
+    })
+}
+
+fn import_fcd(a: ImportFcdArgs) -> anyhow::Result<()> {
+    if a.detections == a.truth {
+        return Err(BadInput(format!(
+            "--detections and --truth are the same file '{}'",
+            a.detections.display()
+        ))
+        .into());
+    }
+    let radar = fcd_radar(&a)?;
+    let inputs = [a.fcd.as_path()];
+    check_output(&a.detections, &inputs)?;
+    check_output(&a.truth, &inputs)?;
+    let opts = FcdOptions {
+        default_length_m: a.default_length_m,
+        type_lengths: a.type_length.clone(),
+    };
+    let traffic = read_fcd(&a.fcd, &opts)?;
+    let (n_vehicles, n_steps) = (traffic.trajectories.len(), traffic.n_timesteps);
+    let (t0, t1) = (traffic.t_first_s, traffic.t_last_s);
+    let scans = FcdScans::new(traffic, &radar)?;
+    let fov = scans.radar().fov;
+    let counts = write_scans(
+        scans.map(Ok::<_, anyhow::Error>),
+        &a.detections,
+        &a.truth,
+        &inputs,
+    )?;
     eprintln!(
-        "{name} ({desc}), seed {}: {n_scans} scans, {n_dets} detections -> {}, {n_truth} truth rows -> {}",
+        "{}: {n_vehicles} vehicles, {n_steps} timesteps from {t0} to {t1} s; radar {} Hz, sigma \
+         {} m, P_D {}, {} clutter/scan, fov {}, seed {}: {} scans, {} detections -> {}, {} truth \
+         rows -> {}",
+        a.fcd.display(),
+        a.rate_hz,
+        a.meas_sigma_m,
+        a.p_detect,
+        a.clutter_per_scan,
+        describe_fov(&fov),
         a.seed,
+        counts.scans,
+        counts.detections,
         a.detections.display(),
+        counts.truth_rows,
         a.truth.display()
     );
     Ok(())
+}
+
+/// `X0,X1,Y0,Y1` of a rectangle (the `--fov` syntax), or the field of view's kind.
+fn describe_fov(fov: &FieldOfView) -> String {
+    match fov {
+        FieldOfView::Rectangle(r) => {
+            format!("{},{},{},{}", r.x_min_m, r.x_max_m, r.y_min_m, r.y_max_m)
+        }
+        other => other.kind().to_string(),
+    }
 }

@@ -372,3 +372,89 @@ fn the_intersection_scene_exports_detections_and_truth() {
     assert!(text.starts_with("t,id,x,y,v,psi\n"));
     assert!(text.lines().count() > 10_000);
 }
+
+/// A two-vehicle FCD file of `steps` timesteps 0.1 s apart: one driving north at 10 m/s, one
+/// east at 5 m/s.
+fn fcd_text(steps: usize) -> String {
+    let mut s = String::from("<?xml version=\"1.0\"?>\n<fcd-export>\n");
+    for k in 0..steps {
+        let t = k as f64 * 0.1;
+        s += &format!("  <timestep time=\"{t:.2}\">\n");
+        s += &format!(
+            "    <vehicle id=\"n\" x=\"10.0\" y=\"{:.3}\" angle=\"0.0\" type=\"car\" speed=\"10.0\"/>\n",
+            10.0 + 10.0 * t
+        );
+        s += &format!(
+            "    <vehicle id=\"e\" x=\"{:.3}\" y=\"30.0\" angle=\"90.0\" type=\"car\" speed=\"5.0\"/>\n",
+            5.0 * t
+        );
+        s += "  </timestep>\n";
+    }
+    s + "</fcd-export>\n"
+}
+
+#[test]
+fn import_fcd_writes_detections_and_truth_and_refuses_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let fcd = dir.path().join("fcd.xml");
+    std::fs::write(&fcd, fcd_text(21)).unwrap();
+    let (det, truth) = (dir.path().join("d.csv"), dir.path().join("t.csv"));
+    let args = |fcd: &Path, extra: &[&str]| {
+        let mut v = vec![
+            "traffic".to_string(),
+            "import-fcd".into(),
+            "--fcd".into(),
+            path_str(fcd).into(),
+            "--detections".into(),
+            path_str(&det).into(),
+            "--truth".into(),
+            path_str(&truth).into(),
+        ];
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let run = |a: Vec<String>| estimator(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let o = ok(run(args(
+        &fcd,
+        &["--fov", "-10,50,0,60", "--p-detect", "1"],
+    )));
+    assert!(
+        stderr(&o).contains("2 vehicles, 21 timesteps"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(stderr(&o).contains("21 scans"), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&truth).unwrap();
+    let first: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+    // Vehicle 1 heads north (psi = pi/2), its centre 2.5 m behind the bumper.
+    assert_eq!(&first[..4], &["0.0", "1", "10.0", "7.5"]);
+    let psi: f64 = first[5].parse().unwrap();
+    assert!((psi - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    assert_eq!(text.lines().count(), 1 + 2 * 21);
+    std::fs::remove_file(&det).unwrap();
+    std::fs::remove_file(&truth).unwrap();
+    // A bad attribute: exit 2 naming the file, line and attribute; nothing written.
+    let bad = dir.path().join("bad.xml");
+    std::fs::write(&bad, fcd_text(3).replace("y=\"30.0\"", "y=\"3O\"")).unwrap();
+    let o = run(args(&bad, &[]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("bad.xml:5: <vehicle> attribute `y`: not a number: '3O'"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!det.exists() && !truth.exists());
+    for flags in [
+        &["--p-detect", "1.5"][..],
+        &["--rate-hz", "0"],
+        &["--fov", "1,0,0,1"],
+        &["--begin-s", "99"],
+        &["--type-length", "car"],
+    ] {
+        let o = run(args(&fcd, flags));
+        assert_eq!(o.status.code(), Some(2), "{flags:?}: {}", stderr(&o));
+        assert!(!det.exists() && !truth.exists(), "{flags:?}");
+    }
+    let o = run(args(&dir.path().join("none.xml"), &[]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
