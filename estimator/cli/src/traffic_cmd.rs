@@ -291,7 +291,7 @@ where
         truth_rows: 0,
     };
     for scan in scans {
-        if n.scans % 64 == 0 {
+        if n.scans.is_multiple_of(64) {
             shutdown::check()?;
         }
         let scan = scan?;

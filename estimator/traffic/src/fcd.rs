@@ -79,7 +79,7 @@ pub enum FcdError {
     Attribute {
         file: String,
         line: u64,
-        element: String,
+        element: &'static str,
         attribute: String,
         text: String,
         message: String,
@@ -88,7 +88,7 @@ pub enum FcdError {
     MissingAttribute {
         file: String,
         line: u64,
-        element: String,
+        element: &'static str,
         attribute: String,
     },
     /// A `<vehicle>` outside a `<timestep>`, a timestep not after the previous one, a vehicle
@@ -285,7 +285,7 @@ fn check_options(opts: &FcdOptions) -> Result<(), FcdError> {
 /// The value of an attribute, unescaped, if present.
 fn attribute(
     e: &BytesStart<'_>,
-    element: &str,
+    element: &'static str,
     name: &str,
     at: &mut Cursor<'_>,
     line: u64,
@@ -302,7 +302,7 @@ fn attribute(
                     .map_err(|err| FcdError::Attribute {
                         file: at.file.to_string(),
                         line,
-                        element: element.to_string(),
+                        element,
                         attribute: name.to_string(),
                         text: a.value.to_string(),
                         message: err.to_string(),
@@ -316,7 +316,7 @@ fn attribute(
 /// A required attribute.
 fn required(
     e: &BytesStart<'_>,
-    element: &str,
+    element: &'static str,
     name: &str,
     at: &mut Cursor<'_>,
     line: u64,
@@ -324,7 +324,7 @@ fn required(
     attribute(e, element, name, at, line)?.ok_or_else(|| FcdError::MissingAttribute {
         file: at.file.to_string(),
         line,
-        element: element.to_string(),
+        element,
         attribute: name.to_string(),
     })
 }
@@ -332,7 +332,7 @@ fn required(
 /// A finite number.
 fn parse_number(
     text: &str,
-    element: &str,
+    element: &'static str,
     name: &str,
     at: &Cursor<'_>,
     line: u64,
@@ -342,7 +342,7 @@ fn parse_number(
         other => Err(FcdError::Attribute {
             file: at.file.to_string(),
             line,
-            element: element.to_string(),
+            element,
             attribute: name.to_string(),
             text: text.to_string(),
             message: if other.is_ok() {
@@ -357,7 +357,7 @@ fn parse_number(
 /// A required finite number.
 fn number(
     e: &BytesStart<'_>,
-    element: &str,
+    element: &'static str,
     name: &str,
     at: &mut Cursor<'_>,
     line: u64,
@@ -375,7 +375,7 @@ fn vehicle_row(e: &BytesStart<'_>, at: &mut Cursor<'_>, line: u64) -> Result<Veh
                 return Err(FcdError::Attribute {
                     file: at.file.to_string(),
                     line,
-                    element: el.into(),
+                    element: el,
                     attribute: "length".into(),
                     text,
                     message: "must be > 0".into(),

@@ -10,9 +10,11 @@ use traffic::{ScanStream, Scene};
 
 /// Truth of every vehicle at every scan it is inside the field of view: id -> (k, x, y, v, psi).
 type Tracks = HashMap<u64, Vec<(u64, [f64; 4])>>;
+/// Every scan's truth rows: (id, x, y, v, psi).
+type Scans = Vec<Vec<(u64, [f64; 4])>>;
 
 /// Every scan's truth rows, and the tracks.
-fn truth_of(scene: &Scene) -> (Vec<Vec<(u64, [f64; 4])>>, Tracks) {
+fn truth_of(scene: &Scene) -> (Scans, Tracks) {
     let mut scans = Vec::new();
     let mut tracks: Tracks = HashMap::new();
     for scan in ScanStream::new(scene.clone(), 1).unwrap() {
