@@ -271,7 +271,9 @@ pub enum AlgoFactory {
     Estimator(EstimatorFactory),
 }
 
-/// The filter an [`AlgoFactory`] makes.
+/// The filter an [`AlgoFactory`] makes, owned in place by its track (the IMM variant is about
+/// 1.2 kB, the other about 150 B; not boxed, as before).
+#[allow(clippy::large_enum_variant)]
 pub enum AlgoFilter {
     TrafficImm(TrafficImm),
     Estimator(EstimatorFilter),

@@ -180,7 +180,8 @@ impl Cluster {
             nodes: 0,
             max_nodes,
         };
-        if !e.visit(0, 1.0) || !(e.total > 0.0) {
+        // A total that is not > 0 (0 or NaN) has no normalised marginals.
+        if !e.visit(0, 1.0) || e.total.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
         let t = e.total;

@@ -464,9 +464,9 @@ mod tests {
         let mut g = f.clone();
         g.update(10.0, None);
         let pi = TrafficMotion::default().transition_matrix(0.1);
-        for j in 0..N_MODES {
+        for (j, mu_j) in g.mode_probabilities().iter().enumerate() {
             let c: f64 = (0..N_MODES).map(|i| pi[i][j] * before[i]).sum();
-            assert!((g.mode_probabilities()[j] - c).abs() < 1e-6);
+            assert!((mu_j - c).abs() < 1e-6);
         }
     }
 

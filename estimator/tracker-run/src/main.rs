@@ -202,9 +202,10 @@ mod tests {
         }
         let radar = radar_model(&args(&[])).unwrap();
         assert!(multi_target::adapter::build_tracker(&TrackerChoice::default(), &radar, 1).is_ok());
-        let err = Args::try_parse_from(["tracker-run", "--algo", "ycoo", "--run-id", "r"])
-            .err()
-            .expect("ycoo refused");
+        let Err(err) = Args::try_parse_from(["tracker-run", "--algo", "ycoo", "--run-id", "r"])
+        else {
+            panic!("ycoo refused");
+        };
         assert!(err.to_string().contains("cannot start tracks"), "{err}");
         for bad in [&["--fov", "0,0,0,1"][..], &["--association", "mht"]] {
             let mut v = vec!["tracker-run", "--run-id", "r"];
