@@ -23,6 +23,8 @@ Subcommands (bench/peers/stonesoup.sh drives them):
               mixture-reduced mean (Track.state after the tracker's gm_reduce_single). The
               initiator's gate is chi2 99 %. Grid: q {0.5, 2, 8} x min_points {2, 3} x deleter
               {3, 5} (12 configurations); single: q 2, min 3, del 5.
+        small (either association): q {0.5, 2} x min_points 3 x deleter {3, 5} at the gate above
+              (4 configurations), for scenes too long for the full grid.
       q is ConstantVelocity's noise_diff_coeff (m^2/s^3); the deleter drops a track after
       time_steps_since_update scans without an update. Every configuration writes D/<config>.csv
       in our tracks format (t,track_id,x,y,v,psi: every track the tracker holds after each scan)
@@ -169,7 +171,10 @@ GATE_PROB = {"99": 0.99, "99.9": 0.999}
 
 def grid(association, kind):
     """The configurations of one association's grid (module docs), as dicts."""
-    if association == "gnn":
+    if kind == "small":
+        gate = "99.9" if association == "gnn" else "99"
+        points = [(q, gate, 3, d) for q in (0.5, 2.0) for d in (3, 5)]
+    elif association == "gnn":
         points = [(2.0, "99.9", 3, 5)] if kind == "single" else [
             (q, g, m, d) for q in (0.5, 2.0, 8.0) for g in ("99", "99.9") for m in (2, 3)
             for d in (3, 5)]
@@ -508,7 +513,7 @@ def main():
                    help="jpda: PDAHypothesiser prob_detect (the scene's P_D)")
     t.add_argument("--clutter-density", type=positive,
                    help="jpda: PDAHypothesiser clutter_spatial_density, 1/m^2 per scan")
-    t.add_argument("--grid", choices=["default", "single"], default="default",
+    t.add_argument("--grid", choices=["default", "small", "single"], default="default",
                    help="the tuning grid (gnn 24, jpda 12 configs) or one config")
     t.add_argument("--json", help="write the per-config summary (timings) here")
     t.add_argument("--shard", default="0/1", type=shard,

@@ -123,7 +123,7 @@ mod tests {
         let p = 0.02;
         let r_assumed = est.sigma_m().powi(2);
         for _ in 0..REFRESH_SAMPLES {
-            let wide = rng.gen_bool(outliers);
+            let wide = rng.random_bool(outliers);
             let s = (p + sigma_true * sigma_true).sqrt() * if wide { 5.0 } else { 1.0 };
             let n = Normal::new(0.0, s).unwrap();
             let nu = [n.sample(rng), n.sample(rng)];
