@@ -3,86 +3,10 @@
 
 use std::collections::BTreeMap;
 
-/// utime + stime of a process in clock ticks, from the text of /proc/<pid>/stat.
-pub fn parse_pid_stat_ticks(text: &str) -> Option<u64> {
-    // The command name (field 2) is in parentheses and may contain spaces or ')'.
-    let after = &text[text.rfind(')')? + 1..];
-    let fields: Vec<&str> = after.split_whitespace().collect();
-    // After the name: field 3 (state) is index 0, so utime (14) is 11 and stime (15) is 12.
-    let utime: u64 = fields.get(11)?.parse().ok()?;
-    let stime: u64 = fields.get(12)?.parse().ok()?;
-    Some(utime + stime)
-}
-
-/// VmHWM (peak resident set) in KiB, from the text of /proc/<pid>/status.
-pub fn parse_vm_hwm_kib(text: &str) -> Option<u64> {
-    text.lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))
-        .and_then(|rest| rest.split_whitespace().next())
-        .and_then(|v| v.parse().ok())
-}
-
-/// VmRSS (current resident set) in KiB, from the text of /proc/<pid>/status.
-pub fn parse_vm_rss_kib(text: &str) -> Option<u64> {
-    text.lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .and_then(|rest| rest.split_whitespace().next())
-        .and_then(|v| v.parse().ok())
-}
-
-/// Per-core (busy, total) jiffies from the text of /proc/stat (`cpuN` lines only).
-pub fn parse_proc_stat_cores(text: &str) -> BTreeMap<usize, (u64, u64)> {
-    let mut out = BTreeMap::new();
-    for line in text.lines() {
-        let Some(rest) = line.strip_prefix("cpu") else {
-            continue;
-        };
-        let mut it = rest.split_whitespace();
-        let Some(Ok(cpu)) = it.next().map(str::parse::<usize>) else {
-            continue; // the aggregate "cpu" line
-        };
-        let v: Vec<u64> = it.filter_map(|x| x.parse().ok()).collect();
-        if v.len() < 4 {
-            continue;
-        }
-        // user nice system idle iowait irq softirq steal (guest time is inside user already).
-        let total: u64 = v.iter().take(8).sum();
-        let idle = v[3] + v.get(4).copied().unwrap_or(0);
-        out.insert(cpu, (total - idle, total));
-    }
-    out
-}
-
-/// Share of one core in percent: `ticks` clock ticks of CPU time over `wall_ns` of wall time
-/// (`None` for an empty window).
-pub fn cpu_percent(ticks: u64, wall_ns: u64, ticks_per_s: f64) -> Option<f64> {
-    (wall_ns > 0).then(|| 100.0 * (ticks as f64 / ticks_per_s) / (wall_ns as f64 * 1e-9))
-}
-
-/// Busy percent per core between two /proc/stat snapshots ([`parse_proc_stat_cores`]); cores
-/// missing from `a` or without elapsed ticks are left out.
-pub fn busy_between(
-    a: &BTreeMap<usize, (u64, u64)>,
-    b: &BTreeMap<usize, (u64, u64)>,
-) -> BTreeMap<usize, f64> {
-    b.iter()
-        .filter_map(|(cpu, &(busy1, total1))| {
-            let &(busy0, total0) = a.get(cpu)?;
-            let dt = total1.checked_sub(total0)?;
-            (dt > 0).then(|| (*cpu, 100.0 * busy1.saturating_sub(busy0) as f64 / dt as f64))
-        })
-        .collect()
-}
-
-pub fn clock_ticks_per_s() -> f64 {
-    // SAFETY: sysconf only reads a system constant.
-    let t = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
-    if t > 0 {
-        t as f64
-    } else {
-        100.0
-    }
-}
+pub use pipeline_rt::procstat::{
+    busy_between, clock_ticks_per_s, cpu_percent, parse_pid_stat_ticks, parse_proc_stat_cores,
+    parse_vm_hwm_kib, parse_vm_rss_kib,
+};
 
 #[derive(Debug, Clone, Copy)]
 struct Observation {
@@ -264,22 +188,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn pid_stat_with_a_nasty_command_name() {
-        let text = "1234 (we ird) name)) S 1 1234 1234 0 -1 4194560 100 0 0 0 250 50 0 0 20 0 1 0 \
-                    100 1000000 200 18446744073709551615";
-        assert_eq!(parse_pid_stat_ticks(text), Some(300));
-        assert_eq!(parse_pid_stat_ticks("garbage"), None);
-    }
-
-    #[test]
-    fn vm_hwm_is_read_in_kib() {
-        let text = "Name:\tmonitor\nVmPeak:\t  20000 kB\nVmHWM:\t    5120 kB\nVmRSS:\t 4000 kB\n";
-        assert_eq!(parse_vm_hwm_kib(text), Some(5120));
-        assert_eq!(parse_vm_hwm_kib("Name: x\n"), None);
-        assert_eq!(parse_vm_rss_kib(text), Some(4000));
-    }
-
-    #[test]
     fn core_busy_share_between_snapshots() {
         let a = "cpu  10 0 10 80 0 0 0 0 0 0\ncpu0 5 0 5 40 0 0 0 0 0 0\ncpu1 5 0 5 40 0 0 0 0 0 0\nintr 1";
         let b =
@@ -287,8 +195,11 @@ mod tests {
         let mut c = CoreTracker::default();
         c.observe(parse_proc_stat_cores(a));
         c.observe(parse_proc_stat_cores(b));
+        // The aggregate "cpu" line is no core: only cpu0 and cpu1 are kept.
+        let cores = c.last().map(|m| m.keys().copied().collect::<Vec<_>>());
+        assert_eq!(cores, Some(vec![0, 1]));
         let busy = c.busy_percent();
-        assert_eq!(busy.len(), 2);
+        assert_eq!(busy.keys().copied().collect::<Vec<_>>(), vec![0, 1]);
         assert!((busy[&0] - 100.0).abs() < 1e-9);
         assert!(busy[&1].abs() < 1e-9);
     }

@@ -1,13 +1,17 @@
 //! CPU and memory of the run's processes on this host, sampled from /proc: every alive node of
 //! the run (`pipeline_ipc::housekeeping::list_nodes`) plus the gateway itself, and every core.
 //! CPU % is utime + stime between a process's first and last observation over the wall time
-//! between them (100 % = one core); RSS is the largest VmRSS seen.
+//! between them (100 % = one core); RSS is the largest VmRSS seen. The /proc parsers are
+//! `pipeline_rt::procstat`'s, the monitor's too.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
 
 use pipeline_ipc::housekeeping::list_nodes;
 use pipeline_ipc::RunId;
+use pipeline_rt::procstat::{
+    busy_between, clock_ticks_per_s, parse_pid_stat_ticks, parse_proc_stat_cores, parse_vm_rss_kib,
+};
 use serde::Serialize;
 
 #[derive(Debug, Clone)]
@@ -53,56 +57,6 @@ pub struct ProcSampler {
     cores_last: BTreeMap<usize, (u64, u64)>,
 }
 
-/// Ticks of utime + stime from /proc/PID/stat (fields 14 and 15, after the parenthesised name,
-/// which may contain spaces and parentheses).
-pub fn parse_stat_ticks(text: &str) -> Option<u64> {
-    let rest = &text[text.rfind(')')? + 1..];
-    let mut fields = rest.split_whitespace();
-    // rest starts at field 3 (state); utime is field 14.
-    let utime: u64 = fields.nth(11)?.parse().ok()?;
-    let stime: u64 = fields.next()?.parse().ok()?;
-    Some(utime + stime)
-}
-
-/// VmRSS in KiB from /proc/PID/status.
-pub fn parse_rss_kib(text: &str) -> Option<u64> {
-    let line = text.lines().find(|l| l.starts_with("VmRSS:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
-}
-
-/// Per core (busy, total) jiffies from /proc/stat.
-pub fn parse_cores(text: &str) -> BTreeMap<usize, (u64, u64)> {
-    let mut out = BTreeMap::new();
-    for line in text.lines() {
-        let Some(rest) = line.strip_prefix("cpu") else {
-            continue;
-        };
-        let mut parts = rest.split_whitespace();
-        let Some(Ok(cpu)) = parts.next().map(str::parse::<usize>) else {
-            continue; // the "cpu" total line
-        };
-        let v: Vec<u64> = parts.filter_map(|p| p.parse().ok()).collect();
-        if v.len() < 4 {
-            continue;
-        }
-        let total: u64 = v.iter().sum();
-        // idle + iowait are not busy.
-        let idle = v[3] + v.get(4).copied().unwrap_or(0);
-        out.insert(cpu, (total - idle, total));
-    }
-    out
-}
-
-fn clock_ticks_per_s() -> f64 {
-    // SAFETY: sysconf has no preconditions; it only reads a system constant.
-    let t = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
-    if t > 0 {
-        t as f64
-    } else {
-        100.0
-    }
-}
-
 impl ProcSampler {
     pub fn new(run: RunId) -> Self {
         Self {
@@ -118,12 +72,12 @@ impl ProcSampler {
         let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
             return; // gone
         };
-        let Some(ticks) = parse_stat_ticks(&stat) else {
+        let Some(ticks) = parse_pid_stat_ticks(&stat) else {
             return;
         };
         let rss = std::fs::read_to_string(format!("/proc/{pid}/status"))
             .ok()
-            .and_then(|s| parse_rss_kib(&s))
+            .and_then(|s| parse_vm_rss_kib(&s))
             .unwrap_or(0);
         let t = self.procs.entry(pid).or_insert_with(|| Track {
             role: role.to_string(),
@@ -154,7 +108,7 @@ impl ProcSampler {
         }
         self.observe(std::process::id(), "gateway-self", now);
         if let Ok(text) = std::fs::read_to_string("/proc/stat") {
-            let cores = parse_cores(&text);
+            let cores = parse_proc_stat_cores(&text);
             if self.cores_first.is_empty() {
                 self.cores_first = cores.clone();
             }
@@ -193,15 +147,9 @@ impl ProcSampler {
                 },
             );
         }
-        for (cpu, &(busy1, total1)) in &self.cores_last {
-            if let Some(&(busy0, total0)) = self.cores_first.get(cpu) {
-                let total = total1.saturating_sub(total0);
-                if total > 0 {
-                    let busy = busy1.saturating_sub(busy0) as f64 / total as f64 * 100.0;
-                    out.cores
-                        .insert(cpu.to_string(), CoreLoad { busy_percent: busy });
-                }
-            }
+        for (cpu, busy) in busy_between(&self.cores_first, &self.cores_last) {
+            out.cores
+                .insert(cpu.to_string(), CoreLoad { busy_percent: busy });
         }
         out
     }
@@ -210,16 +158,6 @@ impl ProcSampler {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn proc_texts_parse() {
-        let stat = "42 (a (b) c) S 1 2 3 4 5 6 7 8 9 10 111 222 0 0";
-        assert_eq!(parse_stat_ticks(stat), Some(333));
-        assert_eq!(parse_rss_kib("Name: x\nVmRSS:\t  1234 kB\n"), Some(1234));
-        let cores = parse_cores("cpu  1 2 3 4 5\ncpu0 10 0 10 70 10 0 0\ncpu1 1 1 1 1\n");
-        assert_eq!(cores.get(&0), Some(&(20, 100)));
-        assert_eq!(cores.len(), 2);
-    }
 
     #[test]
     fn this_process_is_observed() {

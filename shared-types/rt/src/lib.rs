@@ -1,13 +1,15 @@
 //! Real-time helpers of a pipeline process: clocks in nanoseconds ([`clock`]), the host id
 //! ([`host`]), CPU pinning
 //! (sched_setaffinity), SCHED_FIFO with mlockall, and absolute-deadline sleeping on
-//! CLOCK_MONOTONIC, and when to wake for the next sample of a periodic stream ([`predictive`]).
+//! CLOCK_MONOTONIC, when to wake for the next sample of a periodic stream ([`predictive`]), and
+//! the /proc readers of process and core CPU load ([`procstat`]).
 //! Each refusal by the OS is returned as a warning string, so a process can
 //! print it and go on; [`prepare_thread`] is the start-up of every real-time process.
 
 pub mod clock;
 pub mod host;
 pub mod predictive;
+pub mod procstat;
 
 /// Pins the calling thread (and the threads it creates afterwards) to `cpu`.
 pub fn pin_to_cpu(cpu: usize) -> Result<(), String> {
