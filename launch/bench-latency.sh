@@ -86,7 +86,7 @@ BINARIES=(pipeline-tool estimator-run sensor-emulator monitor)
 OUT="${OUT:-$ROOT/out/bench/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$OUT"
 if [[ $BUILD == 1 ]]; then
-  cargo_build release "$OUT/build.log" -p estimator-run -p sensor-emulator -p monitor -p pipeline-ops
+  cargo_build_workspace release "$OUT/build.log"
   need_binaries "$BIN" "${BINARIES[@]}"
 fi
 
@@ -173,7 +173,9 @@ for mode, hist in zip(modes, hists):
             goals.append(f"p99 {'ok' if l['p99'] <= 100 else 'MISSED'} (<= 100 us)")
         if mode != "spin":
             goals.append(f"cpu {'ok' if e['cpu_percent'] <= cpu_goal else 'MISSED'} (<= {cpu_goal:g} %)")
-        goals.append(f"misses {'ok (<=' if e['deadline_misses'] <= timer['deadline_misses'] else 'MORE than'} the floor's {timer['deadline_misses']}")
+        floor = timer['deadline_misses']
+        goals.append(f"misses ok (<= the floor's {floor})" if e['deadline_misses'] <= floor
+                     else f"misses MORE than the floor's {floor}")
         print(f"  {n}: cpu {e['cpu_percent']:.2f} % of a core, deadline misses {e['deadline_misses']}, "
               f"compute p50 {e['compute_ns']['p50']} ns p99 {e['compute_ns']['p99']} ns, complete {e['missing'] == 0}; " + ", ".join(goals))
     print("  processes: " + ", ".join(f"{n} {p['cpu_percent']:.2f} %" for n, p in sorted(rep["processes"].items())))

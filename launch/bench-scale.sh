@@ -64,8 +64,7 @@ BIN="$TARGET_DIR/release"
 OUT="${OUT:-$ROOT/out/bench-scale/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$OUT"
 if [[ $BUILD == 1 ]]; then
-  cargo_build release "$OUT/build.log" -p tracker-run -p sensor-emulator -p monitor -p pipeline-ops
-  cargo_build release "$OUT/build-report.log" -p monitor --example bench_scale
+  cargo_build_workspace release "$OUT/build.log" --examples
 fi
 need_binaries "$BIN" tracker-run sensor-emulator monitor pipeline-launch
 need_binaries "$BIN/examples" bench_scale

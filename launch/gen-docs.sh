@@ -23,8 +23,7 @@ done
 BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
 if [[ $BUILD == 1 ]]; then
   LOG="$(mktemp)"
-  cargo_build release "$LOG" -p estimator -p estimator-run -p tracker-run -p sensor-emulator \
-    -p monitor -p recorder -p zenoh-gateway -p pipeline-ops
+  cargo_build_workspace release "$LOG"
   rm -f "$LOG"
 fi
 need_binaries "$BIN" "${BINARIES[@]}"

@@ -33,8 +33,8 @@
 #
 # Recording (--record FILE.mcap) and the live view (--foxglove): the recorder (monitor/recorder)
 # starts before the emulator as one more radar subscriber (the emulator waits for it; with --scene
-# it records only the emulator's status and is not waited for: it does not subscribe to scans),
-# pinned to the monitor's CPU, and ends by itself after the emulator's end; the MCAP file appears
+# it records the scans, the truth scans and every tracker's track lists and counts as one more
+# scan subscriber), pinned to the monitor's CPU, and ends by itself after the emulator's end; the MCAP file appears
 # whole at the end and the summary says where it is. Its log is recorder.log.
 #
 # The dashboard (--tui; needs a terminal on stdout, else exit 2): the monitor runs `monitor --tui`
@@ -72,7 +72,8 @@
 #   --out          a directory (created; must not be an existing file)
 #   --wait         how the estimators wait: waitset (default), spin (a core each), predictive
 #                  (sleep to a learned margin before the next sample, poll, fall back to the WaitSet)
-#   --scene        crossing, highway, scale-N (N = 1..100000) or an existing scenes-v1 FILE
+#   --scene        crossing, highway, scale-N (N = 100..10000; 1..100000 with --scene-rate-hz)
+#                  or an existing scenes-v1 FILE
 #   --tracker-algo ekf (default), imm or ycoo-robust       --tracker-threads 1..256 (default 1)
 #   --scene-rate-hz the scene's radar rate instead of its own, 0.001..1000 Hz
 #   --histogram    the monitor's latency histogram FILE (+ one .hgrm per estimator); its directory
@@ -183,6 +184,12 @@ if [[ -z "$CONFIG" ]]; then   # with a file, pipeline-launch checks the flags an
   [[ -z "$SCENE" || -z "$CSV" ]] || die "--scene and --csv exclude each other"
   [[ -z "$SCENE" || "$WAIT" != spin ]] || die "--wait spin is not available with --scene (waitset or predictive)"
   [[ -n "$SCENE" || -z "$SCENE_RATE" ]] || die "--scene-rate-hz needs --scene"
+  # The scale-N range of traffic::builtin: N = 100..10000 at the scene's own 10 Hz; generated at
+  # --scene-rate-hz (traffic::builtin::scale_scene), N = 1..100000.
+  if [[ "$SCENE" =~ ^scale-([0-9]+)$ ]]; then
+    if [[ -n "$SCENE_RATE" ]]; then check_int "--scene scale-N: N" "${BASH_REMATCH[1]}" 1 100000
+    else check_int "--scene scale-N (without --scene-rate-hz): N" "${BASH_REMATCH[1]}" 100 10000; fi
+  fi
   [[ -z "$FOX_PORT" || $FOXGLOVE == 1 || $NO_FOXGLOVE == 1 ]] || die "--foxglove-port needs --foxglove"
 fi
 [[ $CHECK_ONLY == 0 ]] || exit 0
@@ -193,9 +200,8 @@ fi
 TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 BIN="$TARGET_DIR/$PROFILE"
 BINARIES=(estimator-run tracker-run sensor-emulator monitor pipeline-tool pipeline-launch)
-PACKAGES=(-p estimator-run -p tracker-run -p sensor-emulator -p monitor -p pipeline-ops)
 if [[ -n "$RECORD" || $FOXGLOVE == 1 || -n "$CONFIG" ]]; then
-  BINARIES+=(recorder); PACKAGES+=(-p recorder)
+  BINARIES+=(recorder)
 fi
 [[ $BUILD == 1 ]] || need_binaries "$BIN" "${BINARIES[@]}"
 DEFAULT_OUT="$ROOT/out/pipeline/$RUN_ID"
@@ -204,7 +210,7 @@ if [[ -n "$CONFIG" ]]; then
   # checks it and creates the directory; the build log goes to a temporary file.
   if [[ $BUILD == 1 ]]; then
     BUILD_LOG="$(mktemp "${TMPDIR:-/tmp}/run-sh-build.XXXXXX")"
-    cargo_build "$PROFILE" "$BUILD_LOG" "${PACKAGES[@]}"
+    cargo_build_workspace "$PROFILE" "$BUILD_LOG"
     rm -f "$BUILD_LOG"
     need_binaries "$BIN" "${BINARIES[@]}"
   fi
@@ -214,7 +220,7 @@ fi
 OUT="${OUT:-$DEFAULT_OUT}"
 mkdir -p "$OUT"
 if [[ $BUILD == 1 ]]; then
-  cargo_build "$PROFILE" "$OUT/build.log" "${PACKAGES[@]}"
+  cargo_build_workspace "$PROFILE" "$OUT/build.log"
   need_binaries "$BIN" "${BINARIES[@]}"
 fi
 

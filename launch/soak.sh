@@ -91,7 +91,7 @@ BINARIES=(soak pipeline-tool estimator-run sensor-emulator monitor)
 OUT="${OUT:-$ROOT/out/soak/$RUN_ID}"
 mkdir -p "$OUT"
 if [[ $BUILD == 1 ]]; then
-  cargo_build "$PROFILE" "$OUT/build.log" -p estimator-run -p sensor-emulator -p monitor -p pipeline-ops
+  cargo_build_workspace "$PROFILE" "$OUT/build.log"
   need_binaries "$BIN" "${BINARIES[@]}"
 fi
 echo "soak.sh: run '$RUN_ID', output $OUT" >&2

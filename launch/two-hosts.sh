@@ -100,7 +100,7 @@ BINARIES=(gateway sensor-emulator estimator-run monitor)
 OUT="${OUT:-$ROOT/out/two-hosts/$RUN_ID}"
 mkdir -p "$OUT"
 if [[ $BUILD == 1 ]]; then
-  cargo_build release "$OUT/build.log" -p zenoh-gateway -p sensor-emulator -p estimator-run -p monitor
+  cargo_build_workspace release "$OUT/build.log"
   need_binaries "$BIN" "${BINARIES[@]}"
 fi
 

@@ -1,8 +1,14 @@
 # launch/lib/build.sh: the one way the launch scripts build the pipeline binaries.
 #
-#   cargo_build PROFILE LOG [-p PACKAGE ...]
+#   cargo_build PROFILE LOG [CARGO BUILD ARGS ...]
+#   cargo_build_workspace PROFILE LOG [CARGO BUILD ARGS ...]
 #
-# Runs `cargo build [--release] ARGS` in $ROOT. Everything cargo prints goes to LOG; on a terminal
+# cargo_build runs `cargo build [--release] ARGS` in $ROOT. cargo_build_workspace is what the
+# scripts use: every binary and test target of the workspace (`--workspace --bins --tests
+# --locked`, the build of the tests' helper in tests/src/lib.rs). cargo resolves features over
+# what it is asked to build, so a `-p` subset resolves some dependencies (zerocopy, rand, zenoh)
+# apart from `launch/test.sh`'s build and recompiles them, and each build then undoes the other;
+# building what the workspace builds is a no-op after `launch/test.sh` and the other way round. Everything cargo prints goes to LOG; on a terminal
 # one status line shows cargo's current step ("Compiling estimator-core ..."), otherwise every
 # line is copied to stderr. On failure it prints the end of LOG and exits 1 (a build failure is
 # not a bad argument). Needs ROOT and SCRIPT set (launch/lib/args.sh sets SCRIPT).
@@ -30,6 +36,11 @@ cargo_build() {
     tail -30 "$log" | sed 's/^/  /' >&2
     exit 1
   fi
+}
+
+cargo_build_workspace() {
+  local profile="$1" log="$2"; shift 2
+  cargo_build "$profile" "$log" --workspace --bins --tests --locked "$@"
 }
 
 # need_binaries DIR NAME...: every NAME is an executable in DIR, or exit 1 saying how to get it.

@@ -260,8 +260,10 @@ fn plot(path: &Path, rows: &[Row], rates: &[f64]) -> anyhow::Result<()> {
                 .map_err(|e| e.to_string())?;
             chart
                 .configure_mesh()
-                .x_desc("vehicles N")
+                .x_desc("vehicles N (count)")
                 .y_desc(ylabel)
+                .x_label_formatter(&|v| estimator_lab::figure::log_tick_label(*v))
+                .y_label_formatter(&|v| estimator_lab::figure::log_tick_label(*v))
                 .label_style(("sans-serif", 14))
                 .draw()
                 .map_err(|e| e.to_string())?;

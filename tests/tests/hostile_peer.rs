@@ -1,4 +1,4 @@
-//! Issue 9: a foreign peer (`hostile_peer`, a bin of this crate) joins a live run through the
+//! A foreign peer (`hostile_peer`, a bin of this crate) joins a live run through the
 //! documented ABI and sends every class of bad radar sample and bad estimate. The run must end
 //! normally: the monitor writes a complete report, every legitimate radar seq has exactly one
 //! estimate from every estimator (the estimators' `Tracker` refuses the rogue samples), and the

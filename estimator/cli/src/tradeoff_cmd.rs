@@ -1,6 +1,6 @@
 //! `estimator tradeoff`: the robust YCOO's position / psi / V RMS against its bandwidth
 //! multiplier, both Youla designs, for two cells of the evaluation matrix, beside the best
-//! filter's (issue 14, item 2). Prints a table, optionally writes the JSON and the figure.
+//! filter's. Prints a table, optionally writes the JSON and the figure.
 
 use std::path::PathBuf;
 

@@ -63,8 +63,6 @@ pub enum BuildError {
     BadStep(f64),
     #[error("luenberger with known inputs needs the true inputs (offline experiments only)")]
     MissingKnownInputs,
-    #[error("estimator '{0}' is not available in this build")]
-    NotAvailable(Algo),
     #[error("design of '{algo}' failed: {reason}")]
     Design { algo: Algo, reason: String },
 }

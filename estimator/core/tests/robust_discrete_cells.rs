@@ -3,7 +3,7 @@
 //! test of the psi/V defect (the lateral design scheduled on the noisy model speed).
 //!
 //! Every comparison is against the best of the EKF and the IMM on the same samples, from the same
-//! (true) initial state, over [`SEEDS`] seeded noise draws; the threshold is the goal,
+//! (true) initial state, over [`SEEDS`] seeded noise draws; the threshold is the project's goal,
 //! 1.5x the best filter's RMS, and only the states where the matrix shows the goal reached are
 //! asserted (the others are listed in docs/robust-ycoo.md with their ratios). No timing is
 //! asserted.
@@ -16,7 +16,7 @@ use vehicle::noise::{NoiseSpec, RadarNoise};
 use vehicle::scenario::{Scenario, Truth};
 use vehicle::{KinematicBicycle, State};
 
-/// The goal: within this factor of the best filter's RMS.
+/// The project's goal for the robust YCOO: within this factor of the best filter's RMS.
 const GOAL_RATIO: f64 = 1.5;
 /// Seeded noise draws per cell (the matrix's `--runs 5`).
 const SEEDS: u64 = 5;

@@ -292,7 +292,7 @@ fn every_estimator_survives_a_nan_sample() {
 #[test]
 fn every_gated_estimator_survives_a_50_m_outlier() {
     // The paper's ycoo and luenberger have no innovation gate (as printed) and are left out:
-    // a 50 m jump fed through their gains makes them diverge (measured; reported to the lead).
+    // a 50 m jump fed through their gains makes them diverge (measured; docs/robust-ycoo.md).
     let case = scenario("lane_change", 3.0);
     let truth = &case.1;
     let jump = |j: usize, m: Option<Position>| match (j, m) {

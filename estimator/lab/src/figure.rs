@@ -54,6 +54,34 @@ pub fn write_png(
     Ok(())
 }
 
+/// A tick label of a log-scale axis: whole numbers as integers (`10`, `3000`), powers of ten from
+/// 1e5 up as `1e5`, fractions with at most three decimals and no trailing zeros (`0.01`), instead
+/// of plotters' default `100000.0` / `10.0`.
+pub fn log_tick_label(v: f64) -> String {
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    let a = v.abs();
+    if a >= 1e5 {
+        let exp = a.log10().round();
+        let mantissa = v / 10f64.powf(exp);
+        if (mantissa.abs() - 1.0).abs() < 1e-9 {
+            return format!("{}1e{exp}", if v < 0.0 { "-" } else { "" });
+        }
+        return format!("{v:.0e}");
+    }
+    if a >= 1.0 || a == 0.0 {
+        return format!("{v:.0}");
+    }
+    let s = format!("{v:.3}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s.is_empty() || s == "-" || s == "0" || s == "-0" {
+        format!("{v:.0e}")
+    } else {
+        s.to_string()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -78,6 +106,19 @@ mod tests {
         assert_eq!(&bytes[1..4], b"PNG");
         assert_eq!(std::fs::read_dir(dir.path())?.count(), 1);
         Ok(())
+    }
+
+    #[test]
+    fn log_tick_labels_are_integers_or_powers_of_ten() {
+        assert_eq!(log_tick_label(100_000.0), "1e5");
+        assert_eq!(log_tick_label(1_000_000.0), "1e6");
+        assert_eq!(log_tick_label(10.0), "10");
+        assert_eq!(log_tick_label(3000.0), "3000");
+        assert_eq!(log_tick_label(1.0), "1");
+        assert_eq!(log_tick_label(0.01), "0.01");
+        assert_eq!(log_tick_label(0.1), "0.1");
+        assert_eq!(log_tick_label(0.25), "0.25");
+        assert_eq!(log_tick_label(1e-5), "1e-5");
     }
 
     #[test]

@@ -201,9 +201,6 @@ pub struct Cell {
     /// (rate, noise, scenario), per state (inf if it diverged); filled by [`run_matrix`].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ratio_to_best_filter: Option<CellRms>,
-    /// Why the cell has no numbers (estimator not available), if so.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub note: Option<String>,
 }
 
 /// The whole matrix.
@@ -437,7 +434,6 @@ fn run_cell(
         },
         us_per_sample: f64::NAN,
         ratio_to_best_filter: None,
-        note: None,
     };
     let (mut sum, mut ok) = (PerState::default(), 0usize);
     let (mut ns, mut samples) = (0u128, 0usize);
@@ -451,15 +447,7 @@ fn run_cell(
             noise,
             cfg.seed,
         )?;
-        let r = match one_run(p, &rows, stride, k.algo, &config, from_truth, cfg.settle_s) {
-            Ok(r) => r,
-            Err(BuildError::NotAvailable(a)) => {
-                cell.note = Some(format!("{a} is not available in this build"));
-                cell.runs = 0;
-                return Ok(cell);
-            }
-            Err(e) => return Err(e.into()),
-        };
+        let r = one_run(p, &rows, stride, k.algo, &config, from_truth, cfg.settle_s)?;
         ns += r.estimator_ns;
         samples += r.samples;
         match r.rms {
@@ -666,7 +654,6 @@ pub fn render_text(r: &MatrixReport) -> String {
             for a in &algos {
                 let text = match row.iter().find(|c| &c.algo == a) {
                     None => "".to_string(),
-                    Some(c) if c.note.is_some() => "n/a".to_string(),
                     Some(c) if c.diverged_runs == c.runs => {
                         format!("DIV {}/{}", c.diverged_runs, c.runs)
                     }
@@ -798,7 +785,7 @@ pub fn best_filter<'a>(cells: impl Iterator<Item = &'a Cell>) -> CellRms {
     };
     for o in cells
         .filter(|o| o.algo == Algo::Ekf.name() || o.algo == Algo::Imm.name())
-        .filter(|o| o.diverged_runs == 0 && o.note.is_none())
+        .filter(|o| o.diverged_runs == 0)
     {
         if o.rms.pos_m.is_finite() {
             best.pos_m = best.pos_m.min(o.rms.pos_m);
@@ -840,7 +827,7 @@ fn fill_ratios(cells: &mut [Cell]) {
     let ratios: Vec<Option<CellRms>> = cells
         .iter()
         .map(|c| {
-            if c.algo != Algo::YcooRobust.name() || c.note.is_some() {
+            if c.algo != Algo::YcooRobust.name() {
                 return None;
             }
             let best = best_filter(cells.iter().filter(|o| {
@@ -858,7 +845,7 @@ fn fill_ratios(cells: &mut [Cell]) {
 pub fn robust_vs_filters(r: &MatrixReport) -> Vec<RobustVsFilter> {
     r.cells
         .iter()
-        .filter(|c| c.algo == Algo::YcooRobust.name() && c.note.is_none())
+        .filter(|c| c.algo == Algo::YcooRobust.name())
         .filter_map(|c| {
             let best = best_filter(r.cells.iter().filter(|o| {
                 o.rate_hz == c.rate_hz && o.noise == c.noise && o.scenario == c.scenario

@@ -1,4 +1,4 @@
-//! The robust YCOO's accuracy against its bandwidth (`estimator tradeoff`, issue 14 item 2): for
+//! The robust YCOO's accuracy against its bandwidth (`estimator tradeoff`): for
 //! a few (rate, noise, scenario) cells, `ycoo-robust` with both Youla designs at a grid of
 //! bandwidth multipliers ([`estimator_core::ycoo_robust::RobustTuning::bandwidth_scale`]; 1 = the
 //! design's own choice), position / psi / V RMS of each against the best filter's (ekf, imm) on

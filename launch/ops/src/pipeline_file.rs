@@ -75,8 +75,9 @@
 //! `overrides_with`). What this cannot do: switch the kind of source (`--csv` after a file with
 //! a scenario is refused by clap as a conflict, or is ignored where pipeline-launch prefers one).
 //!
-//! Not supported: replaying an MCAP recording (`sensor-emulator` has no `--replay` yet), and
-//! per-estimator options (pipeline-launch passes one set to every estimator).
+//! Not supported: an MCAP recording as the source (no key; `sensor-emulator --replay FILE.mcap`
+//! replays one, started by hand beside a monitor and estimators), and per-estimator options
+//! (pipeline-launch passes one set to every estimator).
 
 use std::ffi::OsString;
 use std::ops::Range;

@@ -1,5 +1,5 @@
 //! `hostile_peer`: a foreign process that joins a live run through the documented ABI and sends
-//! bad samples, for `tests/tests/hostile_peer.rs` (issue 9).
+//! bad samples, for `tests/tests/hostile_peer.rs`.
 //!
 //! It opens the run's radar and estimate services with `pipeline_ipc`'s builders (as any peer
 //! would), subscribes to the radar (so it counts as one of the emulator's radar subscribers) and

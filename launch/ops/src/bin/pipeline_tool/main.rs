@@ -6,7 +6,7 @@
 //! | `services --run-id R` | lists the run's services that still exist (one per line) |
 //! | `nodes --run-id R` | lists the run's nodes with pid and state, and the orphan nodes |
 //! | `abi-table` | prints the wire ABI field tables (Markdown) |
-//! | `python-abi` | prints `launch/ycoo_wire.py`, the ABI for Python peers, generated from the same tables |
+//! | `python-abi` | prints `launch/ycoo_wire.json`, the ABI for Python peers (read by `launch/ycoo_wire.py`), generated from the same tables |
 //! | `bench-hop` | one bare iceoryx2 hop between two processes, same payload and wait strategy |
 //! | `bench-timer` | timer wake-up lateness floor: absolute sleeps at the radar rate |
 //! | `plot-latency` | a log-scale percentile plot (PNG) of `.hgrm` latency distributions |
@@ -58,7 +58,7 @@ enum Command {
     },
     /// Print the ABI field tables.
     AbiTable,
-    /// Print launch/ycoo_wire.py, the ABI module of the Python peers.
+    /// Print launch/ycoo_wire.json, the ABI the Python peers read (launch/ycoo_wire.py).
     PythonAbi,
     /// Bare one-hop latency between two processes.
     BenchHop(bench::HopArgs),
