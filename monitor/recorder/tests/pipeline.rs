@@ -84,7 +84,7 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
     let out = p.out_dir().to_path_buf();
     let file = out.join("run.mcap");
 
-    // README's start order: the monitor, the estimators, then the recorder (another radar
+    // The documented start order (docs/recording.md): the monitor, the estimators, then the recorder (another radar
     // subscriber, counted in --wait-for-subscribers), then the emulator.
     p.spawn_monitor().expect("monitor");
     for e in &estimators {

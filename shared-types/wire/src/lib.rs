@@ -7,8 +7,8 @@
 //! | [`payload`] | the payloads, their field tables, name encoding, flag bits and algorithm codes |
 //!
 //! Every process that speaks this ABI (Rust here, or C/C++/Python through iceoryx2's bindings)
-//! must use the same type names, sizes, alignments and service settings; see the field table in
-//! the README. A layout change must bump the `.vN` suffix of the type name.
+//! must use the same type names, sizes, alignments and service settings; see the field tables in
+//! docs/wire-abi.md. A layout change must bump the `.vN` suffix of the type name.
 
 pub mod payload;
 

@@ -123,7 +123,7 @@ c_arrays! {
     f64 => "double" [3, 4];
 }
 
-/// One row of a payload's field table (the README table is printed from these).
+/// One row of a payload's field table (docs/wire-abi.md's tables are printed from these).
 #[derive(Debug, Clone, Copy)]
 pub struct FieldDesc {
     pub name: &'static str,
@@ -530,7 +530,7 @@ pub fn decode_name(raw: &[u8; NAME_LEN]) -> String {
     String::from_utf8_lossy(&raw[..end]).into_owned()
 }
 
-/// The field tables of [`PAYLOADS`] as Markdown (for the README and foreign-language authors).
+/// The field tables of [`PAYLOADS`] as Markdown (docs/wire-abi.md, for foreign-language authors).
 pub fn field_table_markdown() -> String {
     let mut out = String::new();
     for p in PAYLOADS {
@@ -595,14 +595,17 @@ mod tests {
         }
     }
 
-    /// The README's ABI table is the generated one (`pipeline-tool abi-table`): it pins every
-    /// offset, size and C type of every field.
+    /// docs/wire-abi.md's ABI table is the generated one (`pipeline-tool abi-table`): it pins
+    /// every offset, size and C type of every field.
     #[test]
-    fn the_readme_table_is_the_generated_one() {
-        let readme = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md"));
+    fn the_documented_table_is_the_generated_one() {
+        let chapter = include_str!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../docs/wire-abi.md"
+        ));
         assert!(
-            readme.contains(&field_table_markdown()),
-            "README.md's ABI table is not `pipeline-tool abi-table`'s output"
+            chapter.contains(&field_table_markdown()),
+            "docs/wire-abi.md's ABI table is not `pipeline-tool abi-table`'s output"
         );
     }
 
