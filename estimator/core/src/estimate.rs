@@ -164,9 +164,9 @@ impl fmt::Display for Algo {
     }
 }
 
-/// An algorithm name that is not one of [`Algo::ALL`].
+/// An algorithm name that is not one of [`Algo::ALL`] (the message lists them).
 #[derive(Debug, Clone, thiserror::Error)]
-#[error("unknown algorithm '{given}' (known: ycoo, ycoo-robust, luenberger, ekf, imm)")]
+#[error("unknown algorithm '{given}' (known: {})", Algo::ALL.map(Algo::name).join(", "))]
 pub struct UnknownAlgo {
     pub given: String,
 }
