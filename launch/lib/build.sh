@@ -8,10 +8,12 @@
 # --locked`, the build of the tests' helper in tests/src/lib.rs). cargo resolves features over
 # what it is asked to build, so a `-p` subset resolves some dependencies (zerocopy, rand, zenoh)
 # apart from `launch/test.sh`'s build and recompiles them, and each build then undoes the other;
-# building what the workspace builds is a no-op after `launch/test.sh` and the other way round. Everything cargo prints goes to LOG; on a terminal
-# one status line shows cargo's current step ("Compiling estimator-core ..."), otherwise every
-# line is copied to stderr. On failure it prints the end of LOG and exits 1 (a build failure is
-# not a bad argument). Needs ROOT and SCRIPT set (launch/lib/args.sh sets SCRIPT).
+# building what the workspace builds is a no-op after `launch/test.sh` and the other way round.
+#
+# Everything cargo prints goes to LOG; on a terminal one status line shows cargo's current step
+# ("Compiling estimator-core ..."), otherwise every line is copied to stderr. On failure it
+# prints the end of LOG and exits 1 (a build failure is not a bad argument). Needs ROOT and
+# SCRIPT set (launch/lib/args.sh sets SCRIPT).
 
 _build_progress() {
   local line width

@@ -288,6 +288,14 @@ fn run_sh_refuses_bad_arguments_before_doing_anything() {
         bad(&["--tui", "--rate-hz", "0"], "--rate-hz"),
         bad(&["--tui=yes"], "--tui=yes"),
         bad(&["--check-only", "--duration", "0"], "--duration"),
+        // scale-N: N = 100..10000 at the scene's own rate, 1..100000 with --scene-rate-hz.
+        bad(&["--scene", "scale-1"], "scale-N"),
+        bad(&["--scene", "scale-10001"], "scale-N"),
+        bad(&["--check-only", "--scene", "scale-100001"], "scale-N"),
+        bad(
+            &["--scene", "scale-100001", "--scene-rate-hz", "10"],
+            "scale-N",
+        ),
     ];
     cases.extend(run_id_cases());
     cases.extend(estimator_cases());

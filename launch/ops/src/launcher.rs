@@ -51,7 +51,6 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitStatus;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use estimator_core::estimate::Algo;
@@ -402,29 +401,19 @@ impl PipelineSpec {
     }
 }
 
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_stop_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::Relaxed);
-}
-
 /// Makes SIGINT and SIGTERM set the flag of [`stop_requested`] instead of ending the launcher,
-/// so that it still stops its children and cleans the run.
+/// so that it still stops its children and cleans the run: the one shutdown flag of
+/// `cli_support::shutdown`, which the offline commands poll too. If the handlers cannot be
+/// installed, a signal ends the launcher as before (logged).
 pub fn install_stop_signals() {
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: the handler only stores to an atomic (async-signal-safe).
-        unsafe {
-            libc::signal(
-                sig,
-                on_stop_signal as extern "C" fn(libc::c_int) as libc::sighandler_t,
-            );
-        }
+    if let Err(e) = cli_support::shutdown::install() {
+        tracing::warn!("{e}: SIGINT/SIGTERM will end the launcher without stopping the run");
     }
 }
 
 /// True once SIGINT or SIGTERM arrived (after [`install_stop_signals`]).
 pub fn stop_requested() -> bool {
-    STOP.load(Ordering::Relaxed)
+    cli_support::shutdown::requested()
 }
 
 /// Removes the iceoryx2 resources of the run's dead nodes; logs the outcome.

@@ -1,7 +1,8 @@
-//! Shutdown in one place for the offline commands: SIGINT and SIGTERM set a flag instead of
-//! killing the process, and long loops poll [`requested`] and return an error, so that every
-//! `Drop` runs (an uncommitted [`crate::atomic_file::AtomicFile`] removes its temporary file).
-//! The pipeline processes use iceoryx2's own signal handling instead (`pipeline-ipc`).
+//! Shutdown in one place for the offline commands and the launchers (`pipeline-launch`,
+//! `soak`): SIGINT and SIGTERM set a flag instead of killing the process, and long loops poll
+//! [`requested`] and return an error (or stop their run), so that every `Drop` runs (an
+//! uncommitted [`crate::atomic_file::AtomicFile`] removes its temporary file). The pipeline
+//! processes use iceoryx2's own signal handling instead (`pipeline-ipc`).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
