@@ -10,7 +10,7 @@
 # NAME.fish to ~/.config/fish/completions/, NAME.1 to /usr/local/share/man/man1/.
 SCRIPT=gen-docs.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
-BINARIES=(estimator estimator-run tracker-run sensor-emulator monitor recorder gateway
+BINARIES=(estimator estimator-run tracker-run sensor-emulator monitor recorder recorder-export gateway
   pipeline-launch pipeline-tool soak)
 BUILD=1
 while [[ $# -gt 0 ]]; do

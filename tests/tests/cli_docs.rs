@@ -9,13 +9,14 @@ use std::process::Command;
 
 use pipeline_tests::{bin, workspace};
 
-const BINARIES: [&str; 10] = [
+const BINARIES: [&str; 11] = [
     "estimator",
     "estimator-run",
     "tracker-run",
     "sensor-emulator",
     "monitor",
     "recorder",
+    "recorder-export",
     "gateway",
     "pipeline-launch",
     "pipeline-tool",
