@@ -9,7 +9,7 @@
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
-use std::os::unix::fs::MetadataExt;
+use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 
 use tempfile::NamedTempFile;
@@ -88,9 +88,12 @@ impl AtomicFile {
             Some(ext) => format!(".partial.{}", ext.to_string_lossy()),
             None => ".partial".to_string(),
         };
+        // 0666 less the umask, as `File::create` (and so the logs) would have it, instead of
+        // tempfile's 0600.
         let temp = tempfile::Builder::new()
             .prefix(&format!(".{name}."))
             .suffix(&suffix)
+            .permissions(std::fs::Permissions::from_mode(0o666))
             .tempfile_in(&dir)
             .map_err(|source| AtomicFileError::Create {
                 path: target.clone(),
@@ -185,6 +188,18 @@ mod tests {
         f.commit()?;
         assert_eq!(std::fs::read_to_string(&target)?, "whole\n");
         assert_eq!(entries(dir.path()), 1);
+        Ok(())
+    }
+
+    #[test]
+    fn a_committed_file_has_the_mode_of_a_created_one() -> anyhow::Result<()> {
+        let dir = tempfile::tempdir()?;
+        let created = dir.path().join("created.log");
+        File::create(&created)?;
+        let atomic = dir.path().join("report.json");
+        write_atomic(&atomic, b"{}")?;
+        let mode = |p: &Path| -> anyhow::Result<u32> { Ok(p.metadata()?.mode() & 0o777) };
+        assert_eq!(mode(&atomic)?, mode(&created)?);
         Ok(())
     }
 
