@@ -11,7 +11,7 @@
 //!
 //! where only pairs with `d < c` may be assigned (a pair at `d >= c` costs at least as much as
 //! leaving both unassigned, so this is the same minimum as over all assignments with the cut-off
-//! distance `min(d, c)`). The parameters are `p = 1`, `c = 5 m` ([`GospaParams::default`]);
+//! distance `min(d, c)`). The parameters the project reports with are `p = 1`, `c = 5 m` ([`GospaParams::default`]);
 //! with `p = 1` the three parts add up to the distance.
 //!
 //! The minimum is found without an N x N problem: the pairs within `c` come from a spatial grid

@@ -1,4 +1,4 @@
-//! Multi-target tracking for issue 10: many vehicles, one radar, noisy detections with misses
+//! Multi-target tracking: many vehicles, one radar, noisy detections with misses
 //! and clutter. The library is lean (no rayon, no plotting, no IPC) so that it can run inside a
 //! real-time process; parallelism is `std::thread::scope` over chunks of tracks.
 //!

@@ -248,6 +248,11 @@ pub const P_DELETE_REAL_TARGET: f64 = 1e-2;
 /// in about a minute.
 pub const TRACK_LIFE_S: f64 = 60.0;
 
+/// A confirmed track coasts at least this long before it is deleted: a vehicle hidden behind
+/// another for half a second (an occlusion the detection probability does not describe) keeps
+/// its track.
+pub const MIN_COAST_S: f64 = 0.5;
+
 /// Accepted probability that a clutter track is confirmed by the track score
 /// ([`TrackerConfig::for_radar`], [`ScoreRules::false_confirm_prob`]).
 pub const P_CONFIRM_FALSE_TRACK: f64 = 1e-3;
@@ -264,8 +269,8 @@ impl RadarModel {
     /// Consecutive misses that delete a confirmed track: the fewest `K` for which a run of `K`
     /// misses, which may start at any of the `N = TRACK_LIFE_S / period_s` scans of a track's
     /// life, is rarer than [`P_DELETE_REAL_TARGET`]: `N (1 - P_D)^K <= P_DELETE_REAL_TARGET`,
-    /// within `2..=30` (6 at 20 Hz and P_D 0.9, 4 at 10 Hz and P_D 0.95). An unknown period
-    /// counts as 10 Hz.
+    /// and at least [`MIN_COAST_S`] of scans, within `2..=30` (10 at 20 Hz and P_D 0.9, 5 at
+    /// 10 Hz and P_D 0.95). An unknown period counts as 10 Hz.
     pub fn delete_misses(&self) -> u32 {
         let miss = (1.0 - self.p_detect).clamp(0.0, 1.0);
         if miss <= 0.0 {
@@ -278,6 +283,7 @@ impl RadarModel {
         };
         let scans = (TRACK_LIFE_S / period_s).max(1.0);
         let k = ((P_DELETE_REAL_TARGET / scans).ln() / miss.ln() - 1e-9).ceil();
+        let k = k.max((MIN_COAST_S / period_s - 1e-9).ceil());
         if k.is_finite() {
             (k as u32).clamp(2, 30)
         } else {

@@ -152,8 +152,8 @@ fn the_belief_propagation_fallback_stays_close_to_brute_force() {
         // A budget of one node: every cluster with a choice goes to belief propagation.
         let m = marginals(n_rows, n_cols, &edges, &none, 1);
         let (bf_none, bf_edge) = brute_force(n_rows, n_cols, &edges, &none);
-        for r in 0..n_rows {
-            let row_sum: f64 = m.none[r]
+        for (r, (&none_r, &bf_none_r)) in m.none.iter().zip(&bf_none).enumerate() {
+            let row_sum: f64 = none_r
                 + edges
                     .iter()
                     .zip(&m.edge)
@@ -164,7 +164,7 @@ fn the_belief_propagation_fallback_stays_close_to_brute_force() {
                 (row_sum - 1.0).abs() < 1e-9,
                 "case {case} row {r}: sums to {row_sum}"
             );
-            let err = (m.none[r] - bf_none[r]).abs();
+            let err = (none_r - bf_none_r).abs();
             (worst, sum, n) = (worst.max(err), sum + err, n + 1);
         }
         for (a, b) in m.edge.iter().zip(&bf_edge) {
