@@ -1263,9 +1263,14 @@ mod tests {
             exit_deletion: false,
             ..cfg
         });
+        // K = 5 at 10 Hz and P_D 0.95: the half-second coasting floor (the run of misses alone
+        // gives 4: 600 (0.05)^4 <= 0.01 < 600 (0.05)^3).
+        let k = cfg.rules.delete_misses as usize;
+        assert_eq!(k, 5, "the deletion rule at 10 Hz and P_D 0.95");
         assert_eq!(
-            beyond, 2,
-            "coasts K - 1 = 2 reported scans without exit deletion"
+            beyond,
+            k - 1,
+            "coasts K - 1 reported scans without exit deletion"
         );
     }
 
