@@ -4,8 +4,11 @@
 //! estimator adapter) and the detections are seeded noisy positions, with and without clutter and
 //! misses. A vehicle's track never becomes the other vehicle's (no swap, the ids of the two are
 //! disjoint); without misses each vehicle keeps one id from its confirmation to the end; with
-//! misses its id changes only after a run of misses the deletion rule deletes on
-//! (`RadarModel::delete_misses`), never at the crossing itself.
+//! misses and clutter its id changes only where the old track had lost it: after a run of the
+//! vehicle's misses the deletion rule deletes on (`RadarModel::delete_misses`), or after the old
+//! track missed its last [`NEW_TRACK_HITS`] scans (it took a clutter detection instead and
+//! drifted off, so that the vehicle's detections confirmed a new track), never by a swap at the
+//! crossing itself.
 
 use estimator_core::estimate::{Algo, RadarHints};
 use estimator_core::registry::EstimatorConfig;
@@ -58,6 +61,11 @@ struct Clutter {
 }
 
 /// One run of the tracker over a pair.
+/// Hits a new track needs to be confirmed (the track score's least, `TrackRules::confirm_hits`):
+/// a new track can take over a vehicle only after the old track left that many of the vehicle's
+/// detections unclaimed.
+const NEW_TRACK_HITS: u32 = 3;
+
 struct PairRun {
     /// Per vehicle, (time, id) of the confirmed track nearest to it (within 3 m) at every scan
     /// from its confirmation on where the two vehicles are at least [`UNAMBIGUOUS_M`] apart.
@@ -66,6 +74,8 @@ struct PairRun {
     missed: [Vec<u32>; 2],
     /// Consecutive misses after which the tracker deletes a confirmed track.
     delete_misses: u32,
+    /// Per scan, every confirmed track's consecutive misses after that scan.
+    track_misses: Vec<std::collections::HashMap<u64, u32>>,
 }
 
 fn track_pair(algo: Algo, pair: [Line; 2], clutter: &Clutter, seed: u64) -> PairRun {
@@ -88,6 +98,7 @@ fn track_pair(algo: Algo, pair: [Line; 2], clutter: &Clutter, seed: u64) -> Pair
         ids: [Vec::new(), Vec::new()],
         missed: [Vec::new(), Vec::new()],
         delete_misses: radar.delete_misses(),
+        track_misses: Vec::new(),
     };
     let scans = (DURATION_S * RATE_HZ).round() as u32;
     for k in 0..=scans {
@@ -114,6 +125,12 @@ fn track_pair(algo: Algo, pair: [Line; 2], clutter: &Clutter, seed: u64) -> Pair
             }
         }
         tracker.step(t_s, &detections).expect("a valid scan");
+        run.track_misses.push(
+            tracker
+                .confirmed()
+                .map(|r| (r.id, r.consecutive_misses))
+                .collect(),
+        );
         // Which track is whose is only defined while the two are apart (at the crossing point
         // both tracks are within the noise of both vehicles).
         let apart_m = (truth[0][0] - truth[1][0]).hypot(truth[0][1] - truth[1][1]);
@@ -162,16 +179,21 @@ fn assert_ids_kept(name: &str, algo: Algo, pair: [Line; 2], clutter: &Clutter) {
             for w in seen.windows(2).filter(|w| w[0].1 != w[1].1) {
                 let last_old = (w[0].0 * RATE_HZ).round() as u32;
                 let first_new = (w[1].0 * RATE_HZ).round() as u32;
+                let old_lost = run.track_misses[first_new as usize - 1]
+                    .get(&w[0].1)
+                    .is_none_or(|&m| m >= NEW_TRACK_HITS);
                 assert!(
                     clutter.p_detect < 1.0
-                        && miss_run_ends_in(
-                            &run.missed[i],
-                            run.delete_misses,
-                            last_old.saturating_sub(run.delete_misses),
-                            first_new
-                        ),
+                        && (old_lost
+                            || miss_run_ends_in(
+                                &run.missed[i],
+                                run.delete_misses,
+                                last_old.saturating_sub(run.delete_misses),
+                                first_new
+                            )),
                     "{name} {algo} seed {seed}: vehicle {i} changed track id at {:.2} s \
-                     without {} consecutive misses before: {:?}",
+                     without {} consecutive misses of the vehicle or {NEW_TRACK_HITS} of the \
+                     old track before: {:?}",
                     w[1].0,
                     run.delete_misses,
                     changes(seen)
