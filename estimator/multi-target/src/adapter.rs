@@ -341,13 +341,13 @@ pub struct TrackerChoice {
 }
 
 impl Default for TrackerChoice {
-    /// The traffic IMM with GNN, no field of view: on the built-in scenes and SUMO traffic,
-    /// JPDA scored the same GOSPA within 0.5 % and more identity switches where vehicles pass
-    /// each other closely (`docs/association.md`), at a higher cost per scan.
+    /// The traffic IMM with JPDA, no field of view: on the built-in scenes and SUMO traffic
+    /// GNN scored the same GOSPA within 0.5 %, but swapped two cars standing in a queue where
+    /// JPDA kept them apart (`docs/association.md`, `tests/stopped_queue.rs`).
     fn default() -> Self {
         Self {
             algo: TrackAlgo::DEFAULT,
-            association: Association::Gnn,
+            association: Association::Jpda,
             fov: None,
         }
     }
