@@ -64,20 +64,20 @@ impl Assignment {
 }
 
 /// Union-find over `n` nodes (path halving, union by size).
-pub(crate) struct Dsu {
+struct Dsu {
     parent: Vec<u32>,
     size: Vec<u32>,
 }
 
 impl Dsu {
-    pub(crate) fn new(n: usize) -> Self {
+    fn new(n: usize) -> Self {
         Self {
             parent: (0..n as u32).collect(),
             size: vec![1; n],
         }
     }
 
-    pub(crate) fn find(&mut self, mut x: u32) -> u32 {
+    fn find(&mut self, mut x: u32) -> u32 {
         while self.parent[x as usize] != x {
             let p = self.parent[x as usize];
             self.parent[x as usize] = self.parent[p as usize];
@@ -86,7 +86,7 @@ impl Dsu {
         x
     }
 
-    pub(crate) fn union(&mut self, a: u32, b: u32) {
+    fn union(&mut self, a: u32, b: u32) {
         let (mut a, mut b) = (self.find(a), self.find(b));
         if a == b {
             return;
@@ -110,21 +110,9 @@ pub fn solve(n_rows: usize, n_cols: usize, edges: &[Edge], miss_cost: &[f64]) ->
         n_components: 0,
         largest_component_rows: 0,
     };
-    let valid =
-        |e: &&Edge| (e.row as usize) < n_rows && (e.col as usize) < n_cols && e.cost.is_finite();
-    // Nodes: rows 0..n_rows, columns n_rows..n_rows + n_cols.
-    let mut dsu = Dsu::new(n_rows + n_cols);
-    for e in edges.iter().filter(valid) {
-        dsu.union(e.row, n_rows as u32 + e.col);
-    }
-    // Group edges by component root: sort edge indices by root.
-    let mut by_root: Vec<(u32, u32)> = edges
-        .iter()
-        .enumerate()
-        .filter(|(_, e)| valid(e))
-        .map(|(i, e)| (dsu.find(e.row), i as u32))
-        .collect();
-    by_root.sort_unstable();
+    let by_root = by_component(n_rows, n_cols, edges, |e| {
+        e.cost.is_finite().then_some((e.row, e.col))
+    });
     let mut start = 0;
     let mut local = Component::new(n_rows, n_cols);
     while start < by_root.len() {
@@ -145,27 +133,52 @@ pub fn solve(n_rows: usize, n_cols: usize, edges: &[Edge], miss_cost: &[f64]) ->
     out
 }
 
+/// The edges of a bipartite graph (rows `0..n_rows`, columns `0..n_cols`) grouped by connected
+/// component: `(component root, edge index)` sorted by root, so each component's edges are one
+/// run. `pair` gives an edge's (row, column), or `None` to leave it out; pairs out of range are
+/// left out too.
+pub(crate) fn by_component<E>(
+    n_rows: usize,
+    n_cols: usize,
+    edges: &[E],
+    pair: impl Fn(&E) -> Option<(u32, u32)>,
+) -> Vec<(u32, u32)> {
+    let valid = |e: &E| pair(e).filter(|&(r, c)| (r as usize) < n_rows && (c as usize) < n_cols);
+    // Nodes: rows 0..n_rows, columns n_rows..n_rows + n_cols.
+    let mut dsu = Dsu::new(n_rows + n_cols);
+    for (r, c) in edges.iter().filter_map(valid) {
+        dsu.union(r, n_rows as u32 + c);
+    }
+    let mut by_root: Vec<(u32, u32)> = edges
+        .iter()
+        .enumerate()
+        .filter_map(|(i, e)| valid(e).map(|(r, _)| (dsu.find(r), i as u32)))
+        .collect();
+    by_root.sort_unstable();
+    by_root
+}
+
 /// Global indices (rows or columns) in the order first seen, and the map back to those local
 /// indices; cleared in the time of its length, so it is reused between components.
-struct LocalIndex {
+pub(crate) struct LocalIndex {
     global: Vec<u32>,
     /// Global index -> local index (`u32::MAX`: not seen).
     local: Vec<u32>,
 }
 
 impl LocalIndex {
-    fn new(n_global: usize) -> Self {
+    pub(crate) fn new(n_global: usize) -> Self {
         Self {
             global: Vec::new(),
             local: vec![u32::MAX; n_global],
         }
     }
 
-    fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.global.len()
     }
 
-    fn clear(&mut self) {
+    pub(crate) fn clear(&mut self) {
         for &g in &self.global {
             self.local[g as usize] = u32::MAX;
         }
@@ -173,7 +186,7 @@ impl LocalIndex {
     }
 
     /// The local index of `g`, the next one when `g` is new.
-    fn insert(&mut self, g: u32) -> usize {
+    pub(crate) fn insert(&mut self, g: u32) -> usize {
         match self.local[g as usize] {
             u32::MAX => {
                 self.local[g as usize] = self.global.len() as u32;

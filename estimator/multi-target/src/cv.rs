@@ -44,13 +44,7 @@ impl CvKalman {
 
 impl TrackFilter for CvKalman {
     fn predict(&self, t_s: f64) -> Prediction {
-        let g = self.predicted(t_s);
-        let s = g.innovation_cov(self.r);
-        Prediction {
-            x_m: g.x[0],
-            y_m: g.x[1],
-            innovation_cov_m2: Some([[s[(0, 0)], s[(0, 1)]], [s[(1, 0)], s[(1, 1)]]]),
-        }
+        self.predicted(t_s).prediction(self.r)
     }
 
     fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {

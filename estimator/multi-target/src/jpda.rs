@@ -31,7 +31,7 @@
 //!   is counted ([`Marginals::n_approximate`]); its time and memory are bounded whatever the
 //!   cluster.
 
-use crate::assign::Dsu;
+use crate::assign::{by_component, LocalIndex};
 
 /// Nodes of the exact enumeration per cluster before it falls back to belief propagation.
 pub const DEFAULT_MAX_NODES: usize = 100_000;
@@ -78,26 +78,13 @@ pub fn marginals(
         edge: vec![0.0; edges.len()],
         ..Marginals::default()
     };
-    let valid = |e: &WeightedEdge| {
-        (e.row as usize) < n_rows
-            && (e.col as usize) < n_cols
-            && e.weight.is_finite()
-            && e.weight > 0.0
-    };
-    let mut dsu = Dsu::new(n_rows + n_cols);
-    for e in edges.iter().filter(|e| valid(e)) {
-        dsu.union(e.row, n_rows as u32 + e.col);
-    }
-    let mut by_root: Vec<(u32, u32)> = edges
-        .iter()
-        .enumerate()
-        .filter(|(_, e)| valid(e))
-        .map(|(i, e)| (dsu.find(e.row), i as u32))
-        .collect();
-    by_root.sort_unstable();
+    let by_root = by_component(n_rows, n_cols, edges, |e| {
+        (e.weight.is_finite() && e.weight > 0.0).then_some((e.row, e.col))
+    });
+    let (mut rows, mut cols) = (LocalIndex::new(n_rows), LocalIndex::new(n_cols));
     for group in by_root.chunk_by(|a, b| a.0 == b.0) {
         let ids: Vec<u32> = group.iter().map(|&(_, i)| i).collect();
-        let cluster = Cluster::new(edges, &ids, none_weight);
+        let cluster = Cluster::new(edges, &ids, none_weight, &mut rows, &mut cols);
         out.n_clusters += 1;
         out.largest_cluster_rows = out.largest_cluster_rows.max(cluster.rows.len());
         let solved = cluster.exact(max_nodes).unwrap_or_else(|| {
@@ -134,37 +121,44 @@ struct Solved {
 }
 
 impl Cluster {
-    fn new(edges: &[WeightedEdge], ids: &[u32], none_weight: &[f64]) -> Self {
-        let (mut rows, mut cols): (Vec<u32>, Vec<u32>) = (Vec::new(), Vec::new());
-        let local = |v: &mut Vec<u32>, g: u32| match v.iter().position(|&x| x == g) {
-            Some(l) => l,
-            None => {
-                v.push(g);
-                v.len() - 1
-            }
-        };
+    /// The cluster of edges `ids`; `rows` and `cols` are scratch maps to local indices (left
+    /// cleared).
+    fn new(
+        edges: &[WeightedEdge],
+        ids: &[u32],
+        none_weight: &[f64],
+        rows: &mut LocalIndex,
+        cols: &mut LocalIndex,
+    ) -> Self {
         let mut choices: Vec<Vec<(usize, usize, f64)>> = Vec::new();
         for (k, &i) in ids.iter().enumerate() {
             let e = edges[i as usize];
-            let r = local(&mut rows, e.row);
-            let c = local(&mut cols, e.col);
+            let r = rows.insert(e.row);
+            let c = cols.insert(e.col);
             if choices.len() < rows.len() {
                 choices.resize(rows.len(), Vec::new());
             }
             choices[r].push((k, c, e.weight));
         }
-        let mut none: Vec<f64> = rows.iter().map(|&r| none_weight[r as usize]).collect();
+        let global_rows: Vec<u32> = (0..rows.len()).map(|l| rows[l]).collect();
+        let n_cols = cols.len();
+        rows.clear();
+        cols.clear();
+        let mut none: Vec<f64> = global_rows
+            .iter()
+            .map(|&r| none_weight[r as usize])
+            .collect();
         for (r, ch) in choices.iter_mut().enumerate() {
             let scale = ch.iter().map(|c| c.2).fold(none[r], f64::max);
             none[r] /= scale;
             ch.iter_mut().for_each(|c| c.2 /= scale);
         }
         Self {
-            rows,
+            rows: global_rows,
             edge_ids: ids.to_vec(),
             none,
             choices,
-            n_cols: cols.len(),
+            n_cols,
         }
     }
 

@@ -19,7 +19,7 @@
 
 use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, Vector2, Vector4};
 
-use crate::filter::{Detection, StateSpread, TrackInit, TrackState, WeightedDetection};
+use crate::filter::{Detection, Prediction, StateSpread, TrackInit, TrackState, WeightedDetection};
 
 /// `[x, y, vx, vy]`.
 pub type Vec4 = Vector4<f64>;
@@ -105,6 +105,16 @@ impl Gauss4 {
     /// The innovation covariance of a position detection with per-axis variance `r_m2`.
     pub fn innovation_cov(&self, r_m2: f64) -> Matrix2<f64> {
         self.p.fixed_view::<2, 2>(0, 0).into_owned() + Matrix2::identity() * r_m2
+    }
+
+    /// The position and innovation covariance a tracker gates with.
+    pub fn prediction(&self, r_m2: f64) -> Prediction {
+        let s = self.innovation_cov(r_m2);
+        Prediction {
+            x_m: self.x[0],
+            y_m: self.x[1],
+            innovation_cov_m2: Some([[s[(0, 0)], s[(0, 1)]], [s[(1, 0)], s[(1, 1)]]]),
+        }
     }
 
     /// `z - H x`.

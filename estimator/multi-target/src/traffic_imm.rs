@@ -312,13 +312,7 @@ impl TrafficImm {
 
 impl TrackFilter for TrafficImm {
     fn predict(&self, t_s: f64) -> Prediction {
-        let g = self.predicted(t_s).combined;
-        let s = g.innovation_cov(self.r_m2);
-        Prediction {
-            x_m: g.x[0],
-            y_m: g.x[1],
-            innovation_cov_m2: Some([[s[(0, 0)], s[(0, 1)]], [s[(1, 0)], s[(1, 1)]]]),
-        }
+        self.predicted(t_s).combined.prediction(self.r_m2)
     }
 
     fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {
