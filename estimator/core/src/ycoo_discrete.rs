@@ -650,6 +650,57 @@ pub fn longitudinal_design(
     best.ok_or(DiscreteDesignError::Lyapunov)
 }
 
+/// The steering-rate intensity of the lateral channel as a function of speed (rad^2/s^3).
+///
+/// A car's lateral jerk is about `V^2 / L` times its steering rate, so a steering-rate
+/// intensity that is constant over speed means a lateral jerk that grows with `V^4`: a model
+/// sized for urban manoeuvres at 10 m/s would expect 40 times the lateral jerk at 25 m/s, and
+/// the loop would follow the radar's noise in heading. Drivers are bounded by lateral
+/// acceleration and jerk, not by steering rate, so above `v_ref_mps` the intensity falls as
+/// `(v_ref / V)^4` and the lateral jerk intensity stays that of `q_ref` at `v_ref`. Below
+/// `v_ref` it is `q_ref` (steering rate is then the limit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteerNoise {
+    /// Intensity at and below `v_ref_mps`.
+    pub q_ref: f64,
+    /// Speed above which the lateral jerk, not the steering rate, is held constant.
+    pub v_ref_mps: f64,
+}
+
+impl SteerNoise {
+    /// The same intensity at every speed.
+    pub const fn constant(q: f64) -> Self {
+        Self {
+            q_ref: q,
+            v_ref_mps: f64::INFINITY,
+        }
+    }
+
+    /// `q_ref` up to `v_ref_mps`, constant lateral jerk above (type docs).
+    pub const fn lateral_jerk_bounded(q_ref: f64, v_ref_mps: f64) -> Self {
+        Self { q_ref, v_ref_mps }
+    }
+
+    /// The intensity at speed `v_mps`.
+    #[inline]
+    pub fn at(&self, v_mps: f64) -> f64 {
+        let v = v_mps.abs();
+        if v.is_finite() && v > self.v_ref_mps {
+            self.q_ref * (self.v_ref_mps / v).powi(4)
+        } else {
+            self.q_ref
+        }
+    }
+
+    /// Scales the intensity (the bandwidth studies' sixth power).
+    pub fn scaled(self, k: f64) -> Self {
+        Self {
+            q_ref: self.q_ref * k,
+            ..self
+        }
+    }
+}
+
 /// The lateral design tabulated on a geometric speed grid, interpolated at the current speed.
 #[derive(Debug, Clone)]
 pub struct LateralSchedule {
@@ -663,7 +714,7 @@ impl LateralSchedule {
         model: &KinematicBicycle,
         t_s: f64,
         r_m2: f64,
-        q_steer: f64,
+        q_steer: SteerNoise,
     ) -> Result<Self, DiscreteDesignError> {
         let n = V_GRID_POINTS;
         let ln_v_min = V_GRID_MIN_MPS.ln();
@@ -671,7 +722,7 @@ impl LateralSchedule {
         let table = (0..n)
             .map(|i| {
                 let v = (ln_v_min + ln_step * i as f64).exp();
-                lateral_design(model, v, t_s, r_m2, q_steer)
+                lateral_design(model, v, t_s, r_m2, q_steer.at(v))
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {

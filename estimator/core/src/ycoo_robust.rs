@@ -124,7 +124,7 @@ use crate::rational::{RMat2, Rational};
 use crate::substep::Substeps;
 use crate::ycoo_discrete::{
     self, ChannelCoeffs, ChannelModel, ChannelState, DiscreteDesignError, ErrorFilterState,
-    LateralSchedule,
+    LateralSchedule, SteerNoise,
 };
 use crate::youla::{self, YoulaSpec};
 
@@ -175,8 +175,14 @@ pub fn bandwidths_for_radar(radar: RadarHints) -> (f64, f64) {
     (w_lat, w_lon)
 }
 
-/// Steering-rate intensity of the discrete design (rad^2/s^3): the EKF's urban manoeuvre model.
+/// Steering-rate intensity of the discrete design (rad^2/s^3) up to [`Q_STEER_REF_SPEED_MPS`]:
+/// the EKF's urban manoeuvre model.
 pub const Q_STEER_RATE: f64 = 0.02;
+/// Speed above which the discrete design holds the lateral jerk intensity, not the steering rate,
+/// constant ([`ycoo_discrete::SteerNoise`]): 50 km/h, the urban speed limit. The urban manoeuvres
+/// [`Q_STEER_RATE`] was chosen for (turns through junctions) happen below it; above it drivers
+/// change lanes and follow curves with a bounded lateral jerk.
+pub const Q_STEER_REF_SPEED_MPS: f64 = 13.9;
 /// Jerk intensity of the discrete design's longitudinal channel (m^2/s^5), the EKF's.
 pub const Q_JERK_DISCRETE: f64 = 1.0;
 
@@ -258,7 +264,8 @@ pub struct RobustTuning {
     pub coast_accel_mps2: f64,
     /// Continuous or discrete Youla design.
     pub design: RobustDesign,
-    /// Discrete design: white steering-rate intensity of the lateral channel (rad^2/s^3).
+    /// Discrete design: white steering-rate intensity of the lateral channel (rad^2/s^3) up to
+    /// [`Q_STEER_REF_SPEED_MPS`]; above it the lateral jerk is held ([`ycoo_discrete::SteerNoise`]).
     pub q_steer_rate: f64,
     /// Discrete design: white jerk intensity of the longitudinal channel (m^2/s^5).
     pub q_jerk: f64,
@@ -351,7 +358,7 @@ struct DiscreteLoop {
     lon_state: ChannelState,
     /// Lateral coefficients used at the last correction (for the covariance).
     lat_now: ChannelCoeffs,
-    q_steer: f64,
+    q_steer: SteerNoise,
     q_jerk: f64,
     /// Low-passed model speed the lateral design is scheduled on (m/s, positive).
     v_sched_mps: f64,
@@ -370,7 +377,9 @@ impl DiscreteLoop {
         if !(scale6 > 0.0 && scale6.is_finite()) {
             return Err(RobustError::Tuning("bandwidth_scale must be positive"));
         }
-        let (q_steer, q_jerk) = (t.q_steer_rate * scale6, t.q_jerk * scale6);
+        let q_steer =
+            SteerNoise::lateral_jerk_bounded(t.q_steer_rate, Q_STEER_REF_SPEED_MPS).scaled(scale6);
+        let q_jerk = t.q_jerk * scale6;
         let r = t.meas_sigma_m.powi(2);
         let lat = LateralSchedule::new(model, t.radar_period_s, r, q_steer)?;
         let (lon, _, _) = ycoo_discrete::longitudinal_design(t.radar_period_s, r, q_jerk)?;
@@ -732,7 +741,8 @@ impl YcooRobust {
             let accel = lp(self.u.accel_mps2, u_lon, t.min_accel_mps2, t.max_accel_mps2);
             let period = t.radar_period_s;
             let (f_lat, _) =
-                ChannelModel::lateral(&self.model, d.v_sched_mps, d.q_steer).discretise(period);
+                ChannelModel::lateral(&self.model, d.v_sched_mps, d.q_steer.at(d.v_sched_mps))
+                    .discretise(period);
             let (f_lon, _) = ChannelModel::longitudinal(d.q_jerk).discretise(period);
             let jump = |f: &nalgebra::Matrix3<f64>, du: f64| {
                 let (g0, g1) = (f[(0, 2)], f[(1, 2)]);
@@ -861,7 +871,7 @@ impl YcooRobust {
     /// The truth models of the two channels at the current speed (discrete design).
     fn channel_models(&self, d: &DiscreteLoop) -> (ChannelModel, ChannelModel) {
         (
-            ChannelModel::lateral(&self.model, d.v_sched_mps, d.q_steer),
+            ChannelModel::lateral(&self.model, d.v_sched_mps, d.q_steer.at(d.v_sched_mps)),
             ChannelModel::longitudinal(d.q_jerk),
         )
     }
@@ -912,7 +922,7 @@ impl YcooRobust {
         let Some((zl, nl, zo, no)) = d.err_pending.take() else {
             return;
         };
-        let lat = ChannelModel::lateral(&model, d.v_sched_mps, d.q_steer);
+        let lat = ChannelModel::lateral(&model, d.v_sched_mps, d.q_steer.at(d.v_sched_mps));
         let lon = ChannelModel::longitudinal(d.q_jerk);
         d.lat_err.advance(&lat, t_s, &d.lat_now, &zl, nl);
         d.lon_err.advance(&lon, t_s, &d.lon, &zo, no);

@@ -3,7 +3,7 @@
 //! interpolated between its grid points), the lateral loop equal to the Kalman predictor, and the
 //! longitudinal H2 criterion within a bounded factor of the Kalman predictor's.
 
-use estimator_core::ycoo_discrete::{self, ChannelModel, LateralSchedule};
+use estimator_core::ycoo_discrete::{self, ChannelModel, LateralSchedule, SteerNoise};
 use vehicle::KinematicBicycle;
 
 const RATES_HZ: [f64; 4] = [10.0, 20.0, 100.0, 1000.0];
@@ -16,7 +16,8 @@ fn discrete_loops_are_stable_at_every_rate_noise_and_speed() {
         let t = 1.0 / rate;
         for sigma in SIGMAS_M {
             let r = sigma * sigma;
-            let sched = LateralSchedule::new(&model, t, r, 0.02).expect("schedule");
+            let sched =
+                LateralSchedule::new(&model, t, r, SteerNoise::constant(0.02)).expect("schedule");
             // grid points and midpoints (interpolated coefficients), 1.2 to 55 m/s
             for i in 0..40 {
                 let v = 1.2 * (55.0_f64 / 1.2).powf(i as f64 / 39.0);
@@ -52,4 +53,27 @@ fn the_loop_keeps_its_margins_far_beyond_the_continuous_rule() {
     let rho = ycoo_discrete::spectral_radius(&ch, t, &k);
     // rho = exp(-w T): w T = -ln(rho) > 0.3 means a faster loop than the continuous rule allows
     assert!(rho < (-0.3_f64).exp(), "rho {rho}");
+}
+
+#[test]
+fn steer_noise_holds_the_lateral_jerk_above_its_reference_speed() {
+    let model = KinematicBicycle::paper();
+    let noise = SteerNoise::lateral_jerk_bounded(0.02, 13.9);
+    assert_eq!(noise.at(5.0), 0.02);
+    assert_eq!(noise.at(13.9), 0.02);
+    // lateral jerk intensity (V^2 / L)^2 q: the same at every speed above the reference
+    let jerk = |v: f64| (v * v / model.wheelbase_m).powi(2) * noise.at(v);
+    for v in [20.0, 30.0, 55.0] {
+        assert!((jerk(v) / jerk(13.9) - 1.0).abs() < 1e-12, "V {v}");
+    }
+    assert_eq!(SteerNoise::constant(0.02).at(55.0), 0.02);
+    // and the scheduled loop stays stable at every speed (10 Hz, 0.5 m: a highway radar)
+    let (t, r) = (0.1, 0.25);
+    let sched = LateralSchedule::new(&model, t, r, noise).expect("schedule");
+    for i in 0..40 {
+        let v = 1.2 * (55.0_f64 / 1.2).powf(i as f64 / 39.0);
+        let ch = ChannelModel::lateral(&model, v, noise.at(v));
+        let rho = ycoo_discrete::spectral_radius(&ch, t, &sched.at(v));
+        assert!(rho < 1.0, "V {v}: lateral rho {rho}");
+    }
 }

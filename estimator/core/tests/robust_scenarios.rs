@@ -189,16 +189,25 @@ fn removes_an_initial_lateral_error_of_0_1_m() {
 fn acquires_from_a_wrong_heading_and_speed() {
     let case = scenario("straight_line", 4.0);
     let truth = &case.1;
-    for (dpsi_deg, dv_mps) in [(90.0, 0.0), (180.0, 0.0), (-120.0, 10.0), (45.0, -8.0)] {
+    // The -120 deg, +10 m/s start converges in the 100 Hz loop before the acquisition window
+    // closes (its 20 m/s start is above the urban speed, where the lateral noise is lower), so
+    // it is not re-seeded; the others are.
+    for (dpsi_deg, dv_mps, reseeded) in [
+        (90.0, 0.0, true),
+        (180.0, 0.0, true),
+        (-120.0, 10.0, false),
+        (45.0, -8.0, true),
+    ] {
         let mut init = truth.states[0];
         init.psi_rad += dpsi_deg * PI / 180.0;
         init.v_mps += dv_mps;
         let mut est = robust(100.0, 0.1);
         let e = run(&mut *est, &case, 100.0, 0.1, init, 2.0, &untouched);
         assert!(!e.diverged, "{dpsi_deg} deg, {dv_mps} m/s");
-        assert!(
+        assert_eq!(
             e.statuses & EstimateStatus::REACQUIRED != 0,
-            "{dpsi_deg} deg: re-seeded from the fit"
+            reseeded,
+            "{dpsi_deg} deg: re-seeded from the fit {e:?}"
         );
         // After 2 s: as accurate as a run from the true state (bounds of the 100 Hz test).
         assert!(e.psi_rms_deg < 2.0, "{dpsi_deg} deg, {dv_mps} m/s: {e:?}");
@@ -309,5 +318,49 @@ fn every_gated_estimator_survives_a_50_m_outlier() {
             "{a} did not gate it"
         );
         assert!(e.pos_max_m < 0.05, "{a}: {} m off at worst", e.pos_max_m);
+    }
+}
+
+/// Heading RMS error (deg) of `a` after 3 s on a straight road at `v_mps`, 10 Hz radar with
+/// sigma 0.5 m (a highway radar), over 20 s.
+fn straight_road_heading_rms_deg(a: Algo, v_mps: f64) -> f64 {
+    let (rate_hz, sigma_m) = (10.0, 0.5);
+    let mut est = algo(a, rate_hz, sigma_m);
+    let mut noise = RadarNoise::with_sigma(sigma_m, 11).expect("noise");
+    est.reset(&State::new(0.0, 0.0, v_mps, 0.0), 0.0);
+    let (mut sum, mut n) = (0.0, 0usize);
+    for k in 1..=200 {
+        let t = k as f64 / rate_hz;
+        let m = noise
+            .measure(v_mps * t, 0.0, false)
+            .map(|(x, y)| Position::new(x, y));
+        let e = est.step_to(t, m);
+        assert!(e.state.is_finite(), "{a} at {t} s: {e:?}");
+        if t >= 3.0 {
+            sum += wrap_180_deg(e.state.psi_rad.to_degrees()).powi(2);
+            n += 1;
+        }
+    }
+    (sum / n as f64).sqrt()
+}
+
+/// At highway speed the lateral design holds the lateral jerk, not the steering rate (a
+/// steering-rate noise sized for 10 m/s expects 40 times the lateral jerk at 25 m/s, and the
+/// heading then follows the radar's noise): its heading is steadier than the EKF's, which keeps
+/// the urban steering-rate noise at every speed (measured at 25 m/s: 3.2 deg against the EKF's
+/// 5.2 and the IMM's 1.0; 11.6 deg with the urban noise at every speed).
+#[test]
+fn heading_is_steady_on_a_straight_highway() {
+    for v in [25.0, 33.0] {
+        let robust = straight_road_heading_rms_deg(Algo::YcooRobust, v);
+        let imm = straight_road_heading_rms_deg(Algo::Imm, v);
+        let ekf = straight_road_heading_rms_deg(Algo::Ekf, v);
+        eprintln!(
+            "V {v} m/s: heading RMS ycoo-robust {robust:.3} deg, imm {imm:.3} deg, ekf {ekf:.3}"
+        );
+        assert!(
+            robust < ekf,
+            "V {v}: {robust} deg against the ekf's {ekf} deg"
+        );
     }
 }
