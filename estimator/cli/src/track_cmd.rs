@@ -209,6 +209,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.meas_sigma_m
         );
     }
+    if let Some((p_detect, clutter)) = tracker
+        .sensor_rates()
+        .filter(|_| tracker.config().learn_sensor_rates)
+    {
+        eprintln!(
+            "detection probability {p_detect:.3}, clutter {clutter:.2} per scan: learnt from the \
+             scans ({} and {} stated)",
+            args.p_detect, args.clutter_per_scan
+        );
+    }
     if n_jpda_approximate > 0 {
         eprintln!(
             "jpda: {n_jpda_approximate} clusters too large to enumerate, solved by belief \

@@ -16,6 +16,7 @@
 //! | [`track`] | one track: id, confirmed/tentative status, M-of-N history, misses |
 //! | [`tracker`] | the multi-target [`Tracker`]: predict, associate (GNN), update, initiate, delete |
 //! | [`parallel`] | chunked `std::thread::scope` helpers |
+//! | [`sensor_rates`] | the detection probability and clutter rate learnt online, the stated ones as priors |
 //! | [`gospa`] | the GOSPA metric per scan with its localisation, missed and false parts |
 //! | [`identity`] | track-identity metrics: ID switches and fragmentations |
 //! | `adapter` | (feature `estimator`, default) the project's estimators (`estimator_core`: ekf, imm, ycoo-robust) as [`TrackFilter`]s |
@@ -33,6 +34,7 @@ pub mod jpda;
 pub mod linear;
 pub mod meas_noise;
 pub mod parallel;
+pub mod sensor_rates;
 pub mod track;
 pub mod tracker;
 pub mod traffic_imm;

@@ -18,9 +18,9 @@ use std::collections::VecDeque;
 /// Samples the estimate is taken over (the most recent ones).
 pub const WINDOW: usize = 1000;
 /// Samples needed before the first estimate replaces the stated sigma.
-pub const MIN_SAMPLES: usize = 200;
+pub const MIN_SAMPLES: usize = 50;
 /// The estimate is refreshed after this many new samples.
-pub const REFRESH_SAMPLES: usize = 100;
+pub const REFRESH_SAMPLES: usize = 50;
 /// The estimate stays within this factor of the stated sigma (either way).
 pub const MAX_FACTOR: f64 = 10.0;
 
@@ -118,11 +118,17 @@ mod tests {
     use rand_distr::{Distribution, Normal};
 
     /// Feeds `n` innovations of true per-axis noise `sigma_true` on top of a prediction of
-    /// variance `p`, a share `outliers` of them replaced by innovations 5x wider.
-    fn feed(est: &mut MeasNoiseEstimator, rng: &mut ChaCha8Rng, sigma_true: f64, outliers: f64) {
+    /// variance `p`, a share `outliers` of them replaced by innovations 5x wider, then refreshes.
+    fn feed_n(
+        est: &mut MeasNoiseEstimator,
+        rng: &mut ChaCha8Rng,
+        n: usize,
+        sigma_true: f64,
+        outliers: f64,
+    ) {
         let p = 0.02;
         let r_assumed = est.sigma_m().powi(2);
-        for _ in 0..REFRESH_SAMPLES {
+        for _ in 0..n {
             let wide = rng.random_bool(outliers);
             let s = (p + sigma_true * sigma_true).sqrt() * if wide { 5.0 } else { 1.0 };
             let n = Normal::new(0.0, s).unwrap();
@@ -132,13 +138,20 @@ mod tests {
         est.refresh();
     }
 
+    /// [`feed_n`] with [`REFRESH_SAMPLES`] innovations.
+    fn feed(est: &mut MeasNoiseEstimator, rng: &mut ChaCha8Rng, sigma_true: f64, outliers: f64) {
+        feed_n(est, rng, REFRESH_SAMPLES, sigma_true, outliers);
+    }
+
     #[test]
     fn the_stated_sigma_holds_until_enough_samples() {
         let mut est = MeasNoiseEstimator::new(0.5);
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        feed(&mut est, &mut rng, 1.0, 0.0);
+        feed_n(&mut est, &mut rng, MIN_SAMPLES - 1, 1.0, 0.0);
         assert_eq!(est.sigma_m(), 0.5);
-        assert_eq!(est.n_samples(), REFRESH_SAMPLES);
+        assert_eq!(est.n_samples(), MIN_SAMPLES - 1);
+        feed_n(&mut est, &mut rng, 1, 1.0, 0.0);
+        assert!(est.sigma_m() > 0.8, "{}", est.sigma_m());
     }
 
     #[test]
@@ -146,7 +159,8 @@ mod tests {
         for (stated, truth) in [(0.25, 0.5), (1.0, 0.5), (0.5, 0.5)] {
             let mut est = MeasNoiseEstimator::new(stated);
             let mut rng = ChaCha8Rng::seed_from_u64(7);
-            for _ in 0..20 {
+            // Two windows of samples, refreshed on the way.
+            for _ in 0..2 * WINDOW / REFRESH_SAMPLES {
                 feed(&mut est, &mut rng, truth, 0.15);
             }
             let rel = est.sigma_m() / truth;

@@ -50,6 +50,7 @@ use crate::gate::{gated_pairs, GateConfig, CHI2_2DOF_999};
 use crate::jpda::{self, WeightedEdge};
 use crate::meas_noise::MeasNoiseEstimator;
 use crate::parallel;
+use crate::sensor_rates::SensorRateEstimator;
 use crate::track::{Extent, ScoreRules, TrackBook, TrackRules, TrackStatus};
 
 /// The tracker's parameters.
@@ -88,6 +89,14 @@ pub struct TrackerConfig {
     /// Learn the detection noise from the confirmed tracks' innovations
     /// ([`crate::meas_noise`]), starting from `meas_sigma_m`; `false`: `meas_sigma_m` throughout.
     pub learn_meas_noise: bool,
+    /// Learn the detection probability and the clutter rate from the scans
+    /// ([`crate::sensor_rates`]), with the track score's values as priors; `false`: the score's
+    /// values throughout. Needs [`TrackerConfig::score`].
+    pub learn_sensor_rates: bool,
+    /// The radar [`TrackerConfig::for_radar`] was made for: with
+    /// [`TrackerConfig::learn_sensor_rates`] the deletion rule follows the learnt P_D
+    /// ([`RadarModel::delete_misses`]).
+    pub radar: Option<RadarModel>,
 }
 
 /// How confirmed tracks are associated with a scan's detections.
@@ -222,6 +231,8 @@ impl Default for TrackerConfig {
             fov: None,
             jpda_max_nodes: jpda::DEFAULT_MAX_NODES,
             learn_meas_noise: false,
+            learn_sensor_rates: false,
+            radar: None,
         }
     }
 }
@@ -341,6 +352,8 @@ impl TrackerConfig {
         });
         c.exit_deletion = true;
         c.learn_meas_noise = true;
+        c.learn_sensor_rates = true;
+        c.radar = Some(*radar);
         c
     }
 
@@ -423,6 +436,12 @@ impl TrackerConfig {
                 "jpda needs the radar's P_D and clutter (the track score)".into(),
             );
         }
+        if self.learn_sensor_rates && self.score.is_none() {
+            return bad(
+                "learn_sensor_rates",
+                "needs the radar's P_D and clutter (the track score) as priors".into(),
+            );
+        }
         if let Some(f) = self.fov {
             if let Err(message) = Fov::new(f.x_min_m, f.x_max_m, f.y_min_m, f.y_max_m) {
                 return bad("fov", message);
@@ -480,6 +499,9 @@ struct ScanAssociation {
     /// (track, detection) pairs of confirmed tracks that gated only each other: the samples of
     /// the detection noise ([`crate::meas_noise`]).
     isolated: Vec<(usize, u32)>,
+    /// Detections that gated with some track (the others are the clutter's evidence,
+    /// [`crate::sensor_rates`]).
+    gated: Vec<bool>,
 }
 
 /// The gated pairs `(row, col)` whose row gated no other column and whose column no other row.
@@ -510,6 +532,7 @@ impl ScanAssociation {
             outcome: vec![Outcome::Hard(None); n_tracks],
             claimed: vec![false; n_dets],
             isolated: Vec::new(),
+            gated: vec![false; n_dets],
         }
     }
 
@@ -623,6 +646,8 @@ struct Slot<F> {
     pred: Prediction,
     /// The track score ([`ScoreRules`]; 0 without).
     score: f64,
+    /// Misses since the last hit (counted as the radar's misses once a hit follows).
+    pending_misses: u32,
 }
 
 /// The multi-target tracker (module docs).
@@ -638,6 +663,11 @@ pub struct Tracker<Fa: FilterFactory> {
     stats: ScanStats,
     extent: Extent,
     noise: MeasNoiseEstimator,
+    /// The track score's rules with the learnt P_D and clutter ([`Self::learn_rates`]).
+    score: Option<ScoreRules>,
+    /// The rules with the deletion rule of the learnt P_D ([`Self::learn_rates`]).
+    rules: TrackRules,
+    rates: Option<SensorRateEstimator>,
 }
 
 /// A copy with the same tracks, seeds and counters (for benchmarks and what-if runs).
@@ -659,6 +689,9 @@ where
             stats: self.stats,
             extent: self.extent.clone(),
             noise: self.noise.clone(),
+            score: self.score,
+            rules: self.rules,
+            rates: self.rates.clone(),
         }
     }
 }
@@ -679,6 +712,12 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             stats: ScanStats::default(),
             extent: Extent::new(3.0 * cfg.meas_sigma_m, cfg.extent_settle_scans),
             noise: MeasNoiseEstimator::new(cfg.meas_sigma_m),
+            score: cfg.score,
+            rules: cfg.rules,
+            rates: cfg
+                .score
+                .filter(|_| cfg.learn_sensor_rates)
+                .map(|sc| SensorRateEstimator::new(sc.p_detect, sc.clutter_per_scan)),
         })
     }
 
@@ -686,6 +725,13 @@ impl<Fa: FilterFactory> Tracker<Fa> {
     /// learnt from the innovations ([`TrackerConfig::learn_meas_noise`]).
     pub fn meas_sigma_m(&self) -> f64 {
         self.noise.sigma_m()
+    }
+
+    /// The detection probability and clutter per scan the track score uses now: the configured
+    /// ones, or the ones learnt from the scans ([`TrackerConfig::learn_sensor_rates`]); `None`
+    /// without a track score.
+    pub fn sensor_rates(&self) -> Option<(f64, f64)> {
+        self.score.map(|sc| (sc.p_detect, sc.clutter_per_scan))
     }
 
     pub fn config(&self) -> &TrackerConfig {
@@ -754,6 +800,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         );
         self.learn_noise(&dets, &scan.isolated);
         self.update_all(t_s, &dets, density, &scan.outcome);
+        self.learn_rates(&scan.gated);
         self.initiate(t_s, &dets, &scan.claimed, density, &mut stats);
         self.confirm()?;
         stats.n_deleted = self.delete();
@@ -783,7 +830,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             .cfg
             .fov
             .map_or_else(|| self.extent.area_m2(), |f| f.area_m2());
-        self.cfg.score.map(|sc| sc.clutter_density(area_m2))
+        self.score.map(|sc| sc.clutter_density(area_m2))
     }
 
     /// Step 1: every track's prediction at `t_s`, over `threads` threads.
@@ -818,12 +865,15 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         let gate = &self.cfg.gate;
         let edges = gated_pairs(&row_preds, &col_dets, gate, self.cfg.threads);
         stats.n_gated_pairs += edges.len();
+        for e in &edges {
+            scan.gated[cols[e.col as usize] as usize] = true;
+        }
         if status == TrackStatus::Confirmed && self.cfg.learn_meas_noise {
             scan.isolated = isolated_pairs(rows.len(), cols.len(), &edges)
                 .map(|(r, c)| (rows[r], cols[c]))
                 .collect();
         }
-        match (how, self.cfg.score, density) {
+        match (how, self.score, density) {
             (Association::Jpda, Some(sc), Some(rho)) => {
                 let weighted: Vec<WeightedEdge> = edges
                     .iter()
@@ -896,6 +946,40 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         }
     }
 
+    /// Step 4b: the confirmed tracks' hits and confirmed misses, and the detections no track
+    /// gated, given to the P_D and clutter estimate, whose values the track score takes for the
+    /// next scan.
+    fn learn_rates(&mut self, gated: &[bool]) {
+        let Some(rates) = self.rates.as_mut() else {
+            return;
+        };
+        let (mut hits, mut misses) = (0u64, 0u64);
+        for s in &mut self.tracks {
+            if s.book.status != TrackStatus::Confirmed {
+                continue;
+            }
+            if s.hit {
+                hits += 1;
+                misses += u64::from(s.pending_misses);
+                s.pending_misses = 0;
+            } else {
+                s.pending_misses += 1;
+            }
+        }
+        rates.add_scan(hits, misses, gated.iter().filter(|&&g| !g).count());
+        if let Some(sc) = self.score.as_mut() {
+            sc.p_detect = rates.p_detect();
+            sc.clutter_per_scan = rates.clutter_per_scan();
+        }
+        if let Some(radar) = self.cfg.radar {
+            let learnt = RadarModel {
+                p_detect: rates.p_detect(),
+                ..radar
+            };
+            self.rules.delete_misses = learnt.delete_misses();
+        }
+    }
+
     /// Step 4: every track updated with its association (or coasted), its score and its
     /// hit-or-miss history recorded, over `threads` threads.
     fn update_all(
@@ -905,8 +989,8 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         density: Option<f64>,
         outcome: &[Outcome],
     ) {
-        let rules = self.cfg.rules;
-        let score = self.cfg.score;
+        let rules = self.rules;
+        let score = self.score;
         let gate = self.cfg.gate;
         parallel::for_each_mut(&mut self.tracks, self.cfg.threads, |i, s| {
             match &outcome[i] {
@@ -968,7 +1052,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         let dt = t_s - self.seeds_t_s;
         if !self.seeds.is_empty() && !left.is_empty() && dt > 0.0 {
             let radius_m = self.cfg.max_speed_mps * dt + self.cfg.init_margin_m;
-            let birth_score = match (self.cfg.score, density) {
+            let birth_score = match (self.score, density) {
                 (Some(sc), Some(rho)) => sc.birth_score(rho, radius_m),
                 _ => 0.0,
             };
@@ -1035,6 +1119,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 innovation_cov_m2: None,
             },
             score: birth_score,
+            pending_misses: 0,
         });
     }
 
@@ -1071,7 +1156,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         let before = self.tracks.len();
         let extent = &self.extent;
         let exit = self.cfg.exit_deletion;
-        let (score, rules) = (self.cfg.score, self.cfg.rules);
+        let (score, rules) = (self.score, self.rules);
         self.tracks.retain(|s| {
             let by_rules = match (score, s.book.status) {
                 (Some(sc), TrackStatus::Tentative) => {
@@ -1199,6 +1284,7 @@ mod tests {
         let score_cfg = TrackerConfig::for_radar(&radar(20.0));
         let m_of_n_cfg = TrackerConfig {
             score: None,
+            learn_sensor_rates: false,
             ..score_cfg
         };
         let (mut false_score, mut false_mn) = (0, 0);
@@ -1215,6 +1301,52 @@ mod tests {
             false_mn >= 4 && false_score * 4 <= false_mn,
             "false confirmed tracks: score {false_score}, M of N {false_mn}"
         );
+    }
+
+    #[test]
+    fn a_wrongly_stated_p_detect_and_clutter_rate_are_learnt_from_the_scans() {
+        // Six targets 15 m apart at 10 m/s, detected with P_D 0.8; 10 clutter per scan over
+        // 400 m x 100 m; 600 scans at 10 Hz. Stated: P_D 0.4 and 20 clutter per scan.
+        let (true_pd, true_clutter) = (0.8, 10.0);
+        let stated = RadarModel {
+            p_detect: 0.4,
+            clutter_per_scan: 20.0,
+            ..radar(20.0)
+        };
+        let mut tr = tracker(TrackerConfig::for_radar(&stated));
+        let mut rng = Rng(11);
+        for k in 0..600 {
+            let t = f64::from(k) * 0.1;
+            let mut dets = Vec::new();
+            for lane in 0..6 {
+                if rng.next() < true_pd {
+                    dets.push(Detection::new(
+                        10.0 + 0.5 * t + SIGMA * rng.gauss(),
+                        10.0 + 15.0 * f64::from(lane) + SIGMA * rng.gauss(),
+                    ));
+                }
+            }
+            // Poisson(10) clutter as the count of 1000 Bernoulli(0.01) draws.
+            let n_clutter = (0..1000).filter(|_| rng.next() < 0.01).count();
+            for _ in 0..n_clutter {
+                dets.push(Detection::new(400.0 * rng.next(), 100.0 * rng.next()));
+            }
+            tr.step(t, &dets).unwrap();
+        }
+        let (pd, clutter) = tr.sensor_rates().unwrap();
+        assert!((pd - true_pd).abs() < 0.05, "P_D learnt {pd}");
+        assert!(
+            (clutter / true_clutter - 1.0).abs() < 0.15,
+            "clutter learnt {clutter}"
+        );
+        assert_eq!(tr.confirmed().count(), 6);
+        // The deletion rule follows the learnt P_D, not the stated one.
+        let learnt = RadarModel {
+            p_detect: pd,
+            ..stated
+        };
+        assert_eq!(tr.rules.delete_misses, learnt.delete_misses());
+        assert!(tr.rules.delete_misses < stated.delete_misses());
     }
 
     #[test]
