@@ -54,7 +54,7 @@ mkdir -p "$OUT"
 VENV="${PEERS_VENV:-$ROOT/target/peers-venv}"
 [[ -x "$VENV/bin/python" ]] || python3 -m venv "$VENV"
 "$VENV/bin/pip" install -q "filterpy==2.0.0" numpy "iceoryx2==0.10.0"
-cargo_build release "$OUT/build.log" -p estimator-run -p sensor-emulator -p monitor -p pipeline-ops
+cargo_build_workspace release "$OUT/build.log"
 need_binaries "$BIN" estimator-run sensor-emulator monitor pipeline-launch
 # The one launcher (as launch/run.sh) with the Python peer as an extra estimator process; the
 # Rust estimators assume the peer's measurement sigma. Nothing is pinned (the peer is not).

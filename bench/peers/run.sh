@@ -41,7 +41,7 @@ if [ ! -x "$VENV/bin/python" ]; then
     python3 -m venv "$VENV"
 fi
 "$VENV/bin/pip" install -q "filterpy==2.0.0" numpy
-cargo build -p estimator --release
+cargo build --release --workspace --bins --locked
 BIN="${CARGO_TARGET_DIR:-target}/release/estimator"
 rm -rf "$OUT/csv"
 "$BIN" matrix --runs "$RUNS" --rates "$RATES" --export-csv "$OUT/csv"

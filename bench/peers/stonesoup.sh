@@ -39,7 +39,7 @@
 #   --grid       the Stone Soup tuning grids (default: GNN 24, JPDA 12 configurations) or one
 #                configuration each (single)
 #   --jpda-grid  the JPDA grid alone (default: as --grid); JPDA is about 10x slower per scan
-# Environment: ESTIMATOR_BIN (our binary; default: `cargo build -p estimator --release` and
+# Environment: ESTIMATOR_BIN (our binary; default: the workspace's release build and
 # target/release/estimator), PEER_JOBS (parallel Stone Soup shards, default 2), PEER_SEED (scan
 # seed, default 1), PEER_BUDGET_S (stop a Stone Soup configuration after this many seconds and
 # report it unfinished, default 1800, 0 = no limit: Stone Soup's JPDA enumerates every joint
@@ -140,7 +140,7 @@ fi
 command -v python3 >/dev/null || { echo "$SCRIPT: python3 is needed" >&2; exit 1; }
 cd "$ROOT"
 if [[ -z "${ESTIMATOR_BIN:-}" ]]; then
-  cargo build -p estimator --release
+  cargo build --release --workspace --bins --locked
   BIN="${CARGO_TARGET_DIR:-target}/release/estimator"
   check_scenes "$BIN"
 fi

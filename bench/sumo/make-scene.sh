@@ -35,7 +35,7 @@
 #   --seed              seed of netgenerate, randomTrips, sumo and the radar, 0..2147483647
 #   --rate-hz, --meas-sigma-m, --p-detect, --clutter-per-scan: the radar, as for
 #                       `estimator traffic import-fcd`
-# Environment: ESTIMATOR_BIN (our binary; default: `cargo build -p estimator --release` and
+# Environment: ESTIMATOR_BIN (our binary; default: the workspace's release build and
 # ${CARGO_TARGET_DIR:-target}/release/estimator), SUMO_VENV (default target/sumo-venv).
 # Needs python3 with venv and pip reaching PyPI, and cargo unless ESTIMATOR_BIN is set.
 SCRIPT=bench/sumo/make-scene.sh
@@ -96,7 +96,7 @@ cd "$ROOT"
 if [[ -n "${ESTIMATOR_BIN:-}" ]]; then
   BIN="$ESTIMATOR_BIN"
 else
-  cargo build -p estimator --release
+  cargo build --release --workspace --bins --locked
   BIN="${CARGO_TARGET_DIR:-target}/release/estimator"
 fi
 
