@@ -56,7 +56,9 @@
 #
 # Exit code: 0 when every process ended cleanly and the report is complete (every radar seq has an
 # estimate from every estimator); 1 otherwise (also when stopped by Ctrl-C or q); 2 for bad
-# arguments.
+# arguments or a bad input file: pipeline-launch reads the scenario (or the CSV, or the scene,
+# or the pipeline file) before it creates the out directory or starts anything, and names the
+# file, line and field of the error.
 #
 # Arguments (checked before anything is created, built or started; a bad one exits 2):
 #   --scenario     a built-in name (lane_change, ...) or FILE or FILE#NAME (FILE must exist)
@@ -205,24 +207,21 @@ if [[ -n "$RECORD" || $FOXGLOVE == 1 || -n "$CONFIG" ]]; then
 fi
 [[ $BUILD == 1 ]] || need_binaries "$BIN" "${BINARIES[@]}"
 DEFAULT_OUT="$ROOT/out/pipeline/$RUN_ID"
+# A bad input file (pipeline file, scenario, CSV, scene) must leave no out directory behind:
+# pipeline-launch reads them, then creates the directory; the build log goes to a temporary file
+# (kept, and its path printed, when the build fails).
+if [[ $BUILD == 1 ]]; then
+  BUILD_LOG="$(mktemp "${TMPDIR:-/tmp}/run-sh-build.XXXXXX")"
+  cargo_build_workspace "$PROFILE" "$BUILD_LOG"
+  rm -f "$BUILD_LOG"
+  need_binaries "$BIN" "${BINARIES[@]}"
+fi
 if [[ -n "$CONFIG" ]]; then
-  # The file may name the out directory, and a bad file must leave none behind: pipeline-launch
-  # checks it and creates the directory; the build log goes to a temporary file.
-  if [[ $BUILD == 1 ]]; then
-    BUILD_LOG="$(mktemp "${TMPDIR:-/tmp}/run-sh-build.XXXXXX")"
-    cargo_build_workspace "$PROFILE" "$BUILD_LOG"
-    rm -f "$BUILD_LOG"
-    need_binaries "$BIN" "${BINARIES[@]}"
-  fi
+  # The file may name the out directory.
   exec "$BIN/pipeline-launch" --run-id "$RUN_ID" --out "$DEFAULT_OUT" --bin-dir "$BIN" \
     --config "$CONFIG" "${GIVEN[@]}"
 fi
 OUT="${OUT:-$DEFAULT_OUT}"
-mkdir -p "$OUT"
-if [[ $BUILD == 1 ]]; then
-  cargo_build_workspace "$PROFILE" "$OUT/build.log"
-  need_binaries "$BIN" "${BINARIES[@]}"
-fi
 
 # The launcher (pipeline-ops' pipeline-launch) does the rest: the start and stop order of the
 # header, the logs, the summary on stdout, the clean-up of the run's iceoryx2 resources (also on

@@ -274,17 +274,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             (Feed::Csv { rows, t0, next: 0 }, label, n)
         }
         None => {
-            let set = ScenarioSet::from_cli(&args.scenario)?;
-            if set.len() != 1 {
-                return Err(BadInput(format!(
-                    "--scenario '{}' names {} scenarios ({}); pick one with FILE#NAME",
-                    args.scenario,
-                    set.len(),
-                    set.names().join(", ")
-                ))
-                .into());
-            }
-            let scenario = set.iter().next().context("empty scenario set")?.clone();
+            let scenario = ScenarioSet::one_from_cli(&args.scenario)?;
             let duration_s = args.duration.unwrap_or(scenario.duration_s);
             if !(duration_s.is_finite() && duration_s >= 0.0) {
                 return Err(BadInput(format!("--duration {duration_s} must be >= 0")).into());

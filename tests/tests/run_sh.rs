@@ -94,3 +94,84 @@ fn tui_without_a_terminal_is_refused_before_anything_starts() {
         assert!(services_of(&run).is_empty());
     }
 }
+
+/// A scenario or measurement CSV that cannot be read is bad input (exit 2), found before
+/// anything starts: the error names the file, the line and the field (or column), no process
+/// is started (no "failed" line, no report), and no out directory is created, neither the
+/// default out/pipeline/<run-id> nor --out; a pipeline file naming such a CSV fails the same
+/// way, located at its `source.csv` key.
+#[test]
+fn a_bad_scenario_or_csv_exits_2_before_anything_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("bad.json");
+    std::fs::write(
+        &scenario,
+        "{\"format\": \"scenarios-v1\",\n \"scenarios\": {\"s\": {\"duration\": 2.0, \"model\": \"kinematic\",\n   \"init\": {\"X\": 0, \"Y\": 0, \"V\": 10, \"psi_deg\": 0}, \"a\": {\"interp\": \"zoh\", \"knots\": [[0, 0.0]]},\n   \"delta_deg\": {\"interp\": \"zoh\", \"knots\": [[0, \"x\"]]}}}}\n",
+    )
+    .unwrap();
+    let csv = dir.path().join("bad.csv");
+    std::fs::write(&csv, "t,x_meas,y_meas\n0,1,2\n0.001,oops,2\n").unwrap();
+    let config = dir.path().join("bad-csv.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[source]\ncsv = \"{}\"\ninit = [0, 0, 10, 0]\n",
+            csv.display()
+        ),
+    )
+    .unwrap();
+    let run = run_id("runshbad");
+    let _clean = RunCleanup(run.clone());
+    let default_out = pipeline_tests::workspace()
+        .join("out/pipeline")
+        .join(run.as_str());
+    let out = dir.path().join("out");
+    let scenario_arg = scenario.display().to_string();
+    let csv_arg = csv.display().to_string();
+    let config_arg = config.display().to_string();
+    let cases: [(Vec<&str>, Option<&std::path::Path>, String); 4] = [
+        (
+            vec!["--scenario", &scenario_arg],
+            None,
+            format!("{scenario_arg}:4:"),
+        ),
+        (
+            vec!["--scenario", &scenario_arg],
+            Some(&out),
+            "field `scenarios.s.delta_deg.knots[0][1]`".into(),
+        ),
+        (
+            vec!["--csv", &csv_arg, "--init", "0,0,10,0"],
+            Some(&out),
+            format!("{csv_arg}:3: column `x_meas`"),
+        ),
+        (
+            vec!["--config", &config_arg],
+            None,
+            format!("{config_arg}:2:"),
+        ),
+    ];
+    for (args, out_flag, wanted) in cases {
+        let mut cmd = Command::new("env");
+        cmd.args(script_argv("run.sh"))
+            .args(&args)
+            .args(["--duration", "1", "--run-id", run.as_str()]);
+        if let Some(o) = out_flag {
+            cmd.arg("--out").arg(o);
+        }
+        let result = cmd.output().unwrap();
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains("pipeline-launch:"), "{args:?}: {stderr}");
+        assert!(stderr.contains(&wanted), "{args:?}: wanted {wanted}: {stderr}");
+        assert!(!stderr.contains("failed"), "{args:?}: {stderr}");
+        assert!(!stderr.contains("report.json"), "{args:?}: {stderr}");
+        assert!(!out.exists(), "{args:?}: {} was created", out.display());
+        assert!(
+            !default_out.exists(),
+            "{args:?}: {} was created",
+            default_out.display()
+        );
+        assert!(services_of(&run).is_empty());
+    }
+}

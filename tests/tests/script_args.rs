@@ -562,7 +562,16 @@ fn good_arguments_pass_the_checks() {
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("building release binaries"), "{stderr}");
     assert!(stderr.contains("build failed"), "{stderr}");
-    assert!(out_dir.path().join("build.log").exists());
+    // The build log is a temporary file (the out directory is pipeline-launch's to create),
+    // kept when the build fails.
+    assert!(!out_dir.path().join("build.log").exists());
+    let log = stderr
+        .split("full log: ")
+        .nth(1)
+        .and_then(|rest| rest.split("):").next())
+        .expect("the build log's path");
+    assert!(std::path::Path::new(log).is_file(), "{stderr}");
+    let _ = std::fs::remove_file(log);
     assert_eq!(sb.marks(), ["cargo"]);
     sb.clear_marks();
 

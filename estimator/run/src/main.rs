@@ -185,20 +185,9 @@ fn initial_state(args: &Args) -> anyhow::Result<State> {
             .map_err(|e| BadInput(format!("--init '{text}': {e}")).into());
     }
     if let Some(arg) = &args.scenario {
-        let set = vehicle::scenario::ScenarioSet::from_cli(arg)
+        let scenario = vehicle::scenario::ScenarioSet::one_from_cli(arg)
             .with_context(|| format!("--scenario '{arg}'"))?;
-        let first = set
-            .iter()
-            .next()
-            .ok_or_else(|| BadInput(format!("--scenario '{arg}' holds no scenario")))?;
-        if set.len() != 1 {
-            return Err(BadInput(format!(
-                "--scenario '{arg}' names {} scenarios; pick one with FILE#NAME",
-                set.len()
-            ))
-            .into());
-        }
-        return Ok(first.init_state());
+        return Ok(scenario.init_state());
     }
     Err(
         BadInput("the initial state is needed: --init X,Y,V,PSI_RAD or --scenario NAME".into())

@@ -53,7 +53,8 @@
 //!   left_turn`; `extra.json`: `full_loop, speed_sweep, dropouts, dynamic_lane_change`).
 //! - [`ScenarioSet::load`]`(path)` / [`ScenarioSet::from_json_str`]`(text, origin)`: a user's file.
 //! - [`ScenarioSet::from_cli`]`(arg)`: `paper`, `extra`, `builtin`, a built-in scenario name, or
-//!   a path, optionally `path#name` to pick one scenario of a set.
+//!   a path, optionally `path#name` to pick one scenario of a set;
+//!   [`ScenarioSet::one_from_cli`]`(arg)`: the same, for a run that plays exactly one.
 //!
 //! # Truth
 //!
@@ -136,6 +137,13 @@ pub enum ScenarioError {
     /// A bad truth request (step, scale) or a truth that left the finite numbers.
     #[error("scenario '{scenario}': {message}")]
     Truth { scenario: String, message: String },
+    /// A run needs one scenario; the argument names a file with none or several.
+    #[error("'{arg}' names {count} scenarios ({names}); pick one with FILE#NAME")]
+    NotOne {
+        arg: String,
+        count: usize,
+        names: String,
+    },
 }
 
 fn scenario_prefix(s: &Option<String>) -> String {
@@ -790,6 +798,20 @@ impl ScenarioSet {
                 })
             }
         }
+    }
+
+    /// The one scenario a run plays: [`ScenarioSet::from_cli`] of `arg`, which must name
+    /// exactly one (a built-in name, a single-scenario file or FILE#NAME).
+    pub fn one_from_cli(arg: &str) -> Result<Scenario, ScenarioError> {
+        let mut set = Self::from_cli(arg)?;
+        if set.len() != 1 {
+            return Err(ScenarioError::NotOne {
+                arg: arg.to_string(),
+                count: set.len(),
+                names: set.names().join(", "),
+            });
+        }
+        Ok(set.scenarios.remove(0))
     }
 
     pub fn get(&self, name: &str) -> Result<&Scenario, ScenarioError> {

@@ -235,4 +235,16 @@ fn files_unknown_names_and_cli_resolution() {
         &ScenarioSet::from_cli("left_trun").unwrap_err().to_string(),
         &["left_trun", "left_turn"],
     );
+    // A run plays one scenario: a set of several is refused, naming them.
+    assert_eq!(ScenarioSet::one_from_cli(&p).unwrap().name, "ok");
+    assert_eq!(ScenarioSet::one_from_cli("left_turn").unwrap().name, "left_turn");
+    let several = ScenarioSet::one_from_cli("paper").unwrap_err();
+    assert!(
+        matches!(several, ScenarioError::NotOne { count: 5, .. }),
+        "{several}"
+    );
+    assert_mentions(
+        &several.to_string(),
+        &["'paper' names 5 scenarios", "lane_change", "FILE#NAME"],
+    );
 }

@@ -2,6 +2,9 @@
 //! once for `pipeline-launch` (behind `launch/run.sh` and `bench/peers/live.sh`), the soak
 //! supervisor and the integration tests.
 //!
+//! Inputs ([`check_source`]): the scenario or the measurement CSV is read once before anything
+//! is created, so that a bad file is an error naming its line, not a failed run.
+//!
 //! Start ([`Pipeline::start`]): the stale iceoryx2 resources of the run id are removed; the
 //! monitor starts (it subscribes to estimates before radar); then every estimator (each creates
 //! its estimate publisher before its radar subscriber) and every extra peer process; then the
@@ -414,6 +417,18 @@ pub fn install_stop_signals() {
 /// True once SIGINT or SIGTERM arrived (after [`install_stop_signals`]).
 pub fn stop_requested() -> bool {
     cli_support::shutdown::requested()
+}
+
+/// Reads the input file the emulator and the estimators will read, the way they read it, so
+/// that a bad one is bad input before anything is created or started: the measurement CSV
+/// when there is one, else the scenario (a built-in name, FILE or FILE#NAME naming exactly one).
+/// The error names the file, the line and the field or column.
+pub fn check_source(scenario: &str, csv: Option<&Path>) -> Result<(), LaunchError> {
+    match csv {
+        Some(path) => vehicle::radar_csv::read_radar_csv(path).map(drop)?,
+        None => vehicle::scenario::ScenarioSet::one_from_cli(scenario).map(drop)?,
+    }
+    Ok(())
 }
 
 /// Removes the iceoryx2 resources of the run's dead nodes; logs the outcome.

@@ -52,6 +52,12 @@ pub enum LaunchError {
     },
     #[error(transparent)]
     PipelineFile(#[from] pipeline_file::PipelineFileError),
+    /// The run's scenario cannot be played (checked before anything starts).
+    #[error(transparent)]
+    Scenario(#[from] vehicle::scenario::ScenarioError),
+    /// The run's measurement CSV cannot be replayed (checked before anything starts).
+    #[error(transparent)]
+    Csv(#[from] vehicle::radar_csv::RadarCsvError),
     #[error(transparent)]
     Ipc(#[from] pipeline_ipc::IpcError),
 }
@@ -60,7 +66,10 @@ impl LaunchError {
     /// True when the user's input is at fault (exit code 2).
     pub fn is_bad_input(&self) -> bool {
         match self {
-            LaunchError::BadEstimator { .. } | LaunchError::PipelineFile(_) => true,
+            LaunchError::BadEstimator { .. }
+            | LaunchError::PipelineFile(_)
+            | LaunchError::Scenario(_)
+            | LaunchError::Csv(_) => true,
             LaunchError::Ipc(e) => e.is_bad_input(),
             _ => false,
         }

@@ -646,6 +646,16 @@ impl Cx<'_> {
         }
     }
 
+    /// `source.csv`: an existing measurement file whose rows all parse (read as the emulator
+    /// reads it).
+    fn csv(&self, v: &Spanned<String>) -> Res<PathBuf> {
+        let key = "source.csv";
+        let p = self.input_file(v, key)?;
+        vehicle::radar_csv::read_radar_csv(&p)
+            .map(|_| p)
+            .map_err(|e| self.error(v.span(), key, e.to_string()))
+    }
+
     fn scenario(&self, v: &Spanned<String>) -> Res<String> {
         let key = "source.scenario";
         let s = v.get_ref();
@@ -671,19 +681,9 @@ impl Cx<'_> {
             let path = path.display().to_string();
             pick.map_or(path.clone(), |n| format!("{path}#{n}"))
         };
-        match vehicle::scenario::ScenarioSet::from_cli(&resolved) {
-            Ok(set) if set.len() == 1 => Ok(resolved),
-            Ok(set) => Err(self.error(
-                v.span(),
-                key,
-                format!(
-                    "'{s}' names {} scenarios ({}); pick one with FILE#NAME",
-                    set.len(),
-                    set.names().join(", ")
-                ),
-            )),
-            Err(e) => Err(self.error(v.span(), key, e.to_string())),
-        }
+        vehicle::scenario::ScenarioSet::one_from_cli(&resolved)
+            .map(|_| resolved)
+            .map_err(|e| self.error(v.span(), key, e.to_string()))
     }
 
     fn scene(&self, v: &Spanned<String>) -> Res<String> {
@@ -796,7 +796,7 @@ impl Cx<'_> {
         } else if let Some(s) = &src.scene {
             Source::Scene(self.scene(s)?)
         } else if let Some(c) = &src.csv {
-            Source::Csv(self.input_file(c, "source.csv")?)
+            Source::Csv(self.csv(c)?)
         } else {
             unreachable!("exactly one source is given")
         };
@@ -1249,7 +1249,11 @@ mod tests {
     #[test]
     fn csv_sources_and_relative_paths_resolve_against_the_file() {
         let dir = tempfile::tempdir().expect("temp dir");
-        std::fs::write(dir.path().join("m.csv"), "t,x_meas,y_meas\n").expect("csv");
+        std::fs::write(
+            dir.path().join("m.csv"),
+            "t,x_meas,y_meas\n0,0,0\n0.01,0.1,0\n",
+        )
+        .expect("csv");
         std::fs::create_dir(dir.path().join("rec")).expect("rec dir");
         let file = dir.path().join("p.toml");
         let text = "[source]\ncsv = \"m.csv\"\ninit = [0, 0, 10, 0.5]\n\

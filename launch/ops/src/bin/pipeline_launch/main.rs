@@ -22,7 +22,9 @@
 //! (exit 2): run without it to log the monitor to files.
 //!
 //! Exit codes: 0 every process ended cleanly and every radar seq has an estimate from every
-//! estimator; 1 otherwise (also a run stopped by SIGINT/SIGTERM or by `q`); 2 bad arguments.
+//! estimator; 1 otherwise (also a run stopped by SIGINT/SIGTERM or by `q`); 2 bad arguments or
+//! a bad input file (pipeline file, scenario, measurement CSV, scene: each is read before the
+//! out directory is created or any process starts, and the error names its file and line).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -36,8 +38,9 @@ use cli_support::exit::BadInput;
 use pipeline_ipc::wait::WaitMode as Wait;
 use pipeline_ipc::RunId;
 use pipeline_ops::launcher::{
-    install_stop_signals, recording_counts, services_left, Cpus, EstimatorSpec, PeerSpec, Pipeline,
-    PipelineSpec, RecorderSpec, TrackerSpec, EMULATOR, MONITOR, MONITOR_INCOMPLETE, RECORDER,
+    check_source, install_stop_signals, recording_counts, services_left, Cpus, EstimatorSpec,
+    PeerSpec, Pipeline, PipelineSpec, RecorderSpec, TrackerSpec, EMULATOR, MONITOR,
+    MONITOR_INCOMPLETE, RECORDER,
 };
 use pipeline_ops::LaunchError;
 
@@ -381,6 +384,9 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
         return Err(BadInput(format!("--deadline-us {d} must be positive")).into());
     }
     let record = args.record.as_deref().map(recording_path).transpose()?;
+    if args.scene.is_none() {
+        check_source(&args.scenario, args.csv.as_deref())?;
+    }
     let out = args
         .out
         .clone()
