@@ -21,20 +21,24 @@ use crate::export::PerSecond;
 use crate::intake::{DropKind, Origin, PublisherBook, Source};
 use crate::multi::{MultiBook, TrackList, TruthScan};
 use crate::output::{CsvError, CsvSink};
+use crate::pairing::EstimatorTrack as Track;
 use crate::pairing::{Arrival, EstimatorTrack};
 use crate::procstat::{
-    busy_between, clock_ticks_per_s, cpu_percent, CoreTracker, Latest, ProcessTracker,
+    busy_between, cpu_percent, own_rss_kib, round_cpu_percent, CoreTracker, Latest, ProcessLoad,
+    ProcessTracker, RssSeries,
 };
 use crate::report::{
     finite, CoreReport, ErrorReport, EstimatorReport, LatencyClock, ProcessReport, RadarReport,
-    Report, ReportFormat, WakeLatenessUs,
+    Report, ReportFormat, SampleKind, WakeLatenessUs,
 };
+use crate::seqring::SeqRing;
 use crate::slots::SlotBook;
 use crate::stats::NsHistogram;
 use crate::tui::{Accuracy, ConsumerRow, Snapshot, HISTORY_S};
 
-/// How much truth is kept for late estimates (seqs behind the newest truth).
-const TRUTH_WINDOW: u64 = 60_000;
+/// How much truth is kept for late estimates (seqs behind the newest truth): a ring allocated
+/// and written once (about 4.3 MiB), so the monitor's memory is flat from its start.
+const TRUTH_WINDOW: usize = 60_001;
 /// Most estimates kept waiting for their truth (a CSV replay publishes none); beyond, the oldest
 /// are dropped unpaired.
 const PENDING_LIMIT: usize = 100_000;
@@ -56,6 +60,9 @@ pub struct AnalyzerConfig {
     pub status_every_ns: u64,
     /// Read /proc (off in unit tests).
     pub sample_proc: bool,
+    /// Record the monitor's own VmRSS every this many seconds into the report (`memory`);
+    /// `None`: no series.
+    pub rss_every_s: Option<f64>,
 }
 
 /// What one event led to.
@@ -79,8 +86,7 @@ pub struct Analyzer {
     radar_dropouts: u64,
     status: Option<EmulatorStatus>,
     finished_at_ns: Option<u64>,
-    truth: BTreeMap<u64, TruthSample>,
-    truth_max_seq: u64,
+    truth: SeqRing<TruthSample>,
     pending: BTreeMap<u64, Vec<(Estimate, u64)>>,
     pending_len: usize,
     truth_seen: bool,
@@ -98,6 +104,7 @@ pub struct Analyzer {
     notes: Vec<String>,
     multi: MultiBook,
     dashboard: Option<DashboardFeed>,
+    rss: Option<RssSeries>,
 }
 
 /// Where the dashboard's snapshots go (`--tui`) and what the previous one saw, so that rates,
@@ -134,6 +141,10 @@ impl Analyzer {
         let mut procs = ProcessTracker::default();
         procs.track("monitor", std::process::id());
         let multi = MultiBook::new(cfg.deadline_ns, Vec::new(), None);
+        let rss = cfg
+            .rss_every_s
+            .filter(|&s| s.is_finite() && s > 0.0)
+            .map(RssSeries::new);
         Self {
             multi,
             cfg,
@@ -144,8 +155,7 @@ impl Analyzer {
             radar_dropouts: 0,
             status: None,
             finished_at_ns: None,
-            truth: BTreeMap::new(),
-            truth_max_seq: 0,
+            truth: SeqRing::new(TRUTH_WINDOW),
             pending: BTreeMap::new(),
             pending_len: 0,
             truth_seen: false,
@@ -159,6 +169,7 @@ impl Analyzer {
             intake: PublisherBook::default(),
             per_second: None,
             notes: Vec::new(),
+            rss,
             dashboard: None,
         }
     }
@@ -209,6 +220,10 @@ impl Analyzer {
         if self.cfg.sample_proc {
             self.procs.sample_proc(now_ns);
             self.cores.sample_proc();
+            if let (Some(series), Some(rss_kib)) = (self.rss.as_mut(), own_rss_kib()) {
+                let t_s = now_ns.saturating_sub(self.start_ns.unwrap_or(now_ns)) as f64 * 1e-9;
+                series.offer(t_s, rss_kib);
+            }
         }
     }
 
@@ -336,11 +351,6 @@ impl Analyzer {
                 self.pair(&e, &t, recv_ns);
             }
         }
-        self.truth_max_seq = self.truth_max_seq.max(seq);
-        if self.truth_max_seq > TRUTH_WINDOW {
-            let keep = self.truth.split_off(&(self.truth_max_seq - TRUTH_WINDOW));
-            self.truth = keep;
-        }
     }
 
     /// Whether a publisher of host `host_id` runs on this host (0: it does not say; assumed).
@@ -425,7 +435,7 @@ impl Analyzer {
             let m = d.window_max_ns.entry(name.clone()).or_default();
             *m = (*m).max(latency_ns);
         }
-        match self.truth.get(&e.seq).copied() {
+        match self.truth.get(e.seq) {
             Some(t) => self.pair(&e, &t, recv_ns),
             None => {
                 self.pending.entry(e.seq).or_default().push((e, recv_ns));
@@ -490,9 +500,13 @@ impl Analyzer {
             return false;
         }
         // Without any truth (CSV replay) only the estimates are waited for.
-        let truth_done =
-            !self.truth_seen || (self.truth.contains_key(&last) && self.pending.is_empty());
+        let truth_done = !self.truth_seen || (self.truth.contains(last) && self.pending.is_empty());
+        // The radar is polled, the estimates wake the ingest: the last estimate and the end
+        // status can come before the last radar sample, which must still be counted (a run
+        // without radar samples, a scene's, has none to wait for).
+        let radar_done = self.radar_received == 0 || self.radar_max_seq.is_some_and(|m| m >= last);
         truth_done
+            && radar_done
             && names.iter().all(|n| {
                 self.estimators
                     .get(*n)
@@ -530,14 +544,13 @@ impl Analyzer {
     /// (over the run so far at the first one). Costs what the status line costs plus the
     /// bounded multi-target section; no /proc read (those are the ticks' samples).
     fn dashboard_snapshot(&mut self, feed: &mut DashboardFeed, now_ns: u64) -> Snapshot {
-        let ticks = clock_ticks_per_s();
         let procs_now = self.procs.latest();
-        let loads = self.procs.loads(ticks);
+        let loads = self.procs.loads();
         let cpu_of = |name: &str| -> Option<f64> {
             let b = procs_now.get(name)?;
             match feed.prev_procs.get(name) {
                 Some(a) if a.pid == b.pid && b.t_ns > a.t_ns => {
-                    cpu_percent(b.ticks.saturating_sub(a.ticks), b.t_ns - a.t_ns, ticks)
+                    cpu_percent(b.cpu_ns.saturating_sub(a.cpu_ns), b.t_ns - a.t_ns)
                 }
                 _ => loads.get(name).and_then(|l| l.cpu_percent),
             }
@@ -666,176 +679,146 @@ impl Analyzer {
     }
 
     /// The report as of now (a snapshot: samples.csv is not committed). The last `margin` radar
-    /// seqs are not judged by the slot section (their estimates may be in flight).
+    /// seqs are not judged by the slot section (their estimates may be in flight). Stages: the
+    /// radar window the estimators are judged over, one row per known or expected estimator,
+    /// processes and cores, the multi-target section, then completeness over all of them.
     pub fn report(&self, margin: u64) -> Report {
-        let ticks = clock_ticks_per_s();
-        let loads = self.procs.loads(ticks);
+        let loads = self.procs.loads();
+        let window = self.radar_window();
+        let estimators = self.estimator_reports(&window, &loads);
+        let multi_target = self.multi.active().then(|| {
+            let cpu = |name: &str| report_cpu(&loads, name);
+            self.multi
+                .section(window.last_seq.or(self.multi.scan_last()), &cpu)
+        });
+        let complete = window.finished
+            && window.samples > 0
+            && estimators
+                .values()
+                .all(|e| e.missing == 0 && e.duplicates == 0)
+            && multi_target.as_ref().is_none_or(|m| {
+                m.trackers
+                    .values()
+                    .all(|t| t.missing == 0 && t.duplicates == 0)
+            });
+        Report {
+            format: ReportFormat,
+            run_id: self.cfg.run_id.clone(),
+            scenario: self
+                .status
+                .map(|s| decode_name(&s.scenario))
+                .unwrap_or_default(),
+            deadline_us: self.cfg.deadline_ns as f64 / 1e3,
+            expected_estimators: self.cfg.expected.clone(),
+            complete,
+            radar: self.radar_report(&window),
+            estimators,
+            processes: process_reports(&loads),
+            cores: self.core_reports(),
+            slots: self.slots.section(margin),
+            intake: self.intake.section(),
+            multi_target,
+            memory: self.rss.as_ref().map(RssSeries::report),
+        }
+    }
+
+    /// What the emulator published (its final status) or, before its end, what arrived.
+    fn radar_window(&self) -> RadarWindow {
         let finished = self.status.is_some_and(|s| s.phase == PHASE_FINISHED);
         let samples = match self.status {
             Some(s) if finished => s.samples,
             _ => self.radar_received,
         };
-        let last_radar = match self.last_seq() {
+        let last_seq = match self.last_seq() {
             Some(l) => Some(l),
             None if finished => None,
             None => self.radar_max_seq,
         };
-        let mut names: BTreeSet<String> = self.estimators.keys().cloned().collect();
-        names.extend(self.cfg.expected.iter().cloned());
-        let mut estimators = BTreeMap::new();
-        let mut complete = finished && samples > 0;
+        RadarWindow {
+            finished,
+            samples,
+            last_seq,
+        }
+    }
+
+    /// The radar section. A multi-target run without radar samples counts scans (the
+    /// emulator's status counts what it published, scans there). The wake-up lateness and the
+    /// overruns are the emulator's own figures, in its FINISHED status only: before it, they are
+    /// unknown (`None`), never a 0 the running status carries as a placeholder.
+    fn radar_report(&self, window: &RadarWindow) -> RadarReport {
+        let scans = self.radar_received == 0 && self.multi.active();
+        let end = self.status.filter(|_| window.finished);
+        let us = |ns: u64| ns as f64 / 1e3;
+        RadarReport {
+            samples: window.samples,
+            kind: if scans {
+                SampleKind::Scan
+            } else {
+                SampleKind::RadarSample
+            },
+            received: if scans {
+                self.multi.scans_received()
+            } else {
+                self.radar_received
+            },
+            dropouts: self.radar_dropouts,
+            rate_hz: self.status.and_then(|s| finite(s.rate_hz)),
+            finished: window.finished,
+            wake_lateness_us: WakeLatenessUs {
+                p50: end.map(|s| us(s.wake_lateness_p50_ns)),
+                p99: end.map(|s| us(s.wake_lateness_p99_ns)),
+                max: end.map(|s| us(s.wake_lateness_max_ns)),
+            },
+            overruns: end.map(|s| s.overruns),
+        }
+    }
+
+    /// One row per estimator seen or expected, judged over `window`.
+    fn estimator_reports(
+        &self,
+        window: &RadarWindow,
+        loads: &BTreeMap<String, ProcessLoad>,
+    ) -> BTreeMap<String, EstimatorReport> {
+        let mut names: BTreeSet<&String> = self.estimators.keys().collect();
+        names.extend(self.cfg.expected.iter());
         // One pass over the pending estimates (bounded by PENDING_LIMIT), not one per name.
         let mut pending_by_name: BTreeMap<String, u64> = BTreeMap::new();
         for (e, _) in self.pending.values().flatten() {
             *pending_by_name.entry(decode_name(&e.name)).or_default() += 1;
         }
-        for name in names {
-            let expected = self.cfg.expected.contains(&name);
-            let unpaired: u64 = pending_by_name.get(&name).copied().unwrap_or(0)
-                + self.estimators.get(&name).map_or(0, |t| t.unpaired_dropped);
-            let report = match self.estimators.get(&name) {
-                Some(tr) => {
-                    let start = if expected { Some(0) } else { tr.first_seq };
-                    let missing = match (start, last_radar) {
-                        (Some(a), Some(b)) => tr.seen.missing_in(a, b),
-                        _ => 0,
-                    };
-                    let err = |f: fn(&crate::stats::ErrorAcc) -> Option<f64>| ErrorReport {
-                        pos_m: f(&tr.err_pos),
-                        x_m: f(&tr.err_x),
-                        y_m: f(&tr.err_y),
-                        psi_deg: f(&tr.err_psi_deg),
-                        v_mps: f(&tr.err_v),
-                    };
-                    EstimatorReport {
-                        algo: algo_name(tr.algo_code).to_string(),
-                        algo_code: tr.algo_code,
-                        pid: tr.pid,
-                        estimates: tr.seen.len(),
-                        missing,
-                        duplicates: tr.duplicates,
-                        out_of_order: tr.out_of_order,
-                        late: tr.late,
-                        deadline_misses: tr.deadline_misses,
-                        paired: tr.paired,
-                        unpaired,
-                        non_finite_errors: tr.non_finite_errors,
-                        diverged: tr.diverged,
-                        first_seq: tr.first_seq,
-                        last_seq: tr.max_seq,
-                        latency_clock: if tr.cross_host {
-                            LatencyClock::RealtimeCrossHost
+        names
+            .into_iter()
+            .map(|name| {
+                let report = match self.estimators.get(name) {
+                    Some(tr) => {
+                        let start = if self.cfg.expected.contains(name) {
+                            Some(0)
                         } else {
-                            LatencyClock::Monotonic
-                        },
-                        latency_us: tr.publish_latency.latency_us(),
-                        receipt_latency_us: tr.receipt_latency.latency_us(),
-                        wake_latency_us: tr.wake_latency.latency_us(),
-                        compute_ns: tr.compute.summary_ns(),
-                        cpu_percent: loads
-                            .get(&name)
-                            .and_then(|l| l.cpu_percent.and_then(finite)),
-                        rms: err(|a| a.rms()),
-                        max_err: err(|a| a.max()),
+                            tr.first_seq
+                        };
+                        let missing = match (start, window.last_seq) {
+                            (Some(a), Some(b)) => tr.seen.missing_in(a, b),
+                            _ => 0,
+                        };
+                        let unpaired =
+                            pending_by_name.get(name).copied().unwrap_or(0) + tr.unpaired_dropped;
+                        estimator_report(tr, missing, unpaired, report_cpu(loads, name))
                     }
-                }
-                None => {
-                    let nothing = NsHistogram::new();
-                    EstimatorReport {
-                        algo: "unknown".into(),
-                        algo_code: 0,
-                        pid: 0,
-                        estimates: 0,
-                        missing: samples,
-                        duplicates: 0,
-                        out_of_order: 0,
-                        late: 0,
-                        deadline_misses: 0,
-                        paired: 0,
-                        unpaired: 0,
-                        non_finite_errors: 0,
-                        diverged: 0,
-                        first_seq: None,
-                        last_seq: None,
-                        latency_clock: LatencyClock::Monotonic,
-                        latency_us: nothing.latency_us(),
-                        receipt_latency_us: nothing.latency_us(),
-                        wake_latency_us: nothing.latency_us(),
-                        compute_ns: nothing.summary_ns(),
-                        cpu_percent: None,
-                        rms: ErrorReport::NONE,
-                        max_err: ErrorReport::NONE,
-                    }
-                }
-            };
-            // Completeness is about estimates; pairing with truth is reported as `unpaired`.
-            if report.missing > 0 || report.duplicates > 0 {
-                complete = false;
-            }
-            estimators.insert(name, report);
-        }
-        let processes = loads
-            .iter()
-            .map(|(n, l)| {
-                (
-                    n.clone(),
-                    ProcessReport {
-                        pid: l.pid,
-                        cpu_percent: l.cpu_percent.and_then(finite),
-                        max_rss_kib: l.max_rss_kib,
-                    },
-                )
+                    None => absent_estimator(window.samples),
+                };
+                (name.clone(), report)
             })
-            .collect();
-        let cores = self
-            .cores
+            .collect()
+    }
+
+    /// Busy share of every core over the run.
+    fn core_reports(&self) -> BTreeMap<String, CoreReport> {
+        self.cores
             .busy_percent()
             .into_iter()
             .filter(|(_, b)| b.is_finite())
             .map(|(c, b)| (c.to_string(), CoreReport { busy_percent: b }))
-            .collect();
-        let multi_target = self.multi.active().then(|| {
-            let cpu = |name: &str| loads.get(name).and_then(|l| l.cpu_percent.and_then(finite));
-            self.multi
-                .section(last_radar.or(self.multi.scan_last()), &cpu)
-        });
-        if let Some(m) = &multi_target {
-            if m.trackers
-                .values()
-                .any(|t| t.missing > 0 || t.duplicates > 0)
-            {
-                complete = false;
-            }
-        }
-        let st = self.status;
-        let us = |ns: u64| ns as f64 / 1e3;
-        Report {
-            format: ReportFormat,
-            run_id: self.cfg.run_id.clone(),
-            scenario: st.map(|s| decode_name(&s.scenario)).unwrap_or_default(),
-            deadline_us: us(self.cfg.deadline_ns),
-            expected_estimators: self.cfg.expected.clone(),
-            complete,
-            radar: RadarReport {
-                samples,
-                received: self.radar_received,
-                dropouts: self.radar_dropouts,
-                rate_hz: st.and_then(|s| finite(s.rate_hz)),
-                finished,
-                wake_lateness_us: WakeLatenessUs {
-                    p50: st.map(|s| us(s.wake_lateness_p50_ns)),
-                    p99: st.map(|s| us(s.wake_lateness_p99_ns)),
-                    max: st.map(|s| us(s.wake_lateness_max_ns)),
-                },
-                overruns: st.map_or(0, |s| s.overruns),
-            },
-            estimators,
-            processes,
-            cores,
-            slots: self.slots.section(margin),
-            intake: self.intake.section(),
-            multi_target,
-        }
+            .collect()
     }
 
     /// Builds the final report (and commits samples.csv). The CSV error, if any, is returned
@@ -870,6 +853,114 @@ impl Analyzer {
     }
 }
 
+/// The radar samples the estimators are judged over.
+struct RadarWindow {
+    /// The emulator reported its end.
+    finished: bool,
+    /// Published (from the final status), else received so far.
+    samples: u64,
+    /// The last seq of the window (`None`: nothing to judge yet).
+    last_seq: Option<u64>,
+}
+
+/// A process's CPU share as the report keeps it (finite, two decimals).
+fn report_cpu(loads: &BTreeMap<String, ProcessLoad>, name: &str) -> Option<f64> {
+    loads
+        .get(name)
+        .and_then(|l| l.cpu_percent.and_then(finite))
+        .map(round_cpu_percent)
+}
+
+/// The row of an estimator that answered: its seq accounting, latencies and errors.
+fn estimator_report(
+    tr: &Track,
+    missing: u64,
+    unpaired: u64,
+    cpu_percent: Option<f64>,
+) -> EstimatorReport {
+    let err = |f: fn(&crate::stats::ErrorAcc) -> Option<f64>| ErrorReport {
+        pos_m: f(&tr.err_pos),
+        x_m: f(&tr.err_x),
+        y_m: f(&tr.err_y),
+        psi_deg: f(&tr.err_psi_deg),
+        v_mps: f(&tr.err_v),
+    };
+    EstimatorReport {
+        algo: algo_name(tr.algo_code).to_string(),
+        algo_code: tr.algo_code,
+        pid: tr.pid,
+        estimates: tr.seen.len(),
+        missing,
+        duplicates: tr.duplicates,
+        out_of_order: tr.out_of_order,
+        late: tr.late,
+        deadline_misses: tr.deadline_misses,
+        paired: tr.paired,
+        unpaired,
+        non_finite_errors: tr.non_finite_errors,
+        diverged: tr.diverged,
+        first_seq: tr.first_seq,
+        last_seq: tr.max_seq,
+        latency_clock: if tr.cross_host {
+            LatencyClock::RealtimeCrossHost
+        } else {
+            LatencyClock::Monotonic
+        },
+        latency_us: tr.publish_latency.latency_us(),
+        receipt_latency_us: tr.receipt_latency.latency_us(),
+        wake_latency_us: tr.wake_latency.latency_us(),
+        compute_ns: tr.compute.summary_ns(),
+        cpu_percent,
+        rms: err(|a| a.rms()),
+        max_err: err(|a| a.max()),
+    }
+}
+
+/// The row of an expected estimator that never answered: every sample missing.
+fn absent_estimator(samples: u64) -> EstimatorReport {
+    let nothing = NsHistogram::new();
+    EstimatorReport {
+        algo: "unknown".into(),
+        algo_code: 0,
+        pid: 0,
+        estimates: 0,
+        missing: samples,
+        duplicates: 0,
+        out_of_order: 0,
+        late: 0,
+        deadline_misses: 0,
+        paired: 0,
+        unpaired: 0,
+        non_finite_errors: 0,
+        diverged: 0,
+        first_seq: None,
+        last_seq: None,
+        latency_clock: LatencyClock::Monotonic,
+        latency_us: nothing.latency_us(),
+        receipt_latency_us: nothing.latency_us(),
+        wake_latency_us: nothing.latency_us(),
+        compute_ns: nothing.summary_ns(),
+        cpu_percent: None,
+        rms: ErrorReport::NONE,
+        max_err: ErrorReport::NONE,
+    }
+}
+
+/// CPU and peak memory of every tracked process.
+fn process_reports(loads: &BTreeMap<String, ProcessLoad>) -> BTreeMap<String, ProcessReport> {
+    loads
+        .iter()
+        .map(|(n, l)| {
+            let report = ProcessReport {
+                pid: l.pid,
+                cpu_percent: l.cpu_percent.and_then(finite).map(round_cpu_percent),
+                max_rss_kib: l.max_rss_kib,
+            };
+            (n.clone(), report)
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -892,6 +983,7 @@ mod tests {
             drain_ns: 500_000_000,
             status_every_ns: 0,
             sample_proc: false,
+            rss_every_s: None,
         }
     }
 
@@ -1114,7 +1206,7 @@ mod tests {
         for key in ["pos_m", "psi_deg", "v_mps"] {
             assert!(e["rms"].get(key).is_some(), "{key}");
         }
-        assert_eq!(v["format"], "ycoo-report-v4");
+        assert_eq!(v["format"], "ycoo-report-v5");
         let back: Report = serde_json::from_value(v).expect("the report reads back");
         assert_eq!(back, r);
         checked(&r);
@@ -1275,7 +1367,7 @@ mod tests {
     fn the_per_second_csv_adds_up_to_the_report() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("per_second.csv");
-        let ps = PerSecond::create(&path, 100.0).unwrap();
+        let ps = PerSecond::create(&path).unwrap();
         let mut a = Analyzer::new(cfg(&["a"]), None).with_per_second(ps);
         // 3.5 s at 100 Hz (radar every 10 ms); "a" skips seqs 100..=104 and the last two.
         for seq in 0..350u64 {
@@ -1378,5 +1470,90 @@ mod tests {
         assert!((pos_m.unwrap() - 0.1).abs() < 1e-9);
         assert_eq!(rc.accuracy, Accuracy::None);
         assert!(last.trackers.is_empty() && last.scans_received.is_none());
+    }
+
+    #[test]
+    fn the_last_radar_sample_is_counted_when_it_comes_after_the_last_estimate() {
+        // A CSV replay: no truth, so only the estimates were waited for; the last radar
+        // sample (polled) came after the last estimate and the end status (event-driven).
+        let mut a = Analyzer::new(cfg(&["a"]), None);
+        for seq in 0..4 {
+            a.handle(radar(seq));
+            a.handle(est("a", seq, 0.0));
+        }
+        a.handle(est("a", 4, 0.0));
+        assert!(!a.handle(status(PHASE_FINISHED, 5, 5_000_000)).done);
+        assert!(a.handle(radar(4)).done);
+        let r = a.report(0);
+        assert_eq!((r.radar.samples, r.radar.received), (5, 5));
+        assert_eq!(r.slots.radar_last_seq, Some(4));
+        assert_eq!(r.estimators["a"].estimates, 5);
+        assert!(r.complete, "{r:?}");
+    }
+
+    #[test]
+    fn the_emulator_lateness_is_unknown_until_its_end_status() {
+        let mut a = Analyzer::new(cfg(&["a"]), None);
+        a.handle(status(PHASE_RUNNING, 0, 0));
+        for seq in 0..3 {
+            a.handle(radar(seq));
+            a.handle(est("a", seq, 0.0));
+        }
+        // Stopped (the dashboard's q) while the emulator runs on: no figures, not zeros.
+        a.handle(Event::Shutdown { now_ns: 4_000_000 });
+        let r = a.report(0);
+        checked(&r);
+        assert_eq!(r.radar.overruns, None);
+        assert_eq!(r.radar.wake_lateness_us.p99, None);
+        let line = r.summary_table();
+        assert!(line.contains("lateness not known"), "{line}");
+        assert!(!line.contains("p99 0.0 us"), "{line}");
+        // With the end status, the emulator's own figures.
+        let mut end = status(PHASE_FINISHED, 3, 5_000_000);
+        if let Event::Status { sample, .. } = &mut end {
+            sample.overruns = 25;
+            sample.wake_lateness_p99_ns = 863_000;
+        }
+        a.handle(end);
+        let r = a.report(0);
+        assert_eq!(r.radar.overruns, Some(25));
+        assert_eq!(r.radar.wake_lateness_us.p99, Some(863.0));
+        assert!(r.summary_table().contains("p99 863.0 us"));
+    }
+
+    #[test]
+    fn a_scene_run_counts_the_scans_it_received() {
+        let mut a = Analyzer::new(cfg(&[]), None);
+        for seq in 0..41 {
+            a.handle(Event::Scan {
+                header: shared_types::payload::ScanHeader {
+                    seq,
+                    t_sim_s: seq as f64 * 0.1,
+                    publish_ns: 1_000,
+                    ..Default::default()
+                },
+                detections: 0,
+                recv_ns: 2_000 + seq,
+                from: EMU,
+            });
+        }
+        a.handle(status(PHASE_FINISHED, 41, 5_000_000));
+        let r = a.report(0);
+        assert_eq!(r.radar.kind, SampleKind::Scan);
+        assert_eq!((r.radar.samples, r.radar.received), (41, 41));
+        let line = r.summary_table();
+        assert!(line.contains("41 scans at"), "{line}");
+        assert!(line.contains("(41 received by the monitor"), "{line}");
+    }
+
+    #[test]
+    fn truth_far_behind_the_window_is_not_kept_and_memory_is_allocated_once() {
+        let mut a = Analyzer::new(cfg(&["a"]), None);
+        let cap = a.truth.capacity();
+        a.handle(truth_at(0));
+        a.handle(truth_at(TRUTH_WINDOW as u64 * 3));
+        assert!(!a.truth.contains(0));
+        assert!(a.truth.contains(TRUTH_WINDOW as u64 * 3));
+        assert_eq!(a.truth.capacity(), cap);
     }
 }

@@ -24,7 +24,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::output::{CsvError, CsvSink};
-use crate::procstat::ProcessTracker;
+use crate::procstat::{cpu_percent, ProcessTracker};
 use crate::report::Report;
 use crate::stats::NsHistogram;
 
@@ -216,7 +216,6 @@ pub struct PerSecond {
     csv: CsvSink,
     /// The first write error; later rows are not written, [`Self::finish`] returns it.
     error: Option<CsvError>,
-    ticks_per_s: f64,
     start_ns: Option<u64>,
     /// Index of the second being filled (0 = the first).
     second: u64,
@@ -224,17 +223,16 @@ pub struct PerSecond {
     est: BTreeMap<String, EstSecond>,
     spans: BTreeMap<String, SeqSpan>,
     lost_written: BTreeMap<String, i64>,
-    /// Previous (pid, t_ns, ticks) of each process, for its CPU share over a second.
+    /// Previous (pid, t_ns, cpu_ns) of each process, for its CPU share over a second.
     cpu_prev: BTreeMap<String, (u32, u64, u64)>,
 }
 
 impl PerSecond {
     /// Starts `target` (nothing appears under its name before [`Self::finish`]).
-    pub fn create(target: &Path, ticks_per_s: f64) -> Result<Self, CsvError> {
+    pub fn create(target: &Path) -> Result<Self, CsvError> {
         Ok(Self {
             csv: CsvSink::with_header(target, &PER_SECOND_HEADER)?,
             error: None,
-            ticks_per_s,
             start_ns: None,
             second: 0,
             last_ns: 0,
@@ -305,14 +303,14 @@ impl PerSecond {
         let mut cpu = BTreeMap::new();
         for (name, l) in &latest {
             let share = match self.cpu_prev.get(name) {
-                Some(&(pid, t0, k0)) if pid == l.pid && l.t_ns > t0 => {
-                    let cpu_s = l.ticks.saturating_sub(k0) as f64 / self.ticks_per_s;
-                    Some(100.0 * cpu_s / ((l.t_ns - t0) as f64 * 1e-9))
+                Some(&(pid, t0, c0)) if pid == l.pid && l.t_ns > t0 => {
+                    cpu_percent(l.cpu_ns.saturating_sub(c0), l.t_ns - t0)
                 }
                 _ => None,
             };
             cpu.insert(name.clone(), (share, l.rss_kib));
-            self.cpu_prev.insert(name.clone(), (l.pid, l.t_ns, l.ticks));
+            self.cpu_prev
+                .insert(name.clone(), (l.pid, l.t_ns, l.cpu_ns));
         }
         let proc_fields = |name: &str| match cpu.get(name) {
             Some((share, rss)) => (

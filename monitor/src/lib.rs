@@ -12,6 +12,7 @@
 //! | [`slots`] | logical estimator slots across processes: gaps, swap transients, radar faults; the judgement of every sample against the stream |
 //! | [`intake`] | the bounds of that judgement, drop kinds, the per-publisher account |
 //! | [`seqset`] | seq sets as ranges (memory by fragmentation, never by seq value) |
+//! | [`seqring`] | the newest values by seq in a fixed ring allocated once (the truth window) |
 //! | [`multi`] | multi-target: scans, truth scans and track lists paired by seq, GOSPA, id switches, latency per tracker |
 //! | [`export`] | `--histogram` (cyclictest text, HdrHistogram `.hgrm`) and `--per-second` CSV |
 //! | [`tui`] | `--tui`: the dashboard's snapshot and its drawing (pure), and the terminal it draws on |
@@ -25,6 +26,7 @@ pub mod output;
 pub mod pairing;
 pub mod procstat;
 pub mod report;
+pub mod seqring;
 pub mod seqset;
 pub mod slots;
 pub mod stats;

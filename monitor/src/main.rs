@@ -52,7 +52,6 @@ use monitor::events::Event;
 use monitor::export::{cyclictest_histogram, hgrm, hgrm_path, PerSecond, HISTOGRAM_MAX_US};
 use monitor::intake::Origin;
 use monitor::output::CsvSink;
-use monitor::procstat::clock_ticks_per_s;
 use monitor::report::Report;
 use monitor::tui::terminal::{init_ring_logging, LogRing, TerminalDashboard};
 use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, run_waitset, termination_requested};
@@ -120,6 +119,11 @@ struct Args {
     /// seconds while the run goes on.
     #[arg(long)]
     snapshot_every_s: Option<f64>,
+    /// Record the monitor's own resident set (VmRSS) every this many seconds into report.json's
+    /// `memory` (at most 1024 points: beyond, every other point is dropped and the period
+    /// doubles); 0: no series. A soak's report segments show it flat after warm-up.
+    #[arg(long, default_value_t = 10.0)]
+    rss_every_s: f64,
     /// Print the JSON Schema of report.json and exit.
     #[arg(long)]
     print_schema: bool,
@@ -232,7 +236,15 @@ fn run(args: Args, ring: Option<LogRing>) -> anyhow::Result<Report> {
             1_000_000_000
         },
         sample_proc: true,
+        rss_every_s: (args.rss_every_s > 0.0).then_some(args.rss_every_s),
     };
+    if !(args.rss_every_s.is_finite() && (0.0..=86_400.0).contains(&args.rss_every_s)) {
+        return Err(BadInput(format!(
+            "--rss-every-s {} must be 0 to 86400",
+            args.rss_every_s
+        ))
+        .into());
+    }
     if args.histogram_max_us == 0 || args.histogram_max_us > 10_000_000 {
         return Err(BadInput(format!(
             "--histogram-max-us {} must be 1 to 10000000",
@@ -245,7 +257,7 @@ fn run(args: Args, ring: Option<LogRing>) -> anyhow::Result<Report> {
     let mut analyzer =
         Analyzer::new(cfg, Some(csv)).with_trackers(args.expect_trackers.clone(), Some(scans_csv));
     if let Some(path) = &args.per_second {
-        let ps = PerSecond::create(path, clock_ticks_per_s())
+        let ps = PerSecond::create(path)
             .with_context(|| format!("creating --per-second {}", path.display()))?;
         analyzer = analyzer.with_per_second(ps);
     }

@@ -782,7 +782,7 @@ impl MultiTargetSection {
                 "{:<14} {:<11} {:>7} {:>5} {:>4} {:>5} | {:>9} {:>9} {:>9} | {:>7}us {:>7}us | {:>6} | {:>7} {:>7} {:>7} {:>7} {:>5} | {:>7}\n",
                 name, t.algo, t.lists, t.missing, t.duplicates, t.deadline_misses,
                 f(l.p50, 1), f(l.p99, 1), f(l.max, 1),
-                f(us(t.compute_ns.p50), 0), f(us(t.compute_ns.p99), 0), f(t.cpu_percent, 1),
+                f(us(t.compute_ns.p50), 0), f(us(t.compute_ns.p99), 0), crate::procstat::format_cpu_percent(t.cpu_percent),
                 f(g.mean_m, 3), f(g.localisation_mean_m, 3), f(g.missed_mean_m, 3), f(g.false_mean_m, 3),
                 t.id_switches, f(t.tracks_mean, 1)
             ));

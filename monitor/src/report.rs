@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use schemars::{JsonSchema, Schema, SchemaGenerator};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
+use crate::procstat::format_cpu_percent;
 use crate::stats::{LatencyUs, PercentilesNs};
 
 /// The value of report.json's `"format"` field. Bump it (`-v2`, ...) whenever the report's shape
@@ -28,7 +29,7 @@ use crate::stats::{LatencyUs, PercentilesNs};
 /// `duplicate_id`.
 /// v4: `estimators.NAME.latency_clock` (the latencies of an estimator on another host than the
 /// radar are measured through CLOCK_REALTIME); wire v2 payloads (CLOCK_REALTIME and host ids).
-pub const REPORT_FORMAT: &str = "ycoo-report-v4";
+pub const REPORT_FORMAT: &str = "ycoo-report-v5";
 
 pub use crate::stats::finite;
 
@@ -95,14 +96,22 @@ pub struct Report {
     /// Multi-target runs: scans, truth scans and every tracker's track lists (`null` in a
     /// single-target run; see [`crate::multi`]).
     pub multi_target: Option<crate::multi::MultiTargetSection>,
+    /// The monitor's own resident set over the run, a point every few seconds (`--rss-every-s`;
+    /// `null` without it), so a long run can show it flat after warm-up.
+    #[serde(default)]
+    pub memory: Option<crate::procstat::RssReport>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RadarReport {
-    /// Radar samples the emulator published (from its final status), else those received.
+    /// Samples the emulator published (from its final status), else those received: radar
+    /// samples, or scans in a multi-target run (`kind`).
     pub samples: u64,
-    /// Radar samples the monitor itself received and accepted (distinct seqs; the refused ones
-    /// are in `intake`).
+    /// What `samples` and `received` count.
+    #[serde(default)]
+    pub kind: SampleKind,
+    /// Samples of `kind` the monitor itself received and accepted (distinct seqs; the refused
+    /// ones are in `intake`).
     pub received: u64,
     pub dropouts: u64,
     /// The emulator's radar rate (`None` before its status arrived).
@@ -110,10 +119,34 @@ pub struct RadarReport {
     /// The emulator reported the end of its run.
     pub finished: bool,
     pub wake_lateness_us: WakeLatenessUs,
-    pub overruns: u64,
+    /// Ticks the emulator published later than the next deadline (from its final status; `None`
+    /// before it, e.g. a monitor stopped while the emulator ran on).
+    pub overruns: Option<u64>,
 }
 
-/// The emulator's wake-up lateness (each `None` before its status arrived).
+/// What the radar section counts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum SampleKind {
+    /// Single-target radar samples.
+    #[default]
+    RadarSample,
+    /// Multi-target scans (a scene run publishes no radar samples).
+    Scan,
+}
+
+impl SampleKind {
+    /// The plural for the summary line.
+    pub fn plural(self) -> &'static str {
+        match self {
+            SampleKind::RadarSample => "radar samples",
+            SampleKind::Scan => "scans",
+        }
+    }
+}
+
+/// The emulator's wake-up lateness, from its final (FINISHED) status; each `None` before it (the
+/// running status carries no lateness).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct WakeLatenessUs {
     pub p50: Option<f64>,
@@ -269,19 +302,25 @@ impl Report {
     pub fn summary_table(&self) -> String {
         let mut s = String::new();
         let r = &self.radar;
+        let lateness = match r.overruns {
+            Some(overruns) => format!(
+                "emulator wake-up lateness p50 {} us p99 {} us max {} us, {overruns} overruns",
+                f1(r.wake_lateness_us.p50),
+                f1(r.wake_lateness_us.p99),
+                f1(r.wake_lateness_us.max),
+            ),
+            None => "emulator wake-up lateness not known (no end status from it)".into(),
+        };
         s.push_str(&format!(
-            "run {} scenario {}: {} radar samples at {} Hz ({} received by the monitor, {} dropouts), \
-             emulator wake-up lateness p50 {} us p99 {} us max {} us, {} overruns; deadline {} us; complete: {}\n",
+            "run {} scenario {}: {} {} at {} Hz ({} received by the monitor, {} dropouts), \
+             {lateness}; deadline {} us; complete: {}\n",
             self.run_id,
             self.scenario,
             r.samples,
+            r.kind.plural(),
             f1(r.rate_hz),
             r.received,
             r.dropouts,
-            f1(r.wake_lateness_us.p50),
-            f1(r.wake_lateness_us.p99),
-            f1(r.wake_lateness_us.max),
-            r.overruns,
             f1(Some(self.deadline_us)),
             if self.complete { "yes" } else { "NO" }
         ));
@@ -300,7 +339,7 @@ impl Report {
                     "{:<14} {:<11} {:>7} {:>5} {:>4} {:>5} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>6}ns {:>6}ns | {:>6} | {:>10} {:>10} {:>10}\n",
                     name, e.algo, e.estimates, e.missing, e.duplicates, e.deadline_misses,
                     f1(l.p50), f1(l.p90), f1(l.p99), f1(l.p999), f1(l.max),
-                    ns(e.compute_ns.p50), ns(e.compute_ns.p99), f1(e.cpu_percent),
+                    ns(e.compute_ns.p50), ns(e.compute_ns.p99), format_cpu_percent(e.cpu_percent),
                     g(e.rms.pos_m), g(e.rms.psi_deg), g(e.rms.v_mps)
                 ));
             }
@@ -328,7 +367,7 @@ impl Report {
             .map(|(n, p)| {
                 format!(
                     "{n} {}% cpu {} MiB",
-                    f1(p.cpu_percent),
+                    format_cpu_percent(p.cpu_percent),
                     f1(Some(p.max_rss_kib as f64 / 1024.0))
                 )
             })

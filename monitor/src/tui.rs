@@ -238,10 +238,7 @@ fn consumer_table<'a>(rows: &'a [ConsumerRow], trackers: bool) -> Table<'a> {
             Cell::from(a),
             Cell::from(b),
             Cell::from(c),
-            Cell::from(
-                r.cpu_percent
-                    .map_or_else(|| "-".into(), |c| format!("{c:.1}")),
-            ),
+            Cell::from(crate::procstat::format_cpu_percent(r.cpu_percent)),
         ])
     });
     // The longest name and algorithm (names have at most 31 bytes on the wire).

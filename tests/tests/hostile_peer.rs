@@ -65,7 +65,7 @@ fn a_hostile_peer_changes_nothing_but_the_drop_counts() {
     p.finish_ok();
 
     let r = p.report();
-    assert_eq!(r["format"], "ycoo-report-v4");
+    assert_eq!(r["format"], "ycoo-report-v5");
     assert_eq!(r["complete"], true, "{r}");
     let samples = u(&r["radar"]["samples"]);
     assert_eq!(samples, 601, "3 s at 200 Hz from t = 0");

@@ -38,7 +38,7 @@ fn every_scan_of_the_crossing_gets_a_track_list_and_a_gospa() {
         let mut p = t.start();
         p.finish_ok();
         let r = p.report();
-        assert_eq!(r["format"], "ycoo-report-v4");
+        assert_eq!(r["format"], "ycoo-report-v5");
         assert_eq!(r["complete"], true, "{r}");
         let scans = 4 * 20 + 1;
         let m = &r["multi_target"];

@@ -1,8 +1,8 @@
 //! CPU and memory of the run's processes on this host, sampled from /proc: every alive node of
 //! the run (`pipeline_ipc::housekeeping::list_nodes`) plus the gateway itself, and every core.
-//! CPU % is utime + stime between a process's first and last observation over the wall time
-//! between them (100 % = one core); RSS is the largest VmRSS seen. The /proc parsers are
-//! `pipeline_rt::procstat`'s, the monitor's too.
+//! CPU % is the on-CPU time (nanoseconds, `pipeline_rt::procstat::process_cpu_ns`) between a
+//! process's first and last observation over the wall time between them (100 % = one core); RSS
+//! is the largest VmRSS seen. The /proc readers are `pipeline_rt::procstat`'s, the monitor's too.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -10,7 +10,8 @@ use std::time::Instant;
 use pipeline_ipc::housekeeping::list_nodes;
 use pipeline_ipc::RunId;
 use pipeline_rt::procstat::{
-    busy_between, clock_ticks_per_s, parse_pid_stat_ticks, parse_proc_stat_cores, parse_vm_rss_kib,
+    busy_between, cpu_percent, parse_proc_stat_cores, parse_vm_rss_kib, process_cpu_ns,
+    round_cpu_percent,
 };
 use serde::Serialize;
 
@@ -51,7 +52,6 @@ pub struct CpuSummary {
 #[derive(Debug)]
 pub struct ProcSampler {
     run: RunId,
-    ticks_per_s: f64,
     procs: BTreeMap<u32, Track>,
     cores_first: BTreeMap<usize, (u64, u64)>,
     cores_last: BTreeMap<usize, (u64, u64)>,
@@ -61,7 +61,6 @@ impl ProcSampler {
     pub fn new(run: RunId) -> Self {
         Self {
             run,
-            ticks_per_s: clock_ticks_per_s(),
             procs: BTreeMap::new(),
             cores_first: BTreeMap::new(),
             cores_last: BTreeMap::new(),
@@ -69,11 +68,8 @@ impl ProcSampler {
     }
 
     fn observe(&mut self, pid: u32, role: &str, now: Instant) {
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        let Some(cpu_ns) = process_cpu_ns(pid) else {
             return; // gone
-        };
-        let Some(ticks) = parse_pid_stat_ticks(&stat) else {
-            return;
         };
         let rss = std::fs::read_to_string(format!("/proc/{pid}/status"))
             .ok()
@@ -81,11 +77,11 @@ impl ProcSampler {
             .unwrap_or(0);
         let t = self.procs.entry(pid).or_insert_with(|| Track {
             role: role.to_string(),
-            first: (now, ticks),
-            last: (now, ticks),
+            first: (now, cpu_ns),
+            last: (now, cpu_ns),
             max_rss_kib: 0,
         });
-        t.last = (now, ticks);
+        t.last = (now, cpu_ns);
         t.max_rss_kib = t.max_rss_kib.max(rss);
     }
 
@@ -130,9 +126,11 @@ impl ProcSampler {
             {
                 continue;
             }
-            let dt = t.last.0.duration_since(t.first.0).as_secs_f64();
+            let wall = t.last.0.duration_since(t.first.0);
+            let dt = wall.as_secs_f64();
+            let wall_ns = u64::try_from(wall.as_nanos()).unwrap_or(u64::MAX);
             let cpu =
-                (dt > 0.0).then(|| (t.last.1 - t.first.1) as f64 / self.ticks_per_s / dt * 100.0);
+                cpu_percent(t.last.1.saturating_sub(t.first.1), wall_ns).map(round_cpu_percent);
             let mut key = t.role.clone();
             if out.processes.contains_key(&key) {
                 key = format!("{}#{pid}", t.role);

@@ -1,7 +1,13 @@
 //! Readers of the Linux /proc texts every process of the pipeline measures load with: a
-//! process's CPU ticks (/proc/PID/stat), its resident set (/proc/PID/status) and the busy share
-//! of each core (/proc/stat). The monitor, the soak supervisor and the zenoh gateway share these
-//! parsers, so every report counts CPU the same way.
+//! process's on-CPU time in nanoseconds (/proc/PID/task/TID/schedstat, summed over its threads;
+//! [`process_cpu_ns`]), its CPU ticks (/proc/PID/stat, the fallback), its resident set
+//! (/proc/PID/status) and the busy share of each core (/proc/stat). The monitor and the zenoh
+//! gateway share these readers, so every report counts CPU the same way.
+//!
+//! Why nanoseconds: utime + stime advance in clock ticks (10 ms at the usual 100 Hz), so a
+//! process using 3 % of a core gains 3 ticks a second and two such processes over the same
+//! window print the same share to the last digit; schedstat's first field is the scheduler's
+//! exact on-CPU time.
 
 use std::collections::BTreeMap;
 
@@ -14,6 +20,45 @@ pub fn parse_pid_stat_ticks(text: &str) -> Option<u64> {
     let utime: u64 = fields.get(11)?.parse().ok()?;
     let stime: u64 = fields.get(12)?.parse().ok()?;
     Some(utime + stime)
+}
+
+/// On-CPU nanoseconds of one task from the text of /proc/PID/task/TID/schedstat (or
+/// /proc/PID/schedstat, the main thread's): the first of its three fields.
+pub fn parse_schedstat_cpu_ns(text: &str) -> Option<u64> {
+    text.split_whitespace().next()?.parse().ok()
+}
+
+/// On-CPU nanoseconds of process `pid`: the sum of its live threads' schedstat, else (a kernel
+/// without schedstat) utime + stime of /proc/PID/stat converted from clock ticks. A thread that
+/// has exited no longer counts in the sum (the pipeline's processes keep their threads); `None`
+/// when the process is gone.
+pub fn process_cpu_ns(pid: u32) -> Option<u64> {
+    let from_tasks = std::fs::read_dir(format!("/proc/{pid}/task"))
+        .ok()
+        .and_then(|dir| {
+            let mut sum: Option<u64> = None;
+            for entry in dir.flatten() {
+                let path = entry.path().join("schedstat");
+                if let Some(ns) = std::fs::read_to_string(path)
+                    .ok()
+                    .as_deref()
+                    .and_then(parse_schedstat_cpu_ns)
+                {
+                    sum = Some(sum.unwrap_or(0).saturating_add(ns));
+                }
+            }
+            sum
+        });
+    from_tasks.or_else(|| {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        let ticks = parse_pid_stat_ticks(&stat)?;
+        Some(ticks_to_ns(ticks, clock_ticks_per_s()))
+    })
+}
+
+/// `ticks` clock ticks in nanoseconds at `ticks_per_s`.
+pub fn ticks_to_ns(ticks: u64, ticks_per_s: f64) -> u64 {
+    (ticks as f64 * 1e9 / ticks_per_s).round() as u64
 }
 
 /// VmHWM (peak resident set) in KiB, from the text of /proc/PID/status.
@@ -77,10 +122,23 @@ pub fn busy_between(
         .collect()
 }
 
-/// Share of one core in percent: `ticks` clock ticks of CPU time over `wall_ns` of wall time
-/// (`None` for an empty window).
-pub fn cpu_percent(ticks: u64, wall_ns: u64, ticks_per_s: f64) -> Option<f64> {
-    (wall_ns > 0).then(|| 100.0 * (ticks as f64 / ticks_per_s) / (wall_ns as f64 * 1e-9))
+/// Share of one core in percent: `cpu_ns` of CPU time over `wall_ns` of wall time (`None` for
+/// an empty window).
+pub fn cpu_percent(cpu_ns: u64, wall_ns: u64) -> Option<f64> {
+    (wall_ns > 0).then(|| 100.0 * cpu_ns as f64 / wall_ns as f64)
+}
+
+/// A CPU share rounded to the hundredth of a percent, as report files keep it (the digits
+/// beyond are noise of the sampling instants).
+pub fn round_cpu_percent(v: f64) -> f64 {
+    (v * 100.0).round() / 100.0
+}
+
+/// A CPU share as printed: two decimals (`3.15`), `-` when unknown. Nanosecond CPU times make the
+/// second decimal meaningful over a run of seconds; more digits would be noise.
+pub fn format_cpu_percent(v: Option<f64>) -> String {
+    v.filter(|v| v.is_finite())
+        .map_or_else(|| "-".into(), |v| format!("{v:.2}"))
 }
 
 /// Clock ticks per second of /proc's CPU times (sysconf(_SC_CLK_TCK); 100 if it fails).
@@ -158,8 +216,44 @@ mod tests {
 
     #[test]
     fn cpu_percent_of_a_window() {
-        // 50 ticks at 100 per second = 0.5 s of CPU over 2 s.
-        assert_eq!(cpu_percent(50, 2_000_000_000, 100.0), Some(25.0));
-        assert_eq!(cpu_percent(50, 0, 100.0), None);
+        // 0.5 s of CPU over 2 s.
+        assert_eq!(cpu_percent(500_000_000, 2_000_000_000), Some(25.0));
+        assert_eq!(cpu_percent(50, 0), None);
+        // 50 ticks at 100 per second are 0.5 s.
+        assert_eq!(ticks_to_ns(50, 100.0), 500_000_000);
+    }
+
+    #[test]
+    fn shares_a_tick_apart_are_told_apart() {
+        // 31.4 ms and 31.6 ms of CPU in 1 s: the same 3 ticks, two different shares.
+        let a = cpu_percent(31_400_000, 1_000_000_000);
+        let b = cpu_percent(31_600_000, 1_000_000_000);
+        assert_eq!(format_cpu_percent(a), "3.14");
+        assert_eq!(format_cpu_percent(b), "3.16");
+        assert_eq!(format_cpu_percent(None), "-");
+        assert_eq!(format_cpu_percent(Some(f64::NAN)), "-");
+        assert_eq!(round_cpu_percent(3.1483881027417433), 3.15);
+    }
+
+    #[test]
+    fn schedstat_first_field_is_on_cpu_ns() {
+        assert_eq!(parse_schedstat_cpu_ns("258318 5333079 2\n"), Some(258_318));
+        assert_eq!(parse_schedstat_cpu_ns(""), None);
+        assert_eq!(parse_schedstat_cpu_ns("x 1 2"), None);
+    }
+
+    #[test]
+    fn this_process_has_nanosecond_cpu_time_that_grows() {
+        let me = std::process::id();
+        let a = process_cpu_ns(me).unwrap_or(0);
+        // Burn some CPU on this thread (a few ms), then read again.
+        let t = std::time::Instant::now();
+        let mut x = 0u64;
+        while t.elapsed() < std::time::Duration::from_millis(30) {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        let b = process_cpu_ns(me).unwrap_or(0);
+        assert!(b > a, "cpu ns {a} -> {b}");
+        assert_eq!(process_cpu_ns(u32::MAX), None);
     }
 }

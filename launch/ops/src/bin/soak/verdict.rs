@@ -749,6 +749,7 @@ mod tests {
             drain_ns: 0,
             status_every_ns: 0,
             sample_proc: false,
+            rss_every_s: None,
         };
         let mut report = Analyzer::new(cfg, None).report(0);
         let mut book = SlotBook::default();
