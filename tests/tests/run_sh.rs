@@ -153,9 +153,12 @@ fn a_bad_scenario_or_csv_exits_2_before_anything_starts() {
     ];
     for (args, out_flag, wanted) in cases {
         let mut cmd = Command::new("env");
-        cmd.args(script_argv("run.sh"))
-            .args(&args)
-            .args(["--duration", "1", "--run-id", run.as_str()]);
+        cmd.args(script_argv("run.sh")).args(&args).args([
+            "--duration",
+            "1",
+            "--run-id",
+            run.as_str(),
+        ]);
         if let Some(o) = out_flag {
             cmd.arg("--out").arg(o);
         }
@@ -163,7 +166,10 @@ fn a_bad_scenario_or_csv_exits_2_before_anything_starts() {
         let stderr = String::from_utf8_lossy(&result.stderr);
         assert_eq!(result.status.code(), Some(2), "{args:?}: {stderr}");
         assert!(stderr.contains("pipeline-launch:"), "{args:?}: {stderr}");
-        assert!(stderr.contains(&wanted), "{args:?}: wanted {wanted}: {stderr}");
+        assert!(
+            stderr.contains(&wanted),
+            "{args:?}: wanted {wanted}: {stderr}"
+        );
         assert!(!stderr.contains("failed"), "{args:?}: {stderr}");
         assert!(!stderr.contains("report.json"), "{args:?}: {stderr}");
         assert!(!out.exists(), "{args:?}: {} was created", out.display());

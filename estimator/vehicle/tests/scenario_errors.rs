@@ -237,7 +237,10 @@ fn files_unknown_names_and_cli_resolution() {
     );
     // A run plays one scenario: a set of several is refused, naming them.
     assert_eq!(ScenarioSet::one_from_cli(&p).unwrap().name, "ok");
-    assert_eq!(ScenarioSet::one_from_cli("left_turn").unwrap().name, "left_turn");
+    assert_eq!(
+        ScenarioSet::one_from_cli("left_turn").unwrap().name,
+        "left_turn"
+    );
     let several = ScenarioSet::one_from_cli("paper").unwrap_err();
     assert!(
         matches!(several, ScenarioError::NotOne { count: 5, .. }),
