@@ -10,7 +10,7 @@
 #
 #   launch/bench-scale.sh [--json F] [--plot F.png] [--rates 10,100]
 #                         [--vehicles 1,10,100,1000,3000,10000] [--seconds S] [--out DIR]
-#                         [--tracker-algo ekf|imm|ycoo-robust] [--rt-priority P | --no-rt] [--no-build]
+#                         [--tracker-algo traffic-imm|ekf|imm|ycoo-robust] [--rt-priority P | --no-rt] [--no-build]
 #
 # Scale scenes: traffic::builtin::scale_scene(N, RATE, 0): 2500 m^2 per vehicle, clutter 1e-5
 # per m^2 per scan, sigma 0.5 m, P_D 0.95 (vehicles enter and leave: about half are in view).
@@ -34,7 +34,7 @@ RATES=10,100
 VEHICLES=1,10,100,1000,3000,10000
 SECONDS_PER_RUN=10
 OUT=""
-ALGO=ekf
+ALGO=traffic-imm
 BUILD=1
 RT=(--rt-priority 50)
 
@@ -53,7 +53,7 @@ while [[ $# -gt 0 ]]; do
     --vehicles) _split_list "$1" "$2"; for v in "${_ITEMS[@]}"; do check_int "$1" "$v" 1 100000; done; VEHICLES="$2" ;;
     --seconds) check_number "$1" "$2" 1 3600; SECONDS_PER_RUN="$2" ;;
     --out) check_out_dir "$1" "$2"; OUT="$2" ;;
-    --tracker-algo) check_choice "$1" "$2" 'ekf|imm|ycoo-robust'; ALGO="$2" ;;
+    --tracker-algo) check_choice "$1" "$2" 'traffic-imm|ekf|imm|ycoo-robust'; ALGO="$2" ;;
     --rt-priority) check_rt_priority "$1" "$2"; RT=(--rt-priority "$2") ;;
   esac
   shift 2

@@ -8,12 +8,12 @@
 #                 [--cpu-estimators N] [--rt-priority P] [--profile release|debug] [--no-build]
 #                 [--record FILE.mcap] [--foxglove [--foxglove-port 8765]] [--tui] [--check-only]
 #                 [--no-tui] [--no-foxglove] [--pin]
-#   launch/run.sh --scene S [--tracker-algo ekf|imm|ycoo-robust] [--tracker-threads K]
+#   launch/run.sh --scene S [--tracker-algo traffic-imm|ekf|imm|ycoo-robust] [--tracker-threads K]
 #                 [--scene-rate-hz HZ] [--duration S] [--seed N] [--wait waitset|predictive] ...
 #   launch/run.sh --config FILE.toml [any flag above: it overrides the file]
 #
 # Multi-target (--scene): the emulator publishes the scene's scans (built-in crossing, highway,
-# scale-N, or a scenes-v1 file) at its radar rate, one tracker-run (--tracker-algo, default ekf)
+# scale-N, or a scenes-v1 file) at its radar rate, one tracker-run (--tracker-algo, default traffic-imm)
 # tracks them, told the scene's radar; the monitor reports per scan GOSPA, id switches and the
 # latency scan -> track list (report.json, scans.csv, summary.txt). --estimators is not used.
 #
@@ -76,7 +76,7 @@
 #                  (sleep to a learned margin before the next sample, poll, fall back to the WaitSet)
 #   --scene        crossing, highway, scale-N (N = 100..10000; 1..100000 with --scene-rate-hz)
 #                  or an existing scenes-v1 FILE
-#   --tracker-algo ekf (default), imm or ycoo-robust       --tracker-threads 1..256 (default 1)
+#   --tracker-algo traffic-imm (default), ekf, imm or ycoo-robust   --tracker-threads 1..256 (default 1)
 #   --scene-rate-hz the scene's radar rate instead of its own, 0.001..1000 Hz
 #   --histogram    the monitor's latency histogram FILE (+ one .hgrm per estimator); its directory
 #                  must exist
@@ -110,7 +110,7 @@ CSV=""
 INIT=""
 HISTOGRAM=""
 SCENE=""
-TRACKER_ALGO=ekf
+TRACKER_ALGO=traffic-imm
 TRACKER_THREADS=1
 SCENE_RATE=""
 RECORD=""
@@ -166,7 +166,7 @@ while [[ $# -gt 0 ]]; do
     --scene)
       if [[ ! "$2" =~ ^(crossing|highway|scale-[0-9]+)$ ]]; then check_input_file "$1" "$2"; fi
       SCENE="$2" ;;
-    --tracker-algo) check_choice "$1" "$2" 'ekf|imm|ycoo-robust'; TRACKER_ALGO="$2" ;;
+    --tracker-algo) check_choice "$1" "$2" 'traffic-imm|ekf|imm|ycoo-robust'; TRACKER_ALGO="$2" ;;
     --tracker-threads) check_int "$1" "$2" 1 256; TRACKER_THREADS="$2" ;;
     --scene-rate-hz) check_number "$1" "$2" 0.001 1000; SCENE_RATE="$2" ;;
     --record) check_output_file "$1" "$2"; RECORD="$2" ;;

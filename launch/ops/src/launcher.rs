@@ -57,6 +57,7 @@ use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
 use estimator_core::estimate::Algo;
+use multi_target::adapter::TrackAlgo;
 use pipeline_ipc::housekeeping::{list_services, quiet_iceoryx_logs, remove_stale, CleanupReport};
 use pipeline_ipc::RunId;
 
@@ -109,15 +110,7 @@ impl EstimatorSpec {
 
     /// Parses `ALGO` or `NAME=ALGO` (the `--estimators` entries of `launch/run.sh`).
     pub fn parse(entry: &str) -> Result<Self, LaunchError> {
-        let (name, algo) = entry.split_once('=').unwrap_or((entry, entry));
-        let bad = |reason: String| LaunchError::BadEstimator {
-            entry: entry.to_string(),
-            reason,
-        };
-        if name.is_empty() {
-            return Err(bad("the name before '=' is empty".into()));
-        }
-        let algo: Algo = algo.parse().map_err(|e| bad(format!("{e}")))?;
+        let (name, algo) = parse_entry(entry, |a| a.parse::<Algo>().map_err(|e| e.to_string()))?;
         Ok(Self::new(name, algo))
     }
 }
@@ -132,7 +125,8 @@ pub fn tracker_label(name: &str) -> String {
 pub struct TrackerSpec {
     /// Its name on the wire (and in the report).
     pub name: String,
-    pub algo: Algo,
+    /// The filter of each track (`tracker-run --algo`).
+    pub algo: TrackAlgo,
     /// Must it answer every scan from seq 0 (the monitor's `--expect-trackers`)?
     pub expected: bool,
     /// Arguments for this tracker only (after [`PipelineSpec::tracker_args`]).
@@ -140,26 +134,38 @@ pub struct TrackerSpec {
 }
 
 impl TrackerSpec {
-    /// Parses `ALGO` or `NAME=ALGO` like [`EstimatorSpec::parse`]; `ycoo` and `luenberger`
-    /// cannot start tracks and are refused.
-    pub fn parse(entry: &str) -> Result<Self, LaunchError> {
-        let e = EstimatorSpec::parse(entry)?;
-        if matches!(e.algo, Algo::Ycoo | Algo::Luenberger) {
-            return Err(LaunchError::BadEstimator {
-                entry: entry.to_string(),
-                reason: format!(
-                    "{} cannot start tracks (it assumes the true initial state): use ekf, imm or ycoo-robust",
-                    e.algo
-                ),
-            });
-        }
-        Ok(Self {
-            name: e.name,
-            algo: e.algo,
+    /// A tracker named `name`, expected to answer every scan.
+    pub fn new(name: &str, algo: TrackAlgo) -> Self {
+        Self {
+            name: name.to_string(),
+            algo,
             expected: true,
             args: Vec::new(),
-        })
+        }
     }
+
+    /// Parses `ALGO` or `NAME=ALGO` like [`EstimatorSpec::parse`], ALGO one of
+    /// [`TrackAlgo::names`] (`ycoo` and `luenberger` cannot start tracks and are refused).
+    pub fn parse(entry: &str) -> Result<Self, LaunchError> {
+        let (name, algo) = parse_entry(entry, |a| a.parse::<TrackAlgo>())?;
+        Ok(Self::new(name, algo))
+    }
+}
+
+/// `ALGO` or `NAME=ALGO` (the name defaults to the algorithm's), the algorithm read by `algo`.
+fn parse_entry<A>(
+    entry: &str,
+    algo: impl Fn(&str) -> Result<A, String>,
+) -> Result<(&str, A), LaunchError> {
+    let (name, algo_name) = entry.split_once('=').unwrap_or((entry, entry));
+    let bad = |reason: String| LaunchError::BadEstimator {
+        entry: entry.to_string(),
+        reason,
+    };
+    if name.is_empty() {
+        return Err(bad("the name before '=' is empty".into()));
+    }
+    Ok((name, algo(algo_name).map_err(bad)?))
 }
 
 /// An extra estimator process that speaks the wire ABI (e.g. the Python peer of

@@ -23,7 +23,7 @@
 //! meas_sigma_m = 0.1
 //! wait = "waitset"         # waitset, spin, predictive
 //!
-//! [[tracker]]              # scenes only: ekf, imm, ycoo-robust
+//! [[tracker]]              # scenes only: traffic-imm, ekf, imm, ycoo-robust
 //! algo = "imm"
 //!
 //! [tracker_options]
@@ -84,6 +84,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use estimator_core::estimate::Algo;
+use multi_target::adapter::TrackAlgo;
 use pipeline_ipc::wait::WaitMode;
 use serde::Deserialize;
 use toml::Spanned;
@@ -275,7 +276,7 @@ pub struct PipelineFile {
     /// Of the estimators, or of the trackers of a scene.
     pub wait: Option<WaitMode>,
     /// (name, algorithm) of every tracker of a scene; empty: pipeline-launch's default.
-    pub trackers: Vec<(String, Algo)>,
+    pub trackers: Vec<(String, TrackAlgo)>,
     pub tracker_threads: Option<usize>,
     pub cpu_emulator: Option<usize>,
     pub cpu_monitor: Option<usize>,
@@ -398,17 +399,17 @@ impl PipelineFile {
         if let Some(s) = self.seed {
             push("--seed", s.to_string());
         }
-        let entries = |list: &[(String, Algo)]| {
+        fn entries<A: Copy>(list: &[(String, A)], name: fn(A) -> &'static str) -> String {
             list.iter()
-                .map(|(n, a)| format!("{n}={}", a.name()))
+                .map(|(n, a)| format!("{n}={}", name(*a)))
                 .collect::<Vec<_>>()
                 .join(",")
-        };
+        }
         if !self.estimators.is_empty() {
-            push("--estimators", entries(&self.estimators));
+            push("--estimators", entries(&self.estimators, Algo::name));
         }
         if !self.trackers.is_empty() {
-            push("--trackers", entries(&self.trackers));
+            push("--trackers", entries(&self.trackers, TrackAlgo::name));
         }
         if let Some(t) = self.tracker_threads {
             push("--tracker-threads", t.to_string());
@@ -468,6 +469,14 @@ impl PipelineFile {
 
 /// The dotted key of a serde error: its path without the private segments of `Spanned`, plus
 /// the field an "unknown field" / "missing field" message names.
+/// An `[[estimator]]`'s algorithm, or why it is not one.
+fn estimator_algo(name: &str) -> Result<Algo, String> {
+    name.parse().map_err(|_| {
+        let known: Vec<&str> = Algo::ALL.iter().map(|a| a.name()).collect();
+        format!("unknown algorithm '{name}' (known: {})", known.join(", "))
+    })
+}
+
 fn key_of(path: &serde_path_to_error::Path, message: &str) -> String {
     let mut key = String::new();
     for seg in path.iter() {
@@ -709,37 +718,25 @@ impl Cx<'_> {
         }
     }
 
-    /// `[[estimator]]` or `[[tracker]]` entries: names valid and unique, algorithms known.
-    fn entries(&self, list: &[Spanned<RawEntry>], table: &str) -> Res<Vec<(String, Algo)>> {
-        let mut out: Vec<(String, Algo)> = Vec::new();
+    /// `[[estimator]]` or `[[tracker]]` entries: names valid and unique, algorithms known to
+    /// `algo` (which says why one is not), a missing name the algorithm's `name`.
+    fn entries<A: Copy>(
+        &self,
+        list: &[Spanned<RawEntry>],
+        table: &str,
+        algo: impl Fn(&str) -> Result<A, String>,
+        name: fn(A) -> &'static str,
+    ) -> Res<Vec<(String, A)>> {
+        let mut out: Vec<(String, A)> = Vec::new();
         for (i, e) in list.iter().enumerate() {
             let e = e.get_ref();
             let algo_key = format!("{table}[{i}].algo");
-            let algo: Algo = e.algo.get_ref().parse().map_err(|_| {
-                let known: Vec<&str> = Algo::ALL.iter().map(|a| a.name()).collect();
-                self.error(
-                    e.algo.span(),
-                    &algo_key,
-                    format!(
-                        "unknown algorithm '{}' (known: {})",
-                        e.algo.get_ref(),
-                        known.join(", ")
-                    ),
-                )
-            })?;
-            if table == "tracker" && matches!(algo, Algo::Ycoo | Algo::Luenberger) {
-                return Err(self.error(
-                    e.algo.span(),
-                    &algo_key,
-                    format!(
-                        "{algo} cannot start tracks (it assumes the true initial state): use ekf, imm or ycoo-robust"
-                    ),
-                ));
-            }
+            let a = algo(e.algo.get_ref())
+                .map_err(|message| self.error(e.algo.span(), &algo_key, message))?;
             let name_key = format!("{table}[{i}].name");
             let (name, span) = match &e.name {
                 Some(n) => (self.name(n, &name_key)?, n.span()),
-                None => (algo.name().to_string(), e.algo.span()),
+                None => (name(a).to_string(), e.algo.span()),
             };
             if out.iter().any(|(n, _)| *n == name) {
                 return Err(self.error(
@@ -748,7 +745,7 @@ impl Cx<'_> {
                     format!("the name '{name}' is given twice (names must be unique)"),
                 ));
             }
-            out.push((name, algo));
+            out.push((name, a));
         }
         Ok(out)
     }
@@ -911,7 +908,7 @@ impl Cx<'_> {
                 ));
             }
         }
-        let estimators = self.entries(&raw.estimator, "estimator")?;
+        let estimators = self.entries(&raw.estimator, "estimator", estimator_algo, Algo::name)?;
         let max = pipeline_ipc::services::MAX_ESTIMATORS;
         if estimators.len() > max {
             return Err(self.error(
@@ -920,7 +917,7 @@ impl Cx<'_> {
                 format!("at most {max} estimators (got {})", estimators.len()),
             ));
         }
-        let trackers = self.entries(&raw.tracker, "tracker")?;
+        let trackers = self.entries(&raw.tracker, "tracker", |a| a.parse(), TrackAlgo::name)?;
         let (mut dt_s, mut meas_sigma_m, mut wait, mut tracker_threads) = (None, None, None, None);
         if let Some(o) = &raw.estimator_options {
             let o = o.get_ref();

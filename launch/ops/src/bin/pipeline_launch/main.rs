@@ -160,8 +160,9 @@ struct Args {
     /// With --scene: the radar rate instead of the scene's (scale-N is generated at it).
     #[arg(long)]
     scene_rate_hz: Option<f64>,
-    /// With --scene: comma-separated ALGO or NAME=ALGO of the trackers (ekf, imm, ycoo-robust).
-    #[arg(long, value_delimiter = ',', default_value = "ekf", value_parser = parse_tracker, action = clap::ArgAction::Set)]
+    /// With --scene: comma-separated ALGO or NAME=ALGO of the trackers (traffic-imm, ekf, imm,
+    /// ycoo-robust).
+    #[arg(long, value_delimiter = ',', default_value = "traffic-imm", value_parser = parse_tracker, action = clap::ArgAction::Set)]
     trackers: Vec<TrackerSpec>,
     /// With --scene: threads of each tracker (prediction, gating, update).
     #[arg(long, default_value_t = 1)]
