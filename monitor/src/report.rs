@@ -345,7 +345,8 @@ impl Report {
             }
             s.push_str(
                 "latency = radar publish -> estimate publish (dlmis: over the deadline); step = thread \
-                 CPU time of one radar sample's step_to; cpu % = share of one core; receipt at the monitor: ",
+                 CPU time of one radar sample's step_to; cpu % = share of one core; rms = over every paired \
+                 estimate from the first sample (a filter's acquisition included); receipt at the monitor: ",
             );
             let receipts: Vec<String> = self
                 .estimators

@@ -147,6 +147,12 @@ impl Algo {
         Algo::Imm,
     ];
 
+    /// Whether it can start from the measurements alone (acquire position, heading and speed):
+    /// the filters can; the paper's observers (ycoo, luenberger) assume the true initial state.
+    pub fn acquires(self) -> bool {
+        !matches!(self, Algo::Ycoo | Algo::Luenberger)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Algo::Ycoo => "ycoo",

@@ -92,7 +92,7 @@ impl InitMode {
         match self {
             InitMode::TrueForAll => true,
             InitMode::FitForAll => false,
-            InitMode::ByAlgorithm => matches!(algo, Algo::Ycoo | Algo::Luenberger),
+            InitMode::ByAlgorithm => !algo.acquires(),
         }
     }
 }

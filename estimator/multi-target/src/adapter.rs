@@ -161,7 +161,7 @@ impl EstimatorFactory {
         cfg: EstimatorConfig,
         accel_psd_m2ps3: f64,
     ) -> Result<Self, AdapterError> {
-        if matches!(algo, Algo::Ycoo | Algo::Luenberger) {
+        if !algo.acquires() {
             return Err(AdapterError::CannotAcquire(algo));
         }
         if !(accel_psd_m2ps3.is_finite() && accel_psd_m2ps3 >= 0.0) {

@@ -115,6 +115,20 @@ impl EstimatorSpec {
     }
 }
 
+/// How an estimator of `algo` starts in a live run: a filter acquires from the measurements, as
+/// on a real radar (`--acquire`, the span `estimate replay` uses); the paper's observers, which
+/// assume the true initial state, get `given` (`--scenario S` or `--init X,Y,V,PSI`).
+pub fn estimator_start(algo: Algo, given: &[String]) -> Vec<String> {
+    if algo.acquires() {
+        vec![
+            "--acquire".into(),
+            estimator_core::tracker::DEFAULT_ACQUISITION_SPAN_S.to_string(),
+        ]
+    } else {
+        given.to_vec()
+    }
+}
+
 /// The label (and log file stem) of the tracker named `name`.
 pub fn tracker_label(name: &str) -> String {
     format!("tracker-{name}")

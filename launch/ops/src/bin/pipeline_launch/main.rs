@@ -38,8 +38,8 @@ use cli_support::exit::BadInput;
 use pipeline_ipc::wait::WaitMode as Wait;
 use pipeline_ipc::RunId;
 use pipeline_ops::launcher::{
-    check_source, install_stop_signals, recording_counts, services_left, Cpus, EstimatorSpec,
-    PeerSpec, Pipeline, PipelineSpec, RecorderSpec, TrackerSpec, EMULATOR, MONITOR,
+    check_source, estimator_start, install_stop_signals, recording_counts, services_left, Cpus,
+    EstimatorSpec, PeerSpec, Pipeline, PipelineSpec, RecorderSpec, TrackerSpec, EMULATOR, MONITOR,
     MONITOR_INCOMPLETE, RECORDER,
 };
 use pipeline_ops::LaunchError;
@@ -418,7 +418,10 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
         Some(init) => ["--init".to_string(), init.clone()],
         None => ["--scenario".to_string(), args.scenario.clone()],
     };
-    spec.estimator_args = start.to_vec();
+    for e in &mut spec.estimators {
+        e.args.splice(0..0, estimator_start(e.algo, &start));
+    }
+    spec.estimator_args = Vec::new();
     spec.estimator_args.extend([
         "--dt".into(),
         args.dt.to_string(),

@@ -38,7 +38,8 @@ use estimator_core::estimate::Algo;
 use pipeline_ipc::housekeeping::quiet_iceoryx_logs;
 use pipeline_ipc::RunId;
 use pipeline_ops::launcher::{
-    clean_run, install_stop_signals, stop_requested, EstimatorSpec, PipelineSpec, RunCleanup,
+    clean_run, estimator_start, install_stop_signals, stop_requested, EstimatorSpec, PipelineSpec,
+    RunCleanup,
 };
 use procs::Instance;
 use verdict::{Event, EventKind};
@@ -432,7 +433,8 @@ impl Soak {
         self.start_monitor()?;
         std::thread::sleep(Duration::from_millis(300));
         let first = self.args.estimators[0];
-        let start = vec!["--scenario".into(), self.args.scenario.clone()];
+        let scenario = ["--scenario".to_string(), self.args.scenario.clone()];
+        let start = estimator_start(first, &scenario);
         let (first, _) = self.start_estimator(first, start)?;
         self.estimator = Some(first);
         self.start_emulator(0, 2)?;
