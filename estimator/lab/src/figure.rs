@@ -46,7 +46,10 @@ pub fn write_png(
 ) -> Result<(), FigureError> {
     ensure_font()?;
     let file = AtomicFile::create(path)?;
-    draw(file.temp_path()).map_err(|message| FigureError::Draw {
+    let temp = file
+        .temp_path()
+        .ok_or(AtomicFileError::NotForStdout { what: "a PNG" })?;
+    draw(temp).map_err(|message| FigureError::Draw {
         path: path.to_path_buf(),
         message,
     })?;

@@ -6,6 +6,10 @@
 //! is there. Dropped without `commit` (an error, a panic, a signal handled by unwinding to `main`),
 //! the temporary file is removed. A target that is a directory, or that is one of the command's
 //! input files (same device and inode), is refused before anything is written.
+//!
+//! The target `-` is standard output, as command-line users expect: the content is buffered and
+//! written there at [`AtomicFile::commit`] (a file format that must be written by path, a PNG,
+//! cannot go there: [`AtomicFile::temp_path`] is `None`).
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
@@ -25,6 +29,8 @@ pub enum AtomicFileError {
     Create { path: PathBuf, source: io::Error },
     #[error("cannot write '{path}': {source}")]
     Write { path: PathBuf, source: io::Error },
+    #[error("output '-' (standard output) cannot take {what}: give a file name")]
+    NotForStdout { what: &'static str },
 }
 
 impl AtomicFileError {
@@ -32,7 +38,9 @@ impl AtomicFileError {
     pub fn is_bad_path(&self) -> bool {
         matches!(
             self,
-            AtomicFileError::IsDirectory(_) | AtomicFileError::IsInput { .. }
+            AtomicFileError::IsDirectory(_)
+                | AtomicFileError::IsInput { .. }
+                | AtomicFileError::NotForStdout { .. }
         )
     }
 }
@@ -40,6 +48,9 @@ impl AtomicFileError {
 /// Checks that `target` can be an output: not a directory, not one of `inputs`. Call it before a
 /// long computation so that a bad path fails at once.
 pub fn check_output(target: &Path, inputs: &[&Path]) -> Result<(), AtomicFileError> {
+    if is_stdout(target) {
+        return Ok(());
+    }
     let Ok(meta) = std::fs::metadata(target) else {
         return Ok(()); // does not exist yet (or unreadable: the create will say why)
     };
@@ -59,10 +70,22 @@ pub fn check_output(target: &Path, inputs: &[&Path]) -> Result<(), AtomicFileErr
     Ok(())
 }
 
+/// Whether `target` names standard output (`-`).
+pub fn is_stdout(target: &Path) -> bool {
+    target.as_os_str() == "-"
+}
+
 /// A file being written; dropped without [`AtomicFile::commit`], it is removed.
 pub struct AtomicFile {
     target: PathBuf,
-    writer: BufWriter<NamedTempFile>,
+    sink: Sink,
+}
+
+/// Where the content goes until the commit.
+enum Sink {
+    Temp(BufWriter<NamedTempFile>),
+    /// For `-`: held in memory, so that a failed run writes nothing to standard output either.
+    Stdout(Vec<u8>),
 }
 
 impl AtomicFile {
@@ -78,6 +101,12 @@ impl AtomicFile {
     ) -> Result<AtomicFile, AtomicFileError> {
         let target = target.as_ref().to_path_buf();
         check_output(&target, inputs)?;
+        if is_stdout(&target) {
+            return Ok(AtomicFile {
+                target,
+                sink: Sink::Stdout(Vec::new()),
+            });
+        }
         let dir = parent_dir(&target);
         let name = target
             .file_name()
@@ -101,7 +130,7 @@ impl AtomicFile {
             })?;
         Ok(AtomicFile {
             target,
-            writer: BufWriter::new(temp),
+            sink: Sink::Temp(BufWriter::new(temp)),
         })
     }
 
@@ -111,9 +140,13 @@ impl AtomicFile {
     }
 
     /// The temporary file's path, for a library that insists on writing by path (an image
-    /// encoder): what it writes there is what [`AtomicFile::commit`] renames over the target.
-    pub fn temp_path(&self) -> &Path {
-        self.writer.get_ref().path()
+    /// encoder): what it writes there is what [`AtomicFile::commit`] renames over the target;
+    /// `None` for standard output.
+    pub fn temp_path(&self) -> Option<&Path> {
+        match &self.sink {
+            Sink::Temp(w) => Some(w.get_ref().path()),
+            Sink::Stdout(_) => None,
+        }
     }
 
     /// Flushes and fsyncs the temporary file, renames it over the target and fsyncs the directory.
@@ -123,10 +156,17 @@ impl AtomicFile {
             path: target.clone(),
             source,
         };
-        let temp = self
-            .writer
-            .into_inner()
-            .map_err(|e| write_err(e.into_error()))?;
+        let writer = match self.sink {
+            Sink::Temp(w) => w,
+            Sink::Stdout(bytes) => {
+                let mut out = io::stdout().lock();
+                return out
+                    .write_all(&bytes)
+                    .and_then(|()| out.flush())
+                    .map_err(write_err);
+            }
+        };
+        let temp = writer.into_inner().map_err(|e| write_err(e.into_error()))?;
         temp.as_file().sync_all().map_err(write_err)?;
         temp.persist(&target).map_err(|e| write_err(e.error))?;
         // The rename is durable only once the directory is synced.
@@ -155,11 +195,17 @@ pub fn write_atomic(target: impl AsRef<Path>, bytes: &[u8]) -> Result<(), Atomic
 
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        self.writer.write(buf)
+        match &mut self.sink {
+            Sink::Temp(w) => w.write(buf),
+            Sink::Stdout(v) => v.write(buf),
+        }
     }
 
     fn flush(&mut self) -> io::Result<()> {
-        self.writer.flush()
+        match &mut self.sink {
+            Sink::Temp(w) => w.flush(),
+            Sink::Stdout(_) => Ok(()),
+        }
     }
 }
 
@@ -188,6 +234,20 @@ mod tests {
         f.commit()?;
         assert_eq!(std::fs::read_to_string(&target)?, "whole\n");
         assert_eq!(entries(dir.path()), 1);
+        Ok(())
+    }
+
+    #[test]
+    fn dash_is_standard_output_and_leaves_no_file() -> anyhow::Result<()> {
+        // (The test's working directory is the crate's; nothing there is named '-'.)
+        let dash = Path::new("-");
+        assert!(!dash.exists());
+        check_output(dash, &[])?;
+        let mut f = AtomicFile::create(dash)?;
+        assert!(f.temp_path().is_none());
+        writeln!(f, "to stdout")?;
+        f.commit()?;
+        assert!(!dash.exists(), "no file named '-'");
         Ok(())
     }
 
