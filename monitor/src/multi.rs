@@ -30,8 +30,8 @@ use multi_target::{GospaParams, IdentityMetrics};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use shared_types::payload::{
-    algo_name, decode_name, ScanHeader, TrackEntry, TrackListHeader, TruthScanHeader, TruthVehicle,
-    ALGO_IMM, RADAR_LAST,
+    algo_is_known, algo_name, decode_name, ScanHeader, TrackEntry, TrackListHeader,
+    TruthScanHeader, TruthVehicle, RADAR_LAST,
 };
 
 use crate::intake::{DropKind, MAX_POSITION_M, SEQ_WINDOW};
@@ -415,7 +415,7 @@ impl MultiBook {
         if !name_is_valid(&h.name) {
             return Err(DropKind::BadName);
         }
-        if h.algo > ALGO_IMM {
+        if !algo_is_known(h.algo) {
             return Err(DropKind::UnknownAlgo);
         }
         if !h.t_sim_s.is_finite() {
@@ -893,6 +893,19 @@ mod tests {
         assert_eq!(t.deadline_misses, 1);
         assert_eq!(t.latency_us.max.map(|v| v.round()), Some(200.0));
         assert_eq!(s.scans.received, 4);
+    }
+
+    #[test]
+    fn every_algorithm_of_the_wire_table_is_accepted() {
+        // The tracker's traffic IMM (the default) too: a reader judging `algo` against the
+        // largest code it knew once dropped every list of it.
+        let mut b = MultiBook::new(100_000, vec![], None);
+        b.on_scan(&scan(0), 0).unwrap();
+        for (code, name) in shared_types::payload::ALGO_CODES {
+            let mut l = list(name, 0, &[], 1);
+            l.header.algo = code;
+            assert!(b.on_list(l).is_ok(), "algo {name} ({code})");
+        }
     }
 
     #[test]

@@ -23,7 +23,7 @@ use estimator_core::tracker::StreamMark;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use shared_types::payload::{
-    algo_name, decode_name, EmulatorStatus, Estimate, TruthSample, ALGO_IMM, NAME_LEN,
+    algo_is_known, algo_name, decode_name, EmulatorStatus, Estimate, TruthSample, NAME_LEN,
     PHASE_FINISHED, PHASE_RUNNING, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID, STATUS_ACQUIRING,
     STATUS_COASTING, STATUS_DIVERGED, STATUS_GATED, STATUS_MEASUREMENT_USED, STATUS_REACQUIRED,
 };
@@ -334,7 +334,7 @@ impl SlotBook {
         if !name_is_valid(&e.name) {
             return Err(DropKind::BadName);
         }
-        if e.algo > ALGO_IMM {
+        if !algo_is_known(e.algo) {
             return Err(DropKind::UnknownAlgo);
         }
         if e.status & !STATUS_KNOWN_BITS != 0 {

@@ -75,6 +75,12 @@ pub fn algo_name(code: u32) -> &'static str {
         .map_or("other", |(_, name)| name)
 }
 
+/// Whether `code` is one of [`ALGO_CODES`] or [`ALGO_OTHER`] (a reader judges the `algo`
+/// field with this, never against the largest code it knew when it was written).
+pub fn algo_is_known(code: u32) -> bool {
+    code == ALGO_OTHER || ALGO_CODES.iter().any(|(c, _)| *c == code)
+}
+
 /// The wire code of an algorithm name; an unknown name is [`ALGO_OTHER`].
 pub fn algo_code(name: &str) -> u32 {
     ALGO_CODES
