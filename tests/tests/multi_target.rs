@@ -1,5 +1,6 @@
 //! The live multi-target pipeline (sensor-emulator --scene, tracker-run, monitor) on the
-//! `crossing` scene for a few seconds, started through the launcher with a run id of its own:
+//! `crossing` scene for a few seconds, the default track filter (traffic-imm), started through
+//! the launcher with a run id of its own:
 //! every scan is answered by the tracker, the monitor pairs every track list with its truth
 //! scan and writes a GOSPA per scan (report.json and scans.csv), and the run's iceoryx2
 //! resources are gone afterwards. No timing thresholds.
@@ -22,7 +23,7 @@ fn every_scan_of_the_crossing_gets_a_track_list_and_a_gospa() {
     t.spec.rate_hz = Some(20.0);
     t.spec
         .trackers
-        .push(TrackerSpec::parse("ekf").expect("ekf tracks"));
+        .push(TrackerSpec::parse("traffic-imm").expect("the default track filter"));
     t.spec.tracker_args = strings(&[
         "--meas-sigma-m",
         "0.3",
@@ -45,8 +46,8 @@ fn every_scan_of_the_crossing_gets_a_track_list_and_a_gospa() {
         assert_eq!(u(&m["scans"]["received"]), scans, "{m}");
         assert_eq!(u(&m["scans"]["truth_received"]), scans);
         assert_eq!(m["scans"]["last_seen"], true);
-        let e = &m["trackers"]["ekf"];
-        assert_eq!(e["algo"], "ekf");
+        let e = &m["trackers"]["traffic-imm"];
+        assert_eq!(e["algo"], "traffic-imm");
         for (key, want) in [
             ("lists", scans),
             ("missing", 0),
@@ -76,9 +77,12 @@ fn every_scan_of_the_crossing_gets_a_track_list_and_a_gospa() {
             "{g}"
         );
         assert!(u(&e["tracks_max"]) >= 1, "{e}");
-        assert!(r["processes"][&"ekf"]["pid"].as_u64().is_some(), "{r}");
+        assert!(
+            r["processes"][&"traffic-imm"]["pid"].as_u64().is_some(),
+            "{r}"
+        );
         assert!(p
-            .log(&tracker_label("ekf"))
+            .log(&tracker_label("traffic-imm"))
             .contains(&format!("{scans} track lists published")));
 
         // scans.csv: one row per scan with its GOSPA, parts adding up.
