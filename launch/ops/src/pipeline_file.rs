@@ -530,6 +530,16 @@ struct Cx<'a> {
 
 type Res<T> = Result<T, PipelineFileError>;
 
+/// The processes a file asks for, and their options ([`Cx::processes`]).
+struct Processes {
+    estimators: Vec<(String, Algo)>,
+    trackers: Vec<(String, TrackAlgo)>,
+    dt_s: Option<f64>,
+    meas_sigma_m: Option<f64>,
+    wait: Option<WaitMode>,
+    tracker_threads: Option<usize>,
+}
+
 impl Cx<'_> {
     fn error(
         &self,
@@ -750,7 +760,50 @@ impl Cx<'_> {
         Ok(out)
     }
 
+    /// The whole file checked, stage by stage: the source, the radar, the processes (estimators
+    /// or trackers and their options), then scheduling, the monitor and the outputs.
     fn validate(&self, raw: RawFile) -> Res<PipelineFile> {
+        let (source, init, duration_s) = self.source(&raw)?;
+        let scene = matches!(source, Source::Scene(_));
+        let (rate_hz, noise, seed) = self.radar(&raw, scene)?;
+        let procs = self.processes(&raw, scene)?;
+        let mut file = PipelineFile {
+            path: self.path.to_path_buf(),
+            source,
+            init,
+            duration_s,
+            rate_hz,
+            noise,
+            seed,
+            estimators: procs.estimators,
+            dt_s: procs.dt_s,
+            meas_sigma_m: procs.meas_sigma_m,
+            wait: procs.wait,
+            trackers: procs.trackers,
+            tracker_threads: procs.tracker_threads,
+            cpu_emulator: None,
+            cpu_monitor: None,
+            cpu_estimators: None,
+            cpu_recorder: None,
+            pin: None,
+            rt_priority: None,
+            deadline_us: None,
+            monitor_timeout_s: None,
+            tui: false,
+            out_dir: None,
+            histogram: None,
+            record: None,
+            foxglove: false,
+            foxglove_port: None,
+        };
+        self.scheduling(&raw, &mut file)?;
+        self.monitor(&raw, &mut file)?;
+        self.outputs(&raw, &mut file)?;
+        Ok(file)
+    }
+
+    /// `[source]`: exactly one of scenario, scene, csv; its init and duration.
+    fn source(&self, raw: &RawFile) -> Res<(Source, Option<[f64; 4]>, Option<f64>)> {
         let Some(source) = &raw.source else {
             return Err(self.error(
                 0..0,
@@ -788,7 +841,7 @@ impl Cx<'_> {
                 ),
             ));
         }
-        let source_kind = if let Some(s) = &src.scenario {
+        let source = if let Some(s) = &src.scenario {
             Source::Scenario(self.scenario(s)?)
         } else if let Some(s) = &src.scene {
             Source::Scene(self.scene(s)?)
@@ -797,7 +850,7 @@ impl Cx<'_> {
         } else {
             unreachable!("exactly one source is given")
         };
-        let scene = matches!(source_kind, Source::Scene(_));
+        let scene = matches!(source, Source::Scene(_));
         let init = match &src.init {
             Some(v) => {
                 if scene {
@@ -819,7 +872,7 @@ impl Cx<'_> {
             }
             None => None,
         };
-        if let (Source::Csv(_), None) = (&source_kind, &init) {
+        if let (Source::Csv(_), None) = (&source, &init) {
             let span = src.csv.as_ref().map_or(src_span, Spanned::span);
             return Err(self.error(
                 span,
@@ -833,7 +886,11 @@ impl Cx<'_> {
             .map(|d| self.range_f64(d, "source.duration_s", 0.0, true, MAX_DURATION_S))
             .transpose()?;
 
-        // [radar]
+        Ok((source, init, duration_s))
+    }
+
+    /// `[radar]`: rate, noise and seed (a scene brings its own noise).
+    fn radar(&self, raw: &RawFile, scene: bool) -> Res<(Option<f64>, Option<Noise>, Option<u64>)> {
         let (mut rate_hz, mut noise, mut seed) = (None, None, None);
         if let Some(radar) = &raw.radar {
             let r = radar.get_ref();
@@ -876,7 +933,12 @@ impl Cx<'_> {
             seed = r.seed.as_ref().map(|s| *s.get_ref());
         }
 
-        // [[estimator]], [estimator_options], [[tracker]], [tracker_options]
+        Ok((rate_hz, noise, seed))
+    }
+
+    /// `[[estimator]]`, `[estimator_options]`, `[[tracker]]`, `[tracker_options]` (trackers on a
+    /// scene only, estimators elsewhere).
+    fn processes(&self, raw: &RawFile, scene: bool) -> Res<Processes> {
         if scene {
             if let Some(e) = raw.estimator.first() {
                 return Err(self.error(
@@ -948,36 +1010,18 @@ impl Cx<'_> {
             }
         }
 
-        // [scheduling]
-        let mut file = PipelineFile {
-            path: self.path.to_path_buf(),
-            source: source_kind,
-            init,
-            duration_s,
-            rate_hz,
-            noise,
-            seed,
+        Ok(Processes {
             estimators,
+            trackers,
             dt_s,
             meas_sigma_m,
             wait,
-            trackers,
             tracker_threads,
-            cpu_emulator: None,
-            cpu_monitor: None,
-            cpu_estimators: None,
-            cpu_recorder: None,
-            pin: None,
-            rt_priority: None,
-            deadline_us: None,
-            monitor_timeout_s: None,
-            tui: false,
-            out_dir: None,
-            histogram: None,
-            record: None,
-            foxglove: false,
-            foxglove_port: None,
-        };
+        })
+    }
+
+    /// `[scheduling]`: CPUs, pinning, real-time priority.
+    fn scheduling(&self, raw: &RawFile, file: &mut PipelineFile) -> Res<()> {
         if let Some(s) = &raw.scheduling {
             let s = s.get_ref();
             file.cpu_emulator = self.cpu(&s.cpu_emulator, "scheduling.cpu_emulator")?;
@@ -991,7 +1035,11 @@ impl Cx<'_> {
             }
         }
 
-        // [monitor]
+        Ok(())
+    }
+
+    /// `[monitor]`: deadline, timeout, dashboard.
+    fn monitor(&self, raw: &RawFile, file: &mut PipelineFile) -> Res<()> {
         if let Some(m) = &raw.monitor {
             let m = m.get_ref();
             if let Some(v) = &m.deadline_us {
@@ -1005,7 +1053,11 @@ impl Cx<'_> {
             file.tui = m.tui.as_ref().is_some_and(|t| *t.get_ref());
         }
 
-        // [outputs]
+        Ok(())
+    }
+
+    /// `[outputs]`: out_dir, histogram, record, the live view.
+    fn outputs(&self, raw: &RawFile, file: &mut PipelineFile) -> Res<()> {
         if let Some(o) = &raw.outputs {
             let o = o.get_ref();
             if let Some(v) = &o.out_dir {
@@ -1038,7 +1090,7 @@ impl Cx<'_> {
                 file.foxglove_port = u16::try_from(p).ok();
             }
         }
-        Ok(file)
+        Ok(())
     }
 }
 
