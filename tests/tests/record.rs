@@ -131,6 +131,7 @@ fn a_bad_record_path_is_refused_before_anything_starts() {
     for bad in [
         out.path().join("no/such/dir/x.mcap"),
         out.path().to_path_buf(),
+        std::path::PathBuf::from("-"),
     ] {
         let result = Command::new(bin("pipeline-launch"))
             .args(["--run-id", run.as_str(), "--bin-dir"])

@@ -322,8 +322,15 @@ fn print_recording(file: &std::path::Path) {
     }
 }
 
-/// `--record FILE`, absolute: not a directory, in an existing directory.
+/// `--record FILE`, absolute: not a directory, in an existing directory, not `-` (the run's
+/// summary reads the recording back, so it cannot be standard output).
 fn recording_path(path: &std::path::Path) -> anyhow::Result<PathBuf> {
+    if path.as_os_str() == "-" {
+        return Err(BadInput(
+            "--record -: a recording needs a file (the run's summary reads it back)".into(),
+        )
+        .into());
+    }
     let abs = std::path::absolute(path)
         .map_err(|e| BadInput(format!("--record {}: {e}", path.display())))?;
     let dir = abs.parent().unwrap_or(std::path::Path::new("/"));
