@@ -138,7 +138,12 @@ pub struct SwapReport {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SlotReport {
+    /// The slot's processes this monitor still holds (at most [`MAX_PROCESSES_PER_SLOT`]).
     pub processes: Vec<ProcessSpan>,
+    /// Earlier processes, silent for [`RECENT`] seqs, retired to make room for new ones at the
+    /// cap (their answers still count; their spans and swaps are no longer listed).
+    #[serde(default)]
+    pub processes_retired: u64,
     /// `[first, last]` missing seqs (radar seqs the monitor saw, without an estimate); the first
     /// [`MAX_LISTED_GAPS`].
     pub gaps: Vec<[u64; 2]>,
@@ -187,8 +192,30 @@ struct Proc {
 struct Slot {
     answered: SeqSet,
     procs: Vec<Proc>,
+    /// Processes retired at the cap ([`SlotReport::processes_retired`]).
+    retired: u64,
     /// (older index, newer index) -> (overlap count, max jump).
     overlaps: BTreeMap<(usize, usize), (u64, Jump)>,
+}
+
+impl Slot {
+    /// The process silent longest, if it has been silent for more than [`RECENT`] seqs before
+    /// `seq` (a swapped-out or dead process; a live one answers every seq).
+    fn retirable(&self, seq: u64) -> Option<usize> {
+        self.procs
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.last_seq.saturating_add(RECENT as u64) < seq)
+            .min_by_key(|(_, p)| p.last_seq)
+            .map(|(i, _)| i)
+    }
+
+    /// Puts `proc` in the place of process `r`, whose overlaps are forgotten.
+    fn retire(&mut self, r: usize, proc: Proc) {
+        self.overlaps.retain(|&(a, b), _| a != r && b != r);
+        self.procs[r] = proc;
+        self.retired += 1;
+    }
 }
 
 /// Per-slot bookkeeping and the judgement of the stream (see the module docs).
@@ -354,7 +381,8 @@ impl SlotBook {
             None if self.slots.len() >= MAX_NAMES => return Err(DropKind::TooManyNames),
             Some(slot)
                 if slot.procs.len() >= MAX_PROCESSES_PER_SLOT
-                    && !slot.procs.iter().any(|p| p.pid == e.pid) =>
+                    && !slot.procs.iter().any(|p| p.pid == e.pid)
+                    && slot.retirable(e.seq).is_none() =>
             {
                 return Err(DropKind::TooManyProcesses)
             }
@@ -415,7 +443,7 @@ impl SlotBook {
                         p.recent = VecDeque::new();
                     }
                 }
-                slot.procs.push(Proc {
+                let proc = Proc {
                     pid: e.pid,
                     algo: e.algo,
                     first_seq: e.seq,
@@ -424,8 +452,17 @@ impl SlotBook {
                     first_state: state,
                     last_state: state,
                     recent: VecDeque::new(),
-                });
-                slot.procs.len() - 1
+                };
+                match slot.retirable(e.seq) {
+                    Some(r) if slot.procs.len() >= MAX_PROCESSES_PER_SLOT => {
+                        slot.retire(r, proc);
+                        r
+                    }
+                    _ => {
+                        slot.procs.push(proc);
+                        slot.procs.len() - 1
+                    }
+                }
             }
         };
         {
@@ -525,6 +562,7 @@ impl SlotBook {
                 name.clone(),
                 SlotReport {
                     processes,
+                    processes_retired: slot.retired,
                     gaps,
                     gaps_not_listed,
                     missing,
@@ -873,5 +911,33 @@ mod tests {
             b.section(0).slots["n0"].processes.len(),
             MAX_PROCESSES_PER_SLOT
         );
+    }
+
+    #[test]
+    fn a_slot_swapped_more_often_than_the_cap_keeps_its_answers() {
+        // A swap every 10 000 seqs (10 s at 1 kHz, longer than RECENT), 3 *
+        // MAX_PROCESSES_PER_SLOT processes in turn: each new one is accepted (the silent old ones
+        // are retired), nothing is missing.
+        let mut b = SlotBook::default();
+        let n = 3 * MAX_PROCESSES_PER_SLOT as u64;
+        let per = 10_000;
+        for k in 0..n {
+            for seq in (k * per..(k + 1) * per).step_by(1000) {
+                stream(&mut b, seq..seq + 1000);
+                for s in seq..seq + 1000 {
+                    let e = est(s, 10_000 + k as u32, 0.0);
+                    assert_eq!(b.judge_estimate(&e), Ok(()), "process {k} seq {s}");
+                    b.on_estimate(&e);
+                }
+            }
+        }
+        let slot = &b.section(0).slots["primary"];
+        assert_eq!(slot.missing, 0);
+        assert_eq!(slot.processes.len(), MAX_PROCESSES_PER_SLOT);
+        assert_eq!(slot.processes_retired, n - MAX_PROCESSES_PER_SLOT as u64);
+        assert!(slot
+            .processes
+            .windows(2)
+            .all(|w| w[0].first_seq < w[1].first_seq));
     }
 }
