@@ -21,7 +21,6 @@ use crate::export::PerSecond;
 use crate::intake::{DropKind, Origin, PublisherBook, Source};
 use crate::multi::{MultiBook, TrackList, TruthScan};
 use crate::output::{CsvError, CsvSink};
-use crate::pairing::EstimatorTrack as Track;
 use crate::pairing::{Arrival, EstimatorTrack};
 use crate::procstat::{
     busy_between, cpu_percent, own_rss_kib, round_cpu_percent, CoreTracker, Latest, ProcessLoad,
@@ -873,7 +872,7 @@ fn report_cpu(loads: &BTreeMap<String, ProcessLoad>, name: &str) -> Option<f64> 
 
 /// The row of an estimator that answered: its seq accounting, latencies and errors.
 fn estimator_report(
-    tr: &Track,
+    tr: &EstimatorTrack,
     missing: u64,
     unpaired: u64,
     cpu_percent: Option<f64>,

@@ -469,14 +469,6 @@ impl PipelineFile {
 
 /// The dotted key of a serde error: its path without the private segments of `Spanned`, plus
 /// the field an "unknown field" / "missing field" message names.
-/// An `[[estimator]]`'s algorithm, or why it is not one.
-fn estimator_algo(name: &str) -> Result<Algo, String> {
-    name.parse().map_err(|_| {
-        let known: Vec<&str> = Algo::ALL.iter().map(|a| a.name()).collect();
-        format!("unknown algorithm '{name}' (known: {})", known.join(", "))
-    })
-}
-
 fn key_of(path: &serde_path_to_error::Path, message: &str) -> String {
     let mut key = String::new();
     for seg in path.iter() {
@@ -970,7 +962,12 @@ impl Cx<'_> {
                 ));
             }
         }
-        let estimators = self.entries(&raw.estimator, "estimator", estimator_algo, Algo::name)?;
+        let estimators = self.entries(
+            &raw.estimator,
+            "estimator",
+            |a| a.parse::<Algo>().map_err(|e| e.to_string()),
+            Algo::name,
+        )?;
         let max = pipeline_ipc::services::MAX_ESTIMATORS;
         if estimators.len() > max {
             return Err(self.error(

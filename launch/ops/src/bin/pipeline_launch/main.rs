@@ -428,13 +428,12 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
     for e in &mut spec.estimators {
         e.args.splice(0..0, estimator_start(e.algo, &start));
     }
-    spec.estimator_args = Vec::new();
-    spec.estimator_args.extend([
+    spec.estimator_args = vec![
         "--dt".into(),
         args.dt.to_string(),
         "--wait".into(),
         args.wait.name().to_string(),
-    ]);
+    ];
     if let Some(h) = &args.histogram {
         spec.monitor_args
             .extend(["--histogram".into(), h.display().to_string()]);
