@@ -251,41 +251,62 @@ impl Component {
             }
             return;
         }
-        // Reduced costs and the scale (module docs).
-        let mut gain = vec![f64::INFINITY; nr * nc];
-        let mut max_abs: f64 = 0.0;
+        // Reduced costs (module docs).
+        let ncols = nc + nr;
+        let mut gain = vec![f64::INFINITY; nr * ncols];
         for &(r, c, cost) in &self.pairs {
             let g = cost - miss_cost[self.rows[r] as usize];
-            if g < gain[r * nc + c] {
-                gain[r * nc + c] = g;
+            if g < gain[r * ncols + c] {
+                gain[r * ncols + c] = g;
             }
-            max_abs = max_abs.max(g.abs());
         }
-        let n = (nr + nc + 1) as f64;
-        let big = (i64::MAX as f64 / (8.0 * n)).min(1e18);
-        let scale = big / (4.0 * (max_abs + 1e-300) * n).max(1.0);
-        let scale = if max_abs == 0.0 { 1.0 } else { scale };
-        let big_i = big as i64;
-        let ncols = nc + nr;
-        let mut m = Matrix::new(nr, ncols, big_i);
         for r in 0..nr {
-            for c in 0..nc {
-                let g = gain[r * nc + c];
-                if g.is_finite() {
-                    m[(r, c)] = (g * scale).round() as i64;
-                }
-            }
-            m[(r, nc + r)] = 0;
+            gain[r * ncols + nc + r] = 0.0;
         }
-        let (_, cols) = kuhn_munkres_min(&m);
+        let Some(cols) = solve_dense(&gain, nr, ncols) else {
+            return;
+        };
         for (r, &c) in cols.iter().enumerate() {
-            if c < nc && gain[r * nc + c].is_finite() {
+            if c < nc {
                 let row = self.rows[r];
                 out.row_to_col[row as usize] = Some(self.cols[c]);
-                out.total_cost += gain[r * nc + c];
+                out.total_cost += gain[r * ncols + c];
             }
         }
     }
+}
+
+/// The minimum-cost assignment of every row of the dense `n_rows x n_cols` matrix `cost`
+/// (row-major, `n_rows <= n_cols`, `INFINITY` for a forbidden pair) to a distinct column, by
+/// Kuhn-Munkres on the matrix scaled to `i64` (module docs); `None` when every assignment
+/// takes a forbidden pair. `result[r]` is the column of row `r`.
+pub(crate) fn solve_dense(cost: &[f64], n_rows: usize, n_cols: usize) -> Option<Vec<usize>> {
+    debug_assert!(n_rows <= n_cols && cost.len() == n_rows * n_cols);
+    let max_abs = cost
+        .iter()
+        .filter(|g| g.is_finite())
+        .fold(0.0f64, |m, g| m.max(g.abs()));
+    let n = (n_rows + n_cols + 1) as f64;
+    let big = (i64::MAX as f64 / (8.0 * n)).min(1e18);
+    let scale = if max_abs == 0.0 {
+        1.0
+    } else {
+        big / (4.0 * max_abs * n).max(1.0)
+    };
+    let mut m = Matrix::new(n_rows, n_cols, big as i64);
+    for r in 0..n_rows {
+        for c in 0..n_cols {
+            let g = cost[r * n_cols + c];
+            if g.is_finite() {
+                m[(r, c)] = (g * scale).round() as i64;
+            }
+        }
+    }
+    let (_, cols) = kuhn_munkres_min(&m);
+    cols.iter()
+        .enumerate()
+        .all(|(r, &c)| cost[r * n_cols + c].is_finite())
+        .then_some(cols)
 }
 
 #[cfg(test)]

@@ -11,6 +11,7 @@
 //! | [`filter`] | the per-track estimator seam [`TrackFilter`] (pure predict with innovation covariance, update or coast) and [`FilterFactory`] |
 //! | [`cv`] | the constant-velocity Kalman filter of tentative tracks (and of the tests) |
 //! | [`assign`] | optimal sparse assignment with per-row miss costs, split into connected components, each solved by Kuhn-Munkres (`pathfinding`) |
+//! | [`kbest`] | the `k` best assignments of a small problem (Murty's algorithm), for the multi-hypothesis association |
 //! | [`grid`] | the spatial hash grid that finds candidate pairs without comparing all of them |
 //! | [`gate`] | gating: chi-square on the innovation covariance, or distance for filters without one; the gated pairs of a scan |
 //! | [`track`] | one track: id, confirmed/tentative status, M-of-N history, misses |
@@ -31,6 +32,7 @@ pub mod gospa;
 pub mod grid;
 pub mod identity;
 pub mod jpda;
+pub mod kbest;
 pub mod linear;
 pub mod meas_noise;
 pub mod parallel;
