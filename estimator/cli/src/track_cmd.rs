@@ -37,8 +37,9 @@ pub struct Args {
     /// imm or ycoo-robust (ycoo and luenberger cannot start tracks).
     #[arg(long, default_value_t = TrackAlgo::DEFAULT)]
     algo: TrackAlgo,
-    /// How confirmed tracks take the detections: gnn (one each, optimal assignment) or jpda
-    /// (every gated detection by its joint association probability).
+    /// How confirmed tracks take the detections: gnn (one each, optimal assignment), jpda
+    /// (every gated detection by its joint association probability) or mht (the k best
+    /// assignments of each cluster, the best revised with one scan of hindsight).
     #[arg(long, default_value_t = TrackerChoice::default().association)]
     association: Association,
     /// The radar's field of view XMIN,XMAX,YMIN,YMAX in metres: the clutter density is then
@@ -152,6 +153,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut writer = ScanWriter::tracks(out, &files.output.display().to_string(), &SPREAD_COLUMNS)?;
     let mut times_s: Vec<f64> = Vec::new();
     let (mut n_dets, mut n_rows, mut n_jpda_approximate) = (0u64, 0u64, 0u64);
+    let (mut n_mht_open, mut n_mht_revised, mut n_mht_at_once) = (0u64, 0u64, 0u64);
     let mut dets: Vec<Detection> = Vec::new();
     let mut ahead = ahead.into_iter();
     loop {
@@ -173,7 +175,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .step(scan.t_s, &dets)
             .with_context(|| format!("{}: scan at t = {} s", files.input.display(), scan.t_s))?;
         times_s.push(t0.elapsed().as_secs_f64());
-        n_jpda_approximate += tracker.stats().n_jpda_approximate as u64;
+        let stats = tracker.stats();
+        n_jpda_approximate += stats.n_jpda_approximate as u64;
+        n_mht_open += stats.n_mht_open as u64;
+        n_mht_revised += stats.n_mht_revised as u64;
+        n_mht_at_once += stats.n_mht_decided_at_once as u64;
         for r in tracker.confirmed() {
             let s = r.state;
             let row = TrackRow {
@@ -223,6 +229,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eprintln!(
             "jpda: {n_jpda_approximate} clusters too large to enumerate, solved by belief \
              propagation"
+        );
+    }
+    if args.association == Association::Mht {
+        eprintln!(
+            "mht: {n_mht_open} clusters kept open for a scan, {n_mht_revised} of them revised; \
+             {n_mht_at_once} clusters too large for the k best, decided at once"
         );
     }
     Ok(())

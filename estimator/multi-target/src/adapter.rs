@@ -319,6 +319,13 @@ impl TrackFilter for AlgoFilter {
     fn set_meas_sigma(&mut self, sigma_m: f64) {
         self.inner_mut().set_meas_sigma(sigma_m)
     }
+    /// The traffic IMM forks; the project's estimators cannot be copied.
+    fn fork(&self) -> Option<Self> {
+        match self {
+            AlgoFilter::TrafficImm(f) => f.fork().map(AlgoFilter::TrafficImm),
+            AlgoFilter::Estimator(_) => None,
+        }
+    }
 }
 
 impl FilterFactory for AlgoFactory {

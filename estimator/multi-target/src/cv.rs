@@ -83,4 +83,8 @@ impl TrackFilter for CvKalman {
             self.r = sigma_m * sigma_m;
         }
     }
+
+    fn fork(&self) -> Option<Self> {
+        Some(self.clone())
+    }
 }

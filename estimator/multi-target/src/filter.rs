@@ -106,6 +106,15 @@ pub trait TrackFilter: Send {
     /// Takes a new per-axis detection noise sigma for the scans to come (the tracker's learnt
     /// one, [`crate::meas_noise`]); filters that cannot change it ignore it.
     fn set_meas_sigma(&mut self, _sigma_m: f64) {}
+    /// A copy to follow an alternative association hypothesis (the MHT's,
+    /// [`crate::tracker::Association::Mht`]); `None` (the default) for a filter that cannot be
+    /// copied, whose track's association is then decided at once.
+    fn fork(&self) -> Option<Self>
+    where
+        Self: Sized,
+    {
+        None
+    }
 }
 
 /// The start of a new track: two detections one scan apart (the second at `t_s`), and the state

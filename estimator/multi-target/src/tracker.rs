@@ -53,6 +53,9 @@ use crate::parallel;
 use crate::sensor_rates::SensorRateEstimator;
 use crate::track::{Extent, ScoreRules, TrackBook, TrackRules, TrackStatus};
 
+mod mht;
+pub use mht::{MAX_CLUSTER_ROWS as MHT_MAX_CLUSTER_ROWS, MAX_HYPOTHESES as MHT_MAX_HYPOTHESES};
+
 /// The tracker's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerConfig {
@@ -109,19 +112,30 @@ pub enum Association {
     /// ([`TrackFilter::update_weighted`]). Needs the track score's radar parameters
     /// ([`TrackerConfig::score`]).
     Jpda,
+    /// Multiple hypotheses: the `k` best assignments of each cluster ([`crate::kbest`]), the
+    /// best applied and the others kept for one scan, when the next scan's detections may
+    /// overturn the decision (N-scan pruning with N = 1, [`mht`]). Needs the track score's
+    /// radar parameters.
+    Mht,
 }
 
 impl Association {
     /// Every association, in the order of [`Association::NAMES`].
-    pub const ALL: [Association; 2] = [Association::Gnn, Association::Jpda];
+    pub const ALL: [Association; 3] = [Association::Gnn, Association::Jpda, Association::Mht];
     /// Their names on command lines and in reports.
-    pub const NAMES: [&'static str; 2] = ["gnn", "jpda"];
+    pub const NAMES: [&'static str; 3] = ["gnn", "jpda", "mht"];
 
     pub fn name(self) -> &'static str {
         match self {
             Association::Gnn => "gnn",
             Association::Jpda => "jpda",
+            Association::Mht => "mht",
         }
+    }
+
+    /// Whether it weighs hypotheses by the radar's P_D and clutter density (the track score's).
+    pub fn needs_score(self) -> bool {
+        self != Association::Gnn
     }
 }
 
@@ -430,10 +444,13 @@ impl TrackerConfig {
         if self.extent_settle_scans == 0 {
             return bad("extent_settle_scans", "must be >= 1".into());
         }
-        if self.association == Association::Jpda && self.score.is_none() {
+        if self.association.needs_score() && self.score.is_none() {
             return bad(
                 "association",
-                "jpda needs the radar's P_D and clutter (the track score)".into(),
+                format!(
+                    "{} needs the radar's P_D and clutter (the track score)",
+                    self.association
+                ),
             );
         }
         if self.learn_sensor_rates && self.score.is_none() {
@@ -481,6 +498,12 @@ pub struct ScanStats {
     pub n_deleted: usize,
     /// JPDA clusters too large to be exact, solved by belief propagation ([`crate::jpda`]).
     pub n_jpda_approximate: usize,
+    /// MHT clusters whose alternatives were kept for the next scan ([`mht`]).
+    pub n_mht_open: usize,
+    /// MHT clusters whose decision the next scan overturned ([`mht`]).
+    pub n_mht_revised: usize,
+    /// MHT clusters too large for the `k` best, decided at once by the best assignment.
+    pub n_mht_decided_at_once: usize,
 }
 
 /// One track's association at a scan.
@@ -502,6 +525,8 @@ struct ScanAssociation {
     /// Detections that gated with some track (the others are the clutter's evidence,
     /// [`crate::sensor_rates`]).
     gated: Vec<bool>,
+    /// MHT clusters with alternatives worth keeping ([`mht`]).
+    open_clusters: Vec<mht::OpenCluster>,
 }
 
 /// The gated pairs `(row, col)` whose row gated no other column and whose column no other row.
@@ -522,6 +547,104 @@ fn isolated_pairs(
         .map(|e| (e.row as usize, e.col as usize))
 }
 
+/// The tracks and detections of one association, with their gated pairs (rows and columns
+/// are the tracks' and detections' indices in the tracker's scan).
+struct Candidates<'a> {
+    rows: &'a [usize],
+    cols: &'a [u32],
+    preds: &'a [Prediction],
+    dets: &'a [Detection],
+    edges: &'a [Edge],
+    gate: &'a GateConfig,
+}
+
+impl Candidates<'_> {
+    /// GNN: the optimal assignment, a miss costing the gate's edge.
+    fn by_gnn(&self, scan: &mut ScanAssociation, stats: &mut ScanStats) {
+        let miss = vec![self.gate.chi2; self.rows.len()];
+        let a = assign::solve(self.rows.len(), self.cols.len(), self.edges, &miss);
+        stats.n_components += a.n_components;
+        stats.largest_component_rows = stats.largest_component_rows.max(a.largest_component_rows);
+        self.take_hard(&a.row_to_col, scan, stats);
+    }
+
+    /// JPDA: each track's marginal association probabilities ([`crate::jpda`]).
+    fn by_jpda(
+        &self,
+        sc: &ScoreRules,
+        density: f64,
+        max_nodes: usize,
+        scan: &mut ScanAssociation,
+        stats: &mut ScanStats,
+    ) {
+        let weighted: Vec<WeightedEdge> = self
+            .edges
+            .iter()
+            .map(|e| WeightedEdge {
+                row: e.row,
+                col: e.col,
+                weight: log_weight(
+                    &self.preds[e.row as usize],
+                    &self.dets[e.col as usize],
+                    sc,
+                    density,
+                    self.gate,
+                )
+                .min(700.0)
+                .exp(),
+            })
+            .collect();
+        let none = vec![miss_probability(sc, self.gate); self.rows.len()];
+        let (n_rows, n_cols) = (self.rows.len(), self.cols.len());
+        let m = jpda::marginals(n_rows, n_cols, &weighted, &none, max_nodes);
+        stats.n_components += m.n_clusters;
+        stats.n_jpda_approximate += m.n_approximate;
+        stats.largest_component_rows = stats.largest_component_rows.max(m.largest_cluster_rows);
+        scan.take_marginals(self.rows, self.cols, &weighted, &m, &mut stats.n_assigned);
+    }
+
+    /// MHT: each cluster's best hypothesis applied, the open clusters kept ([`mht`]).
+    fn by_mht(
+        &self,
+        sc: &ScoreRules,
+        density: f64,
+        scan: &mut ScanAssociation,
+        stats: &mut ScanStats,
+    ) {
+        let costs = mht::pair_costs(self.edges, self.preds, self.dets, sc, density, self.gate);
+        let miss = vec![mht::miss_cost(sc, self.gate); self.rows.len()];
+        let ranked = mht::rank_clusters(self.rows.len(), self.cols.len(), &costs, &miss);
+        stats.n_components += ranked.n_clusters;
+        stats.n_mht_decided_at_once += ranked.n_too_large;
+        stats.largest_component_rows = stats
+            .largest_component_rows
+            .max(ranked.largest_cluster_rows);
+        self.take_hard(&ranked.best, scan, stats);
+        scan.open_clusters = ranked
+            .open
+            .into_iter()
+            .map(|c| c.into_global(self.rows, self.cols))
+            .collect();
+    }
+
+    /// The assignment `row_to_col` as hard outcomes, its detections claimed.
+    fn take_hard(
+        &self,
+        row_to_col: &[Option<u32>],
+        scan: &mut ScanAssociation,
+        stats: &mut ScanStats,
+    ) {
+        for (r, c) in row_to_col.iter().enumerate() {
+            if let Some(c) = c {
+                let j = self.cols[*c as usize];
+                scan.outcome[self.rows[r]] = Outcome::Hard(Some(j));
+                scan.claimed[j as usize] = true;
+                stats.n_assigned += 1;
+            }
+        }
+    }
+}
+
 /// A detection whose marginals over the confirmed tracks sum to at least this is theirs, and
 /// starts no track.
 const CLAIM_PROBABILITY: f64 = 0.5;
@@ -533,6 +656,7 @@ impl ScanAssociation {
             claimed: vec![false; n_dets],
             isolated: Vec::new(),
             gated: vec![false; n_dets],
+            open_clusters: Vec::new(),
         }
     }
 
@@ -650,6 +774,80 @@ struct Slot<F> {
     pending_misses: u32,
 }
 
+/// What one track's update needs of its scan ([`Slot::apply`]).
+struct ScanContext<'a> {
+    t_s: f64,
+    dets: &'a [Detection],
+    density: Option<f64>,
+    rules: TrackRules,
+    score: Option<ScoreRules>,
+    gate: GateConfig,
+}
+
+impl<F: TrackFilter> Slot<F> {
+    /// The track updated with its association (or coasted), its score and its hit-or-miss
+    /// history recorded (step 4).
+    fn apply(&mut self, outcome: &Outcome, scan: &ScanContext<'_>) {
+        match outcome {
+            Outcome::Hard(j) => {
+                let z = j.map(|j| scan.dets[j as usize]);
+                if let (Some(sc), Some(rho), TrackStatus::Tentative) =
+                    (scan.score, scan.density, self.book.status)
+                {
+                    self.score += match z {
+                        Some(z) => {
+                            sc.hit_increment(rho, log_likelihood(&self.pred, &z, &scan.gate))
+                        }
+                        None => sc.miss_increment(),
+                    };
+                }
+                self.state = self.filter.update(scan.t_s, z);
+                self.hit = z.is_some();
+            }
+            Outcome::Soft { hyps, none } => {
+                let weighted: Vec<WeightedDetection> = hyps
+                    .iter()
+                    .map(|&(j, weight)| WeightedDetection {
+                        detection: scan.dets[j as usize],
+                        weight,
+                    })
+                    .collect();
+                self.state = self.filter.update_weighted(scan.t_s, &weighted, *none);
+                self.hit = *none < 0.5;
+            }
+        }
+        match scan.score {
+            None => self.book.record(self.hit, &scan.rules),
+            Some(sc) => {
+                self.book.record_scan(self.hit);
+                if self.book.status == TrackStatus::Tentative
+                    && self.book.hits >= scan.rules.confirm_hits
+                    && self.score >= sc.confirm_threshold()
+                {
+                    self.book.confirm();
+                }
+            }
+        }
+    }
+
+    /// A copy for an alternative hypothesis ([`mht`]): a confirmed track whose filter forks
+    /// ([`TrackFilter::fork`]); `None` otherwise.
+    fn fork(&self) -> Option<Self> {
+        let SlotFilter::Confirmed(f) = &self.filter else {
+            return None;
+        };
+        Some(Self {
+            book: self.book.clone(),
+            filter: SlotFilter::Confirmed(f.fork()?),
+            state: self.state,
+            hit: self.hit,
+            pred: self.pred,
+            score: self.score,
+            pending_misses: self.pending_misses,
+        })
+    }
+}
+
 /// The multi-target tracker (module docs).
 pub struct Tracker<Fa: FilterFactory> {
     cfg: TrackerConfig,
@@ -668,6 +866,8 @@ pub struct Tracker<Fa: FilterFactory> {
     /// The rules with the deletion rule of the learnt P_D ([`Self::learn_rates`]).
     rules: TrackRules,
     rates: Option<SensorRateEstimator>,
+    /// The MHT's open clusters of the last scan ([`mht`]).
+    families: Vec<mht::Family<Fa::Filter>>,
 }
 
 /// A copy with the same tracks, seeds and counters (for benchmarks and what-if runs).
@@ -692,6 +892,7 @@ where
             score: self.score,
             rules: self.rules,
             rates: self.rates.clone(),
+            families: self.families.clone(),
         }
     }
 }
@@ -718,6 +919,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 .score
                 .filter(|_| cfg.learn_sensor_rates)
                 .map(|sc| SensorRateEstimator::new(sc.p_detect, sc.clutter_per_scan)),
+            families: Vec::new(),
         })
     }
 
@@ -780,6 +982,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         let density = self.clutter_density();
 
         self.predict_all(t_s);
+        stats.n_mht_revised = self.revisit(t_s, &dets, density);
         let mut scan = ScanAssociation::new(self.tracks.len(), dets.len());
         let confirmed_by = self.cfg.association;
         self.associate(
@@ -799,7 +1002,10 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             &mut stats,
         );
         self.learn_noise(&dets, &scan.isolated);
+        let families = mht::families(t_s, &scan.open_clusters, &self.tracks, &dets);
+        stats.n_mht_open = families.len();
         self.update_all(t_s, &dets, density, &scan.outcome);
+        self.families = families;
         self.learn_rates(&scan.gated);
         self.initiate(t_s, &dets, &scan.claimed, density, &mut stats);
         self.confirm()?;
@@ -841,6 +1047,29 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         });
     }
 
+    /// Step 1b (MHT): the last scan's open clusters revisited with this scan's detections
+    /// ([`mht`]); returns how many were revised.
+    fn revisit(&mut self, t_s: f64, dets: &[Detection], density: Option<f64>) -> usize {
+        let families = std::mem::take(&mut self.families);
+        let (Some(score), Some(density)) = (self.score, density) else {
+            return 0;
+        };
+        let hindsight = mht::Hindsight {
+            t_s,
+            dets,
+            score: &score,
+            density,
+            gate: &self.cfg.gate,
+            rules: self.rules,
+            meas_sigma_m: self.noise.sigma_m(),
+        };
+        families
+            .into_iter()
+            .map(|f| hindsight.revisit(f, &mut self.tracks))
+            .filter(|&revised| revised)
+            .count()
+    }
+
     /// Steps 2-3: the tracks of `status` against the detections not claimed yet, by `how`.
     fn associate(
         &self,
@@ -873,53 +1102,20 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 .map(|(r, c)| (rows[r], cols[c]))
                 .collect();
         }
+        let c = Candidates {
+            rows: &rows,
+            cols: &cols,
+            preds: &row_preds,
+            dets: &col_dets,
+            edges: &edges,
+            gate,
+        };
         match (how, self.score, density) {
+            (Association::Mht, Some(sc), Some(rho)) => c.by_mht(&sc, rho, scan, stats),
             (Association::Jpda, Some(sc), Some(rho)) => {
-                let weighted: Vec<WeightedEdge> = edges
-                    .iter()
-                    .map(|e| WeightedEdge {
-                        row: e.row,
-                        col: e.col,
-                        weight: sc.p_detect
-                            * (log_likelihood(
-                                &row_preds[e.row as usize],
-                                &col_dets[e.col as usize],
-                                gate,
-                            ) - rho.ln())
-                            .min(700.0)
-                            .exp(),
-                    })
-                    .collect();
-                let p_gate = 1.0 - (-0.5 * gate.chi2).exp();
-                let none = vec![(1.0 - sc.p_detect * p_gate).max(1e-6); rows.len()];
-                let m = jpda::marginals(
-                    rows.len(),
-                    cols.len(),
-                    &weighted,
-                    &none,
-                    self.cfg.jpda_max_nodes,
-                );
-                stats.n_components += m.n_clusters;
-                stats.n_jpda_approximate += m.n_approximate;
-                stats.largest_component_rows =
-                    stats.largest_component_rows.max(m.largest_cluster_rows);
-                scan.take_marginals(&rows, &cols, &weighted, &m, &mut stats.n_assigned);
+                c.by_jpda(&sc, rho, self.cfg.jpda_max_nodes, scan, stats)
             }
-            _ => {
-                let miss = vec![gate.chi2; rows.len()];
-                let a = assign::solve(rows.len(), cols.len(), &edges, &miss);
-                stats.n_components += a.n_components;
-                stats.largest_component_rows =
-                    stats.largest_component_rows.max(a.largest_component_rows);
-                for (r, c) in a.row_to_col.iter().enumerate() {
-                    if let Some(c) = c {
-                        let j = cols[*c as usize];
-                        scan.outcome[rows[r]] = Outcome::Hard(Some(j));
-                        scan.claimed[j as usize] = true;
-                        stats.n_assigned += 1;
-                    }
-                }
-            }
+            _ => c.by_gnn(scan, stats),
         }
     }
 
@@ -989,48 +1185,16 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         density: Option<f64>,
         outcome: &[Outcome],
     ) {
-        let rules = self.rules;
-        let score = self.score;
-        let gate = self.cfg.gate;
+        let scan = ScanContext {
+            t_s,
+            dets,
+            density,
+            rules: self.rules,
+            score: self.score,
+            gate: self.cfg.gate,
+        };
         parallel::for_each_mut(&mut self.tracks, self.cfg.threads, |i, s| {
-            match &outcome[i] {
-                Outcome::Hard(j) => {
-                    let z = j.map(|j| dets[j as usize]);
-                    if let (Some(sc), Some(rho), TrackStatus::Tentative) =
-                        (score, density, s.book.status)
-                    {
-                        s.score += match z {
-                            Some(z) => sc.hit_increment(rho, log_likelihood(&s.pred, &z, &gate)),
-                            None => sc.miss_increment(),
-                        };
-                    }
-                    s.state = s.filter.update(t_s, z);
-                    s.hit = z.is_some();
-                }
-                Outcome::Soft { hyps, none } => {
-                    let weighted: Vec<WeightedDetection> = hyps
-                        .iter()
-                        .map(|&(j, weight)| WeightedDetection {
-                            detection: dets[j as usize],
-                            weight,
-                        })
-                        .collect();
-                    s.state = s.filter.update_weighted(t_s, &weighted, *none);
-                    s.hit = *none < 0.5;
-                }
-            }
-            match score {
-                None => s.book.record(s.hit, &rules),
-                Some(sc) => {
-                    s.book.record_scan(s.hit);
-                    if s.book.status == TrackStatus::Tentative
-                        && s.book.hits >= rules.confirm_hits
-                        && s.score >= sc.confirm_threshold()
-                    {
-                        s.book.confirm();
-                    }
-                }
-            }
+            s.apply(&outcome[i], &scan)
         });
     }
 
@@ -1190,6 +1354,25 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             consecutive_misses: s.book.consecutive_misses,
         }));
     }
+}
+
+/// `ln(P_D N(z - z_pred; 0, S) / clutter density)`: how much likelier the detection is the
+/// track's than clutter, the weight of the pair in JPDA and (negated) its cost in the MHT.
+fn log_weight(
+    pred: &Prediction,
+    z: &Detection,
+    sc: &ScoreRules,
+    density: f64,
+    gate: &GateConfig,
+) -> f64 {
+    sc.p_detect.ln() + log_likelihood(pred, z, gate) - density.ln()
+}
+
+/// The probability that a track's target gives no detection in its gate, `1 - P_D P_G`
+/// (at least 1e-6).
+fn miss_probability(sc: &ScoreRules, gate: &GateConfig) -> f64 {
+    let p_gate = 1.0 - (-0.5 * gate.chi2).exp();
+    (1.0 - sc.p_detect * p_gate).max(1e-6)
 }
 
 /// `ln N(z - z_pred; 0, S)` per m^2 of a detection in the track's gate; a prediction without a

@@ -351,6 +351,10 @@ impl TrackFilter for TrafficImm {
             self.r_m2 = sigma_m * sigma_m;
         }
     }
+
+    fn fork(&self) -> Option<Self> {
+        Some(self.clone())
+    }
 }
 
 /// Makes a [`TrafficImm`] per new track, for detections of per-axis sigma `meas_sigma_m`.

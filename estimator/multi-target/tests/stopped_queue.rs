@@ -3,10 +3,11 @@
 //! one after another. Standing cars a pitch apart are the hardest case for identity (their
 //! gates touch, their velocities are zero, nothing tells them apart but position), so no track
 //! may swap from one car to another, none may be lost and restarted, and every car must be
-//! tracked while it stands.
+//! tracked while it stands. The default association (JPDA) and the multi-hypothesis one are
+//! held to this.
 
 use multi_target::adapter::{build_tracker, TrackerChoice};
-use multi_target::{Detection, GospaParams, IdentityMetrics, RadarModel};
+use multi_target::{Association, Detection, GospaParams, IdentityMetrics, RadarModel};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, Poisson};
@@ -52,14 +53,25 @@ fn in_view(x: f64, y: f64) -> bool {
 
 #[test]
 fn standing_cars_keep_their_tracks_through_misses_and_clutter() {
+    queue_keeps_its_tracks(TrackerChoice::default());
+}
+
+#[test]
+fn with_multiple_hypotheses_standing_cars_keep_their_tracks_too() {
+    queue_keeps_its_tracks(TrackerChoice {
+        association: Association::Mht,
+        ..TrackerChoice::default()
+    });
+}
+
+fn queue_keeps_its_tracks(choice: TrackerChoice) {
     let radar = RadarModel {
         period_s: PERIOD_S,
         meas_sigma_m: SIGMA_M,
         p_detect: P_DETECT,
         clutter_per_scan: CLUTTER_PER_SCAN,
     };
-    let mut tracker =
-        build_tracker(&TrackerChoice::default(), &radar, 1).expect("the default tracker");
+    let mut tracker = build_tracker(&choice, &radar, 1).expect("the tracker");
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let noise = Normal::new(0.0, SIGMA_M).expect("sigma > 0");
     let clutter = Poisson::new(CLUTTER_PER_SCAN).expect("rate > 0");

@@ -55,7 +55,7 @@ pub struct Args {
     /// cannot start tracks and are refused).
     #[arg(long, default_value_t = TrackAlgo::DEFAULT)]
     pub algo: TrackAlgo,
-    /// How confirmed tracks take the detections: gnn or jpda.
+    /// How confirmed tracks take the detections: gnn, jpda or mht.
     #[arg(long, default_value_t = TrackerChoice::default().association)]
     pub association: Association,
     /// The radar's field of view XMIN,XMAX,YMIN,YMAX in metres (the clutter density is then
@@ -207,7 +207,7 @@ mod tests {
             panic!("ycoo refused");
         };
         assert!(err.to_string().contains("cannot start tracks"), "{err}");
-        for bad in [&["--fov", "0,0,0,1"][..], &["--association", "mht"]] {
+        for bad in [&["--fov", "0,0,0,1"][..], &["--association", "pmbm"]] {
             let mut v = vec!["tracker-run", "--run-id", "r"];
             v.extend_from_slice(bad);
             assert!(Args::try_parse_from(v).is_err(), "{bad:?}");
