@@ -583,15 +583,15 @@ impl Candidates<'_> {
             .map(|e| WeightedEdge {
                 row: e.row,
                 col: e.col,
-                weight: log_weight(
-                    &self.preds[e.row as usize],
-                    &self.dets[e.col as usize],
-                    sc,
-                    density,
-                    self.gate,
-                )
-                .min(700.0)
-                .exp(),
+                weight: sc.p_detect
+                    * log_likelihood_ratio(
+                        &self.preds[e.row as usize],
+                        &self.dets[e.col as usize],
+                        density,
+                        self.gate,
+                    )
+                    .min(700.0)
+                    .exp(),
             })
             .collect();
         let none = vec![miss_probability(sc, self.gate); self.rows.len()];
@@ -1356,16 +1356,11 @@ impl<Fa: FilterFactory> Tracker<Fa> {
     }
 }
 
-/// `ln(P_D N(z - z_pred; 0, S) / clutter density)`: how much likelier the detection is the
-/// track's than clutter, the weight of the pair in JPDA and (negated) its cost in the MHT.
-fn log_weight(
-    pred: &Prediction,
-    z: &Detection,
-    sc: &ScoreRules,
-    density: f64,
-    gate: &GateConfig,
-) -> f64 {
-    sc.p_detect.ln() + log_likelihood(pred, z, gate) - density.ln()
+/// `ln(N(z - z_pred; 0, S) / clutter density)`: how much likelier the detection is the
+/// track's than clutter, given that the track's target was detected. With the detection
+/// probability it makes the weight of the pair in JPDA and (negated) its cost in the MHT.
+fn log_likelihood_ratio(pred: &Prediction, z: &Detection, density: f64, gate: &GateConfig) -> f64 {
+    log_likelihood(pred, z, gate) - density.ln()
 }
 
 /// The probability that a track's target gives no detection in its gate, `1 - P_D P_G`

@@ -50,13 +50,13 @@ pub(super) fn pair_costs(
     edges
         .iter()
         .map(|e| Edge {
-            cost: -super::log_weight(
-                &preds[e.row as usize],
-                &dets[e.col as usize],
-                sc,
-                density,
-                gate,
-            ),
+            cost: -sc.p_detect.ln()
+                - super::log_likelihood_ratio(
+                    &preds[e.row as usize],
+                    &dets[e.col as usize],
+                    density,
+                    gate,
+                ),
             ..*e
         })
         .collect()
