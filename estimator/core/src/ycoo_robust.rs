@@ -1095,7 +1095,16 @@ impl Estimator for YcooRobust {
         let (lat, lon) = self.channel_models(d);
         let p_lat = ycoo_discrete::propagate_cov(&lat, &d.lat_now.pred_cov, tau);
         let p_lon = ycoo_discrete::propagate_cov(&lon, &d.lon.pred_cov, tau);
-        let cov = ycoo_discrete::rotate_cov(p_lon[(0, 0)], p_lat[(0, 0)], s.psi_rad);
+        let mut cov = ycoo_discrete::rotate_cov(p_lon[(0, 0)], p_lat[(0, 0)], s.psi_rad);
+        // The design's covariance is that of the channel models' Kalman filter; where the
+        // innovations seen are larger (manoeuvres the models do not expect), the prediction
+        // error variance they show, `S - sigma^2` per axis (item 7), is its floor.
+        let seen = (self.innov_ms_m2 - self.tuning.meas_sigma_m.powi(2)).max(0.0);
+        let mean = 0.5 * (cov[0][0] + cov[1][1]);
+        if seen > mean {
+            cov[0][0] += seen - mean;
+            cov[1][1] += seen - mean;
+        }
         Some(PositionPrediction {
             t_sim_s: t_sim_s.max(self.t_s),
             position: Position::new(s.x_m, s.y_m),
@@ -1171,6 +1180,44 @@ mod tests {
         let (lat, lon) = bandwidths_for_radar(RadarHints::new(1e-3, 0.0));
         assert!((lat - 300.0).abs() < 1e-9);
         assert!((lon - 30.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_prediction_is_never_more_confident_than_the_innovations_seen() {
+        // A straight drive at 10 m/s, 10 Hz, told sigma 0.1 m but measured with 0.5 m: the
+        // design's covariance is that of 0.1 m, the innovations show about 0.5 m.
+        let model = KinematicBicycle::paper();
+        let mut est = YcooRobust::for_radar(model, RadarHints::new(0.1, 0.1)).expect("design");
+        est.reset(&State::new(0.0, 0.0, 10.0, 0.0), 0.0);
+        let mut rng = 0x2545_f491_4f6c_dd1d_u64;
+        let mut noise = || {
+            // a sum of 12 uniforms: about N(0, 1)
+            (0..12)
+                .map(|_| {
+                    rng ^= rng << 13;
+                    rng ^= rng >> 7;
+                    rng ^= rng << 17;
+                    (rng >> 11) as f64 / (1u64 << 53) as f64
+                })
+                .sum::<f64>()
+                - 6.0
+        };
+        for k in 1..=100 {
+            let t_s = k as f64 * 0.1;
+            let m = Position::new(10.0 * t_s + 0.5 * noise(), 0.5 * noise());
+            est.step_to(t_s, Some(m));
+        }
+        let p = est.predict(10.1).expect("a healthy estimator predicts");
+        let seen = est.innov_ms_m2 - 0.1f64.powi(2);
+        assert!(
+            seen > 0.1,
+            "the innovations show the larger noise ({seen} m^2)"
+        );
+        let mean = 0.5 * (p.cov_m2[0][0] + p.cov_m2[1][1]);
+        assert!(
+            mean >= seen - 1e-12,
+            "predicted variance {mean} m^2 below the {seen} m^2 the innovations show"
+        );
     }
 
     #[test]

@@ -236,6 +236,15 @@ impl TrackAlgo {
         }
     }
 
+    /// Whether its filters take the detection noise the tracker learns
+    /// ([`TrackerConfig::learn_meas_noise`]): the traffic IMM does; the project's estimators are
+    /// tuned for the stated sigma when they are made, and their innovation covariances are not
+    /// calibrated as a Kalman filter's, so a sigma learnt from them would only mislead the
+    /// tentative tracks (it fell to its floor, 0.05 m for a true 0.5 m, on the highway).
+    pub fn takes_learnt_noise(self) -> bool {
+        matches!(self, TrackAlgo::TrafficImm)
+    }
+
     /// The names of [`TrackAlgo::ALL`], comma-separated.
     pub fn names() -> String {
         TrackAlgo::ALL.map(TrackAlgo::name).join(", ")
@@ -399,6 +408,7 @@ pub fn build_tracker(
         threads,
         association: choice.association,
         fov: choice.fov,
+        learn_meas_noise: choice.algo.takes_learnt_noise(),
         ..TrackerConfig::for_radar(radar)
     };
     Tracker::new(cfg, factory).map_err(BuildError::Tracker)

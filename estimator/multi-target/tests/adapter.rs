@@ -77,3 +77,26 @@ fn imm_tracks_the_crossing_scene() {
     let m = track_crossing(Algo::Imm);
     assert!(m.mean_gospa_m() < 6.0, "{}", m.mean_gospa_m());
 }
+
+#[test]
+fn only_filters_that_take_the_learnt_noise_learn_it() {
+    use multi_target::adapter::{build_tracker, TrackAlgo, TrackerChoice};
+    let radar = multi_target::RadarModel {
+        period_s: 0.1,
+        meas_sigma_m: 0.5,
+        p_detect: 0.9,
+        clutter_per_scan: 5.0,
+    };
+    for algo in TrackAlgo::ALL {
+        let choice = TrackerChoice {
+            algo,
+            ..TrackerChoice::default()
+        };
+        let tracker = build_tracker(&choice, &radar, 1).expect("a tracker");
+        assert_eq!(
+            tracker.config().learn_meas_noise,
+            algo == TrackAlgo::TrafficImm,
+            "{algo}"
+        );
+    }
+}
