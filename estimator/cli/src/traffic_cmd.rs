@@ -23,6 +23,8 @@ use traffic::csv_io::ScanWriter;
 use traffic::fcd::{read_fcd, FcdOptions, FcdRadar, FcdScans};
 use traffic::fov::{FieldOfView, Rectangle};
 use traffic::generate::{generate_scene, GenerateParams};
+use traffic::polar::PolarScans;
+use traffic::sensors::Sensors;
 use traffic::{Scan, ScanStream, Scene};
 
 #[derive(clap::Args)]
@@ -90,15 +92,21 @@ pub struct ExportArgs {
     /// A built-in scene name (see `estimator traffic list`) or a scenes-v1 JSON file.
     #[arg(long)]
     scene: String,
-    /// Where to write the detections CSV (t,x_meas,y_meas).
+    /// Where to write the detections CSV (t,x_meas,y_meas; with --sensors the polar
+    /// t,sensor,range_m,azimuth_rad,range_rate_mps).
     #[arg(long)]
     detections: PathBuf,
-    /// Where to write the truth CSV (t,id,x,y,v,psi).
+    /// Where to write the truth CSV (t,id,x,y,v,psi; with --sensors the vehicles in any
+    /// radar's view at each scan time).
     #[arg(long)]
     truth: PathBuf,
     /// Seed of the radar noise, misses and clutter.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// A sensors file (SENSORS.toml, one [[radar]] per polar radar): the scene is seen by those
+    /// radars, each at its own rate and phase, instead of its own Cartesian radar.
+    #[arg(long)]
+    sensors: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -243,6 +251,24 @@ fn export(a: ExportArgs) -> anyhow::Result<()> {
     check_output(&a.truth, &inputs)?;
     let name = scene.name.clone();
     let desc = describe(&scene);
+    if let Some(path) = &a.sensors {
+        let sensors = traffic::sensors::load(path).map_err(|e| BadInput(e.to_string()))?;
+        let scans = PolarScans::new(&scene, &sensors, a.seed)?;
+        let counts = write_polar_scans(scans, &sensors, &a.detections, &a.truth, &inputs)?;
+        eprintln!(
+            "{name} seen by {} radars of {}, seed {}: {} radar scans, {} detections -> {}, {} \
+             truth rows -> {}",
+            sensors.radars.len(),
+            path.display(),
+            a.seed,
+            counts.scans,
+            counts.detections,
+            a.detections.display(),
+            counts.truth_rows,
+            a.truth.display()
+        );
+        return Ok(());
+    }
     let counts = write_scans(
         ScanStream::new(scene, a.seed)?,
         &a.detections,
@@ -301,6 +327,62 @@ where
         n.detections += scan.detections.len() as u64;
         n.truth_rows += scan.truth.len() as u64;
     }
+    dets.into_inner()?
+        .commit()
+        .with_context(|| format!("writing {}", det_path.display()))?;
+    truth
+        .into_inner()?
+        .commit()
+        .with_context(|| format!("writing {}", truth_path.display()))?;
+    Ok(n)
+}
+
+/// Writes every radar's scan to the polar detections CSV, and at each scan time the vehicles in
+/// any radar's view to the truth CSV; both files appear only when every scan is written.
+fn write_polar_scans(
+    scans: PolarScans,
+    sensors: &Sensors,
+    det_path: &Path,
+    truth_path: &Path,
+    inputs: &[&Path],
+) -> anyhow::Result<Counts> {
+    let dets_file = AtomicFile::create_checked(det_path, inputs)
+        .with_context(|| format!("creating {}", det_path.display()))?;
+    let truth_file = AtomicFile::create_checked(truth_path, inputs)
+        .with_context(|| format!("creating {}", truth_path.display()))?;
+    let mut dets = ScanWriter::polar_detections(dets_file, &det_path.display().to_string())?;
+    let mut truth = ScanWriter::truth(truth_file, &truth_path.display().to_string())?;
+    let mut n = Counts {
+        scans: 0,
+        detections: 0,
+        truth_rows: 0,
+    };
+    // The truth of the scans at one instant, merged by id.
+    let mut seen: std::collections::BTreeMap<u64, traffic::TruthRow> = Default::default();
+    let mut seen_t_s = f64::NAN;
+    let mut flush = |t_s: f64, seen: &mut std::collections::BTreeMap<u64, _>, n: &mut Counts| {
+        let rows: Vec<traffic::TruthRow> = std::mem::take(seen).into_values().collect();
+        n.truth_rows += rows.len() as u64;
+        truth.write_truth(t_s, &rows)
+    };
+    for scan in scans {
+        if n.scans.is_multiple_of(64) {
+            shutdown::check()?;
+        }
+        let scan = scan?;
+        if scan.t_s != seen_t_s && !seen.is_empty() {
+            flush(seen_t_s, &mut seen, &mut n)?;
+        }
+        seen_t_s = scan.t_s;
+        seen.extend(scan.truth.iter().map(|r| (r.id, *r)));
+        dets.write_polar_detections(scan.t_s, &sensors.radars[scan.sensor].id, &scan.detections)?;
+        n.scans += 1;
+        n.detections += scan.detections.len() as u64;
+    }
+    if !seen.is_empty() {
+        flush(seen_t_s, &mut seen, &mut n)?;
+    }
+    drop(flush);
     dets.into_inner()?
         .commit()
         .with_context(|| format!("writing {}", det_path.display()))?;

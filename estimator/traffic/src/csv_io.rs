@@ -4,6 +4,7 @@
 //! | file | header (columns by name, any order, extra columns ignored) | rows |
 //! |---|---|---|
 //! | detections | `t,x_meas,y_meas` | one per detection; a scan with no detection is one row with `x_meas`, `y_meas` empty or `NaN` |
+//! | polar detections (v2) | `t,sensor,range_m,azimuth_rad,range_rate_mps` | one per detection of a radar of a sensors file ([`crate::sensors`]; azimuth in the radar's frame); a scan is the rows with the same `t` and `sensor`, and a radar's scan with no detection is one row with the three values empty or `NaN` |
 //! | truth | `t,id,x,y,v,psi` | one per vehicle inside the field of view at each scan (`psi` in rad) |
 //! | tracks | `t,track_id,x,y,v,psi` (writers may add columns after these) | one per confirmed track at each scan (`psi` in rad) |
 //!
@@ -35,6 +36,7 @@ use vehicle::bounded_read::{LineLimited, LineTooLong};
 use vehicle::csv_layout::{column_indices, field, CsvFault, LayoutError, RowWriter};
 use vehicle::State;
 
+use crate::sensors::PolarMeasurement;
 use crate::simulate::{Detection, TruthRow};
 
 /// Longest line accepted by the readers, bytes.
@@ -199,10 +201,20 @@ pub trait RowFormat {
 
 /// `t,x_meas,y_meas`.
 pub struct DetectionsFormat;
+/// `t,sensor,range_m,azimuth_rad,range_rate_mps`.
+pub struct PolarDetectionsFormat;
 /// `t,id,x,y,v,psi`.
 pub struct TruthFormat;
 /// `t,track_id,x,y,v,psi`.
 pub struct TracksFormat;
+
+/// One row of a polar detections file: the radar's id and what it measured (`None`: the
+/// radar's scan had no detection, or a value was NaN).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorDetection {
+    pub sensor: String,
+    pub measurement: Option<PolarMeasurement>,
+}
 
 /// One row of a tracks file.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -231,6 +243,31 @@ impl RowFormat for DetectionsFormat {
         Ok((!(x_m.is_nan() || y_m.is_nan())).then_some(Detection { x_m, y_m }))
     }
     fn id(_: &Detection) -> Option<u64> {
+        None
+    }
+}
+
+impl RowFormat for PolarDetectionsFormat {
+    type Row = SensorDetection;
+    const COLUMNS: &'static [&'static str] =
+        &["t", "sensor", "range_m", "azimuth_rad", "range_rate_mps"];
+    const ID_COLUMN: Option<&'static str> = None;
+    fn parse(rec: &Record<'_>, cols: &[usize]) -> Result<Option<SensorDetection>, CsvError> {
+        let sensor = rec.field(cols[1], "sensor")?;
+        if sensor.is_empty() {
+            return Err(rec.value_error("sensor", sensor, "must name a radar"));
+        }
+        let m = PolarMeasurement {
+            range_m: rec.number_or_nan(cols[2], "range_m")?,
+            azimuth_rad: rec.number_or_nan(cols[3], "azimuth_rad")?,
+            range_rate_mps: rec.number_or_nan(cols[4], "range_rate_mps")?,
+        };
+        Ok(Some(SensorDetection {
+            sensor: sensor.to_string(),
+            measurement: m.is_finite().then_some(m),
+        }))
+    }
+    fn id(_: &SensorDetection) -> Option<u64> {
         None
     }
 }
@@ -293,6 +330,8 @@ pub struct ScanReader<R: Read, F: RowFormat> {
 
 /// Reads a detections CSV.
 pub type DetectionsReader<R> = ScanReader<R, DetectionsFormat>;
+/// Reads a polar detections CSV (v2): the rows of one `t`, of every radar that scanned then.
+pub type PolarDetectionsReader<R> = ScanReader<R, PolarDetectionsFormat>;
 /// Reads a truth CSV.
 pub type TruthReader<R> = ScanReader<R, TruthFormat>;
 /// Reads a tracks CSV.
@@ -492,6 +531,11 @@ impl<W: Write> ScanWriter<W> {
         })
     }
 
+    /// A polar detections (v2) writer on `w`; `origin` names it in errors.
+    pub fn polar_detections(w: W, origin: &str) -> Result<Self, CsvError> {
+        Self::new(w, origin, PolarDetectionsFormat::COLUMNS, &[])
+    }
+
     /// A detections writer on `w`; `origin` names it in errors.
     pub fn detections(w: W, origin: &str) -> Result<Self, CsvError> {
         Self::new(w, origin, DetectionsFormat::COLUMNS, &[])
@@ -519,6 +563,33 @@ impl<W: Write> ScanWriter<W> {
                 format!("{t_s:?}"),
                 format!("{:?}", d.x_m),
                 format!("{:?}", d.y_m),
+            ];
+            self.w.write(fields, &[])?;
+        }
+        Ok(())
+    }
+
+    /// One radar's scan of polar detections (an empty scan is one `t,sensor,NaN,NaN,NaN` row).
+    pub fn write_polar_detections(
+        &mut self,
+        t_s: f64,
+        sensor: &str,
+        detections: &[PolarMeasurement],
+    ) -> Result<(), CsvError> {
+        if detections.is_empty() {
+            let nan = || "NaN".to_string();
+            return Ok(self.w.write(
+                [format!("{t_s:?}"), sensor.to_string(), nan(), nan(), nan()],
+                &[],
+            )?);
+        }
+        for d in detections {
+            let fields = [
+                format!("{t_s:?}"),
+                sensor.to_string(),
+                format!("{:?}", d.range_m),
+                format!("{:?}", d.azimuth_rad),
+                format!("{:?}", d.range_rate_mps),
             ];
             self.w.write(fields, &[])?;
         }

@@ -12,6 +12,9 @@
 //! | [`stop_and_go`] | the `stop-and-go` scene: a three-lane road crossed by moving jam waves |
 //! | `plan` (crate-private) | closed-form longitudinal plans (constant-acceleration pulses) shared by those two |
 //! | [`simulate`] | the streaming scan generator ([`ScanStream`]): detections, clutter, truth rows per scan |
+//! | [`sensors`] | the sensors file (`SENSORS.toml`): polar radars with their pose, field of view, rate, phase, noise, P_D and clutter |
+//! | [`polar`] | several polar radars scanning a scene at their own rates and phases: range, azimuth, range rate, clutter |
+//! | [`toml_place`] | TOML files whose every error has a place (`FILE:LINE:COLUMN: key: message`) |
 //! | [`csv_io`] | the detections, truth and tracks CSV formats (readers and writers) |
 //! | [`fcd`] | traffic from the SUMO simulator: its FCD output read into trajectories, seen by the same radar |
 //!
@@ -25,10 +28,13 @@ pub mod fov;
 pub mod generate;
 pub mod intersection;
 pub(crate) mod plan;
+pub mod polar;
 pub mod scene;
 pub mod scene_json;
+pub mod sensors;
 pub mod simulate;
 pub mod stop_and_go;
+pub mod toml_place;
 
 pub use fov::FieldOfView;
 pub use scene::{Radar, Scene, SceneError, SceneVehicle};

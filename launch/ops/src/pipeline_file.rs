@@ -88,6 +88,7 @@ use multi_target::adapter::TrackAlgo;
 use pipeline_ipc::wait::WaitMode;
 use serde::Deserialize;
 use toml::Spanned;
+use traffic::toml_place::{PlacedError, TomlText};
 
 /// The flag of `pipeline-launch` that names a pipeline file.
 pub const CONFIG_FLAG: &str = "--config";
@@ -121,6 +122,18 @@ pub enum PipelineFileError {
     },
     #[error("{CONFIG_FLAG} needs a FILE.toml")]
     MissingPath,
+}
+
+impl From<PlacedError> for PipelineFileError {
+    fn from(e: PlacedError) -> Self {
+        PipelineFileError::Invalid {
+            file: e.file,
+            line: e.line,
+            column: e.column,
+            key: e.key,
+            message: e.message,
+        }
+    }
 }
 
 impl PipelineFileError {
@@ -309,11 +322,7 @@ pub fn load(path: &Path) -> Result<PipelineFile, PipelineFileError> {
 /// to its directory).
 pub fn parse(text: &str, path: &Path) -> Result<PipelineFile, PipelineFileError> {
     let cx = Cx { text, path };
-    let de = toml::Deserializer::parse(text).map_err(|e| cx.toml_error(&e, "(syntax)"))?;
-    let raw: RawFile = serde_path_to_error::deserialize(de).map_err(|e| {
-        let key = key_of(e.path(), e.inner().message());
-        cx.toml_error(e.inner(), &key)
-    })?;
+    let raw: RawFile = cx.placed().deserialize()?;
     cx.validate(raw)
 }
 
@@ -467,52 +476,6 @@ impl PipelineFile {
     }
 }
 
-/// The dotted key of a serde error: its path without the private segments of `Spanned`, plus
-/// the field an "unknown field" / "missing field" message names.
-fn key_of(path: &serde_path_to_error::Path, message: &str) -> String {
-    let mut key = String::new();
-    for seg in path.iter() {
-        let text = seg.to_string();
-        if text.starts_with("$__") || text == "?" {
-            continue;
-        }
-        if !key.is_empty() && !text.starts_with('[') {
-            key.push('.');
-        }
-        key.push_str(&text);
-    }
-    for prefix in ["unknown field `", "missing field `"] {
-        if let Some(field) = message
-            .strip_prefix(prefix)
-            .and_then(|rest| rest.split('`').next())
-        {
-            if !key.ends_with(field) {
-                if !key.is_empty() {
-                    key.push('.');
-                }
-                key.push_str(field);
-            }
-        }
-    }
-    if key.is_empty() {
-        key.push_str("(top level)");
-    }
-    key
-}
-
-/// 1-based line and column (in characters) of byte `offset` of `text`.
-fn line_column(text: &str, offset: usize) -> (usize, usize) {
-    let mut end = offset.min(text.len());
-    while !text.is_char_boundary(end) {
-        end -= 1;
-    }
-    let before = &text[..end];
-    let line = before.matches('\n').count() + 1;
-    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-    let column = before[line_start..].chars().count() + 1;
-    (line, column)
-}
-
 /// The file being validated: its text (for locations) and path (for messages and relative
 /// paths).
 struct Cx<'a> {
@@ -533,25 +496,20 @@ struct Processes {
 }
 
 impl Cx<'_> {
+    fn placed(&self) -> TomlText<'_> {
+        TomlText {
+            text: self.text,
+            path: self.path,
+        }
+    }
+
     fn error(
         &self,
         span: Range<usize>,
         key: &str,
         message: impl Into<String>,
     ) -> PipelineFileError {
-        let (line, column) = line_column(self.text, span.start);
-        PipelineFileError::Invalid {
-            file: self.path.display().to_string(),
-            line,
-            column,
-            key: key.to_string(),
-            message: message.into(),
-        }
-    }
-
-    fn toml_error(&self, e: &toml::de::Error, key: &str) -> PipelineFileError {
-        let message = e.message().trim().replace('\n', " ");
-        self.error(e.span().unwrap_or(0..0), key, message)
+        self.placed().error(span, key, message).into()
     }
 
     fn base(&self) -> PathBuf {
@@ -1374,14 +1332,6 @@ mod tests {
         let e = expand_config(["pl", "--config=/no/such.toml"].map(OsString::from))
             .expect_err("missing file");
         assert!(matches!(e, PipelineFileError::Read { .. }), "{e}");
-    }
-
-    #[test]
-    fn line_and_column_count_characters() {
-        assert_eq!(line_column("ab\ncd", 0), (1, 1));
-        assert_eq!(line_column("ab\ncd", 4), (2, 2));
-        assert_eq!(line_column("é\nx", 1), (1, 1));
-        assert_eq!(line_column("é\nx", 99), (2, 2));
     }
 
     mod fuzz {
