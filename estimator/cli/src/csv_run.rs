@@ -41,14 +41,6 @@ impl CsvRun {
     }
 }
 
-/// The median time between consecutive `times_s` (`None` for fewer than two): the radar period
-/// a run is tuned for, robust to a few long gaps.
-pub fn median_step_s(times_s: impl IntoIterator<Item = f64>) -> Option<f64> {
-    let times: Vec<f64> = times_s.into_iter().collect();
-    let mut steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
-    if steps.is_empty() {
-        return None;
-    }
-    steps.sort_by(f64::total_cmp);
-    Some(steps[steps.len() / 2])
-}
+/// The median time between consecutive times: the radar period a run is tuned for (one
+/// definition, the multi-target CSV loop's).
+pub use multi_target::track_csv::median_step_s;

@@ -16,20 +16,13 @@
 //! time of one `Tracker::step` per scan (median and 99th percentile; reading and writing the
 //! files are not included).
 
-use std::time::Instant;
-
-use anyhow::Context;
 use cli_support::exit::BadInput;
 use cli_support::shutdown;
 use multi_target::adapter::{TrackAlgo, TrackerChoice};
-use multi_target::tracker::RadarModel;
-use multi_target::{Association, Detection, Fov, StateSpread};
-use traffic::csv_io::{CsvScan, DetectionsReader, ScanWriter, TrackRow};
+use multi_target::track_csv::{TrackCsv, TrackCsvError, TrackOptions};
+use multi_target::{Association, Fov};
 
-use crate::csv_run::{median_step_s, CsvRun};
-
-/// The extra columns of the tracks CSV, after the six standard ones.
-pub const SPREAD_COLUMNS: [&str; 5] = ["var_x", "var_y", "cov_xy", "v_sigma", "psi_sigma"];
+use crate::csv_run::CsvRun;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -64,165 +57,77 @@ pub struct Args {
     threads: usize,
 }
 
-/// The extra column values of a track (NaN without a covariance).
-fn spread_values(s: Option<StateSpread>) -> [f64; 5] {
-    s.map_or([f64::NAN; 5], |s| {
-        [
-            s.var_x_m2,
-            s.var_y_m2,
-            s.cov_xy_m2,
-            s.v_sigma_mps,
-            s.psi_sigma_rad,
-        ]
-    })
-}
-
-/// Scans read ahead to find the radar period.
-const PERIOD_PROBE_SCANS: usize = 64;
-
-fn median(sorted: &[f64]) -> f64 {
-    sorted[sorted.len() / 2]
-}
-
-/// The `q`-quantile (nearest rank) of sorted values.
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    let i = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1;
-    sorted[i]
+/// The library's error as the chain the command printed before the loop moved into the library
+/// (the causes' types decide the exit code, `crate::is_input_error`).
+fn cli_error(e: TrackCsvError) -> anyhow::Error {
+    match e {
+        TrackCsvError::BadArgument(e) => BadInput(e.to_string()).into(),
+        TrackCsvError::Csv(e) => e.into(),
+        TrackCsvError::Build(e) => e.into(),
+        TrackCsvError::Step { file, t_s, source } => {
+            anyhow::Error::new(source).context(format!("{file}: scan at t = {t_s} s"))
+        }
+        TrackCsvError::Stopped => shutdown::Interrupted.into(),
+    }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let pos = |v: f64| v.is_finite() && v > 0.0;
-    if !pos(args.meas_sigma_m) {
-        return Err(BadInput(format!(
-            "--meas-sigma-m {} must be finite and > 0",
-            args.meas_sigma_m
-        ))
-        .into());
-    }
-    if !(args.p_detect > 0.0 && args.p_detect <= 1.0) {
-        return Err(BadInput(format!("--p-detect {} must be in (0, 1]", args.p_detect)).into());
-    }
-    if !(args.clutter_per_scan.is_finite() && args.clutter_per_scan >= 0.0) {
-        return Err(BadInput(format!(
-            "--clutter-per-scan {} must be finite and >= 0",
-            args.clutter_per_scan
-        ))
-        .into());
-    }
-    if let Some(r) = args.rate_hz {
-        if !(pos(r) && r <= 1e4) {
-            return Err(BadInput(format!("--rate-hz {r} must be in (0, 10000]")).into());
-        }
-    }
-    if !(1..=256).contains(&args.threads) {
-        return Err(BadInput(format!("--threads {} must be in 1..=256", args.threads)).into());
-    }
-    let files = &args.files;
-    files.check_output()?;
-
-    let mut reader = DetectionsReader::open(&files.input)?;
-    // Read ahead for the period (the scans are kept and tracked below).
-    let mut ahead: Vec<CsvScan<traffic::Detection>> = Vec::new();
-    while ahead.len() < PERIOD_PROBE_SCANS {
-        match reader.next_scan()? {
-            Some(s) => ahead.push(s),
-            None => break,
-        }
-    }
-    let period_s = match args.rate_hz {
-        Some(r) => 1.0 / r,
-        None => median_step_s(ahead.iter().map(|s| s.t_s))
-            .filter(|&d| d > 0.0)
-            .unwrap_or(0.1),
-    };
-    let radar = RadarModel {
-        period_s,
+    let options = TrackOptions {
+        choice: TrackerChoice {
+            algo: args.algo,
+            association: args.association,
+            fov: args.fov,
+        },
         meas_sigma_m: args.meas_sigma_m,
         p_detect: args.p_detect,
         clutter_per_scan: args.clutter_per_scan,
+        rate_hz: args.rate_hz,
+        threads: args.threads,
     };
-    let choice = TrackerChoice {
-        algo: args.algo,
-        association: args.association,
-        fov: args.fov,
-    };
-    let mut tracker = multi_target::adapter::build_tracker(&choice, &radar, args.threads)?;
+    options.check().map_err(|e| BadInput(e.to_string()))?;
+    let files = &args.files;
+    files.check_output()?;
 
+    let run = TrackCsv::open(&files.input, &options).map_err(cli_error)?;
     let out = files.create_output()?;
-    let mut writer = ScanWriter::tracks(out, &files.output.display().to_string(), &SPREAD_COLUMNS)?;
-    let mut times_s: Vec<f64> = Vec::new();
-    let (mut n_dets, mut n_rows, mut n_jpda_approximate) = (0u64, 0u64, 0u64);
-    let mut dets: Vec<Detection> = Vec::new();
-    let mut ahead = ahead.into_iter();
-    loop {
-        let scan = match ahead.next() {
-            Some(s) => s,
-            None => match reader.next_scan()? {
-                Some(s) => s,
-                None => break,
-            },
-        };
-        if times_s.len().is_multiple_of(64) {
-            shutdown::check()?;
-        }
-        dets.clear();
-        dets.extend(scan.rows.iter().map(|d| Detection::new(d.x_m, d.y_m)));
-        n_dets += dets.len() as u64;
-        let t0 = Instant::now();
-        tracker
-            .step(scan.t_s, &dets)
-            .with_context(|| format!("{}: scan at t = {} s", files.input.display(), scan.t_s))?;
-        times_s.push(t0.elapsed().as_secs_f64());
-        n_jpda_approximate += tracker.stats().n_jpda_approximate as u64;
-        for r in tracker.confirmed() {
-            let s = r.state;
-            let row = TrackRow {
-                track_id: r.id,
-                state: vehicle::State::new(s.x_m, s.y_m, s.v_mps, s.psi_rad),
-            };
-            writer.write_track(scan.t_s, &row, &spread_values(r.spread))?;
-            n_rows += 1;
-        }
-    }
-    files.commit(writer.into_inner()?)?;
-    let n_scans = times_s.len();
-    times_s.sort_by(f64::total_cmp);
-    let (med_us, p99_us) = if n_scans == 0 {
-        (0.0, 0.0)
-    } else {
-        (median(&times_s) * 1e6, quantile(&times_s, 0.99) * 1e6)
-    };
+    let (out, summary) = run
+        .run(out, &files.output.display().to_string(), &mut || {
+            shutdown::check().is_ok()
+        })
+        .map_err(cli_error)?;
+    files.commit(out)?;
+    let n_scans = summary.n_scans;
+    let med_us = summary.step_median_s() * 1e6;
+    let p99_us = summary.step_quantile_s(0.99) * 1e6;
     eprintln!(
-        "{} with {}: {n_scans} scans, {n_dets} detections ({} NaN rows skipped), {} tracks \
-         started, {n_rows} track rows -> {}",
+        "{} with {}: {n_scans} scans, {} detections ({} NaN rows skipped), {} tracks \
+         started, {} track rows -> {}",
         args.algo,
         args.association,
-        reader.nan_rows(),
-        tracker.tracks_started(),
+        summary.n_detections,
+        summary.nan_rows,
+        summary.tracks_started,
+        summary.n_rows,
         files.output.display()
     );
     eprintln!("time per scan: median {med_us:.1} us, p99 {p99_us:.1} us ({n_scans} scans)");
-    if tracker.config().learn_meas_noise {
+    if let Some(sigma_m) = summary.learnt_meas_sigma_m {
         eprintln!(
-            "detection sigma: {:.3} m learnt from the tracks' innovations ({} m stated)",
-            tracker.meas_sigma_m(),
+            "detection sigma: {sigma_m:.3} m learnt from the tracks' innovations ({} m stated)",
             args.meas_sigma_m
         );
     }
-    if let Some((p_detect, clutter)) = tracker
-        .sensor_rates()
-        .filter(|_| tracker.config().learn_sensor_rates)
-    {
+    if let Some((p_detect, clutter)) = summary.learnt_rates {
         eprintln!(
             "detection probability {p_detect:.3}, clutter {clutter:.2} per scan: learnt from the \
              scans ({} and {} stated)",
             args.p_detect, args.clutter_per_scan
         );
     }
-    if n_jpda_approximate > 0 {
+    if summary.n_jpda_approximate > 0 {
         eprintln!(
-            "jpda: {n_jpda_approximate} clusters too large to enumerate, solved by belief \
-             propagation"
+            "jpda: {} clusters too large to enumerate, solved by belief propagation",
+            summary.n_jpda_approximate
         );
     }
     Ok(())

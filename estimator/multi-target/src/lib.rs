@@ -36,6 +36,8 @@ pub mod meas_noise;
 pub mod parallel;
 pub mod sensor_rates;
 pub mod track;
+#[cfg(feature = "csv")]
+pub mod track_csv;
 pub mod tracker;
 pub mod traffic_imm;
 
