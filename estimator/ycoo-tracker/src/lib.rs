@@ -15,6 +15,7 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 use std::sync::Mutex;
+use std::time::Instant;
 
 use cli_support::atomic_file::{check_output, AtomicFile, AtomicFileError};
 use multi_target::adapter::{AlgoFactory, TrackAlgo, TrackerChoice};
@@ -210,6 +211,9 @@ fn confirmed_rows(tracker: &MtTracker) -> Vec<Row> {
 pub struct Tracks {
     /// The scan's time, s.
     t_s: f64,
+    /// Wall time of the library's `Tracker::step` for this scan, s (what `estimator track`
+    /// reports per scan; the binding's own work is not in it).
+    step_s: f64,
     /// Track ids (uint64), stable from scan to scan.
     id: Py<PyArray1<u64>>,
     x_m: Py<PyArray1<f64>>,
@@ -226,12 +230,13 @@ pub struct Tracks {
 }
 
 impl Tracks {
-    fn new(py: Python<'_>, t_s: f64, rows: &[Row]) -> Self {
+    fn new(py: Python<'_>, t_s: f64, step_s: f64, rows: &[Row]) -> Self {
         let col = |f: &dyn Fn(&Row) -> f64| -> Py<PyArray1<f64>> {
             PyArray1::from_iter(py, rows.iter().map(f)).unbind()
         };
         Tracks {
             t_s,
+            step_s,
             id: PyArray1::from_iter(py, rows.iter().map(|r| r.id)).unbind(),
             x_m: col(&|r| r.x_m),
             y_m: col(&|r| r.y_m),
@@ -285,16 +290,23 @@ impl Tracker {
         self.options.build(found_period_s).map_err(track_csv_error)
     }
 
-    /// One scan (module docs); the GIL is not held.
-    fn step_locked(&self, state: &mut State, t_s: f64, dets: Vec<Detection>) -> PyResult<Vec<Row>> {
+    /// One scan (module docs) and the wall time of the library's steps; the GIL is not held.
+    fn step_locked(
+        &self,
+        state: &mut State,
+        t_s: f64,
+        dets: Vec<Detection>,
+    ) -> PyResult<(Vec<Row>, f64)> {
         match state {
             State::Running { tracker, .. } => {
+                let t0 = Instant::now();
                 tracker.step(t_s, &dets).map_err(tracker_error)?;
-                Ok(confirmed_rows(tracker))
+                let step_s = t0.elapsed().as_secs_f64();
+                Ok((confirmed_rows(tracker), step_s))
             }
             State::Pending(None) => {
                 *state = State::Pending(Some((t_s, dets)));
-                Ok(Vec::new())
+                Ok((Vec::new(), 0.0))
             }
             State::Pending(Some((t0_s, _))) if t_s < *t0_s => {
                 Err(tracker_error(TrackerError::TimeBackwards {
@@ -305,14 +317,16 @@ impl Tracker {
             State::Pending(Some((t0_s, first))) => {
                 let found_s = Some(t_s - *t0_s);
                 let mut tracker = self.build(found_s)?;
+                let t0 = Instant::now();
                 tracker.step(*t0_s, first).map_err(tracker_error)?;
                 tracker.step(t_s, &dets).map_err(tracker_error)?;
+                let step_s = t0.elapsed().as_secs_f64();
                 let rows = confirmed_rows(&tracker);
                 *state = State::Running {
                     tracker: Box::new(tracker),
                     period_s: self.options.radar(found_s).period_s,
                 };
-                Ok(rows)
+                Ok((rows, step_s))
             }
             State::Broken => Err(PyRuntimeError::new_err(
                 "the tracker failed inside an earlier step and cannot be used",
@@ -370,7 +384,7 @@ impl Tracker {
             .into_iter()
             .map(|[x, y]| Detection::new(x, y))
             .collect();
-        let rows = py.detach(|| {
+        let (rows, step_s) = py.detach(|| {
             let mut guard = match self.state.lock() {
                 Ok(g) => g,
                 // A panic while the lock was held: the state is `Broken` or unknown.
@@ -392,7 +406,7 @@ impl Tracker {
                 }
             }
         })?;
-        Ok(Tracks::new(py, t_s, &rows))
+        Ok(Tracks::new(py, t_s, step_s, &rows))
     }
 
     /// Tracks started so far (tentative ones included).

@@ -22,6 +22,9 @@ class Tracks:
 
     t_s: float
     """The scan's time, s."""
+    step_s: float
+    """Wall time of the library's ``Tracker::step`` for this scan, s (what ``estimator track``
+    reports per scan; the binding's own work is not in it)."""
     id: npt.NDArray[np.uint64]
     """Track ids, stable from scan to scan, never reused."""
     x_m: npt.NDArray[np.float64]
