@@ -136,18 +136,29 @@ class YcooTracker(_StoneSoupTracker):
             return (time - self._epoch).total_seconds()
         return float(time)
 
+    def _indices(self, model) -> tuple[int, int] | None:
+        key = id(model)
+        if key not in self._linear:
+            self._linear[key] = _position_indices(model)
+        return self._linear[key]
+
     def _positions(self, detections) -> np.ndarray:
+        detections = list(detections)
+        if not detections:
+            return np.empty((0, 2))
+        models = {id(d.measurement_model): d.measurement_model for d in detections}
+        if len(models) == 1:
+            # One model for the whole scan (the usual case): the vectors in one array.
+            (model,) = models.values()
+            idx = (0, 1) if model is None else self._indices(model)
+            if idx is not None:
+                vectors = np.array([d.state_vector for d in detections], dtype=float)
+                return sorted_positions(vectors[:, list(idx), 0])
         xy = np.empty((len(detections), 2))
         for k, d in enumerate(detections):
             model = d.measurement_model
             sv = d.state_vector
-            if model is None:
-                xy[k] = float(sv[0, 0]), float(sv[1, 0])
-                continue
-            key = id(model)
-            if key not in self._linear:
-                self._linear[key] = _position_indices(model)
-            idx = self._linear[key]
+            idx = (0, 1) if model is None else self._indices(model)
             if idx is not None:
                 xy[k] = float(sv[idx[0], 0]), float(sv[idx[1], 0])
             else:
