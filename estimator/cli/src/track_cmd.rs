@@ -15,6 +15,10 @@
 //! Prints on stderr the scans, detections (and NaN rows skipped), tracks started, and the wall
 //! time of one `Tracker::step` per scan (median and 99th percentile; reading and writing the
 //! files are not included).
+//!
+//! The loop itself (period probe, tracker, tracks CSV) is [`multi_target::track_csv`], which the
+//! Python package's `track_csv` calls too; this command adds the flags, the output that appears
+//! only on success, the stop on a signal and the summary.
 
 use cli_support::exit::BadInput;
 use cli_support::shutdown;
