@@ -19,6 +19,12 @@
 //! The loop itself (period probe, tracker, tracks CSV) is [`multi_target::track_csv`], which the
 //! Python package's `track_csv` calls too; this command adds the flags, the output that appears
 //! only on success, the stop on a signal and the summary.
+//!
+//! With `--sensors SENSORS.toml` the input is a polar detections CSV
+//! (`t,sensor,range_m,azimuth_rad,range_rate_mps`) of the radars of that file, fused into one
+//! set of tracks ([`multi_target::track_polar_csv`]); the radar flags (`--meas-sigma-m`,
+//! `--p-detect`, `--clutter-per-scan`, `--rate-hz`, `--fov`) then come from the sensors file
+//! and are refused.
 
 use cli_support::exit::BadInput;
 use cli_support::shutdown;
@@ -60,6 +66,10 @@ pub struct Args {
     /// Threads for prediction, gating and update.
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// A sensors file (one [[radar]] per polar radar): the input is then their polar detections
+    /// (t,sensor,range_m,azimuth_rad,range_rate_mps), fused into one set of tracks.
+    #[arg(long, conflicts_with_all = ["meas_sigma_m", "p_detect", "clutter_per_scan", "rate_hz", "fov"])]
+    sensors: Option<std::path::PathBuf>,
 }
 
 /// The library's error as the chain the command printed before the loop moved into the library
@@ -77,6 +87,9 @@ fn cli_error(e: TrackCsvError) -> anyhow::Error {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(path) = &args.sensors {
+        return run_fused(&args, path);
+    }
     let options = TrackOptions {
         choice: TrackerChoice {
             algo: args.algo,
@@ -142,5 +155,78 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             summary.n_mht_open, summary.n_mht_revised, summary.n_mht_decided_at_once
         );
     }
+    Ok(())
+}
+
+/// `--sensors`: the polar radars of a sensors file fused (module docs).
+fn run_fused(args: &Args, sensors_path: &std::path::Path) -> anyhow::Result<()> {
+    use multi_target::track_polar_csv::{TrackPolarCsv, TrackPolarCsvError};
+    if !(1..=multi_target::track_csv::MAX_THREADS).contains(&args.threads) {
+        return Err(BadInput(format!("--threads {} must be in 1..=256", args.threads)).into());
+    }
+    let sensors = traffic::sensors::load(sensors_path).map_err(|e| BadInput(e.to_string()))?;
+    let ids: Vec<String> = sensors.radars.iter().map(|r| r.id.clone()).collect();
+    let files = &args.files;
+    files.check_output()?;
+    let choice = TrackerChoice {
+        algo: args.algo,
+        association: args.association,
+        fov: None,
+    };
+    let fused_error = |e: TrackPolarCsvError| -> anyhow::Error {
+        match e {
+            TrackPolarCsvError::Csv(e) => e.into(),
+            TrackPolarCsvError::Build(e) => e.into(),
+            TrackPolarCsvError::Step {
+                file,
+                t_s,
+                sensor,
+                source,
+            } => anyhow::Error::new(source)
+                .context(format!("{file}: scan at t = {t_s} s of radar '{sensor}'")),
+            TrackPolarCsvError::Stopped => shutdown::Interrupted.into(),
+        }
+    };
+    let run =
+        TrackPolarCsv::open(&files.input, sensors, &choice, args.threads).map_err(fused_error)?;
+    let out = files.create_output()?;
+    let (out, summary) = run
+        .run(out, &files.output.display().to_string(), &mut || {
+            shutdown::check().is_ok()
+        })
+        .map_err(fused_error)?;
+    files.commit(out)?;
+    let mut step_s = summary.step_s.clone();
+    step_s.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        step_s
+            .get(((q * step_s.len() as f64).ceil() as usize).clamp(1, step_s.len().max(1)) - 1)
+            .map_or(0.0, |s| s * 1e6)
+    };
+    let per_radar: Vec<String> = ids
+        .iter()
+        .zip(&summary.scans_per_radar)
+        .map(|(id, n)| format!("{id} {n}"))
+        .collect();
+    eprintln!(
+        "{} with {}, {} radars fused: scans {}, {} detections ({} of unknown radars, {} outside \
+         their view skipped), {} tracks started, {} track rows -> {}",
+        args.algo,
+        args.association,
+        ids.len(),
+        per_radar.join(", "),
+        summary.n_detections,
+        summary.unknown_sensor,
+        summary.outside_view,
+        summary.tracks_started,
+        summary.n_rows,
+        files.output.display()
+    );
+    eprintln!(
+        "time per radar scan: median {:.1} us, p99 {:.1} us ({} scans)",
+        at(0.5),
+        at(0.99),
+        step_s.len()
+    );
     Ok(())
 }

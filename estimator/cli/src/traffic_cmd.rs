@@ -374,7 +374,7 @@ fn write_polar_scans(
             flush(seen_t_s, &mut seen, &mut n)?;
         }
         seen_t_s = scan.t_s;
-        seen.extend(scan.truth.iter().map(|r| (r.id, *r)));
+        seen.extend(scan.watched.iter().map(|r| (r.id, *r)));
         dets.write_polar_detections(scan.t_s, &sensors.radars[scan.sensor].id, &scan.detections)?;
         n.scans += 1;
         n.detections += scan.detections.len() as u64;
@@ -382,7 +382,6 @@ fn write_polar_scans(
     if !seen.is_empty() {
         flush(seen_t_s, &mut seen, &mut n)?;
     }
-    drop(flush);
     dets.into_inner()?
         .commit()
         .with_context(|| format!("writing {}", det_path.display()))?;

@@ -91,6 +91,7 @@ impl TrackFilter for EstimatorFilter {
                 x_m: p.position.x_m,
                 y_m: p.position.y_m,
                 innovation_cov_m2: Some([[c[0][0] + r, c[0][1]], [c[1][0], c[1][1] + r]]),
+                state: None,
             };
         }
         let s = &self.last.state;
@@ -113,6 +114,7 @@ impl TrackFilter for EstimatorFilter {
             x_m,
             y_m,
             innovation_cov_m2,
+            state: None,
         }
     }
 
@@ -389,6 +391,17 @@ pub fn build_tracker(
     radar: &RadarModel,
     threads: usize,
 ) -> Result<Tracker<AlgoFactory>, BuildError> {
+    build_tracker_with(choice, radar, threads, |_| {})
+}
+
+/// [`build_tracker`] with the configuration changed by `adjust` before the tracker is made (the
+/// several-radar fusion's, [`crate::track_polar_csv`]).
+pub fn build_tracker_with(
+    choice: &TrackerChoice,
+    radar: &RadarModel,
+    threads: usize,
+    adjust: impl FnOnce(&mut TrackerConfig),
+) -> Result<Tracker<AlgoFactory>, BuildError> {
     let factory = match choice.algo {
         TrackAlgo::TrafficImm => AlgoFactory::TrafficImm(
             TrafficImmFactory::new(radar.meas_sigma_m).map_err(BuildError::TrafficImm)?,
@@ -411,5 +424,7 @@ pub fn build_tracker(
         learn_meas_noise: choice.algo.takes_learnt_noise(),
         ..TrackerConfig::for_radar(radar)
     };
+    let mut cfg = cfg;
+    adjust(&mut cfg);
     Tracker::new(cfg, factory).map_err(BuildError::Tracker)
 }

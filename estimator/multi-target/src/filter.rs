@@ -10,20 +10,70 @@
 //! ([`crate::gate`]). New filters are made by a [`FilterFactory`] from a two-point start
 //! ([`TrackInit`]).
 
-/// A position detection.
+/// A detection: a position, and for a polar radar what it measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection {
+    /// The position (for a polar detection, its range and azimuth converted to the world
+    /// frame: what the spatial grid and filters without a polar update use).
     pub x_m: f64,
     pub y_m: f64,
+    /// Range, azimuth and range rate from a polar radar, `None` for a position detection.
+    pub polar: Option<PolarObs>,
+}
+
+/// A polar radar's measurement of one detection, with the radar's position and noise: the
+/// azimuth is in the world frame (counter-clockwise from +x), the range rate is the rate of
+/// change of the range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PolarObs {
+    pub sensor_x_m: f64,
+    pub sensor_y_m: f64,
+    pub range_m: f64,
+    pub azimuth_rad: f64,
+    pub range_rate_mps: f64,
+    pub sigma_range_m: f64,
+    pub sigma_azimuth_rad: f64,
+    pub sigma_range_rate_mps: f64,
 }
 
 impl Detection {
     pub const fn new(x_m: f64, y_m: f64) -> Self {
-        Self { x_m, y_m }
+        Self {
+            x_m,
+            y_m,
+            polar: None,
+        }
+    }
+
+    /// A polar detection, placed at its converted position.
+    pub fn polar(obs: PolarObs) -> Self {
+        Self {
+            x_m: obs.sensor_x_m + obs.range_m * obs.azimuth_rad.cos(),
+            y_m: obs.sensor_y_m + obs.range_m * obs.azimuth_rad.sin(),
+            polar: Some(obs),
+        }
     }
 
     pub fn is_finite(&self) -> bool {
-        self.x_m.is_finite() && self.y_m.is_finite()
+        self.x_m.is_finite()
+            && self.y_m.is_finite()
+            && self.polar.is_none_or(|p| {
+                [p.range_m, p.azimuth_rad, p.range_rate_mps]
+                    .iter()
+                    .all(|v| v.is_finite())
+            })
+    }
+
+    /// The largest variance of its position along any direction: the filter's `r_m2` for a
+    /// position detection, the converted covariance's for a polar one (range and cross-range).
+    pub fn position_var_max_m2(&self, r_m2: f64) -> f64 {
+        match self.polar {
+            None => r_m2,
+            Some(p) => p
+                .sigma_range_m
+                .powi(2)
+                .max((p.range_m * p.sigma_azimuth_rad).powi(2)),
+        }
     }
 }
 
@@ -72,6 +122,17 @@ pub struct Prediction {
     /// The innovation covariance `S` (m^2) of a position detection at that time, symmetric
     /// positive definite, or `None` for a filter without one (gated by distance).
     pub innovation_cov_m2: Option<[[f64; 2]; 2]>,
+    /// The predicted state `[x, y, vx, vy]` and its covariance, for filters with a
+    /// linear-Gaussian state: polar detections are gated and weighed in their own measurement
+    /// space with it ([`crate::linear::polar_innovation`]); `None`: by their converted position.
+    pub state: Option<PredictedState>,
+}
+
+/// A predicted state `[x, y, vx, vy]` (m, m/s) and its covariance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PredictedState {
+    pub x: [f64; 4],
+    pub p: [[f64; 4]; 4],
 }
 
 /// A per-track estimator (module docs).

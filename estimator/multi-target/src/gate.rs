@@ -13,13 +13,20 @@
 //! choice: any gated detection is preferred to a miss, and the assignment minimises the sum of
 //! normalised squared distances ([`crate::assign`]).
 //!
+//! A **polar** detection ([`Detection::polar`]) against a prediction with a Gaussian state is
+//! gated in its own measurement space (range, azimuth, range rate: the Doppler takes part):
+//! `d^2 = nu^T S^-1 nu` with [`crate::linear::polar_innovation`], against the 3-degree-of-freedom
+//! quantile of the same gate probability ([`GateConfig::chi2_for`]); against a prediction without
+//! one, by its converted position as above.
+//!
 //! Candidates come from a [`Grid`] of the detections with cells as large as the largest gate
-//! radius: the chi-square ellipse fits in a circle of radius `sqrt(chi2 * lambda_max(S))`. Radii
+//! radius: the chi-square ellipse fits in a circle of radius `sqrt(chi2 * lambda_max(S))` (for polar
+//! detections `S` grows by the largest variance of their converted positions). Radii
 //! are capped at `max_radius_m` (a track whose covariance has grown past it is gated by the
 //! ellipse cut to that circle), which bounds both the cell size and the work per track.
 
 use crate::assign::Edge;
-use crate::filter::{Detection, Prediction};
+use crate::filter::{Detection, PredictedState, Prediction};
 use crate::grid::Grid;
 use crate::parallel;
 
@@ -27,6 +34,22 @@ use crate::parallel;
 pub const CHI2_2DOF_99: f64 = 9.210_340_371_976_18;
 /// Chi-square quantile, 2 degrees of freedom, 99.9 %.
 pub const CHI2_2DOF_999: f64 = 13.815_510_557_964_27;
+
+/// Chi-square quantile, 3 degrees of freedom, 99.9 %.
+pub const CHI2_3DOF_999: f64 = 16.266_236_196_238_13;
+
+/// `P(chi-square with 3 degrees of freedom <= x)`: `erf(sqrt(x / 2)) - sqrt(2 x / pi)
+/// exp(-x / 2)`, with erf by Abramowitz and Stegun 7.1.26 (error below 1.5e-7).
+fn chi2_3dof_cdf(x: f64) -> f64 {
+    let z = (0.5 * x).sqrt();
+    let t = 1.0 / (1.0 + 0.327_591_1 * z);
+    let poly = t
+        * (0.254_829_592
+            + t * (-0.284_496_736
+                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let erf = 1.0 - poly * (-z * z).exp();
+    erf - (2.0 * x / std::f64::consts::PI).sqrt() * (-0.5 * x).exp()
+}
 
 /// The gate's parameters (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,6 +61,36 @@ pub struct GateConfig {
     pub max_radius_m: f64,
 }
 
+impl GateConfig {
+    /// The gate probability of `chi2` (2 degrees of freedom: `1 - exp(-chi2 / 2)`).
+    pub fn probability(&self) -> f64 {
+        1.0 - (-0.5 * self.chi2).exp()
+    }
+
+    /// The gate's threshold for detections of `dim` measured values: `chi2` for positions
+    /// (2), the 3-degree-of-freedom quantile of the same probability for polar detections (3;
+    /// by bisection, to 1e-9).
+    pub fn chi2_for(&self, dim: usize) -> f64 {
+        if dim != 3 {
+            return self.chi2;
+        }
+        if self.chi2 == CHI2_2DOF_999 {
+            return CHI2_3DOF_999;
+        }
+        let p = self.probability();
+        let (mut lo, mut hi) = (0.0, 200.0);
+        while hi - lo > 1e-9 {
+            let mid = 0.5 * (lo + hi);
+            if chi2_3dof_cdf(mid) < p {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+}
+
 /// One prediction's gate, precomputed.
 #[derive(Debug, Clone, Copy)]
 struct Gate {
@@ -46,10 +99,16 @@ struct Gate {
     /// `S^-1` as (a, b, c) of `[[a, b], [b, c]]`, or `None` for the distance gate.
     s_inv: Option<(f64, f64, f64)>,
     radius_m: f64,
+    /// The predicted state, for polar detections.
+    state: Option<PredictedState>,
+    /// The polar gate's threshold.
+    chi2_polar: f64,
 }
 
 impl Gate {
-    fn new(p: &Prediction, cfg: &GateConfig) -> Self {
+    /// The gate of `p`; `extra_var_m2` widens its radius for detections less precise than the
+    /// prediction's innovation covariance assumes (polar detections far from their radar).
+    fn new(p: &Prediction, cfg: &GateConfig, extra_var_m2: f64) -> Self {
         let s_inv = p.innovation_cov_m2.and_then(|s| {
             let (a, b, c) = (s[0][0], 0.5 * (s[0][1] + s[1][0]), s[1][1]);
             let det = a * c - b * b;
@@ -59,7 +118,11 @@ impl Gate {
             (Some(_), Some(s)) => {
                 let (a, b, c) = (s[0][0], 0.5 * (s[0][1] + s[1][0]), s[1][1]);
                 let lambda_max = 0.5 * (a + c) + (0.25 * (a - c) * (a - c) + b * b).sqrt();
-                (cfg.chi2 * lambda_max).sqrt()
+                if extra_var_m2 > 0.0 {
+                    (cfg.chi2_for(3) * (lambda_max + extra_var_m2)).sqrt()
+                } else {
+                    (cfg.chi2 * lambda_max).sqrt()
+                }
             }
             _ => cfg.distance_m,
         };
@@ -68,6 +131,8 @@ impl Gate {
             y_m: p.y_m,
             s_inv,
             radius_m: radius_m.min(cfg.max_radius_m),
+            state: p.state,
+            chi2_polar: cfg.chi2_for(3),
         }
     }
 
@@ -77,6 +142,11 @@ impl Gate {
         let (dx, dy) = (d.x_m - self.x_m, d.y_m - self.y_m);
         if dx * dx + dy * dy > self.radius_m * self.radius_m {
             return None;
+        }
+        if let (Some(o), Some(g)) = (&d.polar, &self.state) {
+            let (nu, s) = crate::linear::polar_innovation(g, o)?;
+            let d2 = nu.dot(&(s.try_inverse()? * nu));
+            return (d2 <= self.chi2_polar).then_some(d2);
         }
         let d2 = match self.s_inv {
             Some((a, b, c)) => a * dx * dx + 2.0 * b * dx * dy + c * dy * dy,
@@ -98,7 +168,15 @@ pub fn gated_pairs(
     if predictions.is_empty() || detections.is_empty() {
         return Vec::new();
     }
-    let gates: Vec<Gate> = predictions.iter().map(|p| Gate::new(p, cfg)).collect();
+    let extra_var_m2 = detections
+        .iter()
+        .filter(|d| d.polar.is_some())
+        .map(|d| d.position_var_max_m2(0.0))
+        .fold(0.0f64, f64::max);
+    let gates: Vec<Gate> = predictions
+        .iter()
+        .map(|p| Gate::new(p, cfg, extra_var_m2))
+        .collect();
     let cell_m = gates
         .iter()
         .map(|g| g.radius_m)
@@ -139,11 +217,13 @@ mod tests {
             x_m: 0.0,
             y_m: 0.0,
             innovation_cov_m2: Some([[4.0, 0.0], [0.0, 0.25]]),
+            state: None,
         };
         let q = Prediction {
             x_m: 100.0,
             y_m: 0.0,
             innovation_cov_m2: None,
+            state: None,
         };
         let dets = [
             Detection::new(5.0, 0.0),
@@ -157,5 +237,19 @@ mod tests {
         assert!((e[0].cost - 6.25).abs() < 1e-12);
         assert_eq!((e[1].row, e[1].col), (1, 2));
         assert!((e[1].cost - CHI2_2DOF_99 * 2.0 / 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_polar_gate_keeps_the_probability_of_the_position_gate() {
+        let at = |chi2| GateConfig {
+            chi2,
+            distance_m: 1.0,
+            max_radius_m: 1.0,
+        };
+        assert!((chi2_3dof_cdf(CHI2_3DOF_999) - 0.999).abs() < 1e-6);
+        // 99 % at 3 degrees of freedom: 11.3449.
+        assert!((at(CHI2_2DOF_99).chi2_for(3) - 11.344_866_730_144_373).abs() < 1e-4);
+        assert_eq!(at(CHI2_2DOF_999).chi2_for(3), CHI2_3DOF_999);
+        assert_eq!(at(CHI2_2DOF_99).chi2_for(2), CHI2_2DOF_99);
     }
 }

@@ -17,6 +17,7 @@
 //! | [`track`] | one track: id, confirmed/tentative status, M-of-N history, misses |
 //! | [`tracker`] | the multi-target [`Tracker`]: predict, associate (GNN), update, initiate, delete |
 //! | [`parallel`] | chunked `std::thread::scope` helpers |
+//! | `track_polar_csv` | (feature `csv`) several polar radars of a sensors file fused over a polar detections CSV (`estimator track --sensors`) |
 //! | [`sensor_rates`] | the detection probability and clutter rate learnt online, the stated ones as priors |
 //! | [`gospa`] | the GOSPA metric per scan with its localisation, missed and false parts |
 //! | [`identity`] | track-identity metrics: ID switches and fragmentations |
@@ -40,6 +41,8 @@ pub mod sensor_rates;
 pub mod track;
 #[cfg(feature = "csv")]
 pub mod track_csv;
+#[cfg(feature = "csv")]
+pub mod track_polar_csv;
 pub mod tracker;
 pub mod traffic_imm;
 

@@ -17,9 +17,12 @@
 //!
 //! with `K = P H^T S^-1`; with one detection of weight 1 it is the Kalman update.
 
-use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, Vector2, Vector4};
+use nalgebra::{Matrix2, Matrix2x4, Matrix4, SMatrix, SVector, Vector2, Vector3, Vector4};
 
-use crate::filter::{Detection, Prediction, StateSpread, TrackInit, TrackState, WeightedDetection};
+use crate::filter::{
+    Detection, PolarObs, PredictedState, Prediction, StateSpread, TrackInit, TrackState,
+    WeightedDetection,
+};
 
 /// `[x, y, vx, vy]`.
 pub type Vec4 = Vector4<f64>;
@@ -59,6 +62,83 @@ pub fn white_accel_noise(q_m2ps3: f64, dt_s: f64) -> Mat4 {
         m[(a + 2, a + 2)] = q_m2ps3 * d1;
     }
     m
+}
+
+/// A polar detection's measurement function at state `x`: `[range, azimuth, range rate]`
+/// seen from the radar at `(sx, sy)` (azimuth in the world frame), and its Jacobian.
+///
+/// ```text
+/// r = |p - s|,  az = atan2(dy, dx),  rr = (dx vx + dy vy) / r
+/// dr/dp = (dx, dy) / r,  daz/dp = (-dy, dx) / r^2,
+/// drr/dp = (v - rr (dx, dy) / r) / r,  drr/dv = (dx, dy) / r
+/// ```
+///
+/// `None` at the radar's own position (r = 0), where the azimuth has no derivative.
+pub fn polar_model(x: &Vec4, sx: f64, sy: f64) -> Option<(Vector3<f64>, SMatrix<f64, 3, 4>)> {
+    let (dx, dy, vx, vy) = (x[0] - sx, x[1] - sy, x[2], x[3]);
+    let r = dx.hypot(dy);
+    if !(r > 1e-6 && r.is_finite()) {
+        return None;
+    }
+    let rr = (dx * vx + dy * vy) / r;
+    let h = Vector3::new(r, dy.atan2(dx), rr);
+    #[rustfmt::skip]
+    let jac = SMatrix::<f64, 3, 4>::new(
+        dx / r, dy / r, 0.0, 0.0,
+        -dy / (r * r), dx / (r * r), 0.0, 0.0,
+        (vx - rr * dx / r) / r, (vy - rr * dy / r) / r, dx / r, dy / r,
+    );
+    Some((h, jac))
+}
+
+/// `a` wrapped into `(-pi, pi]`.
+fn wrap_pi(a: f64) -> f64 {
+    let w = a.rem_euclid(std::f64::consts::TAU);
+    if w > std::f64::consts::PI {
+        w - std::f64::consts::TAU
+    } else {
+        w
+    }
+}
+
+/// The noise covariance of a polar measurement.
+fn polar_noise(o: &PolarObs) -> SMatrix<f64, 3, 3> {
+    SMatrix::<f64, 3, 3>::from_diagonal(&Vector3::new(
+        o.sigma_range_m.powi(2),
+        o.sigma_azimuth_rad.powi(2),
+        o.sigma_range_rate_mps.powi(2),
+    ))
+}
+
+/// A polar detection's innovation `z - h(x)` (azimuth wrapped) and its covariance
+/// `S = H P H^T + R` against the predicted state `g` ([`polar_model`]); `None` where the
+/// model has no Jacobian.
+pub fn polar_innovation(
+    g: &PredictedState,
+    o: &PolarObs,
+) -> Option<(Vector3<f64>, SMatrix<f64, 3, 3>)> {
+    let x = Vec4::from_column_slice(&g.x);
+    let p = Mat4::from_fn(|i, j| g.p[i][j]);
+    let (h, jac) = polar_model(&x, o.sensor_x_m, o.sensor_y_m)?;
+    let nu = polar_residual(o, &h);
+    Some((nu, jac * p * jac.transpose() + polar_noise(o)))
+}
+
+/// `z - h` of a polar detection, the azimuth wrapped.
+fn polar_residual(o: &PolarObs, h: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        o.range_m - h[0],
+        wrap_pi(o.azimuth_rad - h[1]),
+        o.range_rate_mps - h[2],
+    )
+}
+
+/// `ln N(nu; 0, s)` for a `D`-vector, or `None` when `s` is not positive definite.
+pub fn log_normal<const D: usize>(nu: &SVector<f64, D>, s: &SMatrix<f64, D, D>) -> Option<f64> {
+    let chol = s.cholesky()?;
+    let d2 = nu.dot(&chol.solve(nu));
+    let log_det: f64 = 2.0 * chol.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
+    Some(-0.5 * D as f64 * (2.0 * std::f64::consts::PI).ln() - 0.5 * log_det - 0.5 * d2)
 }
 
 /// `ln N(nu; 0, s)` for a 2-vector, or `None` when `s` is not positive definite.
@@ -114,6 +194,10 @@ impl Gauss4 {
             x_m: self.x[0],
             y_m: self.x[1],
             innovation_cov_m2: Some([[s[(0, 0)], s[(0, 1)]], [s[(1, 0)], s[(1, 1)]]]),
+            state: Some(PredictedState {
+                x: [self.x[0], self.x[1], self.x[2], self.x[3]],
+                p: std::array::from_fn(|i| std::array::from_fn(|j| self.p[(i, j)])),
+            }),
         }
     }
 
@@ -122,15 +206,17 @@ impl Gauss4 {
         Vector2::new(z.x_m - self.x[0], z.y_m - self.x[1])
     }
 
-    /// `ln N(z; H x, S)`, or `None` when `S` is not positive definite.
+    /// `ln N(z; h(x), S)` (a position detection, or a polar one in its measurement space),
+    /// or `None` when `S` is not positive definite.
     pub fn log_likelihood(&self, z: &Detection, r_m2: f64) -> Option<f64> {
-        log_normal2(&self.innovation(z), &self.innovation_cov(r_m2))
-    }
-
-    /// The gain `K = P H^T S^-1`, or `None` when `S` is singular.
-    fn gain(&self, r_m2: f64) -> Option<Matrix4x2<f64>> {
-        let s_inv = self.innovation_cov(r_m2).try_inverse()?;
-        Some(self.p * h().transpose() * s_inv)
+        match &z.polar {
+            None => log_normal2(&self.innovation(z), &self.innovation_cov(r_m2)),
+            Some(o) => {
+                let (h, jac) = polar_model(&self.x, o.sensor_x_m, o.sensor_y_m)?;
+                let s = jac * self.p * jac.transpose() + polar_noise(o);
+                log_normal(&polar_residual(o, &h), &s)
+            }
+        }
     }
 
     /// The Kalman update with one detection (unchanged when `S` is singular).
@@ -147,25 +233,68 @@ impl Gauss4 {
 
     /// The PDA update (module docs): `hyps` the detections with their association weights,
     /// `beta_miss` the weight of none; the weights should sum to 1 (they are normalised).
+    /// Position detections update with `H` the position rows and `R = r I`; polar ones (all
+    /// of one scan are of one radar) with the EKF linearisation at the prediction
+    /// ([`polar_model`]) and their own noise.
     pub fn pda_update(&mut self, hyps: &[WeightedDetection], beta_miss: f64, r_m2: f64) {
+        let Some(first) = hyps.first() else {
+            return;
+        };
+        match first.detection.polar {
+            None => {
+                let r = Matrix2::identity() * r_m2;
+                let x = self.x;
+                self.pda_linear(hyps, beta_miss, &h(), &r, |d| {
+                    Vector2::new(d.x_m - x[0], d.y_m - x[1])
+                });
+            }
+            Some(o) => {
+                let Some((hx, jac)) = polar_model(&self.x, o.sensor_x_m, o.sensor_y_m) else {
+                    return;
+                };
+                let r = polar_noise(&o);
+                self.pda_linear(hyps, beta_miss, &jac, &r, |d| match &d.polar {
+                    Some(o) => polar_residual(o, &hx),
+                    None => Vector3::repeat(f64::NAN),
+                });
+            }
+        }
+    }
+
+    /// The PDA update of the module docs with measurement matrix `hm`, noise `r` and the
+    /// innovation of each detection; unchanged when `S` is singular or an innovation is not
+    /// finite.
+    fn pda_linear<const D: usize>(
+        &mut self,
+        hyps: &[WeightedDetection],
+        beta_miss: f64,
+        hm: &SMatrix<f64, D, 4>,
+        r: &SMatrix<f64, D, D>,
+        innovation: impl Fn(&Detection) -> SVector<f64, D>,
+    ) {
         let total = beta_miss + hyps.iter().map(|h| h.weight).sum::<f64>();
         if hyps.is_empty() || !(total > 0.0 && total.is_finite()) {
             return;
         }
-        let Some(k) = self.gain(r_m2) else {
+        let s = hm * self.p * hm.transpose() + r;
+        let Some(s_inv) = s.try_inverse() else {
             return;
         };
+        let k = self.p * hm.transpose() * s_inv;
         let b0 = beta_miss / total;
-        let mut nu = Vector2::zeros();
-        let mut spread = Matrix2::zeros();
+        let mut nu = SVector::<f64, D>::zeros();
+        let mut spread = SMatrix::<f64, D, D>::zeros();
         for hyp in hyps {
             let b = hyp.weight / total;
-            let nu_k = self.innovation(&hyp.detection);
+            let nu_k = innovation(&hyp.detection);
+            if !nu_k.iter().all(|v| v.is_finite()) {
+                return;
+            }
             nu += nu_k * b;
             spread += nu_k * nu_k.transpose() * b;
         }
-        let i_kh = Mat4::identity() - k * h();
-        let p_c = i_kh * self.p * i_kh.transpose() + k * Matrix2::identity() * r_m2 * k.transpose();
+        let i_kh = Mat4::identity() - k * hm;
+        let p_c = i_kh * self.p * i_kh.transpose() + k * r * k.transpose();
         let p_tilde = k * (spread - nu * nu.transpose()) * k.transpose();
         self.x += k * nu;
         self.p = self.p * b0 + p_c * (1.0 - b0) + p_tilde;
@@ -269,6 +398,63 @@ mod tests {
         let mut k = g();
         k.update(&Detection::new(0.0, 0.0), 0.25);
         assert!(a.p[(0, 0)] > k.p[(0, 0)]);
+    }
+
+    #[test]
+    fn the_polar_jacobian_matches_finite_differences() {
+        for (x, sx, sy) in [
+            (Vec4::new(30.0, -12.0, 8.0, 3.0), 0.0, 0.0),
+            (Vec4::new(-5.0, 140.0, -14.0, 0.5), 30.0, 30.0),
+            (Vec4::new(2.0, 1.0, 0.0, 0.0), 0.0, 0.0),
+        ] {
+            let (_, jac) = polar_model(&x, sx, sy).expect("away from the radar");
+            for j in 0..4 {
+                let step = 1e-6;
+                let (mut hi, mut lo) = (x, x);
+                hi[j] += step;
+                lo[j] -= step;
+                let (h_hi, _) = polar_model(&hi, sx, sy).unwrap();
+                let (h_lo, _) = polar_model(&lo, sx, sy).unwrap();
+                for i in 0..3 {
+                    let mut d = h_hi[i] - h_lo[i];
+                    if i == 1 {
+                        d = wrap_pi(d);
+                    }
+                    let fd = d / (2.0 * step);
+                    assert!(
+                        (fd - jac[(i, j)]).abs() < 1e-6 * (1.0 + fd.abs()),
+                        "d h{i} / d x{j}: {fd} by differences, {} by the Jacobian",
+                        jac[(i, j)]
+                    );
+                }
+            }
+        }
+        assert!(polar_model(&Vec4::new(1.0, 1.0, 3.0, 0.0), 1.0, 1.0).is_none());
+    }
+
+    #[test]
+    fn a_polar_update_moves_the_state_towards_the_measurement() {
+        // A target at (50, 0) moving at 10 m/s along +x, seen from the origin at 51 m, 0 rad,
+        // receding at 9 m/s: range and range rate pull x and vx.
+        let mut g = Gauss4 {
+            x: Vec4::new(50.0, 0.0, 10.0, 0.0),
+            p: Mat4::identity(),
+        };
+        let obs = PolarObs {
+            sensor_x_m: 0.0,
+            sensor_y_m: 0.0,
+            range_m: 51.0,
+            azimuth_rad: 0.0,
+            range_rate_mps: 9.0,
+            sigma_range_m: 0.5,
+            sigma_azimuth_rad: 0.01,
+            sigma_range_rate_mps: 0.2,
+        };
+        g.update(&Detection::polar(obs), 0.25);
+        assert!(g.x[0] > 50.5 && g.x[0] < 51.0, "{}", g.x[0]);
+        assert!(g.x[2] < 9.5 && g.x[2] > 9.0, "{}", g.x[2]);
+        assert!(g.x[1].abs() < 1e-9 && g.x[3].abs() < 1e-9);
+        assert!(g.p[(2, 2)] < 0.1, "the range rate pins vx: {}", g.p[(2, 2)]);
     }
 
     #[test]

@@ -96,6 +96,10 @@ pub struct TrackerConfig {
     /// ([`crate::sensor_rates`]), with the track score's values as priors; `false`: the score's
     /// values throughout. Needs [`TrackerConfig::score`].
     pub learn_sensor_rates: bool,
+    /// Delete any track not hit for longer than this (`None`: only the miss rules). For several
+    /// radars ([`Tracker::step_sensor`]), where a track outside a radar's view is not missed
+    /// by its scans, so a track nobody sees any more must end by time.
+    pub max_coast_s: Option<f64>,
     /// The radar [`TrackerConfig::for_radar`] was made for: with
     /// [`TrackerConfig::learn_sensor_rates`] the deletion rule follows the learnt P_D
     /// ([`RadarModel::delete_misses`]).
@@ -246,6 +250,7 @@ impl Default for TrackerConfig {
             jpda_max_nodes: jpda::DEFAULT_MAX_NODES,
             learn_meas_noise: false,
             learn_sensor_rates: false,
+            max_coast_s: None,
             radar: None,
         }
     }
@@ -464,6 +469,11 @@ impl TrackerConfig {
                 return bad("fov", message);
             }
         }
+        if let Some(m) = self.max_coast_s {
+            if !(m.is_finite() && m > 0.0) {
+                return bad("max_coast_s", format!("must be finite and > 0, got {m}"));
+            }
+        }
         if self.jpda_max_nodes == 0 {
             return bad("jpda_max_nodes", "must be >= 1".into());
         }
@@ -483,6 +493,30 @@ pub struct TrackReport {
     pub hit: bool,
     pub age_scans: u32,
     pub consecutive_misses: u32,
+}
+
+/// One polar radar's scan ([`Tracker::step_sensor`]): what the tracker must know of the radar.
+#[derive(Clone, Copy)]
+pub struct SensorScan<'a> {
+    /// The radar's index (two-point starts pair a radar's scan with its own previous one).
+    pub sensor: usize,
+    /// Its detection probability.
+    pub p_detect: f64,
+    /// Its clutter per unit of measurement space (m x rad x m/s), for polar likelihoods.
+    pub clutter_density: f64,
+    /// Its clutter per m^2 of its view, for the track score of new tracks.
+    pub clutter_density_m2: f64,
+    /// Whether a world point lies in its view: tracks outside are neither updated nor missed.
+    pub in_view: &'a (dyn Fn(f64, f64) -> bool + Sync),
+}
+
+/// A radar's leftover detections of its last scan, which the next one's pair with.
+#[derive(Debug, Clone, PartialEq)]
+struct Seeds {
+    /// The radar ([`SensorScan::sensor`]; `usize::MAX` for [`Tracker::step`]).
+    key: usize,
+    t_s: f64,
+    dets: Vec<Detection>,
 }
 
 /// Counts of the last scan.
@@ -527,6 +561,8 @@ struct ScanAssociation {
     gated: Vec<bool>,
     /// MHT clusters with alternatives worth keeping ([`mht`]).
     open_clusters: Vec<mht::OpenCluster>,
+    /// Tracks in the scanning radar's view (all, for a single radar).
+    seen: Vec<bool>,
 }
 
 /// The gated pairs `(row, col)` whose row gated no other column and whose column no other row.
@@ -556,12 +592,14 @@ struct Candidates<'a> {
     dets: &'a [Detection],
     edges: &'a [Edge],
     gate: &'a GateConfig,
+    /// GNN's cost of a miss: the gate's threshold for the scan's detections.
+    miss_chi2: f64,
 }
 
 impl Candidates<'_> {
     /// GNN: the optimal assignment, a miss costing the gate's edge.
     fn by_gnn(&self, scan: &mut ScanAssociation, stats: &mut ScanStats) {
-        let miss = vec![self.gate.chi2; self.rows.len()];
+        let miss = vec![self.miss_chi2; self.rows.len()];
         let a = assign::solve(self.rows.len(), self.cols.len(), self.edges, &miss);
         stats.n_components += a.n_components;
         stats.largest_component_rows = stats.largest_component_rows.max(a.largest_component_rows);
@@ -657,6 +695,7 @@ impl ScanAssociation {
             isolated: Vec::new(),
             gated: vec![false; n_dets],
             open_clusters: Vec::new(),
+            seen: vec![true; n_tracks],
         }
     }
 
@@ -772,6 +811,8 @@ struct Slot<F> {
     score: f64,
     /// Misses since the last hit (counted as the radar's misses once a hit follows).
     pending_misses: u32,
+    /// The time of its last hit (its start, before one).
+    last_hit_t_s: f64,
 }
 
 /// What one track's update needs of its scan ([`Slot::apply`]).
@@ -816,6 +857,9 @@ impl<F: TrackFilter> Slot<F> {
                 self.hit = *none < 0.5;
             }
         }
+        if self.hit {
+            self.last_hit_t_s = scan.t_s;
+        }
         match scan.score {
             None => self.book.record(self.hit, &scan.rules),
             Some(sc) => {
@@ -844,6 +888,7 @@ impl<F: TrackFilter> Slot<F> {
             pred: self.pred,
             score: self.score,
             pending_misses: self.pending_misses,
+            last_hit_t_s: self.last_hit_t_s,
         })
     }
 }
@@ -853,8 +898,7 @@ pub struct Tracker<Fa: FilterFactory> {
     cfg: TrackerConfig,
     factory: Fa,
     tracks: Vec<Slot<Fa::Filter>>,
-    seeds: Vec<Detection>,
-    seeds_t_s: f64,
+    seeds: Vec<Seeds>,
     next_id: u64,
     last_t_s: Option<f64>,
     reports: Vec<TrackReport>,
@@ -882,7 +926,6 @@ where
             factory: self.factory.clone(),
             tracks: self.tracks.clone(),
             seeds: self.seeds.clone(),
-            seeds_t_s: self.seeds_t_s,
             next_id: self.next_id,
             last_t_s: self.last_t_s,
             reports: self.reports.clone(),
@@ -906,7 +949,6 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             factory,
             tracks: Vec::new(),
             seeds: Vec::new(),
-            seeds_t_s: f64::NAN,
             next_id: 1,
             last_t_s: None,
             reports: Vec::new(),
@@ -967,6 +1009,28 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         t_s: f64,
         detections: &[Detection],
     ) -> Result<&[TrackReport], TrackerError> {
+        self.step_with(t_s, detections, None)
+    }
+
+    /// Processes one polar radar's scan at `t_s` ([`Detection::polar`] detections of that
+    /// radar) with the radar's detection probability and clutter density; tracks outside its
+    /// view take no part. Scans of several radars, each through this, fuse into one set of
+    /// tracks (in time order; radars of one instant in any order).
+    pub fn step_sensor(
+        &mut self,
+        t_s: f64,
+        detections: &[Detection],
+        sensor: &SensorScan<'_>,
+    ) -> Result<&[TrackReport], TrackerError> {
+        self.step_with(t_s, detections, Some(sensor))
+    }
+
+    fn step_with(
+        &mut self,
+        t_s: f64,
+        detections: &[Detection],
+        sensor: Option<&SensorScan<'_>>,
+    ) -> Result<&[TrackReport], TrackerError> {
         self.check_time(t_s)?;
         let dets: Vec<Detection> = detections
             .iter()
@@ -979,11 +1043,23 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             ..ScanStats::default()
         };
         self.extent.add_scan(dets.iter().map(|d| (d.x_m, d.y_m)));
-        let density = self.clutter_density();
+        let (density, birth_density) = match sensor {
+            Some(s) => (Some(s.clutter_density), Some(s.clutter_density_m2)),
+            None => (self.clutter_density(), self.clutter_density()),
+        };
+        let stated_score = self.score;
+        if let (Some(s), Some(sc)) = (sensor, self.score.as_mut()) {
+            sc.p_detect = s.p_detect;
+        }
 
         self.predict_all(t_s);
         stats.n_mht_revised = self.revisit(t_s, &dets, density);
         let mut scan = ScanAssociation::new(self.tracks.len(), dets.len());
+        if let Some(s) = sensor {
+            for (seen, t) in scan.seen.iter_mut().zip(&self.tracks) {
+                *seen = (s.in_view)(t.pred.x_m, t.pred.y_m);
+            }
+        }
         let confirmed_by = self.cfg.association;
         self.associate(
             TrackStatus::Confirmed,
@@ -1004,12 +1080,14 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         self.learn_noise(&dets, &scan.isolated);
         let families = mht::families(t_s, &scan.open_clusters, &self.tracks, &dets);
         stats.n_mht_open = families.len();
-        self.update_all(t_s, &dets, density, &scan.outcome);
+        self.update_all(t_s, &dets, density, &scan);
         self.families = families;
+        self.score = stated_score;
         self.learn_rates(&scan.gated);
-        self.initiate(t_s, &dets, &scan.claimed, density, &mut stats);
+        let key = sensor.map_or(usize::MAX, |s| s.sensor);
+        self.initiate(t_s, &dets, &scan.claimed, birth_density, key, &mut stats);
         self.confirm()?;
-        stats.n_deleted = self.delete();
+        stats.n_deleted = self.delete(t_s);
         self.report();
         self.stats = stats;
         Ok(&self.reports)
@@ -1081,7 +1159,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         stats: &mut ScanStats,
     ) {
         let rows: Vec<usize> = (0..self.tracks.len())
-            .filter(|&i| self.tracks[i].book.status == status)
+            .filter(|&i| self.tracks[i].book.status == status && scan.seen[i])
             .collect();
         let cols: Vec<u32> = (0..dets.len() as u32)
             .filter(|&j| !scan.claimed[j as usize])
@@ -1102,7 +1180,9 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 .map(|(r, c)| (rows[r], cols[c]))
                 .collect();
         }
+        let polar = col_dets.iter().any(|d| d.polar.is_some());
         let c = Candidates {
+            miss_chi2: gate.chi2_for(if polar { 3 } else { 2 }),
             rows: &rows,
             cols: &cols,
             preds: &row_preds,
@@ -1130,6 +1210,9 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             let pred = &self.tracks[i].pred;
             if let Some(s) = pred.innovation_cov_m2 {
                 let z = dets[j as usize];
+                if z.polar.is_some() {
+                    continue;
+                }
                 self.noise
                     .add([z.x_m - pred.x_m, z.y_m - pred.y_m], s, r_m2);
             }
@@ -1183,7 +1266,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         t_s: f64,
         dets: &[Detection],
         density: Option<f64>,
-        outcome: &[Outcome],
+        assoc: &ScanAssociation,
     ) {
         let scan = ScanContext {
             t_s,
@@ -1194,18 +1277,23 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             gate: self.cfg.gate,
         };
         parallel::for_each_mut(&mut self.tracks, self.cfg.threads, |i, s| {
-            s.apply(&outcome[i], &scan)
+            if assoc.seen[i] {
+                s.apply(&assoc.outcome[i], &scan)
+            } else {
+                s.hit = false;
+            }
         });
     }
 
-    /// Step 5: the detections no track claimed, paired with the previous scan's seeds into
-    /// tentative tracks; the unpaired ones become the next scan's seeds.
+    /// Step 5: the detections no track claimed, paired with the previous scan's seeds of the
+    /// same radar (`key`) into tentative tracks; the unpaired ones become its next seeds.
     fn initiate(
         &mut self,
         t_s: f64,
         dets: &[Detection],
         claimed: &[bool],
         density: Option<f64>,
+        key: usize,
         stats: &mut ScanStats,
     ) {
         let left: Vec<Detection> = (0..dets.len())
@@ -1213,8 +1301,15 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             .map(|j| dets[j])
             .collect();
         let mut paired = vec![false; left.len()];
-        let dt = t_s - self.seeds_t_s;
-        if !self.seeds.is_empty() && !left.is_empty() && dt > 0.0 {
+        let (seeds, seeds_t_s) = match self.seeds.iter().position(|s| s.key == key) {
+            Some(i) => {
+                let s = self.seeds.swap_remove(i);
+                (s.dets, s.t_s)
+            }
+            None => (Vec::new(), f64::NAN),
+        };
+        let dt = t_s - seeds_t_s;
+        if !seeds.is_empty() && !left.is_empty() && dt > 0.0 {
             let radius_m = self.cfg.max_speed_mps * dt + self.cfg.init_margin_m;
             let birth_score = match (self.score, density) {
                 (Some(sc), Some(rho)) => sc.birth_score(rho, radius_m),
@@ -1225,44 +1320,46 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 distance_m: radius_m,
                 max_radius_m: radius_m,
             };
-            let seed_preds: Vec<Prediction> = self
-                .seeds
+            let seed_preds: Vec<Prediction> = seeds
                 .iter()
                 .map(|s| Prediction {
                     x_m: s.x_m,
                     y_m: s.y_m,
                     innovation_cov_m2: None,
+                    state: None,
                 })
                 .collect();
-            let edges: Vec<Edge> = gated_pairs(&seed_preds, &left, &seed_gate, self.cfg.threads);
-            let a = assign::solve(
-                self.seeds.len(),
-                left.len(),
-                &edges,
-                &vec![1.0; self.seeds.len()],
-            );
+            // The pairs by their positions only (a seed is no track to gate polar detections).
+            let positions: Vec<Detection> =
+                left.iter().map(|d| Detection::new(d.x_m, d.y_m)).collect();
+            let edges: Vec<Edge> =
+                gated_pairs(&seed_preds, &positions, &seed_gate, self.cfg.threads);
+            let a = assign::solve(seeds.len(), left.len(), &edges, &vec![1.0; seeds.len()]);
             for (r, c) in a.row_to_col.iter().enumerate() {
                 if let Some(c) = c {
                     paired[*c as usize] = true;
-                    let init =
-                        TrackInit::two_point(self.seeds[r], self.seeds_t_s, left[*c as usize], t_s);
+                    let init = TrackInit::two_point(seeds[r], seeds_t_s, left[*c as usize], t_s);
                     self.start_track(init, birth_score);
                     stats.n_born += 1;
                 }
             }
         }
-        self.seeds = left
+        let dets = left
             .iter()
             .zip(&paired)
             .filter(|(_, &p)| !p)
             .map(|(d, _)| *d)
             .collect();
-        self.seeds_t_s = t_s;
+        self.seeds.push(Seeds { key, t_s, dets });
     }
 
     /// A tentative track from a two-point start, on the tracker's constant-velocity filter.
     fn start_track(&mut self, init: TrackInit, birth_score: f64) {
-        let r_m2 = self.noise.sigma_m().powi(2);
+        // A polar start's position is as uncertain as its converted covariance's widest axis.
+        let r_m2 = init
+            .second
+            .position_var_max_m2(self.noise.sigma_m().powi(2))
+            .max(init.first.position_var_max_m2(0.0));
         let cv = CvKalman::from_init(&init, self.cfg.tentative_accel_psd_m2ps3, r_m2);
         let state = cv.state();
         let filter = SlotFilter::Tentative(Box::new(Tentative {
@@ -1281,9 +1378,11 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 x_m: state.x_m,
                 y_m: state.y_m,
                 innovation_cov_m2: None,
+                state: None,
             },
             score: birth_score,
             pending_misses: 0,
+            last_hit_t_s: init.t_s,
         });
     }
 
@@ -1316,8 +1415,9 @@ impl<Fa: FilterFactory> Tracker<Fa> {
 
     /// Step 7: the tracks the rules delete, those that left the view and those whose state is
     /// not finite; returns how many.
-    fn delete(&mut self) -> usize {
+    fn delete(&mut self, t_s: f64) -> usize {
         let before = self.tracks.len();
+        let max_coast_s = self.cfg.max_coast_s;
         let extent = &self.extent;
         let exit = self.cfg.exit_deletion;
         let (score, rules) = (self.score, self.rules);
@@ -1336,7 +1436,8 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 };
                 extent.beyond_settled_side(s.pred.x_m, s.pred.y_m, [sd(0), sd(1)])
             };
-            s.state.is_finite() && !by_rules && !left_view
+            let coasted_out = max_coast_s.is_some_and(|m| t_s - s.last_hit_t_s > m);
+            s.state.is_finite() && !by_rules && !left_view && !coasted_out
         });
         before - self.tracks.len()
     }

@@ -40,6 +40,9 @@ pub struct PolarScan {
     pub detection_sources: Vec<Option<u64>>,
     /// The vehicles in this radar's view, in id order.
     pub truth: Vec<TruthRow>,
+    /// The vehicles in any radar's view at this instant, in id order (filled by
+    /// [`PolarScans`]; what fused tracks are judged against).
+    pub watched: Vec<TruthRow>,
 }
 
 /// One radar's scans (module docs).
@@ -77,6 +80,7 @@ impl PolarSampler {
             detections: Vec::new(),
             detection_sources: Vec::new(),
             truth: Vec::new(),
+            watched: Vec::new(),
         };
         for row in present {
             let s = row.state;
@@ -190,6 +194,21 @@ impl PolarScans {
                     self.next_k[i] += 1;
                     let polar = sampler.scan(scan.t_s, self.present.iter().copied());
                     self.ready.push_back(polar);
+                }
+            }
+            if !self.ready.is_empty() {
+                let watched: Vec<TruthRow> = self
+                    .present
+                    .iter()
+                    .filter(|row| {
+                        self.samplers
+                            .iter()
+                            .any(|s| s.radar().contains(row.state.x_m, row.state.y_m))
+                    })
+                    .copied()
+                    .collect();
+                for p in &mut self.ready {
+                    p.watched.clone_from(&watched);
                 }
             }
         }

@@ -1,0 +1,277 @@
+//! Several polar radars fused into one set of tracks, over a polar detections CSV (feature
+//! `csv`): the loop behind `estimator track --sensors SENSORS.toml`.
+//!
+//! The radars come from a sensors file (`traffic::sensors`: pose, field of view, rate, polar
+//! noise, P_D, clutter). Each `t` of the CSV (`t,sensor,range_m,azimuth_rad,range_rate_mps`,
+//! `traffic::csv_io`) holds the scans of the radars that scanned then; each radar's scan is one
+//! [`Tracker::step_sensor`], in the order the radars first appear at that `t`, with its own
+//! measurement model (range, azimuth and range rate through the filters' EKF update,
+//! [`crate::linear`]), detection probability and clutter density, so tracks outside its view
+//! are neither updated nor missed by it. After the last radar of a `t`, the confirmed tracks
+//! are written once, as by [`crate::track_csv`].
+//!
+//! The tracker is [`crate::adapter::build_tracker_with`] for the fused radar model
+//! ([`fused_radar`]), with the detection noise and the sensor rates not learnt (the sensors
+//! file states them per radar), no exit deletion (the views are sectors, not the detections'
+//! extent) and tracks ended after [`fused_max_coast_s`] without a hit (a track nobody sees any
+//! more is missed by no radar).
+//!
+//! Counted and skipped: detections of a radar the sensors file does not have, and detections
+//! outside their radar's view by more than three sigma in range or azimuth. Scans must come in
+//! time order (the CSV reader refuses a time going back); out-of-order scans are not handled
+//! yet.
+
+use std::io::{Read, Write};
+use std::path::Path;
+use std::time::Instant;
+
+use traffic::csv_io::{CsvError, PolarDetectionsReader, ScanWriter, SensorDetection, TrackRow};
+use traffic::sensors::{PolarMeasurement, PolarRadar, Sensors};
+
+use crate::adapter::{build_tracker_with, AlgoFactory, BuildError, TrackerChoice};
+use crate::filter::{Detection, PolarObs};
+use crate::track_csv::{spread_values, SPREAD_COLUMNS};
+use crate::tracker::{RadarModel, SensorScan, Tracker, TrackerError, MIN_COAST_S};
+
+/// Why a fused run stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum TrackPolarCsvError {
+    #[error(transparent)]
+    Csv(#[from] CsvError),
+    #[error(transparent)]
+    Build(#[from] BuildError),
+    #[error("{file}: scan at t = {t_s} s of radar '{sensor}'")]
+    Step {
+        file: String,
+        t_s: f64,
+        sensor: String,
+        #[source]
+        source: TrackerError,
+    },
+    #[error("stopped before the end of the input")]
+    Stopped,
+}
+
+/// What a fused run did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TrackPolarSummary {
+    /// Radar scans tracked, per radar (sensors file order).
+    pub scans_per_radar: Vec<u64>,
+    pub n_detections: u64,
+    /// Detections of a radar the sensors file does not have.
+    pub unknown_sensor: u64,
+    /// Detections outside their radar's view (module docs).
+    pub outside_view: u64,
+    pub tracks_started: u64,
+    pub n_rows: u64,
+    /// Wall time of each `Tracker::step_sensor`, seconds.
+    pub step_s: Vec<f64>,
+}
+
+/// The radar model the fused tracker's rules are made for: the fastest radar's period (the
+/// most scans that can miss a track), the lowest detection probability (at any range), the
+/// widest converted position sigma (range, or cross-range at mid-range), and the clutter of
+/// all radars per scan.
+pub fn fused_radar(sensors: &Sensors) -> RadarModel {
+    let rs = &sensors.radars;
+    RadarModel {
+        period_s: rs
+            .iter()
+            .map(PolarRadar::period_s)
+            .fold(f64::INFINITY, f64::min),
+        meas_sigma_m: rs
+            .iter()
+            .map(|r| {
+                r.sigma_range_m
+                    .max(0.5 * r.range_max_m * r.sigma_azimuth_rad)
+            })
+            .fold(0.0, f64::max),
+        p_detect: rs
+            .iter()
+            .map(|r| r.p_detect.min(r.p_detect_at_range_max))
+            .fold(1.0, f64::min),
+        clutter_per_scan: rs.iter().map(|r| r.clutter_per_scan).sum::<f64>() / rs.len() as f64,
+    }
+}
+
+/// How long a fused track coasts without a hit before it ends: the deletion rule's misses of
+/// the slowest radar's period, at least [`MIN_COAST_S`].
+pub fn fused_max_coast_s(sensors: &Sensors, radar: &RadarModel) -> f64 {
+    let slowest_s = sensors
+        .radars
+        .iter()
+        .map(PolarRadar::period_s)
+        .fold(0.0, f64::max);
+    (radar.delete_misses() as f64 * slowest_s).max(MIN_COAST_S)
+}
+
+/// A fused run over one polar detections CSV (module docs).
+pub struct TrackPolarCsv<R: Read> {
+    reader: PolarDetectionsReader<R>,
+    origin: String,
+    sensors: Sensors,
+    tracker: Tracker<AlgoFactory>,
+}
+
+impl TrackPolarCsv<std::io::BufReader<std::fs::File>> {
+    /// Opens the CSV at `path` and builds the tracker of `choice` for `sensors`.
+    pub fn open(
+        path: &Path,
+        sensors: Sensors,
+        choice: &TrackerChoice,
+        threads: usize,
+    ) -> Result<Self, TrackPolarCsvError> {
+        let reader = PolarDetectionsReader::open(path)?;
+        Self::new(
+            reader,
+            &path.display().to_string(),
+            sensors,
+            choice,
+            threads,
+        )
+    }
+}
+
+impl<R: Read> TrackPolarCsv<R> {
+    /// A run over `reader` (named `origin` in errors).
+    pub fn new(
+        reader: PolarDetectionsReader<R>,
+        origin: &str,
+        sensors: Sensors,
+        choice: &TrackerChoice,
+        threads: usize,
+    ) -> Result<Self, TrackPolarCsvError> {
+        let radar = fused_radar(&sensors);
+        let max_coast_s = fused_max_coast_s(&sensors, &radar);
+        let tracker = build_tracker_with(choice, &radar, threads, |cfg| {
+            cfg.learn_meas_noise = false;
+            cfg.learn_sensor_rates = false;
+            cfg.exit_deletion = false;
+            cfg.max_coast_s = Some(max_coast_s);
+        })?;
+        Ok(Self {
+            reader,
+            origin: origin.to_string(),
+            sensors,
+            tracker,
+        })
+    }
+
+    pub fn tracker(&self) -> &Tracker<AlgoFactory> {
+        &self.tracker
+    }
+
+    /// Tracks every scan, writing the tracks CSV to `out` (named `out_name` in errors);
+    /// `keep_going` is asked every 64 times and stops the run when it says no.
+    pub fn run<W: Write>(
+        mut self,
+        out: W,
+        out_name: &str,
+        keep_going: &mut dyn FnMut() -> bool,
+    ) -> Result<(W, TrackPolarSummary), TrackPolarCsvError> {
+        let mut writer = ScanWriter::tracks(out, out_name, &SPREAD_COLUMNS)?;
+        let mut sum = TrackPolarSummary {
+            scans_per_radar: vec![0; self.sensors.radars.len()],
+            ..TrackPolarSummary::default()
+        };
+        let mut n_times = 0u64;
+        while let Some(scan) = self.reader.next_scan()? {
+            if n_times.is_multiple_of(64) && !keep_going() {
+                return Err(TrackPolarCsvError::Stopped);
+            }
+            n_times += 1;
+            for (sensor, rows) in by_radar(&scan.rows) {
+                let Some(i) = self.sensors.index_of(sensor) else {
+                    sum.unknown_sensor += rows.iter().filter(|m| m.is_some()).count() as u64;
+                    continue;
+                };
+                self.step_radar(scan.t_s, i, &rows, &mut sum)?;
+            }
+            for r in self.tracker.confirmed() {
+                let s = r.state;
+                let row = TrackRow {
+                    track_id: r.id,
+                    state: vehicle::State::new(s.x_m, s.y_m, s.v_mps, s.psi_rad),
+                };
+                writer.write_track(scan.t_s, &row, &spread_values(r.spread))?;
+                sum.n_rows += 1;
+            }
+        }
+        sum.tracks_started = self.tracker.tracks_started();
+        Ok((writer.into_inner()?, sum))
+    }
+
+    /// Radar `i`'s scan at `t_s` (its rows: `None` for an empty scan's row).
+    fn step_radar(
+        &mut self,
+        t_s: f64,
+        i: usize,
+        rows: &[Option<PolarMeasurement>],
+        sum: &mut TrackPolarSummary,
+    ) -> Result<(), TrackPolarCsvError> {
+        let radar = &self.sensors.radars[i];
+        let mut dets = Vec::with_capacity(rows.len());
+        for m in rows.iter().flatten() {
+            sum.n_detections += 1;
+            if !near_view(radar, m) {
+                sum.outside_view += 1;
+                continue;
+            }
+            dets.push(detection(radar, m));
+        }
+        let in_view = |x: f64, y: f64| radar.contains(x, y);
+        let sector_m2 = radar.azimuth_half_rad * radar.range_max_m * radar.range_max_m;
+        let scan = SensorScan {
+            sensor: i,
+            p_detect: 0.5 * (radar.p_detect + radar.p_detect_at_range_max),
+            clutter_density: radar.clutter_density(),
+            clutter_density_m2: radar.clutter_per_scan / sector_m2,
+            in_view: &in_view,
+        };
+        let t0 = Instant::now();
+        self.tracker
+            .step_sensor(t_s, &dets, &scan)
+            .map_err(|source| TrackPolarCsvError::Step {
+                file: self.origin.clone(),
+                t_s,
+                sensor: radar.id.clone(),
+                source,
+            })?;
+        sum.step_s.push(t0.elapsed().as_secs_f64());
+        sum.scans_per_radar[i] += 1;
+        Ok(())
+    }
+}
+
+/// The rows of one `t` grouped by radar, radars in the order they first appear.
+fn by_radar(rows: &[SensorDetection]) -> Vec<(&str, Vec<Option<PolarMeasurement>>)> {
+    let mut out: Vec<(&str, Vec<Option<PolarMeasurement>>)> = Vec::new();
+    for r in rows {
+        match out.iter_mut().find(|(s, _)| *s == r.sensor) {
+            Some((_, v)) => v.push(r.measurement),
+            None => out.push((r.sensor.as_str(), vec![r.measurement])),
+        }
+    }
+    out
+}
+
+/// Whether `m` lies in `radar`'s view, or outside it by at most three sigma.
+fn near_view(radar: &PolarRadar, m: &PolarMeasurement) -> bool {
+    m.range_m >= 0.0
+        && m.range_m <= radar.range_max_m + 3.0 * radar.sigma_range_m
+        && m.azimuth_rad.abs() <= radar.azimuth_half_rad + 3.0 * radar.sigma_azimuth_rad
+}
+
+/// The tracker's detection of `radar`'s measurement `m` (its azimuth turned to the world frame).
+pub fn detection(radar: &PolarRadar, m: &PolarMeasurement) -> Detection {
+    Detection::polar(PolarObs {
+        sensor_x_m: radar.x_m,
+        sensor_y_m: radar.y_m,
+        range_m: m.range_m,
+        azimuth_rad: radar.yaw_rad + m.azimuth_rad,
+        range_rate_mps: m.range_rate_mps,
+        sigma_range_m: radar.sigma_range_m,
+        sigma_azimuth_rad: radar.sigma_azimuth_rad,
+        sigma_range_rate_mps: radar.sigma_range_rate_mps,
+    })
+}
