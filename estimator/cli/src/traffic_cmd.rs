@@ -23,7 +23,7 @@ use traffic::csv_io::ScanWriter;
 use traffic::fcd::{read_fcd, FcdOptions, FcdRadar, FcdScans};
 use traffic::fov::{FieldOfView, Rectangle};
 use traffic::generate::{generate_scene, GenerateParams};
-use traffic::polar::PolarScans;
+use traffic::polar::{PolarFcdScans, PolarScan, PolarScans};
 use traffic::sensors::Sensors;
 use traffic::{Scan, ScanStream, Scene};
 
@@ -152,6 +152,11 @@ pub struct ImportFcdArgs {
     /// The length of a SUMO vehicle type, TYPE=METRES (repeatable).
     #[arg(long, value_parser = parse_type_length)]
     type_length: Vec<(String, f64)>,
+    /// A sensors file (one [[radar]] per polar radar): the traffic is seen by those radars, each
+    /// at its own rate and phase from the first scan time, writing polar detections
+    /// (t,sensor,range_m,azimuth_rad,range_rate_mps) instead of the Cartesian radar's.
+    #[arg(long, conflicts_with_all = ["rate_hz", "meas_sigma_m", "p_detect", "clutter_per_scan", "fov"])]
+    sensors: Option<PathBuf>,
 }
 
 /// `TYPE=METRES`.
@@ -339,13 +344,16 @@ where
 
 /// Writes every radar's scan to the polar detections CSV, and at each scan time the vehicles in
 /// any radar's view to the truth CSV; both files appear only when every scan is written.
-fn write_polar_scans(
-    scans: PolarScans,
+fn write_polar_scans<E>(
+    scans: impl Iterator<Item = Result<PolarScan, E>>,
     sensors: &Sensors,
     det_path: &Path,
     truth_path: &Path,
     inputs: &[&Path],
-) -> anyhow::Result<Counts> {
+) -> anyhow::Result<Counts>
+where
+    anyhow::Error: From<E>,
+{
     let dets_file = AtomicFile::create_checked(det_path, inputs)
         .with_context(|| format!("creating {}", det_path.display()))?;
     let truth_file = AtomicFile::create_checked(truth_path, inputs)
@@ -441,6 +449,10 @@ fn import_fcd(a: ImportFcdArgs) -> anyhow::Result<()> {
         .into());
     }
     let radar = fcd_radar(&a)?;
+    let sensors = match &a.sensors {
+        Some(p) => Some(traffic::sensors::load(p).map_err(|e| BadInput(e.to_string()))?),
+        None => None,
+    };
     let inputs = [a.fcd.as_path()];
     check_output(&a.detections, &inputs)?;
     check_output(&a.truth, &inputs)?;
@@ -449,6 +461,26 @@ fn import_fcd(a: ImportFcdArgs) -> anyhow::Result<()> {
         type_lengths: a.type_length.clone(),
     };
     let traffic = read_fcd(&a.fcd, &opts)?;
+    if let Some(sensors) = sensors {
+        let n_vehicles = traffic.trajectories.len();
+        let window = (a.begin_s, a.end_s);
+        let scans =
+            PolarFcdScans::new(traffic, &sensors, a.seed, window).map(Ok::<_, anyhow::Error>);
+        let counts = write_polar_scans(scans, &sensors, &a.detections, &a.truth, &inputs)?;
+        eprintln!(
+            "{}: {n_vehicles} vehicles seen by {} radars, seed {}: {} radar scans, {} detections \
+             -> {}, {} truth rows -> {}",
+            a.fcd.display(),
+            sensors.radars.len(),
+            a.seed,
+            counts.scans,
+            counts.detections,
+            a.detections.display(),
+            counts.truth_rows,
+            a.truth.display()
+        );
+        return Ok(());
+    }
     let (n_vehicles, n_steps) = (traffic.trajectories.len(), traffic.n_timesteps);
     let (t0, t1) = (traffic.t_first_s, traffic.t_last_s);
     let scans = FcdScans::new(traffic, &radar)?;

@@ -521,7 +521,7 @@ pub struct FcdRadar {
 
 /// The state of a trajectory at `t_s` (module docs), if present; `from` is where to start
 /// looking and is moved on (scan times only grow).
-fn state_at(tr: &FcdTrajectory, t_s: f64, from: &mut usize) -> Option<State> {
+pub(crate) fn state_at(tr: &FcdTrajectory, t_s: f64, from: &mut usize) -> Option<State> {
     let s = &tr.samples;
     while *from + 1 < s.len() && s[*from + 1].t_s <= t_s + 1e-6 {
         *from += 1;

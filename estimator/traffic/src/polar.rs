@@ -2,6 +2,9 @@
 //! and phase, measuring range, azimuth and range rate with polar noise, a detection probability
 //! that falls with range, and clutter uniform in range, azimuth and range rate.
 //!
+//! [`PolarFcdScans`] does the same over SUMO traffic ([`crate::fcd`]), the vehicles interpolated
+//! between its timesteps.
+//!
 //! [`PolarSampler`] is one radar's part of a scan, for any source of truth, like
 //! [`crate::simulate::RadarSampler`] for the Cartesian radar. [`PolarScans`] drives every radar of
 //! a sensors file over a scene: the scene's vehicles are advanced on a 1 ms truth grid (a
@@ -20,6 +23,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Poisson, StandardNormal};
 
+use crate::fcd::{state_at, FcdTraffic};
 use crate::fov::{FieldOfView, Rectangle};
 use crate::scene::{Scene, SceneError};
 use crate::sensors::{wrap_pi, PolarMeasurement, PolarRadar, Sensors, CLUTTER_RANGE_RATE_MAX_MPS};
@@ -197,22 +201,99 @@ impl PolarScans {
                 }
             }
             if !self.ready.is_empty() {
-                let watched: Vec<TruthRow> = self
-                    .present
-                    .iter()
-                    .filter(|row| {
-                        self.samplers
-                            .iter()
-                            .any(|s| s.radar().contains(row.state.x_m, row.state.y_m))
-                    })
-                    .copied()
-                    .collect();
+                let watched = watched(&self.samplers, &self.present);
                 for p in &mut self.ready {
                     p.watched.clone_from(&watched);
                 }
             }
         }
         self.ready.pop_front().map(Ok)
+    }
+}
+
+/// The vehicles of `present` in any radar's view.
+fn watched(samplers: &[PolarSampler], present: &[TruthRow]) -> Vec<TruthRow> {
+    present
+        .iter()
+        .filter(|row| {
+            samplers
+                .iter()
+                .any(|s| s.radar().contains(row.state.x_m, row.state.y_m))
+        })
+        .copied()
+        .collect()
+}
+
+/// Every radar of a sensors file scanning SUMO traffic ([`crate::fcd`]): each radar at
+/// `phase_s + k / rate_hz` from the file's first timestep to its last, the vehicles
+/// interpolated between timesteps as the Cartesian import does; scans in time order, radars of
+/// one instant in file order.
+pub struct PolarFcdScans {
+    traffic: FcdTraffic,
+    samplers: Vec<PolarSampler>,
+    next_k: Vec<u64>,
+    cursors: Vec<usize>,
+    t_begin_s: f64,
+    t_end_s: f64,
+}
+
+impl PolarFcdScans {
+    /// The scans of `traffic` by `sensors`, within `window` (`(begin, end)` seconds of FCD
+    /// time; `None`: the first and the last timestep).
+    pub fn new(
+        traffic: FcdTraffic,
+        sensors: &Sensors,
+        seed: u64,
+        window: (Option<f64>, Option<f64>),
+    ) -> Self {
+        let samplers = sensors
+            .radars
+            .iter()
+            .enumerate()
+            .map(|(i, r)| PolarSampler::new(r.clone(), i, seed.wrapping_add(i as u64)))
+            .collect();
+        Self {
+            cursors: vec![0; traffic.trajectories.len()],
+            next_k: vec![0; sensors.radars.len()],
+            t_begin_s: window.0.unwrap_or(traffic.t_first_s),
+            t_end_s: window.1.unwrap_or(traffic.t_last_s),
+            traffic,
+            samplers,
+        }
+    }
+
+    /// The time of radar `i`'s next scan.
+    fn next_t_s(&self, i: usize) -> f64 {
+        let r = self.samplers[i].radar();
+        self.t_begin_s + r.phase_s + self.next_k[i] as f64 / r.rate_hz
+    }
+}
+
+impl Iterator for PolarFcdScans {
+    type Item = PolarScan;
+    fn next(&mut self) -> Option<PolarScan> {
+        let i = (0..self.samplers.len()).min_by(|&a, &b| {
+            self.next_t_s(a)
+                .total_cmp(&self.next_t_s(b))
+                .then(a.cmp(&b))
+        })?;
+        let t_s = self.next_t_s(i);
+        if t_s > self.t_end_s + 1e-9 {
+            return None;
+        }
+        self.next_k[i] += 1;
+        let present: Vec<TruthRow> = self
+            .traffic
+            .trajectories
+            .iter()
+            .zip(&mut self.cursors)
+            .filter_map(|(tr, from)| {
+                state_at(tr, t_s, from).map(|state| TruthRow { id: tr.id, state })
+            })
+            .collect();
+        let mut scan = self.samplers[i].scan(t_s, present.iter().copied());
+        scan.watched = watched(&self.samplers, &present);
+        Some(scan)
     }
 }
 
