@@ -1280,7 +1280,16 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             if assoc.seen[i] {
                 s.apply(&assoc.outcome[i], &scan)
             } else {
+                // Not this radar's to update: reported where it is predicted now.
                 s.hit = false;
+                if let Some(g) = s.pred.state {
+                    s.state = TrackState {
+                        x_m: g.x[0],
+                        y_m: g.x[1],
+                        v_mps: g.x[2].hypot(g.x[3]),
+                        psi_rad: g.x[3].atan2(g.x[2]),
+                    };
+                }
             }
         });
     }
