@@ -1,24 +1,28 @@
 //! The channels of a recording (the same on the live WebSocket): topic, schema name and JSON
 //! Schema. Every channel has message encoding `json` and schema encoding `jsonschema`.
 //!
+//! Log times are CLOCK_REALTIME (see [`crate::writer`]): a payload's `publish_realtime_ns`, or
+//! its monotonic stamp mapped with the recorder's offset (marked "mapped" below).
+//!
 //! | topic | schema | log time | one message per |
 //! |---|---|---|---|
-//! | `/radar` | `ycoo.RadarSample` | `publish_ns` | radar sample |
-//! | `/truth` | `ycoo.TruthSample` | publish time of the same seq's radar sample | truth sample |
-//! | `/estimate/<name>` | `ycoo.Estimate` | `publish_ns` | estimate of estimator `<name>` |
-//! | `/emulator/status` | `ycoo.EmulatorStatus` | receipt time | emulator status (start, end) |
+//! | `/radar` | `ycoo.RadarSample` | `publish_realtime_ns` | radar sample |
+//! | `/truth` | `ycoo.TruthSample` | that of the same seq's radar sample | truth sample |
+//! | `/estimate/<name>` | `ycoo.Estimate` | `publish_realtime_ns` | estimate of estimator `<name>` |
+//! | `/error/<name>` | `ycoo.EstimateError` | as `/estimate/<name>` | estimate whose truth the recorder saw |
+//! | `/emulator/status` | `ycoo.EmulatorStatus` | receipt time, mapped | emulator status (start, end) |
 //! | `/world/truth` | `foxglove.PoseInFrame` | as `/truth` | truth sample |
 //! | `/world/estimate/<name>` | `foxglove.PoseInFrame` | as `/estimate/<name>` | estimate with a finite position |
-//! | `/scan` | `ycoo.Scan` | `publish_ns` | multi-target scan (its detections) |
-//! | `/truth_scan` | `ycoo.TruthScan` | publish time of the same seq's scan | truth scan (vehicles in view) |
-//! | `/tracks/<name>` | `ycoo.TrackList` | `publish_ns` | track list of tracker `<name>` |
+//! | `/scan` | `ycoo.Scan` | `publish_realtime_ns` | multi-target scan (its detections) |
+//! | `/truth_scan` | `ycoo.TruthScan` | that of the same seq's scan | truth scan (vehicles in view) |
+//! | `/tracks/<name>` | `ycoo.TrackList` | `publish_realtime_ns` | track list of tracker `<name>` |
 //! | `/world/scan` | `foxglove.PosesInFrame` | as `/scan` | scan (finite detections, heading 0) |
 //! | `/world/truth_scan` | `foxglove.PosesInFrame` | as `/truth_scan` | truth scan |
 //! | `/world/tracks/<name>` | `foxglove.PosesInFrame` | as `/tracks/<name>` | track list |
 //!
-//! The first four and `/world/truth` exist from the start ([`fixed`]); the others appear with
-//! their first message (a single-target recording has no scan channels, a multi-target one has
-//! empty `/radar` and `/truth`).
+//! `/radar`, `/truth`, `/emulator/status` and `/world/truth` exist from the start ([`fixed`]);
+//! the others appear with their first message (a single-target recording has no scan channels, a
+//! multi-target one has empty `/radar` and `/truth`).
 //!
 //! Adding a channel is one function here returning a [`ChannelSpec`] (for a
 //! [`crate::records::Record`] type: `ChannelSpec::json::<T>(topic)`), one record type in
@@ -27,7 +31,9 @@
 use std::sync::Arc;
 
 use crate::multi::{RecordedScan, RecordedTrackList, RecordedTruthScan};
-use crate::records::{Record, RecordedEstimate, RecordedRadar, RecordedStatus, RecordedTruth};
+use crate::records::{
+    Record, RecordedEstimate, RecordedEstimateError, RecordedRadar, RecordedStatus, RecordedTruth,
+};
 
 /// The frame every pose is in (the 3D panel's display frame).
 pub use crate::records::FRAME_ID;
@@ -41,6 +47,8 @@ pub const TRUTH_TOPIC: &str = "/truth";
 pub const STATUS_TOPIC: &str = "/emulator/status";
 /// `/estimate/<name>`.
 pub const ESTIMATE_TOPIC_PREFIX: &str = "/estimate/";
+/// `/error/<name>`.
+pub const ERROR_TOPIC_PREFIX: &str = "/error/";
 pub const TRUTH_POSE_TOPIC: &str = "/world/truth";
 /// `/world/estimate/<name>`.
 pub const ESTIMATE_POSE_TOPIC_PREFIX: &str = "/world/estimate/";
@@ -121,6 +129,11 @@ pub fn estimate(name: &str) -> ChannelSpec {
     ChannelSpec::json::<RecordedEstimate>(&format!("{ESTIMATE_TOPIC_PREFIX}{name}"))
 }
 
+/// The error channel of estimator `name`.
+pub fn estimate_error(name: &str) -> ChannelSpec {
+    ChannelSpec::json::<RecordedEstimateError>(&format!("{ERROR_TOPIC_PREFIX}{name}"))
+}
+
 /// The pose channel of estimator `name`.
 pub fn estimate_pose(name: &str) -> ChannelSpec {
     ChannelSpec::pose(&format!("{ESTIMATE_POSE_TOPIC_PREFIX}{name}"))
@@ -166,7 +179,11 @@ mod tests {
     fn every_schema_is_json_with_the_schema_name_as_title() {
         for spec in fixed()
             .into_iter()
-            .chain([estimate("ycoo"), estimate_pose("ycoo")])
+            .chain([
+                estimate("ycoo"),
+                estimate_pose("ycoo"),
+                estimate_error("ycoo"),
+            ])
             .chain([scan(), truth_scan(), tracks("imm"), scan_poses()])
             .chain([truth_scan_poses(), tracks_poses("imm")])
         {

@@ -18,7 +18,7 @@
 //! | `live` | the Foxglove WebSocket sink (feature `live`) |
 //! | [`stats`] | received / missing / dropped counters of the subscriber loop |
 //! | [`taps`] | the subscriptions to the scan, truth-scan and track-list slice services |
-//! | [`read`] | bounded streaming readers: `read_radar_mcap`, `read_run_mcap`, estimates, truth, scans, track lists, metadata |
+//! | [`read`] | bounded streaming readers: `read_radar_mcap`, `read_run_mcap`, estimates, truth, scans, track lists, metadata, channels, the salvaging reader of the plot |
 //!
 //! The `recorder-export` binary (`src/bin/export.rs`) writes a recording's radar samples or an
 //! estimator's estimates as CSV at full precision.
@@ -36,13 +36,14 @@ pub mod writer;
 
 pub use multi::{RecordedScan, RecordedTrackList, RecordedTruthScan};
 pub use read::{
-    has_mcap_magic, read_estimates_mcap, read_radar_mcap, read_recorder_metadata, read_run_mcap,
-    read_scans_mcap, read_status_mcap, read_track_lists_mcap, read_truth_mcap,
-    read_truth_scans_mcap, ReadError, RecordedRun,
+    has_mcap_magic, read_channels_mcap, read_estimates_mcap, read_radar_mcap,
+    read_recorder_metadata, read_run_mcap, read_salvaged_mcap, read_scans_mcap, read_status_mcap,
+    read_track_lists_mcap, read_truth_mcap, read_truth_scans_mcap, ReadError, RecordedChannel,
+    RecordedRun, SalvagedRun,
 };
 pub use records::{
-    RecordedAnswerTimes, RecordedEstimate, RecordedPoint, RecordedPose, RecordedPublishStamp,
-    RecordedRadar, RecordedState, RecordedStatus, RecordedTruth,
+    RecordedAnswerTimes, RecordedEstimate, RecordedEstimateError, RecordedPoint, RecordedPose,
+    RecordedPublishStamp, RecordedRadar, RecordedState, RecordedStatus, RecordedTruth,
 };
 
 /// Why recording failed.

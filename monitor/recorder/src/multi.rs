@@ -1,9 +1,9 @@
 //! The JSON messages of a multi-target recording (`sensor-emulator --scene`, `tracker-run`): one
 //! scan with its detections (`/scan`), the vehicles in view (`/truth_scan`) and each tracker's
 //! track list (`/tracks/<name>`), plus `foxglove.PosesInFrame` for their positions. Written and
-//! read back like [`crate::records`] (same conventions: metres, radians, CLOCK_MONOTONIC `*_ns`;
-//! a non-finite float is `null` in JSON and NaN when read back). A header's `overflow` counts the
-//! elements its slice could not carry; the recorder also cuts a slice longer than
+//! read back like [`crate::records`] (same conventions: metres, radians, CLOCK_MONOTONIC `*_ns`,
+//! CLOCK_REALTIME log times; a non-finite float is `null` in JSON and NaN when read back). A
+//! header's `overflow` counts the elements its slice could not carry; the recorder also cuts a slice longer than
 //! `pipeline_ipc::slices::MAX_SLICE_LEN` and adds the cut to `overflow`.
 
 use schemars::JsonSchema;
@@ -50,6 +50,10 @@ pub struct RecordedScan {
 
 impl Record for RecordedScan {
     const SCHEMA_NAME: &'static str = "ycoo.Scan";
+
+    fn monotonic_ns(&self) -> u64 {
+        self.stamp.publish_ns
+    }
 }
 
 impl RecordedScan {
@@ -98,8 +102,9 @@ pub struct RecordedTruthScan {
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub t_sim_s: f64,
-    /// Publish time of the scan with the same seq [ns] (the message's log time); null if the
-    /// recorder did not see that scan (the log time is then `recorded_ns`).
+    /// Publish time of the scan with the same seq [ns] (the message's log time is that scan's);
+    /// null if the recorder did not see that scan (the log time is then `recorded_ns` on the
+    /// realtime clock).
     pub scan_publish_ns: Option<u64>,
     /// Vehicles in view that the slice did not carry.
     pub overflow: u64,
@@ -112,6 +117,10 @@ pub struct RecordedTruthScan {
 
 impl Record for RecordedTruthScan {
     const SCHEMA_NAME: &'static str = "ycoo.TruthScan";
+
+    fn monotonic_ns(&self) -> u64 {
+        self.scan_publish_ns.unwrap_or(self.recorded_ns)
+    }
 }
 
 impl RecordedTruthScan {
@@ -185,6 +194,10 @@ pub struct RecordedTrackList {
 
 impl Record for RecordedTrackList {
     const SCHEMA_NAME: &'static str = "ycoo.TrackList";
+
+    fn monotonic_ns(&self) -> u64 {
+        self.times.publish_ns
+    }
 }
 
 impl RecordedTrackList {

@@ -12,8 +12,11 @@
 //! proportion to a length field. The CRCs the file carries (chunks, data section; a CRC of 0 means
 //! none) are checked, so a corrupted recording is refused rather than replayed with other values.
 //!
-//! Messages are returned in publish order (log time, stable for equal times), whatever order the
-//! file holds them in. A message on a wanted topic that does not parse is an error naming the file,
+//! Messages are returned in publish order (their CLOCK_MONOTONIC stamp,
+//! [`crate::records::Record::monotonic_ns`], stable for equal times), whatever order the file holds
+//! them in. The log time (CLOCK_REALTIME) is not used for ordering: a step of the realtime clock
+//! during a run would reorder by it, and recordings made before the log time was realtime had the
+//! monotonic stamp there, so both kinds read the same. A message on a wanted topic that does not parse is an error naming the file,
 //! the message's index in the file (0-based, in file order), its MCAP sequence number and topic;
 //! other topics are skipped unparsed.
 
@@ -89,7 +92,6 @@ struct RawMessage<'a> {
     index: u64,
     topic: &'a str,
     sequence: u32,
-    log_time: u64,
     data: &'a [u8],
 }
 
@@ -97,6 +99,16 @@ struct RawMessage<'a> {
 enum Visit<'a> {
     Message(RawMessage<'a>),
     Metadata(mcap::records::Metadata),
+    Schema {
+        id: u16,
+        name: String,
+        data: &'a [u8],
+    },
+    Channel {
+        id: u16,
+        topic: &'a str,
+        schema_id: u16,
+    },
 }
 
 /// Streams every message (with its topic) and metadata record of `path` to `on`, bounded as the
@@ -161,7 +173,23 @@ fn visit(
                     if !topics.contains_key(&ch.id) && topics.len() >= MAX_CHANNELS {
                         return Err(limit(index, format!("more than {MAX_CHANNELS} channels")));
                     }
+                    on(Visit::Channel {
+                        id: ch.id,
+                        topic: &ch.topic,
+                        schema_id: ch.schema_id,
+                    })?;
                     topics.insert(ch.id, ch.topic);
+                }
+                op::SCHEMA => {
+                    if let mcap::records::Record::Schema { header, data } =
+                        mcap::parse_record(opcode, data).map_err(|e| mcap_err(index, e))?
+                    {
+                        on(Visit::Schema {
+                            id: header.id,
+                            name: header.name,
+                            data: &data,
+                        })?;
+                    }
                 }
                 op::MESSAGE => {
                     let mcap::records::Record::Message { header, data } =
@@ -191,7 +219,6 @@ fn visit(
                         index,
                         topic,
                         sequence: header.sequence,
-                        log_time: header.log_time,
                         data: &data,
                     }))?;
                     index += 1;
@@ -234,11 +261,11 @@ impl<T> Kept<T> {
             schema: T::SCHEMA_NAME,
             source,
         })?;
-        self.items.push((m.log_time, value));
+        self.items.push((value.monotonic_ns(), value));
         Ok(())
     }
 
-    /// The values in publish order (log time, stable).
+    /// The values in publish order (monotonic stamp, stable).
     fn sorted(mut self) -> Vec<T> {
         self.items.sort_by_key(|(t, _)| *t);
         self.items.into_iter().map(|(_, v)| v).collect()
@@ -387,6 +414,151 @@ pub fn read_recorder_metadata(
         Ok(())
     })?;
     Ok(found)
+}
+
+/// One channel of a recording: its topic and its schema (name and text).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordedChannel {
+    pub topic: String,
+    pub schema_name: String,
+    pub schema: Vec<u8>,
+    /// Messages the file holds on it (those read, for a file that ends early).
+    pub messages: u64,
+}
+
+/// Most bytes of schema text [`read_channels_mcap`] keeps.
+pub const MAX_SCHEMA_BYTES: usize = 64 << 20;
+
+/// The channels (topic, schema, message count) a recording defines, with or without messages,
+/// sorted by topic.
+pub fn read_channels_mcap(path: impl AsRef<Path>) -> Result<Vec<RecordedChannel>, ReadError> {
+    let path = path.as_ref();
+    let mut channels = Channels::default();
+    visit(path, |v| channels.see(path, &v))?;
+    Ok(channels.list())
+}
+
+/// The channels seen so far (schemas by id, topics by channel id).
+#[derive(Default)]
+struct Channels {
+    schemas: HashMap<u16, (String, Vec<u8>)>,
+    schema_bytes: usize,
+    topics: BTreeMap<u16, (String, u16)>,
+    messages: HashMap<String, u64>,
+}
+
+impl Channels {
+    fn see(&mut self, path: &Path, v: &Visit<'_>) -> Result<(), ReadError> {
+        match v {
+            Visit::Schema { id, name, data } if !self.schemas.contains_key(id) => {
+                self.schema_bytes += data.len() + name.len();
+                if self.schema_bytes > MAX_SCHEMA_BYTES || self.schemas.len() >= MAX_CHANNELS {
+                    return Err(ReadError::Limit {
+                        path: path.to_path_buf(),
+                        index: 0,
+                        what: format!(
+                            "more than {MAX_CHANNELS} schemas or {MAX_SCHEMA_BYTES} bytes of them"
+                        ),
+                    });
+                }
+                self.schemas.insert(*id, (name.clone(), data.to_vec()));
+            }
+            Visit::Channel {
+                id,
+                topic,
+                schema_id,
+            } => {
+                self.topics.insert(*id, (topic.to_string(), *schema_id));
+            }
+            Visit::Message(m) => match self.messages.get_mut(m.topic) {
+                Some(n) => *n += 1,
+                None => {
+                    self.messages.insert(m.topic.to_string(), 1);
+                }
+            },
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn list(self) -> Vec<RecordedChannel> {
+        let mut out: Vec<RecordedChannel> = self
+            .topics
+            .into_values()
+            .map(|(topic, schema_id)| {
+                let (schema_name, schema) =
+                    self.schemas.get(&schema_id).cloned().unwrap_or_default();
+                let messages = self.messages.get(&topic).copied().unwrap_or(0);
+                RecordedChannel {
+                    topic,
+                    schema_name,
+                    schema,
+                    messages,
+                }
+            })
+            .collect();
+        out.sort_by(|a, b| a.topic.cmp(&b.topic));
+        out.dedup_by(|a, b| a.topic == b.topic);
+        out
+    }
+}
+
+/// What a plot of a run needs, read in one pass that keeps what it read when the file ends early
+/// (see [`read_salvaged_mcap`]).
+#[derive(Debug, Default)]
+pub struct SalvagedRun {
+    pub truth: Vec<RecordedTruth>,
+    pub estimates: Vec<RecordedEstimate>,
+    pub truth_scans: Vec<RecordedTruthScan>,
+    pub track_lists: Vec<RecordedTrackList>,
+    pub channels: Vec<RecordedChannel>,
+    /// Why reading stopped before the end of the file (a truncated or damaged file); everything
+    /// read before that is kept.
+    pub stopped_early: Option<ReadError>,
+}
+
+/// Reads `/truth`, `/estimate/*`, `/truth_scan` and `/tracks/*` of `path` and its channels, in
+/// publish order, with the bounds of the module docs. A file that is cut short or damaged after
+/// its first message is not an error: what was read is returned, with the error in
+/// [`SalvagedRun::stopped_early`]. A file that cannot be opened, is not MCAP, fails before any
+/// message, holds a malformed message or goes past a limit is an error.
+pub fn read_salvaged_mcap(path: impl AsRef<Path>) -> Result<SalvagedRun, ReadError> {
+    let path = path.as_ref();
+    let mut truth = Kept::<RecordedTruth>::new();
+    let mut estimates = Kept::<RecordedEstimate>::new();
+    let mut truth_scans = Kept::<RecordedTruthScan>::new();
+    let mut track_lists = Kept::<RecordedTrackList>::new();
+    let mut channels = Channels::default();
+    let mut budget = Budget::default();
+    let result = visit(path, |v| {
+        channels.see(path, &v)?;
+        match v {
+            Visit::Message(m) if m.topic == TRUTH_TOPIC => truth.keep(path, &m, &mut budget),
+            Visit::Message(m) if m.topic.starts_with(ESTIMATE_TOPIC_PREFIX) => {
+                estimates.keep(path, &m, &mut budget)
+            }
+            Visit::Message(m) if m.topic == TRUTH_SCAN_TOPIC => {
+                truth_scans.keep(path, &m, &mut budget)
+            }
+            Visit::Message(m) if m.topic.starts_with(TRACKS_TOPIC_PREFIX) => {
+                track_lists.keep(path, &m, &mut budget)
+            }
+            _ => Ok(()),
+        }
+    });
+    let stopped_early = match result {
+        Ok(()) => None,
+        Err(e @ ReadError::Mcap { messages, .. }) if messages > 0 => Some(e),
+        Err(e) => return Err(e),
+    };
+    Ok(SalvagedRun {
+        truth: truth.sorted(),
+        estimates: estimates.sorted(),
+        truth_scans: truth_scans.sorted(),
+        track_lists: track_lists.sorted(),
+        channels: channels.list(),
+        stopped_early,
+    })
 }
 
 /// Whether the file at `path` starts with the MCAP magic bytes (`\x89MCAP0\r\n`); `false` for a

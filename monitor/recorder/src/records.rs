@@ -5,7 +5,9 @@
 //! Conventions are the wire's (`shared_types::payload`): `*_ns` CLOCK_MONOTONIC nanoseconds,
 //! `t_sim_s` simulated seconds, metres, radians (plus `psi_deg` for plotting). JSON has no NaN:
 //! a non-finite float (a dropout's position, a missing variance) is written as `null` and read
-//! back as NaN. `recorded_ns` is when the recorder took the sample from shared memory.
+//! back as NaN. `recorded_ns` is when the recorder took the sample from shared memory. A message's
+//! MCAP log time is CLOCK_REALTIME (see [`crate::writer`]); the readers order messages by their
+//! monotonic stamp ([`Record::monotonic_ns`]), which a step of the realtime clock cannot reorder.
 
 /// The Foxglove frame every position is in.
 pub const FRAME_ID: &str = "world";
@@ -23,6 +25,10 @@ pub trait Record: Serialize + DeserializeOwned + JsonSchema {
     /// Schema name, e.g. `ycoo.RadarSample` (the wire's type name without the ABI version: the
     /// JSON form is versioned by its fields, unknown fields are ignored when reading).
     const SCHEMA_NAME: &'static str;
+
+    /// The message's CLOCK_MONOTONIC time [ns]: its publish time (for a truth or truth scan, its
+    /// radar sample's or scan's; for a status, its receipt), the order the readers return.
+    fn monotonic_ns(&self) -> u64;
 }
 
 /// Non-finite floats as `null` (JSON has no NaN), `null` read back as NaN.
@@ -160,9 +166,10 @@ impl RecordedState {
 /// When and where the emulator published a radar sample or a scan, listed flat in the message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct RecordedPublishStamp {
-    /// CLOCK_MONOTONIC just before the emulator published it [ns] (the message's log time).
+    /// CLOCK_MONOTONIC just before the emulator published it [ns].
     pub publish_ns: u64,
-    /// CLOCK_REALTIME at the same instant [ns since the Unix epoch] (0 in older recordings).
+    /// CLOCK_REALTIME at the same instant [ns since the Unix epoch] (0 in older recordings): the
+    /// message's log time.
     #[serde(default)]
     pub publish_realtime_ns: u64,
     /// The emulator's host id (0 in older recordings: unknown).
@@ -202,6 +209,10 @@ pub struct RecordedRadar {
 
 impl Record for RecordedRadar {
     const SCHEMA_NAME: &'static str = "ycoo.RadarSample";
+
+    fn monotonic_ns(&self) -> u64 {
+        self.stamp.publish_ns
+    }
 }
 
 impl RecordedRadar {
@@ -252,8 +263,9 @@ pub struct RecordedTruth {
     /// Simulated time [s].
     pub t_sim_s: f64,
     /// Publish time of the radar sample with the same seq [ns] (the emulator publishes the truth
-    /// right after it; the truth payload has no time of its own): the message's log time. Null if
-    /// the recorder did not see that radar sample (the log time is then `recorded_ns`).
+    /// right after it; the truth payload has no time of its own; the message's log time is that
+    /// sample's). Null if the recorder did not see that radar sample (the log time is then
+    /// `recorded_ns` on the realtime clock).
     pub radar_publish_ns: Option<u64>,
     /// The true state.
     #[serde(flatten)]
@@ -265,6 +277,10 @@ pub struct RecordedTruth {
 
 impl Record for RecordedTruth {
     const SCHEMA_NAME: &'static str = "ycoo.TruthSample";
+
+    fn monotonic_ns(&self) -> u64 {
+        self.radar_publish_ns.unwrap_or(self.recorded_ns)
+    }
 }
 
 impl RecordedTruth {
@@ -302,9 +318,9 @@ pub struct RecordedAnswerTimes {
     pub radar_host_id: u64,
     /// When the answering process took the input [ns].
     pub receive_ns: u64,
-    /// When it published the answer [ns] (the message's log time).
+    /// When it published the answer [ns].
     pub publish_ns: u64,
-    /// CLOCK_REALTIME at the same instant [ns] (0 in older recordings).
+    /// CLOCK_REALTIME at the same instant [ns] (0 in older recordings): the message's log time.
     #[serde(default)]
     pub publish_realtime_ns: u64,
     /// The answering process's host id (0: unknown).
@@ -368,6 +384,10 @@ pub struct RecordedEstimate {
 
 impl Record for RecordedEstimate {
     const SCHEMA_NAME: &'static str = "ycoo.Estimate";
+
+    fn monotonic_ns(&self) -> u64 {
+        self.times.publish_ns
+    }
 }
 
 impl RecordedEstimate {
@@ -393,6 +413,86 @@ impl RecordedEstimate {
             recorded_ns,
         }
     }
+}
+
+/// One estimate against the truth of its seq, and how long it took (channel `/error/<name>`,
+/// written by the recorder for the plots; one per estimate whose truth the recorder saw).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[schemars(title = "ycoo.EstimateError")]
+pub struct RecordedEstimateError {
+    /// The radar seq the estimate answers.
+    pub seq: u64,
+    /// Estimator instance name.
+    pub name: String,
+    /// Simulated time [s].
+    pub t_sim_s: f64,
+    /// Distance between the estimated and the true position [m]; null if either is not finite.
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub position_error_m: f64,
+    /// Estimated minus true heading, wrapped to [-180, 180) [deg].
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub heading_error_deg: f64,
+    /// Estimated minus true speed [m/s].
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub speed_error_mps: f64,
+    /// Radar publish to estimate publish [us] (CLOCK_MONOTONIC on one host, CLOCK_REALTIME
+    /// between two).
+    #[serde(with = "nan_as_null")]
+    #[schemars(with = "Option<f64>")]
+    pub latency_us: f64,
+    /// Thread CPU time of the estimator step [us].
+    pub compute_us: f64,
+    /// The estimate's CLOCK_MONOTONIC publish time [ns].
+    pub publish_ns: u64,
+}
+
+impl Record for RecordedEstimateError {
+    const SCHEMA_NAME: &'static str = "ycoo.EstimateError";
+
+    fn monotonic_ns(&self) -> u64 {
+        self.publish_ns
+    }
+}
+
+impl RecordedEstimateError {
+    /// The estimate's latency and compute time; the errors NaN until [`Self::pair`].
+    pub fn unpaired(e: &RecordedEstimate) -> Self {
+        let t = &e.times;
+        let one_host = t.host_id == 0 || t.radar_host_id == 0 || t.host_id == t.radar_host_id;
+        let latency_ns = if one_host {
+            t.publish_ns as f64 - t.radar_publish_ns as f64
+        } else if t.publish_realtime_ns != 0 && t.radar_publish_realtime_ns != 0 {
+            t.publish_realtime_ns as f64 - t.radar_publish_realtime_ns as f64
+        } else {
+            f64::NAN
+        };
+        Self {
+            seq: e.seq,
+            name: e.name.clone(),
+            t_sim_s: e.t_sim_s,
+            position_error_m: f64::NAN,
+            heading_error_deg: f64::NAN,
+            speed_error_mps: f64::NAN,
+            latency_us: latency_ns / 1e3,
+            compute_us: e.compute_ns as f64 / 1e3,
+            publish_ns: t.publish_ns,
+        }
+    }
+
+    /// Fills in the errors of `estimate` against `truth` (both x_m, y_m, v_mps, psi_rad).
+    pub fn pair(&mut self, estimate: [f64; 4], truth: [f64; 4]) {
+        self.position_error_m = (estimate[0] - truth[0]).hypot(estimate[1] - truth[1]);
+        self.speed_error_mps = estimate[2] - truth[2];
+        self.heading_error_deg = wrap_deg((estimate[3] - truth[3]).to_degrees());
+    }
+}
+
+/// An angle in degrees wrapped to [-180, 180) (NaN stays NaN).
+pub fn wrap_deg(deg: f64) -> f64 {
+    (deg + 180.0).rem_euclid(360.0) - 180.0
 }
 
 /// The emulator's status at its start and end (channel `/emulator/status`).
@@ -424,13 +524,17 @@ pub struct RecordedStatus {
     /// The emulator's host id (0: unknown).
     #[serde(default)]
     pub host_id: u64,
-    /// CLOCK_MONOTONIC when the recorder took it [ns] (the message's log time: the status
-    /// payload has no time of its own).
+    /// CLOCK_MONOTONIC when the recorder took it [ns] (the status payload has no time of its
+    /// own: the message's log time is this, mapped to CLOCK_REALTIME).
     pub recorded_ns: u64,
 }
 
 impl Record for RecordedStatus {
     const SCHEMA_NAME: &'static str = "ycoo.EmulatorStatus";
+
+    fn monotonic_ns(&self) -> u64 {
+        self.recorded_ns
+    }
 }
 
 impl RecordedStatus {

@@ -3,6 +3,15 @@
 //! that decouples it from the subscriber loop, so encoding, compression and disk never delay the
 //! intake.
 //!
+//! Time stamps: every message's MCAP log time and publish time, and the `timestamp` of every
+//! Foxglove pose, are CLOCK_REALTIME nanoseconds (so a recording opens in Foxglove at the date and
+//! time of the run): the payload's `publish_realtime_ns` where it has one (radar samples, scans,
+//! estimates, track lists; a truth sample or truth scan takes its radar sample's or scan's), else
+//! its CLOCK_MONOTONIC stamp mapped to CLOCK_REALTIME with one offset measured when the writer
+//! was created ([`ClockMap`]): the emulator's status (stamped with its receipt), a truth whose
+//! radar sample never came, a payload of an older peer whose realtime stamp is 0. The monotonic
+//! stamps stay in the messages (`publish_ns`, `recorded_ns`, ...): the readers order by them.
+//!
 //! The multi-target samples (scans, truth scans, track lists) carry their elements copied out of
 //! shared memory in a [`Slice`], which counts them against the intake's element budget until the
 //! writer has written them (so the channel's memory is bounded in elements, not only in samples).
@@ -11,6 +20,7 @@ use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
+use pipeline_rt::clock::{monotonic_ns, realtime_ns};
 use serde::Serialize;
 use shared_types::payload::{
     decode_name, Detection, EmulatorStatus, Estimate, RadarSample, ScanHeader, TrackEntry,
@@ -19,7 +29,10 @@ use shared_types::payload::{
 
 use crate::channels::{self, ChannelSpec};
 use crate::multi::{PosesInFrame, RecordedScan, RecordedTrackList, RecordedTruthScan};
-use crate::records::{PoseInFrame, RecordedEstimate, RecordedRadar, RecordedStatus, RecordedTruth};
+use crate::records::{
+    PoseInFrame, RecordedEstimate, RecordedEstimateError, RecordedRadar, RecordedStatus,
+    RecordedTruth,
+};
 use crate::sink::{Message, Sink};
 use crate::RecorderError;
 
@@ -144,17 +157,62 @@ const SCAN_TIMES: usize = 256;
 /// Truth scans held until their scan arrives (as [`PENDING_TRUTH`]).
 const PENDING_TRUTH_SCANS: usize = 16;
 
-/// The publish times of the latest seqs of a stream (a ring), to time-stamp what the emulator
-/// publishes right after it with the same seq.
+/// CLOCK_MONOTONIC to CLOCK_REALTIME: one offset, measured once (a later step of the realtime
+/// clock, e.g. by NTP, is not followed: the mapped times stay as evenly spaced as the monotonic
+/// ones).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ClockMap {
+    /// CLOCK_REALTIME minus CLOCK_MONOTONIC [ns].
+    pub realtime_minus_monotonic_ns: i64,
+}
+
+impl ClockMap {
+    /// The offset now: the realtime reading between the two closest of a few monotonic pairs.
+    pub fn measure() -> Self {
+        let mut best: Option<(u64, i64)> = None;
+        for _ in 0..5 {
+            let a = monotonic_ns();
+            let r = realtime_ns();
+            let b = monotonic_ns();
+            let width = b.saturating_sub(a);
+            let mid = a / 2 + b / 2 + (a % 2 + b % 2) / 2;
+            let offset = i64::try_from(i128::from(r) - i128::from(mid)).unwrap_or(0);
+            if best.is_none_or(|(w, _)| width < w) {
+                best = Some((width, offset));
+            }
+        }
+        Self {
+            realtime_minus_monotonic_ns: best.map_or(0, |(_, o)| o),
+        }
+    }
+
+    /// `monotonic_ns` on the realtime clock (saturating at 0 and `u64::MAX`).
+    pub fn to_realtime(&self, monotonic_ns: u64) -> u64 {
+        let t = i128::from(monotonic_ns) + i128::from(self.realtime_minus_monotonic_ns);
+        t.clamp(0, i128::from(u64::MAX)) as u64
+    }
+
+    /// The log time of a payload: its realtime stamp, or (0: none) its monotonic one mapped.
+    pub fn log_time(&self, realtime_ns: u64, monotonic_ns: u64) -> u64 {
+        if realtime_ns != 0 {
+            realtime_ns
+        } else {
+            self.to_realtime(monotonic_ns)
+        }
+    }
+}
+
+/// The publish times (monotonic, and the log time) of the latest seqs of a stream (a ring), to
+/// time-stamp what the emulator publishes right after it with the same seq.
 struct PublishTimes {
-    ring: Vec<(u64, u64)>,
+    ring: Vec<(u64, u64, u64)>,
     last_seq: Option<u64>,
 }
 
 impl PublishTimes {
     fn new(len: usize) -> Self {
         Self {
-            ring: vec![(u64::MAX, 0); len],
+            ring: vec![(u64::MAX, 0, 0); len],
             last_seq: None,
         }
     }
@@ -163,15 +221,16 @@ impl PublishTimes {
         (seq % self.ring.len() as u64) as usize
     }
 
-    fn record(&mut self, seq: u64, publish_ns: u64) {
+    fn record(&mut self, seq: u64, publish_ns: u64, log_time_ns: u64) {
         let i = self.slot(seq);
-        self.ring[i] = (seq, publish_ns);
+        self.ring[i] = (seq, publish_ns, log_time_ns);
         self.last_seq = Some(self.last_seq.map_or(seq, |l| l.max(seq)));
     }
 
-    fn get(&self, seq: u64) -> Option<u64> {
-        let (s, ns) = self.ring[self.slot(seq)];
-        (s == seq).then_some(ns)
+    /// The monotonic publish time and the log time of `seq`, if still known.
+    fn get(&self, seq: u64) -> Option<(u64, u64)> {
+        let (s, ns, log) = self.ring[self.slot(seq)];
+        (s == seq).then_some((ns, log))
     }
 
     /// A follower of `seq` that should wait for its leader: newer than any leader seen, and no
@@ -195,9 +254,54 @@ struct EstimatorChannels {
     pose: usize,
 }
 
+/// The true pose of the latest radar seqs (a ring), to compute each estimate's error.
+struct TruthPoses {
+    ring: Vec<(u64, [f64; 4])>,
+    last_seq: Option<u64>,
+}
+
+impl TruthPoses {
+    fn new(len: usize) -> Self {
+        Self {
+            ring: vec![(u64::MAX, [f64::NAN; 4]); len],
+            last_seq: None,
+        }
+    }
+
+    fn slot(&self, seq: u64) -> usize {
+        (seq % self.ring.len() as u64) as usize
+    }
+
+    /// `pose` is x_m, y_m, v_mps, psi_rad.
+    fn record(&mut self, seq: u64, pose: [f64; 4]) {
+        let i = self.slot(seq);
+        self.ring[i] = (seq, pose);
+        self.last_seq = Some(self.last_seq.map_or(seq, |l| l.max(seq)));
+    }
+
+    fn get(&self, seq: u64) -> Option<[f64; 4]> {
+        let (s, p) = self.ring[self.slot(seq)];
+        (s == seq).then_some(p)
+    }
+}
+
+/// An estimate's error message waiting for the truth of its seq.
+struct PendingError {
+    name: [u8; NAME_LEN],
+    log_time_ns: u64,
+    /// The estimate's x_m, y_m, v_mps, psi_rad.
+    pose: [f64; 4],
+    rec: RecordedEstimateError,
+}
+
+/// Estimate errors held until their truth arrives (an estimate can reach the recorder before the
+/// truth of its seq).
+const PENDING_ERRORS: usize = 1024;
+
 /// Encodes samples and fans them out to the sinks.
 pub struct Writer {
     sinks: Vec<Box<dyn Sink>>,
+    clock: ClockMap,
     channels: Vec<Channel>,
     by_topic: HashMap<String, usize>,
     estimators: HashMap<[u8; NAME_LEN], EstimatorChannels>,
@@ -207,6 +311,10 @@ pub struct Writer {
     scan_times: PublishTimes,
     /// Built without the scan's publish time, filled in when it is written.
     pending_truth_scans: VecDeque<RecordedTruthScan>,
+    truth_poses: TruthPoses,
+    pending_errors: VecDeque<PendingError>,
+    /// The `/error/<name>` channel of each estimator, created with its first error message.
+    errors: HashMap<[u8; NAME_LEN], usize>,
     buf: Vec<u8>,
 }
 
@@ -223,10 +331,17 @@ impl Written {
 }
 
 impl Writer {
-    /// A writer to `sinks` with the fixed channels already created.
+    /// A writer to `sinks` with the fixed channels already created, its clock offset measured
+    /// now.
     pub fn new(sinks: Vec<Box<dyn Sink>>) -> Result<Self, RecorderError> {
+        Self::with_clock(sinks, ClockMap::measure())
+    }
+
+    /// As [`Writer::new`] with a given monotonic-to-realtime offset.
+    pub fn with_clock(sinks: Vec<Box<dyn Sink>>, clock: ClockMap) -> Result<Self, RecorderError> {
         let mut w = Self {
             sinks,
+            clock,
             channels: Vec::new(),
             by_topic: HashMap::new(),
             estimators: HashMap::new(),
@@ -235,12 +350,20 @@ impl Writer {
             pending_truth: VecDeque::new(),
             scan_times: PublishTimes::new(SCAN_TIMES),
             pending_truth_scans: VecDeque::new(),
+            truth_poses: TruthPoses::new(RADAR_TIMES),
+            pending_errors: VecDeque::new(),
+            errors: HashMap::new(),
             buf: Vec::with_capacity(1024),
         };
         for spec in channels::fixed() {
             w.channel(spec)?;
         }
         Ok(w)
+    }
+
+    /// The monotonic-to-realtime offset of the messages without a realtime stamp.
+    pub fn clock(&self) -> ClockMap {
+        self.clock
     }
 
     /// The index of the channel of `spec`'s topic, created in every sink on first use.
@@ -338,8 +461,10 @@ impl Writer {
         detections: &Slice<Detection>,
         recorded_ns: u64,
     ) -> Result<(), RecorderError> {
-        self.scan_times.record(header.seq, header.publish_ns);
-        let t = header.publish_ns;
+        let t = self
+            .clock
+            .log_time(header.publish_realtime_ns, header.publish_ns);
+        self.scan_times.record(header.seq, header.publish_ns, t);
         let ch = self.channel(channels::scan())?;
         let rec =
             RecordedScan::from_wire(header, detections.items(), detections.cut(), recorded_ns);
@@ -362,8 +487,9 @@ impl Writer {
     /// Writes a truth scan, time-stamped with its scan's publish time when known (else with its
     /// receipt time).
     fn write_truth_scan(&mut self, mut rec: RecordedTruthScan) -> Result<(), RecorderError> {
-        rec.scan_publish_ns = self.scan_times.get(rec.seq);
-        let t = rec.scan_publish_ns.unwrap_or(rec.recorded_ns);
+        let scan = self.scan_times.get(rec.seq);
+        rec.scan_publish_ns = scan.map(|(ns, _)| ns);
+        let t = scan.map_or_else(|| self.clock.to_realtime(rec.recorded_ns), |(_, log)| log);
         let ch = self.channel(channels::truth_scan())?;
         self.log(ch, t, t, &rec)?;
         let poses = PosesInFrame::planar(
@@ -394,7 +520,9 @@ impl Writer {
                 c
             }
         };
-        let t = header.times.publish_ns;
+        let t = self
+            .clock
+            .log_time(header.times.publish_realtime_ns, header.times.publish_ns);
         let rec = RecordedTrackList::from_wire(
             header,
             name.to_string(),
@@ -419,10 +547,13 @@ impl Writer {
                 sample,
                 recorded_ns,
             } => {
-                self.radar_times.record(sample.seq, sample.publish_ns);
+                let t = self
+                    .clock
+                    .log_time(sample.publish_realtime_ns, sample.publish_ns);
+                self.radar_times.record(sample.seq, sample.publish_ns, t);
                 let ch = self.fixed(channels::RADAR_TOPIC);
                 let rec = RecordedRadar::from_wire(&sample, recorded_ns);
-                self.log(ch, sample.publish_ns, sample.publish_ns, &rec)?;
+                self.log(ch, t, t, &rec)?;
                 // Truth held for this radar sample (or one that never came) goes out now.
                 while let Some(&(truth, recorded_ns)) = self.pending_truth.front() {
                     if truth.seq > sample.seq {
@@ -451,61 +582,111 @@ impl Writer {
             Sample::Estimate {
                 sample,
                 recorded_ns,
-            } => {
-                let chans = match self.estimators.get(&sample.name) {
-                    Some(c) => *c,
-                    None => {
-                        let name = decode_name(&sample.name);
-                        let c = EstimatorChannels {
-                            estimate: self.channel(channels::estimate(&name))?,
-                            pose: self.channel(channels::estimate_pose(&name))?,
-                        };
-                        self.estimators.insert(sample.name, c);
-                        c
-                    }
-                };
-                let t = sample.times.publish_ns;
-                let rec = RecordedEstimate::from_wire(&sample, recorded_ns);
-                self.log(chans.estimate, t, t, &rec)?;
-                if let Some(pose) = PoseInFrame::planar(
-                    t,
-                    rec.state.pose.position.x_m,
-                    rec.state.pose.position.y_m,
-                    rec.state.pose.psi_rad,
-                ) {
-                    self.log(chans.pose, t, t, &pose)?;
-                }
-                Ok(())
-            }
+            } => self.write_estimate(&sample, recorded_ns),
             Sample::Status {
                 sample,
                 recorded_ns,
             } => {
                 let ch = self.fixed(channels::STATUS_TOPIC);
                 let rec = RecordedStatus::from_wire(&sample, recorded_ns);
-                self.log(ch, recorded_ns, recorded_ns, &rec)
+                let t = self.clock.to_realtime(recorded_ns);
+                self.log(ch, t, t, &rec)
             }
             // The slice samples are written by `write`.
             Sample::Scan { .. } | Sample::TruthScan { .. } | Sample::Tracks { .. } => Ok(()),
         }
     }
 
+    /// Writes an estimate, its pose, and its error against the truth of its seq (now if the
+    /// truth is known, else once it arrives).
+    fn write_estimate(&mut self, sample: &Estimate, recorded_ns: u64) -> Result<(), RecorderError> {
+        let chans = match self.estimators.get(&sample.name) {
+            Some(c) => *c,
+            None => {
+                let name = decode_name(&sample.name);
+                let c = EstimatorChannels {
+                    estimate: self.channel(channels::estimate(&name))?,
+                    pose: self.channel(channels::estimate_pose(&name))?,
+                };
+                self.estimators.insert(sample.name, c);
+                c
+            }
+        };
+        let t = self
+            .clock
+            .log_time(sample.times.publish_realtime_ns, sample.times.publish_ns);
+        let rec = RecordedEstimate::from_wire(sample, recorded_ns);
+        self.log(chans.estimate, t, t, &rec)?;
+        let p = rec.state.pose;
+        if let Some(pose) = PoseInFrame::planar(t, p.position.x_m, p.position.y_m, p.psi_rad) {
+            self.log(chans.pose, t, t, &pose)?;
+        }
+        let pending = PendingError {
+            name: sample.name,
+            log_time_ns: t,
+            pose: [p.position.x_m, p.position.y_m, p.v_mps, p.psi_rad],
+            rec: RecordedEstimateError::unpaired(&rec),
+        };
+        if let Some(truth) = self.truth_poses.get(sample.seq) {
+            return self.write_error(pending, truth);
+        }
+        if self
+            .truth_poses
+            .last_seq
+            .is_none_or(|last| sample.seq > last)
+        {
+            if self.pending_errors.len() == PENDING_ERRORS {
+                // Its truth is overdue: it has no error message.
+                self.pending_errors.pop_front();
+            }
+            self.pending_errors.push_back(pending);
+        }
+        Ok(())
+    }
+
+    /// Writes an estimate's error against `truth` (x_m, y_m, v_mps, psi_rad).
+    fn write_error(&mut self, mut e: PendingError, truth: [f64; 4]) -> Result<(), RecorderError> {
+        e.rec.pair(e.pose, truth);
+        let ch = match self.errors.get(&e.name) {
+            Some(&c) => c,
+            None => {
+                let c = self.channel(channels::estimate_error(&e.rec.name))?;
+                self.errors.insert(e.name, c);
+                c
+            }
+        };
+        self.log(ch, e.log_time_ns, e.log_time_ns, &e.rec)
+    }
+
     /// Writes a truth sample (and its pose), time-stamped with its radar sample's publish time
-    /// when known, else with its receipt time.
+    /// when known, else with its receipt time; then the errors of the estimates that waited for
+    /// it.
     fn write_truth(&mut self, sample: &TruthSample, recorded_ns: u64) -> Result<(), RecorderError> {
-        let radar_ns = self.radar_times.get(sample.seq);
-        let time_ns = radar_ns.unwrap_or(recorded_ns);
-        let rec = RecordedTruth::from_wire(sample, radar_ns, recorded_ns);
+        let radar = self.radar_times.get(sample.seq);
+        let time_ns = radar.map_or_else(|| self.clock.to_realtime(recorded_ns), |(_, log)| log);
+        let rec = RecordedTruth::from_wire(sample, radar.map(|(ns, _)| ns), recorded_ns);
         let ch = self.fixed(channels::TRUTH_TOPIC);
         self.log(ch, time_ns, time_ns, &rec)?;
-        if let Some(pose) = PoseInFrame::planar(
-            time_ns,
-            rec.state.pose.position.x_m,
-            rec.state.pose.position.y_m,
-            rec.state.pose.psi_rad,
-        ) {
+        let p = rec.state.pose;
+        if let Some(pose) = PoseInFrame::planar(time_ns, p.position.x_m, p.position.y_m, p.psi_rad)
+        {
             let ch = self.fixed(channels::TRUTH_POSE_TOPIC);
             self.log(ch, time_ns, time_ns, &pose)?;
+        }
+        let truth = [p.position.x_m, p.position.y_m, p.v_mps, p.psi_rad];
+        self.truth_poses.record(sample.seq, truth);
+        if self.pending_errors.iter().any(|e| e.rec.seq <= sample.seq) {
+            let (ready, waiting): (VecDeque<_>, VecDeque<_>) =
+                std::mem::take(&mut self.pending_errors)
+                    .into_iter()
+                    .partition(|e| e.rec.seq <= sample.seq);
+            self.pending_errors = waiting;
+            for e in ready {
+                // An older seq whose truth never came has no error message.
+                if let Some(truth) = self.truth_poses.get(e.rec.seq) {
+                    self.write_error(e, truth)?;
+                }
+            }
         }
         Ok(())
     }

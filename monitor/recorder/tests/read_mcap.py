@@ -5,10 +5,14 @@ write) and prints what it found as one JSON object on stdout:
     {"library": "mcap 1.6.0",
      "channels": {TOPIC: {"schema_name", "schema_encoding", "message_encoding", "messages"}},
      "radar_seqs": [...], "estimate_seqs": {NAME: [...]},
-     "log_time_ordered": true, "json_errors": 0, "metadata": {NAME: {KEY: VALUE}}}
+     "log_time_ordered": true, "log_time_ordered_across_topics": true,
+     "first_log_time": NS, "last_log_time": NS, "pose_timestamps_are_log_times": true,
+     "json_errors": 0, "metadata": {NAME: {KEY: VALUE}}}
 
 Every message is decoded as JSON (json_errors counts failures); radar and estimate seqs are
-listed in the order the messages are stored. Usage: read_mcap.py FILE.mcap
+listed in the order the messages are stored. Log times are checked in the order the messages
+are stored, per topic and across all topics, and a Foxglove pose's `timestamp` against its log
+time. Usage: read_mcap.py FILE.mcap
 """
 
 import json
@@ -25,9 +29,18 @@ def main(path):
     json_errors = 0
     last_log_time = {}
     ordered = True
+    ordered_across = True
+    previous_any = None
+    first_log_time = None
+    pose_times_ok = True
     with open(path, "rb") as f:
         reader = make_reader(f)
-        for schema, channel, message in reader.iter_messages():
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if first_log_time is None:
+                first_log_time = message.log_time
+            if previous_any is not None and message.log_time < previous_any:
+                ordered_across = False
+            previous_any = message.log_time
             entry = channels.setdefault(
                 channel.topic,
                 {
@@ -48,6 +61,10 @@ def main(path):
             except ValueError:
                 json_errors += 1
                 continue
+            stamp = value.get("timestamp") if isinstance(value, dict) else None
+            if isinstance(stamp, dict):
+                if stamp["sec"] * 1_000_000_000 + stamp["nsec"] != message.log_time:
+                    pose_times_ok = False
             if channel.topic == "/radar":
                 radar_seqs.append(value["seq"])
             elif channel.topic.startswith("/estimate/"):
@@ -66,6 +83,10 @@ def main(path):
                 "radar_seqs": radar_seqs,
                 "estimate_seqs": estimate_seqs,
                 "log_time_ordered": ordered,
+                "log_time_ordered_across_topics": ordered_across,
+                "first_log_time": first_log_time,
+                "last_log_time": previous_any,
+                "pose_timestamps_are_log_times": pose_times_ok,
                 "json_errors": json_errors,
                 "metadata": metadata,
             }
