@@ -13,6 +13,7 @@
 //! | [`records`] | the JSON message types (written and read back; their JSON Schemas are derived) |
 //! | [`multi`] | the multi-target message types (scans, truth scans, track lists) |
 //! | [`channels`] | topics, schema names and schemas of the channels |
+//! | [`layout`] | the Foxglove layout of a run, from the channels it has |
 //! | [`writer`] | wire sample -> messages, fanned out to every sink |
 //! | [`sink`] | the MCAP file sink and the sink trait |
 //! | `live` | the Foxglove WebSocket sink (feature `live`) |
@@ -24,6 +25,7 @@
 //! estimator's estimates as CSV at full precision.
 
 pub mod channels;
+pub mod layout;
 #[cfg(feature = "live")]
 pub mod live;
 pub mod multi;

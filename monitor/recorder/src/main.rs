@@ -13,6 +13,11 @@
 //! counted too; both are printed at the end and written into the MCAP metadata record
 //! `ycoo.recorder`.
 //!
+//! Log times are CLOCK_REALTIME (the payloads' realtime stamps; see `recorder::writer`), and the
+//! file is written in log-time order (a reorder window; see `recorder::sink`). Beside the file
+//! the recorder writes a Foxglove layout for the channels this run has (`run.mcap` ->
+//! `run.layout.json`, `recorder::layout`); `recorder layout` builds one for any recording.
+//!
 //! The MCAP file appears whole (temporary file beside it, renamed at the end; see
 //! `recorder::sink`). SIGINT/SIGTERM (iceoryx2 swallows them; the latched
 //! `termination_requested()` is polled), `--duration-s` or `--until-finished` end the recording
@@ -28,6 +33,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Parser;
+use cli_support::atomic_file::AtomicFile;
 use cli_support::exit::BadInput;
 use crossbeam_channel::{bounded, Sender as ChanTx, TrySendError};
 use iceoryx2::prelude::ZeroCopySend;
@@ -45,11 +51,18 @@ use shared_types::{EmulatorStatus, Estimate, RadarSample, TruthSample};
 
 /// Records a pipeline run as MCAP and/or serves it live on a Foxglove WebSocket.
 #[derive(Parser, Debug)]
-#[command(name = "recorder", version)]
+#[command(
+    name = "recorder",
+    version,
+    subcommand_negates_reqs = true,
+    args_conflicts_with_subcommands = true
+)]
 struct Args {
+    #[command(subcommand)]
+    command: Option<Command>,
     /// Run id of the pipeline to record.
-    #[arg(long)]
-    run_id: String,
+    #[arg(long, required = true)]
+    run_id: Option<String>,
     /// MCAP file to write (appears whole at the end; a directory is refused).
     #[arg(long, value_name = "FILE.mcap")]
     output: Option<PathBuf>,
@@ -81,6 +94,27 @@ struct Args {
     cpu: Option<usize>,
 }
 
+#[derive(clap::Subcommand, Debug)]
+enum Command {
+    /// Writes the Foxglove layout of a recording's channels (what the recorder writes beside
+    /// each recording), or of a single-target run with the given estimators.
+    Layout(LayoutArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct LayoutArgs {
+    /// The recording whose channels the layout shows.
+    #[arg(long, value_name = "FILE.mcap", required_unless_present = "estimators")]
+    from: Option<PathBuf>,
+    /// Instead of a recording: the channels of a single-target run with these estimators
+    /// (`ycoo,luenberger` gives the shipped launch/foxglove/layout.json).
+    #[arg(long, value_delimiter = ',', conflicts_with = "from")]
+    estimators: Vec<String>,
+    /// Where to write the layout (JSON; appears whole).
+    #[arg(long)]
+    output: PathBuf,
+}
+
 fn main() -> ExitCode {
     cli_support::process::main("recorder", &is_input_error, run)
 }
@@ -91,11 +125,56 @@ fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
         || cause
             .downcast_ref::<recorder::RecorderError>()
             .is_some_and(recorder::RecorderError::is_bad_input)
+        || cause.is::<recorder::ReadError>()
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(Command::Layout(l)) = &args.command {
+        return write_layout_of(l);
+    }
+    record(args)
+}
+
+/// `recorder layout`.
+fn write_layout_of(args: &LayoutArgs) -> anyhow::Result<()> {
+    let topics = match &args.from {
+        Some(path) => recorder::read_channels_mcap(path)?
+            .into_iter()
+            .map(|c| (c.topic, c.messages))
+            .collect(),
+        None => {
+            let names: Vec<&str> = args.estimators.iter().map(String::as_str).collect();
+            if names.iter().any(|n| n.is_empty()) {
+                return Err(BadInput("--estimators: an empty name".into()).into());
+            }
+            recorder::layout::single_target_topics(&names)
+        }
+    };
+    let inputs: Vec<&std::path::Path> = args.from.iter().map(PathBuf::as_path).collect();
+    write_layout(&args.output, &inputs, &topics)
+}
+
+/// Writes the layout of `topics` to `path` (atomically; not over one of `inputs`).
+fn write_layout(
+    path: &std::path::Path,
+    inputs: &[&std::path::Path],
+    topics: &BTreeMap<String, u64>,
+) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = AtomicFile::create_checked(path, inputs)
+        .with_context(|| format!("creating the layout {}", path.display()))?;
+    out.write_all(recorder::layout::layout_text(topics).as_bytes())
+        .and_then(|()| out.flush())
+        .with_context(|| format!("writing the layout {}", path.display()))?;
+    out.commit()
+        .with_context(|| format!("writing the layout {}", path.display()))?;
+    Ok(())
+}
+
+fn record(args: Args) -> anyhow::Result<()> {
     quiet_iceoryx_logs();
-    let run_id = RunId::new(&args.run_id).map_err(|e| BadInput(e.to_string()))?;
+    let run_id = args.run_id.as_deref().unwrap_or_default();
+    let run_id = RunId::new(run_id).map_err(|e| BadInput(e.to_string()))?;
     if args.output.is_none() && !args.foxglove {
         return Err(
             BadInput("nothing to do: give --output FILE.mcap and/or --foxglove".into()).into(),
@@ -138,6 +217,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         sinks.push(Box::new(live));
     }
     let writer = Writer::new(sinks).context("creating the channels")?;
+    let clock = writer.clock();
 
     let (tx, rx) = bounded::<Sample>(args.queue_len);
     let writer_thread = std::thread::Builder::new()
@@ -164,10 +244,23 @@ fn run(args: Args) -> anyhow::Result<()> {
     writer.flush().context("writing the recording")?;
 
     let written = writer.written();
-    let metadata = metadata(&run_id, &stats, &written, started_ns);
+    let mut metadata = metadata(&run_id, &stats, &written, started_ns);
+    metadata.insert(
+        "realtime_minus_monotonic_ns".into(),
+        clock.realtime_minus_monotonic_ns.to_string(),
+    );
     writer
         .finish(&metadata)
         .context("finishing the recording")?;
+    if let Some(path) = args
+        .output
+        .as_ref()
+        .filter(|p| !cli_support::atomic_file::is_stdout(p))
+    {
+        let layout = recorder::layout::layout_path_for(path);
+        write_layout(&layout, &[path], &written.messages_per_topic)?;
+        println!("layout: {}", layout.display());
+    }
     print!("recorder: run '{run_id}'\n{}", stats.summary());
     println!(
         "written: {} messages{}",

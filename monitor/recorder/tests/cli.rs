@@ -83,6 +83,12 @@ fn sigterm_ends_a_recording_with_a_whole_file() {
     let meta = recorder::read_recorder_metadata(&file).expect("metadata");
     assert_eq!(meta["run_id"], run.as_str());
     assert_eq!(meta["received.radar"], "0");
+    // The layout beside it: an idle run has no channel with messages, so no panel.
+    let layout: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(p.out_dir().join("idle.layout.json")).expect("the layout beside it"),
+    )
+    .expect("JSON");
+    assert_eq!(layout["configById"], serde_json::json!({}), "{layout}");
 }
 
 #[test]

@@ -1,20 +1,24 @@
-//! `launch/foxglove/layout.json` refers only to channels the recorder writes: every plot series
-//! (`/topic.field`, also the x-axis paths) names a field of that channel's JSON Schema, and every
-//! 3D topic is a `foxglove.PoseInFrame` channel.
+//! The Foxglove layouts: the shipped `launch/foxglove/layout.json` is the generator's for the
+//! default run and names only channels the recorder writes (every plot series, also the x-axis
+//! paths, names a field of that channel's JSON Schema; every 3D topic is a pose channel); the
+//! layout of a recording with another channel set (the realistic-radar pipeline's estimators,
+//! written through the library's `Writer`) names only topics of that recording and fields of their
+//! schemas as the file holds them, and `recorder layout --from` writes the same.
 
 use std::collections::BTreeMap;
 
-use recorder::channels::{self, ChannelSpec, ESTIMATE_POSE_TOPIC_PREFIX, ESTIMATE_TOPIC_PREFIX};
+use recorder::channels::{self, ChannelSpec};
+use recorder::sink::{McapSink, Sink};
+use recorder::writer::{Sample, Writer};
+use shared_types::payload::{
+    encode_name, AnswerTimes, EmulatorStatus, Estimate, RadarSample, TruthSample, VehicleState,
+    RADAR_VALID,
+};
 
-fn spec_of(topic: &str) -> Option<ChannelSpec> {
-    if let Some(name) = topic.strip_prefix(ESTIMATE_TOPIC_PREFIX) {
-        return Some(channels::estimate(name));
-    }
-    if let Some(name) = topic.strip_prefix(ESTIMATE_POSE_TOPIC_PREFIX) {
-        return Some(channels::estimate_pose(name));
-    }
-    channels::fixed().into_iter().find(|c| c.topic == topic)
-}
+const SHIPPED: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../launch/foxglove/layout.json"
+);
 
 /// Every string under the keys `value` and `xValuePath` of plot configurations.
 fn plot_paths(v: &serde_json::Value, out: &mut Vec<String>) {
@@ -32,20 +36,21 @@ fn plot_paths(v: &serde_json::Value, out: &mut Vec<String>) {
     }
 }
 
-#[test]
-fn the_layout_names_only_recorded_topics_and_fields() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../launch/foxglove/layout.json"
-    );
-    let text = std::fs::read_to_string(path).expect("layout.json");
-    let layout: serde_json::Value = serde_json::from_str(&text).expect("layout is JSON");
+/// (topic, field) of every plot path, the 3D panel's topics and the raw-messages topics.
+struct Named {
+    paths: Vec<(String, String)>,
+    pose_topics: Vec<String>,
+    raw_topics: Vec<String>,
+}
+
+fn named(layout: &serde_json::Value) -> Named {
     let panels = layout["configById"].as_object().expect("configById");
-    let mut paths = Vec::new();
+    let mut raw_paths = Vec::new();
     let mut pose_topics = Vec::new();
+    let mut raw_topics = Vec::new();
     for (id, config) in panels {
         if id.starts_with("Plot!") {
-            plot_paths(config, &mut paths);
+            plot_paths(config, &mut raw_paths);
         }
         if id.starts_with("3D!") {
             pose_topics.extend(
@@ -56,38 +61,227 @@ fn the_layout_names_only_recorded_topics_and_fields() {
                     .cloned(),
             );
         }
+        if id.starts_with("RawMessages!") {
+            raw_topics.push(config["topicPath"].as_str().expect("topicPath").to_string());
+        }
     }
-    assert!(paths.len() >= 20, "{paths:?}");
-    let mut fields_seen: BTreeMap<String, Vec<String>> = BTreeMap::new();
-    for p in &paths {
-        let (topic, field) = p
-            .rsplit_once('.')
-            .unwrap_or_else(|| panic!("{p}: no field"));
-        let topic = topic.trim_matches('"');
-        let spec = spec_of(topic).unwrap_or_else(|| panic!("{p}: not a recorded topic"));
-        let schema: serde_json::Value = serde_json::from_slice(&spec.schema).expect("schema");
+    let paths = raw_paths
+        .iter()
+        .map(|p| {
+            let (topic, field) = p
+                .rsplit_once('.')
+                .unwrap_or_else(|| panic!("{p}: no field"));
+            let plain = topic.trim_matches('"');
+            assert_eq!(
+                topic.starts_with('"'),
+                !plain
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/'),
+                "{p}: quoted exactly when it must be"
+            );
+            (plain.to_string(), field.to_string())
+        })
+        .collect();
+    Named {
+        paths,
+        pose_topics,
+        raw_topics,
+    }
+}
+
+fn spec_of(topic: &str) -> Option<ChannelSpec> {
+    use recorder::channels::{
+        ERROR_TOPIC_PREFIX, ESTIMATE_POSE_TOPIC_PREFIX, ESTIMATE_TOPIC_PREFIX,
+    };
+    if let Some(name) = topic.strip_prefix(ESTIMATE_TOPIC_PREFIX) {
+        return Some(channels::estimate(name));
+    }
+    if let Some(name) = topic.strip_prefix(ESTIMATE_POSE_TOPIC_PREFIX) {
+        return Some(channels::estimate_pose(name));
+    }
+    if let Some(name) = topic.strip_prefix(ERROR_TOPIC_PREFIX) {
+        return Some(channels::estimate_error(name));
+    }
+    channels::fixed().into_iter().find(|c| c.topic == topic)
+}
+
+fn has_field(schema: &[u8], field: &str) -> bool {
+    let schema: serde_json::Value = serde_json::from_slice(schema).expect("schema is JSON");
+    schema["properties"][field].is_object()
+}
+
+#[test]
+fn the_shipped_layout_is_the_generators_for_the_default_run() {
+    let text = std::fs::read_to_string(SHIPPED).expect("layout.json");
+    let shipped: serde_json::Value = serde_json::from_str(&text).expect("layout is JSON");
+    let generated = recorder::layout::layout(&recorder::layout::default_run_topics());
+    assert_eq!(
+        shipped, generated,
+        "regenerate: recorder layout --estimators ycoo,luenberger --output launch/foxglove/layout.json"
+    );
+}
+
+#[test]
+fn the_shipped_layout_names_only_recorded_topics_and_fields() {
+    let text = std::fs::read_to_string(SHIPPED).expect("layout.json");
+    let layout: serde_json::Value = serde_json::from_str(&text).expect("layout is JSON");
+    let n = named(&layout);
+    assert!(n.paths.len() >= 15, "{:?}", n.paths);
+    for (topic, field) in &n.paths {
+        let spec = spec_of(topic).unwrap_or_else(|| panic!("{topic}: not a recorded topic"));
         assert!(
-            schema["properties"][field].is_object(),
-            "{p}: no field '{field}'"
+            has_field(&spec.schema, field),
+            "{topic}: no field '{field}'"
         );
-        fields_seen
-            .entry(topic.to_string())
-            .or_default()
-            .push(field.to_string());
     }
-    for topic in ["/truth", "/estimate/ycoo", "/estimate/luenberger"] {
-        for field in ["x_m", "y_m", "psi_deg", "v_mps"] {
+    for name in ["ycoo", "luenberger"] {
+        for field in ["position_error_m", "heading_error_deg", "latency_us"] {
+            let topic = format!("/error/{name}");
             assert!(
-                fields_seen
-                    .get(topic)
-                    .is_some_and(|f| f.iter().any(|x| x == field)),
+                n.paths.iter().any(|(t, f)| *t == topic && f == field),
                 "no plot of {topic}.{field}"
             );
         }
     }
-    assert_eq!(pose_topics.len(), 3, "{pose_topics:?}");
-    for topic in pose_topics {
-        let spec = spec_of(&topic).unwrap_or_else(|| panic!("{topic}: not recorded"));
+    assert_eq!(n.pose_topics.len(), 3, "{:?}", n.pose_topics);
+    for topic in &n.pose_topics {
+        let spec = spec_of(topic).unwrap_or_else(|| panic!("{topic}: not recorded"));
         assert_eq!(spec.schema_name, channels::POSE_SCHEMA_NAME, "{topic}");
     }
+    assert_eq!(n.raw_topics, ["/emulator/status"]);
+}
+
+/// A short single-target recording with the realistic-radar pipeline's estimators.
+fn realistic_radar_recording(path: &std::path::Path) -> anyhow::Result<()> {
+    let sinks: Vec<Box<dyn Sink>> = vec![Box::new(McapSink::create(path)?)];
+    let mut w = Writer::new(sinks)?;
+    for seq in 0..20u64 {
+        let publish_ns = 1_000_000_000 + seq * 10_000_000;
+        w.write(&Sample::Radar {
+            sample: RadarSample {
+                seq,
+                t_sim_s: seq as f64 * 0.01,
+                publish_ns,
+                publish_realtime_ns: 1_766_000_000_000_000_000 + seq * 10_000_000,
+                x_m: seq as f64,
+                flags: RADAR_VALID,
+                ..RadarSample::default()
+            },
+            recorded_ns: publish_ns + 1,
+        })?;
+        w.write(&Sample::Truth {
+            sample: TruthSample {
+                seq,
+                t_sim_s: seq as f64 * 0.01,
+                state: VehicleState {
+                    x_m: seq as f64,
+                    v_mps: 10.0,
+                    ..VehicleState::default()
+                },
+            },
+            recorded_ns: publish_ns + 2,
+        })?;
+        for name in ["ekf", "imm", "ycoo-robust"] {
+            w.write(&Sample::Estimate {
+                sample: Estimate {
+                    seq,
+                    name: encode_name(name).expect("name"),
+                    t_sim_s: seq as f64 * 0.01,
+                    times: AnswerTimes {
+                        radar_publish_ns: publish_ns,
+                        publish_ns: publish_ns + 50_000,
+                        ..AnswerTimes::default()
+                    },
+                    state: VehicleState {
+                        x_m: seq as f64 + 0.1,
+                        v_mps: 10.0,
+                        ..VehicleState::default()
+                    },
+                    ..Estimate::default()
+                },
+                recorded_ns: publish_ns + 60_000,
+            })?;
+        }
+    }
+    w.write(&Sample::Status {
+        sample: EmulatorStatus::default(),
+        recorded_ns: 2_000_000_000,
+    })?;
+    w.finish(&BTreeMap::new())?;
+    Ok(())
+}
+
+#[test]
+fn a_recordings_layout_names_only_its_channels_and_their_fields() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let file = dir.path().join("realistic.mcap");
+    realistic_radar_recording(&file)?;
+    let in_file: BTreeMap<String, recorder::RecordedChannel> = recorder::read_channels_mcap(&file)?
+        .into_iter()
+        .map(|c| (c.topic.clone(), c))
+        .collect();
+    let topics: BTreeMap<String, u64> = in_file
+        .iter()
+        .map(|(t, c)| (t.clone(), c.messages))
+        .collect();
+    assert_eq!(topics["/error/ycoo-robust"], 20);
+    let layout = recorder::layout::layout(&topics);
+    let n = named(&layout);
+    for (topic, field) in &n.paths {
+        let c = in_file
+            .get(topic)
+            .unwrap_or_else(|| panic!("{topic}: not in the recording"));
+        assert!(c.messages > 0, "{topic}: no messages");
+        assert!(has_field(&c.schema, field), "{topic}: no field '{field}'");
+    }
+    for name in ["ekf", "imm", "ycoo-robust"] {
+        assert!(
+            n.paths
+                .iter()
+                .any(|(t, f)| *t == format!("/error/{name}") && f == "latency_us"),
+            "no latency plot of {name}"
+        );
+    }
+    assert!(
+        !n.paths
+            .iter()
+            .any(|(t, _)| t.ends_with("/ycoo") || t.ends_with("/luenberger")),
+        "no estimator the run did not have: {:?}",
+        n.paths
+    );
+    assert_eq!(n.pose_topics.len(), 4, "{:?}", n.pose_topics);
+    for topic in n.pose_topics.iter().chain(&n.raw_topics) {
+        assert!(
+            in_file.get(topic).is_some_and(|c| c.messages > 0),
+            "{topic}: not in the recording"
+        );
+    }
+    for topic in &n.pose_topics {
+        assert_eq!(in_file[topic].schema_name, channels::POSE_SCHEMA_NAME);
+    }
+
+    // The command writes the same layout.
+    let out = dir.path().join("realistic.layout.json");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_recorder"))
+        .args(["layout", "--from"])
+        .arg(&file)
+        .arg("--output")
+        .arg(&out)
+        .status()?;
+    assert!(status.success());
+    let written: serde_json::Value = serde_json::from_slice(&std::fs::read(&out)?)?;
+    assert_eq!(written, layout);
+    // An unreadable recording: exit 2, the file named, nothing written.
+    let bad = dir.path().join("bad.mcap");
+    std::fs::write(&bad, b"not mcap")?;
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_recorder"))
+        .args(["layout", "--from"])
+        .arg(&bad)
+        .arg("--output")
+        .arg(dir.path().join("bad.layout.json"))
+        .output()?;
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("bad.mcap"));
+    assert!(!dir.path().join("bad.layout.json").exists());
+    Ok(())
 }
