@@ -17,18 +17,21 @@
 //! | [`writer`] | wire sample -> messages, fanned out to every sink |
 //! | [`sink`] | the MCAP file sink and the sink trait |
 //! | `live` | the Foxglove WebSocket sink (feature `live`) |
+//! | `plot` | the figure of a recorded run (feature `plot`) |
 //! | [`stats`] | received / missing / dropped counters of the subscriber loop |
 //! | [`taps`] | the subscriptions to the scan, truth-scan and track-list slice services |
 //! | [`read`] | bounded streaming readers: `read_radar_mcap`, `read_run_mcap`, estimates, truth, scans, track lists, metadata, channels, the salvaging reader of the plot |
 //!
 //! The `recorder-export` binary (`src/bin/export.rs`) writes a recording's radar samples or an
-//! estimator's estimates as CSV at full precision.
+//! estimator's estimates as CSV at full precision, or draws the run (`recorder-export plot`).
 
 pub mod channels;
 pub mod layout;
 #[cfg(feature = "live")]
 pub mod live;
 pub mod multi;
+#[cfg(feature = "plot")]
+pub mod plot;
 pub mod read;
 pub mod records;
 pub mod sink;

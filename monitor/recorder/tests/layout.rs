@@ -5,15 +5,11 @@
 //! written through the library's `Writer`) names only topics of that recording and fields of their
 //! schemas as the file holds them, and `recorder layout --from` writes the same.
 
+mod common;
+
 use std::collections::BTreeMap;
 
 use recorder::channels::{self, ChannelSpec};
-use recorder::sink::{McapSink, Sink};
-use recorder::writer::{Sample, Writer};
-use shared_types::payload::{
-    encode_name, AnswerTimes, EmulatorStatus, Estimate, RadarSample, TruthSample, VehicleState,
-    RADAR_VALID,
-};
 
 const SHIPPED: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -151,71 +147,12 @@ fn the_shipped_layout_names_only_recorded_topics_and_fields() {
     assert_eq!(n.raw_topics, ["/emulator/status"]);
 }
 
-/// A short single-target recording with the realistic-radar pipeline's estimators.
-fn realistic_radar_recording(path: &std::path::Path) -> anyhow::Result<()> {
-    let sinks: Vec<Box<dyn Sink>> = vec![Box::new(McapSink::create(path)?)];
-    let mut w = Writer::new(sinks)?;
-    for seq in 0..20u64 {
-        let publish_ns = 1_000_000_000 + seq * 10_000_000;
-        w.write(&Sample::Radar {
-            sample: RadarSample {
-                seq,
-                t_sim_s: seq as f64 * 0.01,
-                publish_ns,
-                publish_realtime_ns: 1_766_000_000_000_000_000 + seq * 10_000_000,
-                x_m: seq as f64,
-                flags: RADAR_VALID,
-                ..RadarSample::default()
-            },
-            recorded_ns: publish_ns + 1,
-        })?;
-        w.write(&Sample::Truth {
-            sample: TruthSample {
-                seq,
-                t_sim_s: seq as f64 * 0.01,
-                state: VehicleState {
-                    x_m: seq as f64,
-                    v_mps: 10.0,
-                    ..VehicleState::default()
-                },
-            },
-            recorded_ns: publish_ns + 2,
-        })?;
-        for name in ["ekf", "imm", "ycoo-robust"] {
-            w.write(&Sample::Estimate {
-                sample: Estimate {
-                    seq,
-                    name: encode_name(name).expect("name"),
-                    t_sim_s: seq as f64 * 0.01,
-                    times: AnswerTimes {
-                        radar_publish_ns: publish_ns,
-                        publish_ns: publish_ns + 50_000,
-                        ..AnswerTimes::default()
-                    },
-                    state: VehicleState {
-                        x_m: seq as f64 + 0.1,
-                        v_mps: 10.0,
-                        ..VehicleState::default()
-                    },
-                    ..Estimate::default()
-                },
-                recorded_ns: publish_ns + 60_000,
-            })?;
-        }
-    }
-    w.write(&Sample::Status {
-        sample: EmulatorStatus::default(),
-        recorded_ns: 2_000_000_000,
-    })?;
-    w.finish(&BTreeMap::new())?;
-    Ok(())
-}
-
 #[test]
 fn a_recordings_layout_names_only_its_channels_and_their_fields() -> anyhow::Result<()> {
     let dir = tempfile::tempdir()?;
     let file = dir.path().join("realistic.mcap");
-    realistic_radar_recording(&file)?;
+    // The realistic-radar pipeline's estimators, 100 Hz.
+    common::synthetic_recording(&file, &["ekf", "imm", "ycoo-robust"], 20, 10_000_000)?;
     let in_file: BTreeMap<String, recorder::RecordedChannel> = recorder::read_channels_mcap(&file)?
         .into_iter()
         .map(|c| (c.topic.clone(), c))

@@ -8,6 +8,12 @@
 //!   `/estimate/NAME` message in publish order (after `seq`, the columns of `estimator replay`'s
 //!   output).
 //!
+//! `recorder-export plot --input FILE.mcap --output run.png` draws the run instead
+//! (`recorder::plot`): estimates and tracks over the truth in the plane, each estimator's position
+//! error and every answer's latency over time. A recording that ends early (truncated, or damaged
+//! after its first message) is plotted from what was read, the title says so, and the reason is
+//! printed (exit 0).
+//!
 //! The output appears whole (temporary file renamed at the end). Exit codes: 0 written, 1 failure,
 //! 2 bad input (an unreadable or malformed recording, a bad output path, an estimator the
 //! recording does not hold).
@@ -20,16 +26,24 @@ use anyhow::Context;
 use cli_support::atomic_file::AtomicFile;
 use cli_support::exit::BadInput;
 
-/// Writes a recording's radar samples or one estimator's estimates as CSV at full precision.
+/// Writes a recording's radar samples or one estimator's estimates as CSV at full precision, or
+/// draws the run (`plot`).
 #[derive(clap::Parser, Debug)]
-#[command(name = "recorder-export", version)]
+#[command(
+    name = "recorder-export",
+    version,
+    subcommand_negates_reqs = true,
+    args_conflicts_with_subcommands = true
+)]
 struct Args {
+    #[command(subcommand)]
+    command: Option<Command>,
     /// The recording (MCAP, as the recorder writes it).
-    #[arg(long, value_name = "FILE.mcap")]
-    input: PathBuf,
+    #[arg(long, value_name = "FILE.mcap", required = true)]
+    input: Option<PathBuf>,
     /// Where to write the CSV (appears whole at the end).
-    #[arg(long)]
-    output: PathBuf,
+    #[arg(long, required = true)]
+    output: Option<PathBuf>,
     /// Export the radar samples (`/radar`).
     #[arg(
         long,
@@ -42,21 +56,81 @@ struct Args {
     estimates: Option<String>,
 }
 
+#[derive(clap::Subcommand, Debug)]
+enum Command {
+    /// Draws the run as a PNG: estimates and tracks over the truth in the plane, each
+    /// estimator's position error and every answer's latency over time.
+    Plot(PlotArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct PlotArgs {
+    /// The recording (MCAP, as the recorder writes it).
+    #[arg(long, value_name = "FILE.mcap")]
+    input: PathBuf,
+    /// Where to write the figure (PNG; appears whole at the end).
+    #[arg(long, value_name = "FILE.png")]
+    output: PathBuf,
+}
+
 fn main() -> ExitCode {
     cli_support::process::main("recorder-export", &is_input_error, run)
 }
 
-/// A recording that cannot be read is the user's input at fault.
+/// A recording that cannot be read, or holds nothing to plot, is the user's input at fault.
 fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
     cause.is::<recorder::ReadError>()
+        || cause
+            .downcast_ref::<recorder::plot::PlotError>()
+            .is_some_and(recorder::plot::PlotError::is_bad_input)
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let mut out = AtomicFile::create_checked(&args.output, &[&args.input])
+    if let Some(Command::Plot(p)) = &args.command {
+        return plot(p);
+    }
+    let (Some(input), Some(output)) = (&args.input, &args.output) else {
+        return Err(BadInput("give --input FILE.mcap and --output F.csv".into()).into());
+    };
+    export(input, output, &args)
+}
+
+/// `recorder-export plot`.
+fn plot(args: &PlotArgs) -> anyhow::Result<()> {
+    cli_support::atomic_file::check_output(&args.output, &[&args.input])
         .with_context(|| format!("creating --output {}", args.output.display()))?;
+    let run = recorder::read_salvaged_mcap(&args.input)?;
+    if let Some(why) = &run.stopped_early {
+        eprintln!(
+            "recorder-export: warning: {} ends early; plotting what was read before: {why}",
+            args.input.display()
+        );
+    }
+    let fig = recorder::plot::plot_run(&args.input, &run, &args.output)
+        .with_context(|| format!("plotting {}", args.input.display()))?;
+    eprintln!(
+        "recorder-export: {} truth, {} estimates, {} track lists from {}{} -> {} ({} curves in the plane)",
+        run.truth.len(),
+        run.estimates.len(),
+        run.track_lists.len(),
+        args.input.display(),
+        if run.stopped_early.is_some() {
+            " (truncated)"
+        } else {
+            ""
+        },
+        args.output.display(),
+        fig.plane.len()
+    );
+    Ok(())
+}
+
+fn export(input: &std::path::Path, output: &std::path::Path, args: &Args) -> anyhow::Result<()> {
+    let mut out = AtomicFile::create_checked(output, &[input])
+        .with_context(|| format!("creating --output {}", output.display()))?;
     let rows = match &args.estimates {
         Some(name) => {
-            let all = recorder::read_estimates_mcap(&args.input)?;
+            let all = recorder::read_estimates_mcap(input)?;
             let mine: Vec<_> = all.iter().filter(|e| &e.name == name).collect();
             if mine.is_empty() {
                 let mut names: Vec<&str> = all.iter().map(|e| e.name.as_str()).collect();
@@ -64,7 +138,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 names.dedup();
                 return Err(BadInput(format!(
                     "{}: no estimates of '{name}' (the recording has: {})",
-                    args.input.display(),
+                    input.display(),
                     if names.is_empty() {
                         "none".to_string()
                     } else {
@@ -95,7 +169,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             mine.len()
         }
         None => {
-            let radar = recorder::read_radar_mcap(&args.input)?;
+            let radar = recorder::read_radar_mcap(input)?;
             writeln!(out, "seq,t,x_meas,y_meas,flags")?;
             for r in &radar {
                 writeln!(
@@ -108,11 +182,11 @@ fn run(args: Args) -> anyhow::Result<()> {
         }
     };
     out.commit()
-        .with_context(|| format!("writing {}", args.output.display()))?;
+        .with_context(|| format!("writing {}", output.display()))?;
     eprintln!(
         "recorder-export: {rows} rows from {} -> {}",
-        args.input.display(),
-        args.output.display()
+        input.display(),
+        output.display()
     );
     Ok(())
 }

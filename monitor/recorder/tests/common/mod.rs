@@ -3,6 +3,7 @@
 
 #![allow(dead_code)]
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -74,4 +75,79 @@ pub fn live_port(log: &str) -> Option<u16> {
         &log[log.find("live view on ws://127.0.0.1:")? + "live view on ws://127.0.0.1:".len()..];
     let digits: String = rest.chars().take_while(|c| c.is_ascii_digit()).collect();
     digits.parse().ok()
+}
+
+/// Writes a single-target recording through the library's `Writer`: `samples` radar samples
+/// `period_ns` apart (realtime stamps in December 2025), their truth (x = seq m, 10 m/s east),
+/// one estimate per estimator and sample (0.1 m ahead of the truth, 50 us after its radar sample)
+/// and one emulator status.
+pub fn synthetic_recording(
+    path: &Path,
+    estimators: &[&str],
+    samples: u64,
+    period_ns: u64,
+) -> anyhow::Result<()> {
+    use recorder::sink::{McapSink, Sink};
+    use recorder::writer::{Sample, Writer};
+    use shared_types::payload::{
+        encode_name, AnswerTimes, EmulatorStatus, Estimate, RadarSample, TruthSample, VehicleState,
+        RADAR_VALID,
+    };
+    let sinks: Vec<Box<dyn Sink>> = vec![Box::new(McapSink::create(path)?)];
+    let mut w = Writer::new(sinks)?;
+    for seq in 0..samples {
+        let publish_ns = 1_000_000_000 + seq * period_ns;
+        let t_sim_s = seq as f64 * period_ns as f64 * 1e-9;
+        w.write(&Sample::Radar {
+            sample: RadarSample {
+                seq,
+                t_sim_s,
+                publish_ns,
+                publish_realtime_ns: 1_766_000_000_000_000_000 + seq * period_ns,
+                x_m: seq as f64,
+                flags: RADAR_VALID,
+                ..RadarSample::default()
+            },
+            recorded_ns: publish_ns + 1,
+        })?;
+        w.write(&Sample::Truth {
+            sample: TruthSample {
+                seq,
+                t_sim_s,
+                state: VehicleState {
+                    x_m: seq as f64,
+                    v_mps: 10.0,
+                    ..VehicleState::default()
+                },
+            },
+            recorded_ns: publish_ns + 2,
+        })?;
+        for name in estimators {
+            w.write(&Sample::Estimate {
+                sample: Estimate {
+                    seq,
+                    name: encode_name(name).expect("name"),
+                    t_sim_s,
+                    times: AnswerTimes {
+                        radar_publish_ns: publish_ns,
+                        publish_ns: publish_ns + 50_000,
+                        ..AnswerTimes::default()
+                    },
+                    state: VehicleState {
+                        x_m: seq as f64 + 0.1,
+                        v_mps: 10.0,
+                        ..VehicleState::default()
+                    },
+                    ..Estimate::default()
+                },
+                recorded_ns: publish_ns + 60_000,
+            })?;
+        }
+    }
+    w.write(&Sample::Status {
+        sample: EmulatorStatus::default(),
+        recorded_ns: 2_000_000_000,
+    })?;
+    w.finish(&BTreeMap::new())?;
+    Ok(())
 }
