@@ -3,7 +3,9 @@
 //! when the test fails). The recording is checked three ways: with the Rust `mcap` crate (channels,
 //! schemas, one message per sample), with the library's own readers, and, when the PyPI packages
 //! are importable, with the Python `mcap` reader and a Python Foxglove WebSocket client that
-//! watched the live view during the run. Nothing about timing is asserted.
+//! watched the live view during the run. Nothing about timing is asserted, except that the log
+//! times are the wall clock of the run (within a few seconds of CLOCK_REALTIME read before and
+//! after it) and in order across topics.
 
 mod common;
 
@@ -80,6 +82,7 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
     ]);
     let estimators = t.spec.estimators.clone();
     let run = t.spec.run_id.clone();
+    let realtime_before_ns = pipeline_rt::clock::realtime_ns();
     let mut p = t.bare();
     let out = p.out_dir().to_path_buf();
     let file = out.join("run.mcap");
@@ -153,6 +156,7 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
         .as_ref()
         .map(|_| p.wait(WS_CLIENT, LONG).expect("the ws client ends"));
     p.finish_ok();
+    let realtime_after_ns = pipeline_rt::clock::realtime_ns();
     let report = p.report();
     let samples = report["radar"]["samples"].as_u64().expect("radar samples");
     assert_eq!(samples, 1501, "1.5 s at 1 kHz from t = 0");
@@ -188,6 +192,8 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
         ("/estimate/luenberger", "ycoo.Estimate"),
         ("/world/estimate/ycoo", "foxglove.PoseInFrame"),
         ("/world/estimate/luenberger", "foxglove.PoseInFrame"),
+        ("/error/ycoo", "ycoo.EstimateError"),
+        ("/error/luenberger", "ycoo.EstimateError"),
     ];
     assert_eq!(
         view.channels.keys().cloned().collect::<BTreeSet<_>>(),
@@ -274,6 +280,24 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
         assert_eq!(meta[key], "0", "{key}");
     }
 
+    // The layout beside the recording names only its channels.
+    let layout: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(out.join("run.layout.json")).expect("the layout beside the recording"),
+    )
+    .expect("layout JSON");
+    assert!(layout["configById"]["Plot!latency"].is_object(), "{layout}");
+    assert_eq!(
+        layout,
+        recorder::layout::layout(
+            &view
+                .channels
+                .iter()
+                .map(|(t, c)| (t.clone(), c.3))
+                .collect()
+        ),
+        "the layout of the recorded channels"
+    );
+
     // (b) the Python mcap package from PyPI reads the same file the same way.
     if let Some(py) = common::python_with("mcap", "the Python mcap reader check") {
         let out = std::process::Command::new(&py)
@@ -289,6 +313,16 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("its JSON");
         assert_eq!(v["json_errors"], 0, "{v}");
         assert_eq!(v["log_time_ordered"], true);
+        assert_eq!(v["log_time_ordered_across_topics"], true, "{v}");
+        assert_eq!(v["pose_timestamps_are_log_times"], true, "{v}");
+        // Wall-clock log times: within a few seconds of the realtime clock around the run.
+        let few_s = 5_000_000_000;
+        let first = v["first_log_time"].as_u64().expect("first log time");
+        let last = v["last_log_time"].as_u64().expect("last log time");
+        assert!(
+            first + few_s >= realtime_before_ns && last <= realtime_after_ns + few_s,
+            "log times {first}..{last}, realtime {realtime_before_ns}..{realtime_after_ns}"
+        );
         let py_channels = v["channels"].as_object().expect("channels");
         assert_eq!(py_channels.len(), view.channels.len());
         for (topic, (name, schema_enc, msg_enc, count)) in &view.channels {
@@ -331,7 +365,7 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
         assert_eq!(v["schema_name"], "ycoo.RadarSample");
         assert_eq!(v["schema_encoding"], "jsonschema");
         assert_eq!(v["message_encoding"], "json");
-        assert_eq!(v["log_time_is_publish_ns"], true, "{v}");
+        assert_eq!(v["log_time_is_publish_realtime_ns"], true, "{v}");
         let got: Vec<u64> = v["seqs"]
             .as_array()
             .expect("seqs")

@@ -7,7 +7,7 @@ TOPIC to be advertised, subscribes, decodes COUNT binary message frames (opcode 
 subscription id, u64 log time in ns, JSON payload) and prints one JSON object on stdout:
 
     {"server_name", "subprotocol", "advertised": [TOPIC...], "topic", "schema_name",
-     "schema_encoding", "message_encoding", "messages", "seqs", "log_time_is_publish_ns"}
+     "schema_encoding", "message_encoding", "messages", "seqs", "log_time_is_publish_realtime_ns"}
 
 "subscribed" goes to stderr once the subscription is sent (the test starts the emulator then).
 Exit 0 when COUNT messages arrived within TIMEOUT_S, 1 otherwise.
@@ -74,9 +74,10 @@ def main(port, topic, count, timeout_s):
             value = json.loads(frame[13:])
             out["messages"] += 1
             out["seqs"].append(value["seq"])
-            if "publish_ns" in value and value["publish_ns"] != log_time_ns:
+            # The log time is the wall-clock publish time (CLOCK_REALTIME).
+            if value.get("publish_realtime_ns", log_time_ns) != log_time_ns:
                 log_time_ok = False
-    out["log_time_is_publish_ns"] = log_time_ok
+    out["log_time_is_publish_realtime_ns"] = log_time_ok
     print(json.dumps(out))
     return 0 if out["messages"] >= count else 1
 
