@@ -295,13 +295,23 @@ fn draw_plane(area: &Area<'_>, curves: &[Curve]) -> Result<(), String> {
         .map_err(err)
 }
 
-/// A time plot on a log scale (values <= 0 left out).
+/// A time plot on a log scale (values <= 0 left out); only its title, saying so, when there is
+/// no curve (a multi-target run has no position errors).
 fn draw_over_time(
     area: &Area<'_>,
     title: &str,
     y_desc: &str,
     curves: &[Curve],
 ) -> Result<(), String> {
+    if curves.iter().all(|c| c.points.is_empty()) {
+        return area
+            .titled(
+                &format!("{title}: none in this recording"),
+                ("sans-serif", 18),
+            )
+            .map(|_| ())
+            .map_err(err);
+    }
     let (x0, x1) = range(curves, |p| p.0, false);
     let (y0, y1) = range(curves, |p| p.1, true);
     let mut chart = ChartBuilder::on(area)
