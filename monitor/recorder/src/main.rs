@@ -138,7 +138,7 @@ fn run(args: Args) -> anyhow::Result<()> {
 /// `recorder layout`.
 fn write_layout_of(args: &LayoutArgs) -> anyhow::Result<()> {
     let topics = match &args.from {
-        Some(path) => recorder::read_channels_mcap(path)?
+        Some(path) => channels_of(path)?
             .into_iter()
             .map(|c| (c.topic, c.messages))
             .collect(),
@@ -152,6 +152,24 @@ fn write_layout_of(args: &LayoutArgs) -> anyhow::Result<()> {
     };
     let inputs: Vec<&std::path::Path> = args.from.iter().map(PathBuf::as_path).collect();
     write_layout(&args.output, &inputs, &topics)
+}
+
+/// The channels of the recording at `path`; of a recording that ends early (cut short, or damaged
+/// after its first message), those read before, with a warning.
+fn channels_of(path: &std::path::Path) -> anyhow::Result<Vec<recorder::RecordedChannel>> {
+    match recorder::read_channels_mcap(path) {
+        Err(recorder::ReadError::Mcap { messages, .. }) if messages > 0 => {
+            let run = recorder::read_salvaged_mcap(path)?;
+            if let Some(why) = &run.stopped_early {
+                tracing::warn!(
+                    "{} ends early; the layout shows the channels read before: {why}",
+                    path.display()
+                );
+            }
+            Ok(run.channels)
+        }
+        other => Ok(other?),
+    }
 }
 
 /// Writes the layout of `topics` to `path` (atomically; not over one of `inputs`).

@@ -222,3 +222,42 @@ fn a_recordings_layout_names_only_its_channels_and_their_fields() -> anyhow::Res
     assert!(!dir.path().join("bad.layout.json").exists());
     Ok(())
 }
+
+#[test]
+fn a_truncated_recording_gets_the_layout_of_what_was_read() -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let whole = dir.path().join("whole.mcap");
+    // Many chunks, so that a cut leaves whole chunks before it.
+    common::synthetic_recording(&whole, &["ekf", "imm"], 6000, 1_000_000)?;
+    let bytes = std::fs::read(&whole)?;
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2])?;
+    assert!(
+        recorder::read_channels_mcap(&cut).is_err(),
+        "the strict reader refuses it"
+    );
+    let out = dir.path().join("cut.layout.json");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_recorder"))
+        .args(["layout", "--from"])
+        .arg(&cut)
+        .arg("--output")
+        .arg(&out)
+        .output()?;
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("ends early") && stderr.contains("cut.mcap"),
+        "{stderr}"
+    );
+    let layout: serde_json::Value = serde_json::from_slice(&std::fs::read(&out)?)?;
+    let n = named(&layout);
+    for name in ["ekf", "imm"] {
+        let topic = format!("/error/{name}");
+        assert!(
+            n.paths.iter().any(|(t, _)| *t == topic),
+            "{topic}: {:?}",
+            n.paths
+        );
+    }
+    Ok(())
+}
