@@ -70,6 +70,10 @@ pub struct Args {
     /// (t,sensor,range_m,azimuth_rad,range_rate_mps), fused into one set of tracks.
     #[arg(long, conflicts_with_all = ["meas_sigma_m", "p_detect", "clutter_per_scan", "rate_hz", "fov"])]
     sensors: Option<std::path::PathBuf>,
+    /// With --sensors: how long a radar's scan is held for scans of earlier times still to come,
+    /// seconds (later ones are counted and dropped).
+    #[arg(long, requires = "sensors", default_value_t = multi_target::track_polar_csv::DEFAULT_LAG_S)]
+    lag_s: f64,
 }
 
 /// The library's error as the chain the command printed before the loop moved into the library
@@ -187,8 +191,12 @@ fn run_fused(args: &Args, sensors_path: &std::path::Path) -> anyhow::Result<()> 
             TrackPolarCsvError::Stopped => shutdown::Interrupted.into(),
         }
     };
-    let run =
-        TrackPolarCsv::open(&files.input, sensors, &choice, args.threads).map_err(fused_error)?;
+    if !(args.lag_s.is_finite() && (0.0..=60.0).contains(&args.lag_s)) {
+        return Err(BadInput(format!("--lag-s {} must be in [0, 60]", args.lag_s)).into());
+    }
+    let run = TrackPolarCsv::open(&files.input, sensors, &choice, args.threads)
+        .map_err(fused_error)?
+        .with_lag_s(args.lag_s);
     let out = files.create_output()?;
     let (out, summary) = run
         .run(out, &files.output.display().to_string(), &mut || {
@@ -221,6 +229,10 @@ fn run_fused(args: &Args, sensors_path: &std::path::Path) -> anyhow::Result<()> 
         summary.tracks_started,
         summary.n_rows,
         files.output.display()
+    );
+    eprintln!(
+        "out of order: {} scans put in order within {} s, {} later scans dropped ({} detections)",
+        summary.scans_reordered, args.lag_s, summary.scans_late, summary.detections_late
     );
     eprintln!(
         "time per radar scan: median {:.1} us, p99 {:.1} us ({} scans)",

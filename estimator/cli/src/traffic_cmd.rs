@@ -299,6 +299,34 @@ struct Counts {
     truth_rows: u64,
 }
 
+/// The detections and truth files of an export, created beside their final paths (checked not
+/// to be one of `inputs`).
+fn create_both(
+    det_path: &Path,
+    truth_path: &Path,
+    inputs: &[&Path],
+) -> anyhow::Result<(AtomicFile, AtomicFile)> {
+    let create = |path: &Path| {
+        AtomicFile::create_checked(path, inputs)
+            .with_context(|| format!("creating {}", path.display()))
+    };
+    Ok((create(det_path)?, create(truth_path)?))
+}
+
+/// Both files of an export renamed to their paths, once every scan is written.
+fn commit_both(
+    dets: (ScanWriter<AtomicFile>, &Path),
+    truth: (ScanWriter<AtomicFile>, &Path),
+) -> anyhow::Result<()> {
+    for (writer, path) in [dets, truth] {
+        writer
+            .into_inner()?
+            .commit()
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
 /// Writes every scan to the detections and truth CSVs; both files appear (renamed from
 /// temporary files) only when every scan is written.
 fn write_scans<E>(
@@ -310,10 +338,7 @@ fn write_scans<E>(
 where
     anyhow::Error: From<E>,
 {
-    let dets_file = AtomicFile::create_checked(det_path, inputs)
-        .with_context(|| format!("creating {}", det_path.display()))?;
-    let truth_file = AtomicFile::create_checked(truth_path, inputs)
-        .with_context(|| format!("creating {}", truth_path.display()))?;
+    let (dets_file, truth_file) = create_both(det_path, truth_path, inputs)?;
     let mut dets = ScanWriter::detections(dets_file, &det_path.display().to_string())?;
     let mut truth = ScanWriter::truth(truth_file, &truth_path.display().to_string())?;
     let mut n = Counts {
@@ -332,13 +357,7 @@ where
         n.detections += scan.detections.len() as u64;
         n.truth_rows += scan.truth.len() as u64;
     }
-    dets.into_inner()?
-        .commit()
-        .with_context(|| format!("writing {}", det_path.display()))?;
-    truth
-        .into_inner()?
-        .commit()
-        .with_context(|| format!("writing {}", truth_path.display()))?;
+    commit_both((dets, det_path), (truth, truth_path))?;
     Ok(n)
 }
 
@@ -354,10 +373,7 @@ fn write_polar_scans<E>(
 where
     anyhow::Error: From<E>,
 {
-    let dets_file = AtomicFile::create_checked(det_path, inputs)
-        .with_context(|| format!("creating {}", det_path.display()))?;
-    let truth_file = AtomicFile::create_checked(truth_path, inputs)
-        .with_context(|| format!("creating {}", truth_path.display()))?;
+    let (dets_file, truth_file) = create_both(det_path, truth_path, inputs)?;
     let mut dets = ScanWriter::polar_detections(dets_file, &det_path.display().to_string())?;
     let mut truth = ScanWriter::truth(truth_file, &truth_path.display().to_string())?;
     let mut n = Counts {
@@ -390,13 +406,7 @@ where
     if !seen.is_empty() {
         flush(seen_t_s, &mut seen, &mut n)?;
     }
-    dets.into_inner()?
-        .commit()
-        .with_context(|| format!("writing {}", det_path.display()))?;
-    truth
-        .into_inner()?
-        .commit()
-        .with_context(|| format!("writing {}", truth_path.display()))?;
+    commit_both((dets, det_path), (truth, truth_path))?;
     Ok(n)
 }
 

@@ -187,6 +187,25 @@ pub fn median_step_s(times_s: impl IntoIterator<Item = f64>) -> Option<f64> {
     Some(steps[steps.len() / 2])
 }
 
+/// Writes the confirmed tracks of `tracker` at `t_s` as tracks CSV rows; returns how many.
+pub fn write_confirmed<W: Write, F: crate::FilterFactory>(
+    writer: &mut ScanWriter<W>,
+    t_s: f64,
+    tracker: &Tracker<F>,
+) -> Result<u64, CsvError> {
+    let mut n = 0;
+    for r in tracker.confirmed() {
+        let s = r.state;
+        let row = TrackRow {
+            track_id: r.id,
+            state: vehicle::State::new(s.x_m, s.y_m, s.v_mps, s.psi_rad),
+        };
+        writer.write_track(t_s, &row, &spread_values(r.spread))?;
+        n += 1;
+    }
+    Ok(n)
+}
+
 /// The tracks CSV's extra column values of a track (NaN without a covariance).
 pub fn spread_values(s: Option<StateSpread>) -> [f64; 5] {
     s.map_or([f64::NAN; 5], |s| {
@@ -344,15 +363,7 @@ impl<R: Read> TrackCsv<R> {
             n_mht_open += stats.n_mht_open as u64;
             n_mht_revised += stats.n_mht_revised as u64;
             n_mht_decided_at_once += stats.n_mht_decided_at_once as u64;
-            for r in self.tracker.confirmed() {
-                let s = r.state;
-                let row = TrackRow {
-                    track_id: r.id,
-                    state: vehicle::State::new(s.x_m, s.y_m, s.v_mps, s.psi_rad),
-                };
-                writer.write_track(scan.t_s, &row, &spread_values(r.spread))?;
-                n_rows += 1;
-            }
+            n_rows += write_confirmed(&mut writer, scan.t_s, &self.tracker)?;
         }
         let out = writer.into_inner()?;
         let tracker = &self.tracker;

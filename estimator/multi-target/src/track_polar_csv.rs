@@ -16,22 +16,29 @@
 //! extent) and tracks ended after [`fused_max_coast_s`] without a hit (a track nobody sees any
 //! more is missed by no radar).
 //!
+//! **Out-of-order scans.** A radar's scan may come late (after scans of later times in the
+//! file, as scans from several hosts do). The scans are held for a lag window
+//! ([`TrackPolarCsv::with_lag_s`], default [`DEFAULT_LAG_S`]) and tracked in time order; a scan
+//! older than the last one tracked, by more than the window, is counted (`scans_late`) and
+//! dropped. The tracks of a time are written once all its scans are in.
+//!
 //! Counted and skipped: detections of a radar the sensors file does not have, and detections
-//! outside their radar's view by more than three sigma in range or azimuth. Scans must come in
-//! time order (the CSV reader refuses a time going back); out-of-order scans are not handled
-//! yet.
+//! outside their radar's view by more than three sigma in range or azimuth.
 
 use std::io::{Read, Write};
 use std::path::Path;
 use std::time::Instant;
 
-use traffic::csv_io::{CsvError, PolarDetectionsReader, ScanWriter, SensorDetection, TrackRow};
+use traffic::csv_io::{CsvError, PolarDetectionsReader, ScanWriter, SensorDetection};
 use traffic::sensors::{PolarMeasurement, PolarRadar, Sensors};
 
 use crate::adapter::{build_tracker_with, AlgoFactory, BuildError, TrackerChoice};
 use crate::filter::{Detection, PolarObs};
-use crate::track_csv::{spread_values, SPREAD_COLUMNS};
+use crate::track_csv::{write_confirmed, SPREAD_COLUMNS};
 use crate::tracker::{RadarModel, SensorScan, Tracker, TrackerError, MIN_COAST_S};
+
+/// How long a scan is held for scans of earlier times that may still arrive, seconds.
+pub const DEFAULT_LAG_S: f64 = 0.25;
 
 /// Why a fused run stopped.
 #[derive(Debug, thiserror::Error)]
@@ -62,6 +69,11 @@ pub struct TrackPolarSummary {
     pub unknown_sensor: u64,
     /// Detections outside their radar's view (module docs).
     pub outside_view: u64,
+    /// Scans that came later than the lag window and were dropped, and their detections.
+    pub scans_late: u64,
+    pub detections_late: u64,
+    /// Scans that came out of order within the lag window and were put in order.
+    pub scans_reordered: u64,
     pub tracks_started: u64,
     pub n_rows: u64,
     /// Wall time of each `Tracker::step_sensor`, seconds.
@@ -111,7 +123,11 @@ pub struct TrackPolarCsv<R: Read> {
     origin: String,
     sensors: Sensors,
     tracker: Tracker<AlgoFactory>,
+    lag_s: f64,
 }
+
+/// Scans read and not tracked yet: `(t_s, rows)` in arrival order.
+type Pending = Vec<(f64, Vec<SensorDetection>)>;
 
 impl TrackPolarCsv<std::io::BufReader<std::fs::File>> {
     /// Opens the CSV at `path` and builds the tracker of `choice` for `sensors`.
@@ -154,7 +170,18 @@ impl<R: Read> TrackPolarCsv<R> {
             origin: origin.to_string(),
             sensors,
             tracker,
+            lag_s: DEFAULT_LAG_S,
         })
+    }
+
+    /// The run with a lag window of `lag_s` (module docs; 0: scans must come in time order).
+    pub fn with_lag_s(mut self, lag_s: f64) -> Self {
+        self.lag_s = if lag_s.is_finite() {
+            lag_s.max(0.0)
+        } else {
+            DEFAULT_LAG_S
+        };
+        self
     }
 
     pub fn tracker(&self) -> &Tracker<AlgoFactory> {
@@ -174,31 +201,63 @@ impl<R: Read> TrackPolarCsv<R> {
             scans_per_radar: vec![0; self.sensors.radars.len()],
             ..TrackPolarSummary::default()
         };
-        let mut n_times = 0u64;
+        let mut n_read = 0u64;
+        let mut pending: Pending = Vec::new();
+        let (mut newest_t_s, mut done_t_s) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
         while let Some(scan) = self.reader.next_scan()? {
-            if n_times.is_multiple_of(64) && !keep_going() {
+            if n_read.is_multiple_of(64) && !keep_going() {
                 return Err(TrackPolarCsvError::Stopped);
             }
-            n_times += 1;
-            for (sensor, rows) in by_radar(&scan.rows) {
+            n_read += 1;
+            if scan.t_s <= done_t_s {
+                sum.scans_late += by_radar(&scan.rows).len() as u64;
+                sum.detections_late +=
+                    scan.rows.iter().filter(|r| r.measurement.is_some()).count() as u64;
+                continue;
+            }
+            if scan.t_s < newest_t_s {
+                sum.scans_reordered += by_radar(&scan.rows).len() as u64;
+            }
+            newest_t_s = newest_t_s.max(scan.t_s);
+            pending.push((scan.t_s, scan.rows));
+            let due_t_s = newest_t_s - self.lag_s;
+            done_t_s =
+                done_t_s.max(self.track_due(&mut pending, due_t_s, &mut writer, &mut sum)?);
+        }
+        self.track_due(&mut pending, f64::INFINITY, &mut writer, &mut sum)?;
+        sum.tracks_started = self.tracker.tracks_started();
+        Ok((writer.into_inner()?, sum))
+    }
+
+    /// Tracks the pending scans of times up to `due_t_s`, in time order (the radars of one time
+    /// in their order of arrival), writing the tracks after each time; returns the last time
+    /// tracked (`-inf` for none).
+    fn track_due<W: Write>(
+        &mut self,
+        pending: &mut Pending,
+        due_t_s: f64,
+        writer: &mut ScanWriter<W>,
+        sum: &mut TrackPolarSummary,
+    ) -> Result<f64, TrackPolarCsvError> {
+        pending.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let n_due = pending.partition_point(|p| p.0 <= due_t_s);
+        let mut last_t_s = f64::NEG_INFINITY;
+        let due: Pending = pending.drain(..n_due).collect();
+        for same_t in due.chunk_by(|a, b| a.0 == b.0) {
+            let t_s = same_t[0].0;
+            let rows: Vec<SensorDetection> =
+                same_t.iter().flat_map(|p| p.1.iter().cloned()).collect();
+            for (sensor, rows) in by_radar(&rows) {
                 let Some(i) = self.sensors.index_of(sensor) else {
                     sum.unknown_sensor += rows.iter().filter(|m| m.is_some()).count() as u64;
                     continue;
                 };
-                self.step_radar(scan.t_s, i, &rows, &mut sum)?;
+                self.step_radar(t_s, i, &rows, sum)?;
             }
-            for r in self.tracker.confirmed() {
-                let s = r.state;
-                let row = TrackRow {
-                    track_id: r.id,
-                    state: vehicle::State::new(s.x_m, s.y_m, s.v_mps, s.psi_rad),
-                };
-                writer.write_track(scan.t_s, &row, &spread_values(r.spread))?;
-                sum.n_rows += 1;
-            }
+            sum.n_rows += write_confirmed(writer, t_s, &self.tracker)?;
+            last_t_s = t_s;
         }
-        sum.tracks_started = self.tracker.tracks_started();
-        Ok((writer.into_inner()?, sum))
+        Ok(last_t_s)
     }
 
     /// Radar `i`'s scan at `t_s` (its rows: `None` for an empty scan's row).
@@ -274,4 +333,83 @@ pub fn detection(radar: &PolarRadar, m: &PolarMeasurement) -> Detection {
         sigma_azimuth_rad: radar.sigma_azimuth_rad,
         sigma_range_rate_mps: radar.sigma_range_rate_mps,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use traffic::polar::PolarScans;
+
+    const SENSORS: &str = include_str!("../../../launch/sensors/intersection-4.toml");
+
+    /// The intersection's first 10 s seen by the four radars, as polar CSV records (one line per
+    /// detection, or one NaN line per empty scan), in time order.
+    fn scans() -> (Sensors, Vec<(f64, Vec<String>)>) {
+        let sensors = traffic::sensors::parse(SENSORS, Path::new("s.toml")).expect("valid");
+        let scene = traffic::intersection::intersection().expect("built in");
+        let mut out = Vec::new();
+        for scan in PolarScans::new(&scene, &sensors, 1).expect("scans") {
+            let scan = scan.expect("a scan");
+            if scan.t_s > 10.0 {
+                break;
+            }
+            let id = &sensors.radars[scan.sensor].id;
+            let mut lines: Vec<String> = scan
+                .detections
+                .iter()
+                .map(|m| {
+                    format!(
+                        "{:?},{id},{:?},{:?},{:?}",
+                        scan.t_s, m.range_m, m.azimuth_rad, m.range_rate_mps
+                    )
+                })
+                .collect();
+            if lines.is_empty() {
+                lines.push(format!("{:?},{id},NaN,NaN,NaN", scan.t_s));
+            }
+            out.push((scan.t_s, lines));
+        }
+        (sensors, out)
+    }
+
+    fn run(
+        sensors: &Sensors,
+        scans: &[(f64, Vec<String>)],
+        lag_s: f64,
+    ) -> (Vec<u8>, TrackPolarSummary) {
+        let mut text = String::from("t,sensor,range_m,azimuth_rad,range_rate_mps\n");
+        for (_, lines) in scans {
+            for l in lines {
+                text.push_str(l);
+                text.push('\n');
+            }
+        }
+        let bytes = text.into_bytes();
+        let reader = PolarDetectionsReader::new(bytes.as_slice(), "mem").expect("header");
+        let choice = TrackerChoice::default();
+        TrackPolarCsv::new(reader, "mem", sensors.clone(), &choice, 1)
+            .expect("a run")
+            .with_lag_s(lag_s)
+            .run(Vec::new(), "out", &mut || true)
+            .expect("tracked")
+    }
+
+    #[test]
+    fn scans_out_of_order_within_the_lag_give_the_tracks_of_the_ordered_file() {
+        let (sensors, ordered) = scans();
+        let (want, _) = run(&sensors, &ordered, DEFAULT_LAG_S);
+        // Every fifth scan arrives three scans late (about 40 ms).
+        let mut shuffled = ordered.clone();
+        for i in (0..shuffled.len().saturating_sub(4)).step_by(5) {
+            let late = shuffled.remove(i);
+            shuffled.insert(i + 3, late);
+        }
+        let (got, sum) = run(&sensors, &shuffled, DEFAULT_LAG_S);
+        assert!(sum.scans_reordered > 10, "{sum:?}");
+        assert_eq!(sum.scans_late, 0);
+        assert!(got == want, "the same tracks, bit for bit");
+        // Without a lag window the late scans are dropped and counted.
+        let (_, sum) = run(&sensors, &shuffled, 0.0);
+        assert!(sum.scans_late > 10 && sum.detections_late > 0, "{sum:?}");
+    }
 }

@@ -12,7 +12,8 @@
 //! - UTF-8, comma separated, a **header line is required**; lines starting with `#` are
 //!   comments, blank lines are skipped, spaces around fields are trimmed.
 //! - Rows are sorted by `t`; consecutive rows with the same `t` are one scan. `t` must be finite
-//!   and must not go backwards (an error names both lines).
+//!   and must not go backwards (an error names both lines), except in polar detections, whose
+//!   radars' scans may arrive out of order (their reader's consumer puts them in order).
 //! - A line longer than [`MAX_LINE_BYTES`] and a scan of more than [`MAX_ROWS_PER_SCAN`] rows are
 //!   errors (a malformed or hostile file cannot make the reader allocate without bound).
 //! - Every error names the file, the line and, for a value, the column.
@@ -193,6 +194,9 @@ pub trait RowFormat {
     const COLUMNS: &'static [&'static str];
     /// The id column, if rows have ids.
     const ID_COLUMN: Option<&'static str>;
+    /// Whether `t` must not go backwards (the polar detections' scans may come out of order:
+    /// their consumer puts them in order).
+    const SORTED: bool = true;
     /// The row of a record given the column indices (in [`RowFormat::COLUMNS`] order), or
     /// `None` for a row to skip and count (a NaN detection).
     fn parse(rec: &Record<'_>, cols: &[usize]) -> Result<Option<Self::Row>, CsvError>;
@@ -252,6 +256,7 @@ impl RowFormat for PolarDetectionsFormat {
     const COLUMNS: &'static [&'static str] =
         &["t", "sensor", "range_m", "azimuth_rad", "range_rate_mps"];
     const ID_COLUMN: Option<&'static str> = None;
+    const SORTED: bool = false;
     fn parse(rec: &Record<'_>, cols: &[usize]) -> Result<Option<SensorDetection>, CsvError> {
         let sensor = rec.field(cols[1], "sensor")?;
         if sensor.is_empty() {
@@ -402,7 +407,7 @@ impl<R: Read, F: RowFormat> ScanReader<R, F> {
             file: &self.file,
         };
         let t_s = r.finite(self.cols[0], "t")?;
-        if let Some((prev_line, prev_t_s)) = self.prev {
+        if let Some((prev_line, prev_t_s)) = self.prev.filter(|_| F::SORTED) {
             if t_s < prev_t_s {
                 return Err(CsvError::TimeBackwards {
                     file: self.file.clone(),
