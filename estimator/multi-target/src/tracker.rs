@@ -378,106 +378,113 @@ impl TrackerConfig {
 
     /// Checks every field.
     pub fn validate(&self) -> Result<(), TrackerError> {
-        let bad = |field, message: String| Err(TrackerError::Config { field, message });
-        let pos = |v: f64| v.is_finite() && v > 0.0;
-        if !pos(self.gate.chi2) {
-            return bad(
-                "gate.chi2",
-                format!("must be finite and > 0, got {}", self.gate.chi2),
-            );
+        self.validate_numbers()?;
+        self.validate_rules()?;
+        self.validate_choices()
+    }
+
+    /// The values that must be finite and positive (or non-negative), and the counts.
+    fn validate_numbers(&self) -> Result<(), TrackerError> {
+        let positive = [
+            ("gate.chi2", self.gate.chi2),
+            ("gate.distance_m", self.gate.distance_m),
+            ("gate.max_radius_m", self.gate.max_radius_m),
+            ("max_speed_mps", self.max_speed_mps),
+            ("meas_sigma_m", self.meas_sigma_m),
+        ];
+        let coast = self.max_coast_s.map(|m| ("max_coast_s", m));
+        for (field, v) in positive.into_iter().chain(coast) {
+            require(v.is_finite() && v > 0.0, field, || {
+                format!("must be finite and > 0, got {v}")
+            })?;
         }
-        if !pos(self.gate.distance_m) {
-            return bad(
-                "gate.distance_m",
-                format!("must be finite and > 0, got {}", self.gate.distance_m),
-            );
+        let non_negative = [
+            ("init_margin_m", self.init_margin_m),
+            ("tentative_accel_psd_m2ps3", self.tentative_accel_psd_m2ps3),
+        ];
+        for (field, v) in non_negative {
+            require(v.is_finite() && v >= 0.0, field, || {
+                format!("must be finite and >= 0, got {v}")
+            })?;
         }
-        if !pos(self.gate.max_radius_m) {
-            return bad(
-                "gate.max_radius_m",
-                format!("must be finite and > 0, got {}", self.gate.max_radius_m),
-            );
+        let counts = [
+            ("threads", self.threads),
+            ("extent_settle_scans", self.extent_settle_scans as usize),
+            ("jpda_max_nodes", self.jpda_max_nodes),
+        ];
+        for (field, n) in counts {
+            require(n >= 1, field, || "must be >= 1".into())?;
         }
+        Ok(())
+    }
+
+    /// The M-of-N and deletion rules, and the track score's.
+    fn validate_rules(&self) -> Result<(), TrackerError> {
         let r = self.rules;
-        if !(1..=64).contains(&r.confirm_window) || r.confirm_hits > r.confirm_window {
-            return bad(
-                "rules",
+        require(
+            (1..=64).contains(&r.confirm_window) && r.confirm_hits <= r.confirm_window,
+            "rules",
+            || {
                 format!(
                     "need M <= N <= 64 (M of N), got {} of {}",
                     r.confirm_hits, r.confirm_window
-                ),
-            );
-        }
-        if r.delete_misses == 0 {
-            return bad("rules.delete_misses", "must be >= 1".into());
-        }
-        if !pos(self.max_speed_mps) {
-            return bad(
-                "max_speed_mps",
-                format!("must be finite and > 0, got {}", self.max_speed_mps),
-            );
-        }
-        if !(self.init_margin_m.is_finite() && self.init_margin_m >= 0.0) {
-            return bad(
-                "init_margin_m",
-                format!("must be finite and >= 0, got {}", self.init_margin_m),
-            );
-        }
-        if self.threads == 0 {
-            return bad("threads", "must be >= 1".into());
-        }
-        if !pos(self.meas_sigma_m) {
-            return bad(
-                "meas_sigma_m",
-                format!("must be finite and > 0, got {}", self.meas_sigma_m),
-            );
-        }
-        if !(self.tentative_accel_psd_m2ps3.is_finite() && self.tentative_accel_psd_m2ps3 >= 0.0) {
-            return bad(
-                "tentative_accel_psd_m2ps3",
-                format!(
-                    "must be finite and >= 0, got {}",
-                    self.tentative_accel_psd_m2ps3
-                ),
-            );
-        }
+                )
+            },
+        )?;
+        require(r.delete_misses >= 1, "rules.delete_misses", || {
+            "must be >= 1".into()
+        })?;
         if let Some(score) = &self.score {
-            if let Err(message) = score.validate() {
-                return bad("score", message);
-            }
+            score.validate().map_err(|message| TrackerError::Config {
+                field: "score",
+                message,
+            })?;
         }
-        if self.extent_settle_scans == 0 {
-            return bad("extent_settle_scans", "must be >= 1".into());
-        }
-        if self.association.needs_score() && self.score.is_none() {
-            return bad(
-                "association",
+        Ok(())
+    }
+
+    /// The choices that need the track score, and the field of view.
+    fn validate_choices(&self) -> Result<(), TrackerError> {
+        require(
+            !(self.association.needs_score() && self.score.is_none()),
+            "association",
+            || {
                 format!(
                     "{} needs the radar's P_D and clutter (the track score)",
                     self.association
-                ),
-            );
-        }
-        if self.learn_sensor_rates && self.score.is_none() {
-            return bad(
-                "learn_sensor_rates",
-                "needs the radar's P_D and clutter (the track score) as priors".into(),
-            );
-        }
+                )
+            },
+        )?;
+        require(
+            !(self.learn_sensor_rates && self.score.is_none()),
+            "learn_sensor_rates",
+            || "needs the radar's P_D and clutter (the track score) as priors".into(),
+        )?;
         if let Some(f) = self.fov {
-            if let Err(message) = Fov::new(f.x_min_m, f.x_max_m, f.y_min_m, f.y_max_m) {
-                return bad("fov", message);
-            }
-        }
-        if let Some(m) = self.max_coast_s {
-            if !(m.is_finite() && m > 0.0) {
-                return bad("max_coast_s", format!("must be finite and > 0, got {m}"));
-            }
-        }
-        if self.jpda_max_nodes == 0 {
-            return bad("jpda_max_nodes", "must be >= 1".into());
+            Fov::new(f.x_min_m, f.x_max_m, f.y_min_m, f.y_max_m).map_err(|message| {
+                TrackerError::Config {
+                    field: "fov",
+                    message,
+                }
+            })?;
         }
         Ok(())
+    }
+}
+
+/// `Ok` if `ok`, else the configuration error of `field` with `message`.
+fn require(
+    ok: bool,
+    field: &'static str,
+    message: impl FnOnce() -> String,
+) -> Result<(), TrackerError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(TrackerError::Config {
+            field,
+            message: message(),
+        })
     }
 }
 
