@@ -164,6 +164,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// `--sensors`: the polar radars of a sensors file fused (module docs).
 fn run_fused(args: &Args, sensors_path: &std::path::Path) -> anyhow::Result<()> {
+    use multi_target::track_csv::{step_median_s, step_quantile_s};
     use multi_target::track_polar_csv::{TrackPolarCsv, TrackPolarCsvError};
     if !(1..=multi_target::track_csv::MAX_THREADS).contains(&args.threads) {
         return Err(BadInput(format!("--threads {} must be in 1..=256", args.threads)).into());
@@ -204,13 +205,6 @@ fn run_fused(args: &Args, sensors_path: &std::path::Path) -> anyhow::Result<()> 
         })
         .map_err(fused_error)?;
     files.commit(out)?;
-    let mut step_s = summary.step_s.clone();
-    step_s.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        step_s
-            .get(((q * step_s.len() as f64).ceil() as usize).clamp(1, step_s.len().max(1)) - 1)
-            .map_or(0.0, |s| s * 1e6)
-    };
     let per_radar: Vec<String> = ids
         .iter()
         .zip(&summary.scans_per_radar)
@@ -236,9 +230,9 @@ fn run_fused(args: &Args, sensors_path: &std::path::Path) -> anyhow::Result<()> 
     );
     eprintln!(
         "time per radar scan: median {:.1} us, p99 {:.1} us ({} scans)",
-        at(0.5),
-        at(0.99),
-        step_s.len()
+        step_median_s(&summary.step_s) * 1e6,
+        step_quantile_s(&summary.step_s, 0.99) * 1e6,
+        summary.step_s.len()
     );
     Ok(())
 }

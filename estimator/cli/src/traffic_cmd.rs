@@ -293,6 +293,7 @@ fn export(a: ExportArgs) -> anyhow::Result<()> {
 }
 
 /// What [`write_scans`] wrote.
+#[derive(Default)]
 struct Counts {
     scans: u64,
     detections: u64,
@@ -341,11 +342,7 @@ where
     let (dets_file, truth_file) = create_both(det_path, truth_path, inputs)?;
     let mut dets = ScanWriter::detections(dets_file, &det_path.display().to_string())?;
     let mut truth = ScanWriter::truth(truth_file, &truth_path.display().to_string())?;
-    let mut n = Counts {
-        scans: 0,
-        detections: 0,
-        truth_rows: 0,
-    };
+    let mut n = Counts::default();
     for scan in scans {
         if n.scans.is_multiple_of(64) {
             shutdown::check()?;
@@ -376,35 +373,22 @@ where
     let (dets_file, truth_file) = create_both(det_path, truth_path, inputs)?;
     let mut dets = ScanWriter::polar_detections(dets_file, &det_path.display().to_string())?;
     let mut truth = ScanWriter::truth(truth_file, &truth_path.display().to_string())?;
-    let mut n = Counts {
-        scans: 0,
-        detections: 0,
-        truth_rows: 0,
-    };
-    // The truth of the scans at one instant, merged by id.
-    let mut seen: std::collections::BTreeMap<u64, traffic::TruthRow> = Default::default();
-    let mut seen_t_s = f64::NAN;
-    let mut flush = |t_s: f64, seen: &mut std::collections::BTreeMap<u64, _>, n: &mut Counts| {
-        let rows: Vec<traffic::TruthRow> = std::mem::take(seen).into_values().collect();
-        n.truth_rows += rows.len() as u64;
-        truth.write_truth(t_s, &rows)
-    };
+    let mut n = Counts::default();
+    let mut truth_t_s = f64::NAN;
     for scan in scans {
         if n.scans.is_multiple_of(64) {
             shutdown::check()?;
         }
         let scan = scan?;
-        if scan.t_s != seen_t_s && !seen.is_empty() {
-            flush(seen_t_s, &mut seen, &mut n)?;
+        // The radars of one instant share its watched vehicles: written once.
+        if scan.t_s != truth_t_s {
+            truth.write_truth(scan.t_s, &scan.watched)?;
+            n.truth_rows += scan.watched.len() as u64;
+            truth_t_s = scan.t_s;
         }
-        seen_t_s = scan.t_s;
-        seen.extend(scan.watched.iter().map(|r| (r.id, *r)));
         dets.write_polar_detections(scan.t_s, &sensors.radars[scan.sensor].id, &scan.detections)?;
         n.scans += 1;
         n.detections += scan.detections.len() as u64;
-    }
-    if !seen.is_empty() {
-        flush(seen_t_s, &mut seen, &mut n)?;
     }
     commit_both((dets, det_path), (truth, truth_path))?;
     Ok(n)

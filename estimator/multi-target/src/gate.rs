@@ -101,14 +101,21 @@ struct Gate {
     radius_m: f64,
     /// The predicted state, for polar detections.
     state: Option<PredictedState>,
-    /// The polar gate's threshold.
-    chi2_polar: f64,
+}
+
+/// What every gate of one scan shares: the threshold of polar detections
+/// ([`GateConfig::chi2_for`], computed once per scan) and the largest variance of their
+/// converted positions, which widens the gates' radii (0 for position detections).
+#[derive(Debug, Clone, Copy)]
+struct PolarScan {
+    chi2: f64,
+    extra_var_m2: f64,
 }
 
 impl Gate {
-    /// The gate of `p`; `extra_var_m2` widens its radius for detections less precise than the
+    /// The gate of `p`; a polar scan widens its radius for detections less precise than the
     /// prediction's innovation covariance assumes (polar detections far from their radar).
-    fn new(p: &Prediction, cfg: &GateConfig, extra_var_m2: f64) -> Self {
+    fn new(p: &Prediction, cfg: &GateConfig, polar: &PolarScan) -> Self {
         let s_inv = p.innovation_cov_m2.and_then(|s| {
             let (a, b, c) = (s[0][0], 0.5 * (s[0][1] + s[1][0]), s[1][1]);
             let det = a * c - b * b;
@@ -118,8 +125,8 @@ impl Gate {
             (Some(_), Some(s)) => {
                 let (a, b, c) = (s[0][0], 0.5 * (s[0][1] + s[1][0]), s[1][1]);
                 let lambda_max = 0.5 * (a + c) + (0.25 * (a - c) * (a - c) + b * b).sqrt();
-                if extra_var_m2 > 0.0 {
-                    (cfg.chi2_for(3) * (lambda_max + extra_var_m2)).sqrt()
+                if polar.extra_var_m2 > 0.0 {
+                    (polar.chi2 * (lambda_max + polar.extra_var_m2)).sqrt()
                 } else {
                     (cfg.chi2 * lambda_max).sqrt()
                 }
@@ -132,13 +139,12 @@ impl Gate {
             s_inv,
             radius_m: radius_m.min(cfg.max_radius_m),
             state: p.state,
-            chi2_polar: cfg.chi2_for(3),
         }
     }
 
     /// The normalised squared distance if `d` is in the gate.
     #[inline]
-    fn cost(&self, d: &Detection, cfg: &GateConfig) -> Option<f64> {
+    fn cost(&self, d: &Detection, cfg: &GateConfig, polar: &PolarScan) -> Option<f64> {
         let (dx, dy) = (d.x_m - self.x_m, d.y_m - self.y_m);
         if dx * dx + dy * dy > self.radius_m * self.radius_m {
             return None;
@@ -146,7 +152,7 @@ impl Gate {
         if let (Some(o), Some(g)) = (&d.polar, &self.state) {
             let (nu, s) = crate::linear::polar_innovation(g, o)?;
             let d2 = nu.dot(&(s.try_inverse()? * nu));
-            return (d2 <= self.chi2_polar).then_some(d2);
+            return (d2 <= polar.chi2).then_some(d2);
         }
         let d2 = match self.s_inv {
             Some((a, b, c)) => a * dx * dx + 2.0 * b * dx * dy + c * dy * dy,
@@ -173,9 +179,17 @@ pub fn gated_pairs(
         .filter(|d| d.polar.is_some())
         .map(|d| d.position_var_max_m2(0.0))
         .fold(0.0f64, f64::max);
+    let polar = PolarScan {
+        chi2: if extra_var_m2 > 0.0 {
+            cfg.chi2_for(3)
+        } else {
+            cfg.chi2
+        },
+        extra_var_m2,
+    };
     let gates: Vec<Gate> = predictions
         .iter()
-        .map(|p| Gate::new(p, cfg, extra_var_m2))
+        .map(|p| Gate::new(p, cfg, &polar))
         .collect();
     let cell_m = gates
         .iter()
@@ -188,7 +202,7 @@ pub fn gated_pairs(
     let per_row = parallel::map(&gates, threads, |row, g| {
         let mut out = Vec::new();
         grid.for_each_near(g.x_m, g.y_m, g.radius_m, |col| {
-            if let Some(cost) = g.cost(&detections[col as usize], cfg) {
+            if let Some(cost) = g.cost(&detections[col as usize], cfg, &polar) {
                 out.push(Edge {
                     row: row as u32,
                     col,

@@ -249,24 +249,34 @@ pub struct TrackCsvSummary {
 impl TrackCsvSummary {
     /// The `q`-quantile (nearest rank) of the step times, seconds (0 without a scan).
     pub fn step_quantile_s(&self, q: f64) -> f64 {
-        if self.step_s.is_empty() {
-            return 0.0;
-        }
-        let mut sorted = self.step_s.clone();
-        sorted.sort_by(f64::total_cmp);
-        let i = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1;
-        sorted[i]
+        step_quantile_s(&self.step_s, q)
     }
 
     /// The median step time (the upper median), seconds (0 without a scan).
     pub fn step_median_s(&self) -> f64 {
-        if self.step_s.is_empty() {
-            return 0.0;
-        }
-        let mut sorted = self.step_s.clone();
-        sorted.sort_by(f64::total_cmp);
-        sorted[sorted.len() / 2]
+        step_median_s(&self.step_s)
     }
+}
+
+/// The upper median of step times, seconds (0 without a step).
+pub fn step_median_s(step_s: &[f64]) -> f64 {
+    if step_s.is_empty() {
+        return 0.0;
+    }
+    let mut sorted = step_s.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    sorted[sorted.len() / 2]
+}
+
+/// The `q`-quantile (nearest rank) of step times, seconds (0 without a step).
+pub fn step_quantile_s(step_s: &[f64], q: f64) -> f64 {
+    if step_s.is_empty() {
+        return 0.0;
+    }
+    let mut sorted = step_s.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let i = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1;
+    sorted[i]
 }
 
 /// A detections CSV opened, its period found and its tracker built (module docs).

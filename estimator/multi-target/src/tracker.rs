@@ -1148,9 +1148,15 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             rules: self.rules,
             meas_sigma_m: self.noise.sigma_m(),
         };
+        if families.is_empty() {
+            return 0;
+        }
+        let by_id: std::collections::HashMap<u64, usize> = (self.tracks.iter().enumerate())
+            .map(|(i, s)| (s.book.id, i))
+            .collect();
         families
             .into_iter()
-            .map(|f| hindsight.revisit(f, &mut self.tracks))
+            .map(|f| hindsight.revisit(f, &by_id, &mut self.tracks))
             .filter(|&revised| revised)
             .count()
     }

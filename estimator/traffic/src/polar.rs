@@ -22,11 +22,12 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Poisson, StandardNormal};
+use vehicle::angle::wrap_pi_rad;
 
 use crate::fcd::{state_at, FcdTraffic};
 use crate::fov::{FieldOfView, Rectangle};
 use crate::scene::{Scene, SceneError};
-use crate::sensors::{wrap_pi, PolarMeasurement, PolarRadar, Sensors, CLUTTER_RANGE_RATE_MAX_MPS};
+use crate::sensors::{PolarMeasurement, PolarRadar, Sensors, CLUTTER_RANGE_RATE_MAX_MPS};
 use crate::simulate::{ScanStream, TruthRow};
 
 /// The truth grid of the polar scans, Hz.
@@ -99,7 +100,7 @@ impl PolarSampler {
                 let (nr, na, nv) = (n(), n(), n());
                 out.detections.push(PolarMeasurement {
                     range_m: (m.range_m + r.sigma_range_m * nr).max(0.0),
-                    azimuth_rad: wrap_pi(m.azimuth_rad + r.sigma_azimuth_rad * na),
+                    azimuth_rad: wrap_pi_rad(m.azimuth_rad + r.sigma_azimuth_rad * na),
                     range_rate_mps: m.range_rate_mps + r.sigma_range_rate_mps * nv,
                 });
                 out.detection_sources.push(Some(row.id));
@@ -370,7 +371,9 @@ p_detect = 0.9
                 let v = t.state.v_mps;
                 let m = r.measure(t.state.x_m, t.state.y_m, v * cos, v * sin);
                 assert!((d.range_m - m.range_m).abs() < 6.0 * r.sigma_range_m);
-                assert!(wrap_pi(d.azimuth_rad - m.azimuth_rad).abs() < 6.0 * r.sigma_azimuth_rad);
+                assert!(
+                    wrap_pi_rad(d.azimuth_rad - m.azimuth_rad).abs() < 6.0 * r.sigma_azimuth_rad
+                );
                 assert!((d.range_rate_mps - m.range_rate_mps).abs() < 6.0 * r.sigma_range_rate_mps);
                 n += 1;
             }

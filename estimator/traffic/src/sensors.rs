@@ -33,6 +33,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 use toml::Spanned;
+use vehicle::angle::wrap_pi_rad;
 
 use crate::toml_place::{PlacedError, TomlText};
 
@@ -77,16 +78,6 @@ impl PolarMeasurement {
     }
 }
 
-/// `a` wrapped into `(-pi, pi]`.
-pub fn wrap_pi(a: f64) -> f64 {
-    let w = a.rem_euclid(std::f64::consts::TAU);
-    if w > std::f64::consts::PI {
-        w - std::f64::consts::TAU
-    } else {
-        w
-    }
-}
-
 impl PolarRadar {
     pub fn period_s(&self) -> f64 {
         1.0 / self.rate_hz
@@ -104,7 +95,7 @@ impl PolarRadar {
         };
         PolarMeasurement {
             range_m,
-            azimuth_rad: wrap_pi(dy.atan2(dx) - self.yaw_rad),
+            azimuth_rad: wrap_pi_rad(dy.atan2(dx) - self.yaw_rad),
             range_rate_mps,
         }
     }
@@ -150,7 +141,7 @@ impl PolarRadar {
         // The sector's extreme points along the axes, where the arc crosses them.
         for k in 0..4 {
             let world = k as f64 * std::f64::consts::FRAC_PI_2;
-            let a = wrap_pi(world - self.yaw_rad);
+            let a = wrap_pi_rad(world - self.yaw_rad);
             if a.abs() <= self.azimuth_half_rad {
                 pts.push(self.to_world(self.range_max_m, a));
             }

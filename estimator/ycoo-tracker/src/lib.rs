@@ -122,6 +122,27 @@ fn parse_choice(
     })
 }
 
+/// The tracker's options from the Python arguments, checked as the CLI checks them.
+fn track_options(
+    choice: TrackerChoice,
+    sigma_m: f64,
+    p_detect: f64,
+    clutter_per_scan: f64,
+    rate_hz: Option<f64>,
+    threads: usize,
+) -> PyResult<TrackOptions> {
+    let options = TrackOptions {
+        choice,
+        meas_sigma_m: sigma_m,
+        p_detect,
+        clutter_per_scan,
+        rate_hz,
+        threads,
+    };
+    options.check().map_err(|e| bad_argument(&e))?;
+    Ok(options)
+}
+
 /// Points from an `(n, 2)` array (anything `numpy.asarray` makes one of; an empty array of any
 /// shape is no point), every coordinate finite.
 fn points_arg(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<[f64; 2]>> {
@@ -351,15 +372,14 @@ impl Tracker {
         rate_hz: Option<f64>,
         threads: usize,
     ) -> PyResult<Self> {
-        let options = TrackOptions {
-            choice: parse_choice(algo, association, fov)?,
-            meas_sigma_m: sigma_m,
+        let options = track_options(
+            parse_choice(algo, association, fov)?,
+            sigma_m,
             p_detect,
             clutter_per_scan,
             rate_hz,
             threads,
-        };
-        options.check().map_err(|e| bad_argument(&e))?;
+        )?;
         let state = if rate_hz.is_some() {
             State::Running {
                 tracker: Box::new(options.build(None).map_err(track_csv_error)?),
@@ -475,15 +495,14 @@ fn track_csv<'py>(
     rate_hz: Option<f64>,
     threads: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let options = TrackOptions {
-        choice: parse_choice(algo, association, fov)?,
-        meas_sigma_m: sigma_m,
+    let options = track_options(
+        parse_choice(algo, association, fov)?,
+        sigma_m,
         p_detect,
         clutter_per_scan,
         rate_hz,
         threads,
-    };
-    options.check().map_err(|e| bad_argument(&e))?;
+    )?;
     check_output(&tracks_csv, &[&detections_csv]).map_err(atomic_file_error)?;
     let mut signal: Option<PyErr> = None;
     let result = py.detach(|| {

@@ -25,6 +25,8 @@
 //! hypothesis; a track born from one of them lives on as a tentative track.
 
 use super::{Detection, GateConfig, Prediction, ScoreRules, Slot, TrackFilter};
+use std::collections::HashMap;
+
 use crate::assign::{self, by_component, Edge, LocalIndex};
 use crate::gate::gated_pairs;
 use crate::kbest::{self, Ranked};
@@ -218,13 +220,18 @@ impl Hindsight<'_> {
         assign::solve(preds.len(), self.dets.len(), &costs, &miss).total_cost
     }
 
-    /// Step 2 of the module docs for one family over the current `tracks`: whether an
-    /// alternative replaced the family's tracks.
-    pub fn revisit<F: TrackFilter>(&self, family: Family<F>, tracks: &mut [Slot<F>]) -> bool {
+    /// Step 2 of the module docs for one family over the current `tracks` (`by_id`: each
+    /// track's index by its id): whether an alternative replaced the family's tracks.
+    pub fn revisit<F: TrackFilter>(
+        &self,
+        family: Family<F>,
+        by_id: &HashMap<u64, usize>,
+        tracks: &mut [Slot<F>],
+    ) -> bool {
         let Some(index) = family
             .ids
             .iter()
-            .map(|id| tracks.iter().position(|s| s.book.id == *id))
+            .map(|id| by_id.get(id).copied())
             .collect::<Option<Vec<usize>>>()
         else {
             return false;
