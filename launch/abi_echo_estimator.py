@@ -5,7 +5,7 @@ Plumbing demonstration, not an estimation algorithm: it answers every radar samp
 measured position ("echo", wire algorithm code 0). It shows that the monitor measures any process
 that speaks the ABI exactly like the Rust estimators: it learns the name and algorithm from the
 payload. The ABI and the service settings come from ycoo_wire.py beside this file (it loads
-ycoo_wire.json, generated from shared-types by `pipeline-tool python-abi`); the ports and the wait loop from ycoo_peer.py.
+ycoo_wire.json, generated from the wire crate by `pipeline-tool python-abi`); the ports and the wait loop from ycoo_peer.py.
 
     pip install iceoryx2==0.10.0
     python3 launch/abi_echo_estimator.py --run-id R [--name py-echo]

@@ -4,7 +4,7 @@
 #
 #   launch/gen-docs.sh [--no-build]
 #
-# The man pages (NAME.1) are committed; the completions are not (.gitignore). tests/tests/cli_docs.rs
+# The man pages (NAME.1) are committed; the completions are not (.gitignore). tests/pipeline-tests/tests/cli_docs.rs
 # fails while a committed man page differs from the generated one.
 # Install: copy docs/cli/NAME.bash to /etc/bash_completion.d/, _NAME to a directory of $fpath,
 # NAME.fish to ~/.config/fish/completions/, NAME.1 to /usr/local/share/man/man1/.

@@ -18,7 +18,7 @@
 # latency scan -> track list (report.json, scans.csv, summary.txt). --estimators is not used.
 #
 # After the argument checks (and the build) it execs target/PROFILE/pipeline-launch, the one
-# launcher (launch/ops/src/launcher.rs). Order of start (no lost first samples): stale resources
+# launcher (launch/pipeline-ops/src/launcher.rs). Order of start (no lost first samples): stale resources
 # of the run id are removed; the monitor starts (it subscribes to estimates before radar), then
 # every estimator (estimate publisher before radar subscriber), then the emulator with
 # --wait-for-subscribers = estimators + 1, so the first radar sample is published only when every
@@ -50,7 +50,7 @@
 #
 # One pipeline file (--config FILE.toml, examples in launch/pipelines/): the source, radar,
 # estimators or trackers, scheduling, monitor and outputs of a run; keys and rules in
-# launch/ops/src/pipeline_file.rs. pipeline-launch checks the whole file before it creates or
+# launch/pipeline-ops/src/pipeline_file.rs. pipeline-launch checks the whole file before it creates or
 # starts anything (an error is FILE:LINE:COLUMN: key: message, exit 2); every flag given here
 # overrides the file, wherever it stands.
 #

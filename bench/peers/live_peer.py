@@ -3,7 +3,7 @@
 
 It subscribes to the radar service of a run, steps a FilterPy EKF (CTRV) or IMM (CV + CT) -- the
 same filters as bench/peers/filterpy_peer.py -- on every radar sample, and publishes one
-estimate per radar `seq` on the estimate service through the wire ABI of shared-types, so the
+estimate per radar `seq` on the estimate service through the wire ABI of the wire crate, so the
 monitor measures it like any Rust estimator (it learns name and algorithm from the payload;
 algorithm code 0 = "other").
 
@@ -12,7 +12,7 @@ algorithm code 0 = "other").
     bench/peers/live.sh      (starts monitor, Rust estimators, this peer and the emulator)
 
 The ABI and the service settings come from launch/ycoo_wire.py, built at import from
-launch/ycoo_wire.json (generated from shared-types by `pipeline-tool python-abi`): ctypes structures with the Rust type names (iceoryx2 compares type
+launch/ycoo_wire.json (generated from the wire crate by `pipeline-tool python-abi`): ctypes structures with the Rust type names (iceoryx2 compares type
 name, size and alignment when a service is opened, so a mismatch is refused, not misread); the
 ports and the wait loop from launch/ycoo_peer.py. Start-up as the Rust estimators: estimate
 publisher before radar subscriber. The filter starts from a line fit of the first 0.1 s of

@@ -19,7 +19,7 @@
 #                                   [A-Za-z0-9_.-], not "." or "..", no ".." inside: safe as a file
 #                                   name, a node name and a wire name.
 #   check_run_id FLAG VALUE         check_name with the run id's length, RUN_ID_MAX (32), and no
-#                                   '.' (shared-types RunId accepts 1-32 of [A-Za-z0-9_-]; every
+#                                   '.' (wire RunId accepts 1-32 of [A-Za-z0-9_-]; every
 #                                   binary refuses anything else, so the script refuses it first).
 #   check_choice FLAG VALUE 'a|b|c' VALUE is one of the alternatives.
 #   check_algo FLAG VALUE           one of ALGOS_KNOWN.
@@ -51,7 +51,7 @@ SCRIPT="${SCRIPT:-$(basename "${BASH_SOURCE[1]:-$0}")}"
 ALGOS_KNOWN="ycoo|ycoo-robust|luenberger|ekf|imm"
 # The scenarios compiled into the binaries (scenarios/paper.json and scenarios/extra.json).
 SCENARIOS_BUILTIN="straight_line|lane_change|double_lane_change|cross_traffic|left_turn|full_loop|speed_sweep|dropouts|dynamic_lane_change"
-# shared-types: MAX_ESTIMATORS estimators per run; run ids of 1-32 characters.
+# wire: MAX_ESTIMATORS estimators per run; run ids of 1-32 characters.
 MAX_ESTIMATORS=16
 RUN_ID_MAX=32
 # Estimator names travel as char[32] including the terminating NUL.

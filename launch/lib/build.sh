@@ -5,7 +5,7 @@
 #
 # cargo_build runs `cargo build [--release] ARGS` in $ROOT. cargo_build_workspace is what the
 # scripts use: every binary and test target of the workspace (`--workspace --bins --tests
-# --locked`, the build of the tests' helper in tests/src/lib.rs). cargo resolves features over
+# --locked`, the build of the tests' helper in tests/pipeline-tests/src/lib.rs). cargo resolves features over
 # what it is asked to build, so a `-p` subset resolves some dependencies (zerocopy, rand, zenoh)
 # apart from `launch/test.sh`'s build and recompiles them, and each build then undoes the other;
 # building what the workspace builds is a no-op after `launch/test.sh` and the other way round.

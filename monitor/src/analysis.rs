@@ -13,8 +13,8 @@
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
-use shared_types::payload::{algo_name, decode_name, Estimate, TruthSample, PHASE_FINISHED};
-use shared_types::{EmulatorStatus, RadarSample};
+use wire::payload::{algo_name, decode_name, Estimate, TruthSample, PHASE_FINISHED};
+use wire::{EmulatorStatus, RadarSample};
 
 use crate::events::Event;
 use crate::export::PerSecond;
@@ -965,8 +965,8 @@ mod tests {
     use super::*;
     use crate::pairing::tests::{estimate, truth};
     use crate::report::tests::checked;
-    use shared_types::payload::{encode_name, PHASE_RUNNING, RADAR_VALID, STATUS_DIVERGED};
-    use shared_types::Estimate;
+    use wire::payload::{encode_name, PHASE_RUNNING, RADAR_VALID, STATUS_DIVERGED};
+    use wire::Estimate;
 
     /// The publisher of the legitimate samples in these tests.
     const EMU: Origin = Origin {
@@ -1525,7 +1525,7 @@ mod tests {
         let mut a = Analyzer::new(cfg(&[]), None);
         for seq in 0..41 {
             a.handle(Event::Scan {
-                header: shared_types::payload::ScanHeader {
+                header: wire::payload::ScanHeader {
                     seq,
                     t_sim_s: seq as f64 * 0.1,
                     publish_ns: 1_000,

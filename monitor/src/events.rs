@@ -1,8 +1,8 @@
 //! Messages from the ingest thread to the analysis thread (payload copies, the publisher each
 //! came from, plus the CLOCK_MONOTONIC time the monitor took them).
 
-use shared_types::payload::ScanHeader;
-use shared_types::{EmulatorStatus, Estimate, RadarSample, TruthSample};
+use wire::payload::ScanHeader;
+use wire::{EmulatorStatus, Estimate, RadarSample, TruthSample};
 
 use crate::intake::Origin;
 use crate::multi::{TrackList, TruthScan};

@@ -29,7 +29,7 @@ use estimator_core::tracker::{Refusal, StreamIntake};
 use multi_target::{GospaParams, IdentityMetrics};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use shared_types::payload::{
+use wire::payload::{
     algo_is_known, algo_name, decode_name, ScanHeader, TrackEntry, TrackListHeader,
     TruthScanHeader, TruthVehicle, RADAR_LAST,
 };
@@ -799,7 +799,7 @@ impl MultiTargetSection {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared_types::payload::{encode_name, ALGO_EKF};
+    use wire::payload::{encode_name, ALGO_EKF};
 
     fn truth(seq: u64, xs: &[(u64, f64)]) -> TruthScan {
         TruthScan {
@@ -829,11 +829,11 @@ mod tests {
                 algo: ALGO_EKF,
                 pid: 7,
                 t_sim_s: seq as f64 * 0.1,
-                times: shared_types::payload::AnswerTimes {
+                times: wire::payload::AnswerTimes {
                     radar_publish_ns: 1_000,
                     receive_ns: 1_100,
                     publish_ns: 1_000 + latency_ns,
-                    ..shared_types::payload::AnswerTimes::default()
+                    ..wire::payload::AnswerTimes::default()
                 },
                 compute_ns: 500,
                 ..TrackListHeader::default()
@@ -901,7 +901,7 @@ mod tests {
         // largest code it knew once dropped every list of it.
         let mut b = MultiBook::new(100_000, vec![], None);
         b.on_scan(&scan(0), 0).unwrap();
-        for (code, name) in shared_types::payload::ALGO_CODES {
+        for (code, name) in wire::payload::ALGO_CODES {
             let mut l = list(name, 0, &[], 1);
             l.header.algo = code;
             assert!(b.on_list(l).is_ok(), "algo {name} ({code})");

@@ -2,8 +2,8 @@
 //! deadline and compute histograms, and the estimation error against truth paired by seq. The
 //! seqs answered are a [`SeqSet`] of ranges (memory by fragmentation, not by seq value).
 
-use shared_types::payload::{decode_name, Estimate, TruthSample, VehicleState, STATUS_DIVERGED};
 use vehicle::{State, StateError};
+use wire::payload::{decode_name, Estimate, TruthSample, VehicleState, STATUS_DIVERGED};
 
 use crate::seqset::{Insert, SeqSet};
 use crate::stats::{ErrorAcc, NsHistogram};
@@ -215,7 +215,7 @@ impl EstimatorTrack {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use shared_types::payload::{encode_name, ALGO_LUENBERGER, STATUS_MEASUREMENT_USED};
+    use wire::payload::{encode_name, ALGO_LUENBERGER, STATUS_MEASUREMENT_USED};
 
     /// An estimate of `name` equal to [`truth`]`(seq, x_m, psi_rad)`, published 50 us after the
     /// radar sample.
@@ -227,7 +227,7 @@ pub(crate) mod tests {
             algo: ALGO_LUENBERGER,
             status: STATUS_MEASUREMENT_USED,
             t_sim_s: t.t_sim_s,
-            times: shared_types::payload::AnswerTimes {
+            times: wire::payload::AnswerTimes {
                 radar_publish_ns: 1_000_000 * seq,
                 radar_publish_realtime_ns: 0,
                 radar_host_id: 0,
@@ -360,7 +360,7 @@ pub(crate) mod tests {
 
     #[test]
     fn only_the_diverged_bit_counts_as_diverged() {
-        use shared_types::payload::{
+        use wire::payload::{
             STATUS_ACQUIRING, STATUS_COASTING, STATUS_DIVERGED, STATUS_GATED, STATUS_REACQUIRED,
         };
         let mut e = estimate("a", 0, 0.0, 0.0);
@@ -385,7 +385,7 @@ pub(crate) mod tests {
     #[test]
     fn wire_constants_match_the_estimators() {
         use estimator_core::{Algo, EstimateStatus};
-        use shared_types::payload::*;
+        use wire::payload::*;
         assert_eq!(
             [
                 STATUS_MEASUREMENT_USED,

@@ -22,13 +22,13 @@ use std::collections::{BTreeMap, VecDeque};
 use estimator_core::tracker::StreamMark;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use shared_types::payload::{
+use vehicle::{State, StateError};
+use wire::payload::{
     algo_is_known, algo_name, decode_name, EmulatorStatus, Estimate, TruthSample, NAME_LEN,
     PHASE_FINISHED, PHASE_RUNNING, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID, STATUS_ACQUIRING,
     STATUS_COASTING, STATUS_DIVERGED, STATUS_GATED, STATUS_MEASUREMENT_USED, STATUS_REACQUIRED,
 };
-use shared_types::RadarSample;
-use vehicle::{State, StateError};
+use wire::RadarSample;
 
 use crate::intake::{
     DropKind, CONFIRM_SILENCE_NS, MAX_GAP_S, MAX_NAMES, MAX_POSITION_M, MAX_PROCESSES_PER_SLOT,
@@ -592,7 +592,7 @@ fn listed(mut ranges: Vec<[u64; 2]>) -> (Vec<[u64; 2]>, u64) {
 mod tests {
     use super::*;
     use crate::pairing::tests::estimate;
-    use shared_types::payload::RADAR_VALID;
+    use wire::payload::RADAR_VALID;
 
     fn radar(seq: u64, x_m: f64) -> RadarSample {
         RadarSample {
@@ -887,7 +887,7 @@ mod tests {
         let mut accepted = 0;
         for i in 0..(MAX_NAMES + 10) {
             let mut e = est(5, 10, 0.0);
-            e.name = shared_types::payload::encode_name(&format!("n{i}")).unwrap();
+            e.name = wire::payload::encode_name(&format!("n{i}")).unwrap();
             match b.judge_estimate(&e) {
                 Ok(()) => {
                     accepted += 1;
@@ -899,7 +899,7 @@ mod tests {
         assert_eq!(accepted, MAX_NAMES);
         for pid in 0..(MAX_PROCESSES_PER_SLOT as u32 + 5) {
             let mut e = est(5, 1000 + pid, 0.0);
-            e.name = shared_types::payload::encode_name("n0").unwrap();
+            e.name = wire::payload::encode_name("n0").unwrap();
             match b.judge_estimate(&e) {
                 Ok(()) => {
                     b.on_estimate(&e);

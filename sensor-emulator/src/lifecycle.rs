@@ -14,8 +14,8 @@ use pipeline_ipc::ports::Sender;
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
 use pipeline_rt::host::this_host_id;
-use shared_types::payload::{EmulatorStatus, NAME_LEN, PHASE_FINISHED, PHASE_RUNNING};
-use shared_types::{RadarSample, TruthSample};
+use wire::payload::{EmulatorStatus, NAME_LEN, PHASE_FINISHED, PHASE_RUNNING};
+use wire::{RadarSample, TruthSample};
 
 use crate::pacing::Lateness;
 

@@ -38,12 +38,12 @@ use pipeline_ipc::housekeeping::termination_requested;
 use pipeline_ipc::{services, RunId};
 use pipeline_rt::clock::publish_stamp_ns;
 use pipeline_rt::host::this_host_id;
-use shared_types::payload::{
+use vehicle::noise::NoiseSpec;
+use vehicle::scenario::ScenarioSet;
+use wire::payload::{
     encode_name, RadarSample, TruthSample, VehicleState, NAME_LEN, RADAR_DROPOUT, RADAR_LAST,
     RADAR_VALID,
 };
-use vehicle::noise::NoiseSpec;
-use vehicle::scenario::ScenarioSet;
 
 use inject::{FaultKind, Schedule};
 use pacing::{Lateness, Pacer};

@@ -45,7 +45,7 @@ use pipeline_ipc::{services, RunId};
 use pipeline_rt::clock::{monotonic_ns, publish_stamp_ns};
 use pipeline_rt::host::this_host_id;
 use recorder::{RecordedRadar, RecordedRun};
-use shared_types::payload::{
+use wire::payload::{
     encode_name, Estimate, RadarSample, TruthSample, NAME_LEN, RADAR_DROPOUT, RADAR_LAST,
     RADAR_VALID,
 };
@@ -282,7 +282,7 @@ impl AnswerWaiter {
                 let names: Vec<String> = self
                     .answered
                     .iter()
-                    .map(shared_types::payload::decode_name)
+                    .map(wire::payload::decode_name)
                     .collect();
                 anyhow::bail!(
                     "--as-fast-as-possible: {} of {} estimators answered seq {seq} within {:?} (answered: {})",

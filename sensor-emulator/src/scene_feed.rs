@@ -23,7 +23,7 @@ use pipeline_ipc::slices::{SliceSender, MAX_SLICE_LEN};
 use pipeline_ipc::{services, RunId};
 use pipeline_rt::clock::{monotonic_ns, publish_stamp_ns, thread_cpu_ns};
 use pipeline_rt::host::this_host_id;
-use shared_types::payload::{
+use wire::payload::{
     encode_name, Detection, ScanHeader, TruthScanHeader, TruthVehicle, RADAR_LAST,
 };
 

@@ -154,7 +154,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     serve::serve(serve::Settings {
         run_id: args.process.run_id.clone(),
         name,
-        algo_code: shared_types::payload::algo_code(algo.name()),
+        algo_code: wire::payload::algo_code(algo.name()),
         threads,
         wait: args.wait,
         cpu: args.process.cpu,
@@ -177,7 +177,7 @@ mod tests {
     fn algorithm_codes_match_the_wire() {
         for algo in TrackAlgo::ALL {
             assert_eq!(
-                shared_types::payload::algo_name(shared_types::payload::algo_code(algo.name())),
+                wire::payload::algo_name(wire::payload::algo_code(algo.name())),
                 algo.name()
             );
         }

@@ -18,7 +18,7 @@ use pipeline_ipc::wait::{self, Drained, PollPause};
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
 use pipeline_rt::clock::{monotonic_ns, publish_stamp_ns};
-use shared_types::payload::{encode_name, Detection, ScanHeader, TrackEntry, TrackListHeader};
+use wire::payload::{encode_name, Detection, ScanHeader, TrackEntry, TrackListHeader};
 
 use crate::worker::{MakeTracker, Worker};
 use crate::WaitMode;

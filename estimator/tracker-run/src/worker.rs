@@ -23,12 +23,10 @@ use multi_target::adapter::{AlgoFactory, BuildError};
 use multi_target::{Detection, Tracker};
 use pipeline_ipc::slices::MAX_SLICE_LEN;
 use pipeline_rt::host::this_host_id;
-use shared_types::payload::{
-    self as wire, AnswerTimes, ScanHeader, TrackEntry, TrackListHeader, NAME_LEN,
-};
+use wire::payload::{self, AnswerTimes, ScanHeader, TrackEntry, TrackListHeader, NAME_LEN};
 
 /// Every flag bit a scan may carry.
-pub const SCAN_KNOWN_FLAGS: u32 = wire::RADAR_LAST;
+pub const SCAN_KNOWN_FLAGS: u32 = payload::RADAR_LAST;
 
 /// Makes a fresh tracker (at start and after a restart of the stream).
 pub type MakeTracker = Box<dyn Fn() -> Result<Tracker<AlgoFactory>, BuildError>>;
@@ -161,7 +159,7 @@ impl Worker {
     pub fn take(
         &mut self,
         header: &ScanHeader,
-        detections: &[wire::Detection],
+        detections: &[payload::Detection],
         receive_ns: u64,
     ) -> Option<Taken> {
         let cpu0_ns = self.cpu_ns();
@@ -287,7 +285,13 @@ mod tests {
         };
         let make: MakeTracker =
             Box::new(move || multi_target::adapter::build_tracker(&choice, &radar, 1));
-        Worker::new(make, wire::encode_name("t").unwrap(), wire::ALGO_EKF, 1).unwrap()
+        Worker::new(
+            make,
+            payload::encode_name("t").unwrap(),
+            payload::ALGO_EKF,
+            1,
+        )
+        .unwrap()
     }
 
     fn scan(seq: u64, t: f64) -> ScanHeader {
@@ -307,21 +311,21 @@ mod tests {
         for k in 0..10u64 {
             let t = k as f64 * 0.1;
             let mut d = vec![
-                wire::Detection {
+                payload::Detection {
                     x_m: 10.0 * t,
                     y_m: 0.0,
                 },
-                wire::Detection {
+                payload::Detection {
                     x_m: 100.0 - 10.0 * t,
                     y_m: 50.0,
                 },
             ];
             if k == 5 {
-                d.push(wire::Detection {
+                d.push(payload::Detection {
                     x_m: f64::NAN,
                     y_m: 0.0,
                 });
-                d.push(wire::Detection { x_m: 2e6, y_m: 0.0 });
+                d.push(payload::Detection { x_m: 2e6, y_m: 0.0 });
             }
             let taken = w.take(&scan(k, t), &d, 0).expect("accepted");
             let (h, entries) = w.step(&taken).unwrap();
@@ -364,7 +368,7 @@ mod tests {
             let mut ids = Vec::new();
             for k in 0..8u64 {
                 let t = t0 + k as f64 * 0.1;
-                let d = [wire::Detection {
+                let d = [payload::Detection {
                     x_m: 10.0 * t,
                     y_m: 0.0,
                 }];

@@ -46,8 +46,8 @@ use recorder::sink::{McapSink, Sink};
 use recorder::stats::IngestStats;
 use recorder::taps::{ScanTaps, TapSink};
 use recorder::writer::{Sample, Writer, Written};
-use shared_types::payload::{decode_name, PHASE_FINISHED};
-use shared_types::{EmulatorStatus, Estimate, RadarSample, TruthSample};
+use wire::payload::{decode_name, PHASE_FINISHED};
+use wire::{EmulatorStatus, Estimate, RadarSample, TruthSample};
 
 /// Records a pipeline run as MCAP and/or serves it live on a Foxglove WebSocket.
 #[derive(Parser, Debug)]
@@ -384,7 +384,7 @@ fn ingest(
     let poll = Duration::from_micros(args.poll_us);
     let drain_after = Duration::from_millis(args.drain_ms);
     let mut finished = false;
-    let mut names: BTreeMap<[u8; shared_types::payload::NAME_LEN], String> = BTreeMap::new();
+    let mut names: BTreeMap<[u8; wire::payload::NAME_LEN], String> = BTreeMap::new();
     let mut intake = Intake {
         tx,
         stats,

@@ -8,7 +8,7 @@
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use shared_types::payload::{
+use wire::payload::{
     algo_name, Detection, ScanHeader, TrackEntry, TrackListHeader, TruthScanHeader, TruthVehicle,
     RADAR_LAST,
 };
@@ -311,12 +311,12 @@ mod tests {
     fn a_track_list_keeps_its_header_fields() {
         let h = TrackListHeader {
             seq: 3,
-            algo: shared_types::payload::ALGO_IMM,
+            algo: wire::payload::ALGO_IMM,
             pid: 9,
             t_sim_s: 0.15,
-            times: shared_types::payload::AnswerTimes {
+            times: wire::payload::AnswerTimes {
                 publish_ns: 40,
-                ..shared_types::payload::AnswerTimes::default()
+                ..wire::payload::AnswerTimes::default()
             },
             ..TrackListHeader::default()
         };

@@ -2,7 +2,7 @@
 //! (serde_json) and read back ([`crate::read`]); their JSON Schemas (the MCAP schema records) are
 //! derived from them with schemars, so a field added here is in the schema too.
 //!
-//! Conventions are the wire's (`shared_types::payload`): `*_ns` CLOCK_MONOTONIC nanoseconds,
+//! Conventions are the wire's (`wire::payload`): `*_ns` CLOCK_MONOTONIC nanoseconds,
 //! `t_sim_s` simulated seconds, metres, radians (plus `psi_deg` for plotting). JSON has no NaN:
 //! a non-finite float (a dropout's position, a missing variance) is written as `null` and read
 //! back as NaN. `recorded_ns` is when the recorder took the sample from shared memory. A message's
@@ -15,7 +15,7 @@ pub const FRAME_ID: &str = "world";
 use schemars::JsonSchema;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
-use shared_types::payload::{
+use wire::payload::{
     algo_name, decode_name, AnswerTimes, EmulatorStatus, Estimate, RadarSample, TruthSample,
     VehicleState, PHASE_FINISHED, PHASE_RUNNING, RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
 };
@@ -670,11 +670,11 @@ mod tests {
                 algo: 1,
                 status: 1,
                 t_sim_s: 0.001,
-                times: shared_types::payload::AnswerTimes {
+                times: wire::payload::AnswerTimes {
                     radar_publish_ns: 1,
                     receive_ns: 2,
                     publish_ns: 3,
-                    ..shared_types::payload::AnswerTimes::default()
+                    ..wire::payload::AnswerTimes::default()
                 },
                 compute_ns: 4,
                 state: VehicleState {

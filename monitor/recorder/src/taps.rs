@@ -1,5 +1,5 @@
 //! The recorder's subscriptions to the multi-target header + slice services (`tracks`,
-//! `truth-scan`, `scan`; `shared_types::payload::{ScanHeader, TruthScanHeader, TrackListHeader}`
+//! `truth-scan`, `scan`; `wire::payload::{ScanHeader, TruthScanHeader, TrackListHeader}`
 //! with their slices): plain subscribers without a listener, like the recorder's other ports, so a
 //! publisher pays no notification for them.
 //!
@@ -24,7 +24,7 @@ use iceoryx2::prelude::*;
 use pipeline_ipc::slices::{SliceService, MAX_SLICE_LEN};
 use pipeline_ipc::{services, IpcError, RunId};
 use pipeline_rt::clock::monotonic_ns;
-use shared_types::payload::{
+use wire::payload::{
     decode_name, Detection, ScanHeader, TrackEntry, TrackListHeader, TruthScanHeader, TruthVehicle,
     NAME_LEN,
 };

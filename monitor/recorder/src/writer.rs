@@ -22,7 +22,7 @@ use std::sync::Arc;
 
 use pipeline_rt::clock::{monotonic_ns, realtime_ns};
 use serde::Serialize;
-use shared_types::payload::{
+use wire::payload::{
     decode_name, Detection, EmulatorStatus, Estimate, RadarSample, ScanHeader, TrackEntry,
     TrackListHeader, TruthSample, TruthScanHeader, TruthVehicle, NAME_LEN,
 };

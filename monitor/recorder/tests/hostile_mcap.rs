@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use recorder::sink::{McapSink, Sink};
 use recorder::writer::{Sample, Writer};
-use shared_types::payload::{RadarSample, RADAR_VALID};
+use wire::payload::{RadarSample, RADAR_VALID};
 
 /// A small MCAP file with `messages` on `topic` (zstd chunks unless `compressed` is false).
 fn mcap_with(topic: &str, messages: &[&[u8]], compressed: bool) -> Vec<u8> {

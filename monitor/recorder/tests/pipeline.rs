@@ -13,7 +13,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use estimator_core::estimate::Algo;
 use pipeline_tests::{services_of, TestRun, LONG};
-use shared_types::payload::{RADAR_LAST, RADAR_VALID};
+use wire::payload::{RADAR_LAST, RADAR_VALID};
 
 const RECORDER: &str = "recorder";
 const WS_CLIENT: &str = "ws-client";

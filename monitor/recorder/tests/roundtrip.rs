@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use recorder::sink::{McapSink, Sink};
 use recorder::writer::{Sample, Writer};
-use shared_types::payload::{
+use wire::payload::{
     encode_name, AnswerTimes, Estimate, RadarSample, TruthSample, VehicleState, RADAR_DROPOUT,
     RADAR_VALID,
 };

@@ -14,7 +14,7 @@ use std::path::Path;
 use pipeline_rt::clock::{monotonic_ns, realtime_ns};
 use recorder::sink::{McapSink, Message, Sink, REORDER_WINDOW_NS};
 use recorder::writer::{ClockMap, Sample, Writer};
-use shared_types::payload::{
+use wire::payload::{
     encode_name, AnswerTimes, EmulatorStatus, Estimate, RadarSample, TruthSample, VehicleState,
     PHASE_FINISHED, RADAR_VALID,
 };

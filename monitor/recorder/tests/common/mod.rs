@@ -89,7 +89,7 @@ pub fn synthetic_recording(
 ) -> anyhow::Result<()> {
     use recorder::sink::{McapSink, Sink};
     use recorder::writer::{Sample, Writer};
-    use shared_types::payload::{
+    use wire::payload::{
         encode_name, AnswerTimes, EmulatorStatus, Estimate, RadarSample, TruthSample, VehicleState,
         RADAR_VALID,
     };
