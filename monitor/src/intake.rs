@@ -8,7 +8,7 @@
 //!
 //! The stream's reference is the newest accepted radar sample (seq and simulated time); see
 //! [`crate::slots::SlotBook::judge_radar`] for the rules, which follow the estimators' own
-//! (`estimator_core::tracker::Tracker::on_radar`) so that both sides refuse the same samples:
+//! (`estimator_core::intake::SampleIntake::on_radar`) so that both sides refuse the same samples:
 //!
 //! | bound | value | why |
 //! |---|---|---|
@@ -288,9 +288,9 @@ mod tests {
     /// The bounds are the estimators' own, so both sides refuse the same samples.
     #[test]
     fn the_bounds_are_the_estimators() {
-        use estimator_core::tracker;
-        assert_eq!(SEQ_WINDOW, tracker::MAX_SEQ_JUMP);
-        assert_eq!(MAX_GAP_S, tracker::MAX_GAP_S);
+        use estimator_core::intake;
+        assert_eq!(SEQ_WINDOW, intake::MAX_SEQ_JUMP);
+        assert_eq!(MAX_GAP_S, intake::MAX_GAP_S);
         assert_eq!(MAX_POSITION_M, estimator_core::estimate::RUNAWAY_POSITION_M);
         const { assert!(MAX_NAMES >= pipeline_ipc::services::MAX_ESTIMATORS) };
         let names: std::collections::BTreeSet<_> = DropKind::ALL.map(DropKind::name).into();

@@ -11,7 +11,7 @@
 //! ([`MultiTargetSection`]).
 //!
 //! Intake, bounded like the rest of the monitor (any process may publish on the services):
-//! * scans and truth scans are judged by `estimator_core::tracker::StreamIntake` (the trackers'
+//! * scans and truth scans are judged by `estimator_core::intake::StreamIntake` (the trackers'
 //!   own rules: duplicates, reordering, time going backwards, implausible jumps), flags and
 //!   non-finite values, and truth ids must be unique within a scan;
 //! * a track list needs a valid name, a known algorithm code, finite positions within
@@ -25,7 +25,7 @@
 
 use std::collections::{BTreeMap, HashSet};
 
-use estimator_core::tracker::{Refusal, StreamIntake};
+use estimator_core::intake::{Refusal, StreamIntake};
 use multi_target::{GospaParams, IdentityMetrics};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};

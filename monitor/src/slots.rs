@@ -19,7 +19,7 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
-use estimator_core::tracker::StreamMark;
+use estimator_core::intake::StreamMark;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use vehicle::{State, StateError};

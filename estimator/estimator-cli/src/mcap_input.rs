@@ -5,7 +5,7 @@
 //! ends in `.mcap` (then a file without the magic is an error naming it, not a CSV read).
 //!
 //! A recording is replayed the way the live `estimator-run` took the same stream, so the two give
-//! the same bits: each sample goes through the library `Tracker`'s untrusted intake
+//! the same bits: each sample goes through the library `SampleIntake`'s untrusted intake
 //! (`Tracker::on_radar` with the recorded seq); a sample with flag bits the wire does not define is
 //! skipped, a valid flag with a non-finite position is a coasted step, and what the intake refuses
 //! (a duplicate, a reordered or backwards sample, an implausible jump or position) gets no output

@@ -9,9 +9,11 @@ use std::io::Write;
 use cli_support::shutdown;
 use estimator_core::blend::BlendKind;
 use estimator_core::estimate::{Algo, EstimateStatus, Position, RadarHints};
+use estimator_core::intake::{
+    InitPolicy, SampleIntake, DEFAULT_ACQUISITION_SPAN_S, DEFAULT_GATE_M,
+};
 use estimator_core::registry::{self, EstimatorConfig, MAX_DT_S, MIN_DT_S};
 use estimator_core::substep::MeasurementHold;
-use estimator_core::tracker::{InitPolicy, Tracker, DEFAULT_ACQUISITION_SPAN_S, DEFAULT_GATE_M};
 use estimator_core::ycoo_robust::RobustDesign;
 use vehicle::radar_csv::read_radar_csv;
 use vehicle::State;
@@ -160,7 +162,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..EstimatorConfig::default()
     };
     let estimator = registry::build(algo, &config).map_err(|e| BadInput(e.to_string()))?;
-    let mut tracker = Tracker::new(estimator, policy).with_gate(Some(args.gate_m));
+    let mut tracker = SampleIntake::new(estimator, policy).with_gate(Some(args.gate_m));
 
     let mut out = files.create_output()?;
     writeln!(out, "t,x,y,v,psi,delta_f,accel,w1,w2,w3,status")?;

@@ -1,5 +1,5 @@
 //! The estimation mathematics, with no IPC and no plotting: the one trait every algorithm
-//! implements, the single-target [`tracker::Tracker`] shared by replay, the lab and the live
+//! implements, the single-target [`intake::SampleIntake`] shared by replay, the lab and the live
 //! process, the design algebra of the paper's section 3.2, and the algorithms.
 //!
 //! Layering (a module only imports modules above it in this table):
@@ -21,12 +21,13 @@
 //! | [`ekf`] | extended Kalman filter on the kinematic bicycle |
 //! | [`imm`] | interacting multiple model filter (constant velocity + coordinated turn) |
 //! | [`registry`] | building any estimator by name: the only module that knows every algorithm |
-//! | [`tracker`] | one estimator fed by a measurement stream: start-up, the input gate, counters |
+//! | [`intake`] | one estimator fed by a measurement stream: start-up, the input gate, counters |
 
 pub mod blend;
 pub mod ekf;
 pub mod estimate;
 pub mod imm;
+pub mod intake;
 pub mod line_fit;
 pub mod lti;
 pub mod luenberger;
@@ -35,7 +36,6 @@ pub mod rational;
 pub mod registry;
 pub mod substep;
 pub mod supervision;
-pub mod tracker;
 pub mod ycoo;
 pub mod ycoo_discrete;
 pub mod ycoo_robust;

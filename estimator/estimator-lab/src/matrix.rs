@@ -11,7 +11,7 @@
 //! * the estimator's configuration gets the nominal radar period and the true per-sample sigma;
 //! * **initial state** ([`InitMode`]): the paper's algorithms (`ycoo`, `luenberger`) cannot
 //!   acquire, so they start from the true initial state (the paper's setting); the filters and
-//!   `ycoo-robust` go through [`Tracker`] with [`InitPolicy::FromMeasurements`] (a line fit of the
+//!   `ycoo-robust` go through [`SampleIntake`] with [`InitPolicy::FromMeasurements`] (a line fit of the
 //!   first [`DEFAULT_ACQUISITION_SPAN_S`] of samples: position, heading and speed from the data
 //!   only). [`InitMode::TrueForAll`] / [`InitMode::FitForAll`] put everyone on one footing;
 //! * errors at the radar instants with `t >= settle_s` (1 s by default, so that acquisition is
@@ -19,7 +19,7 @@
 //! * a run is **diverged** if an estimate is flagged `DIVERGED`, is not finite, or is more than
 //!   [`DIVERGED_POSITION_M`] from the truth at a scored instant; its RMS is left out (the cell's
 //!   RMS is the mean over the runs that did not diverge, NaN if none);
-//! * time per radar sample: `std::time::Instant` around `Tracker::on_sample` only, summed over
+//! * time per radar sample: `std::time::Instant` around `SampleIntake::on_sample` only, summed over
 //!   every sample of every run of the cell, divided by the number of samples stepped (a diverged
 //!   run stops at its divergence). Cells run in
 //!   parallel (rayon), so this is a reported number, never asserted, and depends on the load.
@@ -39,8 +39,8 @@ use crate::metrics;
 use crate::{LabError, PerState};
 use estimator_core::estimate::RadarHints;
 use estimator_core::estimate::{Algo, EstimateStatus, Position};
+use estimator_core::intake::{InitPolicy, SampleIntake, DEFAULT_ACQUISITION_SPAN_S};
 use estimator_core::registry::{self, BuildError, EstimatorConfig};
-use estimator_core::tracker::{InitPolicy, Tracker, DEFAULT_ACQUISITION_SPAN_S};
 use estimator_core::ycoo_robust::RobustDesign;
 
 /// Position error beyond which a run counts as diverged.
@@ -291,7 +291,7 @@ fn one_run(
             span_s: DEFAULT_ACQUISITION_SPAN_S,
         }
     };
-    let mut tracker = Tracker::new(estimator, policy);
+    let mut tracker = SampleIntake::new(estimator, policy);
     let (mut e_pos, mut e_psi, mut e_v) = (Vec::new(), Vec::new(), Vec::new());
     let mut ns: u128 = 0;
     let mut stepped = 0usize;

@@ -1,9 +1,9 @@
 //! The lab and replay run the same code path: the estimates `lab::run_one` computes for a noisy
-//! realisation are bit-for-bit the ones `replay::Tracker` computes from the same measurements.
+//! realisation are bit-for-bit the ones `replay::SampleIntake` computes from the same measurements.
 
 use estimator_core::estimate::{Algo, Position};
+use estimator_core::intake::{InitPolicy, SampleIntake};
 use estimator_core::registry::{build, EstimatorConfig};
-use estimator_core::tracker::{InitPolicy, Tracker};
 use estimator_lab::{run_one, RunSetup};
 use vehicle::noise::{NoiseSpec, RadarNoise};
 use vehicle::radar_csv::radar_rows_from_truth;
@@ -37,7 +37,7 @@ fn lab_and_replay_agree_bit_for_bit() {
             radar: estimator_core::estimate::RadarHints::new(1e-3, 0.1),
             ..EstimatorConfig::default()
         };
-        let mut tracker = Tracker::new(
+        let mut tracker = SampleIntake::new(
             build(algo, &config).expect("build"),
             InitPolicy::Given(short.init_state()),
         );

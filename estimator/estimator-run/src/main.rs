@@ -4,7 +4,7 @@
 //! event, default) or busy-polls (`--wait spin`, burns a core). SIGINT/SIGTERM end it cleanly: the
 //! iceoryx2 node and ports are dropped, so no stale files stay behind.
 //!
-//! The estimator runs inside the library's [`estimator_core::tracker::Tracker`] (the same start-up and
+//! The estimator runs inside the library's [`estimator_core::intake::SampleIntake`] (the same start-up and
 //! input checks as `estimator replay`). The paper's observers assume a known initial state: pass it
 //! with `--init X,Y,V,PSI_RAD` or take it from the scenario with `--scenario NAME` (the estimator
 //! starts from it at the first radar sample's time, t = 0 when it is there from the start); or let
@@ -17,9 +17,9 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use estimator_core::estimate::{Algo, RadarHints};
+use estimator_core::intake::{InitPolicy, SampleIntake};
 use estimator_core::registry::{self, EstimatorConfig};
 use estimator_core::substep::MeasurementHold;
-use estimator_core::tracker::{InitPolicy, Tracker};
 use estimator_core::ycoo_robust::RobustDesign;
 use pipeline_ipc::wait::WaitMode;
 use pipeline_ipc::IpcError;
@@ -76,10 +76,10 @@ pub struct Args {
     /// Once ready (started and warmed up), write `{"pid":..,"seq":..}` here (atomically).
     #[arg(long)]
     pub ready_file: Option<std::path::PathBuf>,
-    /// Input gate (the library `Tracker`'s, as in replay): a measurement farther than this from
+    /// Input gate (the library `SampleIntake`'s, as in replay): a measurement farther than this from
     /// the position the last estimate predicts is not used (counted as gated; after 100 in a row
     /// the gate reopens). 0 turns it off.
-    #[arg(long, default_value_t = estimator_core::tracker::DEFAULT_GATE_M)]
+    #[arg(long, default_value_t = estimator_core::intake::DEFAULT_GATE_M)]
     pub gate_m: f64,
     /// Youla design of ycoo-robust (as `estimator matrix --robust-design`): discrete (the
     /// default) or continuous.
@@ -136,7 +136,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         registry::build(algo, &cfg).map_err(|e| BadInput(format!("--algo {}: {e}", args.algo)))?;
         let make = move |p: Option<InitPolicy>| {
             let est = registry::build(algo, &cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
-            Ok(Tracker::new(est, p.unwrap_or(policy)).with_gate(Some(gate_m)))
+            Ok(SampleIntake::new(est, p.unwrap_or(policy)).with_gate(Some(gate_m)))
         };
         (
             Box::new(make),

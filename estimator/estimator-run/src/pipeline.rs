@@ -31,7 +31,7 @@ use wire::payload::{
     RADAR_DROPOUT, RADAR_LAST, RADAR_VALID,
 };
 
-use estimator_core::tracker::{Refusal, Tracker};
+use estimator_core::intake::{Refusal, SampleIntake};
 
 pub struct Settings {
     pub run_id: String,
@@ -45,7 +45,7 @@ pub struct Settings {
 
 /// Builds a stepper for a start-up policy (`None` = the configured one).
 pub type MakeTracker =
-    Box<dyn Fn(Option<estimator_core::tracker::InitPolicy>) -> anyhow::Result<Tracker>>;
+    Box<dyn Fn(Option<estimator_core::intake::InitPolicy>) -> anyhow::Result<SampleIntake>>;
 
 /// How a replacement process starts (see the module docs).
 pub struct Startup {
@@ -75,7 +75,7 @@ struct Counters {
     time_backwards: u64,
     /// Radar samples whose time is NaN or infinite: skipped.
     non_finite_time: u64,
-    /// Radar samples whose seq or time jumps implausibly far (see the library `Tracker`):
+    /// Radar samples whose seq or time jumps implausibly far (see the library `SampleIntake`):
     /// skipped, never the new reference.
     implausible: u64,
     /// Radar samples with a position beyond any road: skipped.
@@ -100,7 +100,7 @@ struct Seeding {
 }
 
 struct Worker {
-    stepper: Option<Tracker>,
+    stepper: Option<SampleIntake>,
     name: [u8; NAME_LEN],
     slot: String,
     tag: String,
@@ -149,7 +149,7 @@ impl Worker {
                         e.state.psi_rad,
                     );
                     let mut stepper = (self.startup.make)(Some(
-                        estimator_core::tracker::InitPolicy::Given(state),
+                        estimator_core::intake::InitPolicy::Given(state),
                     ))?;
                     // The seed's own instant starts the tracker at the seed's state.
                     stepper
@@ -225,7 +225,7 @@ impl Worker {
             .status
             .has(estimator_core::estimate::EstimateStatus::GATED)
         {
-            // The tracker's input gate (estimator_core::tracker::Tracker::with_gate) refused it.
+            // The tracker's input gate (estimator_core::intake::SampleIntake::with_gate) refused it.
             self.counters.gated += 1;
         }
         if !self.ready {

@@ -2,9 +2,8 @@
 //! and clutter. The library is lean (no rayon, no plotting, no IPC) so that it can run inside a
 //! real-time process; parallelism is `std::thread::scope` over chunks of tracks.
 //!
-//! The package is `multi-target` (library `multi_target`): not to be confused with
-//! `estimator_core::tracker::Tracker`, the single-target intake that judges one radar stream for
-//! one estimator. Its [`Tracker`] is the multi-target one.
+//! [`Tracker`] is the one tracker of the project; one estimator fed by one radar stream is
+//! `estimator_core::intake::SampleIntake`.
 //!
 //! | module | owns |
 //! |---|---|

@@ -5,7 +5,7 @@
 //! `TrackListHeader` with the scan's seq, its timestamps and the compute time, and the tracks).
 //!
 //! The intake of the untrusted scan stream is [`worker`]'s (seq and time judged by
-//! `estimator_core::tracker::StreamIntake`, refusals counted by kind, NaN detections skipped and
+//! `estimator_core::intake::StreamIntake`, refusals counted by kind, NaN detections skipped and
 //! counted). Waiting is [`serve`]'s: the WaitSet on the scan event (default) or `--wait
 //! predictive` (sleep to a learned margin before the next scan, poll briefly, fall back to the
 //! WaitSet). SIGINT/SIGTERM end it cleanly (the node and ports are dropped); its counters are

@@ -18,7 +18,7 @@
 
 use anyhow::Context;
 use estimator_core::estimate::RUNAWAY_POSITION_M;
-use estimator_core::tracker::{Refusal, StreamIntake};
+use estimator_core::intake::{Refusal, StreamIntake};
 use multi_target::adapter::{AlgoFactory, BuildError};
 use multi_target::{Detection, Tracker};
 use pipeline_ipc::slices::MAX_SLICE_LEN;
@@ -170,8 +170,8 @@ impl Worker {
             return None;
         }
         match self.intake.judge(header.seq, header.t_sim_s, true) {
-            Ok(estimator_core::tracker::Accepted::Continues) => {}
-            Ok(estimator_core::tracker::Accepted::Restarts) => {
+            Ok(estimator_core::intake::Accepted::Continues) => {}
+            Ok(estimator_core::intake::Accepted::Restarts) => {
                 c.restarts += 1;
                 self.id_base += self.tracker.tracks_started();
                 match (self.make)() {

@@ -122,7 +122,7 @@ pub fn estimator_start(algo: Algo, given: &[String]) -> Vec<String> {
     if algo.acquires() {
         vec![
             "--acquire".into(),
-            estimator_core::tracker::DEFAULT_ACQUISITION_SPAN_S.to_string(),
+            estimator_core::intake::DEFAULT_ACQUISITION_SPAN_S.to_string(),
         ]
     } else {
         given.to_vec()

@@ -1,7 +1,7 @@
 //! A foreign peer (`hostile_peer`, a bin of this crate) joins a live run through the
 //! documented ABI and sends every class of bad radar sample and bad estimate. The run must end
 //! normally: the monitor writes a complete report, every legitimate radar seq has exactly one
-//! estimate from every estimator (the estimators' `Tracker` refuses the rogue samples), and the
+//! estimate from every estimator (the estimators' `SampleIntake` refuses the rogue samples), and the
 //! report lists the rogue samples by kind under the peer's publishers. Checked from report.json
 //! and the peer's own account; no timing thresholds. Own run id; the launcher's guard stops every
 //! process and removes the run's iceoryx2 resources even when the test fails.

@@ -1,6 +1,6 @@
 //! Running an estimator over a sequence of radar samples that did not come from our own truth: a
 //! measurement CSV (`estimator replay`) or the live radar stream (`estimator-run`). Both go
-//! through [`Tracker`], which owns start-up (the initial state) and input sanity (time order,
+//! through [`SampleIntake`], which owns start-up (the initial state) and input sanity (time order,
 //! non-finite samples), so that offline and live results come from the same code path.
 //!
 //! Start-up ([`InitPolicy`]):
@@ -11,7 +11,7 @@
 //!   fitted velocity, speed = its magnitude. Until then it reports the latest measured position
 //!   with the fitted heading and speed so far (zero before two samples) and the `ACQUIRING` flag.
 //!
-//! Input gate ([`Tracker::with_gate`]): a measurement farther than `gate_m` from the position the
+//! Input gate ([`SampleIntake::with_gate`]): a measurement farther than `gate_m` from the position the
 //! last estimate predicts for its time (straight-line extrapolation with the estimated speed and
 //! heading) is not given to the estimator, which coasts through it (`GATED`). It protects the
 //! paper's observers, which have no gate of their own: one 50 m outlier makes both diverge.
@@ -19,10 +19,10 @@
 //! is elsewhere).
 //!
 //! Bounded intake: no sample can cost more than stepping the estimator over [`MAX_GAP_S`].
-//! * A trusted sequence ([`Tracker::on_sample`]: a file, the lab) must not go back in time; a gap
+//! * A trusted sequence ([`SampleIntake::on_sample`]: a file, the lab) must not go back in time; a gap
 //!   longer than [`MAX_GAP_S`] is not integrated: the tracker re-acquires after it (heading and
 //!   speed from a line fit of the samples after the gap; the estimate carries `REACQUIRED`).
-//! * An untrusted stream ([`Tracker::on_radar`]: the live radar service, which any process of the
+//! * An untrusted stream ([`SampleIntake::on_radar`]: the live radar service, which any process of the
 //!   user may publish on) also carries a sequence number. A duplicate, an older seq or an older
 //!   time is refused. A sample whose seq jumps by more than [`MAX_SEQ_JUMP`] or whose time jumps
 //!   by more than [`MAX_GAP_S`] is implausible: it is refused and never becomes the reference, so
@@ -68,7 +68,7 @@ pub const MAX_SEQ_JUMP: u64 = 100_000;
 
 /// A sample the tracker refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum TrackError {
+pub enum IntakeError {
     #[error("time went backwards: sample at t = {t_s} s after one at t = {previous_s} s")]
     TimeWentBackwards { t_s: f64, previous_s: f64 },
     #[error("sample time {0} is not finite")]
@@ -99,15 +99,15 @@ pub enum Refusal {
     ImplausiblePosition,
 }
 
-impl TrackError {
+impl IntakeError {
     pub fn refusal(&self) -> Refusal {
         match self {
-            TrackError::TimeWentBackwards { .. } => Refusal::TimeBackwards,
-            TrackError::NonFiniteTime(_) => Refusal::NonFiniteTime,
-            TrackError::DuplicateSeq { .. } => Refusal::DuplicateSeq,
-            TrackError::OutOfOrderSeq { .. } => Refusal::OutOfOrderSeq,
-            TrackError::Implausible { .. } => Refusal::Implausible,
-            TrackError::ImplausiblePosition { .. } => Refusal::ImplausiblePosition,
+            IntakeError::TimeWentBackwards { .. } => Refusal::TimeBackwards,
+            IntakeError::NonFiniteTime(_) => Refusal::NonFiniteTime,
+            IntakeError::DuplicateSeq { .. } => Refusal::DuplicateSeq,
+            IntakeError::OutOfOrderSeq { .. } => Refusal::OutOfOrderSeq,
+            IntakeError::Implausible { .. } => Refusal::Implausible,
+            IntakeError::ImplausiblePosition { .. } => Refusal::ImplausiblePosition,
         }
     }
 }
@@ -139,7 +139,7 @@ impl StreamMark {
 }
 
 /// The last accepted sample of a stream, and the rules that judge the next one (see the module
-/// doc): the single-target [`Tracker`] holds one, and so does any other consumer of an untrusted
+/// doc): the single-target [`SampleIntake`] holds one, and so does any other consumer of an untrusted
 /// stream (a multi-target tracker's scans), so the rules exist once.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StreamIntake {
@@ -161,26 +161,26 @@ impl StreamIntake {
     /// Judges sample `(seq, t_s)`. `untrusted`: duplicates and older seqs are refused, and a long
     /// jump is refused unless the previous refused sample is continued by this one; trusted
     /// (a file): seqs are not checked and a long jump restarts at once.
-    pub fn judge(&mut self, seq: u64, t_s: f64, untrusted: bool) -> Result<Accepted, TrackError> {
+    pub fn judge(&mut self, seq: u64, t_s: f64, untrusted: bool) -> Result<Accepted, IntakeError> {
         let next = StreamMark { seq, t_s };
         if !next.t_s.is_finite() {
-            return Err(TrackError::NonFiniteTime(next.t_s));
+            return Err(IntakeError::NonFiniteTime(next.t_s));
         }
         let Some(last) = self.last else {
             self.last = Some(next);
             return Ok(Accepted::Continues);
         };
         if untrusted && next.seq == last.seq {
-            return Err(TrackError::DuplicateSeq { seq: next.seq });
+            return Err(IntakeError::DuplicateSeq { seq: next.seq });
         }
         if untrusted && next.seq < last.seq {
-            return Err(TrackError::OutOfOrderSeq {
+            return Err(IntakeError::OutOfOrderSeq {
                 seq: next.seq,
                 last_seq: last.seq,
             });
         }
         if next.t_s < last.t_s {
-            return Err(TrackError::TimeWentBackwards {
+            return Err(IntakeError::TimeWentBackwards {
                 t_s: next.t_s,
                 previous_s: last.t_s,
             });
@@ -190,7 +190,7 @@ impl StreamIntake {
             let confirmed = self.candidate.is_some_and(|c| c.confirmed_by(next));
             if untrusted && !confirmed {
                 self.candidate = Some(next);
-                return Err(TrackError::Implausible {
+                return Err(IntakeError::Implausible {
                     seq: next.seq,
                     t_s: next.t_s,
                     last_seq: last.seq,
@@ -211,7 +211,7 @@ impl StreamIntake {
 }
 
 /// An estimator plus its start-up and input checks.
-pub struct Tracker {
+pub struct SampleIntake {
     estimator: Box<dyn Estimator>,
     policy: InitPolicy,
     started: bool,
@@ -224,7 +224,7 @@ pub struct Tracker {
     gated_total: u64,
 }
 
-impl Tracker {
+impl SampleIntake {
     pub fn new(estimator: Box<dyn Estimator>, policy: InitPolicy) -> Self {
         Self {
             estimator,
@@ -286,7 +286,7 @@ impl Tracker {
         &mut self,
         t_s: f64,
         measurement: Option<Position>,
-    ) -> Result<StateEstimate, TrackError> {
+    ) -> Result<StateEstimate, IntakeError> {
         let seq = self.intake.next_seq();
         self.admit(seq, t_s, false)?;
         self.step(t_s, measurement)
@@ -298,10 +298,10 @@ impl Tracker {
         seq: u64,
         t_s: f64,
         measurement: Option<Position>,
-    ) -> Result<StateEstimate, TrackError> {
+    ) -> Result<StateEstimate, IntakeError> {
         if let Some(m) = measurement.filter(Position::is_finite) {
             if m.x_m.abs() > RUNAWAY_POSITION_M || m.y_m.abs() > RUNAWAY_POSITION_M {
-                return Err(TrackError::ImplausiblePosition {
+                return Err(IntakeError::ImplausiblePosition {
                     x_m: m.x_m,
                     y_m: m.y_m,
                 });
@@ -313,7 +313,7 @@ impl Tracker {
 
     /// Judges the sample; a long jump that is accepted (a trusted gap, or an untrusted one that
     /// the next sample confirmed) restarts the estimator by re-acquisition.
-    fn admit(&mut self, seq: u64, t_s: f64, untrusted: bool) -> Result<(), TrackError> {
+    fn admit(&mut self, seq: u64, t_s: f64, untrusted: bool) -> Result<(), IntakeError> {
         if self.intake.judge(seq, t_s, untrusted)? == Accepted::Restarts {
             self.restart();
         }
@@ -339,7 +339,7 @@ impl Tracker {
         &mut self,
         t_s: f64,
         measurement: Option<Position>,
-    ) -> Result<StateEstimate, TrackError> {
+    ) -> Result<StateEstimate, IntakeError> {
         let mut est = self.step_estimator(t_s, measurement)?;
         if self.reacquire_pending && self.started {
             est.status.set(EstimateStatus::REACQUIRED);
@@ -352,7 +352,7 @@ impl Tracker {
         &mut self,
         t_s: f64,
         measurement: Option<Position>,
-    ) -> Result<StateEstimate, TrackError> {
+    ) -> Result<StateEstimate, IntakeError> {
         let valid = measurement.filter(Position::is_finite);
         if self.started {
             let used = valid.and_then(|m| self.gate(t_s, m));
@@ -432,13 +432,13 @@ mod tests {
     use crate::registry::{build, EstimatorConfig};
 
     #[test]
-    fn acquires_heading_and_speed_from_a_straight_track() -> Result<(), TrackError> {
+    fn acquires_heading_and_speed_from_a_straight_track() -> Result<(), IntakeError> {
         let est = build(
             crate::estimate::Algo::Luenberger,
             &EstimatorConfig::default(),
         )
-        .map_err(|_| TrackError::NonFiniteTime(0.0))?;
-        let mut tracker = Tracker::new(est, InitPolicy::FromMeasurements { span_s: 0.1 });
+        .map_err(|_| IntakeError::NonFiniteTime(0.0))?;
+        let mut tracker = SampleIntake::new(est, InitPolicy::FromMeasurements { span_s: 0.1 });
         let (v, psi) = (12.0_f64, 2.0_f64);
         let mut last = None;
         for k in 0..=200 {
@@ -450,7 +450,7 @@ mod tests {
             }
             last = Some(e);
         }
-        let last = last.ok_or(TrackError::NonFiniteTime(0.0))?;
+        let last = last.ok_or(IntakeError::NonFiniteTime(0.0))?;
         assert!(tracker.started());
         assert!((last.state.v_mps - v).abs() < 1e-6);
         assert!((last.state.psi_rad - psi).abs() < 1e-6);
@@ -471,7 +471,7 @@ mod tests {
             };
             let init = State::new(0.0, 0.0, 10.0, 0.2);
             let mut tracker =
-                Tracker::new(est, InitPolicy::Given(init)).with_gate(Some(DEFAULT_GATE_M));
+                SampleIntake::new(est, InitPolicy::Given(init)).with_gate(Some(DEFAULT_GATE_M));
             let mut truth = init;
             let mut worst: f64 = 0.0;
             for k in 0..=3000 {
@@ -517,7 +517,7 @@ mod tests {
         let Ok(est) = est else {
             panic!("luenberger builds")
         };
-        let mut tracker = Tracker::new(est, InitPolicy::Given(State::new(0.0, 0.0, 0.0, 0.0)))
+        let mut tracker = SampleIntake::new(est, InitPolicy::Given(State::new(0.0, 0.0, 0.0, 0.0)))
             .with_gate(Some(5.0));
         let mut last = None;
         for k in 0..=1000 {
@@ -542,13 +542,13 @@ mod tests {
         let Ok(est) = est else {
             panic!("luenberger builds")
         };
-        let mut tracker = Tracker::new(est, InitPolicy::Given(State::default()));
+        let mut tracker = SampleIntake::new(est, InitPolicy::Given(State::default()));
         assert!(tracker
             .on_sample(1.0, Some(Position::new(0.0, 0.0)))
             .is_ok());
         assert_eq!(
             tracker.on_sample(0.5, Some(Position::new(0.0, 0.0))),
-            Err(TrackError::TimeWentBackwards {
+            Err(IntakeError::TimeWentBackwards {
                 t_s: 0.5,
                 previous_s: 1.0
             })

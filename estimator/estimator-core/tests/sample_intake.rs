@@ -3,16 +3,16 @@
 //! legitimate samples that follow a bad one.
 
 use estimator_core::estimate::{Algo, EstimateStatus, Position, RadarHints};
-use estimator_core::registry::{build, EstimatorConfig};
-use estimator_core::tracker::{
-    InitPolicy, Refusal, TrackError, Tracker, DEFAULT_GATE_M, MAX_GAP_S, MAX_SEQ_JUMP,
+use estimator_core::intake::{
+    InitPolicy, IntakeError, Refusal, SampleIntake, DEFAULT_GATE_M, MAX_GAP_S, MAX_SEQ_JUMP,
 };
+use estimator_core::registry::{build, EstimatorConfig};
 use proptest::prelude::*;
 use vehicle::State;
 
 const PERIOD_S: f64 = 0.01;
 
-fn tracker(algo: Algo) -> Tracker {
+fn tracker(algo: Algo) -> SampleIntake {
     let cfg = EstimatorConfig {
         radar: RadarHints::new(PERIOD_S, 0.1),
         ..EstimatorConfig::default()
@@ -22,7 +22,7 @@ fn tracker(algo: Algo) -> Tracker {
         _ => InitPolicy::FromMeasurements { span_s: 0.1 },
     };
     let est = build(algo, &cfg).unwrap_or_else(|e| panic!("{algo}: {e}"));
-    Tracker::new(est, policy).with_gate(Some(DEFAULT_GATE_M))
+    SampleIntake::new(est, policy).with_gate(Some(DEFAULT_GATE_M))
 }
 
 /// The legitimate stream: seq k at t = k T, a vehicle at 10 m/s along X.
@@ -128,7 +128,7 @@ fn a_stream_that_really_moved_on_is_followed_after_one_confirming_sample() {
     // the emulator restarts 1000 s later, far ahead in seq
     let base = 10_000_000u64;
     let first = t.on_radar(base, 1000.0, Some(Position::new(0.0, 0.0)));
-    assert!(matches!(first, Err(TrackError::Implausible { .. })));
+    assert!(matches!(first, Err(IntakeError::Implausible { .. })));
     let mut reacquired = false;
     for k in 1..100u64 {
         let ts = 1000.0 + k as f64 * PERIOD_S;
@@ -187,7 +187,7 @@ proptest! {
                     prop_assert!(!e.status.has(EstimateStatus::DIVERGED), "{algo} diverged at seq {seq}");
                 }
                 // a rogue sample with this very seq (a "duplicate" that came first) may take it
-                Err(TrackError::DuplicateSeq { .. }) | Err(TrackError::OutOfOrderSeq { .. }) => {}
+                Err(IntakeError::DuplicateSeq { .. }) | Err(IntakeError::OutOfOrderSeq { .. }) => {}
                 Err(e) => prop_assert!(false, "{algo}: legit seq {seq} refused: {e}"),
             }
         }
