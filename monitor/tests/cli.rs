@@ -1,6 +1,11 @@
 //! The monitor binary on its own: a run that nobody feeds ends at `--timeout-s` with an incomplete
 //! report (exit 4) that reads back and validates against the committed schema, its log lines
 //! obey `RUST_LOG`, and `--print-schema` prints the committed schema.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::path::Path;
 use std::process::{Command, Output};

@@ -13,6 +13,11 @@
 //! project's test helper (`pipeline_tests::binaries`, built once). Without tmux the test prints
 //! "SKIPPED: no tmux". Without a terminal, `monitor
 //! --tui` falls back to the one-line status.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

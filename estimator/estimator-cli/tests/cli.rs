@@ -1,5 +1,10 @@
 //! The `estimator` binary end to end: the lab's tables, replay, and bad input (exit code 2, a
 //! message naming file, line and field, and no output file left behind).
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::path::{Path, PathBuf};
 

@@ -3,6 +3,11 @@
 //! with the rotation, `estimator design --json` prints the same numbers, and the discrete observer
 //! closes a stable loop around the discretised linear plant (except for the two expected
 //! eigenvalues at z = 1).
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::process::Command;
 

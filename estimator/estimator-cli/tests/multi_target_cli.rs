@@ -1,6 +1,11 @@
 //! `estimator traffic`, `estimator track` and `estimator track-eval` end to end: the built-in
 //! `crossing` scene exported, tracked and scored; a scripted scene whose crossing pairs must keep
 //! their ids; and bad input, which exits 2 naming the file, the line and the column.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::path::Path;
 use std::process::Output;

@@ -1,5 +1,10 @@
 //! `estimator replay` against hostile files and flags: nothing is destroyed or left half-written,
 //! no single row can make it run for hours, and every refusal is exit code 2 naming the culprit.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::path::Path;
 use std::process::{Command, Stdio};

@@ -3,6 +3,11 @@
 //! fields, and the estimators that acquire from measurements never diverge in it; and
 //! `--robust-design` selects the Youla design and the JSON says which; `estimator tradeoff`
 //! writes its grid for both designs with finite RMS values and its figure.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::process::Command;
 

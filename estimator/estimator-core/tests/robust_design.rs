@@ -1,6 +1,11 @@
 //! The bandwidth rule of `ycoo-robust` gives stable sampled-data loops at every radar rate the
 //! matrix uses, over the speed range of the scenarios, and the ZOH-at-radar-period choice is
 //! checked against the rule's margin.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::estimate::RadarHints;
 use estimator_core::ycoo_robust::{bandwidths_for_radar, sampled_loop_eigenvalues, RobustTuning};

@@ -2,6 +2,11 @@
 //! stability of the sampled loop over radar rate x speed x noise (with the speed schedule
 //! interpolated between its grid points), the lateral loop equal to the Kalman predictor, and the
 //! longitudinal H2 criterion within a bounded factor of the Kalman predictor's.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::ycoo_discrete::{self, ChannelModel, LateralSchedule, SteerNoise};
 use vehicle::KinematicBicycle;

@@ -7,6 +7,11 @@
 //! 1.5x the best filter's RMS, and only the states where the matrix shows the goal reached are
 //! asserted (the others are listed in docs/robust-ycoo.md with their ratios). No timing is
 //! asserted.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::estimate::{Algo, EstimateStatus, Estimator, Position, RadarHints};
 use estimator_core::registry::{build, EstimatorConfig};

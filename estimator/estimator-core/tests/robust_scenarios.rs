@@ -2,6 +2,11 @@
 //! realistic noise at low and high radar rates, dropouts, an initial lateral error, a wrong
 //! heading and speed at reset; single outliers and NaN samples. Every run is a few simulated
 //! seconds; the bounds are explained where they are asserted. No timing is asserted.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::f64::consts::PI;
 

@@ -1,6 +1,11 @@
 //! The tracker's intake of an untrusted radar stream: no sequence of seq, time and position can
 //! make it panic, cost more than a bounded number of internal steps, or stop answering the
 //! legitimate samples that follow a bad one.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::estimate::{Algo, EstimateStatus, Position, RadarHints};
 use estimator_core::intake::{

@@ -1,4 +1,9 @@
 //! EKF on the kinematic-bicycle truth of `tests/common/mod.rs` (thresholds justified there).
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::estimate::RadarHints;
 use std::f64::consts::PI;

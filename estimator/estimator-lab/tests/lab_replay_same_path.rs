@@ -1,5 +1,10 @@
 //! The lab and replay run the same code path: the estimates `lab::run_one` computes for a noisy
 //! realisation are bit-for-bit the ones `replay::SampleIntake` computes from the same measurements.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::estimate::{Algo, Position};
 use estimator_core::intake::{InitPolicy, SampleIntake};

@@ -8,6 +8,11 @@
 //! last printed digit of the p-value; a printed 0 is matched by any p < 1e-15. The test also
 //! prints the p-value at the printed (central) inputs. The one cell that does not reproduce is
 //! listed in `MISMATCHES` and asserted NOT to match, so the test documents it.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_lab::metrics::welch_t_test_from_stats;
 

@@ -9,6 +9,11 @@
 //! Ignoring the x-y correlation leaves the mean of the position NEES at 2 for a consistent
 //! estimator but makes its spread larger than chi2(2)'s, so the chi-square band is, if anything,
 //! too narrow: the test can only be harder to pass, not easier.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::estimate::RadarHints;
 use estimator_core::ycoo_robust::{RobustDesign, RobustTuning, YcooRobust};

@@ -2,6 +2,11 @@
 //! paper's operating range (eqs 21-23: speed 5-15 m/s, steering within +-5 deg, any heading), the
 //! extra scenarios (a full 360 deg loop, a 2-20 m/s speed sweep, a dynamic-bicycle truth), with the
 //! paper's noise and the true initial state, as in the paper. They must stay bounded and accurate.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::estimate::Algo;
 use estimator_core::registry::EstimatorConfig;

@@ -1,4 +1,9 @@
 //! The estimator_core adapter: refusals, and the EKF / IMM / robust YCOO tracking a scene.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::estimate::{Algo, RadarHints};
 use estimator_core::registry::EstimatorConfig;

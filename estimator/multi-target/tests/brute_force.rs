@@ -1,4 +1,9 @@
 //! The sparse assignment and GOSPA against brute force on small random problems.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use multi_target::assign::{solve, Edge};
 use multi_target::{gospa, GospaParams};

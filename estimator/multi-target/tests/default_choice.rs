@@ -2,6 +2,11 @@
 //! on an urban and a highway scene, told only the radar's parameters, against the tracker it
 //! replaced as the recommendation (the project's IMM estimator per track with GNN): it must
 //! score a GOSPA at least 10 % lower on both, with no more identity switches.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use multi_target::adapter::{build_tracker, TrackAlgo, TrackerChoice};
 use multi_target::{Association, Detection, GospaParams, IdentityMetrics, RadarModel};

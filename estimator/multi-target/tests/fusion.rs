@@ -1,6 +1,11 @@
 //! Four polar radars on the corners of the built-in intersection, fused: the fused tracks must
 //! beat each radar tracked alone inside its own view (the overlap must pay), and a track that
 //! only one radar sees must not be missed (and so deleted) by the other radars' scans.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use multi_target::adapter::TrackerChoice;
 use multi_target::track_polar_csv::{detection, fused_max_coast_s, fused_radar};

@@ -1,6 +1,11 @@
 //! JPDA's marginals against a brute-force enumeration of every joint association event, on
 //! random gated graphs: the exact per-cluster solver must agree to round-off, and the belief-
 //! propagation fallback must stay close and sum to one per track.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use multi_target::jpda::{marginals, WeightedEdge, DEFAULT_MAX_NODES};
 use rand::{Rng, SeedableRng};

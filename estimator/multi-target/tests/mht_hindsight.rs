@@ -2,6 +2,11 @@
 //! again at a shallow angle, where one scan's detections cannot tell them apart and the next
 //! scan's can. Over many such encounters the MHT revises some of its decisions, and keeps at
 //! least as many tracks on their cars as the global nearest neighbour, which decides at once.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use multi_target::adapter::{build_tracker, TrackerChoice};
 use multi_target::{Association, Detection, GospaParams, IdentityMetrics, RadarModel};

@@ -9,6 +9,11 @@
 //! track missed its last [`NEW_TRACK_HITS`] scans (it took a clutter detection instead and
 //! drifted off, so that the vehicle's detections confirmed a new track), never by a swap at the
 //! crossing itself.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::estimate::{Algo, RadarHints};
 use estimator_core::registry::EstimatorConfig;

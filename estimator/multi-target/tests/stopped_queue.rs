@@ -5,6 +5,11 @@
 //! may swap from one car to another, none may be lost and restarted, and every car must be
 //! tracked while it stands. The default association (JPDA) and the multi-hypothesis one are
 //! held to this.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use multi_target::adapter::{build_tracker, TrackerChoice};
 use multi_target::{Association, Detection, GospaParams, IdentityMetrics, RadarModel};

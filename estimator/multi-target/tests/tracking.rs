@@ -1,4 +1,9 @@
 //! The multi-target tracker end to end, with the test-only constant-velocity Kalman filter.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 mod support;
 

@@ -2,6 +2,11 @@
 //! negative, accelerations and lateral accelerations within a driver's range, no two vehicles of
 //! one lane closer than a car length plus a gap, queues that stand, and the same scene on every
 //! build.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::collections::HashMap;
 

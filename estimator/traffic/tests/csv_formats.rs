@@ -1,4 +1,9 @@
 //! The detections, truth and tracks CSV formats.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use traffic::csv_io::{
     CsvError, DetectionsReader, DetectionsWriter, TrackRow, TracksReader, TracksWriter,

@@ -1,5 +1,10 @@
 //! Property test of the scene-file parser: a valid `scenes-v1` text with random edits gives a
 //! scene that passes validation or an error naming the file, never a panic.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use proptest::prelude::*;
 use traffic::generate::{generate_scene, GenerateParams};

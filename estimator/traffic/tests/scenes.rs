@@ -1,4 +1,9 @@
 //! Scene files, the generator and the built-in scenes.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use traffic::builtin::{builtin, builtin_or_file, crossing, highway, scale_scene};
 use traffic::fov::Sector;

@@ -1,4 +1,9 @@
 //! The streaming scan generator.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use traffic::builtin::crossing;
 use traffic::fov::{FieldOfView, Sector};

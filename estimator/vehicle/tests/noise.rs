@@ -1,4 +1,9 @@
 //! Radar noise: presets, reproducibility, independence of runs, statistics.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use vehicle::noise::{seed_for_run, NoiseSpec, RadarNoise};
 

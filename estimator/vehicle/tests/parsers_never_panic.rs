@@ -1,6 +1,11 @@
 //! Property tests of the parsers that read user files (radar CSV, scenario JSON): whatever the
 //! bytes, they return a value or an error naming the origin, never panic, and never keep more
 //! than the bounded input. A few thousand cases run in CI; `PROPTEST_CASES=100000` runs more.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use proptest::prelude::*;
 use vehicle::radar_csv::parse_radar_csv;

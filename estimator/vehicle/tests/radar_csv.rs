@@ -1,4 +1,9 @@
 //! Measurement CSV: reading, dropouts, and an error naming file, line and field for every bad case.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use vehicle::csv_layout::LayoutError;
 use vehicle::radar_csv::{

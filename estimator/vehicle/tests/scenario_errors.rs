@@ -1,4 +1,9 @@
 //! Every kind of bad scenario file gives an error naming the file, the scenario and the field.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use vehicle::scenario::{ScenarioError, ScenarioSet};
 

@@ -1,4 +1,9 @@
 //! Truth generation: input semantics, analytic checks, lt_scale, streaming, dynamic model.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use vehicle::scenario::{
     EndBehavior, Interp, Scenario, ScenarioSet, TruthModel, TruthStepper, PAPER_DT_TRUTH_S,

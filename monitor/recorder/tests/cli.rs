@@ -1,6 +1,11 @@
 //! The recorder's command line without a pipeline: bad input exits 2 before anything is created,
 //! and a recording stopped by SIGTERM on a run with no publisher is still a whole MCAP file (the
 //! launcher's guard removes the run's iceoryx2 resources even when the test fails).
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 mod common;
 

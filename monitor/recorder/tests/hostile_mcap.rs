@@ -2,6 +2,11 @@
 //! message's index; a record claiming an enormous length, a truncated file, a message on an
 //! undefined channel and a few hundred corrupted copies of a real recording are errors or reads,
 //! never a panic or an allocation in proportion to a length field.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::collections::BTreeMap;
 use std::io::Cursor;

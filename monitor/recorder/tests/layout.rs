@@ -4,6 +4,11 @@
 //! layout of a recording with another channel set (the realistic-radar pipeline's estimators,
 //! written through the library's `Writer`) names only topics of that recording and fields of their
 //! schemas as the file holds them, and `recorder layout --from` writes the same.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 mod common;
 

@@ -6,6 +6,11 @@
 //! watched the live view during the run. Nothing about timing is asserted, except that the log
 //! times are the wall clock of the run (within a few seconds of CLOCK_REALTIME read before and
 //! after it) and in order across topics.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 mod common;
 

@@ -2,6 +2,11 @@
 //! and latency per estimator); a truncated recording is drawn from what was read and the
 //! truncation reported; an unreadable one, or one with nothing to plot, exits 2 naming the file
 //! and leaves no figure.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 mod common;
 

@@ -1,6 +1,11 @@
 //! The writer and the readers without processes: synthetic wire samples written through the
 //! library's `Writer` into an MCAP file come back equal (dropouts as NaN), in publish order, with
 //! one channel per estimator.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::collections::BTreeMap;
 

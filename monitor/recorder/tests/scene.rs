@@ -5,6 +5,11 @@
 //! recorder) and nothing is missed: one `/scan` and one `/truth_scan` message per scan, one
 //! `/tracks/<name>` message per scan per tracker, each with its positions channel, and the
 //! counts match the monitor's report. Nothing about timing is asserted.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 mod common;
 

@@ -5,6 +5,11 @@
 //! messages; what has no realtime stamp is mapped with the writer's one offset; a message later
 //! than the reorder window is written and counted. Checked with the Rust `mcap` crate and, when
 //! importable, the Python `mcap` package.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 mod common;
 

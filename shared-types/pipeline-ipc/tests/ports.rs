@@ -1,6 +1,11 @@
 //! Samples cross between the port pairs of a run and the run leaves no service behind: a
 //! fixed-size sample (sender, receiver, poller), and a header + slice sample that grows past the
 //! initial room and is cut (and counted) past the maximum.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use iceoryx2::prelude::*;
 use pipeline_ipc::housekeeping::list_services;

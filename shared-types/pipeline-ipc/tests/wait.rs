@@ -1,5 +1,10 @@
 //! The one wait loop hands every sample to `drain` in each wait mode and ends when `drain` says
 //! it is finished; an error of `drain` ends it too and is returned.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use pipeline_ipc::ports::{Receiver, Sender};
 use pipeline_ipc::services::{self, RunId};

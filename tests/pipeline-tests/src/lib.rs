@@ -4,6 +4,11 @@
 //! and removes the run's iceoryx2 resources (`/dev/shm/iox2_*`, `/tmp/iceoryx2`) even when a test
 //! fails; plus the offline reference run of an estimator over the same truth and noise as the
 //! emulator.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::ops::{Deref, DerefMut};
 use std::path::{Path, PathBuf};

@@ -1,6 +1,11 @@
 //! The algorithm names are `estimator_core::estimate::Algo`'s; the wire's codes
 //! (`wire::payload::ALGO_CODES`) and the scripts' list (`ALGOS_KNOWN` in
 //! `launch/lib/args.sh`) must follow them, so that adding an algorithm cannot leave one behind.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::estimate::Algo;
 use wire::payload::{algo_code, algo_name, ALGO_OTHER};

@@ -1,6 +1,11 @@
 //! docs/architecture.md's crate table names, in its "depends on" column, every workspace crate
 //! each crate depends on (normal dependencies, by their short names), and no other: checked
 //! against `cargo metadata`, so the column cannot go stale.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};

@@ -2,6 +2,11 @@
 //! definition (`BINARY --generate-docs DIR`), and the man pages committed in `docs/cli/` are the
 //! generated ones; regenerate them with `launch/gen-docs.sh` (which also writes the completions
 //! there; they are not committed: generated shell code, not the project's own).
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::collections::BTreeMap;
 use std::path::Path;

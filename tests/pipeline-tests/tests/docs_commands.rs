@@ -14,6 +14,11 @@
 //!   `python`) is not a command.
 //!
 //! An unmarked fenced block is refused: every block says what it is.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};

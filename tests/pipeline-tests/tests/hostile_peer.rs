@@ -5,6 +5,11 @@
 //! report lists the rogue samples by kind under the peer's publishers. Checked from report.json
 //! and the peer's own account; no timing thresholds. Own run id; the launcher's guard stops every
 //! process and removes the run's iceoryx2 resources even when the test fails.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;

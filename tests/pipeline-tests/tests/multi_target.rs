@@ -4,6 +4,11 @@
 //! every scan is answered by the tracker, the monitor pairs every track list with its truth
 //! scan and writes a GOSPA per scan (report.json and scans.csv), and the run's iceoryx2
 //! resources are gone afterwards. No timing thresholds.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use pipeline_ops::launcher::{tracker_label, TrackerSpec};
 use pipeline_tests::{services_of, strings, TestRun};

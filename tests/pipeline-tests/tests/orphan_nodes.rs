@@ -5,6 +5,11 @@
 //! The orphan is made the way it happens: a real process (the emulator, waiting for subscribers)
 //! is SIGKILLed, then its node's details file is removed, as when the kill lands while the node
 //! is created or removed.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::collections::BTreeSet;
 use std::path::Path;

@@ -3,6 +3,11 @@
 //! Each test has its own run id and starts its processes through the launcher
 //! (`pipeline_tests::TestRun`), whose guard stops them and cleans the run's iceoryx2 resources
 //! even when the test fails.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::time::Duration;
 

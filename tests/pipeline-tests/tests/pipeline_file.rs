@@ -4,6 +4,11 @@
 //! override the file; a bad file exits 2 with its error located and creates no out directory.
 //! Each run has its own run id and out directory; `RunCleanup` removes the run's iceoryx2
 //! resources even when a test fails.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

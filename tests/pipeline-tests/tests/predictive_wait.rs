@@ -1,6 +1,11 @@
 //! `estimator-run --wait predictive` is correct, not just fast: while the emulator is stopped
 //! (SIGSTOP) the estimator sleeps on its WaitSet (a stopped publisher costs no CPU), and after
 //! SIGCONT every radar sample, the late ones included, is answered. No latency thresholds.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::time::Duration;
 

@@ -1,6 +1,11 @@
 //! `launch/ycoo_wire.json` is generated (`pipeline-tool python-abi`) from the wire ABI: the
 //! committed file must be the generated one, and Python must accept it: `launch/ycoo_wire.py`
 //! builds its ctypes structures from it and asserts every size, alignment and offset.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::process::Command;
 

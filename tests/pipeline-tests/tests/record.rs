@@ -5,6 +5,11 @@
 //! the recorder crate's readers). Then the same through `pipeline-launch --record`, whose summary
 //! names the file. Own run ids; the launcher's guard (or `RunCleanup`) removes the run's
 //! iceoryx2 resources even when a test fails. Nothing about timing is asserted.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::process::Command;
 

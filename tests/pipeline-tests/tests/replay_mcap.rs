@@ -15,6 +15,11 @@
 //! the original run's errors again. Own run ids; the launcher's guard stops every process and
 //! removes the run's iceoryx2 resources (`/dev/shm/iox2_*`, `/tmp/iceoryx2`) even when a test
 //! fails. Nothing about timing is asserted.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

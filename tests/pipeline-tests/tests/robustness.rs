@@ -1,5 +1,10 @@
 //! The emulator never waits for a slow subscriber, and a CSV replay runs through the same
 //! pipeline. Checked from report.json; no timing thresholds.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::time::Duration;
 

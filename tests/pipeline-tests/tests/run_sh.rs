@@ -1,5 +1,10 @@
 //! launch/run.sh end to end (without rebuilding; it execs `pipeline-launch`): a short run with
 //! two estimators must exit 0 with a complete report, and leave none of its services behind.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::process::Command;
 

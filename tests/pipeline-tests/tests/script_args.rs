@@ -8,6 +8,11 @@
 //! `cargo` and `python3` are replaced on PATH by stubs that leave a mark and fail, so a build, a
 //! venv or a pip install that starts is seen too. No real binary is needed: these tests take
 //! about a second.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::collections::BTreeSet;
 use std::fs;

@@ -4,6 +4,11 @@
 //! an injected fault, each crash must be visible, the report segments must all parse, and the
 //! run must leave no service behind. The guard cleans the run's iceoryx2 resources even when the
 //! test fails.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::path::Path;
 use std::time::Duration;

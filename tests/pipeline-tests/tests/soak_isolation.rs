@@ -1,5 +1,10 @@
 //! Two pipelines with different run ids side by side on one machine, with the same estimator
 //! name: each monitor sees only its own radar samples and its own estimator process.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use estimator_core::estimate::Algo;
 use pipeline_tests::{TestPipeline, TestRun};

@@ -3,6 +3,11 @@
 //! emulator, the estimator and the monitor in turn. Every stall is within the absorbed stall
 //! (pipeline_ipc::services::ABSORBED_STALL_MS), so no seq may be missing at all, explained or
 //! not: the stalled side finds every sample still queued and answers it late (deadline misses).
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::path::Path;
 use std::time::Duration;

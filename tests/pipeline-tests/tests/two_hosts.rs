@@ -8,6 +8,11 @@
 //! Needs root and iproute2 (`ip netns`); without them the test says that it skips and passes
 //! without running anything (it never fakes a result). Uses only std and tempfile: the report is
 //! read with the small JSON reader below.
+#![allow(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "a test fails by panicking, and a scenario reads best as one function"
+)]
 
 use std::collections::BTreeMap;
 use std::process::Command;
