@@ -127,41 +127,52 @@ impl PositionPrediction {
     }
 }
 
-/// Every algorithm the project knows, by the name users type.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-pub enum Algo {
-    Ycoo,
-    YcooRobust,
-    Luenberger,
-    Ekf,
-    Imm,
+/// Declares [`Algo`] from one list: each algorithm once, with the name users type and whether it
+/// acquires from the measurements. Its names, [`Algo::ALL`], parsing and the "unknown algorithm"
+/// message all come from this list; [`crate::registry::build`] must then build it (the match
+/// is exhaustive, so a new entry without a builder does not compile).
+macro_rules! algorithms {
+    ($($(#[$doc:meta])* $variant:ident = $name:literal, acquires: $acquires:literal;)+) => {
+        /// Every algorithm the project knows, by the name users type.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+        pub enum Algo {
+            $($(#[$doc])* #[cfg_attr(feature = "clap", value(name = $name))] $variant,)+
+        }
+
+        impl Algo {
+            /// Every algorithm, in the order of the list.
+            pub const ALL: [Algo; [$(Algo::$variant),+].len()] = [$(Algo::$variant),+];
+
+            /// The name users type (`--algo`, `--estimators`, pipeline files).
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Algo::$variant => $name,)+
+                }
+            }
+
+            /// Whether it can start from the measurements alone (acquire position, heading and
+            /// speed): the filters can; the paper's observers assume the true initial state.
+            pub fn acquires(self) -> bool {
+                match self {
+                    $(Algo::$variant => $acquires,)+
+                }
+            }
+        }
+    };
 }
 
-impl Algo {
-    pub const ALL: [Algo; 5] = [
-        Algo::Ycoo,
-        Algo::YcooRobust,
-        Algo::Luenberger,
-        Algo::Ekf,
-        Algo::Imm,
-    ];
-
-    /// Whether it can start from the measurements alone (acquire position, heading and speed):
-    /// the filters can; the paper's observers (ycoo, luenberger) assume the true initial state.
-    pub fn acquires(self) -> bool {
-        !matches!(self, Algo::Ycoo | Algo::Luenberger)
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Algo::Ycoo => "ycoo",
-            Algo::YcooRobust => "ycoo-robust",
-            Algo::Luenberger => "luenberger",
-            Algo::Ekf => "ekf",
-            Algo::Imm => "imm",
-        }
-    }
+algorithms! {
+    /// The paper's YCOO: three Youla-designed observers driving a model copy, blended on heading.
+    Ycoo = "ycoo", acquires: false;
+    /// The robust YCOO for real radars (noise-aware bandwidth, gate, re-acquisition).
+    YcooRobust = "ycoo-robust", acquires: true;
+    /// The paper's baseline: the switched-gain Luenberger observer.
+    Luenberger = "luenberger", acquires: false;
+    /// The extended Kalman filter on the kinematic bicycle.
+    Ekf = "ekf", acquires: true;
+    /// The interacting multiple model filter (constant velocity and coordinated turn).
+    Imm = "imm", acquires: true;
 }
 
 impl fmt::Display for Algo {

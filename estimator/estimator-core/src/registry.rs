@@ -1,8 +1,9 @@
 //! Building any estimator by name from one configuration: the only place that builds the
-//! algorithms. A new algorithm is one module plus one arm here, and a name in
-//! [`Algo`](crate::estimate::Algo); the wire's code, the scripts' name list and a few help texts
-//! follow it (docs/architecture.md, "Adding an estimator", lists them; a test checks the codes
-//! and the scripts' list).
+//! algorithms. A new algorithm is its module, one line in the `algorithms!` list of
+//! [`crate::estimate`] (its name there gives `Algo::ALL`, parsing, the "unknown algorithm" message
+//! and every help text that lists the algorithms) and its arm in [`build`] (the match is
+//! exhaustive: without one the crate does not compile). The wire's code for it is the protocol's,
+//! in `wire::payload::ALGO_CODES`; a test fails until the new name has one.
 
 use vehicle::KinematicBicycle;
 

@@ -1,5 +1,5 @@
 //! `ycoo-robust`: the Youla controller output observer made to survive a real radar (the paper's
-//! [`crate::ycoo`] stays exactly as printed; NOTES.md records where that one diverges).
+//! [`crate::ycoo`] stays exactly as printed; docs/errata.md records where that one diverges).
 //!
 //! The structure is the paper's: a copy of the kinematic bicycle driven by an input estimate
 //! `u = [delta_f, a]` that a Youla-designed `G_c` computes from the position error. Two designs
@@ -23,7 +23,7 @@
 //!    that `e_k` was formed against; `e_k` acts through the new input over the next interval
 //!    (the reported position adds item 7).
 //! 2. **One observer, scheduled continuously on heading and speed.** The paper's observers 2 and
-//!    3 are observer 1 composed with a rotation by psi0 (NOTES.md). Here the error is rotated
+//!    3 are observer 1 composed with a rotation by psi0 (docs/errata.md). Here the error is rotated
 //!    into the estimated body frame, `[e_lat, e_lon] = R(-psi_hat) [e_y, e_x]`, and fed to the
 //!    psi0 = 0 design: the observer is always at its own linearisation heading, there is no blend
 //!    and no bump, and a 360 deg loop needs nothing special. At psi0 = 0 the plant is diagonal:
@@ -36,7 +36,7 @@
 //!    loop is then the same at every speed (the eigenvalue test shows it).
 //! 3. **Type-3 target `M_T`, no hidden mode at z = 1.** With the paper's `M_T = (3 w^2 s +
 //!    w^3) / ((s + w)^3 (tau s + 1))`, `1 - M_T` has only `s^2` (with the roll-off pole even
-//!    `s^1`: `G_c` then has a zero at `s = 0` that cancels a plant integrator, NOTES.md), so a
+//!    `s^1`: `G_c` then has a zero at `s = 0` that cancels a plant integrator, docs/errata.md), so a
 //!    steady turn or a constant acceleration leaves a constant error (0.32 m in a 20 m radius
 //!    turn at 100 Hz, noise-free, measured). Here `M_T = N / D`, `D = (s + w)^4 (tau s + 1)^m`
 //!    and `N` = `D` truncated to degree 2: `M_T(0) = 1` and `1 - M_T = s^3 Q / D`, so
