@@ -177,113 +177,175 @@ fn stack(ids: &[String], direction: &str) -> Option<Value> {
     }
 }
 
-/// The layout for a run whose topics (with their message counts) are `topics`; topics without
-/// messages are left out.
-pub fn layout(topics: &BTreeMap<String, u64>) -> Value {
-    let present: Vec<&str> = topics
-        .iter()
-        .filter(|(_, n)| **n > 0)
-        .map(|(t, _)| t.as_str())
-        .collect();
-    let has = |t: &str| present.contains(&t);
-    let estimators = names(&present, ESTIMATE_TOPIC_PREFIX);
-    let color = |i: usize| PALETTE[i % PALETTE.len()];
-    let mut config = serde_json::Map::new();
+/// The colour of the `i`-th estimator or tracker.
+fn color(i: usize) -> &'static str {
+    PALETTE[i % PALETTE.len()]
+}
 
-    // The 3D panel.
+/// The channels of a run that the panels draw from: its topics with messages and the names of
+/// its estimators.
+struct Present<'a> {
+    topics: Vec<&'a str>,
+    estimators: Vec<String>,
+}
+
+impl<'a> Present<'a> {
+    /// The topics of `topics` with at least one message.
+    fn of(topics: &'a BTreeMap<String, u64>) -> Self {
+        let topics: Vec<&str> = topics
+            .iter()
+            .filter(|(_, n)| **n > 0)
+            .map(|(t, _)| t.as_str())
+            .collect();
+        let estimators = names(&topics, ESTIMATE_TOPIC_PREFIX);
+        Self { topics, estimators }
+    }
+
+    /// True when the run has messages on `topic`.
+    fn has(&self, topic: &str) -> bool {
+        self.topics.contains(&topic)
+    }
+
+    /// The names after `prefix` of the present topics, sorted.
+    fn names(&self, prefix: &str) -> Vec<String> {
+        names(&self.topics, prefix)
+    }
+}
+
+/// The panels laid out so far: their configurations by id and the ids of the left and right
+/// columns, top to bottom.
+#[derive(Default)]
+struct Panels {
+    config: serde_json::Map<String, Value>,
+    left: Vec<String>,
+    right: Vec<String>,
+}
+
+impl Panels {
+    /// Adds the panel `id` at the bottom of the left column.
+    fn push_left(&mut self, id: &str, panel: Value) {
+        self.config.insert(id.into(), panel);
+        self.left.push(id.to_string());
+    }
+
+    /// Adds the panel `id` at the bottom of the right column.
+    fn push_right(&mut self, id: &str, panel: Value) {
+        self.config.insert(id.into(), panel);
+        self.right.push(id.to_string());
+    }
+
+    /// The layout of these panels: the left column beside the right one.
+    fn into_layout(self) -> Value {
+        let tree = match (stack(&self.left, "column"), stack(&self.right, "column")) {
+            (Some(l), Some(r)) => json!({
+                "direction": "row",
+                "splitPercentage": 45,
+                "first": l,
+                "second": r,
+            }),
+            (Some(one), None) | (None, Some(one)) => one,
+            (None, None) => Value::Null,
+        };
+        json!({
+            "configById": self.config,
+            "globalVariables": {},
+            "userNodes": {},
+            "playbackConfig": { "speed": 1 },
+            "layout": tree,
+        })
+    }
+}
+
+/// The 3D panel: truth, estimates, scans, truth scans and tracks as arrows in the frame `world`
+/// (none without any of them).
+fn world_panel(run: &Present<'_>) -> Option<Value> {
     let mut pose_topics = serde_json::Map::new();
-    if has(TRUTH_POSE_TOPIC) {
+    if run.has(TRUTH_POSE_TOPIC) {
         pose_topics.insert(TRUTH_POSE_TOPIC.into(), arrow(TRUTH_COLOR, 1.0));
     }
-    for (i, name) in names(&present, ESTIMATE_POSE_TOPIC_PREFIX)
-        .iter()
-        .enumerate()
-    {
+    for (i, name) in run.names(ESTIMATE_POSE_TOPIC_PREFIX).iter().enumerate() {
         let topic = format!("{ESTIMATE_POSE_TOPIC_PREFIX}{name}");
         pose_topics.insert(topic, arrow(color(i), 1.0));
     }
-    if has(TRUTH_SCAN_POSES_TOPIC) {
+    if run.has(TRUTH_SCAN_POSES_TOPIC) {
         pose_topics.insert(TRUTH_SCAN_POSES_TOPIC.into(), arrow(TRUTH_COLOR, 1.0));
     }
-    if has(SCAN_POSES_TOPIC) {
+    if run.has(SCAN_POSES_TOPIC) {
         pose_topics.insert(SCAN_POSES_TOPIC.into(), arrow(RADAR_COLOR, 0.5));
     }
-    for (i, name) in names(&present, TRACKS_POSES_TOPIC_PREFIX)
-        .iter()
-        .enumerate()
-    {
+    for (i, name) in run.names(TRACKS_POSES_TOPIC_PREFIX).iter().enumerate() {
         let topic = format!("{TRACKS_POSES_TOPIC_PREFIX}{name}");
         pose_topics.insert(topic, arrow(color(i), 1.0));
     }
-    let mut left = Vec::new();
-    if !pose_topics.is_empty() {
-        config.insert("3D!world".into(), three_d(pose_topics));
-        left.push("3D!world".to_string());
-    }
+    (!pose_topics.is_empty()).then(|| three_d(pose_topics))
+}
 
-    // Y over X.
+/// A curve of `topic`'s `y_m` over its `x_m`.
+fn xy_series(topic: &str, label: &str, color: &str) -> Value {
+    let mut s = series(message_path(topic, "y_m"), label, color);
+    s["xValuePath"] = Value::String(message_path(topic, "x_m"));
+    s
+}
+
+/// The plot of Y over X: truth, radar (dots), every estimator (none without any of them).
+fn xy_panel(run: &Present<'_>) -> Option<Value> {
     let mut xy = Vec::new();
-    let xy_series = |topic: &str, label: &str, color: &str| {
-        let mut s = series(message_path(topic, "y_m"), label, color);
-        s["xValuePath"] = Value::String(message_path(topic, "x_m"));
-        s
-    };
-    if has(TRUTH_TOPIC) {
+    if run.has(TRUTH_TOPIC) {
         xy.push(xy_series(TRUTH_TOPIC, "truth", TRUTH_COLOR));
     }
-    if has(RADAR_TOPIC) {
+    if run.has(RADAR_TOPIC) {
         let mut s = xy_series(RADAR_TOPIC, "radar", RADAR_COLOR);
         s["showLine"] = Value::Bool(false);
         xy.push(s);
     }
-    for (i, name) in estimators.iter().enumerate() {
+    for (i, name) in run.estimators.iter().enumerate() {
         let topic = format!("{ESTIMATE_TOPIC_PREFIX}{name}");
         xy.push(xy_series(&topic, name, color(i)));
     }
-    if !xy.is_empty() {
-        let x_axis = xy[0]["xValuePath"].clone();
-        config.insert(
-            "Plot!xy".into(),
-            json!({
-                "paths": xy,
-                "xAxisVal": "custom",
-                "xAxisPath": { "value": x_axis, "enabled": true },
-                "timeRange": "all",
-                "xAxisLabel": "X [m]",
-                "yAxisLabel": "Y [m]",
-                "showLegend": true,
-                "legendDisplay": "floating",
-                "showXAxisLabels": true,
-                "showYAxisLabels": true,
-                "isSynced": true,
-                "title": "Y over X",
-            }),
-        );
-        left.push("Plot!xy".to_string());
-    }
-    if has(STATUS_TOPIC) {
-        config.insert(
-            "RawMessages!status".into(),
-            json!({
-                "topicPath": STATUS_TOPIC,
-                "diffEnabled": false,
-                "diffMethod": "custom",
-                "diffTopicPath": "",
-                "showFullMessageForDiff": false,
-                "expansion": "all",
-            }),
-        );
-        left.push("RawMessages!status".to_string());
-    }
+    let x_axis = xy.first()?["xValuePath"].clone();
+    Some(json!({
+        "paths": xy,
+        "xAxisVal": "custom",
+        "xAxisPath": { "value": x_axis, "enabled": true },
+        "timeRange": "all",
+        "xAxisLabel": "X [m]",
+        "yAxisLabel": "Y [m]",
+        "showLegend": true,
+        "legendDisplay": "floating",
+        "showXAxisLabels": true,
+        "showYAxisLabels": true,
+        "isSynced": true,
+        "title": "Y over X",
+    }))
+}
 
-    // Time plots: each estimator's errors and latency, then the speeds.
-    let mut right = Vec::new();
-    let with_errors: Vec<(usize, &String)> = estimators
+/// The emulator's status as raw messages (none without a status).
+fn status_panel(run: &Present<'_>) -> Option<Value> {
+    run.has(STATUS_TOPIC).then(|| {
+        json!({
+            "topicPath": STATUS_TOPIC,
+            "diffEnabled": false,
+            "diffMethod": "custom",
+            "diffTopicPath": "",
+            "showFullMessageForDiff": false,
+            "expansion": "all",
+        })
+    })
+}
+
+/// The time plots of the estimators' errors and latency, with their ids (none without an
+/// estimator that has errors).
+fn error_panels(run: &Present<'_>) -> Vec<(&'static str, Value)> {
+    let with_errors: Vec<(usize, &String)> = run
+        .estimators
         .iter()
         .enumerate()
-        .filter(|(_, n)| has(&format!("{ERROR_TOPIC_PREFIX}{n}")))
+        .filter(|(_, n)| run.has(&format!("{ERROR_TOPIC_PREFIX}{n}")))
         .collect();
-    for (id, title, field, unit) in [
+    if with_errors.is_empty() {
+        return Vec::new();
+    }
+    [
         (
             "Plot!position_error",
             "position error",
@@ -302,10 +364,9 @@ pub fn layout(topics: &BTreeMap<String, u64>) -> Value {
             "latency_us",
             "[us]",
         ),
-    ] {
-        if with_errors.is_empty() {
-            break;
-        }
+    ]
+    .into_iter()
+    .map(|(id, title, field, unit)| {
         let paths = with_errors
             .iter()
             .map(|(i, n)| {
@@ -313,46 +374,51 @@ pub fn layout(topics: &BTreeMap<String, u64>) -> Value {
                 series(message_path(&topic, field), n, color(*i))
             })
             .collect();
-        config.insert(
-            id.into(),
-            time_plot(title, &format!("{field} {unit}"), paths),
-        );
-        right.push(id.to_string());
-    }
+        (id, time_plot(title, &format!("{field} {unit}"), paths))
+    })
+    .collect()
+}
+
+/// The time plot of the speeds of the truth and every estimator (none without any of them).
+fn speed_panel(run: &Present<'_>) -> Option<Value> {
     let mut speed = Vec::new();
-    if has(TRUTH_TOPIC) {
+    if run.has(TRUTH_TOPIC) {
         speed.push(series(
             message_path(TRUTH_TOPIC, "v_mps"),
             "truth",
             TRUTH_COLOR,
         ));
     }
-    for (i, name) in estimators.iter().enumerate() {
+    for (i, name) in run.estimators.iter().enumerate() {
         let topic = format!("{ESTIMATE_TOPIC_PREFIX}{name}");
         speed.push(series(message_path(&topic, "v_mps"), name, color(i)));
     }
-    if !speed.is_empty() {
-        config.insert("Plot!speed".into(), time_plot("speed", "V [m/s]", speed));
-        right.push("Plot!speed".to_string());
-    }
+    (!speed.is_empty()).then(|| time_plot("speed", "V [m/s]", speed))
+}
 
-    let tree = match (stack(&left, "column"), stack(&right, "column")) {
-        (Some(l), Some(r)) => json!({
-            "direction": "row",
-            "splitPercentage": 45,
-            "first": l,
-            "second": r,
-        }),
-        (Some(one), None) | (None, Some(one)) => one,
-        (None, None) => Value::Null,
-    };
-    json!({
-        "configById": config,
-        "globalVariables": {},
-        "userNodes": {},
-        "playbackConfig": { "speed": 1 },
-        "layout": tree,
-    })
+/// The layout for a run whose topics (with their message counts) are `topics`; topics without
+/// messages are left out.
+pub fn layout(topics: &BTreeMap<String, u64>) -> Value {
+    let run = Present::of(topics);
+    let mut panels = Panels::default();
+    // Left: the 3D panel, Y over X and the status.
+    if let Some(panel) = world_panel(&run) {
+        panels.push_left("3D!world", panel);
+    }
+    if let Some(panel) = xy_panel(&run) {
+        panels.push_left("Plot!xy", panel);
+    }
+    if let Some(panel) = status_panel(&run) {
+        panels.push_left("RawMessages!status", panel);
+    }
+    // Right, the time plots: each estimator's errors and latency, then the speeds.
+    for (id, panel) in error_panels(&run) {
+        panels.push_right(id, panel);
+    }
+    if let Some(panel) = speed_panel(&run) {
+        panels.push_right("Plot!speed", panel);
+    }
+    panels.into_layout()
 }
 
 /// The layout as the text of a file (pretty JSON, one newline at the end).
