@@ -117,124 +117,156 @@ fn visit(
     path: &Path,
     mut on: impl FnMut(Visit<'_>) -> Result<(), ReadError>,
 ) -> Result<(), ReadError> {
-    let io_err = |source| ReadError::Io {
-        path: path.to_path_buf(),
-        source,
+    let mut visitor = Visitor {
+        path,
+        topics: HashMap::new(),
+        index: 0,
     };
-    let mut file = std::fs::File::open(path).map_err(io_err)?;
+    let mut file = std::fs::File::open(path).map_err(|e| visitor.io_err(e))?;
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default()
             .with_record_length_limit(MAX_RECORD_BYTES)
             .with_validate_chunk_crcs(true)
             .with_validate_data_section_crc(true),
     );
-    let mut topics: HashMap<u16, String> = HashMap::new();
-    let mut index = 0u64;
-    let mcap_err = |messages: u64, source| ReadError::Mcap {
-        path: path.to_path_buf(),
-        messages,
-        source,
-    };
-    let limit = |index: u64, what: String| ReadError::Limit {
-        path: path.to_path_buf(),
-        index,
-        what,
-    };
     while let Some(event) = reader.next_event() {
-        match event.map_err(|e| mcap_err(index, e))? {
+        match event.map_err(|e| visitor.mcap_err(e))? {
             LinearReadEvent::ReadRequest(need) => {
                 let block = reader.insert(need.clamp(1, READ_BLOCK_BYTES));
-                let n = loop {
-                    match file.read(block) {
-                        Ok(n) => break n,
-                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                        Err(e) => return Err(io_err(e)),
-                    }
-                };
+                let n = read_some(&mut file, block).map_err(|e| visitor.io_err(e))?;
                 reader.notify_read(n);
             }
-            LinearReadEvent::Record { opcode, data } => match opcode {
-                op::CHANNEL => {
-                    let mcap::records::Record::Channel(ch) =
-                        mcap::parse_record(opcode, data).map_err(|e| mcap_err(index, e))?
-                    else {
-                        continue;
-                    };
-                    if ch.topic.len() > MAX_TOPIC_BYTES {
-                        return Err(limit(
-                            index,
-                            format!(
-                                "channel {} has a topic of {} bytes (at most {MAX_TOPIC_BYTES})",
-                                ch.id,
-                                ch.topic.len()
-                            ),
-                        ));
-                    }
-                    if !topics.contains_key(&ch.id) && topics.len() >= MAX_CHANNELS {
-                        return Err(limit(index, format!("more than {MAX_CHANNELS} channels")));
-                    }
-                    on(Visit::Channel {
-                        id: ch.id,
-                        topic: &ch.topic,
-                        schema_id: ch.schema_id,
-                    })?;
-                    topics.insert(ch.id, ch.topic);
-                }
-                op::SCHEMA => {
-                    if let mcap::records::Record::Schema { header, data } =
-                        mcap::parse_record(opcode, data).map_err(|e| mcap_err(index, e))?
-                    {
-                        on(Visit::Schema {
-                            id: header.id,
-                            name: header.name,
-                            data: &data,
-                        })?;
-                    }
-                }
-                op::MESSAGE => {
-                    let mcap::records::Record::Message { header, data } =
-                        mcap::parse_record(opcode, data).map_err(|e| mcap_err(index, e))?
-                    else {
-                        continue;
-                    };
-                    let Some(topic) = topics.get(&header.channel_id) else {
-                        return Err(limit(
-                            index,
-                            format!(
-                                "the message is on channel {}, which no Channel record defines",
-                                header.channel_id
-                            ),
-                        ));
-                    };
-                    if data.len() > MAX_MESSAGE_BYTES {
-                        return Err(limit(
-                            index,
-                            format!(
-                                "a message of {} bytes on '{topic}' (at most {MAX_MESSAGE_BYTES})",
-                                data.len()
-                            ),
-                        ));
-                    }
-                    on(Visit::Message(RawMessage {
-                        index,
-                        topic,
-                        sequence: header.sequence,
-                        data: &data,
-                    }))?;
-                    index += 1;
-                }
-                op::METADATA => {
-                    if let mcap::records::Record::Metadata(m) =
-                        mcap::parse_record(opcode, data).map_err(|e| mcap_err(index, e))?
-                    {
-                        on(Visit::Metadata(m))?;
-                    }
-                }
-                _ => {}
-            },
+            LinearReadEvent::Record { opcode, data } => visitor.record(opcode, data, &mut on)?,
         }
     }
     Ok(())
+}
+
+/// Reads what `file` has into `block` (at most its length; 0 at the end), retrying a read the
+/// system interrupted.
+fn read_some(file: &mut std::fs::File, block: &mut [u8]) -> std::io::Result<usize> {
+    loop {
+        match file.read(block) {
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            other => return other,
+        }
+    }
+}
+
+/// The state of one [`visit`]: the file, the channels defined so far (id to topic) and the index
+/// of the next message.
+struct Visitor<'p> {
+    path: &'p Path,
+    topics: HashMap<u16, String>,
+    index: u64,
+}
+
+impl Visitor<'_> {
+    fn io_err(&self, source: std::io::Error) -> ReadError {
+        ReadError::Io {
+            path: self.path.to_path_buf(),
+            source,
+        }
+    }
+
+    fn mcap_err(&self, source: mcap::McapError) -> ReadError {
+        ReadError::Mcap {
+            path: self.path.to_path_buf(),
+            messages: self.index,
+            source,
+        }
+    }
+
+    fn limit(&self, what: String) -> ReadError {
+        ReadError::Limit {
+            path: self.path.to_path_buf(),
+            index: self.index,
+            what,
+        }
+    }
+
+    /// Hands the record `data` (of type `opcode`) to `on` if it is a channel, schema, message or
+    /// metadata record; other records are skipped unparsed.
+    fn record(
+        &mut self,
+        opcode: u8,
+        data: &[u8],
+        on: &mut impl FnMut(Visit<'_>) -> Result<(), ReadError>,
+    ) -> Result<(), ReadError> {
+        if !matches!(
+            opcode,
+            op::CHANNEL | op::SCHEMA | op::MESSAGE | op::METADATA
+        ) {
+            return Ok(());
+        }
+        match mcap::parse_record(opcode, data).map_err(|e| self.mcap_err(e))? {
+            mcap::records::Record::Channel(ch) => self.channel(ch, on),
+            mcap::records::Record::Schema { header, data } => on(Visit::Schema {
+                id: header.id,
+                name: header.name,
+                data: &data,
+            }),
+            mcap::records::Record::Message { header, data } => self.message(&header, &data, on),
+            mcap::records::Record::Metadata(m) => on(Visit::Metadata(m)),
+            _ => Ok(()),
+        }
+    }
+
+    /// Checks the channel `ch` against the limits on topics and channels, hands it to `on` and
+    /// keeps its topic.
+    fn channel(
+        &mut self,
+        ch: mcap::records::Channel,
+        on: &mut impl FnMut(Visit<'_>) -> Result<(), ReadError>,
+    ) -> Result<(), ReadError> {
+        if ch.topic.len() > MAX_TOPIC_BYTES {
+            return Err(self.limit(format!(
+                "channel {} has a topic of {} bytes (at most {MAX_TOPIC_BYTES})",
+                ch.id,
+                ch.topic.len()
+            )));
+        }
+        if !self.topics.contains_key(&ch.id) && self.topics.len() >= MAX_CHANNELS {
+            return Err(self.limit(format!("more than {MAX_CHANNELS} channels")));
+        }
+        on(Visit::Channel {
+            id: ch.id,
+            topic: &ch.topic,
+            schema_id: ch.schema_id,
+        })?;
+        self.topics.insert(ch.id, ch.topic);
+        Ok(())
+    }
+
+    /// Checks the message `data` (a channel defined before, at most [`MAX_MESSAGE_BYTES`]) and
+    /// hands it to `on` with its topic and index.
+    fn message(
+        &mut self,
+        header: &mcap::records::MessageHeader,
+        data: &[u8],
+        on: &mut impl FnMut(Visit<'_>) -> Result<(), ReadError>,
+    ) -> Result<(), ReadError> {
+        let Some(topic) = self.topics.get(&header.channel_id) else {
+            return Err(self.limit(format!(
+                "the message is on channel {}, which no Channel record defines",
+                header.channel_id
+            )));
+        };
+        if data.len() > MAX_MESSAGE_BYTES {
+            return Err(self.limit(format!(
+                "a message of {} bytes on '{topic}' (at most {MAX_MESSAGE_BYTES})",
+                data.len()
+            )));
+        }
+        on(Visit::Message(RawMessage {
+            index: self.index,
+            topic,
+            sequence: header.sequence,
+            data,
+        }))?;
+        self.index += 1;
+        Ok(())
+    }
 }
 
 /// Messages kept by one read, with the bounds of the module docs.
