@@ -85,118 +85,121 @@ fn finite(p: &(f64, f64)) -> bool {
     p.0.is_finite() && p.1.is_finite()
 }
 
+/// A point of the plane.
+fn xy(p: &crate::RecordedPoint) -> (f64, f64) {
+    (p.x_m, p.y_m)
+}
+
+/// `items` grouped by their `name`, in the order of the names (each group in the order of
+/// `items`).
+fn by_name<'a, T>(
+    items: &'a [T],
+    name: impl Fn(&'a T) -> &'a str,
+) -> BTreeMap<&'a str, Vec<&'a T>> {
+    let mut groups: BTreeMap<&str, Vec<&T>> = BTreeMap::new();
+    for item in items {
+        groups.entry(name(item)).or_default().push(item);
+    }
+    groups
+}
+
+/// The curve `label` through `points` (the finite ones), drawn as a line or as `dots`.
+fn curve(label: String, points: impl Iterator<Item = (f64, f64)>, dots: bool) -> Curve {
+    Curve {
+        label,
+        points: points.filter(finite).collect(),
+        dots,
+    }
+}
+
 impl RunFigure {
     /// The curves of `run` (estimators and trackers in the order of their names).
     pub fn of(run: &SalvagedRun) -> Self {
         let mut fig = RunFigure::default();
-        let truth_xy: Vec<(f64, f64)> = run
-            .truth
-            .iter()
-            .map(|t| (t.state.pose.position.x_m, t.state.pose.position.y_m))
-            .filter(finite)
-            .collect();
-        if !truth_xy.is_empty() {
-            fig.plane.push(Curve {
-                label: "truth".into(),
-                points: truth_xy,
-                dots: false,
-            });
-        }
-        let vehicles: Vec<(f64, f64)> = run
-            .truth_scans
-            .iter()
-            .flat_map(|s| {
-                s.vehicles
-                    .iter()
-                    .map(|v| (v.pose.position.x_m, v.pose.position.y_m))
-            })
-            .filter(finite)
-            .collect();
-        if !vehicles.is_empty() {
-            fig.plane.push(Curve {
-                label: "truth (vehicles)".into(),
-                points: vehicles,
-                dots: true,
-            });
-        }
+        fig.add_truth(run);
         let truth_by_seq: HashMap<u64, (f64, f64)> = run
             .truth
             .iter()
-            .map(|t| {
-                (
-                    t.seq,
-                    (t.state.pose.position.x_m, t.state.pose.position.y_m),
-                )
-            })
+            .map(|t| (t.seq, xy(&t.state.pose.position)))
             .collect();
-        let mut by_name: BTreeMap<&str, Vec<&crate::RecordedEstimate>> = BTreeMap::new();
-        for e in &run.estimates {
-            by_name.entry(e.name.as_str()).or_default().push(e);
+        for (name, estimates) in &by_name(&run.estimates, |e| e.name.as_str()) {
+            fig.add_estimator(name, estimates, &truth_by_seq);
         }
-        for (name, est) in &by_name {
-            let pos = |e: &&crate::RecordedEstimate| {
-                (e.state.pose.position.x_m, e.state.pose.position.y_m)
-            };
-            fig.plane.push(Curve {
-                label: name.to_string(),
-                points: est.iter().map(pos).filter(finite).collect(),
-                dots: false,
-            });
-            let errors: Vec<(f64, f64)> = est
-                .iter()
-                .filter_map(|e| {
-                    let (tx, ty) = truth_by_seq.get(&e.seq)?;
-                    let (x, y) = pos(e);
-                    Some((e.t_sim_s, (x - tx).hypot(y - ty)))
-                })
-                .filter(finite)
-                .collect();
-            if !errors.is_empty() {
-                fig.position_error.push(Curve {
-                    label: name.to_string(),
-                    points: errors,
-                    dots: false,
-                });
-            }
-            fig.latency.push(Curve {
-                label: name.to_string(),
-                points: est
-                    .iter()
-                    .map(|e| (e.t_sim_s, latency_us(&e.times)))
-                    .filter(finite)
-                    .collect(),
-                dots: false,
-            });
-        }
-        let mut trackers: BTreeMap<&str, Vec<&crate::RecordedTrackList>> = BTreeMap::new();
-        for l in &run.track_lists {
-            trackers.entry(l.name.as_str()).or_default().push(l);
-        }
-        for (name, lists) in &trackers {
-            fig.plane.push(Curve {
-                label: format!("{name} (tracks)"),
-                points: lists
-                    .iter()
-                    .flat_map(|l| {
-                        l.tracks
-                            .iter()
-                            .map(|t| (t.pose.position.x_m, t.pose.position.y_m))
-                    })
-                    .filter(finite)
-                    .collect(),
-                dots: true,
-            });
-            fig.latency.push(Curve {
-                label: name.to_string(),
-                points: lists
-                    .iter()
-                    .map(|l| (l.t_sim_s, latency_us(&l.times)))
-                    .filter(finite)
-                    .collect(),
-                dots: false,
-            });
+        for (name, lists) in &by_name(&run.track_lists, |l| l.name.as_str()) {
+            fig.add_tracker(name, lists);
         }
         fig
+    }
+
+    /// The truth in the plane: the single vehicle's positions, then every vehicle of the truth
+    /// scans as dots (each only if it has points).
+    fn add_truth(&mut self, run: &SalvagedRun) {
+        let truth = curve(
+            "truth".into(),
+            run.truth.iter().map(|t| xy(&t.state.pose.position)),
+            false,
+        );
+        let vehicles = curve(
+            "truth (vehicles)".into(),
+            run.truth_scans
+                .iter()
+                .flat_map(|s| s.vehicles.iter().map(|v| xy(&v.pose.position))),
+            true,
+        );
+        self.plane.extend(
+            [truth, vehicles]
+                .into_iter()
+                .filter(|c| !c.points.is_empty()),
+        );
+    }
+
+    /// The estimator `name`: its positions in the plane, its position error against the truth
+    /// of the same seq (`truth_by_seq`; only if some estimate has one) and its latency.
+    fn add_estimator(
+        &mut self,
+        name: &str,
+        estimates: &[&crate::RecordedEstimate],
+        truth_by_seq: &HashMap<u64, (f64, f64)>,
+    ) {
+        let position = |e: &crate::RecordedEstimate| xy(&e.state.pose.position);
+        self.plane.push(curve(
+            name.to_string(),
+            estimates.iter().map(|e| position(e)),
+            false,
+        ));
+        let errors = curve(
+            name.to_string(),
+            estimates.iter().filter_map(|e| {
+                let (tx, ty) = truth_by_seq.get(&e.seq)?;
+                let (x, y) = position(e);
+                Some((e.t_sim_s, (x - tx).hypot(y - ty)))
+            }),
+            false,
+        );
+        if !errors.points.is_empty() {
+            self.position_error.push(errors);
+        }
+        self.latency.push(curve(
+            name.to_string(),
+            estimates.iter().map(|e| (e.t_sim_s, latency_us(&e.times))),
+            false,
+        ));
+    }
+
+    /// The tracker `name`: its tracks in the plane as dots and its latency.
+    fn add_tracker(&mut self, name: &str, lists: &[&crate::RecordedTrackList]) {
+        self.plane.push(curve(
+            format!("{name} (tracks)"),
+            lists
+                .iter()
+                .flat_map(|l| l.tracks.iter().map(|t| xy(&t.pose.position))),
+            true,
+        ));
+        self.latency.push(curve(
+            name.to_string(),
+            lists.iter().map(|l| (l.t_sim_s, latency_us(&l.times))),
+            false,
+        ));
     }
 
     /// True when there is nothing to draw.
