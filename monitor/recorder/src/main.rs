@@ -189,65 +189,20 @@ fn write_layout(
     Ok(())
 }
 
+/// Records: checks the command line, starts the sinks and the writer thread, runs the intake
+/// until the end, then finishes the files and prints the counts.
 fn record(args: Args) -> anyhow::Result<()> {
     quiet_iceoryx_logs();
-    let run_id = args.run_id.as_deref().unwrap_or_default();
-    let run_id = RunId::new(run_id).map_err(|e| BadInput(e.to_string()))?;
-    if args.output.is_none() && !args.foxglove {
-        return Err(
-            BadInput("nothing to do: give --output FILE.mcap and/or --foxglove".into()).into(),
-        );
-    }
-    let duration = match args.duration_s {
-        Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
-        Some(s) => return Err(BadInput(format!("--duration-s {s} must be positive")).into()),
-        None => None,
-    };
-    if args.queue_len == 0 {
-        return Err(BadInput("--queue-len must be at least 1".into()).into());
-    }
-    if !(100..=1_000_000).contains(&args.poll_us) {
-        return Err(BadInput(format!(
-            "--poll-us {} must be in [100, 1000000]",
-            args.poll_us
-        ))
-        .into());
-    }
+    let (run_id, duration) = checked_args(&args)?;
     if let Some(cpu) = args.cpu {
         if let Err(w) = pipeline_rt::pin_to_cpu(cpu) {
             tracing::warn!("{w}");
         }
     }
-
-    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
-    if let Some(path) = &args.output {
-        let sink = McapSink::create(path)
-            .with_context(|| format!("creating --output {}", path.display()))?;
-        sinks.push(Box::new(sink));
-    }
-    if args.foxglove {
-        let live = LiveSink::start(args.foxglove_port).context("starting the live view")?;
-        tracing::info!(
-            "live view on ws://{}:{} (Foxglove: Open connection -> Foxglove WebSocket)",
-            recorder::live::HOST,
-            live.port()
-        );
-        sinks.push(Box::new(live));
-    }
-    let writer = Writer::new(sinks).context("creating the channels")?;
+    let writer = Writer::new(sinks(&args)?).context("creating the channels")?;
     let clock = writer.clock();
-
     let (tx, rx) = bounded::<Sample>(args.queue_len);
-    let writer_thread = std::thread::Builder::new()
-        .name("writer".into())
-        .spawn(move || -> Result<Writer, recorder::RecorderError> {
-            let mut writer = writer;
-            for sample in rx {
-                writer.write(&sample)?;
-            }
-            Ok(writer)
-        })
-        .context("starting the writer thread")?;
+    let writer_thread = spawn_writer(writer, rx)?;
 
     let started_ns = monotonic_ns();
     let mut stats = IngestStats::default();
@@ -270,6 +225,80 @@ fn record(args: Args) -> anyhow::Result<()> {
     writer
         .finish(&metadata)
         .context("finishing the recording")?;
+    write_layout_beside(&args, &written)?;
+    print_counts(&run_id, &args, &stats, &written);
+    Ok(())
+}
+
+/// The run id and the duration of the recording, once the command line is checked (bad input
+/// otherwise).
+fn checked_args(args: &Args) -> anyhow::Result<(RunId, Option<Duration>)> {
+    let run_id = args.run_id.as_deref().unwrap_or_default();
+    let run_id = RunId::new(run_id).map_err(|e| BadInput(e.to_string()))?;
+    if args.output.is_none() && !args.foxglove {
+        return Err(
+            BadInput("nothing to do: give --output FILE.mcap and/or --foxglove".into()).into(),
+        );
+    }
+    let duration = match args.duration_s {
+        Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
+        Some(s) => return Err(BadInput(format!("--duration-s {s} must be positive")).into()),
+        None => None,
+    };
+    if args.queue_len == 0 {
+        return Err(BadInput("--queue-len must be at least 1".into()).into());
+    }
+    if !(100..=1_000_000).contains(&args.poll_us) {
+        return Err(BadInput(format!(
+            "--poll-us {} must be in [100, 1000000]",
+            args.poll_us
+        ))
+        .into());
+    }
+    Ok((run_id, duration))
+}
+
+/// The sinks the command line asks for: the MCAP file (`--output`), then the live view
+/// (`--foxglove`).
+fn sinks(args: &Args) -> anyhow::Result<Vec<Box<dyn Sink>>> {
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    if let Some(path) = &args.output {
+        let sink = McapSink::create(path)
+            .with_context(|| format!("creating --output {}", path.display()))?;
+        sinks.push(Box::new(sink));
+    }
+    if args.foxglove {
+        let live = LiveSink::start(args.foxglove_port).context("starting the live view")?;
+        tracing::info!(
+            "live view on ws://{}:{} (Foxglove: Open connection -> Foxglove WebSocket)",
+            recorder::live::HOST,
+            live.port()
+        );
+        sinks.push(Box::new(live));
+    }
+    Ok(sinks)
+}
+
+/// Starts the writer thread: it writes every sample of `rx` until the intake drops its end, and
+/// hands the writer back (or the first write's failure).
+fn spawn_writer(
+    writer: Writer,
+    rx: crossbeam_channel::Receiver<Sample>,
+) -> anyhow::Result<std::thread::JoinHandle<Result<Writer, recorder::RecorderError>>> {
+    std::thread::Builder::new()
+        .name("writer".into())
+        .spawn(move || -> Result<Writer, recorder::RecorderError> {
+            let mut writer = writer;
+            for sample in rx {
+                writer.write(&sample)?;
+            }
+            Ok(writer)
+        })
+        .context("starting the writer thread")
+}
+
+/// Writes the layout of the recorded channels beside the `--output` file (not beside stdout).
+fn write_layout_beside(args: &Args, written: &Written) -> anyhow::Result<()> {
     if let Some(path) = args
         .output
         .as_ref()
@@ -279,6 +308,11 @@ fn record(args: Args) -> anyhow::Result<()> {
         write_layout(&layout, &[path], &written.messages_per_topic)?;
         println!("layout: {}", layout.display());
     }
+    Ok(())
+}
+
+/// Prints what was received and written (and warns when samples were dropped or missing).
+fn print_counts(run_id: &RunId, args: &Args, stats: &IngestStats, written: &Written) {
     print!("recorder: run '{run_id}'\n{}", stats.summary());
     println!(
         "written: {} messages{}",
@@ -295,7 +329,6 @@ fn record(args: Args) -> anyhow::Result<()> {
             "the recording is not complete"
         );
     }
-    Ok(())
 }
 
 fn metadata(
