@@ -135,6 +135,24 @@ fn push_history(
     h.iter().copied().collect()
 }
 
+/// CPU use [%] of the process `name` over the dashboard's last period (from its sample in `prev`
+/// to the one in `now`, if the same process), else over the run so far (`loads`).
+fn period_cpu_percent(
+    prev: &BTreeMap<String, Latest>,
+    now: &BTreeMap<String, Latest>,
+    loads: &BTreeMap<String, ProcessLoad>,
+    name: &str,
+) -> Option<f64> {
+    let b = now.get(name)?;
+    match prev.get(name) {
+        Some(a) if a.pid == b.pid && b.t_ns > a.t_ns => {
+            cpu_percent(b.cpu_ns.saturating_sub(a.cpu_ns), b.t_ns - a.t_ns)
+        }
+        _ => loads.get(name).and_then(|l| l.cpu_percent),
+    }
+    .and_then(finite)
+}
+
 impl Analyzer {
     pub fn new(cfg: AnalyzerConfig, csv: Option<CsvSink>) -> Self {
         let mut procs = ProcessTracker::default();
@@ -545,103 +563,18 @@ impl Analyzer {
     fn dashboard_snapshot(&mut self, feed: &mut DashboardFeed, now_ns: u64) -> Snapshot {
         let procs_now = self.procs.latest();
         let loads = self.procs.loads();
-        let cpu_of = |name: &str| -> Option<f64> {
-            let b = procs_now.get(name)?;
-            match feed.prev_procs.get(name) {
-                Some(a) if a.pid == b.pid && b.t_ns > a.t_ns => {
-                    cpu_percent(b.cpu_ns.saturating_sub(a.cpu_ns), b.t_ns - a.t_ns)
-                }
-                _ => loads.get(name).and_then(|l| l.cpu_percent),
-            }
-            .and_then(finite)
-        };
+        let cpu_of = |name: &str| period_cpu_percent(&feed.prev_procs, &procs_now, &loads, name);
         let last_radar = self.last_seq().or_else(|| {
             self.radar_max_seq
                 .and_then(|m| m.checked_sub(DASHBOARD_RADAR_MARGIN))
         });
-        let mut names: BTreeSet<&String> = self.estimators.keys().collect();
-        names.extend(self.cfg.expected.iter());
-        let mut estimators = Vec::with_capacity(names.len());
-        for name in names {
-            let max_ns = feed.window_max_ns.remove(name.as_str());
-            let history_max_us = push_history(&mut feed.history_us, name, max_ns);
-            let row = match self.estimators.get(name) {
-                Some(tr) => {
-                    let start = if self.cfg.expected.contains(name) {
-                        Some(0)
-                    } else {
-                        tr.first_seq
-                    };
-                    let missing = match (start, last_radar) {
-                        (Some(a), Some(b)) => tr.seen.missing_in(a, b),
-                        _ => 0,
-                    };
-                    let l = tr.publish_latency.summary_ns();
-                    let us = |ns: Option<u64>| ns.map(|ns| ns as f64 / 1e3);
-                    ConsumerRow {
-                        name: name.clone(),
-                        algo: algo_name(tr.algo_code).to_string(),
-                        answered: tr.seen.len(),
-                        latency_p50_us: us(l.p50),
-                        latency_p99_us: us(l.p99),
-                        latency_max_us: us(l.max),
-                        history_max_us,
-                        deadline_misses: tr.deadline_misses,
-                        missing,
-                        accuracy: if tr.paired > 0 {
-                            Accuracy::Truth {
-                                pos_m: tr.err_pos.rms(),
-                                psi_deg: tr.err_psi_deg.rms(),
-                                v_mps: tr.err_v.rms(),
-                            }
-                        } else {
-                            Accuracy::None
-                        },
-                        cpu_percent: cpu_of(name),
-                    }
-                }
-                None => ConsumerRow {
-                    name: name.clone(),
-                    algo: "-".into(),
-                    missing: last_radar.map_or(0, |l| l + 1),
-                    history_max_us,
-                    ..ConsumerRow::default()
-                },
-            };
-            estimators.push(row);
-        }
-        let mut trackers = Vec::new();
-        if self.multi.active() {
-            let last_scan = last_radar.or_else(|| {
-                self.multi
-                    .scan_last()
-                    .and_then(|s| s.checked_sub(DASHBOARD_SCAN_MARGIN))
-            });
-            let windows = self.multi.take_window_max_ns();
-            let section = self.multi.section(last_scan, &cpu_of);
-            for (name, t) in section.trackers {
-                let history_max_us = push_history(
-                    &mut feed.history_us,
-                    &name,
-                    windows.get(&name).copied().flatten(),
-                );
-                trackers.push(ConsumerRow {
-                    algo: t.algo,
-                    answered: t.lists,
-                    latency_p50_us: t.latency_us.p50,
-                    latency_p99_us: t.latency_us.p99,
-                    latency_max_us: t.latency_us.max,
-                    history_max_us,
-                    deadline_misses: t.deadline_misses,
-                    missing: t.missing,
-                    accuracy: Accuracy::Gospa {
-                        mean_m: t.gospa.mean_m,
-                    },
-                    cpu_percent: t.cpu_percent,
-                    name,
-                });
-            }
-        }
+        let estimators = self.dashboard_estimators(
+            &mut feed.window_max_ns,
+            &mut feed.history_us,
+            last_radar,
+            &cpu_of,
+        );
+        let trackers = self.dashboard_trackers(&mut feed.history_us, last_radar, &cpu_of);
         let cores = match (&feed.prev_cores, self.cores.last()) {
             (Some(a), Some(b)) => busy_between(a, b),
             _ => self.cores.busy_percent(),
@@ -675,6 +608,124 @@ impl Analyzer {
             log: Vec::new(),
             note: None,
         }
+    }
+
+    /// The dashboard's row of every known or expected estimator (in the order of their names),
+    /// judged through the radar seq `last_radar`; each row's latency history gets the period's
+    /// largest latency (taken from `window_max_ns`).
+    fn dashboard_estimators(
+        &self,
+        window_max_ns: &mut BTreeMap<String, u64>,
+        history_us: &mut BTreeMap<String, VecDeque<Option<f64>>>,
+        last_radar: Option<u64>,
+        cpu_of: &dyn Fn(&str) -> Option<f64>,
+    ) -> Vec<ConsumerRow> {
+        let mut names: BTreeSet<&String> = self.estimators.keys().collect();
+        names.extend(self.cfg.expected.iter());
+        let mut estimators = Vec::with_capacity(names.len());
+        for name in names {
+            let max_ns = window_max_ns.remove(name.as_str());
+            let history_max_us = push_history(history_us, name, max_ns);
+            let row = match self.estimators.get(name) {
+                Some(tr) => self.estimator_row(name, tr, last_radar, history_max_us, cpu_of),
+                // Expected but never heard from: every radar seq so far is missing.
+                None => ConsumerRow {
+                    name: name.clone(),
+                    algo: "-".into(),
+                    missing: last_radar.map_or(0, |l| l + 1),
+                    history_max_us,
+                    ..ConsumerRow::default()
+                },
+            };
+            estimators.push(row);
+        }
+        estimators
+    }
+
+    /// The dashboard's row of the estimator `name` (tracked as `tr`): seqs are missing from its
+    /// first one (from 0 if it is expected) through `last_radar`.
+    fn estimator_row(
+        &self,
+        name: &str,
+        tr: &EstimatorTrack,
+        last_radar: Option<u64>,
+        history_max_us: Vec<Option<f64>>,
+        cpu_of: &dyn Fn(&str) -> Option<f64>,
+    ) -> ConsumerRow {
+        let start = if self.cfg.expected.iter().any(|e| e == name) {
+            Some(0)
+        } else {
+            tr.first_seq
+        };
+        let missing = match (start, last_radar) {
+            (Some(a), Some(b)) => tr.seen.missing_in(a, b),
+            _ => 0,
+        };
+        let l = tr.publish_latency.summary_ns();
+        let us = |ns: Option<u64>| ns.map(|ns| ns as f64 / 1e3);
+        ConsumerRow {
+            name: name.to_string(),
+            algo: algo_name(tr.algo_code).to_string(),
+            answered: tr.seen.len(),
+            latency_p50_us: us(l.p50),
+            latency_p99_us: us(l.p99),
+            latency_max_us: us(l.max),
+            history_max_us,
+            deadline_misses: tr.deadline_misses,
+            missing,
+            accuracy: if tr.paired > 0 {
+                Accuracy::Truth {
+                    pos_m: tr.err_pos.rms(),
+                    psi_deg: tr.err_psi_deg.rms(),
+                    v_mps: tr.err_v.rms(),
+                }
+            } else {
+                Accuracy::None
+            },
+            cpu_percent: cpu_of(name),
+        }
+    }
+
+    /// The dashboard's row of every tracker (none without multi-target traffic), judged through
+    /// `last_radar` (or, without radar, a margin before the last scan); each row's latency
+    /// history gets the period's largest latency.
+    fn dashboard_trackers(
+        &mut self,
+        history_us: &mut BTreeMap<String, VecDeque<Option<f64>>>,
+        last_radar: Option<u64>,
+        cpu_of: &dyn Fn(&str) -> Option<f64>,
+    ) -> Vec<ConsumerRow> {
+        if !self.multi.active() {
+            return Vec::new();
+        }
+        let last_scan = last_radar.or_else(|| {
+            self.multi
+                .scan_last()
+                .and_then(|s| s.checked_sub(DASHBOARD_SCAN_MARGIN))
+        });
+        let windows = self.multi.take_window_max_ns();
+        let section = self.multi.section(last_scan, cpu_of);
+        let mut trackers = Vec::new();
+        for (name, t) in section.trackers {
+            let history_max_us =
+                push_history(history_us, &name, windows.get(&name).copied().flatten());
+            trackers.push(ConsumerRow {
+                algo: t.algo,
+                answered: t.lists,
+                latency_p50_us: t.latency_us.p50,
+                latency_p99_us: t.latency_us.p99,
+                latency_max_us: t.latency_us.max,
+                history_max_us,
+                deadline_misses: t.deadline_misses,
+                missing: t.missing,
+                accuracy: Accuracy::Gospa {
+                    mean_m: t.gospa.mean_m,
+                },
+                cpu_percent: t.cpu_percent,
+                name,
+            });
+        }
+        trackers
     }
 
     /// The report as of now (a snapshot: samples.csv is not committed). The last `margin` radar
