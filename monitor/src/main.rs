@@ -58,6 +58,10 @@ use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, run_waitset, termination_re
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
 use pipeline_rt::clock::monotonic_ns;
+use wire::payload::{
+    Detection, ScanHeader, TrackEntry, TrackListHeader, TruthScanHeader, TruthVehicle,
+};
+use wire::{EmulatorStatus, Estimate, RadarSample, TruthSample};
 
 /// Most samples taken from one port per wake-up (a flooding publisher cannot keep ingest in
 /// one drain; the rest waits for the next poll, 5 ms later).
@@ -198,17 +202,12 @@ fn main() -> ExitCode {
     }
 }
 
+/// Measures the run: checks the command line, prepares `--out` and the analysis (its files, the
+/// dashboard), then ingests on this thread while the analysis thread judges, and returns the
+/// analysis' report.
 fn run(args: Args, ring: Option<LogRing>) -> anyhow::Result<Report> {
     quiet_iceoryx_logs();
-    let run_id = RunId::new(args.run_id.as_deref().unwrap_or_default())
-        .map_err(|e| BadInput(e.to_string()))?;
-    if !(args.rate_hz.is_finite() && args.rate_hz > 0.0) {
-        return Err(BadInput(format!("--rate-hz {} must be positive", args.rate_hz)).into());
-    }
-    let deadline_us = args.deadline_us.unwrap_or(1e6 / args.rate_hz);
-    if !(deadline_us.is_finite() && deadline_us > 0.0) {
-        return Err(BadInput(format!("--deadline-us {deadline_us} must be positive")).into());
-    }
+    let (run_id, deadline_us) = checked_rate(&args)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating --out {}", args.out.display()))?;
     if let Some(cpu) = args.cpu {
@@ -225,33 +224,8 @@ fn run(args: Args, ring: Option<LogRing>) -> anyhow::Result<Report> {
     let csv = CsvSink::create(&names.samples)
         .with_context(|| format!("creating samples.csv in {}", args.out.display()))?;
     let dashboard = start_dashboard(&args, &run_id, ring.clone());
-    let cfg = AnalyzerConfig {
-        run_id: run_id.to_string(),
-        deadline_ns: (deadline_us * 1e3).round() as u64,
-        expected: args.expect_estimators.clone(),
-        drain_ns: args.drain_ms * 1_000_000,
-        status_every_ns: if args.quiet && dashboard.is_none() {
-            0
-        } else {
-            1_000_000_000
-        },
-        sample_proc: true,
-        rss_every_s: (args.rss_every_s > 0.0).then_some(args.rss_every_s),
-    };
-    if !(args.rss_every_s.is_finite() && (0.0..=86_400.0).contains(&args.rss_every_s)) {
-        return Err(BadInput(format!(
-            "--rss-every-s {} must be 0 to 86400",
-            args.rss_every_s
-        ))
-        .into());
-    }
-    if args.histogram_max_us == 0 || args.histogram_max_us > 10_000_000 {
-        return Err(BadInput(format!(
-            "--histogram-max-us {} must be 1 to 10000000",
-            args.histogram_max_us
-        ))
-        .into());
-    }
+    checked_outputs(&args)?;
+    let cfg = analyzer_config(&args, &run_id, deadline_us, dashboard.is_some());
     let scans_csv = CsvSink::with_header(&names.scans, &monitor::multi::SCANS_CSV_HEADER)
         .with_context(|| format!("creating scans.csv in {}", args.out.display()))?;
     let mut analyzer =
@@ -268,6 +242,76 @@ fn run(args: Args, ring: Option<LogRing>) -> anyhow::Result<Report> {
         let keep_status_line = !args.quiet && ring.is_none();
         analyzer = analyzer.with_dashboard(move |s| d.publish(s), keep_status_line);
     }
+    ingest_and_analyse(&args, &run_id, analyzer, names, snapshot_ns)
+}
+
+/// The run id and the deadline [us] (`--deadline-us`, by default the period of `--rate-hz`),
+/// once checked (bad input otherwise).
+fn checked_rate(args: &Args) -> anyhow::Result<(RunId, f64)> {
+    let run_id = RunId::new(args.run_id.as_deref().unwrap_or_default())
+        .map_err(|e| BadInput(e.to_string()))?;
+    if !(args.rate_hz.is_finite() && args.rate_hz > 0.0) {
+        return Err(BadInput(format!("--rate-hz {} must be positive", args.rate_hz)).into());
+    }
+    let deadline_us = args.deadline_us.unwrap_or(1e6 / args.rate_hz);
+    if !(deadline_us.is_finite() && deadline_us > 0.0) {
+        return Err(BadInput(format!("--deadline-us {deadline_us} must be positive")).into());
+    }
+    Ok((run_id, deadline_us))
+}
+
+/// Checks `--rss-every-s` and `--histogram-max-us` (bad input when out of range).
+fn checked_outputs(args: &Args) -> anyhow::Result<()> {
+    if !(args.rss_every_s.is_finite() && (0.0..=86_400.0).contains(&args.rss_every_s)) {
+        return Err(BadInput(format!(
+            "--rss-every-s {} must be 0 to 86400",
+            args.rss_every_s
+        ))
+        .into());
+    }
+    if args.histogram_max_us == 0 || args.histogram_max_us > 10_000_000 {
+        return Err(BadInput(format!(
+            "--histogram-max-us {} must be 1 to 10000000",
+            args.histogram_max_us
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+/// The analysis' settings from the command line (a status line each second unless `--quiet`
+/// without a dashboard).
+fn analyzer_config(
+    args: &Args,
+    run_id: &RunId,
+    deadline_us: f64,
+    dashboard: bool,
+) -> AnalyzerConfig {
+    AnalyzerConfig {
+        run_id: run_id.to_string(),
+        deadline_ns: (deadline_us * 1e3).round() as u64,
+        expected: args.expect_estimators.clone(),
+        drain_ns: args.drain_ms * 1_000_000,
+        status_every_ns: if args.quiet && !dashboard {
+            0
+        } else {
+            1_000_000_000
+        },
+        sample_proc: true,
+        rss_every_s: (args.rss_every_s > 0.0).then_some(args.rss_every_s),
+    }
+}
+
+/// Starts the analysis thread with `analyzer`, then ingests on this thread (real-time with
+/// `--rt-priority`) until the run ends; the analysis always gets to finish its report, which is
+/// returned (its failure first, then the ingest's).
+fn ingest_and_analyse(
+    args: &Args,
+    run_id: &RunId,
+    analyzer: Analyzer,
+    names: OutNames,
+    snapshot_ns: Option<u64>,
+) -> anyhow::Result<Report> {
     let histogram = args
         .histogram
         .clone()
@@ -289,7 +333,7 @@ fn run(args: Args, ring: Option<LogRing>) -> anyhow::Result<Report> {
             tracing::warn!("{w} (continuing without it)");
         }
     }
-    let ingest_result = ingest(&run_id, &tx, &stop, &queued, args.timeout_s);
+    let ingest_result = ingest(run_id, &tx, &stop, &queued, args.timeout_s);
     // Whatever stopped the ingest, the analysis gets to finish its report (a full channel is
     // drained by it; a finished analysis has dropped its end and the send fails at once).
     let _ = tx.send(Event::Shutdown {
@@ -555,6 +599,143 @@ fn drain_batch<S, E: std::fmt::Debug>(
     Ok(())
 }
 
+/// The run's subscribers, in the order [`Taps::subscribe`] creates them.
+struct Taps {
+    estimates: Tap<Estimate>,
+    truth: Tap<TruthSample>,
+    status: Tap<EmulatorStatus>,
+    lists: SliceTap<TrackEntry, TrackListHeader>,
+    truth_scans: SliceTap<TruthVehicle, TruthScanHeader>,
+    scans: SliceTap<Detection, ScanHeader>,
+    radar: Tap<RadarSample>,
+}
+
+/// What woke the ingest: the 5 ms poll (which drains every port), an estimate or status event,
+/// the 100 ms tick.
+struct Woken {
+    poll: bool,
+    estimate: bool,
+    status: bool,
+    tick: bool,
+}
+
+impl Taps {
+    /// Subscribes to every service of the run that the monitor takes.
+    fn subscribe(node: &Node<ipc::Service>, run_id: &RunId) -> anyhow::Result<Self> {
+        // Estimates first: once the emulator sees every radar subscriber, the monitor already
+        // listens to every estimate.
+        let estimates = Tap::new(
+            &services::estimate_service(node, run_id)?,
+            Some(&services::event_service(node, run_id, services::ESTIMATE)?),
+        )?;
+        let truth = Tap::new(&services::truth_service(node, run_id)?, None)?;
+        let status = Tap::new(
+            &services::status_service(node, run_id)?,
+            Some(&services::event_service(node, run_id, services::STATUS)?),
+        )?;
+        // Multi-target: track lists before scans (once the emulator sees this process subscribed
+        // to the scans, it already takes every list), truth scans between.
+        let lists = SliceTap::new(&services::tracks_service(node, run_id)?)?;
+        let truth_scans = SliceTap::new(&services::truth_scan_service(node, run_id)?)?;
+        let scans = SliceTap::new(&services::scan_service(node, run_id)?)?;
+        let radar = Tap::new(&services::radar_service(node, run_id)?, None)?;
+        Ok(Self {
+            estimates,
+            truth,
+            status,
+            lists,
+            truth_scans,
+            scans,
+            radar,
+        })
+    }
+
+    /// Drains the ports `woken` calls for into the channel (every port on the poll), then sends
+    /// a tick if it is one.
+    fn drain(
+        &self,
+        woken: &Woken,
+        tx: &ChanTx<Event>,
+        queued: &AtomicUsize,
+        stop: &AtomicBool,
+    ) -> anyhow::Result<()> {
+        if woken.poll {
+            self.radar.drain(tx, |sample, recv_ns, from| Event::Radar {
+                sample,
+                recv_ns,
+                from,
+            })?;
+        }
+        if woken.poll || woken.estimate {
+            self.estimates
+                .drain(tx, |sample, recv_ns, from| Event::Estimate {
+                    sample,
+                    recv_ns,
+                    from,
+                })?;
+        }
+        if woken.poll {
+            self.truth.drain(tx, |sample, recv_ns, from| Event::Truth {
+                sample,
+                recv_ns,
+                from,
+            })?;
+            self.drain_multi_target(tx, queued, stop)?;
+        }
+        if woken.poll || woken.status {
+            self.status
+                .drain(tx, |sample, recv_ns, from| Event::Status {
+                    sample,
+                    recv_ns,
+                    from,
+                })?;
+        }
+        if woken.tick {
+            let _ = tx.send(Event::Tick {
+                now_ns: monotonic_ns(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Drains the scans, then their truth, then the lists (a list usually finds its truth).
+    fn drain_multi_target(
+        &self,
+        tx: &ChanTx<Event>,
+        queued: &AtomicUsize,
+        stop: &AtomicBool,
+    ) -> anyhow::Result<()> {
+        self.scans
+            .drain(tx, queued, stop, |h, d, recv_ns, from| Event::Scan {
+                header: *h,
+                detections: d.len(),
+                recv_ns,
+                from,
+            })?;
+        self.truth_scans
+            .drain(tx, queued, stop, |h, v, recv_ns, from| Event::TruthScan {
+                scan: Box::new(monitor::multi::TruthScan {
+                    header: *h,
+                    vehicles: v.to_vec(),
+                }),
+                recv_ns,
+                from,
+            })?;
+        self.lists
+            .drain(tx, queued, stop, |h, t, recv_ns, from| Event::TrackList {
+                list: Box::new(monitor::multi::TrackList {
+                    header: *h,
+                    tracks: t.to_vec(),
+                }),
+                recv_ns,
+                from,
+            })
+    }
+}
+
+/// Ingests the run until the analysis stops it or `timeout_s` passes: subscribes, then sleeps in
+/// a WaitSet on the estimate and status events, a 5 ms poll and a 100 ms tick, draining on each
+/// wake-up what woke it.
 fn ingest(
     run_id: &RunId,
     tx: &ChanTx<Event>,
@@ -563,27 +744,12 @@ fn ingest(
     timeout_s: Option<f64>,
 ) -> anyhow::Result<()> {
     let node = services::create_node(run_id, "monitor")?;
-    // Estimates first: once the emulator sees every radar subscriber, the monitor already listens
-    // to every estimate.
-    let estimates = Tap::new(
-        &services::estimate_service(&node, run_id)?,
-        Some(&services::event_service(&node, run_id, services::ESTIMATE)?),
-    )?;
-    let truth = Tap::new(&services::truth_service(&node, run_id)?, None)?;
-    let status = Tap::new(
-        &services::status_service(&node, run_id)?,
-        Some(&services::event_service(&node, run_id, services::STATUS)?),
-    )?;
-    // Multi-target: track lists before scans (once the emulator sees this process subscribed to
-    // the scans, it already takes every list), truth scans between.
-    let lists = SliceTap::new(&services::tracks_service(&node, run_id)?)?;
-    let truth_scans = SliceTap::new(&services::truth_scan_service(&node, run_id)?)?;
-    let scans = SliceTap::new(&services::scan_service(&node, run_id)?)?;
-    let radar = Tap::new(&services::radar_service(&node, run_id)?, None)?;
+    let taps = Taps::subscribe(&node, run_id)?;
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| anyhow::anyhow!("create waitset: {e:?}"))?;
-    let (Some(est_listener), Some(status_listener)) = (&estimates.listener, &status.listener)
+    let (Some(est_listener), Some(status_listener)) =
+        (&taps.estimates.listener, &taps.status.listener)
     else {
         anyhow::bail!("the estimate and status taps have listeners");
     };
@@ -609,69 +775,13 @@ fn ingest(
     let timeout_ns = timeout_s.map(|s| (s.max(0.0) * 1e9) as u64);
     let mut failure: Option<anyhow::Error> = None;
     let on_event = |id: WaitSetAttachmentId<ipc::Service>| {
-        let result = (|| -> anyhow::Result<()> {
-            let rescue = id.has_event_from(&poll);
-            if rescue {
-                radar.drain(tx, |sample, recv_ns, from| Event::Radar {
-                    sample,
-                    recv_ns,
-                    from,
-                })?;
-            }
-            if rescue || id.has_event_from(&g_est) {
-                estimates.drain(tx, |sample, recv_ns, from| Event::Estimate {
-                    sample,
-                    recv_ns,
-                    from,
-                })?;
-            }
-            if rescue {
-                truth.drain(tx, |sample, recv_ns, from| Event::Truth {
-                    sample,
-                    recv_ns,
-                    from,
-                })?;
-            }
-            if rescue {
-                // Scans, then their truth, then the lists (a list usually finds its truth).
-                scans.drain(tx, queued, stop, |h, d, recv_ns, from| Event::Scan {
-                    header: *h,
-                    detections: d.len(),
-                    recv_ns,
-                    from,
-                })?;
-                truth_scans.drain(tx, queued, stop, |h, v, recv_ns, from| Event::TruthScan {
-                    scan: Box::new(monitor::multi::TruthScan {
-                        header: *h,
-                        vehicles: v.to_vec(),
-                    }),
-                    recv_ns,
-                    from,
-                })?;
-                lists.drain(tx, queued, stop, |h, t, recv_ns, from| Event::TrackList {
-                    list: Box::new(monitor::multi::TrackList {
-                        header: *h,
-                        tracks: t.to_vec(),
-                    }),
-                    recv_ns,
-                    from,
-                })?;
-            }
-            if rescue || id.has_event_from(&g_status) {
-                status.drain(tx, |sample, recv_ns, from| Event::Status {
-                    sample,
-                    recv_ns,
-                    from,
-                })?;
-            }
-            if id.has_event_from(&tick) {
-                let _ = tx.send(Event::Tick {
-                    now_ns: monotonic_ns(),
-                });
-            }
-            Ok(())
-        })();
-        if let Err(e) = result {
+        let woken = Woken {
+            poll: id.has_event_from(&poll),
+            estimate: id.has_event_from(&g_est),
+            status: id.has_event_from(&g_status),
+            tick: id.has_event_from(&tick),
+        };
+        if let Err(e) = taps.drain(&woken, tx, queued, stop) {
             failure = Some(e);
             return CallbackProgression::Stop;
         }
