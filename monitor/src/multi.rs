@@ -614,129 +614,122 @@ impl MultiBook {
         last_scan: Option<u64>,
         cpu_percent: &dyn Fn(&str) -> Option<f64>,
     ) -> MultiTargetSection {
-        let pending_by_name = {
-            let mut m: BTreeMap<&str, u64> = BTreeMap::new();
-            for (n, _, _) in self.pending.values().flatten() {
-                *m.entry(n.as_str()).or_default() += 1;
-            }
-            m
-        };
+        let pending_by_name = self.pending_by_name();
+        let mut trackers = BTreeMap::new();
+        for name in self.tracker_names() {
+            let report = match self.trackers.get(&name) {
+                Some(t) => {
+                    let pending = pending_by_name.get(name.as_str()).copied().unwrap_or(0);
+                    self.tracker_report(&name, t, last_scan, pending, cpu_percent)
+                }
+                None => unheard_tracker_report(last_scan),
+            };
+            trackers.insert(name, report);
+        }
+        MultiTargetSection {
+            gospa_c_m: self.params.c_m,
+            gospa_p: self.params.p,
+            gospa_alpha: 2.0,
+            expected_trackers: self.expected.clone(),
+            scans: self.scan_stream_report(),
+            trackers,
+        }
+    }
+
+    /// Per tracker name, the lists waiting for their truth.
+    fn pending_by_name(&self) -> BTreeMap<&str, u64> {
+        let mut m: BTreeMap<&str, u64> = BTreeMap::new();
+        for (n, _, _) in self.pending.values().flatten() {
+            *m.entry(n.as_str()).or_default() += 1;
+        }
+        m
+    }
+
+    /// The known trackers (in the order of their names), then the expected ones not heard from.
+    fn tracker_names(&self) -> Vec<String> {
         let mut names: Vec<String> = self.trackers.keys().cloned().collect();
         for e in &self.expected {
             if !names.contains(e) {
                 names.push(e.clone());
             }
         }
-        let mut trackers = BTreeMap::new();
-        for name in names {
-            let expected = self.expected.contains(&name);
-            let report = match self.trackers.get(&name) {
-                Some(t) => {
-                    let start = if expected { Some(0) } else { t.first_seq };
-                    let missing = match (start, last_scan) {
-                        (Some(a), Some(b)) if a <= b => t.seen.missing_in(a, b),
-                        _ => 0,
-                    };
-                    let id = &t.identity;
-                    let mean = |sum: f64| {
-                        (id.scans > 0)
-                            .then(|| sum / id.scans as f64)
-                            .and_then(finite)
-                    };
-                    let lists = t.seen.len();
-                    TrackerReport {
-                        algo: algo_name(t.algo).to_string(),
-                        algo_code: t.algo,
-                        pid: t.pid,
-                        lists,
-                        missing,
-                        duplicates: t.duplicates,
-                        out_of_order: t.out_of_order,
-                        deadline_misses: t.deadline_misses,
-                        paired: id.scans,
-                        unpaired: t.unpaired
-                            + pending_by_name.get(name.as_str()).copied().unwrap_or(0),
-                        first_seq: t.first_seq,
-                        last_seq: t.max_seq,
-                        latency_us: t.latency.latency_us(),
-                        compute_ns: t.compute.summary_ns(),
-                        cpu_percent: cpu_percent(&name),
-                        gospa: GospaReport {
-                            scans: id.scans,
-                            mean_m: mean(id.gospa_sum_m),
-                            max_m: (id.scans > 0).then_some(t.gospa_max_m).and_then(finite),
-                            localisation_mean_m: mean(id.localisation_sum),
-                            missed_mean_m: mean(id.missed_sum),
-                            false_mean_m: mean(id.false_sum),
-                        },
-                        id_switches: id.id_switches,
-                        fragmentations: id.fragmentations,
-                        tracks_mean: (lists > 0)
-                            .then(|| t.lists_sum_tracks as f64 / lists as f64)
-                            .and_then(finite),
-                        tracks_max: t.tracks_max,
-                        track_overflow: t.track_overflow,
-                        refused_detections: t.refused_detections,
-                    }
-                }
-                None => {
-                    let nothing = NsHistogram::new();
-                    TrackerReport {
-                        algo: "unknown".into(),
-                        algo_code: 0,
-                        pid: 0,
-                        lists: 0,
-                        missing: last_scan.map_or(0, |l| l + 1),
-                        duplicates: 0,
-                        out_of_order: 0,
-                        deadline_misses: 0,
-                        paired: 0,
-                        unpaired: 0,
-                        first_seq: None,
-                        last_seq: None,
-                        latency_us: nothing.latency_us(),
-                        compute_ns: nothing.summary_ns(),
-                        cpu_percent: None,
-                        gospa: GospaReport {
-                            scans: 0,
-                            mean_m: None,
-                            max_m: None,
-                            localisation_mean_m: None,
-                            missed_mean_m: None,
-                            false_mean_m: None,
-                        },
-                        id_switches: 0,
-                        fragmentations: 0,
-                        tracks_mean: None,
-                        tracks_max: 0,
-                        track_overflow: 0,
-                        refused_detections: 0,
-                    }
-                }
-            };
-            trackers.insert(name, report);
-        }
-        let n = self.scans_received;
-        MultiTargetSection {
-            gospa_c_m: self.params.c_m,
-            gospa_p: self.params.p,
-            gospa_alpha: 2.0,
-            expected_trackers: self.expected.clone(),
-            scans: ScanStreamReport {
-                received: n,
-                first_seq: self.scan_first,
-                last_seq: self.scan_last,
-                last_seen: self.scan_last_flag,
-                detections_mean: (n > 0)
-                    .then(|| self.detections_sum as f64 / n as f64)
-                    .and_then(finite),
-                detections_max: self.detections_max,
-                overflow: self.scan_overflow,
-                truth_received: self.truth_received,
-                truth_vehicles_max: self.truth_vehicles_max,
-                truth_overflow: self.truth_overflow,
+        names
+    }
+
+    /// The report of the tracker `name` (its book `t`, `pending` lists waiting for their truth):
+    /// lists are missing from its first one (from 0 if it is expected) through `last_scan`.
+    fn tracker_report(
+        &self,
+        name: &str,
+        t: &TrackerBook,
+        last_scan: Option<u64>,
+        pending: u64,
+        cpu_percent: &dyn Fn(&str) -> Option<f64>,
+    ) -> TrackerReport {
+        let expected = self.expected.iter().any(|e| e == name);
+        let start = if expected { Some(0) } else { t.first_seq };
+        let missing = match (start, last_scan) {
+            (Some(a), Some(b)) if a <= b => t.seen.missing_in(a, b),
+            _ => 0,
+        };
+        let id = &t.identity;
+        let mean = |sum: f64| {
+            (id.scans > 0)
+                .then(|| sum / id.scans as f64)
+                .and_then(finite)
+        };
+        let lists = t.seen.len();
+        TrackerReport {
+            algo: algo_name(t.algo).to_string(),
+            algo_code: t.algo,
+            pid: t.pid,
+            lists,
+            missing,
+            duplicates: t.duplicates,
+            out_of_order: t.out_of_order,
+            deadline_misses: t.deadline_misses,
+            paired: id.scans,
+            unpaired: t.unpaired + pending,
+            first_seq: t.first_seq,
+            last_seq: t.max_seq,
+            latency_us: t.latency.latency_us(),
+            compute_ns: t.compute.summary_ns(),
+            cpu_percent: cpu_percent(name),
+            gospa: GospaReport {
+                scans: id.scans,
+                mean_m: mean(id.gospa_sum_m),
+                max_m: (id.scans > 0).then_some(t.gospa_max_m).and_then(finite),
+                localisation_mean_m: mean(id.localisation_sum),
+                missed_mean_m: mean(id.missed_sum),
+                false_mean_m: mean(id.false_sum),
             },
-            trackers,
+            id_switches: id.id_switches,
+            fragmentations: id.fragmentations,
+            tracks_mean: (lists > 0)
+                .then(|| t.lists_sum_tracks as f64 / lists as f64)
+                .and_then(finite),
+            tracks_max: t.tracks_max,
+            track_overflow: t.track_overflow,
+            refused_detections: t.refused_detections,
+        }
+    }
+
+    /// The scan stream's part of the section: scans, their detections and their truth.
+    fn scan_stream_report(&self) -> ScanStreamReport {
+        let n = self.scans_received;
+        ScanStreamReport {
+            received: n,
+            first_seq: self.scan_first,
+            last_seq: self.scan_last,
+            last_seen: self.scan_last_flag,
+            detections_mean: (n > 0)
+                .then(|| self.detections_sum as f64 / n as f64)
+                .and_then(finite),
+            detections_max: self.detections_max,
+            overflow: self.scan_overflow,
+            truth_received: self.truth_received,
+            truth_vehicles_max: self.truth_vehicles_max,
+            truth_overflow: self.truth_overflow,
         }
     }
 
@@ -749,6 +742,42 @@ impl MultiBook {
             }
         }
         err
+    }
+}
+
+/// The report of an expected tracker never heard from: every scan through `last_scan` is missing.
+fn unheard_tracker_report(last_scan: Option<u64>) -> TrackerReport {
+    let nothing = NsHistogram::new();
+    TrackerReport {
+        algo: "unknown".into(),
+        algo_code: 0,
+        pid: 0,
+        lists: 0,
+        missing: last_scan.map_or(0, |l| l + 1),
+        duplicates: 0,
+        out_of_order: 0,
+        deadline_misses: 0,
+        paired: 0,
+        unpaired: 0,
+        first_seq: None,
+        last_seq: None,
+        latency_us: nothing.latency_us(),
+        compute_ns: nothing.summary_ns(),
+        cpu_percent: None,
+        gospa: GospaReport {
+            scans: 0,
+            mean_m: None,
+            max_m: None,
+            localisation_mean_m: None,
+            missed_mean_m: None,
+            false_mean_m: None,
+        },
+        id_switches: 0,
+        fragmentations: 0,
+        tracks_mean: None,
+        tracks_max: 0,
+        track_overflow: 0,
+        refused_detections: 0,
     }
 }
 
