@@ -300,7 +300,25 @@ fn ns(v: Option<u64>) -> String {
 impl Report {
     /// The human summary: radar line, one row per estimator, processes and cores.
     pub fn summary_table(&self) -> String {
-        let mut s = String::new();
+        let mut s = self.radar_line();
+        // A multi-target run without estimators has no estimator table.
+        if !self.estimators.is_empty() || self.multi_target.is_none() {
+            s.push_str(&self.estimator_table());
+        }
+        if let Some(m) = &self.multi_target {
+            s.push_str(&m.summary_lines());
+        }
+        s.push_str(&self.processes_line());
+        s.push_str(&self.cores_line());
+        if self.intake.dropped > 0 {
+            s.push_str(&self.dropped_line());
+        }
+        s
+    }
+
+    /// The summary's first line: the run, its radar stream, the emulator's wake-up lateness, the
+    /// deadline and whether the run is complete.
+    fn radar_line(&self) -> String {
         let r = &self.radar;
         let lateness = match r.overruns {
             Some(overruns) => format!(
@@ -311,7 +329,7 @@ impl Report {
             ),
             None => "emulator wake-up lateness not known (no end status from it)".into(),
         };
-        s.push_str(&format!(
+        format!(
             "run {} scenario {}: {} {} at {} Hz ({} received by the monitor, {} dropouts), \
              {lateness}; deadline {} us; complete: {}\n",
             self.run_id,
@@ -323,45 +341,52 @@ impl Report {
             r.dropouts,
             f1(Some(self.deadline_us)),
             if self.complete { "yes" } else { "NO" }
-        ));
-        // A multi-target run without estimators has no estimator table.
-        if !self.estimators.is_empty() || self.multi_target.is_none() {
+        )
+    }
+
+    /// The estimator table: its header, one row per estimator, then the legend ending in each
+    /// estimator's receipt latency at the monitor.
+    fn estimator_table(&self) -> String {
+        let mut s = format!(
+            "{:<14} {:<11} {:>7} {:>5} {:>4} {:>5} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8} | {:>6} | {:>10} {:>10} {:>10}\n",
+            "estimator", "algo", "est", "miss", "dup", "dlmis",
+            "p50 us", "p90 us", "p99 us", "p99.9 us", "max us",
+            "step p50", "step p99", "cpu %",
+            "rms pos m", "rms psi deg", "rms v m/s"
+        );
+        for (name, e) in &self.estimators {
+            let l = &e.latency_us;
             s.push_str(&format!(
-                "{:<14} {:<11} {:>7} {:>5} {:>4} {:>5} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8} | {:>6} | {:>10} {:>10} {:>10}\n",
-                "estimator", "algo", "est", "miss", "dup", "dlmis",
-                "p50 us", "p90 us", "p99 us", "p99.9 us", "max us",
-                "step p50", "step p99", "cpu %",
-                "rms pos m", "rms psi deg", "rms v m/s"
+                "{:<14} {:<11} {:>7} {:>5} {:>4} {:>5} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>6}ns {:>6}ns | {:>6} | {:>10} {:>10} {:>10}\n",
+                name, e.algo, e.estimates, e.missing, e.duplicates, e.deadline_misses,
+                f1(l.p50), f1(l.p90), f1(l.p99), f1(l.p999), f1(l.max),
+                ns(e.compute_ns.p50), ns(e.compute_ns.p99), format_cpu_percent(e.cpu_percent),
+                g(e.rms.pos_m), g(e.rms.psi_deg), g(e.rms.v_mps)
             ));
-            for (name, e) in &self.estimators {
-                let l = &e.latency_us;
-                s.push_str(&format!(
-                    "{:<14} {:<11} {:>7} {:>5} {:>4} {:>5} | {:>8} {:>8} {:>8} {:>8} {:>8} | {:>6}ns {:>6}ns | {:>6} | {:>10} {:>10} {:>10}\n",
-                    name, e.algo, e.estimates, e.missing, e.duplicates, e.deadline_misses,
-                    f1(l.p50), f1(l.p90), f1(l.p99), f1(l.p999), f1(l.max),
-                    ns(e.compute_ns.p50), ns(e.compute_ns.p99), format_cpu_percent(e.cpu_percent),
-                    g(e.rms.pos_m), g(e.rms.psi_deg), g(e.rms.v_mps)
-                ));
-            }
-            s.push_str(
-                "latency = radar publish -> estimate publish (dlmis: over the deadline); step = thread \
-                 CPU time of one radar sample's step_to; cpu % = share of one core; rms = over every paired \
-                 estimate from the first sample (a filter's acquisition included); receipt at the monitor: ",
-            );
-            let receipts: Vec<String> = self
-                .estimators
-                .iter()
-                .map(|(n, e)| {
-                    format!(
-                        "{n} p50 {} / p99 {} us",
-                        f1(e.receipt_latency_us.p50),
-                        f1(e.receipt_latency_us.p99)
-                    )
-                })
-                .collect();
-            s.push_str(&receipts.join(", "));
-            s.push('\n');
         }
+        s.push_str(
+            "latency = radar publish -> estimate publish (dlmis: over the deadline); step = thread \
+             CPU time of one radar sample's step_to; cpu % = share of one core; rms = over every paired \
+             estimate from the first sample (a filter's acquisition included); receipt at the monitor: ",
+        );
+        let receipts: Vec<String> = self
+            .estimators
+            .iter()
+            .map(|(n, e)| {
+                format!(
+                    "{n} p50 {} / p99 {} us",
+                    f1(e.receipt_latency_us.p50),
+                    f1(e.receipt_latency_us.p99)
+                )
+            })
+            .collect();
+        s.push_str(&receipts.join(", "));
+        s.push('\n');
+        s
+    }
+
+    /// The line of the processes: each one's CPU share and largest resident set.
+    fn processes_line(&self) -> String {
         let procs: Vec<String> = self
             .processes
             .iter()
@@ -373,36 +398,38 @@ impl Report {
                 )
             })
             .collect();
-        if let Some(m) = &self.multi_target {
-            s.push_str(&m.summary_lines());
-        }
-        s.push_str(&format!("processes: {}\n", procs.join(", ")));
+        format!("processes: {}\n", procs.join(", "))
+    }
+
+    /// The line of the cores: each one's busy share.
+    fn cores_line(&self) -> String {
         let cores: Vec<String> = self
             .cores
             .iter()
             .map(|(c, b)| format!("cpu{c} {}% busy", f1(Some(b.busy_percent))))
             .collect();
-        s.push_str(&format!("cores: {}\n", cores.join(", ")));
-        if self.intake.dropped > 0 {
-            let by: Vec<String> = self
-                .intake
-                .publishers
-                .iter()
-                .filter(|(_, p)| !p.dropped.is_empty())
-                .map(|(id, p)| {
-                    let kinds: Vec<String> =
-                        p.dropped.iter().map(|(k, n)| format!("{k} {n}")).collect();
-                    let pid = p.node_pid.map_or_else(|| "?".into(), |v| v.to_string());
-                    format!("{} {id} (pid {pid}): {}", p.service, kinds.join(", "))
-                })
-                .collect();
-            s.push_str(&format!(
-                "dropped {} samples: {}\n",
-                self.intake.dropped,
-                by.join("; ")
-            ));
-        }
-        s
+        format!("cores: {}\n", cores.join(", "))
+    }
+
+    /// The line of the samples the intake dropped, by publisher and kind.
+    fn dropped_line(&self) -> String {
+        let by: Vec<String> = self
+            .intake
+            .publishers
+            .iter()
+            .filter(|(_, p)| !p.dropped.is_empty())
+            .map(|(id, p)| {
+                let kinds: Vec<String> =
+                    p.dropped.iter().map(|(k, n)| format!("{k} {n}")).collect();
+                let pid = p.node_pid.map_or_else(|| "?".into(), |v| v.to_string());
+                format!("{} {id} (pid {pid}): {}", p.service, kinds.join(", "))
+            })
+            .collect();
+        format!(
+            "dropped {} samples: {}\n",
+            self.intake.dropped,
+            by.join("; ")
+        )
     }
 }
 
