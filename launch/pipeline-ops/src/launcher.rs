@@ -166,7 +166,8 @@ impl TrackerSpec {
     }
 }
 
-/// `ALGO` or `NAME=ALGO` (the name defaults to the algorithm's), the algorithm read by `algo`.
+/// `ALGO` or `NAME=ALGO` (the name defaults to the algorithm's), the algorithm read by `algo`;
+/// the name follows the wire's rule ([`wire::payload::encode_instance_name`]).
 fn parse_entry<A>(
     entry: &str,
     algo: impl Fn(&str) -> Result<A, String>,
@@ -176,9 +177,16 @@ fn parse_entry<A>(
         entry: entry.to_string(),
         reason,
     };
+    if entry.is_empty() {
+        return Err(bad(
+            "an empty entry (',' at the start or end, or ',,')".into()
+        ));
+    }
     if name.is_empty() {
         return Err(bad("the name before '=' is empty".into()));
     }
+    // The wire's one rule for instance names (they also name log files and iceoryx2 nodes).
+    wire::payload::encode_instance_name(name).map_err(|e| bad(e.to_string()))?;
     Ok((name, algo(algo_name).map_err(bad)?))
 }
 

@@ -57,7 +57,7 @@
 //! **Errors.** The file is read with serde (`deny_unknown_fields` on every table, typed fields)
 //! through `serde_path_to_error` (the key of a serde error) and every value is a
 //! [`toml::Spanned`] (the place of a checked value), so every error, from a TOML syntax error to an
-//! unknown key, a wrong type or an impossible value (rate <= 0 or > 10 000 Hz, a negative
+//! unknown key, a wrong type or an impossible value (a rate below 1 Hz or above 10 000 Hz, a negative
 //! duration, an unknown algorithm, duplicate or bad names, a CPU beyond this machine, a priority
 //! outside 1..99, port 0, a missing input file, an output directory that does not exist), is one
 //! [`PipelineFileError::Invalid`] printed as `FILE:LINE:COLUMN: key: message`. It is bad input:
@@ -92,8 +92,12 @@ use traffic::toml_place::{PlacedError, TomlText};
 
 /// The flag of `pipeline-launch` that names a pipeline file.
 pub const CONFIG_FLAG: &str = "--config";
+/// Lowest radar rate of a scenario or CSV run, Hz (`radar.rate_hz`, `pipeline-launch --rate-hz`).
+pub const MIN_RATE_HZ: f64 = 1.0;
 /// Highest radar rate of a scenario or CSV run, Hz.
 pub const MAX_RATE_HZ: f64 = 10_000.0;
+/// Lowest radar rate of a scene, Hz (`radar.rate_hz` with a scene, `--scene-rate-hz`).
+pub const MIN_SCENE_RATE_HZ: f64 = 1e-3;
 /// Highest radar rate of a scene, Hz (traffic's limit).
 pub const MAX_SCENE_RATE_HZ: f64 = 1_000.0;
 /// Longest run, s (as `launch/run.sh --duration`).
@@ -845,12 +849,12 @@ impl Cx<'_> {
         if let Some(radar) = &raw.radar {
             let r = radar.get_ref();
             if let Some(v) = &r.rate_hz {
-                let hi = if scene {
-                    MAX_SCENE_RATE_HZ
+                let (lo, hi) = if scene {
+                    (MIN_SCENE_RATE_HZ, MAX_SCENE_RATE_HZ)
                 } else {
-                    MAX_RATE_HZ
+                    (MIN_RATE_HZ, MAX_RATE_HZ)
                 };
-                rate_hz = Some(self.range_f64(v, "radar.rate_hz", 0.0, true, hi)?);
+                rate_hz = Some(self.range_f64(v, "radar.rate_hz", lo, false, hi)?);
             }
             noise = match (&r.noise, &r.noise_sigma_m) {
                 (Some(_), Some(s)) => {

@@ -53,9 +53,9 @@ fn run_sh_runs_a_short_pipeline_and_reports_it_complete() {
     assert!(services_of(&run).is_empty());
 }
 
-/// `--tui` needs a terminal on stdout: run.sh refuses the flag itself, and pipeline-launch a
-/// pipeline file's `[monitor] tui = true` (run.sh does not read the file), both with exit 2,
-/// before anything of the run is created or started.
+/// `--tui` needs a terminal on stdout: pipeline-launch (run.sh hands it every flag) refuses the
+/// flag and a pipeline file's `[monitor] tui = true`, both with exit 2, before anything of the
+/// run is created or started.
 #[test]
 fn tui_without_a_terminal_is_refused_before_anything_starts() {
     let dir = tempfile::tempdir().unwrap();
@@ -69,7 +69,7 @@ fn tui_without_a_terminal_is_refused_before_anything_starts() {
     let _clean = RunCleanup(run.clone());
     let out = dir.path().join("out");
     for (args, who) in [
-        (vec!["--tui".to_string()], "run.sh:"),
+        (vec!["--tui".to_string()], "pipeline-launch:"),
         (
             vec!["--config".to_string(), config.display().to_string()],
             "pipeline-launch:",

@@ -21,6 +21,11 @@
 //! the run's resources are removed, exit 1. Without a terminal on stdout `--tui` is refused
 //! (exit 2): run without it to log the monitor to files.
 //!
+//! Every flag is checked before anything is created or started (clap's value parsers and
+//! `checks`; a pipeline file's keys by pipeline_ops::pipeline_file): a bad one exits 2 with a
+//! message naming it. `--check-only` stops there: it checks the flags and the input files and
+//! exits 0 without creating or starting anything (the terminal of `--tui` is not checked).
+//!
 //! Exit codes: 0 every process ended cleanly and every radar seq has an estimate from every
 //! estimator; 1 otherwise (also a run stopped by SIGINT/SIGTERM or by `q`); 2 bad arguments or
 //! a bad input file (pipeline file, scenario, measurement CSV, scene: each is read before the
@@ -42,7 +47,13 @@ use pipeline_ops::launcher::{
     EstimatorSpec, PeerSpec, Pipeline, PipelineSpec, RecorderSpec, TrackerSpec, EMULATOR, MONITOR,
     MONITOR_INCOMPLETE, RECORDER,
 };
+use pipeline_ops::pipeline_file::{
+    MAX_DURATION_S, MAX_RATE_HZ, MAX_SCENE_RATE_HZ, MIN_RATE_HZ, MIN_SCENE_RATE_HZ,
+};
 use pipeline_ops::LaunchError;
+
+mod checks;
+use checks::f64_in;
 
 /// The emulator's noise presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -57,18 +68,30 @@ enum Noise {
 ///
 /// A flag given twice takes its last value (`args_override_self`): that is how the flags after
 /// `--config FILE` override the file (pipeline_ops::pipeline_file).
-#[derive(Parser, Debug)]
-#[command(name = "pipeline-launch", version, about, args_override_self = true)]
+///
+/// Every flag is checked before anything is created or started; a bad one exits 2.
+#[derive(Parser, Debug, Clone)]
+#[command(
+    name = "pipeline-launch",
+    version,
+    about,
+    args_override_self = true,
+    allow_negative_numbers = true
+)]
 struct Args {
+    /// Check the flags and the input files (scenario, CSV, scene, pipeline file), then exit 0
+    /// without creating or starting anything (the terminal of --tui is not checked).
+    #[arg(long)]
+    check_only: bool,
     /// A pipeline file (pipeline.toml: source, radar, estimators or trackers, scheduling,
     /// outputs); its settings stand where this flag stands: later flags override them.
     #[arg(long, value_name = "FILE.toml")]
     config: Option<PathBuf>,
     /// Run id namespacing every service (1-32 of [A-Za-z0-9_-]); default run-UNIXTIME-PID.
-    #[arg(long)]
+    #[arg(long, value_parser = checks::run_id)]
     run_id: Option<String>,
-    /// Output directory (created); default out/pipeline/<run-id>.
-    #[arg(long)]
+    /// Output directory (created; not an existing file); default out/pipeline/<run-id>.
+    #[arg(long, value_parser = checks::out_dir)]
     out: Option<PathBuf>,
     /// Directory of monitor, estimator-run and sensor-emulator; default: this program's.
     #[arg(long)]
@@ -76,44 +99,46 @@ struct Args {
     /// A built-in scenario name, or FILE or FILE#NAME.
     #[arg(long, default_value = "lane_change")]
     scenario: String,
-    /// Comma-separated ALGO or NAME=ALGO (ALGO: ycoo, ycoo-robust, luenberger, ekf, imm).
+    /// Comma-separated ALGO or NAME=ALGO (ALGO: ycoo, ycoo-robust, luenberger, ekf, imm), at
+    /// most 16; NAME 1-31 bytes of [A-Za-z0-9_.-] (no '..'), unique.
     #[arg(long, value_delimiter = ',', default_value = "ycoo,luenberger", value_parser = parse_estimator, action = clap::ArgAction::Set)]
     estimators: Vec<EstimatorSpec>,
-    /// Seconds of the run; default: the scenario's duration.
-    #[arg(long)]
+    /// Seconds of the run, > 0 and <= 86400; default: the scenario's duration.
+    #[arg(long, value_parser = f64_in(0.0, true, MAX_DURATION_S))]
     duration: Option<f64>,
-    /// Radar rate of the emulator (and the nominal rate of monitor and estimators).
-    #[arg(long, default_value_t = 1000.0)]
+    /// Radar rate of the emulator (and the nominal rate of monitor and estimators), 1..10000.
+    #[arg(long, default_value_t = 1000.0, value_parser = f64_in(MIN_RATE_HZ, false, MAX_RATE_HZ))]
     rate_hz: f64,
     /// The emulator's noise preset (when no --noise-std).
     #[arg(long, value_enum, overrides_with = "noise_std")]
     noise: Option<Noise>,
-    /// Per-sample noise sigma in metres instead of a preset (the later of the two wins).
-    #[arg(long, overrides_with = "noise")]
+    /// Per-sample noise sigma in metres, 0..100, instead of a preset (the later of the two
+    /// wins).
+    #[arg(long, overrides_with = "noise", value_parser = f64_in(0.0, false, 100.0))]
     noise_std: Option<f64>,
-    /// Seed of the emulator's noise.
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the emulator's noise, 0..2^63-1.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(..=i64::MAX.unsigned_abs()))]
     seed: u64,
     /// How the estimators wait for radar samples.
     #[arg(long, value_enum, default_value_t = Wait::Waitset)]
     wait: Wait,
-    /// Internal step of the estimators in seconds.
-    #[arg(long, default_value_t = 1e-4)]
+    /// Internal step of the estimators in seconds, 1e-6..1e-2.
+    #[arg(long, default_value_t = 1e-4, value_parser = f64_in(1e-6, false, 1e-2))]
     dt: f64,
     /// Measurement sigma the estimators assume, in metres (default: estimator-run's).
     #[arg(long)]
     meas_sigma: Option<f64>,
-    /// CPU of the emulator.
-    #[arg(long, default_value_t = 0)]
+    /// CPU of the emulator (every CPU index: 0..nproc-1).
+    #[arg(long, default_value_t = 0, value_parser = checks::cpu)]
     cpu_emulator: usize,
     /// CPU of the monitor.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = checks::cpu)]
     cpu_monitor: usize,
     /// CPU of the estimators; default 1 (or the highest CPU on a smaller machine).
-    #[arg(long)]
+    #[arg(long, value_parser = checks::cpu)]
     cpu_estimators: Option<usize>,
     /// CPU of the recorder (--record, --foxglove); default: the monitor's.
-    #[arg(long)]
+    #[arg(long, value_parser = checks::cpu)]
     cpu_recorder: Option<usize>,
     /// Pin nothing (ignores the --cpu-* flags).
     #[arg(long, overrides_with = "pin")]
@@ -122,18 +147,20 @@ struct Args {
     /// file's `pin = false`).
     #[arg(long, overrides_with = "no_pin")]
     pin: bool,
-    /// SCHED_FIFO priority of the emulator, the estimators and the monitor's ingest thread.
-    #[arg(long)]
+    /// SCHED_FIFO priority 1..99 of the emulator, the estimators and the monitor's ingest
+    /// thread (needs root, CAP_SYS_NICE or an rtprio limit; else each process warns).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
     rt_priority: Option<i32>,
     /// Replay this measurement CSV instead of the scenario (needs --init).
     #[arg(long)]
     csv: Option<PathBuf>,
     /// Initial state X,Y,V,PSI_RAD of the estimators instead of the scenario's.
-    #[arg(long)]
+    #[arg(long, value_parser = checks::init)]
     init: Option<String>,
     /// Passed to the monitor: a cyclictest-style latency histogram (radar publish -> estimate
-    /// publish) in FILE and one HdrHistogram `.hgrm` per estimator beside it.
-    #[arg(long)]
+    /// publish) in FILE and one HdrHistogram `.hgrm` per estimator beside it. Its directory
+    /// must exist.
+    #[arg(long, value_parser = checks::output_file)]
     histogram: Option<PathBuf>,
     /// Passed to the monitor: its deadline radar publish -> estimate publish in microseconds
     /// (default: the radar period).
@@ -153,19 +180,21 @@ struct Args {
     /// With --foxglove: the port of the live view, 1..65535 [default: 8765].
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
     foxglove_port: Option<u16>,
-    /// Multi-target: publish the scans of this scene (built-in crossing, highway, scale-N, or a
-    /// scenes-v1 file) and run --trackers instead of the estimators.
+    /// Multi-target: publish the scans of this scene (a built-in: crossing, highway,
+    /// intersection, stop-and-go, scale-N with N = 100..10000, or 1..100000 with
+    /// --scene-rate-hz; or a scenes-v1 file) and run --trackers instead of the estimators.
     #[arg(long, conflicts_with_all = ["csv", "init", "peer"])]
     scene: Option<String>,
-    /// With --scene: the radar rate instead of the scene's (scale-N is generated at it).
-    #[arg(long)]
+    /// With --scene: the radar rate instead of the scene's, 0.001..1000 Hz (scale-N is
+    /// generated at it).
+    #[arg(long, value_parser = f64_in(MIN_SCENE_RATE_HZ, false, MAX_SCENE_RATE_HZ))]
     scene_rate_hz: Option<f64>,
     /// With --scene: comma-separated ALGO or NAME=ALGO of the trackers (traffic-imm, ekf, imm,
-    /// ycoo-robust).
-    #[arg(long, value_delimiter = ',', default_value = "traffic-imm", value_parser = parse_tracker, action = clap::ArgAction::Set)]
+    /// ycoo-robust); --tracker-algo is the same flag.
+    #[arg(long, visible_alias = "tracker-algo", value_delimiter = ',', default_value = "traffic-imm", value_parser = parse_tracker, action = clap::ArgAction::Set)]
     trackers: Vec<TrackerSpec>,
-    /// With --scene: threads of each tracker (prediction, gating, update).
-    #[arg(long, default_value_t = 1)]
+    /// With --scene: threads of each tracker (prediction, gating, update), 1..256.
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=256))]
     tracker_threads: usize,
     /// The monitor's dashboard (`monitor --tui`) on this terminal instead of monitor.log; `q`
     /// stops the run. Needs a terminal on stdout.
@@ -204,6 +233,10 @@ fn scene_radar(scene: &str, rate_hz: Option<f64>) -> anyhow::Result<traffic::Rad
             Err(BadInput(format!("--scene {scene}: {e}")).into())
         }
         Err(e @ SceneError::RateOverride { .. }) => Err(BadInput(e.to_string()).into()),
+        // A scale-N scene generated at --scene-rate-hz with an N it cannot take.
+        Err(e) if scene.starts_with("scale-") => {
+            Err(BadInput(format!("--scene {scene} (scale-N): {e}")).into())
+        }
         Err(e) => Err(e.into()),
     }
 }
@@ -495,6 +528,16 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
 
 fn run(args: Args) -> anyhow::Result<bool> {
     let args = with_config(args)?;
+    checks::check_args(&args)?;
+    if args.check_only {
+        // The terminal is the run's, not the check's (launch/tui-demo.sh checks its flags
+        // before it opens the pane the dashboard draws on).
+        let mut checked = args.clone();
+        checked.tui = false;
+        spec_of(&checked)?;
+        tracing::info!("--check-only: the flags and input files are valid; nothing was started");
+        return Ok(true);
+    }
     let spec = spec_of(&args)?;
     install_stop_signals();
     pipeline_ipc::housekeeping::quiet_iceoryx_logs();
