@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # launch/bench-latency.sh: latency of the pipeline beside its two floors, in one run, same cores.
 #
-#   launch/bench-latency.sh [--samples N] [--rate-hz HZ] [--wait waitset|spin|predictive|all]
+#   launch/bench-latency.sh [--samples N] [--rate-hz HZ] [--wait MODE|all]
 #                           [--scenario S] [--estimators ycoo,luenberger] [--cpu-a N] [--cpu-b N]
 #                           [--json FILE] [--histogram FILE] [--plot FILE.png] [--out DIR]
 #                           [--rt-priority P] [--no-build]
 #
-# For each requested wait mode (--wait all = waitset, spin, predictive, one after the other):
+# For each requested wait mode (--wait all: every mode `pipeline-tool wait-modes` prints, one
+# after the other):
 # 1. timer floor: N absolute sleeps at the radar rate on CPU A (cyclictest-style; pipeline-tool
 #    bench-timer), wake-up lateness; a miss is a wake-up later than the radar period.
 # 2. bare hop: pipeline-tool bench-hop, N radar-sized samples through the pipeline's own radar
@@ -26,15 +27,13 @@
 # --plot FILE.png: a log-scale percentile plot of every estimator's estimate-publish latency,
 #   the bare hops and the timer floors of the run (pipeline-tool plot-latency on the .hgrm files).
 #
-# Arguments (all checked before anything is created, built or started; a bad one exits 2):
-#   --samples N      integer 2..10000000, and (N - 1) / rate <= 86400 s
-#   --rate-hz HZ     1..10000                    --wait  waitset|spin|predictive|all
-#   --scenario S     a built-in name or FILE or FILE#NAME
-#   --estimators     as launch/run.sh: 1-16 of ALGO or NAME=ALGO (ycoo, ycoo-robust, luenberger,
-#                    ekf, imm), names 1-31 bytes of [A-Za-z0-9_.-], unique
-#   --cpu-a, --cpu-b CPU indices 0..(nproc - 1)   --rt-priority P  1..99
-#   --json, --histogram, --plot FILE   its directory must exist
-#   --out DIR        created (not an existing file)
+# Arguments (all checked before anything is created or started; a bad one exits 2). This
+# script checks its own: --samples N (integer 2..10000000, and (N - 1) / rate <= 86400 s),
+# --rate-hz 1..10000, --cpu-a and --cpu-b (CPU indices 0..nproc-1), --rt-priority 1..99, the
+# directories of --json, --histogram and --plot, --out (not an existing file). --scenario,
+# --estimators and --wait (a wait mode of pipeline-launch --help, or all: every one of
+# `pipeline-tool wait-modes`) are pipeline-launch's: after the build (log in a temporary file)
+# `pipeline-launch --check-only` checks them with the rest of the run's flags.
 # Needs python3 (the report) besides bash, awk and coreutils.
 SCRIPT=bench-latency.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
@@ -63,11 +62,11 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     --samples) check_int "$1" "$2" 2 10000000; SAMPLES="$2" ;;
     --rate-hz) check_number "$1" "$2" 1 10000; RATE_HZ="$2" ;;
-    --wait) check_choice "$1" "$2" 'waitset|spin|predictive|all'; WAIT="$2" ;;
+    --wait) WAIT="$2" ;;
     --histogram) check_output_file "$1" "$2"; HISTOGRAM="$2" ;;
     --plot) check_output_file "$1" "$2"; PLOT="$2" ;;
-    --scenario) check_scenario "$1" "$2"; SCENARIO="$2" ;;
-    --estimators) check_estimators "$1" "$2"; ESTIMATORS="$2" ;;
+    --scenario) SCENARIO="$2" ;;
+    --estimators) ESTIMATORS="$2" ;;
     --cpu-a) check_cpu "$1" "$2"; CPU_A="$2" ;;
     --cpu-b) check_cpu "$1" "$2"; CPU_B="$2" ;;
     --json) check_output_file "$1" "$2"; JSON="$2" ;;
@@ -81,17 +80,23 @@ DURATION=$(awk -v n="$SAMPLES" -v r="$RATE_HZ" 'BEGIN { printf "%.9g", (n - 1) /
 check_number "--samples $SAMPLES at --rate-hz $RATE_HZ: the pipeline duration" "$DURATION" '>0' 86400
 command -v python3 >/dev/null || { echo "$SCRIPT: python3 is needed for the report" >&2; exit 1; }
 BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
-BINARIES=(pipeline-tool estimator-run sensor-emulator monitor)
-[[ $BUILD == 1 ]] || need_binaries "$BIN" "${BINARIES[@]}"
+BINARIES=(pipeline-tool pipeline-launch estimator-run sensor-emulator monitor)
+if [[ $BUILD == 1 ]]; then
+  BUILD_LOG="$(mktemp "${TMPDIR:-/tmp}/bench-latency-build.XXXXXX")"
+  cargo_build_workspace release "$BUILD_LOG"
+  rm -f "$BUILD_LOG"
+fi
+need_binaries "$BIN" "${BINARIES[@]}"
+RT=(); [[ -n "$RT_PRIO" ]] && RT=(--rt-priority "$RT_PRIO")
+if [[ $WAIT == all ]]; then mapfile -t MODES < <("$BIN/pipeline-tool" wait-modes); else MODES=("$WAIT"); fi
+# The pipeline run of every mode, checked by the launcher before anything is created.
+for MODE in "${MODES[@]}"; do
+  check_with "$BIN/pipeline-launch" --check-only --scenario "$SCENARIO" --estimators "$ESTIMATORS" \
+    --duration "$DURATION" --rate-hz "$RATE_HZ" --wait "$MODE" --cpu-emulator "$CPU_A" \
+    --cpu-monitor "$CPU_A" --cpu-estimators "$CPU_B" "${RT[@]}"
+done
 OUT="${OUT:-$ROOT/out/bench/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$OUT"
-if [[ $BUILD == 1 ]]; then
-  cargo_build_workspace release "$OUT/build.log"
-  need_binaries "$BIN" "${BINARIES[@]}"
-fi
-
-RT=(); [[ -n "$RT_PRIO" ]] && RT=(--rt-priority "$RT_PRIO")
-if [[ $WAIT == all ]]; then MODES=(waitset spin predictive); else MODES=("$WAIT"); fi
 hist_of() { # the histogram file of mode $1
   local mode="$1" base
   if [[ -z "$HISTOGRAM" ]]; then echo "$OUT/$mode/histogram.txt"; return; fi

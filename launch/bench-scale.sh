@@ -10,7 +10,7 @@
 #
 #   launch/bench-scale.sh [--json F] [--plot F.png] [--rates 10,100]
 #                         [--vehicles 1,10,100,1000,3000,10000] [--seconds S] [--out DIR]
-#                         [--tracker-algo traffic-imm|ekf|imm|ycoo-robust] [--rt-priority P | --no-rt] [--no-build]
+#                         [--tracker-algo ALGO] [--rt-priority P | --no-rt] [--no-build]
 #
 # Scale scenes: traffic::builtin::scale_scene(N, RATE, 0): 2500 m^2 per vehicle, clutter 1e-5
 # per m^2 per scan, sigma 0.5 m, P_D 0.95 (vehicles enter and leave: about half are in view).
@@ -23,6 +23,10 @@
 # monitor's report.json, scans.csv, summary.txt and every log; the table is printed, --json
 # writes {"rows":[...],"max_vehicles_no_miss":{"10":N,"100":N},"saturates_first":..,
 # "cost_exponent":..,"machine":..}, --plot the log-log figure (monitor/examples/bench_scale.rs).
+#
+# --tracker-algo: the filter of each track (pipeline-launch --trackers, default traffic-imm);
+# after the build (its log in a temporary file) `pipeline-launch --check-only` checks it in the
+# first run's flags, before the output directory is created.
 #
 # Exit code: 0 when every run produced a report (deadline misses are results, not failures);
 # 1 otherwise; 2 for bad arguments.
@@ -53,7 +57,7 @@ while [[ $# -gt 0 ]]; do
     --vehicles) _split_list "$1" "$2"; for v in "${_ITEMS[@]}"; do check_int "$1" "$v" 1 100000; done; VEHICLES="$2" ;;
     --seconds) check_number "$1" "$2" 1 3600; SECONDS_PER_RUN="$2" ;;
     --out) check_out_dir "$1" "$2"; OUT="$2" ;;
-    --tracker-algo) check_choice "$1" "$2" 'traffic-imm|ekf|imm|ycoo-robust'; ALGO="$2" ;;
+    --tracker-algo) ALGO="$2" ;;
     --rt-priority) check_rt_priority "$1" "$2"; RT=(--rt-priority "$2") ;;
   esac
   shift 2
@@ -61,17 +65,22 @@ done
 
 TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 BIN="$TARGET_DIR/release"
-OUT="${OUT:-$ROOT/out/bench-scale/$(date +%Y%m%d-%H%M%S)}"
-mkdir -p "$OUT"
 if [[ $BUILD == 1 ]]; then
-  cargo_build_workspace release "$OUT/build.log" --examples
+  BUILD_LOG="$(mktemp "${TMPDIR:-/tmp}/bench-scale-build.XXXXXX")"
+  cargo_build_workspace release "$BUILD_LOG" --examples
+  rm -f "$BUILD_LOG"
 fi
 need_binaries "$BIN" tracker-run sensor-emulator monitor pipeline-launch
 need_binaries "$BIN/examples" bench_scale
-
-LOAD_BEFORE="$(cut -d' ' -f1-3 /proc/loadavg)"
 IFS=',' read -r -a RATE_LIST <<< "$RATES"
 IFS=',' read -r -a N_LIST <<< "$VEHICLES"
+# The tracker algorithm, in the first run's flags (the sizes and rates are checked above).
+check_with "$BIN/pipeline-launch" --check-only --scene "scale-${N_LIST[0]}" --scene-rate-hz "${RATE_LIST[0]}" \
+  --duration "$SECONDS_PER_RUN" --trackers "$ALGO" "${RT[@]}"
+OUT="${OUT:-$ROOT/out/bench-scale/$(date +%Y%m%d-%H%M%S)}"
+mkdir -p "$OUT"
+
+LOAD_BEFORE="$(cut -d' ' -f1-3 /proc/loadavg)"
 RUNS=()
 FAILED=0
 for rate in "${RATE_LIST[@]}"; do

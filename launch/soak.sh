@@ -24,17 +24,17 @@
 # Exit code: 0 no unexplained loss and no RSS growth over the limit; 3 loss or growth; 1 failure;
 # 2 bad arguments.
 #
-# Arguments (all checked before anything is created, built or started; a bad one exits 2):
+# Arguments (all checked before anything is created or started; a bad one exits 2). The soak
+# supervisor checks --estimators (the algorithms the slot goes through in turn, repeats allowed;
+# `soak --help` lists them), --scenario and --noise before it creates the out directory; this
+# script checks the rest before the build (its log in a temporary file):
 #   --minutes M          > 0 and <= 1440          --swap-every S  0 (no swaps)..86400 s
-#   --estimators LIST    algorithms the slot goes through in turn (repeats allowed): ycoo,
-#                        ycoo-robust, luenberger, ekf, imm
 #   --run-id R           1-32 characters of [A-Za-z0-9_-]    --slot NAME  1-31 of [A-Za-z0-9_.-]
 #   --stall-ms MS        50..1000: stalls (SIGSTOP, SIGCONT after 50..MS ms) of the emulator, the
 #                        estimator and the monitor in turn; --stalls N of them (1..1000, default 3)
 #   --faults N           integer 0..100000        --inject SPEC  KIND@T,.. or silence@T0-T1
 #                        (KIND nan, inf, outlier, dup, reorder, backwards; T 0..86400 s)
 #   --crash-*-at T,..    times 0..86400 s         --rss-growth-limit-kib K  integer 0..2^62
-#   --scenario S         built-in name or FILE or FILE#NAME   --noise paper|none
 #   --seed N             integer 0..2^63-1        --rate-hz HZ  1..10000
 #   --rt-priority P      1..99                    --emulator-outage-s, --warmup-s  0..3600 s
 #   --json FILE          its directory must exist --out DIR  created (not an existing file)
@@ -63,10 +63,7 @@ while [[ $# -gt 0 ]]; do
     --out) check_out_dir "$1" "$2"; OUT="$2" ;;
     --minutes) check_number "$1" "$2" '>0' 1440 ;;
     --swap-every) check_number "$1" "$2" 0 86400 ;;
-    --estimators) check_algo_list "$1" "$2" ;;
     --slot) check_name "$1" "$2" ;;
-    --scenario) check_scenario "$1" "$2" ;;
-    --noise) check_choice "$1" "$2" 'paper|none' ;;
     --seed) check_seed "$1" "$2" ;;
     --rate-hz) check_number "$1" "$2" 1 10000 ;;
     --crash-estimator-at|--crash-monitor-at|--crash-emulator-at) check_number_list "$1" "$2" 0 86400 ;;
@@ -87,18 +84,25 @@ while [[ $# -gt 0 ]]; do
 done
 BIN="${CARGO_TARGET_DIR:-$ROOT/target}/$PROFILE"
 BINARIES=(soak pipeline-tool estimator-run sensor-emulator monitor)
-[[ $BUILD == 1 ]] || need_binaries "$BIN" "${BINARIES[@]}"
-OUT="${OUT:-$ROOT/out/soak/$RUN_ID}"
-mkdir -p "$OUT"
 if [[ $BUILD == 1 ]]; then
-  cargo_build_workspace "$PROFILE" "$OUT/build.log"
-  need_binaries "$BIN" "${BINARIES[@]}"
+  BUILD_LOG="$(mktemp "${TMPDIR:-/tmp}/soak-build.XXXXXX")"
+  cargo_build_workspace "$PROFILE" "$BUILD_LOG"
+  rm -f "$BUILD_LOG"
 fi
+need_binaries "$BIN" "${BINARIES[@]}"
+OUT="${OUT:-$ROOT/out/soak/$RUN_ID}"
 echo "soak.sh: run '$RUN_ID', output $OUT" >&2
 # The supervisor stops every child and cleans the run's iceoryx2 resources itself; this trap
-# covers a supervisor that is itself killed.
-cleanup() { "$BIN/pipeline-tool" clean --run-id "$RUN_ID" >/dev/null 2>&1 || true; }
-trap cleanup EXIT
+# covers a supervisor that is itself killed. Exit 2: it refused its arguments and started
+# nothing (the out directory is its to create).
 rc=0
+cleanup() {
+  if [[ $rc == 2 ]]; then
+    echo "$SCRIPT: the soak supervisor refused the arguments (its message above)" >&2
+  else
+    "$BIN/pipeline-tool" clean --run-id "$RUN_ID" >/dev/null 2>&1 || true
+  fi
+}
+trap cleanup EXIT
 "$BIN/soak" --run-id "$RUN_ID" --out "$OUT" --bin-dir "$BIN" "${PASS[@]}" || rc=$?
 exit $rc

@@ -9,9 +9,10 @@
 #
 # Everything but its own four flags goes to launch/run.sh, after this script's defaults for it:
 # --duration 8, --run-id tuidemo-PID, --out out/tui-demo/<run-id> (a flag given overrides them;
-# --out must be where the run writes, not a pipeline file's out_dir). The run.sh flags are checked
-# first (`run.sh --check-only`), so a bad one exits 2 before tmux or a build starts. The pane
-# (`tmux -L tui-demo-RUN`, COLS x ROWS) runs run.sh --tui: the launcher's start order, the monitor
+# --out must be where the run writes, not a pipeline file's out_dir). run.sh builds (unless
+# --no-build) and pipeline-launch checks the run.sh flags first (`run.sh --check-only`), so a bad
+# one exits 2 before tmux starts or anything is created. The pane (`tmux -L tui-demo-RUN`,
+# COLS x ROWS) runs run.sh --no-build --tui: the launcher's start order, the monitor
 # on the pane's terminal, every other process logging to its files. --capture-after seconds after
 # the emulator's start the pane is captured (tmux capture-pane -p) and printed between two marker
 # lines. Then, with --end q (the default) or --end ctrl-c, that key is sent: the monitor writes its
@@ -69,7 +70,7 @@ done
 DEFAULTS=(--duration 8 --run-id "$RUN_ID")
 [[ -n "$OUT" ]] || DEFAULTS+=(--out "$ROOT/out/tui-demo/$RUN_ID")
 RUN=(bash "$ROOT/launch/run.sh" "${DEFAULTS[@]}" "${RUN_SH[@]}")
-"${RUN[@]}" --check-only || die "launch/run.sh refused the arguments (see its message above)"
+check_with "${RUN[@]}" --check-only
 command -v tmux >/dev/null || die "tmux is missing (apt-get install -y tmux)"
 OUT="${OUT:-$ROOT/out/tui-demo/$RUN_ID}"
 mkdir -p "$OUT"
@@ -109,13 +110,12 @@ trap 'exit 130' INT TERM
 
 # The pane runs run.sh --tui, then records the terminal's modes (stty -a on the pane's tty, which
 # closes with the pane) and run.sh's status; remain-on-exit keeps the pane (and the summary).
-PANE_CMD="$(printf '%q ' "${RUN[@]}" --tui); rc=\$?; stty -a >$(printf '%q' "$OUT/tty-after.txt") 2>&1;"
+PANE_CMD="$(printf '%q ' "${RUN[@]}" --no-build --tui); rc=\$?; stty -a >$(printf '%q' "$OUT/tty-after.txt") 2>&1;"
 PANE_CMD+=" echo \$rc >$(printf '%q' "$OUT/run.exit"); exit \$rc"
 "${TM[@]}" new-session -d -s "$SESSION" -x "$COLS" -y "$ROWS" "$PANE_CMD" \
   \; set-option -t "$SESSION" remain-on-exit on
 echo "$SCRIPT: run '$RUN_ID': launch/run.sh --tui in tmux (${COLS}x${ROWS}), output in $OUT;" \
   "capture ${CAPTURE_AFTER}s after the emulator's start" >&2
-# The build (without --no-build) runs in the pane first.
 wait_for 900 emulator_started || { echo "$SCRIPT: the emulator did not start" >&2; exit 1; }
 sleep "$CAPTURE_AFTER"
 if run_ended; then

@@ -36,12 +36,13 @@
 # cleanly; 1 otherwise; 2 for bad arguments; 3 when this machine cannot create network
 # namespaces (not root, no `ip`), before anything is created.
 #
-# Arguments (checked before anything is created, built or started; a bad one exits 2):
+# Arguments (checked before anything is created or started; a bad one exits 2). --estimators
+# (comma-separated ALGO or NAME=ALGO, default ekf,ycoo-robust) and --scenario (default
+# lane_change) are checked after the build (its log in a temporary file) by
+# `pipeline-launch --check-only`, with the run's rate and duration; this script checks the rest:
 #   --duration     seconds, > 0 and <= 3600 (default 10; >= 3 with a fault)
 #   --rate-hz      radar rate, 1..10000 Hz (default 1000)
-#   --estimators   1-16 comma-separated ALGO or NAME=ALGO (default ekf,ycoo-robust)
 #   --json         output file (its directory must exist)
-#   --scenario     a built-in scenario or FILE or FILE#NAME (default lane_change)
 #   --run-id       1-26 characters of [A-Za-z0-9_-] (default 2h-PID); -radar / -track are added
 #   --max-age-ms   0..60000 (default 50)
 #   --out          a directory (created; must not be an existing file)
@@ -72,37 +73,41 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     --duration) check_number "$1" "$2" '>0' 3600; DURATION="$2" ;;
     --rate-hz) check_number "$1" "$2" 1 10000; RATE_HZ="$2" ;;
-    --estimators) check_estimators "$1" "$2"; ESTIMATORS="$2" ;;
+    --estimators) ESTIMATORS="$2" ;;
     --json) check_output_file "$1" "$2"; JSON="$2" ;;
-    --scenario) check_scenario "$1" "$2"; SCENARIO="$2" ;;
+    --scenario) SCENARIO="$2" ;;
     --run-id) check_run_id "$1" "$2"; RUN_ID="$2" ;;
     --max-age-ms) check_number "$1" "$2" 0 60000; MAX_AGE_MS="$2" ;;
     --out) check_out_dir "$1" "$2"; OUT="$2" ;;
   esac
   shift 2
 done
-check_estimators --estimators "$ESTIMATORS"
 (( ${#RUN_ID} <= RUN_ID_MAX - 6 )) || die "--run-id '$RUN_ID': at most $((RUN_ID_MAX - 6)) characters (-radar is added)"
 if (( LINK_FAULT || GW_RESTART )); then
   awk -v d="$DURATION" 'BEGIN { exit !(d >= 3) }' || die "--duration $DURATION: a fault needs at least 3 s"
 fi
+
+TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
+BIN="$TARGET_DIR/release"
+BINARIES=(gateway sensor-emulator estimator-run monitor pipeline-launch)
+if [[ $BUILD == 1 ]]; then
+  BUILD_LOG="$(mktemp "${TMPDIR:-/tmp}/two-hosts-build.XXXXXX")"
+  cargo_build_workspace release "$BUILD_LOG"
+  rm -f "$BUILD_LOG"
+fi
+need_binaries "$BIN" "${BINARIES[@]}"
+# The estimators and the scenario of the track host, checked as a run of the launcher would be.
+check_with "$BIN/pipeline-launch" --check-only --estimators "$ESTIMATORS" --scenario "$SCENARIO" \
+  --rate-hz "$RATE_HZ" --duration "$DURATION"
+split_estimators "$ESTIMATORS"
 
 # The environment, before anything is created.
 skip() { echo "$SCRIPT: SKIP: $*" >&2; exit 3; }
 [[ $(id -u) == 0 ]] || skip "network namespaces need root"
 command -v ip >/dev/null 2>&1 || skip "no 'ip' command (iproute2)"
 command -v python3 >/dev/null 2>&1 || { echo "$SCRIPT: python3 is needed for the report" >&2; exit 1; }
-
-TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
-BIN="$TARGET_DIR/release"
-BINARIES=(gateway sensor-emulator estimator-run monitor)
-[[ $BUILD == 1 ]] || need_binaries "$BIN" "${BINARIES[@]}"
 OUT="${OUT:-$ROOT/out/two-hosts/$RUN_ID}"
 mkdir -p "$OUT"
-if [[ $BUILD == 1 ]]; then
-  cargo_build_workspace release "$OUT/build.log"
-  need_binaries "$BIN" "${BINARIES[@]}"
-fi
 
 RUN_A="$RUN_ID-radar"
 RUN_B="$RUN_ID-track"

@@ -5,7 +5,11 @@
 #   SCRIPT=run.sh; source "$ROOT/launch/lib/args.sh"
 #
 # Every check prints "SCRIPT: message" on stderr and exits 2 on failure (die), so a script calls
-# them all before it creates a directory, starts a build or starts a process. The rules:
+# them all before it creates a directory, starts a build or starts a process. These are generic
+# checks of a script's own values (numbers, names, paths). What the Rust binaries own (algorithm
+# and tracker names, wait modes, scenario and scene names, the estimators of a run) is not listed
+# here: a script passes such a value on and lets the binary check it before anything starts
+# (`pipeline-launch --check-only` through check_with, or the binary's own exit 2). The rules:
 #
 #   need_value FLAG [VALUE...]      FLAG must be followed by a value: not missing, not empty, not
 #                                   another option ("--x"). Call it as `need_value "$@"` in the
@@ -21,25 +25,20 @@
 #   check_run_id FLAG VALUE         check_name with the run id's length, RUN_ID_MAX (32), and no
 #                                   '.' (wire RunId accepts 1-32 of [A-Za-z0-9_-]; every
 #                                   binary refuses anything else, so the script refuses it first).
-#   check_choice FLAG VALUE 'a|b|c' VALUE is one of the alternatives.
-#   check_algo FLAG VALUE           one of ALGOS_KNOWN.
-#   check_estimators FLAG VALUE [MAX]
-#                                   a comma list of ALGO or NAME=ALGO (no empty entry), names
-#                                   checked with check_name and unique, at most MAX (default
-#                                   MAX_ESTIMATORS) entries; sets EST_NAMES and EST_ALGOS.
-#   check_algo_list FLAG VALUE      a comma list of known algorithms (repeats allowed: a sequence).
+#   check_choice FLAG VALUE 'a|b|c' VALUE is one of the alternatives (a script's own choices).
 #   check_number_list FLAG VALUE MIN MAX    a comma list of numbers, each as check_number.
+#   split_estimators VALUE          splits a comma list of ALGO or NAME=ALGO into EST_NAMES and
+#                                   EST_ALGOS (unchecked: pipeline-launch --check-only checks it).
+#   check_with PROGRAM ARGS...      runs a binary's check (e.g. pipeline-launch --check-only ...,
+#                                   its output on stderr); when it refuses, says so and exits
+#                                   with its code (2 for bad arguments).
 #   check_cpu FLAG VALUE            an integer 0..(nproc - 1); cpu_default WANT gives WANT or,
 #                                   on a smaller machine, the highest index.
 #   usage_from_header [FILE]        prints the leading comment block of FILE ($0): --help.
 #   check_rt_priority FLAG VALUE    an integer 1..99 (SCHED_FIFO).
 #   check_seed FLAG VALUE           an integer 0..9223372036854775807.
-#   check_input_file FLAG VALUE     an existing, readable regular file.
 #   check_output_file FLAG VALUE    its directory exists and it is not a directory itself.
 #   check_out_dir FLAG VALUE        not an existing non-directory.
-#   check_scenario FLAG VALUE       a built-in scenario name, or FILE or FILE#NAME with FILE an
-#                                   existing file (the name inside is checked by the binaries).
-#   check_init FLAG VALUE           X,Y,V,PSI_RAD: four finite numbers.
 #   check_inject FLAG VALUE         the emulator's fault schedule: KIND@T or silence@T0-T1, comma
 #                                   separated, T in 0..86400 s, T0 <= T1.
 #
@@ -47,12 +46,7 @@
 
 SCRIPT="${SCRIPT:-$(basename "${BASH_SOURCE[1]:-$0}")}"
 
-# Known algorithms of estimator-run --algo.
-ALGOS_KNOWN="ycoo|ycoo-robust|luenberger|ekf|imm"
-# The scenarios compiled into the binaries (scenarios/paper.json and scenarios/extra.json).
-SCENARIOS_BUILTIN="straight_line|lane_change|double_lane_change|cross_traffic|left_turn|full_loop|speed_sweep|dropouts|dynamic_lane_change"
-# wire: MAX_ESTIMATORS estimators per run; run ids of 1-32 characters.
-MAX_ESTIMATORS=16
+# wire: run ids of 1-32 characters.
 RUN_ID_MAX=32
 # Estimator names travel as char[32] including the terminating NUL.
 NAME_MAX=31
@@ -146,13 +140,6 @@ check_choice() {
   die "$flag '$value' must be one of: ${choices//|/, }"
 }
 
-check_algo() {
-  local flag="$1" value="$2" c
-  local IFS='|'
-  for c in $ALGOS_KNOWN; do [[ "$value" == "$c" ]] && return 0; done
-  die "$flag: unknown algorithm '$value' (known: ${ALGOS_KNOWN//|/, })"
-}
-
 # Splits a comma list into the array _ITEMS, refusing empty items (",a", "a,", "a,,b").
 _split_list() {
   local flag="$1" value="$2"
@@ -162,31 +149,21 @@ _split_list() {
   IFS=',' read -r -a _ITEMS <<< "$value"
 }
 
-check_estimators() {
-  local flag="$1" value="$2" max="${3:-$MAX_ESTIMATORS}" e name algo i
-  _split_list "$flag" "$value"
-  (( ${#_ITEMS[@]} <= max )) || die "$flag: at most $max estimators (got ${#_ITEMS[@]})"
+split_estimators() {
+  local e
+  IFS=',' read -r -a _ITEMS <<< "$1"
   EST_NAMES=(); EST_ALGOS=()
   for e in "${_ITEMS[@]}"; do
-    if [[ "$e" == *=* ]]; then name="${e%%=*}"; algo="${e#*=}"; else name="$e"; algo="$e"; fi
-    [[ -n "$name" ]] || die "$flag entry '$e': the name before '=' is empty"
-    [[ -n "$algo" ]] || die "$flag entry '$e': the algorithm after '=' is empty"
-    check_name "$flag" "$name"
-    check_algo "$flag" "$algo"
-    for i in "${EST_NAMES[@]}"; do
-      [[ "$i" != "$name" ]] || die "$flag: estimator name '$name' is given twice (use NAME=ALGO)"
-    done
-    EST_NAMES+=("$name"); EST_ALGOS+=("$algo")
+    if [[ "$e" == *=* ]]; then EST_NAMES+=("${e%%=*}"); EST_ALGOS+=("${e#*=}")
+    else EST_NAMES+=("$e"); EST_ALGOS+=("$e"); fi
   done
 }
 
-check_algo_list() {
-  local flag="$1" value="$2" e
-  _split_list "$flag" "$value"
-  for e in "${_ITEMS[@]}"; do
-    [[ "$e" != *=* ]] || die "$flag entry '$e': this list takes algorithms only, not NAME=ALGO"
-    check_algo "$flag" "$e"
-  done
+check_with() {
+  local rc=0 who="$1"
+  [[ $who != bash || $# -lt 2 ]] || who="$2"
+  "$@" >&2 || rc=$?
+  (( rc == 0 )) || { echo "$SCRIPT: $(basename "$who") refused the arguments (its message above)" >&2; exit "$rc"; }
 }
 
 check_number_list() {
@@ -201,13 +178,6 @@ check_rt_priority() { check_int "$1" "$2" 1 99; }
 
 check_seed() { check_int "$1" "$2" 0 9223372036854775807; }
 
-check_input_file() {
-  local flag="$1" value="$2"
-  [[ -e "$value" ]] || die "$flag '$value' does not exist"
-  [[ -f "$value" ]] || die "$flag '$value' is not a regular file"
-  [[ -r "$value" ]] || die "$flag '$value' is not readable"
-}
-
 check_output_file() {
   local flag="$1" value="$2" dir
   [[ ! -d "$value" ]] || die "$flag '$value' is a directory"
@@ -218,29 +188,6 @@ check_output_file() {
 check_out_dir() {
   local flag="$1" value="$2"
   [[ ! -e "$value" || -d "$value" ]] || die "$flag '$value' exists and is not a directory"
-}
-
-check_scenario() {
-  local flag="$1" value="$2" c file
-  local IFS='|'
-  for c in $SCENARIOS_BUILTIN; do [[ "$value" == "$c" ]] && return 0; done
-  file="$value"
-  if [[ "$value" == *#* && -n "${value##*#}" ]]; then file="${value%#*}"; fi
-  [[ -f "$file" ]] \
-    || die "$flag: unknown scenario '$value' (built-in: ${SCENARIOS_BUILTIN//|/, }; or FILE or FILE#NAME)"
-  [[ -r "$file" ]] || die "$flag '$value': '$file' is not readable"
-}
-
-check_init() {
-  local flag="$1" value="$2" f
-  local -a parts
-  IFS=',' read -r -a parts <<< "$value,"
-  [[ ${#parts[@]} == 4 && "$value" != *,,* && "$value" != ,* && "$value" != *, ]] \
-    || die "$flag '$value' must be X,Y,V,PSI_RAD (four numbers)"
-  for f in "${parts[@]}"; do
-    _is_decimal "$f" || die "$flag '$value': '$f' is not a number"
-    check_number "$flag" "$f" -1e9 1e9
-  done
 }
 
 check_inject() {

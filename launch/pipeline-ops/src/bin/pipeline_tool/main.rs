@@ -10,6 +10,7 @@
 //! | `bench-hop` | one bare iceoryx2 hop between two processes, same payload and wait strategy |
 //! | `bench-timer` | timer wake-up lateness floor: absolute sleeps at the radar rate |
 //! | `plot-latency` | a log-scale percentile plot (PNG) of `.hgrm` latency distributions |
+//! | `wait-modes` | prints the `--wait` values of the estimators, one per line (`launch/bench-latency.sh --wait all`) |
 //!
 //! Listings and measurements go to stdout; diagnostics are `tracing` events on stderr
 //! (`RUST_LOG`). Exit codes: 0 success, 1 failure, 2 bad input.
@@ -69,6 +70,8 @@ enum Command {
     BenchTimer(bench::TimerArgs),
     /// Log-scale percentile plot (PNG) of .hgrm latency distributions.
     PlotLatency(plot::PlotArgs),
+    /// Print the --wait values of the estimators, one per line.
+    WaitModes,
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -113,6 +116,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::BenchHopSub(a) => bench::hop_sub(a)?,
         Command::BenchTimer(a) => bench::timer(a)?,
         Command::PlotLatency(a) => plot::plot(a)?,
+        Command::WaitModes => {
+            for m in <pipeline_ipc::wait::WaitMode as clap::ValueEnum>::value_variants() {
+                println!("{}", m.name());
+            }
+        }
     }
     Ok(())
 }

@@ -200,6 +200,10 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
     if args.estimators.is_empty() {
         return Err(BadInput("--estimators needs at least one algorithm".into()).into());
     }
+    // The scenario the emulator will play, read as it reads it (launch/soak.sh passes it on
+    // unchecked).
+    pipeline_ops::launcher::check_source(&args.scenario, None)
+        .map_err(|e| BadInput(format!("--scenario {}: {e}", args.scenario)))?;
     let bin = match &args.bin_dir {
         Some(b) => b.clone(),
         None => std::env::current_exe()?
