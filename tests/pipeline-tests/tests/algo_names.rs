@@ -59,12 +59,15 @@ fn lists_in(text: &str, list: usize, is_name: &dyn Fn(&str) -> bool) -> Vec<Stri
     found
 }
 
+/// Says whether a word is a name of one kind.
+type IsName = Box<dyn Fn(&str) -> bool>;
+
 #[test]
 fn no_script_keeps_a_list_the_binaries_own() {
     let scenarios = vehicle::scenario::ScenarioSet::builtin();
     let scenario_names: Vec<String> = scenarios.names().iter().map(|n| n.to_string()).collect();
     let waits = [WaitMode::Waitset, WaitMode::Spin, WaitMode::Predictive];
-    let kinds: [(&str, usize, Box<dyn Fn(&str) -> bool>); 4] = [
+    let kinds: [(&str, usize, IsName); 4] = [
         (
             "algorithm",
             3,
