@@ -30,6 +30,7 @@ pub fn quote(text: &str) -> String {
 pub struct LineTooLong {
     /// 1-based.
     pub line: u64,
+    /// The longest line allowed, bytes.
     pub limit: usize,
 }
 
@@ -43,6 +44,7 @@ pub struct LineLimited<R> {
 }
 
 impl<R: Read> LineLimited<R> {
+    /// Wraps `inner`, allowing lines of at most `limit` bytes.
     pub fn new(inner: R, limit: usize) -> Self {
         Self {
             inner,

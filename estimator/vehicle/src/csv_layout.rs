@@ -11,30 +11,48 @@ use std::path::Path;
 /// A CSV whose layout is wrong; each names the file and the line.
 #[derive(Debug, thiserror::Error)]
 pub enum LayoutError {
+    /// The header lacks a required column.
     #[error("{file}:{line}: header has no column `{column}` (found: {found})")]
     MissingColumn {
+        /// The file, as named in messages.
         file: String,
+        /// The header's line (1-based).
         line: u64,
+        /// The column required.
         column: String,
+        /// The header's columns, comma-separated.
         found: String,
     },
+    /// The header names a column twice.
     #[error("{file}:{line}: header has column `{column}` twice")]
     DuplicateColumn {
+        /// The file, as named in messages.
         file: String,
+        /// The header's line (1-based).
         line: u64,
+        /// The column named twice.
         column: String,
     },
+    /// A row too short to hold a required column.
     #[error("{file}:{line}: column `{column}`: row has only {fields} fields")]
     MissingField {
+        /// The file, as named in messages.
         file: String,
+        /// The row's line (1-based).
         line: u64,
+        /// The column the row lacks.
         column: String,
+        /// Fields the row has.
         fields: usize,
     },
+    /// The csv crate could not read the text.
     #[error("{file}:{line}: malformed CSV: {message}")]
     Csv {
+        /// The file, as named in messages.
         file: String,
+        /// The line where it failed (1-based; 0 when unknown).
         line: u64,
+        /// The csv crate's message.
         message: String,
     },
 }
@@ -43,7 +61,14 @@ pub enum LayoutError {
 /// that its own way, `From<CsvFault>`), or the text is malformed.
 #[derive(Debug)]
 pub enum CsvFault {
-    Io { file: String, source: io::Error },
+    /// Reading or writing the file failed.
+    Io {
+        /// The file, as named in messages.
+        file: String,
+        /// The I/O error.
+        source: io::Error,
+    },
+    /// The text is malformed.
     Malformed(LayoutError),
 }
 
@@ -137,6 +162,7 @@ impl<W: Write> RowWriter<W> {
             .map_err(|e| CsvFault::of(&self.origin, e))
     }
 
+    /// Flushes the rows written so far to the file.
     pub fn flush(&mut self) -> Result<(), CsvFault> {
         self.w.flush().map_err(|source| CsvFault::Io {
             file: self.origin.clone(),

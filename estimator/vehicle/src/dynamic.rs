@@ -50,9 +50,13 @@ pub const LOW_SPEED_RELAX_S: f64 = 0.05;
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DynamicParams {
+    /// Mass, kg.
     pub mass_kg: f64,
+    /// Yaw moment of inertia about the centre of mass, kg m^2.
     pub yaw_inertia_kgm2: f64,
+    /// Front axle cornering stiffness, N/rad.
     pub cf_n_per_rad: f64,
+    /// Rear axle cornering stiffness, N/rad.
     pub cr_n_per_rad: f64,
 }
 
@@ -84,11 +88,17 @@ impl DynamicParams {
 /// State of the dynamic bicycle.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DynState {
+    /// X position of the centre of mass, m.
     pub x_m: f64,
+    /// Y position of the centre of mass, m.
     pub y_m: f64,
+    /// Heading (yaw angle), rad.
     pub psi_rad: f64,
+    /// Longitudinal velocity in the body frame, m/s.
     pub vx_mps: f64,
+    /// Lateral velocity in the body frame, m/s.
     pub vy_mps: f64,
+    /// Yaw rate, rad/s.
     pub r_radps: f64,
 }
 
@@ -115,6 +125,7 @@ impl DynState {
         )
     }
 
+    /// Every field is finite.
     pub fn is_finite(&self) -> bool {
         [
             self.x_m,
@@ -148,6 +159,7 @@ pub struct DynamicBicycle {
     pub lf_m: f64,
     /// Rear axle to centre of mass.
     pub lr_m: f64,
+    /// Mass, inertia and tyre stiffnesses.
     pub params: DynamicParams,
 }
 

@@ -9,7 +9,9 @@ use std::path::Path;
 /// One step of a field path.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PathSeg {
+    /// An object key.
     Key(String),
+    /// An array index (0-based).
     Index(usize),
 }
 
@@ -202,7 +204,9 @@ pub fn line_of_or_enclosing(text: &str, field: &str) -> usize {
 /// What a serde_json error (through serde_path_to_error) says, for a located error message.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JsonErrorParts {
+    /// Line of the error (1-based).
     pub line: usize,
+    /// Column of the error (1-based).
     pub column: usize,
     /// Dotted path of the field, or `(top level)`.
     pub path: String,
@@ -211,6 +215,7 @@ pub struct JsonErrorParts {
 }
 
 impl JsonErrorParts {
+    /// The parts of `err`.
     pub fn new(err: serde_path_to_error::Error<serde_json::Error>) -> Self {
         let path = err.path().to_string();
         let inner = err.into_inner();

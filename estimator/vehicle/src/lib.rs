@@ -14,6 +14,8 @@
 //! | [`csv_layout`] | the located layout errors of CSV files, columns by name, fields by column |
 //! | [`radar_csv`] | reading and writing measurement CSV files (`t,x_meas,y_meas`) with line-numbered errors |
 
+#![warn(missing_docs)]
+
 pub mod angle;
 pub mod bounded_read;
 pub mod csv_layout;

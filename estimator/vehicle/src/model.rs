@@ -13,13 +13,18 @@ pub const PAPER_LR_M: f64 = 1.45;
 /// The vehicle state of eq 8.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct State {
+    /// X position of the centre of mass, m.
     pub x_m: f64,
+    /// Y position of the centre of mass, m.
     pub y_m: f64,
+    /// Speed, m/s.
     pub v_mps: f64,
+    /// Heading (yaw angle, counter-clockwise from +x), rad.
     pub psi_rad: f64,
 }
 
 impl State {
+    /// A state from its four fields.
     pub const fn new(x_m: f64, y_m: f64, v_mps: f64, psi_rad: f64) -> Self {
         Self {
             x_m,
@@ -29,14 +34,17 @@ impl State {
         }
     }
 
+    /// `[x_m, y_m, v_mps, psi_rad]`.
     pub fn to_array(self) -> [f64; 4] {
         [self.x_m, self.y_m, self.v_mps, self.psi_rad]
     }
 
+    /// The state of `[x_m, y_m, v_mps, psi_rad]`.
     pub fn from_array(a: [f64; 4]) -> Self {
         Self::new(a[0], a[1], a[2], a[3])
     }
 
+    /// Every field is finite.
     pub fn is_finite(&self) -> bool {
         self.x_m.is_finite()
             && self.y_m.is_finite()
@@ -116,16 +124,20 @@ impl Mul<f64> for State {
 /// The unknown inputs of eq 9.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Inputs {
+    /// Front steering angle, rad.
     pub delta_f_rad: f64,
+    /// Longitudinal acceleration, m/s^2.
     pub accel_mps2: f64,
 }
 
 impl Inputs {
+    /// No steering, no acceleration.
     pub const ZERO: Inputs = Inputs {
         delta_f_rad: 0.0,
         accel_mps2: 0.0,
     };
 
+    /// Inputs from the steering angle (rad) and the acceleration (m/s^2).
     pub const fn new(delta_f_rad: f64, accel_mps2: f64) -> Self {
         Self {
             delta_f_rad,
@@ -151,10 +163,13 @@ pub fn sin_cos_offset(sin_a: f64, cos_a: f64, a: f64, d: f64) -> (f64, f64) {
 /// Input-dependent factors of eq 10 (see [`KinematicBicycle::input_terms`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InputTerms {
+    /// `cos(beta)` of the slip angle `beta`.
     pub cos_beta: f64,
+    /// `sin(beta)` of the slip angle `beta`.
     pub sin_beta: f64,
     /// `cos(beta) tan(delta_f) / L`, so that `psi_dot = V * yaw_gain_per_m`.
     pub yaw_gain_per_m: f64,
+    /// Longitudinal acceleration, m/s^2.
     pub accel_mps2: f64,
 }
 

@@ -22,14 +22,19 @@ pub const PAPER_NOISE_INTENSITY_M2S: f64 = 1e-9;
 /// Bad noise settings.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum NoiseError {
+    /// Both a preset and a sigma were given.
     #[error("--noise and --noise-std are exclusive: give one of them")]
     BothGiven,
+    /// A preset name that is neither `paper` nor `none`.
     #[error("--noise: unknown preset '{0}' (expected 'paper' or 'none'; use --noise-std SIGMA for a per-sample sigma in metres)")]
     UnknownPreset(String),
+    /// A sigma that is negative or not finite, m.
     #[error("noise sigma must be finite and >= 0 m, got {0}")]
     BadSigma(f64),
+    /// An intensity that is negative or not finite, m^2 s.
     #[error("noise intensity must be finite and >= 0 m^2 s, got {0}")]
     BadIntensity(f64),
+    /// A radar period that is not positive and finite, s.
     #[error("radar period must be finite and > 0 s, got {0}")]
     BadPeriod(f64),
 }
@@ -42,9 +47,15 @@ pub enum NoiseSpec {
     #[default]
     None,
     /// White noise of intensity `q` \[m^2 s\]: per-sample variance `q / Ts`.
-    Paper { intensity_m2s: f64 },
+    Paper {
+        /// The intensity `q`, m^2 s.
+        intensity_m2s: f64,
+    },
     /// Per-sample standard deviation \[m\].
-    Sigma { sigma_m: f64 },
+    Sigma {
+        /// The standard deviation, m.
+        sigma_m: f64,
+    },
 }
 
 impl NoiseSpec {
@@ -194,10 +205,12 @@ impl RadarNoise {
         (!dropout).then_some((x_m + dx, y_m + dy))
     }
 
+    /// The per-sample standard deviation on each axis, m.
     pub fn sigma_m(&self) -> f64 {
         self.sigma_m
     }
 
+    /// The seed of the noise generator.
     pub fn seed(&self) -> u64 {
         self.seed
     }

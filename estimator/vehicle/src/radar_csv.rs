@@ -37,12 +37,16 @@ const COLUMNS: [&str; 3] = [COL_T, COL_X, COL_Y];
 /// One radar sample; `x_m` and `y_m` are both NaN for a dropout.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct RadarRow {
+    /// Sample time, s.
     pub t_s: f64,
+    /// Measured X, m (NaN for a dropout).
     pub x_m: f64,
+    /// Measured Y, m (NaN for a dropout).
     pub y_m: f64,
 }
 
 impl RadarRow {
+    /// A sample at `t_s` measured at `(x_m, y_m)`.
     pub const fn new(t_s: f64, x_m: f64, y_m: f64) -> Self {
         Self { t_s, x_m, y_m }
     }
@@ -52,6 +56,7 @@ impl RadarRow {
         Self::new(t_s, f64::NAN, f64::NAN)
     }
 
+    /// Whether the sample is a dropout (X or Y is NaN).
     pub fn is_dropout(&self) -> bool {
         self.x_m.is_nan() || self.y_m.is_nan()
     }
@@ -66,54 +71,93 @@ impl RadarRow {
 /// column where there is one.
 #[derive(Debug, thiserror::Error)]
 pub enum RadarCsvError {
+    /// The file could not be read.
     #[error("reading {file}")]
     Io {
+        /// The file, as named in messages.
         file: String,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// The file is empty.
     #[error("{file}: empty file (expected a header line `t,x_meas,y_meas`)")]
-    Empty { file: String },
+    Empty {
+        /// The file, as named in messages.
+        file: String,
+    },
+    /// The file has a header and no row.
     #[error("{file}: header only, no data rows")]
-    NoRows { file: String },
+    NoRows {
+        /// The file, as named in messages.
+        file: String,
+    },
     /// A missing or doubled column, a short row, malformed CSV.
     #[error(transparent)]
     Layout(#[from] LayoutError),
+    /// A field that is not a number.
     #[error("{file}:{line}: column `{column}`: cannot parse '{text}' as a number")]
     Number {
+        /// The file, as named in messages.
         file: String,
+        /// The row's line (1-based).
         line: u64,
+        /// The field's column.
         column: String,
+        /// The field's text.
         text: String,
     },
+    /// A time that is not finite.
     #[error("{file}:{line}: column `t`: time must be finite, got '{text}'")]
     NonFiniteTime {
+        /// The file, as named in messages.
         file: String,
+        /// The row's line (1-based).
         line: u64,
+        /// The field's text.
         text: String,
     },
     #[error(
         "{file}:{line}: column `{column}`: value must be finite or NaN (dropout), got '{text}'"
     )]
+    /// A position that is neither finite nor NaN (infinite).
     NonFiniteValue {
+        /// The file, as named in messages.
         file: String,
+        /// The row's line (1-based).
         line: u64,
+        /// The field's column.
         column: String,
+        /// The field's text.
         text: String,
     },
     #[error(
         "{file}:{line}: column `t`: time must increase: t = {t_s} s is not after t = {prev_t_s} s \
          on line {prev_line}"
     )]
+    /// A time not after the previous row's.
     NonIncreasingTime {
+        /// The file, as named in messages.
         file: String,
+        /// The row's line (1-based).
         line: u64,
+        /// The row's time, s.
         t_s: f64,
+        /// The previous row's line (1-based).
         prev_line: u64,
+        /// The previous row's time, s.
         prev_t_s: f64,
     },
+    /// The file has more rows than replay reads.
     #[error("{file}:{line}: more than {max} rows (the longest measurement file replay reads)")]
-    TooManyRows { file: String, line: u64, max: usize },
+    TooManyRows {
+        /// The file, as named in messages.
+        file: String,
+        /// The first row's line beyond the limit (1-based).
+        line: u64,
+        /// The most rows read.
+        max: usize,
+    },
 }
 
 impl From<CsvFault> for RadarCsvError {
@@ -304,6 +348,7 @@ impl<W: Write> RadarCsvWriter<W> {
         Ok(self.w.write(fields, extra)?)
     }
 
+    /// Flushes the rows written so far to the file.
     pub fn flush(&mut self) -> Result<(), RadarCsvError> {
         Ok(self.w.flush()?)
     }

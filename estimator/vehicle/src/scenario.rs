@@ -97,9 +97,12 @@ pub const PAPER_DT_TRUTH_S: f64 = 1e-4;
 /// Everything that can be wrong with a scenario file or a truth request.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
+    /// The file could not be read.
     #[error("{file}: cannot read scenario file: {source}")]
     Io {
+        /// The file, as named in messages.
         file: String,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
@@ -109,39 +112,60 @@ pub enum ScenarioError {
         scenario_prefix(scenario)
     )]
     Json {
+        /// The file, as named in messages.
         file: String,
+        /// Line of the error (1-based).
         line: usize,
+        /// Column of the error (1-based).
         column: usize,
         /// Scenario name when the error is inside one.
         scenario: Option<String>,
         /// Dotted path of the field, e.g. `scenarios.lane_change.init`.
         path: String,
+        /// serde_json's message.
         message: String,
     },
     /// A value that parses but is not allowed (`line`: where the field's value starts, when it
     /// is found in the text).
     #[error("{}: scenario '{scenario}', field `{field}`: {message}", file_line(file, *line))]
     Invalid {
+        /// The file, as named in messages.
         file: String,
+        /// Line where the field's value starts (1-based), when it is found.
         line: Option<usize>,
+        /// The scenario's name.
         scenario: String,
+        /// The field's dotted path.
         field: String,
+        /// What is wrong with the value.
         message: String,
     },
+    /// The file has no scenario of that name.
     #[error("{file}: no scenario named '{name}' (available: {available})")]
     UnknownScenario {
+        /// The file, as named in messages.
         file: String,
+        /// The name asked for.
         name: String,
+        /// The names the file has, comma-separated.
         available: String,
     },
     /// A bad truth request (step, scale) or a truth that left the finite numbers.
     #[error("scenario '{scenario}': {message}")]
-    Truth { scenario: String, message: String },
+    Truth {
+        /// The scenario's name.
+        scenario: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A run needs one scenario; the argument names a file with none or several.
     #[error("'{arg}' names {count} scenarios ({names}); pick one with FILE#NAME")]
     NotOne {
+        /// The argument (`FILE` or `FILE#NAME`).
         arg: String,
+        /// Scenarios the file holds.
         count: usize,
+        /// Their names, comma-separated.
         names: String,
     },
 }
@@ -167,6 +191,7 @@ pub enum Interp {
 #[derive(Debug, Clone, PartialEq, serde::Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InputProfile {
+    /// How the value is interpolated between knots.
     pub interp: Interp,
     /// `[t_s, value]`, strictly increasing in `t_s`, at least one.
     pub knots: Vec<[f64; 2]>,
@@ -253,11 +278,14 @@ impl InputProfile {
 /// A window `[t0_s, t1_s)` in which the radar delivers no sample.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Dropout {
+    /// Start of the window, s.
     pub t0_s: f64,
+    /// End of the window (excluded), s.
     pub t1_s: f64,
 }
 
 impl Dropout {
+    /// Whether `t_s` falls into the window.
     pub fn contains(&self, t_s: f64) -> bool {
         self.t0_s <= t_s && t_s < self.t1_s
     }
@@ -275,11 +303,15 @@ pub enum TruthModel {
 /// One validated scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
+    /// The scenario's name (its key in the file).
     pub name: String,
     /// The file it came from (or `builtin:...`), for messages.
     pub origin: String,
+    /// What the scenario shows, if the file says.
     pub description: Option<String>,
+    /// Duration, s.
     pub duration_s: f64,
+    /// How the truth is integrated (kinematic or dynamic bicycle).
     pub model: TruthModel,
     /// Unscaled geometry (`vehicle.L`, `vehicle.lr`).
     pub vehicle: KinematicBicycle,
@@ -289,6 +321,7 @@ pub struct Scenario {
     pub accel_mps2: InputProfile,
     /// Front steering angle \[deg\] (as in the file).
     pub delta_deg: InputProfile,
+    /// Windows without radar samples.
     pub dropouts: Vec<Dropout>,
 }
 
@@ -370,17 +403,21 @@ impl Scenario {
 /// Truth rows: one per step, `t_s[k] = k * dt`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Truth {
+    /// Time of each row, s.
     pub t_s: Vec<f64>,
+    /// The state of each row.
     pub states: Vec<State>,
     /// The inputs at `t_s[k]` (steering in radians).
     pub inputs: Vec<Inputs>,
 }
 
 impl Truth {
+    /// Number of rows.
     pub fn len(&self) -> usize {
         self.t_s.len()
     }
 
+    /// Whether there is no row.
     pub fn is_empty(&self) -> bool {
         self.t_s.is_empty()
     }
@@ -412,11 +449,13 @@ pub enum EndBehavior {
 pub struct TruthSample {
     /// Global step index, `t_s = k * dt`.
     pub k: u64,
+    /// Time, s (`k * dt`).
     pub t_s: f64,
     /// Time inside the scenario (equals `t_s` except with [`EndBehavior::Restart`]).
     pub t_scenario_s: f64,
     /// Number of completed laps ([`EndBehavior::Restart`]; always 0 with `Continue`).
     pub lap: u64,
+    /// The true state.
     pub state: State,
     /// Inputs at `t_scenario_s` (steering in radians).
     pub inputs: Inputs,
@@ -597,10 +636,12 @@ impl TruthStepper {
         self.steps_per_lap
     }
 
+    /// The integration step, s.
     pub fn dt_s(&self) -> f64 {
         self.dt_s
     }
 
+    /// The scenario it integrates.
     pub fn scenario(&self) -> &Scenario {
         &self.scenario
     }
@@ -715,7 +756,9 @@ impl Iterator for TruthStepper {
 /// A list of scenarios loaded from one file, in file order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScenarioSet {
+    /// The file it came from (or `builtin:...`), for messages.
     pub origin: String,
+    /// The scenarios, in file order.
     pub scenarios: Vec<Scenario>,
 }
 
@@ -814,6 +857,7 @@ impl ScenarioSet {
         Ok(set.scenarios.remove(0))
     }
 
+    /// The scenario named `name`, or an error listing the names there are.
     pub fn get(&self, name: &str) -> Result<&Scenario, ScenarioError> {
         self.scenarios
             .iter()
@@ -825,18 +869,22 @@ impl ScenarioSet {
             })
     }
 
+    /// The scenarios' names, in file order.
     pub fn names(&self) -> Vec<&str> {
         self.scenarios.iter().map(|s| s.name.as_str()).collect()
     }
 
+    /// Number of scenarios.
     pub fn len(&self) -> usize {
         self.scenarios.len()
     }
 
+    /// Whether the set is empty.
     pub fn is_empty(&self) -> bool {
         self.scenarios.is_empty()
     }
 
+    /// The scenarios, in file order.
     pub fn iter(&self) -> std::slice::Iter<'_, Scenario> {
         self.scenarios.iter()
     }

@@ -21,16 +21,39 @@ use tempfile::NamedTempFile;
 /// Why an output file could not be created or committed.
 #[derive(Debug, thiserror::Error)]
 pub enum AtomicFileError {
+    /// The output path is a directory.
     #[error("output '{0}' is a directory")]
     IsDirectory(PathBuf),
+    /// The output path is the input's.
     #[error("output '{output}' is the input '{input}': refusing to overwrite it")]
-    IsInput { output: PathBuf, input: PathBuf },
+    IsInput {
+        /// The output.
+        output: PathBuf,
+        /// The input.
+        input: PathBuf,
+    },
+    /// The temporary file beside the output could not be created.
     #[error("cannot create a temporary file beside '{path}': {source}")]
-    Create { path: PathBuf, source: io::Error },
+    Create {
+        /// The output.
+        path: PathBuf,
+        /// The I/O error.
+        source: io::Error,
+    },
+    /// Writing or renaming into place failed.
     #[error("cannot write '{path}': {source}")]
-    Write { path: PathBuf, source: io::Error },
+    Write {
+        /// The output.
+        path: PathBuf,
+        /// The I/O error.
+        source: io::Error,
+    },
+    /// Standard output was given for output that must be a file.
     #[error("output '-' (standard output) cannot take {what}: give a file name")]
-    NotForStdout { what: &'static str },
+    NotForStdout {
+        /// What cannot go to standard output.
+        what: &'static str,
+    },
 }
 
 impl AtomicFileError {

@@ -11,6 +11,7 @@ use std::process::ExitCode;
 pub struct BadInput(pub String);
 
 impl BadInput {
+    /// Marks `message` as the user's fault.
     pub fn new(message: impl Into<String>) -> Self {
         BadInput(message.into())
     }

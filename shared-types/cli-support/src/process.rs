@@ -29,6 +29,7 @@ pub struct ProcessArgs {
 /// whether the run reached its goal (exit 0, or 1 without an error message); an [`ExitCode`] is
 /// the binary's own.
 pub trait Outcome {
+    /// The exit code of this outcome.
     fn exit_code(self) -> ExitCode;
 }
 

@@ -12,9 +12,11 @@ pub const HOST_LABEL_ENV: &str = "YCOO_HOST_LABEL";
 /// A host's id: FNV-1a 64 of /etc/machine-id, the hostname and the operator's label.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct HostId {
+    /// FNV-1a 64 of `<machine-id>/<hostname>/<label>` (0 is the wire's "unknown").
     pub id: u64,
     /// What went into it (for summaries).
     pub label: String,
+    /// The hostname (for summaries).
     pub hostname: String,
 }
 
@@ -51,6 +53,7 @@ impl HostId {
         Self::detect(&std::env::var(HOST_LABEL_ENV).unwrap_or_default())
     }
 
+    /// `id` as 16 lowercase hex digits, as summaries print it.
     pub fn hex(id: u64) -> String {
         format!("{id:016x}")
     }

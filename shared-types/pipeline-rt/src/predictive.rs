@@ -118,6 +118,8 @@ impl Default for PredictiveWaiter {
 }
 
 impl PredictiveWaiter {
+    /// A waiter that knows nothing of the stream yet: it plans nothing until it has learnt
+    /// the period.
     pub fn new() -> Self {
         Self {
             last_publish_ns: None,

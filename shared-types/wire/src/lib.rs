@@ -10,6 +10,9 @@
 //! must use the same type names, sizes, alignments and service settings; see the field tables in
 //! docs/wire-abi.md. A layout change must bump the `.vN` suffix of the type name.
 
+#![warn(missing_docs)]
+
+/// The payloads, their field tables, name encoding, flag bits and algorithm codes.
 pub mod payload;
 
 pub use payload::{EmulatorStatus, Estimate, RadarSample, TruthSample, NAME_LEN};
@@ -18,6 +21,8 @@ pub use payload::{EmulatorStatus, Estimate, RadarSample, TruthSample, NAME_LEN};
 #[derive(Debug, thiserror::Error)]
 #[error("invalid name '{given}': {reason}")]
 pub struct BadName {
+    /// The name refused.
     pub given: String,
+    /// Why.
     pub reason: &'static str,
 }

@@ -97,6 +97,7 @@ pub const PHASE_FINISHED: u32 = 2;
 /// The C spelling of a wire field's Rust type, as the field tables and foreign-language peers
 /// name it (`uint64_t`, `double[3]`, `char[32]`: a name is bytes, NUL-padded UTF-8).
 pub trait CType {
+    /// The C spelling (`uint64_t`, `double[3]`, a nested struct's name).
     const C_TYPE: &'static str;
     /// The fields of a nested struct (listed flat in the field tables); empty for scalars and
     /// arrays.
@@ -132,10 +133,15 @@ c_arrays! {
 /// One row of a payload's field table (docs/wire-abi.md's tables are printed from these).
 #[derive(Debug, Clone, Copy)]
 pub struct FieldDesc {
+    /// The field's name.
     pub name: &'static str,
+    /// Offset in the payload, bytes.
     pub offset: usize,
+    /// Size, bytes.
     pub size: usize,
+    /// The C type ([`CType`]).
     pub c_type: &'static str,
+    /// The unit or meaning (the tables' last column).
     pub unit: &'static str,
     /// The fields of a nested struct ([`VehicleState`]), offsets relative to it; empty otherwise.
     pub nested: &'static [FieldDesc],
@@ -144,9 +150,13 @@ pub struct FieldDesc {
 /// A payload's type name, size, alignment and fields.
 #[derive(Debug, Clone, Copy)]
 pub struct PayloadDesc {
+    /// The versioned iceoryx2 type name (`ycoo.RadarSample.v2`).
     pub type_name: &'static str,
+    /// Size, bytes.
     pub size: usize,
+    /// Alignment, bytes.
     pub align: usize,
+    /// The fields, in memory order.
     pub fields: &'static [FieldDesc],
 }
 
@@ -232,9 +242,13 @@ macro_rules! payloads {
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
 pub struct VehicleState {
+    /// X position, m.
     pub x_m: f64,
+    /// Y position, m.
     pub y_m: f64,
+    /// Speed, m/s.
     pub v_mps: f64,
+    /// Heading, counter-clockwise from +x, rad.
     pub psi_rad: f64,
     /// Steering angle (an estimate's is 0 for algorithms that do not estimate it).
     pub delta_f_rad: f64,
@@ -316,7 +330,9 @@ payloads! {
     /// One radar measurement, published by the sensor emulator at every radar instant.
     #[derive(Debug, Clone, Copy, PartialEq, Default)]
     pub struct RadarSample: "ycoo.RadarSample.v2" {
+        /// Radar sample number (from 0, +1 per radar instant).
         pub seq: u64 => "radar sample number",
+        /// Simulated time of the measurement, s.
         pub t_sim_s: f64 => "s (simulated)",
         /// CLOCK_MONOTONIC just before publishing.
         pub publish_ns: u64 => "ns CLOCK_MONOTONIC",
@@ -325,18 +341,24 @@ payloads! {
         pub publish_realtime_ns: u64 => "ns CLOCK_REALTIME",
         /// The emulator's host ([`HOST_ID_DOC`]).
         pub host_id: u64 => "publisher host id",
+        /// Measured X, m (NaN in a dropout).
         pub x_m: f64 => "m",
+        /// Measured Y, m (NaN in a dropout).
         pub y_m: f64 => "m",
         /// `RADAR_*` bits.
         pub flags: u32 => "bit0 valid, bit1 dropout, bit2 last",
+        /// Written as zero.
         pub _pad: u32 => "0",
     }
 
     /// The true vehicle state and inputs at a radar instant (same `seq` as the radar sample).
     #[derive(Debug, Clone, Copy, PartialEq, Default)]
     pub struct TruthSample: "ycoo.TruthSample.v1" {
+        /// The radar sample's `seq`.
         pub seq: u64 => "radar sample number",
+        /// Simulated time, s.
         pub t_sim_s: f64 => "s (simulated)",
+        /// The true state and inputs.
         pub state: VehicleState => "true state",
     }
 
@@ -353,11 +375,13 @@ payloads! {
         /// `STATUS_*` bits ([`STATUS_MEASUREMENT_USED`] ...; the same bits as
         /// `estimator_core::EstimateStatus`).
         pub status: u32 => "EstimateStatus bits",
+        /// Simulated time of the estimate (the radar sample's), s.
         pub t_sim_s: f64 => "s (simulated)",
         /// When the radar sample was published, taken and answered, on which hosts.
         pub times: AnswerTimes => "answer times",
         /// Thread CPU time (CLOCK_THREAD_CPUTIME_ID) spent stepping the estimator for this sample.
         pub compute_ns: u64 => "ns thread CPU time",
+        /// The estimated state (inputs 0 where the algorithm does not estimate them).
         pub state: VehicleState => "estimated state",
         /// YCOO blend weights of observers 1-3 (0 for other algorithms).
         pub weights: [f64; 3] => "YCOO weights, 0 otherwise",
@@ -365,6 +389,7 @@ payloads! {
         pub variance: [f64; 4] => "x m^2, y m^2, v (m/s)^2, psi rad^2; NaN if none",
         /// Process id of the publisher (lets the monitor read its CPU load; 0 = unknown).
         pub pid: u32 => "publisher process id",
+        /// Written as zero.
         pub _pad: u32 => "0",
     }
 
@@ -374,7 +399,9 @@ payloads! {
     pub struct EmulatorStatus: "ycoo.EmulatorStatus.v2" {
         /// `PHASE_*`.
         pub phase: u32 => "1 running, 2 finished",
+        /// The emulator's process id.
         pub pid: u32 => "emulator process id",
+        /// Radar rate, Hz.
         pub rate_hz: f64 => "Hz",
         /// Radar samples published so far (all of them when finished).
         pub samples: u64 => "radar samples published",
@@ -382,7 +409,9 @@ payloads! {
         pub last_seq: u64 => "UINT64_MAX if none",
         /// Wake-up lateness of the pacing loop (actual wake-up minus absolute deadline).
         pub wake_lateness_p50_ns: u64 => "ns",
+        /// 99th percentile of the same, ns.
         pub wake_lateness_p99_ns: u64 => "ns",
+        /// Largest of the same, ns.
         pub wake_lateness_max_ns: u64 => "ns",
         /// Ticks that woke up after the next tick's deadline (the loop then catches up without
         /// drift).
@@ -400,6 +429,7 @@ payloads! {
     pub struct ScanHeader: "ycoo.ScanHeader.v2" {
         /// Scan number (starts at 0, +1 per scan) that pairs the scan, its truth and track lists.
         pub seq: u64 => "scan number",
+        /// Simulated time of the scan, s.
         pub t_sim_s: f64 => "s (simulated)",
         /// CLOCK_MONOTONIC just before publishing.
         pub publish_ns: u64 => "ns CLOCK_MONOTONIC",
@@ -416,7 +446,9 @@ payloads! {
     /// One detection of a scan.
     #[derive(Debug, Clone, Copy, PartialEq)]
     pub struct Detection: "ycoo.Detection.v1" {
+        /// X position, m.
         pub x_m: f64 => "m",
+        /// Y position, m.
         pub y_m: f64 => "m",
     }
 
@@ -424,20 +456,28 @@ payloads! {
     /// is a slice of [`TruthVehicle`] (every vehicle inside the field of view at the scan).
     #[derive(Debug, Clone, Copy, PartialEq, Default)]
     pub struct TruthScanHeader: "ycoo.TruthScanHeader.v1" {
+        /// The scan's `seq`.
         pub seq: u64 => "scan number",
+        /// Simulated time of the scan, s.
         pub t_sim_s: f64 => "s (simulated)",
         /// Vehicles the slice could not hold.
         pub overflow: u32 => "vehicles not carried",
+        /// Written as zero.
         pub _pad: u32 => "0",
     }
 
     /// One true vehicle of a truth scan.
     #[derive(Debug, Clone, Copy, PartialEq)]
     pub struct TruthVehicle: "ycoo.TruthVehicle.v1" {
+        /// The vehicle's id in the scene.
         pub id: u64 => "vehicle id",
+        /// X position, m.
         pub x_m: f64 => "m",
+        /// Y position, m.
         pub y_m: f64 => "m",
+        /// Speed, m/s.
         pub v_mps: f64 => "m/s",
+        /// Heading, counter-clockwise from +x, rad.
         pub psi_rad: f64 => "rad",
     }
 
@@ -454,6 +494,7 @@ payloads! {
         pub algo: u32 => "ALGO_* code of the track filter",
         /// Publisher process id.
         pub pid: u32 => "publisher process id",
+        /// Simulated time of the scan answered, s.
         pub t_sim_s: f64 => "s (simulated)",
         /// When the scan was published, taken and answered, on which hosts.
         pub times: AnswerTimes => "answer times",
@@ -470,17 +511,23 @@ payloads! {
     pub struct TrackEntry: "ycoo.TrackEntry.v1" {
         /// Stable track id (never reused within a run).
         pub track_id: u64 => "stable track id",
+        /// X position, m.
         pub x_m: f64 => "m",
+        /// Y position, m.
         pub y_m: f64 => "m",
+        /// Speed, m/s.
         pub v_mps: f64 => "m/s",
+        /// Heading, counter-clockwise from +x, rad.
         pub psi_rad: f64 => "rad",
     }
 }
 
 impl RadarSample {
+    /// Whether the position fields hold a measurement ([`RADAR_VALID`]).
     pub fn is_valid(&self) -> bool {
         self.flags & RADAR_VALID != 0
     }
+    /// Whether this is the run's last sample ([`RADAR_LAST`]).
     pub fn is_last(&self) -> bool {
         self.flags & RADAR_LAST != 0
     }
