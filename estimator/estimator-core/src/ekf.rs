@@ -65,7 +65,9 @@ pub struct EkfTuning {
     pub max_substep_s: f64,
     /// Initial standard deviations of `psi`, `delta_f`, `a` (position and speed: `acquisition`).
     pub init_sigma_psi_rad: f64,
+    /// Initial standard deviation of `delta_f` (rad).
     pub init_sigma_delta_rad: f64,
+    /// Initial standard deviation of `a` (m/s^2).
     pub init_sigma_accel_mps2: f64,
     /// Bound on the steering estimate.
     pub max_steer_rad: f64,
@@ -125,6 +127,7 @@ pub struct Ekf {
 }
 
 impl Ekf {
+    /// An EKF on `model` with `tuning`, at rest at the origin until [`Estimator::reset`](crate::Estimator::reset).
     pub fn new(model: KinematicBicycle, tuning: EkfTuning) -> Self {
         let mut ekf = Self {
             model,
@@ -138,6 +141,7 @@ impl Ekf {
         ekf
     }
 
+    /// Its tuning.
     pub fn tuning(&self) -> &EkfTuning {
         &self.tuning
     }

@@ -9,15 +9,19 @@ pub use vehicle::{Inputs, State};
 /// A radar position measurement.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Position {
+    /// X, m.
     pub x_m: f64,
+    /// Y, m.
     pub y_m: f64,
 }
 
 impl Position {
+    /// The position `(x_m, y_m)`.
     pub const fn new(x_m: f64, y_m: f64) -> Self {
         Self { x_m, y_m }
     }
 
+    /// Both coordinates are finite.
     pub fn is_finite(&self) -> bool {
         self.x_m.is_finite() && self.y_m.is_finite()
     }
@@ -55,10 +59,12 @@ impl EstimateStatus {
         status
     }
 
+    /// Whether `bit` (one of the constants above) is set.
     pub fn has(self, bit: u32) -> bool {
         self.0 & bit != 0
     }
 
+    /// Sets `bit`.
     pub fn set(&mut self, bit: u32) {
         self.0 |= bit;
     }
@@ -67,7 +73,9 @@ impl EstimateStatus {
 /// What an estimator reports at each radar instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StateEstimate {
+    /// The radar instant of the estimate, s.
     pub t_sim_s: f64,
+    /// Position, speed and heading.
     pub state: State,
     /// Estimated (or, for filters without them, zero) steering and acceleration.
     pub inputs: Inputs,
@@ -75,6 +83,7 @@ pub struct StateEstimate {
     pub weights: [f64; 3],
     /// Diagonal of the state covariance in the order of [`State`] (filters only; NaN otherwise).
     pub variance: [f64; 4],
+    /// What happened at this step (`EstimateStatus` bits).
     pub status: EstimateStatus,
 }
 
@@ -87,8 +96,44 @@ pub struct StateEstimate {
 /// over the interval that ends at `t_sim_s` (a sample-and-hold, as in the paper's fixed-step
 /// simulation), filters apply it as an update at `t_sim_s` after predicting to it. `None` means
 /// no measurement (a dropout): the estimator coasts over the interval.
+///
+/// # Example
+///
+/// An EKF built by name ([`crate::registry::build`]) for a 10 Hz radar with 0.1 m of noise,
+/// started at the first measurement with a wrong heading and no speed, follows a vehicle that
+/// drives along +x at 10 m/s; one sample is missing (`None`: it coasts):
+///
+/// ```
+/// use estimator_core::registry::{build, EstimatorConfig};
+/// use estimator_core::{Algo, EstimateStatus, Estimator, Position, RadarHints, State};
+///
+/// let cfg = EstimatorConfig {
+///     radar: RadarHints::new(0.1, 0.1),
+///     ..EstimatorConfig::default()
+/// };
+/// let mut ekf = build(Algo::Ekf, &cfg).expect("the EKF has nothing to design");
+/// ekf.reset(&State::new(0.0, 0.0, 0.0, 0.5), 0.0);
+/// let mut last = None;
+/// for k in 1..=50 {
+///     let t_s = 0.1 * f64::from(k);
+///     let seen = (k != 20).then(|| Position::new(10.0 * t_s, 0.0));
+///     let est = ekf.step_to(t_s, seen);
+///     assert_eq!(est.t_sim_s, t_s);
+///     if k == 20 {
+///         assert!(est.status.has(EstimateStatus::COASTING));
+///     }
+///     last = Some(est);
+/// }
+/// let est = last.expect("50 steps");
+/// assert!((est.state.x_m - 50.0).abs() < 0.5, "x {}", est.state.x_m);
+/// assert!((est.state.v_mps - 10.0).abs() < 0.5, "v {}", est.state.v_mps);
+/// assert!(est.state.psi_rad.abs() < 0.05, "psi {}", est.state.psi_rad);
+/// ```
 pub trait Estimator: Send {
+    /// Sets the state to `init` at time `t_s` (s), forgetting everything before.
     fn reset(&mut self, init: &State, t_s: f64);
+    /// Advances to `t_sim_s` (s) with the measurement taken then, if any, and returns the
+    /// estimate at `t_sim_s` (the trait's contract).
     fn step_to(&mut self, t_sim_s: f64, measurement: Option<Position>) -> StateEstimate;
 
     /// Where the estimator expects the target at `t_sim_s`, with the covariance of that position,
@@ -108,7 +153,9 @@ pub trait Estimator: Send {
 /// A pure prediction ([`Estimator::predict`]): position and its covariance at `t_sim_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PositionPrediction {
+    /// The instant predicted, s.
     pub t_sim_s: f64,
+    /// The predicted position.
     pub position: Position,
     /// Covariance of the predicted position, `[[var_x, cov_xy], [cov_xy, var_y]]` (m^2),
     /// symmetric positive definite. It does not include the measurement noise: a detection's
@@ -127,7 +174,14 @@ impl PositionPrediction {
     }
 }
 
-/// Every algorithm the project knows, by the name users type.
+/// Every algorithm the project knows, by the name users type: `ycoo`, the paper's Youla
+/// controller output observer; `ycoo-robust`, the YCOO made to survive a real radar;
+/// `luenberger`, the paper's switched nonlinear Luenberger observer; `ekf`, the extended Kalman
+/// filter on the kinematic bicycle; `imm`, the interacting multiple model filter (constant
+/// velocity + coordinated turn).
+// The variants carry no doc comments: with the `clap` feature a variant's doc comment becomes
+// the help text of its value in every binary's `--help` and man page.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Algo {
@@ -139,6 +193,7 @@ pub enum Algo {
 }
 
 impl Algo {
+    /// Every algorithm, in the order of their wire codes.
     pub const ALL: [Algo; 5] = [
         Algo::Ycoo,
         Algo::YcooRobust,
@@ -153,6 +208,7 @@ impl Algo {
         !matches!(self, Algo::Ycoo | Algo::Luenberger)
     }
 
+    /// The name users type (`ycoo`, `ycoo-robust`, `luenberger`, `ekf`, `imm`).
     pub fn name(self) -> &'static str {
         match self {
             Algo::Ycoo => "ycoo",
@@ -174,6 +230,7 @@ impl fmt::Display for Algo {
 #[derive(Debug, Clone, thiserror::Error)]
 #[error("unknown algorithm '{given}' (known: {})", Algo::ALL.map(Algo::name).join(", "))]
 pub struct UnknownAlgo {
+    /// The name given.
     pub given: String,
 }
 
@@ -201,6 +258,7 @@ pub struct RadarHints {
 }
 
 impl RadarHints {
+    /// Hints of a radar with period `period_s` (s) and per-axis noise `meas_sigma_m` (m).
     pub const fn new(period_s: f64, meas_sigma_m: f64) -> Self {
         Self {
             period_s,

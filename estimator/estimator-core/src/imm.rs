@@ -64,6 +64,7 @@ pub struct ImmTuning {
     pub q_turn: f64,
     /// Mean sojourn times of the modes (Markov chain).
     pub tau_cv_s: f64,
+    /// Mean sojourn time of the CT mode, s (the CV mode's is `tau_cv_s`).
     pub tau_ct_s: f64,
     /// Initial mode probabilities `[CV, CT]`.
     pub initial_mode_probabilities: [f64; 2],
@@ -131,6 +132,7 @@ fn position_block(p: &Mat5) -> Matrix2<f64> {
 }
 
 impl Imm {
+    /// An IMM with `tuning`, at rest at the origin until [`Estimator::reset`](crate::Estimator::reset).
     pub fn new(tuning: ImmTuning) -> Self {
         let mut imm = Self {
             tuning,
@@ -146,6 +148,7 @@ impl Imm {
         imm
     }
 
+    /// Its tuning.
     pub fn tuning(&self) -> &ImmTuning {
         &self.tuning
     }

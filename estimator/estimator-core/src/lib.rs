@@ -8,8 +8,8 @@
 //! |---|---|
 //! | [`estimate`] | the [`Estimator`] trait, its input/output types, [`Algo`], [`RadarHints`] |
 //! | [`substep`] | splitting the interval between radar samples into internal observer steps |
-//! | [`supervision`] | what the Kalman-type filters share around predict and update: gate threshold, re-acquisition, step status |
-//! | [`line_fit`] | the least-squares line through the first samples (heading and speed acquisition) |
+//! | `supervision` (private) | what the Kalman-type filters share around predict and update: gate threshold, re-acquisition, step status |
+//! | `line_fit` (private) | the least-squares line through the first samples (heading and speed acquisition) |
 //! | [`poly`] | real polynomials: arithmetic, roots, gcd-by-root-cancellation |
 //! | [`rational`] | rational functions and 2x2 rational matrices |
 //! | [`lti`] | state-space systems, realisation of SISO transfer functions, exact ZOH discretisation |
@@ -22,23 +22,33 @@
 //! | [`imm`] | interacting multiple model filter (constant velocity + coordinated turn) |
 //! | [`registry`] | building any estimator by name: the only module that knows every algorithm |
 //! | [`tracker`] | one estimator fed by a measurement stream: start-up, the input gate, counters |
+//!
+//! Where to start: the [`Estimator`] trait (its example builds an EKF and steps it) and
+//! [`registry::build`] (every algorithm by name). `examples/compare.rs` runs every algorithm on
+//! one scenario with a noisy radar and prints their RMS errors: `cargo run --release -p
+//! estimator-core --example compare -- lane_change 100 0.05`.
+
+#![warn(missing_docs)]
 
 pub mod blend;
 pub mod ekf;
 pub mod estimate;
 pub mod imm;
-pub mod line_fit;
+mod line_fit;
 pub mod lti;
 pub mod luenberger;
 pub mod poly;
 pub mod rational;
 pub mod registry;
 pub mod substep;
-pub mod supervision;
+mod supervision;
 pub mod tracker;
 pub mod ycoo;
 pub mod ycoo_discrete;
 pub mod ycoo_robust;
 pub mod youla;
 
-pub use estimate::{Algo, EstimateStatus, Estimator, Position, RadarHints, StateEstimate};
+pub use estimate::{
+    Algo, EstimateStatus, Estimator, Inputs, Position, RadarHints, State, StateEstimate,
+};
+pub use supervision::AcquisitionTuning;

@@ -39,38 +39,80 @@ const MAX_AD: usize = MAX_BLOCKS * MAX_BLOCK_STATES * MAX_BLOCK_STATES;
 /// Errors of realisation and discretisation.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LtiError {
+    /// A step that is not positive and finite.
     #[error("time step must be positive and finite, got {dt_s} s")]
-    InvalidStep { dt_s: f64 },
+    InvalidStep {
+        /// The step, s.
+        dt_s: f64,
+    },
+    /// A transfer function with more zeros than poles.
     #[error("transfer function is improper ({zeros} zeros, {poles} poles): it has no state-space realisation")]
-    Improper { zeros: usize, poles: usize },
+    Improper {
+        /// Its zeros.
+        zeros: usize,
+        /// Its poles.
+        poles: usize,
+    },
+    /// A block too large for the observer's fixed storage.
     #[error("a block with {states} states exceeds the observer's fixed capacity of {max}")]
-    TooManyStates { states: usize, max: usize },
+    TooManyStates {
+        /// The block's states.
+        states: usize,
+        /// The capacity.
+        max: usize,
+    },
+    /// More nonzero entries than the observer has blocks.
     #[error("{blocks} nonzero entries exceed the observer's capacity of {max} blocks")]
-    TooManyBlocks { blocks: usize, max: usize },
+    TooManyBlocks {
+        /// The entries.
+        blocks: usize,
+        /// The capacity.
+        max: usize,
+    },
+    /// Every entry of `G_c` is zero.
     #[error("the observer G_c is identically zero")]
     ZeroObserver,
+    /// A frequency response asked at a pole.
     #[error("frequency response evaluated at a pole (s = {re} {im:+}i)")]
-    AtPole { re: f64, im: f64 },
+    AtPole {
+        /// Real part of the pole, rad/s.
+        re: f64,
+        /// Imaginary part of the pole, rad/s.
+        im: f64,
+    },
+    /// Discretisation gave coefficients that are not finite.
     #[error("the discretised system has non-finite coefficients (dt = {dt_s} s)")]
-    NonFinite { dt_s: f64 },
+    NonFinite {
+        /// The step, s.
+        dt_s: f64,
+    },
 }
 
 /// A continuous system `x' = A x + B u`, `y = C x + D u`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StateSpace {
+    /// State matrix `A`.
     pub a: DMatrix<f64>,
+    /// Input matrix `B`.
     pub b: DMatrix<f64>,
+    /// Output matrix `C`.
     pub c: DMatrix<f64>,
+    /// Feedthrough `D`.
     pub d: DMatrix<f64>,
 }
 
 /// A discrete system `x[k+1] = Ad x[k] + Bd u[k]`, `y[k] = C x[k] + D u[k]`, step `dt_s`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DiscreteStateSpace {
+    /// State matrix `Ad`.
     pub ad: DMatrix<f64>,
+    /// Input matrix `Bd`.
     pub bd: DMatrix<f64>,
+    /// Output matrix `C`.
     pub c: DMatrix<f64>,
+    /// Feedthrough `D`.
     pub d: DMatrix<f64>,
+    /// The step, s.
     pub dt_s: f64,
 }
 
@@ -164,6 +206,7 @@ fn series(first: &StateSpace, second: &StateSpace) -> StateSpace {
 }
 
 impl StateSpace {
+    /// Number of states.
     pub fn n_states(&self) -> usize {
         self.a.nrows()
     }
@@ -551,22 +594,27 @@ impl DiscreteObserver {
         u
     }
 
+    /// Sets every state to zero.
     pub fn reset(&mut self) {
         self.x = [0.0; MAX_STATES];
     }
 
+    /// The states.
     pub fn state(&self) -> &[f64] {
         &self.x[..self.n_states]
     }
 
+    /// The states, to change.
     pub fn state_mut(&mut self) -> &mut [f64] {
         &mut self.x[..self.n_states]
     }
 
+    /// The step, s.
     pub fn dt_s(&self) -> f64 {
         self.dt_s
     }
 
+    /// Number of states.
     pub fn n_states(&self) -> usize {
         self.n_states
     }

@@ -30,14 +30,25 @@ pub const CANCEL_REL_TOL: f64 = 1e-12;
 /// Errors of polynomial operations.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PolyError {
+    /// Roots of the zero polynomial were asked for.
     #[error("the zero polynomial has no roots")]
     ZeroPolynomial,
+    /// A coefficient that is not finite.
     #[error("polynomial coefficient {index} is not finite ({value})")]
-    NonFinite { index: usize, value: f64 },
+    NonFinite {
+        /// Its index (ascending powers).
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
     #[error(
         "the eigenvalue iteration for the roots of a degree-{degree} polynomial did not converge"
     )]
-    RootsDidNotConverge { degree: usize },
+    /// The root finder did not converge.
+    RootsDidNotConverge {
+        /// The polynomial's degree.
+        degree: usize,
+    },
 }
 
 /// A real polynomial, coefficients ascending.
@@ -88,14 +99,17 @@ impl Poly {
         }
     }
 
+    /// The zero polynomial.
     pub fn zero() -> Poly {
         Poly { c: Vec::new() }
     }
 
+    /// The constant `k`.
     pub fn constant(k: f64) -> Poly {
         Poly::new(vec![k])
     }
 
+    /// The constant 1.
     pub fn one() -> Poly {
         Poly::constant(1.0)
     }
@@ -122,6 +136,7 @@ impl Poly {
         &self.c
     }
 
+    /// Whether it is the zero polynomial.
     pub fn is_zero(&self) -> bool {
         self.c.is_empty()
     }
@@ -141,6 +156,7 @@ impl Poly {
         self.c.iter().take_while(|&&x| x == 0.0).count()
     }
 
+    /// An error naming the first coefficient that is not finite.
     pub fn check_finite(&self) -> Result<(), PolyError> {
         match self.c.iter().position(|x| !x.is_finite()) {
             Some(index) => Err(PolyError::NonFinite {
@@ -162,14 +178,17 @@ impl Poly {
         )
     }
 
+    /// Difference.
     pub fn sub(&self, o: &Poly) -> Poly {
         self.add(&o.scale(-1.0))
     }
 
+    /// Every coefficient times `k`.
     pub fn scale(&self, k: f64) -> Poly {
         Poly::new(self.c.iter().map(|x| x * k).collect())
     }
 
+    /// Product.
     pub fn mul(&self, o: &Poly) -> Poly {
         if self.is_zero() || o.is_zero() {
             return Poly::zero();
@@ -191,6 +210,7 @@ impl Poly {
         }
     }
 
+    /// Derivative.
     pub fn derivative(&self) -> Poly {
         Poly::new(
             self.c
@@ -202,6 +222,7 @@ impl Poly {
         )
     }
 
+    /// Value at complex `s` (Horner).
     pub fn eval(&self, s: C64) -> C64 {
         self.c
             .iter()
@@ -209,6 +230,7 @@ impl Poly {
             .fold(C64::new(0.0, 0.0), |acc, &x| acc * s + x)
     }
 
+    /// Value at real `s` (Horner).
     pub fn eval_real(&self, s: f64) -> f64 {
         self.c.iter().rev().fold(0.0, |acc, &x| acc * s + x)
     }

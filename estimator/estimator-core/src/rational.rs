@@ -29,10 +29,13 @@ pub const ROOT_MATCH_REL_TOL: f64 = 1e-7;
 /// Errors of rational-function arithmetic.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RationalError {
+    /// Division by the zero function.
     #[error("division by the zero rational function")]
     DivisionByZero,
+    /// Inverse of a matrix whose determinant is zero.
     #[error("the 2x2 rational matrix is singular (its determinant is identically zero)")]
     SingularMatrix,
+    /// A polynomial operation failed.
     #[error(transparent)]
     Poly(#[from] PolyError),
 }
@@ -128,6 +131,7 @@ fn sort_roots(v: &mut [C64]) {
 }
 
 impl Rational {
+    /// The zero function.
     pub fn zero() -> Rational {
         Rational {
             gain: 0.0,
@@ -136,10 +140,12 @@ impl Rational {
         }
     }
 
+    /// The constant `k`.
     pub fn constant(k: f64) -> Rational {
         Rational::from_zpk(k, Vec::new(), Vec::new())
     }
 
+    /// The constant 1.
     pub fn one() -> Rational {
         Rational::constant(1.0)
     }
@@ -168,18 +174,22 @@ impl Rational {
         Ok(Rational::from_zpk(gain, num.roots()?, den.roots()?))
     }
 
+    /// The gain `k` of `k prod(s - z) / prod(s - p)`.
     pub fn gain(&self) -> f64 {
         self.gain
     }
 
+    /// The zeros.
     pub fn zeros(&self) -> &[C64] {
         &self.zeros
     }
 
+    /// The poles.
     pub fn poles(&self) -> &[C64] {
         &self.poles
     }
 
+    /// Whether it is the zero function.
     pub fn is_zero(&self) -> bool {
         self.gain == 0.0
     }
@@ -199,6 +209,7 @@ impl Rational {
         self.poles.len() as isize - self.zeros.len() as isize
     }
 
+    /// Value at complex `s`.
     pub fn eval(&self, s: C64) -> C64 {
         if self.is_zero() {
             return C64::new(0.0, 0.0);
@@ -213,6 +224,7 @@ impl Rational {
         v
     }
 
+    /// The function times `k`.
     pub fn scale(&self, k: f64) -> Rational {
         if k == 0.0 || self.is_zero() {
             return Rational::zero();
@@ -223,10 +235,12 @@ impl Rational {
         }
     }
 
+    /// The function times -1.
     pub fn neg(&self) -> Rational {
         self.scale(-1.0)
     }
 
+    /// Product.
     pub fn mul(&self, o: &Rational) -> Rational {
         if self.is_zero() || o.is_zero() {
             return Rational::zero();
@@ -238,6 +252,7 @@ impl Rational {
         Rational::from_zpk(self.gain * o.gain, zeros, poles)
     }
 
+    /// `1 / self`; an error for the zero function.
     pub fn inv(&self) -> Result<Rational, RationalError> {
         if self.is_zero() {
             return Err(RationalError::DivisionByZero);
@@ -249,6 +264,7 @@ impl Rational {
         ))
     }
 
+    /// `self / o`; an error when `o` is zero.
     pub fn div(&self, o: &Rational) -> Result<Rational, RationalError> {
         Ok(self.mul(&o.inv()?))
     }
@@ -295,6 +311,7 @@ impl Rational {
         Ok(Rational::from_zpk(gain, num.roots()?, poles))
     }
 
+    /// Difference.
     pub fn sub(&self, o: &Rational) -> Result<Rational, RationalError> {
         self.add(&o.neg())
     }
@@ -324,28 +341,34 @@ pub const ENTRY_ZERO_REL_TOL: f64 = 1e-12;
 /// A 2x2 matrix of rational functions, `e[row][col]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RMat2 {
+    /// The entries, `e[row][col]`.
     pub e: [[Rational; 2]; 2],
 }
 
 impl RMat2 {
+    /// The matrix of entries `e[row][col]`.
     pub fn new(e: [[Rational; 2]; 2]) -> RMat2 {
         RMat2 { e }
     }
 
+    /// The identity.
     pub fn identity() -> RMat2 {
         RMat2::diag(Rational::one(), Rational::one())
     }
 
+    /// `diag(a, b)`.
     pub fn diag(a: Rational, b: Rational) -> RMat2 {
         RMat2 {
             e: [[a, Rational::zero()], [Rational::zero(), b]],
         }
     }
 
+    /// The entry at `row`, `col`.
     pub fn get(&self, row: usize, col: usize) -> &Rational {
         &self.e[row][col]
     }
 
+    /// Matrix product.
     pub fn mul(&self, o: &RMat2) -> Result<RMat2, RationalError> {
         let mut e: [[Rational; 2]; 2] = Default::default();
         for (i, row) in e.iter_mut().enumerate() {
@@ -358,6 +381,7 @@ impl RMat2 {
         Ok(RMat2 { e }.pruned())
     }
 
+    /// Sum.
     pub fn add(&self, o: &RMat2) -> Result<RMat2, RationalError> {
         let mut e: [[Rational; 2]; 2] = Default::default();
         for (i, row) in e.iter_mut().enumerate() {
@@ -368,10 +392,12 @@ impl RMat2 {
         Ok(RMat2 { e }.pruned())
     }
 
+    /// Difference.
     pub fn sub(&self, o: &RMat2) -> Result<RMat2, RationalError> {
         self.add(&o.scale(-1.0))
     }
 
+    /// Every entry times `k`.
     pub fn scale(&self, k: f64) -> RMat2 {
         let mut out = self.clone();
         for row in out.e.iter_mut() {
@@ -382,6 +408,7 @@ impl RMat2 {
         out
     }
 
+    /// Determinant.
     pub fn det(&self) -> Result<Rational, RationalError> {
         self.e[0][0]
             .mul(&self.e[1][1])
@@ -402,6 +429,7 @@ impl RMat2 {
         Ok(RMat2 { e }.pruned())
     }
 
+    /// Every entry's value at complex `s`.
     pub fn eval(&self, s: C64) -> [[C64; 2]; 2] {
         let f = |i: usize, j: usize| self.e[i][j].eval(s);
         [[f(0, 0), f(0, 1)], [f(1, 0), f(1, 1)]]

@@ -22,7 +22,9 @@ pub struct EstimatorConfig {
     pub dt_s: f64,
     /// The model the estimator believes in (nominal geometry).
     pub model: KinematicBicycle,
+    /// Paper weights or the smooth variant (YCOO only).
     pub blend: BlendKind,
+    /// Zero or the true inputs (Luenberger only).
     pub luenberger_inputs: LuenbergerInputs,
     /// Required when `luenberger_inputs` is `Known`.
     pub known_inputs: Option<InputOracle>,
@@ -62,15 +64,50 @@ pub const MAX_DT_S: f64 = 1e-2;
 /// Why an estimator could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
+    /// An internal step out of [`MIN_DT_S`]..=[`MAX_DT_S`] (s).
     #[error("internal step dt_s = {0} must be in [{MIN_DT_S}, {MAX_DT_S}] s")]
     BadStep(f64),
+    /// Luenberger with known inputs was asked for without them.
     #[error("luenberger with known inputs needs the true inputs (offline experiments only)")]
     MissingKnownInputs,
+    /// The algorithm's design failed.
     #[error("design of '{algo}' failed: {reason}")]
-    Design { algo: Algo, reason: String },
+    Design {
+        /// The algorithm.
+        algo: Algo,
+        /// The design's error.
+        reason: String,
+    },
 }
 
 /// Builds the estimator `algo` with `cfg`.
+///
+/// # Example
+///
+/// Every algorithm by the name a user types, each started on the truth and stepped over one
+/// radar period of 1 ms (each stays within 5 mm of the measured position); a name that is not an algorithm, or an internal step out of
+/// [`MIN_DT_S`]..=[`MAX_DT_S`], is refused:
+///
+/// ```
+/// use estimator_core::registry::{build, BuildError, EstimatorConfig};
+/// use estimator_core::{Algo, Position, State};
+///
+/// let cfg = EstimatorConfig::default();
+/// for name in ["ycoo", "ycoo-robust", "luenberger", "ekf", "imm"] {
+///     let algo: Algo = name.parse().expect("a known name");
+///     let mut est = build(algo, &cfg).expect("the defaults build every algorithm");
+///     est.reset(&State::new(0.0, 0.0, 10.0, 0.0), 0.0);
+///     let out = est.step_to(1e-3, Some(Position::new(0.01, 0.0)));
+///     assert!(out.state.is_finite(), "{name}");
+///     assert!((out.state.x_m - 0.01).abs() < 5e-3, "{name}: x {}", out.state.x_m);
+/// }
+///
+/// let unknown = "kalman".parse::<Algo>().expect_err("not an algorithm");
+/// assert!(unknown.to_string().contains("known: ycoo, ycoo-robust"));
+///
+/// let coarse = EstimatorConfig { dt_s: 0.1, ..EstimatorConfig::default() };
+/// assert!(matches!(build(Algo::Ycoo, &coarse), Err(BuildError::BadStep(_))));
+/// ```
 pub fn build(algo: Algo, cfg: &EstimatorConfig) -> Result<Box<dyn Estimator>, BuildError> {
     if !(MIN_DT_S..=MAX_DT_S).contains(&cfg.dt_s) {
         return Err(BuildError::BadStep(cfg.dt_s));

@@ -6,11 +6,14 @@
 /// does not gain a sliver step).
 #[derive(Debug, Clone, Copy)]
 pub struct Substeps {
+    /// Number of steps (0 for an empty or non-finite interval).
     pub count: usize,
+    /// Length of each step, s.
     pub dt_s: f64,
 }
 
 impl Substeps {
+    /// The steps that cover `[t_from_s, t_to_s]` with steps no longer than `dt_max_s` (type docs).
     pub fn covering(t_from_s: f64, t_to_s: f64, dt_max_s: f64) -> Substeps {
         let span = t_to_s - t_from_s;
         if span <= 0.0 || !span.is_finite() {
@@ -79,12 +82,15 @@ impl std::str::FromStr for MeasurementHold {
 /// The measurement signal over one interval `[t0_s, t1_s]` that ends at a radar instant.
 #[derive(Debug, Clone, Copy)]
 pub struct MeasurementPath {
+    /// Start of the interval, s.
     pub t0_s: f64,
+    /// End of the interval (the radar instant), s.
     pub t1_s: f64,
     /// The measurement at `t0_s`, if there was a valid one.
     pub start: Option<Position>,
     /// The measurement at `t1_s`; `None` means a dropout: the observer coasts.
     pub end: Option<Position>,
+    /// How the measurement is held between `t0_s` and `t1_s`.
     pub hold: MeasurementHold,
 }
 
@@ -137,7 +143,9 @@ mod path_tests {
 /// measurement, and how one call of `step_to` is cut into internal steps.
 #[derive(Debug, Clone, Copy)]
 pub struct ObserverClock {
+    /// Longest internal step, s.
     pub dt_s: f64,
+    /// How the measurement is held between radar instants.
     pub hold: MeasurementHold,
     t_s: f64,
     last_measurement: Option<Position>,
@@ -146,8 +154,11 @@ pub struct ObserverClock {
 /// One interval between radar instants, ready to be integrated.
 #[derive(Debug, Clone, Copy)]
 pub struct Interval {
+    /// Start of the interval, s.
     pub t0_s: f64,
+    /// The internal steps.
     pub steps: Substeps,
+    /// The measurement over the interval.
     pub path: MeasurementPath,
 }
 
@@ -194,6 +205,7 @@ impl Interval {
 }
 
 impl ObserverClock {
+    /// A clock at time 0 with internal steps of at most `dt_s` (s).
     pub fn new(dt_s: f64, hold: MeasurementHold) -> Self {
         Self {
             dt_s,
@@ -203,10 +215,12 @@ impl ObserverClock {
         }
     }
 
+    /// The observer's current time, s.
     pub fn t_s(&self) -> f64 {
         self.t_s
     }
 
+    /// Sets the time to `t_s` (s) and forgets the last measurement.
     pub fn reset(&mut self, t_s: f64) {
         self.t_s = t_s;
         self.last_measurement = None;

@@ -35,9 +35,11 @@ pub struct AcquisitionTuning {
     pub reacquire_after_gated: u32,
     /// Initial (and re-initialisation) standard deviations of the position and the speed.
     pub init_sigma_pos_m: f64,
+    /// Initial speed standard deviation, m/s.
     pub init_sigma_v_mps: f64,
     /// `ACQUIRING` is reported while sigma_psi or sigma_V exceed these.
     pub acquired_sigma_psi_rad: f64,
+    /// Speed standard deviation at or below which the speed counts as acquired, m/s.
     pub acquired_sigma_v_mps: f64,
 }
 

@@ -42,8 +42,13 @@ use crate::line_fit::LineFit;
 /// How the estimator gets its initial state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum InitPolicy {
+    /// Start from this state at the first sample's time.
     Given(State),
-    FromMeasurements { span_s: f64 },
+    /// Start from a line fit of the first valid samples (module docs).
+    FromMeasurements {
+        /// The least time the samples must span, s.
+        span_s: f64,
+    },
 }
 
 /// Consecutive refused samples after which the gate reopens.
@@ -69,21 +74,49 @@ pub const MAX_SEQ_JUMP: u64 = 100_000;
 /// A sample the tracker refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrackError {
+    /// A sample older than the last one.
     #[error("time went backwards: sample at t = {t_s} s after one at t = {previous_s} s")]
-    TimeWentBackwards { t_s: f64, previous_s: f64 },
+    TimeWentBackwards {
+        /// The sample's time, s.
+        t_s: f64,
+        /// The last sample's time, s.
+        previous_s: f64,
+    },
+    /// A sample time that is not finite.
     #[error("sample time {0} is not finite")]
     NonFiniteTime(f64),
+    /// The seq of the last sample again.
     #[error("seq {seq} repeats the last one")]
-    DuplicateSeq { seq: u64 },
+    DuplicateSeq {
+        /// The seq.
+        seq: u64,
+    },
+    /// A seq older than the last one.
     #[error("seq {seq} is older than the last one, {last_seq}")]
-    OutOfOrderSeq { seq: u64, last_seq: u64 },
+    OutOfOrderSeq {
+        /// The seq.
+        seq: u64,
+        /// The last seq.
+        last_seq: u64,
+    },
+    /// A position beyond any road.
     #[error("position ({x_m}, {y_m}) m is beyond any road (|x|, |y| <= 1e6 m)")]
-    ImplausiblePosition { x_m: f64, y_m: f64 },
+    ImplausiblePosition {
+        /// X, m.
+        x_m: f64,
+        /// Y, m.
+        y_m: f64,
+    },
+    /// A seq or a time that jumps too far from the last sample (module docs).
     #[error("seq {seq} at t = {t_s} s jumps too far from seq {last_seq} at t = {last_t_s} s")]
     Implausible {
+        /// The sample's seq.
         seq: u64,
+        /// The sample's time, s.
         t_s: f64,
+        /// The last accepted seq.
         last_seq: u64,
+        /// The last accepted time, s.
         last_t_s: f64,
     },
 }
@@ -91,15 +124,22 @@ pub enum TrackError {
 /// Why a sample was refused, as a counter name (for reports).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Refusal {
+    /// [`TrackError::NonFiniteTime`].
     NonFiniteTime,
+    /// [`TrackError::TimeWentBackwards`].
     TimeBackwards,
+    /// [`TrackError::DuplicateSeq`].
     DuplicateSeq,
+    /// [`TrackError::OutOfOrderSeq`].
     OutOfOrderSeq,
+    /// [`TrackError::Implausible`].
     Implausible,
+    /// [`TrackError::ImplausiblePosition`].
     ImplausiblePosition,
 }
 
 impl TrackError {
+    /// The counter this error counts under.
     pub fn refusal(&self) -> Refusal {
         match self {
             TrackError::TimeWentBackwards { .. } => Refusal::TimeBackwards,
@@ -117,7 +157,9 @@ impl TrackError {
 /// marks.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StreamMark {
+    /// The sample's seq.
     pub seq: u64,
+    /// The sample's time, s.
     pub t_s: f64,
 }
 
@@ -225,6 +267,7 @@ pub struct Tracker {
 }
 
 impl Tracker {
+    /// A tracker of `estimator`, started by `policy`, with no gate ([`Tracker::with_gate`]).
     pub fn new(estimator: Box<dyn Estimator>, policy: InitPolicy) -> Self {
         Self {
             estimator,

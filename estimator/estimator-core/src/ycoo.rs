@@ -37,15 +37,21 @@ pub fn steering_is_physical(delta_f_rad: f64) -> bool {
 /// Why a YCOO could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum YcooError {
+    /// The Youla design of one observer failed.
     #[error("Youla design of observer {observer} failed: {source}")]
     Design {
+        /// Which observer (1-3).
         observer: usize,
+        /// The design's error.
         #[source]
         source: youla::DesignError,
     },
+    /// Discretising one observer failed.
     #[error("discretising observer {observer} failed: {source}")]
     Discretise {
+        /// Which observer (1-3).
         observer: usize,
+        /// The discretisation's error.
         #[source]
         source: crate::lti::LtiError,
     },

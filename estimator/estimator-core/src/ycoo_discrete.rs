@@ -82,6 +82,7 @@ type Mat6 = SMatrix<f64, 6, 6>;
 pub const MIN_MEAS_VAR_M2: f64 = 1e-12;
 /// Speed grid of the lateral schedule (m/s): geometric from the first to the second.
 pub const V_GRID_MIN_MPS: f64 = 1.0;
+/// Largest speed of the lateral grid, m/s.
 pub const V_GRID_MAX_MPS: f64 = 60.0;
 /// Points of the lateral speed grid.
 pub const V_GRID_POINTS: usize = 48;
@@ -89,10 +90,13 @@ pub const V_GRID_POINTS: usize = 48;
 /// Why a discrete design failed.
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum DiscreteDesignError {
+    /// A design input out of range (which one).
     #[error("invalid design input: {0}")]
     Input(&'static str),
+    /// The Riccati iteration did not converge (where).
     #[error("the Riccati equation did not converge ({0})")]
     Riccati(&'static str),
+    /// The Lyapunov iteration did not converge.
     #[error("the Lyapunov equation did not converge (closed loop not stable?)")]
     Lyapunov,
 }
@@ -100,8 +104,11 @@ pub enum DiscreteDesignError {
 /// One channel of the truth: `x = [p, s, d]`, `p' = a01 s + a02 d`, `s' = a12 d`, `d' = w`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChannelModel {
+    /// `a01` of the channel model.
     pub a01: f64,
+    /// `a02` of the channel model.
     pub a02: f64,
+    /// `a12` of the channel model.
     pub a12: f64,
     /// Intensity of the white noise driving `d`.
     pub q: f64,
@@ -162,8 +169,11 @@ impl ChannelModel {
 pub struct ChannelCoeffs {
     /// `G_c = (m2 z^2 + m1 z + m0) / (b1 (z - 1)(z - c))`, stored as `beta = m / b1`.
     pub c: f64,
+    /// `beta0 = m0 / b1`.
     pub beta0: f64,
+    /// `beta1 = m1 / b1`.
     pub beta1: f64,
+    /// `beta2 = m2 / b1`.
     pub beta2: f64,
     /// A-posteriori gains on the current innovation for `[p, s]` (reported only).
     pub k_post: [f64; 2],
@@ -188,9 +198,13 @@ pub struct ChannelCoeffs {
 /// Past inputs and errors of one channel's difference equation.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ChannelState {
+    /// The input one step ago.
     pub u1: f64,
+    /// The input two steps ago.
     pub u2: f64,
+    /// The error one step ago.
     pub e1: f64,
+    /// The error two steps ago.
     pub e2: f64,
 }
 
@@ -710,6 +724,8 @@ pub struct LateralSchedule {
 }
 
 impl LateralSchedule {
+    /// The lateral design of `model` at radar period `t_s` (s), measurement variance `r_m2`
+    /// (m^2) and steering noise `q_steer`, at every speed of the grid.
     pub fn new(
         model: &KinematicBicycle,
         t_s: f64,

@@ -234,7 +234,9 @@ pub struct RobustTuning {
     pub spec: YoulaSpec,
     /// Bound on `|delta_f|` (eq 22: 20 deg).
     pub max_steer_rad: f64,
+    /// Lower bound on the acceleration estimate, m/s^2.
     pub min_accel_mps2: f64,
+    /// Upper bound on the acceleration estimate, m/s^2.
     pub max_accel_mps2: f64,
     /// Longest RK4 step of the model copy between radar instants.
     pub max_substep_s: f64,
@@ -339,12 +341,16 @@ impl RobustTuning {
 /// Why a robust YCOO could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum RobustError {
+    /// The continuous Youla design failed.
     #[error("Youla design failed: {0}")]
     Design(#[from] youla::DesignError),
+    /// Discretising `G_c` failed.
     #[error("discretising G_c at the radar period failed: {0}")]
     Discretise(#[from] LtiError),
+    /// A tuning value out of range (which one).
     #[error("invalid tuning: {0}")]
     Tuning(&'static str),
+    /// The discrete design failed.
     #[error("discrete design failed: {0}")]
     Discrete(#[from] DiscreteDesignError),
 }
@@ -550,6 +556,7 @@ pub fn lateral_prefilter(model: &KinematicBicycle, v_mps: f64, dt_s: f64) -> (f6
 }
 
 impl YcooRobust {
+    /// The robust YCOO of `model` with `tuning`; an error for a tuning out of range or a design that fails.
     pub fn new(model: KinematicBicycle, tuning: RobustTuning) -> Result<Self, RobustError> {
         if !(tuning.max_steer_rad > 0.0 && tuning.max_steer_rad < PI / 2.0) {
             return Err(RobustError::Tuning("max_steer_rad must be in (0, 90) deg"));
@@ -614,6 +621,7 @@ impl YcooRobust {
         Self::new(model, RobustTuning::for_radar(model, radar))
     }
 
+    /// Its tuning.
     pub fn tuning(&self) -> &RobustTuning {
         &self.tuning
     }
@@ -1115,6 +1123,7 @@ impl Estimator for YcooRobust {
 
 /// Speed range of the lateral schedule ([`lateral_prefilter`]).
 pub const V_SCHED_MIN_MPS: f64 = 2.0;
+/// Largest speed of the lateral schedule, m/s (the smallest is [`V_SCHED_MIN_MPS`]).
 pub const V_SCHED_MAX_MPS: f64 = 60.0;
 
 /// Closed-loop eigenvalues of the linear sampled-data loop: the plant linearised at

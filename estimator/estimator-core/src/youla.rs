@@ -37,6 +37,7 @@ pub struct YoulaSpec {
     pub v0_mps: f64,
     /// Steering angle of the linearisation point (eq 49: 0).
     pub delta0_rad: f64,
+    /// The kinematic bicycle the design linearises.
     pub model: KinematicBicycle,
     /// `w_1` of eq 62: closed-loop bandwidth of the lateral (steering) channel.
     pub w_lat_rad_s: f64,
@@ -150,23 +151,47 @@ impl YoulaSpec {
 /// Why a design could not be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DesignError {
+    /// A design parameter out of range.
     #[error("invalid design parameter {field} = {value}: {reason}")]
     InvalidSpec {
+        /// The parameter.
         field: &'static str,
+        /// Its value.
         value: f64,
+        /// Why it is refused.
         reason: &'static str,
     },
+    /// The plant's determinant is zero.
     #[error("the linearised plant is singular at this operating point (det G_p = 0; is V0 = 0?)")]
     SingularPlant,
+    /// The plant has a zero in the closed right half plane.
     #[error("the plant has a zero at s = {re} {im:+}i with Re >= 0 (non-minimum phase, e.g. V0 < 0); this Youla recipe needs M_p minimum phase")]
-    NonMinimumPhase { re: f64, im: f64 },
+    NonMinimumPhase {
+        /// Real part of the zero, rad/s.
+        re: f64,
+        /// Imaginary part of the zero, rad/s.
+        im: f64,
+    },
+    /// The plant has a pole in the open right half plane.
     #[error("the plant has a pole at s = {re} {im:+}i with Re > 0; M_T here only interpolates poles at s = 0")]
-    UnstablePlantPole { re: f64, im: f64 },
+    UnstablePlantPole {
+        /// Real part of the pole, rad/s.
+        re: f64,
+        /// Imaginary part of the pole, rad/s.
+        im: f64,
+    },
+    /// An internal step expected a polynomial matrix.
     #[error("{what} is not a polynomial matrix (internal error of the Smith-McMillan step)")]
-    NotPolynomial { what: &'static str },
+    NotPolynomial {
+        /// What was not one.
+        what: &'static str,
+    },
+    /// Rational arithmetic failed.
     #[error("rational arithmetic failed at {step}: {source}")]
     Arithmetic {
+        /// At which step of the design.
         step: &'static str,
+        /// The arithmetic's error.
         #[source]
         source: RationalError,
     },
@@ -175,6 +200,7 @@ pub enum DesignError {
 /// Every intermediate of the design (2x2 rational matrices; rows are outputs, columns inputs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct YoulaDesign {
+    /// What the design was made from.
     pub spec: YoulaSpec,
     /// Plant, inputs `[delta_f, a]` to outputs `[Y, X]`.
     pub g_p: RMat2,
@@ -205,8 +231,11 @@ fn arith<T>(step: &'static str, r: Result<T, RationalError>) -> Result<T, Design
 /// The linearised plant `(A, B, C)`: states `[X, Y, V, psi]`, inputs `[delta_f, a]`, outputs `[Y, X]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantStateSpace {
+    /// State matrix `A` (4 x 4).
     pub a: [[f64; 4]; 4],
+    /// Input matrix `B` (4 x 2).
     pub b: [[f64; 2]; 4],
+    /// Output matrix `C` (2 x 4).
     pub c: [[f64; 4]; 2],
 }
 
