@@ -51,9 +51,17 @@ pub enum AdapterError {
         "algorithm '{0}' cannot start tracks: it assumes the true initial state and has no \
          acquisition (use ekf, imm or ycoo-robust)"
     )]
+    /// The algorithm cannot start from measurements alone (ycoo, luenberger).
     CannotAcquire(Algo),
+    /// The estimator could not be built.
     #[error("cannot build '{algo}': {reason}")]
-    Build { algo: Algo, reason: String },
+    Build {
+        /// The algorithm.
+        algo: Algo,
+        /// The registry's error.
+        reason: String,
+    },
+    /// An acceleration density that is negative or not finite, (m/s^2)^2/Hz.
     #[error("accel_psd_m2ps3 must be finite and >= 0, got {0}")]
     BadPsd(f64),
 }
@@ -180,6 +188,7 @@ impl EstimatorFactory {
         })
     }
 
+    /// The algorithm every filter runs.
     pub fn algo(&self) -> Algo {
         self.algo
     }
@@ -231,6 +240,7 @@ impl TrackAlgo {
         TrackAlgo::Estimator(Algo::YcooRobust),
     ];
 
+    /// The name users type (`traffic-imm`, or the estimator's).
     pub fn name(self) -> &'static str {
         match self {
             TrackAlgo::TrafficImm => "traffic-imm",
@@ -278,7 +288,9 @@ impl std::str::FromStr for TrackAlgo {
 /// Makes the filter of a [`TrackAlgo`].
 #[derive(Clone)]
 pub enum AlgoFactory {
+    /// Makes traffic IMMs.
     TrafficImm(TrafficImmFactory),
+    /// Makes one of the project's estimators.
     Estimator(EstimatorFactory),
 }
 
@@ -286,7 +298,9 @@ pub enum AlgoFactory {
 /// 1.2 kB, the other about 150 B; not boxed, as before).
 #[allow(clippy::large_enum_variant)]
 pub enum AlgoFilter {
+    /// The traffic IMM.
     TrafficImm(TrafficImm),
+    /// One of the project's estimators.
     Estimator(EstimatorFilter),
 }
 
@@ -353,8 +367,11 @@ impl FilterFactory for AlgoFactory {
 /// association and, if known, the field of view.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerChoice {
+    /// The filter each confirmed track runs.
     pub algo: TrackAlgo,
+    /// How confirmed tracks are associated with detections.
     pub association: Association,
+    /// The field of view, if known (the clutter density is then over its area).
     pub fov: Option<Fov>,
 }
 
@@ -374,10 +391,13 @@ impl Default for TrackerChoice {
 /// Why [`build_tracker`] could not build a tracker (the cause is the source).
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
+    /// The per-track estimators could not be made.
     #[error("building the {0} track filters")]
     Adapter(Algo, #[source] AdapterError),
+    /// The traffic IMM's factory could not be made.
     #[error("building the traffic IMM track filters")]
     TrafficImm(#[source] FilterError),
+    /// The tracker refused its configuration.
     #[error("building the multi-target tracker")]
     Tracker(#[source] TrackerError),
 }

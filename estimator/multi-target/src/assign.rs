@@ -33,14 +33,18 @@ use pathfinding::matrix::Matrix;
 /// An allowed pair and its cost.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Edge {
+    /// Row (track) index.
     pub row: u32,
+    /// Column (detection) index.
     pub col: u32,
+    /// Cost of assigning the column to the row.
     pub cost: f64,
 }
 
 /// The optimal assignment: `row_to_col[r]` is the column of row `r`, if any.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Assignment {
+    /// The column of each row, `None` for a row left unassigned.
     pub row_to_col: Vec<Option<u32>>,
     /// The minimised objective (module docs).
     pub total_cost: f64,

@@ -1,7 +1,7 @@
 //! A minimal constant-velocity Kalman filter implementing [`TrackFilter`]: state
 //! `[x, y, vx, vy]`, white-noise acceleration of spectral density `q` per axis, position
 //! measurements with per-axis variance `r`, started from a two-point start with the exact
-//! covariance of the two-point velocity ([`crate::linear`] holds the algebra).
+//! covariance of the two-point velocity (`linear` holds the algebra).
 //!
 //! The [`crate::Tracker`] runs it for its **tentative** tracks (whatever the factory's filter):
 //! a new track's velocity is known only from two detections, and a filter started from that

@@ -16,6 +16,7 @@ pub struct Detection {
     /// The position (for a polar detection, its range and azimuth converted to the world
     /// frame: what the spatial grid and filters without a polar update use).
     pub x_m: f64,
+    /// Y of the position, m (as `x_m`).
     pub y_m: f64,
     /// Range, azimuth and range rate from a polar radar, `None` for a position detection.
     pub polar: Option<PolarObs>,
@@ -26,17 +27,26 @@ pub struct Detection {
 /// change of the range.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PolarObs {
+    /// X of the radar, m.
     pub sensor_x_m: f64,
+    /// Y of the radar, m.
     pub sensor_y_m: f64,
+    /// Measured range, m.
     pub range_m: f64,
+    /// Measured azimuth in the world frame, counter-clockwise from +x, rad.
     pub azimuth_rad: f64,
+    /// Measured range rate, m/s.
     pub range_rate_mps: f64,
+    /// Range noise sigma, m.
     pub sigma_range_m: f64,
+    /// Azimuth noise sigma, rad.
     pub sigma_azimuth_rad: f64,
+    /// Range-rate noise sigma, m/s.
     pub sigma_range_rate_mps: f64,
 }
 
 impl Detection {
+    /// A position detection at `(x_m, y_m)`.
     pub const fn new(x_m: f64, y_m: f64) -> Self {
         Self {
             x_m,
@@ -54,6 +64,7 @@ impl Detection {
         }
     }
 
+    /// Every measured value is finite.
     pub fn is_finite(&self) -> bool {
         self.x_m.is_finite()
             && self.y_m.is_finite()
@@ -80,13 +91,18 @@ impl Detection {
 /// A track's state estimate: position, speed and heading (psi in radians).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TrackState {
+    /// X, m.
     pub x_m: f64,
+    /// Y, m.
     pub y_m: f64,
+    /// Speed, m/s.
     pub v_mps: f64,
+    /// Heading, counter-clockwise from +x, rad.
     pub psi_rad: f64,
 }
 
 impl TrackState {
+    /// Every field is finite.
     pub fn is_finite(&self) -> bool {
         self.x_m.is_finite()
             && self.y_m.is_finite()
@@ -99,7 +115,9 @@ impl TrackState {
 /// for [`TrackFilter::update_weighted`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WeightedDetection {
+    /// The detection.
     pub detection: Detection,
+    /// Its weight, in `[0, 1]`.
     pub weight: f64,
 }
 
@@ -107,31 +125,40 @@ pub struct WeightedDetection {
 /// sigmas ([`TrackFilter::spread`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StateSpread {
+    /// Variance of X, m^2.
     pub var_x_m2: f64,
+    /// Variance of Y, m^2.
     pub var_y_m2: f64,
+    /// Covariance of X and Y, m^2.
     pub cov_xy_m2: f64,
+    /// Speed sigma, m/s.
     pub v_sigma_mps: f64,
+    /// Heading sigma, rad.
     pub psi_sigma_rad: f64,
 }
 
 /// Where a filter expects its target's detection at a time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Prediction {
+    /// Predicted X of the detection, m.
     pub x_m: f64,
+    /// Predicted Y of the detection, m.
     pub y_m: f64,
     /// The innovation covariance `S` (m^2) of a position detection at that time, symmetric
     /// positive definite, or `None` for a filter without one (gated by distance).
     pub innovation_cov_m2: Option<[[f64; 2]; 2]>,
     /// The predicted state `[x, y, vx, vy]` and its covariance, for filters with a
     /// linear-Gaussian state: polar detections are gated and weighed in their own measurement
-    /// space with it ([`crate::linear::polar_innovation`]); `None`: by their converted position.
+    /// space with it (`linear::polar_innovation`); `None`: by their converted position.
     pub state: Option<PredictedState>,
 }
 
 /// A predicted state `[x, y, vx, vy]` (m, m/s) and its covariance.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PredictedState {
+    /// The state `[x, y, vx, vy]` (m, m/s).
     pub x: [f64; 4],
+    /// Its covariance.
     pub p: [[f64; 4]; 4],
 }
 
@@ -146,7 +173,7 @@ pub trait TrackFilter: Send {
     fn state(&self) -> TrackState;
     /// Advances to `t_s` with a probabilistic association: each of `hyps` is the target's with
     /// its weight, none of them with `weight_none` (the weights sum to 1). A filter with a
-    /// probabilistic update (the PDA of [`crate::linear`]) overrides it; the default takes the
+    /// probabilistic update (the PDA of `linear`) overrides it; the default takes the
     /// likeliest choice: the heaviest detection if it outweighs `weight_none`, else a coast.
     fn update_weighted(
         &mut self,
@@ -165,7 +192,7 @@ pub trait TrackFilter: Send {
         None
     }
     /// Takes a new per-axis detection noise sigma for the scans to come (the tracker's learnt
-    /// one, [`crate::meas_noise`]); filters that cannot change it ignore it.
+    /// one, `meas_noise`); filters that cannot change it ignore it.
     fn set_meas_sigma(&mut self, _sigma_m: f64) {}
     /// A copy to follow an alternative association hypothesis (the MHT's,
     /// [`crate::tracker::Association::Mht`]); `None` (the default) for a filter that cannot be
@@ -182,10 +209,15 @@ pub trait TrackFilter: Send {
 /// they imply (position of the second, speed and heading of the displacement).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackInit {
+    /// Time of the second detection (the track's birth), s.
     pub t_s: f64,
+    /// The first detection.
     pub first: Detection,
+    /// Time of the first detection, s.
     pub first_t_s: f64,
+    /// The second detection.
     pub second: Detection,
+    /// The state they imply.
     pub state: TrackState,
 }
 
@@ -216,7 +248,9 @@ pub struct FilterError(pub String);
 
 /// Makes the filter of a new track.
 pub trait FilterFactory: Sync {
+    /// The filter it makes.
     type Filter: TrackFilter;
+    /// The filter of a track started by `init`.
     fn create(&self, init: &TrackInit) -> Result<Self::Filter, FilterError>;
 }
 

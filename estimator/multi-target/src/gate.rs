@@ -15,15 +15,16 @@
 //!
 //! A **polar** detection ([`Detection::polar`]) against a prediction with a Gaussian state is
 //! gated in its own measurement space (range, azimuth, range rate: the Doppler takes part):
-//! `d^2 = nu^T S^-1 nu` with [`crate::linear::polar_innovation`], against the 3-degree-of-freedom
+//! `d^2 = nu^T S^-1 nu` with `linear::polar_innovation`, against the 3-degree-of-freedom
 //! quantile of the same gate probability ([`GateConfig::chi2_for`]); against a prediction without
 //! one, by its converted position as above.
 //!
-//! Candidates come from a [`Grid`] of the detections with cells as large as the largest gate
-//! radius: the chi-square ellipse fits in a circle of radius `sqrt(chi2 * lambda_max(S))` (for polar
-//! detections `S` grows by the largest variance of their converted positions). Radii
-//! are capped at `max_radius_m` (a track whose covariance has grown past it is gated by the
-//! ellipse cut to that circle), which bounds both the cell size and the work per track.
+//! Candidates come from a spatial hash grid (`grid::Grid`) of the detections with cells as large as
+//! the largest gate radius: the chi-square ellipse fits in a circle of radius `sqrt(chi2 *
+//! lambda_max(S))` (for polar detections `S` grows by the largest variance of their converted
+//! positions). Radii are capped at `max_radius_m` (a track whose covariance has grown past it is
+//! gated by the ellipse cut to that circle), which bounds both the cell size and the work per
+//! track.
 
 use crate::assign::Edge;
 use crate::filter::{Detection, PredictedState, Prediction};
@@ -54,6 +55,7 @@ fn chi2_3dof_cdf(x: f64) -> f64 {
 /// The gate's parameters (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GateConfig {
+    /// Chi-square threshold on the squared Mahalanobis distance (2 degrees of freedom).
     pub chi2: f64,
     /// Gate radius for predictions without a covariance.
     pub distance_m: f64,

@@ -49,8 +49,11 @@ pub struct Gospa {
     pub missed: f64,
     /// `c^p / 2` per false estimate.
     pub false_: f64,
+    /// Pairs assigned (within the cut-off).
     pub n_assigned: usize,
+    /// Truths left without an estimate.
     pub n_missed: usize,
+    /// Estimates left without a truth.
     pub n_false: usize,
     /// The optimal assignment as (truth index, estimate index), sorted by truth index.
     pub pairs: Vec<(usize, usize)>,

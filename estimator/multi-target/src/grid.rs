@@ -86,10 +86,6 @@ impl Grid {
         ((x / cell_m).floor() as i64, (y / cell_m).floor() as i64)
     }
 
-    pub fn cell_m(&self) -> f64 {
-        self.cell_m
-    }
-
     /// Calls `f(index)` for every point in the cells that intersect the box `[x - r, x + r] x
     /// [y - r, y + r]` (a superset of the points within distance `r`; the caller tests).
     pub fn for_each_near(&self, x: f64, y: f64, r: f64, mut f: impl FnMut(u32)) {

@@ -34,25 +34,35 @@ struct TruthMemory {
 pub struct IdentityMetrics {
     params: GospaParams,
     memory: HashMap<u64, TruthMemory>,
+    /// Scans seen.
     pub scans: u64,
+    /// ID switches so far.
     pub id_switches: u64,
+    /// Fragmentations so far.
     pub fragmentations: u64,
     /// Sums over scans of the GOSPA distance and its parts.
     pub gospa_sum_m: f64,
+    /// Sum over scans of the localisation part.
     pub localisation_sum: f64,
+    /// Sum over scans of the missed part.
     pub missed_sum: f64,
+    /// Sum over scans of the false part.
     pub false_sum: f64,
 }
 
 /// One scan's result.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScanIdentity {
+    /// The scan's GOSPA.
     pub gospa: Gospa,
+    /// ID switches at this scan.
     pub id_switches: u64,
+    /// Fragmentations at this scan.
     pub fragmentations: u64,
 }
 
 impl IdentityMetrics {
+    /// No scan yet; GOSPA with `params`.
     pub fn new(params: GospaParams) -> Self {
         Self {
             params,

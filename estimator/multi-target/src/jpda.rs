@@ -42,8 +42,11 @@ pub const LBP_MAX_ITERATIONS: usize = 200;
 /// A gated pair and its weight `w_ij` (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WeightedEdge {
+    /// Row (track) index.
     pub row: u32,
+    /// Column (detection) index.
     pub col: u32,
+    /// The weight `w_ij`.
     pub weight: f64,
 }
 

@@ -27,7 +27,9 @@ use crate::assign::{solve_dense, Edge};
 /// (module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ranked {
+    /// The column of each row, `None` for a row left unassigned.
     pub row_to_col: Vec<Option<u32>>,
+    /// The assignment's total cost.
     pub cost: f64,
 }
 

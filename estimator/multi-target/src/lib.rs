@@ -11,17 +11,25 @@
 //! | [`filter`] | the per-track estimator seam [`TrackFilter`] (pure predict with innovation covariance, update or coast) and [`FilterFactory`] |
 //! | [`cv`] | the constant-velocity Kalman filter of tentative tracks (and of the tests) |
 //! | [`assign`] | optimal sparse assignment with per-row miss costs, split into connected components, each solved by Kuhn-Munkres (`pathfinding`) |
-//! | [`kbest`] | the `k` best assignments of a small problem (Murty's algorithm), for the multi-hypothesis association |
-//! | [`grid`] | the spatial hash grid that finds candidate pairs without comparing all of them |
+//! | `kbest` (private) | the `k` best assignments of a small problem (Murty's algorithm), for the multi-hypothesis association |
+//! | `grid` (private) | the spatial hash grid that finds candidate pairs without comparing all of them |
 //! | [`gate`] | gating: chi-square on the innovation covariance, or distance for filters without one; the gated pairs of a scan |
 //! | [`track`] | one track: id, confirmed/tentative status, M-of-N history, misses |
 //! | [`tracker`] | the multi-target [`Tracker`]: predict, associate (GNN), update, initiate, delete |
 //! | [`parallel`] | chunked `std::thread::scope` helpers |
 //! | `track_polar_csv` | (feature `csv`) several polar radars of a sensors file fused over a polar detections CSV (`estimator track --sensors`) |
-//! | [`sensor_rates`] | the detection probability and clutter rate learnt online, the stated ones as priors |
+//! | `sensor_rates` (private) | the detection probability and clutter rate learnt online, the stated ones as priors |
 //! | [`gospa`] | the GOSPA metric per scan with its localisation, missed and false parts |
 //! | [`identity`] | track-identity metrics: ID switches and fragmentations |
 //! | `adapter` | (feature `estimator`, default) the project's estimators (`estimator_core`: ekf, imm, ycoo-robust) as [`TrackFilter`]s |
+//!
+//! Where to start: [`Tracker`] (its example builds one from a [`TrackerConfig`], steps scans of
+//! two vehicles and clutter and reads the tracks) and, with the feature `estimator`,
+//! `adapter::build_tracker`, the default tracker of a radar. `examples/track_scene.rs` tracks a
+//! built-in scene of the `traffic` crate with that default and prints its GOSPA: `cargo run
+//! --release -p multi-target --example track_scene -- crossing`.
+
+#![warn(missing_docs)]
 
 #[cfg(feature = "estimator")]
 pub mod adapter;
@@ -30,14 +38,14 @@ pub mod cv;
 pub mod filter;
 pub mod gate;
 pub mod gospa;
-pub mod grid;
+mod grid;
 pub mod identity;
 pub mod jpda;
-pub mod kbest;
-pub mod linear;
-pub mod meas_noise;
+mod kbest;
+mod linear;
+mod meas_noise;
 pub mod parallel;
-pub mod sensor_rates;
+mod sensor_rates;
 pub mod track;
 #[cfg(feature = "csv")]
 pub mod track_csv;

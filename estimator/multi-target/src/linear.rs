@@ -37,7 +37,9 @@ fn h() -> Matrix2x4<f64> {
 /// A Gaussian over `[x, y, vx, vy]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gauss4 {
+    /// The mean `[x, y, vx, vy]` (m, m/s).
     pub x: Vec4,
+    /// The covariance.
     pub p: Mat4,
 }
 

@@ -50,6 +50,7 @@ impl MeasNoiseEstimator {
     }
 
     /// Samples held.
+    #[cfg(test)]
     pub fn n_samples(&self) -> usize {
         self.samples.len()
     }

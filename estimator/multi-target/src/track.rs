@@ -37,7 +37,9 @@
 /// Confirmed or not.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum TrackStatus {
+    /// Not yet confirmed: not reported as a target.
     Tentative,
+    /// Confirmed: a target.
     Confirmed,
 }
 
@@ -228,7 +230,9 @@ impl Extent {
 /// One track's bookkeeping (module docs).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TrackBook {
+    /// The track's id (from 1, never reused).
     pub id: u64,
+    /// Tentative or confirmed.
     pub status: TrackStatus,
     /// Bit 0 = the last scan, set for a hit.
     history: u64,
@@ -236,6 +240,7 @@ pub struct TrackBook {
     pub age_scans: u32,
     /// Total hits.
     pub hits: u32,
+    /// Misses since the last hit.
     pub consecutive_misses: u32,
 }
 

@@ -39,6 +39,7 @@ pub const MAX_THREADS: usize = 256;
 /// What the tracker is told about the sensor, and how it runs.
 #[derive(Debug, Clone, Copy)]
 pub struct TrackOptions {
+    /// The track filter, the association and the field of view.
     pub choice: TrackerChoice,
     /// Per-axis position noise sigma of a detection, metres.
     pub meas_sigma_m: f64,
@@ -55,10 +56,15 @@ pub struct TrackOptions {
 /// An option [`TrackOptions::check`] refuses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TrackArg {
+    /// `--meas-sigma-m`.
     MeasSigma,
+    /// `--p-detect`.
     PDetect,
+    /// `--clutter-per-scan`.
     ClutterPerScan,
+    /// `--rate-hz`.
     RateHz,
+    /// `--threads`.
     Threads,
 }
 
@@ -80,9 +86,11 @@ impl TrackArg {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{} {value} must be {rule}", .arg.flag())]
 pub struct BadArgument {
+    /// The option.
     pub arg: TrackArg,
     /// The value as given (Rust's `Display`).
     pub value: String,
+    /// What the value must be (`> 0`, `in (0, 1]`, ...).
     pub rule: &'static str,
 }
 
@@ -155,18 +163,23 @@ impl TrackOptions {
 /// Why a CSV run failed.
 #[derive(Debug, thiserror::Error)]
 pub enum TrackCsvError {
+    /// An option out of its range.
     #[error(transparent)]
     BadArgument(#[from] BadArgument),
     /// Reading the detections or writing the tracks.
     #[error(transparent)]
     Csv(#[from] CsvError),
+    /// The tracker could not be built.
     #[error(transparent)]
     Build(#[from] BuildError),
     /// A scan the tracker refused (e.g. a time going backwards).
     #[error("{file}: scan at t = {t_s} s")]
     Step {
+        /// The detections file, as named in messages.
         file: String,
+        /// The scan's time, s.
         t_s: f64,
+        /// The tracker's error.
         #[source]
         source: TrackerError,
     },
@@ -222,7 +235,9 @@ pub fn spread_values(s: Option<StateSpread>) -> [f64; 5] {
 /// What a finished run did.
 #[derive(Debug, Clone)]
 pub struct TrackCsvSummary {
+    /// Scans tracked.
     pub n_scans: usize,
+    /// Detections read (clutter included).
     pub n_detections: u64,
     /// Detection rows skipped for an empty or NaN coordinate.
     pub nan_rows: u64,
@@ -234,7 +249,9 @@ pub struct TrackCsvSummary {
     pub n_jpda_approximate: u64,
     /// MHT clusters kept open for a scan, of them revised, and too large for the k best.
     pub n_mht_open: u64,
+    /// MHT clusters whose decision the next scan overturned.
     pub n_mht_revised: u64,
+    /// MHT clusters too large for the k best.
     pub n_mht_decided_at_once: u64,
     /// The radar period the tracker was built for.
     pub period_s: f64,

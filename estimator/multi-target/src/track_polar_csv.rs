@@ -6,7 +6,7 @@
 //! `traffic::csv_io`) holds the scans of the radars that scanned then; each radar's scan is one
 //! [`Tracker::step_sensor`], in the order the radars first appear at that `t`, with its own
 //! measurement model (range, azimuth and range rate through the filters' EKF update,
-//! [`crate::linear`]), detection probability and clutter density, so tracks outside its view
+//! `linear`), detection probability and clutter density, so tracks outside its view
 //! are neither updated nor missed by it. After the last radar of a `t`, the confirmed tracks
 //! are written once, as by [`crate::track_csv`].
 //!
@@ -43,18 +43,26 @@ pub const DEFAULT_LAG_S: f64 = 0.25;
 /// Why a fused run stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum TrackPolarCsvError {
+    /// Reading the detections or writing the tracks.
     #[error(transparent)]
     Csv(#[from] CsvError),
+    /// The tracker could not be built.
     #[error(transparent)]
     Build(#[from] BuildError),
+    /// A scan the tracker refused.
     #[error("{file}: scan at t = {t_s} s of radar '{sensor}'")]
     Step {
+        /// The detections file, as named in messages.
         file: String,
+        /// The scan's time, s.
         t_s: f64,
+        /// The radar's id.
         sensor: String,
+        /// The tracker's error.
         #[source]
         source: TrackerError,
     },
+    /// The run was stopped (SIGINT/SIGTERM) before the end of the input.
     #[error("stopped before the end of the input")]
     Stopped,
 }
@@ -64,6 +72,7 @@ pub enum TrackPolarCsvError {
 pub struct TrackPolarSummary {
     /// Radar scans tracked, per radar (sensors file order).
     pub scans_per_radar: Vec<u64>,
+    /// Detections read.
     pub n_detections: u64,
     /// Detections of a radar the sensors file does not have.
     pub unknown_sensor: u64,
@@ -71,10 +80,13 @@ pub struct TrackPolarSummary {
     pub outside_view: u64,
     /// Scans that came later than the lag window and were dropped, and their detections.
     pub scans_late: u64,
+    /// Detections of the late scans.
     pub detections_late: u64,
     /// Scans that came out of order within the lag window and were put in order.
     pub scans_reordered: u64,
+    /// Tracks started (tentative ones included).
     pub tracks_started: u64,
+    /// Rows written (one per confirmed track per scan).
     pub n_rows: u64,
     /// Wall time of each `Tracker::step_sensor`, seconds.
     pub step_s: Vec<f64>,
@@ -184,6 +196,7 @@ impl<R: Read> TrackPolarCsv<R> {
         self
     }
 
+    /// The tracker, as the run leaves it.
     pub fn tracker(&self) -> &Tracker<AlgoFactory> {
         &self.tracker
     }

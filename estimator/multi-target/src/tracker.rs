@@ -59,7 +59,9 @@ pub use mht::{MAX_CLUSTER_ROWS as MHT_MAX_CLUSTER_ROWS, MAX_HYPOTHESES as MHT_MA
 /// The tracker's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerConfig {
+    /// The gate ([`GateConfig`](crate::gate::GateConfig)).
     pub gate: GateConfig,
+    /// Confirmation (M of N) and deletion (K misses).
     pub rules: TrackRules,
     /// Fastest target a two-point start may imply.
     pub max_speed_mps: f64,
@@ -90,10 +92,10 @@ pub struct TrackerConfig {
     /// propagation ([`crate::jpda`]).
     pub jpda_max_nodes: usize,
     /// Learn the detection noise from the confirmed tracks' innovations
-    /// ([`crate::meas_noise`]), starting from `meas_sigma_m`; `false`: `meas_sigma_m` throughout.
+    /// (`meas_noise`), starting from `meas_sigma_m`; `false`: `meas_sigma_m` throughout.
     pub learn_meas_noise: bool,
     /// Learn the detection probability and the clutter rate from the scans
-    /// ([`crate::sensor_rates`]), with the track score's values as priors; `false`: the score's
+    /// (`sensor_rates`), with the track score's values as priors; `false`: the score's
     /// values throughout. Needs [`TrackerConfig::score`].
     pub learn_sensor_rates: bool,
     /// Delete any track not hit for longer than this (`None`: only the miss rules). For several
@@ -116,7 +118,7 @@ pub enum Association {
     /// ([`TrackFilter::update_weighted`]). Needs the track score's radar parameters
     /// ([`TrackerConfig::score`]).
     Jpda,
-    /// Multiple hypotheses: the `k` best assignments of each cluster ([`crate::kbest`]), the
+    /// Multiple hypotheses: the `k` best assignments of each cluster (`kbest`), the
     /// best applied and the others kept for one scan, when the next scan's detections may
     /// overturn the decision (N-scan pruning with N = 1, [`mht`]). Needs the track score's
     /// radar parameters.
@@ -129,6 +131,7 @@ impl Association {
     /// Their names on command lines and in reports.
     pub const NAMES: [&'static str; 3] = ["gnn", "jpda", "mht"];
 
+    /// The name on command lines and in reports.
     pub fn name(self) -> &'static str {
         match self {
             Association::Gnn => "gnn",
@@ -167,9 +170,13 @@ impl std::str::FromStr for Association {
 /// A rectangular field of view, metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Fov {
+    /// Smallest X, m.
     pub x_min_m: f64,
+    /// Largest X, m.
     pub x_max_m: f64,
+    /// Smallest Y, m.
     pub y_min_m: f64,
+    /// Largest Y, m.
     pub y_max_m: f64,
 }
 
@@ -196,6 +203,7 @@ impl Fov {
         })
     }
 
+    /// Area, m^2.
     pub fn area_m2(&self) -> f64 {
         (self.x_max_m - self.x_min_m) * (self.y_max_m - self.y_min_m)
     }
@@ -325,15 +333,29 @@ impl RadarModel {
 /// Why the tracker refused a configuration or a scan.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrackerError {
+    /// A configuration field out of range.
     #[error("tracker config: `{field}`: {message}")]
     Config {
+        /// The field.
         field: &'static str,
+        /// What is wrong with it.
         message: String,
     },
+    /// A scan time that is not finite.
     #[error("scan time must be finite, got {t_s}")]
-    NonFiniteTime { t_s: f64 },
+    NonFiniteTime {
+        /// The scan's time, s.
+        t_s: f64,
+    },
+    /// A scan time before the previous scan's.
     #[error("scan time goes backwards: t = {t_s} s after t = {prev_t_s} s")]
-    TimeBackwards { t_s: f64, prev_t_s: f64 },
+    TimeBackwards {
+        /// The scan's time, s.
+        t_s: f64,
+        /// The previous scan's time, s.
+        prev_t_s: f64,
+    },
+    /// A track filter could not be made.
     #[error(transparent)]
     Filter(#[from] FilterError),
 }
@@ -491,14 +513,19 @@ fn require(
 /// One track as reported after a scan.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackReport {
+    /// The track's id (from 1, never reused).
     pub id: u64,
+    /// Tentative or confirmed.
     pub status: TrackStatus,
+    /// Position, speed and heading.
     pub state: TrackState,
     /// The state's uncertainty, where the track's filter has one.
     pub spread: Option<StateSpread>,
     /// Whether a detection was assigned to it at this scan (a track born at this scan: true).
     pub hit: bool,
+    /// Scans since birth, counting the two of the two-point start.
     pub age_scans: u32,
+    /// Misses since the last hit.
     pub consecutive_misses: u32,
 }
 
@@ -529,13 +556,21 @@ struct Seeds {
 /// Counts of the last scan.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ScanStats {
+    /// Detections in the scan (finite ones).
     pub n_detections: usize,
+    /// Detections skipped for a value that is not finite.
     pub n_non_finite_skipped: usize,
+    /// Track-detection pairs inside the gate.
     pub n_gated_pairs: usize,
+    /// Connected components of gated pairs.
     pub n_components: usize,
+    /// Rows (tracks) of the largest component.
     pub largest_component_rows: usize,
+    /// Tracks given a detection.
     pub n_assigned: usize,
+    /// Tracks started.
     pub n_born: usize,
+    /// Tracks deleted.
     pub n_deleted: usize,
     /// JPDA clusters too large to be exact, solved by belief propagation ([`crate::jpda`]).
     pub n_jpda_approximate: usize,
@@ -561,10 +596,10 @@ struct ScanAssociation {
     outcome: Vec<Outcome>,
     claimed: Vec<bool>,
     /// (track, detection) pairs of confirmed tracks that gated only each other: the samples of
-    /// the detection noise ([`crate::meas_noise`]).
+    /// the detection noise (`meas_noise`).
     isolated: Vec<(usize, u32)>,
     /// Detections that gated with some track (the others are the clutter's evidence,
-    /// [`crate::sensor_rates`]).
+    /// `sensor_rates`).
     gated: Vec<bool>,
     /// MHT clusters with alternatives worth keeping ([`mht`]).
     open_clusters: Vec<mht::OpenCluster>,
@@ -901,6 +936,52 @@ impl<F: TrackFilter> Slot<F> {
 }
 
 /// The multi-target tracker (module docs).
+///
+/// # Example
+///
+/// A tracker for a 10 Hz radar with 0.1 m of noise, a detection probability of 0.9 and one
+/// false detection per scan ([`TrackerConfig::for_radar`]), each confirmed track running the
+/// traffic IMM ([`TrafficImmFactory`](crate::TrafficImmFactory)). Two vehicles pass each other
+/// 20 m apart, one eastwards at 10 m/s, one westwards at 8 m/s; every scan has a false
+/// detection somewhere else, and the first vehicle is missed at one scan:
+///
+/// ```
+/// use multi_target::{Detection, RadarModel, TrackStatus, Tracker, TrackerConfig, TrafficImmFactory};
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let radar = RadarModel {
+///     period_s: 0.1,
+///     meas_sigma_m: 0.1,
+///     p_detect: 0.9,
+///     clutter_per_scan: 1.0,
+/// };
+/// let factory = TrafficImmFactory::new(radar.meas_sigma_m)?;
+/// let mut tracker = Tracker::new(TrackerConfig::for_radar(&radar), factory)?;
+/// for k in 0..30 {
+///     let t_s = 0.1 * f64::from(k);
+///     let wobble_m = 0.05 * (f64::from(k) * 2.3).sin();
+///     let mut scan = vec![
+///         Detection::new(100.0 - 8.0 * t_s, 20.0 - wobble_m),
+///         Detection::new(40.0 * (f64::from(k) * 1.3).sin(), -60.0 + 30.0 * (f64::from(k) * 0.7).cos()),
+///     ];
+///     if k != 12 {
+///         scan.push(Detection::new(10.0 * t_s, wobble_m));
+///     }
+///     tracker.step(t_s, &scan)?;
+/// }
+/// let mut confirmed: Vec<_> = tracker.confirmed().collect();
+/// assert_eq!(confirmed.len(), 2, "{:?}", tracker.tracks());
+/// confirmed.sort_by(|a, b| a.state.y_m.total_cmp(&b.state.y_m));
+/// let (east, west) = (confirmed[0], confirmed[1]);
+/// assert_eq!(east.status, TrackStatus::Confirmed);
+/// assert!((east.state.x_m - 29.0).abs() < 0.5, "{east:?}");
+/// assert!((east.state.v_mps - 10.0).abs() < 0.5, "{east:?}");
+/// assert!((west.state.x_m - (100.0 - 8.0 * 2.9)).abs() < 0.5, "{west:?}");
+/// assert!((west.state.v_mps - 8.0).abs() < 0.5, "{west:?}");
+/// assert_ne!(east.id, west.id);
+/// # Ok(())
+/// # }
+/// ```
 pub struct Tracker<Fa: FilterFactory> {
     cfg: TrackerConfig,
     factory: Fa,
@@ -985,6 +1066,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         self.score.map(|sc| (sc.p_detect, sc.clutter_per_scan))
     }
 
+    /// The configuration it was built with.
     pub fn config(&self) -> &TrackerConfig {
         &self.cfg
     }
@@ -1001,6 +1083,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             .filter(|r| r.status == TrackStatus::Confirmed)
     }
 
+    /// The counts of the last scan.
     pub fn stats(&self) -> &ScanStats {
         &self.stats
     }

@@ -1,6 +1,6 @@
 //! The traffic IMM: an interacting multiple model filter (Blom and Bar-Shalom 1988) whose modes
 //! are what road vehicles do, each a linear-Gaussian model over `[x, y, vx, vy]`
-//! ([`crate::linear`]):
+//! (`linear`):
 //!
 //! | mode | transition | process noise | for |
 //! |---|---|---|---|
@@ -360,7 +360,9 @@ impl TrackFilter for TrafficImm {
 /// Makes a [`TrafficImm`] per new track, for detections of per-axis sigma `meas_sigma_m`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrafficImmFactory {
+    /// The motion model (modes, their noise and switching).
     pub motion: TrafficMotion,
+    /// Per-axis detection noise sigma, m.
     pub meas_sigma_m: f64,
 }
 

@@ -7,7 +7,7 @@
 //!
 //! At a scan:
 //! 1. **Rank** ([`rank_clusters`]): each connected cluster of gated confirmed tracks and
-//!    detections gets its [`MAX_HYPOTHESES`] best assignments ([`crate::kbest`], Murty's
+//!    detections gets its [`MAX_HYPOTHESES`] best assignments (`kbest`, Murty's
 //!    algorithm), pruned to those at least [`PRUNE_RATIO`] as likely as the best. The best is
 //!    applied at once, like GNN's assignment. A cluster with alternatives left is *open*: its
 //!    tracks before the update and its alternatives are kept for one scan ([`Family`]).
@@ -200,7 +200,7 @@ pub(super) struct Hindsight<'a> {
     pub density: f64,
     pub gate: &'a GateConfig,
     pub rules: super::TrackRules,
-    /// The detection noise the tracks take now ([`crate::meas_noise`]).
+    /// The detection noise the tracks take now (`meas_noise`).
     pub meas_sigma_m: f64,
 }
 
