@@ -66,8 +66,11 @@ pub fn quiet_iceoryx_logs() {
 /// One iceoryx2 node of a run.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NodeEntry {
+    /// The node's name (`ycoo/<run>/<role>`).
     pub name: String,
+    /// The process id that created it.
     pub pid: i32,
+    /// Whether that process is alive.
     pub alive: bool,
 }
 
@@ -100,7 +103,9 @@ pub fn list_nodes(run: &RunId) -> Result<Vec<NodeEntry>, IpcError> {
 /// What [`remove_stale`] did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct CleanupReport {
+    /// Dead nodes whose resources are gone.
     pub removed: usize,
+    /// Dead nodes still there after the retries.
     pub failed: usize,
 }
 

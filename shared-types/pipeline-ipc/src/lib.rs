@@ -10,10 +10,17 @@
 //! | [`housekeeping`] | termination requests, the WaitSet run loop, stale-resource cleanup and listing of a run |
 //! | [`wait`] | the one wait loop of a reader (WaitSet with the rescue interval, spin, predictive) |
 
+#![warn(missing_docs)]
+
+/// Termination requests, the WaitSet run loop, stale-resource cleanup and listing of a run.
 pub mod housekeeping;
+/// Publisher + notifier ([`ports::Sender`]) and subscriber + listener ([`ports::Receiver`]) pairs.
 pub mod ports;
+/// Run-id service and node names, and one builder per service.
 pub mod services;
+/// Header + slice samples (scans, track lists), zero-copy, with a growing capacity.
 pub mod slices;
+/// The one wait loop of a reader ([`wait::serve`]).
 pub mod wait;
 
 pub use services::RunId;
@@ -21,14 +28,25 @@ pub use services::RunId;
 /// Why a service, port or node could not be set up or used.
 #[derive(Debug, thiserror::Error)]
 pub enum IpcError {
+    /// A run id that is not 1-32 characters of `[A-Za-z0-9_-]`.
     #[error("invalid run id '{given}': {reason}")]
-    BadRunId { given: String, reason: &'static str },
+    BadRunId {
+        /// The id given.
+        given: String,
+        /// Why it is refused.
+        reason: &'static str,
+    },
+    /// A name that cannot be carried on the wire.
     #[error(transparent)]
     BadName(#[from] wire::BadName),
+    /// An iceoryx2 call failed.
     #[error("{action} '{target}' failed: {detail}")]
     Iceoryx {
+        /// What was being done (`create publisher`, `send`, ...).
         action: &'static str,
+        /// The service, port or node it was done to.
         target: String,
+        /// iceoryx2's error.
         detail: String,
     },
 }

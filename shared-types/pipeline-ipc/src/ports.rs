@@ -8,6 +8,46 @@
 //! `Receiver<[T], H>` (`crate::slices` adds its sending and receiving). The ports are created
 //! here alone, with the same settings for both; only opening the service and the publisher's memory layout differ
 //! ([`PayloadLayout`]).
+//!
+//! # Example
+//!
+//! A radar sample from a [`Sender`] to a [`Receiver`] and a [`Poller`] of the same run, in one
+//! process; once the node and its ports are dropped the run leaves no service behind:
+//!
+//! ```
+//! use pipeline_ipc::housekeeping::{list_services, quiet_iceoryx_logs};
+//! use pipeline_ipc::ports::{Poller, Receiver, Sender};
+//! use pipeline_ipc::services::{self, RunId};
+//! use wire::payload::{RadarSample, RADAR_VALID};
+//!
+//! # fn main() -> Result<(), pipeline_ipc::IpcError> {
+//! quiet_iceoryx_logs();
+//! let run = RunId::new(&format!("doc-ports-{}", std::process::id()))?;
+//! {
+//!     let node = services::create_node(&run, "doc")?;
+//!     let radar = services::radar_service(&node, &run)?;
+//!     let events = services::event_service(&node, &run, services::RADAR)?;
+//!     let rx = Receiver::new(&radar, &events)?;
+//!     let poller = Poller::new(&radar)?;
+//!     let tx = Sender::new(&radar, &events)?;
+//!     let sample = RadarSample {
+//!         seq: 7,
+//!         t_sim_s: 0.007,
+//!         x_m: 1.5,
+//!         y_m: -2.0,
+//!         flags: RADAR_VALID,
+//!         ..RadarSample::default()
+//!     };
+//!     tx.send(sample)?;
+//!     rx.clear_events()?;
+//!     assert_eq!(rx.receive()?, Some(sample));
+//!     assert_eq!(rx.receive()?, None);
+//!     assert_eq!(poller.receive()?, Some(sample));
+//! }
+//! assert!(list_services(&run)?.is_empty());
+//! # Ok(())
+//! # }
+//! ```
 
 use std::fmt::Debug;
 
@@ -33,10 +73,12 @@ pub type PublisherBuilder<'f, P, H> = PortFactoryPublisher<'f, ipc::Service, P, 
 /// shared memory (nothing to set for a fixed size; the initial room and growth of a slice, see
 /// `crate::slices`).
 pub trait PayloadLayout: IceoryxSend + Debug + 'static {
+    /// Opens (or creates) the service of `builder`.
     fn open_or_create<H: ZeroCopySend + Debug + 'static>(
         builder: ServiceBuilder<Self, H>,
     ) -> Result<publish_subscribe::PortFactory<ipc::Service, Self, H>, OpenOrCreateError>;
 
+    /// Sets the publisher's shared memory for this payload (nothing for a fixed size).
     fn layout_publisher<'f, H: ZeroCopySend + Debug + 'static>(
         builder: PublisherBuilder<'f, Self, H>,
     ) -> PublisherBuilder<'f, Self, H>;
@@ -66,6 +108,7 @@ pub struct Sender<P: IceoryxSend + Debug + ?Sized + 'static, H: ZeroCopySend + D
 }
 
 impl<P: PayloadLayout + ?Sized, H: ZeroCopySend + Debug + 'static> Sender<P, H> {
+    /// The publisher and notifier of `service` and its event service `events` (the publisher discards data for a full subscriber and lends at most 2 samples at once).
     pub fn new(
         service: &publish_subscribe::PortFactory<ipc::Service, P, H>,
         events: &event::PortFactory<ipc::Service>,
@@ -135,6 +178,7 @@ pub struct Receiver<
 }
 
 impl<P: IceoryxSend + Debug + ?Sized + 'static, H: ZeroCopySend + Debug + 'static> Receiver<P, H> {
+    /// The listener and subscriber of `service` and its event service `events` (the listener first, so that a sample published in between is still announced).
     pub fn new(
         service: &publish_subscribe::PortFactory<ipc::Service, P, H>,
         events: &event::PortFactory<ipc::Service>,
@@ -167,6 +211,7 @@ impl<P: IceoryxSend + Debug + ?Sized + 'static, H: ZeroCopySend + Debug + 'stati
             .map_err(|e| IpcError::ipc("listener try_wait", "event", e))
     }
 
+    /// The listener, to attach to a WaitSet of the caller's own.
     pub fn listener(&self) -> &Listener<ipc::Service> {
         &self.listener
     }
@@ -200,6 +245,7 @@ pub struct Poller<P: ZeroCopySend + Debug + Copy + 'static> {
 }
 
 impl<P: ZeroCopySend + Debug + Copy + 'static> Poller<P> {
+    /// A subscriber of `service`.
     pub fn new(
         service: &publish_subscribe::PortFactory<ipc::Service, P, ()>,
     ) -> Result<Self, IpcError> {

@@ -29,6 +29,7 @@ pub const MAX_NODES: usize = MAX_ESTIMATORS + 8;
 pub struct RunId(String);
 
 impl RunId {
+    /// A run id from `id`, checked (1-32 characters of `[A-Za-z0-9_-]`).
     pub fn new(id: &str) -> Result<Self, IpcError> {
         let bad = |reason| IpcError::BadRunId {
             given: id.to_string(),
@@ -46,6 +47,7 @@ impl RunId {
         Ok(Self(id.to_string()))
     }
 
+    /// The id as given.
     pub fn as_str(&self) -> &str {
         &self.0
     }
@@ -55,6 +57,7 @@ impl RunId {
         format!("{PREFIX}/{}/", self.0)
     }
 
+    /// The full name of the run's service `what`: `ycoo/<run>/<what>`.
     pub fn service_name(&self, what: &str) -> String {
         format!("{}{what}", self.prefix())
     }
@@ -71,26 +74,38 @@ impl std::fmt::Display for RunId {
     }
 }
 
-/// Local names of the services of a run.
+/// Local name of the radar service (the local names of a run's services follow).
 pub const RADAR: &str = "radar";
+/// Local name of the truth service.
 pub const TRUTH: &str = "truth";
+/// Local name of the estimate service.
 pub const ESTIMATE: &str = "estimate";
+/// Local name of the emulator's status service.
 pub const STATUS: &str = "emulator-status";
-/// Multi-target services: radar scans, truth scans, track lists.
+/// Local name of the multi-target scan service (then its truth scans and track lists).
 pub const SCAN: &str = "scan";
+/// Local name of the truth-scan service.
 pub const TRUTH_SCAN: &str = "truth-scan";
+/// Local name of the track-list service.
 pub const TRACKS: &str = "tracks";
 
 /// The publish-subscribe services of a run, in code order (for the readers that handle them by
 /// kind: the monitor's intake account, the gateway).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum ServiceKind {
+    /// [`RADAR`]: radar samples.
     Radar,
+    /// [`TRUTH`]: truth samples.
     Truth,
+    /// [`ESTIMATE`]: estimates.
     Estimate,
+    /// [`STATUS`]: the emulator's status.
     Status,
+    /// [`SCAN`]: multi-target scans.
     Scan,
+    /// [`TRUTH_SCAN`]: multi-target truth scans.
     TruthScan,
+    /// [`TRACKS`]: track lists.
     Tracks,
 }
 
@@ -157,9 +172,13 @@ pub(crate) fn service_name(run: &RunId, what: &str) -> Result<ServiceName, IpcEr
 /// Settings of one publish-subscribe service (exposed so tests and tools can print them).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PubSubSettings {
+    /// Samples a late subscriber receives from before it connected.
     pub history_size: usize,
+    /// Samples a subscriber's buffer holds per publisher.
     pub subscriber_max_buffer_size: usize,
+    /// Publishers the service accepts.
     pub max_publishers: usize,
+    /// Subscribers the service accepts.
     pub max_subscribers: usize,
 }
 
@@ -275,12 +294,19 @@ pub fn event_service(
         .map_err(|e| IpcError::ipc("open event service", name.as_str(), e))
 }
 
+/// The radar service: [`RadarSample`]s.
 pub type RadarService = publish_subscribe::PortFactory<ipc::Service, RadarSample, ()>;
+/// The truth service: [`TruthSample`]s.
 pub type TruthService = publish_subscribe::PortFactory<ipc::Service, TruthSample, ()>;
+/// The estimate service: [`Estimate`]s.
 pub type EstimateService = publish_subscribe::PortFactory<ipc::Service, Estimate, ()>;
+/// The emulator's status service: [`EmulatorStatus`].
 pub type StatusService = publish_subscribe::PortFactory<ipc::Service, EmulatorStatus, ()>;
+/// The scan service: a [`ScanHeader`] and the scan's [`Detection`]s.
 pub type ScanService = SliceService<Detection, ScanHeader>;
+/// The truth-scan service: a [`TruthScanHeader`] and the [`TruthVehicle`]s in view.
 pub type TruthScanService = SliceService<TruthVehicle, TruthScanHeader>;
+/// The track-list service: a [`TrackListHeader`] and the confirmed [`TrackEntry`]s.
 pub type TracksService = SliceService<TrackEntry, TrackListHeader>;
 
 /// The builder function of every publish-subscribe service, one row each: the function, the

@@ -94,7 +94,10 @@ pub enum Drained {
     Nothing,
     /// Every pending sample was handled; the newest was published at `publish_ns`
     /// (CLOCK_MONOTONIC, what the predictive mode learns from).
-    Newest { publish_ns: u64 },
+    Newest {
+        /// When the newest handled sample was published, ns CLOCK_MONOTONIC.
+        publish_ns: u64,
+    },
     /// The reader is done (e.g. it saw the run's last sample): the loop ends.
     Finished,
 }
@@ -113,6 +116,58 @@ impl From<Option<u64>> for Drained {
 /// until SIGINT/SIGTERM, [`Drained::Finished`] or the first error (of `drain`, or of iceoryx2,
 /// converted into `E`). `poll` is the pause between two empty polls of the predictive window.
 /// Before each `drain` of a WaitSet wake-up the receiver's notifications are consumed.
+///
+/// # Example
+///
+/// A reader in one process with its publisher: three radar samples, the last flagged
+/// `RADAR_LAST`, are waited for in each mode and drained until the last one ends the loop:
+///
+/// ```
+/// use pipeline_ipc::housekeeping::{list_services, quiet_iceoryx_logs};
+/// use pipeline_ipc::ports::{Receiver, Sender};
+/// use pipeline_ipc::services::{self, RunId};
+/// use pipeline_ipc::wait::{serve, Drained, PollPause, WaitMode};
+/// use pipeline_ipc::IpcError;
+/// use wire::payload::{RadarSample, RADAR_LAST, RADAR_VALID};
+///
+/// # fn main() -> Result<(), IpcError> {
+/// quiet_iceoryx_logs();
+/// let run = RunId::new(&format!("doc-serve-{}", std::process::id()))?;
+/// {
+///     let node = services::create_node(&run, "doc")?;
+///     let radar = services::radar_service(&node, &run)?;
+///     let events = services::event_service(&node, &run, services::RADAR)?;
+///     let rx = Receiver::new(&radar, &events)?;
+///     let tx = Sender::new(&radar, &events)?;
+///     for mode in [WaitMode::Waitset, WaitMode::Spin, WaitMode::Predictive] {
+///         for seq in 0..3u64 {
+///             tx.send(RadarSample {
+///                 seq,
+///                 t_sim_s: seq as f64 * 1e-3,
+///                 publish_ns: pipeline_rt::clock::monotonic_ns(),
+///                 flags: RADAR_VALID | if seq == 2 { RADAR_LAST } else { 0 },
+///                 ..RadarSample::default()
+///             })?;
+///         }
+///         let mut seen = Vec::new();
+///         serve(&rx, mode, PollPause::Yield, || {
+///             let mut newest = None;
+///             while let Some(s) = rx.receive()? {
+///                 seen.push(s.seq);
+///                 if s.is_last() {
+///                     return Ok(Drained::Finished);
+///                 }
+///                 newest = Some(s.publish_ns);
+///             }
+///             Ok::<_, IpcError>(Drained::from(newest))
+///         })?;
+///         assert_eq!(seen, [0, 1, 2], "{}", mode.name());
+///     }
+/// }
+/// assert!(list_services(&run)?.is_empty());
+/// # Ok(())
+/// # }
+/// ```
 pub fn serve<P, H, E>(
     receiver: &Receiver<P, H>,
     mode: WaitMode,
