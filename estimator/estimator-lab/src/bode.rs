@@ -21,15 +21,26 @@ use estimator_core::youla::YoulaDesign;
 /// Errors of frequency-response output.
 #[derive(Debug, thiserror::Error)]
 pub enum BodeError {
+    /// A frequency grid that is empty or not positive and finite.
     #[error("invalid frequency grid: {0}")]
     InvalidGrid(String),
+    /// The figure could not be written.
     #[error(transparent)]
     Figure(#[from] crate::figure::FigureError),
+    /// Drawing failed.
     #[error("drawing {path}: {message}")]
-    Draw { path: PathBuf, message: String },
+    Draw {
+        /// The figure's file.
+        path: PathBuf,
+        /// The plotting library's message.
+        message: String,
+    },
+    /// Writing a file failed.
     #[error("writing {path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         #[source]
         source: io::Error,
     },
@@ -40,13 +51,17 @@ pub enum BodeError {
 pub struct BodeCurve {
     /// `"T_y"`, `"S_y"`, `"Y"` or `"G_c"`.
     pub matrix: &'static str,
+    /// Row of the entry (the output's index).
     pub row: usize,
+    /// Column of the entry (the input's index).
     pub col: usize,
     /// Output name (`"Y"`, `"X"`, `"delta"`, `"a"`).
     pub output: &'static str,
     /// Input name (`"Y"`, `"X"` for `T_y`/`S_y`; `"e_y"`, `"e_x"` for `Y`/`G_c`).
     pub input: &'static str,
+    /// Magnitude at each frequency, dB.
     pub mag_db: Vec<f64>,
+    /// Phase at each frequency, deg.
     pub phase_deg: Vec<f64>,
 }
 
@@ -60,7 +75,9 @@ impl BodeCurve {
 /// Frequency responses on a common grid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bode {
+    /// The frequencies, rad/s.
     pub freqs_rad_s: Vec<f64>,
+    /// One curve per entry.
     pub curves: Vec<BodeCurve>,
 }
 

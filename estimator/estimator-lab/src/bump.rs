@@ -18,7 +18,9 @@ use estimator_core::registry::EstimatorConfig;
 /// One crossing of an overlap edge.
 #[derive(Debug, Clone, Serialize)]
 pub struct Crossing {
+    /// Time of the crossing, s.
     pub t_s: f64,
+    /// The heading crossed (the overlap edge), deg.
     pub psi_deg: f64,
     /// One-step change of the steering estimate at the crossing.
     pub jump_delta_deg: f64,
@@ -29,19 +31,28 @@ pub struct Crossing {
 /// The bump report of one blend.
 #[derive(Debug, Clone, Serialize)]
 pub struct BumpReport {
+    /// The blend's name.
     pub blend: String,
+    /// The scenario's name.
     pub scenario: String,
+    /// Every crossing of an overlap edge.
     pub crossings: Vec<Crossing>,
+    /// The largest steering jump at a crossing, deg.
     pub max_jump_delta_deg: f64,
+    /// The largest acceleration jump at a crossing, m/s^2.
     pub max_jump_accel_mps2: f64,
     /// The largest one-step change more than 10 steps away from any crossing.
     pub elsewhere_max_jump_delta_deg: f64,
+    /// The largest acceleration jump more than 10 steps away from any crossing, m/s^2.
     pub elsewhere_max_jump_accel_mps2: f64,
+    /// RMS errors of the run.
     pub rms: crate::PerState,
+    /// Simulated time of the first diverged estimate, if any, s.
     pub diverged_at_s: Option<f64>,
 }
 
 impl BumpReport {
+    /// One line for the console: the blend, the jumps at and away from the crossings.
     pub fn summary_line(&self) -> String {
         format!(
             "  blend {:<6}: {} edge crossings; at the edges |d delta| up to {:.3e} deg, |d a| up to {:.3e} m/s^2 per step; elsewhere up to {:.3e} deg, {:.3e} m/s^2; RMS psi {:.4} deg, V {:.4} m/s{}",

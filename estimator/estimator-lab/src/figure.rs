@@ -18,10 +18,18 @@ static FONT: OnceLock<bool> = OnceLock::new();
 /// Why a figure could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum FigureError {
+    /// The embedded font could not be registered.
     #[error("the embedded figure font could not be registered")]
     Font,
+    /// Drawing failed.
     #[error("drawing {path}: {message}")]
-    Draw { path: PathBuf, message: String },
+    Draw {
+        /// The figure's file.
+        path: PathBuf,
+        /// The plotting library's message.
+        message: String,
+    },
+    /// Writing the file failed.
     #[error(transparent)]
     File(#[from] AtomicFileError),
 }

@@ -114,12 +114,19 @@ impl std::str::FromStr for InitMode {
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct MatrixConfig {
+    /// Radar rates, Hz.
     pub rates_hz: Vec<f64>,
+    /// Radar noises.
     pub noises: Vec<NoiseSpec>,
+    /// Scenarios.
     pub scenarios: Vec<Scenario>,
+    /// Algorithms.
     pub algos: Vec<Algo>,
+    /// Monte Carlo runs per cell.
     pub runs: usize,
+    /// Base seed (each run's seed is derived from it).
     pub seed: u64,
+    /// How each estimator starts.
     pub init: InitMode,
     /// Errors before this time are not scored.
     pub settle_s: f64,
@@ -179,23 +186,36 @@ pub fn builtin_scenarios(names: &[&str]) -> Result<Vec<Scenario>, LabError> {
 /// The three RMS numbers of a cell.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct CellRms {
+    /// Position RMS, m.
     pub pos_m: f64,
+    /// Heading RMS, deg.
     pub psi_deg: f64,
+    /// Speed RMS, m/s.
     pub v_mps: f64,
 }
 
 /// One (rate, noise, scenario, algorithm) cell.
 #[derive(Debug, Clone, Serialize)]
 pub struct Cell {
+    /// Radar rate, Hz.
     pub rate_hz: f64,
+    /// The noise, as named in reports.
     pub noise: String,
+    /// Its per-sample sigma, m.
     pub noise_sigma_m: f64,
+    /// The scenario's name.
     pub scenario: String,
+    /// The algorithm's name.
     pub algo: String,
+    /// How the estimator started (`true` or `fit`).
     pub init: &'static str,
+    /// Monte Carlo runs.
     pub runs: usize,
+    /// Runs that diverged (not in the RMS).
     pub diverged_runs: usize,
+    /// Mean RMS over the runs that did not diverge.
     pub rms: CellRms,
+    /// Step time per radar sample, us.
     pub us_per_sample: f64,
     /// ycoo-robust cells only: its RMS over the best filter's (ekf, imm) of the same
     /// (rate, noise, scenario), per state (inf if it diverged); filled by [`run_matrix`].
@@ -206,17 +226,25 @@ pub struct Cell {
 /// The whole matrix.
 #[derive(Debug, Clone, Serialize)]
 pub struct MatrixReport {
+    /// Monte Carlo runs per cell.
     pub runs: usize,
+    /// Base seed.
     pub seed: u64,
+    /// How each estimator started.
     pub init: InitMode,
+    /// Errors before this time were not scored, s.
     pub settle_s: f64,
+    /// Scenarios were cut to this, s (None: full length).
     pub max_duration_s: Option<f64>,
     /// The Youla design the ycoo-robust cells ran with (`continuous` or `discrete`).
     pub robust_design: &'static str,
     /// Their bandwidth multiplier (1 = the design's own choice).
     pub robust_bandwidth_scale: f64,
+    /// Worker threads.
     pub threads: usize,
+    /// Wall time of the whole matrix, s.
     pub elapsed_s: f64,
+    /// Every cell.
     pub cells: Vec<Cell>,
 }
 
@@ -551,16 +579,22 @@ struct ManifestEntry {
 /// Why an export failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
+    /// A run could not be set up.
     #[error(transparent)]
     Lab(#[from] LabError),
+    /// Writing a measurement CSV failed.
     #[error(transparent)]
     Csv(#[from] vehicle::radar_csv::RadarCsvError),
+    /// Writing a file failed.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// The manifest could not be encoded.
     #[error("manifest: {0}")]
     Json(String),
 }
@@ -761,8 +795,11 @@ pub const RATIO_BOUNDS: [f64; 2] = [1.5, 1.2];
 /// ycoo-robust against the best filter of one (rate, noise, scenario).
 #[derive(Debug, Clone, Serialize)]
 pub struct RobustVsFilter {
+    /// Radar rate, Hz.
     pub rate_hz: f64,
+    /// The noise, as named in reports.
     pub noise: String,
+    /// The scenario's name.
     pub scenario: String,
     /// ycoo-robust RMS / best filter RMS per state (inf if ycoo-robust diverged).
     pub ratio: CellRms,

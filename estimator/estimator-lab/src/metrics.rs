@@ -20,30 +20,54 @@ use statrs::distribution::{ChiSquared, ContinuousCDF, StudentsT};
 /// Why a statistic could not be computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MetricsError {
+    /// Too few values.
     #[error("sample '{which}' has {n} value(s); at least {needed} are needed")]
     TooFewSamples {
+        /// The sample's name.
         which: &'static str,
+        /// Values it has.
         n: usize,
+        /// Values needed.
         needed: usize,
     },
+    /// A value that is not finite.
     #[error("sample '{which}' contains a non-finite value at index {index}")]
-    NonFinite { which: &'static str, index: usize },
+    NonFinite {
+        /// The sample's name.
+        which: &'static str,
+        /// Its index.
+        index: usize,
+    },
+    /// A summary statistic that is not finite (or out of range).
     #[error("summary statistic '{which}' = {value} is invalid (must be finite{extra})")]
     BadStatistic {
+        /// The statistic's name.
         which: &'static str,
+        /// Its value.
         value: f64,
+        /// What else it must be.
         extra: &'static str,
     },
+    /// A sample rate that is not positive and finite, Hz.
     #[error("sample rate fs_hz = {0} must be positive and finite")]
     BadSampleRate(f64),
+    /// The signal is zero throughout.
     #[error("the signal has zero power: its mean frequency is undefined")]
     ZeroPower,
+    /// The FFT failed.
     #[error("FFT failed: {0}")]
     Fft(String),
+    /// A covariance that is not positive definite.
     #[error("the covariance is not positive definite")]
     NotPositiveDefinite,
+    /// A confidence not in (0, 1) or degrees of freedom not positive.
     #[error("chi-square band needs 0 < confidence < 1 and dof > 0 (got confidence {confidence}, dof {dof})")]
-    BadBand { confidence: f64, dof: f64 },
+    BadBand {
+        /// The confidence.
+        confidence: f64,
+        /// The degrees of freedom.
+        dof: f64,
+    },
 }
 
 /// Arithmetic mean; NaN for an empty slice.
@@ -95,9 +119,13 @@ pub fn max_abs(x: &[f64]) -> f64 {
 /// chains overlap instead of running one after the other.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Moments {
+    /// Mean.
     pub mean: f64,
+    /// Root mean square.
     pub rms: f64,
+    /// Standard deviation.
     pub std: f64,
+    /// Largest absolute value.
     pub max_abs: f64,
 }
 
@@ -198,6 +226,7 @@ impl Default for MeanFreq {
 }
 
 impl MeanFreq {
+    /// A planner with no FFT planned yet.
     pub fn new() -> Self {
         Self {
             planner: RealFftPlanner::new(),

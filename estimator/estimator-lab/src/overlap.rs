@@ -37,13 +37,19 @@ pub const PAPER_ROWS: [(f64, usize, f64, usize, f64); 15] = [
 /// One row: both observers at one heading.
 #[derive(Debug, Clone, Serialize)]
 pub struct OverlapRow {
+    /// The heading driven, deg.
     pub psi_deg: f64,
+    /// The first observer (1-3).
     pub observer_i: usize,
     /// Mean over runs of the psi RMS with observer i alone (NaN if it diverged).
     pub rms_i_deg: f64,
+    /// The paper's psi RMS for observer i, deg.
     pub paper_i_deg: f64,
+    /// The second observer (1-3).
     pub observer_j: usize,
+    /// Mean over runs of the psi RMS with observer j alone (NaN if it diverged), deg.
     pub rms_j_deg: f64,
+    /// The paper's psi RMS for observer j, deg.
     pub paper_j_deg: f64,
 }
 

@@ -16,8 +16,11 @@ pub use crate::figure::{ensure_font, FigureError as PlotError};
 
 /// A named curve.
 pub struct Series {
+    /// The legend's label.
     pub label: String,
+    /// The curve's colour.
     pub color: RGBColor,
+    /// The points `(x, y)`.
     pub points: Vec<(f64, f64)>,
 }
 

@@ -29,18 +29,23 @@ use estimator_core::registry::{self, BuildError, EstimatorConfig};
 /// One number per estimated state.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct PerState {
+    /// Position, m.
     pub pos_m: f64,
+    /// Heading, deg.
     pub psi_deg: f64,
+    /// Speed, m/s.
     pub v_mps: f64,
 }
 
 impl PerState {
+    /// NaN for every state.
     pub const NAN: PerState = PerState {
         pos_m: f64::NAN,
         psi_deg: f64::NAN,
         v_mps: f64::NAN,
     };
 
+    /// `f` applied to each state's number.
     pub fn map(self, f: impl Fn(f64) -> f64) -> PerState {
         PerState {
             pos_m: f(self.pos_m),
@@ -49,6 +54,7 @@ impl PerState {
         }
     }
 
+    /// The number of state `state`: 0 position, 1 heading, else speed.
     pub fn get(&self, state: usize) -> f64 {
         match state {
             0 => self.pos_m,
@@ -61,16 +67,22 @@ impl PerState {
 /// Why a lab run could not be set up (a diverged estimator is an outcome, not an error).
 #[derive(Debug, thiserror::Error)]
 pub enum LabError {
+    /// The estimator could not be built.
     #[error(transparent)]
     Build(#[from] BuildError),
+    /// The noise settings are refused.
     #[error(transparent)]
     Noise(#[from] NoiseError),
+    /// A radar stride of 0.
     #[error("radar stride must be at least 1 truth step")]
     BadStride,
+    /// The scenario's truth has no row.
     #[error("scenario '{0}' has an empty truth")]
     EmptyTruth(String),
+    /// The scenario is refused.
     #[error("scenario: {0}")]
     Scenario(String),
+    /// A metric could not be computed.
     #[error("metric failed: {0}")]
     Metrics(#[from] metrics::MetricsError),
 }
@@ -78,11 +90,17 @@ pub enum LabError {
 /// Everything one run needs.
 #[derive(Clone)]
 pub struct RunSetup<'a> {
+    /// The scenario.
     pub scenario: &'a Scenario,
+    /// Its truth.
     pub truth: &'a Truth,
+    /// The algorithm.
     pub algo: Algo,
+    /// How the estimator is built.
     pub config: EstimatorConfig,
+    /// The radar's noise.
     pub noise: NoiseSpec,
+    /// Seed of the noise.
     pub seed: u64,
     /// A radar sample every this many truth rows (1 = the paper's 1e-4 s).
     pub radar_stride: usize,
@@ -95,16 +113,22 @@ pub struct RunSetup<'a> {
 /// What one run produced.
 #[derive(Debug, Clone)]
 pub struct RunOutcome {
+    /// RMS errors.
     pub rms: PerState,
+    /// Standard deviation of the errors.
     pub std: PerState,
+    /// Largest absolute errors.
     pub max_abs: PerState,
     /// Mean frequency of each error signal at the radar sample rate (MATLAB `meanfreq`); NaN
     /// if the run was asked not to compute it ([`MeanFreqMetric::Skip`]).
     pub mean_freq_hz: PerState,
+    /// Radar sample rate, Hz.
     pub radar_rate_hz: f64,
     /// Simulated time of the first estimate flagged as diverged.
     pub diverged_at_s: Option<f64>,
+    /// Radar samples.
     pub samples: usize,
+    /// Every estimate, when `keep_trace` was asked (else empty).
     pub trace: Vec<StateEstimate>,
 }
 
@@ -157,8 +181,10 @@ pub fn input_oracle(scenario: &Scenario) -> estimator_core::luenberger::InputOra
 /// values skip it; their [`RunOutcome::mean_freq_hz`] is then NaN.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum MeanFreqMetric {
+    /// Compute the mean frequency.
     #[default]
     Compute,
+    /// Skip it (NaN).
     Skip,
 }
 

@@ -31,12 +31,19 @@ pub const ROBUSTNESS_SCALES: [f64; 3] = [0.8, 1.0, 1.2];
 /// What to run.
 #[derive(Clone)]
 pub struct TablesConfig {
+    /// Monte Carlo runs per scenario.
     pub runs: usize,
+    /// Base seed.
     pub seed: u64,
+    /// The radar's noise.
     pub noise: NoiseSpec,
+    /// What the Luenberger observer is told of the inputs.
     pub luenberger_inputs: LuenbergerInputs,
+    /// The YCOO's blend.
     pub blend: BlendKind,
+    /// How the estimators are built.
     pub estimator: EstimatorConfig,
+    /// Scenarios.
     pub scenarios: Vec<Scenario>,
     /// Keep the estimates of run 0 of every scenario (for figures).
     pub keep_traces: bool,
@@ -56,7 +63,9 @@ pub struct AlgoSummary {
     /// The same scaled by 1 kHz / radar rate: what MATLAB reports when fs = 1 kHz is passed for
     /// (here 10 kHz) data, which is what the paper's Table VIII matches (NOTES.md).
     pub mean_freq_hz_if_1khz_passed: PerState,
+    /// Monte Carlo runs.
     pub runs: usize,
+    /// Runs that diverged.
     pub diverged_runs: usize,
     /// Per-run RMS values (for the t-test on samples).
     pub rms_per_run: Vec<PerState>,
@@ -74,7 +83,9 @@ pub struct PValues {
 /// One row of Table IX.
 #[derive(Debug, Clone, Serialize)]
 pub struct RobustnessCell {
+    /// RMS errors against the scaled truth.
     pub rms: PerState,
+    /// Whether the run diverged.
     pub diverged: bool,
     /// Errors against the scaled truth at every radar instant: `(t_s, psi_deg, v_mps)` (figures;
     /// not serialised).
@@ -85,21 +96,35 @@ pub struct RobustnessCell {
 /// Everything `estimator tables` computes.
 #[derive(Debug, Clone, Serialize)]
 pub struct TablesReport {
+    /// Monte Carlo runs per scenario.
     pub runs: usize,
+    /// Base seed.
     pub seed: u64,
+    /// The noise, as named in reports.
     pub noise: String,
+    /// Its per-sample sigma, m.
     pub noise_sigma_m: f64,
+    /// What the Luenberger observer was told of the inputs.
     pub luenberger_inputs: String,
+    /// The YCOO's blend.
     pub blend: String,
+    /// Internal observer step, s.
     pub dt_s: f64,
+    /// Radar rate, Hz.
     pub radar_rate_hz: f64,
+    /// Per scenario and algorithm, the statistics (Tables V, VI, VIII).
     pub scenarios: BTreeMap<String, BTreeMap<String, AlgoSummary>>,
+    /// Per scenario, the p-values of YCOO against Luenberger.
     pub p_values: BTreeMap<String, PValues>,
+    /// Per wheelbase scale and algorithm, Table IX.
     pub robustness: BTreeMap<String, BTreeMap<String, RobustnessCell>>,
+    /// The blend's bumps.
     pub bump: Vec<BumpReport>,
     /// Tables II-IV: each observer alone in the overlaps.
     pub overlaps: Vec<OverlapRow>,
+    /// Wall time, s.
     pub elapsed_s: f64,
+    /// Worker threads.
     pub threads: usize,
     /// Estimates of run 0 per scenario and algorithm (not serialised).
     #[serde(skip)]

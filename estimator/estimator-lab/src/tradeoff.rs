@@ -27,8 +27,10 @@ use estimator_core::ycoo_robust::RobustDesign;
 /// Why the study could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum TradeoffError {
+    /// A configuration value out of range.
     #[error("invalid trade-off configuration: {0}")]
     Config(&'static str),
+    /// A run could not be set up.
     #[error(transparent)]
     Lab(#[from] LabError),
 }
@@ -36,20 +38,28 @@ pub enum TradeoffError {
 /// One (rate, noise, scenario) cell of the study.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TradeoffCellSpec {
+    /// Radar rate, Hz.
     pub rate_hz: f64,
+    /// The radar's noise.
     pub noise: NoiseSpec,
+    /// The scenario's name.
     pub scenario: String,
 }
 
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct TradeoffConfig {
+    /// The cells.
     pub cells: Vec<TradeoffCellSpec>,
     /// Bandwidth multipliers, ascending.
     pub scales: Vec<f64>,
+    /// Monte Carlo runs per point.
     pub runs: usize,
+    /// Base seed.
     pub seed: u64,
+    /// Errors before this time are not scored, s.
     pub settle_s: f64,
+    /// Scenarios longer than this are cut, s (None: full length).
     pub max_duration_s: Option<f64>,
 }
 
@@ -93,41 +103,58 @@ impl TradeoffConfig {
 /// One point of a curve.
 #[derive(Debug, Clone, Serialize)]
 pub struct TradeoffPoint {
+    /// The bandwidth multiplier.
     pub bandwidth_scale: f64,
     /// Mean RMS over the runs that did not diverge (NaN if none).
     pub rms: CellRms,
+    /// Runs that diverged.
     pub diverged_runs: usize,
 }
 
 /// One design's curve in one cell.
 #[derive(Debug, Clone, Serialize)]
 pub struct TradeoffCurve {
+    /// The design (`continuous` or `discrete`).
     pub design: &'static str,
+    /// One point per bandwidth multiplier.
     pub points: Vec<TradeoffPoint>,
 }
 
 /// One cell: the curves of both designs and the best filter's RMS.
 #[derive(Debug, Clone, Serialize)]
 pub struct TradeoffCell {
+    /// Radar rate, Hz.
     pub rate_hz: f64,
+    /// The noise, as named in reports.
     pub noise: String,
+    /// Its per-sample sigma, m.
     pub noise_sigma_m: f64,
+    /// The scenario's name.
     pub scenario: String,
     /// Per state, the smaller RMS of ekf and imm (those that did not diverge).
     pub best_filter: CellRms,
+    /// One curve per design.
     pub curves: Vec<TradeoffCurve>,
 }
 
 /// The whole study.
 #[derive(Debug, Clone, Serialize)]
 pub struct TradeoffReport {
+    /// Monte Carlo runs per point.
     pub runs: usize,
+    /// Base seed.
     pub seed: u64,
+    /// Errors before this time were not scored, s.
     pub settle_s: f64,
+    /// Scenarios were cut to this, s (None: full length).
     pub max_duration_s: Option<f64>,
+    /// The bandwidth multipliers.
     pub scales: Vec<f64>,
+    /// Worker threads.
     pub threads: usize,
+    /// Wall time, s.
     pub elapsed_s: f64,
+    /// Every cell.
     pub cells: Vec<TradeoffCell>,
 }
 

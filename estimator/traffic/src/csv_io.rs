@@ -48,54 +48,89 @@ pub const MAX_ROWS_PER_SCAN: usize = 1_000_000;
 /// Everything that can be wrong with a detections, truth or tracks CSV.
 #[derive(Debug, thiserror::Error)]
 pub enum CsvError {
+    /// The file could not be read or written.
     #[error("{file}: {source}")]
     Io {
+        /// The file, as named in messages.
         file: String,
+        /// The I/O error.
         #[source]
         source: io::Error,
     },
+    /// The file has no header.
     #[error("{file}: empty file (expected a header line `{expected}`)")]
-    Empty { file: String, expected: String },
+    Empty {
+        /// The file, as named in messages.
+        file: String,
+        /// The header expected.
+        expected: String,
+    },
+    /// A line longer than the limit.
     #[error("{file}:{line}: line longer than {limit} bytes")]
     LineTooLong {
+        /// The file, as named in messages.
         file: String,
+        /// The line (1-based).
         line: u64,
+        /// The longest line allowed, bytes.
         limit: usize,
     },
+    /// More rows of one time than a scan may hold.
     #[error("{file}:{line}: more than {limit} rows with the same t")]
     ScanTooLarge {
+        /// The file, as named in messages.
         file: String,
+        /// The line (1-based).
         line: u64,
+        /// The most rows of one time.
         limit: usize,
     },
     /// A missing or doubled column, a short row, malformed CSV.
     #[error(transparent)]
     Layout(#[from] LayoutError),
+    /// A field that does not parse or is out of range.
     #[error("{file}:{line}: column `{column}`: {message}: '{text}'")]
     Value {
+        /// The file, as named in messages.
         file: String,
+        /// The line (1-based).
         line: u64,
+        /// The field's column.
         column: String,
+        /// The field's text.
         text: String,
+        /// What is wrong with it.
         message: String,
     },
     #[error(
         "{file}:{line}: column `t`: time goes backwards: t = {t_s} s after t = {prev_t_s} s on \
          line {prev_line}"
     )]
+    /// A time before the previous row's (in a format whose rows are sorted).
     TimeBackwards {
+        /// The file, as named in messages.
         file: String,
+        /// The line (1-based).
         line: u64,
+        /// The row's time, s.
         t_s: f64,
+        /// The previous row's line (1-based).
         prev_line: u64,
+        /// The previous row's time, s.
         prev_t_s: f64,
     },
+    /// An id twice at one time.
     #[error("{file}:{line}: column `{column}`: id {id} appears twice at t = {t_s} s")]
     DuplicateId {
+        /// The file, as named in messages.
         file: String,
+        /// The line (1-based).
         line: u64,
+        /// The id column.
         column: String,
+        /// The id.
         id: u64,
+        /// The time, s.
         t_s: f64,
     },
 }
@@ -189,6 +224,7 @@ impl Record<'_> {
 /// A row format: its columns, how one record becomes a row, and the row's id (for the
 /// uniqueness check), if it has one.
 pub trait RowFormat {
+    /// The row a record becomes.
     type Row: Clone;
     /// The required columns; the first is `t`.
     const COLUMNS: &'static [&'static str];
@@ -200,6 +236,7 @@ pub trait RowFormat {
     /// The row of a record given the column indices (in [`RowFormat::COLUMNS`] order), or
     /// `None` for a row to skip and count (a NaN detection).
     fn parse(rec: &Record<'_>, cols: &[usize]) -> Result<Option<Self::Row>, CsvError>;
+    /// The row's id, if the format has ids.
     fn id(row: &Self::Row) -> Option<u64>;
 }
 
@@ -216,13 +253,16 @@ pub struct TracksFormat;
 /// radar's scan had no detection, or a value was NaN).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorDetection {
+    /// The radar's id (the sensors file's).
     pub sensor: String,
+    /// What it measured.
     pub measurement: Option<PolarMeasurement>,
 }
 
 /// One row of a tracks file.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackRow {
+    /// The track's id.
     pub track_id: u64,
     /// Position, speed and heading (psi in radians).
     pub state: State,
@@ -313,7 +353,9 @@ impl RowFormat for TracksFormat {
 /// The rows of one time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CsvScan<T> {
+    /// The rows' time, s.
     pub t_s: f64,
+    /// The rows of that time, in file order.
     pub rows: Vec<T>,
 }
 
@@ -617,6 +659,7 @@ impl<W: Write> ScanWriter<W> {
             .write(state_fields(t_s, row.track_id, &row.state), extra)?)
     }
 
+    /// Flushes the rows written so far to the file.
     pub fn flush(&mut self) -> Result<(), CsvError> {
         Ok(self.w.flush()?)
     }

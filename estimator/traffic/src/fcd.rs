@@ -56,54 +56,88 @@ pub const MAX_SAMPLE_GAP_S: f64 = 1.0;
 /// Everything that can be wrong with an FCD file or an import request.
 #[derive(Debug, thiserror::Error)]
 pub enum FcdError {
+    /// The file could not be read.
     #[error("{file}: cannot read FCD file: {source}")]
     Io {
+        /// The file, as named in messages.
         file: String,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// The file is larger than the limit.
     #[error("{file}: FCD file is {bytes} bytes, more than the limit of {limit} bytes")]
     TooLarge {
+        /// The file, as named in messages.
         file: String,
+        /// Its size, bytes.
         bytes: u64,
+        /// The largest size read, bytes.
         limit: u64,
     },
     /// Not well-formed XML.
     #[error("{file}:{line}: malformed XML: {message}")]
     Xml {
+        /// The file, as named in messages.
         file: String,
+        /// The line (1-based).
         line: u64,
+        /// The XML reader's message.
         message: String,
     },
+    /// An attribute that does not parse or is out of range.
     #[error("{file}:{line}: <{element}> attribute `{attribute}`: {message}: '{text}'")]
     Attribute {
+        /// The file, as named in messages.
         file: String,
+        /// The line (1-based).
         line: u64,
+        /// The element.
         element: &'static str,
+        /// The attribute.
         attribute: String,
+        /// Its text.
         text: String,
+        /// What is wrong with it.
         message: String,
     },
+    /// A required attribute is missing.
     #[error("{file}:{line}: <{element}> has no attribute `{attribute}`")]
     MissingAttribute {
+        /// The file, as named in messages.
         file: String,
+        /// The line (1-based).
         line: u64,
+        /// The element.
         element: &'static str,
+        /// The attribute missing.
         attribute: String,
     },
     /// A `<vehicle>` outside a `<timestep>`, a timestep not after the previous one, a vehicle
     /// twice in one timestep.
     #[error("{file}:{line}: {message}")]
     Structure {
+        /// The file, as named in messages.
         file: String,
+        /// The line (1-based).
         line: u64,
+        /// What is wrong.
         message: String,
     },
+    /// The file has no vehicle.
     #[error("{file}: no <vehicle> in the file")]
-    NoVehicles { file: String },
+    NoVehicles {
+        /// The file, as named in messages.
+        file: String,
+    },
     /// An option out of range (a length, a rate, a time window).
     #[error("{what}: {message}")]
-    Option { what: String, message: String },
+    Option {
+        /// What is out of range (a vehicle type's length, the rate, ...).
+        what: String,
+        /// What is wrong with its value.
+        message: String,
+    },
     /// The radar asked for is not valid.
     #[error(transparent)]
     Radar(#[from] SceneError),
@@ -130,6 +164,7 @@ impl Default for FcdOptions {
 /// One sample of a vehicle, at its centre, in the project's conventions.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FcdSample {
+    /// Time of the sample, s.
     pub t_s: f64,
     /// Centre, speed, heading (`psi` counter-clockwise from +X, wrapped to `[-pi, pi)`).
     pub state: State,
@@ -140,11 +175,13 @@ pub struct FcdSample {
 pub struct FcdTrajectory {
     /// `1, 2, ...` by first appearance (module docs).
     pub id: u64,
+    /// The vehicle's id in the SUMO file.
     pub sumo_id: String,
     /// SUMO's vehicle type (empty when the file has no `type`).
     pub vtype: String,
     /// The length used for the bumper-to-centre shift, m.
     pub length_m: f64,
+    /// Its samples, in time order.
     pub samples: Vec<FcdSample>,
 }
 
@@ -157,6 +194,7 @@ pub struct FcdTraffic {
     pub trajectories: Vec<FcdTrajectory>,
     /// First and last timestep.
     pub t_first_s: f64,
+    /// Last timestep, s.
     pub t_last_s: f64,
     /// Number of timesteps.
     pub n_timesteps: u64,
@@ -505,13 +543,17 @@ impl<'o> Builder<'o> {
 /// The radar and the time window of an import (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FcdRadar {
+    /// Scans per second.
     pub rate_hz: f64,
     /// Per-axis noise sigma, m.
     pub sigma_m: f64,
+    /// Probability that a vehicle inside the field of view is detected in a scan.
     pub p_detect: f64,
+    /// Mean number of clutter detections per scan.
     pub clutter_per_scan: f64,
     /// `None`: the bounding box of the vehicles (module docs).
     pub fov: Option<FieldOfView>,
+    /// Seed of the detection and clutter noise.
     pub seed: u64,
     /// Scans from this time on (default: the first timestep).
     pub begin_s: Option<f64>,
@@ -589,6 +631,7 @@ impl FcdScans {
         self.sampler.radar()
     }
 
+    /// The vehicles imported.
     pub fn traffic(&self) -> &FcdTraffic {
         &self.traffic
     }

@@ -15,7 +15,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FieldOfView {
+    /// An axis-aligned rectangle.
     Rectangle(Rectangle),
+    /// A range/azimuth sector around the radar.
     Sector(Sector),
 }
 
@@ -23,9 +25,13 @@ pub enum FieldOfView {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Rectangle {
+    /// Smallest X, m.
     pub x_min_m: f64,
+    /// Largest X, m.
     pub x_max_m: f64,
+    /// Smallest Y, m.
     pub y_min_m: f64,
+    /// Largest Y, m.
     pub y_max_m: f64,
 }
 
@@ -34,12 +40,18 @@ pub struct Rectangle {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Sector {
+    /// X of the sector's apex (the radar), m.
     pub x_m: f64,
+    /// Y of the sector's apex (the radar), m.
     pub y_m: f64,
+    /// Nearest range, m.
     #[serde(default)]
     pub range_min_m: f64,
+    /// Farthest range, m.
     pub range_max_m: f64,
+    /// Azimuth where the sector starts, degrees counter-clockwise from +x.
     pub azimuth_min_deg: f64,
+    /// Azimuth where the sector ends, degrees counter-clockwise from +x.
     pub azimuth_max_deg: f64,
 }
 

@@ -47,15 +47,21 @@ pub const LANE_WIDTH_M: f64 = 3.5;
 /// What to generate (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GenerateParams {
+    /// Vehicles to generate.
     pub n_vehicles: usize,
     /// Width and height of the area (and of the radar's rectangle), m.
     pub area_m: [f64; 2],
+    /// Duration of the scene, s.
     pub duration_s: f64,
+    /// Seed of the generator.
     pub seed: u64,
+    /// Scans per second.
     pub rate_hz: f64,
     /// Per-axis noise sigma.
     pub sigma_m: f64,
+    /// Probability that a vehicle inside the field of view is detected in a scan.
     pub p_detect: f64,
+    /// Clutter detections per scan per m^2 of the area.
     pub clutter_density_per_m2: f64,
     /// Probability that a vehicle (after the second) is built as a close pass.
     pub close_pair_fraction: f64,

@@ -36,6 +36,7 @@ pub const TRUTH_RATE_HZ: f64 = 1000.0;
 /// One radar's scan.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PolarScan {
+    /// Time of the scan, s.
     pub t_s: f64,
     /// The radar's index in its sensors file.
     pub sensor: usize,
@@ -72,6 +73,7 @@ impl PolarSampler {
         }
     }
 
+    /// The radar.
     pub fn radar(&self) -> &PolarRadar {
         &self.radar
     }

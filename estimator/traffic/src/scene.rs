@@ -56,41 +56,66 @@ pub const MAX_SPEED_MPS: f64 = 150.0;
 /// when known, the line and the field.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
+    /// The file could not be read.
     #[error("{file}: cannot read scene file: {source}")]
     Io {
+        /// The file, as named in messages.
         file: String,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// The file is larger than the limit.
     #[error("{file}: scene file is {bytes} bytes, more than the limit of {limit} bytes")]
     TooLarge {
+        /// The file, as named in messages.
         file: String,
+        /// Its size, bytes.
         bytes: u64,
+        /// The largest size read, bytes.
         limit: u64,
     },
     /// The JSON does not parse or does not match the format.
     #[error("{file}:{line}:{column}: field `{path}`: {message}")]
     Json {
+        /// The file, as named in messages.
         file: String,
+        /// The line (1-based).
         line: usize,
+        /// The column (1-based).
         column: usize,
+        /// The field's dotted path.
         path: String,
+        /// serde_json's message.
         message: String,
     },
     /// A value that parses but is not allowed (`line`: where the field's value starts).
     #[error("{}: field `{field}`: {message}", file_line(file, *line))]
     Invalid {
+        /// The file, as named in messages.
         file: String,
+        /// Where the field's value starts (1-based), when it is found.
         line: Option<usize>,
+        /// The field's dotted path.
         field: String,
+        /// What is wrong with the value.
         message: String,
     },
+    /// No built-in scene has that name.
     #[error("unknown built-in scene '{name}' (available: {available})")]
-    UnknownScene { name: String, available: String },
+    UnknownScene {
+        /// The name asked for.
+        name: String,
+        /// The built-in scenes' names, comma-separated.
+        available: String,
+    },
     /// A radar rate asked for on a command line instead of the scene's, outside
     /// `(0, MAX_RATE_HZ]` ([`crate::builtin::builtin_or_file`]).
     #[error("--scene-rate-hz {rate_hz} must be in (0, {MAX_RATE_HZ}]")]
-    RateOverride { rate_hz: f64 },
+    RateOverride {
+        /// The rate asked for, Hz.
+        rate_hz: f64,
+    },
 }
 
 impl SceneError {
@@ -108,6 +133,7 @@ impl SceneError {
 /// The radar that watches a scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Radar {
+    /// The field of view: detections and clutter fall inside it.
     pub fov: FieldOfView,
     /// Scans per second.
     pub rate_hz: f64,
@@ -151,12 +177,17 @@ pub struct SceneVehicle {
 /// A validated scene.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene {
+    /// The scene's name.
     pub name: String,
     /// The file it came from (or `builtin:...`, `generated:...`), for messages.
     pub origin: String,
+    /// What the scene shows, if the file says.
     pub description: Option<String>,
+    /// Duration, s.
     pub duration_s: f64,
+    /// The radar that watches it.
     pub radar: Radar,
+    /// The vehicles.
     pub vehicles: Vec<SceneVehicle>,
 }
 

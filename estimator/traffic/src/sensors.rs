@@ -47,38 +47,56 @@ pub const MAX_ID_CHARS: usize = 32;
 /// One polar radar of a sensors file (module docs), angles in radians.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PolarRadar {
+    /// The radar's id (1-32 characters of `[A-Za-z0-9_.-]`, unique in its file).
     pub id: String,
+    /// X of the radar, m.
     pub x_m: f64,
+    /// Y of the radar, m.
     pub y_m: f64,
+    /// Boresight, counter-clockwise from +x, rad.
     pub yaw_rad: f64,
+    /// Farthest range of the field of view, m.
     pub range_max_m: f64,
     /// Half-width of the field of view in azimuth.
     pub azimuth_half_rad: f64,
+    /// Scans per second.
     pub rate_hz: f64,
+    /// Time of the first scan, in `[0, 1 / rate_hz)`, s.
     pub phase_s: f64,
+    /// Range noise sigma, m.
     pub sigma_range_m: f64,
+    /// Azimuth noise sigma, rad.
     pub sigma_azimuth_rad: f64,
+    /// Range-rate noise sigma, m/s.
     pub sigma_range_rate_mps: f64,
+    /// Detection probability at range 0.
     pub p_detect: f64,
+    /// Detection probability at `range_max_m` (linear in between).
     pub p_detect_at_range_max: f64,
+    /// Poisson mean of clutter detections per scan.
     pub clutter_per_scan: f64,
 }
 
 /// What a radar measures of one target: range, azimuth in its own frame, range rate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PolarMeasurement {
+    /// Range, m.
     pub range_m: f64,
+    /// Azimuth in the radar's frame, counter-clockwise from its boresight, rad.
     pub azimuth_rad: f64,
+    /// Range rate (negative for an approaching target), m/s.
     pub range_rate_mps: f64,
 }
 
 impl PolarMeasurement {
+    /// Every value is finite.
     pub fn is_finite(&self) -> bool {
         self.range_m.is_finite() && self.azimuth_rad.is_finite() && self.range_rate_mps.is_finite()
     }
 }
 
 impl PolarRadar {
+    /// The scan period, s.
     pub fn period_s(&self) -> f64 {
         1.0 / self.rate_hz
     }
@@ -161,6 +179,7 @@ impl PolarRadar {
 /// The radars of a sensors file, in file order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sensors {
+    /// The radars, in file order.
     pub radars: Vec<PolarRadar>,
 }
 
@@ -174,11 +193,15 @@ impl Sensors {
 /// Why a sensors file was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum SensorsError {
+    /// The file could not be read.
     #[error("{}: cannot read the sensors file: {source}", path.display())]
     Read {
+        /// The file.
         path: std::path::PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// A syntax error or an impossible value, at its place.
     #[error(transparent)]
     Invalid(#[from] PlacedError),
 }

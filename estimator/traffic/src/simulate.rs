@@ -38,13 +38,16 @@ use crate::scene::{Radar, Scene, SceneError};
 /// One radar detection (a measured position).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection {
+    /// Measured X, m.
     pub x_m: f64,
+    /// Measured Y, m.
     pub y_m: f64,
 }
 
 /// The true state of one vehicle at a scan.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TruthRow {
+    /// The vehicle's id in the scene.
     pub id: u64,
     /// Position, speed and heading (psi in radians, unwrapped as integrated).
     pub state: State,
@@ -55,6 +58,7 @@ pub struct TruthRow {
 pub struct Scan {
     /// Scan index, `t_s = k / rate_hz`.
     pub k: u64,
+    /// Time of the scan, s.
     pub t_s: f64,
     /// True and clutter detections, shuffled.
     pub detections: Vec<Detection>,
@@ -103,6 +107,7 @@ impl RadarSampler {
         })
     }
 
+    /// The radar.
     pub fn radar(&self) -> &Radar {
         &self.radar
     }
@@ -197,6 +202,7 @@ impl ScanStream {
         })
     }
 
+    /// The scene streamed.
     pub fn scene(&self) -> &Scene {
         &self.scene
     }

@@ -14,6 +14,7 @@ use serde::de::DeserializeOwned;
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{file}:{line}:{column}: {key}: {message}")]
 pub struct PlacedError {
+    /// The file, as named in messages.
     pub file: String,
     /// 1-based.
     pub line: usize,
@@ -21,13 +22,16 @@ pub struct PlacedError {
     pub column: usize,
     /// Dotted path of the key (`radar[1].rate_hz`), `(syntax)` or `(top level)`.
     pub key: String,
+    /// What is wrong.
     pub message: String,
 }
 
 /// A TOML text and the file it came from, for errors at places in it.
 #[derive(Debug, Clone, Copy)]
 pub struct TomlText<'a> {
+    /// The text.
     pub text: &'a str,
+    /// The file it came from.
     pub path: &'a Path,
 }
 
