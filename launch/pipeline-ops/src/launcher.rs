@@ -89,6 +89,7 @@ pub fn estimator_label(name: &str) -> String {
 pub struct EstimatorSpec {
     /// Its name on the wire (and in the report).
     pub name: String,
+    /// Its algorithm.
     pub algo: Algo,
     /// Must it answer every radar sample from seq 0 (passed to the monitor's
     /// `--expect-estimators`)? A late joiner or a deliberately stalled one is not.
@@ -188,7 +189,9 @@ fn parse_entry<A>(
 pub struct PeerSpec {
     /// Its name on the wire.
     pub name: String,
+    /// The program to run.
     pub program: PathBuf,
+    /// Its arguments.
     pub args: Vec<String>,
     /// Passed to the monitor's `--expect-estimators`.
     pub expected: bool,
@@ -211,8 +214,11 @@ pub struct RecorderSpec {
 /// CPUs to pin the processes to (`--cpu` of each binary); `None` leaves a process unpinned.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Cpus {
+    /// The emulator's CPU.
     pub emulator: Option<usize>,
+    /// The monitor's CPU.
     pub monitor: Option<usize>,
+    /// The CPU of every estimator and tracker.
     pub estimators: Option<usize>,
 }
 
@@ -242,14 +248,17 @@ impl Default for Timeouts {
 /// `--summary-out`, `--rate-hz`, `--cpu`, `--rt-priority`); the rest is given here.
 #[derive(Debug, Clone)]
 pub struct PipelineSpec {
+    /// The run id of every process.
     pub run_id: RunId,
     /// Where the report and the logs go (created).
     pub out_dir: PathBuf,
     /// Where `monitor`, `estimator-run` and `sensor-emulator` are.
     pub bin_dir: PathBuf,
+    /// The `estimator-run` processes.
     pub estimators: Vec<EstimatorSpec>,
     /// Arguments of every estimator (e.g. `--scenario S` or `--init ..`, `--wait`, `--dt`).
     pub estimator_args: Vec<String>,
+    /// Extra estimator processes that speak the wire ABI.
     pub peers: Vec<PeerSpec>,
     /// Multi-target trackers (`tracker-run`).
     pub trackers: Vec<TrackerSpec>,
@@ -261,6 +270,7 @@ pub struct PipelineSpec {
     pub monitor_args: Vec<String>,
     /// Passed as `--rate-hz` to the monitor, the estimators and the emulator.
     pub rate_hz: Option<f64>,
+    /// CPUs to pin the processes to.
     pub cpus: Cpus,
     /// SCHED_FIFO priority for the monitor's ingest thread, the estimators and the emulator.
     pub rt_priority: Option<i32>,
@@ -268,6 +278,7 @@ pub struct PipelineSpec {
     pub recorder: Option<RecorderSpec>,
     /// The monitor's dashboard on the launcher's terminal (`--tui`; see the module docs).
     pub tui: bool,
+    /// How long [`Pipeline::finish`] waits.
     pub timeouts: Timeouts,
 }
 
@@ -534,7 +545,9 @@ pub fn read_recording(path: &Path) -> Result<RecordingContents, LaunchError> {
 /// How a finished run went.
 #[derive(Debug, Clone)]
 pub struct Outcome {
+    /// How the emulator exited (`None`: it was never started or did not end).
     pub emulator: Option<ExitStatus>,
+    /// How the monitor exited (`None`: it was never started or did not end).
     pub monitor: Option<ExitStatus>,
     /// The monitor did not end by itself within [`Timeouts::monitor`] and got SIGTERM.
     pub monitor_stopped: bool,
@@ -602,6 +615,7 @@ impl Outcome {
         out
     }
 
+    /// Whether the run went well: no entry in [`Outcome::failures`].
     pub fn ok(&self) -> bool {
         self.failures().is_empty()
     }
@@ -662,14 +676,17 @@ impl Pipeline {
         Ok(p)
     }
 
+    /// The spec it was started with.
     pub fn spec(&self) -> &PipelineSpec {
         &self.spec
     }
 
+    /// The run id.
     pub fn run_id(&self) -> &RunId {
         &self.spec.run_id
     }
 
+    /// Where the report and the logs go.
     pub fn out_dir(&self) -> &Path {
         &self.spec.out_dir
     }
@@ -768,6 +785,7 @@ impl Pipeline {
         self.spawn(&label, "tracker-run", &args)
     }
 
+    /// Starts the extra estimator `peer`.
     pub fn spawn_peer(&mut self, peer: &PeerSpec) -> Result<&mut Process, LaunchError> {
         let label = estimator_label(&peer.name);
         self.estimators.push(label.clone());
@@ -783,12 +801,14 @@ impl Pipeline {
         self.spawn(RECORDER, "recorder", &args)
     }
 
+    /// Starts the emulator, waiting for `wait_for` radar subscribers before its first sample.
     pub fn spawn_emulator(&mut self, wait_for: usize) -> Result<&mut Process, LaunchError> {
         let summary = self.spec.out_dir.join("emulator.json");
         let args = self.spec.emulator_argv(wait_for, &summary);
         self.spawn(EMULATOR, "sensor-emulator", &args)
     }
 
+    /// The process started as `label`.
     pub fn process(&mut self, label: &str) -> Result<&mut Process, LaunchError> {
         self.procs
             .iter_mut()
@@ -810,6 +830,7 @@ impl Pipeline {
         self.process(label)?.wait(timeout)
     }
 
+    /// Sends `signal` to the process started as `label`.
     pub fn signal(&mut self, label: &str, signal: Signal) -> Result<(), LaunchError> {
         self.process(label)?.signal(signal);
         Ok(())

@@ -11,6 +11,8 @@
 //! `bench/peers/live.sh`), `soak` (the soak supervisor, behind `launch/soak.sh`) and
 //! `pipeline-tool` (housekeeping, benchmarks, the ABI tables).
 
+#![warn(missing_docs)]
+
 pub mod launcher;
 pub mod pipeline_file;
 pub mod process;
@@ -22,34 +24,57 @@ use std::time::Duration;
 /// Why a process of a pipeline could not be started, found or waited for.
 #[derive(Debug, thiserror::Error)]
 pub enum LaunchError {
+    /// A process could not be started.
     #[error("cannot start {label} ({program}): {source}")]
     Spawn {
+        /// Its label.
         label: String,
+        /// Its program.
         program: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// A log file could not be created.
     #[error("cannot create {path}: {source}")]
     Log {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// A process did not exit in time.
     #[error("{label} did not exit within {after:?}; its log:\n{log}")]
     Timeout {
+        /// Its label.
         label: String,
+        /// How long it was waited for.
         after: Duration,
+        /// Its log so far.
         log: String,
     },
+    /// No process has this label.
     #[error("no process labelled '{0}'")]
     NoSuchProcess(String),
+    /// A process has this label already.
     #[error("a process labelled '{0}' exists already")]
     DuplicateLabel(String),
+    /// An estimator or tracker entry (`ALGO` or `NAME=ALGO`) that is refused.
     #[error("estimator entry '{entry}': {reason}")]
-    BadEstimator { entry: String, reason: String },
+    BadEstimator {
+        /// The entry.
+        entry: String,
+        /// Why.
+        reason: String,
+    },
+    /// The recording to replay could not be read.
     #[error("reading the recording: {source}")]
     Recording {
+        /// The recording.
         path: PathBuf,
+        /// The reader's error.
         source: recorder::ReadError,
     },
+    /// The pipeline file is refused.
     #[error(transparent)]
     PipelineFile(#[from] pipeline_file::PipelineFileError),
     /// The run's scenario cannot be played (checked before anything starts).
@@ -58,6 +83,7 @@ pub enum LaunchError {
     /// The run's measurement CSV cannot be replayed (checked before anything starts).
     #[error(transparent)]
     Csv(#[from] vehicle::radar_csv::RadarCsvError),
+    /// A service or node could not be set up.
     #[error(transparent)]
     Ipc(#[from] pipeline_ipc::IpcError),
 }

@@ -104,13 +104,18 @@ pub const NAME_MAX: usize = 31;
 /// Why a pipeline file was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineFileError {
+    /// The file could not be read.
     #[error("{}: cannot read the pipeline file: {source}", path.display())]
     Read {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// A syntax error, an unknown key, a wrong type or an impossible value, at its place.
     #[error("{file}:{line}:{column}: {key}: {message}")]
     Invalid {
+        /// The file, as named in messages.
         file: String,
         /// 1-based.
         line: usize,
@@ -118,8 +123,10 @@ pub enum PipelineFileError {
         column: usize,
         /// Dotted path of the key (`radar.rate_hz`, `estimator[1].name`).
         key: String,
+        /// What is wrong.
         message: String,
     },
+    /// `--config` was given without a file.
     #[error("{CONFIG_FLAG} needs a FILE.toml")]
     MissingPath,
 }
@@ -246,7 +253,9 @@ struct RawOutputs {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum NoisePreset {
+    /// The paper's noise.
     Paper,
+    /// No noise.
     None,
 }
 
@@ -266,7 +275,9 @@ pub enum Source {
 /// The radar noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Noise {
+    /// A preset.
     Preset(NoisePreset),
+    /// A per-sample sigma, m.
     SigmaM(f64),
 }
 
@@ -275,37 +286,57 @@ pub enum Noise {
 pub struct PipelineFile {
     /// The file it was read from.
     pub path: PathBuf,
+    /// What the emulator plays: a scenario, a scene, a CSV or an MCAP replay.
     pub source: Source,
     /// X_m, Y_m, V_mps, PSI_rad the estimators start from.
     pub init: Option<[f64; 4]>,
+    /// How long the emulator runs, s.
     pub duration_s: Option<f64>,
+    /// Radar rate, Hz.
     pub rate_hz: Option<f64>,
+    /// The radar's noise.
     pub noise: Option<Noise>,
+    /// Seed of the noise.
     pub seed: Option<u64>,
     /// (name, algorithm) of every estimator; empty: pipeline-launch's default.
     pub estimators: Vec<(String, Algo)>,
+    /// The estimators' internal observer step, s.
     pub dt_s: Option<f64>,
+    /// Per-axis noise sigma the estimators and trackers are told, m.
     pub meas_sigma_m: Option<f64>,
     /// Of the estimators, or of the trackers of a scene.
     pub wait: Option<WaitMode>,
     /// (name, algorithm) of every tracker of a scene; empty: pipeline-launch's default.
     pub trackers: Vec<(String, TrackAlgo)>,
+    /// Worker threads of each tracker.
     pub tracker_threads: Option<usize>,
+    /// The emulator's CPU.
     pub cpu_emulator: Option<usize>,
+    /// The monitor's CPU.
     pub cpu_monitor: Option<usize>,
+    /// The CPU of every estimator and tracker.
     pub cpu_estimators: Option<usize>,
+    /// The recorder's CPU.
     pub cpu_recorder: Option<usize>,
     /// `Some(false)`: pin nothing.
     pub pin: Option<bool>,
+    /// SCHED_FIFO priority of the pipeline's processes.
     pub rt_priority: Option<i32>,
+    /// Deadline of an answer, us.
     pub deadline_us: Option<f64>,
+    /// Longest wait for the monitor to end after the emulator, s.
     pub monitor_timeout_s: Option<f64>,
     /// The monitor's dashboard on the terminal (`--tui`).
     pub tui: bool,
+    /// Where the report and the logs go.
     pub out_dir: Option<PathBuf>,
+    /// Where the monitor writes its latency histograms.
     pub histogram: Option<PathBuf>,
+    /// The MCAP file to record the run into.
     pub record: Option<PathBuf>,
+    /// Serve the live Foxglove view.
     pub foxglove: bool,
+    /// Its port (0: any free port).
     pub foxglove_port: Option<u16>,
 }
 

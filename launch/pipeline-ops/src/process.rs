@@ -20,9 +20,13 @@ const POLL: Duration = Duration::from_millis(10);
 /// The signals a launcher sends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Signal {
+    /// SIGTERM.
     Term,
+    /// SIGKILL.
     Kill,
+    /// SIGSTOP.
     Stop,
+    /// SIGCONT.
     Cont,
 }
 
@@ -41,7 +45,12 @@ impl Signal {
 #[derive(Debug, Clone)]
 pub enum Logs {
     /// stdout into one file (a summary), stderr into another (the log).
-    Split { stdout: PathBuf, log: PathBuf },
+    Split {
+        /// The file of stdout.
+        stdout: PathBuf,
+        /// The file of stderr.
+        log: PathBuf,
+    },
     /// Both into one log file.
     Combined(PathBuf),
     /// The launcher's own stdin, stdout and stderr, inherited: the child owns the terminal
@@ -157,14 +166,17 @@ impl Process {
         })
     }
 
+    /// The label it was started under (its log's name).
     pub fn label(&self) -> &str {
         &self.label
     }
 
+    /// Its process id.
     pub fn pid(&self) -> u32 {
         self.pid
     }
 
+    /// Its captured logs.
     pub fn logs(&self) -> &Logs {
         &self.logs
     }

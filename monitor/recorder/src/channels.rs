@@ -42,22 +42,30 @@ pub const MESSAGE_ENCODING: &str = "json";
 /// Schema encoding of every channel.
 pub const SCHEMA_ENCODING: &str = "jsonschema";
 
+/// Topic of the radar samples.
 pub const RADAR_TOPIC: &str = "/radar";
+/// Topic of the truth samples.
 pub const TRUTH_TOPIC: &str = "/truth";
+/// Topic of the emulator's status.
 pub const STATUS_TOPIC: &str = "/emulator/status";
 /// `/estimate/<name>`.
 pub const ESTIMATE_TOPIC_PREFIX: &str = "/estimate/";
 /// `/error/<name>`.
 pub const ERROR_TOPIC_PREFIX: &str = "/error/";
+/// Topic of the truth's pose (Foxglove's 3D panel).
 pub const TRUTH_POSE_TOPIC: &str = "/world/truth";
 /// `/world/estimate/<name>`.
 pub const ESTIMATE_POSE_TOPIC_PREFIX: &str = "/world/estimate/";
 
+/// Topic of the multi-target scans.
 pub const SCAN_TOPIC: &str = "/scan";
+/// Topic of the multi-target truth scans.
 pub const TRUTH_SCAN_TOPIC: &str = "/truth_scan";
 /// `/tracks/<name>`.
 pub const TRACKS_TOPIC_PREFIX: &str = "/tracks/";
+/// Topic of the scans' detections as poses.
 pub const SCAN_POSES_TOPIC: &str = "/world/scan";
+/// Topic of the truth scans' vehicles as poses.
 pub const TRUTH_SCAN_POSES_TOPIC: &str = "/world/truth_scan";
 /// `/world/tracks/<name>`.
 pub const TRACKS_POSES_TOPIC_PREFIX: &str = "/world/tracks/";
@@ -72,8 +80,11 @@ const POSES_SCHEMA: &str = include_str!("../schemas/foxglove.PosesInFrame.json")
 /// One channel: topic, schema name and schema (JSON Schema text).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ChannelSpec {
+    /// The topic.
     pub topic: String,
+    /// The schema's name.
     pub schema_name: String,
+    /// The schema (JSON Schema text).
     pub schema: Arc<[u8]>,
 }
 
@@ -108,18 +119,22 @@ impl ChannelSpec {
     }
 }
 
+/// The radar channel.
 pub fn radar() -> ChannelSpec {
     ChannelSpec::json::<RecordedRadar>(RADAR_TOPIC)
 }
 
+/// The truth channel.
 pub fn truth() -> ChannelSpec {
     ChannelSpec::json::<RecordedTruth>(TRUTH_TOPIC)
 }
 
+/// The emulator's status channel.
 pub fn status() -> ChannelSpec {
     ChannelSpec::json::<RecordedStatus>(STATUS_TOPIC)
 }
 
+/// The truth's pose channel.
 pub fn truth_pose() -> ChannelSpec {
     ChannelSpec::pose(TRUTH_POSE_TOPIC)
 }
@@ -139,10 +154,12 @@ pub fn estimate_pose(name: &str) -> ChannelSpec {
     ChannelSpec::pose(&format!("{ESTIMATE_POSE_TOPIC_PREFIX}{name}"))
 }
 
+/// The scan channel.
 pub fn scan() -> ChannelSpec {
     ChannelSpec::json::<RecordedScan>(SCAN_TOPIC)
 }
 
+/// The truth-scan channel.
 pub fn truth_scan() -> ChannelSpec {
     ChannelSpec::json::<RecordedTruthScan>(TRUTH_SCAN_TOPIC)
 }
@@ -152,10 +169,12 @@ pub fn tracks(name: &str) -> ChannelSpec {
     ChannelSpec::json::<RecordedTrackList>(&format!("{TRACKS_TOPIC_PREFIX}{name}"))
 }
 
+/// The scans' pose channel.
 pub fn scan_poses() -> ChannelSpec {
     ChannelSpec::poses(SCAN_POSES_TOPIC)
 }
 
+/// The truth scans' pose channel.
 pub fn truth_scan_poses() -> ChannelSpec {
     ChannelSpec::poses(TRUTH_SCAN_POSES_TOPIC)
 }

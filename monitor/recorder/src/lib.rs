@@ -25,18 +25,31 @@
 //! The `recorder-export` binary (`src/bin/export.rs`) writes a recording's radar samples or an
 //! estimator's estimates as CSV at full precision, or draws the run (`recorder-export plot`).
 
+#![warn(missing_docs)]
+
+/// The channels of a recording: topics and schemas.
 pub mod channels;
+/// The layout of a run from its channels.
 pub mod layout;
+/// The live Foxglove view (feature `live`).
 #[cfg(feature = "live")]
 pub mod live;
+/// Multi-target records: scans, truth scans, track lists.
 pub mod multi;
+/// The figure of a recorded run (feature `plot`).
 #[cfg(feature = "plot")]
 pub mod plot;
+/// MCAP readers.
 pub mod read;
+/// What each recorded message holds.
 pub mod records;
+/// Where the writer sends its messages: an MCAP file, the live view.
 pub mod sink;
+/// What the subscriber loop counted.
 pub mod stats;
+/// The taps: the subscriber loop over a run's services.
 pub mod taps;
+/// The writer thread: encoding, log-time order, the sinks.
 pub mod writer;
 
 pub use multi::{RecordedScan, RecordedTrackList, RecordedTruthScan};
@@ -54,15 +67,21 @@ pub use records::{
 /// Why recording failed.
 #[derive(Debug, thiserror::Error)]
 pub enum RecorderError {
+    /// The output file could not be created or committed.
     #[error(transparent)]
     Output(#[from] cli_support::atomic_file::AtomicFileError),
+    /// Writing the MCAP file failed.
     #[error("writing MCAP '{path}': {source}")]
     Mcap {
+        /// The file.
         path: std::path::PathBuf,
+        /// The MCAP error.
         source: mcap::McapError,
     },
+    /// A message could not be encoded.
     #[error("encoding a message: {0}")]
     Json(#[from] serde_json::Error),
+    /// The live view failed.
     #[error("live view: {0}")]
     Live(String),
 }

@@ -124,6 +124,7 @@ impl Record for RecordedTruthScan {
 }
 
 impl RecordedTruthScan {
+    /// The record of a truth scan (`cut`: vehicles not kept), with its scan's publish time if known, taken at `recorded_ns` (CLOCK_MONOTONIC).
     pub fn from_wire(
         h: &TruthScanHeader,
         v: &[TruthVehicle],
@@ -201,6 +202,7 @@ impl Record for RecordedTrackList {
 }
 
 impl RecordedTrackList {
+    /// The record of tracker `name`'s list (`cut`: tracks not kept), taken at `recorded_ns` (CLOCK_MONOTONIC).
     pub fn from_wire(
         h: &TrackListHeader,
         name: String,
@@ -235,8 +237,11 @@ impl RecordedTrackList {
 /// arrow): positions in the frame [`FRAME_ID`] with headings as yaw rotations.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PosesInFrame {
+    /// The time of the poses.
     pub timestamp: Time,
+    /// The frame ([`FRAME_ID`](crate::records::FRAME_ID)).
     pub frame_id: String,
+    /// The poses.
     pub poses: Vec<Pose>,
 }
 

@@ -20,8 +20,13 @@ use crate::records::RecordedAnswerTimes;
 /// Why a run could not be plotted.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
+    /// The recording has nothing to plot.
     #[error("'{path}': nothing to plot (no /truth, /estimate/* or /tracks/* messages)")]
-    Nothing { path: PathBuf },
+    Nothing {
+        /// The recording.
+        path: PathBuf,
+    },
+    /// The figure could not be written.
     #[error(transparent)]
     Figure(#[from] FigureError),
 }
@@ -51,7 +56,9 @@ const PALETTE: [RGBColor; 8] = [
 /// One named curve (or cloud of points).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Curve {
+    /// The legend's label.
     pub label: String,
+    /// The points `(x, y)`.
     pub points: Vec<(f64, f64)>,
     /// Drawn as dots instead of a line (scans of many vehicles).
     pub dots: bool,

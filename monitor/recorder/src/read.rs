@@ -54,34 +54,50 @@ pub const READ_BLOCK_BYTES: usize = 1 << 20;
 /// Why a recording could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
+    /// The file could not be read.
     #[error("cannot read '{path}': {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// The MCAP reader failed.
     #[error("'{path}' is not a readable MCAP file (after {messages} messages): {source}")]
     Mcap {
+        /// The file.
         path: PathBuf,
         /// Messages read before the failure.
         messages: u64,
+        /// The MCAP error.
         source: mcap::McapError,
     },
     #[error(
         "'{path}': message #{index} (MCAP sequence {sequence}) on '{topic}' is not a {schema}: {source}"
     )]
+    /// A message that is not the JSON of its channel's type.
     Message {
+        /// The file.
         path: PathBuf,
         /// 0-based index of the message in the file.
         index: u64,
+        /// The channel's topic.
         topic: String,
+        /// The message's MCAP sequence number.
         sequence: u32,
+        /// The type expected.
         schema: &'static str,
+        /// serde_json's error.
         source: serde_json::Error,
     },
+    /// A limit of the reader was reached.
     #[error("'{path}': {what} (at message #{index})")]
     Limit {
+        /// The file.
         path: PathBuf,
+        /// The message's 0-based index.
         index: u64,
+        /// Which limit.
         what: String,
     },
 }
@@ -355,8 +371,11 @@ pub fn read_track_lists_mcap(path: impl AsRef<Path>) -> Result<Vec<RecordedTrack
 /// emulator's status messages, each in publish order.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RecordedRun {
+    /// The radar samples, in publish order.
     pub radar: Vec<RecordedRadar>,
+    /// The truth samples, in publish order.
     pub truth: Vec<RecordedTruth>,
+    /// The emulator's status messages, in publish order.
     pub status: Vec<RecordedStatus>,
 }
 
@@ -419,8 +438,11 @@ pub fn read_recorder_metadata(
 /// One channel of a recording: its topic and its schema (name and text).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RecordedChannel {
+    /// The channel's topic.
     pub topic: String,
+    /// Its schema's name.
     pub schema_name: String,
+    /// Its schema (JSON Schema text, or Foxglove's).
     pub schema: Vec<u8>,
     /// Messages the file holds on it (those read, for a file that ends early).
     pub messages: u64,
@@ -507,10 +529,15 @@ impl Channels {
 /// (see [`read_salvaged_mcap`]).
 #[derive(Debug, Default)]
 pub struct SalvagedRun {
+    /// The truth samples read.
     pub truth: Vec<RecordedTruth>,
+    /// The estimates read, every estimator.
     pub estimates: Vec<RecordedEstimate>,
+    /// The truth scans read.
     pub truth_scans: Vec<RecordedTruthScan>,
+    /// The track lists read, every tracker.
     pub track_lists: Vec<RecordedTrackList>,
+    /// Every channel of the file.
     pub channels: Vec<RecordedChannel>,
     /// Why reading stopped before the end of the file (a truncated or damaged file); everything
     /// read before that is kept.

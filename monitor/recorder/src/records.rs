@@ -98,6 +98,7 @@ pub struct RecordedPoint {
 /// `psi_deg`); a non-finite value is `null`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RecordedPose {
+    /// Position (`x_m`, `y_m` in the message).
     #[serde(flatten)]
     pub position: RecordedPoint,
     /// Speed [m/s].
@@ -115,6 +116,7 @@ pub struct RecordedPose {
 }
 
 impl RecordedPose {
+    /// The pose at `(x_m, y_m)` (m) with speed `v_mps` (m/s) and heading `psi_rad` (rad).
     pub fn new(x_m: f64, y_m: f64, v_mps: f64, psi_rad: f64) -> Self {
         Self {
             position: RecordedPoint { x_m, y_m },
@@ -129,6 +131,7 @@ impl RecordedPose {
 /// into a truth's or an estimate's message.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RecordedState {
+    /// Position, speed and heading.
     #[serde(flatten)]
     pub pose: RecordedPose,
     /// Steering angle [rad] (an estimate's is 0 if not estimated).
@@ -142,6 +145,7 @@ pub struct RecordedState {
 }
 
 impl RecordedState {
+    /// The recorded form of a wire state.
     pub fn from_wire(s: &VehicleState) -> Self {
         Self {
             pose: RecordedPose::new(s.x_m, s.y_m, s.v_mps, s.psi_rad),
@@ -216,6 +220,7 @@ impl Record for RecordedRadar {
 }
 
 impl RecordedRadar {
+    /// The record of `s`, taken at `recorded_ns` (CLOCK_MONOTONIC).
     pub fn from_wire(s: &RadarSample, recorded_ns: u64) -> Self {
         Self {
             seq: s.seq,
@@ -284,6 +289,7 @@ impl Record for RecordedTruth {
 }
 
 impl RecordedTruth {
+    /// The record of `s`, with its radar sample's publish time if known, taken at `recorded_ns` (CLOCK_MONOTONIC).
     pub fn from_wire(s: &TruthSample, radar_publish_ns: Option<u64>, recorded_ns: u64) -> Self {
         Self {
             seq: s.seq,
@@ -329,6 +335,7 @@ pub struct RecordedAnswerTimes {
 }
 
 impl RecordedAnswerTimes {
+    /// The recorded form of the wire's answer times.
     pub fn from_wire(t: &AnswerTimes) -> Self {
         Self {
             radar_publish_ns: t.radar_publish_ns,
@@ -391,6 +398,7 @@ impl Record for RecordedEstimate {
 }
 
 impl RecordedEstimate {
+    /// The record of `e`, taken at `recorded_ns` (CLOCK_MONOTONIC).
     pub fn from_wire(e: &Estimate, recorded_ns: u64) -> Self {
         Self::with_name(e, decode_name(&e.name), recorded_ns)
     }
@@ -538,6 +546,7 @@ impl Record for RecordedStatus {
 }
 
 impl RecordedStatus {
+    /// The record of `s`, taken at `recorded_ns` (CLOCK_MONOTONIC).
     pub fn from_wire(s: &EmulatorStatus, recorded_ns: u64) -> Self {
         Self {
             phase: s.phase,
@@ -566,39 +575,53 @@ impl RecordedStatus {
 /// a position in the frame [`FRAME_ID`] with the heading as a yaw rotation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseInFrame {
+    /// The time of the pose.
     pub timestamp: Time,
+    /// The frame ([`FRAME_ID`]).
     pub frame_id: String,
+    /// The pose.
     pub pose: Pose,
 }
 
 /// Foxglove's `time`: seconds and nanoseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Time {
+    /// Seconds.
     pub sec: u64,
+    /// Nanoseconds within the second.
     pub nsec: u32,
 }
 
 /// `foxglove.Pose`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pose {
+    /// The position, m.
     pub position: Vector3,
+    /// The orientation (the heading as a yaw rotation).
     pub orientation: Quaternion,
 }
 
 /// `foxglove.Vector3`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Vector3 {
+    /// X, m.
     pub x: f64,
+    /// Y, m.
     pub y: f64,
+    /// Z, m.
     pub z: f64,
 }
 
 /// `foxglove.Quaternion`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Quaternion {
+    /// X component.
     pub x: f64,
+    /// Y component.
     pub y: f64,
+    /// Z component.
     pub z: f64,
+    /// W (scalar) component.
     pub w: f64,
 }
 

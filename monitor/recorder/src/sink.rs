@@ -35,7 +35,9 @@ pub const METADATA_NAME: &str = "ycoo.recorder";
 pub struct Message<'a> {
     /// The sink's id of the channel ([`Sink::add_channel`]).
     pub channel_id: u32,
+    /// The message's log time, ns CLOCK_REALTIME.
     pub log_time_ns: u64,
+    /// The message's publish time, ns CLOCK_REALTIME.
     pub publish_time_ns: u64,
     /// The encoded message (JSON).
     pub data: &'a [u8],

@@ -11,16 +11,20 @@ use crate::writer::KINDS;
 /// Received samples and seq gaps of one stream (seqs should rise by 1).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SeqCounter {
+    /// Samples received.
     pub received: u64,
     /// Seqs skipped between two received samples.
     pub missing: u64,
     /// Samples whose seq is not above the previous one (duplicates, reordering).
     pub not_increasing: u64,
+    /// First seq received.
     pub first_seq: Option<u64>,
+    /// Last (highest) seq received.
     pub last_seq: Option<u64>,
 }
 
 impl SeqCounter {
+    /// Counts the sample of `seq`.
     pub fn observe(&mut self, seq: u64) {
         self.received += 1;
         match self.last_seq {
@@ -38,13 +42,17 @@ impl SeqCounter {
 /// Everything the subscriber loop counted.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct IngestStats {
+    /// The radar samples.
     pub radar: SeqCounter,
+    /// The truth samples.
     pub truth: SeqCounter,
+    /// Emulator status messages received.
     pub status_received: u64,
     /// Per estimator name.
     pub estimates: BTreeMap<String, SeqCounter>,
     /// Multi-target scans.
     pub scans: SeqCounter,
+    /// Multi-target truth scans.
     pub truth_scans: SeqCounter,
     /// Per tracker name.
     pub tracks: BTreeMap<String, SeqCounter>,
@@ -56,10 +64,12 @@ pub struct IngestStats {
 }
 
 impl IngestStats {
+    /// Samples dropped for a full writer channel, every kind.
     pub fn dropped_total(&self) -> u64 {
         self.dropped_queue_full.values().sum()
     }
 
+    /// Seqs missing, every stream.
     pub fn missing_total(&self) -> u64 {
         self.radar.missing
             + self.truth.missing

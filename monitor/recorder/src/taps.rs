@@ -40,6 +40,7 @@ pub const MAX_TRACKER_NAMES: usize = 64;
 
 /// Where the taps put what they take: the intake's counters and its channel to the writer.
 pub trait TapSink {
+    /// The intake's counters.
     fn stats(&mut self) -> &mut IngestStats;
     /// Hands a sample to the writer (counting it as dropped if the channel is full).
     fn push(&mut self, sample: Sample);

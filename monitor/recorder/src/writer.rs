@@ -65,6 +65,7 @@ impl<T> Slice<T> {
         }
     }
 
+    /// The items kept.
     pub fn items(&self) -> &[T] {
         &self.items
     }
@@ -86,37 +87,61 @@ impl<T> Drop for Slice<T> {
 /// One sample taken from shared memory, with the CLOCK_MONOTONIC time the recorder took it.
 #[derive(Debug)]
 pub enum Sample {
+    /// A radar sample.
     Radar {
+        /// The payload.
         sample: RadarSample,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// A truth sample.
     Truth {
+        /// The payload.
         sample: TruthSample,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// An estimate.
     Estimate {
+        /// The payload.
         sample: Estimate,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// An emulator status.
     Status {
+        /// The payload.
         sample: EmulatorStatus,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// A multi-target scan.
     Scan {
+        /// Its header.
         header: ScanHeader,
+        /// Its detections.
         detections: Slice<Detection>,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// A multi-target truth scan.
     TruthScan {
+        /// Its header.
         header: TruthScanHeader,
+        /// Its vehicles.
         vehicles: Slice<TruthVehicle>,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// A track list.
     Tracks {
+        /// Its header.
         header: TrackListHeader,
         /// The tracker's name, decoded from the header.
         name: Arc<str>,
+        /// Its tracks.
         tracks: Slice<TrackEntry>,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
 }
@@ -321,10 +346,12 @@ pub struct Writer {
 /// What the writer wrote, per topic.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Written {
+    /// Messages written, per topic.
     pub messages_per_topic: BTreeMap<String, u64>,
 }
 
 impl Written {
+    /// Messages written, every topic.
     pub fn total(&self) -> u64 {
         self.messages_per_topic.values().sum()
     }
