@@ -47,9 +47,12 @@ const DASHBOARD_RADAR_MARGIN: u64 = 50;
 /// The same for a tracker's scans (a scan rate is tens of Hz).
 const DASHBOARD_SCAN_MARGIN: u64 = 2;
 
+/// What the analysis is told of the run.
 #[derive(Debug, Clone)]
 pub struct AnalyzerConfig {
+    /// The run id (for the report and the status lines).
     pub run_id: String,
+    /// The deadline of an answer, radar publish to estimate publish, ns.
     pub deadline_ns: u64,
     /// Estimators that must answer every radar seq from 0 on.
     pub expected: Vec<String>,
@@ -67,7 +70,9 @@ pub struct AnalyzerConfig {
 /// What one event led to.
 #[derive(Debug, Default)]
 pub struct Step {
+    /// The run is judged: the report can be written.
     pub done: bool,
+    /// A status line to log now, if one is due.
     pub status_line: Option<String>,
     /// A dashboard snapshot was built and handed to its sink (`--tui`): no status line then,
     /// unless the dashboard was asked to keep it.
@@ -76,6 +81,7 @@ pub struct Step {
     pub notes: Vec<String>,
 }
 
+/// The analysis thread's state: every stream, slot and histogram of the run, fed one [`Event`](crate::events::Event) at a time.
 pub struct Analyzer {
     cfg: AnalyzerConfig,
     csv: Option<CsvSink>,
@@ -136,6 +142,7 @@ fn push_history(
 }
 
 impl Analyzer {
+    /// An analysis with nothing seen yet, writing the per-sample CSV to `csv` if given.
     pub fn new(cfg: AnalyzerConfig, csv: Option<CsvSink>) -> Self {
         let mut procs = ProcessTracker::default();
         procs.track("monitor", std::process::id());
@@ -226,6 +233,7 @@ impl Analyzer {
         }
     }
 
+    /// Takes one event and says what it led to.
     pub fn handle(&mut self, event: Event) -> Step {
         let now_ns = match &event {
             Event::Radar { recv_ns, .. }

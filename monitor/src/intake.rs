@@ -50,7 +50,9 @@ const MAX_PIDS_LISTED: usize = 8;
 /// publisher (0 and `None` when unknown, e.g. in unit tests).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Origin {
+    /// iceoryx2's unique publisher id.
     pub publisher_id: u128,
+    /// The pid of the node that created the publisher.
     pub node_pid: Option<u32>,
 }
 
@@ -98,6 +100,7 @@ pub enum DropKind {
 }
 
 impl DropKind {
+    /// Every kind, in report order.
     pub const ALL: [DropKind; 12] = [
         DropKind::BadFlags,
         DropKind::NonFinite,
@@ -113,6 +116,7 @@ impl DropKind {
         DropKind::DuplicateId,
     ];
 
+    /// The kind's name in the report (`bad_flags`, ...).
     pub fn name(self) -> &'static str {
         match self {
             DropKind::BadFlags => "bad_flags",
@@ -163,11 +167,17 @@ pub struct IntakeSection {
 /// The bounds of the module docs, as written in the report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct IntakeLimits {
+    /// [`SEQ_WINDOW`].
     pub seq_window: u64,
+    /// [`MAX_GAP_S`], s.
     pub max_gap_s: f64,
+    /// [`CONFIRM_SILENCE_NS`], in s.
     pub confirm_silence_s: f64,
+    /// [`MAX_POSITION_M`], m.
     pub max_position_m: f64,
+    /// [`MAX_NAMES`].
     pub max_names: u64,
+    /// [`MAX_PROCESSES_PER_SLOT`].
     pub max_processes_per_slot: u64,
 }
 
@@ -231,6 +241,7 @@ impl PublisherBook {
         }
     }
 
+    /// The report's intake section: the limits and what each publisher had refused.
     pub fn section(&self) -> IntakeSection {
         IntakeSection {
             dropped: self.dropped,

@@ -17,6 +17,8 @@
 //! | [`export`] | `--histogram` (cyclictest text, HdrHistogram `.hgrm`) and `--per-second` CSV |
 //! | [`tui`] | `--tui`: the dashboard's snapshot and its drawing (pure), and the terminal it draws on |
 
+#![warn(missing_docs)]
+
 pub mod analysis;
 pub mod events;
 pub mod export;

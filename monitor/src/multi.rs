@@ -78,14 +78,18 @@ pub const SCANS_CSV_HEADER: [&str; 15] = [
 /// A truth scan as copied out of shared memory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TruthScan {
+    /// The header.
     pub header: TruthScanHeader,
+    /// The vehicles in view.
     pub vehicles: Vec<TruthVehicle>,
 }
 
 /// A track list as copied out of shared memory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackList {
+    /// The header.
     pub header: TrackListHeader,
+    /// The confirmed tracks.
     pub tracks: Vec<TrackEntry>,
 }
 
@@ -94,24 +98,33 @@ pub struct TrackList {
 pub struct GospaReport {
     /// Scans evaluated (paired with their truth).
     pub scans: u64,
+    /// Mean GOSPA over the scans, m.
     pub mean_m: Option<f64>,
+    /// Largest GOSPA of a scan, m.
     pub max_m: Option<f64>,
+    /// Mean of the localisation part, m.
     pub localisation_mean_m: Option<f64>,
+    /// Mean of the missed part, m.
     pub missed_mean_m: Option<f64>,
+    /// Mean of the false part, m.
     pub false_mean_m: Option<f64>,
 }
 
 /// One tracker process (by name) in report.json.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TrackerReport {
+    /// The per-track filter's name (from its wire code).
     pub algo: String,
+    /// The per-track filter's wire code.
     pub algo_code: u32,
+    /// The tracker's process id (the last list's).
     pub pid: u32,
     /// Distinct scan seqs answered.
     pub lists: u64,
     /// Scans of the tracker's window without a list (from seq 0 for an expected tracker, else
     /// from its first list, to the last scan).
     pub missing: u64,
+    /// Lists of a scan seq already answered.
     pub duplicates: u64,
     /// Lists that arrived after one with a higher seq.
     pub out_of_order: u64,
@@ -121,7 +134,9 @@ pub struct TrackerReport {
     pub paired: u64,
     /// Lists whose truth never arrived (or was no longer kept).
     pub unpaired: u64,
+    /// First scan seq answered.
     pub first_seq: Option<u64>,
+    /// Last scan seq answered.
     pub last_seq: Option<u64>,
     /// Scan publish -> track-list publish.
     pub latency_us: LatencyUs,
@@ -129,11 +144,15 @@ pub struct TrackerReport {
     pub compute_ns: PercentilesNs,
     /// Share of one core (`None` unless the process was observed twice).
     pub cpu_percent: Option<f64>,
+    /// GOSPA against the truth scans.
     pub gospa: GospaReport,
+    /// Track-identity switches over the run.
     pub id_switches: u64,
+    /// Track fragmentations over the run.
     pub fragmentations: u64,
     /// Confirmed tracks per list.
     pub tracks_mean: Option<f64>,
+    /// Most confirmed tracks in a list.
     pub tracks_max: u64,
     /// Tracks the lists could not hold (the tracker's count).
     pub track_overflow: u64,
@@ -146,27 +165,40 @@ pub struct TrackerReport {
 pub struct ScanStreamReport {
     /// Scans the monitor received and accepted.
     pub received: u64,
+    /// First scan seq received.
     pub first_seq: Option<u64>,
+    /// Last scan seq received.
     pub last_seq: Option<u64>,
     /// The last scan (flag LAST) arrived.
     pub last_seen: bool,
+    /// Mean detections per scan.
     pub detections_mean: Option<f64>,
+    /// Most detections in a scan.
     pub detections_max: u64,
     /// Detections the scans' slices could not hold (the emulator's count).
     pub overflow: u64,
+    /// Truth scans received.
     pub truth_received: u64,
+    /// Most vehicles in a truth scan.
     pub truth_vehicles_max: u64,
+    /// Vehicles the truth scans' slices could not hold (the emulator's count).
     pub truth_overflow: u64,
 }
 
 /// The multi-target section of report.json (`null` in a single-target run).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct MultiTargetSection {
+    /// GOSPA's cut-off `c`, m.
     pub gospa_c_m: f64,
+    /// GOSPA's order `p`.
     pub gospa_p: f64,
+    /// GOSPA's `alpha`.
     pub gospa_alpha: f64,
+    /// Trackers that must answer every scan from seq 0 on.
     pub expected_trackers: Vec<String>,
+    /// The scan and truth-scan streams.
     pub scans: ScanStreamReport,
+    /// Every tracker, by name.
     pub trackers: BTreeMap<String, TrackerReport>,
 }
 

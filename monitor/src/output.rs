@@ -39,10 +39,17 @@ pub const CSV_HEADER: [&str; 19] = [
 /// Why samples.csv could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum CsvError {
+    /// The file could not be created or committed.
     #[error(transparent)]
     File(#[from] AtomicFileError),
+    /// A row could not be written.
     #[error("cannot write {path}: {source}")]
-    Write { path: PathBuf, source: csv::Error },
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The csv crate's error.
+        source: csv::Error,
+    },
 }
 
 /// The fields of one samples.csv row, in [`CSV_HEADER`] order (NaN written as `NaN`).
@@ -115,6 +122,7 @@ impl CsvSink {
             })
     }
 
+    /// Writes the row of one paired estimate.
     pub fn write_row(
         &mut self,
         estimator: &str,

@@ -11,17 +11,27 @@ use crate::stats::{ErrorAcc, NsHistogram};
 /// One estimate paired with the truth of the same seq (a row of samples.csv).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairedRow {
+    /// The radar seq answered.
     pub seq: u64,
+    /// Simulated time of the estimate, s.
     pub t_sim_s: f64,
+    /// The estimate's `STATUS_*` bits.
     pub status: u32,
+    /// The truth of the same seq.
     pub truth: TruthSample,
     /// The estimated state.
     pub state: VehicleState,
+    /// Position error, m.
     pub err_pos_m: f64,
+    /// Speed error, m/s.
     pub err_v_mps: f64,
+    /// Heading error, deg.
     pub err_psi_deg: f64,
+    /// Radar publish -> estimate publish, us.
     pub latency_publish_us: f64,
+    /// Radar publish -> monitor receipt, us.
     pub latency_receipt_us: f64,
+    /// The estimator's thread CPU time for the sample, ns.
     pub compute_ns: u64,
 }
 
@@ -79,19 +89,29 @@ pub fn unpaired_row(e: &Estimate, recv_ns: u64) -> PairedRow {
 /// Everything the monitor knows about one estimator (by its wire name).
 #[derive(Debug, Clone)]
 pub struct EstimatorTrack {
+    /// The estimator's wire name.
     pub name: String,
+    /// Its algorithm's wire code.
     pub algo_code: u32,
+    /// Its process id (the last estimate's).
     pub pid: u32,
+    /// The seqs it answered.
     pub seen: SeqSet,
+    /// Estimates of a seq already answered.
     pub duplicates: u64,
+    /// Estimates that arrived after one with a higher seq.
     pub out_of_order: u64,
     /// Received by the monitor later than the deadline after the radar publish.
     pub late: u64,
     /// Published later than the deadline after the radar publish.
     pub deadline_misses: u64,
+    /// Estimates flagged as diverged.
     pub diverged: u64,
+    /// First seq answered.
     pub first_seq: Option<u64>,
+    /// Highest seq answered.
     pub max_seq: Option<u64>,
+    /// When the monitor took its last estimate, ns CLOCK_MONOTONIC.
     pub last_recv_ns: u64,
     /// Some estimate came from another host than its radar sample: the latencies are measured
     /// through CLOCK_REALTIME ([`since_radar_ns`]).
@@ -102,16 +122,23 @@ pub struct EstimatorTrack {
     pub receipt_latency: NsHistogram,
     /// Radar publish -> estimator receive.
     pub wake_latency: NsHistogram,
+    /// Thread CPU time per sample, as the estimator reports it.
     pub compute: NsHistogram,
+    /// Estimates paired with their truth.
     pub paired: u64,
     /// Paired estimates with a NaN or infinite error (their statistics are then undefined).
     pub non_finite_errors: u64,
     /// Estimates dropped while waiting for a truth that never came.
     pub unpaired_dropped: u64,
+    /// Error along X, m.
     pub err_x: ErrorAcc,
+    /// Error along Y, m.
     pub err_y: ErrorAcc,
+    /// Position error, m.
     pub err_pos: ErrorAcc,
+    /// Speed error, m/s.
     pub err_v: ErrorAcc,
+    /// Heading error, deg.
     pub err_psi_deg: ErrorAcc,
 }
 
@@ -120,12 +147,14 @@ pub struct EstimatorTrack {
 pub enum Arrival {
     /// First time this seq was seen from this estimator.
     New,
+    /// A seq already seen from this estimator.
     Duplicate,
     /// Not booked: the seq would have fragmented the estimator's seq set beyond its cap.
     Refused,
 }
 
 impl EstimatorTrack {
+    /// The account of the estimator that published `e`, with nothing booked yet.
     pub fn new(e: &Estimate) -> Self {
         Self {
             name: decode_name(&e.name),

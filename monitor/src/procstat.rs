@@ -33,7 +33,9 @@ struct Tracked {
 /// The newest observation of a tracked process.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Latest {
+    /// The process id.
     pub pid: u32,
+    /// When it was observed, ns CLOCK_MONOTONIC.
     pub t_ns: u64,
     /// On-CPU time of the process's threads, ns.
     pub cpu_ns: u64,
@@ -50,9 +52,11 @@ pub struct ProcessTracker {
 /// The load of one process over the observed window.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProcessLoad {
+    /// The process id.
     pub pid: u32,
     /// Share of one core; `None` unless observed at two different times.
     pub cpu_percent: Option<f64>,
+    /// Largest VmRSS observed, KiB.
     pub max_rss_kib: u64,
 }
 
@@ -168,13 +172,16 @@ pub struct RssReport {
     /// The period of the points (starts at the configured period, doubles when the series is
     /// thinned; see [`RSS_SERIES_MAX_POINTS`]).
     pub every_s: f64,
+    /// The points, oldest first.
     pub points: Vec<RssPoint>,
 }
 
 /// The series behind an [`RssReport`], with the time its next point is due.
 #[derive(Debug, Clone)]
 pub struct RssSeries {
+    /// The period of the points, s (doubles when the series is thinned).
     pub every_s: f64,
+    /// The points, oldest first.
     pub points: Vec<RssPoint>,
     next_s: f64,
 }
@@ -236,6 +243,7 @@ pub struct CoreTracker {
 }
 
 impl CoreTracker {
+    /// Takes one snapshot of the cores' counters (the first and the latest are kept).
     pub fn observe(&mut self, snapshot: BTreeMap<usize, (u64, u64)>) {
         if self.first.is_none() {
             self.first = Some(snapshot.clone());
@@ -243,6 +251,7 @@ impl CoreTracker {
         self.last = Some(snapshot);
     }
 
+    /// Takes a snapshot from /proc/stat (nothing if it cannot be read).
     pub fn sample_proc(&mut self) {
         if let Ok(text) = std::fs::read_to_string("/proc/stat") {
             self.observe(parse_proc_stat_cores(&text));

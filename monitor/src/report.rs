@@ -70,21 +70,29 @@ impl JsonSchema for ReportFormat {
     }
 }
 
+/// report.json: everything the monitor judged of one run (`monitor/report.schema.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Report {
     /// Always [`REPORT_FORMAT`].
     pub format: ReportFormat,
+    /// The run id.
     pub run_id: String,
+    /// The scenario's name (from the emulator's status).
     pub scenario: String,
     /// Deadline for an estimate, counted from the radar publish time.
     pub deadline_us: f64,
+    /// Estimators that must answer every radar seq from 0 on.
     pub expected_estimators: Vec<String>,
     /// Every radar sample has exactly one estimate from every expected (and every seen)
     /// estimator, and the emulator reported its end.
     pub complete: bool,
+    /// The radar stream.
     pub radar: RadarReport,
+    /// Every estimator, by name.
     pub estimators: BTreeMap<String, EstimatorReport>,
+    /// Every process observed, by name: CPU and memory.
     pub processes: BTreeMap<String, ProcessReport>,
+    /// Every core, by number: its busy share.
     pub cores: BTreeMap<String, CoreReport>,
     /// Logical estimator slots: completeness across processes, gaps, swap transients, radar
     /// faults (see [`crate::slots`]).
@@ -102,6 +110,7 @@ pub struct Report {
     pub memory: Option<crate::procstat::RssReport>,
 }
 
+/// The radar stream as the monitor saw it, and the emulator's pacing.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RadarReport {
     /// Samples the emulator published (from its final status), else those received: radar
@@ -113,11 +122,13 @@ pub struct RadarReport {
     /// Samples of `kind` the monitor itself received and accepted (distinct seqs; the refused
     /// ones are in `intake`).
     pub received: u64,
+    /// Samples flagged as dropouts.
     pub dropouts: u64,
     /// The emulator's radar rate (`None` before its status arrived).
     pub rate_hz: Option<f64>,
     /// The emulator reported the end of its run.
     pub finished: bool,
+    /// The emulator's wake-up lateness.
     pub wake_lateness_us: WakeLatenessUs,
     /// Ticks the emulator published later than the next deadline (from its final status; `None`
     /// before it, e.g. a monitor stopped while the emulator ran on).
@@ -149,8 +160,11 @@ impl SampleKind {
 /// running status carries no lateness).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct WakeLatenessUs {
+    /// Median, us.
     pub p50: Option<f64>,
+    /// 99th percentile, us.
     pub p99: Option<f64>,
+    /// Largest, us.
     pub max: Option<f64>,
 }
 
@@ -159,10 +173,15 @@ pub struct WakeLatenessUs {
 /// ([`EstimatorReport::non_finite_errors`] counts such estimates).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ErrorReport {
+    /// Position, m.
     pub pos_m: Option<f64>,
+    /// X, m.
     pub x_m: Option<f64>,
+    /// Y, m.
     pub y_m: Option<f64>,
+    /// Heading, deg.
     pub psi_deg: Option<f64>,
+    /// Speed, m/s.
     pub v_mps: Option<f64>,
 }
 
@@ -177,16 +196,21 @@ impl ErrorReport {
     };
 }
 
+/// One estimator (by name) in report.json.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct EstimatorReport {
+    /// Its algorithm's name (from the wire code).
     pub algo: String,
+    /// Its algorithm's wire code.
     pub algo_code: u32,
+    /// Its process id (the last estimate's).
     pub pid: u32,
     /// Distinct radar seqs answered.
     pub estimates: u64,
     /// Radar seqs of the estimator's window without an estimate (the window starts at seq 0 for
     /// an expected estimator, else at its first estimate, and ends at the last radar seq).
     pub missing: u64,
+    /// Estimates of a seq already answered.
     pub duplicates: u64,
     /// Estimates that arrived after one with a higher seq.
     pub out_of_order: u64,
@@ -203,7 +227,9 @@ pub struct EstimatorReport {
     pub non_finite_errors: u64,
     /// Estimates flagged DIVERGED.
     pub diverged: u64,
+    /// First seq answered.
     pub first_seq: Option<u64>,
+    /// Last seq answered.
     pub last_seq: Option<u64>,
     /// Which clock the latencies were measured with.
     pub latency_clock: LatencyClock,
@@ -217,7 +243,9 @@ pub struct EstimatorReport {
     pub compute_ns: PercentilesNs,
     /// Share of one core (`None` unless the process was observed twice).
     pub cpu_percent: Option<f64>,
+    /// RMS errors over the paired estimates.
     pub rms: ErrorReport,
+    /// Largest absolute errors over the paired estimates.
     pub max_err: ErrorReport,
 }
 
@@ -233,30 +261,41 @@ pub enum LatencyClock {
     RealtimeCrossHost,
 }
 
+/// One process in report.json.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ProcessReport {
+    /// Its process id.
     pub pid: u32,
     /// Share of one core (`None` unless the process was observed twice).
     pub cpu_percent: Option<f64>,
+    /// Largest VmRSS observed, KiB.
     pub max_rss_kib: u64,
 }
 
+/// One core in report.json.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct CoreReport {
+    /// Busy share over the run, percent.
     pub busy_percent: f64,
 }
 
 /// Why a report file could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
+    /// The file could not be read.
     #[error("cannot read {path}: {source}")]
     Read {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// The file is not a report of this format.
     #[error("{path} is not a monitor report ({REPORT_FORMAT}): {source}")]
     Parse {
+        /// The file.
         path: PathBuf,
+        /// serde_json's error.
         source: serde_json::Error,
     },
 }

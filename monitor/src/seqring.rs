@@ -19,6 +19,7 @@ impl<T: Copy> SeqRing<T> {
         }
     }
 
+    /// Seqs the ring holds at most.
     pub fn capacity(&self) -> usize {
         self.slots.len()
     }
@@ -56,6 +57,7 @@ impl<T: Copy> SeqRing<T> {
         }
     }
 
+    /// Whether `seq` is held.
     pub fn contains(&self, seq: u64) -> bool {
         self.get(seq).is_some()
     }

@@ -75,6 +75,7 @@ impl SeqSet {
         Insert::New
     }
 
+    /// Whether `seq` is in the set.
     pub fn contains(&self, seq: u64) -> bool {
         self.range_of(seq).is_some()
     }
@@ -84,6 +85,7 @@ impl SeqSet {
         self.len
     }
 
+    /// Whether the set is empty.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }

@@ -58,10 +58,15 @@ pub const STATUS_KNOWN_BITS: u32 = STATUS_MEASUREMENT_USED
 /// Faults seen on the radar wire.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct RadarFaults {
+    /// Radar samples flagged VALID with a position that is not finite.
     pub non_finite: u64,
+    /// Radar samples of a seq already accepted.
     pub duplicate_seq: u64,
+    /// Radar samples older than the reference.
     pub out_of_order_seq: u64,
+    /// Radar samples whose time goes backwards.
     pub time_backwards: u64,
+    /// Seq or time jumps beyond the bounds (`crate::intake`).
     pub jumps: u64,
 }
 
@@ -82,8 +87,11 @@ impl RadarFaults {
 /// [`StateError`]); `None` when a state was not finite.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Jump {
+    /// Position jump, m.
     pub pos_m: Option<f64>,
+    /// Speed jump, m/s.
     pub v_mps: Option<f64>,
+    /// Heading jump, deg.
     pub psi_deg: Option<f64>,
 }
 
@@ -112,21 +120,31 @@ impl Jump {
     }
 }
 
+/// One process of a slot: the seqs it answered.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ProcessSpan {
+    /// Its process id.
     pub pid: u32,
+    /// Its algorithm's name.
     pub algo: String,
+    /// First seq it answered.
     pub first_seq: u64,
+    /// Last seq it answered.
     pub last_seq: u64,
+    /// Estimates it published.
     pub estimates: u64,
 }
 
 /// One change of process in a slot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SwapReport {
+    /// The outgoing process's id.
     pub from_pid: u32,
+    /// The incoming process's id.
     pub to_pid: u32,
+    /// The outgoing process's algorithm.
     pub from_algo: String,
+    /// The incoming process's algorithm.
     pub to_algo: String,
     /// Seqs both processes answered (0: no overlap, a break).
     pub overlap: u64,
@@ -136,6 +154,7 @@ pub struct SwapReport {
     pub handover_seq: u64,
 }
 
+/// One logical estimator slot (a name) across the processes that served it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SlotReport {
     /// The slot's processes this monitor still holds (at most [`MAX_PROCESSES_PER_SLOT`]).
@@ -150,7 +169,9 @@ pub struct SlotReport {
     /// Gaps beyond the listing cap (their seqs are in `missing`).
     #[serde(default)]
     pub gaps_not_listed: u64,
+    /// Radar seqs of the slot's window without an estimate.
     pub missing: u64,
+    /// Every change of process.
     pub swaps: Vec<SwapReport>,
 }
 
@@ -159,6 +180,7 @@ pub struct SlotReport {
 pub struct SlotsSection {
     /// The window judged: first and last radar seq the monitor accepted.
     pub radar_first_seq: Option<u64>,
+    /// The last radar seq the monitor accepted (the window's end).
     pub radar_last_seq: Option<u64>,
     /// `[first, last]` seqs inside the window of which the monitor accepted neither the radar
     /// sample nor any estimate (not published, lost on the way to everyone, or refused by
@@ -172,7 +194,9 @@ pub struct SlotsSection {
     /// which the estimators coast through). Not a loss of the pipeline.
     #[serde(default)]
     pub radar_missed_by_monitor: u64,
+    /// Faults seen on the radar wire.
     pub radar_faults: RadarFaults,
+    /// Every slot, by name.
     pub slots: BTreeMap<String, SlotReport>,
 }
 

@@ -23,6 +23,7 @@ impl Default for NsHistogram {
 }
 
 impl NsHistogram {
+    /// An empty histogram, 1 ns to 60 s at 3 significant digits.
     pub fn new() -> Self {
         // The bounds are constants that hdrhistogram accepts (low >= 1, high >= 2 * low, 3 digits).
         match Histogram::new_with_bounds(1, 60_000_000_000, 3) {
@@ -36,6 +37,7 @@ impl NsHistogram {
         self.0.saturating_record(value_ns.max(1));
     }
 
+    /// Values recorded.
     pub fn len(&self) -> u64 {
         self.0.len()
     }
@@ -50,6 +52,7 @@ impl NsHistogram {
         self.0.reset();
     }
 
+    /// Whether no value was recorded.
     pub fn is_empty(&self) -> bool {
         self.0.is_empty()
     }
@@ -90,19 +93,28 @@ impl NsHistogram {
 /// Latency percentiles in microseconds (each `None` without samples).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct LatencyUs {
+    /// Values recorded.
     pub samples: u64,
+    /// Median, us.
     pub p50: Option<f64>,
+    /// 90th percentile, us.
     pub p90: Option<f64>,
+    /// 99th percentile, us.
     pub p99: Option<f64>,
+    /// 99.9th percentile, us.
     pub p999: Option<f64>,
+    /// Largest, us.
     pub max: Option<f64>,
 }
 
 /// Percentiles in nanoseconds (each `None` without samples).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct PercentilesNs {
+    /// Median, ns.
     pub p50: Option<u64>,
+    /// 99th percentile, ns.
     pub p99: Option<u64>,
+    /// Largest, ns.
     pub max: Option<u64>,
 }
 
@@ -116,6 +128,7 @@ pub struct ErrorAcc {
 }
 
 impl ErrorAcc {
+    /// Adds one error (a non-finite one is counted apart).
     pub fn add(&mut self, err: f64) {
         self.n += 1;
         if err.is_finite() {

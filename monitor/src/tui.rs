@@ -13,6 +13,7 @@
 //! against truth (GOSPA for trackers) and CPU % over the last second; the busy share of each
 //! core over the last second (/proc/stat, [`crate::procstat::CoreTracker`]); the newest log lines.
 
+/// The terminal around the dashboard: raw mode, the drawing thread, keys and the log ring.
 pub mod terminal;
 
 use ratatui::buffer::Buffer;
@@ -31,6 +32,7 @@ pub const LOG_LINES: usize = 6;
 /// Everything the dashboard shows, as of one status tick.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Snapshot {
+    /// The run id.
     pub run_id: String,
     /// Since the monitor's first event.
     pub elapsed_s: f64,
@@ -40,9 +42,11 @@ pub struct Snapshot {
     pub radar_rate_hz: Option<f64>,
     /// The emulator's nominal rate (from its status).
     pub nominal_rate_hz: Option<f64>,
+    /// The deadline of an answer, us.
     pub deadline_us: f64,
     /// The emulator has published its final status.
     pub finished: bool,
+    /// The estimators.
     pub estimators: Vec<ConsumerRow>,
     /// Multi-target runs: the trackers.
     pub trackers: Vec<ConsumerRow>,
@@ -59,20 +63,26 @@ pub struct Snapshot {
 /// One estimator or tracker.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ConsumerRow {
+    /// The estimator's or tracker's name.
     pub name: String,
+    /// Its algorithm's name.
     pub algo: String,
     /// Distinct seqs answered (estimates or track lists).
     pub answered: u64,
     /// Radar (scan) publish -> estimate (list) publish since the start, microseconds.
     pub latency_p50_us: Option<f64>,
+    /// 99th percentile of the same, us.
     pub latency_p99_us: Option<f64>,
+    /// Largest of the same, us.
     pub latency_max_us: Option<f64>,
     /// The largest latency of each of the last seconds, oldest first (`None`: nothing answered
     /// in that second).
     pub history_max_us: Vec<Option<f64>>,
+    /// Answers published later than the deadline.
     pub deadline_misses: u64,
     /// Seqs of its window without an answer (up to the newest radar seq less those in flight).
     pub missing: u64,
+    /// Errors against the truth (GOSPA for trackers).
     pub accuracy: Accuracy,
     /// Share of one core over the last status period.
     pub cpu_percent: Option<f64>,
@@ -86,12 +96,18 @@ pub enum Accuracy {
     None,
     /// RMS errors of an estimator.
     Truth {
+        /// Position RMS, m.
         pos_m: Option<f64>,
+        /// Heading RMS, deg.
         psi_deg: Option<f64>,
+        /// Speed RMS, m/s.
         v_mps: Option<f64>,
     },
     /// Mean GOSPA of a tracker.
-    Gospa { mean_m: Option<f64> },
+    Gospa {
+        /// Mean GOSPA, m.
+        mean_m: Option<f64>,
+    },
 }
 
 /// The dashboard widget: `frame.render_widget(Dashboard(&snapshot), frame.area())`.

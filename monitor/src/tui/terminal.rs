@@ -42,12 +42,16 @@ const POLL: Duration = Duration::from_millis(100);
 /// The footer once `q` or Ctrl-C was pressed.
 const STOPPING: &str = "stopping: finishing the report (as on SIGINT)";
 
+/// Why the dashboard could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum TuiError {
+    /// Standard output is not a terminal.
     #[error("stdout is not a terminal")]
     NotATerminal,
+    /// Raw mode or the alternate screen could not be set up.
     #[error("setting up the terminal: {0}")]
     Setup(#[source] io::Error),
+    /// The drawing thread could not be started.
     #[error("starting the dashboard thread: {0}")]
     Thread(#[source] io::Error),
 }
