@@ -81,7 +81,8 @@ pub struct Step {
     pub notes: Vec<String>,
 }
 
-/// The analysis thread's state: every stream, slot and histogram of the run, fed one [`Event`](crate::events::Event) at a time.
+/// The analysis thread's state: every stream, slot and histogram of the run, fed one
+/// [`Event`] at a time.
 pub struct Analyzer {
     cfg: AnalyzerConfig,
     csv: Option<CsvSink>,

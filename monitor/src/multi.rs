@@ -2,7 +2,7 @@
 //! lists of every tracker process (discovered from the lists themselves: name and algorithm are
 //! in the header), paired by scan seq.
 //!
-//! Per tracker and scan: GOSPA (`p = 1`, `c = 5 m`, `alpha = 2`; [`multi_target::gospa`]) with its
+//! Per tracker and scan: GOSPA (`p = 1`, `c = 5 m`, `alpha = 2`; [`multi_target::gospa()`]) with its
 //! localisation, missed and false parts, ID switches and fragmentations
 //! ([`multi_target::IdentityMetrics`], which matches by that scan's GOSPA assignment), the
 //! latency scan publish -> track-list publish (HDR) against the deadline, the compute time the

@@ -114,7 +114,7 @@ pub struct EstimatorTrack {
     /// When the monitor took its last estimate, ns CLOCK_MONOTONIC.
     pub last_recv_ns: u64,
     /// Some estimate came from another host than its radar sample: the latencies are measured
-    /// through CLOCK_REALTIME ([`since_radar_ns`]).
+    /// through CLOCK_REALTIME ([`AnswerTimes::since_radar_ns`](wire::payload::AnswerTimes::since_radar_ns)).
     pub cross_host: bool,
     /// Radar publish -> estimate publish.
     pub publish_latency: NsHistogram,

@@ -1,5 +1,5 @@
 //! CPU load of the pipeline's processes (on-CPU nanoseconds of their threads,
-//! /proc/<pid>/task/*/schedstat; /proc/<pid>/status for memory) and of each core (/proc/stat),
+//! `/proc/<pid>/task/*/schedstat`; `/proc/<pid>/status` for memory) and of each core (/proc/stat),
 //! measured between the first and the last sample taken while the process lived; and the
 //! monitor's own resident set over time ([`RssSeries`]), so a long run shows whether it is flat.
 

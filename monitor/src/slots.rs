@@ -159,7 +159,7 @@ pub struct SwapReport {
 pub struct SlotReport {
     /// The slot's processes this monitor still holds (at most [`MAX_PROCESSES_PER_SLOT`]).
     pub processes: Vec<ProcessSpan>,
-    /// Earlier processes, silent for [`RECENT`] seqs, retired to make room for new ones at the
+    /// Earlier processes, silent for `RECENT` seqs, retired to make room for new ones at the
     /// cap (their answers still count; their spans and swaps are no longer listed).
     #[serde(default)]
     pub processes_retired: u64,

@@ -13,7 +13,6 @@
 //! against truth (GOSPA for trackers) and CPU % over the last second; the busy share of each
 //! core over the last second (/proc/stat, [`crate::procstat::CoreTracker`]); the newest log lines.
 
-/// The terminal around the dashboard: raw mode, the drawing thread, keys and the log ring.
 pub mod terminal;
 
 use ratatui::buffer::Buffer;

@@ -1,7 +1,7 @@
 //! `sensor-emulator`: integrates a scenario's truth and publishes radar and truth samples over
 //! iceoryx2 at `--rate-hz` (or replays the measurements of a CSV at its own times, `--csv`), paced by absolute deadlines (clock_nanosleep, TIMER_ABSTIME,
 //! CLOCK_MONOTONIC). It never blocks on a subscriber (bounded buffers, discard on full), records
-//! its own wake-up lateness and publishes it in the final [`EmulatorStatus`].
+//! its own wake-up lateness and publishes it in the final [`EmulatorStatus`](wire::EmulatorStatus).
 //!
 //! Startup ordering: with `--wait-for-subscribers N` the first sample is published only once N
 //! radar subscribers are connected (every estimator plus the monitor), so nothing is lost.

@@ -17,6 +17,9 @@
 //!
 //! Exit codes: 0 success, 1 failure (for example a diverged estimator), 2 bad input.
 
+// The flags' doc comments are their help text, where `[[radar]]` is TOML, not a link.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 mod csv_run;
 mod design;
 mod matrix;

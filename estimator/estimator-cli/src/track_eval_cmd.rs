@@ -1,5 +1,5 @@
 //! `estimator track-eval`: scores a tracks CSV against a truth CSV ([`traffic::csv_io`]) with
-//! GOSPA ([`multi_target::gospa`]: `p = 1`, cut-off `c` (default 5 m), `alpha = 2`) and the
+//! GOSPA ([`multi_target::gospa()`]: `p = 1`, cut-off `c` (default 5 m), `alpha = 2`) and the
 //! identity metrics ([`multi_target::identity`]: ID switches, fragmentations).
 //!
 //! The two files are read in step, scan by scan. A *scan* is a time that appears in either file

@@ -127,7 +127,7 @@ pub struct Ekf {
 }
 
 impl Ekf {
-    /// An EKF on `model` with `tuning`, at rest at the origin until [`Estimator::reset`](crate::Estimator::reset).
+    /// An EKF on `model` with `tuning`, at rest at the origin until [`Estimator::reset`].
     pub fn new(model: KinematicBicycle, tuning: EkfTuning) -> Self {
         let mut ekf = Self {
             model,

@@ -132,7 +132,7 @@ fn position_block(p: &Mat5) -> Matrix2<f64> {
 }
 
 impl Imm {
-    /// An IMM with `tuning`, at rest at the origin until [`Estimator::reset`](crate::Estimator::reset).
+    /// An IMM with `tuning`, at rest at the origin until [`Estimator::reset`].
     pub fn new(tuning: ImmTuning) -> Self {
         let mut imm = Self {
             tuning,

@@ -1,6 +1,6 @@
 //! Building any estimator by name from one configuration: the only place that builds the
 //! algorithms. A new algorithm is one module plus one arm here, and a name in
-//! [`Algo`](crate::estimate::Algo); the wire's code, the scripts' name list and a few help texts
+//! [`Algo`]; the wire's code, the scripts' name list and a few help texts
 //! follow it (docs/architecture.md, "Adding an estimator", lists them; a test checks the codes
 //! and the scripts' list).
 

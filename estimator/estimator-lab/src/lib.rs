@@ -18,27 +18,16 @@
 
 #![warn(missing_docs)]
 
-/// Bode data of the Youla design's matrices.
 pub mod bode;
-/// Bumps of the blend at the overlap edges.
 pub mod bump;
-/// Figures: the embedded font and the atomic PNG writer.
 pub mod figure;
-/// The evaluation matrix: rates x noises x scenarios x algorithms.
 pub mod matrix;
-/// RMS, standard deviation, mean frequency and the t-tests.
 pub mod metrics;
-/// Tables II-IV: each observer alone in the overlaps.
 pub mod overlap;
-/// The paper's printed values, for comparison.
 pub mod paper_values;
-/// The lab's plots.
 pub mod plots;
-/// One Monte Carlo run ([`run_one`]).
 pub mod run;
-/// Tables V-IX.
 pub mod tables;
-/// The robust YCOO's bandwidth trade-off.
 pub mod tradeoff;
 
 pub use run::{input_oracle, run_one, run_with, LabError, PerState, RunOutcome, RunSetup};

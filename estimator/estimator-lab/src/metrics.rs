@@ -5,7 +5,7 @@
 //! estimation error squared (NEES) with its chi-square acceptance band.
 //!
 //! Conventions: the scalar statistics take `&[f64]` and return `f64`; an empty slice gives NaN
-//! (and [`std`] of fewer than two samples gives NaN), any NaN in the input propagates to the
+//! (and [`std()`] of fewer than two samples gives NaN), any NaN in the input propagates to the
 //! result, so a diverged run can never hide behind a finite number. Functions that can fail for
 //! reasons a caller must handle (t-tests, mean frequency, NEES) return [`MetricsError`].
 
@@ -115,7 +115,7 @@ pub fn max_abs(x: &[f64]) -> f64 {
 /// The scalar statistics of one error signal, from one pass over it plus one for the deviations.
 ///
 /// Every field is bit-for-bit what the function of the same name returns ([`mean`], [`rms`],
-/// [`std`], [`max_abs`]): the sums run in the same order, only interleaved, so three dependency
+/// [`std()`], [`max_abs`]): the sums run in the same order, only interleaved, so three dependency
 /// chains overlap instead of running one after the other.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Moments {

@@ -7,7 +7,7 @@
 //! ```
 //!
 //! (unassigned columns cost nothing; a caller with a column cost adds it to the pairs' costs
-//! with the opposite sign, see [`crate::gospa`]). A pair that is not listed can never be chosen.
+//! with the opposite sign, see [`crate::gospa()`]). A pair that is not listed can never be chosen.
 //!
 //! The allowed pairs form a bipartite graph; its connected components are independent
 //! problems, found by union-find and solved one by one, so the cost grows with the sizes of the

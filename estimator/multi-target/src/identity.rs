@@ -2,7 +2,7 @@
 //! tracking literature defines them (CLEAR MOT, Bernardin and Stiefelhagen 2008; MOT16, Milan et
 //! al. 2016; counted the way py-motmetrics' `num_switches` and `num_fragmentations` count them).
 //!
-//! At each scan a truth is *tracked* if the scan's GOSPA assignment ([`crate::gospa`], pairs
+//! At each scan a truth is *tracked* if the scan's GOSPA assignment ([`crate::gospa()`], pairs
 //! within `c`) gives it an estimate, and then it is matched to that estimate's track id. Only
 //! scans where the truth is present (has a row) count; scans where it is absent change nothing.
 //!

@@ -19,7 +19,7 @@
 //! | [`parallel`] | chunked `std::thread::scope` helpers |
 //! | `track_polar_csv` | (feature `csv`) several polar radars of a sensors file fused over a polar detections CSV (`estimator track --sensors`) |
 //! | `sensor_rates` (private) | the detection probability and clutter rate learnt online, the stated ones as priors |
-//! | [`gospa`] | the GOSPA metric per scan with its localisation, missed and false parts |
+//! | [`mod@gospa`] | the GOSPA metric per scan with its localisation, missed and false parts |
 //! | [`identity`] | track-identity metrics: ID switches and fragmentations |
 //! | `adapter` | (feature `estimator`, default) the project's estimators (`estimator_core`: ekf, imm, ycoo-robust) as [`TrackFilter`]s |
 //!

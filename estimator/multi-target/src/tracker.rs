@@ -59,7 +59,7 @@ pub use mht::{MAX_CLUSTER_ROWS as MHT_MAX_CLUSTER_ROWS, MAX_HYPOTHESES as MHT_MA
 /// The tracker's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerConfig {
-    /// The gate ([`GateConfig`](crate::gate::GateConfig)).
+    /// The gate ([`GateConfig`]).
     pub gate: GateConfig,
     /// Confirmation (M of N) and deletion (K misses).
     pub rules: TrackRules,
@@ -120,7 +120,7 @@ pub enum Association {
     Jpda,
     /// Multiple hypotheses: the `k` best assignments of each cluster (`kbest`), the
     /// best applied and the others kept for one scan, when the next scan's detections may
-    /// overturn the decision (N-scan pruning with N = 1, [`mht`]). Needs the track score's
+    /// overturn the decision (N-scan pruning with N = 1, `mht`). Needs the track score's
     /// radar parameters.
     Mht,
 }
@@ -574,9 +574,9 @@ pub struct ScanStats {
     pub n_deleted: usize,
     /// JPDA clusters too large to be exact, solved by belief propagation ([`crate::jpda`]).
     pub n_jpda_approximate: usize,
-    /// MHT clusters whose alternatives were kept for the next scan ([`mht`]).
+    /// MHT clusters whose alternatives were kept for the next scan (`mht`).
     pub n_mht_open: usize,
-    /// MHT clusters whose decision the next scan overturned ([`mht`]).
+    /// MHT clusters whose decision the next scan overturned (`mht`).
     pub n_mht_revised: usize,
     /// MHT clusters too large for the `k` best, decided at once by the best assignment.
     pub n_mht_decided_at_once: usize,

@@ -13,7 +13,7 @@
 //!   `[2, 3.5]` m/s^2, a start-up acceleration in `[1.5, 2.5]` m/s^2, a start-up delay in
 //!   `[1.5, 2]` s and a queue pitch (bumper to bumper length plus gap, centre to centre) in
 //!   `[6.5, 7.5]` m.
-//! * **Plans** ([`crate::plan`], closed form, checked before use): a driver who reaches the stop
+//! * **Plans** (`plan`, closed form, checked before use): a driver who reaches the stop
 //!   line during green without closing to less than [`MIN_GAP_M`] on the vehicle ahead just drives
 //!   through. Otherwise it brakes to a standstill behind the vehicle ahead (one pitch behind where
 //!   that one stood) and starts its start-up delay after it, or, with nobody queued ahead, brakes

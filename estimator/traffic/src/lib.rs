@@ -23,32 +23,19 @@
 
 #![warn(missing_docs)]
 
-/// The built-in scenes and the one scene loader of every process.
 pub mod builtin;
-/// The detections, truth and tracks CSV formats (readers and writers).
 pub mod csv_io;
-/// Traffic from the SUMO simulator (FCD files).
 pub mod fcd;
-/// The radar's field of view: rectangle or range/azimuth sector.
 pub mod fov;
-/// The seeded generator of scenes of any size.
 pub mod generate;
-/// The `intersection` scene: a signalised four-way junction.
 pub mod intersection;
 pub(crate) mod plan;
-/// Several polar radars scanning a scene at their own rates and phases.
 pub mod polar;
-/// The validated scene types, their bounds and the truth grid.
 pub mod scene;
-/// The `scenes-v1` JSON file format.
 pub mod scene_json;
-/// The sensors file (`SENSORS.toml`): polar radars.
 pub mod sensors;
-/// The streaming scan generator ([`ScanStream`]).
 pub mod simulate;
-/// The `stop-and-go` scene: a three-lane road crossed by jam waves.
 pub mod stop_and_go;
-/// TOML files whose every error has a place (`FILE:LINE:COLUMN: key: message`).
 pub mod toml_place;
 
 pub use fov::FieldOfView;

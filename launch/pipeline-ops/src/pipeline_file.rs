@@ -98,7 +98,7 @@ pub const MAX_RATE_HZ: f64 = 10_000.0;
 pub const MAX_SCENE_RATE_HZ: f64 = 1_000.0;
 /// Longest run, s (as `launch/run.sh --duration`).
 pub const MAX_DURATION_S: f64 = 86_400.0;
-/// Longest estimator or tracker name (the wire's char[32] with its NUL).
+/// Longest estimator or tracker name (the wire's `char[32]` with its NUL).
 pub const NAME_MAX: usize = 31;
 
 /// Why a pipeline file was refused.

@@ -3,7 +3,7 @@
 //!
 //! The wire types cannot derive `Pod` here (foreign trait, foreign type), so each one is wrapped
 //! in the local `#[repr(transparent)]` [`Wire<T>`], which is `Pod` only for the payloads listed in
-//! [`wire_pod!`]. For each of them a compile-time check compares the compiler's size and alignment
+//! `wire_pod!`. For each of them a compile-time check compares the compiler's size and alignment
 //! with the wire's documented field table ([`wire::payload::PAYLOADS`]): the struct's size
 //! must equal the sum of its documented field sizes, i.e. it has no padding byte (the wire's own
 //! layout test checks that the documented fields tile the struct in order).

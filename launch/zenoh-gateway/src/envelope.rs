@@ -26,7 +26,7 @@ pub const ENVELOPE_LEN: usize = std::mem::size_of::<Envelope>();
 pub struct Envelope {
     pub magic: u32,
     pub version: u16,
-    /// [`crate::service::Service::code`] of the payload.
+    /// `crate::service::Service::code` of the payload.
     pub service: u16,
     /// Slice services: bytes of the user header that precede the elements; 0 otherwise.
     pub header_len: u32,

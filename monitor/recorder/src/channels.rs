@@ -20,11 +20,11 @@
 //! | `/world/truth_scan` | `foxglove.PosesInFrame` | as `/truth_scan` | truth scan |
 //! | `/world/tracks/<name>` | `foxglove.PosesInFrame` | as `/tracks/<name>` | track list |
 //!
-//! `/radar`, `/truth`, `/emulator/status` and `/world/truth` exist from the start ([`fixed`]);
+//! `/radar`, `/truth`, `/emulator/status` and `/world/truth` exist from the start (`fixed`);
 //! the others appear with their first message (a single-target recording has no scan channels, a
 //! multi-target one has empty `/radar` and `/truth`).
 //!
-//! Adding a channel is one function here returning a [`ChannelSpec`] (for a
+//! Adding a channel is one function here returning a `ChannelSpec` (for a
 //! [`crate::records::Record`] type: `ChannelSpec::json::<T>(topic)`), one record type in
 //! [`crate::records`] or [`crate::multi`], and one arm in [`crate::writer::Writer::write`].
 

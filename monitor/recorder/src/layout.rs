@@ -2,7 +2,7 @@
 //! message): the recorder writes it beside each recording (`run.mcap` -> `run.layout.json`),
 //! `recorder layout --from FILE.mcap` builds it for any recording, and the shipped
 //! `launch/foxglove/layout.json` is the one of the default run (`ycoo` and `luenberger`,
-//! [`default_run_topics`]).
+//! `default_run_topics`).
 //!
 //! Panels, each only when its channels exist:
 //!

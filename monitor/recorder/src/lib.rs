@@ -27,29 +27,18 @@
 
 #![warn(missing_docs)]
 
-/// The channels of a recording: topics and schemas.
 pub mod channels;
-/// The layout of a run from its channels.
 pub mod layout;
-/// The live Foxglove view (feature `live`).
 #[cfg(feature = "live")]
 pub mod live;
-/// Multi-target records: scans, truth scans, track lists.
 pub mod multi;
-/// The figure of a recorded run (feature `plot`).
 #[cfg(feature = "plot")]
 pub mod plot;
-/// MCAP readers.
 pub mod read;
-/// What each recorded message holds.
 pub mod records;
-/// Where the writer sends its messages: an MCAP file, the live view.
 pub mod sink;
-/// What the subscriber loop counted.
 pub mod stats;
-/// The taps: the subscriber loop over a run's services.
 pub mod taps;
-/// The writer thread: encoding, log-time order, the sinks.
 pub mod writer;
 
 pub use multi::{RecordedScan, RecordedTrackList, RecordedTruthScan};

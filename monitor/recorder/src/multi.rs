@@ -27,7 +27,7 @@ pub type RecordedDetection = RecordedPoint;
 pub struct RecordedScan {
     /// Scan number (starts at 0, +1 per scan).
     pub seq: u64,
-    /// Simulated time [s].
+    /// Simulated time (s).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub t_sim_s: f64,
@@ -43,7 +43,7 @@ pub struct RecordedScan {
     pub last: bool,
     /// Detections carried (true detections and clutter, no ids, in no order).
     pub detections: Vec<RecordedDetection>,
-    /// CLOCK_MONOTONIC when the recorder took it [ns].
+    /// CLOCK_MONOTONIC when the recorder took it (ns).
     #[serde(default)]
     pub recorded_ns: u64,
 }
@@ -98,11 +98,11 @@ pub struct RecordedTruthVehicle {
 pub struct RecordedTruthScan {
     /// The scan's seq.
     pub seq: u64,
-    /// Simulated time [s].
+    /// Simulated time (s).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub t_sim_s: f64,
-    /// Publish time of the scan with the same seq [ns] (the message's log time is that scan's);
+    /// Publish time of the scan with the same seq (ns) (the message's log time is that scan's);
     /// null if the recorder did not see that scan (the log time is then `recorded_ns` on the
     /// realtime clock).
     pub scan_publish_ns: Option<u64>,
@@ -110,7 +110,7 @@ pub struct RecordedTruthScan {
     pub overflow: u64,
     /// Every vehicle inside the field of view.
     pub vehicles: Vec<RecordedTruthVehicle>,
-    /// CLOCK_MONOTONIC when the recorder took it [ns].
+    /// CLOCK_MONOTONIC when the recorder took it (ns).
     #[serde(default)]
     pub recorded_ns: u64,
 }
@@ -173,14 +173,14 @@ pub struct RecordedTrackList {
     pub algo_code: u32,
     /// Process id of the tracker.
     pub pid: u32,
-    /// Simulated time [s].
+    /// Simulated time (s).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub t_sim_s: f64,
     /// When the scan was published, taken and answered.
     #[serde(flatten)]
     pub times: RecordedAnswerTimes,
-    /// Thread CPU time of the tracker for this scan [ns].
+    /// Thread CPU time of the tracker for this scan (ns).
     pub compute_ns: u64,
     /// Tracks the slice did not carry.
     pub overflow: u64,
@@ -188,7 +188,7 @@ pub struct RecordedTrackList {
     pub refused_detections: u32,
     /// The confirmed tracks.
     pub tracks: Vec<RecordedTrack>,
-    /// CLOCK_MONOTONIC when the recorder took it [ns].
+    /// CLOCK_MONOTONIC when the recorder took it (ns).
     #[serde(default)]
     pub recorded_ns: u64,
 }
@@ -239,7 +239,7 @@ impl RecordedTrackList {
 pub struct PosesInFrame {
     /// The time of the poses.
     pub timestamp: Time,
-    /// The frame ([`FRAME_ID`](crate::records::FRAME_ID)).
+    /// The frame ([`FRAME_ID`]).
     pub frame_id: String,
     /// The poses.
     pub poses: Vec<Pose>,

@@ -69,13 +69,13 @@ pub struct Curve {
 pub struct RunFigure {
     /// Y over X: the truth first, then every estimator and tracker.
     pub plane: Vec<Curve>,
-    /// Position error [m] over t_sim_s, per estimator.
+    /// Position error (m) over t_sim_s, per estimator.
     pub position_error: Vec<Curve>,
-    /// Latency [us] over t_sim_s, per estimator and tracker.
+    /// Latency (us) over t_sim_s, per estimator and tracker.
     pub latency: Vec<Curve>,
 }
 
-/// Latency of one answer [us], or NaN when its stamps cannot be compared.
+/// Latency of one answer (us), or NaN when its stamps cannot be compared.
 fn latency_us(t: &RecordedAnswerTimes) -> f64 {
     let one_host = t.host_id == 0 || t.radar_host_id == 0 || t.host_id == t.radar_host_id;
     let ns = if one_host {

@@ -3,11 +3,11 @@
 //! serde_json, no async runtime.
 //!
 //! A recording is untrusted input, so reading it is bounded whatever the file says: the file is
-//! streamed (never read into memory whole; each read is at most [`READ_BLOCK_BYTES`]), no record
-//! may be longer than [`MAX_RECORD_BYTES`] (the `mcap` reader's `record_length_limit`, which also
-//! bounds what a chunk's decompression buffers), no message longer than [`MAX_MESSAGE_BYTES`], at
-//! most [`MAX_CHANNELS`] channels with topics of at most [`MAX_TOPIC_BYTES`], and one read keeps at
-//! most [`MAX_MESSAGES`] messages and [`MAX_KEPT_BYTES`] bytes of their JSON. Going past a limit is
+//! streamed (never read into memory whole; each read is at most `READ_BLOCK_BYTES`), no record
+//! may be longer than `MAX_RECORD_BYTES` (the `mcap` reader's `record_length_limit`, which also
+//! bounds what a chunk's decompression buffers), no message longer than `MAX_MESSAGE_BYTES`, at
+//! most `MAX_CHANNELS` channels with topics of at most `MAX_TOPIC_BYTES`, and one read keeps at
+//! most `MAX_MESSAGES` messages and `MAX_KEPT_BYTES` bytes of their JSON. Going past a limit is
 //! a [`ReadError::Limit`] naming the file and the message index, never a panic or an allocation in
 //! proportion to a length field. The CRCs the file carries (chunks, data section; a CRC of 0 means
 //! none) are checked, so a corrupted recording is refused rather than replayed with other values.

@@ -7,7 +7,7 @@
 //! a non-finite float (a dropout's position, a missing variance) is written as `null` and read
 //! back as NaN. `recorded_ns` is when the recorder took the sample from shared memory. A message's
 //! MCAP log time is CLOCK_REALTIME (see [`crate::writer`]); the readers order messages by their
-//! monotonic stamp ([`Record::monotonic_ns`]), which a step of the realtime clock cannot reorder.
+//! monotonic stamp (`Record::monotonic_ns`), which a step of the realtime clock cannot reorder.
 
 /// The Foxglove frame every position is in.
 pub const FRAME_ID: &str = "world";
@@ -26,7 +26,7 @@ pub trait Record: Serialize + DeserializeOwned + JsonSchema {
     /// JSON form is versioned by its fields, unknown fields are ignored when reading).
     const SCHEMA_NAME: &'static str;
 
-    /// The message's CLOCK_MONOTONIC time [ns]: its publish time (for a truth or truth scan, its
+    /// The message's CLOCK_MONOTONIC time (ns): its publish time (for a truth or truth scan, its
     /// radar sample's or scan's; for a status, its receipt), the order the readers return.
     fn monotonic_ns(&self) -> u64;
 }
@@ -83,11 +83,11 @@ mod nan_as_null_array {
 /// `null`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RecordedPoint {
-    /// X [m].
+    /// X (m).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub x_m: f64,
-    /// Y [m].
+    /// Y (m).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub y_m: f64,
@@ -101,15 +101,15 @@ pub struct RecordedPose {
     /// Position (`x_m`, `y_m` in the message).
     #[serde(flatten)]
     pub position: RecordedPoint,
-    /// Speed [m/s].
+    /// Speed (m/s).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub v_mps: f64,
-    /// Heading [rad].
+    /// Heading (rad).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub psi_rad: f64,
-    /// Heading [deg] (psi_rad in degrees, for plots).
+    /// Heading (deg) (psi_rad in degrees, for plots).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub psi_deg: f64,
@@ -134,11 +134,11 @@ pub struct RecordedState {
     /// Position, speed and heading.
     #[serde(flatten)]
     pub pose: RecordedPose,
-    /// Steering angle [rad] (an estimate's is 0 if not estimated).
+    /// Steering angle (rad) (an estimate's is 0 if not estimated).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub delta_f_rad: f64,
-    /// Acceleration [m/s^2] (an estimate's is 0 if not estimated).
+    /// Acceleration (m/s^2) (an estimate's is 0 if not estimated).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub accel_mps2: f64,
@@ -170,7 +170,7 @@ impl RecordedState {
 /// When and where the emulator published a radar sample or a scan, listed flat in the message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct RecordedPublishStamp {
-    /// CLOCK_MONOTONIC just before the emulator published it [ns].
+    /// CLOCK_MONOTONIC just before the emulator published it (ns).
     pub publish_ns: u64,
     /// CLOCK_REALTIME at the same instant [ns since the Unix epoch] (0 in older recordings): the
     /// message's log time.
@@ -187,7 +187,7 @@ pub struct RecordedPublishStamp {
 pub struct RecordedRadar {
     /// Radar sample number (starts at 0, +1 per radar instant).
     pub seq: u64,
-    /// Simulated time [s].
+    /// Simulated time (s).
     pub t_sim_s: f64,
     /// When and where the emulator published it.
     #[serde(flatten)]
@@ -206,7 +206,7 @@ pub struct RecordedRadar {
     /// Bit 2 of `flags`: the last sample of the run.
     #[serde(default)]
     pub last: bool,
-    /// CLOCK_MONOTONIC when the recorder took it [ns].
+    /// CLOCK_MONOTONIC when the recorder took it (ns).
     #[serde(default)]
     pub recorded_ns: u64,
 }
@@ -265,9 +265,9 @@ impl RecordedRadar {
 pub struct RecordedTruth {
     /// The radar seq of this instant.
     pub seq: u64,
-    /// Simulated time [s].
+    /// Simulated time (s).
     pub t_sim_s: f64,
-    /// Publish time of the radar sample with the same seq [ns] (the emulator publishes the truth
+    /// Publish time of the radar sample with the same seq (ns) (the emulator publishes the truth
     /// right after it; the truth payload has no time of its own; the message's log time is that
     /// sample's). Null if the recorder did not see that radar sample (the log time is then
     /// `recorded_ns` on the realtime clock).
@@ -275,7 +275,7 @@ pub struct RecordedTruth {
     /// The true state.
     #[serde(flatten)]
     pub state: RecordedState,
-    /// CLOCK_MONOTONIC when the recorder took it [ns].
+    /// CLOCK_MONOTONIC when the recorder took it (ns).
     #[serde(default)]
     pub recorded_ns: u64,
 }
@@ -314,19 +314,19 @@ impl RecordedTruth {
 /// scan), listed flat in the message: the wire's [`AnswerTimes`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct RecordedAnswerTimes {
-    /// Publish time of the input answered [ns].
+    /// Publish time of the input answered (ns).
     pub radar_publish_ns: u64,
-    /// CLOCK_REALTIME of the input answered [ns] (0 in older recordings).
+    /// CLOCK_REALTIME of the input answered (ns) (0 in older recordings).
     #[serde(default)]
     pub radar_publish_realtime_ns: u64,
     /// Host id of the input answered (0: unknown).
     #[serde(default)]
     pub radar_host_id: u64,
-    /// When the answering process took the input [ns].
+    /// When the answering process took the input (ns).
     pub receive_ns: u64,
-    /// When it published the answer [ns].
+    /// When it published the answer (ns).
     pub publish_ns: u64,
-    /// CLOCK_REALTIME at the same instant [ns] (0 in older recordings): the message's log time.
+    /// CLOCK_REALTIME at the same instant (ns) (0 in older recordings): the message's log time.
     #[serde(default)]
     pub publish_realtime_ns: u64,
     /// The answering process's host id (0: unknown).
@@ -364,12 +364,12 @@ pub struct RecordedEstimate {
     /// EstimateStatus bits (bit0 measurement used, bit1 coasting, bit2 diverged, bit3 gated,
     /// bit4 reacquired, bit5 acquiring).
     pub status: u32,
-    /// Simulated time [s].
+    /// Simulated time (s).
     pub t_sim_s: f64,
     /// When the radar sample was published, taken and answered.
     #[serde(flatten)]
     pub times: RecordedAnswerTimes,
-    /// Thread CPU time of the estimator step [ns].
+    /// Thread CPU time of the estimator step (ns).
     pub compute_ns: u64,
     /// The estimated state.
     #[serde(flatten)]
@@ -384,7 +384,7 @@ pub struct RecordedEstimate {
     pub variance: [f64; 4],
     /// Process id of the estimator.
     pub pid: u32,
-    /// CLOCK_MONOTONIC when the recorder took it [ns].
+    /// CLOCK_MONOTONIC when the recorder took it (ns).
     #[serde(default)]
     pub recorded_ns: u64,
 }
@@ -432,28 +432,28 @@ pub struct RecordedEstimateError {
     pub seq: u64,
     /// Estimator instance name.
     pub name: String,
-    /// Simulated time [s].
+    /// Simulated time (s).
     pub t_sim_s: f64,
-    /// Distance between the estimated and the true position [m]; null if either is not finite.
+    /// Distance between the estimated and the true position (m); null if either is not finite.
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub position_error_m: f64,
-    /// Estimated minus true heading, wrapped to [-180, 180) [deg].
+    /// Estimated minus true heading, wrapped to [-180, 180) (deg).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub heading_error_deg: f64,
-    /// Estimated minus true speed [m/s].
+    /// Estimated minus true speed (m/s).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub speed_error_mps: f64,
-    /// Radar publish to estimate publish [us] (CLOCK_MONOTONIC on one host, CLOCK_REALTIME
+    /// Radar publish to estimate publish (us) (CLOCK_MONOTONIC on one host, CLOCK_REALTIME
     /// between two).
     #[serde(with = "nan_as_null")]
     #[schemars(with = "Option<f64>")]
     pub latency_us: f64,
-    /// Thread CPU time of the estimator step [us].
+    /// Thread CPU time of the estimator step (us).
     pub compute_us: f64,
-    /// The estimate's CLOCK_MONOTONIC publish time [ns].
+    /// The estimate's CLOCK_MONOTONIC publish time (ns).
     pub publish_ns: u64,
 }
 
@@ -513,17 +513,17 @@ pub struct RecordedStatus {
     pub phase_name: String,
     /// Emulator process id.
     pub pid: u32,
-    /// Radar rate [Hz].
+    /// Radar rate (Hz).
     pub rate_hz: f64,
     /// Radar samples published so far.
     pub samples: u64,
     /// Seq of the last sample published; null if none yet.
     pub last_seq: Option<u64>,
-    /// Wake-up lateness of the pacing loop, median [ns].
+    /// Wake-up lateness of the pacing loop, median (ns).
     pub wake_lateness_p50_ns: u64,
-    /// Wake-up lateness, 99th percentile [ns].
+    /// Wake-up lateness, 99th percentile (ns).
     pub wake_lateness_p99_ns: u64,
-    /// Wake-up lateness, maximum [ns].
+    /// Wake-up lateness, maximum (ns).
     pub wake_lateness_max_ns: u64,
     /// Ticks that woke up after the next tick's deadline.
     pub overruns: u64,
@@ -532,7 +532,7 @@ pub struct RecordedStatus {
     /// The emulator's host id (0: unknown).
     #[serde(default)]
     pub host_id: u64,
-    /// CLOCK_MONOTONIC when the recorder took it [ns] (the status payload has no time of its
+    /// CLOCK_MONOTONIC when the recorder took it (ns) (the status payload has no time of its
     /// own: the message's log time is this, mapped to CLOCK_REALTIME).
     pub recorded_ns: u64,
 }

@@ -1,17 +1,17 @@
-//! Where the writer's messages go: the MCAP file ([`McapSink`]) and, with the feature `live`,
+//! Where the writer's messages go: the MCAP file (`McapSink`) and, with the feature `live`,
 //! the Foxglove WebSocket server (`crate::live::LiveSink`). Each message is encoded once and
 //! handed to every sink.
 //!
-//! The MCAP file appears whole: it is written into an [`AtomicFile`] (a temporary file beside
-//! the target, renamed over it by [`Sink::finish`]; dropped unfinished, it is removed). The
-//! temporary file is written as a stream ([`NoSeek`] with seeking disabled: each chunk is
+//! The MCAP file appears whole: it is written into an `AtomicFile` (a temporary file beside
+//! the target, renamed over it by `Sink::finish`; dropped unfinished, it is removed). The
+//! temporary file is written as a stream (`NoSeek` with seeking disabled: each chunk is
 //! compressed in memory before it is written, so `AtomicFile`'s buffered writer needs no seek).
 //!
 //! Messages are written in log-time order across channels. They do not arrive in that order: the
 //! intake drains one service after the other (a poll's radar samples before the estimates that
-//! answered them), and a truth sample may wait for its radar sample. So [`McapSink`] holds each
-//! message in a reorder buffer and writes it once a message [`REORDER_WINDOW_NS`] newer has come
-//! (or the buffer holds more than [`REORDER_MAX_BYTES`], or at the end), smallest log time first.
+//! answered them), and a truth sample may wait for its radar sample. So `McapSink` holds each
+//! message in a reorder buffer and writes it once a message `REORDER_WINDOW_NS` newer has come
+//! (or the buffer holds more than `REORDER_MAX_BYTES`, or at the end), smallest log time first.
 //! A message older than one already written (it arrived later than the window) is still written
 //! and counted: `reorder.late_messages` in the metadata record. The live view gets every message
 //! at once, unordered.
@@ -54,7 +54,7 @@ pub trait Sink: Send {
 }
 
 /// How much newer than a held message the newest message must be before the held one is
-/// written [ns].
+/// written (ns).
 pub const REORDER_WINDOW_NS: u64 = 1_000_000_000;
 /// Most bytes of messages the reorder buffer holds (beyond it the oldest go out early).
 pub const REORDER_MAX_BYTES: usize = 256 << 20;

@@ -3,15 +3,15 @@
 //! with their slices): plain subscribers without a listener, like the recorder's other ports, so a
 //! publisher pays no notification for them.
 //!
-//! [`ScanTaps::new`] subscribes in the order tracks, truth scans, scans: once an emulator in
+//! `ScanTaps::new` subscribes in the order tracks, truth scans, scans: once an emulator in
 //! `--scene` mode counts this scan subscriber (`--wait-for-subscribers`), the other two are
 //! already there. (The recorder's radar subscriber comes after all three, so in a single-target
 //! run the same holds for radar.)
 //!
 //! Bounded: a slice longer than `pipeline_ipc::slices::MAX_SLICE_LEN` is cut there (the cut is
 //! added to the message's `overflow`); the elements waiting in the writer's channel are counted and
-//! a sample that would take them past [`MAX_QUEUED_ELEMENTS`] is dropped (counted under its kind
-//! in `dropped_queue_full`); at most [`MAX_TRACKER_NAMES`] tracker names get channels (a list under
+//! a sample that would take them past `MAX_QUEUED_ELEMENTS` is dropped (counted under its kind
+//! in `dropped_queue_full`); at most `MAX_TRACKER_NAMES` tracker names get channels (a list under
 //! one more name is counted in `tracker_names_refused`).
 
 use std::collections::HashMap;

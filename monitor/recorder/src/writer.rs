@@ -1,5 +1,5 @@
 //! The writer: turns each wire sample into its JSON messages (see [`crate::channels`]) and hands
-//! them to every [`Sink`]. It runs on the recorder's writer thread, behind the bounded channel
+//! them to every `Sink`. It runs on the recorder's writer thread, behind the bounded channel
 //! that decouples it from the subscriber loop, so encoding, compression and disk never delay the
 //! intake.
 //!
@@ -8,12 +8,12 @@
 //! time of the run): the payload's `publish_realtime_ns` where it has one (radar samples, scans,
 //! estimates, track lists; a truth sample or truth scan takes its radar sample's or scan's), else
 //! its CLOCK_MONOTONIC stamp mapped to CLOCK_REALTIME with one offset measured when the writer
-//! was created ([`ClockMap`]): the emulator's status (stamped with its receipt), a truth whose
+//! was created (`ClockMap`): the emulator's status (stamped with its receipt), a truth whose
 //! radar sample never came, a payload of an older peer whose realtime stamp is 0. The monotonic
 //! stamps stay in the messages (`publish_ns`, `recorded_ns`, ...): the readers order by them.
 //!
 //! The multi-target samples (scans, truth scans, track lists) carry their elements copied out of
-//! shared memory in a [`Slice`], which counts them against the intake's element budget until the
+//! shared memory in a `Slice`, which counts them against the intake's element budget until the
 //! writer has written them (so the channel's memory is bounded in elements, not only in samples).
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -187,7 +187,7 @@ const PENDING_TRUTH_SCANS: usize = 16;
 /// ones).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ClockMap {
-    /// CLOCK_REALTIME minus CLOCK_MONOTONIC [ns].
+    /// CLOCK_REALTIME minus CLOCK_MONOTONIC (ns).
     pub realtime_minus_monotonic_ns: i64,
 }
 

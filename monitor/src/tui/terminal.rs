@@ -1,17 +1,17 @@
 //! The terminal of `monitor --tui`: raw mode and the alternate screen on stdout, a drawing thread
-//! that redraws the newest [`Snapshot`] (handed over by [`TerminalDashboard::publish`], which never
+//! that redraws the newest [`Snapshot`] (handed over by `TerminalDashboard::publish`, which never
 //! blocks: it replaces the one not yet drawn), and the keys `q` and Ctrl-C, which end the
 //! monitor the way SIGINT does (the drawing thread sends the process a SIGINT once iceoryx2's
 //! handler is installed, so the report is still written).
 //!
 //! The terminal is restored (raw mode off, alternate screen left, cursor shown) on every exit
-//! path: [`TerminalDashboard`]'s drop (the analysis owns it, so a normal end, an error and an
+//! path: `TerminalDashboard`'s drop (the analysis owns it, so a normal end, an error and an
 //! unwinding panic of the analysis all drop it), the drawing thread's own guard, and a panic
 //! hook (a panic anywhere restores the terminal before its message is printed). A drawing
-//! thread stuck on a blocked terminal is waited for at most [`CLOSE_WAIT`].
+//! thread stuck on a blocked terminal is waited for at most `CLOSE_WAIT`.
 //!
 //! Log lines: with stderr on the same terminal they would tear the dashboard, so
-//! [`init_ring_logging`] sends them to a [`LogRing`] instead; the dashboard shows the newest, and
+//! `init_ring_logging` sends them to a `LogRing` instead; the dashboard shows the newest, and
 //! when it closes every kept line is printed to stderr and later ones go straight there.
 
 use std::collections::VecDeque;
@@ -35,7 +35,7 @@ use super::{Dashboard, Snapshot, LOG_LINES};
 
 /// Longest wait for the drawing thread to restore the terminal and end.
 pub const CLOSE_WAIT: Duration = Duration::from_secs(1);
-/// Log lines a [`LogRing`] keeps (older ones are counted, then dropped).
+/// Log lines a `LogRing` keeps (older ones are counted, then dropped).
 pub const RING_LINES: usize = 2000;
 /// How often the drawing thread looks at keys, the next snapshot and the close request.
 const POLL: Duration = Duration::from_millis(100);
@@ -173,7 +173,7 @@ fn flush_to_stderr(st: &mut RingState) {
     }
 }
 
-/// A writer of one log event into a [`LogRing`].
+/// A writer of one log event into a `LogRing`.
 pub struct RingWriter(LogRing);
 
 impl Write for RingWriter {

@@ -11,15 +11,9 @@
 
 #![warn(missing_docs)]
 
-/// Output files written atomically (a temporary file renamed into place).
 pub mod atomic_file;
-/// The `--docs` flag: man pages and shell completions of a binary.
 pub mod docs;
-/// The mapping of a binary's result to its exit code (2 = bad input).
 pub mod exit;
-/// Logging with `tracing` (`RUST_LOG`, no colours in files).
 pub mod logging;
-/// `process::main`: a binary's edge (docs flag, parsing, logging, exit code) and the shared process flags.
 pub mod process;
-/// SIGINT/SIGTERM for offline loops.
 pub mod shutdown;

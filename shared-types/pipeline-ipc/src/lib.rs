@@ -12,15 +12,10 @@
 
 #![warn(missing_docs)]
 
-/// Termination requests, the WaitSet run loop, stale-resource cleanup and listing of a run.
 pub mod housekeeping;
-/// Publisher + notifier ([`ports::Sender`]) and subscriber + listener ([`ports::Receiver`]) pairs.
 pub mod ports;
-/// Run-id service and node names, and one builder per service.
 pub mod services;
-/// Header + slice samples (scans, track lists), zero-copy, with a growing capacity.
 pub mod slices;
-/// The one wait loop of a reader ([`wait::serve`]).
 pub mod wait;
 
 pub use services::RunId;

@@ -8,13 +8,9 @@
 
 #![warn(missing_docs)]
 
-/// Clocks in ns: CLOCK_MONOTONIC, CLOCK_REALTIME and thread CPU time.
 pub mod clock;
-/// The host id of this process ([`host::HostId`]).
 pub mod host;
-/// The predictive wake-up plan of a periodic stream.
 pub mod predictive;
-/// /proc readers of process and core CPU load and memory.
 pub mod procstat;
 
 /// Pins the calling thread (and the threads it creates afterwards) to `cpu`.

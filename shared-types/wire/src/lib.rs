@@ -12,7 +12,6 @@
 
 #![warn(missing_docs)]
 
-/// The payloads, their field tables, name encoding, flag bits and algorithm codes.
 pub mod payload;
 
 pub use payload::{EmulatorStatus, Estimate, RadarSample, TruthSample, NAME_LEN};

@@ -26,6 +26,9 @@
 //! a bad input file (pipeline file, scenario, measurement CSV, scene: each is read before the
 //! out directory is created or any process starts, and the error names its file and line).
 
+// The flags' doc comments are their help text, where `<run-id>` is a placeholder, not HTML.
+#![allow(rustdoc::invalid_html_tags)]
+
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
