@@ -16,6 +16,8 @@
 //! | [`run`] | one Monte Carlo run of one estimator on one scenario, and its errors |
 //!
 
+#![warn(missing_docs)]
+
 pub mod bode;
 pub mod bump;
 pub mod figure;

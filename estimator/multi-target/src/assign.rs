@@ -7,7 +7,7 @@
 //! ```
 //!
 //! (unassigned columns cost nothing; a caller with a column cost adds it to the pairs' costs
-//! with the opposite sign, see [`crate::gospa`]). A pair that is not listed can never be chosen.
+//! with the opposite sign, see [`crate::gospa()`]). A pair that is not listed can never be chosen.
 //!
 //! The allowed pairs form a bipartite graph; its connected components are independent
 //! problems, found by union-find and solved one by one, so the cost grows with the sizes of the
@@ -33,14 +33,18 @@ use pathfinding::matrix::Matrix;
 /// An allowed pair and its cost.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Edge {
+    /// Row (track) index.
     pub row: u32,
+    /// Column (detection) index.
     pub col: u32,
+    /// Cost of assigning the column to the row.
     pub cost: f64,
 }
 
 /// The optimal assignment: `row_to_col[r]` is the column of row `r`, if any.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Assignment {
+    /// The column of each row, `None` for a row left unassigned.
     pub row_to_col: Vec<Option<u32>>,
     /// The minimised objective (module docs).
     pub total_cost: f64,

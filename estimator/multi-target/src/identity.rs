@@ -2,7 +2,7 @@
 //! tracking literature defines them (CLEAR MOT, Bernardin and Stiefelhagen 2008; MOT16, Milan et
 //! al. 2016; counted the way py-motmetrics' `num_switches` and `num_fragmentations` count them).
 //!
-//! At each scan a truth is *tracked* if the scan's GOSPA assignment ([`crate::gospa`], pairs
+//! At each scan a truth is *tracked* if the scan's GOSPA assignment ([`crate::gospa()`], pairs
 //! within `c`) gives it an estimate, and then it is matched to that estimate's track id. Only
 //! scans where the truth is present (has a row) count; scans where it is absent change nothing.
 //!
@@ -34,25 +34,35 @@ struct TruthMemory {
 pub struct IdentityMetrics {
     params: GospaParams,
     memory: HashMap<u64, TruthMemory>,
+    /// Scans seen.
     pub scans: u64,
+    /// ID switches so far.
     pub id_switches: u64,
+    /// Fragmentations so far.
     pub fragmentations: u64,
     /// Sums over scans of the GOSPA distance and its parts.
     pub gospa_sum_m: f64,
+    /// Sum over scans of the localisation part.
     pub localisation_sum: f64,
+    /// Sum over scans of the missed part.
     pub missed_sum: f64,
+    /// Sum over scans of the false part.
     pub false_sum: f64,
 }
 
 /// One scan's result.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScanIdentity {
+    /// The scan's GOSPA.
     pub gospa: Gospa,
+    /// ID switches at this scan.
     pub id_switches: u64,
+    /// Fragmentations at this scan.
     pub fragmentations: u64,
 }
 
 impl IdentityMetrics {
+    /// No scan yet; GOSPA with `params`.
     pub fn new(params: GospaParams) -> Self {
         Self {
             params,

@@ -21,6 +21,8 @@
 //! Nothing here knows about trackers: the `multi-target` crate consumes [`simulate::Scan`]s (or the
 //! detections CSV) and its tracks are written with [`csv_io::TracksWriter`].
 
+#![warn(missing_docs)]
+
 pub mod builtin;
 pub mod csv_io;
 pub mod fcd;

@@ -25,6 +25,8 @@
 //! The `recorder-export` binary (`src/bin/export.rs`) writes a recording's radar samples or an
 //! estimator's estimates as CSV at full precision, or draws the run (`recorder-export plot`).
 
+#![warn(missing_docs)]
+
 pub mod channels;
 pub mod layout;
 #[cfg(feature = "live")]
@@ -54,15 +56,21 @@ pub use records::{
 /// Why recording failed.
 #[derive(Debug, thiserror::Error)]
 pub enum RecorderError {
+    /// The output file could not be created or committed.
     #[error(transparent)]
     Output(#[from] cli_support::atomic_file::AtomicFileError),
+    /// Writing the MCAP file failed.
     #[error("writing MCAP '{path}': {source}")]
     Mcap {
+        /// The file.
         path: std::path::PathBuf,
+        /// The MCAP error.
         source: mcap::McapError,
     },
+    /// A message could not be encoded.
     #[error("encoding a message: {0}")]
     Json(#[from] serde_json::Error),
+    /// The live view failed.
     #[error("live view: {0}")]
     Live(String),
 }

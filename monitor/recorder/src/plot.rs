@@ -20,8 +20,13 @@ use crate::records::RecordedAnswerTimes;
 /// Why a run could not be plotted.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
+    /// The recording has nothing to plot.
     #[error("'{path}': nothing to plot (no /truth, /estimate/* or /tracks/* messages)")]
-    Nothing { path: PathBuf },
+    Nothing {
+        /// The recording.
+        path: PathBuf,
+    },
+    /// The figure could not be written.
     #[error(transparent)]
     Figure(#[from] FigureError),
 }
@@ -51,7 +56,9 @@ const PALETTE: [RGBColor; 8] = [
 /// One named curve (or cloud of points).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Curve {
+    /// The legend's label.
     pub label: String,
+    /// The points `(x, y)`.
     pub points: Vec<(f64, f64)>,
     /// Drawn as dots instead of a line (scans of many vehicles).
     pub dots: bool,
@@ -62,13 +69,13 @@ pub struct Curve {
 pub struct RunFigure {
     /// Y over X: the truth first, then every estimator and tracker.
     pub plane: Vec<Curve>,
-    /// Position error [m] over t_sim_s, per estimator.
+    /// Position error (m) over t_sim_s, per estimator.
     pub position_error: Vec<Curve>,
-    /// Latency [us] over t_sim_s, per estimator and tracker.
+    /// Latency (us) over t_sim_s, per estimator and tracker.
     pub latency: Vec<Curve>,
 }
 
-/// Latency of one answer [us], or NaN when its stamps cannot be compared.
+/// Latency of one answer (us), or NaN when its stamps cannot be compared.
 fn latency_us(t: &RecordedAnswerTimes) -> f64 {
     let one_host = t.host_id == 0 || t.radar_host_id == 0 || t.host_id == t.radar_host_id;
     let ns = if one_host {

@@ -1,5 +1,5 @@
 //! The writer: turns each wire sample into its JSON messages (see [`crate::channels`]) and hands
-//! them to every [`Sink`]. It runs on the recorder's writer thread, behind the bounded channel
+//! them to every `Sink`. It runs on the recorder's writer thread, behind the bounded channel
 //! that decouples it from the subscriber loop, so encoding, compression and disk never delay the
 //! intake.
 //!
@@ -8,12 +8,12 @@
 //! time of the run): the payload's `publish_realtime_ns` where it has one (radar samples, scans,
 //! estimates, track lists; a truth sample or truth scan takes its radar sample's or scan's), else
 //! its CLOCK_MONOTONIC stamp mapped to CLOCK_REALTIME with one offset measured when the writer
-//! was created ([`ClockMap`]): the emulator's status (stamped with its receipt), a truth whose
+//! was created (`ClockMap`): the emulator's status (stamped with its receipt), a truth whose
 //! radar sample never came, a payload of an older peer whose realtime stamp is 0. The monotonic
 //! stamps stay in the messages (`publish_ns`, `recorded_ns`, ...): the readers order by them.
 //!
 //! The multi-target samples (scans, truth scans, track lists) carry their elements copied out of
-//! shared memory in a [`Slice`], which counts them against the intake's element budget until the
+//! shared memory in a `Slice`, which counts them against the intake's element budget until the
 //! writer has written them (so the channel's memory is bounded in elements, not only in samples).
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -65,6 +65,7 @@ impl<T> Slice<T> {
         }
     }
 
+    /// The items kept.
     pub fn items(&self) -> &[T] {
         &self.items
     }
@@ -86,37 +87,61 @@ impl<T> Drop for Slice<T> {
 /// One sample taken from shared memory, with the CLOCK_MONOTONIC time the recorder took it.
 #[derive(Debug)]
 pub enum Sample {
+    /// A radar sample.
     Radar {
+        /// The payload.
         sample: RadarSample,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// A truth sample.
     Truth {
+        /// The payload.
         sample: TruthSample,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// An estimate.
     Estimate {
+        /// The payload.
         sample: Estimate,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// An emulator status.
     Status {
+        /// The payload.
         sample: EmulatorStatus,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// A multi-target scan.
     Scan {
+        /// Its header.
         header: ScanHeader,
+        /// Its detections.
         detections: Slice<Detection>,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// A multi-target truth scan.
     TruthScan {
+        /// Its header.
         header: TruthScanHeader,
+        /// Its vehicles.
         vehicles: Slice<TruthVehicle>,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
+    /// A track list.
     Tracks {
+        /// Its header.
         header: TrackListHeader,
         /// The tracker's name, decoded from the header.
         name: Arc<str>,
+        /// Its tracks.
         tracks: Slice<TrackEntry>,
+        /// When the recorder took it, ns CLOCK_MONOTONIC.
         recorded_ns: u64,
     },
 }
@@ -162,7 +187,7 @@ const PENDING_TRUTH_SCANS: usize = 16;
 /// ones).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ClockMap {
-    /// CLOCK_REALTIME minus CLOCK_MONOTONIC [ns].
+    /// CLOCK_REALTIME minus CLOCK_MONOTONIC (ns).
     pub realtime_minus_monotonic_ns: i64,
 }
 
@@ -321,10 +346,12 @@ pub struct Writer {
 /// What the writer wrote, per topic.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Written {
+    /// Messages written, per topic.
     pub messages_per_topic: BTreeMap<String, u64>,
 }
 
 impl Written {
+    /// Messages written, every topic.
     pub fn total(&self) -> u64 {
         self.messages_per_topic.values().sum()
     }

@@ -9,6 +9,8 @@
 //! | [`logging`] | `tracing` to stderr, filtered by `RUST_LOG` |
 //! | [`process`] | the `main` of every binary: docs, flags, logging, run, exit code |
 
+#![warn(missing_docs)]
+
 pub mod atomic_file;
 pub mod docs;
 pub mod exit;

@@ -6,6 +6,8 @@
 //! Each refusal by the OS is returned as a warning string, so a process can
 //! print it and go on; [`prepare_thread`] is the start-up of every real-time process.
 
+#![warn(missing_docs)]
+
 pub mod clock;
 pub mod host;
 pub mod predictive;

@@ -10,6 +10,8 @@
 //! must use the same type names, sizes, alignments and service settings; see the field tables in
 //! docs/wire-abi.md. A layout change must bump the `.vN` suffix of the type name.
 
+#![warn(missing_docs)]
+
 pub mod payload;
 
 pub use payload::{EmulatorStatus, Estimate, RadarSample, TruthSample, NAME_LEN};
@@ -18,6 +20,8 @@ pub use payload::{EmulatorStatus, Estimate, RadarSample, TruthSample, NAME_LEN};
 #[derive(Debug, thiserror::Error)]
 #[error("invalid name '{given}': {reason}")]
 pub struct BadName {
+    /// The name refused.
     pub given: String,
+    /// Why.
     pub reason: &'static str,
 }
