@@ -580,8 +580,20 @@ fn fmt_num(x: f64, digits: usize) -> String {
 /// runs), then per estimator the cells it won, the cells it diverged in, its median time per
 /// sample, and where ycoo-robust is within 1.5x of the best filter.
 pub fn render_text(r: &MatrixReport) -> String {
-    use std::fmt::Write;
     let mut o = String::new();
+    write_heading(&mut o, r);
+    let algos = algos_in_order(r);
+    for cells in blocks_in_order(r) {
+        write_block(&mut o, &cells, &algos);
+    }
+    write_estimator_summary(&mut o, r, &algos);
+    write_robust_ratios(&mut o, r);
+    o
+}
+
+/// The report's first lines: how the matrix was run, and how to read a cell.
+fn write_heading(o: &mut String, r: &MatrixReport) {
+    use std::fmt::Write;
     let _ = writeln!(
         o,
         "Evaluation matrix: {} run(s) per cell, seed {}, init {:?}, ycoo-robust design {}{}, \
@@ -607,12 +619,21 @@ pub fn render_text(r: &MatrixReport) -> String {
         "Each cell: RMS position [m] / psi [deg] / V [m/s]; * = best position RMS of the row; \
          DIV k/n = k of n runs diverged."
     );
+}
+
+/// The estimators of the report, in the order their first cell appears.
+fn algos_in_order(r: &MatrixReport) -> Vec<String> {
     let mut algos: Vec<String> = Vec::new();
     for c in &r.cells {
         if !algos.contains(&c.algo) {
             algos.push(c.algo.clone());
         }
     }
+    algos
+}
+
+/// The cells of each (rate, noise), the blocks in the order their first cell appears.
+fn blocks_in_order(r: &MatrixReport) -> Vec<Vec<&Cell>> {
     let mut blocks: BTreeMap<(u64, String), Vec<&Cell>> = BTreeMap::new();
     let mut order: Vec<(u64, String)> = Vec::new();
     for c in &r.cells {
@@ -622,72 +643,89 @@ pub fn render_text(r: &MatrixReport) -> String {
         }
         blocks.entry(key).or_default().push(c);
     }
-    let width = 24;
-    for key in &order {
-        let cells = &blocks[key];
-        let first = cells[0];
-        let _ = writeln!(
-            o,
-            "\n== {} Hz, noise {} (sigma {:.2e} m) ==",
-            first.rate_hz, first.noise, first.noise_sigma_m
-        );
-        let _ = write!(o, "{:<20}", "scenario");
-        for a in &algos {
-            let _ = write!(o, " {a:>width$}");
-        }
-        let _ = writeln!(o);
-        let mut scenarios: Vec<&str> = Vec::new();
-        for c in cells {
-            if !scenarios.contains(&c.scenario.as_str()) {
-                scenarios.push(&c.scenario);
-            }
-        }
-        for s in scenarios {
-            let row: Vec<&&Cell> = cells.iter().filter(|c| c.scenario == s).collect();
-            let best = row
-                .iter()
-                .filter(|c| c.diverged_runs == 0)
-                .map(|c| c.rms.pos_m)
-                .filter(|x| x.is_finite())
-                .fold(f64::INFINITY, f64::min);
-            let _ = write!(o, "{s:<20}");
-            for a in &algos {
-                let text = match row.iter().find(|c| &c.algo == a) {
-                    None => "".to_string(),
-                    Some(c) if c.diverged_runs == c.runs => {
-                        format!("DIV {}/{}", c.diverged_runs, c.runs)
-                    }
-                    Some(c) => {
-                        let mark = if c.rms.pos_m == best && c.diverged_runs == 0 {
-                            "*"
-                        } else {
-                            ""
-                        };
-                        let div = if c.diverged_runs > 0 {
-                            format!(" D{}", c.diverged_runs)
-                        } else {
-                            String::new()
-                        };
-                        format!(
-                            "{mark}{}/{}/{}{div}",
-                            fmt_num(c.rms.pos_m, 3),
-                            fmt_num(c.rms.psi_deg, 2),
-                            fmt_num(c.rms.v_mps, 2)
-                        )
-                    }
-                };
-                let _ = write!(o, " {text:>width$}");
-            }
-            let _ = writeln!(o);
+    order.iter().filter_map(|key| blocks.remove(key)).collect()
+}
+
+/// Width of an estimator's column in a block.
+const CELL_WIDTH: usize = 24;
+
+/// One (rate, noise) block of `cells`: its title, a column per estimator of `algos`, a row per
+/// scenario in the order its first cell appears.
+fn write_block(o: &mut String, cells: &[&Cell], algos: &[String]) {
+    use std::fmt::Write;
+    let width = CELL_WIDTH;
+    let first = cells[0];
+    let _ = writeln!(
+        o,
+        "\n== {} Hz, noise {} (sigma {:.2e} m) ==",
+        first.rate_hz, first.noise, first.noise_sigma_m
+    );
+    let _ = write!(o, "{:<20}", "scenario");
+    for a in algos {
+        let _ = write!(o, " {a:>width$}");
+    }
+    let _ = writeln!(o);
+    let mut scenarios: Vec<&str> = Vec::new();
+    for c in cells {
+        if !scenarios.contains(&c.scenario.as_str()) {
+            scenarios.push(&c.scenario);
         }
     }
+    for s in scenarios {
+        let row: Vec<&Cell> = cells.iter().copied().filter(|c| c.scenario == s).collect();
+        let best_pos_m = row
+            .iter()
+            .filter(|c| c.diverged_runs == 0)
+            .map(|c| c.rms.pos_m)
+            .filter(|x| x.is_finite())
+            .fold(f64::INFINITY, f64::min);
+        let _ = write!(o, "{s:<20}");
+        for a in algos {
+            let text = row
+                .iter()
+                .find(|c| &c.algo == a)
+                .map_or_else(String::new, |c| cell_text(c, best_pos_m));
+            let _ = write!(o, " {text:>width$}");
+        }
+        let _ = writeln!(o);
+    }
+}
+
+/// One cell of a block: `DIV k/n` if every run diverged, else its RMS, `*` first if it is the
+/// row's best position RMS `best_pos_m`, ` Dk` after if k runs diverged.
+fn cell_text(c: &Cell, best_pos_m: f64) -> String {
+    if c.diverged_runs == c.runs {
+        return format!("DIV {}/{}", c.diverged_runs, c.runs);
+    }
+    let mark = if c.rms.pos_m == best_pos_m && c.diverged_runs == 0 {
+        "*"
+    } else {
+        ""
+    };
+    let div = if c.diverged_runs > 0 {
+        format!(" D{}", c.diverged_runs)
+    } else {
+        String::new()
+    };
+    format!(
+        "{mark}{}/{}/{}{div}",
+        fmt_num(c.rms.pos_m, 3),
+        fmt_num(c.rms.psi_deg, 2),
+        fmt_num(c.rms.v_mps, 2)
+    )
+}
+
+/// Per estimator of `algos`: its cells, the cells it won and diverged in, its median time per
+/// sample.
+fn write_estimator_summary(o: &mut String, r: &MatrixReport, algos: &[String]) {
+    use std::fmt::Write;
     let _ = writeln!(o, "\n== Summary per estimator ==");
     let _ = writeln!(
         o,
         "{:<12} {:>6} {:>10} {:>10} {:>14}",
         "algo", "cells", "best pos", "diverged", "us/sample(med)"
     );
-    for a in &algos {
+    for a in algos {
         let mine: Vec<&Cell> = r.cells.iter().filter(|c| &c.algo == a).collect();
         let wins = mine.iter().filter(|c| is_best(r, c)).count();
         let div = mine.iter().filter(|c| c.diverged_runs > 0).count();
@@ -705,43 +743,49 @@ pub fn render_text(r: &MatrixReport) -> String {
             fmt_num(med, 2)
         );
     }
+}
+
+/// Where ycoo-robust stands against the best filter: how many cells are within 1.5x and 1.2x
+/// per state, then the ratios of every cell (nothing without such cells).
+fn write_robust_ratios(o: &mut String, r: &MatrixReport) {
+    use std::fmt::Write;
     let within = robust_vs_filters(r);
-    if !within.is_empty() {
-        let counts = ratio_counts(&within);
-        let _ = writeln!(
-            o,
-            "\nycoo-robust RMS / best filter (ekf, imm) RMS, {} cells:",
-            within.len()
-        );
-        for (name, c) in ["position", "psi", "V"].iter().zip(counts) {
-            let _ = writeln!(
-                o,
-                "  {name:<9} within 1.5x: {:>4}   within 1.2x: {:>4}",
-                c[0], c[1]
-            );
-        }
-        let _ = writeln!(
-            o,
-            "Per cell (pos / psi / V ratio; ! marks a state above 1.5x):"
-        );
-        for w in &within {
-            let mark = |x: f64| if x <= 1.5 { " " } else { "!" };
-            let _ = writeln!(
-                o,
-                "  {:>6} Hz {:<12} {:<20} {:>8}{} {:>8}{} {:>8}{}",
-                w.rate_hz,
-                w.noise,
-                w.scenario,
-                fmt_num(w.ratio.pos_m, 2),
-                mark(w.ratio.pos_m),
-                fmt_num(w.ratio.psi_deg, 2),
-                mark(w.ratio.psi_deg),
-                fmt_num(w.ratio.v_mps, 2),
-                mark(w.ratio.v_mps),
-            );
-        }
+    if within.is_empty() {
+        return;
     }
-    o
+    let counts = ratio_counts(&within);
+    let _ = writeln!(
+        o,
+        "\nycoo-robust RMS / best filter (ekf, imm) RMS, {} cells:",
+        within.len()
+    );
+    for (name, c) in ["position", "psi", "V"].iter().zip(counts) {
+        let _ = writeln!(
+            o,
+            "  {name:<9} within 1.5x: {:>4}   within 1.2x: {:>4}",
+            c[0], c[1]
+        );
+    }
+    let _ = writeln!(
+        o,
+        "Per cell (pos / psi / V ratio; ! marks a state above 1.5x):"
+    );
+    for w in &within {
+        let mark = |x: f64| if x <= 1.5 { " " } else { "!" };
+        let _ = writeln!(
+            o,
+            "  {:>6} Hz {:<12} {:<20} {:>8}{} {:>8}{} {:>8}{}",
+            w.rate_hz,
+            w.noise,
+            w.scenario,
+            fmt_num(w.ratio.pos_m, 2),
+            mark(w.ratio.pos_m),
+            fmt_num(w.ratio.psi_deg, 2),
+            mark(w.ratio.psi_deg),
+            fmt_num(w.ratio.v_mps, 2),
+            mark(w.ratio.v_mps),
+        );
+    }
 }
 
 fn is_best(r: &MatrixReport, c: &Cell) -> bool {

@@ -423,10 +423,40 @@ fn print_order(r: &TablesReport) -> Vec<&str> {
     names
 }
 
+/// One summary value per state of an estimator's summary (its RMS, STD or mean frequency).
+type Getter = dyn Fn(&AlgoSummary) -> PerState;
+
 /// The report as plain-text tables, ours first and the paper's printed value in parentheses.
 pub fn render_text(r: &TablesReport) -> String {
-    use std::fmt::Write;
     let mut o = String::new();
+    write_heading(&mut o, r);
+    let tables: [(&str, &Getter, &[paper::PerState; 5]); 3] = [
+        ("Table V: mean RMS (position m, psi deg, V m/s)", &|a| a.rms, &paper::TABLE_V_RMS),
+        (
+            "Table VI: mean STD of the error (position m, psi deg, V m/s)",
+            &|a| a.std,
+            &paper::TABLE_VI_STD,
+        ),
+        (
+            "Table VIII: mean error frequency [Hz], MATLAB meanfreq given fs = 1 kHz for the 10 kHz error signals \
+             (NOTES.md: what the printed values match; the true mean frequencies are 10x these, in the JSON)",
+            &|a| a.mean_freq_hz_if_1khz_passed,
+            &paper::TABLE_VIII_FREQ,
+        ),
+    ];
+    for (title, get, printed) in tables {
+        write_state_table(&mut o, r, title, get, printed);
+    }
+    write_p_values(&mut o, r);
+    write_robustness(&mut o, r);
+    write_overlaps(&mut o, r);
+    write_bumps(&mut o, r);
+    o
+}
+
+/// The report's first lines: how the runs were made, and how to read a cell.
+fn write_heading(o: &mut String, r: &TablesReport) {
+    use std::fmt::Write;
     let _ = writeln!(
         o,
         "Runs: {} per scenario and estimator, seed {}, noise {} (per-sample sigma {:.3e} m), \
@@ -443,65 +473,65 @@ pub fn render_text(r: &TablesReport) -> String {
         r.threads
     );
     let _ = writeln!(o, "Each cell: ours (paper's printed value).\n");
-    type Getter = dyn Fn(&AlgoSummary) -> PerState;
-    type TableSpec<'a> = (&'a str, &'a Getter, &'a [paper::PerState; 5]);
-    let tables: [TableSpec<'_>; 3] = [
-        ("Table V: mean RMS (position m, psi deg, V m/s)", &|a| a.rms, &paper::TABLE_V_RMS),
-        (
-            "Table VI: mean STD of the error (position m, psi deg, V m/s)",
-            &|a| a.std,
-            &paper::TABLE_VI_STD,
-        ),
-        (
-            "Table VIII: mean error frequency [Hz], MATLAB meanfreq given fs = 1 kHz for the 10 kHz error signals \
-             (NOTES.md: what the printed values match; the true mean frequencies are 10x these, in the JSON)",
-            &|a| a.mean_freq_hz_if_1khz_passed,
-            &paper::TABLE_VIII_FREQ,
-        ),
-    ];
-    for (title, get, printed) in tables {
-        let _ = writeln!(o, "{title}");
-        let _ = writeln!(
-            o,
-            "{:<20} | {:^39} | {:^39} | {:^39}",
-            "scenario", "position", "psi", "V"
-        );
-        let _ = writeln!(
-            o,
-            "{:<20} | {:^19} {:^19} | {:^19} {:^19} | {:^19} {:^19}",
-            "", "YCOO", "Luenberger", "YCOO", "Luenberger", "YCOO", "Luenberger"
-        );
-        for name in print_order(r) {
-            let Some(per_algo) = r.scenarios.get(name) else {
-                continue;
-            };
-            let (Some(y), Some(l)) = (per_algo.get("ycoo"), per_algo.get("luenberger")) else {
-                continue;
-            };
-            let idx = paper::scenario_index(name);
-            let (gy, gl) = (get(y), get(l));
-            let mut line = format!("{name:<20} |");
-            let printed_row = idx.map(|i| &printed[i]);
-            for st in 0..3 {
-                let printed_state = printed_row.map(|row| row[st]);
-                let _ = write!(
-                    line,
-                    " {} {} |",
-                    cell(gy.get(st), printed_state.map(|p| p[0])),
-                    cell(gl.get(st), printed_state.map(|p| p[1]))
-                );
-            }
-            if y.diverged_runs + l.diverged_runs > 0 {
-                let _ = write!(
-                    line,
-                    " diverged runs: ycoo {}, luenberger {}",
-                    y.diverged_runs, l.diverged_runs
-                );
-            }
-            let _ = writeln!(o, "{}", line.trim_end_matches('|').trim_end());
+}
+
+/// A table of one value per state (`get`) of YCOO and Luenberger, a row per scenario, beside
+/// the paper's `printed` values (Tables V, VI, VIII).
+fn write_state_table(
+    o: &mut String,
+    r: &TablesReport,
+    title: &str,
+    get: &Getter,
+    printed: &[paper::PerState; 5],
+) {
+    use std::fmt::Write;
+    let _ = writeln!(o, "{title}");
+    let _ = writeln!(
+        o,
+        "{:<20} | {:^39} | {:^39} | {:^39}",
+        "scenario", "position", "psi", "V"
+    );
+    let _ = writeln!(
+        o,
+        "{:<20} | {:^19} {:^19} | {:^19} {:^19} | {:^19} {:^19}",
+        "", "YCOO", "Luenberger", "YCOO", "Luenberger", "YCOO", "Luenberger"
+    );
+    for name in print_order(r) {
+        let Some(per_algo) = r.scenarios.get(name) else {
+            continue;
+        };
+        let (Some(y), Some(l)) = (per_algo.get("ycoo"), per_algo.get("luenberger")) else {
+            continue;
+        };
+        let idx = paper::scenario_index(name);
+        let (gy, gl) = (get(y), get(l));
+        let mut line = format!("{name:<20} |");
+        let printed_row = idx.map(|i| &printed[i]);
+        for st in 0..3 {
+            let printed_state = printed_row.map(|row| row[st]);
+            let _ = write!(
+                line,
+                " {} {} |",
+                cell(gy.get(st), printed_state.map(|p| p[0])),
+                cell(gl.get(st), printed_state.map(|p| p[1]))
+            );
         }
-        let _ = writeln!(o);
+        if y.diverged_runs + l.diverged_runs > 0 {
+            let _ = write!(
+                line,
+                " diverged runs: ycoo {}, luenberger {}",
+                y.diverged_runs, l.diverged_runs
+            );
+        }
+        let _ = writeln!(o, "{}", line.trim_end_matches('|').trim_end());
     }
+    let _ = writeln!(o);
+}
+
+/// Table VII: the p-values of YCOO vs Luenberger per scenario and state, both ways, beside the
+/// paper's.
+fn write_p_values(o: &mut String, r: &TablesReport) {
+    use std::fmt::Write;
     let _ = writeln!(o, "Table VII: p-values, YCOO vs Luenberger: Welch on the per-run RMS values / the paper's way (from mean RMS, mean STD, n) (paper)");
     let _ = writeln!(
         o,
@@ -528,6 +558,11 @@ pub fn render_text(r: &TablesReport) -> String {
         let _ = writeln!(o, "{}", line.trim_end_matches('|').trim_end());
     }
     let _ = writeln!(o);
+}
+
+/// Table IX: psi and V RMS of YCOO and Luenberger per wheelbase scale, beside the paper's.
+fn write_robustness(o: &mut String, r: &TablesReport) {
+    use std::fmt::Write;
     let _ = writeln!(
         o,
         "Table IX: wheelbase robustness, double lane change, no noise: RMS"
@@ -560,6 +595,11 @@ pub fn render_text(r: &TablesReport) -> String {
         );
     }
     let _ = writeln!(o);
+}
+
+/// Tables II-IV: psi RMS of each observer alone per heading, beside the paper's.
+fn write_overlaps(o: &mut String, r: &TablesReport) {
+    use std::fmt::Write;
     let _ = writeln!(
         o,
         "Tables II-IV: psi RMS [deg] with one observer alone, straight drive at heading psi, 10 m/s, 10 s (paper)"
@@ -576,9 +616,13 @@ pub fn render_text(r: &TablesReport) -> String {
         );
     }
     let _ = writeln!(o);
+}
+
+/// The blend transients: one line per blend measured.
+fn write_bumps(o: &mut String, r: &TablesReport) {
+    use std::fmt::Write;
     let _ = writeln!(o, "Blend transients (YCOO, full_loop scenario, no noise): largest one-step change of the input estimate at an overlap edge vs elsewhere");
     for b in &r.bump {
         let _ = writeln!(o, "{}", b.summary_line());
     }
-    o
 }
