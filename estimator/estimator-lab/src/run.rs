@@ -237,6 +237,9 @@ pub fn run_with_metric(
     })
 }
 
+/// Runs `estimator` over one noisy realisation of `setup` with the error buffers of `scratch`:
+/// checks the setup, steps the estimator through the radar instants, then scores the errors
+/// (NaN if it diverged).
 fn run_in(
     setup: &RunSetup<'_>,
     mut estimator: Box<dyn estimator_core::estimate::Estimator>,
@@ -246,59 +249,15 @@ fn run_in(
     if setup.radar_stride == 0 {
         return Err(LabError::BadStride);
     }
-    let truth = setup.truth;
-    if truth.is_empty() {
+    if setup.truth.is_empty() {
         return Err(LabError::EmptyTruth(setup.scenario.name.clone()));
     }
     let radar_period_s = radar_period_s(setup);
     let mut noise = RadarNoise::new(setup.noise, radar_period_s, setup.seed)?;
-
-    let n_radar = (truth.len() - 1) / setup.radar_stride;
-    let RunScratch {
-        err_pos_m,
-        err_psi_deg,
-        err_v_mps,
-        mean_freq: mf,
-    } = scratch;
-    for buffer in [&mut *err_pos_m, &mut *err_psi_deg, &mut *err_v_mps] {
-        buffer.clear();
-        buffer.reserve(n_radar);
-    }
-    let mut trace = Vec::with_capacity(if setup.keep_trace { n_radar + 1 } else { 0 });
-    let mut diverged_at_s = None;
-
-    let t0 = truth.t_s[0];
-    estimator.reset(&setup.init, t0);
-    let first = estimator.step_to(t0, Some(measure(truth, 0, &mut noise)));
-    if setup.keep_trace {
-        trace.push(first);
-    }
-    for k in 1..=n_radar {
-        let row = k * setup.radar_stride;
-        let t_s = truth.t_s[row];
-        // Draw the noise even inside a dropout, so that runs stay aligned sample by sample.
-        let measurement = measure(truth, row, &mut noise);
-        let measurement = (!setup.scenario.is_dropout(t_s)).then_some(measurement);
-        let est = estimator.step_to(t_s, measurement);
-        if est.status.has(EstimateStatus::DIVERGED) {
-            diverged_at_s = Some(t_s);
-            if setup.keep_trace {
-                trace.push(est);
-            }
-            break;
-        }
-        let s = &truth.states[row];
-        let e = StateError::between(&est.state, s);
-        err_pos_m.push(e.pos_m);
-        err_psi_deg.push(e.psi_deg);
-        err_v_mps.push(e.v_mps);
-        if setup.keep_trace {
-            trace.push(est);
-        }
-    }
+    let (trace, diverged_at_s) = step_through(setup, estimator.as_mut(), &mut noise, scratch);
 
     let radar_rate_hz = 1.0 / radar_period_s;
-    let samples = err_pos_m.len();
+    let samples = scratch.err_pos_m.len();
     if diverged_at_s.is_some() {
         return Ok(RunOutcome {
             rms: PerState::NAN,
@@ -311,32 +270,102 @@ fn run_in(
             trace,
         });
     }
-    let [pos, psi, v] = Moments::of_each([&err_pos_m[..], &err_psi_deg[..], &err_v_mps[..]]);
+    let [pos, psi, v] = Moments::of_each([
+        &scratch.err_pos_m[..],
+        &scratch.err_psi_deg[..],
+        &scratch.err_v_mps[..],
+    ]);
     let per_state = |f: fn(&Moments) -> f64| PerState {
         pos_m: f(&pos),
         psi_deg: f(&psi),
         v_mps: f(&v),
     };
-    // Last use of the error signals: the FFT works in their buffers.
-    let mut freq = |x: &mut Vec<f64>| match mean_freq {
-        MeanFreqMetric::Compute => mf.compute_in_place(x, radar_rate_hz).unwrap_or(f64::NAN),
-        MeanFreqMetric::Skip => f64::NAN,
-    };
-    let mean_freq_hz = PerState {
-        pos_m: freq(err_pos_m),
-        psi_deg: freq(err_psi_deg),
-        v_mps: freq(err_v_mps),
-    };
     Ok(RunOutcome {
         rms: per_state(|m| m.rms),
         std: per_state(|m| m.std),
         max_abs: per_state(|m| m.max_abs),
-        mean_freq_hz,
+        mean_freq_hz: mean_freqs_hz(scratch, mean_freq, radar_rate_hz),
         radar_rate_hz,
         diverged_at_s,
         samples,
         trace,
     })
+}
+
+/// Steps `estimator` from the setup's initial state through every radar instant of its truth
+/// (measurements drawn from `noise`, none inside a dropout) and records the errors at each in
+/// `scratch`; stops at a diverged estimate. Returns the estimates if the setup keeps a trace,
+/// and the time of the divergence.
+fn step_through(
+    setup: &RunSetup<'_>,
+    estimator: &mut dyn estimator_core::estimate::Estimator,
+    noise: &mut RadarNoise,
+    scratch: &mut RunScratch,
+) -> (Vec<StateEstimate>, Option<f64>) {
+    let truth = setup.truth;
+    let n_radar = (truth.len() - 1) / setup.radar_stride;
+    for buffer in [
+        &mut scratch.err_pos_m,
+        &mut scratch.err_psi_deg,
+        &mut scratch.err_v_mps,
+    ] {
+        buffer.clear();
+        buffer.reserve(n_radar);
+    }
+    let mut trace = Vec::with_capacity(if setup.keep_trace { n_radar + 1 } else { 0 });
+
+    let t0 = truth.t_s[0];
+    estimator.reset(&setup.init, t0);
+    let first = estimator.step_to(t0, Some(measure(truth, 0, noise)));
+    if setup.keep_trace {
+        trace.push(first);
+    }
+    for k in 1..=n_radar {
+        let row = k * setup.radar_stride;
+        let t_s = truth.t_s[row];
+        // Draw the noise even inside a dropout, so that runs stay aligned sample by sample.
+        let measurement = measure(truth, row, noise);
+        let measurement = (!setup.scenario.is_dropout(t_s)).then_some(measurement);
+        let est = estimator.step_to(t_s, measurement);
+        if est.status.has(EstimateStatus::DIVERGED) {
+            if setup.keep_trace {
+                trace.push(est);
+            }
+            return (trace, Some(t_s));
+        }
+        let e = StateError::between(&est.state, &truth.states[row]);
+        scratch.err_pos_m.push(e.pos_m);
+        scratch.err_psi_deg.push(e.psi_deg);
+        scratch.err_v_mps.push(e.v_mps);
+        if setup.keep_trace {
+            trace.push(est);
+        }
+    }
+    (trace, None)
+}
+
+/// The mean frequency of each error signal of `scratch` at `radar_rate_hz` (NaN when skipped or
+/// not computable). The last use of the error signals: the FFT works in their buffers.
+fn mean_freqs_hz(
+    scratch: &mut RunScratch,
+    mean_freq: MeanFreqMetric,
+    radar_rate_hz: f64,
+) -> PerState {
+    let RunScratch {
+        err_pos_m,
+        err_psi_deg,
+        err_v_mps,
+        mean_freq: mf,
+    } = scratch;
+    let mut freq = |x: &mut Vec<f64>| match mean_freq {
+        MeanFreqMetric::Compute => mf.compute_in_place(x, radar_rate_hz).unwrap_or(f64::NAN),
+        MeanFreqMetric::Skip => f64::NAN,
+    };
+    PerState {
+        pos_m: freq(err_pos_m),
+        psi_deg: freq(err_psi_deg),
+        v_mps: freq(err_v_mps),
+    }
 }
 
 fn measure(truth: &Truth, row: usize, noise: &mut RadarNoise) -> Position {

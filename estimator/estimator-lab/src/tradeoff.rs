@@ -326,6 +326,11 @@ fn significant(y: f64) -> String {
     format!("{y:.digits$}")
 }
 
+/// The titles of a cell's three panels, by state.
+const PANEL_NAMES: [&str; 3] = ["position RMS (m)", "psi RMS (deg)", "V RMS (m/s)"];
+
+/// Draws [`tradeoff_figure`]'s figure into `path`: the title, then a row of three panels per
+/// cell.
 fn draw(r: &TradeoffReport, path: &Path) -> Result<(), String> {
     let err = |e: &dyn std::fmt::Display| e.to_string();
     let rows = r.cells.len().max(1);
@@ -338,122 +343,146 @@ fn draw(r: &TradeoffReport, path: &Path) -> Result<(), String> {
         )
         .map_err(|e| err(&e))?;
     let panels = root.split_evenly((rows, 3));
-    let (x_lo, x_hi) = r
+    let x_range = r
         .scales
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &s| {
             (a.min(s), b.max(s))
         });
-    if !(x_lo.is_finite() && x_hi > x_lo) {
+    if !(x_range.0.is_finite() && x_range.1 > x_range.0) {
         return Err("the grid needs at least two scales".into());
     }
-    let names = ["position RMS (m)", "psi RMS (deg)", "V RMS (m/s)"];
     for (ci, c) in r.cells.iter().enumerate() {
-        for (state, name) in names.iter().enumerate() {
-            let best = state_of(&c.best_filter, state);
-            let cap = if best.is_finite() && best > 0.0 {
-                30.0 * best
-            } else {
-                f64::INFINITY
-            };
-            let curves: Vec<(usize, Vec<(f64, f64)>)> = c
-                .curves
-                .iter()
-                .enumerate()
-                .map(|(di, curve)| {
-                    let pts = curve
-                        .points
-                        .iter()
-                        .filter(|p| p.diverged_runs == 0)
-                        .map(|p| (p.bandwidth_scale, state_of(&p.rms, state)))
-                        .filter(|&(_, y)| y.is_finite() && y > 0.0 && y <= cap)
-                        .collect();
-                    (di, pts)
-                })
-                .collect();
-            let mut ys: Vec<f64> = curves
-                .iter()
-                .flat_map(|(_, p)| p.iter().map(|&(_, y)| y))
-                .collect();
-            if best.is_finite() && best > 0.0 {
-                ys.push(best);
-            }
-            let (mut y_lo, mut y_hi) = ys
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &y| {
-                    (a.min(y), b.max(y))
-                });
-            if !(y_lo.is_finite() && y_hi.is_finite()) {
-                (y_lo, y_hi) = (0.1, 1.0);
-            }
-            let (y_lo, y_hi) = (y_lo / 1.15, y_hi * 1.15);
-            let area = &panels[ci * 3 + state];
-            let mut chart = ChartBuilder::on(area)
-                .caption(
-                    format!("{} Hz, {}, {}: {}", c.rate_hz, c.noise, c.scenario, name),
-                    ("sans-serif", 15),
-                )
-                .margin(10)
-                .x_label_area_size(36)
-                .y_label_area_size(64)
-                .build_cartesian_2d((x_lo..x_hi).log_scale(), (y_lo..y_hi).log_scale())
-                .map_err(|e| err(&e))?;
-            chart
-                .configure_mesh()
-                .x_desc("bandwidth multiplier")
-                .max_light_lines(1)
-                .x_label_formatter(&|x| format!("{x:.2}"))
-                .y_label_formatter(&|y| significant(*y))
-                .label_style(("sans-serif", 12))
-                .draw()
-                .map_err(|e| err(&e))?;
-            for (di, pts) in &curves {
-                let color = DESIGN_COLORS[di % DESIGN_COLORS.len()];
-                let label = c.curves[*di].design;
-                chart
-                    .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
-                    .map_err(|e| err(&e))?
-                    .label(label)
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-                    });
-                chart
-                    .draw_series(pts.iter().map(|&p| Circle::new(p, 2, color.filled())))
-                    .map_err(|e| err(&e))?;
-                chart
-                    .draw_series(
-                        pts.iter()
-                            .filter(|(s, _)| (*s - 1.0).abs() < 1e-12)
-                            .map(|&p| Circle::new(p, 7, color.filled())),
-                    )
-                    .map_err(|e| err(&e))?;
-            }
-            if best.is_finite() && best > 0.0 {
-                let black = BLACK;
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        vec![(x_lo, best), (x_hi, best)],
-                        8,
-                        5,
-                        black.stroke_width(2),
-                    ))
-                    .map_err(|e| err(&e))?
-                    .label("best filter (ekf, imm)")
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], black.stroke_width(2))
-                    });
-            }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 12))
-                .position(SeriesLabelPosition::UpperLeft)
-                .draw()
-                .map_err(|e| err(&e))?;
+        for (state, name) in PANEL_NAMES.iter().enumerate() {
+            draw_panel(&panels[ci * 3 + state], c, state, name, x_range)?;
         }
     }
     root.present().map_err(|e| err(&e))
+}
+
+/// The points of each design's curve for `state` of cell `c` (by design index): those of runs
+/// that did not diverge, positive and at most 30x the best filter's `best`.
+fn design_curves(c: &TradeoffCell, state: usize, best: f64) -> Vec<(usize, Vec<(f64, f64)>)> {
+    let cap = if best.is_finite() && best > 0.0 {
+        30.0 * best
+    } else {
+        f64::INFINITY
+    };
+    c.curves
+        .iter()
+        .enumerate()
+        .map(|(di, curve)| {
+            let pts = curve
+                .points
+                .iter()
+                .filter(|p| p.diverged_runs == 0)
+                .map(|p| (p.bandwidth_scale, state_of(&p.rms, state)))
+                .filter(|&(_, y)| y.is_finite() && y > 0.0 && y <= cap)
+                .collect();
+            (di, pts)
+        })
+        .collect()
+}
+
+/// The y range of a panel: every point of `curves` and the best filter's `best`, with a margin
+/// (0.1..1 if there is nothing to show).
+fn y_range(curves: &[(usize, Vec<(f64, f64)>)], best: f64) -> (f64, f64) {
+    let mut ys: Vec<f64> = curves
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|&(_, y)| y))
+        .collect();
+    if best.is_finite() && best > 0.0 {
+        ys.push(best);
+    }
+    let (mut y_lo, mut y_hi) = ys
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &y| {
+            (a.min(y), b.max(y))
+        });
+    if !(y_lo.is_finite() && y_hi.is_finite()) {
+        (y_lo, y_hi) = (0.1, 1.0);
+    }
+    (y_lo / 1.15, y_hi * 1.15)
+}
+
+/// One panel of the figure: the RMS of `state` (titled `name`) of cell `c` per design against
+/// the bandwidth multiplier over `x_lo..x_hi`, the designs' own choices marked, the best filter
+/// dashed.
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    c: &TradeoffCell,
+    state: usize,
+    name: &str,
+    (x_lo, x_hi): (f64, f64),
+) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    let best = state_of(&c.best_filter, state);
+    let curves = design_curves(c, state, best);
+    let (y_lo, y_hi) = y_range(&curves, best);
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            format!("{} Hz, {}, {}: {}", c.rate_hz, c.noise, c.scenario, name),
+            ("sans-serif", 15),
+        )
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(64)
+        .build_cartesian_2d((x_lo..x_hi).log_scale(), (y_lo..y_hi).log_scale())
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("bandwidth multiplier")
+        .max_light_lines(1)
+        .x_label_formatter(&|x| format!("{x:.2}"))
+        .y_label_formatter(&|y| significant(*y))
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (di, pts) in &curves {
+        let color = DESIGN_COLORS[di % DESIGN_COLORS.len()];
+        let label = c.curves[*di].design;
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 2, color.filled())))
+            .map_err(|e| err(&e))?;
+        chart
+            .draw_series(
+                pts.iter()
+                    .filter(|(s, _)| (*s - 1.0).abs() < 1e-12)
+                    .map(|&p| Circle::new(p, 7, color.filled())),
+            )
+            .map_err(|e| err(&e))?;
+    }
+    if best.is_finite() && best > 0.0 {
+        let black = BLACK;
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(x_lo, best), (x_hi, best)],
+                8,
+                5,
+                black.stroke_width(2),
+            ))
+            .map_err(|e| err(&e))?
+            .label("best filter (ekf, imm)")
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], black.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| err(&e))?;
+    Ok(())
 }
 
 #[cfg(test)]
