@@ -291,52 +291,92 @@ pub(crate) fn validate_radar(r: &Radar, file: &str) -> Result<(), SceneError> {
     Ok(())
 }
 
+/// Builds the error of a field of one vehicle: its name under `vehicles[i].` and the message.
+type VehicleFieldError<'a> = dyn Fn(&str, String) -> SceneError + 'a;
+
+/// Checks vehicle `i` of a scene of `duration_s` (module docs): its times, geometry, initial
+/// state, input profiles and dynamic parameters; `file` names the origin in errors.
 fn validate_vehicle(
     v: &SceneVehicle,
     i: usize,
     duration_s: f64,
     file: &str,
 ) -> Result<(), SceneError> {
-    let at = |f: &str| format!("vehicles[{i}].{f}");
-    let err = |field: String, message: String| Err(SceneError::invalid(file, field, message));
+    let invalid = |field: &str, message: String| {
+        SceneError::invalid(file, format!("vehicles[{i}].{field}"), message)
+    };
+    validate_vehicle_times(v, duration_s, &invalid)?;
+    let s = &v.scenario;
+    validate_geometry(&s.vehicle, &invalid)?;
+    validate_init(&s.init, &invalid)?;
+    for (name, p) in [("a", &s.accel_mps2), ("delta_deg", &s.delta_deg)] {
+        validate_profile(name, p, &invalid)?;
+    }
+    if let vehicle::scenario::TruthModel::Dynamic(params) = s.model {
+        if let Some((f, val)) = params.first_invalid() {
+            return Err(invalid(
+                &format!("dynamic.{f}"),
+                format!("must be finite and > 0, got {val}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A vehicle enters within the scene's `duration_s` and leaves after it entered.
+fn validate_vehicle_times(
+    v: &SceneVehicle,
+    duration_s: f64,
+    invalid: &VehicleFieldError<'_>,
+) -> Result<(), SceneError> {
     if !(v.t_enter_s.is_finite() && v.t_enter_s >= 0.0 && v.t_enter_s < duration_s) {
-        return err(
-            at("t_enter_s"),
+        return Err(invalid(
+            "t_enter_s",
             format!(
                 "must be finite and within [0, duration_s = {duration_s}) s, got {}",
                 v.t_enter_s
             ),
-        );
+        ));
     }
     if let Some(t) = v.t_leave_s {
         if !(t.is_finite() && t > v.t_enter_s) {
-            return err(
-                at("t_leave_s"),
+            return Err(invalid(
+                "t_leave_s",
                 format!(
                     "must be finite and > t_enter_s = {} s, got {t}",
                     v.t_enter_s
                 ),
-            );
+            ));
         }
     }
-    let s = &v.scenario;
-    let g = s.vehicle;
+    Ok(())
+}
+
+/// A positive wheelbase and a rear axle distance within it.
+fn validate_geometry(
+    g: &vehicle::KinematicBicycle,
+    invalid: &VehicleFieldError<'_>,
+) -> Result<(), SceneError> {
     if !(g.wheelbase_m.is_finite() && g.wheelbase_m > 0.0) {
-        return err(
-            at("vehicle.L"),
+        return Err(invalid(
+            "vehicle.L",
             format!("wheelbase must be finite and > 0 m, got {}", g.wheelbase_m),
-        );
+        ));
     }
     if !(g.lr_m.is_finite() && g.lr_m >= 0.0 && g.lr_m <= g.wheelbase_m) {
-        return err(
-            at("vehicle.lr"),
+        return Err(invalid(
+            "vehicle.lr",
             format!(
                 "lr must be finite and within [0, L = {}] m, got {}",
                 g.wheelbase_m, g.lr_m
             ),
-        );
+        ));
     }
-    let init = s.init;
+    Ok(())
+}
+
+/// An initial position, speed and heading that are finite and within their limits.
+fn validate_init(init: &vehicle::State, invalid: &VehicleFieldError<'_>) -> Result<(), SceneError> {
     for (f, val, lim) in [
         ("init.X", init.x_m, MAX_POSITION_M),
         ("init.Y", init.y_m, MAX_POSITION_M),
@@ -344,52 +384,52 @@ fn validate_vehicle(
         ("init.psi_deg", init.psi_rad.to_degrees(), 1e6),
     ] {
         if !(val.is_finite() && val.abs() <= lim) {
-            return err(
-                at(f),
+            return Err(invalid(
+                f,
                 format!("must be finite with |value| <= {lim}, got {val}"),
-            );
+            ));
         }
     }
-    for (name, p) in [("a", &s.accel_mps2), ("delta_deg", &s.delta_deg)] {
-        if p.knots.is_empty() {
-            return err(
-                at(&format!("{name}.knots")),
-                "needs at least one knot [t_s, value]".into(),
-            );
+    Ok(())
+}
+
+/// Input profile `name`: one to [`MAX_KNOTS_PER_PROFILE`] finite knots at strictly increasing
+/// times.
+fn validate_profile(
+    name: &str,
+    p: &vehicle::scenario::InputProfile,
+    invalid: &VehicleFieldError<'_>,
+) -> Result<(), SceneError> {
+    if p.knots.is_empty() {
+        return Err(invalid(
+            &format!("{name}.knots"),
+            "needs at least one knot [t_s, value]".into(),
+        ));
+    }
+    if p.knots.len() > MAX_KNOTS_PER_PROFILE {
+        return Err(invalid(
+            &format!("{name}.knots"),
+            format!(
+                "{} knots, more than the limit of {MAX_KNOTS_PER_PROFILE}",
+                p.knots.len()
+            ),
+        ));
+    }
+    for (k, [t, val]) in p.knots.iter().enumerate() {
+        if !(t.is_finite() && val.is_finite()) {
+            return Err(invalid(
+                &format!("{name}.knots[{k}]"),
+                format!("non-finite number in knot [{t}, {val}]"),
+            ));
         }
-        if p.knots.len() > MAX_KNOTS_PER_PROFILE {
-            return err(
-                at(&format!("{name}.knots")),
+        if k > 0 && *t <= p.knots[k - 1][0] {
+            return Err(invalid(
+                &format!("{name}.knots[{k}]"),
                 format!(
-                    "{} knots, more than the limit of {MAX_KNOTS_PER_PROFILE}",
-                    p.knots.len()
+                    "knot times must increase strictly: t = {t} s after t = {} s",
+                    p.knots[k - 1][0]
                 ),
-            );
-        }
-        for (k, [t, val]) in p.knots.iter().enumerate() {
-            if !(t.is_finite() && val.is_finite()) {
-                return err(
-                    at(&format!("{name}.knots[{k}]")),
-                    format!("non-finite number in knot [{t}, {val}]"),
-                );
-            }
-            if k > 0 && *t <= p.knots[k - 1][0] {
-                return err(
-                    at(&format!("{name}.knots[{k}]")),
-                    format!(
-                        "knot times must increase strictly: t = {t} s after t = {} s",
-                        p.knots[k - 1][0]
-                    ),
-                );
-            }
-        }
-    }
-    if let vehicle::scenario::TruthModel::Dynamic(params) = s.model {
-        if let Some((f, val)) = params.first_invalid() {
-            return err(
-                at(&format!("dynamic.{f}")),
-                format!("must be finite and > 0, got {val}"),
-            );
+            ));
         }
     }
     Ok(())
