@@ -8,7 +8,7 @@ use std::io::Write;
 
 use cli_support::shutdown;
 use estimator_core::blend::BlendKind;
-use estimator_core::estimate::{Algo, EstimateStatus, Position, RadarHints};
+use estimator_core::estimate::{Algo, EstimateStatus, Position, RadarHints, StateEstimate};
 use estimator_core::registry::{self, EstimatorConfig, MAX_DT_S, MIN_DT_S};
 use estimator_core::substep::MeasurementHold;
 use estimator_core::tracker::{InitPolicy, Tracker, DEFAULT_ACQUISITION_SPAN_S, DEFAULT_GATE_M};
@@ -104,38 +104,13 @@ struct Skipped {
 /// Rows (the first) whose times give the radar period the filters are tuned for.
 const PERIOD_PROBE_ROWS: usize = 10_001;
 
+/// Runs the replay (module docs): checks the flags and the output, reads the input, builds the
+/// tracker for the input's radar period, writes an estimate per sample (an error at the first
+/// diverged one), then commits the file and reports what was skipped.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let files = &args.files;
     let algo = args.algo;
-    if !(MIN_DT_S..=MAX_DT_S).contains(&args.dt) {
-        return Err(BadInput(format!(
-            "--dt {} must be in [{MIN_DT_S}, {MAX_DT_S}] s",
-            args.dt
-        ))
-        .into());
-    }
-    if !(args.meas_sigma > 0.0 && args.meas_sigma.is_finite()) {
-        return Err(BadInput(format!("--meas-sigma {} must be positive", args.meas_sigma)).into());
-    }
-    if !(args.acquire_s >= 0.0 && args.acquire_s.is_finite()) {
-        return Err(BadInput(format!("--acquire-s {} must be >= 0", args.acquire_s)).into());
-    }
-    if !(args.gate_m >= 0.0 && args.gate_m.is_finite()) {
-        return Err(BadInput(format!("--gate-m {} must be >= 0", args.gate_m)).into());
-    }
-    let policy = match &args.init {
-        Some(text) => InitPolicy::Given(
-            State::parse_init(text).map_err(|e| BadInput(format!("--init '{text}': {e}")))?,
-        ),
-        None => InitPolicy::FromMeasurements {
-            span_s: args.acquire_s,
-        },
-    };
-    if let Some(r) = args.rate_hz {
-        if !(r.is_finite() && r > 0.0 && r <= 100_000.0) {
-            return Err(BadInput(format!("--rate-hz {r} must be in (0, 100000]")).into());
-        }
-    }
+    let policy = checked_flags(&args)?;
     // The output is checked before the long part: not a directory, not the input.
     files.check_output()?;
     let input = if mcap_input::is_mcap(&files.input) {
@@ -169,34 +144,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if i % 1024 == 0 {
             shutdown::check()?;
         }
-        let (t_s, est) = match &input {
-            Input::Csv(rows) => {
-                let row = &rows[i];
-                let m = row.position().map(|(x, y)| Position::new(x, y));
-                let est = tracker.on_sample(row.t_s, m).map_err(|e| {
-                    BadInput(format!(
-                        "{}: data row {}: {e}",
-                        files.input.display(),
-                        i + 1
-                    ))
-                })?;
-                (row.t_s, est)
-            }
-            Input::Mcap(m) => {
-                let s: &RecordedSample = &m.samples[i];
-                if s.unknown_flags {
-                    skipped.unknown_flags += 1;
-                    continue;
-                }
-                skipped.non_finite += u64::from(s.non_finite);
-                match tracker.on_radar(s.seq, s.t_s, s.measurement) {
-                    Ok(est) => (s.t_s, est),
-                    Err(_) => {
-                        skipped.refused += 1;
-                        continue;
-                    }
-                }
-            }
+        let Some((t_s, est)) = step_sample(&input, i, &mut tracker, &mut skipped, files)? else {
+            continue;
         };
         if est.status.has(EstimateStatus::DIVERGED) {
             anyhow::bail!(
@@ -206,22 +155,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 est.state
             );
         }
-        let s = est.state;
-        writeln!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{},{}",
-            t_s,
-            s.x_m,
-            s.y_m,
-            s.v_mps,
-            s.psi_rad,
-            est.inputs.delta_f_rad,
-            est.inputs.accel_mps2,
-            est.weights[0],
-            est.weights[1],
-            est.weights[2],
-            est.status.0
-        )?;
+        write_estimate(&mut out, t_s, &est)?;
     }
     files.commit(out)?;
     eprintln!(
@@ -239,4 +173,100 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Checks the numbers of the flags (bad input naming the flag, in flag order) and returns how
+/// the estimator gets its initial state (`--init`, else acquired over `--acquire-s`).
+fn checked_flags(args: &Args) -> anyhow::Result<InitPolicy> {
+    if !(MIN_DT_S..=MAX_DT_S).contains(&args.dt) {
+        return Err(BadInput(format!(
+            "--dt {} must be in [{MIN_DT_S}, {MAX_DT_S}] s",
+            args.dt
+        ))
+        .into());
+    }
+    if !(args.meas_sigma > 0.0 && args.meas_sigma.is_finite()) {
+        return Err(BadInput(format!("--meas-sigma {} must be positive", args.meas_sigma)).into());
+    }
+    if !(args.acquire_s >= 0.0 && args.acquire_s.is_finite()) {
+        return Err(BadInput(format!("--acquire-s {} must be >= 0", args.acquire_s)).into());
+    }
+    if !(args.gate_m >= 0.0 && args.gate_m.is_finite()) {
+        return Err(BadInput(format!("--gate-m {} must be >= 0", args.gate_m)).into());
+    }
+    let policy = match &args.init {
+        Some(text) => InitPolicy::Given(
+            State::parse_init(text).map_err(|e| BadInput(format!("--init '{text}': {e}")))?,
+        ),
+        None => InitPolicy::FromMeasurements {
+            span_s: args.acquire_s,
+        },
+    };
+    if let Some(r) = args.rate_hz {
+        if !(r.is_finite() && r > 0.0 && r <= 100_000.0) {
+            return Err(BadInput(format!("--rate-hz {r} must be in (0, 100000]")).into());
+        }
+    }
+    Ok(policy)
+}
+
+/// Feeds sample `i` of `input` to `tracker`: its time and estimate, or `None` for a recorded
+/// sample skipped as live (counted in `skipped`). A CSV row the tracker refuses is bad input
+/// naming the row of `files.input`.
+fn step_sample(
+    input: &Input,
+    i: usize,
+    tracker: &mut Tracker,
+    skipped: &mut Skipped,
+    files: &CsvRun,
+) -> anyhow::Result<Option<(f64, StateEstimate)>> {
+    match input {
+        Input::Csv(rows) => {
+            let row = &rows[i];
+            let m = row.position().map(|(x, y)| Position::new(x, y));
+            let est = tracker.on_sample(row.t_s, m).map_err(|e| {
+                BadInput(format!(
+                    "{}: data row {}: {e}",
+                    files.input.display(),
+                    i + 1
+                ))
+            })?;
+            Ok(Some((row.t_s, est)))
+        }
+        Input::Mcap(m) => {
+            let s: &RecordedSample = &m.samples[i];
+            if s.unknown_flags {
+                skipped.unknown_flags += 1;
+                return Ok(None);
+            }
+            skipped.non_finite += u64::from(s.non_finite);
+            match tracker.on_radar(s.seq, s.t_s, s.measurement) {
+                Ok(est) => Ok(Some((s.t_s, est))),
+                Err(_) => {
+                    skipped.refused += 1;
+                    Ok(None)
+                }
+            }
+        }
+    }
+}
+
+/// One line of the output: the estimate `est` at `t_s`.
+fn write_estimate(out: &mut impl Write, t_s: f64, est: &StateEstimate) -> std::io::Result<()> {
+    let s = est.state;
+    writeln!(
+        out,
+        "{},{},{},{},{},{},{},{},{},{},{}",
+        t_s,
+        s.x_m,
+        s.y_m,
+        s.v_mps,
+        s.psi_rad,
+        est.inputs.delta_f_rad,
+        est.inputs.accel_mps2,
+        est.weights[0],
+        est.weights[1],
+        est.weights[2],
+        est.status.0
+    )
 }
