@@ -8,6 +8,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use cli_support::atomic_file::write_atomic;
+use cli_support::exit::BadInput;
+use hdrhistogram::Histogram;
 use iceoryx2::prelude::{ipc, Node};
 use pipeline_ipc::housekeeping::{quiet_iceoryx_logs, termination_requested};
 use pipeline_ipc::ports::Sender;
@@ -35,6 +37,35 @@ pub fn setup_realtime(cpu: Option<usize>, rt_priority: Option<i32>) {
         for w in rt::make_realtime(prio) {
             tracing::warn!("{w} (continuing without it)");
         }
+    }
+}
+
+/// Refuses a radar rate `--rate-hz` outside (0, 100000] Hz (bad input).
+pub fn check_rate_hz(rate_hz: f64) -> anyhow::Result<()> {
+    if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0) {
+        return Err(BadInput(format!("--rate-hz {rate_hz} must be in (0, 100000]")).into());
+    }
+    Ok(())
+}
+
+/// Quantiles of a duration histogram, microseconds.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct QuantilesUs {
+    pub p50: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+/// The quantiles of `h` (recorded in ns); zeros when it is empty.
+pub fn quantiles_us(h: &Histogram<u64>) -> QuantilesUs {
+    if h.is_empty() {
+        return QuantilesUs::default();
+    }
+    let us = |ns: u64| ns as f64 / 1e3;
+    QuantilesUs {
+        p50: us(h.value_at_quantile(0.5)),
+        p99: us(h.value_at_quantile(0.99)),
+        max: us(h.max()),
     }
 }
 

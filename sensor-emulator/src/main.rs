@@ -35,6 +35,7 @@ use clap::{Parser, ValueEnum};
 use cli_support::atomic_file::write_atomic;
 use iceoryx2::prelude::*;
 use pipeline_ipc::housekeeping::termination_requested;
+use pipeline_ipc::ports::Sender;
 use pipeline_ipc::{services, RunId};
 use pipeline_rt::clock::publish_stamp_ns;
 use pipeline_rt::host::this_host_id;
@@ -222,6 +223,8 @@ fn main() -> ExitCode {
     }
 }
 
+/// Runs the mode the flags ask for: a recording (`--replay`), a scene (`--scene`), else the
+/// radar samples of a scenario or a CSV.
 fn run(args: Args) -> anyhow::Result<()> {
     let feed = lifecycle::FeedSettings {
         cpu: args.cpu,
@@ -252,55 +255,23 @@ fn run(args: Args) -> anyhow::Result<()> {
             feed,
         });
     }
+    run_radar(&args)
+}
+
+/// The single-target mode: opens the feed and the injection schedule, waits for the radar
+/// subscribers, publishes every sample at its deadline and ends with the summary.
+fn run_radar(args: &Args) -> anyhow::Result<()> {
     let run_id = RunId::new(&args.run_id)?;
-    if !(args.rate_hz.is_finite() && args.rate_hz > 0.0 && args.rate_hz <= 100_000.0) {
-        return Err(BadInput(format!("--rate-hz {} must be in (0, 100000]", args.rate_hz)).into());
-    }
+    lifecycle::check_rate_hz(args.rate_hz)?;
     let noise = NoiseSpec::from_cli(args.noise.map(NoisePreset::name), args.noise_std)?;
-    let period_s = 1.0 / args.rate_hz;
     let period_ns = (1e9 / args.rate_hz).round() as u64;
-    let (mut feed, label, n_samples) = match &args.csv {
-        Some(path) => {
-            let rows = vehicle::radar_csv::read_radar_csv(path)?;
-            let t0 = rows.first().map_or(0.0, |r| r.t_s);
-            let limit = args.duration.unwrap_or(f64::INFINITY);
-            let n = rows
-                .iter()
-                .take_while(|r| r.t_s - t0 <= limit + 1e-9)
-                .count() as u64;
-            let label = path
-                .file_name()
-                .map_or("csv".into(), |n| n.to_string_lossy().into_owned());
-            (Feed::Csv { rows, t0, next: 0 }, label, n)
-        }
-        None => {
-            let scenario = ScenarioSet::one_from_cli(&args.scenario)?;
-            let duration_s = args.duration.unwrap_or(scenario.duration_s);
-            if !(duration_s.is_finite() && duration_s >= 0.0) {
-                return Err(BadInput(format!("--duration {duration_s} must be >= 0")).into());
-            }
-            let source = ScenarioSource::new(&scenario, period_s, args.truth_dt, noise, args.seed)
-                .map_err(|e| BadInput(format!("{e:#}")))?;
-            let n = (duration_s * args.rate_hz + 1e-6).floor() as u64 + 1;
-            (
-                Feed::Scenario {
-                    source: Box::new(source),
-                    period_ns,
-                    next: 0,
-                },
-                scenario.name.clone(),
-                n,
-            )
-        }
-    };
+    let OpenedFeed {
+        mut feed,
+        label,
+        n_samples,
+    } = open_feed(args, noise, period_ns)?;
     let scenario_name: [u8; NAME_LEN] = encode_name(lifecycle::name_prefix(&label))?;
-    let schedule = Schedule::parse(args.inject.as_deref().unwrap_or(""), args.rate_hz)
-        .map_err(|e| BadInput(e.to_string()))?;
-    check_run_bounds(&args, n_samples, &schedule)?;
-    if let Some(path) = &args.inject_log {
-        write_atomic(path, serde_json::to_string(&schedule.faults)?.as_bytes())
-            .with_context(|| format!("writing --inject-log {}", path.display()))?;
-    }
+    let schedule = injection_schedule(args, n_samples)?;
 
     lifecycle::setup_realtime(args.cpu, args.rt_priority);
 
@@ -337,28 +308,127 @@ fn run(args: Args) -> anyhow::Result<()> {
     );
 
     // A resumed run: the source is fast-forwarded; pacing counts from the first published seq.
-    let mut base_offset_ns = None;
     for _ in 0..args.start_seq.min(n_samples) {
         if feed.next_instant().is_none() {
             break;
         }
     }
     let mut pacer = Pacer::new(period_ns, 2_000_000)?;
-    let mut sent = 0u64;
-    let mut last_sent: Option<u64> = None;
-    let mut dropouts = 0u64;
-    let mut stopped_early = false;
-    // A `reorder` sample waits here until the next one is out.
-    let mut held: Option<(RadarSample, Option<TruthSample>)> = None;
-    let publish = |r: &RadarSample, t: &Option<TruthSample>| -> anyhow::Result<()> {
-        radar.send(*r)?;
-        if let Some(t) = t {
-            truth.send(*t)?;
-        }
-        Ok(())
+    let mut sender = FaultySender {
+        radar: &radar,
+        truth: &truth,
+        held: None,
     };
+    let published = publish_samples(
+        &mut feed,
+        args.start_seq..n_samples,
+        &schedule,
+        &mut pacer,
+        &mut sender,
+    )?;
+
+    let lateness = pacer.lateness();
+    status.send_finished(published.sent, published.last_sent, &lateness)?;
+
+    let summary = Summary {
+        run_id: run_id.to_string(),
+        scenario: label.clone(),
+        rate_hz: args.rate_hz,
+        samples: published.sent,
+        dropouts: published.dropouts,
+        first_seq: args.start_seq,
+        injected: schedule.faults.clone(),
+        wake_lateness: lateness,
+        stopped_early: published.stopped_early,
+    };
+    lifecycle::finish(&summary, args.summary_out.as_deref(), args.linger_ms)
+}
+
+/// The radar instants of a run, what they are called and how many of them are published.
+struct OpenedFeed {
+    feed: Feed,
+    label: String,
+    n_samples: u64,
+}
+
+/// Opens the radar instants: the rows of `--csv` up to `--duration` (named after the file), or
+/// the scenario's truth sampled every `period_ns` with `noise` (named after the scenario).
+fn open_feed(args: &Args, noise: NoiseSpec, period_ns: u64) -> anyhow::Result<OpenedFeed> {
+    if let Some(path) = &args.csv {
+        let rows = vehicle::radar_csv::read_radar_csv(path)?;
+        let t0 = rows.first().map_or(0.0, |r| r.t_s);
+        let limit = args.duration.unwrap_or(f64::INFINITY);
+        let n_samples = rows
+            .iter()
+            .take_while(|r| r.t_s - t0 <= limit + 1e-9)
+            .count() as u64;
+        let label = path
+            .file_name()
+            .map_or("csv".into(), |n| n.to_string_lossy().into_owned());
+        return Ok(OpenedFeed {
+            feed: Feed::Csv { rows, t0, next: 0 },
+            label,
+            n_samples,
+        });
+    }
+    let scenario = ScenarioSet::one_from_cli(&args.scenario)?;
+    let duration_s = args.duration.unwrap_or(scenario.duration_s);
+    if !(duration_s.is_finite() && duration_s >= 0.0) {
+        return Err(BadInput(format!("--duration {duration_s} must be >= 0")).into());
+    }
+    let period_s = 1.0 / args.rate_hz;
+    let source = ScenarioSource::new(&scenario, period_s, args.truth_dt, noise, args.seed)
+        .map_err(|e| BadInput(format!("{e:#}")))?;
+    Ok(OpenedFeed {
+        feed: Feed::Scenario {
+            source: Box::new(source),
+            period_ns,
+            next: 0,
+        },
+        label: scenario.name.clone(),
+        n_samples: (duration_s * args.rate_hz + 1e-6).floor() as u64 + 1,
+    })
+}
+
+/// Parses `--inject`, checks it and the rest of the run against its `n_samples`
+/// ([`check_run_bounds`]) and writes it to `--inject-log`.
+fn injection_schedule(args: &Args, n_samples: u64) -> anyhow::Result<Schedule> {
+    let schedule = Schedule::parse(args.inject.as_deref().unwrap_or(""), args.rate_hz)
+        .map_err(|e| BadInput(e.to_string()))?;
+    check_run_bounds(args, n_samples, &schedule)?;
+    if let Some(path) = &args.inject_log {
+        write_atomic(path, serde_json::to_string(&schedule.faults)?.as_bytes())
+            .with_context(|| format!("writing --inject-log {}", path.display()))?;
+    }
+    Ok(schedule)
+}
+
+/// What the publishing loop did.
+#[derive(Debug, Default)]
+struct Published {
+    /// Samples published (a duplicate counts once, a held one when it was built).
+    sent: u64,
+    last_sent: Option<u64>,
+    dropouts: u64,
+    /// Termination was requested before the last sample.
+    stopped_early: bool,
+}
+
+/// Publishes the samples of `seqs` at their deadlines on `pacer` (counted from the first one's),
+/// with the faults of `schedule`; stops early when the feed is exhausted or termination is
+/// requested.
+fn publish_samples(
+    feed: &mut Feed,
+    seqs: std::ops::Range<u64>,
+    schedule: &Schedule,
+    pacer: &mut Pacer,
+    sender: &mut FaultySender<'_>,
+) -> anyhow::Result<Published> {
+    let mut published = Published::default();
+    let mut base_offset_ns = None;
     let host_id = this_host_id();
-    for seq in args.start_seq..n_samples {
+    let n_samples = seqs.end;
+    for seq in seqs {
         // The instant is computed before sleeping, so the deadline-to-publish path is short.
         let Some((offset_ns, inst)) = feed.next_instant() else {
             break;
@@ -366,96 +436,134 @@ fn run(args: Args) -> anyhow::Result<()> {
         let base = *base_offset_ns.get_or_insert(offset_ns);
         pacer.wait_until_offset(offset_ns.saturating_sub(base));
         if termination_requested() {
-            stopped_early = true;
+            published.stopped_early = true;
             break;
         }
         if schedule.silent(seq) {
             continue;
         }
-        let mut flags = if seq + 1 == n_samples { RADAR_LAST } else { 0 };
-        let (mut x_m, mut y_m) = match inst.measurement {
-            Some(p) => {
-                flags |= RADAR_VALID;
-                p
-            }
-            None => {
-                flags |= RADAR_DROPOUT;
-                dropouts += 1;
-                (f64::NAN, f64::NAN)
-            }
-        };
+        if inst.measurement.is_none() {
+            published.dropouts += 1;
+        }
         let fault = schedule.at(seq);
-        let mut t_sim_s = inst.t_sim_s;
-        match fault {
-            Some(FaultKind::Nan) => {
-                (x_m, y_m) = (f64::NAN, f64::NAN);
-                flags = (flags & RADAR_LAST) | RADAR_VALID;
-            }
-            Some(FaultKind::Inf) => {
-                x_m = f64::INFINITY;
-                flags = (flags & RADAR_LAST) | RADAR_VALID;
-            }
-            Some(FaultKind::Outlier) => x_m += inject::OUTLIER_M,
-            Some(FaultKind::Backwards) => t_sim_s -= inject::BACKWARDS_S,
-            _ => {}
-        }
-        let (publish_ns, publish_realtime_ns) = publish_stamp_ns();
-        let sample = RadarSample {
-            seq,
-            t_sim_s,
-            publish_ns,
-            publish_realtime_ns,
-            host_id,
-            x_m,
-            y_m,
-            flags,
-            _pad: 0,
-        };
-        let truth_sample = inst.truth.map(|(state, inputs)| TruthSample {
-            seq,
-            t_sim_s: inst.t_sim_s,
-            state: VehicleState {
-                x_m: state.x_m,
-                y_m: state.y_m,
-                v_mps: state.v_mps,
-                psi_rad: state.psi_rad,
-                delta_f_rad: inputs.delta_f_rad,
-                accel_mps2: inputs.accel_mps2,
-            },
-        });
-        sent += 1;
-        last_sent = Some(seq);
-        if fault == Some(FaultKind::Reorder) && held.is_none() {
-            held = Some((sample, truth_sample));
-            continue;
-        }
-        publish(&sample, &truth_sample)?;
-        if fault == Some(FaultKind::Dup) {
-            radar.send(sample)?;
-        }
-        if let Some((r, t)) = held.take() {
-            publish(&r, &t)?;
-        }
+        let sample = radar_sample(seq, seq + 1 == n_samples, &inst, fault, host_id);
+        let truth_sample = truth_sample(seq, &inst);
+        published.sent += 1;
+        published.last_sent = Some(seq);
+        sender.send(sample, truth_sample, fault)?;
     }
-    if let Some((r, t)) = held.take() {
-        publish(&r, &t)?;
-    }
+    sender.release_held()?;
+    Ok(published)
+}
 
-    let lateness = pacer.lateness();
-    status.send_finished(sent, last_sent, &lateness)?;
-
-    let summary = Summary {
-        run_id: run_id.to_string(),
-        scenario: label.clone(),
-        rate_hz: args.rate_hz,
-        samples: sent,
-        dropouts,
-        first_seq: args.start_seq,
-        injected: schedule.faults.clone(),
-        wake_lateness: lateness,
-        stopped_early,
+/// The radar sample of `inst` at `seq` (`last`: the run's last one), with the position, time or
+/// flags `fault` changes, stamped now.
+fn radar_sample(
+    seq: u64,
+    last: bool,
+    inst: &RadarInstant,
+    fault: Option<FaultKind>,
+    host_id: u64,
+) -> RadarSample {
+    let mut flags = if last { RADAR_LAST } else { 0 };
+    let (mut x_m, mut y_m) = match inst.measurement {
+        Some(p) => {
+            flags |= RADAR_VALID;
+            p
+        }
+        None => {
+            flags |= RADAR_DROPOUT;
+            (f64::NAN, f64::NAN)
+        }
     };
-    lifecycle::finish(&summary, args.summary_out.as_deref(), args.linger_ms)
+    let mut t_sim_s = inst.t_sim_s;
+    match fault {
+        Some(FaultKind::Nan) => {
+            (x_m, y_m) = (f64::NAN, f64::NAN);
+            flags = (flags & RADAR_LAST) | RADAR_VALID;
+        }
+        Some(FaultKind::Inf) => {
+            x_m = f64::INFINITY;
+            flags = (flags & RADAR_LAST) | RADAR_VALID;
+        }
+        Some(FaultKind::Outlier) => x_m += inject::OUTLIER_M,
+        Some(FaultKind::Backwards) => t_sim_s -= inject::BACKWARDS_S,
+        _ => {}
+    }
+    let (publish_ns, publish_realtime_ns) = publish_stamp_ns();
+    RadarSample {
+        seq,
+        t_sim_s,
+        publish_ns,
+        publish_realtime_ns,
+        host_id,
+        x_m,
+        y_m,
+        flags,
+        _pad: 0,
+    }
+}
+
+/// The truth sample of `inst` at `seq` (none from a CSV), at its true time whatever the fault.
+fn truth_sample(seq: u64, inst: &RadarInstant) -> Option<TruthSample> {
+    inst.truth.map(|(state, inputs)| TruthSample {
+        seq,
+        t_sim_s: inst.t_sim_s,
+        state: VehicleState {
+            x_m: state.x_m,
+            y_m: state.y_m,
+            v_mps: state.v_mps,
+            psi_rad: state.psi_rad,
+            delta_f_rad: inputs.delta_f_rad,
+            accel_mps2: inputs.accel_mps2,
+        },
+    })
+}
+
+/// Publishes radar samples and their truth with the ordering faults: a `dup` sample is sent
+/// twice, a `reorder` sample waits until the next one is out.
+struct FaultySender<'a> {
+    radar: &'a Sender<RadarSample>,
+    truth: &'a Sender<TruthSample>,
+    /// The `reorder` sample waiting for the next one.
+    held: Option<(RadarSample, Option<TruthSample>)>,
+}
+
+impl FaultySender<'_> {
+    /// Publishes `sample` and `truth` (or holds them, `reorder`), then any held sample.
+    fn send(
+        &mut self,
+        sample: RadarSample,
+        truth: Option<TruthSample>,
+        fault: Option<FaultKind>,
+    ) -> anyhow::Result<()> {
+        if fault == Some(FaultKind::Reorder) && self.held.is_none() {
+            self.held = Some((sample, truth));
+            return Ok(());
+        }
+        self.publish(&sample, &truth)?;
+        if fault == Some(FaultKind::Dup) {
+            self.radar.send(sample)?;
+        }
+        self.release_held()
+    }
+
+    /// Publishes the held sample, if any.
+    fn release_held(&mut self) -> anyhow::Result<()> {
+        if let Some((r, t)) = self.held.take() {
+            self.publish(&r, &t)?;
+        }
+        Ok(())
+    }
+
+    /// Publishes one radar sample, then its truth.
+    fn publish(&self, r: &RadarSample, t: &Option<TruthSample>) -> anyhow::Result<()> {
+        self.radar.send(*r)?;
+        if let Some(t) = t {
+            self.truth.send(*t)?;
+        }
+        Ok(())
+    }
 }
 
 /// Where the radar instants come from, with their offsets from the start of pacing.

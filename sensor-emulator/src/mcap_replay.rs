@@ -40,7 +40,7 @@ use cli_support::exit::BadInput;
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::PortFactory;
 use pipeline_ipc::housekeeping::termination_requested;
-use pipeline_ipc::ports::Receiver;
+use pipeline_ipc::ports::{Receiver, Sender};
 use pipeline_ipc::{services, RunId};
 use pipeline_rt::clock::{monotonic_ns, publish_stamp_ns};
 use pipeline_rt::host::this_host_id;
@@ -259,6 +259,29 @@ struct AnswerWaiter {
 }
 
 impl AnswerWaiter {
+    /// Waits on `estimates` for every estimator that publishes on `estimate_service` now, at
+    /// most `answer_timeout_s` per seq; none is bad input (nothing would pace the replay).
+    fn new(
+        estimates: Receiver<Estimate>,
+        estimate_service: &services::EstimateService,
+        answer_timeout_s: f64,
+    ) -> anyhow::Result<Self> {
+        let expected = estimate_service.dynamic_config().number_of_publishers();
+        if expected == 0 {
+            return Err(BadInput(
+                "--as-fast-as-possible: no estimator publishes on the run (nothing to pace the replay); start the estimators first and count them in --wait-for-subscribers".into(),
+            )
+            .into());
+        }
+        Ok(Self {
+            estimates,
+            expected,
+            timeout: Duration::from_secs_f64(answer_timeout_s),
+            answered: Vec::with_capacity(expected),
+            wait_ns: Histogram::new_with_bounds(1, 600_000_000_000, 3)?,
+        })
+    }
+
     /// Returns `false` if termination was requested meanwhile.
     fn wait_for(&mut self, seq: u64) -> anyhow::Result<bool> {
         self.answered.clear();
@@ -300,14 +323,6 @@ impl AnswerWaiter {
     }
 }
 
-/// Answer wait, microseconds.
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
-struct WaitUs {
-    p50: f64,
-    p99: f64,
-    max: f64,
-}
-
 /// The end-of-run summary of the replay mode.
 #[derive(Debug, serde::Serialize)]
 struct ReplaySummary {
@@ -328,40 +343,17 @@ struct ReplaySummary {
     wall_s: f64,
     samples_per_s: f64,
     /// `--as-fast-as-possible`: publish-to-last-answer time per sample.
-    answer_wait_us: WaitUs,
+    answer_wait_us: lifecycle::QuantilesUs,
     wake_lateness: Lateness,
     stopped_early: bool,
 }
 
-/// Runs the replay mode (module docs).
+/// Runs the replay mode (module docs): checks the flags and the recording, opens the ports,
+/// waits for the subscribers (and counts the estimators that pace a lock-step replay), publishes
+/// the samples and ends with the summary.
 pub fn run(a: ReplayArgs<'_>) -> anyhow::Result<()> {
     let run_id = RunId::new(a.run_id)?;
-    if !(a.answer_timeout_s.is_finite() && a.answer_timeout_s > 0.0) {
-        return Err(BadInput(format!(
-            "--answer-timeout-s {} must be a positive number",
-            a.answer_timeout_s
-        ))
-        .into());
-    }
-    if !(a.fallback_rate_hz.is_finite()
-        && a.fallback_rate_hz > 0.0
-        && a.fallback_rate_hz <= 100_000.0)
-    {
-        return Err(BadInput(format!(
-            "--rate-hz {} must be in (0, 100000]",
-            a.fallback_rate_hz
-        ))
-        .into());
-    }
-    let rec = recorder::read_run_mcap(a.path)?;
-    let plan = Plan::new(
-        a.path,
-        &rec,
-        a.duration_s,
-        a.as_fast_as_possible,
-        a.fallback_rate_hz,
-    )?;
-    drop(rec);
+    let plan = checked_plan(&a)?;
     let label = a.path.display().to_string();
     let scenario_name = encode_name(match lifecycle::name_prefix(&plan.scenario) {
         "" => "replay",
@@ -394,25 +386,9 @@ pub fn run(a: ReplayArgs<'_>) -> anyhow::Result<()> {
     )? {
         return Ok(());
     }
-    let mut waiter = match estimates {
-        Some(estimates) => {
-            let expected = estimate_service.dynamic_config().number_of_publishers();
-            if expected == 0 {
-                return Err(BadInput(
-                    "--as-fast-as-possible: no estimator publishes on the run (nothing to pace the replay); start the estimators first and count them in --wait-for-subscribers".into(),
-                )
-                .into());
-            }
-            Some(AnswerWaiter {
-                estimates,
-                expected,
-                timeout: Duration::from_secs_f64(a.answer_timeout_s),
-                answered: Vec::with_capacity(expected),
-                wait_ns: Histogram::new_with_bounds(1, 600_000_000_000, 3)?,
-            })
-        }
-        None => None,
-    };
+    let mut waiter = estimates
+        .map(|estimates| AnswerWaiter::new(estimates, &estimate_service, a.answer_timeout_s))
+        .transpose()?;
     status.send_running()?;
     tracing::info!(
         "run '{run_id}', replaying {} ({} radar samples, {} with truth, scenario '{}', {} Hz), {}, {} radar subscriber(s)",
@@ -429,9 +405,88 @@ pub fn run(a: ReplayArgs<'_>) -> anyhow::Result<()> {
     );
 
     let mut pacer = Pacer::new(period_ns, 2_000_000)?;
-    let (mut sent, mut truth_sent, mut dropouts) = (0u64, 0u64, 0u64);
-    let (mut first_seq, mut last_seq) = (None, None::<u64>);
-    let mut stopped_early = false;
+    let replayed = publish_plan(&plan, &radar, &truth, &mut pacer, waiter.as_mut())?;
+    let lateness = if waiter.is_some() {
+        Lateness::default()
+    } else {
+        pacer.lateness()
+    };
+    status.send_finished(replayed.sent, replayed.last_seq, &lateness)?;
+    let summary = ReplaySummary {
+        run_id: run_id.to_string(),
+        replay: label,
+        scenario: plan.scenario.clone(),
+        rate_hz: plan.rate_hz,
+        as_fast_as_possible: waiter.is_some(),
+        samples: replayed.sent,
+        truth_samples: replayed.truth_sent,
+        truth_unpaired: plan.truth_unpaired,
+        dropouts: replayed.dropouts,
+        first_seq: replayed.first_seq,
+        last_seq: replayed.last_seq,
+        answers_per_sample: waiter.as_ref().map_or(0, |w| w.expected),
+        wall_s: replayed.wall_s,
+        samples_per_s: if replayed.wall_s > 0.0 {
+            replayed.sent as f64 / replayed.wall_s
+        } else {
+            0.0
+        },
+        answer_wait_us: waiter
+            .as_ref()
+            .map(|w| lifecycle::quantiles_us(&w.wait_ns))
+            .unwrap_or_default(),
+        wake_lateness: lateness,
+        stopped_early: replayed.stopped_early,
+    };
+    lifecycle::finish(&summary, a.feed.summary_out, a.feed.linger_ms)
+}
+
+/// Checks the replay's flags, then reads the recording and lays out its samples: bad input is
+/// refused before any service is opened.
+fn checked_plan(a: &ReplayArgs<'_>) -> anyhow::Result<Plan> {
+    if !(a.answer_timeout_s.is_finite() && a.answer_timeout_s > 0.0) {
+        return Err(BadInput(format!(
+            "--answer-timeout-s {} must be a positive number",
+            a.answer_timeout_s
+        ))
+        .into());
+    }
+    lifecycle::check_rate_hz(a.fallback_rate_hz)?;
+    let rec = recorder::read_run_mcap(a.path)?;
+    Plan::new(
+        a.path,
+        &rec,
+        a.duration_s,
+        a.as_fast_as_possible,
+        a.fallback_rate_hz,
+    )
+}
+
+/// What the publishing loop of a replay did.
+#[derive(Debug, Default)]
+struct Replayed {
+    sent: u64,
+    truth_sent: u64,
+    dropouts: u64,
+    first_seq: Option<u64>,
+    /// The highest seq published.
+    last_seq: Option<u64>,
+    /// From the first publish to the last answer (or publish), s.
+    wall_s: f64,
+    /// Termination was requested before the last sample.
+    stopped_early: bool,
+}
+
+/// Publishes the steps of `plan` on `radar` and `truth`, stamped now: at the recorded pace on
+/// `pacer`, or in lock-step with the estimators' answers when there is a `waiter`.
+fn publish_plan(
+    plan: &Plan,
+    radar: &Sender<RadarSample>,
+    truth: &Sender<TruthSample>,
+    pacer: &mut Pacer,
+    mut waiter: Option<&mut AnswerWaiter>,
+) -> anyhow::Result<Replayed> {
+    let mut replayed = Replayed::default();
     let mut started_ns = None;
     let host_id = this_host_id();
     for step in &plan.steps {
@@ -439,7 +494,7 @@ pub fn run(a: ReplayArgs<'_>) -> anyhow::Result<()> {
             pacer.wait_until_offset(step.offset_ns);
         }
         if termination_requested() {
-            stopped_early = true;
+            replayed.stopped_early = true;
             break;
         }
         let mut r = step.radar;
@@ -449,59 +504,21 @@ pub fn run(a: ReplayArgs<'_>) -> anyhow::Result<()> {
         radar.send(r).context("publishing a radar sample")?;
         if let Some(t) = step.truth {
             truth.send(t).context("publishing a truth sample")?;
-            truth_sent += 1;
+            replayed.truth_sent += 1;
         }
-        sent += 1;
-        dropouts += u64::from(r.flags & RADAR_DROPOUT != 0);
-        first_seq.get_or_insert(r.seq);
-        last_seq = Some(last_seq.map_or(r.seq, |l| l.max(r.seq)));
-        if let Some(w) = waiter.as_mut() {
+        replayed.sent += 1;
+        replayed.dropouts += u64::from(r.flags & RADAR_DROPOUT != 0);
+        replayed.first_seq.get_or_insert(r.seq);
+        replayed.last_seq = Some(replayed.last_seq.map_or(r.seq, |l| l.max(r.seq)));
+        if let Some(w) = waiter.as_deref_mut() {
             if !w.wait_for(r.seq)? {
-                stopped_early = true;
+                replayed.stopped_early = true;
                 break;
             }
         }
     }
-    let wall_s = started_ns.map_or(0.0, |s| monotonic_ns().saturating_sub(s) as f64 * 1e-9);
-    let lateness = if waiter.is_some() {
-        Lateness::default()
-    } else {
-        pacer.lateness()
-    };
-    status.send_finished(sent, last_seq, &lateness)?;
-    let answer_wait_us = waiter
-        .as_ref()
-        .filter(|w| !w.wait_ns.is_empty())
-        .map(|w| WaitUs {
-            p50: w.wait_ns.value_at_quantile(0.5) as f64 / 1e3,
-            p99: w.wait_ns.value_at_quantile(0.99) as f64 / 1e3,
-            max: w.wait_ns.max() as f64 / 1e3,
-        })
-        .unwrap_or_default();
-    let summary = ReplaySummary {
-        run_id: run_id.to_string(),
-        replay: label,
-        scenario: plan.scenario.clone(),
-        rate_hz: plan.rate_hz,
-        as_fast_as_possible: waiter.is_some(),
-        samples: sent,
-        truth_samples: truth_sent,
-        truth_unpaired: plan.truth_unpaired,
-        dropouts,
-        first_seq,
-        last_seq,
-        answers_per_sample: waiter.as_ref().map_or(0, |w| w.expected),
-        wall_s,
-        samples_per_s: if wall_s > 0.0 {
-            sent as f64 / wall_s
-        } else {
-            0.0
-        },
-        answer_wait_us,
-        wake_lateness: lateness,
-        stopped_early,
-    };
-    lifecycle::finish(&summary, a.feed.summary_out, a.feed.linger_ms)
+    replayed.wall_s = started_ns.map_or(0.0, |s| monotonic_ns().saturating_sub(s) as f64 * 1e-9);
+    Ok(replayed)
 }
 
 #[cfg(test)]

@@ -40,14 +40,6 @@ pub struct SceneArgs<'a> {
     pub feed: lifecycle::FeedSettings<'a>,
 }
 
-/// CPU time of computing one scan, microseconds.
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
-struct ComputeUs {
-    p50: f64,
-    p99: f64,
-    max: f64,
-}
-
 /// The end-of-run summary of the scene mode.
 #[derive(Debug, serde::Serialize)]
 struct SceneSummary {
@@ -60,25 +52,14 @@ struct SceneSummary {
     scan_overflow: u64,
     max_vehicles_in_view: usize,
     wake_lateness: Lateness,
-    scan_compute_us: ComputeUs,
+    scan_compute_us: lifecycle::QuantilesUs,
     /// Process CPU time over the publishing wall time, percent of one core.
     cpu_percent: f64,
     stopped_early: bool,
 }
 
-fn quantiles_us(h: &Histogram<u64>) -> ComputeUs {
-    if h.is_empty() {
-        return ComputeUs::default();
-    }
-    let us = |ns: u64| ns as f64 / 1e3;
-    ComputeUs {
-        p50: us(h.value_at_quantile(0.5)),
-        p99: us(h.value_at_quantile(0.99)),
-        max: us(h.max()),
-    }
-}
-
-/// Runs the scene mode (module docs).
+/// Runs the scene mode (module docs): opens the scene and its ports, waits for the scan
+/// subscribers, publishes every scan at its deadline and ends with the summary.
 pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
     let run_id = RunId::new(a.run_id)?;
     let scene = traffic::builtin::builtin_or_file(a.scene, a.scene_rate_hz)?;
@@ -124,52 +105,127 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
         scan_service.dynamic_config().number_of_subscribers()
     );
 
-    let mut compute = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)?;
-    let (mut sent, mut detections, mut overflow, mut max_in_view) = (0u64, 0u64, 0u64, 0usize);
-    let mut last_sent = None;
-    let mut stopped_early = false;
-    let mut dets: Vec<Detection> = Vec::new();
-    let mut truth_rows: Vec<TruthVehicle> = Vec::new();
+    let mut feed = ScanFeed::new(scans, truth, this_host_id())?;
     let cpu_start_ns = thread_cpu_ns();
     let mut pacer = Pacer::new(period_ns, 2_000_000)?;
-    let host_id = this_host_id();
     let wall_start_ns = monotonic_ns();
     for seq in 0..n_scans {
         // Computed before sleeping: the deadline-to-publish path is the copy only.
-        let cpu0 = thread_cpu_ns();
-        let Some(scan) = stream.next_scan() else {
+        let Some(t_s) = feed.compute_next(&mut stream)? else {
             break;
         };
+        pacer.wait_until_offset(seq * period_ns);
+        if termination_requested() {
+            feed.stopped_early = true;
+            break;
+        }
+        feed.publish(seq, t_s, seq + 1 == n_scans)?;
+    }
+    let wall_ns = monotonic_ns().saturating_sub(wall_start_ns).max(1);
+    let cpu_percent = 100.0 * thread_cpu_ns().saturating_sub(cpu_start_ns) as f64 / wall_ns as f64;
+    let lateness = pacer.lateness();
+    status.send_finished(feed.sent, feed.last_sent, &lateness)?;
+    let summary = SceneSummary {
+        run_id: run_id.to_string(),
+        scene: label,
+        rate_hz,
+        vehicles,
+        scans: feed.sent,
+        detections: feed.detections,
+        scan_overflow: feed.overflow,
+        max_vehicles_in_view: feed.max_in_view,
+        wake_lateness: lateness,
+        scan_compute_us: lifecycle::quantiles_us(&feed.compute),
+        cpu_percent,
+        stopped_early: feed.stopped_early,
+    };
+    lifecycle::finish(&summary, a.feed.summary_out, a.feed.linger_ms)
+}
+
+/// The publishing loop's state: the ports, the wire rows of the scan about to go out, the CPU
+/// time of computing each scan and what was published.
+struct ScanFeed {
+    scans: SliceSender<Detection, ScanHeader>,
+    truth: SliceSender<TruthVehicle, TruthScanHeader>,
+    /// The publisher's `host_id`, in every scan header.
+    host_id: u64,
+    dets: Vec<Detection>,
+    truth_rows: Vec<TruthVehicle>,
+    /// CPU time of computing one scan, ns.
+    compute: Histogram<u64>,
+    sent: u64,
+    last_sent: Option<u64>,
+    detections: u64,
+    overflow: u64,
+    max_in_view: usize,
+    /// Termination was requested before the last scan.
+    stopped_early: bool,
+}
+
+impl ScanFeed {
+    /// Nothing published yet on `scans` and `truth` by `host_id`.
+    fn new(
+        scans: SliceSender<Detection, ScanHeader>,
+        truth: SliceSender<TruthVehicle, TruthScanHeader>,
+        host_id: u64,
+    ) -> anyhow::Result<Self> {
+        Ok(Self {
+            scans,
+            truth,
+            host_id,
+            dets: Vec::new(),
+            truth_rows: Vec::new(),
+            compute: Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)?,
+            sent: 0,
+            last_sent: None,
+            detections: 0,
+            overflow: 0,
+            max_in_view: 0,
+            stopped_early: false,
+        })
+    }
+
+    /// Simulates the next scan of `stream` into the wire rows, recording its CPU time; its time
+    /// in s, `None` after the last.
+    fn compute_next(&mut self, stream: &mut traffic::ScanStream) -> anyhow::Result<Option<f64>> {
+        let cpu0 = thread_cpu_ns();
+        let Some(scan) = stream.next_scan() else {
+            return Ok(None);
+        };
         let scan = scan.context("simulating the scene")?;
-        dets.clear();
-        dets.extend(scan.detections.iter().map(|d| Detection {
+        self.dets.clear();
+        self.dets.extend(scan.detections.iter().map(|d| Detection {
             x_m: d.x_m,
             y_m: d.y_m,
         }));
-        truth_rows.clear();
-        truth_rows.extend(scan.truth.iter().map(|t| TruthVehicle {
-            id: t.id,
-            x_m: t.state.x_m,
-            y_m: t.state.y_m,
-            v_mps: t.state.v_mps,
-            psi_rad: t.state.psi_rad,
-        }));
-        compute.saturating_record(thread_cpu_ns().saturating_sub(cpu0).max(1));
-        pacer.wait_until_offset(seq * period_ns);
-        if termination_requested() {
-            stopped_early = true;
-            break;
-        }
-        let flags = if seq + 1 == n_scans { RADAR_LAST } else { 0 };
+        self.truth_rows.clear();
+        self.truth_rows
+            .extend(scan.truth.iter().map(|t| TruthVehicle {
+                id: t.id,
+                x_m: t.state.x_m,
+                y_m: t.state.y_m,
+                v_mps: t.state.v_mps,
+                psi_rad: t.state.psi_rad,
+            }));
+        self.compute
+            .saturating_record(thread_cpu_ns().saturating_sub(cpu0).max(1));
+        Ok(Some(scan.t_s))
+    }
+
+    /// Publishes the computed scan as scan `seq` at `t_sim_s` (`last`: the run's last), its
+    /// truth after it, and counts it.
+    fn publish(&mut self, seq: u64, t_sim_s: f64, last: bool) -> anyhow::Result<()> {
+        let flags = if last { RADAR_LAST } else { 0 };
         let cut = |n: usize| u32::try_from(n.saturating_sub(MAX_SLICE_LEN)).unwrap_or(u32::MAX);
-        let (n_det, n_truth) = (dets.len(), truth_rows.len());
-        scans.send_with(
+        let (n_det, n_truth) = (self.dets.len(), self.truth_rows.len());
+        let host_id = self.host_id;
+        self.scans.send_with(
             n_det,
             |_| {
                 let (publish_ns, publish_realtime_ns) = publish_stamp_ns();
                 ScanHeader {
                     seq,
-                    t_sim_s: scan.t_s,
+                    t_sim_s,
                     publish_ns,
                     publish_realtime_ns,
                     host_id,
@@ -177,41 +233,23 @@ pub fn run(a: SceneArgs<'_>) -> anyhow::Result<()> {
                     flags,
                 }
             },
-            |i| dets[i],
+            |i| self.dets[i],
         )?;
-        truth.send_with(
+        self.truth.send_with(
             n_truth,
             |_| TruthScanHeader {
                 seq,
-                t_sim_s: scan.t_s,
+                t_sim_s,
                 overflow: cut(n_truth),
                 _pad: 0,
             },
-            |i| truth_rows[i],
+            |i| self.truth_rows[i],
         )?;
-        sent += 1;
-        last_sent = Some(seq);
-        detections += n_det as u64;
-        overflow += u64::from(cut(n_det));
-        max_in_view = max_in_view.max(n_truth);
+        self.sent += 1;
+        self.last_sent = Some(seq);
+        self.detections += n_det as u64;
+        self.overflow += u64::from(cut(n_det));
+        self.max_in_view = self.max_in_view.max(n_truth);
+        Ok(())
     }
-    let wall_ns = monotonic_ns().saturating_sub(wall_start_ns).max(1);
-    let cpu_percent = 100.0 * thread_cpu_ns().saturating_sub(cpu_start_ns) as f64 / wall_ns as f64;
-    let lateness = pacer.lateness();
-    status.send_finished(sent, last_sent, &lateness)?;
-    let summary = SceneSummary {
-        run_id: run_id.to_string(),
-        scene: label,
-        rate_hz,
-        vehicles,
-        scans: sent,
-        detections,
-        scan_overflow: overflow,
-        max_vehicles_in_view: max_in_view,
-        wake_lateness: lateness,
-        scan_compute_us: quantiles_us(&compute),
-        cpu_percent,
-        stopped_early,
-    };
-    lifecycle::finish(&summary, a.feed.summary_out, a.feed.linger_ms)
 }
