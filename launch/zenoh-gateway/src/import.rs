@@ -309,7 +309,9 @@ fn on_sample(
     }
 }
 
-/// Runs the import until SIGINT/SIGTERM; returns its summary.
+/// Runs the import until SIGINT/SIGTERM; returns its summary. Opens the local services, waits
+/// for the local radar subscribers, subscribes on zenoh, republishes what the callbacks queue,
+/// then stops the callbacks, republishes the rest and sums up.
 pub fn run(
     opts: &ImportOptions,
     session: &zenoh::Session,
@@ -326,22 +328,7 @@ pub fn run(
     let mut sampler = ProcSampler::new(opts.run.clone());
     sampler.sample();
     // Local subscribers first: the export waits for our zenoh subscribers, the emulator for it.
-    if opts.wait_for_subscribers > 0 {
-        loop {
-            let n = publishers.radar_subscribers();
-            if n >= opts.wait_for_subscribers || termination_requested() {
-                break;
-            }
-            if started.elapsed() >= opts.wait_timeout {
-                anyhow::bail!(
-                    "only {n} of {} local radar subscribers after {:?}",
-                    opts.wait_for_subscribers,
-                    opts.wait_timeout
-                );
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
+    wait_for_local_subscribers(opts, &publishers, started)?;
     let shared = Arc::new(Shared {
         accounts: Service::ALL
             .iter()
@@ -350,84 +337,24 @@ pub fn run(
         emulator: Mutex::new(None),
     });
     let (tx, rx) = mpsc::sync_channel::<Queued>(opts.queue_len);
-    let mut subscribers = Vec::new();
-    for &service in &opts.services {
-        let key = service.key(&opts.key_run);
-        let (shared, tx, max_age) = (Arc::clone(&shared), tx.clone(), opts.max_age_ns);
-        let sub = session
-            .declare_subscriber(key.clone())
-            .callback(move |sample| on_sample(&shared, service, &tx, max_age, sample))
-            .wait()
-            .map_err(|e| anyhow::anyhow!("declaring the zenoh subscriber {key}: {e}"))?;
-        subscribers.push(sub);
-    }
-    drop(tx);
+    let subscribers = subscribe(opts, session, &shared, tx)?;
     let subscribed_after_s = Some(started.elapsed().as_secs_f64());
     tracing::info!(run = %opts.run, key_run = %opts.key_run, "import running");
 
-    let mut forwarded = [0u64; 7];
-    let mut failed = [0u64; 7];
-    let mut ring = vec![(u64::MAX, 0u64); RING];
-    let mut local: BTreeMap<String, Histogram<u64>> = BTreeMap::new();
     let mut next_proc = Instant::now() + opts.proc_interval;
-    let mut last_warn: Option<Instant> = None;
-    let mut handle = |(service, zbytes): Queued, ring: &mut Vec<(u64, u64)>| {
-        let bytes = zbytes.to_bytes();
-        let result = Envelope::split(&bytes, service.code())
-            .map_err(|e| anyhow::anyhow!("{e}"))
-            .and_then(|(env, payload)| {
-                publishers
-                    .republish(service, &env, payload)
-                    .map_err(anyhow::Error::from)
-                    .map(|()| payload)
-            });
-        match result {
-            Ok(payload) => {
-                forwarded[service.index()] += 1;
-                if service == Service::Radar {
-                    if let Some((_, seq)) = service.seq_of(payload) {
-                        ring[(seq % RING as u64) as usize] =
-                            (seq, pipeline_rt::clock::monotonic_ns());
-                    }
-                }
-            }
-            Err(e) => {
-                failed[service.index()] += 1;
-                if last_warn.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) {
-                    tracing::warn!(
-                        service = service.name(),
-                        "republish failed: {}",
-                        cli_support::exit::chain_text(&e)
-                    );
-                    last_warn = Some(Instant::now());
-                }
-            }
-        }
-    };
-    let drain_estimates = |ring: &Vec<(u64, u64)>, local: &mut BTreeMap<String, Histogram<u64>>| {
-        let Some(p) = &estimates else { return };
-        while let Ok(Some(e)) = p.receive() {
-            let (seq, t) = ring[(e.seq % RING as u64) as usize];
-            if seq == e.seq {
-                let h = local
-                    .entry(decode_name(&e.name))
-                    .or_insert_with(new_histogram);
-                record(h, e.times.publish_ns.saturating_sub(t));
-            }
-        }
-    };
+    let mut relay = Relay::new(&publishers, estimates);
     while !termination_requested() {
         match rx.recv_timeout(Duration::from_millis(20)) {
             Ok(m) => {
-                handle(m, &mut ring);
+                relay.handle(m);
                 while let Ok(m) = rx.try_recv() {
-                    handle(m, &mut ring);
+                    relay.handle(m);
                 }
             }
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => break,
         }
-        drain_estimates(&ring, &mut local);
+        relay.drain_estimates();
         if Instant::now() >= next_proc {
             sampler.sample();
             next_proc += opts.proc_interval;
@@ -440,12 +367,164 @@ pub fn run(
         }
     }
     while let Ok(m) = rx.try_recv() {
-        handle(m, &mut ring);
+        relay.handle(m);
     }
     std::thread::sleep(Duration::from_millis(20));
-    drain_estimates(&ring, &mut local);
+    relay.drain_estimates();
     sampler.sample();
+    Ok(summary(
+        opts,
+        &shared,
+        &relay,
+        started,
+        subscribed_after_s,
+        &sampler,
+    ))
+}
 
+/// With `--wait-for-subscribers N`: waits until N local radar subscribers are connected (or
+/// termination is requested); an error after the wait timeout, counted from `started`.
+fn wait_for_local_subscribers(
+    opts: &ImportOptions,
+    publishers: &Publishers,
+    started: Instant,
+) -> anyhow::Result<()> {
+    if opts.wait_for_subscribers == 0 {
+        return Ok(());
+    }
+    loop {
+        let n = publishers.radar_subscribers();
+        if n >= opts.wait_for_subscribers || termination_requested() {
+            return Ok(());
+        }
+        if started.elapsed() >= opts.wait_timeout {
+            anyhow::bail!(
+                "only {n} of {} local radar subscribers after {:?}",
+                opts.wait_for_subscribers,
+                opts.wait_timeout
+            );
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// Declares a zenoh subscriber per service, each calling back [`on_sample`] to queue on `tx`
+/// (dropped here, so the queue disconnects once every subscriber is gone).
+fn subscribe(
+    opts: &ImportOptions,
+    session: &zenoh::Session,
+    shared: &Arc<Shared>,
+    tx: SyncSender<Queued>,
+) -> anyhow::Result<Vec<zenoh::pubsub::Subscriber<()>>> {
+    let mut subscribers = Vec::new();
+    for &service in &opts.services {
+        let key = service.key(&opts.key_run);
+        let (shared, tx, max_age) = (Arc::clone(shared), tx.clone(), opts.max_age_ns);
+        let sub = session
+            .declare_subscriber(key.clone())
+            .callback(move |sample| on_sample(&shared, service, &tx, max_age, sample))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("declaring the zenoh subscriber {key}: {e}"))?;
+        subscribers.push(sub);
+    }
+    drop(tx);
+    Ok(subscribers)
+}
+
+/// The republishing thread's state: the local publishers, what was republished and what
+/// failed per service, and for `--local-latency` the estimates, the republish times of recent
+/// radar seqs and the latency per estimator.
+struct Relay<'a> {
+    publishers: &'a Publishers,
+    estimates: Option<Poller<Estimate>>,
+    forwarded: [u64; 7],
+    failed: [u64; 7],
+    /// `(seq, republish CLOCK_MONOTONIC ns)` of the radar samples, by `seq % RING`.
+    ring: Vec<(u64, u64)>,
+    local: BTreeMap<String, Histogram<u64>>,
+    /// When a failed republish was last warned about (at most one warning a second).
+    last_warn: Option<Instant>,
+}
+
+impl<'a> Relay<'a> {
+    /// Nothing republished yet through `publishers`.
+    fn new(publishers: &'a Publishers, estimates: Option<Poller<Estimate>>) -> Self {
+        Self {
+            publishers,
+            estimates,
+            forwarded: [0; 7],
+            failed: [0; 7],
+            ring: vec![(u64::MAX, 0u64); RING],
+            local: BTreeMap::new(),
+            last_warn: None,
+        }
+    }
+
+    /// Republishes one queued message and counts it; a failure is counted and warned about.
+    fn handle(&mut self, (service, zbytes): Queued) {
+        let bytes = zbytes.to_bytes();
+        let result = Envelope::split(&bytes, service.code())
+            .map_err(|e| anyhow::anyhow!("{e}"))
+            .and_then(|(env, payload)| {
+                self.publishers
+                    .republish(service, &env, payload)
+                    .map_err(anyhow::Error::from)
+                    .map(|()| payload)
+            });
+        match result {
+            Ok(payload) => {
+                self.forwarded[service.index()] += 1;
+                if service == Service::Radar {
+                    if let Some((_, seq)) = service.seq_of(payload) {
+                        self.ring[(seq % RING as u64) as usize] =
+                            (seq, pipeline_rt::clock::monotonic_ns());
+                    }
+                }
+            }
+            Err(e) => {
+                self.failed[service.index()] += 1;
+                if self
+                    .last_warn
+                    .is_none_or(|t| t.elapsed() > Duration::from_secs(1))
+                {
+                    tracing::warn!(
+                        service = service.name(),
+                        "republish failed: {}",
+                        cli_support::exit::chain_text(&e)
+                    );
+                    self.last_warn = Some(Instant::now());
+                }
+            }
+        }
+    }
+
+    /// `--local-latency`: records, per estimator, republish -> estimate publish of every
+    /// estimate received whose radar seq is still in the ring.
+    fn drain_estimates(&mut self) {
+        let Some(p) = &self.estimates else { return };
+        while let Ok(Some(e)) = p.receive() {
+            let (seq, t) = self.ring[(e.seq % RING as u64) as usize];
+            if seq == e.seq {
+                let h = self
+                    .local
+                    .entry(decode_name(&e.name))
+                    .or_insert_with(new_histogram);
+                record(h, e.times.publish_ns.saturating_sub(t));
+            }
+        }
+    }
+}
+
+/// The import's summary: per service the accounts of the callbacks in `shared` with the
+/// relay's counts, the link latency over every service, the local latency, the emulator's end.
+fn summary(
+    opts: &ImportOptions,
+    shared: &Shared,
+    relay: &Relay<'_>,
+    started: Instant,
+    subscribed_after_s: Option<f64>,
+    sampler: &ProcSampler,
+) -> ImportSummary {
     let emulator = *lock(&shared.emulator);
     let mut services_out = BTreeMap::new();
     let mut fresh = new_histogram();
@@ -455,8 +534,8 @@ pub fn run(
     for &service in &opts.services {
         let a = lock(&shared.accounts[service.index()]);
         let counts = a.finish(
-            forwarded[service.index()],
-            failed[service.index()],
+            relay.forwarded[service.index()],
+            relay.failed[service.index()],
             emulator.map(|e| e.last_seq).filter(|&l| l != u64::MAX),
         );
         let _ = fresh.add(&a.latency_fresh);
@@ -471,7 +550,7 @@ pub fn run(
             },
         );
     }
-    Ok(ImportSummary {
+    ImportSummary {
         format: SUMMARY_FORMAT,
         direction: crate::Direction::Import,
         run_id: opts.run.to_string(),
@@ -489,11 +568,12 @@ pub fn run(
         link_latency_us: LatencyUs::of(&fresh),
         link_latency_all_us: LatencyUs::of(&all),
         negative_latency: negative,
-        local_latency_us: local
+        local_latency_us: relay
+            .local
             .iter()
             .map(|(n, h)| (n.clone(), LatencyUs::of(h)))
             .collect(),
         emulator,
         cpu: sampler.summary(),
-    })
+    }
 }

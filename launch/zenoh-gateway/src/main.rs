@@ -165,6 +165,9 @@ fn seconds(flag: &str, v: f64) -> anyhow::Result<Duration> {
     Ok(Duration::from_secs_f64(v))
 }
 
+/// Runs the gateway: `--clean-stale` alone, else checks the flags, opens the node and the zenoh
+/// session, carries the services one way until SIGINT/SIGTERM, then prints the counts and writes
+/// the summary.
 fn run(args: Args) -> anyhow::Result<()> {
     quiet_iceoryx_logs();
     let run = RunId::new(&args.run_id).map_err(|e| bad(e.to_string()))?;
@@ -176,6 +179,99 @@ fn run(args: Args) -> anyhow::Result<()> {
         );
         return Ok(());
     }
+    let Checked {
+        key_run,
+        direction,
+        endpoint,
+        services,
+        wait_match,
+        wait_timeout,
+    } = checked_flags(&args)?;
+    if let Some(cpu) = args.cpu {
+        if let Err(w) = pipeline_rt::pin_to_cpu(cpu) {
+            tracing::warn!("{w}");
+        }
+    }
+    let host = if args.host_label.is_empty() {
+        HostId::of_this_process()
+    } else {
+        HostId::detect(&args.host_label)
+    };
+    let proc_interval = Duration::from_millis(args.proc_interval_ms);
+    let role = match (args.listen, args.connect) {
+        (true, _) => link::Role::Listen,
+        (_, true) => link::Role::Connect,
+        _ => return Err(bad("--listen or --connect is required")),
+    };
+    // The node first: it installs iceoryx2's SIGINT/SIGTERM handling that the loops poll.
+    let node_role = match direction {
+        Direction::Export => "gateway/export",
+        Direction::Import => "gateway/import",
+    };
+    let node = pipeline_ipc::services::create_node(&run, node_role)?;
+    let session = link::open(&endpoint, role)?;
+    tracing::info!(
+        ?direction,
+        %endpoint,
+        ?role,
+        host = %HostId::hex(host.id),
+        zid = %session.zid(),
+        "zenoh session open"
+    );
+    let (json, line) = match direction {
+        Direction::Export => run_export(
+            &export::ExportOptions {
+                run,
+                key_run,
+                services,
+                wait_match,
+                host,
+                proc_interval,
+            },
+            &session,
+            &node,
+        )?,
+        Direction::Import => run_import(
+            &import::ImportOptions {
+                run,
+                key_run,
+                services,
+                host,
+                proc_interval,
+                wait_for_subscribers: args.wait_for_subscribers,
+                wait_timeout,
+                max_age_ns: (args.max_age_ms * 1e6).round() as u64,
+                queue_len: args.queue_len,
+                local_latency: args.local_latency,
+            },
+            &session,
+            &node,
+        )?,
+    };
+    println!("{line}");
+    if let Some(out) = &args.summary_out {
+        cli_support::atomic_file::write_atomic(out, format!("{json}\n").as_bytes())
+            .with_context(|| format!("writing --summary-out {}", out.display()))?;
+    }
+    if let Err(e) = session.close().wait() {
+        tracing::debug!("closing the zenoh session: {e}");
+    }
+    Ok(())
+}
+
+/// The flags of a link, checked.
+struct Checked {
+    key_run: String,
+    direction: Direction,
+    endpoint: String,
+    services: Vec<service::Service>,
+    wait_match: Duration,
+    wait_timeout: Duration,
+}
+
+/// Checks the flags of a link in flag order (bad input naming the flag), and that
+/// `--summary-out` can be written.
+fn checked_flags(args: &Args) -> anyhow::Result<Checked> {
     let key_run = args.key_run.clone().unwrap_or_else(|| args.run_id.clone());
     RunId::new(&key_run).map_err(|e| bad(format!("--key-run: {e}")))?;
     let direction = args
@@ -211,100 +307,59 @@ fn run(args: Args) -> anyhow::Result<()> {
     if let Some(out) = &args.summary_out {
         cli_support::atomic_file::check_output(out, &[])?;
     }
-    if let Some(cpu) = args.cpu {
-        if let Err(w) = pipeline_rt::pin_to_cpu(cpu) {
-            tracing::warn!("{w}");
-        }
-    }
-    let host = if args.host_label.is_empty() {
-        HostId::of_this_process()
-    } else {
-        HostId::detect(&args.host_label)
-    };
-    let proc_interval = Duration::from_millis(args.proc_interval_ms);
-    let role = match (args.listen, args.connect) {
-        (true, _) => link::Role::Listen,
-        (_, true) => link::Role::Connect,
-        _ => return Err(bad("--listen or --connect is required")),
-    };
-    // The node first: it installs iceoryx2's SIGINT/SIGTERM handling that the loops poll.
-    let node_role = match direction {
-        Direction::Export => "gateway/export",
-        Direction::Import => "gateway/import",
-    };
-    let node = pipeline_ipc::services::create_node(&run, node_role)?;
-    let session = link::open(&endpoint, role)?;
-    tracing::info!(
-        ?direction,
-        %endpoint,
-        ?role,
-        host = %HostId::hex(host.id),
-        zid = %session.zid(),
-        "zenoh session open"
+    Ok(Checked {
+        key_run,
+        direction,
+        endpoint,
+        services,
+        wait_match,
+        wait_timeout,
+    })
+}
+
+/// Runs the export until SIGINT/SIGTERM: its summary (JSON) and its line of counts.
+fn run_export(
+    opts: &export::ExportOptions,
+    session: &zenoh::Session,
+    node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+) -> anyhow::Result<(String, String)> {
+    let s = export::run(opts, session, node)?;
+    let line = format!(
+        "gateway export: forwarded {}, dropped_by_gateway {} ({})",
+        s.forwarded,
+        s.dropped_by_gateway,
+        s.services
+            .iter()
+            .map(|(k, c)| format!("{k} {}/{}", c.forwarded, c.dropped_by_gateway))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
-    let (json, line) = match direction {
-        Direction::Export => {
-            let opts = export::ExportOptions {
-                run,
-                key_run,
-                services,
-                wait_match,
-                host,
-                proc_interval,
-            };
-            let s = export::run(&opts, &session, &node)?;
-            let line = format!(
-                "gateway export: forwarded {}, dropped_by_gateway {} ({})",
-                s.forwarded,
-                s.dropped_by_gateway,
-                s.services
-                    .iter()
-                    .map(|(k, c)| format!("{k} {}/{}", c.forwarded, c.dropped_by_gateway))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
-            (serde_json::to_string_pretty(&s)?, line)
-        }
-        Direction::Import => {
-            let opts = import::ImportOptions {
-                run,
-                key_run,
-                services,
-                host,
-                proc_interval,
-                wait_for_subscribers: args.wait_for_subscribers,
-                wait_timeout,
-                max_age_ns: (args.max_age_ms * 1e6).round() as u64,
-                queue_len: args.queue_len,
-                local_latency: args.local_latency,
-            };
-            let s = import::run(&opts, &session, &node)?;
-            let fmt = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.0}"));
-            let line = format!(
-                "gateway import: forwarded {}, dropped_by_gateway {} ({}); link latency us p50 {} p99 {} max {}",
-                s.forwarded,
-                s.dropped_by_gateway,
-                s.services
-                    .iter()
-                    .map(|(k, c)| format!("{k} {}/{}", c.counts.forwarded, c.counts.dropped_by_gateway))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                fmt(s.link_latency_us.p50),
-                fmt(s.link_latency_us.p99),
-                fmt(s.link_latency_us.max),
-            );
-            (serde_json::to_string_pretty(&s)?, line)
-        }
-    };
-    println!("{line}");
-    if let Some(out) = &args.summary_out {
-        cli_support::atomic_file::write_atomic(out, format!("{json}\n").as_bytes())
-            .with_context(|| format!("writing --summary-out {}", out.display()))?;
-    }
-    if let Err(e) = session.close().wait() {
-        tracing::debug!("closing the zenoh session: {e}");
-    }
-    Ok(())
+    Ok((serde_json::to_string_pretty(&s)?, line))
+}
+
+/// Runs the import until SIGINT/SIGTERM: its summary (JSON) and its line of counts and link
+/// latency.
+fn run_import(
+    opts: &import::ImportOptions,
+    session: &zenoh::Session,
+    node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+) -> anyhow::Result<(String, String)> {
+    let s = import::run(opts, session, node)?;
+    let fmt = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.0}"));
+    let line = format!(
+        "gateway import: forwarded {}, dropped_by_gateway {} ({}); link latency us p50 {} p99 {} max {}",
+        s.forwarded,
+        s.dropped_by_gateway,
+        s.services
+            .iter()
+            .map(|(k, c)| format!("{k} {}/{}", c.counts.forwarded, c.counts.dropped_by_gateway))
+            .collect::<Vec<_>>()
+            .join(", "),
+        fmt(s.link_latency_us.p50),
+        fmt(s.link_latency_us.p99),
+        fmt(s.link_latency_us.max),
+    );
+    Ok((serde_json::to_string_pretty(&s)?, line))
 }
 
 #[cfg(test)]
