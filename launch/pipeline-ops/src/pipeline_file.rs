@@ -371,26 +371,30 @@ pub fn expand_config(
 impl PipelineFile {
     /// The `pipeline-launch` arguments this file stands for (only the keys it sets).
     pub fn to_args(&self) -> Vec<String> {
-        let mut a: Vec<String> = Vec::new();
-        let mut push = |flag: &str, value: String| {
-            a.push(flag.to_string());
-            a.push(value);
-        };
-        let path = |p: &Path| p.display().to_string();
+        let mut a = ArgList::default();
+        self.source_args(&mut a);
+        self.process_args(&mut a);
+        self.placement_args(&mut a);
+        self.output_args(&mut a);
+        a.0
+    }
+
+    /// The feed: its source, initial state, duration, rate, noise and seed.
+    fn source_args(&self, a: &mut ArgList) {
         let scene = matches!(self.source, Source::Scene(_));
         match &self.source {
-            Source::Scenario(s) => push("--scenario", s.clone()),
-            Source::Scene(s) => push("--scene", s.clone()),
-            Source::Csv(p) => push("--csv", path(p)),
+            Source::Scenario(s) => a.push("--scenario", s.clone()),
+            Source::Scene(s) => a.push("--scene", s.clone()),
+            Source::Csv(p) => a.push("--csv", path_arg(p)),
         }
         if let Some([x, y, v, psi]) = self.init {
-            push("--init", format!("{x},{y},{v},{psi}"));
+            a.push("--init", format!("{x},{y},{v},{psi}"));
         }
         if let Some(d) = self.duration_s {
-            push("--duration", d.to_string());
+            a.push("--duration", d.to_string());
         }
         if let Some(r) = self.rate_hz {
-            push(
+            a.push(
                 if scene {
                     "--scene-rate-hz"
                 } else {
@@ -400,14 +404,18 @@ impl PipelineFile {
             );
         }
         match self.noise {
-            Some(Noise::Preset(NoisePreset::Paper)) => push("--noise", "paper".into()),
-            Some(Noise::Preset(NoisePreset::None)) => push("--noise", "none".into()),
-            Some(Noise::SigmaM(s)) => push("--noise-std", s.to_string()),
+            Some(Noise::Preset(NoisePreset::Paper)) => a.push("--noise", "paper".into()),
+            Some(Noise::Preset(NoisePreset::None)) => a.push("--noise", "none".into()),
+            Some(Noise::SigmaM(s)) => a.push("--noise-std", s.to_string()),
             None => {}
         }
         if let Some(s) = self.seed {
-            push("--seed", s.to_string());
+            a.push("--seed", s.to_string());
         }
+    }
+
+    /// The estimators and trackers, and the options they share.
+    fn process_args(&self, a: &mut ArgList) {
         fn entries<A: Copy>(list: &[(String, A)], name: fn(A) -> &'static str) -> String {
             list.iter()
                 .map(|(n, a)| format!("{n}={}", name(*a)))
@@ -415,23 +423,28 @@ impl PipelineFile {
                 .join(",")
         }
         if !self.estimators.is_empty() {
-            push("--estimators", entries(&self.estimators, Algo::name));
+            a.push("--estimators", entries(&self.estimators, Algo::name));
         }
         if !self.trackers.is_empty() {
-            push("--trackers", entries(&self.trackers, TrackAlgo::name));
+            a.push("--trackers", entries(&self.trackers, TrackAlgo::name));
         }
         if let Some(t) = self.tracker_threads {
-            push("--tracker-threads", t.to_string());
+            a.push("--tracker-threads", t.to_string());
         }
         if let Some(dt) = self.dt_s {
-            push("--dt", dt.to_string());
+            a.push("--dt", dt.to_string());
         }
         if let Some(s) = self.meas_sigma_m {
-            push("--meas-sigma", s.to_string());
+            a.push("--meas-sigma", s.to_string());
         }
         if let Some(w) = self.wait {
-            push("--wait", w.name().into());
+            a.push("--wait", w.name().into());
         }
+    }
+
+    /// Where and how the processes run: their CPUs, the real-time priority, the deadline and
+    /// the monitor's timeout.
+    fn placement_args(&self, a: &mut ArgList) {
         for (flag, cpu) in [
             ("--cpu-emulator", self.cpu_emulator),
             ("--cpu-monitor", self.cpu_monitor),
@@ -439,41 +452,62 @@ impl PipelineFile {
             ("--cpu-recorder", self.cpu_recorder),
         ] {
             if let Some(c) = cpu {
-                push(flag, c.to_string());
+                a.push(flag, c.to_string());
             }
         }
         if let Some(p) = self.rt_priority {
-            push("--rt-priority", p.to_string());
+            a.push("--rt-priority", p.to_string());
         }
         if let Some(d) = self.deadline_us {
-            push("--deadline-us", d.to_string());
+            a.push("--deadline-us", d.to_string());
         }
         if let Some(t) = self.monitor_timeout_s {
-            push("--monitor-timeout-s", t.to_string());
+            a.push("--monitor-timeout-s", t.to_string());
         }
+    }
+
+    /// What the run leaves: its directory, histogram, recording and Foxglove port, then the
+    /// switches (no pinning, Foxglove, the dashboard).
+    fn output_args(&self, a: &mut ArgList) {
         if let Some(o) = &self.out_dir {
-            push("--out", path(o));
+            a.push("--out", path_arg(o));
         }
         if let Some(h) = &self.histogram {
-            push("--histogram", path(h));
+            a.push("--histogram", path_arg(h));
         }
         if let Some(r) = &self.record {
-            push("--record", path(r));
+            a.push("--record", path_arg(r));
         }
         if let Some(p) = self.foxglove_port {
-            push("--foxglove-port", p.to_string());
+            a.push("--foxglove-port", p.to_string());
         }
         if self.pin == Some(false) {
-            a.push("--no-pin".into());
+            a.0.push("--no-pin".into());
         }
         if self.foxglove {
-            a.push("--foxglove".into());
+            a.0.push("--foxglove".into());
         }
         if self.tui {
-            a.push("--tui".into());
+            a.0.push("--tui".into());
         }
-        a
     }
+}
+
+/// A command line being built by [`PipelineFile::to_args`].
+#[derive(Default)]
+struct ArgList(Vec<String>);
+
+impl ArgList {
+    /// Appends `flag` and its `value`.
+    fn push(&mut self, flag: &str, value: String) {
+        self.0.push(flag.to_string());
+        self.0.push(value);
+    }
+}
+
+/// A path as an argument.
+fn path_arg(p: &Path) -> String {
+    p.display().to_string()
 }
 
 /// The file being validated: its text (for locations) and path (for messages and relative
