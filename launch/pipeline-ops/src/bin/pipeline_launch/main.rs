@@ -346,7 +346,68 @@ fn recording_path(path: &std::path::Path) -> anyhow::Result<PathBuf> {
 
 /// The spec of `args`: run.sh's command lines, and its defaults.
 fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
-    let run_id = match &args.run_id {
+    let run = RunId::new(&run_id_of(args))?;
+    check_flags(args)?;
+    let record = args.record.as_deref().map(recording_path).transpose()?;
+    if args.scene.is_none() {
+        check_source(&args.scenario, args.csv.as_deref())?;
+    }
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out/pipeline").join(run.as_str()));
+    let bin_dir = match &args.bin_dir {
+        Some(b) => b.clone(),
+        None => std::env::current_exe()
+            .context("locating this executable")?
+            .parent()
+            .context("executable without a directory")?
+            .to_path_buf(),
+    };
+    let mut spec = PipelineSpec::new(run, out, bin_dir);
+    spec.estimators = args.estimators.clone();
+    spec.rate_hz = Some(args.rate_hz);
+    spec.rt_priority = args.rt_priority;
+    spec.tui = args.tui;
+    spec.timeouts.monitor = Duration::from_secs_f64(args.monitor_timeout_s);
+    if !args.no_pin {
+        let highest = std::thread::available_parallelism().map_or(0, |n| n.get() - 1);
+        spec.cpus = Cpus {
+            emulator: Some(args.cpu_emulator),
+            monitor: Some(args.cpu_monitor),
+            estimators: Some(args.cpu_estimators.unwrap_or(highest.min(1))),
+        };
+    }
+    set_estimator_args(args, &mut spec);
+    if let Some(h) = &args.histogram {
+        spec.monitor_args
+            .extend(["--histogram".into(), h.display().to_string()]);
+    }
+    if let Some(d) = args.deadline_us {
+        spec.monitor_args
+            .extend(["--deadline-us".into(), d.to_string()]);
+    }
+    if let Some(recorder) = recorder_of(args, &spec.bin_dir, record)? {
+        spec.recorder = Some(recorder);
+    }
+    spec.emulator_args = emulator_args(args);
+    if let (Some(name), Some((program, rest))) = (&args.peer_name, args.peer.split_first()) {
+        spec.peers.push(PeerSpec {
+            name: name.clone(),
+            program: PathBuf::from(program),
+            args: rest.to_vec(),
+            expected: true,
+        });
+    }
+    if let Some(scene) = &args.scene {
+        scene_spec(args, scene, &mut spec)?;
+    }
+    Ok(spec)
+}
+
+/// `--run-id`, else `run-<unix seconds>-<pid>`.
+fn run_id_of(args: &Args) -> String {
+    match &args.run_id {
         Some(r) => r.clone(),
         None => {
             let secs = std::time::SystemTime::now()
@@ -354,8 +415,13 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
                 .map_or(0, |d| d.as_secs());
             format!("run-{secs}-{}", std::process::id())
         }
-    };
-    let run = RunId::new(&run_id)?;
+    }
+}
+
+/// Refuses, as bad input, an estimator name given twice and flags that cannot run as given:
+/// a timeout or deadline that is not positive, a flag without the one it needs, `--tui`
+/// without a terminal.
+fn check_flags(args: &Args) -> anyhow::Result<()> {
     let mut names: Vec<&str> = args.estimators.iter().map(|e| e.name.as_str()).collect();
     names.extend(args.peer_name.as_deref());
     for (i, n) in names.iter().enumerate() {
@@ -391,36 +457,12 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
     if let Some(d) = args.deadline_us.filter(|d| !(d.is_finite() && *d > 0.0)) {
         return Err(BadInput(format!("--deadline-us {d} must be positive")).into());
     }
-    let record = args.record.as_deref().map(recording_path).transpose()?;
-    if args.scene.is_none() {
-        check_source(&args.scenario, args.csv.as_deref())?;
-    }
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("out/pipeline").join(run.as_str()));
-    let bin_dir = match &args.bin_dir {
-        Some(b) => b.clone(),
-        None => std::env::current_exe()
-            .context("locating this executable")?
-            .parent()
-            .context("executable without a directory")?
-            .to_path_buf(),
-    };
-    let mut spec = PipelineSpec::new(run, out, bin_dir);
-    spec.estimators = args.estimators.clone();
-    spec.rate_hz = Some(args.rate_hz);
-    spec.rt_priority = args.rt_priority;
-    spec.tui = args.tui;
-    spec.timeouts.monitor = Duration::from_secs_f64(args.monitor_timeout_s);
-    if !args.no_pin {
-        let highest = std::thread::available_parallelism().map_or(0, |n| n.get() - 1);
-        spec.cpus = Cpus {
-            emulator: Some(args.cpu_emulator),
-            monitor: Some(args.cpu_monitor),
-            estimators: Some(args.cpu_estimators.unwrap_or(highest.min(1))),
-        };
-    }
+    Ok(())
+}
+
+/// Every estimator starts from `--init` or the scenario's initial state; all of them share
+/// `--dt`, `--wait` and `--meas-sigma`.
+fn set_estimator_args(args: &Args, spec: &mut PipelineSpec) {
     let start = match &args.init {
         Some(init) => ["--init".to_string(), init.clone()],
         None => ["--scenario".to_string(), args.scenario.clone()],
@@ -434,34 +476,40 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
         "--wait".into(),
         args.wait.name().to_string(),
     ];
-    if let Some(h) = &args.histogram {
-        spec.monitor_args
-            .extend(["--histogram".into(), h.display().to_string()]);
-    }
-    if let Some(d) = args.deadline_us {
-        spec.monitor_args
-            .extend(["--deadline-us".into(), d.to_string()]);
-    }
-    if record.is_some() || args.foxglove {
-        let recorder = spec.bin_dir.join("recorder");
-        if !recorder.is_file() {
-            anyhow::bail!(
-                "--record/--foxglove need {} (cargo build --release -p recorder)",
-                recorder.display()
-            );
-        }
-        spec.recorder = Some(RecorderSpec {
-            output: record,
-            foxglove_port: args.foxglove.then_some(args.foxglove_port.unwrap_or(8765)),
-            cpu: args.cpu_recorder.filter(|_| !args.no_pin),
-            args: Vec::new(),
-        });
-    }
     if let Some(sigma) = args.meas_sigma {
         spec.estimator_args
             .extend(["--meas-sigma".into(), sigma.to_string()]);
     }
-    spec.emulator_args = match &args.csv {
+}
+
+/// The recorder of `--record` (the absolute path `record`) or `--foxglove`, if either is given;
+/// an error if `bin_dir` has no recorder.
+fn recorder_of(
+    args: &Args,
+    bin_dir: &std::path::Path,
+    record: Option<PathBuf>,
+) -> anyhow::Result<Option<RecorderSpec>> {
+    if record.is_none() && !args.foxglove {
+        return Ok(None);
+    }
+    let recorder = bin_dir.join("recorder");
+    if !recorder.is_file() {
+        anyhow::bail!(
+            "--record/--foxglove need {} (cargo build --release -p recorder)",
+            recorder.display()
+        );
+    }
+    Ok(Some(RecorderSpec {
+        output: record,
+        foxglove_port: args.foxglove.then_some(args.foxglove_port.unwrap_or(8765)),
+        cpu: args.cpu_recorder.filter(|_| !args.no_pin),
+        args: Vec::new(),
+    }))
+}
+
+/// The emulator's source: `--csv`, else the scenario with its noise and seed; then `--duration`.
+fn emulator_args(args: &Args) -> Vec<String> {
+    let mut emulator_args = match &args.csv {
         Some(csv) => vec!["--csv".into(), csv.display().to_string()],
         None => {
             let noise = match (args.noise, args.noise_std) {
@@ -476,21 +524,9 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
         }
     };
     if let Some(d) = args.duration {
-        spec.emulator_args
-            .extend(["--duration".into(), d.to_string()]);
+        emulator_args.extend(["--duration".into(), d.to_string()]);
     }
-    if let (Some(name), Some((program, rest))) = (&args.peer_name, args.peer.split_first()) {
-        spec.peers.push(PeerSpec {
-            name: name.clone(),
-            program: PathBuf::from(program),
-            args: rest.to_vec(),
-            expected: true,
-        });
-    }
-    if let Some(scene) = &args.scene {
-        scene_spec(args, scene, &mut spec)?;
-    }
-    Ok(spec)
+    emulator_args
 }
 
 fn run(args: Args) -> anyhow::Result<bool> {

@@ -525,7 +525,7 @@ pub fn build_summary(
     merged: Merged,
 ) -> Summary {
     let events = inputs.events;
-    let count = |k: EventKind| events.iter().filter(|e| e.kind == k).count() as u64;
+    let count = |k: EventKind| count_events(events, k);
     let (processes, counters) = process_rows(inputs.processes);
     let (growth, rss_failures) = check_rss_growth(inputs.processes, inputs.rss_growth_limit_kib);
     let Merged {
@@ -541,47 +541,20 @@ pub fn build_summary(
         unobserved,
         ..
     } = merged;
-    let max_swap = swaps
-        .values()
-        .filter(|s| s.overlap > 0)
-        .fold(Jump::default(), |m, s| max_jump(m, s.jump));
-    let max_crash = swaps
-        .values()
-        .filter(|s| s.overlap == 0)
-        .fold(Jump::default(), |m, s| max_jump(m, s.jump));
+    let max_jump_where = |planned: bool| {
+        swaps
+            .values()
+            .filter(|s| (s.overlap > 0) == planned)
+            .fold(Jump::default(), |m, s| max_jump(m, s.jump))
+    };
+    let (max_swap, max_crash) = (max_jump_where(true), max_jump_where(false));
     let crashes = count(EventKind::CrashEstimator)
         + count(EventKind::CrashMonitor)
         + count(EventKind::CrashEmulator);
-    // A fault scheduled while the emulator was dead was never published.
-    let outages: Vec<(u64, u64)> = gaps
-        .iter()
-        .filter(|g| g.why == "emulator crash")
-        .map(|g| (g.first_seq, g.last_seq))
-        .collect();
-    let scheduled = why.faults.iter().filter(|f| f.0 != "silence");
-    let bad_samples = scheduled
-        .clone()
-        .filter(|f| !outages.iter().any(|&(a, b)| a <= f.1 && f.1 <= b))
-        .count() as u64;
+    let (bad_samples, bad_samples_not_published) = bad_samples_injected(&why, &gaps);
     let missing_explained = gaps.iter().map(|g| g.explained).sum();
     let missing_unexplained: u64 = gaps.iter().map(|g| g.unexplained).sum();
-    let mut failures = Vec::new();
-    if segments == 0 {
-        failures.push("no monitor report segment".to_string());
-    }
-    if missing_unexplained > 0 {
-        failures.push(format!("{missing_unexplained} unexplained missing seq(s)"));
-    }
-    failures.extend(rss_failures);
-    if count(EventKind::SwapFailed) > 0 {
-        failures.push(format!("{} swap(s) failed", count(EventKind::SwapFailed)));
-    }
-    if count(EventKind::UnplannedExit) > 0 {
-        failures.push(format!(
-            "{} unplanned exit(s)",
-            count(EventKind::UnplannedExit)
-        ));
-    }
+    let failures = failures(events, segments, missing_unexplained, rss_failures);
     Summary {
         minutes: inputs.minutes,
         radar_samples,
@@ -590,7 +563,7 @@ pub fn build_summary(
         crashes_injected: crashes,
         stalls_injected: count(EventKind::Stall),
         bad_samples_injected: bad_samples,
-        bad_samples_not_published: scheduled.count() as u64 - bad_samples,
+        bad_samples_not_published,
         missing_explained,
         missing_unexplained,
         unobserved_monitor_outage: unobserved,
@@ -620,6 +593,56 @@ pub fn build_summary(
         processes,
         events: events.to_vec(),
     }
+}
+
+/// How many of `events` are of kind `k`.
+fn count_events(events: &[Event], k: EventKind) -> u64 {
+    events.iter().filter(|e| e.kind == k).count() as u64
+}
+
+/// The scheduled bad samples (every fault but silence): those published, and those not
+/// published because the emulator was dead at their seq (inside a gap of an emulator crash).
+fn bad_samples_injected(why: &Explanations, gaps: &[Gap]) -> (u64, u64) {
+    let outages: Vec<(u64, u64)> = gaps
+        .iter()
+        .filter(|g| g.why == "emulator crash")
+        .map(|g| (g.first_seq, g.last_seq))
+        .collect();
+    let scheduled = why.faults.iter().filter(|f| f.0 != "silence");
+    let published = scheduled
+        .clone()
+        .filter(|f| !outages.iter().any(|&(a, b)| a <= f.1 && f.1 <= b))
+        .count() as u64;
+    (published, scheduled.count() as u64 - published)
+}
+
+/// Why the soak fails, if it does: no report segment, unexplained missing seqs, the RSS
+/// growths of `rss_failures`, failed swaps, unplanned exits.
+fn failures(
+    events: &[Event],
+    segments: usize,
+    missing_unexplained: u64,
+    rss_failures: Vec<String>,
+) -> Vec<String> {
+    let count = |k: EventKind| count_events(events, k);
+    let mut failures = Vec::new();
+    if segments == 0 {
+        failures.push("no monitor report segment".to_string());
+    }
+    if missing_unexplained > 0 {
+        failures.push(format!("{missing_unexplained} unexplained missing seq(s)"));
+    }
+    failures.extend(rss_failures);
+    if count(EventKind::SwapFailed) > 0 {
+        failures.push(format!("{} swap(s) failed", count(EventKind::SwapFailed)));
+    }
+    if count(EventKind::UnplannedExit) > 0 {
+        failures.push(format!(
+            "{} unplanned exit(s)",
+            count(EventKind::UnplannedExit)
+        ));
+    }
+    failures
 }
 
 /// Judges a soak: loads the segments, explains every gap, checks RSS growth, builds the summary.
