@@ -308,6 +308,10 @@ fn plot(path: &Path, rows: &[Row], rates: &[f64]) -> anyhow::Result<()> {
     Ok(())
 }
 
+#[allow(
+    clippy::too_many_lines,
+    reason = "the benchmark's one measurement loop over every row, read top to bottom"
+)]
 fn main() -> anyhow::Result<()> {
     let mut json: Option<PathBuf> = None;
     let mut png: Option<PathBuf> = None;
