@@ -159,16 +159,24 @@ fn run_sh_checks_the_recording_flags_before_anything_starts() {
     let dir = tempfile::tempdir().expect("temp dir");
     let out = dir.path().join("out");
     let missing_dir = dir.path().join("no/x.mcap").display().to_string();
-    let cases: [&[&str]; 7] = [
-        &["--record"],
-        &["--record", "--foxglove"],
-        &["--record", &missing_dir],
-        &["--foxglove", "--foxglove-port", "0"],
-        &["--foxglove", "--foxglove-port", "65536"],
-        &["--foxglove-port", "8765"],
-        &["--config", "/no/such/pipeline.toml"],
+    // Each bad list and the flag its message must name (the launcher's checks: run.sh hands
+    // every flag to pipeline-launch).
+    let cases: [(&[&str], &str); 7] = [
+        (&["--record"], "--record"),
+        (&["--record", "--foxglove"], "--record"),
+        (&["--record", &missing_dir], "--record"),
+        (&["--foxglove", "--foxglove-port", "0"], "--foxglove-port"),
+        (
+            &["--foxglove", "--foxglove-port", "65536"],
+            "--foxglove-port",
+        ),
+        (&["--foxglove-port", "8765"], "--foxglove-port"),
+        (
+            &["--config", "/no/such/pipeline.toml"],
+            "/no/such/pipeline.toml",
+        ),
     ];
-    for args in cases {
+    for (args, named) in cases {
         let result = Command::new("env")
             .args(pipeline_tests::script_argv("run.sh"))
             .args(args)
@@ -178,7 +186,10 @@ fn run_sh_checks_the_recording_flags_before_anything_starts() {
             .expect("running run.sh");
         let stderr = String::from_utf8_lossy(&result.stderr);
         assert_eq!(result.status.code(), Some(2), "{args:?}: {stderr}");
-        assert!(stderr.starts_with("run.sh: "), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(named),
+            "{args:?} must name {named}: {stderr}"
+        );
         assert!(!out.exists(), "{args:?} created the out directory");
     }
 }
