@@ -202,12 +202,18 @@ fn main() -> ExitCode {
     }
 }
 
-/// Measures the run: checks the command line, prepares `--out` and the analysis (its files, the
-/// dashboard), then ingests on this thread while the analysis thread judges, and returns the
+/// Measures the run: checks the command line (every flag before anything is created), prepares
+/// `--out` and the analysis (its files, the dashboard), then ingests on this thread while the analysis thread judges, and returns the
 /// analysis' report.
 fn run(args: Args, ring: Option<LogRing>) -> anyhow::Result<Report> {
     quiet_iceoryx_logs();
     let (run_id, deadline_us) = checked_rate(&args)?;
+    checked_outputs(&args)?;
+    let snapshot_ns = match args.snapshot_every_s {
+        Some(s) if s.is_finite() && s > 0.0 => Some((s * 1e9) as u64),
+        Some(s) => return Err(BadInput(format!("--snapshot-every-s {s} must be positive")).into()),
+        None => None,
+    };
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating --out {}", args.out.display()))?;
     if let Some(cpu) = args.cpu {
@@ -216,15 +222,9 @@ fn run(args: Args, ring: Option<LogRing>) -> anyhow::Result<Report> {
         }
     }
     let names = OutNames::new(&args.out, args.segment);
-    let snapshot_ns = match args.snapshot_every_s {
-        Some(s) if s.is_finite() && s > 0.0 => Some((s * 1e9) as u64),
-        Some(s) => return Err(BadInput(format!("--snapshot-every-s {s} must be positive")).into()),
-        None => None,
-    };
     let csv = CsvSink::create(&names.samples)
         .with_context(|| format!("creating samples.csv in {}", args.out.display()))?;
     let dashboard = start_dashboard(&args, &run_id, ring.clone());
-    checked_outputs(&args)?;
     let cfg = analyzer_config(&args, &run_id, deadline_us, dashboard.is_some());
     let scans_csv = CsvSink::with_header(&names.scans, &monitor::multi::SCANS_CSV_HEADER)
         .with_context(|| format!("creating scans.csv in {}", args.out.display()))?;

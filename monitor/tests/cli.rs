@@ -79,3 +79,27 @@ fn print_schema_prints_the_committed_schema_without_a_run_id() {
     assert_eq!(printed, committed_schema());
     assert_eq!(monitor().output().expect("monitor").status.code(), Some(2));
 }
+
+#[test]
+fn a_bad_flag_is_refused_before_the_out_directory_exists() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    for (flag, value) in [
+        ("--rss-every-s", "-1"),
+        ("--histogram-max-us", "0"),
+        ("--snapshot-every-s", "0"),
+        ("--rate-hz", "0"),
+    ] {
+        let out = dir.path().join(flag.trim_start_matches('-'));
+        let result = monitor()
+            .args(["--run-id", &format!("moncli-bad-{}", std::process::id())])
+            .arg(format!("{flag}={value}"))
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .expect("starting the monitor");
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{flag} {value}: {stderr}");
+        assert!(stderr.contains(flag), "{flag} {value}: {stderr}");
+        assert!(!out.exists(), "{flag} {value} created --out");
+    }
+}
