@@ -49,6 +49,24 @@ pub fn workspace() -> &'static Path {
         .expect("tests/pipeline-tests/ is inside the workspace")
 }
 
+/// The workspace's own packages as `cargo metadata --no-deps --offline` reports them (JSON).
+pub fn cargo_metadata() -> serde_json::Value {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .args([
+            "metadata",
+            "--no-deps",
+            "--offline",
+            "--format-version",
+            "1",
+        ])
+        .current_dir(workspace())
+        .output()
+        .expect("cargo metadata runs");
+    assert!(out.status.success(), "cargo metadata failed");
+    serde_json::from_slice(&out.stdout).expect("cargo metadata JSON")
+}
+
 /// Builds the pipeline binaries once per test process (same profile as the tests) and returns
 /// the directory holding them.
 pub fn binaries() -> &'static Path {

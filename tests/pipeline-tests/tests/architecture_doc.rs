@@ -9,7 +9,6 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// The short names the table uses for workspace packages whose name differs from them.
 const SHORT: [(&str, &str); 5] = [
@@ -43,20 +42,7 @@ struct Workspace {
 }
 
 fn workspace() -> Workspace {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .args([
-            "metadata",
-            "--no-deps",
-            "--offline",
-            "--format-version",
-            "1",
-        ])
-        .current_dir(root())
-        .output()
-        .expect("cargo metadata runs");
-    assert!(out.status.success(), "cargo metadata failed");
-    let m: serde_json::Value = serde_json::from_slice(&out.stdout).expect("cargo metadata JSON");
+    let m = pipeline_tests::cargo_metadata();
     let packages = m["packages"].as_array().expect("packages");
     let members: BTreeSet<&str> = packages.iter().filter_map(|p| p["name"].as_str()).collect();
     let root = root();

@@ -176,20 +176,7 @@ struct Packages(BTreeMap<String, (Vec<String>, Vec<String>)>);
 fn packages() -> &'static Packages {
     static P: OnceLock<Packages> = OnceLock::new();
     P.get_or_init(|| {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let out = Command::new(cargo)
-            .args([
-                "metadata",
-                "--no-deps",
-                "--offline",
-                "--format-version",
-                "1",
-            ])
-            .current_dir(workspace())
-            .output()
-            .expect("cargo metadata runs");
-        assert!(out.status.success(), "cargo metadata failed");
-        let m: serde_json::Value = serde_json::from_slice(&out.stdout).expect("metadata JSON");
+        let m = pipeline_tests::cargo_metadata();
         let mut map = BTreeMap::new();
         for p in m["packages"].as_array().expect("packages") {
             let mut bins = Vec::new();

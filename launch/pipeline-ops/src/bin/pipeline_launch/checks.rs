@@ -104,10 +104,24 @@ fn bad(message: String) -> anyhow::Error {
     BadInput(message).into()
 }
 
-/// The rules between flags that name the flag at fault, and the input files read as the run
-/// will read them (the scenario, or the measurement CSV), before anything is created; the other
-/// rules follow in `spec_of` and `scene_spec`.
+/// The rules between flags that name the flag at fault (names given twice, the number of
+/// estimators), and the input files read as the run will read them (the scenario, or the
+/// measurement CSV), before anything is created; the other rules follow in `spec_of` and
+/// `scene_spec`, which rely on these.
 pub fn check_args(args: &Args) -> anyhow::Result<()> {
+    let names: Vec<&str> = args.estimators.iter().map(|e| e.name.as_str()).collect();
+    for (i, n) in names.iter().enumerate() {
+        if names[..i].contains(n) {
+            return Err(bad(format!(
+                "--estimators: the name '{n}' is given twice (use NAME=ALGO)"
+            )));
+        }
+    }
+    if let Some(peer) = args.peer_name.as_deref().filter(|p| names.contains(p)) {
+        return Err(bad(format!(
+            "--estimators: the name '{peer}' is the --peer-name peer's"
+        )));
+    }
     if args.scene.is_none() {
         let count = args.estimators.len() + usize::from(args.peer_name.is_some());
         if count > MAX_ESTIMATORS {
@@ -120,19 +134,7 @@ pub fn check_args(args: &Args) -> anyhow::Result<()> {
                 }
             )));
         }
-        let names: Vec<&str> = args.estimators.iter().map(|e| e.name.as_str()).collect();
-        for (i, n) in names.iter().enumerate() {
-            if names[..i].contains(n) {
-                return Err(bad(format!(
-                    "--estimators: the name '{n}' is given twice (use NAME=ALGO)"
-                )));
-            }
-        }
-        if let Some(peer) = args.peer_name.as_deref().filter(|p| names.contains(p)) {
-            return Err(bad(format!(
-                "--estimators: the name '{peer}' is the --peer-name peer's"
-            )));
-        }
+        // The scenario or the CSV, read once here as the run will read it.
         match &args.csv {
             Some(csv) if args.init.is_some() => check_source(&args.scenario, Some(csv))
                 .map_err(|e| bad(format!("--csv {}: {e}", csv.display())))?,

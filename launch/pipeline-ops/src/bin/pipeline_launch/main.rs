@@ -46,8 +46,8 @@ use cli_support::exit::BadInput;
 use pipeline_ipc::wait::WaitMode as Wait;
 use pipeline_ipc::RunId;
 use pipeline_ops::launcher::{
-    check_source, estimator_start, install_stop_signals, recording_counts, services_left, Cpus,
-    EstimatorSpec, PeerSpec, Pipeline, PipelineSpec, RecorderSpec, TrackerSpec, EMULATOR, MONITOR,
+    estimator_start, install_stop_signals, recording_counts, services_left, Cpus, EstimatorSpec,
+    PeerSpec, Pipeline, PipelineSpec, RecorderSpec, TrackerSpec, EMULATOR, MONITOR,
     MONITOR_INCOMPLETE, RECORDER,
 };
 use pipeline_ops::pipeline_file::{
@@ -260,14 +260,6 @@ fn scene_spec(args: &Args, scene: &str, spec: &mut PipelineSpec) -> anyhow::Resu
         ))
         .into());
     }
-    let names: Vec<&str> = args.trackers.iter().map(|t| t.name.as_str()).collect();
-    for (i, n) in names.iter().enumerate() {
-        if names[..i].contains(n) {
-            return Err(
-                BadInput(format!("tracker name '{n}' is given twice (use NAME=ALGO)")).into(),
-            );
-        }
-    }
     spec.estimators.clear();
     spec.estimator_args.clear();
     spec.trackers = args.trackers.clone();
@@ -385,9 +377,6 @@ fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
     let run = RunId::new(&run_id_of(args))?;
     check_flags(args)?;
     let record = args.record.as_deref().map(recording_path).transpose()?;
-    if args.scene.is_none() {
-        check_source(&args.scenario, args.csv.as_deref())?;
-    }
     let out = args
         .out
         .clone()
@@ -454,20 +443,10 @@ fn run_id_of(args: &Args) -> String {
     }
 }
 
-/// Refuses, as bad input, an estimator name given twice and flags that cannot run as given:
-/// a timeout or deadline that is not positive, a flag without the one it needs, `--tui`
-/// without a terminal.
+/// Refuses, as bad input, flags that cannot run as given: a timeout or deadline that is not
+/// positive, a flag without the one it needs, `--tui` without a terminal (names given twice and
+/// the input files: [`checks::check_args`], before this).
 fn check_flags(args: &Args) -> anyhow::Result<()> {
-    let mut names: Vec<&str> = args.estimators.iter().map(|e| e.name.as_str()).collect();
-    names.extend(args.peer_name.as_deref());
-    for (i, n) in names.iter().enumerate() {
-        if names[..i].contains(n) {
-            return Err(BadInput(format!(
-                "estimator name '{n}' is given twice (use NAME=ALGO)"
-            ))
-            .into());
-        }
-    }
     if !(args.monitor_timeout_s.is_finite() && args.monitor_timeout_s > 0.0) {
         return Err(BadInput("--monitor-timeout-s must be positive".into()).into());
     }
