@@ -175,14 +175,22 @@ pub fn bandwidths_for_radar(radar: RadarHints) -> (f64, f64) {
     (w_lat, w_lon)
 }
 
-/// Steering-rate intensity of the discrete design (rad^2/s^3) up to [`Q_STEER_REF_SPEED_MPS`]:
+/// Steering-rate intensity of the discrete design (rad^2/s^3) up to [`steer_ref_speed_mps`]:
 /// the EKF's urban manoeuvre model.
 pub const Q_STEER_RATE: f64 = 0.02;
+
 /// Speed above which the discrete design holds the lateral jerk intensity, not the steering rate,
-/// constant ([`ycoo_discrete::SteerNoise`]): 50 km/h, the urban speed limit. The urban manoeuvres
-/// [`Q_STEER_RATE`] was chosen for (turns through junctions) happen below it; above it drivers
-/// change lanes and follow curves with a bounded lateral jerk.
-pub const Q_STEER_REF_SPEED_MPS: f64 = 13.9;
+/// constant ([`ycoo_discrete::SteerNoise`]): the speed at which a white steering rate of
+/// intensity `q_steer_rate` means a lateral jerk (`V^2 / L` times the steering rate) of
+/// intensity [`Q_LAT_JERK`], the bandwidth rule's bound on a driver's lateral jerk,
+/// `v_ref = (Q_LAT_JERK L^2 / q_steer_rate)^(1/4)`: 7.9 m/s for the paper's car. Below it
+/// steering rate is a driver's limit (turns through junctions), above it lateral jerk (lane
+/// changes, curves). It was 50 km/h (13.9 m/s): the lateral jerk then held above it, 100
+/// m^2/s^5, was ten times the bound, and at highway speed the loop followed the radar's noise in
+/// heading (psi RMS 4.5 degrees on the tracker's highway scene, tracks older than 6 s; 2.9 now).
+pub fn steer_ref_speed_mps(model: &KinematicBicycle, q_steer_rate: f64) -> f64 {
+    (Q_LAT_JERK * model.wheelbase_m.powi(2) / q_steer_rate).powf(0.25)
+}
 /// Jerk intensity of the discrete design's longitudinal channel (m^2/s^5), the EKF's.
 pub const Q_JERK_DISCRETE: f64 = 1.0;
 
@@ -267,7 +275,7 @@ pub struct RobustTuning {
     /// Continuous or discrete Youla design.
     pub design: RobustDesign,
     /// Discrete design: white steering-rate intensity of the lateral channel (rad^2/s^3) up to
-    /// [`Q_STEER_REF_SPEED_MPS`]; above it the lateral jerk is held ([`ycoo_discrete::SteerNoise`]).
+    /// [`steer_ref_speed_mps`]; above it the lateral jerk is held ([`ycoo_discrete::SteerNoise`]).
     pub q_steer_rate: f64,
     /// Discrete design: white jerk intensity of the longitudinal channel (m^2/s^5).
     pub q_jerk: f64,
@@ -383,8 +391,11 @@ impl DiscreteLoop {
         if !(scale6 > 0.0 && scale6.is_finite()) {
             return Err(RobustError::Tuning("bandwidth_scale must be positive"));
         }
-        let q_steer =
-            SteerNoise::lateral_jerk_bounded(t.q_steer_rate, Q_STEER_REF_SPEED_MPS).scaled(scale6);
+        if !(t.q_steer_rate > 0.0 && t.q_steer_rate.is_finite()) {
+            return Err(RobustError::Tuning("q_steer_rate must be positive"));
+        }
+        let v_ref_mps = steer_ref_speed_mps(model, t.q_steer_rate);
+        let q_steer = SteerNoise::lateral_jerk_bounded(t.q_steer_rate, v_ref_mps).scaled(scale6);
         let q_jerk = t.q_jerk * scale6;
         let r = t.meas_sigma_m.powi(2);
         let lat = LateralSchedule::new(model, t.radar_period_s, r, q_steer)?;
@@ -1189,6 +1200,21 @@ mod tests {
         let (lat, lon) = bandwidths_for_radar(RadarHints::new(1e-3, 0.0));
         assert!((lat - 300.0).abs() < 1e-9);
         assert!((lon - 30.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_lateral_jerk_is_held_above_the_speed_of_the_drivers_bound() {
+        // The paper's car, L = 2.8 m: (10 * 2.8^2 / 0.02)^(1/4) = 3920^(1/4) = 7.91 m/s.
+        let model = KinematicBicycle::paper();
+        let v_ref = steer_ref_speed_mps(&model, Q_STEER_RATE);
+        assert!((v_ref - 3920.0_f64.powf(0.25)).abs() < 1e-9, "{v_ref}");
+        // Above it, the lateral jerk intensity (V^2 / L)^2 q(V) is the bound at every speed.
+        let q = SteerNoise::lateral_jerk_bounded(Q_STEER_RATE, v_ref);
+        for v in [10.0, 20.0, 35.0] {
+            let jerk = (v * v / model.wheelbase_m).powi(2) * q.at(v);
+            assert!((jerk - Q_LAT_JERK).abs() < 1e-9 * Q_LAT_JERK, "{v}: {jerk}");
+        }
+        assert_eq!(q.at(5.0), Q_STEER_RATE);
     }
 
     #[test]

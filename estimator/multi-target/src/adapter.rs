@@ -5,9 +5,19 @@
 //! * Algorithms: `ekf`, `imm` and `ycoo-robust`. `ycoo` and `luenberger` are refused
 //!   ([`AdapterError::CannotAcquire`]): the paper's observers assume the true initial state and
 //!   have no acquisition, so a track started from two noisy detections would not converge.
-//! * Start: the estimator is `reset` to the two-point state ([`TrackInit`]) at the second
-//!   detection's time.
-//! * Update: [`TrackFilter::update`] is `step_to(t, detection)`.
+//! * **Start**: the EKF and the IMM are `reset` to the two-point state ([`TrackInit`]) at the
+//!   second detection's time, and start from their own wide covariance. The robust YCOO has
+//!   none: its discrete design runs its steady-state gain from the first sample, and reset to a
+//!   two-point velocity (sigma `sqrt(2) sigma / T`, 7 m/s at 10 Hz and 0.5 m) the fixed-gain
+//!   loop takes seconds to forget the error (on the highway scene its first 1.5 s had twice the
+//!   IMM's position error). So its track begins on a constant-velocity Kalman filter
+//!   ([`CvKalman`], the two-point start with its exact covariance, the optimal estimate of
+//!   those first seconds), and the estimator is `reset` to that filter's state once its speed
+//!   sigma is at most [`START_V_SIGMA_MPS`], or after [`START_MAX_S`] ([`EstimatorFilter::
+//!   starting`]). The same start made the IMM worse on every scene of docs/association.md (the
+//!   highway 11.82 -> 12.23), so the Kalman filters keep their own.
+//! * Update: [`TrackFilter::update`] is `step_to(t, detection)` (the start's filter's update
+//!   until the hand-over).
 //! * **Prediction**: [`TrackFilter::predict`] calls the estimator's pure
 //!   `Estimator::predict` when it gives one (the EKF and the IMM: their mean and covariance
 //!   propagated on a copy, so the gate sees exactly the prior the update will use), and the
@@ -39,10 +49,18 @@ use estimator_core::registry::{build, EstimatorConfig};
 use crate::tracker::{Association, Fov, RadarModel, Tracker, TrackerConfig, TrackerError};
 use crate::traffic_imm::{TrafficImm, TrafficImmFactory};
 
+use crate::cv::CvKalman;
 use crate::filter::{
     Detection, FilterError, FilterFactory, Prediction, StateSpread, TrackFilter, TrackInit,
     TrackState, WeightedDetection,
 };
+
+/// Speed sigma at which a track's Kalman start hands over to its estimator, m/s (module docs):
+/// a heading error of about 1 degree at 30 m/s, 3 degrees at 10 m/s.
+pub const START_V_SIGMA_MPS: f64 = 0.5;
+/// Longest Kalman start of a track, s: a slow or standing vehicle's speed sigma may stay above
+/// [`START_V_SIGMA_MPS`] (its heading is unobservable anyway).
+pub const START_MAX_S: f64 = 2.0;
 
 /// Why an [`EstimatorFactory`] cannot be made.
 #[derive(Debug, thiserror::Error)]
@@ -72,12 +90,56 @@ pub struct EstimatorFilter {
     last: StateEstimate,
     meas_var_m2: f64,
     accel_psd_m2ps3: f64,
+    /// The Kalman start until the estimator takes over (module docs).
+    start: Option<KalmanStart>,
+}
+
+/// A track's constant-velocity Kalman filter before its estimator takes over.
+struct KalmanStart {
+    kf: CvKalman,
+    /// The hand-over happens at the latest at this time, s.
+    until_t_s: f64,
 }
 
 impl EstimatorFilter {
     /// The last estimate as the estimator reported it.
     pub fn last_estimate(&self) -> &StateEstimate {
         &self.last
+    }
+
+    /// Whether the Kalman start still runs the track (module docs).
+    pub fn starting(&self) -> bool {
+        self.start.is_some()
+    }
+
+    /// Resets the estimator to the Kalman start's state once that is sure enough of the speed,
+    /// or its time is up (module docs).
+    fn hand_over_if_ready(&mut self, t_s: f64) {
+        let Some(start) = &self.start else {
+            return;
+        };
+        let spread = start.kf.spread();
+        let sure = spread.is_some_and(|s| s.v_sigma_mps <= START_V_SIGMA_MPS);
+        if !(sure || t_s >= start.until_t_s) {
+            return;
+        }
+        let s = start.kf.state();
+        let state = State::new(s.x_m, s.y_m, s.v_mps, s.psi_rad);
+        self.est.reset(&state, t_s);
+        self.last = StateEstimate {
+            t_sim_s: t_s,
+            state,
+            variance: spread.map_or([f64::NAN; 4], |p| {
+                [
+                    p.var_x_m2,
+                    p.var_y_m2,
+                    p.v_sigma_mps * p.v_sigma_mps,
+                    p.psi_sigma_rad * p.psi_sigma_rad,
+                ]
+            }),
+            ..StateEstimate::default()
+        };
+        self.start = None;
     }
 }
 
@@ -92,6 +154,9 @@ fn track_state(s: &State) -> TrackState {
 
 impl TrackFilter for EstimatorFilter {
     fn predict(&self, t_s: f64) -> Prediction {
+        if let Some(start) = &self.start {
+            return start.kf.predict(t_s);
+        }
         if let Some(p) = self.est.predict(t_s) {
             let c = p.cov_m2;
             let r = self.meas_var_m2;
@@ -127,18 +192,46 @@ impl TrackFilter for EstimatorFilter {
     }
 
     fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {
+        if let Some(start) = &mut self.start {
+            start.kf.update(t_s, detection);
+            self.hand_over_if_ready(t_s);
+            return self.state();
+        }
         self.last = self
             .est
             .step_to(t_s, detection.map(|d| Position::new(d.x_m, d.y_m)));
         track_state(&self.last.state)
     }
 
+    /// The Kalman start's PDA update until the hand-over; then the estimator's (the trait's
+    /// default: the most likely hypothesis).
+    fn update_weighted(
+        &mut self,
+        t_s: f64,
+        hyps: &[WeightedDetection],
+        weight_none: f64,
+    ) -> TrackState {
+        if let Some(start) = &mut self.start {
+            start.kf.update_weighted(t_s, hyps, weight_none);
+            self.hand_over_if_ready(t_s);
+            return self.state();
+        }
+        let best = crate::filter::most_likely(hyps, weight_none);
+        self.update(t_s, best)
+    }
+
     fn state(&self) -> TrackState {
-        track_state(&self.last.state)
+        match &self.start {
+            Some(start) => start.kf.state(),
+            None => track_state(&self.last.state),
+        }
     }
 
     /// From the estimate's variance diagonal (no cross terms), where it has one.
     fn spread(&self) -> Option<StateSpread> {
+        if let Some(start) = &self.start {
+            return start.kf.spread();
+        }
         let [vx, vy, vv, vpsi] = self.last.variance;
         [vx, vy, vv, vpsi]
             .iter()
@@ -160,6 +253,8 @@ pub struct EstimatorFactory {
     cfg: EstimatorConfig,
     /// Acceleration spectral density for the adapter's prediction covariance, (m/s^2)^2 / Hz.
     pub accel_psd_m2ps3: f64,
+    /// Whether tracks begin on the Kalman start (module docs): not for the Kalman filters.
+    kalman_start: bool,
 }
 
 impl EstimatorFactory {
@@ -185,6 +280,7 @@ impl EstimatorFactory {
             algo,
             cfg,
             accel_psd_m2ps3,
+            kalman_start: !matches!(algo, Algo::Ekf | Algo::Imm),
         })
     }
 
@@ -211,11 +307,16 @@ impl FilterFactory for EstimatorFactory {
             variance: [f64::NAN; 4],
             ..StateEstimate::default()
         };
+        let r = sigma * sigma;
         Ok(EstimatorFilter {
             est,
             last,
-            meas_var_m2: sigma * sigma,
+            meas_var_m2: r,
             accel_psd_m2ps3: self.accel_psd_m2ps3,
+            start: self.kalman_start.then(|| KalmanStart {
+                kf: CvKalman::from_init(init, self.accel_psd_m2ps3, r),
+                until_t_s: init.t_s + START_MAX_S,
+            }),
         })
     }
 }

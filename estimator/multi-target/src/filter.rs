@@ -181,11 +181,7 @@ pub trait TrackFilter: Send {
         hyps: &[WeightedDetection],
         weight_none: f64,
     ) -> TrackState {
-        let best = hyps
-            .iter()
-            .filter(|h| h.weight > weight_none)
-            .max_by(|a, b| a.weight.total_cmp(&b.weight));
-        self.update(t_s, best.map(|h| h.detection))
+        self.update(t_s, most_likely(hyps, weight_none))
     }
     /// The state's uncertainty, for filters that have one.
     fn spread(&self) -> Option<StateSpread> {
@@ -203,6 +199,15 @@ pub trait TrackFilter: Send {
     {
         None
     }
+}
+
+/// The likeliest choice of a weighted update: the heaviest detection if it outweighs
+/// `weight_none`, else none (a coast).
+pub(crate) fn most_likely(hyps: &[WeightedDetection], weight_none: f64) -> Option<Detection> {
+    hyps.iter()
+        .filter(|h| h.weight > weight_none)
+        .max_by(|a, b| a.weight.total_cmp(&b.weight))
+        .map(|h| h.detection)
 }
 
 /// The start of a new track: two detections one scan apart (the second at `t_s`), and the state

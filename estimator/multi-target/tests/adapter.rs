@@ -105,3 +105,73 @@ fn only_filters_that_take_the_learnt_noise_learn_it() {
         );
     }
 }
+
+#[test]
+fn the_robust_ycoo_starts_on_a_kalman_filter_and_takes_over_from_its_state() {
+    use multi_target::adapter::{START_MAX_S, START_V_SIGMA_MPS};
+    use multi_target::{FilterFactory, TrackFilter, TrackInit};
+    // A car at 20 m/s along +x, seen at 10 Hz with no noise, the filters told sigma 0.5 m.
+    let cfg = EstimatorConfig {
+        radar: RadarHints::new(0.1, 0.5),
+        ..EstimatorConfig::default()
+    };
+    let at = |t_s: f64| Detection::new(20.0 * t_s, 3.0);
+    let init = TrackInit::two_point(at(0.0), 0.0, at(0.1), 0.1);
+    for (algo, kalman_start) in [
+        (Algo::YcooRobust, true),
+        (Algo::Ekf, false),
+        (Algo::Imm, false),
+    ] {
+        let factory = EstimatorFactory::new(algo, cfg.clone(), 4.0).unwrap();
+        let mut f = factory.create(&init).unwrap();
+        assert_eq!(f.starting(), kalman_start, "{algo}");
+        if !kalman_start {
+            continue;
+        }
+        // While it starts, the track is the Kalman filter's: its spread shrinks with each hit.
+        let mut t_s = 0.1;
+        let mut last_sigma = f.spread().unwrap().v_sigma_mps;
+        while f.starting() {
+            t_s += 0.1;
+            f.update(t_s, Some(at(t_s)));
+            let sigma = f.spread().unwrap().v_sigma_mps;
+            assert!(sigma <= last_sigma + 1e-12, "{t_s}: {sigma} > {last_sigma}");
+            last_sigma = sigma;
+            assert!(t_s <= 0.1 + START_MAX_S + 1e-9, "still starting at {t_s}");
+        }
+        // The hand-over came when the speed was known to START_V_SIGMA_MPS (or at the cap), and
+        // the estimator took the Kalman filter's state.
+        assert!(last_sigma <= START_V_SIGMA_MPS || t_s >= 0.1 + START_MAX_S - 1e-9);
+        let s = f.state();
+        assert!(
+            (s.v_mps - 20.0).abs() < 0.5 && s.psi_rad.abs() < 0.05,
+            "{s:?}"
+        );
+        assert!((s.x_m - 20.0 * t_s).abs() < 0.5, "{s:?} at {t_s}");
+        // From then on the estimator runs the track, and follows the car.
+        for _ in 0..20 {
+            t_s += 0.1;
+            f.update(t_s, Some(at(t_s)));
+        }
+        let s = f.state();
+        assert!(!f.starting());
+        assert!(
+            (s.x_m - 20.0 * t_s).abs() < 0.5 && (s.y_m - 3.0).abs() < 0.5,
+            "{s:?}"
+        );
+        assert!((s.v_mps - 20.0).abs() < 0.5, "{s:?}");
+    }
+}
+
+#[test]
+fn the_robust_ycoo_tracks_the_crossing_scene_as_close_as_the_ekf() {
+    let ycoo = track_crossing(Algo::YcooRobust);
+    let ekf = track_crossing(Algo::Ekf);
+    assert!(ycoo.mean_gospa_m() < 6.0, "{}", ycoo.mean_gospa_m());
+    assert!(
+        ycoo.id_switches <= 2 * ekf.id_switches.max(1),
+        "{} switches against the EKF's {}",
+        ycoo.id_switches,
+        ekf.id_switches
+    );
+}
