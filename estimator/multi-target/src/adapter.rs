@@ -6,18 +6,23 @@
 //!   ([`AdapterError::CannotAcquire`]): the paper's observers assume the true initial state and
 //!   have no acquisition, so a track started from two noisy detections would not converge.
 //! * **Start**: the EKF and the IMM are `reset` to the two-point state ([`TrackInit`]) at the
-//!   second detection's time, and start from their own wide covariance. The robust YCOO has
-//!   none: its discrete design runs its steady-state gain from the first sample, and reset to a
-//!   two-point velocity (sigma `sqrt(2) sigma / T`, 7 m/s at 10 Hz and 0.5 m) the fixed-gain
-//!   loop takes seconds to forget the error (on the highway scene its first 1.5 s had twice the
-//!   IMM's position error). So its track begins on a constant-velocity Kalman filter
-//!   ([`CvKalman`], the two-point start with its exact covariance, the optimal estimate of
-//!   those first seconds), and the estimator is `reset` to that filter's state once its speed
-//!   sigma is at most [`START_V_SIGMA_MPS`], or after [`START_MAX_S`] ([`EstimatorFilter::
-//!   starting`]). The same start made the IMM worse on every scene of docs/association.md (the
-//!   highway 11.82 -> 12.23), so the Kalman filters keep their own.
-//! * Update: [`TrackFilter::update`] is `step_to(t, detection)` (the start's filter's update
-//!   until the hand-over).
+//!   second detection's time, and start from their own wide covariance.
+//! * **The Kalman cover of the robust YCOO.** A fixed-gain observer cannot do two things a track
+//!   needs. It cannot start: its discrete design runs its steady-state gain from the first
+//!   sample, and reset to a two-point velocity (sigma `sqrt(2) sigma / T`, 7 m/s at 10 Hz and
+//!   0.5 m) the loop takes seconds to forget the error (on the highway scene its first 1.5 s had
+//!   twice the IMM's position error). And it cannot hold a standing car: at rest the bicycle
+//!   cannot move sideways, so the lateral channel has no gain, the heading is unobservable, and
+//!   the output was the raw detections (0.66 m mean error on the SUMO grid's standing cars,
+//!   against the IMM's 0.34). So beside it runs a constant-velocity Kalman filter
+//!   ([`CvKalman`], from the two-point start with its exact covariance) on every detection the
+//!   track is given, and runs the track while the observer cannot: until its speed sigma is
+//!   at most [`START_V_SIGMA_MPS`] (or for [`START_MAX_S`]; [`EstimatorFilter::starting`]), and
+//!   while the vehicle stands (speed below [`STAND_ENTER_MPS`] or within 2 sigma of zero; until
+//!   it is above [`STAND_LEAVE_MPS`] and 3 sigma from zero; [`EstimatorFilter::standing`]).
+//!   Whenever the observer takes over it is `reset` to the Kalman filter's state; while covered
+//!   it does not step. The Kalman filters (EKF, IMM) have none: the same start made the IMM
+//!   worse on every scene of docs/association.md (the highway 11.82 -> 12.23).
 //! * **Prediction**: [`TrackFilter::predict`] calls the estimator's pure
 //!   `Estimator::predict` when it gives one (the EKF and the IMM: their mean and covariance
 //!   propagated on a copy, so the gate sees exactly the prior the update will use), and the
@@ -61,6 +66,15 @@ pub const START_V_SIGMA_MPS: f64 = 0.5;
 /// Longest Kalman start of a track, s: a slow or standing vehicle's speed sigma may stay above
 /// [`START_V_SIGMA_MPS`] (its heading is unobservable anyway).
 pub const START_MAX_S: f64 = 2.0;
+/// Speed below which a fixed-gain estimator's vehicle stands and the Kalman filter holds it, m/s
+/// (module docs; also any speed the Kalman filter cannot tell from zero, within 2 sigma): the
+/// robust YCOO's lowest design speed (`estimator_core::ycoo_discrete::V_GRID_MIN_MPS`), under
+/// which its lateral channel has next to no gain (the bicycle cannot move sideways at rest).
+pub const STAND_ENTER_MPS: f64 = 1.0;
+/// Speed above which a standing vehicle moves again and its estimator takes over, m/s (and 3
+/// sigma from zero; twice [`STAND_ENTER_MPS`], so that noise does not switch it back and
+/// forth).
+pub const STAND_LEAVE_MPS: f64 = 2.0;
 
 /// Why an [`EstimatorFactory`] cannot be made.
 #[derive(Debug, thiserror::Error)]
@@ -90,15 +104,30 @@ pub struct EstimatorFilter {
     last: StateEstimate,
     meas_var_m2: f64,
     accel_psd_m2ps3: f64,
-    /// The Kalman start until the estimator takes over (module docs).
-    start: Option<KalmanStart>,
+    /// The Kalman filter beside a fixed-gain estimator (module docs); `None` for the Kalman
+    /// filters.
+    cover: Option<KalmanCover>,
 }
 
-/// A track's constant-velocity Kalman filter before its estimator takes over.
-struct KalmanStart {
+/// The constant-velocity Kalman filter that runs a fixed-gain estimator's track while the
+/// estimator cannot: at the start, and while the vehicle stands (module docs). It sees every
+/// detection the track is given, so it is ready whenever it is needed.
+struct KalmanCover {
     kf: CvKalman,
-    /// The hand-over happens at the latest at this time, s.
-    until_t_s: f64,
+    phase: CoverPhase,
+    /// The start hands over at the latest at this time, s.
+    start_until_t_s: f64,
+}
+
+/// Who runs the track.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum CoverPhase {
+    /// The Kalman filter, until its speed is known well enough.
+    Starting,
+    /// The estimator.
+    Estimator,
+    /// The Kalman filter, until the vehicle moves again.
+    Standing,
 }
 
 impl EstimatorFilter {
@@ -109,27 +138,72 @@ impl EstimatorFilter {
 
     /// Whether the Kalman start still runs the track (module docs).
     pub fn starting(&self) -> bool {
-        self.start.is_some()
+        self.cover
+            .as_ref()
+            .is_some_and(|c| c.phase == CoverPhase::Starting)
     }
 
-    /// Resets the estimator to the Kalman start's state once that is sure enough of the speed,
-    /// or its time is up (module docs).
-    fn hand_over_if_ready(&mut self, t_s: f64) {
-        let Some(start) = &self.start else {
+    /// Whether the track's vehicle stands, and the Kalman filter holds it (module docs).
+    pub fn standing(&self) -> bool {
+        self.cover
+            .as_ref()
+            .is_some_and(|c| c.phase == CoverPhase::Standing)
+    }
+
+    /// The Kalman filter, while it runs the track.
+    fn covering(&self) -> Option<&CvKalman> {
+        self.cover
+            .as_ref()
+            .filter(|c| c.phase != CoverPhase::Estimator)
+            .map(|c| &c.kf)
+    }
+
+    /// After the Kalman filter's update at `t_s`: the estimator takes over when the start is
+    /// sure enough of the speed (or its time is up) or a standing vehicle moves again, and
+    /// hands the track to the Kalman filter when its vehicle stops (module docs).
+    fn switch_phase(&mut self, t_s: f64) {
+        let Some(cover) = &mut self.cover else {
             return;
         };
-        let spread = start.kf.spread();
-        let sure = spread.is_some_and(|s| s.v_sigma_mps <= START_V_SIGMA_MPS);
-        if !(sure || t_s >= start.until_t_s) {
-            return;
+        let spread = cover.kf.spread();
+        let v_mps = cover.kf.state().v_mps;
+        let v_sigma_mps = spread.map_or(f64::INFINITY, |s| s.v_sigma_mps);
+        // Standing: a speed below STAND_ENTER_MPS or not 2 sigma from zero; moving: above
+        // STAND_LEAVE_MPS and 3 sigma from zero.
+        let stands = v_mps <= STAND_ENTER_MPS.max(2.0 * v_sigma_mps);
+        let moves = v_mps > STAND_LEAVE_MPS.max(3.0 * v_sigma_mps);
+        let next = match cover.phase {
+            CoverPhase::Starting
+                if v_sigma_mps <= START_V_SIGMA_MPS || t_s >= cover.start_until_t_s =>
+            {
+                if moves {
+                    CoverPhase::Estimator
+                } else {
+                    CoverPhase::Standing
+                }
+            }
+            CoverPhase::Standing if moves => CoverPhase::Estimator,
+            CoverPhase::Estimator if stands => CoverPhase::Standing,
+            phase => phase,
+        };
+        let was = std::mem::replace(&mut cover.phase, next);
+        if next == CoverPhase::Estimator && was != CoverPhase::Estimator {
+            self.reset_to_cover(t_s);
         }
-        let s = start.kf.state();
+    }
+
+    /// Resets the estimator to the Kalman filter's state at `t_s`.
+    fn reset_to_cover(&mut self, t_s: f64) {
+        let Some(cover) = &self.cover else {
+            return;
+        };
+        let s = cover.kf.state();
         let state = State::new(s.x_m, s.y_m, s.v_mps, s.psi_rad);
         self.est.reset(&state, t_s);
         self.last = StateEstimate {
             t_sim_s: t_s,
             state,
-            variance: spread.map_or([f64::NAN; 4], |p| {
+            variance: cover.kf.spread().map_or([f64::NAN; 4], |p| {
                 [
                     p.var_x_m2,
                     p.var_y_m2,
@@ -139,7 +213,23 @@ impl EstimatorFilter {
             }),
             ..StateEstimate::default()
         };
-        self.start = None;
+    }
+}
+
+impl EstimatorFilter {
+    /// The estimator's step, after the Kalman filter's (if any) and the phase it leads to: a
+    /// covered track's estimator does not step (a fixed-gain loop would wind up on a standing
+    /// vehicle it cannot observe) and is reset when it takes over.
+    fn step_estimator(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {
+        self.switch_phase(t_s);
+        // A reset at t_s took the Kalman filter's update at t_s: the estimator starts after it.
+        let just_reset = self.cover.is_some() && self.last.t_sim_s >= t_s;
+        if self.covering().is_none() && !just_reset {
+            self.last = self
+                .est
+                .step_to(t_s, detection.map(|d| Position::new(d.x_m, d.y_m)));
+        }
+        self.state()
     }
 }
 
@@ -154,8 +244,8 @@ fn track_state(s: &State) -> TrackState {
 
 impl TrackFilter for EstimatorFilter {
     fn predict(&self, t_s: f64) -> Prediction {
-        if let Some(start) = &self.start {
-            return start.kf.predict(t_s);
+        if let Some(kf) = self.covering() {
+            return kf.predict(t_s);
         }
         if let Some(p) = self.est.predict(t_s) {
             let c = p.cov_m2;
@@ -192,45 +282,37 @@ impl TrackFilter for EstimatorFilter {
     }
 
     fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {
-        if let Some(start) = &mut self.start {
-            start.kf.update(t_s, detection);
-            self.hand_over_if_ready(t_s);
-            return self.state();
+        if let Some(cover) = &mut self.cover {
+            cover.kf.update(t_s, detection);
         }
-        self.last = self
-            .est
-            .step_to(t_s, detection.map(|d| Position::new(d.x_m, d.y_m)));
-        track_state(&self.last.state)
+        self.step_estimator(t_s, detection)
     }
 
-    /// The Kalman start's PDA update until the hand-over; then the estimator's (the trait's
-    /// default: the most likely hypothesis).
+    /// The Kalman filter's PDA update; the estimator's is the trait's default (the most likely
+    /// hypothesis).
     fn update_weighted(
         &mut self,
         t_s: f64,
         hyps: &[WeightedDetection],
         weight_none: f64,
     ) -> TrackState {
-        if let Some(start) = &mut self.start {
-            start.kf.update_weighted(t_s, hyps, weight_none);
-            self.hand_over_if_ready(t_s);
-            return self.state();
+        if let Some(cover) = &mut self.cover {
+            cover.kf.update_weighted(t_s, hyps, weight_none);
         }
-        let best = crate::filter::most_likely(hyps, weight_none);
-        self.update(t_s, best)
+        self.step_estimator(t_s, crate::filter::most_likely(hyps, weight_none))
     }
 
     fn state(&self) -> TrackState {
-        match &self.start {
-            Some(start) => start.kf.state(),
+        match self.covering() {
+            Some(kf) => kf.state(),
             None => track_state(&self.last.state),
         }
     }
 
     /// From the estimate's variance diagonal (no cross terms), where it has one.
     fn spread(&self) -> Option<StateSpread> {
-        if let Some(start) = &self.start {
-            return start.kf.spread();
+        if let Some(kf) = self.covering() {
+            return kf.spread();
         }
         let [vx, vy, vv, vpsi] = self.last.variance;
         [vx, vy, vv, vpsi]
@@ -253,8 +335,9 @@ pub struct EstimatorFactory {
     cfg: EstimatorConfig,
     /// Acceleration spectral density for the adapter's prediction covariance, (m/s^2)^2 / Hz.
     pub accel_psd_m2ps3: f64,
-    /// Whether tracks begin on the Kalman start (module docs): not for the Kalman filters.
-    kalman_start: bool,
+    /// Whether tracks run a Kalman filter beside the estimator (module docs): not for the
+    /// Kalman filters.
+    kalman_cover: bool,
 }
 
 impl EstimatorFactory {
@@ -280,7 +363,7 @@ impl EstimatorFactory {
             algo,
             cfg,
             accel_psd_m2ps3,
-            kalman_start: !matches!(algo, Algo::Ekf | Algo::Imm),
+            kalman_cover: !matches!(algo, Algo::Ekf | Algo::Imm),
         })
     }
 
@@ -313,9 +396,10 @@ impl FilterFactory for EstimatorFactory {
             last,
             meas_var_m2: r,
             accel_psd_m2ps3: self.accel_psd_m2ps3,
-            start: self.kalman_start.then(|| KalmanStart {
+            cover: self.kalman_cover.then(|| KalmanCover {
                 kf: CvKalman::from_init(init, self.accel_psd_m2ps3, r),
-                until_t_s: init.t_s + START_MAX_S,
+                phase: CoverPhase::Starting,
+                start_until_t_s: init.t_s + START_MAX_S,
             }),
         })
     }

@@ -175,3 +175,66 @@ fn the_robust_ycoo_tracks_the_crossing_scene_as_close_as_the_ekf() {
         ekf.id_switches
     );
 }
+
+#[test]
+fn a_standing_vehicle_is_held_by_the_kalman_filter_until_it_moves_again() {
+    use multi_target::{FilterFactory, TrackFilter, TrackInit};
+    let cfg = EstimatorConfig {
+        radar: RadarHints::new(0.1, 0.5),
+        ..EstimatorConfig::default()
+    };
+    // Detections of sigma 0.5 m per axis (a sum of 12 uniforms, deterministic).
+    let mut rng = 0x2545_f491_4f6c_dd1d_u64;
+    let mut noise = move || {
+        let s: f64 = (0..12)
+            .map(|_| {
+                rng ^= rng << 13;
+                rng ^= rng >> 7;
+                rng ^= rng << 17;
+                (rng >> 11) as f64 / (1u64 << 53) as f64
+            })
+            .sum();
+        0.5 * (s - 6.0)
+    };
+    let mut seen = |x: f64, y: f64| Detection::new(x + noise(), y + noise());
+    // A car standing at (5, 3) for 6 s, then driving off along +x at 1.5 m/s^2.
+    let truth = |t_s: f64| {
+        let t = (t_s - 6.0).max(0.0);
+        (5.0 + 0.75 * t * t, 3.0)
+    };
+    let (a, b) = (truth(0.0), truth(0.1));
+    let init = TrackInit::two_point(seen(a.0, a.1), 0.0, seen(b.0, b.1), 0.1);
+    let factory = EstimatorFactory::new(Algo::YcooRobust, cfg, 4.0).unwrap();
+    let mut f = factory.create(&init).unwrap();
+    let mut t_s = 0.1;
+    let mut err_standing = Vec::new();
+    while t_s < 6.0 - 1e-9 {
+        t_s += 0.1;
+        let (x, y) = truth(t_s);
+        let s = f.update(t_s, Some(seen(x, y)));
+        if t_s > 3.0 {
+            assert!(f.standing(), "not standing at {t_s}: {s:?}");
+            err_standing.push((s.x_m - x).hypot(s.y_m - y));
+        }
+    }
+    // Held, the position is the average of the detections: well inside their 0.5 m per axis.
+    let mean = err_standing.iter().sum::<f64>() / err_standing.len() as f64;
+    assert!(mean < 0.3, "mean error standing {mean}");
+    // Driving off, the estimator takes over, and follows the car.
+    while t_s < 12.0 - 1e-9 {
+        t_s += 0.1;
+        let (x, y) = truth(t_s);
+        f.update(t_s, Some(seen(x, y)));
+    }
+    assert!(!f.standing() && !f.starting());
+    let s = f.state();
+    let (x, y) = truth(t_s);
+    assert!(
+        (s.x_m - x).hypot(s.y_m - y) < 1.5,
+        "{s:?} against ({x}, {y})"
+    );
+    assert!(
+        (s.v_mps - 9.0).abs() < 1.5 && s.psi_rad.abs() < 0.2,
+        "{s:?}"
+    );
+}
