@@ -194,15 +194,12 @@ fn removes_an_initial_lateral_error_of_0_1_m() {
 fn acquires_from_a_wrong_heading_and_speed() {
     let case = scenario("straight_line", 4.0);
     let truth = &case.1;
-    // The -120 deg, +10 m/s start converges in the 100 Hz loop before the acquisition window
-    // closes (its 20 m/s start is above the urban speed, where the lateral noise is lower), so
-    // it is not re-seeded; the others are.
-    for (dpsi_deg, dv_mps, reseeded) in [
-        (90.0, 0.0, true),
-        (180.0, 0.0, true),
-        (-120.0, 10.0, false),
-        (45.0, -8.0, true),
-    ] {
+    // Every one is re-seeded from the line fit when the acquisition window closes. (The
+    // -120 deg, +10 m/s start once converged in the loop before that: with the lateral jerk
+    // held above 50 km/h, the lateral loop at its 20 m/s start was fast enough. Held above
+    // 7.9 m/s, at the drivers' bound, it is slower there, and the fit takes over.)
+    for (dpsi_deg, dv_mps) in [(90.0, 0.0), (180.0, 0.0), (-120.0, 10.0), (45.0, -8.0)] {
+        let reseeded = true;
         let mut init = truth.states[0];
         init.psi_rad += dpsi_deg * PI / 180.0;
         init.v_mps += dv_mps;

@@ -2,7 +2,9 @@
 //! reports (`StateEstimate::variance`, the closed-loop Lyapunov covariance of
 //! `estimator_core::ycoo_discrete`) against its errors, on truth whose inputs are random walks
 //! with exactly the intensities the design assumes (the same truth generator and the same 99 %
-//! band as the EKF's and the IMM's NEES tests, `tests/common/mod.rs`).
+//! band as the EKF's and the IMM's NEES tests, `tests/common/mod.rs`): the steering rate's
+//! intensity is the design's at the truth's speed (`SteerNoise`: held lateral jerk above
+//! `steer_ref_speed_mps`).
 //!
 //! `variance` is a diagonal (`[var_x, var_y, var_V, var_psi]`), so the NEES is formed per state
 //! from the diagonal: position `e_x^2 / var_x + e_y^2 / var_y` (2 dof), psi and V (1 dof each).
@@ -16,7 +18,8 @@
 )]
 
 use estimator_core::estimate::RadarHints;
-use estimator_core::ycoo_robust::{RobustDesign, RobustTuning, YcooRobust};
+use estimator_core::ycoo_discrete::SteerNoise;
+use estimator_core::ycoo_robust::{steer_ref_speed_mps, RobustDesign, RobustTuning, YcooRobust};
 use estimator_core::Estimator;
 use estimator_lab::metrics::nees_band;
 use vehicle::angle::wrap_pi_rad;
@@ -66,9 +69,11 @@ fn average_nees(period_s: f64, sigma_m: f64, q_steer: f64, output: Output) -> [f
     let mut sum = [0.0; 3];
     let mut count = 0usize;
     for run_index in 0..RUNS {
-        let samples = simulate_random_walk(
+        let model = KinematicBicycle::paper();
+        let noise = SteerNoise::lateral_jerk_bounded(q_steer, steer_ref_speed_mps(&model, q_steer));
+        let samples = simulate_random_walk_at(
             init,
-            q_steer,
+            |v_mps| noise.at(v_mps),
             Q_JERK,
             DURATION_S,
             period_s,

@@ -88,15 +88,38 @@ pub fn simulate_random_walk(
     sigma_m: f64,
     seed: u64,
 ) -> Vec<Sample> {
+    simulate_random_walk_at(
+        init,
+        |_| q_steer,
+        q_jerk,
+        duration_s,
+        period_s,
+        sigma_m,
+        seed,
+    )
+}
+
+/// [`simulate_random_walk`] with a steering-rate intensity that depends on the speed,
+/// `q_steer_at(V)` (rad^2/s^3; the speed follows the acceleration walk, `V' = a`).
+pub fn simulate_random_walk_at(
+    init: State,
+    q_steer_at: impl Fn(f64) -> f64,
+    q_jerk: f64,
+    duration_s: f64,
+    period_s: f64,
+    sigma_m: f64,
+    seed: u64,
+) -> Vec<Sample> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
     let n = (duration_s / TRUTH_DT_S).round() as usize + 2;
     let unit = Normal::new(0.0, 1.0).unwrap();
-    let (mut d, mut a) = (0.0_f64, 0.0_f64);
+    let (mut d, mut a, mut v) = (0.0_f64, 0.0_f64, init.v_mps);
     let mut table = Vec::with_capacity(n);
     for _ in 0..n {
         table.push(Inputs::new(d, a));
-        d += (q_steer * TRUTH_DT_S).sqrt() * unit.sample(&mut rng);
+        d += (q_steer_at(v) * TRUTH_DT_S).sqrt() * unit.sample(&mut rng);
         a += (q_jerk * TRUTH_DT_S).sqrt() * unit.sample(&mut rng);
+        v += a * TRUTH_DT_S;
     }
     simulate(
         init,
