@@ -212,7 +212,7 @@ fn run_fused(args: &Args, sensors_path: &std::path::Path) -> anyhow::Result<()> 
         .collect();
     eprintln!(
         "{} with {}, {} radars fused: scans {}, {} detections ({} of unknown radars, {} outside \
-         their view skipped), {} tracks started, {} track rows -> {}",
+         their view skipped), {} tracks started ({} ended leaving every view), {} track rows -> {}",
         args.algo,
         args.association,
         ids.len(),
@@ -221,6 +221,7 @@ fn run_fused(args: &Args, sensors_path: &std::path::Path) -> anyhow::Result<()> 
         summary.unknown_sensor,
         summary.outside_view,
         summary.tracks_started,
+        summary.tracks_left_view,
         summary.n_rows,
         files.output.display()
     );

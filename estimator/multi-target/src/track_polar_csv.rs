@@ -14,7 +14,11 @@
 //! ([`fused_radar`]), with the detection noise and the sensor rates not learnt (the sensors
 //! file states them per radar), no exit deletion (the views are sectors, not the detections'
 //! extent) and tracks ended after [`fused_max_coast_s`] without a hit (a track nobody sees any
-//! more is missed by no radar).
+//! more is missed by no radar). A track whose state, after a time's scans, lies outside every
+//! radar's view (by more than three sigma in range or azimuth, the rule that skips detections)
+//! has left the watched area and ends at once (`tracks_left_view`): coasting on for the half
+//! second of the coast limit, it was reported where no vehicle is watched, most of the fused
+//! tracks' false part.
 //!
 //! **Out-of-order scans.** A radar's scan may come late (after scans of later times in the
 //! file, as scans from several hosts do). The scans are held for a lag window
@@ -86,6 +90,8 @@ pub struct TrackPolarSummary {
     pub scans_reordered: u64,
     /// Tracks started (tentative ones included).
     pub tracks_started: u64,
+    /// Tracks ended because they left every radar's view (module docs).
+    pub tracks_left_view: u64,
     /// Rows written (one per confirmed track per scan).
     pub n_rows: u64,
     /// Wall time of each `Tracker::step_sensor`, seconds.
@@ -267,6 +273,12 @@ impl<R: Read> TrackPolarCsv<R> {
                 };
                 self.step_radar(t_s, i, &rows, sum)?;
             }
+            let radars = &self.sensors.radars;
+            sum.tracks_left_view += self.tracker.end_tracks_where(|s| {
+                !radars
+                    .iter()
+                    .any(|r| near_view(r, &r.measure(s.x_m, s.y_m, 0.0, 0.0)))
+            }) as u64;
             sum.n_rows += write_confirmed(writer, t_s, &self.tracker)?;
             last_t_s = t_s;
         }
@@ -358,12 +370,17 @@ mod tests {
     /// The intersection's first 10 s seen by the four radars, as polar CSV records (one line per
     /// detection, or one NaN line per empty scan), in time order.
     fn scans() -> (Sensors, Vec<(f64, Vec<String>)>) {
+        scans_for(10.0)
+    }
+
+    /// [`scans`] for the first `duration_s`.
+    fn scans_for(duration_s: f64) -> (Sensors, Vec<(f64, Vec<String>)>) {
         let sensors = traffic::sensors::parse(SENSORS, Path::new("s.toml")).expect("valid");
         let scene = traffic::intersection::intersection().expect("built in");
         let mut out = Vec::new();
         for scan in PolarScans::new(&scene, &sensors, 1).expect("scans") {
             let scan = scan.expect("a scan");
-            if scan.t_s > 10.0 {
+            if scan.t_s > duration_s {
                 break;
             }
             let id = &sensors.radars[scan.sensor].id;
@@ -424,5 +441,30 @@ mod tests {
         // Without a lag window the late scans are dropped and counted.
         let (_, sum) = run(&sensors, &shuffled, 0.0);
         assert!(sum.scans_late > 10 && sum.detections_late > 0, "{sum:?}");
+    }
+
+    #[test]
+    fn a_track_that_leaves_every_view_ends_there() {
+        // In 40 s of the intersection, vehicles drive out along the arms, past the radars' range.
+        let (sensors, ordered) = scans_for(40.0);
+        let (out, sum) = run(&sensors, &ordered, DEFAULT_LAG_S);
+        assert!(sum.tracks_left_view >= 3, "{sum:?}");
+        // No confirmed track is ever reported where no radar looks (beyond three sigma).
+        let text = String::from_utf8(out).expect("utf-8");
+        let mut rows = 0;
+        for line in text.lines().skip(1) {
+            let f: Vec<f64> = line
+                .split(',')
+                .map(|v| v.parse().expect("a number"))
+                .collect();
+            let (x, y) = (f[2], f[3]);
+            let watched = sensors
+                .radars
+                .iter()
+                .any(|r| near_view(r, &r.measure(x, y, 0.0, 0.0)));
+            assert!(watched, "reported outside every view: {line}");
+            rows += 1;
+        }
+        assert!(rows > 1000, "{rows} rows");
     }
 }

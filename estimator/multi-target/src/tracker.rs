@@ -1083,6 +1083,20 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             .filter(|r| r.status == TrackStatus::Confirmed)
     }
 
+    /// Ends every track (tentative or confirmed) whose state after the last scan `ended`
+    /// says is to end, and reports the others; returns how many ended. For what only the caller
+    /// knows: a fused tracker's tracks that left every radar's view ([`crate::track_polar_csv`]),
+    /// which no radar can update or miss any more.
+    pub fn end_tracks_where(&mut self, ended: impl Fn(&TrackState) -> bool) -> usize {
+        let before = self.tracks.len();
+        self.tracks.retain(|s| !ended(&s.state));
+        let n = before - self.tracks.len();
+        if n > 0 {
+            self.report();
+        }
+        n
+    }
+
     /// The counts of the last scan.
     pub fn stats(&self) -> &ScanStats {
         &self.stats
