@@ -1,28 +1,34 @@
 #!/usr/bin/env bash
-# launch/bench-scale.sh: the multi-target scale benchmark. For every rate and vehicle count N it
-# runs the live pipeline once through the one launcher (pipeline-launch --scene scale-N
-# --scene-rate-hz RATE: sensor-emulator streaming the scale scene, one tracker-run, the
-# monitor) and collects per (N, rate): scans, latency scan publish -> track-list publish
-# p50/p99/max, deadline misses (deadline = one scan period), the tracker's, emulator's and
-# monitor's CPU %, the tracker's RSS, GOSPA; then the largest N without a deadline miss at each
-# rate, which process saturates first, and the exponent of the tracker's CPU time per scan
-# against N (least squares on log-log, N = 100..10000).
+# launch/bench-scale.sh: the multi-target scale benchmark. For every rate, vehicle count N and
+# priority (SCHED_FIFO and without) it runs the live pipeline once through the one launcher
+# (pipeline-launch --scene scale-N --scene-rate-hz RATE: sensor-emulator streaming the scale
+# scene, one tracker-run, the monitor) and collects per run: scans, latency scan publish ->
+# track-list publish p50/p99/max, deadline misses (deadline = one scan period), the tracker's,
+# emulator's and monitor's CPU %, the tracker's RSS, GOSPA; then, per rate and priority, the
+# largest N without a deadline miss, which process saturates first, and the exponent of the
+# tracker's CPU time per scan against N (least squares on log-log, N = 100..10000).
 #
 #   launch/bench-scale.sh [--json F] [--plot F.png] [--rates 10,100]
-#                         [--vehicles 1,10,100,1000,3000,10000] [--seconds S] [--out DIR]
-#                         [--tracker-algo ALGO] [--rt-priority P | --no-rt] [--no-build]
+#                         [--vehicles 1,10,100,1000,2000,3000,5000,10000,20000,50000]
+#                         [--seconds S] [--out DIR] [--tracker-algo ALGO]
+#                         [--rt-priority P] [--modes rt,no-rt | --no-rt] [--no-build]
 #
 # Scale scenes: traffic::builtin::scale_scene(N, RATE, 0): 2500 m^2 per vehicle, clutter 1e-5
 # per m^2 per scan, sigma 0.5 m, P_D 0.95 (vehicles enter and leave: about half are in view).
-# Default --seconds 10: 12 runs of about 12-15 s each on the 2-core VM (well under 10 minutes).
+# Default --seconds 6 per run; rows above 10 000 vehicles run max(S / 2, 50 scans): 40 runs of
+# about 8-12 s each on the 2-core VM (under 10 minutes).
 # Pinning is the launcher's default (emulator and monitor on CPU 0, the tracker on CPU 1);
-# the emulator, the tracker and the monitor's ingest run at SCHED_FIFO --rt-priority P (default
-# 50; needs root, CAP_SYS_NICE or an rtprio limit, else each process warns and runs at normal
-# priority), so that other load on the machine does not delay them; --no-rt measures without.
-# Output: DIR (default out/bench-scale/DATE) holds one run directory per (N, rate) with the
-# monitor's report.json, scans.csv, summary.txt and every log; the table is printed, --json
-# writes {"rows":[...],"max_vehicles_no_miss":{"10":N,"100":N},"saturates_first":..,
-# "cost_exponent":..,"machine":..}, --plot the log-log figure (monitor/examples/bench_scale.rs).
+# with the `rt` mode the emulator, the tracker and the monitor's ingest run at SCHED_FIFO
+# --rt-priority P (default 50; needs root, CAP_SYS_NICE or an rtprio limit, else each process
+# warns and runs at normal priority), so that other load on the machine does not delay them;
+# `no-rt` runs the same row without. --modes picks them (default both, each row RT first);
+# --no-rt is --modes no-rt.
+# Output: DIR (default out/bench-scale/DATE) holds one run directory per (N, rate, mode) with
+# the monitor's report.json, scans.csv, summary.txt and every log; the table is printed, --json
+# writes {"rows":[...],"max_vehicles_no_miss":{"10":N,"100":N},
+# "max_vehicles_no_miss_no_rt":{..},"saturates_first":..,"cost_exponent":..,"machine":..} (the
+# fields without a suffix for the RT rows), --plot the log-log figure
+# (monitor/examples/bench_scale.rs).
 #
 # --tracker-algo: the filter of each track (pipeline-launch --trackers, default traffic-imm);
 # after the build (its log in a temporary file) `pipeline-launch --check-only` checks it in the
@@ -35,19 +41,20 @@ source "$(dirname "${BASH_SOURCE[0]}")/lib/prelude.sh"
 JSON=""
 PLOT=""
 RATES=10,100
-VEHICLES=1,10,100,1000,3000,10000
-SECONDS_PER_RUN=10
+VEHICLES=1,10,100,1000,2000,3000,5000,10000,20000,50000
+SECONDS_PER_RUN=6
 OUT=""
 ALGO=traffic-imm
 BUILD=1
-RT=(--rt-priority 50)
+RT_PRIORITY=50
+MODES=rt,no-rt
 
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --no-build) BUILD=0; shift; continue ;;
-    --no-rt) RT=(); shift; continue ;;
+    --no-rt) MODES=no-rt; shift; continue ;;
     -h|--help) usage_from_header; exit 0 ;;
-    --json|--plot|--rates|--vehicles|--seconds|--out|--tracker-algo|--rt-priority) need_value "$@" ;;
+    --json|--plot|--rates|--vehicles|--seconds|--out|--tracker-algo|--rt-priority|--modes) need_value "$@" ;;
     *) die "unknown argument '$1' (see --help)" ;;
   esac
   case "$1" in
@@ -58,7 +65,12 @@ while [[ $# -gt 0 ]]; do
     --seconds) check_number "$1" "$2" 1 3600; SECONDS_PER_RUN="$2" ;;
     --out) check_out_dir "$1" "$2"; OUT="$2" ;;
     --tracker-algo) ALGO="$2" ;;
-    --rt-priority) check_rt_priority "$1" "$2"; RT=(--rt-priority "$2") ;;
+    --rt-priority) check_rt_priority "$1" "$2"; RT_PRIORITY="$2" ;;
+    --modes) _split_list "$1" "$2"
+             for m in "${_ITEMS[@]}"; do
+               [[ $m == rt || $m == no-rt ]] || die "--modes: '$m' is not rt or no-rt"
+             done
+             MODES="$2" ;;
   esac
   shift 2
 done
@@ -74,9 +86,20 @@ need_binaries "$BIN" tracker-run sensor-emulator monitor pipeline-launch
 need_binaries "$BIN/examples" bench_scale
 IFS=',' read -r -a RATE_LIST <<< "$RATES"
 IFS=',' read -r -a N_LIST <<< "$VEHICLES"
+IFS=',' read -r -a MODE_LIST <<< "$MODES"
+# The pipeline-launch flags of a mode.
+mode_flags() {
+  if [[ $1 == rt ]]; then echo "--rt-priority $RT_PRIORITY"; fi
+}
+# A run's length: S, or for more than 10 000 vehicles max(S / 2, 50 scans).
+run_seconds() {
+  awk -v s="$SECONDS_PER_RUN" -v n="$1" -v r="$2" \
+    'BEGIN { d = s; if (n > 10000) { d = s / 2; if (d * r < 50) d = 50 / r }; print d }'
+}
 # The tracker algorithm, in the first run's flags (the sizes and rates are checked above).
+# shellcheck disable=SC2046 # mode_flags is a list of words
 check_with "$BIN/pipeline-launch" --check-only --scene "scale-${N_LIST[0]}" --scene-rate-hz "${RATE_LIST[0]}" \
-  --duration "$SECONDS_PER_RUN" --trackers "$ALGO" "${RT[@]}"
+  --duration "$SECONDS_PER_RUN" --trackers "$ALGO" $(mode_flags "${MODE_LIST[0]}")
 OUT="${OUT:-$ROOT/out/bench-scale/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$OUT"
 
@@ -85,20 +108,24 @@ RUNS=()
 FAILED=0
 for rate in "${RATE_LIST[@]}"; do
   for n in "${N_LIST[@]}"; do
-    dir="$OUT/n$n-r$rate"
-    run_id="bscale-$n-${rate//./_}-$$"
-    echo "$SCRIPT: N = $n at $rate Hz for $SECONDS_PER_RUN s ($dir)" >&2
-    # The monitor's exit 4 (a scan without its list) is a result here, so pipeline-launch's
-    # exit code is not the verdict; the report is.
-    "$BIN/pipeline-launch" --run-id "${run_id:0:32}" --out "$dir" --bin-dir "$BIN" \
-      --scene "scale-$n" --scene-rate-hz "$rate" --duration "$SECONDS_PER_RUN" \
-      --trackers "$ALGO" --seed 1 "${RT[@]}" > "$dir.stdout" 2> "$dir.log" || true
-    if [[ -f "$dir/report.json" && -f "$dir/emulator.json" ]]; then
-      RUNS+=("$n:$rate:$dir")
-    else
-      echo "$SCRIPT: N = $n at $rate Hz produced no report (see $dir.log)" >&2
-      FAILED=1
-    fi
+    for mode in "${MODE_LIST[@]}"; do
+      dir="$OUT/n$n-r$rate-$mode"
+      run_id="bscale-$n-${rate//./_}-$mode-$$"
+      secs="$(run_seconds "$n" "$rate")"
+      echo "$SCRIPT: N = $n at $rate Hz, $mode, for $secs s ($dir)" >&2
+      # The monitor's exit 4 (a scan without its list) is a result here, so pipeline-launch's
+      # exit code is not the verdict; the report is.
+      # shellcheck disable=SC2046 # mode_flags is a list of words
+      "$BIN/pipeline-launch" --run-id "${run_id:0:32}" --out "$dir" --bin-dir "$BIN" \
+        --scene "scale-$n" --scene-rate-hz "$rate" --duration "$secs" \
+        --trackers "$ALGO" --seed 1 $(mode_flags "$mode") > "$dir.stdout" 2> "$dir.log" || true
+      if [[ -f "$dir/report.json" && -f "$dir/emulator.json" ]]; then
+        RUNS+=("$n:$rate:$mode:$dir")
+      else
+        echo "$SCRIPT: N = $n at $rate Hz ($mode) produced no report (see $dir.log)" >&2
+        FAILED=1
+      fi
+    done
   done
 done
 LOAD_AFTER="$(cut -d' ' -f1-3 /proc/loadavg)"

@@ -1,10 +1,13 @@
 //! The table, JSON and figure of `launch/bench-scale.sh`: reads the run directories of the scale
 //! benchmark (each a `report.json` of the monitor and an `emulator.json`) and writes
 //!
-//! * `--json F`: `{"rows":[{vehicles, rate_hz, scans, latency_us{p50,p99,max}, deadline_misses,
-//!   tracker_cpu_percent, emulator_cpu_percent, monitor_cpu_percent, tracker_rss_kib, gospa_m,
-//!   ...}], "max_vehicles_no_miss":{RATE:N}, "saturates_first":{RATE:{..}},
-//!   "cost_exponent":{RATE:e}, "machine":{..}}`;
+//! * `--json F`: `{"rows":[{vehicles, rate_hz, rt, scans, latency_us{p50,p99,max},
+//!   deadline_misses, tracker_cpu_percent, emulator_cpu_percent, monitor_cpu_percent,
+//!   tracker_rss_kib, gospa_m, ...}], "max_vehicles_no_miss":{RATE:N},
+//!   "max_vehicles_no_miss_no_rt":{RATE:N}, "saturates_first":{RATE:{..}},
+//!   "saturates_first_no_rt":{RATE:{..}}, "cost_exponent":{RATE:e},
+//!   "cost_exponent_no_rt":{RATE:e}, "machine":{..}}`: the fields without a suffix are of the
+//!   runs at real-time priority (`rt`), the `_no_rt` ones of the runs without;
 //! * `--plot F.png` (log-log: latency p50/p99 and CPU % of the three processes against N, one
 //!   curve per rate), with the lab's embedded font ([`estimator_lab::figure::write_png`]);
 //! * the table on stdout.
@@ -18,7 +21,7 @@
 //! full core at the largest N.
 //!
 //! Usage: `cargo run --release -p monitor --example bench_scale -- [--json F] [--plot F.png]
-//! [--load "TEXT"] N:RATE:DIR...`
+//! [--load "TEXT"] N:RATE:MODE:DIR...` (MODE `rt` or `no-rt`).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -39,6 +42,8 @@ struct Latency {
 struct Row {
     vehicles: usize,
     rate_hz: f64,
+    /// Run at real-time priority (SCHED_FIFO).
+    rt: bool,
     scans: u64,
     latency_us: Latency,
     deadline_misses: u64,
@@ -72,16 +77,73 @@ struct Saturation {
 struct Output {
     rows: Vec<Row>,
     max_vehicles_no_miss: BTreeMap<String, Option<usize>>,
+    max_vehicles_no_miss_no_rt: BTreeMap<String, Option<usize>>,
     saturates_first: BTreeMap<String, Saturation>,
+    saturates_first_no_rt: BTreeMap<String, Saturation>,
     cost_exponent: BTreeMap<String, Option<f64>>,
+    cost_exponent_no_rt: BTreeMap<String, Option<f64>>,
     machine: BTreeMap<String, String>,
+}
+
+/// One benchmark run: its size, rate, priority and directory.
+struct Run {
+    n: usize,
+    rate_hz: f64,
+    rt: bool,
+    dir: PathBuf,
+}
+
+impl Run {
+    /// `N:RATE:MODE:DIR`, MODE `rt` or `no-rt`.
+    fn parse(a: &str) -> anyhow::Result<Self> {
+        let mut parts = a.splitn(4, ':');
+        let (Some(n), Some(r), Some(m), Some(d)) =
+            (parts.next(), parts.next(), parts.next(), parts.next())
+        else {
+            bail!("expected N:RATE:MODE:DIR, got '{a}'");
+        };
+        let rt = match m {
+            "rt" => true,
+            "no-rt" => false,
+            _ => bail!("MODE in '{a}' must be rt or no-rt"),
+        };
+        Ok(Self {
+            n: n.parse().with_context(|| format!("N in '{a}'"))?,
+            rate_hz: r.parse().with_context(|| format!("RATE in '{a}'"))?,
+            rt,
+            dir: d.into(),
+        })
+    }
+}
+
+/// The largest N below which (inclusive) no run of `at` (sorted by N) missed a deadline or a
+/// scan.
+fn max_no_miss(at: &[&Row]) -> Option<usize> {
+    let mut best = None;
+    for r in at {
+        if r.deadline_misses > 0 || r.missing_scans > 0 {
+            break;
+        }
+        best = Some(r.vehicles);
+    }
+    best
+}
+
+/// The cost exponent of `at` over 100 <= N <= 10 000 (module docs).
+fn cost_exponent(at: &[&Row]) -> Option<f64> {
+    let pts: Vec<(f64, f64)> = at
+        .iter()
+        .filter(|r| (100..=10_000).contains(&r.vehicles))
+        .filter_map(|r| r.tracker_compute_us_p50.map(|c| (r.vehicles as f64, c)))
+        .collect();
+    loglog_slope(&pts)
 }
 
 fn rate_key(r: f64) -> String {
     format!("{r}")
 }
 
-fn read_row(n: usize, rate: f64, dir: &Path) -> anyhow::Result<Row> {
+fn read_row(n: usize, rate: f64, rt: bool, dir: &Path) -> anyhow::Result<Row> {
     let report = Report::read(&dir.join("report.json"))?;
     let emu_path = dir.join("emulator.json");
     let emu: serde_json::Value = serde_json::from_str(
@@ -104,6 +166,7 @@ fn read_row(n: usize, rate: f64, dir: &Path) -> anyhow::Result<Row> {
     Ok(Row {
         vehicles: n,
         rate_hz: rate,
+        rt,
         scans: t.lists,
         latency_us: Latency {
             p50: t.latency_us.p50,
@@ -268,21 +331,26 @@ fn plot(path: &Path, rows: &[Row], rates: &[f64]) -> anyhow::Result<()> {
                 .draw()
                 .map_err(|e| e.to_string())?;
             let mut k = 0;
-            for &rate in rates {
+            let modes = rates.iter().flat_map(|&rate| [(rate, true), (rate, false)]);
+            for (rate, rt) in modes {
+                let prio = if rt { "" } else { ", no RT" };
                 for (label, pick) in &series {
                     let pts: Vec<(f64, f64)> = rows
                         .iter()
-                        .filter(|r| r.rate_hz == rate)
+                        .filter(|r| r.rate_hz == rate && r.rt == rt)
                         .filter_map(|r| {
                             pick(r).filter(|v| *v > 0.0).map(|v| (r.vehicles as f64, v))
                         })
                         .collect();
+                    if pts.is_empty() {
+                        continue;
+                    }
                     let color = Palette99::pick(k).to_rgba();
                     k += 1;
                     chart
                         .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
                         .map_err(|e| e.to_string())?
-                        .label(format!("{label} @ {rate} Hz"))
+                        .label(format!("{label} @ {rate} Hz{prio}"))
                         .legend(move |(x, y)| {
                             PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
                         });
@@ -316,7 +384,7 @@ fn main() -> anyhow::Result<()> {
     let mut json: Option<PathBuf> = None;
     let mut png: Option<PathBuf> = None;
     let mut machine = BTreeMap::new();
-    let mut runs: Vec<(usize, f64, PathBuf)> = Vec::new();
+    let mut runs: Vec<Run> = Vec::new();
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -325,22 +393,13 @@ fn main() -> anyhow::Result<()> {
             "--load" => {
                 machine.insert("load".to_string(), it.next().context("--load needs text")?);
             }
-            _ => {
-                let mut parts = a.splitn(3, ':');
-                let (Some(n), Some(r), Some(d)) = (parts.next(), parts.next(), parts.next()) else {
-                    bail!("expected N:RATE:DIR, got '{a}'");
-                };
-                runs.push((
-                    n.parse().with_context(|| format!("N in '{a}'"))?,
-                    r.parse().with_context(|| format!("RATE in '{a}'"))?,
-                    d.into(),
-                ));
-            }
+            _ => runs.push(Run::parse(&a)?),
         }
     }
     let mut rows = Vec::new();
-    for (n, r, dir) in &runs {
-        match read_row(*n, *r, dir) {
+    for run in &runs {
+        let (n, r) = (run.n, run.rate_hz);
+        match read_row(n, r, run.rt, &run.dir) {
             Ok(row) => rows.push(row),
             Err(e) => eprintln!(
                 "bench-scale: N = {n} at {r} Hz: no result ({})",
@@ -351,6 +410,7 @@ fn main() -> anyhow::Result<()> {
     rows.sort_by(|a, b| {
         a.rate_hz
             .total_cmp(&b.rate_hz)
+            .then(b.rt.cmp(&a.rt))
             .then(a.vehicles.cmp(&b.vehicles))
     });
     let mut rates: Vec<f64> = rows.iter().map(|r| r.rate_hz).collect();
@@ -358,41 +418,52 @@ fn main() -> anyhow::Result<()> {
     let mut out = Output {
         rows: Vec::new(),
         max_vehicles_no_miss: BTreeMap::new(),
+        max_vehicles_no_miss_no_rt: BTreeMap::new(),
         saturates_first: BTreeMap::new(),
+        saturates_first_no_rt: BTreeMap::new(),
         cost_exponent: BTreeMap::new(),
+        cost_exponent_no_rt: BTreeMap::new(),
         machine,
     };
     for &rate in &rates {
-        let at: Vec<&Row> = rows.iter().filter(|r| r.rate_hz == rate).collect();
-        // The largest N below which (inclusive) no run missed a deadline or a scan.
-        let mut best = None;
-        for r in &at {
-            if r.deadline_misses > 0 || r.missing_scans > 0 {
-                break;
+        for rt in [true, false] {
+            let at: Vec<&Row> = rows
+                .iter()
+                .filter(|r| r.rate_hz == rate && r.rt == rt)
+                .collect();
+            if at.is_empty() {
+                continue;
             }
-            best = Some(r.vehicles);
+            let (max, sat, exp) = if rt {
+                (
+                    &mut out.max_vehicles_no_miss,
+                    &mut out.saturates_first,
+                    &mut out.cost_exponent,
+                )
+            } else {
+                (
+                    &mut out.max_vehicles_no_miss_no_rt,
+                    &mut out.saturates_first_no_rt,
+                    &mut out.cost_exponent_no_rt,
+                )
+            };
+            max.insert(rate_key(rate), max_no_miss(&at));
+            if let Some(s) = saturation(&at) {
+                sat.insert(rate_key(rate), s);
+            }
+            exp.insert(rate_key(rate), cost_exponent(&at));
         }
-        out.max_vehicles_no_miss.insert(rate_key(rate), best);
-        if let Some(s) = saturation(&at) {
-            out.saturates_first.insert(rate_key(rate), s);
-        }
-        let pts: Vec<(f64, f64)> = at
-            .iter()
-            .filter(|r| (100..=10_000).contains(&r.vehicles))
-            .filter_map(|r| r.tracker_compute_us_p50.map(|c| (r.vehicles as f64, c)))
-            .collect();
-        out.cost_exponent.insert(rate_key(rate), loglog_slope(&pts));
     }
     println!(
-        "{:>7} {:>6} {:>6} | {:>9} {:>9} {:>9} {:>6} {:>5} | {:>8} {:>8} | {:>7} {:>7} {:>7} {:>9} | {:>9} {:>7}",
-        "N", "Hz", "scans", "p50 us", "p99 us", "max us", "dlmis", "miss", "step p50", "step p99",
+        "{:>7} {:>6} {:>5} {:>6} | {:>9} {:>9} {:>9} {:>6} {:>5} | {:>8} {:>8} | {:>7} {:>7} {:>7} {:>9} | {:>9} {:>7}",
+        "N", "Hz", "prio", "scans", "p50 us", "p99 us", "max us", "dlmis", "miss", "step p50", "step p99",
         "trk %", "emu %", "mon %", "trk KiB", "gospa m", "in view"
     );
     let f = |v: Option<f64>, d: usize| v.map_or_else(|| "-".into(), |v| format!("{v:.d$}"));
     for r in &rows {
         println!(
-            "{:>7} {:>6} {:>6} | {:>9} {:>9} {:>9} {:>6} {:>5} | {:>8} {:>8} | {:>7} {:>7} {:>7} {:>9} | {:>9} {:>7}",
-            r.vehicles, r.rate_hz, r.scans,
+            "{:>7} {:>6} {:>5} {:>6} | {:>9} {:>9} {:>9} {:>6} {:>5} | {:>8} {:>8} | {:>7} {:>7} {:>7} {:>9} | {:>9} {:>7}",
+            r.vehicles, r.rate_hz, if r.rt { "rt" } else { "no-rt" }, r.scans,
             f(r.latency_us.p50, 0), f(r.latency_us.p99, 0), f(r.latency_us.max, 0),
             r.deadline_misses, r.missing_scans,
             f(r.tracker_compute_us_p50, 0), f(r.tracker_compute_us_p99, 0),
@@ -401,16 +472,34 @@ fn main() -> anyhow::Result<()> {
             f(r.gospa_m, 2), r.vehicles_in_view_max
         );
     }
+    let verdicts = [
+        (
+            "SCHED_FIFO",
+            &out.max_vehicles_no_miss,
+            &out.cost_exponent,
+            &out.saturates_first,
+        ),
+        (
+            "no RT",
+            &out.max_vehicles_no_miss_no_rt,
+            &out.cost_exponent_no_rt,
+            &out.saturates_first_no_rt,
+        ),
+    ];
     for &rate in &rates {
         let k = rate_key(rate);
-        println!(
-            "{rate} Hz: largest N without a deadline miss {}; cost exponent (CPU per scan vs N, 100..10000) {}; saturates first: {}",
-            out.max_vehicles_no_miss[&k].map_or_else(|| "none".into(), |n| n.to_string()),
-            f(out.cost_exponent[&k], 2),
-            out.saturates_first
-                .get(&k)
-                .map_or_else(|| "-".into(), |s| format!("{} at N = {} ({})", s.process, s.at_vehicles, s.why))
-        );
+        for (label, max, exp, sat) in verdicts {
+            let Some(best) = max.get(&k) else {
+                continue;
+            };
+            println!(
+                "{rate} Hz, {label}: largest N without a deadline miss {}; cost exponent (CPU per scan vs N, 100..10000) {}; saturates first: {}",
+                best.map_or_else(|| "none".into(), |n| n.to_string()),
+                f(exp.get(&k).copied().flatten(), 2),
+                sat.get(&k)
+                    .map_or_else(|| "-".into(), |s| format!("{} at N = {} ({})", s.process, s.at_vehicles, s.why))
+            );
+        }
     }
     out.rows = rows;
     if let Some(p) = &png {
