@@ -35,17 +35,10 @@ pub fn pin_to_cpu(cpu: usize) -> Result<(), String> {
     }
 }
 
-/// Switches the calling thread to SCHED_FIFO at `priority` (1-99) and locks all memory.
-/// Returns the warnings for the parts the OS refused (typically: not root).
+/// Switches the calling thread to SCHED_FIFO at `priority` (1-99) and locks the process's memory
+/// ([`lock_memory`]). Returns the warnings for the parts the OS refused (typically: not root).
 pub fn make_realtime(priority: i32) -> Vec<String> {
-    let mut warnings = Vec::new();
-    // SAFETY: mlockall takes only flags.
-    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
-        warnings.push(format!(
-            "mlockall refused: {}",
-            std::io::Error::last_os_error()
-        ));
-    }
+    let mut warnings: Vec<String> = lock_memory().err().into_iter().collect();
     let param = libc::sched_param {
         sched_priority: priority,
     };
@@ -57,6 +50,44 @@ pub fn make_realtime(priority: i32) -> Vec<String> {
         ));
     }
     warnings
+}
+
+/// Locks the process's pages in RAM as they are first touched, and keeps freed heap memory for
+/// reuse, so that a real-time loop neither waits for a page to come back from swap nor faults
+/// in fresh pages for the buffers it allocates at every step:
+///
+/// * `mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT)`. Without `MCL_ONFAULT` the kernel faults
+///   in and pins every page of every mapping when it is made: each shared-memory segment a
+///   process maps (all of a publisher's sample slots), every thread stack and every large
+///   allocation, whole, at once. At 20 000 vehicles that made the tracker's RSS 563 MiB against
+///   35 MiB without locking, and every `malloc` above glibc's mmap threshold (a scan's
+///   detection and track buffers) a fresh, fully populated mapping, freed again after the scan.
+///   With it only the pages the process touches are locked, as they are touched. Kernels before
+///   4.4 refuse the flag; then the classic `MCL_CURRENT | MCL_FUTURE` is used.
+/// * glibc's `mallopt`: no allocation is served by its own mapping (`M_MMAP_THRESHOLD` at its
+///   maximum, 32 MiB, so every smaller block comes from the heap) and freed heap memory is not
+///   given back to the kernel (`M_TRIM_THRESHOLD` at its maximum), so a step's buffers reuse
+///   pages that are already resident and locked.
+pub fn lock_memory() -> Result<(), String> {
+    // SAFETY: mlockall takes only flags.
+    let locked = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE | libc::MCL_ONFAULT) }
+        == 0
+        // SAFETY: as above.
+        || unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0;
+    if !locked {
+        return Err(format!(
+            "mlockall refused: {}",
+            std::io::Error::last_os_error()
+        ));
+    }
+    // SAFETY: mallopt takes two integers and only changes the allocator's thresholds; called
+    // at start-up, it races with nothing (glibc serialises it with its own lock anyway).
+    #[cfg(target_env = "gnu")]
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, libc::c_int::MAX);
+    }
+    Ok(())
 }
 
 /// Sets the calling thread's timer slack (Linux merges wake-ups within the slack; the default
