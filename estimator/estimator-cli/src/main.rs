@@ -83,6 +83,7 @@ fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
 }
 
 fn main() -> ExitCode {
+    cli_support::process::default_sigpipe();
     if let Some(code) =
         cli_support::docs::generate_if_asked(<Cli as clap::CommandFactory>::command())
     {

@@ -463,3 +463,56 @@ fn import_fcd_writes_detections_and_truth_and_refuses_bad_input() {
     let o = run(args(&dir.path().join("none.xml"), &[]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+#[test]
+fn a_reader_that_goes_away_ends_the_output_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (det, truth) = (dir.path().join("det.csv"), dir.path().join("truth.csv"));
+    let tracks = dir.path().join("tracks.csv");
+    ok(estimator(&[
+        "traffic",
+        "export",
+        "--scene",
+        "crossing",
+        "--detections",
+        path_str(&det),
+        "--truth",
+        path_str(&truth),
+    ]));
+    ok(estimator(&[
+        "track",
+        "--algo",
+        "imm",
+        "--input",
+        path_str(&det),
+        "--output",
+        path_str(&tracks),
+        "--meas-sigma-m",
+        "0.3",
+    ]));
+    // `track-eval ... | head -0`: the pipe's reader is gone before the first line is written.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_estimator"))
+        .args([
+            "track-eval",
+            "--tracks",
+            path_str(&tracks),
+            "--truth",
+            path_str(&truth),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawns");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("ends");
+    let err = stderr(&out);
+    assert!(!err.contains("panicked"), "{err}");
+    // Ended by SIGPIPE as a C tool is, or (if it wrote before the pipe closed) successfully.
+    assert!(
+        out.status.signal() == Some(13) || out.status.success(),
+        "{:?}: {err}",
+        out.status
+    );
+}

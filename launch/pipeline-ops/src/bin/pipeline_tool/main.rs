@@ -126,5 +126,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    cli_support::process::default_sigpipe();
     cli_support::process::main("pipeline-tool", &IpcError::is_input_error, run)
 }
