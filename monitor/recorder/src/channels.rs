@@ -1,5 +1,7 @@
-//! The channels of a recording (the same on the live WebSocket): topic, schema name and JSON
-//! Schema. Every channel has message encoding `json` and schema encoding `jsonschema`.
+//! The channels of a recording (the same on the live WebSocket): topic, schema name, schema and
+//! encodings. The run's data are JSON channels (message encoding `json`, schema encoding
+//! `jsonschema`); the 3D scene (`/scene/...`, `/tf`; feature `scene`) is Foxglove's well-known
+//! protobuf messages (message and schema encoding `protobuf`, the schema a `FileDescriptorSet`).
 //!
 //! Log times are CLOCK_REALTIME (see [`crate::writer`]): a payload's `publish_realtime_ns`, or
 //! its monotonic stamp mapped with the recorder's offset (marked "mapped" below).
@@ -19,10 +21,17 @@
 //! | `/world/scan` | `foxglove.PosesInFrame` | as `/scan` | scan (finite detections, heading 0) |
 //! | `/world/truth_scan` | `foxglove.PosesInFrame` | as `/truth_scan` | truth scan |
 //! | `/world/tracks/<name>` | `foxglove.PosesInFrame` | as `/tracks/<name>` | track list |
+//! | `/scene/truth` | `foxglove.SceneUpdate` | as `/truth` | truth sample |
+//! | `/scene/estimate/<name>` | `foxglove.SceneUpdate` | as `/estimate/<name>` | estimate |
+//! | `/scene/scan` | `foxglove.SceneUpdate` | as `/scan` | scan |
+//! | `/scene/truth_scan` | `foxglove.SceneUpdate` | as `/truth_scan` | truth scan |
+//! | `/scene/tracks/<name>` | `foxglove.SceneUpdate` | as `/tracks/<name>` | track list |
+//! | `/tf` | `foxglove.FrameTransforms` | the first message's | one, `world` -> `radar` |
 //!
-//! `/radar`, `/truth`, `/emulator/status` and `/world/truth` exist from the start (`fixed`);
-//! the others appear with their first message (a single-target recording has no scan channels, a
-//! multi-target one has empty `/radar` and `/truth`).
+//! The `/world/...` poses (JSON) are written only when asked for ([`crate::writer::Options`]:
+//! the `/scene/...` channels draw the same vehicles). `/radar`, `/truth` and `/emulator/status`
+//! exist from the start (`fixed`); the others appear with their first message (a single-target
+//! recording has no scan channels, a multi-target one has empty `/radar` and `/truth`).
 //!
 //! Adding a channel is one function here returning a `ChannelSpec` (for a
 //! [`crate::records::Record`] type: `ChannelSpec::json::<T>(topic)`), one record type in
@@ -37,10 +46,12 @@ use crate::records::{
 
 /// The frame every pose is in (the 3D panel's display frame).
 pub use crate::records::FRAME_ID;
-/// Message encoding of every channel.
+/// Message encoding of the JSON channels.
 pub const MESSAGE_ENCODING: &str = "json";
-/// Schema encoding of every channel.
+/// Schema encoding of the JSON channels.
 pub const SCHEMA_ENCODING: &str = "jsonschema";
+/// Message and schema encoding of the scene's channels.
+pub const PROTOBUF_ENCODING: &str = "protobuf";
 
 /// Topic of the radar samples.
 pub const RADAR_TOPIC: &str = "/radar";
@@ -70,6 +81,23 @@ pub const TRUTH_SCAN_POSES_TOPIC: &str = "/world/truth_scan";
 /// `/world/tracks/<name>`.
 pub const TRACKS_POSES_TOPIC_PREFIX: &str = "/world/tracks/";
 
+/// Topic of the truth in the 3D scene.
+pub const SCENE_TRUTH_TOPIC: &str = "/scene/truth";
+/// `/scene/estimate/<name>`.
+pub const SCENE_ESTIMATE_TOPIC_PREFIX: &str = "/scene/estimate/";
+/// Topic of the scans' detections in the 3D scene.
+pub const SCENE_SCAN_TOPIC: &str = "/scene/scan";
+/// Topic of the truth scans' vehicles in the 3D scene.
+pub const SCENE_TRUTH_SCAN_TOPIC: &str = "/scene/truth_scan";
+/// `/scene/tracks/<name>`.
+pub const SCENE_TRACKS_TOPIC_PREFIX: &str = "/scene/tracks/";
+/// Topic of the frame transforms.
+pub const TF_TOPIC: &str = "/tf";
+/// Schema name of the scene channels.
+pub const SCENE_SCHEMA_NAME: &str = "foxglove.SceneUpdate";
+/// Schema name of the transforms channel.
+pub const TF_SCHEMA_NAME: &str = "foxglove.FrameTransforms";
+
 /// Schema name of the pose channels (Foxglove's well-known schema).
 pub const POSE_SCHEMA_NAME: &str = "foxglove.PoseInFrame";
 const POSE_SCHEMA: &str = include_str!("../schemas/foxglove.PoseInFrame.json");
@@ -77,15 +105,19 @@ const POSE_SCHEMA: &str = include_str!("../schemas/foxglove.PoseInFrame.json");
 pub const POSES_SCHEMA_NAME: &str = "foxglove.PosesInFrame";
 const POSES_SCHEMA: &str = include_str!("../schemas/foxglove.PosesInFrame.json");
 
-/// One channel: topic, schema name and schema (JSON Schema text).
+/// One channel: topic, schema name, schema and encodings.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ChannelSpec {
     /// The topic.
     pub topic: String,
     /// The schema's name.
     pub schema_name: String,
-    /// The schema (JSON Schema text).
+    /// The schema (JSON Schema text, or a protobuf `FileDescriptorSet`).
     pub schema: Arc<[u8]>,
+    /// The schema's encoding ([`SCHEMA_ENCODING`] or [`PROTOBUF_ENCODING`]).
+    pub schema_encoding: &'static str,
+    /// The messages' encoding ([`MESSAGE_ENCODING`] or [`PROTOBUF_ENCODING`]).
+    pub message_encoding: &'static str,
 }
 
 impl ChannelSpec {
@@ -93,29 +125,43 @@ impl ChannelSpec {
     pub fn json<T: Record>(topic: &str) -> Self {
         let schema = schemars::schema_for!(T);
         let text = serde_json::to_vec_pretty(&schema).unwrap_or_default();
+        Self::json_schema(topic, T::SCHEMA_NAME, text.into())
+    }
+
+    /// A JSON channel with the JSON Schema `schema`.
+    fn json_schema(topic: &str, schema_name: &str, schema: Arc<[u8]>) -> Self {
         Self {
             topic: topic.to_string(),
-            schema_name: T::SCHEMA_NAME.to_string(),
-            schema: text.into(),
+            schema_name: schema_name.to_string(),
+            schema,
+            schema_encoding: SCHEMA_ENCODING,
+            message_encoding: MESSAGE_ENCODING,
+        }
+    }
+
+    /// A protobuf channel of Foxglove's message type `T` (its schema the SDK's descriptor).
+    #[cfg(feature = "scene")]
+    pub fn protobuf<T: foxglove::Encode>(topic: &str) -> Self {
+        let (schema_name, schema) = T::get_schema()
+            .map(|s| (s.name, Arc::from(s.data.as_ref())))
+            .unwrap_or_default();
+        Self {
+            topic: topic.to_string(),
+            schema_name,
+            schema,
+            schema_encoding: PROTOBUF_ENCODING,
+            message_encoding: PROTOBUF_ENCODING,
         }
     }
 
     /// A `foxglove.PoseInFrame` channel.
     pub fn pose(topic: &str) -> Self {
-        Self {
-            topic: topic.to_string(),
-            schema_name: POSE_SCHEMA_NAME.to_string(),
-            schema: Arc::from(POSE_SCHEMA.as_bytes()),
-        }
+        Self::json_schema(topic, POSE_SCHEMA_NAME, Arc::from(POSE_SCHEMA.as_bytes()))
     }
 
     /// A `foxglove.PosesInFrame` channel.
     pub fn poses(topic: &str) -> Self {
-        Self {
-            topic: topic.to_string(),
-            schema_name: POSES_SCHEMA_NAME.to_string(),
-            schema: Arc::from(POSES_SCHEMA.as_bytes()),
-        }
+        Self::json_schema(topic, POSES_SCHEMA_NAME, Arc::from(POSES_SCHEMA.as_bytes()))
     }
 }
 
@@ -184,10 +230,50 @@ pub fn tracks_poses(name: &str) -> ChannelSpec {
     ChannelSpec::poses(&format!("{TRACKS_POSES_TOPIC_PREFIX}{name}"))
 }
 
+/// The truth's scene channel.
+#[cfg(feature = "scene")]
+pub fn scene_truth() -> ChannelSpec {
+    ChannelSpec::protobuf::<foxglove::schemas::SceneUpdate>(SCENE_TRUTH_TOPIC)
+}
+
+/// The scene channel of estimator `name`.
+#[cfg(feature = "scene")]
+pub fn scene_estimate(name: &str) -> ChannelSpec {
+    ChannelSpec::protobuf::<foxglove::schemas::SceneUpdate>(&format!(
+        "{SCENE_ESTIMATE_TOPIC_PREFIX}{name}"
+    ))
+}
+
+/// The scans' scene channel.
+#[cfg(feature = "scene")]
+pub fn scene_scan() -> ChannelSpec {
+    ChannelSpec::protobuf::<foxglove::schemas::SceneUpdate>(SCENE_SCAN_TOPIC)
+}
+
+/// The truth scans' scene channel.
+#[cfg(feature = "scene")]
+pub fn scene_truth_scan() -> ChannelSpec {
+    ChannelSpec::protobuf::<foxglove::schemas::SceneUpdate>(SCENE_TRUTH_SCAN_TOPIC)
+}
+
+/// The scene channel of tracker `name`.
+#[cfg(feature = "scene")]
+pub fn scene_tracks(name: &str) -> ChannelSpec {
+    ChannelSpec::protobuf::<foxglove::schemas::SceneUpdate>(&format!(
+        "{SCENE_TRACKS_TOPIC_PREFIX}{name}"
+    ))
+}
+
+/// The frame transforms' channel.
+#[cfg(feature = "scene")]
+pub fn tf() -> ChannelSpec {
+    ChannelSpec::protobuf::<foxglove::schemas::FrameTransforms>(TF_TOPIC)
+}
+
 /// The channels that exist from the start (estimators' channels appear with their first
-/// estimate).
+/// estimate; the truth's pose only when the JSON poses are written).
 pub fn fixed() -> Vec<ChannelSpec> {
-    vec![radar(), truth(), status(), truth_pose()]
+    vec![radar(), truth(), status()]
 }
 
 #[cfg(test)]
@@ -198,6 +284,7 @@ mod tests {
     fn every_schema_is_json_with_the_schema_name_as_title() {
         for spec in fixed()
             .into_iter()
+            .chain([truth_pose()])
             .chain([
                 estimate("ycoo"),
                 estimate_pose("ycoo"),
@@ -222,5 +309,21 @@ mod tests {
         }
         assert_eq!(tracks("imm").topic, "/tracks/imm");
         assert_eq!(tracks_poses("imm").schema_name, POSES_SCHEMA_NAME);
+    }
+
+    #[cfg(feature = "scene")]
+    #[test]
+    fn scene_channels_are_protobuf_with_the_sdks_descriptors() {
+        for spec in [scene_truth(), scene_estimate("a"), scene_scan(), tf()]
+            .into_iter()
+            .chain([scene_truth_scan(), scene_tracks("imm")])
+        {
+            assert_eq!(spec.message_encoding, PROTOBUF_ENCODING, "{}", spec.topic);
+            assert_eq!(spec.schema_encoding, PROTOBUF_ENCODING, "{}", spec.topic);
+            assert!(!spec.schema.is_empty(), "{}", spec.topic);
+        }
+        assert_eq!(scene_truth().schema_name, SCENE_SCHEMA_NAME);
+        assert_eq!(tf().schema_name, TF_SCHEMA_NAME);
+        assert_eq!(scene_tracks("imm").topic, "/scene/tracks/imm");
     }
 }

@@ -8,7 +8,7 @@
 //!
 //! | panel | what |
 //! |---|---|
-//! | `3D!world` | the frame `world`: truth, estimates, scans, truth scans and tracks as arrows |
+//! | `3D!world` | the frame `world`: the scene (`/scene/...`: cars, labels, covariance ellipses, detections), and the JSON poses as arrows when the recording has them |
 //! | `Plot!xy` | Y over X: truth, radar (dots), every estimator |
 //! | `Plot!position_error` | `/error/<name>.position_error_m` of every estimator over time |
 //! | `Plot!heading_error` | `/error/<name>.heading_error_deg` |
@@ -25,12 +25,15 @@ use serde_json::{json, Value};
 
 use crate::channels::{
     ERROR_TOPIC_PREFIX, ESTIMATE_POSE_TOPIC_PREFIX, ESTIMATE_TOPIC_PREFIX, RADAR_TOPIC,
-    SCAN_POSES_TOPIC, STATUS_TOPIC, TRACKS_POSES_TOPIC_PREFIX, TRUTH_POSE_TOPIC,
-    TRUTH_SCAN_POSES_TOPIC, TRUTH_TOPIC,
+    SCAN_POSES_TOPIC, SCENE_ESTIMATE_TOPIC_PREFIX, SCENE_SCAN_TOPIC, SCENE_TRACKS_TOPIC_PREFIX,
+    SCENE_TRUTH_SCAN_TOPIC, SCENE_TRUTH_TOPIC, STATUS_TOPIC, TF_TOPIC, TRACKS_POSES_TOPIC_PREFIX,
+    TRUTH_POSE_TOPIC, TRUTH_SCAN_POSES_TOPIC, TRUTH_TOPIC,
 };
 
-const TRUTH_COLOR: &str = "#2ca02c";
-const RADAR_COLOR: &str = "#7f7f7f";
+/// The colour of the truth.
+pub(crate) const TRUTH_COLOR: &str = "#2ca02c";
+/// The colour of the radar's measurements and detections.
+pub(crate) const RADAR_COLOR: &str = "#7f7f7f";
 /// Colours of the estimators and trackers, in the order of their names.
 const PALETTE: [&str; 8] = [
     "#1f77b4", "#ff7f0e", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
@@ -39,16 +42,23 @@ const PALETTE: [&str; 8] = [
 /// The estimators of the default run (`launch/run.sh`), whose layout is shipped.
 pub const DEFAULT_ESTIMATORS: [&str; 2] = ["ycoo", "luenberger"];
 
-/// The topics a single-target run with `estimators` records (each with messages).
+/// The topics a single-target run with `estimators` records by default (each with messages:
+/// the scene, no JSON poses).
 pub fn single_target_topics(estimators: &[&str]) -> BTreeMap<String, u64> {
-    let mut t: BTreeMap<String, u64> = [RADAR_TOPIC, TRUTH_TOPIC, STATUS_TOPIC, TRUTH_POSE_TOPIC]
-        .into_iter()
-        .map(|s| (s.to_string(), 1))
-        .collect();
+    let mut t: BTreeMap<String, u64> = [
+        RADAR_TOPIC,
+        TRUTH_TOPIC,
+        STATUS_TOPIC,
+        SCENE_TRUTH_TOPIC,
+        TF_TOPIC,
+    ]
+    .into_iter()
+    .map(|s| (s.to_string(), 1))
+    .collect();
     for name in estimators {
         for prefix in [
             ESTIMATE_TOPIC_PREFIX,
-            ESTIMATE_POSE_TOPIC_PREFIX,
+            SCENE_ESTIMATE_TOPIC_PREFIX,
             ERROR_TOPIC_PREFIX,
         ] {
             t.insert(format!("{prefix}{name}"), 1);
@@ -178,7 +188,7 @@ fn stack(ids: &[String], direction: &str) -> Option<Value> {
 }
 
 /// The colour of the `i`-th estimator or tracker.
-fn color(i: usize) -> &'static str {
+pub(crate) fn color(i: usize) -> &'static str {
     PALETTE[i % PALETTE.len()]
 }
 
@@ -256,10 +266,25 @@ impl Panels {
     }
 }
 
-/// The 3D panel: truth, estimates, scans, truth scans and tracks as arrows in the frame `world`
-/// (none without any of them).
+/// A scene topic shown (its messages carry their colours).
+fn visible() -> Value {
+    json!({ "visible": true })
+}
+
+/// The 3D panel: the scene's truth, estimates, scans, truth scans and tracks, and the JSON poses
+/// as arrows, in the frame `world` (none without any of them).
 fn world_panel(run: &Present<'_>) -> Option<Value> {
     let mut pose_topics = serde_json::Map::new();
+    for topic in [SCENE_TRUTH_TOPIC, SCENE_TRUTH_SCAN_TOPIC, SCENE_SCAN_TOPIC] {
+        if run.has(topic) {
+            pose_topics.insert(topic.into(), visible());
+        }
+    }
+    for prefix in [SCENE_ESTIMATE_TOPIC_PREFIX, SCENE_TRACKS_TOPIC_PREFIX] {
+        for name in run.names(prefix) {
+            pose_topics.insert(format!("{prefix}{name}"), visible());
+        }
+    }
     if run.has(TRUTH_POSE_TOPIC) {
         pose_topics.insert(TRUTH_POSE_TOPIC.into(), arrow(TRUTH_COLOR, 1.0));
     }
@@ -454,7 +479,12 @@ mod tests {
         let text = l.to_string();
         assert!(text.contains("/error/ekf.position_error_m"), "{text}");
         assert!(!text.contains("empty"), "{text}");
-        assert!(l["configById"]["3D!world"]["topics"]["/world/estimate/ekf"].is_object());
+        assert!(
+            l["configById"]["3D!world"]["topics"]["/scene/estimate/ekf"]["visible"]
+                .as_bool()
+                .expect("shown")
+        );
+        assert!(l["configById"]["3D!world"]["topics"]["/world/estimate/ekf"].is_null());
         // A multi-target run: a 3D panel of its poses and the status, no plots of a truth or
         // of estimators it does not have.
         let m: BTreeMap<String, u64> = [
@@ -462,6 +492,8 @@ mod tests {
             "/world/scan",
             "/world/truth_scan",
             "/world/tracks/jpda",
+            "/scene/scan",
+            "/scene/tracks/jpda",
             "/emulator/status",
         ]
         .into_iter()
@@ -480,7 +512,7 @@ mod tests {
                 .as_object()
                 .expect("topics")
                 .len(),
-            3
+            5
         );
     }
 

@@ -3,7 +3,8 @@
 //! The `recorder` binary joins a run like the monitor (an ordinary subscriber of radar, truth,
 //! estimates, the emulator's status and the multi-target scans, truth scans and track lists),
 //! copies each sample out of shared memory and hands it
-//! over a bounded channel to a writer thread, which encodes JSON messages (see [`channels`]) and
+//! over a bounded channel to a writer thread, which encodes JSON messages and the 3D scene's
+//! protobuf messages (see [`channels`]) and
 //! writes them to an MCAP file ([`sink::McapSink`], zstd chunks, atomic rename at the end) and/or
 //! serves them live on a Foxglove WebSocket (`live::LiveSink`, feature `live`). The reading
 //! functions ([`read`]) use only `mcap` and serde_json.
@@ -14,6 +15,7 @@
 //! | [`multi`] | the multi-target message types (scans, truth scans, track lists) |
 //! | [`channels`] | topics, schema names and schemas of the channels |
 //! | [`layout`] | the Foxglove layout of a run, from the channels it has |
+//! | `scene` | the 3D scene of a run as Foxglove protobuf messages (feature `scene`) |
 //! | [`writer`] | wire sample -> messages, fanned out to every sink |
 //! | [`sink`] | the MCAP file sink and the sink trait |
 //! | `live` | the Foxglove WebSocket sink (feature `live`) |
@@ -36,6 +38,8 @@ pub mod multi;
 pub mod plot;
 pub mod read;
 pub mod records;
+#[cfg(feature = "scene")]
+pub mod scene;
 pub mod sink;
 pub mod stats;
 pub mod taps;
@@ -70,6 +74,9 @@ pub enum RecorderError {
     /// A message could not be encoded.
     #[error("encoding a message: {0}")]
     Json(#[from] serde_json::Error),
+    /// A protobuf message could not be encoded.
+    #[error("encoding a protobuf message: {0}")]
+    Protobuf(String),
     /// The live view failed.
     #[error("live view: {0}")]
     Live(String),

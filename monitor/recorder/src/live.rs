@@ -10,7 +10,7 @@ use foxglove::{
     Context, PartialMetadata, RawChannel, Schema, WebSocketServer, WebSocketServerHandle,
 };
 
-use crate::channels::{ChannelSpec, MESSAGE_ENCODING, SCHEMA_ENCODING};
+use crate::channels::ChannelSpec;
 use crate::sink::{Message, Sink};
 use crate::RecorderError;
 
@@ -57,10 +57,10 @@ impl Sink for LiveSink {
         let channel = self
             .context
             .channel_builder(spec.topic.clone())
-            .message_encoding(MESSAGE_ENCODING)
+            .message_encoding(spec.message_encoding)
             .schema(Schema::new(
                 spec.schema_name.clone(),
-                SCHEMA_ENCODING,
+                spec.schema_encoding,
                 spec.schema.to_vec(),
             ))
             .build_raw()

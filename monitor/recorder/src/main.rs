@@ -13,6 +13,10 @@
 //! counted too; both are printed at the end and written into the MCAP metadata record
 //! `ycoo.recorder`.
 //!
+//! Besides the JSON records, it writes the run's 3D scene as Foxglove's protobuf `SceneUpdate`s
+//! (`/scene/...`; `--no-scene` leaves them out) and, with `--json-poses`, the JSON poses
+//! (`/world/...`) the scene replaces (see `recorder::channels`).
+//!
 //! Log times are CLOCK_REALTIME (the payloads' realtime stamps; see `recorder::writer`), and the
 //! file is written in log-time order (a reorder window; see `recorder::sink`). Beside the file
 //! the recorder writes a Foxglove layout for the channels this run has (`run.mcap` ->
@@ -92,6 +96,13 @@ struct Args {
     /// Pin the recorder (both threads) to this CPU.
     #[arg(long)]
     cpu: Option<usize>,
+    /// Also write the JSON poses of the 3D panel (`/world/...`: foxglove.PoseInFrame and
+    /// PosesInFrame), which the scene replaces.
+    #[arg(long)]
+    json_poses: bool,
+    /// Leave out the 3D scene (`/scene/...`, `/tf`: foxglove.SceneUpdate in protobuf).
+    #[arg(long)]
+    no_scene: bool,
 }
 
 #[derive(clap::Subcommand, Debug)]
@@ -199,7 +210,11 @@ fn record(args: Args) -> anyhow::Result<()> {
             tracing::warn!("{w}");
         }
     }
-    let writer = Writer::new(sinks(&args)?).context("creating the channels")?;
+    let options = recorder::writer::Options {
+        scene: !args.no_scene,
+        json_poses: args.json_poses,
+    };
+    let writer = Writer::with_options(sinks(&args)?, options).context("creating the channels")?;
     let clock = writer.clock();
     let (tx, rx) = bounded::<Sample>(args.queue_len);
     let writer_thread = spawn_writer(writer, rx)?;

@@ -24,7 +24,7 @@ use cli_support::atomic_file::AtomicFile;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::write::{NoSeek, WriteOptions, Writer};
 
-use crate::channels::{ChannelSpec, MESSAGE_ENCODING, SCHEMA_ENCODING};
+use crate::channels::ChannelSpec;
 use crate::RecorderError;
 
 /// The name of the MCAP metadata record the recorder writes at the end (counts and drops).
@@ -39,7 +39,7 @@ pub struct Message<'a> {
     pub log_time_ns: u64,
     /// The message's publish time, ns CLOCK_REALTIME.
     pub publish_time_ns: u64,
-    /// The encoded message (JSON).
+    /// The encoded message (JSON or protobuf, as its channel says).
     pub data: &'a [u8],
 }
 
@@ -153,11 +153,11 @@ impl Sink for McapSink {
     fn add_channel(&mut self, spec: &ChannelSpec) -> Result<u32, RecorderError> {
         let schema = self
             .writer
-            .add_schema(&spec.schema_name, SCHEMA_ENCODING, &spec.schema)
+            .add_schema(&spec.schema_name, spec.schema_encoding, &spec.schema)
             .map_err(|e| self.err(e))?;
         let id = self
             .writer
-            .add_channel(schema, &spec.topic, MESSAGE_ENCODING, &BTreeMap::new())
+            .add_channel(schema, &spec.topic, spec.message_encoding, &BTreeMap::new())
             .map_err(|e| self.err(e))?;
         Ok(u32::from(id))
     }

@@ -1,4 +1,5 @@
-//! The writer: turns each wire sample into its JSON messages (see [`crate::channels`]) and hands
+//! The writer: turns each wire sample into its messages (see [`crate::channels`]: the JSON
+//! records, the 3D scene in protobuf, and the JSON poses if asked for: [`Options`]) and hands
 //! them to every `Sink`. It runs on the recorder's writer thread, behind the bounded channel
 //! that decouples it from the subscriber loop, so encoding, compression and disk never delay the
 //! intake.
@@ -29,10 +30,14 @@ use wire::payload::{
 
 use crate::channels::{self, ChannelSpec};
 use crate::multi::{PosesInFrame, RecordedScan, RecordedTrackList, RecordedTruthScan};
+#[cfg(feature = "scene")]
+use crate::records::RecordedPose;
 use crate::records::{
     PoseInFrame, RecordedEstimate, RecordedEstimateError, RecordedRadar, RecordedStatus,
     RecordedTruth,
 };
+#[cfg(feature = "scene")]
+use crate::scene;
 use crate::sink::{Message, Sink};
 use crate::RecorderError;
 
@@ -272,11 +277,11 @@ struct Channel {
     messages: u64,
 }
 
-/// The channels of one estimator.
+/// The channels of one estimator or tracker: its records and (if written) its JSON poses.
 #[derive(Clone, Copy)]
 struct EstimatorChannels {
     estimate: usize,
-    pose: usize,
+    pose: Option<usize>,
 }
 
 /// The true pose of the latest radar seqs (a ring), to compute each estimate's error.
@@ -323,10 +328,37 @@ struct PendingError {
 /// truth of its seq).
 const PENDING_ERRORS: usize = 1024;
 
+/// Which of the optional channels a writer writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Options {
+    /// The 3D scene (`/scene/...`, `/tf`: Foxglove's protobuf `SceneUpdate`s; feature `scene`).
+    pub scene: bool,
+    /// The JSON poses (`/world/...`: `foxglove.PoseInFrame`, `foxglove.PosesInFrame`).
+    pub json_poses: bool,
+}
+
+impl Default for Options {
+    /// The scene, no JSON poses (the scene draws the same vehicles, smaller).
+    fn default() -> Self {
+        Self {
+            scene: cfg!(feature = "scene"),
+            json_poses: false,
+        }
+    }
+}
+
 /// Encodes samples and fans them out to the sinks.
 pub struct Writer {
     sinks: Vec<Box<dyn Sink>>,
     clock: ClockMap,
+    options: Options,
+    /// The colour of each estimator's and tracker's scene topic (the layout's palette, in the
+    /// order the names first came).
+    #[cfg(feature = "scene")]
+    scene_colors: HashMap<String, [f64; 3]>,
+    /// Whether the radar's frame transform is written.
+    #[cfg(feature = "scene")]
+    tf_written: bool,
     channels: Vec<Channel>,
     by_topic: HashMap<String, usize>,
     estimators: HashMap<[u8; NAME_LEN], EstimatorChannels>,
@@ -361,14 +393,31 @@ impl Writer {
     /// A writer to `sinks` with the fixed channels already created, its clock offset measured
     /// now.
     pub fn new(sinks: Vec<Box<dyn Sink>>) -> Result<Self, RecorderError> {
-        Self::with_clock(sinks, ClockMap::measure())
+        Self::with_clock(sinks, ClockMap::measure(), Options::default())
     }
 
-    /// As [`Writer::new`] with a given monotonic-to-realtime offset.
-    pub fn with_clock(sinks: Vec<Box<dyn Sink>>, clock: ClockMap) -> Result<Self, RecorderError> {
+    /// A writer of the `options` channels, its clock offset measured now.
+    pub fn with_options(
+        sinks: Vec<Box<dyn Sink>>,
+        options: Options,
+    ) -> Result<Self, RecorderError> {
+        Self::with_clock(sinks, ClockMap::measure(), options)
+    }
+
+    /// As [`Writer::with_options`] with a given monotonic-to-realtime offset.
+    pub fn with_clock(
+        sinks: Vec<Box<dyn Sink>>,
+        clock: ClockMap,
+        options: Options,
+    ) -> Result<Self, RecorderError> {
         let mut w = Self {
             sinks,
             clock,
+            options,
+            #[cfg(feature = "scene")]
+            scene_colors: HashMap::new(),
+            #[cfg(feature = "scene")]
+            tf_written: false,
             channels: Vec::new(),
             by_topic: HashMap::new(),
             estimators: HashMap::new(),
@@ -412,6 +461,19 @@ impl Writer {
         Ok(i)
     }
 
+    /// The index of the channel `topic`, created from `spec` on first use (which builds the spec
+    /// only then).
+    fn channel_of(
+        &mut self,
+        topic: &str,
+        spec: impl FnOnce() -> ChannelSpec,
+    ) -> Result<usize, RecorderError> {
+        match self.by_topic.get(topic) {
+            Some(&i) => Ok(i),
+            None => self.channel(spec()),
+        }
+    }
+
     /// Encodes `record` once and logs it on channel `index` in every sink.
     pub fn log<T: Serialize>(
         &mut self,
@@ -422,6 +484,32 @@ impl Writer {
     ) -> Result<(), RecorderError> {
         self.buf.clear();
         serde_json::to_writer(&mut self.buf, record)?;
+        self.log_buf(index, log_time_ns, publish_time_ns)
+    }
+
+    /// Encodes the protobuf message `message` once and logs it on channel `index` in every
+    /// sink.
+    #[cfg(feature = "scene")]
+    pub fn log_protobuf<T: foxglove::Encode>(
+        &mut self,
+        index: usize,
+        log_time_ns: u64,
+        message: &T,
+    ) -> Result<(), RecorderError> {
+        self.buf.clear();
+        message
+            .encode(&mut self.buf)
+            .map_err(|e| RecorderError::Protobuf(e.to_string()))?;
+        self.log_buf(index, log_time_ns, log_time_ns)
+    }
+
+    /// Logs the encoded message in `self.buf` on channel `index` in every sink.
+    fn log_buf(
+        &mut self,
+        index: usize,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+    ) -> Result<(), RecorderError> {
         let channel = &mut self.channels[index];
         channel.messages += 1;
         for (sink, &id) in self.sinks.iter_mut().zip(&channel.ids) {
@@ -437,6 +525,15 @@ impl Writer {
 
     fn fixed(&self, topic: &str) -> usize {
         self.by_topic[topic]
+    }
+
+    /// The channel of the JSON poses `spec` if they are written.
+    fn optional_pose_channel(&mut self, spec: ChannelSpec) -> Result<Option<usize>, RecorderError> {
+        if self.options.json_poses {
+            self.channel(spec).map(Some)
+        } else {
+            Ok(None)
+        }
     }
 
     /// Writes the messages of one sample (a slice's elements leave the budget when the caller
@@ -496,9 +593,15 @@ impl Writer {
         let rec =
             RecordedScan::from_wire(header, detections.items(), detections.cut(), recorded_ns);
         self.log(ch, t, t, &rec)?;
-        let poses = PosesInFrame::planar(t, rec.detections.iter().map(|d| (d.x_m, d.y_m, 0.0)));
-        let ch = self.channel(channels::scan_poses())?;
-        self.log(ch, t, t, &poses)?;
+        if self.options.json_poses {
+            let poses = PosesInFrame::planar(t, rec.detections.iter().map(|d| (d.x_m, d.y_m, 0.0)));
+            let ch = self.channel(channels::scan_poses())?;
+            self.log(ch, t, t, &poses)?;
+        }
+        #[cfg(feature = "scene")]
+        if self.options.scene {
+            self.scene_scan(t, &rec)?;
+        }
         while self
             .pending_truth_scans
             .front()
@@ -519,14 +622,21 @@ impl Writer {
         let t = scan.map_or_else(|| self.clock.to_realtime(rec.recorded_ns), |(_, log)| log);
         let ch = self.channel(channels::truth_scan())?;
         self.log(ch, t, t, &rec)?;
-        let poses = PosesInFrame::planar(
-            t,
-            rec.vehicles
-                .iter()
-                .map(|v| (v.pose.position.x_m, v.pose.position.y_m, v.pose.psi_rad)),
-        );
-        let ch = self.channel(channels::truth_scan_poses())?;
-        self.log(ch, t, t, &poses)
+        if self.options.json_poses {
+            let poses = PosesInFrame::planar(
+                t,
+                rec.vehicles
+                    .iter()
+                    .map(|v| (v.pose.position.x_m, v.pose.position.y_m, v.pose.psi_rad)),
+            );
+            let ch = self.channel(channels::truth_scan_poses())?;
+            self.log(ch, t, t, &poses)?;
+        }
+        #[cfg(feature = "scene")]
+        if self.options.scene {
+            self.scene_truth_scan(t, &rec)?;
+        }
+        Ok(())
     }
 
     fn write_tracks(
@@ -541,7 +651,7 @@ impl Writer {
             None => {
                 let c = EstimatorChannels {
                     estimate: self.channel(channels::tracks(name))?,
-                    pose: self.channel(channels::tracks_poses(name))?,
+                    pose: self.optional_pose_channel(channels::tracks_poses(name))?,
                 };
                 self.trackers.insert(header.name, c);
                 c
@@ -558,13 +668,20 @@ impl Writer {
             recorded_ns,
         );
         self.log(chans.estimate, t, t, &rec)?;
-        let poses = PosesInFrame::planar(
-            t,
-            rec.tracks
-                .iter()
-                .map(|e| (e.pose.position.x_m, e.pose.position.y_m, e.pose.psi_rad)),
-        );
-        self.log(chans.pose, t, t, &poses)
+        if let Some(ch) = chans.pose {
+            let poses = PosesInFrame::planar(
+                t,
+                rec.tracks
+                    .iter()
+                    .map(|e| (e.pose.position.x_m, e.pose.position.y_m, e.pose.psi_rad)),
+            );
+            self.log(ch, t, t, &poses)?;
+        }
+        #[cfg(feature = "scene")]
+        if self.options.scene {
+            self.scene_tracks(t, &rec)?;
+        }
+        Ok(())
     }
 
     /// Writes the messages of a fixed-size sample.
@@ -633,7 +750,7 @@ impl Writer {
                 let name = decode_name(&sample.name);
                 let c = EstimatorChannels {
                     estimate: self.channel(channels::estimate(&name))?,
-                    pose: self.channel(channels::estimate_pose(&name))?,
+                    pose: self.optional_pose_channel(channels::estimate_pose(&name))?,
                 };
                 self.estimators.insert(sample.name, c);
                 c
@@ -645,8 +762,14 @@ impl Writer {
         let rec = RecordedEstimate::from_wire(sample, recorded_ns);
         self.log(chans.estimate, t, t, &rec)?;
         let p = rec.state.pose;
-        if let Some(pose) = PoseInFrame::planar(t, p.position.x_m, p.position.y_m, p.psi_rad) {
-            self.log(chans.pose, t, t, &pose)?;
+        if let Some(ch) = chans.pose {
+            if let Some(pose) = PoseInFrame::planar(t, p.position.x_m, p.position.y_m, p.psi_rad) {
+                self.log(ch, t, t, &pose)?;
+            }
+        }
+        #[cfg(feature = "scene")]
+        if self.options.scene {
+            self.scene_estimate(t, &rec)?;
         }
         let pending = PendingError {
             name: sample.name,
@@ -695,10 +818,17 @@ impl Writer {
         let ch = self.fixed(channels::TRUTH_TOPIC);
         self.log(ch, time_ns, time_ns, &rec)?;
         let p = rec.state.pose;
-        if let Some(pose) = PoseInFrame::planar(time_ns, p.position.x_m, p.position.y_m, p.psi_rad)
-        {
-            let ch = self.fixed(channels::TRUTH_POSE_TOPIC);
-            self.log(ch, time_ns, time_ns, &pose)?;
+        if self.options.json_poses {
+            if let Some(pose) =
+                PoseInFrame::planar(time_ns, p.position.x_m, p.position.y_m, p.psi_rad)
+            {
+                let ch = self.channel_of(channels::TRUTH_POSE_TOPIC, channels::truth_pose)?;
+                self.log(ch, time_ns, time_ns, &pose)?;
+            }
+        }
+        #[cfg(feature = "scene")]
+        if self.options.scene {
+            self.scene_truth(time_ns, &p)?;
         }
         let truth = [p.position.x_m, p.position.y_m, p.v_mps, p.psi_rad];
         self.truth_poses.record(sample.seq, truth);
@@ -754,5 +884,104 @@ impl Writer {
             }
         }
         first
+    }
+}
+
+/// The scene's vehicle of a recorded pose.
+#[cfg(feature = "scene")]
+fn scene_vehicle(p: &RecordedPose) -> scene::Vehicle {
+    scene::Vehicle {
+        x_m: p.position.x_m,
+        y_m: p.position.y_m,
+        psi_rad: p.psi_rad,
+    }
+}
+
+/// The 3D scene's messages.
+#[cfg(feature = "scene")]
+impl Writer {
+    /// The colour of the estimator or tracker whose scene topic is `topic`: the layout's
+    /// palette, in the order the names first came.
+    fn scene_rgb(&mut self, topic: &str) -> [f64; 3] {
+        if let Some(rgb) = self.scene_colors.get(topic) {
+            return *rgb;
+        }
+        let rgb = scene::rgb_of_hex(crate::layout::color(self.scene_colors.len()));
+        self.scene_colors.insert(topic.to_string(), rgb);
+        rgb
+    }
+
+    /// Logs `update` on the scene channel `topic` (created from `spec` on first use), after the
+    /// radar's frame transform if that is not written yet.
+    fn log_scene(
+        &mut self,
+        topic: &str,
+        spec: impl FnOnce() -> ChannelSpec,
+        time_ns: u64,
+        update: &foxglove::schemas::SceneUpdate,
+    ) -> Result<(), RecorderError> {
+        if !self.tf_written {
+            self.tf_written = true;
+            let ch = self.channel(channels::tf())?;
+            self.log_protobuf(ch, time_ns, &scene::radar_transform(time_ns))?;
+        }
+        let index = self.channel_of(topic, spec)?;
+        self.log_protobuf(index, time_ns, update)
+    }
+
+    /// The truth's car (none without a finite position).
+    fn scene_truth(&mut self, time_ns: u64, p: &RecordedPose) -> Result<(), RecorderError> {
+        let v = scene_vehicle(p);
+        let entity = v.is_finite().then(|| {
+            let id = "truth".to_string();
+            scene::vehicle_entity(time_ns, id.clone(), &v, id, scene::truth_rgb(), None)
+        });
+        let update = scene::single(time_ns, entity);
+        self.log_scene(
+            channels::SCENE_TRUTH_TOPIC,
+            channels::scene_truth,
+            time_ns,
+            &update,
+        )
+    }
+
+    /// An estimate's car, labelled with the estimator's name, and its 2-sigma ellipse (if its
+    /// variances are known); an estimate without a finite position deletes the car.
+    fn scene_estimate(&mut self, t: u64, rec: &RecordedEstimate) -> Result<(), RecorderError> {
+        let topic = format!("{}{}", channels::SCENE_ESTIMATE_TOPIC_PREFIX, rec.name);
+        let rgb = self.scene_rgb(&topic);
+        let v = scene_vehicle(&rec.state.pose);
+        let entity = v.is_finite().then(|| {
+            let ellipse = scene::covariance_ellipse(&v, rec.variance[0], rec.variance[1], rgb);
+            scene::vehicle_entity(t, rec.name.clone(), &v, rec.name.clone(), rgb, ellipse)
+        });
+        let update = scene::single(t, entity);
+        self.log_scene(&topic, || channels::scene_estimate(&rec.name), t, &update)
+    }
+
+    /// A scan's detections.
+    fn scene_scan(&mut self, t: u64, rec: &RecordedScan) -> Result<(), RecorderError> {
+        let update = scene::detections(t, rec.detections.iter().map(|d| (d.x_m, d.y_m)));
+        self.log_scene(channels::SCENE_SCAN_TOPIC, channels::scene_scan, t, &update)
+    }
+
+    /// The vehicles in view.
+    fn scene_truth_scan(&mut self, t: u64, rec: &RecordedTruthScan) -> Result<(), RecorderError> {
+        let vehicles = rec.vehicles.iter().map(|v| (v.id, scene_vehicle(&v.pose)));
+        let update = scene::vehicles(t, "vehicle", vehicles, scene::truth_rgb());
+        let (topic, spec) = (channels::SCENE_TRUTH_SCAN_TOPIC, channels::scene_truth_scan);
+        self.log_scene(topic, spec, t, &update)
+    }
+
+    /// A tracker's tracks, labelled with their ids.
+    fn scene_tracks(&mut self, t: u64, rec: &RecordedTrackList) -> Result<(), RecorderError> {
+        let topic = format!("{}{}", channels::SCENE_TRACKS_TOPIC_PREFIX, rec.name);
+        let rgb = self.scene_rgb(&topic);
+        let tracks = rec
+            .tracks
+            .iter()
+            .map(|e| (e.track_id, scene_vehicle(&e.pose)));
+        let update = scene::vehicles(t, "track", tracks, rgb);
+        self.log_scene(&topic, || channels::scene_tracks(&rec.name), t, &update)
     }
 }

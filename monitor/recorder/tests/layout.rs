@@ -1,6 +1,6 @@
 //! The Foxglove layouts: the shipped `launch/foxglove/layout.json` is the generator's for the
 //! default run and names only channels the recorder writes (every plot series, also the x-axis
-//! paths, names a field of that channel's JSON Schema; every 3D topic is a pose channel); the
+//! paths, names a field of that channel's JSON Schema; every 3D topic is a scene channel); the
 //! layout of a recording with another channel set (the realistic-radar pipeline's estimators,
 //! written through the library's `Writer`) names only topics of that recording and fields of their
 //! schemas as the file holds them, and `recorder layout --from` writes the same.
@@ -93,7 +93,14 @@ fn named(layout: &serde_json::Value) -> Named {
 fn spec_of(topic: &str) -> Option<ChannelSpec> {
     use recorder::channels::{
         ERROR_TOPIC_PREFIX, ESTIMATE_POSE_TOPIC_PREFIX, ESTIMATE_TOPIC_PREFIX,
+        SCENE_ESTIMATE_TOPIC_PREFIX, SCENE_TRUTH_TOPIC,
     };
+    if let Some(name) = topic.strip_prefix(SCENE_ESTIMATE_TOPIC_PREFIX) {
+        return Some(channels::scene_estimate(name));
+    }
+    if topic == SCENE_TRUTH_TOPIC {
+        return Some(channels::scene_truth());
+    }
     if let Some(name) = topic.strip_prefix(ESTIMATE_TOPIC_PREFIX) {
         return Some(channels::estimate(name));
     }
@@ -147,7 +154,7 @@ fn the_shipped_layout_names_only_recorded_topics_and_fields() {
     assert_eq!(n.pose_topics.len(), 3, "{:?}", n.pose_topics);
     for topic in &n.pose_topics {
         let spec = spec_of(topic).unwrap_or_else(|| panic!("{topic}: not recorded"));
-        assert_eq!(spec.schema_name, channels::POSE_SCHEMA_NAME, "{topic}");
+        assert_eq!(spec.schema_name, channels::SCENE_SCHEMA_NAME, "{topic}");
     }
     assert_eq!(n.raw_topics, ["/emulator/status"]);
 }
@@ -199,7 +206,7 @@ fn a_recordings_layout_names_only_its_channels_and_their_fields() -> anyhow::Res
         );
     }
     for topic in &n.pose_topics {
-        assert_eq!(in_file[topic].schema_name, channels::POSE_SCHEMA_NAME);
+        assert_eq!(in_file[topic].schema_name, channels::SCENE_SCHEMA_NAME);
     }
 
     // The command writes the same layout.

@@ -26,7 +26,7 @@ const WS_CLIENT: &str = "ws-client";
 const WS_MESSAGES: usize = 200;
 
 /// Per topic: (schema name, schema encoding, message encoding, messages) as the Rust `mcap`
-/// crate reads them, and the parsed JSON messages.
+/// crate reads them, and the parsed messages of the JSON channels.
 struct RustView {
     channels: BTreeMap<String, (String, String, String, u64)>,
     messages: BTreeMap<String, Vec<serde_json::Value>>,
@@ -41,7 +41,9 @@ fn read_with_mcap_crate(path: &std::path::Path) -> RustView {
     let mut channels = BTreeMap::new();
     for (id, ch) in &summary.channels {
         let schema = ch.schema.as_ref().expect("every channel has a schema");
-        serde_json::from_slice::<serde_json::Value>(&schema.data).expect("schema is JSON");
+        if schema.encoding == "jsonschema" {
+            serde_json::from_slice::<serde_json::Value>(&schema.data).expect("schema is JSON");
+        }
         let count = stats.channel_message_counts.get(id).copied().unwrap_or(0);
         channels.insert(
             ch.topic.clone(),
@@ -56,6 +58,10 @@ fn read_with_mcap_crate(path: &std::path::Path) -> RustView {
     let mut messages: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).expect("message stream") {
         let m = m.expect("message reads");
+        if m.channel.message_encoding != "json" {
+            // The scene (protobuf): decoded in scene_protobuf.rs.
+            continue;
+        }
         let v: serde_json::Value = serde_json::from_slice(&m.data).expect("message is JSON");
         messages.entry(m.channel.topic.clone()).or_default().push(v);
     }
@@ -107,6 +113,8 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
         "--foxglove",
         "--foxglove-port",
         "0",
+        // The JSON poses too, beside the scene.
+        "--json-poses",
     ]
     .map(String::from)
     .to_vec();
@@ -200,13 +208,33 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
         ("/error/ycoo", "ycoo.EstimateError"),
         ("/error/luenberger", "ycoo.EstimateError"),
     ];
+    // The scene: one update per truth sample and per estimate, the radar's frame once.
+    let scene_channels = [
+        ("/scene/truth", "foxglove.SceneUpdate", samples),
+        ("/scene/estimate/ycoo", "foxglove.SceneUpdate", samples),
+        (
+            "/scene/estimate/luenberger",
+            "foxglove.SceneUpdate",
+            samples,
+        ),
+        ("/tf", "foxglove.FrameTransforms", 1),
+    ];
     assert_eq!(
         view.channels.keys().cloned().collect::<BTreeSet<_>>(),
         expected_channels
             .iter()
             .map(|(t, _)| t.to_string())
+            .chain(scene_channels.iter().map(|(t, _, _)| t.to_string()))
             .collect::<BTreeSet<_>>()
     );
+    for (topic, schema, messages) in scene_channels {
+        let (name, schema_enc, msg_enc, count) = &view.channels[topic];
+        assert_eq!(
+            (name.as_str(), schema_enc.as_str(), msg_enc.as_str(), *count),
+            (schema, "protobuf", "protobuf", messages),
+            "{topic}"
+        );
+    }
     for (topic, schema) in expected_channels {
         let (name, schema_enc, msg_enc, count) = &view.channels[topic];
         assert_eq!(name, schema, "{topic}");

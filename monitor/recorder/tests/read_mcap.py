@@ -9,7 +9,8 @@ write) and prints what it found as one JSON object on stdout:
      "first_log_time": NS, "last_log_time": NS, "pose_timestamps_are_log_times": true,
      "json_errors": 0, "metadata": {NAME: {KEY: VALUE}}}
 
-Every message is decoded as JSON (json_errors counts failures); radar and estimate seqs are
+Every message of a JSON channel is decoded as JSON (json_errors counts failures; the scene's
+protobuf channels are counted and their log times checked, see read_scene.py); radar and estimate seqs are
 listed in the order the messages are stored. Log times are checked in the order the messages
 are stored, per topic and across all topics, and a Foxglove pose's `timestamp` against its log
 time. Usage: read_mcap.py FILE.mcap
@@ -51,24 +52,26 @@ def main(path):
                 },
             )
             entry["messages"] += 1
-            if schema is not None:
+            if channel.message_encoding == "json":
+                value = None
+                if schema is not None:
+                    try:
+                        json.loads(schema.data)
+                    except ValueError:
+                        json_errors += 1
                 try:
-                    json.loads(schema.data)
+                    value = json.loads(message.data)
                 except ValueError:
                     json_errors += 1
-            try:
-                value = json.loads(message.data)
-            except ValueError:
-                json_errors += 1
-                continue
-            stamp = value.get("timestamp") if isinstance(value, dict) else None
-            if isinstance(stamp, dict):
-                if stamp["sec"] * 1_000_000_000 + stamp["nsec"] != message.log_time:
-                    pose_times_ok = False
-            if channel.topic == "/radar":
-                radar_seqs.append(value["seq"])
-            elif channel.topic.startswith("/estimate/"):
-                estimate_seqs.setdefault(value["name"], []).append(value["seq"])
+                if value is not None:
+                    stamp = value.get("timestamp") if isinstance(value, dict) else None
+                    if isinstance(stamp, dict):
+                        if stamp["sec"] * 1_000_000_000 + stamp["nsec"] != message.log_time:
+                            pose_times_ok = False
+                    if channel.topic == "/radar":
+                        radar_seqs.append(value["seq"])
+                    elif channel.topic.startswith("/estimate/"):
+                        estimate_seqs.setdefault(value["name"], []).append(value["seq"])
             # Within a topic, the log time (publish time) must not go backwards.
             previous = last_log_time.get(channel.topic)
             if previous is not None and message.log_time < previous:

@@ -118,8 +118,11 @@ fn written_samples_read_back_equal_and_in_publish_order() -> anyhow::Result<()> 
     assert_eq!(written.messages_per_topic["/radar"], 5);
     assert_eq!(written.messages_per_topic["/truth"], 5, "seq 5 still waits");
     assert_eq!(written.messages_per_topic["/estimate/ekf"], 4);
-    // An estimate without a finite position has no pose; here all have one.
-    assert_eq!(written.messages_per_topic["/world/estimate/imm"], 4);
+    // One scene update per estimate; no JSON poses unless asked for.
+    assert_eq!(written.messages_per_topic["/scene/estimate/imm"], 4);
+    assert!(!written
+        .messages_per_topic
+        .contains_key("/world/estimate/imm"));
     assert!(!file.exists(), "the file appears only when finished");
     w.finish(&BTreeMap::from([(
         "run_id".to_string(),

@@ -137,17 +137,18 @@ fn a_recorded_scene_has_one_scan_and_one_track_list_per_tracker_per_scan() {
         Some("imm")
     );
 
-    // The writer's own counts (metadata): the positions channels too, nothing dropped.
+    // The writer's own counts (metadata): the scene channels too (one update per scan and per
+    // track list), no JSON poses unless asked for, nothing dropped.
     let meta = recorder::read_recorder_metadata(&file).expect("metadata");
     for topic in [
         "/scan",
         "/truth_scan",
-        "/world/scan",
-        "/world/truth_scan",
+        "/scene/scan",
+        "/scene/truth_scan",
         "/tracks/ekf",
         "/tracks/fast",
-        "/world/tracks/ekf",
-        "/world/tracks/fast",
+        "/scene/tracks/ekf",
+        "/scene/tracks/fast",
     ] {
         assert_eq!(
             meta[&format!("written.{topic}")],
@@ -155,6 +156,7 @@ fn a_recorded_scene_has_one_scan_and_one_track_list_per_tracker_per_scan() {
             "{topic}"
         );
     }
+    assert!(!meta.contains_key("written./world/scan"));
     assert_eq!(meta["received.scan"], scans.to_string());
     assert_eq!(meta["received.tracks/fast"], scans.to_string());
     for key in meta

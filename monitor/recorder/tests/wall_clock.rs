@@ -18,7 +18,7 @@ use std::path::Path;
 
 use pipeline_rt::clock::{monotonic_ns, realtime_ns};
 use recorder::sink::{McapSink, Message, Sink, REORDER_WINDOW_NS};
-use recorder::writer::{ClockMap, Sample, Writer};
+use recorder::writer::{ClockMap, Options, Sample, Writer};
 use wire::payload::{
     encode_name, AnswerTimes, EmulatorStatus, Estimate, RadarSample, TruthSample, VehicleState,
     PHASE_FINISHED, RADAR_VALID,
@@ -119,7 +119,12 @@ fn log_times_are_realtime_and_the_file_is_in_log_time_order() -> anyhow::Result<
         real0_ns: realtime_ns(),
     };
     let sinks: Vec<Box<dyn Sink>> = vec![Box::new(McapSink::create(&file)?)];
-    let mut w = Writer::new(sinks)?;
+    // The JSON channels only (the scene's times are checked in scene_protobuf.rs).
+    let options = Options {
+        scene: false,
+        json_poses: true,
+    };
+    let mut w = Writer::with_options(sinks, options)?;
     let clock = w.clock();
     // Ten polls of 5 samples, drained service by service as the intake does; in every poll one
     // estimator answers before the truth of the last seq arrives.
@@ -264,7 +269,7 @@ fn a_payload_without_a_realtime_stamp_is_mapped_with_the_offset() -> anyhow::Res
         realtime_minus_monotonic_ns: 1_700_000_000_000_000_000,
     };
     let sinks: Vec<Box<dyn Sink>> = vec![Box::new(McapSink::create(&file)?)];
-    let mut w = Writer::with_clock(sinks, clock)?;
+    let mut w = Writer::with_clock(sinks, clock, Options::default())?;
     let s = Stamps {
         mono0_ns: 5_000_000_000,
         real0_ns: 0,

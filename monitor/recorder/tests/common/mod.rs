@@ -34,7 +34,7 @@ pub fn python_with(module: &str, what: &str) -> Option<PathBuf> {
         Some(py)
     } else {
         eprintln!(
-            "SKIPPED {what}: `{} -c \"import {module}\"` failed (pip install \"mcap==1.6.*\" websockets)",
+            "SKIPPED {what}: `{} -c \"import {module}\"` failed (pip install \"mcap==1.6.*\" \"mcap-protobuf-support==0.6.*\" websockets)",
             py.display()
         );
         None
