@@ -29,7 +29,8 @@
 # itself once every estimator has answered the last radar sample; the estimators are then
 # stopped with SIGTERM (SIGKILL after 5 s) and the run's iceoryx2 resources removed, also on
 # failure or Ctrl-C. Output in out/pipeline/<run-id>/ (--out): report.json, samples.csv,
-# summary.txt, emulator.json, and LABEL.log + LABEL.stdout per process.
+# summary.txt, emulator.json, and LABEL.log + LABEL.stdout per process; with --record also
+# plot.png, the recording drawn (as recorder-export plot draws it).
 #
 # Exit code: 0 when every process ended cleanly and the report is complete (every radar seq has an
 # estimate from every estimator); 1 otherwise (also a failed build, and a run stopped by Ctrl-C

@@ -73,6 +73,8 @@ pub const MONITOR: &str = "monitor";
 pub const EMULATOR: &str = "emulator";
 /// Label of the recorder process.
 pub const RECORDER: &str = "recorder";
+/// The figure of a recorded run in its output directory (`recorder::plot::plot_file`).
+pub const PLOT_FILE: &str = "plot.png";
 /// How long a monitor that ended on the terminal waits for the emulator's summary before its end
 /// counts as the user's stop ([`Outcome::monitor_quit`]).
 pub const FEED_END_WAIT: Duration = Duration::from_millis(500);

@@ -20,6 +20,12 @@ use crate::records::RecordedAnswerTimes;
 /// Why a run could not be plotted.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
+    /// The figure's path is not one to write (a directory, the recording itself).
+    #[error(transparent)]
+    Output(#[from] cli_support::atomic_file::AtomicFileError),
+    /// The recording could not be read.
+    #[error(transparent)]
+    Read(#[from] crate::ReadError),
     /// The recording has nothing to plot.
     #[error("'{path}': nothing to plot (no /truth, /estimate/* or /tracks/* messages)")]
     Nothing {
@@ -34,7 +40,11 @@ pub enum PlotError {
 impl PlotError {
     /// True when the recording is at fault (exit code 2).
     pub fn is_bad_input(&self) -> bool {
-        matches!(self, PlotError::Nothing { .. })
+        match self {
+            PlotError::Nothing { .. } | PlotError::Read(_) => true,
+            PlotError::Output(e) => e.is_bad_path(),
+            PlotError::Figure(_) => false,
+        }
     }
 }
 
@@ -358,6 +368,26 @@ fn draw_over_time(
         .label_font(("sans-serif", 12))
         .draw()
         .map_err(err)
+}
+
+/// What [`plot_file`] drew: the run as read, and its figure.
+#[derive(Debug)]
+pub struct Plotted {
+    /// What was read (with the reason when the file ends early).
+    pub run: SalvagedRun,
+    /// The figure's curves.
+    pub figure: RunFigure,
+}
+
+/// Reads the recording `input` (what it holds before a cut or damage, see
+/// [`crate::read_salvaged_mcap`]) and draws it as a PNG at `output` (appears whole; checked
+/// before anything is read: not a directory, not `input`). `recorder-export plot` and the
+/// launcher's `plot.png` of a recorded run.
+pub fn plot_file(input: &Path, output: &Path) -> Result<Plotted, PlotError> {
+    cli_support::atomic_file::check_output(output, &[input])?;
+    let run = crate::read_salvaged_mcap(input)?;
+    let figure = plot_run(input, &run, output)?;
+    Ok(Plotted { run, figure })
 }
 
 /// Draws `run` (read from `input`) as a PNG at `output`.

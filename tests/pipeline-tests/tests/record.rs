@@ -3,8 +3,9 @@
 //! a radar subscriber; the MCAP file must exist whole at the end and hold one `/radar` message
 //! per radar sample and one `/estimate/<name>` message per sample per estimator (read back with
 //! the recorder crate's readers). Then the same through `pipeline-launch --record`, whose summary
-//! names the file. Own run ids; the launcher's guard (or `RunCleanup`) removes the run's
-//! iceoryx2 resources even when a test fails. Nothing about timing is asserted.
+//! names the file and which draws it as `plot.png` in the run's output directory. Own run ids;
+//! the launcher's guard (or `RunCleanup`) removes the run's iceoryx2 resources even when a test
+//! fails. Nothing about timing is asserted.
 #![allow(
     clippy::unwrap_used,
     clippy::too_many_lines,
@@ -124,6 +125,14 @@ fn pipeline_launch_record_names_the_file_in_its_summary() {
     assert_eq!(rec.radar_seqs, all(501));
     assert_eq!(rec.estimate_seqs["luenberger"].len(), 501);
     assert!(out.path().join("run/recorder.log").is_file());
+    // The figure of the recording, in the run's output directory.
+    let png = out.path().join("run/plot.png");
+    assert!(
+        stdout.contains(&format!("plot: {}", png.display())),
+        "{stdout}"
+    );
+    let bytes = std::fs::read(&png).expect("plot.png");
+    assert!(bytes.starts_with(b"\x89PNG"), "plot.png is a PNG");
     assert!(services_of(&run).is_empty(), "{:?}", services_of(&run));
 }
 

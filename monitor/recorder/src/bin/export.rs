@@ -97,17 +97,20 @@ fn run(args: Args) -> anyhow::Result<()> {
 
 /// `recorder-export plot`.
 fn plot(args: &PlotArgs) -> anyhow::Result<()> {
-    cli_support::atomic_file::check_output(&args.output, &[&args.input])
-        .with_context(|| format!("creating --output {}", args.output.display()))?;
-    let run = recorder::read_salvaged_mcap(&args.input)?;
+    let recorder::plot::Plotted { run, figure: fig } =
+        recorder::plot::plot_file(&args.input, &args.output).with_context(|| {
+            format!(
+                "plotting {} to --output {}",
+                args.input.display(),
+                args.output.display()
+            )
+        })?;
     if let Some(why) = &run.stopped_early {
         eprintln!(
-            "recorder-export: warning: {} ends early; plotting what was read before: {why}",
+            "recorder-export: warning: {} ends early; plotted what was read before: {why}",
             args.input.display()
         );
     }
-    let fig = recorder::plot::plot_run(&args.input, &run, &args.output)
-        .with_context(|| format!("plotting {}", args.input.display()))?;
     eprintln!(
         "recorder-export: {} truth, {} estimates, {} track lists from {}{} -> {} ({} curves in the plane)",
         run.truth.len(),

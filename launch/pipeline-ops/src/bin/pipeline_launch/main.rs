@@ -5,7 +5,8 @@
 //! iceoryx2 resources (also on failure or SIGINT/SIGTERM).
 //!
 //! Outputs in `--out` (default `out/pipeline/<run-id>`): report.json, samples.csv, summary.txt
-//! (the monitor's), emulator.json, and per process `LABEL.log` + `LABEL.stdout`. The monitor's
+//! (the monitor's), emulator.json, and per process `LABEL.log` + `LABEL.stdout`; with
+//! `--record`, plot.png (the recording drawn as `recorder-export plot` draws it). The monitor's
 //! summary is printed on stdout; everything else is logged on stderr (`RUST_LOG`).
 //!
 //! Multi-target (`--scene S`): the emulator publishes the scene's scans at its radar rate and
@@ -48,7 +49,7 @@ use pipeline_ipc::RunId;
 use pipeline_ops::launcher::{
     estimator_start, install_stop_signals, recording_counts, services_left, Cpus, EstimatorSpec,
     PeerSpec, Pipeline, PipelineSpec, RecorderSpec, TrackerSpec, EMULATOR, MONITOR,
-    MONITOR_INCOMPLETE, RECORDER,
+    MONITOR_INCOMPLETE, PLOT_FILE, RECORDER,
 };
 use pipeline_ops::pipeline_file::{
     MAX_DURATION_S, MAX_RATE_HZ, MAX_SCENE_RATE_HZ, MIN_RATE_HZ, MIN_SCENE_RATE_HZ,
@@ -350,6 +351,20 @@ fn print_recording(file: &std::path::Path) {
     }
 }
 
+/// Draws the recording as `plot.png` in the run's output directory (`recorder-export plot`'s
+/// figure); a failure is a warning, the run's outcome stays.
+fn plot_recording(file: &std::path::Path, out: &std::path::Path) {
+    let png = out.join(PLOT_FILE);
+    match recorder::plot::plot_file(file, &png) {
+        Ok(p) => println!(
+            "plot: {} ({} curves in the plane)",
+            png.display(),
+            p.figure.plane.len()
+        ),
+        Err(e) => tracing::warn!("no {}: {e}", png.display()),
+    }
+}
+
 /// `--record FILE`, absolute: not a directory, in an existing directory, not `-` (the run's
 /// summary reads the recording back, so it cannot be standard output).
 fn recording_path(path: &std::path::Path) -> anyhow::Result<PathBuf> {
@@ -625,6 +640,9 @@ fn run(args: Args) -> anyhow::Result<bool> {
         .and_then(|r| r.output.clone())
     {
         print_recording(&file);
+        if outcome.recorder.is_some_and(|s| s.success()) {
+            plot_recording(&file, &out);
+        }
     }
     drop(pipeline); // stops whatever still runs and removes the run's resources
     let left = services_left(&run);
