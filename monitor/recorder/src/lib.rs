@@ -16,6 +16,8 @@
 //! | [`channels`] | topics, schema names and schemas of the channels |
 //! | [`layout`] | the Foxglove layout of a run, from the channels it has |
 //! | `scene` | the 3D scene of a run as Foxglove protobuf messages (feature `scene`) |
+//! | [`ros2`] | ROS 2 message definitions and their CDR encoding |
+//! | [`rosbag`] | a recording as a ROS 2 bag (`recorder-export rosbag2`) |
 //! | [`writer`] | wire sample -> messages, fanned out to every sink |
 //! | [`sink`] | the MCAP file sink and the sink trait |
 //! | `live` | the Foxglove WebSocket sink (feature `live`) |
@@ -38,6 +40,8 @@ pub mod multi;
 pub mod plot;
 pub mod read;
 pub mod records;
+pub mod ros2;
+pub mod rosbag;
 #[cfg(feature = "scene")]
 pub mod scene;
 pub mod sink;

@@ -16,144 +16,10 @@ mod common;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use common::{PERIOD_NS, T0_NS};
 use foxglove::schemas::{FrameTransforms, SceneUpdate};
 use prost::Message as _;
 use recorder::scene::{CAR_SIZE_M, ELLIPSE_POINTS, FRAME_ID};
-use recorder::sink::{McapSink, Sink};
-use recorder::writer::{Sample, Slice, Writer};
-use wire::payload::{
-    encode_name, AnswerTimes, Detection, Estimate, RadarSample, ScanHeader, TrackEntry,
-    TrackListHeader, TruthSample, TruthScanHeader, TruthVehicle, VehicleState, RADAR_VALID,
-};
-
-const T0_NS: u64 = 1_766_000_000_000_000_000;
-const PERIOD_NS: u64 = 1_000_000;
-
-fn radar(seq: u64) -> Sample {
-    Sample::Radar {
-        sample: RadarSample {
-            seq,
-            publish_ns: 1_000 + seq * PERIOD_NS,
-            publish_realtime_ns: T0_NS + seq * PERIOD_NS,
-            x_m: seq as f64,
-            flags: RADAR_VALID,
-            ..RadarSample::default()
-        },
-        recorded_ns: 0,
-    }
-}
-
-fn truth(seq: u64) -> Sample {
-    Sample::Truth {
-        sample: TruthSample {
-            seq,
-            state: VehicleState {
-                x_m: seq as f64,
-                y_m: 2.0,
-                psi_rad: 0.3,
-                v_mps: 10.0,
-                ..VehicleState::default()
-            },
-            ..TruthSample::default()
-        },
-        recorded_ns: 0,
-    }
-}
-
-/// An estimate of `seq` 100 us after its radar sample; position variances 0.04 and 0.09 m^2.
-fn estimate(seq: u64, x_m: f64) -> Sample {
-    Sample::Estimate {
-        sample: Estimate {
-            seq,
-            name: encode_name("ekf").unwrap(),
-            times: AnswerTimes {
-                publish_ns: 1_000 + seq * PERIOD_NS + 100_000,
-                publish_realtime_ns: T0_NS + seq * PERIOD_NS + 100_000,
-                ..AnswerTimes::default()
-            },
-            state: VehicleState {
-                x_m,
-                y_m: 2.0,
-                psi_rad: 0.3,
-                ..VehicleState::default()
-            },
-            variance: [0.04, 0.09, f64::NAN, f64::NAN],
-            ..Estimate::default()
-        },
-        recorded_ns: 0,
-    }
-}
-
-/// Writes the synthetic run (scene on, no JSON poses: the default options) to `path`.
-fn write_run(path: &Path) -> anyhow::Result<()> {
-    let sinks: Vec<Box<dyn Sink>> = vec![Box::new(McapSink::create(path)?)];
-    let mut w = Writer::new(sinks)?;
-    for seq in 0..3 {
-        w.write(&radar(seq))?;
-        w.write(&truth(seq))?;
-        // The last estimate has diverged: no position.
-        let x = if seq == 2 { f64::NAN } else { seq as f64 + 0.5 };
-        w.write(&estimate(seq, x))?;
-    }
-    let scan_real_ns = T0_NS + 10 * PERIOD_NS;
-    w.write(&Sample::Scan {
-        header: ScanHeader {
-            seq: 0,
-            publish_ns: 20_000_000,
-            publish_realtime_ns: scan_real_ns,
-            ..ScanHeader::default()
-        },
-        detections: Slice::new(
-            vec![
-                Detection { x_m: 1.0, y_m: 1.0 },
-                Detection { x_m: 9.0, y_m: 4.0 },
-                Detection {
-                    x_m: f64::NAN,
-                    y_m: 0.0,
-                },
-            ],
-            0,
-        ),
-        recorded_ns: 0,
-    })?;
-    let vehicle = |id, x_m| TruthVehicle {
-        id,
-        x_m,
-        y_m: 1.0,
-        v_mps: 12.0,
-        psi_rad: 0.0,
-    };
-    w.write(&Sample::TruthScan {
-        header: TruthScanHeader::default(),
-        vehicles: Slice::new(vec![vehicle(3, 1.0), vehicle(8, 20.0)], 0),
-        recorded_ns: 0,
-    })?;
-    w.write(&Sample::Tracks {
-        header: TrackListHeader {
-            name: encode_name("jpda").unwrap(),
-            times: AnswerTimes {
-                publish_ns: 20_100_000,
-                publish_realtime_ns: scan_real_ns + 100_000,
-                ..AnswerTimes::default()
-            },
-            ..TrackListHeader::default()
-        },
-        name: "jpda".into(),
-        tracks: Slice::new(
-            vec![TrackEntry {
-                track_id: 7,
-                x_m: 1.1,
-                y_m: 0.9,
-                v_mps: 12.0,
-                psi_rad: 0.1,
-            }],
-            0,
-        ),
-        recorded_ns: 0,
-    })?;
-    w.finish(&BTreeMap::new())?;
-    Ok(())
-}
 
 /// The message names of a `FileDescriptorSet` (`foxglove.SceneEntity`, ...) with their fields.
 fn descriptor_fields(schema: &[u8]) -> BTreeMap<String, Vec<String>> {
@@ -206,7 +72,7 @@ fn ns(t: Option<foxglove::schemas::Timestamp>) -> u64 {
 fn the_scene_decodes_to_the_cars_labels_ellipses_and_detections_of_the_payloads() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("scene.mcap");
-    write_run(&file).unwrap();
+    common::mixed_recording(&file).unwrap();
 
     // The schemas name the messages and fields Foxglove reads.
     let channels = recorder::read_channels_mcap(&file).unwrap();

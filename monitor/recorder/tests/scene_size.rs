@@ -2,7 +2,8 @@
 //! at 1 kHz, two estimators with noisy positions and a filter's variances) and multi-target run
 //! (60 s of 20 Hz scans, ten vehicles, eight clutter detections per scan, two trackers) written
 //! through the library's `Writer` with each channel choice, the sizes printed (the numbers of
-//! docs/recording.md), with the time the writing took (printed, not asserted). What is asserted
+//! docs/recording.md), with the time the writing took (printed, not asserted), and the default
+//! file as a ROS 2 bag (`recorder::rosbag`). What is asserted
 //! is that each part costs bytes, and that the scene (cubes, labels, ellipses) takes fewer than
 //! the JSON poses (arrows) it replaces, so the default file (the scene, no JSON poses) is the
 //! smallest with a 3D view.
@@ -248,5 +249,21 @@ fn the_scene_takes_fewer_bytes_than_the_json_poses_it_replaces() {
         );
         assert!(records < scene && scene < poses, "{what}: {sizes:?}");
         assert!(sizes[3] > scene && sizes[3] > poses, "{what}: {sizes:?}");
+
+        // The default recording as a ROS 2 bag.
+        let bag = dir.path().join(format!("{}-bag", what.replace(' ', "-")));
+        let started = std::time::Instant::now();
+        let written =
+            recorder::rosbag::write_bag(&dir.path().join("run-true-false.mcap"), &bag).unwrap();
+        let s = started.elapsed().as_secs_f64();
+        let bytes: u64 = std::fs::read_dir(&bag)
+            .unwrap()
+            .map(|e| e.unwrap().metadata().unwrap().len())
+            .sum();
+        let messages: u64 = written.topics.values().map(|(_, n)| n).sum();
+        eprintln!(
+            "{what}: as a ROS 2 bag: {messages} messages, {bytes} bytes, written in {s:.2} s"
+        );
+        assert!(messages > 0, "{what}");
     }
 }

@@ -8,6 +8,9 @@
 //!   `/estimate/NAME` message in publish order (after `seq`, the columns of `estimator replay`'s
 //!   output).
 //!
+//! `recorder-export rosbag2 --input FILE.mcap --output DIR` writes the run as a ROS 2 bag
+//! (`recorder::rosbag`).
+//!
 //! `recorder-export plot --input FILE.mcap --output run.png` draws the run instead
 //! (`recorder::plot`): estimates and tracks over the truth in the plane, each estimator's position
 //! error and every answer's latency over time. A recording that ends early (truncated, or damaged
@@ -61,6 +64,19 @@ enum Command {
     /// Draws the run as a PNG: estimates and tracks over the truth in the plane, each
     /// estimator's position error and every answer's latency over time.
     Plot(PlotArgs),
+    /// Writes the run as a ROS 2 bag: a new directory with metadata.yaml and an MCAP file of
+    /// CDR messages (geometry_msgs, radar_msgs, visualization_msgs).
+    Rosbag2(BagArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct BagArgs {
+    /// The recording (MCAP, as the recorder writes it).
+    #[arg(long, value_name = "FILE.mcap")]
+    input: PathBuf,
+    /// The bag directory to create (must not exist; appears whole at the end).
+    #[arg(long, value_name = "DIR")]
+    output: PathBuf,
 }
 
 #[derive(clap::Args, Debug)]
@@ -81,13 +97,18 @@ fn main() -> ExitCode {
 fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
     cause.is::<recorder::ReadError>()
         || cause
+            .downcast_ref::<recorder::rosbag::RosbagError>()
+            .is_some_and(recorder::rosbag::RosbagError::is_bad_input)
+        || cause
             .downcast_ref::<recorder::plot::PlotError>()
             .is_some_and(recorder::plot::PlotError::is_bad_input)
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    if let Some(Command::Plot(p)) = &args.command {
-        return plot(p);
+    match &args.command {
+        Some(Command::Plot(p)) => return plot(p),
+        Some(Command::Rosbag2(b)) => return rosbag2(b),
+        None => {}
     }
     let (Some(input), Some(output)) = (&args.input, &args.output) else {
         return Err(BadInput("give --input FILE.mcap and --output F.csv".into()).into());
@@ -124,6 +145,25 @@ fn plot(args: &PlotArgs) -> anyhow::Result<()> {
         },
         args.output.display(),
         fig.plane.len()
+    );
+    Ok(())
+}
+
+/// `recorder-export rosbag2`.
+fn rosbag2(args: &BagArgs) -> anyhow::Result<()> {
+    let bag = recorder::rosbag::write_bag(&args.input, &args.output).with_context(|| {
+        format!(
+            "writing {} as the bag --output {}",
+            args.input.display(),
+            args.output.display()
+        )
+    })?;
+    let total: u64 = bag.topics.values().map(|(_, n)| n).sum();
+    eprintln!(
+        "recorder-export: {total} messages on {} topics from {} -> {}",
+        bag.topics.len(),
+        args.input.display(),
+        args.output.display()
     );
     Ok(())
 }

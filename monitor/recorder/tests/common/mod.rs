@@ -1,5 +1,6 @@
 //! Helpers of the recorder's tests: the Python interpreter for the optional checks with PyPI
-//! readers, and waiting for a line in a process's log.
+//! readers, waiting for a line in a process's log, and the synthetic recordings written through
+//! the library's `Writer`.
 
 #![allow(dead_code)]
 
@@ -7,6 +8,11 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
+
+use recorder::writer::Sample;
+use wire::payload::{
+    encode_name, AnswerTimes, Estimate, RadarSample, TruthSample, VehicleState, RADAR_VALID,
+};
 
 /// The interpreter for the Python checks: `$RECORDER_PYTHON`, else `python3` from `PATH`.
 pub fn python() -> Option<PathBuf> {
@@ -34,7 +40,7 @@ pub fn python_with(module: &str, what: &str) -> Option<PathBuf> {
         Some(py)
     } else {
         eprintln!(
-            "SKIPPED {what}: `{} -c \"import {module}\"` failed (pip install \"mcap==1.6.*\" \"mcap-protobuf-support==0.6.*\" websockets)",
+            "SKIPPED {what}: `{} -c \"import {module}\"` failed (pip install \"mcap==1.6.*\" \"mcap-protobuf-support==0.6.*\" \"rosbags==0.11.*\" websockets)",
             py.display()
         );
         None
@@ -88,11 +94,8 @@ pub fn synthetic_recording(
     period_ns: u64,
 ) -> anyhow::Result<()> {
     use recorder::sink::{McapSink, Sink};
-    use recorder::writer::{Sample, Writer};
-    use wire::payload::{
-        encode_name, AnswerTimes, EmulatorStatus, Estimate, RadarSample, TruthSample, VehicleState,
-        RADAR_VALID,
-    };
+    use recorder::writer::Writer;
+    use wire::payload::EmulatorStatus;
     let sinks: Vec<Box<dyn Sink>> = vec![Box::new(McapSink::create(path)?)];
     let mut w = Writer::new(sinks)?;
     for seq in 0..samples {
@@ -147,6 +150,146 @@ pub fn synthetic_recording(
     w.write(&Sample::Status {
         sample: EmulatorStatus::default(),
         recorded_ns: 2_000_000_000,
+    })?;
+    w.finish(&BTreeMap::new())?;
+    Ok(())
+}
+
+/// The realtime stamp of the mixed recording's first radar sample (ns).
+pub const T0_NS: u64 = 1_766_000_000_000_000_000;
+/// Its radar period (ns).
+pub const PERIOD_NS: u64 = 1_000_000;
+
+fn mixed_radar(seq: u64) -> Sample {
+    Sample::Radar {
+        sample: RadarSample {
+            seq,
+            publish_ns: 1_000 + seq * PERIOD_NS,
+            publish_realtime_ns: T0_NS + seq * PERIOD_NS,
+            x_m: seq as f64,
+            flags: RADAR_VALID,
+            ..RadarSample::default()
+        },
+        recorded_ns: 0,
+    }
+}
+
+fn mixed_truth(seq: u64) -> Sample {
+    Sample::Truth {
+        sample: TruthSample {
+            seq,
+            state: VehicleState {
+                x_m: seq as f64,
+                y_m: 2.0,
+                psi_rad: 0.3,
+                v_mps: 10.0,
+                ..VehicleState::default()
+            },
+            ..TruthSample::default()
+        },
+        recorded_ns: 0,
+    }
+}
+
+/// An estimate of `seq` 100 us after its radar sample; position variances 0.04 and 0.09 m^2.
+fn mixed_estimate(seq: u64, x_m: f64) -> Sample {
+    Sample::Estimate {
+        sample: Estimate {
+            seq,
+            name: encode_name("ekf").expect("name"),
+            times: AnswerTimes {
+                publish_ns: 1_000 + seq * PERIOD_NS + 100_000,
+                publish_realtime_ns: T0_NS + seq * PERIOD_NS + 100_000,
+                ..AnswerTimes::default()
+            },
+            state: VehicleState {
+                x_m,
+                y_m: 2.0,
+                psi_rad: 0.3,
+                ..VehicleState::default()
+            },
+            variance: [0.04, 0.09, f64::NAN, f64::NAN],
+            ..Estimate::default()
+        },
+        recorded_ns: 0,
+    }
+}
+
+/// Writes a recording of both kinds through the library's `Writer` (default options: the scene,
+/// no JSON poses): three radar samples, their truth and an `ekf` estimate each (variances 0.04 and
+/// 0.09 m^2; the last one diverged, no position), then one scan (two detections and a NaN), its
+/// truth scan (vehicles 3 and 8) and a `jpda` track list (track 7).
+pub fn mixed_recording(path: &Path) -> anyhow::Result<()> {
+    use recorder::sink::{McapSink, Sink};
+    use recorder::writer::{Slice, Writer};
+    use wire::payload::{
+        encode_name, AnswerTimes, Detection, ScanHeader, TrackEntry, TrackListHeader,
+        TruthScanHeader, TruthVehicle,
+    };
+    let sinks: Vec<Box<dyn Sink>> = vec![Box::new(McapSink::create(path)?)];
+    let mut w = Writer::new(sinks)?;
+    for seq in 0..3 {
+        w.write(&mixed_radar(seq))?;
+        w.write(&mixed_truth(seq))?;
+        // The last estimate has diverged: no position.
+        let x = if seq == 2 { f64::NAN } else { seq as f64 + 0.5 };
+        w.write(&mixed_estimate(seq, x))?;
+    }
+    let scan_real_ns = T0_NS + 10 * PERIOD_NS;
+    w.write(&Sample::Scan {
+        header: ScanHeader {
+            seq: 0,
+            publish_ns: 20_000_000,
+            publish_realtime_ns: scan_real_ns,
+            ..ScanHeader::default()
+        },
+        detections: Slice::new(
+            vec![
+                Detection { x_m: 1.0, y_m: 1.0 },
+                Detection { x_m: 9.0, y_m: 4.0 },
+                Detection {
+                    x_m: f64::NAN,
+                    y_m: 0.0,
+                },
+            ],
+            0,
+        ),
+        recorded_ns: 0,
+    })?;
+    let vehicle = |id, x_m| TruthVehicle {
+        id,
+        x_m,
+        y_m: 1.0,
+        v_mps: 12.0,
+        psi_rad: 0.0,
+    };
+    w.write(&Sample::TruthScan {
+        header: TruthScanHeader::default(),
+        vehicles: Slice::new(vec![vehicle(3, 1.0), vehicle(8, 20.0)], 0),
+        recorded_ns: 0,
+    })?;
+    w.write(&Sample::Tracks {
+        header: TrackListHeader {
+            name: encode_name("jpda").expect("name"),
+            times: AnswerTimes {
+                publish_ns: 20_100_000,
+                publish_realtime_ns: scan_real_ns + 100_000,
+                ..AnswerTimes::default()
+            },
+            ..TrackListHeader::default()
+        },
+        name: "jpda".into(),
+        tracks: Slice::new(
+            vec![TrackEntry {
+                track_id: 7,
+                x_m: 1.1,
+                y_m: 0.9,
+                v_mps: 12.0,
+                psi_rad: 0.1,
+            }],
+            0,
+        ),
+        recorded_ns: 0,
     })?;
     w.finish(&BTreeMap::new())?;
     Ok(())
