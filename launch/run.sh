@@ -17,7 +17,8 @@
 # --help lists them after this header): the scenario or --csv FILE --init X,Y,V,PSI_RAD, or a
 # --scene (a built-in scene or a scenes-v1 file) for the multi-target tracker; the
 # estimators (ALGO or NAME=ALGO) or --trackers (--tracker-algo); radar rate, noise, seed; how
-# the estimators wait; CPUs and --rt-priority; --histogram, --record FILE.mcap, --foxglove;
+# the estimators wait; CPUs and --rt-priority; --histogram, --record FILE.mcap (or a ROS 2 bag
+# directory with --record-format rosbag2), --foxglove;
 # --tui, the monitor's dashboard on this terminal; --config FILE.toml, a whole run in one file
 # (launch/pipelines/).
 #

@@ -6,8 +6,10 @@
 //!
 //! Outputs in `--out` (default `out/pipeline/<run-id>`): report.json, samples.csv, summary.txt
 //! (the monitor's), emulator.json, and per process `LABEL.log` + `LABEL.stdout`; with
-//! `--record`, plot.png (the recording drawn as `recorder-export plot` draws it). The monitor's
-//! summary is printed on stdout; everything else is logged on stderr (`RUST_LOG`).
+//! `--record`, plot.png (the recording drawn as `recorder-export plot` draws it), and with
+//! `--record DIR --record-format rosbag2` recording.mcap (the recorder's) and the ROS 2 bag DIR
+//! written from it (`recorder::rosbag`). The monitor's summary is printed on stdout; everything
+//! else is logged on stderr (`RUST_LOG`).
 //!
 //! Multi-target (`--scene S`): the emulator publishes the scene's scans at its radar rate and
 //! `--trackers` (`tracker-run`, `--tracker-threads` each) track them, told the scene's radar
@@ -66,6 +68,16 @@ enum Noise {
     Paper,
     /// Exact positions.
     None,
+}
+
+/// What `--record PATH` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum RecordFormat {
+    /// The recorder's MCAP file at PATH.
+    Mcap,
+    /// A ROS 2 bag, the new directory PATH (metadata.yaml and an MCAP of CDR messages), written
+    /// from the recorder's MCAP, which stays in the run's output directory as recording.mcap.
+    Rosbag2,
 }
 
 /// Runs the pipeline once (monitor, estimators, emulator) and prints the monitor's summary.
@@ -171,9 +183,13 @@ struct Args {
     #[arg(long)]
     deadline_us: Option<f64>,
     /// Record the run as MCAP into this file (the `recorder`, counted as a subscriber; the file
-    /// appears whole at the end). Its directory must exist.
+    /// appears whole at the end). Its directory must exist. With --record-format rosbag2: the
+    /// ROS 2 bag directory to create.
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
+    /// What --record writes: the recorder's MCAP file, or a ROS 2 bag directory.
+    #[arg(long, value_enum, default_value_t = RecordFormat::Mcap)]
+    record_format: RecordFormat,
     /// Serve the run live to Foxglove (the `recorder`'s WebSocket on 127.0.0.1).
     #[arg(long, overrides_with = "no_foxglove")]
     foxglove: bool,
@@ -387,15 +403,59 @@ fn recording_path(path: &std::path::Path) -> anyhow::Result<PathBuf> {
     Ok(abs)
 }
 
+/// The recorder's MCAP file in the output directory of a run recorded as a ROS 2 bag.
+const BAG_RECORDING: &str = "recording.mcap";
+
+/// With `--record-format rosbag2`: the bag directory `--record` names, absolute (it must not
+/// exist; its directory must).
+fn bag_target(args: &Args) -> anyhow::Result<Option<PathBuf>> {
+    let (RecordFormat::Rosbag2, Some(path)) = (args.record_format, &args.record) else {
+        return Ok(None);
+    };
+    let abs = std::path::absolute(path)
+        .map_err(|e| BadInput(format!("--record {}: {e}", path.display())))?;
+    let dir = abs.parent().unwrap_or(std::path::Path::new("/"));
+    if abs.exists() || !dir.is_dir() {
+        return Err(BadInput(format!(
+            "--record {} --record-format rosbag2: must be a new directory in an existing one",
+            path.display()
+        ))
+        .into());
+    }
+    Ok(Some(abs))
+}
+
+/// Writes the recording `file` as the ROS 2 bag `bag`; false (and the reason logged) if it
+/// could not.
+fn write_bag(file: &std::path::Path, bag: &std::path::Path) -> bool {
+    match recorder::rosbag::write_bag(file, bag) {
+        Ok(b) => {
+            let total: u64 = b.topics.values().map(|(_, n)| n).sum();
+            println!("rosbag2: {} ({total} messages)", bag.display());
+            true
+        }
+        Err(e) => {
+            tracing::error!("no ROS 2 bag {}: {e}", bag.display());
+            false
+        }
+    }
+}
+
 /// The spec of `args`: run.sh's command lines, and its defaults.
 fn spec_of(args: &Args) -> anyhow::Result<PipelineSpec> {
     let run = RunId::new(&run_id_of(args))?;
     check_flags(args)?;
-    let record = args.record.as_deref().map(recording_path).transpose()?;
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out/pipeline").join(run.as_str()));
+    let record = match bag_target(args)? {
+        Some(_) => Some(
+            std::path::absolute(out.join(BAG_RECORDING))
+                .with_context(|| format!("--out {}", out.display()))?,
+        ),
+        None => args.record.as_deref().map(recording_path).transpose()?,
+    };
     let bin_dir = match &args.bin_dir {
         Some(b) => b.clone(),
         None => std::env::current_exe()
@@ -464,6 +524,9 @@ fn run_id_of(args: &Args) -> String {
 fn check_flags(args: &Args) -> anyhow::Result<()> {
     if !(args.monitor_timeout_s.is_finite() && args.monitor_timeout_s > 0.0) {
         return Err(BadInput("--monitor-timeout-s must be positive".into()).into());
+    }
+    if args.record_format == RecordFormat::Rosbag2 && args.record.is_none() {
+        return Err(BadInput("--record-format rosbag2 needs --record DIR".into()).into());
     }
     // Checked here, not by clap's `requires`, so that a pipeline file can give the other half.
     if args.csv.is_some() && args.init.is_none() {
@@ -572,6 +635,8 @@ fn run(args: Args) -> anyhow::Result<bool> {
         return Ok(true);
     }
     let spec = spec_of(&args)?;
+    let bag = bag_target(&args)?;
+    let mut bag_ok = true;
     install_stop_signals();
     pipeline_ipc::housekeeping::quiet_iceoryx_logs();
     let feed = match (&args.scene, &args.csv) {
@@ -642,6 +707,9 @@ fn run(args: Args) -> anyhow::Result<bool> {
         print_recording(&file);
         if outcome.recorder.is_some_and(|s| s.success()) {
             plot_recording(&file, &out);
+            if let Some(bag) = &bag {
+                bag_ok = write_bag(&file, bag);
+            }
         }
     }
     drop(pipeline); // stops whatever still runs and removes the run's resources
@@ -655,5 +723,42 @@ fn run(args: Args) -> anyhow::Result<bool> {
         out.join("samples.csv").display(),
         out.display()
     );
-    Ok(outcome.ok())
+    Ok(outcome.ok() && bag_ok)
+}
+
+#[cfg(test)]
+mod record_format_tests {
+    use super::*;
+
+    fn args(extra: &[&str]) -> Args {
+        let mut argv = vec!["pipeline-launch"];
+        argv.extend_from_slice(extra);
+        Args::parse_from(argv)
+    }
+
+    #[test]
+    fn a_bag_is_a_new_directory_in_an_existing_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let new = dir.path().join("bag");
+        let new_arg = new.display().to_string();
+        let a = args(&["--record", &new_arg, "--record-format", "rosbag2"]);
+        assert_eq!(bag_target(&a).unwrap(), Some(new.clone()));
+        assert_eq!(bag_target(&args(&["--record", &new_arg])).unwrap(), None);
+        let existing = dir.path().display().to_string();
+        let e = bag_target(&args(&[
+            "--record",
+            &existing,
+            "--record-format",
+            "rosbag2",
+        ]))
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("--record") && e.contains("new directory"), "{e}");
+        let nowhere = dir.path().join("no/such/bag").display().to_string();
+        assert!(bag_target(&args(&["--record", &nowhere, "--record-format", "rosbag2"])).is_err());
+        let e = check_flags(&args(&["--record-format", "rosbag2"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--record-format rosbag2 needs --record"), "{e}");
+    }
 }
