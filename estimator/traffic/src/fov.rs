@@ -239,12 +239,74 @@ impl FieldOfView {
             FieldOfView::Sector(s) => s.sample_uniform(rng),
         }
     }
+
+    /// The boundary as a closed polygon (the last point joins the first; m): a rectangle's four
+    /// corners, a sector's outer arc in `arc_points` points and then its inner arc back (or its
+    /// apex when the nearest range is 0). For drawing the field of view.
+    pub fn outline(&self, arc_points: usize) -> Vec<(f64, f64)> {
+        match self {
+            FieldOfView::Rectangle(r) => vec![
+                (r.x_min_m, r.y_min_m),
+                (r.x_max_m, r.y_min_m),
+                (r.x_max_m, r.y_max_m),
+                (r.x_min_m, r.y_max_m),
+            ],
+            FieldOfView::Sector(s) => {
+                let n = arc_points.max(2);
+                let arc = |range_m: f64| {
+                    (0..n).map(move |i| {
+                        let az = (s.azimuth_min_deg + s.span_deg() * i as f64 / (n - 1) as f64)
+                            .to_radians();
+                        (s.x_m + range_m * az.cos(), s.y_m + range_m * az.sin())
+                    })
+                };
+                let mut points: Vec<(f64, f64)> = arc(s.range_max_m).collect();
+                if s.range_min_m > 0.0 {
+                    let inner: Vec<(f64, f64)> = arc(s.range_min_m).collect();
+                    points.extend(inner.into_iter().rev());
+                } else {
+                    points.push((s.x_m, s.y_m));
+                }
+                points
+            }
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn the_outline_runs_along_the_boundary() {
+        let r = FieldOfView::rectangle_from_origin(10.0, 5.0);
+        assert_eq!(
+            r.outline(8),
+            [(0.0, 0.0), (10.0, 0.0), (10.0, 5.0), (0.0, 5.0)]
+        );
+        let sector = Sector {
+            x_m: 1.0,
+            y_m: 2.0,
+            range_min_m: 0.0,
+            range_max_m: 100.0,
+            azimuth_min_deg: -45.0,
+            azimuth_max_deg: 45.0,
+        };
+        let s = FieldOfView::Sector(sector);
+        let o = s.outline(5);
+        assert_eq!(o.len(), 6, "the outer arc and the apex");
+        assert_eq!(o[5], (1.0, 2.0));
+        for &(x, y) in &o[..5] {
+            assert!(((x - 1.0).hypot(y - 2.0) - 100.0).abs() < 1e-9);
+            assert!(s.contains(x - (x - 1.0) * 1e-9, y - (y - 2.0) * 1e-9));
+        }
+        let ring = FieldOfView::Sector(Sector {
+            range_min_m: 10.0,
+            ..sector
+        });
+        assert_eq!(ring.outline(5).len(), 10, "outer arc, inner arc back");
+    }
 
     #[test]
     fn sector_contains_wraps_azimuth_and_checks_range() {

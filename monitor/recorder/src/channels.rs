@@ -26,7 +26,8 @@
 //! | `/scene/scan` | `foxglove.SceneUpdate` | as `/scan` | scan |
 //! | `/scene/truth_scan` | `foxglove.SceneUpdate` | as `/truth_scan` | truth scan |
 //! | `/scene/tracks/<name>` | `foxglove.SceneUpdate` | as `/tracks/<name>` | track list |
-//! | `/tf` | `foxglove.FrameTransforms` | the first message's | one, `world` -> `radar` |
+//! | `/scene/radar` | `foxglove.SceneUpdate` | the first scene message's | one, the radar's field of view (when the recorder is told it) |
+//! | `/tf` | `foxglove.FrameTransforms` | the first scene message's | one, `world` -> `radar` |
 //!
 //! The `/world/...` poses (JSON) are written only when asked for ([`crate::writer::Options`]:
 //! the `/scene/...` channels draw the same vehicles). `/radar`, `/truth` and `/emulator/status`
@@ -91,6 +92,8 @@ pub const SCENE_SCAN_TOPIC: &str = "/scene/scan";
 pub const SCENE_TRUTH_SCAN_TOPIC: &str = "/scene/truth_scan";
 /// `/scene/tracks/<name>`.
 pub const SCENE_TRACKS_TOPIC_PREFIX: &str = "/scene/tracks/";
+/// Topic of the radar's field of view in the 3D scene.
+pub const SCENE_RADAR_TOPIC: &str = "/scene/radar";
 /// Topic of the frame transforms.
 pub const TF_TOPIC: &str = "/tf";
 /// Schema name of the scene channels.
@@ -262,6 +265,12 @@ pub fn scene_tracks(name: &str) -> ChannelSpec {
     ChannelSpec::protobuf::<foxglove::schemas::SceneUpdate>(&format!(
         "{SCENE_TRACKS_TOPIC_PREFIX}{name}"
     ))
+}
+
+/// The radar's field-of-view channel.
+#[cfg(feature = "scene")]
+pub fn scene_radar() -> ChannelSpec {
+    ChannelSpec::protobuf::<foxglove::schemas::SceneUpdate>(SCENE_RADAR_TOPIC)
 }
 
 /// The frame transforms' channel.

@@ -25,9 +25,9 @@ use serde_json::{json, Value};
 
 use crate::channels::{
     ERROR_TOPIC_PREFIX, ESTIMATE_POSE_TOPIC_PREFIX, ESTIMATE_TOPIC_PREFIX, RADAR_TOPIC,
-    SCAN_POSES_TOPIC, SCENE_ESTIMATE_TOPIC_PREFIX, SCENE_SCAN_TOPIC, SCENE_TRACKS_TOPIC_PREFIX,
-    SCENE_TRUTH_SCAN_TOPIC, SCENE_TRUTH_TOPIC, STATUS_TOPIC, TF_TOPIC, TRACKS_POSES_TOPIC_PREFIX,
-    TRUTH_POSE_TOPIC, TRUTH_SCAN_POSES_TOPIC, TRUTH_TOPIC,
+    SCAN_POSES_TOPIC, SCENE_ESTIMATE_TOPIC_PREFIX, SCENE_RADAR_TOPIC, SCENE_SCAN_TOPIC,
+    SCENE_TRACKS_TOPIC_PREFIX, SCENE_TRUTH_SCAN_TOPIC, SCENE_TRUTH_TOPIC, STATUS_TOPIC, TF_TOPIC,
+    TRACKS_POSES_TOPIC_PREFIX, TRUTH_POSE_TOPIC, TRUTH_SCAN_POSES_TOPIC, TRUTH_TOPIC,
 };
 
 /// The colour of the truth.
@@ -275,7 +275,12 @@ fn visible() -> Value {
 /// as arrows, in the frame `world` (none without any of them).
 fn world_panel(run: &Present<'_>) -> Option<Value> {
     let mut pose_topics = serde_json::Map::new();
-    for topic in [SCENE_TRUTH_TOPIC, SCENE_TRUTH_SCAN_TOPIC, SCENE_SCAN_TOPIC] {
+    for topic in [
+        SCENE_RADAR_TOPIC,
+        SCENE_TRUTH_TOPIC,
+        SCENE_TRUTH_SCAN_TOPIC,
+        SCENE_SCAN_TOPIC,
+    ] {
         if run.has(topic) {
             pose_topics.insert(topic.into(), visible());
         }

@@ -103,6 +103,15 @@ struct Args {
     /// Leave out the 3D scene (`/scene/...`, `/tf`: foxglove.SceneUpdate in protobuf).
     #[arg(long)]
     no_scene: bool,
+    /// The radar's field of view to draw in the scene (`/scene/radar`): the corners of a closed
+    /// polygon in the world frame, m (at least three points; the launcher gives a scene's).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "X,Y,X,Y,X,Y,...",
+        allow_negative_numbers = true
+    )]
+    radar_fov: Vec<f64>,
 }
 
 #[derive(clap::Subcommand, Debug)]
@@ -213,6 +222,7 @@ fn record(args: Args) -> anyhow::Result<()> {
     let options = recorder::writer::Options {
         scene: !args.no_scene,
         json_poses: args.json_poses,
+        radar_fov: args.radar_fov.chunks(2).map(|p| (p[0], p[1])).collect(),
     };
     let writer = Writer::with_options(sinks(&args)?, options).context("creating the channels")?;
     let clock = writer.clock();
@@ -260,6 +270,16 @@ fn checked_args(args: &Args) -> anyhow::Result<(RunId, Option<Duration>)> {
         Some(s) => return Err(BadInput(format!("--duration-s {s} must be positive")).into()),
         None => None,
     };
+    let fov = &args.radar_fov;
+    if !fov.is_empty()
+        && (fov.len() < 6 || !fov.len().is_multiple_of(2) || fov.iter().any(|v| !v.is_finite()))
+    {
+        return Err(BadInput(format!(
+            "--radar-fov: {} numbers; give at least three X,Y points, every one finite",
+            fov.len()
+        ))
+        .into());
+    }
     if args.queue_len == 0 {
         return Err(BadInput("--queue-len must be at least 1".into()).into());
     }

@@ -8,6 +8,7 @@
 //! | truth, an estimate, a truth vehicle, a track | a [`CAR_SIZE_M`] cube at the position (its bottom on the ground), yawed by `psi_rad` (unrotated when that is not finite), and a label |
 //! | an estimate's position covariance | its 2-sigma ellipse, a closed line of [`ELLIPSE_POINTS`] points |
 //! | a scan's detections | one small sphere each (true detections and clutter alike) |
+//! | the radar's field of view, when the recorder is told it | a closed line on the ground |
 //!
 //! The single-target topics carry one entity that every message replaces (same id); a message
 //! of a multi-target topic first deletes every entity of its topic, then adds the vehicles of
@@ -302,6 +303,29 @@ pub fn detections(time_ns: u64, points: impl IntoIterator<Item = (f64, f64)>) ->
     replace_all(time_ns, vec![e])
 }
 
+/// The radar's field of view: the closed line through `outline` (x, y in the world frame, m),
+/// on the ground, one entity `field_of_view`.
+pub fn field_of_view(time_ns: u64, outline: &[(f64, f64)]) -> SceneUpdate {
+    let mut e = entity(time_ns, "field_of_view".to_string());
+    e.lines.push(LinePrimitive {
+        r#type: line_primitive::Type::LineLoop as i32,
+        pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+        thickness: 2.0,
+        scale_invariant: true,
+        points: outline
+            .iter()
+            .map(|&(x, y)| Point3 {
+                x: m(x),
+                y: m(y),
+                z: 0.0,
+            })
+            .collect(),
+        color: Some(color(rgb_of_hex(crate::layout::RADAR_COLOR), 1.0)),
+        ..LinePrimitive::default()
+    });
+    single(time_ns, Some(e))
+}
+
 /// The transform [`FRAME_ID`] -> [`RADAR_FRAME_ID`] at `time_ns` (the identity: the radar
 /// measures in the world frame).
 pub fn radar_transform(time_ns: u64) -> FrameTransforms {
@@ -418,6 +442,10 @@ mod tests {
     fn colours_and_the_radar_frame() {
         assert_eq!(rgb_of_hex("#ff0000"), [1.0, 0.0, 0.0]);
         assert_eq!(rgb_of_hex("red"), [0.5, 0.5, 0.5]);
+        let fov = field_of_view(3, &[(0.0, 0.0), (10.0, 0.0), (10.0, 5.0)]);
+        let line = &fov.entities[0].lines[0];
+        assert_eq!(line.points.len(), 3);
+        assert_eq!(line.r#type, line_primitive::Type::LineLoop as i32);
         let tf = radar_transform(3);
         assert_eq!(tf.transforms[0].parent_frame_id, FRAME_ID);
         assert_eq!(tf.transforms[0].child_frame_id, RADAR_FRAME_ID);

@@ -329,12 +329,15 @@ struct PendingError {
 const PENDING_ERRORS: usize = 1024;
 
 /// Which of the optional channels a writer writes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Options {
     /// The 3D scene (`/scene/...`, `/tf`: Foxglove's protobuf `SceneUpdate`s; feature `scene`).
     pub scene: bool,
     /// The JSON poses (`/world/...`: `foxglove.PoseInFrame`, `foxglove.PosesInFrame`).
     pub json_poses: bool,
+    /// The radar's field of view, a closed polygon (x, y in the world frame, m), drawn in the
+    /// scene (`/scene/radar`); empty when not known.
+    pub radar_fov: Vec<(f64, f64)>,
 }
 
 impl Default for Options {
@@ -343,6 +346,7 @@ impl Default for Options {
         Self {
             scene: cfg!(feature = "scene"),
             json_poses: false,
+            radar_fov: Vec::new(),
         }
     }
 }
@@ -912,7 +916,7 @@ impl Writer {
     }
 
     /// Logs `update` on the scene channel `topic` (created from `spec` on first use), after the
-    /// radar's frame transform if that is not written yet.
+    /// radar's frame transform and field of view if those are not written yet.
     fn log_scene(
         &mut self,
         topic: &str,
@@ -924,6 +928,11 @@ impl Writer {
             self.tf_written = true;
             let ch = self.channel(channels::tf())?;
             self.log_protobuf(ch, time_ns, &scene::radar_transform(time_ns))?;
+            if !self.options.radar_fov.is_empty() {
+                let fov = scene::field_of_view(time_ns, &self.options.radar_fov);
+                let ch = self.channel(channels::scene_radar())?;
+                self.log_protobuf(ch, time_ns, &fov)?;
+            }
         }
         let index = self.channel_of(topic, spec)?;
         self.log_protobuf(index, time_ns, update)

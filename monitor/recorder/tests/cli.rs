@@ -26,18 +26,32 @@ fn bad_input_exits_2_and_creates_nothing() {
     let dir = tempfile::tempdir().expect("temp dir");
     let file = dir.path().join("x.mcap");
     let f = file.display().to_string();
-    let cases: [&[&str]; 5] = [
+    let cases: [&[&str]; 8] = [
         &["--run-id", "bad/id", "--output", &f],
         &["--run-id", "ok"],
         &["--run-id", "ok", "--output", &f, "--duration-s", "0"],
         &["--run-id", "ok", "--output", &f, "--queue-len", "0"],
         &["--run-id", "ok", "--output", &f, "--poll-us", "5"],
+        // A field of view of two points, of an odd count, with a NaN.
+        &["--run-id", "ok", "--output", &f, "--radar-fov", "0,0,1,1"],
+        &["--run-id", "ok", "--output", &f, "--radar-fov", "0,0,1,1,2"],
+        &[
+            "--run-id",
+            "ok",
+            "--output",
+            &f,
+            "--radar-fov",
+            "0,0,1,1,NaN,2",
+        ],
     ];
     for args in cases {
         let out = recorder(args);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {out:?}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains("recorder: error:"), "{err}");
+        if args.contains(&"--radar-fov") {
+            assert!(err.contains("--radar-fov"), "{err}");
+        }
     }
     // An output that is a directory is the caller's mistake too.
     let out = recorder(&[

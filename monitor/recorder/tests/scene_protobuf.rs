@@ -69,6 +69,42 @@ fn ns(t: Option<foxglove::schemas::Timestamp>) -> u64 {
 }
 
 #[test]
+fn a_known_field_of_view_is_drawn_once_with_the_radars_frame() {
+    use recorder::sink::{McapSink, Sink};
+    use recorder::writer::{Options, Writer};
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("fov.mcap");
+    let sinks: Vec<Box<dyn Sink>> = vec![Box::new(McapSink::create(&file).unwrap())];
+    let outline = vec![(-10.0, 0.0), (100.0, -50.0), (100.0, 50.0)];
+    let options = Options {
+        radar_fov: outline.clone(),
+        ..Options::default()
+    };
+    let mut w = Writer::with_options(sinks, options).unwrap();
+    for seq in 0..2 {
+        w.write(&common::mixed_radar(seq)).unwrap();
+        w.write(&common::mixed_truth(seq)).unwrap();
+    }
+    w.finish(&BTreeMap::new()).unwrap();
+    let msgs = protobuf_messages(&file);
+    let topics: Vec<&str> = msgs.iter().map(|m| m.topic.as_str()).collect();
+    assert_eq!(
+        topics,
+        ["/tf", "/scene/radar", "/scene/truth", "/scene/truth"]
+    );
+    let fov = SceneUpdate::decode(msgs[1].data.as_slice()).unwrap();
+    let line = &fov.entities[0].lines[0];
+    let points: Vec<(f64, f64)> = line.points.iter().map(|p| (p.x, p.y)).collect();
+    assert_eq!(points, outline);
+    assert_eq!(
+        line.r#type,
+        foxglove::schemas::line_primitive::Type::LineLoop as i32,
+        "closed"
+    );
+    assert_eq!(ns(fov.entities[0].timestamp), msgs[1].log_time);
+}
+
+#[test]
 fn the_scene_decodes_to_the_cars_labels_ellipses_and_detections_of_the_payloads() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("scene.mcap");

@@ -207,10 +207,10 @@ fn multi_target(w: &mut Writer) {
 
 /// The size of the run `run` written with `options` (bytes), and the seconds the writing took
 /// (printed, not asserted).
-fn size_of(dir: &Path, run: fn(&mut Writer), options: Options) -> (u64, f64) {
+fn size_of(dir: &Path, run: fn(&mut Writer), options: &Options) -> (u64, f64) {
     let file = dir.join(format!("run-{}-{}.mcap", options.scene, options.json_poses));
     let sinks: Vec<Box<dyn Sink>> = vec![Box::new(McapSink::create(&file).unwrap())];
-    let mut w = Writer::with_options(sinks, options).unwrap();
+    let mut w = Writer::with_options(sinks, options.clone()).unwrap();
     let started = std::time::Instant::now();
     run(&mut w);
     w.finish(&BTreeMap::new()).unwrap();
@@ -233,7 +233,14 @@ fn the_scene_takes_fewer_bytes_than_the_json_poses_it_replaces() {
     ] {
         let written: Vec<(u64, f64)> = choices
             .iter()
-            .map(|&(_, scene, json_poses)| size_of(dir.path(), run, Options { scene, json_poses }))
+            .map(|&(_, scene, json_poses)| {
+                let options = Options {
+                    scene,
+                    json_poses,
+                    ..Options::default()
+                };
+                size_of(dir.path(), run, &options)
+            })
             .collect();
         for ((label, _, _), (size, s)) in choices.iter().zip(&written) {
             eprintln!("{what}: {label}: {size} bytes, written in {s:.2} s");

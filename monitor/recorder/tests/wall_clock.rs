@@ -123,6 +123,7 @@ fn log_times_are_realtime_and_the_file_is_in_log_time_order() -> anyhow::Result<
     let options = Options {
         scene: false,
         json_poses: true,
+        ..Options::default()
     };
     let mut w = Writer::with_options(sinks, options)?;
     let clock = w.clock();

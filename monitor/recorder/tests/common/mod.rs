@@ -160,7 +160,8 @@ pub const T0_NS: u64 = 1_766_000_000_000_000_000;
 /// Its radar period (ns).
 pub const PERIOD_NS: u64 = 1_000_000;
 
-fn mixed_radar(seq: u64) -> Sample {
+/// Radar sample `seq` of the mixed recording: x = seq m, y = 0.
+pub fn mixed_radar(seq: u64) -> Sample {
     Sample::Radar {
         sample: RadarSample {
             seq,
@@ -174,7 +175,8 @@ fn mixed_radar(seq: u64) -> Sample {
     }
 }
 
-fn mixed_truth(seq: u64) -> Sample {
+/// Its truth: x = seq m, y = 2 m, heading 0.3 rad, 10 m/s.
+pub fn mixed_truth(seq: u64) -> Sample {
     Sample::Truth {
         sample: TruthSample {
             seq,

@@ -307,7 +307,23 @@ fn scene_spec(args: &Args, scene: &str, spec: &mut PipelineSpec) -> anyhow::Resu
         spec.emulator_args
             .extend(["--duration".into(), d.to_string()]);
     }
+    if let Some(recorder) = spec.recorder.as_mut() {
+        recorder.args.extend(radar_fov_args(&radar.fov));
+    }
     Ok(())
+}
+
+/// Points on each arc of a sector's outline in the recorder's scene.
+const FOV_ARC_POINTS: usize = 33;
+
+/// The recorder's `--radar-fov` for the field of view `fov` (its outline, to draw in the scene).
+fn radar_fov_args(fov: &traffic::fov::FieldOfView) -> [String; 2] {
+    let xy: Vec<String> = fov
+        .outline(FOV_ARC_POINTS)
+        .into_iter()
+        .flat_map(|(x, y)| [x.to_string(), y.to_string()])
+        .collect();
+    ["--radar-fov".into(), xy.join(",")]
 }
 
 fn main() -> ExitCode {
@@ -734,6 +750,15 @@ mod record_format_tests {
         let mut argv = vec!["pipeline-launch"];
         argv.extend_from_slice(extra);
         Args::parse_from(argv)
+    }
+
+    #[test]
+    fn the_recorder_is_told_the_scenes_field_of_view() {
+        let fov = traffic::fov::FieldOfView::rectangle_from_origin(100.0, 40.5);
+        assert_eq!(
+            radar_fov_args(&fov),
+            ["--radar-fov", "0,0,100,0,100,40.5,0,40.5"]
+        );
     }
 
     #[test]
