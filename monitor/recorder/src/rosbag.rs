@@ -285,7 +285,8 @@ fn multi_target(path: &Path, offset_ns: i64, out: &mut Vec<Out>) -> Result<(), R
     Ok(())
 }
 
-/// The `metadata.yaml` of a bag of `messages` whose MCAP file is `file`.
+/// The `metadata.yaml` of `bag` (`total` messages from `start_ns` over `duration_ns`,
+/// CLOCK_REALTIME), whose MCAP file is `file`.
 fn metadata_yaml(file: &str, bag: &Bag, start_ns: u64, duration_ns: u64, total: u64) -> String {
     let mut topics = String::new();
     for (topic, (kind, n)) in &bag.topics {
