@@ -17,7 +17,8 @@
 # --help lists them after this header): the scenario or --csv FILE --init X,Y,V,PSI_RAD, or a
 # --scene (a built-in scene or a scenes-v1 file) for the multi-target tracker; the
 # estimators (ALGO or NAME=ALGO) or --trackers (--tracker-algo); radar rate, noise, seed; how
-# the estimators wait; CPUs and --rt-priority; --histogram, --record FILE.mcap, --foxglove;
+# the estimators wait; CPUs and --rt-priority; --histogram, --record FILE.mcap (or a ROS 2 bag
+# directory with --record-format rosbag2), --foxglove;
 # --tui, the monitor's dashboard on this terminal; --config FILE.toml, a whole run in one file
 # (launch/pipelines/).
 #
@@ -29,7 +30,8 @@
 # itself once every estimator has answered the last radar sample; the estimators are then
 # stopped with SIGTERM (SIGKILL after 5 s) and the run's iceoryx2 resources removed, also on
 # failure or Ctrl-C. Output in out/pipeline/<run-id>/ (--out): report.json, samples.csv,
-# summary.txt, emulator.json, and LABEL.log + LABEL.stdout per process.
+# summary.txt, emulator.json, and LABEL.log + LABEL.stdout per process; with --record also
+# plot.png, the recording drawn (as recorder-export plot draws it).
 #
 # Exit code: 0 when every process ended cleanly and the report is complete (every radar seq has an
 # estimate from every estimator); 1 otherwise (also a failed build, and a run stopped by Ctrl-C

@@ -13,6 +13,10 @@
 //! counted too; both are printed at the end and written into the MCAP metadata record
 //! `ycoo.recorder`.
 //!
+//! Besides the JSON records, it writes the run's 3D scene as Foxglove's protobuf `SceneUpdate`s
+//! (`/scene/...`; `--no-scene` leaves them out) and, with `--json-poses`, the JSON poses
+//! (`/world/...`) the scene replaces (see `recorder::channels`).
+//!
 //! Log times are CLOCK_REALTIME (the payloads' realtime stamps; see `recorder::writer`), and the
 //! file is written in log-time order (a reorder window; see `recorder::sink`). Beside the file
 //! the recorder writes a Foxglove layout for the channels this run has (`run.mcap` ->
@@ -92,6 +96,22 @@ struct Args {
     /// Pin the recorder (both threads) to this CPU.
     #[arg(long)]
     cpu: Option<usize>,
+    /// Also write the JSON poses of the 3D panel (`/world/...`: foxglove.PoseInFrame and
+    /// PosesInFrame), which the scene replaces.
+    #[arg(long)]
+    json_poses: bool,
+    /// Leave out the 3D scene (`/scene/...`, `/tf`: foxglove.SceneUpdate in protobuf).
+    #[arg(long)]
+    no_scene: bool,
+    /// The radar's field of view to draw in the scene (`/scene/radar`): the corners of a closed
+    /// polygon in the world frame, m (at least three points; the launcher gives a scene's).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "X,Y,X,Y,X,Y,...",
+        allow_negative_numbers = true
+    )]
+    radar_fov: Vec<f64>,
 }
 
 #[derive(clap::Subcommand, Debug)]
@@ -199,7 +219,12 @@ fn record(args: Args) -> anyhow::Result<()> {
             tracing::warn!("{w}");
         }
     }
-    let writer = Writer::new(sinks(&args)?).context("creating the channels")?;
+    let options = recorder::writer::Options {
+        scene: !args.no_scene,
+        json_poses: args.json_poses,
+        radar_fov: args.radar_fov.chunks(2).map(|p| (p[0], p[1])).collect(),
+    };
+    let writer = Writer::with_options(sinks(&args)?, options).context("creating the channels")?;
     let clock = writer.clock();
     let (tx, rx) = bounded::<Sample>(args.queue_len);
     let writer_thread = spawn_writer(writer, rx)?;
@@ -245,6 +270,16 @@ fn checked_args(args: &Args) -> anyhow::Result<(RunId, Option<Duration>)> {
         Some(s) => return Err(BadInput(format!("--duration-s {s} must be positive")).into()),
         None => None,
     };
+    let fov = &args.radar_fov;
+    if !fov.is_empty()
+        && (fov.len() < 6 || !fov.len().is_multiple_of(2) || fov.iter().any(|v| !v.is_finite()))
+    {
+        return Err(BadInput(format!(
+            "--radar-fov: {} numbers; give at least three X,Y points, every one finite",
+            fov.len()
+        ))
+        .into());
+    }
     if args.queue_len == 0 {
         return Err(BadInput("--queue-len must be at least 1".into()).into());
     }
