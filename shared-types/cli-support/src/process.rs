@@ -57,9 +57,10 @@ impl Outcome for ExitCode {
 
 /// Lets the kernel end the process quietly when the reader of its stdout goes away, as it ends
 /// every C tool (`estimator track-eval ... | head -1`). Rust ignores SIGPIPE, so a write to the
-/// closed pipe fails and `println!` panics with a backtrace. For the offline tools, whose output
-/// files are written atomically (a killed run leaves none half-written); a pipeline process,
-/// which must clean up its shared memory, keeps Rust's default.
+/// closed pipe fails and `println!` panics with a backtrace. For the offline tools (`estimator`,
+/// `recorder-export`, `pipeline-tool`), whose output files are written atomically (a killed run
+/// leaves none half-written); a pipeline process, which must clean up its shared memory, keeps
+/// Rust's default.
 pub fn default_sigpipe() {
     // SAFETY: setting a signal's disposition to SIG_DFL installs no handler; it is called
     // first thing in `main`, before any thread is started.

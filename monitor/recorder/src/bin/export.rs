@@ -90,6 +90,7 @@ struct PlotArgs {
 }
 
 fn main() -> ExitCode {
+    cli_support::process::default_sigpipe();
     cli_support::process::main("recorder-export", &is_input_error, run)
 }
 
