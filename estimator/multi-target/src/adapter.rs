@@ -295,7 +295,7 @@ pub enum AlgoFactory {
 }
 
 /// The filter an [`AlgoFactory`] makes, owned in place by its track (the IMM variant is about
-/// 1.2 kB, the other about 150 B; not boxed, as before).
+/// 2.3 kB with its prepared prediction, the other about 150 B; not boxed, as before).
 #[allow(clippy::large_enum_variant)]
 pub enum AlgoFilter {
     /// The traffic IMM.
@@ -304,31 +304,29 @@ pub enum AlgoFilter {
     Estimator(EstimatorFilter),
 }
 
-impl AlgoFilter {
-    fn inner(&self) -> &dyn TrackFilter {
-        match self {
-            AlgoFilter::TrafficImm(f) => f,
-            AlgoFilter::Estimator(f) => f,
+/// Calls `$call` on the filter inside an [`AlgoFilter`] (a `match`, not a virtual call: the
+/// traffic IMM's methods inline into the tracker's loops).
+macro_rules! on_inner {
+    ($filter:expr, $f:ident => $call:expr) => {
+        match $filter {
+            AlgoFilter::TrafficImm($f) => $call,
+            AlgoFilter::Estimator($f) => $call,
         }
-    }
-
-    fn inner_mut(&mut self) -> &mut dyn TrackFilter {
-        match self {
-            AlgoFilter::TrafficImm(f) => f,
-            AlgoFilter::Estimator(f) => f,
-        }
-    }
+    };
 }
 
 impl TrackFilter for AlgoFilter {
     fn predict(&self, t_s: f64) -> Prediction {
-        self.inner().predict(t_s)
+        on_inner!(self, f => f.predict(t_s))
+    }
+    fn predict_for_update(&mut self, t_s: f64) -> Prediction {
+        on_inner!(self, f => f.predict_for_update(t_s))
     }
     fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {
-        self.inner_mut().update(t_s, detection)
+        on_inner!(self, f => f.update(t_s, detection))
     }
     fn state(&self) -> TrackState {
-        self.inner().state()
+        on_inner!(self, f => f.state())
     }
     fn update_weighted(
         &mut self,
@@ -336,13 +334,13 @@ impl TrackFilter for AlgoFilter {
         hyps: &[WeightedDetection],
         weight_none: f64,
     ) -> TrackState {
-        self.inner_mut().update_weighted(t_s, hyps, weight_none)
+        on_inner!(self, f => f.update_weighted(t_s, hyps, weight_none))
     }
     fn spread(&self) -> Option<StateSpread> {
-        self.inner().spread()
+        on_inner!(self, f => f.spread())
     }
     fn set_meas_sigma(&mut self, sigma_m: f64) {
-        self.inner_mut().set_meas_sigma(sigma_m)
+        on_inner!(self, f => f.set_meas_sigma(sigma_m))
     }
     /// The traffic IMM forks; the project's estimators cannot be copied.
     fn fork(&self) -> Option<Self> {

@@ -167,6 +167,12 @@ pub trait TrackFilter: Send {
     /// The predicted detection position (and innovation covariance) at `t_s`, without changing
     /// the filter. `t_s` is never before the time of the last update.
     fn predict(&self, t_s: f64) -> Prediction;
+    /// [`TrackFilter::predict`] for a scan whose update at `t_s` follows: the same prediction,
+    /// but the filter may keep what it computed for that update (the traffic IMM keeps its
+    /// modes' predictions), so that a scan predicts each track once. The default predicts.
+    fn predict_for_update(&mut self, t_s: f64) -> Prediction {
+        self.predict(t_s)
+    }
     /// Advances to `t_s` and applies `detection` (or coasts with `None`); returns the new state.
     fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState;
     /// The current state estimate.
@@ -266,6 +272,9 @@ impl<F: TrackFilter, C: Fn(&TrackInit) -> F + Sync> FilterFactory for C {
 impl TrackFilter for Box<dyn TrackFilter> {
     fn predict(&self, t_s: f64) -> Prediction {
         (**self).predict(t_s)
+    }
+    fn predict_for_update(&mut self, t_s: f64) -> Prediction {
+        (**self).predict_for_update(t_s)
     }
     fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {
         (**self).update(t_s, detection)

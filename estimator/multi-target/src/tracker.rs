@@ -801,6 +801,14 @@ impl<F: TrackFilter> SlotFilter<F> {
         }
     }
 
+    /// [`TrackFilter::predict_for_update`]: the prediction of a scan whose update follows.
+    fn predict_for_update(&mut self, t_s: f64) -> Prediction {
+        match self {
+            SlotFilter::Tentative(t) => t.cv.predict(t_s),
+            SlotFilter::Confirmed(f) => f.predict_for_update(t_s),
+        }
+    }
+
     fn update(&mut self, t_s: f64, z: Option<Detection>) -> TrackState {
         match self {
             SlotFilter::Tentative(t) => {
@@ -1211,7 +1219,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
     fn predict_all(&mut self, t_s: f64) {
         // (Through `&mut` chunks: filters need only be `Send`, not `Sync`.)
         parallel::for_each_mut(&mut self.tracks, self.cfg.threads, |_, s| {
-            s.pred = s.filter.predict(t_s)
+            s.pred = s.filter.predict_for_update(t_s)
         });
     }
 

@@ -213,11 +213,16 @@ pub struct TrafficImm {
     motion: TrafficMotion,
     r_m2: f64,
     combined: Gauss4,
+    /// The prediction [`TrackFilter::predict_for_update`] made, which the update at the same
+    /// time takes instead of computing it again; cleared whenever the state changes.
+    prepared: Option<Predicted>,
 }
 
 /// The prediction of every mode to one time, with the predicted mode probabilities and their
 /// moment-matched mixture.
+#[derive(Debug, Clone, Copy)]
 struct Predicted {
+    t_s: f64,
     modes: [Gauss4; N_MODES],
     c: [f64; N_MODES],
     combined: Gauss4,
@@ -234,6 +239,7 @@ impl TrafficImm {
             motion,
             r_m2,
             combined: g,
+            prepared: None,
         }
     }
 
@@ -242,8 +248,16 @@ impl TrafficImm {
         self.mu
     }
 
-    /// Mixing and per-mode prediction to `t_s` (pure).
+    /// Mixing and per-mode prediction to `t_s` (pure): the prepared one if it is for `t_s`.
     fn predicted(&self, t_s: f64) -> Predicted {
+        match self.prepared {
+            Some(p) if p.t_s.to_bits() == t_s.to_bits() => p,
+            _ => self.computed(t_s),
+        }
+    }
+
+    /// Mixing and per-mode prediction to `t_s`, computed.
+    fn computed(&self, t_s: f64) -> Predicted {
         let dt = (t_s - self.t_s).max(0.0);
         let pi = self.motion.transition_matrix(dt);
         let mut c = [0.0; N_MODES];
@@ -267,7 +281,12 @@ impl TrafficImm {
             *out = mixed.predicted(&f, &q);
         }
         let combined = Gauss4::mixture(&modes, &c);
-        Predicted { modes, c, combined }
+        Predicted {
+            t_s,
+            modes,
+            c,
+            combined,
+        }
     }
 
     /// Updates every mode with the weighted detections and reweighs the modes (module docs).
@@ -307,12 +326,19 @@ impl TrafficImm {
         self.t_s = t_s;
         self.modes = p.modes;
         self.mu = mu;
+        self.prepared = None;
     }
 }
 
 impl TrackFilter for TrafficImm {
     fn predict(&self, t_s: f64) -> Prediction {
         self.predicted(t_s).combined.prediction(self.r_m2)
+    }
+
+    fn predict_for_update(&mut self, t_s: f64) -> Prediction {
+        let p = self.predicted(t_s);
+        self.prepared = Some(p);
+        p.combined.prediction(self.r_m2)
     }
 
     fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {
