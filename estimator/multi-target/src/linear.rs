@@ -34,6 +34,39 @@ fn h() -> Matrix2x4<f64> {
     Matrix2x4::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
 }
 
+/// The product `a b` of fixed-size matrices, each element summed over `k` in order from its
+/// first term, as nalgebra's own product sums it (so the result is the same to the bit), but in
+/// loops of fixed length that the compiler unrolls, where nalgebra's generic product runs
+/// strided column loops (most of a scan's time went there).
+#[inline]
+pub fn mul<const R: usize, const K: usize, const C: usize>(
+    a: &SMatrix<f64, R, K>,
+    b: &SMatrix<f64, K, C>,
+) -> SMatrix<f64, R, C> {
+    SMatrix::from_fn(|i, j| {
+        let mut sum = a[(i, 0)] * b[(0, j)];
+        for k in 1..K {
+            sum += a[(i, k)] * b[(k, j)];
+        }
+        sum
+    })
+}
+
+/// The product `a b^T` ([`mul`] of `a` and the transpose of `b`, without making it).
+#[inline]
+pub fn mul_t<const R: usize, const K: usize, const C: usize>(
+    a: &SMatrix<f64, R, K>,
+    b: &SMatrix<f64, C, K>,
+) -> SMatrix<f64, R, C> {
+    SMatrix::from_fn(|i, j| {
+        let mut sum = a[(i, 0)] * b[(j, 0)];
+        for k in 1..K {
+            sum += a[(i, k)] * b[(j, k)];
+        }
+        sum
+    })
+}
+
 /// A Gaussian over `[x, y, vx, vy]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gauss4 {
@@ -150,7 +183,7 @@ pub fn log_normal2(nu: &Vector2<f64>, s: &Matrix2<f64>) -> Option<f64> {
         return None;
     }
     let s_inv = s.try_inverse()?;
-    let d2 = (nu.transpose() * s_inv * nu)[(0, 0)];
+    let d2 = mul(&mul(&nu.transpose(), &s_inv), nu)[(0, 0)];
     Some(-(2.0 * std::f64::consts::PI).ln() - 0.5 * det.ln() - 0.5 * d2)
 }
 
@@ -179,8 +212,8 @@ impl Gauss4 {
     /// `F x`, `F P F^T + Q`.
     pub fn predicted(&self, f: &Mat4, q: &Mat4) -> Self {
         Self {
-            x: f * self.x,
-            p: f * self.p * f.transpose() + q,
+            x: mul(f, &self.x),
+            p: mul_t(&mul(f, &self.p), f) + q,
         }
     }
 
@@ -278,11 +311,11 @@ impl Gauss4 {
         if hyps.is_empty() || !(total > 0.0 && total.is_finite()) {
             return;
         }
-        let s = hm * self.p * hm.transpose() + r;
+        let s = mul_t(&mul(hm, &self.p), hm) + r;
         let Some(s_inv) = s.try_inverse() else {
             return;
         };
-        let k = self.p * hm.transpose() * s_inv;
+        let k = mul(&mul_t(&self.p, hm), &s_inv);
         let b0 = beta_miss / total;
         let mut nu = SVector::<f64, D>::zeros();
         let mut spread = SMatrix::<f64, D, D>::zeros();
@@ -293,12 +326,12 @@ impl Gauss4 {
                 return;
             }
             nu += nu_k * b;
-            spread += nu_k * nu_k.transpose() * b;
+            spread += mul_t(&nu_k, &nu_k) * b;
         }
-        let i_kh = Mat4::identity() - k * hm;
-        let p_c = i_kh * self.p * i_kh.transpose() + k * r * k.transpose();
-        let p_tilde = k * (spread - nu * nu.transpose()) * k.transpose();
-        self.x += k * nu;
+        let i_kh = Mat4::identity() - mul(&k, hm);
+        let p_c = mul_t(&mul(&i_kh, &self.p), &i_kh) + mul_t(&mul(&k, r), &k);
+        let p_tilde = mul_t(&mul(&k, &(spread - mul_t(&nu, &nu))), &k);
+        self.x += mul(&k, &nu);
         self.p = self.p * b0 + p_c * (1.0 - b0) + p_tilde;
         self.p = (self.p + self.p.transpose()) * 0.5;
     }
@@ -350,7 +383,7 @@ impl Gauss4 {
             .zip(weights)
             .fold(Mat4::zeros(), |acc, (g, &w)| {
                 let d = g.x - x;
-                acc + (g.p + d * d.transpose()) * w
+                acc + (g.p + mul_t(&d, &d)) * w
             });
         Gauss4 { x, p }
     }
