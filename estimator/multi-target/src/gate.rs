@@ -95,14 +95,14 @@ impl GateConfig {
 
 /// One prediction's gate, precomputed.
 #[derive(Debug, Clone, Copy)]
-struct Gate {
+struct Gate<'a> {
     x_m: f64,
     y_m: f64,
     /// `S^-1` as (a, b, c) of `[[a, b], [b, c]]`, or `None` for the distance gate.
     s_inv: Option<(f64, f64, f64)>,
     radius_m: f64,
-    /// The predicted state, for polar detections.
-    state: Option<PredictedState>,
+    /// The predicted state, for polar detections (borrowed: most scans have none).
+    state: Option<&'a PredictedState>,
 }
 
 /// What every gate of one scan shares: the threshold of polar detections
@@ -114,10 +114,10 @@ struct PolarScan {
     extra_var_m2: f64,
 }
 
-impl Gate {
+impl<'a> Gate<'a> {
     /// The gate of `p`; a polar scan widens its radius for detections less precise than the
     /// prediction's innovation covariance assumes (polar detections far from their radar).
-    fn new(p: &Prediction, cfg: &GateConfig, polar: &PolarScan) -> Self {
+    fn new(p: &'a Prediction, cfg: &GateConfig, polar: &PolarScan) -> Self {
         let s_inv = p.innovation_cov_m2.and_then(|s| {
             let (a, b, c) = (s[0][0], 0.5 * (s[0][1] + s[1][0]), s[1][1]);
             let det = a * c - b * b;
@@ -140,7 +140,7 @@ impl Gate {
             y_m: p.y_m,
             s_inv,
             radius_m: radius_m.min(cfg.max_radius_m),
-            state: p.state,
+            state: p.state.as_ref(),
         }
     }
 
@@ -151,7 +151,7 @@ impl Gate {
         if dx * dx + dy * dy > self.radius_m * self.radius_m {
             return None;
         }
-        if let (Some(o), Some(g)) = (&d.polar, &self.state) {
+        if let (Some(o), Some(g)) = (&d.polar, self.state) {
             let (nu, s) = crate::linear::polar_innovation(g, o)?;
             let d2 = nu.dot(&(s.try_inverse()? * nu));
             return (d2 <= polar.chi2).then_some(d2);
@@ -201,20 +201,23 @@ pub fn gated_pairs(
         .max(1e-3);
     let points: Vec<(f64, f64)> = detections.iter().map(|d| (d.x_m, d.y_m)).collect();
     let grid = Grid::new(&points, cell_m);
-    let per_row = parallel::map(&gates, threads, |row, g| {
-        let mut out = Vec::new();
-        grid.for_each_near(g.x_m, g.y_m, g.radius_m, |col| {
-            if let Some(cost) = g.cost(&detections[col as usize], cfg, &polar) {
-                out.push(Edge {
-                    row: row as u32,
-                    col,
-                    cost,
-                });
-            }
-        });
+    // One edge list per thread's chunk of rows (not one per row: an allocation per track).
+    let mut per_chunk = parallel::map_chunks(&gates, threads, |start, chunk| {
+        let mut out = Vec::with_capacity(chunk.len());
+        for (i, g) in chunk.iter().enumerate() {
+            let row = (start + i) as u32;
+            grid.for_each_near(g.x_m, g.y_m, g.radius_m, |col| {
+                if let Some(cost) = g.cost(&detections[col as usize], cfg, &polar) {
+                    out.push(Edge { row, col, cost });
+                }
+            });
+        }
         out
     });
-    per_row.into_iter().flatten().collect()
+    if per_chunk.len() == 1 {
+        return per_chunk.pop().unwrap_or_default();
+    }
+    per_chunk.into_iter().flatten().collect()
 }
 
 #[cfg(test)]

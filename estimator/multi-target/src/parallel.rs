@@ -17,31 +17,45 @@ pub fn map<T: Sync, R: Send>(
     threads: usize,
     f: impl Fn(usize, &T) -> R + Sync,
 ) -> Vec<R> {
+    let mut parts = map_chunks(items, threads, |start, chunk| {
+        chunk
+            .iter()
+            .enumerate()
+            .map(|(i, t)| f(start + i, t))
+            .collect::<Vec<R>>()
+    });
+    if parts.len() == 1 {
+        return parts.pop().unwrap_or_default();
+    }
+    parts.into_iter().flatten().collect()
+}
+
+/// `f(index of the chunk's first item, chunk)` for each of the contiguous chunks the items are
+/// spread over (one per thread), results in order: per-chunk work without a result per item.
+pub fn map_chunks<T: Sync, R: Send>(
+    items: &[T],
+    threads: usize,
+    f: impl Fn(usize, &[T]) -> R + Sync,
+) -> Vec<R> {
     let k = threads_for(items.len(), threads);
     if k == 1 {
-        return items.iter().enumerate().map(|(i, t)| f(i, t)).collect();
+        return vec![f(0, items)];
     }
     let chunk = items.len().div_ceil(k);
     let f = &f;
     std::thread::scope(|s| {
-        let mut handles = Vec::with_capacity(k - 1);
         let mut chunks = items.chunks(chunk).enumerate();
         let first = chunks.next();
-        for (ci, c) in chunks {
-            handles.push(s.spawn(move || {
-                c.iter()
-                    .enumerate()
-                    .map(|(i, t)| f(ci * chunk + i, t))
-                    .collect::<Vec<R>>()
-            }));
-        }
-        let mut out: Vec<R> = Vec::with_capacity(items.len());
+        let handles: Vec<_> = chunks
+            .map(|(ci, c)| s.spawn(move || f(ci * chunk, c)))
+            .collect();
+        let mut out: Vec<R> = Vec::with_capacity(k);
         if let Some((_, c)) = first {
-            out.extend(c.iter().enumerate().map(|(i, t)| f(i, t)));
+            out.push(f(0, c));
         }
         for h in handles {
             match h.join() {
-                Ok(v) => out.extend(v),
+                Ok(r) => out.push(r),
                 Err(p) => std::panic::resume_unwind(p),
             }
         }
