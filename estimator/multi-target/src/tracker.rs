@@ -777,11 +777,13 @@ impl ScanAssociation {
 }
 
 /// A track's filter: the tracker's own until confirmation (module docs, step 6), then the
-/// factory's.
+/// factory's. Both boxed, so that a track's slot stays small (the traffic IMM is kilobytes):
+/// the passes over all slots that do not touch the filter (association's, deletion's, the
+/// report's) stay within the caches.
 #[derive(Clone)]
 enum SlotFilter<F> {
     Tentative(Box<Tentative>),
-    Confirmed(F),
+    Confirmed(Box<F>),
 }
 
 /// A tentative track's filter and what it was given.
@@ -932,7 +934,7 @@ impl<F: TrackFilter> Slot<F> {
         };
         Some(Self {
             book: self.book.clone(),
-            filter: SlotFilter::Confirmed(f.fork()?),
+            filter: SlotFilter::Confirmed(Box::new(f.fork()?)),
             state: self.state,
             hit: self.hit,
             pred: self.pred,
@@ -1520,7 +1522,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             };
             if let Some((f, state)) = made {
                 s.state = state;
-                s.filter = SlotFilter::Confirmed(f);
+                s.filter = SlotFilter::Confirmed(Box::new(f));
             }
         }
         Ok(())
