@@ -89,10 +89,9 @@ impl MeasNoiseEstimator {
     /// The variance in `[lo, hi]` at which the median normalised innovation is `ln 2`
     /// (geometric bisection; the median falls as the variance grows).
     fn solve(&self, mut lo: f64, mut hi: f64) -> f64 {
-        let mut ratios = vec![0.0; self.samples.len()];
         for _ in 0..40 {
             let mid = (lo * hi).sqrt();
-            if self.median_ratio(mid, &mut ratios) > std::f64::consts::LN_2 {
+            if self.median_ratio_above_ln2(mid) {
                 lo = mid;
             } else {
                 hi = mid;
@@ -101,13 +100,16 @@ impl MeasNoiseEstimator {
         (lo * hi).sqrt()
     }
 
-    fn median_ratio(&self, r_m2: f64, ratios: &mut [f64]) -> f64 {
-        for (out, &(nu2, p)) in ratios.iter_mut().zip(&self.samples) {
-            *out = nu2 / (p + r_m2);
-        }
-        let mid = ratios.len() / 2;
-        let (_, m, _) = ratios.select_nth_unstable_by(mid, f64::total_cmp);
-        *m
+    /// Whether the median of `nu2 / (p + r_m2)` over the samples (the one of rank `len / 2`)
+    /// exceeds `ln 2`: counted, not selected, as it exceeds it exactly when at most `len / 2`
+    /// of the ratios are at or below `ln 2` (one pass, no sort per bisection step).
+    fn median_ratio_above_ln2(&self, r_m2: f64) -> bool {
+        let at_or_below = self
+            .samples
+            .iter()
+            .filter(|&&(nu2, p)| nu2 / (p + r_m2) <= std::f64::consts::LN_2)
+            .count();
+        at_or_below <= self.samples.len() / 2
     }
 }
 
@@ -137,6 +139,34 @@ mod tests {
             est.add(nu, [[p + r_assumed, 0.0], [0.0, p + r_assumed]], r_assumed);
         }
         est.refresh();
+    }
+
+    #[test]
+    fn the_counted_median_test_agrees_with_the_selected_median() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for n in [51, 400, WINDOW + 37] {
+            let mut est = MeasNoiseEstimator::new(0.5);
+            for _ in 0..n {
+                let nu = [rng.random_range(-1.5..1.5), rng.random_range(-1.5..1.5)];
+                let s = rng.random_range(0.25..0.6);
+                est.add(nu, [[s, 0.0], [0.0, s]], 0.25);
+            }
+            for r_m2 in [0.01, 0.1, 0.2, 0.25, 0.3, 0.5, 1.0, 3.0] {
+                let mut ratios: Vec<f64> = est
+                    .samples
+                    .iter()
+                    .map(|&(nu2, p)| nu2 / (p + r_m2))
+                    .collect();
+                let mid = ratios.len() / 2;
+                let (_, m, _) = ratios.select_nth_unstable_by(mid, f64::total_cmp);
+                let selected = *m > std::f64::consts::LN_2;
+                assert_eq!(
+                    est.median_ratio_above_ln2(r_m2),
+                    selected,
+                    "n {n}, r {r_m2}"
+                );
+            }
+        }
     }
 
     /// [`feed_n`] with [`REFRESH_SAMPLES`] innovations.
