@@ -85,26 +85,33 @@ pub fn marginals(
         (e.weight.is_finite() && e.weight > 0.0).then_some((e.row, e.col))
     });
     let (mut rows, mut cols) = (LocalIndex::new(n_rows), LocalIndex::new(n_cols));
+    // One cluster's buffers, refilled for every cluster (most clusters are one track and one
+    // detection: allocating per cluster cost more than solving it).
+    let mut cluster = Cluster::default();
+    let mut work = Work::default();
+    let mut ids: Vec<u32> = Vec::new();
     for group in by_root.chunk_by(|a, b| a.0 == b.0) {
-        let ids: Vec<u32> = group.iter().map(|&(_, i)| i).collect();
-        let cluster = Cluster::new(edges, &ids, none_weight, &mut rows, &mut cols);
+        ids.clear();
+        ids.extend(group.iter().map(|&(_, i)| i));
+        cluster.fill(edges, &ids, none_weight, &mut rows, &mut cols);
         out.n_clusters += 1;
         out.largest_cluster_rows = out.largest_cluster_rows.max(cluster.rows.len());
-        let solved = cluster.exact(max_nodes).unwrap_or_else(|| {
+        if !cluster.exact(max_nodes, &mut work) {
             out.n_approximate += 1;
-            cluster.belief_propagation()
-        });
+            cluster.belief_propagation(&mut work);
+        }
         for (r, &row) in cluster.rows.iter().enumerate() {
-            out.none[row as usize] = solved.none[r];
+            out.none[row as usize] = work.none[r];
         }
         for (k, &e) in cluster.edge_ids.iter().enumerate() {
-            out.edge[e as usize] = solved.edge[k];
+            out.edge[e as usize] = work.edge[k];
         }
     }
     out
 }
 
 /// One cluster in local indices: rows with their scaled none-weight and choices.
+#[derive(Default)]
 struct Cluster {
     /// Global row of each local row.
     rows: Vec<u32>,
@@ -112,96 +119,143 @@ struct Cluster {
     edge_ids: Vec<u32>,
     /// Scaled `w_i0` per local row.
     none: Vec<f64>,
-    /// Per local row: (local edge, local column, scaled weight).
-    choices: Vec<Vec<(usize, usize, f64)>>,
+    /// The choices (local edge, local column, scaled weight), row by row: local row `r`'s are
+    /// `choices[choice_start[r]..choice_start[r + 1]]`, in the order of the edges.
+    choices: Vec<(usize, usize, f64)>,
+    choice_start: Vec<usize>,
     n_cols: usize,
+    /// Scratch of [`Cluster::fill`]: each edge's local row, local column and weight, and each
+    /// row's next free place in `choices`.
+    unsorted: Vec<(usize, usize, f64)>,
+    next: Vec<usize>,
 }
 
-/// A cluster's marginals in local indices.
-struct Solved {
+/// A cluster's marginals in local indices, and the scratch that computes them (reused).
+#[derive(Default)]
+struct Work {
     none: Vec<f64>,
     edge: Vec<f64>,
+    used: Vec<bool>,
+    path: Vec<Option<usize>>,
+    mu: Vec<f64>,
+    nu: Vec<f64>,
+    col_of: Vec<usize>,
+    col_sum: Vec<f64>,
+}
+
+/// `v` cleared and filled with `n` copies of `x` (its allocation kept).
+fn refill<T: Clone>(v: &mut Vec<T>, n: usize, x: T) {
+    v.clear();
+    v.resize(n, x);
 }
 
 impl Cluster {
     /// The cluster of edges `ids`; `rows` and `cols` are scratch maps to local indices (left
     /// cleared).
-    fn new(
+    fn fill(
+        &mut self,
         edges: &[WeightedEdge],
         ids: &[u32],
         none_weight: &[f64],
         rows: &mut LocalIndex,
         cols: &mut LocalIndex,
-    ) -> Self {
-        let mut choices: Vec<Vec<(usize, usize, f64)>> = Vec::new();
-        for (k, &i) in ids.iter().enumerate() {
+    ) {
+        self.unsorted.clear();
+        for &i in ids {
             let e = edges[i as usize];
             let r = rows.insert(e.row);
             let c = cols.insert(e.col);
-            if choices.len() < rows.len() {
-                choices.resize(rows.len(), Vec::new());
-            }
-            choices[r].push((k, c, e.weight));
+            self.unsorted.push((r, c, e.weight));
         }
-        let global_rows: Vec<u32> = (0..rows.len()).map(|l| rows[l]).collect();
-        let n_cols = cols.len();
+        let n_rows = rows.len();
+        // Counting sort of the choices by row, each row's in the order of the edges.
+        refill(&mut self.choice_start, n_rows + 1, 0);
+        for &(r, _, _) in &self.unsorted {
+            self.choice_start[r + 1] += 1;
+        }
+        for r in 0..n_rows {
+            self.choice_start[r + 1] += self.choice_start[r];
+        }
+        self.next.clear();
+        self.next.extend_from_slice(&self.choice_start[..n_rows]);
+        refill(&mut self.choices, self.unsorted.len(), (0, 0, 0.0));
+        for (k, &(r, c, w)) in self.unsorted.iter().enumerate() {
+            self.choices[self.next[r]] = (k, c, w);
+            self.next[r] += 1;
+        }
+        self.rows.clear();
+        self.rows.extend((0..n_rows).map(|l| rows[l]));
+        self.n_cols = cols.len();
         rows.clear();
         cols.clear();
-        let mut none: Vec<f64> = global_rows
-            .iter()
-            .map(|&r| none_weight[r as usize])
-            .collect();
-        for (r, ch) in choices.iter_mut().enumerate() {
-            let scale = ch.iter().map(|c| c.2).fold(none[r], f64::max);
-            none[r] /= scale;
+        self.none.clear();
+        self.none
+            .extend(self.rows.iter().map(|&r| none_weight[r as usize]));
+        for r in 0..n_rows {
+            let ch = &mut self.choices[self.choice_start[r]..self.choice_start[r + 1]];
+            let scale = ch.iter().map(|c| c.2).fold(self.none[r], f64::max);
+            self.none[r] /= scale;
             ch.iter_mut().for_each(|c| c.2 /= scale);
         }
-        Self {
-            rows: global_rows,
-            edge_ids: ids.to_vec(),
-            none,
-            choices,
-            n_cols,
-        }
+        self.edge_ids.clear();
+        self.edge_ids.extend_from_slice(ids);
     }
 
-    /// Exact marginals by enumeration, or `None` past `max_nodes` nodes.
-    fn exact(&self, max_nodes: usize) -> Option<Solved> {
+    /// Local row `r`'s choices.
+    fn row_choices(&self, r: usize) -> &[(usize, usize, f64)] {
+        &self.choices[self.choice_start[r]..self.choice_start[r + 1]]
+    }
+
+    /// Exact marginals by enumeration into `work.none` and `work.edge`; false past `max_nodes`
+    /// nodes (or without a positive total), `work`'s marginals then unset.
+    fn exact(&self, max_nodes: usize, work: &mut Work) -> bool {
+        refill(&mut work.used, self.n_cols, false);
+        work.path.clear();
+        refill(&mut work.none, self.rows.len(), 0.0);
+        refill(&mut work.edge, self.edge_ids.len(), 0.0);
         let mut e = Enumeration {
             cluster: self,
-            used: vec![false; self.n_cols],
-            path: Vec::with_capacity(self.rows.len()),
-            none: vec![0.0; self.rows.len()],
-            edge: vec![0.0; self.edge_ids.len()],
+            used: &mut work.used,
+            path: &mut work.path,
+            none: &mut work.none,
+            edge: &mut work.edge,
             total: 0.0,
             nodes: 0,
             max_nodes,
         };
         // A total that is not > 0 (0 or NaN) has no normalised marginals.
         if !e.visit(0, 1.0) || e.total.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-            return None;
+            return false;
         }
         let t = e.total;
-        Some(Solved {
-            none: e.none.iter().map(|v| v / t).collect(),
-            edge: e.edge.iter().map(|v| v / t).collect(),
-        })
+        work.none.iter_mut().for_each(|v| *v /= t);
+        work.edge.iter_mut().for_each(|v| *v /= t);
+        true
     }
 
-    /// Marginals by loopy belief propagation (module docs).
-    fn belief_propagation(&self) -> Solved {
+    /// Marginals by loopy belief propagation (module docs) into `work.none` and `work.edge`.
+    fn belief_propagation(&self, work: &mut Work) {
         let n_edges = self.edge_ids.len();
-        let mut mu = vec![0.0; n_edges];
-        let mut nu = vec![1.0; n_edges];
-        let mut col_of = vec![0usize; n_edges];
-        for ch in &self.choices {
-            for &(k, c, _) in ch {
-                col_of[k] = c;
-            }
+        let Work {
+            none,
+            edge,
+            mu,
+            nu,
+            col_of,
+            col_sum,
+            ..
+        } = work;
+        refill(mu, n_edges, 0.0);
+        refill(nu, n_edges, 1.0);
+        refill(col_of, n_edges, 0);
+        for &(k, c, _) in &self.choices {
+            col_of[k] = c;
         }
-        let mut col_sum = vec![0.0; self.n_cols];
+        refill(col_sum, self.n_cols, 0.0);
+        let n_rows = self.rows.len();
         for _ in 0..LBP_MAX_ITERATIONS {
-            for (r, ch) in self.choices.iter().enumerate() {
+            for r in 0..n_rows {
+                let ch = self.row_choices(r);
                 let s: f64 = self.none[r] + ch.iter().map(|&(k, _, w)| w * nu[k]).sum::<f64>();
                 for &(k, _, w) in ch {
                     mu[k] = w / (s - w * nu[k]).max(1e-300);
@@ -221,27 +275,27 @@ impl Cluster {
                 break;
             }
         }
-        let mut none = vec![0.0; self.rows.len()];
-        let mut edge = vec![0.0; n_edges];
-        for (r, ch) in self.choices.iter().enumerate() {
-            let s: f64 = self.none[r] + ch.iter().map(|&(k, _, w)| w * nu[k]).sum::<f64>();
-            none[r] = self.none[r] / s;
+        none.clear();
+        refill(edge, n_edges, 0.0);
+        for (r, &w0) in self.none.iter().enumerate() {
+            let ch = self.row_choices(r);
+            let s: f64 = w0 + ch.iter().map(|&(k, _, w)| w * nu[k]).sum::<f64>();
+            none.push(w0 / s);
             for &(k, _, w) in ch {
                 edge[k] = w * nu[k] / s;
             }
         }
-        Solved { none, edge }
     }
 }
 
 /// The depth-first enumeration of a cluster's joint events.
 struct Enumeration<'a> {
     cluster: &'a Cluster,
-    used: Vec<bool>,
+    used: &'a mut Vec<bool>,
     /// The choice of each row so far: a local edge, or `None`.
-    path: Vec<Option<usize>>,
-    none: Vec<f64>,
-    edge: Vec<f64>,
+    path: &'a mut Vec<Option<usize>>,
+    none: &'a mut Vec<f64>,
+    edge: &'a mut Vec<f64>,
     total: f64,
     nodes: usize,
     max_nodes: usize,
@@ -268,7 +322,8 @@ impl Enumeration<'_> {
         if !self.visit(r + 1, w * self.cluster.none[r]) {
             return false;
         }
-        for &(k, c, wk) in &self.cluster.choices[r] {
+        let cluster = self.cluster;
+        for &(k, c, wk) in cluster.row_choices(r) {
             if self.used[c] {
                 continue;
             }
