@@ -187,6 +187,54 @@ impl TrafficMotion {
     }
 }
 
+/// Everything of one time step that depends only on the motion and the step: the mode
+/// transition probabilities and each mode's `F` and `Q`. Every track of a scan predicts over the
+/// same step, so the last one made is kept per thread ([`ModeModels::with`]) instead of being
+/// made again per track (5 exponentials, 2 sines and cosines and 10 matrices each time).
+#[derive(Debug, Clone, PartialEq)]
+struct ModeModels {
+    motion: TrafficMotion,
+    dt_s: f64,
+    transition: [[f64; N_MODES]; N_MODES],
+    f: [Mat4; N_MODES],
+    q: [Mat4; N_MODES],
+}
+
+thread_local! {
+    /// The last [`ModeModels`] made on this thread.
+    static LAST_MODELS: std::cell::RefCell<Option<ModeModels>> = const { std::cell::RefCell::new(None) };
+}
+
+impl ModeModels {
+    fn new(motion: &TrafficMotion, dt_s: f64) -> Self {
+        let models: [(Mat4, Mat4); N_MODES] = std::array::from_fn(|j| motion.model(j, dt_s));
+        Self {
+            motion: *motion,
+            dt_s,
+            transition: motion.transition_matrix(dt_s),
+            f: models.map(|(f, _)| f),
+            q: models.map(|(_, q)| q),
+        }
+    }
+
+    /// `f` of the models of `motion` over `dt_s`: this thread's last ones if they are for the
+    /// same motion and step (to the bit), else new ones, kept for the next call.
+    fn with<R>(motion: &TrafficMotion, dt_s: f64, f: impl FnOnce(&ModeModels) -> R) -> R {
+        LAST_MODELS.with(|cell| {
+            let mut last = cell.borrow_mut();
+            let fresh = matches!(&*last, Some(m)
+                if m.dt_s.to_bits() == dt_s.to_bits() && m.motion == *motion);
+            if !fresh {
+                *last = Some(ModeModels::new(motion, dt_s));
+            }
+            match &*last {
+                Some(m) => f(m),
+                None => f(&ModeModels::new(motion, dt_s)),
+            }
+        })
+    }
+}
+
 /// The coordinated-turn transition at the known rate `w_rad_s` (counter-clockwise positive)
 /// over `dt_s`; the constant-velocity one as `w -> 0`.
 pub fn turn_transition(w_rad_s: f64, dt_s: f64) -> Mat4 {
@@ -259,7 +307,12 @@ impl TrafficImm {
     /// Mixing and per-mode prediction to `t_s`, computed.
     fn computed(&self, t_s: f64) -> Predicted {
         let dt = (t_s - self.t_s).max(0.0);
-        let pi = self.motion.transition_matrix(dt);
+        ModeModels::with(&self.motion, dt, |m| self.mixed_and_predicted(t_s, m))
+    }
+
+    /// [`TrafficImm::computed`] with the mode models of its time step.
+    fn mixed_and_predicted(&self, t_s: f64, models: &ModeModels) -> Predicted {
+        let pi = &models.transition;
         let mut c = [0.0; N_MODES];
         for (j, cj) in c.iter_mut().enumerate() {
             *cj = (0..N_MODES).map(|i| pi[i][j] * self.mu[i]).sum();
@@ -277,8 +330,7 @@ impl TrafficImm {
             } else {
                 self.combined
             };
-            let (f, q) = self.motion.model(j, dt);
-            *out = mixed.predicted(&f, &q);
+            *out = mixed.predicted(&models.f[j], &models.q[j]);
         }
         let combined = Gauss4::mixture(&modes, &c);
         Predicted {
