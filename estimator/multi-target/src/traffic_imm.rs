@@ -346,19 +346,20 @@ impl TrafficImm {
         let total = weight_none + hyps.iter().map(|h| h.weight).sum::<f64>();
         let mut mu = p.c;
         if !hyps.is_empty() && total > 0.0 && total.is_finite() {
-            let ll_combined: Vec<Option<f64>> = hyps
-                .iter()
-                .map(|h| p.combined.log_likelihood(&h.detection, self.r_m2))
-                .collect();
-            for (j, g) in p.modes.iter_mut().enumerate() {
-                let mut lik = weight_none / total;
-                for (h, llc) in hyps.iter().zip(&ll_combined) {
-                    if let (Some(llj), Some(llc)) = (g.log_likelihood(&h.detection, self.r_m2), llc)
-                    {
-                        lik += h.weight / total * (llj - llc).min(50.0).exp();
+            // Each mode's likelihood, its terms added in the order of the detections.
+            let mut lik = [weight_none / total; N_MODES];
+            for h in hyps {
+                let Some(llc) = p.combined.log_likelihood(&h.detection, self.r_m2) else {
+                    continue;
+                };
+                for (lik_j, g) in lik.iter_mut().zip(&p.modes) {
+                    if let Some(llj) = g.log_likelihood(&h.detection, self.r_m2) {
+                        *lik_j += h.weight / total * (llj - llc).min(50.0).exp();
                     }
                 }
-                mu[j] *= lik;
+            }
+            for ((mu_j, lik_j), g) in mu.iter_mut().zip(lik).zip(&mut p.modes) {
+                *mu_j *= lik_j;
                 g.pda_update(hyps, weight_none, self.r_m2);
             }
             let sum: f64 = mu.iter().sum();
