@@ -1,13 +1,15 @@
 //! The production tracker's cost per scan at N = 1 000 and 10 000 scale-scene vehicles, and
 //! what surrounds it in the pipeline:
 //!
-//! * `default_scan/N`: one `Tracker::step` of the default tracker (`adapter::build_tracker`
-//!   with `TrackerChoice::default()`: the traffic IMM with JPDA, the radar's rules of
-//!   `TrackerConfig::for_radar`, one thread), as `estimator track` and `tracker-run` build it.
-//!   The tracker first runs 30 scans (3 s at 10 Hz) so that the tracks are confirmed; then
-//!   each iteration steps the stream's next scan (only the step is timed; the scan's synthesis
-//!   is not). Its filters cannot be copied, so successive iterations time successive scans of
-//!   the same steady state rather than one scan again.
+//! * `default_scan/N`: one `Tracker::step` of the default tracker as `adapter::build_tracker`
+//!   configures it for `TrackerChoice::default()` (the traffic IMM with JPDA, the radar's rules
+//!   of `TrackerConfig::for_radar`, the learnt detection noise, one thread), as `estimator track`
+//!   and `tracker-run` build it, but with `TrafficImmFactory` itself as the factory (the
+//!   adapter's `AlgoFactory` makes filters that cannot be copied, and the benchmark times one
+//!   scan on copies of one tracker). The tracker first runs 300 scans (30 s at 10 Hz: the
+//!   scene's vehicles have entered and the tracks are confirmed, about 70 % of N in view at
+//!   10 000); then each iteration steps a copy of it with the next scan (the copy is made
+//!   outside the timing).
 //! * `default_stage/*/N`: the stages one scan of that tracker runs, on the confirmed state of
 //!   the same scene (a traffic IMM per vehicle in view, started from two true detections and
 //!   updated for 30 scans): `predict` (every filter's pure prediction), `gate` (the gated pairs
@@ -19,10 +21,10 @@
 //!
 //! `cargo bench -p multi-target --bench default_scan`
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
-use multi_target::adapter::{build_tracker, AlgoFactory, TrackerChoice};
+use multi_target::adapter::{TrackAlgo, TrackerChoice};
 use multi_target::gate::gated_pairs;
 use multi_target::jpda::{self, WeightedEdge};
 use multi_target::{
@@ -33,6 +35,7 @@ use multi_target::{
 const SIZES: [usize; 2] = [1_000, 10_000];
 const RATE_HZ: f64 = 10.0;
 const WARM_UP_SCANS: usize = 30;
+const STEADY_SCANS: usize = 300;
 
 fn scene(n: usize) -> traffic::Scene {
     traffic::builtin::scale_scene(n, RATE_HZ, 1).expect("scale scene")
@@ -58,49 +61,53 @@ fn next(stream: &mut traffic::ScanStream) -> traffic::Scan {
     stream.next_scan().expect("scan").expect("finite")
 }
 
-/// The default tracker after the warm-up scans, with the stream that goes on.
-fn warmed_tracker(n: usize) -> (Tracker<AlgoFactory>, traffic::ScanStream) {
+/// The default tracker (module docs) after `STEADY_SCANS` scans, and the next scan's time and
+/// detections.
+fn steady_tracker(n: usize) -> (Tracker<TrafficImmFactory>, f64, Vec<Detection>) {
     let scene = scene(n);
     let radar = radar_of(&scene);
-    let mut tr = build_tracker(&TrackerChoice::default(), &radar, 1).expect("tracker");
+    let choice = TrackerChoice::default();
+    let cfg = TrackerConfig {
+        threads: 1,
+        association: choice.association,
+        fov: choice.fov,
+        learn_meas_noise: TrackAlgo::DEFAULT.takes_learnt_noise(),
+        ..TrackerConfig::for_radar(&radar)
+    };
+    let factory = TrafficImmFactory::new(radar.meas_sigma_m).expect("factory");
+    let mut tr = Tracker::new(cfg, factory).expect("tracker");
     let mut stream = traffic::ScanStream::new(scene, 2).expect("stream");
-    for _ in 0..WARM_UP_SCANS {
+    for _ in 0..STEADY_SCANS {
         let scan = next(&mut stream);
         tr.step(scan.t_s, &to_dets(&scan)).expect("step");
     }
-    (tr, stream)
+    let scan = next(&mut stream);
+    (tr, scan.t_s, to_dets(&scan))
 }
 
 fn bench_default_scan(c: &mut Criterion) {
     let mut g = c.benchmark_group("default_scan");
-    g.sample_size(10)
+    g.sample_size(20)
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(6));
     for n in SIZES {
-        let (tr, stream) = warmed_tracker(n);
+        let (tr, t_s, dets) = steady_tracker(n);
         eprintln!(
-            "N = {n}: {} tracks ({} confirmed) after {WARM_UP_SCANS} scans",
+            "N = {n}: {} tracks ({} confirmed) after {STEADY_SCANS} scans, {} detections in the \
+             timed scan",
             tr.tracks().len(),
-            tr.confirmed().count()
+            tr.confirmed().count(),
+            dets.len()
         );
-        let mut state = Some((tr, stream));
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, &n| {
-            b.iter_custom(|iters| {
-                let mut total = Duration::ZERO;
-                for _ in 0..iters {
-                    let (mut tr, mut stream) = state.take().expect("state");
-                    if stream.remaining() == 0 {
-                        (tr, stream) = warmed_tracker(n);
-                    }
-                    let scan = next(&mut stream);
-                    let dets = to_dets(&scan);
-                    let t0 = Instant::now();
-                    tr.step(scan.t_s, &dets).expect("step");
-                    total += t0.elapsed();
-                    state = Some((tr, stream));
-                }
-                total
-            })
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter_batched(
+                || tr.clone(),
+                |mut t| {
+                    t.step(t_s, &dets).expect("step");
+                    t
+                },
+                BatchSize::LargeInput,
+            )
         });
     }
     g.finish();
