@@ -294,8 +294,8 @@ pub enum AlgoFactory {
     Estimator(EstimatorFactory),
 }
 
-/// The filter an [`AlgoFactory`] makes, owned in place by its track (the IMM variant is about
-/// 2.3 kB with its prepared prediction, the other about 150 B; not boxed, as before).
+/// The filter an [`AlgoFactory`] makes (the IMM variant is about 2.2 kB with its prepared
+/// prediction, the other about 150 B; the tracker boxes whichever it is).
 #[allow(clippy::large_enum_variant)]
 pub enum AlgoFilter {
     /// The traffic IMM.

@@ -37,7 +37,7 @@ fn h() -> Matrix2x4<f64> {
 /// The product `a b` of fixed-size matrices, each element summed over `k` in order from its
 /// first term, as nalgebra's own product sums it (so the result is the same to the bit), but in
 /// loops of fixed length that the compiler unrolls, where nalgebra's generic product runs
-/// strided column loops (most of a scan's time went there).
+/// strided column loops (a sixth of a scan's time went there).
 #[inline]
 pub fn mul<const R: usize, const K: usize, const C: usize>(
     a: &SMatrix<f64, R, K>,
