@@ -778,8 +778,8 @@ impl ScanAssociation {
 
 /// A track's filter: the tracker's own until confirmation (module docs, step 6), then the
 /// factory's. Both boxed, so that a track's slot stays small (the traffic IMM is kilobytes):
-/// the passes over all slots that do not touch the filter (association's, deletion's, the
-/// report's) stay within the caches.
+/// the passes over all slots that do not touch the filter (association's, deletion's) stay
+/// within the caches.
 #[derive(Clone)]
 enum SlotFilter<F> {
     Tentative(Box<Tentative>),
