@@ -777,11 +777,13 @@ impl ScanAssociation {
 }
 
 /// A track's filter: the tracker's own until confirmation (module docs, step 6), then the
-/// factory's.
+/// factory's. Both boxed, so that a track's slot stays small (the traffic IMM is kilobytes):
+/// the passes over all slots that do not touch the filter (association's, deletion's) stay
+/// within the caches.
 #[derive(Clone)]
 enum SlotFilter<F> {
     Tentative(Box<Tentative>),
-    Confirmed(F),
+    Confirmed(Box<F>),
 }
 
 /// A tentative track's filter and what it was given.
@@ -798,6 +800,14 @@ impl<F: TrackFilter> SlotFilter<F> {
         match self {
             SlotFilter::Tentative(t) => t.cv.predict(t_s),
             SlotFilter::Confirmed(f) => f.predict(t_s),
+        }
+    }
+
+    /// [`TrackFilter::predict_for_update`]: the prediction of a scan whose update follows.
+    fn predict_for_update(&mut self, t_s: f64) -> Prediction {
+        match self {
+            SlotFilter::Tentative(t) => t.cv.predict(t_s),
+            SlotFilter::Confirmed(f) => f.predict_for_update(t_s),
         }
     }
 
@@ -924,7 +934,7 @@ impl<F: TrackFilter> Slot<F> {
         };
         Some(Self {
             book: self.book.clone(),
-            filter: SlotFilter::Confirmed(f.fork()?),
+            filter: SlotFilter::Confirmed(Box::new(f.fork()?)),
             state: self.state,
             hit: self.hit,
             pred: self.pred,
@@ -1225,7 +1235,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
     fn predict_all(&mut self, t_s: f64) {
         // (Through `&mut` chunks: filters need only be `Send`, not `Sync`.)
         parallel::for_each_mut(&mut self.tracks, self.cfg.threads, |_, s| {
-            s.pred = s.filter.predict(t_s)
+            s.pred = s.filter.predict_for_update(t_s)
         });
     }
 
@@ -1526,7 +1536,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             };
             if let Some((f, state)) = made {
                 s.state = state;
-                s.filter = SlotFilter::Confirmed(f);
+                s.filter = SlotFilter::Confirmed(Box::new(f));
             }
         }
         Ok(())

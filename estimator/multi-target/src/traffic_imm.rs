@@ -187,6 +187,54 @@ impl TrafficMotion {
     }
 }
 
+/// Everything of one time step that depends only on the motion and the step: the mode
+/// transition probabilities and each mode's `F` and `Q`. Every track of a scan predicts over the
+/// same step, so the last one made is kept per thread ([`ModeModels::with`]) instead of being
+/// made again per track (5 exponentials, 2 sines and cosines and 10 matrices each time).
+#[derive(Debug, Clone, PartialEq)]
+struct ModeModels {
+    motion: TrafficMotion,
+    dt_s: f64,
+    transition: [[f64; N_MODES]; N_MODES],
+    f: [Mat4; N_MODES],
+    q: [Mat4; N_MODES],
+}
+
+thread_local! {
+    /// The last [`ModeModels`] made on this thread.
+    static LAST_MODELS: std::cell::RefCell<Option<ModeModels>> = const { std::cell::RefCell::new(None) };
+}
+
+impl ModeModels {
+    fn new(motion: &TrafficMotion, dt_s: f64) -> Self {
+        let models: [(Mat4, Mat4); N_MODES] = std::array::from_fn(|j| motion.model(j, dt_s));
+        Self {
+            motion: *motion,
+            dt_s,
+            transition: motion.transition_matrix(dt_s),
+            f: models.map(|(f, _)| f),
+            q: models.map(|(_, q)| q),
+        }
+    }
+
+    /// `f` of the models of `motion` over `dt_s`: this thread's last ones if they are for the
+    /// same motion and step (to the bit), else new ones, kept for the next call.
+    fn with<R>(motion: &TrafficMotion, dt_s: f64, f: impl FnOnce(&ModeModels) -> R) -> R {
+        LAST_MODELS.with(|cell| {
+            let mut last = cell.borrow_mut();
+            let fresh = matches!(&*last, Some(m)
+                if m.dt_s.to_bits() == dt_s.to_bits() && m.motion == *motion);
+            if !fresh {
+                *last = Some(ModeModels::new(motion, dt_s));
+            }
+            match &*last {
+                Some(m) => f(m),
+                None => f(&ModeModels::new(motion, dt_s)),
+            }
+        })
+    }
+}
+
 /// The coordinated-turn transition at the known rate `w_rad_s` (counter-clockwise positive)
 /// over `dt_s`; the constant-velocity one as `w -> 0`.
 pub fn turn_transition(w_rad_s: f64, dt_s: f64) -> Mat4 {
@@ -213,11 +261,16 @@ pub struct TrafficImm {
     motion: TrafficMotion,
     r_m2: f64,
     combined: Gauss4,
+    /// The prediction [`TrackFilter::predict_for_update`] made, which the update at the same
+    /// time takes instead of computing it again; cleared whenever the state changes.
+    prepared: Option<Predicted>,
 }
 
 /// The prediction of every mode to one time, with the predicted mode probabilities and their
 /// moment-matched mixture.
+#[derive(Debug, Clone, Copy)]
 struct Predicted {
+    t_s: f64,
     modes: [Gauss4; N_MODES],
     c: [f64; N_MODES],
     combined: Gauss4,
@@ -234,6 +287,7 @@ impl TrafficImm {
             motion,
             r_m2,
             combined: g,
+            prepared: None,
         }
     }
 
@@ -242,10 +296,23 @@ impl TrafficImm {
         self.mu
     }
 
-    /// Mixing and per-mode prediction to `t_s` (pure).
+    /// Mixing and per-mode prediction to `t_s` (pure): the prepared one if it is for `t_s`.
     fn predicted(&self, t_s: f64) -> Predicted {
+        match self.prepared {
+            Some(p) if p.t_s.to_bits() == t_s.to_bits() => p,
+            _ => self.computed(t_s),
+        }
+    }
+
+    /// Mixing and per-mode prediction to `t_s`, computed.
+    fn computed(&self, t_s: f64) -> Predicted {
         let dt = (t_s - self.t_s).max(0.0);
-        let pi = self.motion.transition_matrix(dt);
+        ModeModels::with(&self.motion, dt, |m| self.mixed_and_predicted(t_s, m))
+    }
+
+    /// [`TrafficImm::computed`] with the mode models of its time step.
+    fn mixed_and_predicted(&self, t_s: f64, models: &ModeModels) -> Predicted {
+        let pi = &models.transition;
         let mut c = [0.0; N_MODES];
         for (j, cj) in c.iter_mut().enumerate() {
             *cj = (0..N_MODES).map(|i| pi[i][j] * self.mu[i]).sum();
@@ -263,11 +330,15 @@ impl TrafficImm {
             } else {
                 self.combined
             };
-            let (f, q) = self.motion.model(j, dt);
-            *out = mixed.predicted(&f, &q);
+            *out = mixed.predicted(&models.f[j], &models.q[j]);
         }
         let combined = Gauss4::mixture(&modes, &c);
-        Predicted { modes, c, combined }
+        Predicted {
+            t_s,
+            modes,
+            c,
+            combined,
+        }
     }
 
     /// Updates every mode with the weighted detections and reweighs the modes (module docs).
@@ -275,19 +346,20 @@ impl TrafficImm {
         let total = weight_none + hyps.iter().map(|h| h.weight).sum::<f64>();
         let mut mu = p.c;
         if !hyps.is_empty() && total > 0.0 && total.is_finite() {
-            let ll_combined: Vec<Option<f64>> = hyps
-                .iter()
-                .map(|h| p.combined.log_likelihood(&h.detection, self.r_m2))
-                .collect();
-            for (j, g) in p.modes.iter_mut().enumerate() {
-                let mut lik = weight_none / total;
-                for (h, llc) in hyps.iter().zip(&ll_combined) {
-                    if let (Some(llj), Some(llc)) = (g.log_likelihood(&h.detection, self.r_m2), llc)
-                    {
-                        lik += h.weight / total * (llj - llc).min(50.0).exp();
+            // Each mode's likelihood, its terms added in the order of the detections.
+            let mut lik = [weight_none / total; N_MODES];
+            for h in hyps {
+                let Some(llc) = p.combined.log_likelihood(&h.detection, self.r_m2) else {
+                    continue;
+                };
+                for (lik_j, g) in lik.iter_mut().zip(&p.modes) {
+                    if let Some(llj) = g.log_likelihood(&h.detection, self.r_m2) {
+                        *lik_j += h.weight / total * (llj - llc).min(50.0).exp();
                     }
                 }
-                mu[j] *= lik;
+            }
+            for ((mu_j, lik_j), g) in mu.iter_mut().zip(lik).zip(&mut p.modes) {
+                *mu_j *= lik_j;
                 g.pda_update(hyps, weight_none, self.r_m2);
             }
             let sum: f64 = mu.iter().sum();
@@ -307,12 +379,19 @@ impl TrafficImm {
         self.t_s = t_s;
         self.modes = p.modes;
         self.mu = mu;
+        self.prepared = None;
     }
 }
 
 impl TrackFilter for TrafficImm {
     fn predict(&self, t_s: f64) -> Prediction {
         self.predicted(t_s).combined.prediction(self.r_m2)
+    }
+
+    fn predict_for_update(&mut self, t_s: f64) -> Prediction {
+        let p = self.predicted(t_s);
+        self.prepared = Some(p);
+        p.combined.prediction(self.r_m2)
     }
 
     fn update(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {
