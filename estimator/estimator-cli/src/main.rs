@@ -10,6 +10,7 @@
 //! | `traffic` | multi-target scenes: generate, list the built-in ones, export detections and truth | [`traffic_cmd`] |
 //! | `track` | the multi-target tracker over a detections CSV | [`track_cmd`] |
 //! | `track-eval` | GOSPA and identity metrics of a tracks CSV against the truth | [`track_eval_cmd`] |
+//! | `plot` | a figure of a tracks CSV over the truth, and its GOSPA per scan | [`plot_cmd`] |
 //!
 //! `replay` and `track` share their file flags and output handling ([`csv_run`]).
 //!
@@ -24,6 +25,7 @@ mod csv_run;
 mod design;
 mod matrix;
 mod mcap_input;
+mod plot_cmd;
 mod replay;
 mod report_out;
 mod tables;
@@ -68,6 +70,9 @@ enum Command {
     Track(track_cmd::Args),
     /// Score a tracks CSV against a truth CSV: GOSPA, id switches, fragmentations.
     TrackEval(track_eval_cmd::Args),
+    /// Draw a tracks CSV over its truth in the plane, and the GOSPA of every scan with its parts
+    /// over time, as a PNG.
+    Plot(plot_cmd::Args),
 }
 
 /// The error types of the libraries that mean "the user's input is wrong" (exit code 2).
@@ -102,6 +107,7 @@ fn main() -> ExitCode {
         Command::Traffic(args) => traffic_cmd::run(args),
         Command::Track(args) => track_cmd::run(args),
         Command::TrackEval(args) => track_eval_cmd::run(args),
+        Command::Plot(args) => plot_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

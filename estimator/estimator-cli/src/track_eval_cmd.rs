@@ -14,6 +14,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use cli_support::exit::BadInput;
 use cli_support::shutdown;
+use multi_target::identity::ScanIdentity;
 use multi_target::{GospaParams, IdentityMetrics};
 use serde::Serialize;
 use traffic::csv_io::{TracksReader, TruthReader};
@@ -54,11 +55,30 @@ pub struct Evaluation {
 /// Times closer than this are one scan.
 const SAME_SCAN_S: f64 = 1e-9;
 
+/// One scan as [`evaluate_with`] sees it: its time, the truth and track positions `(id, [x, y])`
+/// at that time, and what the scan scored.
+pub struct ScanView<'a> {
+    pub t_s: f64,
+    pub truth: &'a [(u64, [f64; 2])],
+    pub tracks: &'a [(u64, [f64; 2])],
+    pub scored: &'a ScanIdentity,
+}
+
 /// Scores `tracks` against `truth` (module docs).
 pub fn evaluate(
     tracks: &std::path::Path,
     truth: &std::path::Path,
     params: GospaParams,
+) -> anyhow::Result<Evaluation> {
+    evaluate_with(tracks, truth, params, |_| {})
+}
+
+/// [`evaluate`], calling `on_scan` with every scan in time order (`estimator plot`).
+pub fn evaluate_with(
+    tracks: &std::path::Path,
+    truth: &std::path::Path,
+    params: GospaParams,
+    mut on_scan: impl FnMut(ScanView<'_>),
 ) -> anyhow::Result<Evaluation> {
     let mut tr = TracksReader::open(tracks)?;
     let mut gt = TruthReader::open(truth)?;
@@ -97,7 +117,13 @@ pub fn evaluate(
         }
         truth_rows += truth_now.len() as u64;
         track_rows += tracks_now.len() as u64;
-        m.add_scan(&truth_now, &tracks_now);
+        let scored = m.add_scan(&truth_now, &tracks_now);
+        on_scan(ScanView {
+            t_s,
+            truth: &truth_now,
+            tracks: &tracks_now,
+            scored: &scored,
+        });
     }
     let per = |x: f64| {
         if m.scans == 0 {

@@ -516,3 +516,63 @@ fn a_reader_that_goes_away_ends_the_output_quietly() {
         out.status
     );
 }
+
+#[test]
+fn plot_draws_the_tracks_over_the_truth_and_refuses_bad_input() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (det, truth) = (dir.path().join("det.csv"), dir.path().join("truth.csv"));
+    let tracks = dir.path().join("tracks.csv");
+    ok(estimator(&[
+        "traffic",
+        "export",
+        "--scene",
+        "crossing",
+        "--detections",
+        path_str(&det),
+        "--truth",
+        path_str(&truth),
+    ]));
+    ok(estimator(&[
+        "track",
+        "--input",
+        path_str(&det),
+        "--output",
+        path_str(&tracks),
+        "--meas-sigma-m",
+        "0.3",
+    ]));
+    let png = dir.path().join("run.png");
+    let o = ok(estimator(&[
+        "plot",
+        "--tracks",
+        path_str(&tracks),
+        "--truth",
+        path_str(&truth),
+        "--output",
+        path_str(&png),
+    ]));
+    let bytes = std::fs::read(&png).expect("the figure");
+    assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "not a PNG");
+    assert!(stderr(&o).contains("vehicles"), "{}", stderr(&o));
+    // A cut-off that is not positive, or a tracks file that is not there: exit 2, no figure.
+    let bad = dir.path().join("bad.png");
+    let missing = dir.path().join("missing.csv");
+    for (flag, value, tracks_file) in [
+        ("--gospa-c-m", "0", tracks.as_path()),
+        ("--gospa-c-m", "5", missing.as_path()),
+    ] {
+        let o = estimator(&[
+            "plot",
+            "--tracks",
+            path_str(tracks_file),
+            "--truth",
+            path_str(&truth),
+            "--output",
+            path_str(&bad),
+            flag,
+            value,
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(!bad.exists(), "a half-written figure");
+    }
+}

@@ -38,7 +38,7 @@
 #![allow(rustdoc::invalid_html_tags)]
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -50,7 +50,7 @@ use pipeline_ipc::wait::WaitMode as Wait;
 use pipeline_ipc::RunId;
 use pipeline_ops::launcher::{
     estimator_start, install_stop_signals, recording_counts, services_left, Cpus, EstimatorSpec,
-    PeerSpec, Pipeline, PipelineSpec, RecorderSpec, TrackerSpec, EMULATOR, MONITOR,
+    Outcome, PeerSpec, Pipeline, PipelineSpec, RecorderSpec, TrackerSpec, EMULATOR, MONITOR,
     MONITOR_INCOMPLETE, PLOT_FILE, RECORDER,
 };
 use pipeline_ops::pipeline_file::{
@@ -638,6 +638,48 @@ fn emulator_args(args: &Args) -> Vec<String> {
     emulator_args
 }
 
+/// Logs why the run failed, with the log of every process that did not end well (the monitor's
+/// not when it only found the run incomplete, nor under the dashboard, which showed it).
+fn report_failures(outcome: &Outcome, pipeline: &Pipeline, tui: bool) {
+    for why in outcome.failures() {
+        tracing::error!("{why}");
+    }
+    for (label, status) in &outcome.estimators {
+        if !status.success() {
+            tracing::error!("{label}'s log:\n{}", pipeline.log(label));
+        }
+    }
+    if !tui
+        && outcome
+            .monitor
+            .is_some_and(|s| !s.success() && s.code() != Some(MONITOR_INCOMPLETE))
+    {
+        tracing::error!("monitor's log:\n{}", pipeline.log(MONITOR));
+    }
+    if outcome.emulator.is_some_and(|s| !s.success()) {
+        tracing::error!("emulator's log:\n{}", pipeline.log(EMULATOR));
+    }
+    if outcome.recorder.is_some_and(|s| !s.success()) {
+        tracing::error!("recorder's log:\n{}", pipeline.log(RECORDER));
+    }
+}
+
+/// The recording's counts, and after a clean recording its figure in `out` and, if asked, its
+/// ROS 2 bag; false when the bag could not be written.
+fn finish_recording(
+    file: &Path,
+    out: &Path,
+    recorder: Option<std::process::ExitStatus>,
+    bag: Option<&Path>,
+) -> bool {
+    print_recording(file);
+    if !recorder.is_some_and(|s| s.success()) {
+        return true;
+    }
+    plot_recording(file, out);
+    bag.is_none_or(|bag| write_bag(file, bag))
+}
+
 fn run(args: Args) -> anyhow::Result<bool> {
     let args = with_config(args)?;
     checks::check_args(&args)?;
@@ -693,40 +735,14 @@ fn run(args: Args) -> anyhow::Result<bool> {
     if let (false, Ok(summary)) = (tui, std::fs::read_to_string(&monitor_stdout)) {
         print!("{summary}");
     }
-    for why in outcome.failures() {
-        tracing::error!("{why}");
-    }
-    for (label, status) in &outcome.estimators {
-        if !status.success() {
-            tracing::error!("{label}'s log:\n{}", pipeline.log(label));
-        }
-    }
-    if !tui
-        && outcome
-            .monitor
-            .is_some_and(|s| !s.success() && s.code() != Some(MONITOR_INCOMPLETE))
-    {
-        tracing::error!("monitor's log:\n{}", pipeline.log(MONITOR));
-    }
-    if outcome.emulator.is_some_and(|s| !s.success()) {
-        tracing::error!("emulator's log:\n{}", pipeline.log(EMULATOR));
-    }
-    if outcome.recorder.is_some_and(|s| !s.success()) {
-        tracing::error!("recorder's log:\n{}", pipeline.log(RECORDER));
-    }
+    report_failures(&outcome, &pipeline, tui);
     if let Some(file) = pipeline
         .spec()
         .recorder
         .as_ref()
         .and_then(|r| r.output.clone())
     {
-        print_recording(&file);
-        if outcome.recorder.is_some_and(|s| s.success()) {
-            plot_recording(&file, &out);
-            if let Some(bag) = &bag {
-                bag_ok = write_bag(&file, bag);
-            }
-        }
+        bag_ok = finish_recording(&file, &out, outcome.recorder, bag.as_deref());
     }
     drop(pipeline); // stops whatever still runs and removes the run's resources
     let left = services_left(&run);
