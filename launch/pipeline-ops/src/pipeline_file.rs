@@ -47,6 +47,7 @@
 //! out_dir = "out/run"
 //! histogram = "latency.txt"
 //! record = "run.mcap"
+//! record_format = "mcap"   # or "rosbag2": record is then the ROS 2 bag directory to create
 //! foxglove = true
 //! foxglove_port = 8765
 //! ```
@@ -249,6 +250,7 @@ struct RawOutputs {
     out_dir: Option<Spanned<String>>,
     histogram: Option<Spanned<String>>,
     record: Option<Spanned<String>>,
+    record_format: Option<Spanned<RecordFormat>>,
     foxglove: Option<Spanned<bool>>,
     foxglove_port: Option<Spanned<i64>>,
 }
@@ -261,6 +263,26 @@ pub enum NoisePreset {
     Paper,
     /// No noise.
     None,
+}
+
+/// What a recording (`--record PATH`, `outputs.record`) writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum RecordFormat {
+    /// The recorder's MCAP file at PATH.
+    Mcap,
+    /// A ROS 2 bag, the new directory PATH (metadata.yaml and an MCAP of CDR messages), written
+    /// from the recorder's MCAP, which stays in the run's output directory as recording.mcap.
+    Rosbag2,
+}
+
+impl RecordFormat {
+    /// The name the flag and the file take (`mcap`, `rosbag2`).
+    pub fn name(self) -> String {
+        clap::ValueEnum::to_possible_value(&self)
+            .map(|v| v.get_name().to_string())
+            .unwrap_or_default()
+    }
 }
 
 // ---- the validated file ----
@@ -336,8 +358,10 @@ pub struct PipelineFile {
     pub out_dir: Option<PathBuf>,
     /// Where the monitor writes its latency histograms.
     pub histogram: Option<PathBuf>,
-    /// The MCAP file to record the run into.
+    /// The MCAP file to record the run into (or the ROS 2 bag directory, by `record_format`).
     pub record: Option<PathBuf>,
+    /// What `record` is.
+    pub record_format: Option<RecordFormat>,
     /// Serve the live Foxglove view.
     pub foxglove: bool,
     /// Its port (0: any free port).
@@ -512,6 +536,9 @@ impl PipelineFile {
         }
         if let Some(r) = &self.record {
             a.push("--record", path_arg(r));
+        }
+        if let Some(f) = self.record_format {
+            a.push("--record-format", f.name());
         }
         if let Some(p) = self.foxglove_port {
             a.push("--foxglove-port", p.to_string());
@@ -812,6 +839,7 @@ impl Cx<'_> {
             out_dir: None,
             histogram: None,
             record: None,
+            record_format: None,
             foxglove: false,
             foxglove_port: None,
         };
@@ -1101,6 +1129,16 @@ impl Cx<'_> {
             if let Some(v) = &o.record {
                 file.record = Some(self.output_file(v, "outputs.record")?);
             }
+            if let Some(v) = &o.record_format {
+                if file.record.is_none() {
+                    return Err(self.error(
+                        v.span(),
+                        "outputs.record_format",
+                        "needs outputs.record",
+                    ));
+                }
+                file.record_format = Some(*v.get_ref());
+            }
             file.foxglove = o.foxglove.as_ref().is_some_and(|f| *f.get_ref());
             if let Some(v) = &o.foxglove_port {
                 let p = self.range_int(v, "outputs.foxglove_port", 1, 65_535)?;
@@ -1288,6 +1326,16 @@ mod tests {
             ),
             ("[radar]\nnoise = \"loud\"\n", 4, "radar.noise"),
             (
+                "[outputs]\nrecord = \"bag\"\nrecord_format = \"zip\"\n",
+                5,
+                "outputs.record_format",
+            ),
+            (
+                "[outputs]\nrecord_format = \"rosbag2\"\n",
+                4,
+                "outputs.record_format",
+            ),
+            (
                 "[radar]\nnoise = \"paper\"\nnoise_sigma_m = 0.1\n",
                 5,
                 "radar.noise_sigma_m",
@@ -1298,6 +1346,22 @@ mod tests {
             let (l, k) = at(&text);
             assert_eq!((l, k.as_str()), (line, key), "{text}");
         }
+    }
+
+    #[test]
+    fn a_recording_format_is_handed_to_the_launcher() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let text = "[source]\nscenario = \"lane_change\"\n[outputs]\nrecord = \"bag\"\n\
+                    record_format = \"rosbag2\"\n";
+        let f = parse(text, &dir.path().join("p.toml")).expect("valid");
+        assert_eq!(f.record_format, Some(RecordFormat::Rosbag2));
+        let args = f.to_args();
+        let at = args
+            .iter()
+            .position(|a| a == "--record-format")
+            .expect("the flag");
+        assert_eq!(args[at + 1], "rosbag2");
+        assert_eq!(RecordFormat::Mcap.name(), "mcap");
     }
 
     #[test]

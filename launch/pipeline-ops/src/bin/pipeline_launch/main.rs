@@ -54,7 +54,7 @@ use pipeline_ops::launcher::{
     MONITOR_INCOMPLETE, PLOT_FILE, RECORDER,
 };
 use pipeline_ops::pipeline_file::{
-    MAX_DURATION_S, MAX_RATE_HZ, MAX_SCENE_RATE_HZ, MIN_RATE_HZ, MIN_SCENE_RATE_HZ,
+    RecordFormat, MAX_DURATION_S, MAX_RATE_HZ, MAX_SCENE_RATE_HZ, MIN_RATE_HZ, MIN_SCENE_RATE_HZ,
 };
 use pipeline_ops::LaunchError;
 
@@ -68,16 +68,6 @@ enum Noise {
     Paper,
     /// Exact positions.
     None,
-}
-
-/// What `--record PATH` writes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum RecordFormat {
-    /// The recorder's MCAP file at PATH.
-    Mcap,
-    /// A ROS 2 bag, the new directory PATH (metadata.yaml and an MCAP of CDR messages), written
-    /// from the recorder's MCAP, which stays in the run's output directory as recording.mcap.
-    Rosbag2,
 }
 
 /// Runs the pipeline once (monitor, estimators, emulator) and prints the monitor's summary.
