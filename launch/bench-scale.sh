@@ -87,9 +87,10 @@ need_binaries "$BIN/examples" bench_scale
 IFS=',' read -r -a RATE_LIST <<< "$RATES"
 IFS=',' read -r -a N_LIST <<< "$VEHICLES"
 IFS=',' read -r -a MODE_LIST <<< "$MODES"
-# The pipeline-launch flags of a mode.
+# The pipeline-launch flags of a mode, into MODE_FLAGS.
 mode_flags() {
-  if [[ $1 == rt ]]; then echo "--rt-priority $RT_PRIORITY"; fi
+  MODE_FLAGS=()
+  if [[ $1 == rt ]]; then MODE_FLAGS=(--rt-priority "$RT_PRIORITY"); fi
 }
 # A run's length: S, or for more than 10 000 vehicles max(S / 2, 50 scans).
 run_seconds() {
@@ -97,9 +98,9 @@ run_seconds() {
     'BEGIN { d = s; if (n > 10000) { d = s / 2; if (d * r < 50) d = 50 / r }; print d }'
 }
 # The tracker algorithm, in the first run's flags (the sizes and rates are checked above).
-# shellcheck disable=SC2046 # mode_flags is a list of words
+mode_flags "${MODE_LIST[0]}"
 check_with "$BIN/pipeline-launch" --check-only --scene "scale-${N_LIST[0]}" --scene-rate-hz "${RATE_LIST[0]}" \
-  --duration "$SECONDS_PER_RUN" --trackers "$ALGO" $(mode_flags "${MODE_LIST[0]}")
+  --duration "$SECONDS_PER_RUN" --trackers "$ALGO" "${MODE_FLAGS[@]}"
 OUT="${OUT:-$ROOT/out/bench-scale/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$OUT"
 
@@ -115,10 +116,10 @@ for rate in "${RATE_LIST[@]}"; do
       echo "$SCRIPT: N = $n at $rate Hz, $mode, for $secs s ($dir)" >&2
       # The monitor's exit 4 (a scan without its list) is a result here, so pipeline-launch's
       # exit code is not the verdict; the report is.
-      # shellcheck disable=SC2046 # mode_flags is a list of words
+      mode_flags "$mode"
       "$BIN/pipeline-launch" --run-id "${run_id:0:32}" --out "$dir" --bin-dir "$BIN" \
         --scene "scale-$n" --scene-rate-hz "$rate" --duration "$secs" \
-        --trackers "$ALGO" --seed 1 $(mode_flags "$mode") > "$dir.stdout" 2> "$dir.log" || true
+        --trackers "$ALGO" --seed 1 "${MODE_FLAGS[@]}" > "$dir.stdout" 2> "$dir.log" || true
       if [[ -f "$dir/report.json" && -f "$dir/emulator.json" ]]; then
         RUNS+=("$n:$rate:$mode:$dir")
       else

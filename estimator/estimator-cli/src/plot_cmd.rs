@@ -9,25 +9,17 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use cli_support::exit::BadInput;
-use multi_target::GospaParams;
 use plotters::prelude::*;
 
-use crate::track_eval_cmd::{evaluate_with, Evaluation};
+use crate::track_eval_cmd::{Evaluation, Scored};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Tracks CSV (t,track_id,x,y,...), as written by `estimator track`.
-    #[arg(long)]
-    tracks: PathBuf,
-    /// Truth CSV (t,id,x,y,v,psi), as written by `estimator traffic export`.
-    #[arg(long)]
-    truth: PathBuf,
+    #[command(flatten)]
+    scored: Scored,
     /// The figure, a PNG.
     #[arg(long)]
     output: PathBuf,
-    /// GOSPA cut-off distance c, metres.
-    #[arg(long, default_value_t = 5.0)]
-    gospa_c_m: f64,
 }
 
 /// Everything the figure draws, read from the two files.
@@ -40,9 +32,9 @@ struct RunPicture {
 }
 
 impl RunPicture {
-    fn read(args: &Args, params: GospaParams) -> anyhow::Result<(Self, Evaluation)> {
+    fn read(scored: &Scored) -> anyhow::Result<(Self, Evaluation)> {
         let mut pic = RunPicture::default();
-        let eval = evaluate_with(&args.tracks, &args.truth, params, |scan| {
+        let eval = scored.evaluate_with(|scan| {
             for &(id, [x, y]) in scan.truth {
                 pic.truth.entry(id).or_default().push((x, y));
             }
@@ -171,29 +163,12 @@ impl RunPicture {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if !(args.gospa_c_m.is_finite() && args.gospa_c_m > 0.0) {
-        return Err(BadInput(format!(
-            "--gospa-c-m {} must be finite and > 0",
-            args.gospa_c_m
-        ))
-        .into());
-    }
-    let params = GospaParams {
-        c_m: args.gospa_c_m,
-        p: 1.0,
-    };
-    let (pic, eval) = RunPicture::read(&args, params).with_context(|| {
-        format!(
-            "reading {} and {}",
-            args.tracks.display(),
-            args.truth.display()
-        )
-    })?;
+    let (pic, eval) = RunPicture::read(&args.scored)?;
     if pic.gospa.is_empty() {
         return Err(BadInput(format!(
             "{} and {} hold no scan to plot",
-            args.tracks.display(),
-            args.truth.display()
+            args.scored.tracks.display(),
+            args.scored.truth.display()
         ))
         .into());
     }

@@ -21,18 +21,53 @@ use traffic::csv_io::{TracksReader, TruthReader};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Tracks CSV (t,track_id,x,y,v,psi), as written by `estimator track`.
-    #[arg(long)]
-    tracks: PathBuf,
-    /// Truth CSV (t,id,x,y,v,psi), as written by `estimator traffic export`.
-    #[arg(long)]
-    truth: PathBuf,
+    #[command(flatten)]
+    scored: Scored,
     /// Print the result as JSON on stdout instead of text.
     #[arg(long)]
     json: bool,
+}
+
+/// The files a scoring reads and its cut-off (`track-eval`, `plot`).
+#[derive(clap::Args)]
+pub struct Scored {
+    /// Tracks CSV (t,track_id,x,y,v,psi), as written by `estimator track`.
+    #[arg(long)]
+    pub tracks: PathBuf,
+    /// Truth CSV (t,id,x,y,v,psi), as written by `estimator traffic export`.
+    #[arg(long)]
+    pub truth: PathBuf,
     /// GOSPA cut-off distance c, metres.
     #[arg(long, default_value_t = 5.0)]
-    gospa_c_m: f64,
+    pub gospa_c_m: f64,
+}
+
+impl Scored {
+    /// The GOSPA parameters (`p = 1`, `c = --gospa-c-m`), refused unless `c` is finite and > 0.
+    pub fn params(&self) -> Result<GospaParams, BadInput> {
+        if !(self.gospa_c_m.is_finite() && self.gospa_c_m > 0.0) {
+            return Err(BadInput(format!(
+                "--gospa-c-m {} must be finite and > 0",
+                self.gospa_c_m
+            )));
+        }
+        Ok(GospaParams {
+            c_m: self.gospa_c_m,
+            p: 1.0,
+        })
+    }
+
+    /// Scores the tracks against the truth ([`evaluate_with`]), the error naming both files.
+    pub fn evaluate_with(&self, on_scan: impl FnMut(ScanView<'_>)) -> anyhow::Result<Evaluation> {
+        let params = self.params()?;
+        evaluate_with(&self.tracks, &self.truth, params, on_scan).with_context(|| {
+            format!(
+                "scoring {} against {}",
+                self.tracks.display(),
+                self.truth.display()
+            )
+        })
+    }
 }
 
 /// What `track-eval` reports.
@@ -64,16 +99,8 @@ pub struct ScanView<'a> {
     pub scored: &'a ScanIdentity,
 }
 
-/// Scores `tracks` against `truth` (module docs).
-pub fn evaluate(
-    tracks: &std::path::Path,
-    truth: &std::path::Path,
-    params: GospaParams,
-) -> anyhow::Result<Evaluation> {
-    evaluate_with(tracks, truth, params, |_| {})
-}
-
-/// [`evaluate`], calling `on_scan` with every scan in time order (`estimator plot`).
+/// Scores `tracks` against `truth` (module docs), calling `on_scan` with every scan in time
+/// order (`estimator plot` draws them).
 pub fn evaluate_with(
     tracks: &std::path::Path,
     truth: &std::path::Path,
@@ -149,24 +176,7 @@ pub fn evaluate_with(
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if !(args.gospa_c_m.is_finite() && args.gospa_c_m > 0.0) {
-        return Err(BadInput(format!(
-            "--gospa-c-m {} must be finite and > 0",
-            args.gospa_c_m
-        ))
-        .into());
-    }
-    let params = GospaParams {
-        c_m: args.gospa_c_m,
-        p: 1.0,
-    };
-    let e = evaluate(&args.tracks, &args.truth, params).with_context(|| {
-        format!(
-            "scoring {} against {}",
-            args.tracks.display(),
-            args.truth.display()
-        )
-    })?;
+    let e = args.scored.evaluate_with(|_| {})?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&e)?);
     } else {

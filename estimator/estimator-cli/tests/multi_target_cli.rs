@@ -7,7 +7,7 @@
     reason = "a test fails by panicking, and a scenario reads best as one function"
 )]
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Output;
 
 mod common;
@@ -464,13 +464,10 @@ fn import_fcd_writes_detections_and_truth_and_refuses_bad_input() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
 
-#[test]
-fn a_reader_that_goes_away_ends_the_output_quietly() {
-    use std::os::unix::process::ExitStatusExt;
-    use std::process::{Command, Stdio};
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (det, truth) = (dir.path().join("det.csv"), dir.path().join("truth.csv"));
-    let tracks = dir.path().join("tracks.csv");
+/// The crossing scene exported into `dir` and tracked with `track_flags`: (truth, tracks).
+fn tracked_crossing(dir: &Path, track_flags: &[&str]) -> (PathBuf, PathBuf) {
+    let (det, truth) = (dir.join("det.csv"), dir.join("truth.csv"));
+    let tracks = dir.join("tracks.csv");
     ok(estimator(&[
         "traffic",
         "export",
@@ -481,17 +478,26 @@ fn a_reader_that_goes_away_ends_the_output_quietly() {
         "--truth",
         path_str(&truth),
     ]));
-    ok(estimator(&[
-        "track",
-        "--algo",
-        "imm",
+    let mut args = vec!["track"];
+    args.extend_from_slice(track_flags);
+    args.extend([
         "--input",
         path_str(&det),
         "--output",
         path_str(&tracks),
         "--meas-sigma-m",
         "0.3",
-    ]));
+    ]);
+    ok(estimator(&args));
+    (truth, tracks)
+}
+
+#[test]
+fn a_reader_that_goes_away_ends_the_output_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (truth, tracks) = tracked_crossing(dir.path(), &["--algo", "imm"]);
     // `track-eval ... | head -0`: the pipe's reader is gone before the first line is written.
     let mut child = Command::new(env!("CARGO_BIN_EXE_estimator"))
         .args([
@@ -520,27 +526,7 @@ fn a_reader_that_goes_away_ends_the_output_quietly() {
 #[test]
 fn plot_draws_the_tracks_over_the_truth_and_refuses_bad_input() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let (det, truth) = (dir.path().join("det.csv"), dir.path().join("truth.csv"));
-    let tracks = dir.path().join("tracks.csv");
-    ok(estimator(&[
-        "traffic",
-        "export",
-        "--scene",
-        "crossing",
-        "--detections",
-        path_str(&det),
-        "--truth",
-        path_str(&truth),
-    ]));
-    ok(estimator(&[
-        "track",
-        "--input",
-        path_str(&det),
-        "--output",
-        path_str(&tracks),
-        "--meas-sigma-m",
-        "0.3",
-    ]));
+    let (truth, tracks) = tracked_crossing(dir.path(), &[]);
     let png = dir.path().join("run.png");
     let o = ok(estimator(&[
         "plot",

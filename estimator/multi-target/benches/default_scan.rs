@@ -24,7 +24,7 @@
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
-use multi_target::adapter::{TrackAlgo, TrackerChoice};
+use multi_target::adapter::{tracker_config, TrackerChoice};
 use multi_target::gate::gated_pairs;
 use multi_target::jpda::{self, WeightedEdge};
 use multi_target::{
@@ -66,14 +66,7 @@ fn next(stream: &mut traffic::ScanStream) -> traffic::Scan {
 fn steady_tracker(n: usize) -> (Tracker<TrafficImmFactory>, f64, Vec<Detection>) {
     let scene = scene(n);
     let radar = radar_of(&scene);
-    let choice = TrackerChoice::default();
-    let cfg = TrackerConfig {
-        threads: 1,
-        association: choice.association,
-        fov: choice.fov,
-        learn_meas_noise: TrackAlgo::DEFAULT.takes_learnt_noise(),
-        ..TrackerConfig::for_radar(&radar)
-    };
+    let cfg = tracker_config(&TrackerChoice::default(), &radar, 1);
     let factory = TrafficImmFactory::new(radar.meas_sigma_m).expect("factory");
     let mut tr = Tracker::new(cfg, factory).expect("tracker");
     let mut stream = traffic::ScanStream::new(scene, 2).expect("stream");

@@ -160,10 +160,11 @@ impl EstimatorFilter {
 
     /// After the Kalman filter's update at `t_s`: the estimator takes over when the start is
     /// sure enough of the speed (or its time is up) or a standing vehicle moves again, and
-    /// hands the track to the Kalman filter when its vehicle stops (module docs).
-    fn switch_phase(&mut self, t_s: f64) {
+    /// hands the track to the Kalman filter when its vehicle stops (module docs). Returns whether
+    /// the estimator was reset to the Kalman filter's state at `t_s`.
+    fn switch_phase(&mut self, t_s: f64) -> bool {
         let Some(cover) = &mut self.cover else {
-            return;
+            return false;
         };
         let spread = cover.kf.spread();
         let v_mps = cover.kf.state().v_mps;
@@ -187,9 +188,11 @@ impl EstimatorFilter {
             phase => phase,
         };
         let was = std::mem::replace(&mut cover.phase, next);
-        if next == CoverPhase::Estimator && was != CoverPhase::Estimator {
+        let takes_over = next == CoverPhase::Estimator && was != CoverPhase::Estimator;
+        if takes_over {
             self.reset_to_cover(t_s);
         }
+        takes_over
     }
 
     /// Resets the estimator to the Kalman filter's state at `t_s`.
@@ -221,9 +224,8 @@ impl EstimatorFilter {
     /// covered track's estimator does not step (a fixed-gain loop would wind up on a standing
     /// vehicle it cannot observe) and is reset when it takes over.
     fn step_estimator(&mut self, t_s: f64, detection: Option<Detection>) -> TrackState {
-        self.switch_phase(t_s);
         // A reset at t_s took the Kalman filter's update at t_s: the estimator starts after it.
-        let just_reset = self.cover.is_some() && self.last.t_sim_s >= t_s;
+        let just_reset = self.switch_phase(t_s);
         if self.covering().is_none() && !just_reset {
             self.last = self
                 .est
@@ -620,14 +622,20 @@ pub fn build_tracker_with(
             )
         }
     };
-    let cfg = TrackerConfig {
+    let mut cfg = tracker_config(choice, radar, threads);
+    adjust(&mut cfg);
+    Tracker::new(cfg, factory).map_err(BuildError::Tracker)
+}
+
+/// The configuration [`build_tracker`] gives the tracker of `choice` for `radar` on `threads`
+/// threads: the rules of [`TrackerConfig::for_radar`], the choice's association and field of
+/// view, and the learnt detection noise for the filters that take it.
+pub fn tracker_config(choice: &TrackerChoice, radar: &RadarModel, threads: usize) -> TrackerConfig {
+    TrackerConfig {
         threads,
         association: choice.association,
         fov: choice.fov,
         learn_meas_noise: choice.algo.takes_learnt_noise(),
         ..TrackerConfig::for_radar(radar)
-    };
-    let mut cfg = cfg;
-    adjust(&mut cfg);
-    Tracker::new(cfg, factory).map_err(BuildError::Tracker)
+    }
 }

@@ -333,17 +333,7 @@ fn a_recorded_run_has_one_message_per_sample_and_reads_back_everywhere() {
 
     // (b) the Python mcap package from PyPI reads the same file the same way.
     if let Some(py) = common::python_with("mcap", "the Python mcap reader check") {
-        let out = std::process::Command::new(&py)
-            .arg(common::script("read_mcap.py"))
-            .arg(&file)
-            .output()
-            .expect("running read_mcap.py");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("its JSON");
+        let v = common::python_json(&py, "read_mcap.py", &file);
         assert_eq!(v["json_errors"], 0, "{v}");
         assert_eq!(v["log_time_ordered"], true);
         assert_eq!(v["log_time_ordered_across_topics"], true, "{v}");

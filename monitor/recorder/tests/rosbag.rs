@@ -117,17 +117,7 @@ fn a_recording_becomes_a_ros2_bag_that_rosbags_reads_back() {
 
     // An independent reader decodes every message.
     if let Some(py) = common::python_with("rosbags", "the Python rosbags check") {
-        let out = Command::new(&py)
-            .arg(common::script("read_rosbag.py"))
-            .arg(&bag)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let v = common::python_json(&py, "read_rosbag.py", &bag);
         for (topic, kind, n) in expect {
             assert_eq!(v["types"][topic], kind, "{v}");
             assert_eq!(v["messages"][topic], n, "{v}");

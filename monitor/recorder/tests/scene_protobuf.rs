@@ -230,17 +230,7 @@ fn the_scene_decodes_to_the_cars_labels_ellipses_and_detections_of_the_payloads(
     // PyPI's protobuf decoder reads the same.
     if let Some(py) = common::python_with("mcap_protobuf", "the Python mcap-protobuf-support check")
     {
-        let out = std::process::Command::new(&py)
-            .arg(common::script("read_scene.py"))
-            .arg(&file)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let v = common::python_json(&py, "read_scene.py", &file);
         assert_eq!(v["messages"]["/scene/truth"], 3, "{v}");
         assert_eq!(v["messages"]["/tf"], 1, "{v}");
         assert_eq!(

@@ -245,16 +245,7 @@ fn log_times_are_realtime_and_the_file_is_in_log_time_order() -> anyhow::Result<
 
     // The Python mcap package sees the same times.
     if let Some(py) = common::python_with("mcap", "the Python mcap reader check") {
-        let out = std::process::Command::new(&py)
-            .arg(common::script("read_mcap.py"))
-            .arg(&file)
-            .output()?;
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+        let v = common::python_json(&py, "read_mcap.py", &file);
         assert_eq!(v["log_time_ordered_across_topics"], true, "{v}");
         assert_eq!(v["pose_timestamps_are_log_times"], true, "{v}");
         assert_eq!(v["first_log_time"].as_u64(), Some(first), "{v}");

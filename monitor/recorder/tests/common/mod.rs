@@ -54,6 +54,23 @@ pub fn script(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// Runs the Python check `script` of this directory with `py` on `file` and returns the JSON it
+/// prints (panics, with its stderr, when it fails).
+pub fn python_json(py: &Path, script_name: &str, file: &Path) -> serde_json::Value {
+    let out = Command::new(py)
+        .arg(script(script_name))
+        .arg(file)
+        .output()
+        .unwrap_or_else(|e| panic!("running {script_name}: {e}"));
+    assert!(
+        out.status.success(),
+        "{script_name}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{script_name} printed no JSON: {e}"))
+}
+
 /// Polls `text()` until `find` returns something (panics after `timeout` with the text).
 pub fn wait_for<T>(
     what: &str,
