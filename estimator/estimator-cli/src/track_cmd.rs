@@ -152,6 +152,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             summary.n_jpda_approximate
         );
     }
+    if args.association == Association::Pmbm {
+        eprintln!(
+            "pmbm: {} global hypotheses summed over the scans; {} cluster updates too large for the k best",
+            summary.n_mht_open, summary.n_mht_decided_at_once
+        );
+    }
     if args.association == Association::Mht {
         eprintln!(
             "mht: {} clusters kept open for a scan, {} of them revised; {} clusters too large \

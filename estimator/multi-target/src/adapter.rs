@@ -585,6 +585,12 @@ pub enum BuildError {
     /// The tracker refused its configuration.
     #[error("building the multi-target tracker")]
     Tracker(#[source] TrackerError),
+    /// The PMBM filter with a track filter that cannot be copied for its hypotheses.
+    #[error(
+        "the pmbm association needs the traffic IMM (--algo traffic-imm): the {0} estimator \
+         cannot be copied for the alternative hypotheses"
+    )]
+    PmbmNeedsFork(Algo),
 }
 
 /// The multi-target tracker of `choice` for `radar`, stepping over `threads` threads: the
@@ -611,6 +617,9 @@ pub fn build_tracker_with(
         TrackAlgo::TrafficImm => AlgoFactory::TrafficImm(
             TrafficImmFactory::new(radar.meas_sigma_m).map_err(BuildError::TrafficImm)?,
         ),
+        TrackAlgo::Estimator(algo) if choice.association == Association::Pmbm => {
+            return Err(BuildError::PmbmNeedsFork(algo));
+        }
         TrackAlgo::Estimator(algo) => {
             let est_cfg = EstimatorConfig {
                 radar: RadarHints::new(radar.period_s, radar.meas_sigma_m),

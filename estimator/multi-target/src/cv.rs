@@ -35,6 +35,18 @@ impl CvKalman {
         }
     }
 
+    /// From one detection `z` at `t_s` ([`Gauss4::from_point`]): its position with the
+    /// detection's variance (`r`, or a polar detection's widest axis), the velocity zero with
+    /// sigma `v_sigma_mps` per axis.
+    pub fn from_point(z: &Detection, t_s: f64, q: f64, r: f64, v_sigma_mps: f64) -> Self {
+        Self {
+            t_s,
+            g: Gauss4::from_point(z, z.position_var_max_m2(r), v_sigma_mps * v_sigma_mps),
+            q,
+            r,
+        }
+    }
+
     fn predicted(&self, t_s: f64) -> Gauss4 {
         let dt = (t_s - self.t_s).max(0.0);
         self.g

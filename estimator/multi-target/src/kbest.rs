@@ -19,9 +19,9 @@
 //! gated tracks and detections (the tracker caps them, [`crate::tracker`]).
 
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
+use std::collections::{BinaryHeap, HashMap};
 
-use crate::assign::{solve_dense, Edge};
+use crate::assign::{solve_dense, Dsu, Edge};
 
 /// One assignment: `row_to_col[r]` is the column of row `r`, if any, and `cost` its total
 /// (module docs).
@@ -108,6 +108,113 @@ pub fn k_best(
         partition(&node, n_rows, width, &mut heap);
     }
     out
+}
+
+/// The rows and columns of one connected component of a problem's allowed pairs (the
+/// problem's indices).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Component {
+    /// Its rows.
+    pub rows: Vec<u32>,
+    /// Its columns.
+    pub cols: Vec<u32>,
+}
+
+/// The `k` best assignments of [`k_best`]'s problem, ranked per connected component of the
+/// allowed pairs and combined: the `k` best sums of one assignment per component (exact: the
+/// `k` best of a sum of independent problems are among the sums of each one's `k` best, and
+/// the combination keeps the `k` best after each component). A component of more than
+/// `max_rows` rows contributes its best assignment only (counted in the third value). Rows with
+/// no allowed pair miss. Also returns the components.
+pub fn k_best_by_component(
+    n_rows: usize,
+    n_cols: usize,
+    edges: &[Edge],
+    miss_cost: &[f64],
+    k: usize,
+    max_rows: usize,
+) -> (Vec<Ranked>, Vec<Component>, usize) {
+    assert_eq!(miss_cost.len(), n_rows, "one miss cost per row");
+    if k == 0 {
+        return (Vec::new(), Vec::new(), 0);
+    }
+    let valid =
+        |e: &&Edge| (e.row as usize) < n_rows && (e.col as usize) < n_cols && e.cost.is_finite();
+    let mut dsu = Dsu::new(n_rows + n_cols);
+    for e in edges.iter().filter(valid) {
+        dsu.union(e.row, (n_rows + e.col as usize) as u32);
+    }
+    let mut comp_of_root: HashMap<u32, usize> = HashMap::new();
+    let mut comps: Vec<Component> = Vec::new();
+    let mut local_edges: Vec<Vec<Edge>> = Vec::new();
+    let (mut row_at, mut col_at) = (vec![u32::MAX; n_rows], vec![u32::MAX; n_cols]);
+    for e in edges.iter().filter(valid) {
+        let root = dsu.find(e.row);
+        let c = *comp_of_root.entry(root).or_insert_with(|| {
+            comps.push(Component::default());
+            local_edges.push(Vec::new());
+            comps.len() - 1
+        });
+        let comp = &mut comps[c];
+        let (r, col) = (e.row as usize, e.col as usize);
+        if row_at[r] == u32::MAX {
+            row_at[r] = comp.rows.len() as u32;
+            comp.rows.push(e.row);
+        }
+        if col_at[col] == u32::MAX {
+            col_at[col] = comp.cols.len() as u32;
+            comp.cols.push(e.col);
+        }
+        local_edges[c].push(Edge {
+            row: row_at[r],
+            col: col_at[col],
+            cost: e.cost,
+        });
+    }
+    let base: f64 = (0..n_rows)
+        .filter(|&r| row_at[r] == u32::MAX)
+        .map(|r| miss_cost[r])
+        .sum();
+    // The combination so far: cost and each finished component's choice.
+    let mut acc: Vec<(f64, Vec<u32>)> = vec![(base, Vec::new())];
+    let mut ranked_per_comp = Vec::with_capacity(comps.len());
+    let mut n_capped = 0;
+    for (comp, local) in comps.iter().zip(&local_edges) {
+        let miss: Vec<f64> = comp.rows.iter().map(|&r| miss_cost[r as usize]).collect();
+        let kk = if comp.rows.len() > max_rows {
+            n_capped += 1;
+            1
+        } else {
+            k
+        };
+        let ranked = k_best(comp.rows.len(), comp.cols.len(), local, &miss, kk);
+        let mut next = Vec::with_capacity(acc.len() * ranked.len());
+        for (cost, choice) in &acc {
+            for (i, r) in ranked.iter().enumerate() {
+                let mut ch = choice.clone();
+                ch.push(i as u32);
+                next.push((cost + r.cost, ch));
+            }
+        }
+        next.sort_by(|a, b| a.0.total_cmp(&b.0));
+        next.truncate(k);
+        acc = next;
+        ranked_per_comp.push(ranked);
+    }
+    let out = acc
+        .into_iter()
+        .map(|(cost, choice)| {
+            let mut row_to_col = vec![None; n_rows];
+            for (c, &i) in choice.iter().enumerate() {
+                let comp = &comps[c];
+                for (lr, col) in ranked_per_comp[c][i as usize].row_to_col.iter().enumerate() {
+                    row_to_col[comp.rows[lr] as usize] = col.map(|lc| comp.cols[lc as usize]);
+                }
+            }
+            Ranked { row_to_col, cost }
+        })
+        .collect();
+    (out, comps, n_capped)
 }
 
 /// The subproblems that together hold every solution of `node` but its best (module docs),
@@ -256,6 +363,72 @@ mod tests {
                 for j in 0..i {
                     assert_ne!(ranked[i].row_to_col, ranked[j].row_to_col, "case {case}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn the_k_best_by_component_are_the_k_best_of_the_whole_problem() {
+        let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+        for case in 0..300 {
+            // Sparse pairs over up to 7 rows and columns: several components, some rows alone.
+            let n_rows = 1 + (rng.next() * 7.0) as usize;
+            let n_cols = (rng.next() * 7.0) as usize;
+            let mut edges = Vec::new();
+            for r in 0..n_rows {
+                for c in 0..n_cols {
+                    if rng.next() < 0.25 {
+                        edges.push(Edge {
+                            row: r as u32,
+                            col: c as u32,
+                            cost: rng.next() * 10.0 - 4.0,
+                        });
+                    }
+                }
+            }
+            let miss: Vec<f64> = (0..n_rows).map(|_| rng.next() * 6.0).collect();
+            let all = brute_force(n_cols, &edges, &miss);
+            let k = 1 + (rng.next() * 30.0) as usize;
+            let (ranked, comps, capped) =
+                k_best_by_component(n_rows, n_cols, &edges, &miss, k, usize::MAX);
+            assert_eq!(capped, 0);
+            assert_eq!(ranked.len(), k.min(all.len()), "case {case}");
+            for (i, h) in ranked.iter().enumerate() {
+                assert!((h.cost - all[i]).abs() < 1e-9, "case {case}: rank {i}");
+                let mut used = vec![false; n_cols];
+                let mut cost = 0.0;
+                for (r, c) in h.row_to_col.iter().enumerate() {
+                    match c {
+                        None => cost += miss[r],
+                        Some(c) => {
+                            assert!(!used[*c as usize], "case {case}: column {c} twice");
+                            used[*c as usize] = true;
+                            cost += edges
+                                .iter()
+                                .filter(|e| e.row as usize == r && e.col == *c)
+                                .map(|e| e.cost)
+                                .fold(f64::INFINITY, f64::min);
+                        }
+                    }
+                }
+                assert!((cost - h.cost).abs() < 1e-9, "case {case}: rank {i}");
+            }
+            // Every pair lies inside one component, and no row or column is in two.
+            let (mut row_seen, mut col_seen) = (vec![0; n_rows], vec![0; n_cols]);
+            for comp in &comps {
+                comp.rows.iter().for_each(|&r| row_seen[r as usize] += 1);
+                comp.cols.iter().for_each(|&c| col_seen[c as usize] += 1);
+            }
+            assert!(
+                row_seen.iter().chain(&col_seen).all(|&n| n <= 1),
+                "case {case}"
+            );
+            for e in &edges {
+                let comp = comps
+                    .iter()
+                    .find(|c| c.rows.contains(&e.row))
+                    .expect("its component");
+                assert!(comp.cols.contains(&e.col), "case {case}");
             }
         }
     }

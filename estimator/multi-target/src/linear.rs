@@ -209,6 +209,16 @@ impl Gauss4 {
         }
     }
 
+    /// From one detection: its position (variance `pos_var_m2` per axis) and a velocity of
+    /// mean zero and variance `v_var_m2ps2` per axis, uncorrelated (a birth from a Poisson
+    /// intensity that knows nothing of the target's motion).
+    pub fn from_point(z: &Detection, pos_var_m2: f64, v_var_m2ps2: f64) -> Self {
+        Self {
+            x: Vec4::new(z.x_m, z.y_m, 0.0, 0.0),
+            p: Mat4::from_diagonal(&Vec4::new(pos_var_m2, pos_var_m2, v_var_m2ps2, v_var_m2ps2)),
+        }
+    }
+
     /// `F x`, `F P F^T + Q`.
     pub fn predicted(&self, f: &Mat4, q: &Mat4) -> Self {
         Self {

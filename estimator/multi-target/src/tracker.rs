@@ -54,7 +54,12 @@ use crate::sensor_rates::SensorRateEstimator;
 use crate::track::{Extent, ScoreRules, TrackBook, TrackRules, TrackStatus};
 
 mod mht;
+mod pmbm;
 pub use mht::{MAX_CLUSTER_ROWS as MHT_MAX_CLUSTER_ROWS, MAX_HYPOTHESES as MHT_MAX_HYPOTHESES};
+pub use pmbm::{
+    BIRTHS_PER_S as PMBM_BIRTHS_PER_S, MAX_HYPOTHESES as PMBM_MAX_HYPOTHESES,
+    REPORT_EXISTENCE as PMBM_REPORT_EXISTENCE,
+};
 
 /// The tracker's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -123,13 +128,24 @@ pub enum Association {
     /// overturn the decision (N-scan pruning with N = 1, `mht`). Needs the track score's
     /// radar parameters.
     Mht,
+    /// The Poisson multi-Bernoulli mixture filter (`pmbm`): every track a Bernoulli with an
+    /// existence probability, births from a Poisson intensity, global hypotheses per cluster
+    /// ranked by the `k` best assignments; it replaces the tentative tracks, the track score
+    /// and the deletion rules. Needs the track score's radar parameters and a filter that
+    /// forks (the traffic IMM).
+    Pmbm,
 }
 
 impl Association {
     /// Every association, in the order of [`Association::NAMES`].
-    pub const ALL: [Association; 3] = [Association::Gnn, Association::Jpda, Association::Mht];
+    pub const ALL: [Association; 4] = [
+        Association::Gnn,
+        Association::Jpda,
+        Association::Mht,
+        Association::Pmbm,
+    ];
     /// Their names on command lines and in reports.
-    pub const NAMES: [&'static str; 3] = ["gnn", "jpda", "mht"];
+    pub const NAMES: [&'static str; 4] = ["gnn", "jpda", "mht", "pmbm"];
 
     /// The name on command lines and in reports.
     pub fn name(self) -> &'static str {
@@ -137,6 +153,7 @@ impl Association {
             Association::Gnn => "gnn",
             Association::Jpda => "jpda",
             Association::Mht => "mht",
+            Association::Pmbm => "pmbm",
         }
     }
 
@@ -527,6 +544,9 @@ pub struct TrackReport {
     pub age_scans: u32,
     /// Misses since the last hit.
     pub consecutive_misses: u32,
+    /// The probability that the track's target exists, where the association keeps one
+    /// ([`Association::Pmbm`]).
+    pub existence: Option<f64>,
 }
 
 /// One polar radar's scan ([`Tracker::step_sensor`]): what the tracker must know of the radar.
@@ -1010,6 +1030,8 @@ pub struct Tracker<Fa: FilterFactory> {
     rates: Option<SensorRateEstimator>,
     /// The MHT's open clusters of the last scan ([`mht`]).
     families: Vec<mht::Family<Fa::Filter>>,
+    /// The PMBM filter's belief, with [`Association::Pmbm`] (which then runs every scan).
+    pmbm: Option<pmbm::Pmbm<Fa::Filter>>,
 }
 
 /// A copy with the same tracks, seeds and counters (for benchmarks and what-if runs).
@@ -1034,6 +1056,7 @@ where
             rules: self.rules,
             rates: self.rates.clone(),
             families: self.families.clone(),
+            pmbm: self.pmbm.clone(),
         }
     }
 }
@@ -1060,6 +1083,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 .filter(|_| cfg.learn_sensor_rates)
                 .map(|sc| SensorRateEstimator::new(sc.p_detect, sc.clutter_per_scan)),
             families: Vec::new(),
+            pmbm: (cfg.association == Association::Pmbm).then(pmbm::Pmbm::new),
         })
     }
 
@@ -1098,6 +1122,11 @@ impl<Fa: FilterFactory> Tracker<Fa> {
     /// knows: a fused tracker's tracks that left every radar's view ([`crate::track_polar_csv`]),
     /// which no radar can update or miss any more.
     pub fn end_tracks_where(&mut self, ended: impl Fn(&TrackState) -> bool) -> usize {
+        if let Some(p) = self.pmbm.as_mut() {
+            let n = p.end_tracks_where(&ended);
+            p.report(&mut self.reports);
+            return n;
+        }
         let before = self.tracks.len();
         self.tracks.retain(|s| !ended(&s.state));
         let n = before - self.tracks.len();
@@ -1114,6 +1143,9 @@ impl<Fa: FilterFactory> Tracker<Fa> {
 
     /// Tracks started so far (tentative ones included).
     pub fn tracks_started(&self) -> u64 {
+        if let Some(p) = &self.pmbm {
+            return p.tracks_started();
+        }
         self.next_id - 1
     }
 
@@ -1165,6 +1197,11 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         if let (Some(s), Some(sc)) = (sensor, self.score.as_mut()) {
             sc.p_detect = s.p_detect;
         }
+        if self.pmbm.is_some() {
+            self.step_pmbm(t_s, &dets, density, sensor, stated_score, &mut stats)?;
+            self.stats = stats;
+            return Ok(&self.reports);
+        }
 
         self.predict_all(t_s);
         stats.n_mht_revised = self.revisit(t_s, &dets, density);
@@ -1205,6 +1242,68 @@ impl<Fa: FilterFactory> Tracker<Fa> {
         self.report();
         self.stats = stats;
         Ok(&self.reports)
+    }
+
+    /// A scan of the PMBM filter ([`pmbm`]), with the sensor's rates and noise learnt from its
+    /// evidence as the other associations learn them.
+    fn step_pmbm(
+        &mut self,
+        t_s: f64,
+        dets: &[Detection],
+        density: Option<f64>,
+        sensor: Option<&SensorScan<'_>>,
+        stated_score: Option<ScoreRules>,
+        stats: &mut ScanStats,
+    ) -> Result<(), TrackerError> {
+        let sc_now = self.score;
+        self.score = stated_score;
+        let (Some(pmbm), Some(sc), Some(rho)) = (self.pmbm.as_mut(), sc_now, density) else {
+            return Ok(());
+        };
+        let area_m2 = self
+            .cfg
+            .fov
+            .map_or_else(|| self.extent.area_m2(), |f| f.area_m2());
+        let scan = pmbm::PmbmScan {
+            t_s,
+            dets,
+            p_detect: sc.p_detect,
+            clutter_density: rho,
+            clutter_per_scan: sc.clutter_per_scan,
+            area_m2: area_m2.max(1.0),
+            gate: &self.cfg.gate,
+            threads: self.cfg.threads,
+            meas_sigma_m: self.noise.sigma_m(),
+            point_accel_psd_m2ps3: self.cfg.tentative_accel_psd_m2ps3,
+            max_speed_mps: self.cfg.max_speed_mps,
+            init_margin_m: self.cfg.init_margin_m,
+            in_view: sensor.map(|s| s.in_view),
+            extent: self.cfg.exit_deletion.then_some(&self.extent),
+        };
+        let (ps, learn) = pmbm.step(&scan, &self.factory)?;
+        stats.n_gated_pairs = ps.n_gated_pairs;
+        stats.n_components = ps.n_clusters;
+        stats.largest_component_rows = ps.largest_cluster_tracks;
+        stats.n_assigned = ps.n_assigned;
+        stats.n_deleted = ps.n_ended;
+        stats.n_mht_decided_at_once = ps.n_capped;
+        stats.n_mht_open = ps.n_hypotheses;
+        stats.n_born = pmbm.report(&mut self.reports);
+        if self.cfg.learn_meas_noise {
+            let r_m2 = self.noise.sigma_m().powi(2);
+            for (nu, s) in &learn.isolated {
+                self.noise.add(*nu, *s, r_m2);
+            }
+            if self.noise.refresh() {
+                pmbm.set_meas_sigma(self.noise.sigma_m());
+            }
+        }
+        if let (Some(rates), Some(sc)) = (self.rates.as_mut(), self.score.as_mut()) {
+            rates.add_scan(learn.hits, learn.misses, learn.ungated);
+            sc.p_detect = rates.p_detect();
+            sc.clutter_per_scan = rates.clutter_per_scan();
+        }
+        Ok(())
     }
 
     /// Refuses a non-finite scan time or one before the last.
@@ -1582,6 +1681,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
             hit: s.hit,
             age_scans: s.book.age_scans,
             consecutive_misses: s.book.consecutive_misses,
+            existence: None,
         }));
     }
 }
