@@ -10,7 +10,7 @@
 #
 #   launch/bench-scale.sh [--json F] [--plot F.png] [--rates 10,100]
 #                         [--vehicles 1,10,100,1000,2000,3000,5000,10000,20000,50000]
-#                         [--seconds S] [--out DIR] [--tracker-algo ALGO]
+#                         [--seconds S] [--out DIR] [--tracker-algo ALGO] [--association A]
 #                         [--rt-priority P] [--modes rt,no-rt | --no-rt] [--no-build]
 #
 # Scale scenes: traffic::builtin::scale_scene(N, RATE, 0): 2500 m^2 per vehicle, clutter 1e-5
@@ -32,7 +32,10 @@
 #
 # --tracker-algo: the filter of each track (pipeline-launch --trackers, default traffic-imm);
 # after the build (its log in a temporary file) `pipeline-launch --check-only` checks it in the
-# first run's flags, before the output directory is created.
+# first run's flags, before the output directory is created. --association: the tracker's
+# (pipeline-launch --tracker-association; default jpda, the association that keeps up at these
+# scales: the tracker's own default, pmbm, costs 2-16 times more per scan, see
+# docs/multi-target-pipeline.md; `--association pmbm` measures it).
 #
 # Exit code: 0 when every run produced a report (deadline misses are results, not failures);
 # 1 otherwise; 2 for bad arguments.
@@ -45,6 +48,7 @@ VEHICLES=1,10,100,1000,2000,3000,5000,10000,20000,50000
 SECONDS_PER_RUN=6
 OUT=""
 ALGO=traffic-imm
+ASSOCIATION=jpda
 BUILD=1
 RT_PRIORITY=50
 MODES=rt,no-rt
@@ -54,7 +58,7 @@ while [[ $# -gt 0 ]]; do
     --no-build) BUILD=0; shift; continue ;;
     --no-rt) MODES=no-rt; shift; continue ;;
     -h|--help) usage_from_header; exit 0 ;;
-    --json|--plot|--rates|--vehicles|--seconds|--out|--tracker-algo|--rt-priority|--modes) need_value "$@" ;;
+    --json|--plot|--rates|--vehicles|--seconds|--out|--tracker-algo|--association|--rt-priority|--modes) need_value "$@" ;;
     *) die "unknown argument '$1' (see --help)" ;;
   esac
   case "$1" in
@@ -65,6 +69,7 @@ while [[ $# -gt 0 ]]; do
     --seconds) check_number "$1" "$2" 1 3600; SECONDS_PER_RUN="$2" ;;
     --out) check_out_dir "$1" "$2"; OUT="$2" ;;
     --tracker-algo) ALGO="$2" ;;
+    --association) ASSOCIATION="$2" ;;
     --rt-priority) check_rt_priority "$1" "$2"; RT_PRIORITY="$2" ;;
     --modes) _split_list "$1" "$2"
              for m in "${_ITEMS[@]}"; do
@@ -100,7 +105,7 @@ run_seconds() {
 # The tracker algorithm, in the first run's flags (the sizes and rates are checked above).
 mode_flags "${MODE_LIST[0]}"
 check_with "$BIN/pipeline-launch" --check-only --scene "scale-${N_LIST[0]}" --scene-rate-hz "${RATE_LIST[0]}" \
-  --duration "$SECONDS_PER_RUN" --trackers "$ALGO" "${MODE_FLAGS[@]}"
+  --duration "$SECONDS_PER_RUN" --trackers "$ALGO" --tracker-association "$ASSOCIATION" "${MODE_FLAGS[@]}"
 OUT="${OUT:-$ROOT/out/bench-scale/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$OUT"
 
@@ -119,7 +124,7 @@ for rate in "${RATE_LIST[@]}"; do
       mode_flags "$mode"
       "$BIN/pipeline-launch" --run-id "${run_id:0:32}" --out "$dir" --bin-dir "$BIN" \
         --scene "scale-$n" --scene-rate-hz "$rate" --duration "$secs" \
-        --trackers "$ALGO" --seed 1 "${MODE_FLAGS[@]}" > "$dir.stdout" 2> "$dir.log" || true
+        --trackers "$ALGO" --tracker-association "$ASSOCIATION" --seed 1 "${MODE_FLAGS[@]}" > "$dir.stdout" 2> "$dir.log" || true
       if [[ -f "$dir/report.json" && -f "$dir/emulator.json" ]]; then
         RUNS+=("$n:$rate:$mode:$dir")
       else

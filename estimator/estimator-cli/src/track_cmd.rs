@@ -1,8 +1,9 @@
 //! `estimator track`: the multi-target tracker ([`multi_target::Tracker`]) over a detections CSV
 //! (`t,x_meas,y_meas`, [`traffic::csv_io`]), with the traffic IMM (default) or one of the
-//! project's estimators per track ([`multi_target::adapter`]) and GNN or JPDA association,
-//! writing the confirmed tracks of every scan as a tracks CSV (`t,track_id,x,y,v,psi`, then
-//! `var_x,var_y,cov_xy,v_sigma,psi_sigma`, NaN where the filter has no covariance). The output
+//! project's estimators per track ([`multi_target::adapter`]) and the PMBM filter, GNN, JPDA
+//! or MHT association, writing the confirmed tracks of every scan as a tracks CSV
+//! (`t,track_id,x,y,v,psi`, then `var_x,var_y,cov_xy,v_sigma,psi_sigma`, NaN where the filter
+//! has no covariance, and `existence`, NaN where the association keeps none). The output
 //! appears only when the whole run succeeded.
 //!
 //! The radar flags are what the tracker is told about the sensor (like `RadarHints` for one
@@ -40,11 +41,14 @@ pub struct Args {
     /// imm or ycoo-robust (ycoo and luenberger cannot start tracks).
     #[arg(long, default_value_t = TrackAlgo::DEFAULT)]
     algo: TrackAlgo,
-    /// How confirmed tracks take the detections: gnn (one each, optimal assignment), jpda
-    /// (every gated detection by its joint association probability) or mht (the k best
-    /// assignments of each cluster, the best revised with one scan of hindsight).
-    #[arg(long, default_value_t = TrackerChoice::default().association)]
-    association: Association,
+    /// How tracks take the detections: pmbm (the Poisson multi-Bernoulli mixture filter:
+    /// existence probabilities, births from a Poisson intensity, the k best global hypotheses
+    /// per cluster), gnn (one each, optimal assignment), jpda (every gated detection by its
+    /// joint association probability) or mht (the k best assignments of each cluster, the
+    /// best revised with one scan of hindsight). Default: pmbm with the traffic IMM, jpda with
+    /// the estimators and with --sensors.
+    #[arg(long)]
+    association: Option<Association>,
     /// The radar's field of view XMIN,XMAX,YMIN,YMAX in metres: the clutter density is then
     /// exact (without it, the clutter is spread over the detections' extent).
     #[arg(long, allow_hyphen_values = true)]
@@ -90,6 +94,14 @@ fn cli_error(e: TrackCsvError) -> anyhow::Error {
     }
 }
 
+impl Args {
+    /// `--association`, or the algorithm's default.
+    fn association(&self) -> Association {
+        self.association
+            .unwrap_or_else(|| self.algo.default_association())
+    }
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(path) = &args.sensors {
         return run_fused(&args, path);
@@ -97,7 +109,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let options = TrackOptions {
         choice: TrackerChoice {
             algo: args.algo,
-            association: args.association,
+            association: args.association(),
             fov: args.fov,
         },
         meas_sigma_m: args.meas_sigma_m,
@@ -125,7 +137,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "{} with {}: {n_scans} scans, {} detections ({} NaN rows skipped), {} tracks \
          started, {} track rows -> {}",
         args.algo,
-        args.association,
+        args.association(),
         summary.n_detections,
         summary.nan_rows,
         summary.tracks_started,
@@ -152,13 +164,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             summary.n_jpda_approximate
         );
     }
-    if args.association == Association::Pmbm {
+    if args.association() == Association::Pmbm {
         eprintln!(
             "pmbm: {} global hypotheses summed over the scans; {} cluster updates too large for the k best",
             summary.n_mht_open, summary.n_mht_decided_at_once
         );
     }
-    if args.association == Association::Mht {
+    if args.association() == Association::Mht {
         eprintln!(
             "mht: {} clusters kept open for a scan, {} of them revised; {} clusters too large \
              for the k best, decided at once",
@@ -181,7 +193,9 @@ fn run_fused(args: &Args, sensors_path: &std::path::Path) -> anyhow::Result<()> 
     files.check_output()?;
     let choice = TrackerChoice {
         algo: args.algo,
-        association: args.association,
+        association: args
+            .association
+            .unwrap_or(TrackerChoice::for_fusion().association),
         fov: None,
     };
     let fused_error = |e: TrackPolarCsvError| -> anyhow::Error {
@@ -220,7 +234,7 @@ fn run_fused(args: &Args, sensors_path: &std::path::Path) -> anyhow::Result<()> 
         "{} with {}, {} radars fused: scans {}, {} detections ({} of unknown radars, {} outside \
          their view skipped), {} tracks started ({} ended leaving every view), {} track rows -> {}",
         args.algo,
-        args.association,
+        choice.association,
         ids.len(),
         per_radar.join(", "),
         summary.n_detections,

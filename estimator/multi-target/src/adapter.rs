@@ -378,6 +378,10 @@ impl EstimatorFactory {
 impl FilterFactory for EstimatorFactory {
     type Filter = EstimatorFilter;
 
+    fn filters_fork(&self) -> bool {
+        false
+    }
+
     fn create(&self, init: &TrackInit) -> Result<EstimatorFilter, FilterError> {
         let mut est = build(self.algo, &self.cfg).map_err(|e| FilterError(e.to_string()))?;
         let s = init.state;
@@ -426,6 +430,16 @@ impl TrackAlgo {
         TrackAlgo::Estimator(Algo::Imm),
         TrackAlgo::Estimator(Algo::YcooRobust),
     ];
+
+    /// The association a tracker of this filter takes unless told: the PMBM filter for the
+    /// traffic IMM; JPDA for the project's estimators, which cannot be copied for the PMBM's
+    /// alternative hypotheses.
+    pub fn default_association(self) -> Association {
+        match self {
+            TrackAlgo::TrafficImm => Association::Pmbm,
+            TrackAlgo::Estimator(_) => Association::Jpda,
+        }
+    }
 
     /// The name users type (`traffic-imm`, or the estimator's).
     pub fn name(self) -> &'static str {
@@ -546,6 +560,9 @@ impl FilterFactory for AlgoFactory {
             AlgoFactory::Estimator(f) => AlgoFilter::Estimator(f.create(init)?),
         })
     }
+    fn filters_fork(&self) -> bool {
+        matches!(self, AlgoFactory::TrafficImm(_))
+    }
 }
 
 /// What a user chooses of a multi-target tracker beyond the radar: the track filter, the
@@ -561,14 +578,30 @@ pub struct TrackerChoice {
 }
 
 impl Default for TrackerChoice {
-    /// The traffic IMM with JPDA, no field of view: on the built-in scenes and SUMO traffic
-    /// GNN scored the same GOSPA within 0.5 %, but swapped two cars standing in a queue where
-    /// JPDA kept them apart (`docs/association.md`, `tests/stopped_queue.rs`).
+    /// The traffic IMM with the PMBM filter, no field of view: the lowest mean GOSPA on every
+    /// built-in and SUMO scene of `docs/association.md` (1-5 % below JPDA, mostly fewer missed
+    /// and false targets), and it keeps a stopped queue apart (`tests/stopped_queue.rs`). JPDA
+    /// is 2-16 times cheaper per scan, the choice at the largest scales
+    /// (`docs/multi-target-pipeline.md`).
     fn default() -> Self {
         Self {
             algo: TrackAlgo::DEFAULT,
-            association: Association::Jpda,
+            association: TrackAlgo::DEFAULT.default_association(),
             fov: None,
+        }
+    }
+}
+
+impl TrackerChoice {
+    /// The default for several radars fused ([`crate::track_polar_csv`]): the traffic IMM with
+    /// JPDA. There the PMBM filter scores a lower GOSPA too (the four-radar junction of
+    /// `docs/multi-radar.md`: 1.58 against 1.65), but a young track seen by one radar of the
+    /// staggered scans drops out of the report for a scan when that radar misses it (6 in 80 s),
+    /// and its ids switch more (22 against 13); JPDA's confirmed tracks do neither.
+    pub fn for_fusion() -> Self {
+        Self {
+            association: Association::Jpda,
+            ..Self::default()
         }
     }
 }
@@ -585,12 +618,6 @@ pub enum BuildError {
     /// The tracker refused its configuration.
     #[error("building the multi-target tracker")]
     Tracker(#[source] TrackerError),
-    /// The PMBM filter with a track filter that cannot be copied for its hypotheses.
-    #[error(
-        "the pmbm association needs the traffic IMM (--algo traffic-imm): the {0} estimator \
-         cannot be copied for the alternative hypotheses"
-    )]
-    PmbmNeedsFork(Algo),
 }
 
 /// The multi-target tracker of `choice` for `radar`, stepping over `threads` threads: the
@@ -617,9 +644,6 @@ pub fn build_tracker_with(
         TrackAlgo::TrafficImm => AlgoFactory::TrafficImm(
             TrafficImmFactory::new(radar.meas_sigma_m).map_err(BuildError::TrafficImm)?,
         ),
-        TrackAlgo::Estimator(algo) if choice.association == Association::Pmbm => {
-            return Err(BuildError::PmbmNeedsFork(algo));
-        }
         TrackAlgo::Estimator(algo) => {
             let est_cfg = EstimatorConfig {
                 radar: RadarHints::new(radar.period_s, radar.meas_sigma_m),

@@ -263,6 +263,10 @@ pub trait FilterFactory: Sync {
     type Filter: TrackFilter;
     /// The filter of a track started by `init`.
     fn create(&self, init: &TrackInit) -> Result<Self::Filter, FilterError>;
+    /// Whether its filters fork ([`TrackFilter::fork`]); the default says they do.
+    fn filters_fork(&self) -> bool {
+        true
+    }
 }
 
 /// Any `Fn(&TrackInit) -> F` is an infallible factory.

@@ -7,7 +7,7 @@
 //! find the radar period (the median time between them; `rate_hz` overrides it) and builds the
 //! tracker ([`crate::adapter::build_tracker`]). [`TrackCsv::run`] then tracks every scan and
 //! writes the confirmed tracks of each as a tracks CSV (`t,track_id,x,y,v,psi`, then
-//! [`SPREAD_COLUMNS`], NaN where the filter has no covariance) to the writer it is given, timing
+//! [`EXTRA_COLUMNS`], NaN where the filter has no covariance) to the writer it is given, timing
 //! each `Tracker::step` (reading and writing excluded). Where the output goes, whether it
 //! appears only on success and what is printed are the caller's.
 
@@ -21,8 +21,17 @@ use crate::adapter::{AlgoFactory, BuildError, TrackerChoice};
 use crate::filter::{Detection, StateSpread};
 use crate::tracker::{RadarModel, Tracker, TrackerError};
 
-/// The extra columns of the tracks CSV, after the six standard ones.
-pub const SPREAD_COLUMNS: [&str; 5] = ["var_x", "var_y", "cov_xy", "v_sigma", "psi_sigma"];
+/// The extra columns of the tracks CSV, after the six standard ones: the state's spread
+/// ([`spread_values`]) and the probability that the track's target exists (NaN where the
+/// association keeps none).
+pub const EXTRA_COLUMNS: [&str; 6] = [
+    "var_x",
+    "var_y",
+    "cov_xy",
+    "v_sigma",
+    "psi_sigma",
+    "existence",
+];
 
 /// Scans read ahead to find the radar period.
 pub const PERIOD_PROBE_SCANS: usize = 64;
@@ -213,7 +222,9 @@ pub fn write_confirmed<W: Write, F: crate::FilterFactory>(
             track_id: r.id,
             state: vehicle::State::new(s.x_m, s.y_m, s.v_mps, s.psi_rad),
         };
-        writer.write_track(t_s, &row, &spread_values(r.spread))?;
+        let [a, b, c, d, e] = spread_values(r.spread);
+        let existence = r.existence.unwrap_or(f64::NAN);
+        writer.write_track(t_s, &row, &[a, b, c, d, e, existence])?;
         n += 1;
     }
     Ok(n)
@@ -356,7 +367,7 @@ impl<R: Read> TrackCsv<R> {
         out_name: &str,
         keep_going: &mut dyn FnMut() -> bool,
     ) -> Result<(W, TrackCsvSummary), TrackCsvError> {
-        let mut writer = ScanWriter::tracks(out, out_name, &SPREAD_COLUMNS)?;
+        let mut writer = ScanWriter::tracks(out, out_name, &EXTRA_COLUMNS)?;
         let mut step_s: Vec<f64> = Vec::new();
         let (mut n_dets, mut n_rows, mut n_jpda_approximate) = (0u64, 0u64, 0u64);
         let (mut n_mht_open, mut n_mht_revised, mut n_mht_decided_at_once) = (0u64, 0u64, 0u64);
@@ -473,7 +484,8 @@ mod tests {
             .map(|r| r.split(',').nth(1).expect("id"))
             .collect();
         assert_eq!(ids.len(), 2, "{ids:?}");
-        assert!(out.starts_with("t,track_id,x,y,v,psi,var_x,var_y,cov_xy,v_sigma,psi_sigma\n"));
+        assert!(out
+            .starts_with("t,track_id,x,y,v,psi,var_x,var_y,cov_xy,v_sigma,psi_sigma,existence\n"));
     }
 
     #[test]

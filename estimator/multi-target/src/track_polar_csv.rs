@@ -38,7 +38,7 @@ use traffic::sensors::{PolarMeasurement, PolarRadar, Sensors};
 
 use crate::adapter::{build_tracker_with, AlgoFactory, BuildError, TrackerChoice};
 use crate::filter::{Detection, PolarObs};
-use crate::track_csv::{write_confirmed, SPREAD_COLUMNS};
+use crate::track_csv::{write_confirmed, EXTRA_COLUMNS};
 use crate::tracker::{RadarModel, SensorScan, Tracker, TrackerError, MIN_COAST_S};
 
 /// How long a scan is held for scans of earlier times that may still arrive, seconds.
@@ -215,7 +215,7 @@ impl<R: Read> TrackPolarCsv<R> {
         out_name: &str,
         keep_going: &mut dyn FnMut() -> bool,
     ) -> Result<(W, TrackPolarSummary), TrackPolarCsvError> {
-        let mut writer = ScanWriter::tracks(out, out_name, &SPREAD_COLUMNS)?;
+        let mut writer = ScanWriter::tracks(out, out_name, &EXTRA_COLUMNS)?;
         let mut sum = TrackPolarSummary {
             scans_per_radar: vec![0; self.sensors.radars.len()],
             ..TrackPolarSummary::default()

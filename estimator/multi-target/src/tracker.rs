@@ -132,7 +132,8 @@ pub enum Association {
     /// existence probability, births from a Poisson intensity, global hypotheses per cluster
     /// ranked by the `k` best assignments; it replaces the tentative tracks, the track score
     /// and the deletion rules. Needs the track score's radar parameters and a filter that
-    /// forks (the traffic IMM).
+    /// forks for its alternative hypotheses (the traffic IMM; with the project's estimators,
+    /// which cannot be copied, it keeps the best hypothesis only).
     Pmbm,
 }
 
@@ -1065,6 +1066,8 @@ impl<Fa: FilterFactory> Tracker<Fa> {
     /// A tracker with no track; `factory` makes the filter of every new track.
     pub fn new(cfg: TrackerConfig, factory: Fa) -> Result<Self, TrackerError> {
         cfg.validate()?;
+        let pmbm =
+            (cfg.association == Association::Pmbm).then(|| pmbm::Pmbm::new(factory.filters_fork()));
         Ok(Self {
             cfg,
             factory,
@@ -1083,7 +1086,7 @@ impl<Fa: FilterFactory> Tracker<Fa> {
                 .filter(|_| cfg.learn_sensor_rates)
                 .map(|sc| SensorRateEstimator::new(sc.p_detect, sc.clutter_per_scan)),
             families: Vec::new(),
-            pmbm: (cfg.association == Association::Pmbm).then(pmbm::Pmbm::new),
+            pmbm,
         })
     }
 

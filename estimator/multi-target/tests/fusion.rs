@@ -23,7 +23,7 @@ fn sensors() -> Sensors {
 fn tracker(sensors: &Sensors) -> Tracker<multi_target::adapter::AlgoFactory> {
     let radar = fused_radar(sensors);
     let coast_s = fused_max_coast_s(sensors, &radar);
-    multi_target::adapter::build_tracker_with(&TrackerChoice::default(), &radar, 1, |cfg| {
+    multi_target::adapter::build_tracker_with(&TrackerChoice::for_fusion(), &radar, 1, |cfg| {
         cfg.learn_meas_noise = false;
         cfg.learn_sensor_rates = false;
         cfg.exit_deletion = false;

@@ -83,7 +83,10 @@ fn hindsight_revises_decisions_and_swaps_no_more_than_gnn() {
         mht_switches += s;
         mht_revised += r;
     }
-    eprintln!("id switches over 60 encounters: gnn {gnn_switches}, jpda {jpda_switches}, mht {mht_switches} ({mht_revised} decisions revised)");
+    let pmbm_switches: u64 = (0..60)
+        .map(|seed| encounter(Association::Pmbm, seed).0)
+        .sum();
+    eprintln!("id switches over 60 encounters: gnn {gnn_switches}, jpda {jpda_switches}, mht {mht_switches} ({mht_revised} decisions revised), pmbm {pmbm_switches}");
     assert!(mht_revised > 0, "the MHT revised no decision");
     assert!(
         mht_switches <= gnn_switches,

@@ -3,8 +3,7 @@
 //! one after another. Standing cars a pitch apart are the hardest case for identity (their
 //! gates touch, their velocities are zero, nothing tells them apart but position), so no track
 //! may swap from one car to another, none may be lost and restarted, and every car must be
-//! tracked while it stands. The default association (JPDA) and the multi-hypothesis one are
-//! held to this.
+//! tracked while it stands. Every association but GNN is held to this.
 #![allow(
     clippy::unwrap_used,
     clippy::too_many_lines,
@@ -59,6 +58,14 @@ fn in_view(x: f64, y: f64) -> bool {
 #[test]
 fn standing_cars_keep_their_tracks_through_misses_and_clutter() {
     queue_keeps_its_tracks(TrackerChoice::default());
+}
+
+#[test]
+fn with_the_pmbm_filter_standing_cars_keep_their_tracks_too() {
+    queue_keeps_its_tracks(TrackerChoice {
+        association: Association::Pmbm,
+        ..TrackerChoice::default()
+    });
 }
 
 #[test]

@@ -55,9 +55,10 @@ pub struct Args {
     /// cannot start tracks and are refused).
     #[arg(long, default_value_t = TrackAlgo::DEFAULT)]
     pub algo: TrackAlgo,
-    /// How confirmed tracks take the detections: gnn, jpda or mht.
-    #[arg(long, default_value_t = TrackerChoice::default().association)]
-    pub association: Association,
+    /// How tracks take the detections: pmbm, gnn, jpda or mht (default: pmbm with the
+    /// traffic IMM, jpda with the estimators).
+    #[arg(long)]
+    pub association: Option<Association>,
     /// The radar's field of view XMIN,XMAX,YMIN,YMAX in metres (the clutter density is then
     /// exact).
     #[arg(long, allow_hyphen_values = true)]
@@ -141,7 +142,9 @@ fn run(args: Args) -> anyhow::Result<()> {
     let (algo, threads) = (args.algo, args.threads);
     let choice = TrackerChoice {
         algo,
-        association: args.association,
+        association: args
+            .association
+            .unwrap_or_else(|| algo.default_association()),
         fov: args.fov,
     };
     let make: worker::MakeTracker =
@@ -207,7 +210,7 @@ mod tests {
             panic!("ycoo refused");
         };
         assert!(err.to_string().contains("cannot start tracks"), "{err}");
-        for bad in [&["--fov", "0,0,0,1"][..], &["--association", "pmbm"]] {
+        for bad in [&["--fov", "0,0,0,1"][..], &["--association", "phd"]] {
             let mut v = vec!["tracker-run", "--run-id", "r"];
             v.extend_from_slice(bad);
             assert!(Args::try_parse_from(v).is_err(), "{bad:?}");

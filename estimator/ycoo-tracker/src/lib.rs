@@ -107,7 +107,7 @@ fn parse_choice(
         Some(a) => a
             .parse::<Association>()
             .map_err(|e| PyValueError::new_err(format!("association: {e}")))?,
-        None => TrackerChoice::default().association,
+        None => algo.default_association(),
     };
     let fov = match fov {
         Some((x0, x1, y0, y1)) => {

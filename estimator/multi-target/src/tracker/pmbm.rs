@@ -20,9 +20,9 @@
 //! cluster leaves it for a cluster of its own, so clusters stay as small as the ambiguity.
 //!
 //! One scan ([`Pmbm::step`]):
-//! 1. **Predict**: every local to the scan time; `r` times the survival `exp(-dt / 60 s)` (a
-//!    vehicle crosses a view in about a minute), [`EXIT_SURVIVAL`] when the local lies beyond a
-//!    settled side of the detections' extent (it has left the view). The Poisson part: `N_u`
+//! 1. **Predict**: every local to the scan time; `r` times the survival `exp(-dt /`
+//!    [`INTERIOR_LIFE_S`]`)`, or [`EXIT_SURVIVAL`] when the local lies beyond a settled side of
+//!    the detections' extent (it has left the view). The Poisson part: `N_u`
 //!    survives alike and gains [`BIRTHS_PER_S`] `dt`.
 //! 2. **Gate** every living local against the detections (chi-square on its own innovation
 //!    covariance, as every association here).
@@ -36,8 +36,9 @@
 //!    [`TrackFilter::fork`]): a miss leaves `r (1 - P_D P_G) / (1 - r P_D P_G)` and a coast, a
 //!    detection `r = 1` and a filter update. A detection's new track is absent (`r = 0`) where
 //!    another track took it and born where none did: `r = e / (e + lambda)`, at the detection's
-//!    position with a velocity of zero and sigma [`BIRTH_SPEED_SIGMA_MPS`]; at its second
-//!    detection the factory's filter is made from the two-point start. `N_u` times `1 - P_D`.
+//!    position with a velocity of zero and sigma [`BIRTH_SPEED_SIGMA_MPS`]; at a later
+//!    detection far enough in time ([`START_SPEED_SIGMA_MPS`]) the factory's filter is made from
+//!    the two-point start. `N_u` times `1 - P_D`.
 //! 5. **Prune**: hypotheses below [`PRUNE_WEIGHT`] of their cluster's total, beyond the
 //!    [`MAX_HYPOTHESES`] best, locals no hypothesis uses, tracks with every local's existence
 //!    below [`MIN_EXISTENCE`]; then split the clusters (above).
@@ -76,8 +77,12 @@ pub const BIRTH_SPEED_SIGMA_MPS: f64 = 15.0;
 /// lane carries about half a vehicle per second, and a view has a few lanes entering it. What
 /// matters is the ratio to the clutter, and only for the first two detections of a track.
 pub const BIRTHS_PER_S: f64 = 1.0;
-/// Mean time a vehicle stays in view, s (the survival `exp(-dt / TRACK_LIFE_S)` per scan).
-pub const TRACK_LIFE_S: f64 = super::TRACK_LIFE_S;
+/// Mean time before a vehicle inside the view leaves the watched roads other than across the
+/// view's edge (it parks, turns into a driveway), s: the survival `exp(-dt / INTERIOR_LIFE_S)`
+/// per scan. Leaving across the edge is [`EXIT_SURVIVAL`]'s. A real car is missed at random
+/// (P_D), not removed, so a miss must not make it likely to have vanished: with this survival
+/// a car stays reported through 3 misses in a row at 10 Hz and P_D 0.9 (2 with 60 s).
+pub const INTERIOR_LIFE_S: f64 = 600.0;
 /// Survival of a local predicted beyond a settled side of the detections' extent.
 pub const EXIT_SURVIVAL: f64 = 0.05;
 /// Two locals of a track whose states differ by less than this many sigmas are one
@@ -85,6 +90,11 @@ pub const EXIT_SURVIVAL: f64 = 0.05;
 pub const MERGE_SIGMAS: f64 = 0.1;
 /// ... and whose existence probabilities differ by less than this.
 pub const MERGE_EXISTENCE: f64 = 1e-3;
+/// A one-point track's second detection starts the factory's filter from the two points when
+/// their velocity is known to this sigma, m/s (two-thirds of the birth's
+/// [`BIRTH_SPEED_SIGMA_MPS`]): 7 m/s at 10 Hz and 0.5 m; two radars' detections of one car a
+/// few milliseconds apart would imply any speed, and update the one-point filter instead.
+pub const START_SPEED_SIGMA_MPS: f64 = 10.0;
 /// A track's innovations sample the detection noise from this age on (scans since its first
 /// detection): after the two-point start's transient, as the other associations sample
 /// confirmed tracks only.
@@ -228,6 +238,9 @@ pub(super) struct Pmbm<F> {
     undetected: Option<f64>,
     last_t_s: Option<f64>,
     next_id: u64,
+    /// Global hypotheses kept per cluster: [`MAX_HYPOTHESES`], or 1 for filters that cannot
+    /// fork (every local then has one outcome and is never copied).
+    max_hypotheses: usize,
     /// The last report, and its time.
     last_reports: Vec<TrackReport>,
     last_report_t_s: f64,
@@ -385,15 +398,17 @@ impl<F: TrackFilter> Local<F> {
             pred.innovation_cov_m2
                 .map_or(0.0, |c| c[a][a].max(0.0).sqrt())
         };
-        let exit = scan
-            .extent
-            .is_some_and(|e| e.beyond_settled_side(pred.x_m, pred.y_m, [sd(0), sd(1)]));
+        self.book.seen = scan.in_view.is_none_or(|v| v(pred.x_m, pred.y_m));
+        // Only a radar that looks there can tell that the vehicle has left.
+        let exit = self.book.seen
+            && scan
+                .extent
+                .is_some_and(|e| e.beyond_settled_side(pred.x_m, pred.y_m, [sd(0), sd(1)]));
         self.book.r *= if exit {
             survival * EXIT_SURVIVAL
         } else {
             survival
         };
-        self.book.seen = scan.in_view.is_none_or(|v| v(pred.x_m, pred.y_m));
         self.book.pred = pred;
     }
 
@@ -447,7 +462,10 @@ impl<F: TrackFilter> Local<F> {
                         first,
                         first_t_s,
                     } => {
-                        if scan.t_s - *first_t_s > 1e-9 {
+                        let r_m2 = scan.meas_sigma_m * scan.meas_sigma_m;
+                        let var_m2 = first.position_var_max_m2(r_m2) + z.position_var_max_m2(r_m2);
+                        let dt = scan.t_s - *first_t_s;
+                        if dt > 0.0 && var_m2.sqrt() <= START_SPEED_SIGMA_MPS * dt {
                             let init = TrackInit::two_point(*first, *first_t_s, z, scan.t_s);
                             let mut f = factory.create(&init)?;
                             f.set_meas_sigma(scan.meas_sigma_m);
@@ -535,12 +553,78 @@ struct GroupScan<'a, 'b> {
     /// Per detection of the scan: the Poisson birth's intensity `e(z)`.
     birth_e: &'a [f64],
     pdg: f64,
+    max_hypotheses: usize,
 }
 
 impl GroupScan<'_, '_> {
     /// `ln(e(z) + lambda)` of the scan's detection `j`.
     fn birth_log(&self, j: u32) -> f64 {
         (self.birth_e[j as usize] + self.scan.clutter_density).ln()
+    }
+
+    /// Steps 3-4 for the groups most scans are made of, without ranking (the same result as
+    /// ranking them): a detection no local gated (a new track); one hypothesis and no detection
+    /// (every track missed or out of view); one hypothesis of one track with one local that
+    /// gated the group's one detection, where the other hypothesis (a miss, and the detection a
+    /// new track or clutter) would be pruned. `None` for any other group (`parts` untouched).
+    fn simple<F: TrackFilter, Fa: FilterFactory<Filter = F>>(
+        &self,
+        parts: &mut Vec<Cluster<F>>,
+        factory: &Fa,
+    ) -> Option<Result<Cluster<F>, FilterError>> {
+        match (parts.len(), self.dets) {
+            (0, &[j]) => {
+                let e = self.birth_e[j as usize];
+                let r = e / (e + self.scan.clutter_density);
+                let z = self.scan.dets[j as usize];
+                Some(Ok(Cluster {
+                    berns: vec![Bern {
+                        id: None,
+                        locals: vec![Local::born(&z, r, self.scan)],
+                    }],
+                    hyps: vec![Global {
+                        log_w: 0.0,
+                        pick: vec![0],
+                    }],
+                }))
+            }
+            (1, &[]) if parts[0].hyps.len() == 1 => {
+                let mut c = parts.pop()?;
+                let pick = c.hyps[0].pick.clone();
+                for (b, &l) in c.berns.iter_mut().zip(&pick) {
+                    let loc = &mut b.locals[l as usize];
+                    let outcome = if loc.alive() && loc.book.seen {
+                        Outcome::Miss
+                    } else {
+                        Outcome::Keep
+                    };
+                    if let Err(e) = loc.apply(outcome, self.scan, self.pdg, factory) {
+                        return Some(Err(e));
+                    }
+                }
+                Some(Ok(c))
+            }
+            (1, &[j]) if parts[0].hyps.len() == 1 && parts[0].berns.len() == 1 => {
+                let c = &parts[0];
+                let loc = &c.berns[0].locals[c.hyps[0].pick[0] as usize];
+                let &(_, ll) = loc.gated.iter().find(|g| g.0 == j)?;
+                let r = loc.book.r;
+                let log_take = (r * self.scan.p_detect).ln() + ll;
+                let log_alt = (1.0 - r * self.pdg).max(1e-300).ln() + self.birth_log(j);
+                let alt_share = 1.0 / (1.0 + (log_take - log_alt).exp());
+                if !(alt_share < PRUNE_WEIGHT && loc.book.seen) {
+                    return None;
+                }
+                let mut c = parts.pop()?;
+                let l = c.hyps[0].pick[0] as usize;
+                Some(
+                    c.berns[0].locals[l]
+                        .apply(Outcome::Take(j), self.scan, self.pdg, factory)
+                        .map(|()| c),
+                )
+            }
+            _ => None,
+        }
     }
 
     /// Step 3 for one cluster: the k best assignments of each of its hypotheses.
@@ -589,7 +673,8 @@ impl GroupScan<'_, '_> {
                 }
             }
             let share = (h.log_w - total).exp();
-            let k = ((MAX_HYPOTHESES as f64 * share).ceil() as usize).clamp(1, MAX_HYPOTHESES);
+            let max = self.max_hypotheses;
+            let k = ((max as f64 * share).ceil() as usize).clamp(1, max);
             let max_rows = MAX_CLUSTER_TRACKS;
             let (ranked, comps, capped) =
                 kbest::k_best_by_component(n_rows, n_cols, &edges, &miss, k, max_rows);
@@ -696,7 +781,7 @@ impl<F> Cluster<F> {
     /// the [`MAX_HYPOTHESES`] best kept.
     /// Also returns, per part, its tracks whose local differs between its hypotheses (they
     /// depend on each other), in the merged cluster's indices.
-    fn merged(parts: Vec<Cluster<F>>) -> (Cluster<F>, Vec<Vec<u32>>) {
+    fn merged(parts: Vec<Cluster<F>>, max_hypotheses: usize) -> (Cluster<F>, Vec<Vec<u32>>) {
         let mut correlated = Vec::new();
         let mut offset = 0u32;
         for p in &parts {
@@ -733,7 +818,7 @@ impl<F> Cluster<F> {
                 }
             }
             hyps.sort_by(|x, y| y.log_w.total_cmp(&x.log_w));
-            hyps.truncate(MAX_HYPOTHESES);
+            hyps.truncate(max_hypotheses);
             acc.berns.extend(next.berns);
             acc.hyps = hyps;
         }
@@ -745,7 +830,7 @@ impl<F: TrackFilter> Cluster<F> {
     /// Step 5: the hypotheses normalised and pruned; unused locals and dead tracks dropped
     /// (returns the reported ids that ended, and the kept tracks' indices before); equal
     /// hypotheses merged.
-    fn prune(&mut self) -> (usize, Vec<usize>) {
+    fn prune(&mut self, max_hypotheses: usize) -> (usize, Vec<usize>) {
         let total = log_sum_exp(self.hyps.iter().map(|h| h.log_w));
         for h in &mut self.hyps {
             h.log_w -= total;
@@ -755,7 +840,7 @@ impl<F: TrackFilter> Cluster<F> {
         let keep = self
             .hyps
             .iter()
-            .take(MAX_HYPOTHESES)
+            .take(max_hypotheses)
             .take_while(|h| h.log_w >= floor)
             .count()
             .max(1);
@@ -914,8 +999,11 @@ impl<F: TrackFilter> Cluster<F> {
 }
 
 impl<F: TrackFilter> Pmbm<F> {
-    pub fn new() -> Self {
+    /// An empty belief; `filters_fork`: whether the tracks' filters fork
+    /// ([`TrackFilter::fork`]; without, one hypothesis per cluster).
+    pub fn new(filters_fork: bool) -> Self {
         Self {
+            max_hypotheses: if filters_fork { MAX_HYPOTHESES } else { 1 },
             clusters: Vec::new(),
             undetected: None,
             last_t_s: None,
@@ -941,7 +1029,7 @@ impl<F: TrackFilter> Pmbm<F> {
         let pdg = scan.p_detect * scan.gate.probability();
         let dt = self.last_t_s.map_or(0.0, |t| (scan.t_s - t).max(0.0));
         self.last_t_s = Some(scan.t_s);
-        let survival = (-dt / TRACK_LIFE_S).exp();
+        let survival = (-dt / INTERIOR_LIFE_S).exp();
         let n_u = match self.undetected {
             Some(n) => n * survival + BIRTHS_PER_S * dt,
             // Before any scan every vehicle in view is undetected: as many as the first scan's
@@ -968,19 +1056,26 @@ impl<F: TrackFilter> Pmbm<F> {
             .collect();
         let mut next = Vec::with_capacity(old.len() + scan.dets.len());
         for (cs, ds) in groups {
-            let parts = cs.iter().filter_map(|&c| old[c].take()).collect();
-            let (merged, correlated) = Cluster::merged(parts);
+            let mut parts: Vec<Cluster<F>> = cs.iter().filter_map(|&c| old[c].take()).collect();
             stats.n_clusters += 1;
-            stats.largest_cluster_tracks = stats.largest_cluster_tracks.max(merged.berns.len());
             let g = GroupScan {
                 scan,
                 dets: &ds,
                 birth_e: &birth_e,
                 pdg,
+                max_hypotheses: self.max_hypotheses,
             };
+            if let Some(simple) = g.simple(&mut parts, factory) {
+                let mut done = simple?;
+                stats.n_ended += done.prune(self.max_hypotheses).0;
+                done.split_fixed(&mut next);
+                continue;
+            }
+            let (merged, correlated) = Cluster::merged(parts, self.max_hypotheses);
+            stats.largest_cluster_tracks = stats.largest_cluster_tracks.max(merged.berns.len());
             let ranking = g.rank(&merged, &correlated, &mut stats);
             let (mut updated, mut links) = g.update(merged, ranking, factory)?;
-            let (ended, kept) = updated.prune();
+            let (ended, kept) = updated.prune(self.max_hypotheses);
             stats.n_ended += ended;
             updated.split(&mut links, &kept, &mut next);
         }

@@ -203,6 +203,10 @@ struct Args {
     /// ycoo-robust); --tracker-algo is the same flag.
     #[arg(long, visible_alias = "tracker-algo", value_delimiter = ',', default_value = "traffic-imm", value_parser = parse_tracker, action = clap::ArgAction::Set)]
     trackers: Vec<TrackerSpec>,
+    /// With --scene: the trackers' association (gnn, jpda, mht, pmbm; `tracker-run
+    /// --association`); default: tracker-run's.
+    #[arg(long)]
+    tracker_association: Option<multi_target::Association>,
     /// With --scene: threads of each tracker (prediction, gating, update), 1..256.
     #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=256))]
     tracker_threads: usize,
@@ -283,6 +287,10 @@ fn scene_spec(args: &Args, scene: &str, spec: &mut PipelineSpec) -> anyhow::Resu
         "--wait".into(),
         args.wait.name().to_string(),
     ];
+    if let Some(a) = args.tracker_association {
+        spec.tracker_args
+            .extend(["--association".into(), a.name().to_string()]);
+    }
     spec.emulator_args = vec![
         "--scene".into(),
         scene.to_string(),
