@@ -14,6 +14,12 @@ RADAR = {"sigma_m": 0.5, "p_detect": 0.9, "clutter_per_scan": 1.0}
 GOOD = np.array([[0.0, 0.0], [10.0, 5.0]])
 
 
+def same_tracks(a, b):
+    """Two scans' tracks are the same: ids and positions."""
+    return (list(a.id) == list(b.id) and np.array_equal(a.x_m, b.x_m)
+            and np.array_equal(a.y_m, b.y_m))
+
+
 def cli_error(estimator_bin, *args):
     """The CLI's error line (exit code 2) without the program prefix."""
     r = run_cli(estimator_bin, *args, check=False)
@@ -29,7 +35,9 @@ def test_wrong_shapes_are_refused(bad):
     tracker = ycoo_tracker.Tracker(**RADAR, rate_hz=10)
     with pytest.raises(ValueError, match=r"^detections: expected an \(n, 2\) array"):
         tracker.step(0.0, bad)
-    assert len(tracker.step(0.0, GOOD)) == 0
+    # The refused call left nothing behind: the next scan is tracked as by a fresh tracker.
+    assert same_tracks(tracker.step(0.0, GOOD),
+                       ycoo_tracker.Tracker(**RADAR, rate_hz=10).step(0.0, GOOD))
 
 
 def test_non_numeric_detections_are_a_type_error():
@@ -178,8 +186,10 @@ for t_s in (float("nan"), float("inf")):
         t.step(t_s, [])
     except ValueError:
         pass
-print(len(t.step(0.0, [[0.0, 0.0]])))
+a = t.step(0.0, [[0.0, 0.0]])
+b = ycoo_tracker.Tracker(0.5, 0.9, 1.0, rate_hz=10).step(0.0, [[0.0, 0.0]])
+print(list(a.id) == list(b.id) and np.array_equal(a.x_m, b.x_m))
 """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.strip() == "0"
+    assert r.stdout.strip() == "True"

@@ -164,7 +164,7 @@ enum Stage<F> {
     Absent,
     /// Seen once: a constant-velocity filter from the point.
     Point {
-        cv: CvKalman,
+        cv: Box<CvKalman>,
         first: Detection,
         first_t_s: f64,
     },
@@ -352,7 +352,7 @@ impl<F: TrackFilter> Local<F> {
         local.book.age_scans = 1;
         local.book.seen = true;
         local.stage = Stage::Point {
-            cv,
+            cv: Box::new(cv),
             first: *z,
             first_t_s: scan.t_s,
         };
@@ -1146,7 +1146,7 @@ impl<F: TrackFilter> Pmbm<F> {
         // The last track counted for each detection (a track's locals count once).
         let mut counted = vec![(usize::MAX, usize::MAX); scan.dets.len()];
         for (e, (ll, score)) in edges.iter().zip(scored) {
-            if !(score >= claim[e.col as usize] + floor) {
+            if score.is_nan() || score < claim[e.col as usize] + floor {
                 continue;
             }
             stats.n_gated_pairs += 1;
