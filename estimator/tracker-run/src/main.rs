@@ -11,12 +11,21 @@
 //! WaitSet). SIGINT/SIGTERM end it cleanly (the node and ports are dropped); its counters are
 //! printed at exit as one `stats {..}` JSON line on stderr.
 //!
+//! Sharded (`--shard I/K --shard-x-range XMIN,XMAX`, [`shard`]): the process is one of K that
+//! each own a vertical stripe of the x range ([`tracker_shard`]): it tracks the detections of its
+//! stripe plus a margin (`--shard-margin-m`, default from the fastest vehicle and the scan
+//! period), publishes its track lists as `NAME.IofK` with the tracks of its stripe (plus a band of
+//! the hand-over gate) and ids of its own space (`local * K + I`), and hands its tracks near the
+//! borders to its neighbours over the run's `handover` service, whose ids they adopt for the same
+//! vehicles. The monitor reports the union of the K lists of each scan under `NAME`.
+//!
 //! Lean like `estimator-run`: no plotting, rayon or statistics crates (`cargo tree -e normal -p
 //! tracker-run`); the tracker's threads (`--threads`) are `std::thread::scope`.
 //!
 //! Exit codes: 0 success, 1 failure, 2 bad input.
 
 mod serve;
+mod shard;
 mod worker;
 
 use std::process::ExitCode;
@@ -82,6 +91,17 @@ pub struct Args {
     /// How to wait for the next scan.
     #[arg(long, value_enum, default_value_t = WaitMode::Waitset)]
     pub wait: WaitMode,
+    /// Be shard I of K (I in 0..K): track the stripe I of --shard-x-range's K vertical stripes
+    /// (plus --shard-margin-m), report the tracks of the stripe, hand tracks over at its borders.
+    #[arg(long, value_name = "I/K")]
+    pub shard: Option<tracker_shard::ShardSpec>,
+    /// With --shard: the x range XMIN,XMAX in metres cut into the K stripes (the scene's).
+    #[arg(long, value_name = "XMIN,XMAX", allow_hyphen_values = true, value_parser = shard::parse_x_range)]
+    pub shard_x_range: Option<(f64, f64)>,
+    /// With --shard: detections tracked beyond the stripe on each side, metres [default: the
+    /// fastest start speed times 10 scan periods plus the hand-over gate].
+    #[arg(long)]
+    pub shard_margin_m: Option<f64>,
 }
 
 fn main() -> ExitCode {
@@ -92,6 +112,7 @@ fn main() -> ExitCode {
 fn is_input_error(cause: &(dyn std::error::Error + 'static)) -> bool {
     cause.is::<multi_target::adapter::AdapterError>()
         || cause.is::<multi_target::TrackerError>()
+        || cause.is::<tracker_shard::ShardError>()
         || IpcError::is_input_error(cause)
 }
 
@@ -137,7 +158,12 @@ fn radar_model(args: &Args) -> Result<RadarModel, BadInput> {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let radar = radar_model(&args)?;
+    let mut radar = radar_model(&args)?;
+    let sharding = shard::sharding(&args, &radar)?;
+    if let Some(s) = &sharding {
+        // This shard sees only its stripe's share of the scan's clutter.
+        radar.clutter_per_scan *= s.layout().detection_share();
+    }
     let (algo, threads) = (args.algo, args.threads);
     let choice = TrackerChoice {
         algo,
@@ -146,11 +172,15 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     let make: worker::MakeTracker =
         Box::new(move || multi_target::adapter::build_tracker(&choice, &radar, threads));
-    let name = args
+    let group = args
         .process
         .name
         .clone()
         .unwrap_or_else(|| algo.name().to_string());
+    let name = match &sharding {
+        Some(s) => tracker_shard::shard_name(&group, s.layout().spec),
+        None => group,
+    };
     serve::serve(serve::Settings {
         run_id: args.process.run_id.clone(),
         name,
@@ -160,6 +190,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         cpu: args.process.cpu,
         rt_priority: args.process.rt_priority,
         make,
+        sharding,
     })
 }
 

@@ -2,6 +2,12 @@
 //! scan subscriber, so that once the emulator sees this process subscribed, the monitor can
 //! already receive its track lists), the wait loop and the publishing of each answer.
 //!
+//! Sharded (`--shard`): the shard also publishes and subscribes to the run's `handover` service;
+//! before each scan's step it takes every hand-over list that arrived (its neighbours' are booked,
+//! see [`crate::worker`]), after it it publishes its own (header: its wire name, the scan's seq
+//! and time). A hand-over list that cannot be published is counted with the track lists'
+//! publish failures.
+//!
 //! Wait modes ([`crate::WaitMode`]): the wait loop of `pipeline_ipc::wait`, as in
 //! `estimator-run`:
 //! * `waitset`: sleep in a WaitSet on the scan event, with the `RESCUE_INTERVAL` safety net
@@ -18,7 +24,7 @@ use pipeline_ipc::wait::{self, Drained, PollPause};
 use pipeline_ipc::{services, RunId};
 use pipeline_rt as rt;
 use pipeline_rt::clock::{monotonic_ns, publish_stamp_ns};
-use wire::payload::{encode_name, Detection, ScanHeader, TrackEntry, TrackListHeader};
+use wire::payload::{decode_name, encode_name, Detection, ScanHeader, TrackEntry, TrackListHeader};
 
 use crate::worker::{MakeTracker, Worker};
 use crate::WaitMode;
@@ -32,14 +38,23 @@ pub struct Settings {
     pub cpu: Option<usize>,
     pub rt_priority: Option<i32>,
     pub make: MakeTracker,
+    pub sharding: Option<tracker_shard::Labeller>,
 }
 
 type Scans = SliceReceiver<Detection, ScanHeader>;
 type Lists = SliceSender<TrackEntry, TrackListHeader>;
 
+/// A shard's hand-over ports: its own lists out, everyone's in.
+struct Handover {
+    out: Lists,
+    heard: SliceReceiver<TrackEntry, TrackListHeader>,
+    group: String,
+}
+
 struct Shell {
     worker: Worker,
     lists: Lists,
+    handover: Option<Handover>,
     tag: String,
 }
 
@@ -58,6 +73,7 @@ impl Shell {
             let Some(taken) = taken else {
                 continue;
             };
+            self.hear_neighbours()?;
             let (header, entries) = self.worker.step(&taken)?;
             let sent = self.lists.send_with(
                 entries.len(),
@@ -70,15 +86,66 @@ impl Shell {
             );
             match sent {
                 Ok(()) => self.worker.counters.answered += 1,
-                Err(e) => {
-                    if self.worker.counters.publish_failures == 0 {
-                        tracing::warn!("{}: publishing track list {}: {e}", self.tag, header.seq);
-                    }
-                    self.worker.counters.publish_failures += 1;
-                }
+                Err(e) => self.publish_failed("track list", header.seq, &e),
             }
+            self.send_handover(&header);
         }
     }
+
+    fn publish_failed(&mut self, what: &str, seq: u64, e: &dyn std::fmt::Display) {
+        if self.worker.counters.publish_failures == 0 {
+            tracing::warn!("{}: publishing {what} {seq}: {e}", self.tag);
+        }
+        self.worker.counters.publish_failures += 1;
+    }
+
+    /// Sharded: books every hand-over list that arrived from a shard of this tracker.
+    fn hear_neighbours(&mut self) -> anyhow::Result<()> {
+        let Some(h) = &self.handover else {
+            return Ok(());
+        };
+        let worker = &mut self.worker;
+        while let Some(()) = h.heard.receive_with(|hdr, entries| {
+            let name = decode_name(&hdr.name);
+            if let Some((group, spec)) = tracker_shard::parse_shard_name(&name) {
+                let ours = worker.shard_spec().map(|s| s.count);
+                if group == h.group && ours == Some(spec.count) {
+                    worker.hear(spec.index, hdr.t_sim_s, entries);
+                }
+            }
+        })? {}
+        Ok(())
+    }
+
+    /// Sharded: publishes the hand-over list of the list `header` answered.
+    fn send_handover(&mut self, header: &TrackListHeader) {
+        let Some(h) = &self.handover else {
+            return;
+        };
+        let entries = self.worker.handover();
+        let sent = h.out.send_with(entries.len(), |_| *header, |i| entries[i]);
+        if let Err(e) = sent {
+            self.publish_failed("hand-over list", header.seq, &e);
+        }
+    }
+}
+
+/// Sharded: the hand-over ports (created before the scan subscriber, like the track lists').
+fn handover_ports(
+    node: &iceoryx2::node::Node<iceoryx2::service::ipc::Service>,
+    run_id: &RunId,
+    name: &str,
+) -> anyhow::Result<Handover> {
+    let service = services::handover_service(node, run_id)?;
+    let events = services::event_service(node, run_id, services::HANDOVER)?;
+    let group = tracker_shard::parse_shard_name(name)
+        .map(|(g, _)| g.to_string())
+        .context("a shard's wire name")?;
+    Ok(Handover {
+        out: SliceSender::new(&service, &events)?,
+        heard: SliceReceiver::new(&service, &events)?,
+        group,
+    })
 }
 
 pub fn serve(settings: Settings) -> anyhow::Result<()> {
@@ -87,8 +154,15 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
     let name = encode_name(&settings.name).map_err(|e| BadInput(format!("--name: {e}")))?;
     let tag = format!("tracker[{}]", settings.name);
     // Built before any port: a bad configuration is refused (exit 2) before the run sees us.
-    let worker =
-        Worker::new(settings.make, name, settings.algo_code, settings.threads).context("--algo")?;
+    let sharded = settings.sharding.is_some();
+    let worker = Worker::new(
+        settings.make,
+        name,
+        settings.algo_code,
+        settings.threads,
+        settings.sharding,
+    )
+    .context("--algo")?;
     for w in rt::prepare_thread(settings.cpu, settings.rt_priority) {
         tracing::warn!("{tag}: {w}");
     }
@@ -97,6 +171,11 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
         &services::tracks_service(&node, &run_id)?,
         &services::event_service(&node, &run_id, services::TRACKS)?,
     )?;
+    let handover = if sharded {
+        Some(handover_ports(&node, &run_id, &settings.name)?)
+    } else {
+        None
+    };
     let scans = SliceReceiver::new(
         &services::scan_service(&node, &run_id)?,
         &services::event_service(&node, &run_id, services::SCAN)?,
@@ -110,6 +189,7 @@ pub fn serve(settings: Settings) -> anyhow::Result<()> {
     let mut shell = Shell {
         worker,
         lists,
+        handover,
         tag: tag.clone(),
     };
     wait::serve(&scans, settings.wait.into(), PollPause::Spin, || {

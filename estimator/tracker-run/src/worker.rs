@@ -13,6 +13,10 @@
 //! 4. **Step** the multi-target tracker and list its confirmed tracks, at most
 //!    [`MAX_SLICE_LEN`] (the rest is the list's `overflow`).
 //!
+//! Sharded ([`tracker_shard`]), step 3 keeps only the detections of the shard's stripe plus its
+//! margin (the others are counted, not refused), and step 4 lists the labelled tracks of the
+//! shard's report zone with their global ids and keeps the hand-over list for the neighbours.
+//!
 //! The compute time of a scan is the thread CPU time of the steps above (with `threads > 1` the
 //! process CPU time, so the helper threads are included).
 
@@ -23,6 +27,7 @@ use multi_target::adapter::{AlgoFactory, BuildError};
 use multi_target::{Detection, Tracker};
 use pipeline_ipc::slices::MAX_SLICE_LEN;
 use pipeline_rt::host::this_host_id;
+use tracker_shard::{Labeller, Track};
 use wire::payload::{self, AnswerTimes, ScanHeader, TrackEntry, TrackListHeader, NAME_LEN};
 
 /// Every flag bit a scan may carry.
@@ -66,6 +71,10 @@ pub struct Counters {
     pub max_confirmed: u64,
     /// Tracks started (tentative ones included), over all restarts.
     pub tracks_started: u64,
+    /// Sharded: detections outside the shard's stripe and margin (left to the other shards).
+    pub outside_stripe: u64,
+    /// Sharded: hand-over lists taken from the neighbours.
+    pub handover_heard: u64,
 }
 
 impl Counters {
@@ -105,6 +114,10 @@ pub struct Worker {
     host_id: u64,
     /// Time the compute with the process CPU clock (helper threads included).
     process_clock: bool,
+    /// Sharded: the shard's id labels and its neighbours' hand-over lists.
+    shard: Option<Labeller>,
+    /// Sharded: the last list's tracks near the borders, for the neighbours.
+    handover: Vec<TrackEntry>,
     pub counters: Counters,
 }
 
@@ -129,6 +142,7 @@ impl Worker {
         name: [u8; NAME_LEN],
         algo: u32,
         threads: usize,
+        shard: Option<Labeller>,
     ) -> Result<Self, BuildError> {
         Ok(Self {
             tracker: make()?,
@@ -142,6 +156,8 @@ impl Worker {
             pid: std::process::id(),
             host_id: this_host_id(),
             process_clock: threads > 1,
+            shard,
+            handover: Vec::new(),
             counters: Counters::default(),
         })
     }
@@ -174,6 +190,9 @@ impl Worker {
             Ok(estimator_core::intake::Accepted::Restarts) => {
                 c.restarts += 1;
                 self.id_base += self.tracker.tracks_started();
+                if let Some(l) = self.shard.as_mut() {
+                    l.reset();
+                }
                 match (self.make)() {
                     Ok(t) => self.tracker = t,
                     // Built once at start with the same arguments, so this does not happen;
@@ -194,16 +213,20 @@ impl Worker {
         }
         self.dets.clear();
         self.dets.reserve(detections.len());
-        let (mut nan, mut far) = (0u32, 0u32);
+        let (mut nan, mut far, mut outside) = (0u32, 0u32, 0u64);
+        let layout = self.shard.as_ref().map(|l| *l.layout());
         for d in detections {
             if !(d.x_m.is_finite() && d.y_m.is_finite()) {
                 nan += 1;
             } else if d.x_m.abs() > RUNAWAY_POSITION_M || d.y_m.abs() > RUNAWAY_POSITION_M {
                 far += 1;
+            } else if layout.is_some_and(|l| !l.takes_detection(d.x_m)) {
+                outside += 1;
             } else {
                 self.dets.push(Detection::new(d.x_m, d.y_m));
             }
         }
+        c.outside_stripe += outside;
         c.non_finite_detections += u64::from(nan);
         c.implausible_detections += u64::from(far);
         c.scan_overflow += u64::from(header.overflow);
@@ -225,16 +248,7 @@ impl Worker {
                 h.seq, h.t_sim_s
             )
         })?;
-        self.entries.clear();
-        let base = self.id_base;
-        self.entries
-            .extend(self.tracker.confirmed().map(|r| TrackEntry {
-                track_id: base + r.id,
-                x_m: r.state.x_m,
-                y_m: r.state.y_m,
-                v_mps: r.state.v_mps,
-                psi_rad: r.state.psi_rad,
-            }));
+        self.list_entries(h.t_sim_s);
         let n = self.entries.len();
         let kept = n.min(MAX_SLICE_LEN);
         let c = &mut self.counters;
@@ -263,6 +277,82 @@ impl Worker {
         };
         Ok((header, &self.entries[..kept]))
     }
+
+    /// The confirmed tracks as list entries: every one with its process-wide id, or, sharded,
+    /// those the shard reports with their global ids (and the hand-over list beside them).
+    fn list_entries(&mut self, t_s: f64) {
+        self.entries.clear();
+        self.handover.clear();
+        let Some(labeller) = self.shard.as_mut() else {
+            let base = self.id_base;
+            self.entries.extend(
+                self.tracker
+                    .confirmed()
+                    .map(|r| entry(base + r.id, &r.state)),
+            );
+            return;
+        };
+        labeller.forget_except(self.tracker.tracks().iter().map(|r| r.id));
+        let confirmed: Vec<Track> = self
+            .tracker
+            .confirmed()
+            .map(|r| track(&entry(r.id, &r.state)))
+            .collect();
+        let reported = labeller.label(t_s, &confirmed);
+        self.handover
+            .extend(labeller.handover(&reported).map(entry_of));
+        self.entries.extend(reported.iter().map(entry_of));
+    }
+
+    /// Sharded: books shard `from`'s hand-over list of time `t_s` (the neighbours' only).
+    pub fn hear(&mut self, from: usize, t_s: f64, entries: &[TrackEntry]) {
+        if let Some(l) = self.shard.as_mut() {
+            if l.layout().is_neighbour(from) {
+                self.counters.handover_heard += 1;
+                l.hear(from, t_s, entries.iter().map(track));
+            }
+        }
+    }
+
+    /// Sharded: the last list's hand-over entries (empty unsharded).
+    pub fn handover(&self) -> &[TrackEntry] {
+        &self.handover
+    }
+
+    /// Sharded: the shard's wire group and spec (`None` unsharded).
+    pub fn shard_spec(&self) -> Option<tracker_shard::ShardSpec> {
+        self.shard.as_ref().map(|l| l.layout().spec)
+    }
+}
+
+fn entry(track_id: u64, s: &multi_target::TrackState) -> TrackEntry {
+    TrackEntry {
+        track_id,
+        x_m: s.x_m,
+        y_m: s.y_m,
+        v_mps: s.v_mps,
+        psi_rad: s.psi_rad,
+    }
+}
+
+fn entry_of(t: &Track) -> TrackEntry {
+    TrackEntry {
+        track_id: t.id,
+        x_m: t.x_m,
+        y_m: t.y_m,
+        v_mps: t.v_mps,
+        psi_rad: t.psi_rad,
+    }
+}
+
+fn track(e: &TrackEntry) -> Track {
+    Track {
+        id: e.track_id,
+        x_m: e.x_m,
+        y_m: e.y_m,
+        v_mps: e.v_mps,
+        psi_rad: e.psi_rad,
+    }
 }
 
 #[cfg(test)]
@@ -290,6 +380,7 @@ mod tests {
             payload::encode_name("t").unwrap(),
             payload::ALGO_EKF,
             1,
+            None,
         )
         .unwrap()
     }

@@ -88,6 +88,10 @@ pub const SCAN: &str = "scan";
 pub const TRUTH_SCAN: &str = "truth-scan";
 /// Local name of the track-list service.
 pub const TRACKS: &str = "tracks";
+/// Local name of the shards' hand-over service (`tracker-run --shard`): each shard's tracks near
+/// its borders, for its neighbours. Between shards only, so not a [`ServiceKind`] (the monitor,
+/// the recorder and the gateway do not read it).
+pub const HANDOVER: &str = "handover";
 
 /// The publish-subscribe services of a run, in code order (for the readers that handle them by
 /// kind: the monitor's intake account, the gateway).
@@ -253,6 +257,14 @@ pub const TRACKS_SETTINGS: PubSubSettings = PubSubSettings {
     max_publishers: MAX_ESTIMATORS,
     max_subscribers: 4,
 };
+/// Hand-over lists: every shard publishes and subscribes; small lists (the tracks near the
+/// borders), 32 per publisher (a shard reads only its neighbours' newest).
+pub const HANDOVER_SETTINGS: PubSubSettings = PubSubSettings {
+    history_size: 0,
+    subscriber_max_buffer_size: 32,
+    max_publishers: MAX_ESTIMATORS,
+    max_subscribers: MAX_ESTIMATORS,
+};
 
 /// Opens (or creates) the publish-subscribe service `what` of the run with the settings `s`: the
 /// one place where settings are applied, for fixed-size (`P`, `H = ()`) and slice payloads
@@ -308,6 +320,9 @@ pub type ScanService = SliceService<Detection, ScanHeader>;
 pub type TruthScanService = SliceService<TruthVehicle, TruthScanHeader>;
 /// The track-list service: a [`TrackListHeader`] and the confirmed [`TrackEntry`]s.
 pub type TracksService = SliceService<TrackEntry, TrackListHeader>;
+/// The shards' hand-over service: a [`TrackListHeader`] (the shard's wire name, the scan's seq
+/// and time) and the tracks near its borders.
+pub type HandoverService = SliceService<TrackEntry, TrackListHeader>;
 
 /// The builder function of every publish-subscribe service, one row each: the function, the
 /// port factory it returns (payload and header types), the local name and the settings.
@@ -329,6 +344,7 @@ pubsub_services! {
     scan_service -> ScanService = (SCAN, SCAN_SETTINGS);
     truth_scan_service -> TruthScanService = (TRUTH_SCAN, TRUTH_SCAN_SETTINGS);
     tracks_service -> TracksService = (TRACKS, TRACKS_SETTINGS);
+    handover_service -> HandoverService = (HANDOVER, HANDOVER_SETTINGS);
 }
 
 #[cfg(test)]
