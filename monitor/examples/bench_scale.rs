@@ -12,6 +12,11 @@
 //!   curve per rate), with the lab's embedded font ([`estimator_lab::figure::write_png`]);
 //! * the table on stdout.
 //!
+//! A sharded tracker (`bench-scale.sh --shards K`): one row per run as for one tracker (latency
+//! and CPU per scan of the union, as the monitor judges it: the last shard's publish, the largest
+//! shard's compute), `tracker_cpu_percent` and `tracker_rss_kib` summed over the K shard
+//! processes, and `shards` with `shard_cpu_percent` (each shard's, in shard order) beside them.
+//!
 //! The cost exponent is the least-squares slope of ln(tracker CPU time per scan, median) against
 //! ln(N) over the rows with 100 <= N <= 10 000. "Saturates first" names, at the smallest N with a
 //! deadline miss (or a missing scan), the process that could not keep up: the emulator when its
@@ -52,6 +57,10 @@ struct Row {
     emulator_cpu_percent: Option<f64>,
     monitor_cpu_percent: Option<f64>,
     tracker_rss_kib: Option<u64>,
+    /// Tracker processes (shards) behind the tracker's lists.
+    shards: usize,
+    /// Each shard's CPU % (empty for an unsharded tracker).
+    shard_cpu_percent: Vec<Option<f64>>,
     gospa_m: Option<f64>,
     gospa_per_vehicle_m: Option<f64>,
     id_switches: u64,
@@ -161,6 +170,17 @@ fn read_row(n: usize, rate: f64, rt: bool, dir: &Path) -> anyhow::Result<Row> {
         .next()
         .with_context(|| format!("{}: no tracker", dir.display()))?;
     let proc_cpu = |p: &str| report.processes.get(p).and_then(|p| p.cpu_percent);
+    let shard_procs: Vec<_> = report
+        .processes
+        .iter()
+        .filter(|(p, _)| tracker_shard::parse_shard_name(p).is_some_and(|(g, _)| g == name))
+        .map(|(_, p)| p)
+        .collect();
+    let tracker_rss_kib = if shard_procs.is_empty() {
+        report.processes.get(name).map(|p| p.max_rss_kib)
+    } else {
+        Some(shard_procs.iter().map(|p| p.max_rss_kib).sum())
+    };
     let f = |v: &serde_json::Value| v.as_f64();
     let in_view = m.scans.truth_vehicles_max;
     Ok(Row {
@@ -175,10 +195,12 @@ fn read_row(n: usize, rate: f64, rt: bool, dir: &Path) -> anyhow::Result<Row> {
         },
         deadline_misses: t.deadline_misses,
         missing_scans: t.missing,
-        tracker_cpu_percent: proc_cpu(name),
+        tracker_cpu_percent: proc_cpu(name).or(t.cpu_percent),
         emulator_cpu_percent: proc_cpu("sensor-emulator"),
         monitor_cpu_percent: proc_cpu("monitor"),
-        tracker_rss_kib: report.processes.get(name).map(|p| p.max_rss_kib),
+        tracker_rss_kib,
+        shards: shard_procs.len().max(1),
+        shard_cpu_percent: shard_procs.iter().map(|p| p.cpu_percent).collect(),
         gospa_m: t.gospa.mean_m,
         gospa_per_vehicle_m: t
             .gospa
@@ -459,6 +481,14 @@ fn main() -> anyhow::Result<()> {
         "N", "Hz", "prio", "scans", "p50 us", "p99 us", "max us", "dlmis", "miss", "step p50", "step p99",
         "trk %", "emu %", "mon %", "trk KiB", "gospa m", "in view"
     );
+    let shard_cpu = |r: &Row| {
+        let each: Vec<String> = r
+            .shard_cpu_percent
+            .iter()
+            .map(|c| c.map_or_else(|| "-".into(), |v| format!("{v:.1}")))
+            .collect();
+        format!("  shards {}: {} %", r.shards, each.join(" + "))
+    };
     let f = |v: Option<f64>, d: usize| v.map_or_else(|| "-".into(), |v| format!("{v:.d$}"));
     for r in &rows {
         println!(
@@ -471,6 +501,9 @@ fn main() -> anyhow::Result<()> {
             r.tracker_rss_kib.map_or_else(|| "-".into(), |v| v.to_string()),
             f(r.gospa_m, 2), r.vehicles_in_view_max
         );
+        if r.shards > 1 {
+            println!("{}", shard_cpu(r));
+        }
     }
     let verdicts = [
         (

@@ -98,6 +98,8 @@ pub struct Analyzer {
     truth_seen: bool,
     estimators: BTreeMap<String, EstimatorTrack>,
     procs: ProcessTracker,
+    /// Sharded trackers' lists waiting for the other shards of their scan.
+    shards: crate::shards::ShardBook,
     /// This monitor's host id: a publisher of another host has a pid that /proc here does not
     /// know (its host reports its own CPU, e.g. through the gateway there).
     local_host_id: u64,
@@ -186,6 +188,7 @@ impl Analyzer {
             truth_seen: false,
             estimators: BTreeMap::new(),
             procs,
+            shards: crate::shards::ShardBook::default(),
             local_host_id: pipeline_rt::host::this_host_id(),
             cores: CoreTracker::default(),
             start_ns: None,
@@ -340,6 +343,32 @@ impl Analyzer {
     }
 
     fn on_track_list(&mut self, list: Box<TrackList>, from: Origin) {
+        let pid = list.header.pid;
+        let name = wire::payload::decode_name(&list.header.name);
+        let Some((group, spec)) = tracker_shard::parse_shard_name(&name) else {
+            return self.on_whole_list(list, from);
+        };
+        let offered = self
+            .multi
+            .judge_list(&list)
+            .and_then(|()| self.shards.offer(group, spec, *list));
+        match offered {
+            Ok(merged) => {
+                self.procs.track(&name, pid);
+                self.intake.book(from, Source::Tracks, Some(pid), Ok(()));
+                if let Some(m) = merged {
+                    // Booked above, shard by shard; the union is judged as one tracker's list.
+                    if let Err(kind) = self.multi.on_list(m) {
+                        self.intake.book(from, Source::Tracks, Some(pid), Err(kind));
+                    }
+                }
+            }
+            Err(kind) => self.intake.book(from, Source::Tracks, Some(pid), Err(kind)),
+        }
+    }
+
+    /// A track list of an unsharded tracker.
+    fn on_whole_list(&mut self, list: Box<TrackList>, from: Origin) {
         let pid = list.header.pid;
         match self.multi.on_list(list) {
             Ok((name, pid)) => {
@@ -923,10 +952,18 @@ struct RadarWindow {
 }
 
 /// A process's CPU share as the report keeps it (finite, two decimals).
+/// The CPU % of the process `name`, or of a sharded tracker `name` the sum of its shards'.
 fn report_cpu(loads: &BTreeMap<String, ProcessLoad>, name: &str) -> Option<f64> {
+    let cpu = |l: &ProcessLoad| l.cpu_percent.and_then(finite);
     loads
         .get(name)
-        .and_then(|l| l.cpu_percent.and_then(finite))
+        .map_or_else(
+            || {
+                let shards = loads.iter().map(|(n, l)| (n.clone(), cpu(l)));
+                crate::shards::group_cpu_percent(name, shards)
+            },
+            cpu,
+        )
         .map(round_cpu_percent)
 }
 

@@ -14,6 +14,7 @@
 //! | [`seqset`] | seq sets as ranges (memory by fragmentation, never by seq value) |
 //! | [`seqring`] | the newest values by seq in a fixed ring allocated once (the truth window) |
 //! | [`multi`] | multi-target: scans, truth scans and track lists paired by seq, GOSPA, id switches, latency per tracker |
+//! | [`shards`] | sharded trackers (`tracker-run --shard`): the K shards' lists of a scan merged into one, judged as one tracker |
 //! | [`export`] | `--histogram` (cyclictest text, HdrHistogram `.hgrm`) and `--per-second` CSV |
 //! | [`tui`] | `--tui`: the dashboard's snapshot and its drawing (pure), and the terminal it draws on |
 
@@ -30,6 +31,7 @@ pub mod procstat;
 pub mod report;
 pub mod seqring;
 pub mod seqset;
+pub mod shards;
 pub mod slots;
 pub mod stats;
 pub mod tui;

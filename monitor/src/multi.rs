@@ -442,7 +442,7 @@ impl MultiBook {
     }
 
     /// Judges a track list (module docs) before anything is booked.
-    fn judge_list(&self, l: &TrackList) -> Result<(), DropKind> {
+    pub(crate) fn judge_list(&self, l: &TrackList) -> Result<(), DropKind> {
         let h = &l.header;
         if !name_is_valid(&h.name) {
             return Err(DropKind::BadName);

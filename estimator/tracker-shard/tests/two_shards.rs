@@ -2,6 +2,7 @@
 //! `tracker-run --shard I/2` builds it), exchanging their hand-over lists one scan late (as over
 //! the IPC, where a shard reads its neighbour's list of the scan before), their reports merged as
 //! the monitor merges them. Vehicles cross the border both ways, at angles and side by side.
+#![allow(clippy::unwrap_used, reason = "a test fails by panicking")]
 
 use multi_target::adapter::{build_tracker, AlgoFactory, TrackerChoice};
 use multi_target::tracker::RadarModel;
