@@ -11,7 +11,8 @@
 #   launch/bench-scale.sh [--json F] [--plot F.png] [--rates 10,100]
 #                         [--vehicles 1,10,100,1000,2000,3000,5000,10000,20000,50000]
 #                         [--seconds S] [--out DIR] [--tracker-algo ALGO]
-#                         [--rt-priority P] [--modes rt,no-rt | --no-rt] [--no-build]
+#                         [--rt-priority P] [--modes rt,no-rt | --no-rt] [--shards K]
+#                         [--no-build]
 #
 # Scale scenes: traffic::builtin::scale_scene(N, RATE, 0): 2500 m^2 per vehicle, clutter 1e-5
 # per m^2 per scan, sigma 0.5 m, P_D 0.95 (vehicles enter and leave: about half are in view).
@@ -34,6 +35,12 @@
 # after the build (its log in a temporary file) `pipeline-launch --check-only` checks it in the
 # first run's flags, before the output directory is created.
 #
+# --shards K (1..16, default 1): the tracker as K tracker-run shards (pipeline-launch
+# --tracker-shards K: vertical stripes of the scene's x range, their hand-over, the monitor
+# judging their union), all pinned to the trackers' CPU; the rows are the union's, the tracker's
+# CPU % and RSS the shards' sum, each shard's CPU % printed under its row and in the JSON
+# (`shards`, `shard_cpu_percent`). --hosts is not offered.
+#
 # Exit code: 0 when every run produced a report (deadline misses are results, not failures);
 # 1 otherwise; 2 for bad arguments.
 SCRIPT=bench-scale.sh
@@ -48,13 +55,14 @@ ALGO=traffic-imm
 BUILD=1
 RT_PRIORITY=50
 MODES=rt,no-rt
+SHARDS=1
 
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --no-build) BUILD=0; shift; continue ;;
     --no-rt) MODES=no-rt; shift; continue ;;
     -h|--help) usage_from_header; exit 0 ;;
-    --json|--plot|--rates|--vehicles|--seconds|--out|--tracker-algo|--rt-priority|--modes) need_value "$@" ;;
+    --json|--plot|--rates|--vehicles|--seconds|--out|--tracker-algo|--rt-priority|--modes|--shards) need_value "$@" ;;
     *) die "unknown argument '$1' (see --help)" ;;
   esac
   case "$1" in
@@ -65,6 +73,7 @@ while [[ $# -gt 0 ]]; do
     --seconds) check_number "$1" "$2" 1 3600; SECONDS_PER_RUN="$2" ;;
     --out) check_out_dir "$1" "$2"; OUT="$2" ;;
     --tracker-algo) ALGO="$2" ;;
+    --shards) check_int "$1" "$2" 1 16; SHARDS="$2" ;;
     --rt-priority) check_rt_priority "$1" "$2"; RT_PRIORITY="$2" ;;
     --modes) _split_list "$1" "$2"
              for m in "${_ITEMS[@]}"; do
@@ -100,7 +109,7 @@ run_seconds() {
 # The tracker algorithm, in the first run's flags (the sizes and rates are checked above).
 mode_flags "${MODE_LIST[0]}"
 check_with "$BIN/pipeline-launch" --check-only --scene "scale-${N_LIST[0]}" --scene-rate-hz "${RATE_LIST[0]}" \
-  --duration "$SECONDS_PER_RUN" --trackers "$ALGO" "${MODE_FLAGS[@]}"
+  --duration "$SECONDS_PER_RUN" --trackers "$ALGO" --tracker-shards "$SHARDS" "${MODE_FLAGS[@]}"
 OUT="${OUT:-$ROOT/out/bench-scale/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$OUT"
 
@@ -111,7 +120,7 @@ for rate in "${RATE_LIST[@]}"; do
   for n in "${N_LIST[@]}"; do
     for mode in "${MODE_LIST[@]}"; do
       dir="$OUT/n$n-r$rate-$mode"
-      run_id="bscale-$n-${rate//./_}-$mode-$$"
+      run_id="bscale-$n-${rate//./_}-$mode-k$SHARDS-$$"
       secs="$(run_seconds "$n" "$rate")"
       echo "$SCRIPT: N = $n at $rate Hz, $mode, for $secs s ($dir)" >&2
       # The monitor's exit 4 (a scan without its list) is a result here, so pipeline-launch's
@@ -119,7 +128,8 @@ for rate in "${RATE_LIST[@]}"; do
       mode_flags "$mode"
       "$BIN/pipeline-launch" --run-id "${run_id:0:32}" --out "$dir" --bin-dir "$BIN" \
         --scene "scale-$n" --scene-rate-hz "$rate" --duration "$secs" \
-        --trackers "$ALGO" --seed 1 "${MODE_FLAGS[@]}" > "$dir.stdout" 2> "$dir.log" || true
+        --trackers "$ALGO" --tracker-shards "$SHARDS" --seed 1 "${MODE_FLAGS[@]}" \
+        > "$dir.stdout" 2> "$dir.log" || true
       if [[ -f "$dir/report.json" && -f "$dir/emulator.json" ]]; then
         RUNS+=("$n:$rate:$mode:$dir")
       else

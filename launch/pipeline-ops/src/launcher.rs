@@ -148,9 +148,38 @@ pub struct TrackerSpec {
     pub expected: bool,
     /// Arguments for this tracker only (after [`PipelineSpec::tracker_args`]).
     pub args: Vec<String>,
+    /// One shard of a sharded tracker (`tracker-run --shard I/K`, its x range in
+    /// [`TrackerSpec::args`]): it publishes as `NAME.IofK` and logs as `tracker-NAME.IofK`; the
+    /// monitor judges the union of the K shards under `NAME`.
+    pub shard: Option<tracker_shard::ShardSpec>,
 }
 
 impl TrackerSpec {
+    /// Its process label (and log file stem): `tracker-NAME`, or `tracker-NAME.IofK` for a shard.
+    pub fn label(&self) -> String {
+        match self.shard {
+            Some(spec) => tracker_label(&tracker_shard::shard_name(&self.name, spec)),
+            None => tracker_label(&self.name),
+        }
+    }
+
+    /// The K shards of this tracker over the x range `x_range_m` (`x_min,x_max`, m).
+    pub fn shards(&self, count: usize, x_range_m: (f64, f64)) -> Vec<TrackerSpec> {
+        (0..count)
+            .filter_map(|i| tracker_shard::ShardSpec::new(i, count).ok())
+            .map(|spec| {
+                let mut t = self.clone();
+                t.shard = Some(spec);
+                t.args.extend([
+                    "--shard".into(),
+                    spec.to_string(),
+                    format!("--shard-x-range={},{}", x_range_m.0, x_range_m.1),
+                ]);
+                t
+            })
+            .collect()
+    }
+
     /// A tracker named `name`, expected to answer every scan.
     pub fn new(name: &str, algo: TrackAlgo) -> Self {
         Self {
@@ -158,6 +187,7 @@ impl TrackerSpec {
             algo,
             expected: true,
             args: Vec::new(),
+            shard: None,
         }
     }
 
@@ -360,12 +390,14 @@ impl PipelineSpec {
         if !expected.is_empty() {
             a.extend(["--expect-estimators".into(), expected.join(",")]);
         }
-        let trackers: Vec<&str> = self
+        let mut trackers: Vec<&str> = self
             .trackers
             .iter()
             .filter(|t| t.expected)
             .map(|t| t.name.as_str())
             .collect();
+        // A sharded tracker's K processes are one tracker to the monitor.
+        trackers.dedup();
         if !trackers.is_empty() {
             a.extend(["--expect-trackers".into(), trackers.join(",")]);
         }
@@ -789,7 +821,7 @@ impl Pipeline {
 
     /// Starts tracker `t` (stopped and watched like an estimator).
     pub fn spawn_tracker(&mut self, t: &TrackerSpec) -> Result<&mut Process, LaunchError> {
-        let label = tracker_label(&t.name);
+        let label = t.label();
         let args = self.spec.tracker_argv(t);
         self.estimators.push(label.clone());
         self.spawn(&label, "tracker-run", &args)

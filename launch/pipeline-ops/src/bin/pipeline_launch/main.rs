@@ -203,6 +203,10 @@ struct Args {
     /// ycoo-robust); --tracker-algo is the same flag.
     #[arg(long, visible_alias = "tracker-algo", value_delimiter = ',', default_value = "traffic-imm", value_parser = parse_tracker, action = clap::ArgAction::Set)]
     trackers: Vec<TrackerSpec>,
+    /// With --scene: run each tracker as K shards (`tracker-run --shard I/K`), each owning one of
+    /// K vertical stripes of the scene's x range; the monitor judges their union. 1..16.
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=16))]
+    tracker_shards: usize,
     /// With --scene: threads of each tracker (prediction, gating, update), 1..256.
     #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=256))]
     tracker_threads: usize,
@@ -269,7 +273,7 @@ fn scene_spec(args: &Args, scene: &str, spec: &mut PipelineSpec) -> anyhow::Resu
     }
     spec.estimators.clear();
     spec.estimator_args.clear();
-    spec.trackers = args.trackers.clone();
+    spec.trackers = sharded_trackers(&args.trackers, args.tracker_shards, &radar.fov);
     spec.rate_hz = Some(radar.rate_hz);
     spec.tracker_args = vec![
         "--meas-sigma-m".into(),
@@ -301,6 +305,26 @@ fn scene_spec(args: &Args, scene: &str, spec: &mut PipelineSpec) -> anyhow::Resu
         recorder.args.extend(radar_fov_args(&radar.fov));
     }
     Ok(())
+}
+
+/// The trackers, each as `shards` processes over the x range of the field of view's outline
+/// (unchanged for one shard).
+fn sharded_trackers(
+    trackers: &[TrackerSpec],
+    shards: usize,
+    fov: &traffic::fov::FieldOfView,
+) -> Vec<TrackerSpec> {
+    if shards <= 1 {
+        return trackers.to_vec();
+    }
+    let xs = fov.outline(FOV_ARC_POINTS).into_iter().map(|(x, _)| x);
+    let x_range = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+        (lo.min(x), hi.max(x))
+    });
+    trackers
+        .iter()
+        .flat_map(|t| t.shards(shards, x_range))
+        .collect()
 }
 
 /// Points on each arc of a sector's outline in the recorder's scene.
@@ -540,6 +564,9 @@ fn check_flags(args: &Args) -> anyhow::Result<()> {
             "--csv needs --init X,Y,V,PSI_RAD (a CSV has no initial state)".into(),
         )
         .into());
+    }
+    if args.tracker_shards > 1 && args.scene.is_none() {
+        return Err(BadInput("--tracker-shards needs --scene".into()).into());
     }
     if args.scene_rate_hz.is_some() && args.scene.is_none() {
         return Err(BadInput("--scene-rate-hz needs --scene".into()).into());
