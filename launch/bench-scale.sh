@@ -12,7 +12,7 @@
 #                         [--vehicles 1,10,100,1000,2000,3000,5000,10000,20000,50000]
 #                         [--seconds S] [--out DIR] [--tracker-algo ALGO]
 #                         [--rt-priority P] [--modes rt,no-rt | --no-rt] [--shards K]
-#                         [--no-build]
+#                         [--no-pin] [--no-build]
 #
 # Scale scenes: traffic::builtin::scale_scene(N, RATE, 0): 2500 m^2 per vehicle, clutter 1e-5
 # per m^2 per scan, sigma 0.5 m, P_D 0.95 (vehicles enter and leave: about half are in view).
@@ -40,6 +40,8 @@
 # judging their union), all pinned to the trackers' CPU; the rows are the union's, the tracker's
 # CPU % and RSS the shards' sum, each shard's CPU % printed under its row and in the JSON
 # (`shards`, `shard_cpu_percent`). --hosts is not offered.
+# --no-pin: pin no process (pipeline-launch --no-pin), so that the kernel may spread the shards
+# over the cores.
 #
 # Exit code: 0 when every run produced a report (deadline misses are results, not failures);
 # 1 otherwise; 2 for bad arguments.
@@ -56,11 +58,13 @@ BUILD=1
 RT_PRIORITY=50
 MODES=rt,no-rt
 SHARDS=1
+PIN_FLAGS=()
 
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --no-build) BUILD=0; shift; continue ;;
     --no-rt) MODES=no-rt; shift; continue ;;
+    --no-pin) PIN_FLAGS=(--no-pin); shift; continue ;;
     -h|--help) usage_from_header; exit 0 ;;
     --json|--plot|--rates|--vehicles|--seconds|--out|--tracker-algo|--rt-priority|--modes|--shards) need_value "$@" ;;
     *) die "unknown argument '$1' (see --help)" ;;
@@ -109,7 +113,7 @@ run_seconds() {
 # The tracker algorithm, in the first run's flags (the sizes and rates are checked above).
 mode_flags "${MODE_LIST[0]}"
 check_with "$BIN/pipeline-launch" --check-only --scene "scale-${N_LIST[0]}" --scene-rate-hz "${RATE_LIST[0]}" \
-  --duration "$SECONDS_PER_RUN" --trackers "$ALGO" --tracker-shards "$SHARDS" "${MODE_FLAGS[@]}"
+  --duration "$SECONDS_PER_RUN" --trackers "$ALGO" --tracker-shards "$SHARDS" "${PIN_FLAGS[@]}" "${MODE_FLAGS[@]}"
 OUT="${OUT:-$ROOT/out/bench-scale/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$OUT"
 
@@ -128,7 +132,7 @@ for rate in "${RATE_LIST[@]}"; do
       mode_flags "$mode"
       "$BIN/pipeline-launch" --run-id "${run_id:0:32}" --out "$dir" --bin-dir "$BIN" \
         --scene "scale-$n" --scene-rate-hz "$rate" --duration "$secs" \
-        --trackers "$ALGO" --tracker-shards "$SHARDS" --seed 1 "${MODE_FLAGS[@]}" \
+        --trackers "$ALGO" --tracker-shards "$SHARDS" "${PIN_FLAGS[@]}" --seed 1 "${MODE_FLAGS[@]}" \
         > "$dir.stdout" 2> "$dir.log" || true
       if [[ -f "$dir/report.json" && -f "$dir/emulator.json" ]]; then
         RUNS+=("$n:$rate:$mode:$dir")
