@@ -78,11 +78,12 @@ impl Labeller {
         &self.layout
     }
 
-    /// Forgets every label (a restarted tracker's ids are new); fresh ids continue, so none is
-    /// reused.
+    /// Forgets every label (a restarted tracker's ids are new) and the neighbours' lists (of the
+    /// old stream's times); fresh ids continue, so none is reused.
     pub fn reset(&mut self) {
         self.labels.clear();
         self.used.clear();
+        self.heard.clear();
     }
 
     /// Books shard `from`'s hand-over list of time `t_s`; lists of other shards than the
@@ -284,8 +285,12 @@ mod tests {
         assert_eq!(l.label(0.0, &[track(1, 10.0)])[0].id, 0);
         l.forget_except([]);
         assert_eq!(l.label(0.1, &[track(1, 10.0)])[0].id, 2);
+        l.hear(1, 50.0, [track(9, 99.0)]);
         l.reset();
         assert_eq!(l.label(0.2, &[track(1, 10.0)])[0].id, 4);
+        // After a reset a neighbour's list of an earlier time than the old one's is heard.
+        l.hear(1, 0.2, [track(9, 99.0)]);
+        assert_eq!(l.label(0.2, &[track(2, 99.5)])[0].id, 9);
         let reported = [track(4, 10.0), track(6, 95.0)];
         let h: Vec<u64> = l.handover(&reported).map(|t| t.id).collect();
         assert_eq!(h, [6]);
