@@ -35,7 +35,7 @@ impl CvKalman {
         }
     }
 
-    /// From one detection `z` at `t_s` ([`Gauss4::from_point`]): its position with the
+    /// From one detection `z` at `t_s` (`linear::Gauss4::from_point`): its position with the
     /// detection's variance (`r`, or a polar detection's widest axis), the velocity zero with
     /// sigma `v_sigma_mps` per axis.
     pub fn from_point(z: &Detection, t_s: f64, q: f64, r: f64, v_sigma_mps: f64) -> Self {

@@ -1,5 +1,7 @@
-//! K = 2 shards in one process, each with the project's default multi-target tracker (as
-//! `tracker-run --shard I/2` builds it), exchanging their hand-over lists one scan late (as over
+//! K = 2 shards in one process, each with the project's multi-target tracker with JPDA (as
+//! `tracker-run --shard I/2 --association jpda` builds it; the default PMBM filter, told there
+//! is no clutter, reports a detection beyond its gate as a new vehicle for a few scans, which
+//! this test's count of tracks per vehicle would take for the hand-over's), exchanging their hand-over lists one scan late (as over
 //! the IPC, where a shard reads its neighbour's list of the scan before), their reports merged as
 //! the monitor merges them. Vehicles cross the border both ways, at angles and side by side.
 #![allow(clippy::unwrap_used, reason = "a test fails by panicking")]
@@ -90,7 +92,15 @@ impl Shard {
         let margin = tracker_shard::default_margin_m(50.0, PERIOD_S, params.gate_m);
         let layout = Layout::new(spec, (-200.0, 200.0), margin, params.gate_m).unwrap();
         Self {
-            tracker: build_tracker(&TrackerChoice::default(), &radar(), 1).unwrap(),
+            tracker: build_tracker(
+                &TrackerChoice {
+                    association: multi_target::Association::Jpda,
+                    ..TrackerChoice::default()
+                },
+                &radar(),
+                1,
+            )
+            .unwrap(),
             labeller: Labeller::new(layout, params),
         }
     }
