@@ -298,6 +298,34 @@ mod tests {
         out
     }
 
+    /// The assignment `h` (rank `i` of `case`) takes each column once and costs what it says.
+    fn assert_valid(
+        h: &Ranked,
+        n_cols: usize,
+        edges: &[Edge],
+        miss: &[f64],
+        case: usize,
+        i: usize,
+    ) {
+        let mut used = vec![false; n_cols];
+        let mut cost = 0.0;
+        for (r, c) in h.row_to_col.iter().enumerate() {
+            match c {
+                None => cost += miss[r],
+                Some(c) => {
+                    assert!(!used[*c as usize], "case {case}: column {c} twice");
+                    used[*c as usize] = true;
+                    cost += edges
+                        .iter()
+                        .filter(|e| e.row as usize == r && e.col == *c)
+                        .map(|e| e.cost)
+                        .fold(f64::INFINITY, f64::min);
+                }
+            }
+        }
+        assert!((cost - h.cost).abs() < 1e-9, "case {case}: rank {i}");
+    }
+
     /// xorshift64*, uniform in [0, 1).
     struct Rng(u64);
     impl Rng {
@@ -339,24 +367,7 @@ mod tests {
                     h.cost,
                     all[i]
                 );
-                // The assignment is valid and costs what it says.
-                let mut used = vec![false; n_cols];
-                let mut cost = 0.0;
-                for (r, c) in h.row_to_col.iter().enumerate() {
-                    match c {
-                        None => cost += miss[r],
-                        Some(c) => {
-                            assert!(!used[*c as usize], "case {case}: column {c} twice");
-                            used[*c as usize] = true;
-                            cost += edges
-                                .iter()
-                                .filter(|e| e.row as usize == r && e.col == *c)
-                                .map(|e| e.cost)
-                                .fold(f64::INFINITY, f64::min);
-                        }
-                    }
-                }
-                assert!((cost - h.cost).abs() < 1e-9, "case {case}: rank {i}");
+                assert_valid(h, n_cols, &edges, &miss, case, i);
             }
             // No assignment is listed twice.
             for i in 0..ranked.len() {
@@ -395,23 +406,7 @@ mod tests {
             assert_eq!(ranked.len(), k.min(all.len()), "case {case}");
             for (i, h) in ranked.iter().enumerate() {
                 assert!((h.cost - all[i]).abs() < 1e-9, "case {case}: rank {i}");
-                let mut used = vec![false; n_cols];
-                let mut cost = 0.0;
-                for (r, c) in h.row_to_col.iter().enumerate() {
-                    match c {
-                        None => cost += miss[r],
-                        Some(c) => {
-                            assert!(!used[*c as usize], "case {case}: column {c} twice");
-                            used[*c as usize] = true;
-                            cost += edges
-                                .iter()
-                                .filter(|e| e.row as usize == r && e.col == *c)
-                                .map(|e| e.cost)
-                                .fold(f64::INFINITY, f64::min);
-                        }
-                    }
-                }
-                assert!((cost - h.cost).abs() < 1e-9, "case {case}: rank {i}");
+                assert_valid(h, n_cols, &edges, &miss, case, i);
             }
             // Every pair lies inside one component, and no row or column is in two.
             let (mut row_seen, mut col_seen) = (vec![0; n_rows], vec![0; n_cols]);

@@ -298,6 +298,30 @@ fn log_sum_exp(v: impl Iterator<Item = f64> + Clone) -> f64 {
     m + v.map(|x| (x - m).exp()).sum::<f64>().ln()
 }
 
+/// The hypotheses `hyps` restricted to the tracks `cols`, in their order: equal restrictions
+/// merged into one, their weights summed.
+fn projected(hyps: &[Global], cols: &[usize]) -> Vec<Global> {
+    let mut seen: HashMap<Vec<u32>, usize> = HashMap::new();
+    let mut out: Vec<Global> = Vec::with_capacity(hyps.len());
+    for h in hyps {
+        let pick: Vec<u32> = cols.iter().map(|&i| h.pick[i]).collect();
+        match seen.get(&pick) {
+            Some(&k) => {
+                let w = &mut out[k].log_w;
+                *w = log_sum_exp([*w, h.log_w].into_iter());
+            }
+            None => {
+                seen.insert(pick.clone(), out.len());
+                out.push(Global {
+                    log_w: h.log_w,
+                    pick,
+                });
+            }
+        }
+    }
+    out
+}
+
 /// `ln` of the density of detection `z` under prediction `pred`: in the polar measurement space
 /// for a polar detection of a filter with a state, else of its position.
 fn pair_log_likelihood(pred: &Prediction, z: &Detection, gate: &GateConfig) -> f64 {
@@ -879,25 +903,7 @@ impl<F: TrackFilter> Cluster<F> {
             new_berns.push(b);
         }
         self.berns = new_berns;
-        let mut seen: HashMap<Vec<u32>, usize> = HashMap::new();
-        let mut hyps: Vec<Global> = Vec::with_capacity(self.hyps.len());
-        for h in std::mem::take(&mut self.hyps) {
-            let pick: Vec<u32> = kept_cols.iter().map(|&i| h.pick[i]).collect();
-            match seen.get(&pick) {
-                Some(&k) => {
-                    let w = &mut hyps[k].log_w;
-                    *w = log_sum_exp([*w, h.log_w].into_iter());
-                }
-                None => {
-                    seen.insert(pick.clone(), hyps.len());
-                    hyps.push(Global {
-                        log_w: h.log_w,
-                        pick,
-                    });
-                }
-            }
-        }
-        self.hyps = hyps;
+        self.hyps = projected(&self.hyps, &kept_cols);
         (ended, kept_cols)
     }
 
@@ -921,24 +927,7 @@ impl<F: TrackFilter> Cluster<F> {
         }
         let mut berns: Vec<Option<Bern<F>>> = self.berns.drain(..).map(Some).collect();
         for g in groups {
-            let mut seen: HashMap<Vec<u32>, usize> = HashMap::new();
-            let mut hyps: Vec<Global> = Vec::new();
-            for h in &self.hyps {
-                let pick: Vec<u32> = g.iter().map(|&i| h.pick[i]).collect();
-                match seen.get(&pick) {
-                    Some(&k) => {
-                        let w = &mut hyps[k].log_w;
-                        *w = log_sum_exp([*w, h.log_w].into_iter());
-                    }
-                    None => {
-                        seen.insert(pick.clone(), hyps.len());
-                        hyps.push(Global {
-                            log_w: h.log_w,
-                            pick,
-                        });
-                    }
-                }
-            }
+            let hyps = projected(&self.hyps, &g);
             let part = Cluster {
                 berns: g.iter().filter_map(|&i| berns[i].take()).collect(),
                 hyps,
